@@ -3,6 +3,10 @@
 - ``inline="always"``: the small model and control functions are inlined (at numba IR level)
   into the simulation loop; without it every call passes exploded array structures and the loop
   runs at about two thirds of the speed.
+- :data:`jit_cold` (the same options without inlining) is for code the loop runs rarely (a log
+  row, a grip letting go) or only with non-default options (the QP distribution): compiled as
+  functions of their own, they keep the loop's compile time (issue 2: a cold run under 30 s)
+  and its instruction cache small, at the price of a call where they run.
 - ``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy (which the simulator
   reports as divergence) instead of raising, and spares the hot loop the checks.
 - ``fastmath``: reciprocal multiplication, fused multiply-add, reassociation and the fast
@@ -50,5 +54,6 @@ def _cache_dir() -> str:
 if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = _cache_dir()
 
-jit = njit(cache=True, inline="always", error_model="numpy",
-           fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+jit = njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+jit_cold = njit(cache=True, error_model="numpy", fastmath=_FASTMATH)

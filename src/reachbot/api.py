@@ -58,6 +58,11 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
         r = scenario.robot
         return (f"boom {run.fail_boom} left its length range [{r.boom_min_length:g}, "
                 f"{r.boom_max_length:g}] m at t = {t:.3f} s during {what}")
+    if run.status == L.STATUS_GRIP_LOST:
+        g = run.grips
+        lost = g["release_boom"] if g["release_boom"] >= 0 else "?"
+        return (f"boom {g['lost_boom']} lost its grip too at t = {t:.3f} s during {what}, while "
+                f"boom {lost} had none: two booms cannot hold the body")
     return f"stopped with status {L.STATUS_NAMES.get(run.status, run.status)} at t = {t:.3f} s"
 
 

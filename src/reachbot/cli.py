@@ -68,7 +68,13 @@ def run(
         err.print(f"[bold red]error:[/] --plant: must be analytic or mujoco (got {plant!r})")
         raise typer.Exit(2)
     if plant == "mujoco":
+        from reachbot.mujoco.plant import check_mujoco_options
         from reachbot.mujoco.plant import simulate_mujoco as simulate  # noqa: F811
+
+        try:
+            check_mujoco_options(sc)
+        except ScenarioError as exc:
+            _fail_scenario(exc)
     folder = out_dir if out_dir is not None else Path("runs") / sc.name
 
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),

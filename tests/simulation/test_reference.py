@@ -6,7 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from reachbot.model.gripper import Gripper
 from reachbot.model.kinematics import body_corners
+from reachbot.model.structure import BoomSection
 from reachbot.model.sampling import random_stance as sample_stance
 from reachbot.simulation import kernel as K
 from reachbot.simulation import layout as L
@@ -43,6 +45,22 @@ def random_case(rng):
                     rng.normal() * 0.3, rng.normal() * 0.3])
     target = grips[moving] + rng.normal(size=2)
     return pose, grips, body, ref, gains, moving, tip, target
+
+
+def section_fos(length, tension, lateral, section):
+    """Least load factor of a boom, from the section's properties written out in NumPy: Euler
+    buckling, axial yield and the beam-column stress limit (smaller root of the quadratic)."""
+    p_cr = section.euler_load(length)
+    p = max(-tension, 0.0)
+    factors = [p_cr / p if p > 0 else np.inf,
+               section.yield_strength * section.area / abs(tension) if tension else np.inf]
+    a, m = abs(tension) / section.area, abs(lateral) * length / section.section_modulus
+    if m > 0:
+        pr = p / p_cr
+        roots = np.roots([a * pr, -(a + m + section.yield_strength * pr), section.yield_strength]) \
+            if a * pr > 0 else [section.yield_strength / (a + m)]
+        factors.append(min(r.real for r in np.atleast_1d(roots) if r.real > 0))
+    return min(factors)
 
 
 def params(clip_on=True, method=0, dt=1e-3):
@@ -345,8 +363,16 @@ def test_logged_boom_quantities_match_reference():
         applied = rng.normal(size=(4, 2)) * [F_LIM, T_LIM]
         cmd = rng.normal(size=(4, 2))
         row = L.empty_log(1)[0]
-        K._log_row(row, 0.5, stage, moving, 3, 7, body, ref, np.array([*target, 0.0]), tip,
-                   CORNERS, grips, att, cmd, applied)
+        prm = params()
+        section, gripper = BoomSection(), Gripper(mu=0.7, adhesion=3.0)
+        (prm[L.P_AREA], prm[L.P_EI], prm[L.P_S_MIN], prm[L.P_SIGMA_Y], prm[L.P_K_FACTOR],
+         prm[L.P_KNOCKDOWN]) = section.fos_args()
+        prm[L.P_MU], prm[L.P_ADHESION] = gripper.mu, gripper.adhesion
+        ang = rng.uniform(-np.pi, np.pi, 4)
+        normals = np.column_stack([np.cos(ang), np.sin(ang)])
+        K._log_row(row, 0.5, stage, moving, 3, 7, body, ref, target[0], target[1], tip,
+                   CORNERS, grips, att, cmd, applied, normals, prm, 2, 1)
+        assert row[L.C_RELEASED] == 2 and row[L.C_DIST_STATUS] == 1
         st = R.stance(body[:3], CORNERS, grips, att)
         q_dot = np.linalg.solve(st.J, st.H.T @ R.parameterisation(body[:3]) @ body[3:])
         x = R.contact_forces_from_efforts(st, applied).reshape(-1, 2)
@@ -358,6 +384,10 @@ def test_logged_boom_quantities_match_reference():
                                        atol=1e-12 * (1 + np.abs(q_dot).max()))
             u_w = rot(body[2] + th) @ [1.0, 0.0]
             assert row[o + L.B_TENSION] == pytest.approx(u_w @ x[k], abs=1e-11 * (1 + np.abs(x).max()))
+            p_w = rot(body[2] + th) @ [0.0, 1.0]
+            assert row[o + L.B_LATERAL] == pytest.approx(p_w @ x[k], abs=1e-11 * (1 + np.abs(x).max()))
+            assert row[o + L.B_GRIP_MARGIN] == pytest.approx(gripper.margin(normals[i], x[k]),
+                                                             abs=1e-10 * (1 + np.abs(x).max()))
             np.testing.assert_array_equal([row[o + L.B_TIPX], row[o + L.B_TIPY]], grips[i])
             assert row[o + L.B_ATTACHED] == 1.0
         if stage == 1:
@@ -366,7 +396,17 @@ def test_logged_boom_quantities_match_reference():
                                        [tip[0], R.wrap(tip[1]), tip[2], tip[3]], atol=1e-15)
             tip_w = body[:2] + rot(body[2]) @ (CORNERS[moving] + tip[0] * np.array([math.cos(tip[1]), math.sin(tip[1])]))
             np.testing.assert_allclose([row[o + L.B_TIPX], row[o + L.B_TIPY]], tip_w, atol=1e-12)
-            assert row[o + L.B_ATTACHED] == 0.0 and row[o + L.B_TENSION] == 0.0
+            assert row[o + L.B_ATTACHED] == 0.0 and np.isnan(row[o + L.B_GRIP_MARGIN])
+            # a massless free boom carries its efforts to the end-effector it pushes
+            assert row[o + L.B_TENSION] == -applied[moving, 0]
+            assert row[o + L.B_LATERAL] == pytest.approx(-applied[moving, 1] / tip[0], rel=1e-14)
+        fos = [section_fos(row[L.L_BOOM0 + i * L.L_BOOM_STRIDE + L.B_B],
+                           row[L.L_BOOM0 + i * L.L_BOOM_STRIDE + L.B_TENSION],
+                           row[L.L_BOOM0 + i * L.L_BOOM_STRIDE + L.B_LATERAL], section)
+               for i in range(4)]
+        np.testing.assert_allclose([row[L.L_BOOM0 + i * L.L_BOOM_STRIDE + L.B_FOS] for i in range(4)],
+                                   fos, rtol=1e-12)
+        assert row[L.C_FOS] == pytest.approx(min(fos), rel=1e-12)
         for i in range(4):
             o = L.L_BOOM0 + i * L.L_BOOM_STRIDE
             np.testing.assert_array_equal(row[o + L.B_FORCE:o + L.B_TORQUE_CMD + 1],

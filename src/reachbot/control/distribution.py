@@ -56,8 +56,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
-from reachbot._jit import jit
+from reachbot._jit import jit, jit_cold
+from reachbot.control.body import stance_efforts_cs
 from reachbot.model.grasp import joint_efforts, min_norm_distribution
 from reachbot.model.kinematics import boom_axis_cs
 from reachbot.model.structure import BoomSection, euler_load
@@ -782,6 +785,72 @@ def stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, se
             efforts[i, 0] = f
             efforts[i, 1] = t
     return status
+
+
+@jit_cold
+def stance_distribution_call(method, pose, c, s, corners, grips, mask, normals, settings,
+                             wx, wy, wt, r, u, b, x, efforts):
+    """:func:`stance_distribution_cs` compiled as a function of its own (not inlined), so that
+    the simulation loop pays its compile time and size only once (see :mod:`reachbot._jit`)."""
+    return stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, settings,
+                                  wx, wy, wt, r, u, b, x, efforts)
+
+
+def anchored_efforts(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,
+                     r, u, b, x, efforts):
+    """Joint efforts of the anchored booms for a body wrench: the controllers' one entry point.
+
+    ``PINV``, or ``settings=None``, runs the paper's closed form
+    (:func:`reachbot.control.body.stance_efforts_cs`); the other methods call
+    :func:`stance_distribution_call`. In compiled code the choice of implementation is made on
+    the *type* of ``settings`` (numba ``overload``): with ``None`` the QP is not compiled into
+    the caller at all, which keeps the default simulation loop's compile time and size.
+
+    Parameters
+    ----------
+    method : int
+        :data:`PINV`, :data:`PRETENSION` or :data:`QP`.
+    pose, c, s, corners, grips, mask, normals, wx, wy, wt
+        As in :func:`stance_distribution_cs`.
+    settings : numpy.ndarray, shape (N_SETTINGS,), or None
+        :func:`distribution_settings`; ``None`` forces ``PINV``.
+    r, u, b : numpy.ndarray, shapes (n_booms, 2), (n_booms, 2), (n_booms,)
+        Scratch (``u`` and ``b`` are not written by ``PINV``).
+    x : numpy.ndarray, shape (n_booms, 2)
+        Receives the contact forces, N.
+    efforts : numpy.ndarray, shape (n_booms, 2)
+        Receives ``(f_b, tau_theta)`` of the anchored booms (rows of free booms untouched).
+
+    Returns
+    -------
+    int
+        Status of the distribution (:data:`OPTIMAL` for ``PINV``).
+    """
+    if settings is None or method == PINV:
+        stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
+        return OPTIMAL
+    return stance_distribution_call(method, pose, c, s, corners, grips, mask, normals, settings,
+                                    wx, wy, wt, r, u, b, x, efforts)
+
+
+@overload(anchored_efforts, inline="always")
+def _anchored_efforts_compiled(method, pose, c, s, corners, grips, mask, normals, settings, wx,
+                               wy, wt, r, u, b, x, efforts):
+    if isinstance(settings, (types.NoneType, types.Omitted)):
+        def pinv_only(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,
+                      r, u, b, x, efforts):
+            stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
+            return OPTIMAL
+        return pinv_only
+
+    def any_method(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,
+                   r, u, b, x, efforts):
+        if method == PINV:
+            stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
+            return OPTIMAL
+        return stance_distribution_call(method, pose, c, s, corners, grips, mask, normals,
+                                        settings, wx, wy, wt, r, u, b, x, efforts)
+    return any_method
 
 
 @jit

@@ -68,7 +68,10 @@ from reachbot.simulation.kernel import (
     fill_normal,
     seed_state,
 )
-from reachbot.simulation.runner import CHUNK_STEPS, KernelRun, parameter_vector
+from reachbot.simulation.runner import (
+    CHUNK_STEPS, KernelRun, distribution_events, grip_events, parameter_vector,
+    scenario_anchor_normals,
+)
 
 # The kernel's setting without inlining: for control_step and for the rarely called helpers that
 # control_step calls from several places (inlining each call site would double its compile time).
@@ -124,14 +127,15 @@ def _mj_tip(qpos, ix, corners, i, body):
 
 @_compiled
 def _mj_log(log, drift, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners, grips,
-            attached, efforts, stage, moving, k, qpos, qvel, ix):
+            attached, efforts, normals, stage, moving, k, qpos, qvel, ix):
     """A kernel log row, with MuJoCo's joint values and tips, and the constraint drift."""
     n = istate[L.S_NLOG]
     if n >= log.shape[0]:
         return
     row = log[n]
     _log_row(row, istate[L.S_STEP] * prm[L.P_DT], stage, moving, plan_wp[k], k, body, ref_body,
-             plan_target[k], tip, corners, grips, attached, efforts[0], efforts[1])
+             plan_target[k, 0], plan_target[k, 1], tip, corners, grips, attached, efforts[0],
+             efforts[1], normals, prm, -1, 0)
     for i in range(corners.shape[0]):
         o = L.L_BOOM0 + i * L.L_BOOM_STRIDE
         tx, ty = _mj_tip(qpos, ix, corners, i, body)
@@ -193,7 +197,7 @@ def _mj_begin_target(stage, moving, target, body, tip, grips, attached, held, re
 def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_anchor, plan_wp,
                  plan_final, plan_target, qpos, qvel, qpos0, ctrl, eq_active, eq_data, site_pos,
                  ix, body, tip, grips, attached, held, ref_body, efforts, istate, mstate, rng,
-                 clip_count, reached_step, log, drift, scratch):
+                 clip_count, reached_step, log, drift, scratch, normals, anchor_normals):
     """One iteration of the closed loop around MuJoCo, up to (not including) the plant step.
 
     First the checks of the step just taken (if any), then the state machine, the command, the
@@ -245,13 +249,14 @@ def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_
         if status != L.STATUS_RUNNING:
             istate[L.S_STATUS] = status
             _mj_log(log, drift, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                    grips, attached, efforts, stage, moving, k, qpos, qvel, ix)
+                    grips, attached, efforts, normals, stage, moving, k, qpos, qvel, ix)
             return 0
     if step == 0 and k == 0:
         _mj_begin_target(stage, moving, plan_target[k], body, tip, grips, attached, held,
                          ref_body, coupled, qpos, qvel, qpos0, eq_active, eq_data, ix)
     c, s, ca, sa = step_trig(stage, body, tip)
-    if _target_reached(stage, moving, body, c, s, tip, ca, sa, plan_target, k, corners, prm):
+    if _target_reached(stage, moving, body, c, s, tip, ca, sa, plan_target[k, 0],
+                       plan_target[k, 1], plan_target[k, 2], corners, prm):
         reached_step[k] = step
         if stage == END_EFFECTOR and plan_final[k]:
             tx, ty = grip_at_tip(moving, body, tip, corners, grips, attached)
@@ -262,10 +267,12 @@ def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_
             site_pos[site, 2] = 0.0
             eq_active[ix[X_GRIP + moving * ix[X_NANCH] + a]] = True
             held[moving] = a
+            normals[moving, 0] = anchor_normals[a, 0]
+            normals[moving, 1] = anchor_normals[a, 1]
         if k + 1 == plan_kind.shape[0]:
             istate[L.S_STATUS] = L.STATUS_DONE
             _mj_log(log, drift, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                    grips, attached, efforts, stage, moving, k, qpos, qvel, ix)
+                    grips, attached, efforts, normals, stage, moving, k, qpos, qvel, ix)
             return 0
         k += 1
         istate[L.S_TARGET] = k
@@ -277,7 +284,7 @@ def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_
     if step >= istate[L.S_MAX_STEPS]:
         istate[L.S_STATUS] = L.STATUS_TIMEOUT
         _mj_log(log, drift, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                grips, attached, efforts, stage, moving, k, qpos, qvel, ix)
+                grips, attached, efforts, normals, stage, moving, k, qpos, qvel, ix)
         return 0
     command_cs(stage, moving, body, c, s, tip, ca, sa, ref_body, plan_target[k, 0],
                plan_target[k, 1], corners, grips, attached, prm, kp, kd, ee_kp, ee_kd, cmd, r, x)
@@ -287,7 +294,7 @@ def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_
     if step == mstate[M_NEXT_LOG]:
         mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
         _mj_log(log, drift, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                grips, attached, efforts, stage, moving, k, qpos, qvel, ix)
+                grips, attached, efforts, normals, stage, moving, k, qpos, qvel, ix)
     for i in range(n):
         ctrl[ix[X_ACT + 2 * i]] = applied[i, 0]
         ctrl[ix[X_ACT + 2 * i + 1]] = applied[i, 1]
@@ -347,6 +354,26 @@ def _compiled_loop():
     return _loop
 
 
+def check_mujoco_options(scenario) -> None:
+    """Refuse the options that only the built-in plant simulates (exit 2 from the CLI).
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+    """
+    from reachbot.errors import ScenarioError
+
+    if scenario.controller.distribution != "pinv":
+        raise ScenarioError("controller.distribution", f"{scenario.controller.distribution!r} "
+                            "runs on the built-in plant only; the MuJoCo plant uses 'pinv'")
+    if scenario.failure is not None:
+        raise ScenarioError("failure", "grasp failures run on the built-in plant only "
+                            "(--plant analytic)")
+    if scenario.sim.grip_release:
+        raise ScenarioError("sim.grip_release", "grips letting go run on the built-in plant only "
+                            "(--plant analytic)")
+
+
 class MujocoLoop:
     """The arrays of one run around a MuJoCo model, ready for :func:`control_step`.
 
@@ -365,6 +392,7 @@ class MujocoLoop:
                  **options):
         import mujoco
 
+        check_mujoco_options(scenario)
         self.scenario = scenario
         self.boom_mass = boom_mass
         self.options = options
@@ -395,7 +423,9 @@ class MujocoLoop:
         self.istate = np.zeros(L.N_ISTATE, dtype=np.int64)
         self.istate[L.S_LOG_EVERY] = self.log_every
         self.istate[L.S_MAX_STEPS] = self.max_steps
-        self.istate[L.S_FAIL_BOOM] = -1
+        for slot in (L.S_FAIL_BOOM, L.S_FREE, L.S_RELEASE_STEP, L.S_RELEASE_BOOM,
+                     L.S_REGRASP_STEP, L.S_DIST_FIRST, L.S_LOST_BOOM):
+            self.istate[slot] = -1
         self.mstate = np.zeros(N_MSTATE, dtype=np.int64)
         self.rng = seed_state(sim.seed)
         self.clip_count = np.zeros((N_BOOMS, 2), dtype=np.int64)
@@ -404,6 +434,8 @@ class MujocoLoop:
         self.log = L.empty_log(rows)
         self.drift = np.full((rows, N_BOOMS), np.nan)
         self.scratch = np.zeros((3, N_BOOMS, 2))
+        self.anchor_normals = scenario_anchor_normals(scenario)
+        self.normals = self.anchor_normals[list(scenario.start.grasp)].copy()
         self.ix = _pack_index(self.index)
         self.loop = _compiled_loop() if compiled is not False else None
         if compiled and self.loop is None:
@@ -414,7 +446,8 @@ class MujocoLoop:
                      p.final, p.target, d.qpos, d.qvel, m.qpos0, d.ctrl, d.eq_active, m.eq_data,
                      m.site_pos, self.ix, self.body, self.tip, self.grips, self.attached,
                      self.held, self.ref_body, self.efforts, self.istate, self.mstate, self.rng,
-                     self.clip_count, self.reached_step, self.log, self.drift, self.scratch)
+                     self.clip_count, self.reached_step, self.log, self.drift, self.scratch,
+                     self.normals, self.anchor_normals)
         assert self.args[27] is self.istate  # the compiled loop reads the status there
 
     @property
@@ -442,7 +475,8 @@ class MujocoLoop:
                          steps=int(self.istate[L.S_STEP]), target=int(self.istate[L.S_TARGET]),
                          fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P_DT]))
+                         dt=float(self.prm[L.P_DT]), grips=grip_events(self.istate),
+                         distribution=distribution_events(self.istate))
 
 
 # --- the public entry point ----------------------------------------------------------------------

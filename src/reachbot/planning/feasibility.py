@@ -70,10 +70,29 @@ def _check_indices(scenario, n_anchors):
         held[wp.boom] = wp.anchor
 
 
+def _check_options(scenario) -> None:
+    """The grasp failure names a body waypoint; a pretension floor leaves the actuators room."""
+    f = scenario.failure
+    n_wp = len(scenario.waypoint)
+    if f is not None:
+        if f.waypoint > n_wp:
+            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
+                                f"(the scenario has {n_wp}, numbered from 1)")
+        if scenario.waypoint[f.waypoint - 1].body is None:
+            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is an end-effector move; "
+                                "a grip can only be made to fail during a body movement")
+    c, r = scenario.controller, scenario.robot
+    if c.distribution == "pretension" and c.clip and c.pretension >= r.prismatic_force_limit:
+        raise ScenarioError("controller.pretension", f"{c.pretension} N is not below "
+                            f"robot.prismatic_force_limit = {r.prismatic_force_limit} N: clipped "
+                            "booms could add no wrench on top of the pretension")
+
+
 def check_scenario(scenario) -> None:
     """Run every physical check of a schema-valid scenario.
 
-    Checks, in order: anchor and boom indices; no anchor held by two booms; every boom within
+    Checks, in order: anchor and boom indices; no anchor held by two booms; the grasp failure
+    during a body waypoint and a pretension floor below the prismatic limit; every boom within
     ``[boom_min_length, boom_max_length]`` at the start, at every intermediate target of every
     body waypoint, and at the new anchor of every end-effector move; and the anchored booms able
     to hold the body by pulling (:func:`reachbot.model.statics.tension_closure_margin`) at the
@@ -90,6 +109,7 @@ def check_scenario(scenario) -> None:
         if seg[0] == seg[1]:
             raise ScenarioError(f"world.walls[{i}]", "a wall segment needs two distinct end points")
     _check_indices(scenario, len(anchors))
+    _check_options(scenario)
 
     start = np.asarray(scenario.start.body, float)
     grasp = list(scenario.start.grasp)

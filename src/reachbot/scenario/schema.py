@@ -15,6 +15,7 @@ Conventions
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -29,6 +30,81 @@ class _Table(BaseModel):
     """Strict table: no unknown keys, no NaN or infinity, no silent type coercion."""
 
     model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class BoomConfig(_Table):
+    """Cross-section and material of the booms, ``[robot.boom]`` (all four alike).
+
+    Attributes
+    ----------
+    kind : {"slit_tube", "trac"}
+        Open circular arc (tape spring, steel tape measure) or TRAC (two arcs on a web).
+    radius, thickness : float
+        Mid-surface radius and wall thickness of the arc(s), m.
+    angle : float or None
+        Angle subtended by each arc, rad; ``None``: 2 pi / 3 (slit tube), pi / 2 (TRAC).
+    web : float or None
+        TRAC web height, m; ``None``: 6 mm for TRAC (ignored for a slit tube).
+    youngs_modulus, yield_strength : float
+        Pa.
+    k_factor : float
+        Effective-length factor of Euler buckling (1: pinned at the grip, free pivot).
+    buckling_knockdown : float
+        Factor in (0, 1] on the Euler load for imperfections.
+
+    Defaults: a 1-inch steel tape-measure blade (:class:`reachbot.model.structure.BoomSection`
+    says where the numbers come from).
+    """
+
+    kind: Literal["slit_tube", "trac"] = "slit_tube"
+    radius: Pos = 12.7e-3
+    thickness: Pos = 0.15e-3
+    angle: Pos | None = None
+    web: Pos | None = None
+    youngs_modulus: Pos = 200e9
+    yield_strength: Pos = 1.0e9
+    k_factor: Pos = 1.0
+    buckling_knockdown: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
+
+    def section(self):
+        """The :class:`reachbot.model.structure.BoomSection` of this table."""
+        from reachbot.model.structure import BoomSection
+
+        trac = self.kind == "trac"
+        angle = self.angle if self.angle is not None else (math.pi / 2 if trac else 2 * math.pi / 3)
+        web = (self.web if self.web is not None else 6.0e-3) if trac else 0.0
+        return BoomSection(kind=self.kind, radius=self.radius, thickness=self.thickness,
+                           angle=angle, web=web, youngs_modulus=self.youngs_modulus,
+                           yield_strength=self.yield_strength, k_factor=self.k_factor,
+                           buckling_knockdown=self.buckling_knockdown)
+
+    @model_validator(mode="after")
+    def _section(self):
+        self.section()   # BoomSection's checks (angle below 2 pi, thickness below the radius)
+        return self
+
+
+class GripperConfig(_Table):
+    """Embedded friction cone of the grippers, ``[robot.gripper]`` (paper Figure surface-grip).
+
+    Attributes
+    ----------
+    mu : float
+        Friction coefficient of the cone.
+    adhesion : float
+        Tensile capacity: the largest pure pull away from the wall, N.
+
+    Defaults and their sources: :class:`reachbot.model.gripper.Gripper`.
+    """
+
+    mu: NonNeg = 1.0
+    adhesion: NonNeg = 200.0
+
+    def gripper(self):
+        """The :class:`reachbot.model.gripper.Gripper` of this table."""
+        from reachbot.model.gripper import Gripper
+
+        return Gripper(mu=self.mu, adhesion=self.adhesion)
 
 
 class RobotConfig(_Table):
@@ -52,6 +128,10 @@ class RobotConfig(_Table):
         Largest force the extension actuator may apply, N (paper: 5 N).
     revolute_torque_limit : float
         Largest torque the pivot actuator may apply, N m (paper: 2.5 N m).
+    boom : BoomConfig
+        Boom cross-section and material (``[robot.boom]``).
+    gripper : GripperConfig
+        Grip limits (``[robot.gripper]``).
     """
 
     body_mass: Pos = 30.0
@@ -62,6 +142,8 @@ class RobotConfig(_Table):
     boom_max_length: Pos = 5.0
     prismatic_force_limit: Pos = 5.0
     revolute_torque_limit: Pos = 2.5
+    boom: BoomConfig = BoomConfig()
+    gripper: GripperConfig = GripperConfig()
 
     @property
     def inertia(self) -> float:
@@ -122,9 +204,26 @@ class ControllerConfig(_Table):
         (paper eq. PD_regrasp) on ``(b, theta)``.
     clip : bool
         Clip every command to the actuator limits (the paper's controller does).
-    distribution : {"pinv"}
-        How the body wrench is shared among the anchored booms: ``"pinv"`` is the paper's
-        minimum-norm ``H^dagger``.
+    distribution : {"pinv", "pretension", "qp"}
+        How the body wrench is shared among the anchored booms
+        (:mod:`reachbot.control.distribution`): ``"pinv"`` is the paper's minimum-norm
+        ``H^dagger``; ``"pretension"`` adds internal forces that keep every anchored boom at or
+        above ``pretension``; ``"qp"`` is the constrained optimum (exact wrench, buckling over
+        ``fos``, ``max_tension``, actuator limits, grip cones) closest to ``pretension``.
+    pretension : float
+        Tension floor (``pretension``) or target (``qp``), N.
+    fos : float
+        Factor of safety of ``qp`` on the Euler load and the yield moment, >= 1.
+    max_tension : float or None
+        Largest boom tension of ``qp``, N; ``None``: the section's yield load over ``fos``.
+    grip_cones : bool
+        ``qp`` keeps every contact force inside its grip cone.
+    grip_loss_detection : float
+        Seconds between a grip letting go and the controller acting on it; until then it still
+        commands the boom as anchored.
+    regrasp : bool
+        After a grip is lost in a body stage, the boom grips its anchor again once the body
+        waypoint is reached, and the plan goes on.
     """
 
     body_kp: Annotated[list[Pos], Field(min_length=3, max_length=3)] = [4.0, 4.0, 4.0]
@@ -132,7 +231,13 @@ class ControllerConfig(_Table):
     ee_kp: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [16.0, 100.0]
     ee_kd: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [8.0, 60.0]
     clip: bool = True
-    distribution: Literal["pinv"] = "pinv"
+    distribution: Literal["pinv", "pretension", "qp"] = "pinv"
+    pretension: NonNeg = 0.0
+    fos: Annotated[float, Field(ge=1.0)] = 2.0
+    max_tension: Pos | None = None
+    grip_cones: bool = True
+    grip_loss_detection: NonNeg = 0.05
+    regrasp: bool = True
 
 
 class PlannerConfig(_Table):
@@ -189,6 +294,12 @@ class SimConfig(_Table):
         integrated. ``"coupled"``: the body stays free, the anchored booms track the last body
         target with the computed-torque law and cancel the moving boom's reaction, and that
         reaction acts on the body.
+    grip_release : bool
+        A grip whose embedded cone (``robot.gripper``) the applied efforts exceed by more than
+        ``slip_tolerance`` (N) lets go; the run goes on with three booms (see
+        ``controller.grip_loss_detection`` and ``controller.regrasp``).
+    slip_tolerance : float
+        N.
     """
 
     dt: Pos = 0.001
@@ -200,6 +311,8 @@ class SimConfig(_Table):
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     log_interval: Pos = 0.01
     end_effector_stage: Literal["frozen", "coupled"] = "frozen"
+    grip_release: bool = False
+    slip_tolerance: NonNeg = 1e-6
 
     @model_validator(mode="after")
     def _steps(self):
@@ -239,8 +352,28 @@ class Waypoint(_Table):
         return "body" if self.body is not None else "end_effector"
 
 
+class FailureConfig(_Table):
+    """A grasp failure to simulate, ``[failure]``: one grip lets go during a body movement.
+
+    Attributes
+    ----------
+    boom : int
+        The boom whose grip lets go (0 to 3).
+    waypoint : int
+        The body waypoint (numbered from 1) during which it lets go.
+    delay : float
+        Seconds after that waypoint begins. If the waypoint is reached sooner, nothing fails
+        (the run's metrics say so).
+    """
+
+    boom: Annotated[int, Field(ge=0, le=3)]
+    waypoint: Annotated[int, Field(ge=1)]
+    delay: NonNeg = 0.0
+
+
 class Scenario(_Table):
-    """A whole scenario: robot, world, start, controller, planner, simulation and waypoints."""
+    """A whole scenario: robot, world, start, controller, planner, simulation, waypoints and an
+    optional grasp failure."""
 
     name: str = "scenario"
     description: str = ""
@@ -251,6 +384,7 @@ class Scenario(_Table):
     planner: PlannerConfig = PlannerConfig()
     sim: SimConfig = SimConfig()
     waypoint: Annotated[list[Waypoint], Field(min_length=1)]
+    failure: FailureConfig | None = None
 
     def with_overrides(self, **dotted) -> "Scenario":
         """Return a copy with dotted keys replaced, validated again.

@@ -9,14 +9,22 @@ One step of length ``dt`` at time ``t``:
 1. If the active target is reached (tracked point within the position tolerance and slower than
    the speed tolerance; the heading too for body targets), advance to the next target. Finishing an
    end-effector move attaches the gripper where the tip is; starting one detaches the boom.
-2. Compute the commands (zero-order hold over the step):
-   - body stage: computed-torque wrench, shared by ``H^dagger``, mapped by ``J^T``;
+2. The scenario's grasp failure, if due, lets a grip go (see :func:`run_chunk`).
+3. Compute the commands (zero-order hold over the step):
+   - body stage: computed-torque wrench, shared among the anchored booms by the force
+     distribution (``H^dagger`` by default, :mod:`reachbot.control.distribution`), mapped by
+     ``J^T``;
    - end-effector stage: PD law on the moving boom's ``(b, theta)`` towards the target tip; the
      anchored booms are commanded to cancel the moving boom's reaction on the body.
-3. Clip each command to its actuator limit (counted), add process noise.
-4. Integrate the plant over ``dt`` (RK4 or Euler). Body stage: the body under the wrench of the
+4. Clip each command to its actuator limit (counted), add process noise; with grip release on,
+   a grip whose embedded cone the applied efforts exceed lets go.
+5. Integrate the plant over ``dt`` (RK4 or Euler). Body stage: the body under the wrench of the
    anchored booms (true mass and inertia). End-effector stage: the moving end-effector's polar
    dynamics with the body held still by the three anchored booms (the paper's assumption).
+   A boom without a grip in a body stage: body and end-effector together.
+
+Rarely run code (log rows, target entry, grips letting go) is compiled with
+:data:`reachbot._jit.jit_cold`, as its own functions.
 """
 
 from __future__ import annotations
@@ -24,25 +32,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from reachbot._jit import jit
-
-from reachbot.control.body import desired_wrench, stance_efforts_cs
+from reachbot._jit import jit, jit_cold
+from reachbot.control.body import desired_wrench
+from reachbot.control.distribution import PINV, anchored_efforts
 from reachbot.control.end_effector import pd_efforts
 from reachbot.control.limits import clip
 from reachbot.model.dynamics import body_acceleration, polar_tip_acceleration
 from reachbot.model.grasp import boom_tip_force, contact_wrench
+from reachbot.model.gripper import grip_margin
 from reachbot.model.kinematics import (
     boom_axis, boom_axis_cs, boom_joints, boom_joints_cs, cos_sin_near, shoulder_position_cs,
     tip_position, tip_position_cs, wrap_angle,
 )
+from reachbot.model.structure import boom_fos
 from reachbot.simulation.layout import (
-    B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_TENSION, B_THDOT, B_THETA, B_TIPX, B_TIPY,
-    B_TORQUE, B_TORQUE_CMD, L_BOOM0, L_BOOM_STRIDE, P_ANG_TOL, P_ANGSPEED_TOL, P_B_MAX, P_B_MIN,
-    P_CLIP, P_DT, P_EE_MASS, P_FORCE_LIMIT, P_INERTIA, P_INERTIA_TRUE,
-    P_INTEGRATOR, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_NOISE, P_POS_TOL, P_SPEED_TOL,
-    P_COUPLED, P_TORQUE_LIMIT, S_FAIL_BOOM, S_LOG_EVERY, S_MAX_STEPS, S_NLOG, S_STATUS, S_STEP,
-    S_TARGET,
-    STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE, STATUS_RUNNING, STATUS_TIMEOUT,
+    B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
+    B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_RELEASED,
+    L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
+    P_CLIP, P_COUPLED, P_DETECT_DELAY, P_DIST, P_DT, P_EE_MASS, P_EI, P_FAIL_BOOM, P_FAIL_DELAY,
+    P_FAIL_WP, P_FORCE_LIMIT, P_GRIP_RELEASE, P_INERTIA, P_INERTIA_TRUE, P_INTEGRATOR,
+    P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_NOISE, P_POS_TOL,
+    P_REGRASP, P_S_MIN, P_SIGMA_Y, P_SLIP_TOL, P_SPEED_TOL, P_TORQUE_LIMIT, S_DIST_BAD,
+    S_DIST_FIRST, S_FAIL_BOOM, S_FAILED, S_FREE, S_FREE_STEP, S_LOG_EVERY, S_LOST_BOOM,
+    S_MAX_STEPS, S_NLOG, S_REGRASP, S_REGRASP_STEP, S_RELEASE_BOOM, S_RELEASE_STEP, S_SLIPS,
+    S_STATUS, S_STEP, S_TARGET, S_WP_START, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE,
+    STATUS_GRIP_LOST, STATUS_RUNNING, STATUS_TIMEOUT,
 )
 
 BODY = 0
@@ -300,7 +314,7 @@ def integrate_tip(z, f, tau, mass, dt, method, k1, k2, k3, k4, tmp):
 @jit
 def command(stage, moving, body, tip, ref_body, tx_d, ty_d, corners, grips, attached, prm,
             kp, kd, ee_kp, ee_kd, cmd, r, x):
-    """Controller output for one step, before clipping.
+    """Controller output for one step, before clipping (paper distribution, ``H^dagger``).
 
     Parameters
     ----------
@@ -319,7 +333,7 @@ def command(stage, moving, body, tip, ref_body, tx_d, ty_d, corners, grips, atta
     corners, grips, attached
         Stance, as in :func:`body_derivative`.
     prm : numpy.ndarray
-        Parameter vector (:mod:`reachbot.simulation.layout`).
+        Parameter vector (:mod:`reachbot.simulation.layout`); ``prm[P_DIST]`` is ignored.
     kp, kd : numpy.ndarray, shape (3,)
         Body gains. ``ee_kp, ee_kd`` (shape (2,)): end-effector gains.
     cmd : numpy.ndarray, shape (n, 2)
@@ -344,40 +358,78 @@ def command_cs(stage, moving, body, c, s, tip, ca, sa, ref_body, tx_d, ty_d, cor
         b_d, th_d = boom_joints_cs(body[0], body[1], body[2], c, s, corners[moving, 0],
                                    corners[moving, 1], tx_d, ty_d)
     command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, corners, grips,
-                  attached, prm, kp, kd, ee_kp, ee_kd, cmd, r, x)
+                  attached, grips, None, prm, PINV, prm[P_COUPLED] > 0.0, kp, kd, ee_kp, ee_kd,
+                  cmd, r, r, r, x)
 
 
 @jit
 def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, corners, grips,
-                  attached, prm, kp, kd, ee_kp, ee_kd, cmd, r, x):
-    """:func:`command_cs` with the moving boom's joint target ``(b_d, th_d)`` (m, rad) given in
-    place of its tip target (the loop computes it once per target while the body is held)."""
+                  mask, normals, settings, prm, method, coupled, kp, kd, ee_kp, ee_kd, cmd,
+                  r, u, b, x):
+    """The controllers of one step, with the moving boom's joint target given.
+
+    Body stage: the computed-torque wrench, shared among the booms of ``mask`` by the force
+    distribution ``method``. End-effector stage (``moving`` has no grip): the PD law on the moving
+    boom towards ``(b_d, th_d)`` (m, rad), and the booms of ``mask`` asked for the opposite of its
+    (clipped) reaction on the body, plus the computed-torque wrench when ``coupled`` (the body is
+    free).
+
+    Parameters
+    ----------
+    stage, moving, body, c, s, tip, ca, sa, ref_body, corners, grips
+        As in :func:`command_cs`.
+    b_d, th_d : float
+        Joint target of the moving boom (end-effector stage).
+    mask : numpy.ndarray of bool, shape (n,)
+        Booms the controller believes anchored.
+    normals : numpy.ndarray, shape (n, 2)
+        Wall normals at the grips (read by the ``qp`` distribution).
+    settings : numpy.ndarray or None
+        :func:`reachbot.control.distribution.distribution_settings`; ``None`` (the default
+        ``pinv`` runs) compiles the loop without the other distributions.
+    prm : numpy.ndarray
+        Parameter vector.
+    method : int
+        :data:`reachbot.control.distribution.METHODS` code.
+    coupled : bool
+    kp, kd, ee_kp, ee_kd, cmd
+        As in :func:`command`.
+    r, u, b, x
+        Scratch and the planned contact forces ``x``, as in
+        :func:`reachbot.control.distribution.anchored_efforts`.
+
+    Returns
+    -------
+    int
+        Status of the force distribution (0 optimal; see :mod:`reachbot.control.distribution`).
+    """
     for i in range(cmd.shape[0]):
         cmd[i, 0] = 0.0
         cmd[i, 1] = 0.0
-    if stage == BODY:
-        wx, wy, wt = desired_wrench(prm[P_MASS], prm[P_INERTIA], kp, kd, body, ref_body)
-        stance_efforts_cs(body, c, s, corners, grips, attached, wx, wy, wt, r, x, cmd)
-        return
-    f, t = pd_efforts(ee_kp, ee_kd, b_d, th_d, 0.0, 0.0, tip[0], tip[1], tip[2], tip[3])
-    cmd[moving, 0] = f
-    cmd[moving, 1] = t
-    if prm[P_CLIP] > 0.0:
-        f = clip(f, prm[P_FORCE_LIMIT])
-        t = clip(t, prm[P_TORQUE_LIMIT])
-    # The moving boom pushes its end-effector with F and the body with -F at the tip; the anchored
-    # booms are asked for the opposite wrench so that the body stays still.
-    fx, fy = boom_tip_force(ca, sa, tip[0], f, t)
-    px, py = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
-                             tip[0], ca, sa)
-    wx, wy, wt = contact_wrench(px - body[0], py - body[1], fx, fy)
-    if prm[P_COUPLED] > 0.0:
-        # The body is free: the anchored booms also track the body reference.
+    wx = 0.0
+    wy = 0.0
+    wt = 0.0
+    if stage != BODY:
+        f, t = pd_efforts(ee_kp, ee_kd, b_d, th_d, 0.0, 0.0, tip[0], tip[1], tip[2], tip[3])
+        cmd[moving, 0] = f
+        cmd[moving, 1] = t
+        if prm[P_CLIP] > 0.0:
+            f = clip(f, prm[P_FORCE_LIMIT])
+            t = clip(t, prm[P_TORQUE_LIMIT])
+        # The moving boom pushes its end-effector with F and the body with -F at the tip; the
+        # anchored booms are asked for the opposite wrench so that the body stays still.
+        fx, fy = boom_tip_force(ca, sa, tip[0], f, t)
+        px, py = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
+                                 tip[0], ca, sa)
+        wx, wy, wt = contact_wrench(px - body[0], py - body[1], fx, fy)
+    if stage == BODY or coupled:
+        # The body moves: the anchored booms track the body reference (computed torque).
         dx, dy, dt_ = desired_wrench(prm[P_MASS], prm[P_INERTIA], kp, kd, body, ref_body)
         wx += dx
         wy += dy
         wt += dt_
-    stance_efforts_cs(body, c, s, corners, grips, attached, wx, wy, wt, r, x, cmd)
+    return anchored_efforts(method, body, c, s, corners, grips, mask, normals, settings, wx, wy,
+                            wt, r, u, b, x, cmd)
 
 
 @jit
@@ -426,35 +478,104 @@ def plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
                       method, k1, k2, k3, k4, tmp)
 
 
+@jit_cold
+def coupled_step(moving, body, ee, tip, corners, grips, attached, applied, prm, zc,
+                 k1, k2, k3, k4, tmp):
+    """Advance body and free end-effector ``moving`` together by ``dt`` (:func:`integrate_coupled`),
+    then refresh the free boom's joint state ``tip``; scratch of shape (10,). Compiled on its
+    own (:data:`reachbot._jit.jit_cold`): the held-body default loop never calls it."""
+    for j in range(6):
+        zc[j] = body[j]
+    for j in range(4):
+        zc[6 + j] = ee[j]
+    integrate_coupled(zc, corners, grips, attached, applied, moving, prm[P_MASS_TRUE],
+                      prm[P_INERTIA_TRUE], prm[P_EE_MASS], prm[P_DT], int(prm[P_INTEGRATOR]),
+                      k1, k2, k3, k4, tmp)
+    for j in range(6):
+        body[j] = zc[j]
+    for j in range(4):
+        ee[j] = zc[6 + j]
+    tip_joint_state(body, corners, moving, ee[0], ee[1], ee[2], ee[3], tip)
+
+
+# --- grips: safety and letting go ------------------------------------------------------------------
+@jit_cold
+def release_grip(i, step, body, tip, ee, corners, grips, attached, istate):
+    """Boom ``i``'s gripper lets go at ``step``: the boom is free, its end-effector starts at rest
+    at the grip (``ee`` and the joint state ``tip`` are set), and ``grips[i]`` keeps the lost
+    anchor for a re-grasp."""
+    attached[i] = False
+    ee[0] = grips[i, 0]
+    ee[1] = grips[i, 1]
+    ee[2] = 0.0
+    ee[3] = 0.0
+    tip_joint_state(body, corners, i, ee[0], ee[1], 0.0, 0.0, tip)
+    istate[S_FREE] = i
+    istate[S_FREE_STEP] = step
+    if istate[S_RELEASE_STEP] < 0:
+        istate[S_RELEASE_STEP] = step
+        istate[S_RELEASE_BOOM] = i
+
+
+@jit_cold
+def slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm):
+    """The anchored boom whose grip the applied efforts overload most, or -1.
+
+    The contact force of an anchored (massless) boom is ``x = J^-T tau``
+    (:func:`reachbot.model.grasp.boom_tip_force`); its embedded-cone margin
+    (:func:`reachbot.model.gripper.grip_margin`) below ``-prm[P_SLIP_TOL]`` means the grip lets go.
+    """
+    worst = -prm[P_SLIP_TOL]
+    who = -1
+    for i in range(corners.shape[0]):
+        if attached[i]:
+            b, ux, uy = boom_axis_cs(body[0], body[1], c, s, corners[i, 0], corners[i, 1],
+                                     grips[i, 0], grips[i, 1])
+            fx, fy = boom_tip_force(ux, uy, b, applied[i, 0], applied[i, 1])
+            m = grip_margin(normals[i, 0], normals[i, 1], -fx, -fy, prm[P_MU], prm[P_ADHESION])
+            if m < worst:
+                worst = m
+                who = i
+    return who
+
+
 # --- state machine ------------------------------------------------------------------------------------
 @jit
-def _target_reached(stage, moving, body, c, s, tip, ca, sa, target, k, corners, prm):
-    """Whether target ``k`` of ``target`` (shape (K, 3)) counts as reached (``c, s, ca, sa`` as in
-    :func:`command_cs`)."""
+def _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corners, prm):
+    """Whether the target ``(gx, gy, gphi)`` (body pose, or tip position in the end-effector
+    stage) counts as reached (``c, s, ca, sa`` as in :func:`command_cs`)."""
     if stage == BODY:
-        dx = body[0] - target[k, 0]
-        dy = body[1] - target[k, 1]
+        dx = body[0] - gx
+        dy = body[1] - gy
         if dx * dx + dy * dy > prm[P_POS_TOL] ** 2:
             return False
         if body[3] * body[3] + body[4] * body[4] > prm[P_SPEED_TOL] ** 2:
             return False
-        if abs(wrap_angle(body[2] - target[k, 2])) > prm[P_ANG_TOL]:
+        if abs(wrap_angle(body[2] - gphi)) > prm[P_ANG_TOL]:
             return False
         return abs(body[5]) <= prm[P_ANGSPEED_TOL]
     tx, ty = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
                              tip[0], ca, sa)
-    dx = tx - target[k, 0]
-    dy = ty - target[k, 1]
+    dx = tx - gx
+    dy = ty - gy
     if dx * dx + dy * dy > prm[P_POS_TOL] ** 2:
         return False
     speed2 = tip[2] * tip[2] + (tip[0] * tip[3]) ** 2
     return speed2 <= prm[P_SPEED_TOL] ** 2
 
 
-@jit
-def _log_row(row, t, stage, moving, wp, k, body, ref_body, target, tip, corners, grips,
-             attached, cmd, applied):
-    """Write one log row (:data:`reachbot.simulation.layout.COLUMNS`) for time ``t``."""
+@jit_cold
+def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners, grips,
+             attached, cmd, applied, normals, prm, released, dist_status):
+    """Write one log row (:data:`reachbot.simulation.layout.COLUMNS`) for time ``t``; ``gx, gy``
+    is the tip target of an end-effector stage.
+
+    Besides the state and efforts, each boom's loads and safety: tension ``-f_b`` and lateral
+    load ``-tau_theta / b`` (N; a massless boom carries its efforts to the tip), factor of safety
+    (:func:`reachbot.model.structure.boom_fos`, ``inf`` unloaded; the robot's is the least over
+    all booms, the moving one included) and, for anchored booms, the grip margin
+    (:func:`reachbot.model.gripper.grip_margin`, N; NaN without a grip).
+    """
     row[0] = t
     row[1] = stage
     row[2] = wp
@@ -466,12 +587,15 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, target, tip, corners,
     row[12] = ref_body[2]
     if stage == END_EFFECTOR:
         row[13] = moving
-        row[14] = target[0]
-        row[15] = target[1]
+        row[14] = gx
+        row[15] = gy
     else:
         row[13] = -1
         row[14] = np.nan
         row[15] = np.nan
+    row[C_RELEASED] = released
+    row[C_DIST_STATUS] = dist_status
+    least = math.inf
     c, s = math.cos(body[2]), math.sin(body[2])
     for i in range(corners.shape[0]):
         o = L_BOOM0 + i * L_BOOM_STRIDE
@@ -485,19 +609,28 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, target, tip, corners,
             vy = body[4] + body[5] * (sx - body[0])
             bd = -(ux * vx + uy * vy)
             thd = -(ux * vy - uy * vx) / b - body[5]
-            # Contact force of the applied efforts, x = J^-T tau; its axial part is the tension.
+            # Contact force of the applied efforts, x = J^-T tau.
             fx, fy = boom_tip_force(ux, uy, b, applied[i, 0], applied[i, 1])
-            row[o + B_TENSION] = -(ux * fx + uy * fy)
+            row[o + B_GRIP_MARGIN] = grip_margin(normals[i, 0], normals[i, 1], -fx, -fy,
+                                                 prm[P_MU], prm[P_ADHESION])
             row[o + B_TIPX] = grips[i, 0]
             row[o + B_TIPY] = grips[i, 1]
             row[o + B_ATTACHED] = 1.0
         else:
             b, th, bd, thd = tip[0], wrap_angle(tip[1]), tip[2], tip[3]
             tx, ty = tip_position(body[0], body[1], body[2], corners[i, 0], corners[i, 1], b, th)
-            row[o + B_TENSION] = 0.0
+            row[o + B_GRIP_MARGIN] = np.nan
             row[o + B_TIPX] = tx
             row[o + B_TIPY] = ty
             row[o + B_ATTACHED] = 0.0
+        tension = -applied[i, 0]
+        lateral = -applied[i, 1] / b
+        fos, _ = boom_fos(b, tension, lateral, prm[P_AREA], prm[P_EI], prm[P_S_MIN],
+                          prm[P_SIGMA_Y], prm[P_K_FACTOR], prm[P_KNOCKDOWN])
+        least = min(least, fos)
+        row[o + B_TENSION] = tension
+        row[o + B_LATERAL] = lateral
+        row[o + B_FOS] = fos
         row[o + B_B] = b
         row[o + B_THETA] = th
         row[o + B_BDOT] = bd
@@ -506,6 +639,7 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, target, tip, corners,
         row[o + B_TORQUE] = applied[i, 1]
         row[o + B_FORCE_CMD] = cmd[i, 0]
         row[o + B_TORQUE_CMD] = cmd[i, 1]
+    row[C_FOS] = least
 
 
 @jit
@@ -540,17 +674,18 @@ def grip_at_tip(moving, body, tip, corners, grips, attached):
     return tx, ty
 
 
-@jit
-def _begin_target(stage, moving, target, body, tip, ee, corners, grips, attached, ref_body,
-                  coupled):
-    """Enter a target: a body target becomes the body reference; the first target of an
+@jit_cold
+def _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, attached,
+                  ref_body, coupled):
+    """Enter a target: a body target ``(gx, gy, gphi)`` becomes the body reference; the first target of an
     end-effector move detaches its boom, whose tip starts at rest where it was gripped. Held body
     (``coupled`` false): the anchored booms stop the body. Coupled: the body keeps its motion
-    and ``ee`` (tip position and velocity in ``C_w``) starts at the grip."""
+    and ``ee`` (tip position and velocity in ``C_w``) starts at the grip. A boom that has already
+    let go (later targets of a move, a re-grasp) goes on from where its tip is."""
     if stage == BODY:
-        ref_body[0] = target[0]
-        ref_body[1] = target[1]
-        ref_body[2] = target[2]
+        ref_body[0] = gx
+        ref_body[1] = gy
+        ref_body[2] = gphi
         for j in range(3, 9):
             ref_body[j] = 0.0
     elif attached[moving]:
@@ -571,26 +706,40 @@ def _begin_target(stage, moving, target, body, tip, ee, corners, grips, attached
         body[3] = 0.0
         body[4] = 0.0
         body[5] = 0.0
+    elif not coupled:
+        body[3] = 0.0
+        body[4] = 0.0
+        body[5] = 0.0
 
 
 @jit
-def _log_now(log, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners, grips,
-             attached, efforts, stage, moving, k):
+def _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners, grips,
+             attached, efforts, normals, stage, moving, k, dist_status):
     if istate[S_NLOG] < log.shape[0]:
         _log_row(log[istate[S_NLOG]], istate[S_STEP] * prm[P_DT], stage, moving, plan_wp[k], k,
-                 body, ref_body, plan_target[k], tip, corners, grips, attached, efforts[0],
-                 efforts[1])
+                 body, ref_body, gx, gy, tip, corners, grips, attached, efforts[0], efforts[1],
+                 normals, prm, istate[S_FREE], dist_status)
         istate[S_NLOG] += 1
 
 
 @jit
-def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_wp,
-              plan_final, plan_target, body, tip, ee, grips, attached, ref_body, efforts, istate,
-              rng, clip_count, reached_step, log):
+def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, plan_boom,
+              plan_anchor, plan_wp, plan_final, plan_target, anchor_normals, body, tip, ee, grips,
+              normals, attached, ref_body, efforts, istate, rng, clip_count, reached_step, log):
     """Run up to ``n_steps`` steps of the closed loop, or until the plan ends or the run fails.
 
     All state lives in the arrays passed in and is updated in place, so a run can be split into
     chunks (for a progress bar) without changing a bit of its result.
+
+    Grips that let go: the scenario's forced failure (``prm[P_FAIL_*]``, during a body waypoint)
+    or, with ``prm[P_GRIP_RELEASE]``, a grip whose embedded cone the applied efforts exceed. The
+    boom is then free: body and end-effector move together (:func:`coupled_derivative`). For
+    ``prm[P_DETECT_DELAY]`` seconds the controller still believes the boom anchored; then it
+    shares the body wrench among the other three and holds the free tip at its lost anchor with
+    the end-effector PD law. With ``prm[P_REGRASP]`` the boom grips that anchor again once the
+    body waypoint is reached (an end-effector stage that logs ``released`` = the boom), and the
+    plan goes on. A second grip lost, or another boom due to move while one has no grip, ends the
+    run with ``STATUS_GRIP_LOST``.
 
     Parameters
     ----------
@@ -599,26 +748,33 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom,
     prm : numpy.ndarray, shape (N_PARAMS,)
     kp, kd, ee_kp, ee_kd : numpy.ndarray, shapes (3,), (3,), (2,), (2,)
         Controller gains.
+    settings : numpy.ndarray, shape (N_SETTINGS,), or None
+        Force-distribution settings (:func:`reachbot.control.distribution.distribution_settings`);
+        ``None`` for ``pinv``, which then compiles (and caches) a loop without the QP.
     corners : numpy.ndarray, shape (n, 2)
-    plan_kind, plan_boom, plan_wp : numpy.ndarray of int64, shape (K,)
+    plan_kind, plan_boom, plan_anchor, plan_wp : numpy.ndarray of int64, shape (K,)
     plan_final : numpy.ndarray of bool, shape (K,)
     plan_target : numpy.ndarray, shape (K, 3)
         The plan (:class:`reachbot.planning.waypoints.Plan`).
+    anchor_normals : numpy.ndarray, shape (n_anchors, 2)
+        Wall normal at each anchor (:func:`reachbot.model.gripper.anchor_normals`).
     body : numpy.ndarray, shape (6,)
         Body state.
     tip : numpy.ndarray, shape (4,)
-        Moving boom's ``(b, theta, b', theta')`` (meaningful in the end-effector stage).
+        Moving (or free) boom's ``(b, theta, b', theta')``.
     ee : numpy.ndarray, shape (4,)
-        Moving end-effector's position and velocity in ``C_w`` (coupled mode only).
+        Moving (or free) end-effector's position and velocity in ``C_w`` (coupled motion only).
     grips : numpy.ndarray, shape (n, 2)
-        Grip points of the anchored booms.
+        Grip points of the anchored booms (a free boom keeps its lost anchor).
+    normals : numpy.ndarray, shape (n, 2)
+        Wall normal at each boom's grip.
     attached : numpy.ndarray of bool, shape (n,)
     ref_body : numpy.ndarray, shape (9,)
         The active (or last) body target: pose, velocity and acceleration.
     efforts : numpy.ndarray, shape (2, n, 2)
         Last commanded (``[0]``) and applied (``[1]``) efforts.
     istate : numpy.ndarray of int64, shape (N_ISTATE,)
-        Target index, step count, status, rows logged, log spacing, step budget, failed boom.
+        Integer run state (:mod:`reachbot.simulation.layout`, ``S_*``).
     rng : numpy.ndarray of uint64, shape (1,)
         Noise generator state.
     clip_count : numpy.ndarray of int64, shape (n, 2)
@@ -640,7 +796,10 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom,
     applied = efforts[1]
     noise = np.zeros((n, 2))
     r = np.zeros((n, 2))
+    u = np.zeros((n, 2))
+    bl = np.zeros(n)
     x = np.zeros((n, 2))
+    belief = np.zeros(n, dtype=np.bool_)
     k1 = np.zeros(10)
     k2 = np.zeros(10)
     k3 = np.zeros(10)
@@ -648,9 +807,16 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom,
     tmp = np.zeros(10)
     zc = np.zeros(10)
     coupled = prm[P_COUPLED] > 0.0
+    method = int(prm[P_DIST])
+    release_on_slip = prm[P_GRIP_RELEASE] > 0.0
+    fail_boom = int(prm[P_FAIL_BOOM])
+    fail_wp = int(prm[P_FAIL_WP])
+    fail_steps = int(math.ceil(prm[P_FAIL_DELAY] / prm[P_DT] - 1e-9))
+    detect_steps = int(math.ceil(prm[P_DETECT_DELAY] / prm[P_DT] - 1e-9))
     joint_target_k = -1
     b_d = 0.0
     th_d = 0.0
+    dstatus = 0
     sigma = prm[P_NOISE]
     log_every = istate[S_LOG_EVERY]
     # first logged step at or after the current one (rows fall on multiples of log_every)
@@ -660,60 +826,161 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom,
             break
         k = istate[S_TARGET]
         step = istate[S_STEP]
+        if step == 0 and k == 0:
+            istate[S_WP_START] = 0
+            _begin_target(plan_kind[0], plan_boom[0], plan_target[0, 0], plan_target[0, 1],
+                          plan_target[0, 2], body, tip, ee, corners, grips, attached, ref_body,
+                          coupled)
+        free = istate[S_FREE]
+        regrasp = istate[S_REGRASP] > 0
         stage = plan_kind[k]
         moving = plan_boom[k]
-        if step == 0 and k == 0:
-            _begin_target(stage, moving, plan_target[k], body, tip, ee, corners, grips, attached,
-                          ref_body, coupled)
+        # the active target (a re-grasp aims at the lost anchor, kept in grips)
+        gx = plan_target[k, 0]
+        gy = plan_target[k, 1]
+        gphi = plan_target[k, 2]
+        if regrasp:
+            stage = END_EFFECTOR
+            moving = free
+            gx = grips[free, 0]
+            gy = grips[free, 1]
         c, s, ca, sa = step_trig(stage, body, tip)
-        if _target_reached(stage, moving, body, c, s, tip, ca, sa, plan_target, k, corners, prm):
-            reached_step[k] = step
-            if stage == END_EFFECTOR and plan_final[k]:
+        if _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corners, prm):
+            advance = True
+            if regrasp:
                 grip_at_tip(moving, body, tip, corners, grips, attached)
-            if k + 1 == n_targets:
-                istate[S_STATUS] = STATUS_DONE
-                _log_now(log, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                         grips, attached, efforts, stage, moving, k)
-                break
-            k += 1
-            istate[S_TARGET] = k
-            stage = plan_kind[k]
-            moving = plan_boom[k]
-            _begin_target(stage, moving, plan_target[k], body, tip, ee, corners, grips, attached,
+                istate[S_FREE] = -1
+                istate[S_REGRASP] = 0
+                if istate[S_REGRASP_STEP] < 0:
+                    istate[S_REGRASP_STEP] = step
+                free = -1
+                regrasp = False
+            else:
+                reached_step[k] = step
+                if stage == END_EFFECTOR and plan_final[k]:
+                    grip_at_tip(moving, body, tip, corners, grips, attached)
+                    normals[moving, 0] = anchor_normals[plan_anchor[k], 0]
+                    normals[moving, 1] = anchor_normals[plan_anchor[k], 1]
+                    if moving == free:
+                        istate[S_FREE] = -1
+                        if istate[S_REGRASP_STEP] < 0:
+                            istate[S_REGRASP_STEP] = step
+                        free = -1
+                elif stage == BODY and plan_final[k] and free >= 0 and prm[P_REGRASP] > 0.0:
+                    advance = False
+            if advance:
+                if k + 1 == n_targets:
+                    istate[S_STATUS] = STATUS_DONE
+                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                             grips, attached, efforts, normals, stage, moving, k, dstatus)
+                    break
+                k += 1
+                istate[S_TARGET] = k
+                if plan_wp[k] != plan_wp[k - 1]:
+                    istate[S_WP_START] = step
+                stage = plan_kind[k]
+                moving = plan_boom[k]
+                gx = plan_target[k, 0]
+                gy = plan_target[k, 1]
+                gphi = plan_target[k, 2]
+                if stage == END_EFFECTOR and free >= 0 and moving != free:
+                    # the plan lets go of a second grip while one is lost
+                    istate[S_STATUS] = STATUS_GRIP_LOST
+                    istate[S_LOST_BOOM] = moving
+                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                             grips, attached, efforts, normals, stage, moving, k, dstatus)
+                    break
+            else:
+                # re-grasp: the free boom moves back to its lost anchor before the plan goes on
+                istate[S_REGRASP] = 1
+                regrasp = True
+                stage = END_EFFECTOR
+                moving = free
+                gx = grips[free, 0]
+                gy = grips[free, 1]
+            _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, attached,
                           ref_body, coupled)
             c, s, ca, sa = step_trig(stage, body, tip)
         if step >= istate[S_MAX_STEPS]:
             istate[S_STATUS] = STATUS_TIMEOUT
-            _log_now(log, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                     grips, attached, efforts, stage, moving, k)
+            _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                     grips, attached, efforts, normals, stage, moving, k, dstatus)
             break
-        if stage == END_EFFECTOR and (coupled or joint_target_k != k):
+        if (fail_boom >= 0 and istate[S_FAILED] == 0 and stage == BODY and plan_wp[k] == fail_wp
+                and step - istate[S_WP_START] >= fail_steps):
+            # the scenario's grasp failure
+            istate[S_FAILED] = 1
+            if attached[fail_boom]:
+                if free >= 0:
+                    istate[S_STATUS] = STATUS_GRIP_LOST
+                    istate[S_LOST_BOOM] = fail_boom
+                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                             grips, attached, efforts, normals, stage, moving, k, dstatus)
+                    break
+                release_grip(fail_boom, step, body, tip, ee, corners, grips, attached, istate)
+                free = fail_boom
+        # What the controller does: with a free boom in the body stage, it first (until the
+        # loss is detected) believes the boom anchored, then treats it as a moving boom held at
+        # its lost anchor while the other three move the body.
+        ctrl_stage = stage
+        ctrl_boom = moving
+        ctrl_coupled = coupled
+        unknown = -1
+        if stage == BODY and free >= 0:
+            ca = math.cos(body[2] + tip[1])
+            sa = math.sin(body[2] + tip[1])
+            if step - istate[S_FREE_STEP] >= detect_steps:
+                ctrl_stage = END_EFFECTOR
+                ctrl_boom = free
+                ctrl_coupled = True
+            else:
+                unknown = free
+        for i in range(n):
+            belief[i] = attached[i] or i == unknown
+        if ctrl_stage == END_EFFECTOR and (ctrl_coupled or regrasp or joint_target_k != k):
             # The joint target of a tip target moves only with the body.
-            b_d, th_d = boom_joints_cs(body[0], body[1], body[2], c, s, corners[moving, 0],
-                                       corners[moving, 1], plan_target[k, 0], plan_target[k, 1])
-            joint_target_k = k
-        command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, corners,
-                      grips, attached, prm, kp, kd, ee_kp, ee_kd, cmd, r, x)
+            hx = gx
+            hy = gy
+            if stage == BODY:
+                hx = grips[ctrl_boom, 0]
+                hy = grips[ctrl_boom, 1]
+            b_d, th_d = boom_joints_cs(body[0], body[1], body[2], c, s, corners[ctrl_boom, 0],
+                                       corners[ctrl_boom, 1], hx, hy)
+            joint_target_k = k if not (regrasp or stage == BODY) else -1
+        dstatus = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body, b_d,
+                                th_d, corners, grips, belief, normals, settings, prm, method,
+                                ctrl_coupled, kp, kd, ee_kp, ee_kd, cmd, r, u, bl, x)
+        if dstatus != 0:
+            istate[S_DIST_BAD] += 1
+            if istate[S_DIST_FIRST] < 0:
+                istate[S_DIST_FIRST] = step
         if sigma > 0.0:
             fill_normal(rng, sigma, noise)
         apply_limits(cmd, prm, noise, applied, clip_count)
+        if release_on_slip:
+            j = slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm)
+            if j >= 0:
+                istate[S_SLIPS] += 1
+                if free >= 0 or stage != BODY:
+                    istate[S_STATUS] = STATUS_GRIP_LOST
+                    istate[S_LOST_BOOM] = j
+                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                             grips, attached, efforts, normals, stage, moving, k, dstatus)
+                    break
+                release_grip(j, step, body, tip, ee, corners, grips, attached, istate)
+                free = j
         if step == next_log:
             next_log += log_every
-            _log_now(log, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                     grips, attached, efforts, stage, moving, k)
-        if coupled and stage == END_EFFECTOR:
-            for j in range(6):
-                zc[j] = body[j]
-            for j in range(4):
-                zc[6 + j] = ee[j]
-            integrate_coupled(zc, corners, grips, attached, applied, moving, prm[P_MASS_TRUE],
-                              prm[P_INERTIA_TRUE], prm[P_EE_MASS], prm[P_DT],
-                              int(prm[P_INTEGRATOR]), k1, k2, k3, k4, tmp)
-            for j in range(6):
-                body[j] = zc[j]
-            for j in range(4):
-                ee[j] = zc[6 + j]
-            tip_joint_state(body, corners, moving, ee[0], ee[1], ee[2], ee[3], tip)
+            _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                     grips, attached, efforts, normals, stage, moving, k, dstatus)
+        together = -1          # the free end-effector that moves with the body, if any
+        if stage == BODY:
+            together = free
+        elif coupled:
+            together = moving
+        if together >= 0:
+            coupled_step(together, body, ee, tip, corners, grips, attached, applied, prm, zc,
+                         k1, k2, k3, k4, tmp)
         else:
             plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
                        k1, k2, k3, k4, tmp)
@@ -727,8 +994,8 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom,
                 status = STATUS_DIVERGED
         if body[3] * body[3] + body[4] * body[4] > prm[P_MAX_SPEED] ** 2:
             status = STATUS_DIVERGED
-        if status == STATUS_RUNNING and (stage != BODY or step + 1 == next_log):
-            # Boom lengths: the moving boom every step, the anchored ones at every logged row.
+        if status == STATUS_RUNNING and (stage != BODY or free >= 0 or step + 1 == next_log):
+            # Boom lengths: a free boom every step, the anchored ones at every logged row.
             for i in range(n):
                 if attached[i]:
                     if stage != BODY and not coupled:
@@ -742,7 +1009,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom,
                     istate[S_FAIL_BOOM] = i
         if status != STATUS_RUNNING:
             istate[S_STATUS] = status
-            _log_now(log, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
-                     grips, attached, efforts, stage, moving, k)
+            _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                     grips, attached, efforts, normals, stage, moving, k, dstatus)
             break
     return istate[S_STATUS]

@@ -26,7 +26,23 @@ P_NOISE = 15          # N or N m
 P_INTEGRATOR = 16     # 0 RK4, 1 explicit Euler
 P_MAX_SPEED = 17      # body speed beyond which the run counts as diverged, m/s
 P_COUPLED = 18        # 1.0: the body is free during end-effector movement (else held still)
-N_PARAMS = 19
+P_DIST = 19           # force distribution, reachbot.control.distribution.METHODS
+P_GRIP_RELEASE = 20   # 1.0: a grip whose embedded cone is exceeded lets go
+P_SLIP_TOL = 21       # N: margin below -tolerance counts as exceeded
+P_MU = 22             # grip friction coefficient
+P_ADHESION = 23       # N: grip tensile capacity
+P_AREA = 24           # m^2: boom section area
+P_EI = 25             # N m^2: E I_min of the boom section
+P_S_MIN = 26          # m^3: smaller section modulus
+P_SIGMA_Y = 27        # Pa: yield strength
+P_K_FACTOR = 28       # effective-length factor of Euler buckling
+P_KNOCKDOWN = 29      # buckling knock-down
+P_FAIL_BOOM = 30      # boom whose grip is made to let go (-1: none)
+P_FAIL_WP = 31        # 1-based body waypoint during which it lets go
+P_FAIL_DELAY = 32     # s after that waypoint starts
+P_DETECT_DELAY = 33   # s between a grip letting go and the controller knowing it
+P_REGRASP = 34        # 1.0: after the body waypoint, the boom grips its lost anchor again
+N_PARAMS = 35
 
 # --- integer run state --------------------------------------------------------------------------
 S_TARGET = 0          # active target index
@@ -36,30 +52,46 @@ S_NLOG = 3            # rows logged
 S_LOG_EVERY = 4       # steps between logged rows
 S_MAX_STEPS = 5
 S_FAIL_BOOM = 6       # boom that left its length range
-N_ISTATE = 7
+S_FREE = 7            # boom that lost its grip outside an end-effector move (-1: none)
+S_FREE_STEP = 8       # step at which it let go
+S_FAILED = 9          # 1 once the scenario's forced grip failure has happened
+S_WP_START = 10       # step at which the active waypoint began
+S_REGRASP = 11        # 1 while the free boom moves back to its lost anchor
+S_RELEASE_STEP = 12   # step of the first grip that let go (-1: none)
+S_RELEASE_BOOM = 13   # its boom (-1: none)
+S_REGRASP_STEP = 14   # step at which the first lost grip closed again (-1: not yet)
+S_SLIPS = 15          # grips that let go because their cone was exceeded
+S_DIST_BAD = 16       # steps on which the distribution was not optimal (pinv fallback)
+S_DIST_FIRST = 17     # first such step (-1: none)
+S_LOST_BOOM = 18      # boom whose grip was lost when a second one let go (-1: none)
+N_ISTATE = 19
 
 STATUS_RUNNING = 0
 STATUS_DONE = 1
 STATUS_TIMEOUT = 2
 STATUS_DIVERGED = 3
 STATUS_BOOM_RANGE = 4
+STATUS_GRIP_LOST = 5  # a second grip let go, or a boom had to move while another had none
 STATUS_NAMES = {STATUS_RUNNING: "running", STATUS_DONE: "done", STATUS_TIMEOUT: "timeout",
-                STATUS_DIVERGED: "diverged", STATUS_BOOM_RANGE: "boom_out_of_range"}
+                STATUS_DIVERGED: "diverged", STATUS_BOOM_RANGE: "boom_out_of_range",
+                STATUS_GRIP_LOST: "grip_lost"}
 
 # --- log columns --------------------------------------------------------------------------------
 SCALAR_COLUMNS = ["t", "stage", "waypoint", "target", "body_x", "body_y", "body_phi",
                   "body_vx", "body_vy", "body_omega", "ref_x", "ref_y", "ref_phi",
-                  "ee_boom", "ee_ref_x", "ee_ref_y"]
+                  "ee_boom", "ee_ref_x", "ee_ref_y", "released", "dist_status", "fos"]
 BOOM_FIELDS = ["b{i}", "theta{i}", "b_dot{i}", "theta_dot{i}", "force{i}", "torque{i}",
                "force_cmd{i}", "torque_cmd{i}", "tip{i}_x", "tip{i}_y", "attached{i}",
-               "tension{i}"]
+               "tension{i}", "lateral{i}", "grip_margin{i}", "fos{i}"]
 L_BOOM0 = len(SCALAR_COLUMNS)
 L_BOOM_STRIDE = len(BOOM_FIELDS)
 (B_B, B_THETA, B_BDOT, B_THDOT, B_FORCE, B_TORQUE, B_FORCE_CMD, B_TORQUE_CMD, B_TIPX, B_TIPY,
- B_ATTACHED, B_TENSION) = range(L_BOOM_STRIDE)
+ B_ATTACHED, B_TENSION, B_LATERAL, B_GRIP_MARGIN, B_FOS) = range(L_BOOM_STRIDE)
+#: Scalar columns written by name in the kernel (the others are written in order).
+C_RELEASED, C_DIST_STATUS, C_FOS = (SCALAR_COLUMNS.index(c) for c in ("released", "dist_status", "fos"))
 N_COLUMNS = L_BOOM0 + N_BOOMS * L_BOOM_STRIDE
 COLUMNS = SCALAR_COLUMNS + [f.format(i=i) for i in range(N_BOOMS) for f in BOOM_FIELDS]
-INT_COLUMNS = {"stage", "waypoint", "target", "ee_boom"} | {f"attached{i}" for i in range(N_BOOMS)}
+INT_COLUMNS = {"stage", "waypoint", "target", "ee_boom", "released", "dist_status"} | {f"attached{i}" for i in range(N_BOOMS)}
 
 
 def empty_log(rows: int) -> np.ndarray:

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reachbot.control.distribution import METHODS, distribution_settings
+from reachbot.model.gripper import anchor_normals
 from reachbot.model.kinematics import body_corners
 from reachbot.planning.waypoints import Plan, plan_waypoints
 from reachbot.simulation import layout as L
@@ -40,7 +42,44 @@ def parameter_vector(scenario) -> np.ndarray:
     prm[L.P_INTEGRATOR] = {"rk4": 0, "euler": 1}[sim.integrator]
     prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
     prm[L.P_COUPLED] = 1.0 if sim.end_effector_stage == "coupled" else 0.0
+    prm[L.P_DIST] = METHODS[c.distribution]
+    prm[L.P_GRIP_RELEASE] = 1.0 if sim.grip_release else 0.0
+    prm[L.P_SLIP_TOL] = sim.slip_tolerance
+    prm[L.P_MU] = r.gripper.mu
+    prm[L.P_ADHESION] = r.gripper.adhesion
+    (prm[L.P_AREA], prm[L.P_EI], prm[L.P_S_MIN], prm[L.P_SIGMA_Y], prm[L.P_K_FACTOR],
+     prm[L.P_KNOCKDOWN]) = r.boom.section().fos_args()
+    f = scenario.failure
+    prm[L.P_FAIL_BOOM] = -1.0 if f is None else f.boom
+    prm[L.P_FAIL_WP] = 0.0 if f is None else f.waypoint
+    prm[L.P_FAIL_DELAY] = 0.0 if f is None else f.delay
+    prm[L.P_DETECT_DELAY] = c.grip_loss_detection
+    prm[L.P_REGRASP] = 1.0 if c.regrasp else 0.0
     return prm
+
+
+def scenario_distribution_settings(scenario) -> np.ndarray:
+    """The force-distribution settings of a scenario
+    (:func:`reachbot.control.distribution.distribution_settings`): its pretension, boom section,
+    gripper and, when the controller clips, its actuator limits."""
+    r, c = scenario.robot, scenario.controller
+    inf = math.inf
+    return distribution_settings(
+        c.pretension, t_max=c.max_tension, section=r.boom.section(), fos=c.fos,
+        force_limit=r.prismatic_force_limit if c.clip else inf,
+        torque_limit=r.revolute_torque_limit if c.clip else inf,
+        gripper=r.gripper.gripper(), grip=c.grip_cones)
+
+
+def scenario_anchor_normals(scenario) -> np.ndarray:
+    """Wall normal at each anchor, out of its wall towards the start body position; with no
+    walls, the direction from the anchor to the start position."""
+    anchors = np.asarray(scenario.world.anchors, float)
+    start = np.asarray(scenario.start.body[:2], float)
+    if scenario.world.walls:
+        return anchor_normals(scenario.world.walls, anchors, start)
+    d = start - anchors
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 @dataclass
@@ -62,6 +101,14 @@ class KernelRun:
     reached_step : numpy.ndarray of int64, shape (K,)
     clip_count : numpy.ndarray of int64, shape (4, 2)
     dt : float
+    grips : dict
+        What happened to the grips: ``release_step`` and ``release_boom`` (the first grip that
+        let go, -1 if none), ``regrasp_step`` (when it closed again, -1 if not), ``slips``
+        (grips that let go because their cone was exceeded), ``lost_boom`` (the grip whose loss
+        ended the run, -1), ``failure_fired`` (the scenario's forced failure happened).
+    distribution : dict
+        ``bad_steps`` (steps whose distribution was not optimal and fell back to ``H^dagger``)
+        and ``first_bad_step`` (-1 if none).
     """
 
     plan: Plan
@@ -73,6 +120,8 @@ class KernelRun:
     reached_step: np.ndarray
     clip_count: np.ndarray
     dt: float
+    grips: dict
+    distribution: dict
 
 
 class KernelState:
@@ -89,6 +138,11 @@ class KernelState:
         self.tip = np.zeros(4)
         self.ee = np.zeros(4)
         self.grips = anchors[list(scenario.start.grasp)].copy()
+        self.anchor_normals = scenario_anchor_normals(scenario)
+        self.normals = self.anchor_normals[list(scenario.start.grasp)].copy()
+        # None compiles (and caches) the loop without the QP: the default run's compile time
+        self.settings = (None if scenario.controller.distribution == "pinv"
+                         else scenario_distribution_settings(scenario))
         self.attached = np.ones(4, dtype=np.bool_)
         self.ref_body = np.zeros(9)
         self.ref_body[:3] = scenario.start.body
@@ -100,7 +154,9 @@ class KernelState:
         self.istate = np.zeros(L.N_ISTATE, dtype=np.int64)
         self.istate[L.S_LOG_EVERY] = self.log_every
         self.istate[L.S_MAX_STEPS] = self.max_steps
-        self.istate[L.S_FAIL_BOOM] = -1
+        for slot in (L.S_FAIL_BOOM, L.S_FREE, L.S_RELEASE_STEP, L.S_RELEASE_BOOM,
+                     L.S_REGRASP_STEP, L.S_DIST_FIRST, L.S_LOST_BOOM):
+            self.istate[slot] = -1
         self.rng = seed_state(sim.seed)
         self.clip_count = np.zeros((4, 2), dtype=np.int64)
         self.reached_step = np.full(len(self.plan.kind), -1, dtype=np.int64)
@@ -109,8 +165,9 @@ class KernelState:
     def advance(self, n_steps: int) -> int:
         """Run up to ``n_steps`` more steps; returns the status code."""
         p = self.plan
-        return run_chunk(n_steps, self.prm, *self.gains, self.corners, p.kind, p.boom, p.waypoint, p.final,
-                         p.target, self.body, self.tip, self.ee, self.grips, self.attached, self.ref_body,
+        return run_chunk(n_steps, self.prm, *self.gains, self.settings, self.corners, p.kind, p.boom,
+                         p.anchor, p.waypoint, p.final, p.target, self.anchor_normals, self.body,
+                         self.tip, self.ee, self.grips, self.normals, self.attached, self.ref_body,
                          self.efforts, self.istate, self.rng, self.clip_count, self.reached_step,
                          self.log)
 
@@ -121,7 +178,22 @@ class KernelState:
                          target=int(self.istate[L.S_TARGET]),
                          fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P_DT]))
+                         dt=float(self.prm[L.P_DT]), grips=grip_events(self.istate),
+                         distribution=distribution_events(self.istate))
+
+
+def grip_events(istate) -> dict:
+    """The grip entries of :attr:`KernelRun.grips` from a kernel's integer state."""
+    return {"release_step": int(istate[L.S_RELEASE_STEP]),
+            "release_boom": int(istate[L.S_RELEASE_BOOM]),
+            "regrasp_step": int(istate[L.S_REGRASP_STEP]), "slips": int(istate[L.S_SLIPS]),
+            "lost_boom": int(istate[L.S_LOST_BOOM]), "failure_fired": bool(istate[L.S_FAILED])}
+
+
+def distribution_events(istate) -> dict:
+    """The entries of :attr:`KernelRun.distribution` from a kernel's integer state."""
+    return {"bad_steps": int(istate[L.S_DIST_BAD]),
+            "first_bad_step": int(istate[L.S_DIST_FIRST])}
 
 
 def run_kernel(scenario, progress=None, chunk_steps: int = CHUNK_STEPS) -> KernelRun:
