@@ -115,12 +115,17 @@ def qp_reference(r, u, b, normals, mask, w, st):
         # prismatic effort f_b = -u.x and revolute torque tau = b (u_y x_x - u_x x_y)
         f_row = -uu
         t_row = b[i] * np.array([uu[1], -uu[0]])
-        # the root bending moment |tau| is also bounded by the allowed moment
-        for vec, lim in ((f_row, st[D.S_FORCE_LIMIT]),
-                         (t_row, min(st[D.S_TORQUE_LIMIT], st[D.S_M_ALLOW]))):
+        for vec, lim in ((f_row, st[D.S_FORCE_LIMIT]), (t_row, st[D.S_TORQUE_LIMIT])):
             if math.isfinite(lim):
                 row(vec, lim)
                 row(-vec, lim)
+        # stress at FoS times the loads: |tau| / S + |u.x| / A within sigma_y / FoS in
+        # tension, and the beam-column's tangent bound in compression (module notes)
+        m_y, sa = st[D.S_M_YIELD], st[D.S_S_OVER_A]
+        if math.isfinite(m_y):
+            for vec in (t_row, -t_row):
+                row(vec + sa * uu, m_y / st[D.S_FOS])
+                row(vec - (sa + m_y / p_cr) * uu, m_y / st[D.S_FOS])
         if st[D.S_GRIP] > 0:
             n = normals[i]
             t = np.array([-n[1], n[0]])
@@ -139,7 +144,7 @@ def random_settings(rng):
     if rng.uniform() < 0.15:
         st[D.S_FORCE_LIMIT] = math.inf
         st[D.S_TORQUE_LIMIT] = math.inf
-        st[D.S_M_ALLOW] = rng.choice([math.inf, rng.uniform(0.5, 5.0)])
+        st[D.S_M_YIELD] = rng.choice([math.inf, rng.uniform(0.5, 5.0)])
     if rng.uniform() < 0.15:
         st[D.S_GRIP] = 0.0
     return st
@@ -425,8 +430,37 @@ def test_boom_loads_and_settings():
     assert st.shape == (D.N_SETTINGS,)
     assert st[D.S_T_MAX] == pytest.approx(sec.yield_load / 2.0)
     assert st[D.S_EI] == pytest.approx(sec.bending_stiffness)
-    assert st[D.S_M_ALLOW] == pytest.approx(sec.yield_moment / 2.0)
+    assert st[D.S_M_YIELD] == pytest.approx(sec.yield_moment)
+    assert st[D.S_S_OVER_A] == pytest.approx(sec.section_modulus / sec.area)
     for bad in (dict(fos=0.5), dict(kappa=0.0), dict(force_limit=-1.0)):
         with pytest.raises(ValueError):
             D.distribution_settings(1.0, **bad)
     assert D.METHODS == {"pinv": 0, "pretension": 1, "qp": 2}
+
+
+def test_qp_keeps_every_failure_mode_above_its_factor_of_safety():
+    """The QP's linear bending rows are an inner bound of the beam-column stress limit: where it
+    is optimal, every boom's factor of safety over buckling, yield and combined axial plus
+    bending (model.structure, the nonlinear model) is at least the QP's FoS."""
+    from reachbot.model.structure import robot_fos
+
+    rng = np.random.default_rng(23)
+    sec = BoomSection()
+    optimal = 0
+    for _ in range(1500):
+        pose, grips, r, u, b, normals = random_stance(rng)
+        mask = random_mask(rng)
+        fos = rng.uniform(1.0, 3.0)
+        st = D.distribution_settings(rng.uniform(0, 3), fos=fos, force_limit=math.inf,
+                                     torque_limit=math.inf, section=sec)
+        w = rng.normal(size=3) * rng.choice([0.3, 1.0, 3.0])
+        x = np.zeros((4, 2))
+        status, _ = D.qp_distribution(r, u, b, normals, mask, *w, st, x)
+        if status != D.OPTIMAL:
+            continue
+        optimal += 1
+        t, lat = np.zeros(4), np.zeros(4)
+        D.boom_loads(u, x, mask, t, lat)
+        least, _, _ = robot_fos(b, t, lat, mask, *sec.fos_args())
+        assert least >= fos * (1 - 1e-7), (least, fos)
+    assert optimal > 300

@@ -13,18 +13,22 @@ The body controller asks the anchored booms for a resultant wrench ``w`` (paper 
     axial tension and ``l_i = u_perp_i . x_i`` the lateral load of boom i:
 
     1. If a *pure-tension* distribution exists (``x_i = t_i u_i``, no lateral load, no revolute
-       torque, no bending) with every ``t_i >= t_min``, take the one of least ``sum t_i^2``. For
-       four anchored booms in tension closure (the stance's internal tension vector ``nu``,
-       ``A nu = 0``, is positive) it always exists: ``t = t_p + s nu`` with ``s`` the projection
-       of the least-squares value onto the interval that keeps every ``t_i >= t_min``, in closed
-       form. For three booms the pure-tension distribution is unique, ``t = A^-1 w``.
-    2. Otherwise (two or three booms whose pure-tension solution is below the floor, a stance
-       without tension closure) the booms are also loaded sideways, as little as possible:
-       minimise ``sum (l_i^2 + eps t_i^2)`` (``eps = 1e-3``) subject to ``H x = w`` and
-       ``t_i >= t_min``, by the QP solver below.
+       torque, no bending) with every ``t_min <= t_i <= t_max``, take the one of least
+       ``sum t_i^2``. For four anchored booms in tension closure (the stance's internal tension
+       vector ``nu``, ``A nu = 0``, is positive) and no upper bound it always exists:
+       ``t = t_p + s nu`` with ``s`` the projection of the least-squares value onto the interval
+       that keeps every ``t_i`` within its bounds, in closed form. For three booms the
+       pure-tension distribution is unique, ``t = A^-1 w``.
+    2. Otherwise (two or three booms whose pure-tension solution is out of bounds, a stance
+       without tension closure, a floor that an unbalanced ``nu`` would push past ``t_max``)
+       the booms are also loaded sideways, as little as possible: minimise
+       ``sum (l_i^2 + eps t_i^2)`` (``eps = 1e-3``) subject to ``H x = w`` and
+       ``t_min <= t_i <= t_max``, by the QP solver below; if that is infeasible too the status
+       says so.
 
     ``x - H^dagger w`` lies in the null space of ``H``: the result is the paper's distribution
-    plus an internal force. ``t_min`` is the pretension floor (N).
+    plus an internal force. ``t_min`` is the pretension floor (N); ``t_max`` is
+    ``min(max tension, prismatic actuator limit)`` in a controller (``inf`` by default).
 
 ``qp`` (:data:`QP`, :func:`qp_distribution`)
     The constrained optimum, in the boom coordinates ``(t_i, l_i)``::
@@ -32,16 +36,23 @@ The body controller asks the anchored booms for a resultant wrench ``w`` (paper 
         minimise    1/2 sum_i [ (t_i - T)^2 + kappa l_i^2 ]        (T: pretension target)
         subject to  H x = w                                          (the wrench, exactly)
                     max(-P_cr(b_i) / FoS, -F_lim) <= t_i <= min(T_max, F_lim)
-                    |l_i| b_i <= min(tau_lim, M_allow)                (revolute torque, bending)
+                    |l_i| b_i <= tau_lim                              (revolute torque)
+                    |l_i| b_i + (S/A) t_i <= M_y / FoS                (bending, in tension)
+                    |l_i| b_i - (S/A + M_y / P_cr(b_i)) t_i <= M_y / FoS   (beam-column)
                     |x_t| <= mu (x_n + F_adh)                         (grip cone, two faces)
 
-    ``P_cr(b) = knockdown pi^2 E I / (K b)^2`` (:func:`reachbot.model.structure.euler_load`);
-    ``M_allow = sigma_y S_min / FoS`` bounds the root bending moment ``|l_i| b_i`` (the axial
-    stress, at most ``T_max / A``, is left to the tension bound);
-    the prismatic effort is ``f_b = -t_i`` and the revolute torque ``tau_theta = -b_i l_i``
+    ``P_cr(b) = knockdown pi^2 E I / (K b)^2`` (:func:`reachbot.model.structure.euler_load`),
+    ``M_y = sigma_y S_min`` the yield moment and ``S/A`` the section modulus over the area. The
+    two bending rows make every failure mode of :func:`reachbot.model.structure.boom_fos`, the
+    combined axial-plus-bending one included, at least ``FoS``: scaled by ``FoS`` the loads must
+    keep ``|N|/A + M_amp/S <= sigma_y``. In tension (no amplification) that is the first row;
+    in compression ``P = -t`` the allowed root moment ``S (sigma_y/FoS - P/A)(1 - FoS P/P_cr)``
+    is a convex function of ``P``, and the second row is its tangent at ``P = 0``, which lies
+    below it: a linear, conservative inner bound (exact for ``P -> 0``).
+    The prismatic effort is ``f_b = -t_i`` and the revolute torque ``tau_theta = -b_i l_i``
     (:func:`reachbot.model.grasp.joint_efforts`). ``kappa = 1`` makes the objective
     ``1/2 ||x - x_target||^2`` with ``x_target,i = T u_i``. At most 8 variables, 3 equalities and
-    24 inequalities, solved by a dense Goldfarb-Idnani dual active-set method (:func:`gi_qp`):
+    40 inequalities, solved by a dense Goldfarb-Idnani dual active-set method (:func:`gi_qp`):
     exact equalities, finite termination, and infeasibility detected (a violated constraint
     that no primal or dual step can satisfy), never hidden.
 
@@ -76,7 +87,10 @@ METHODS = {"pinv": PINV, "pretension": PRETENSION, "qp": QP}
 OPTIMAL = 0
 INFEASIBLE = 1
 NUMERICAL = 2
-STATUS_NAMES = ("optimal", "infeasible", "numerical")
+SCALED = 3            # controller entry point only: the largest feasible fraction of the wrench
+STATUS_NAMES = ("optimal", "infeasible", "numerical", "scaled")
+#: Bisection steps of :func:`stance_distribution_call` on the wrench fraction (1/1024).
+SCALE_STEPS = 10
 
 #: Layout of the ``settings`` vector of :func:`qp_distribution` (see :func:`distribution_settings`).
 S_PRETENSION = 0      # N: QP tension target T / pretension floor t_min
@@ -91,8 +105,9 @@ S_MU = 8              # grip friction coefficient
 S_ADHESION = 9        # N: grip tensile capacity
 S_GRIP = 10           # 1.0: enforce the grip cones
 S_KAPPA = 11          # weight of the lateral loads in the objective (> 0)
-S_M_ALLOW = 12        # N m: allowed bending moment at the shoulder (yield moment / FoS)
-N_SETTINGS = 13
+S_M_YIELD = 12        # N m: yield moment sigma_y S_min (inf: no bending rows)
+S_S_OVER_A = 13       # m: section modulus over area, S_min / A
+N_SETTINGS = 14
 
 #: Weight of the tensions in the lateral-load fallback of :func:`pretension_distribution`.
 PRETENSION_EPS = 1e-3
@@ -153,7 +168,8 @@ def distribution_settings(pretension: float = 0.0, *, t_max: float | None = None
     s[S_ADHESION] = gripper.adhesion
     s[S_GRIP] = 1.0 if grip else 0.0
     s[S_KAPPA] = kappa
-    s[S_M_ALLOW] = section.yield_moment / fos
+    s[S_M_YIELD] = section.yield_moment
+    s[S_S_OVER_A] = section.section_modulus / section.area
     return s
 
 
@@ -476,13 +492,14 @@ def _write_y(u, idx, m, y, out):
 
 # --- the distributions -----------------------------------------------------------------------------
 @jit
-def _pure_tension(cols, m, wx, wy, wt, t_min, tt):
-    """Least-squares pure-tension distribution with every ``t_i >= t_min``, if one exists.
+def _pure_tension(cols, m, wx, wy, wt, t_min, t_max, tt):
+    """Least-squares pure-tension distribution with every ``t_min <= t_i <= t_max``, if one
+    exists.
 
     ``cols`` (3, m) holds the tension wrenches ``(u_i, r_i x u_i)`` of the anchored booms. Four
     booms: ``t = t_p + s nu`` with ``nu`` the internal tension vector (signed 3 x 3 minors of
     ``cols``, ``cols nu = 0``) and ``s`` the least-squares value clipped to the interval that
-    keeps the floor. Three booms: the unique ``t = cols^-1 w``. Writes ``tt`` and returns
+    keeps the bounds. Three booms: the unique ``t = cols^-1 w``. Writes ``tt`` and returns
     whether it succeeded.
     """
     scale = 1.0 + abs(wx) + abs(wy) + abs(wt) + abs(t_min)
@@ -521,11 +538,14 @@ def _pure_tension(cols, m, wx, wy, wt, t_min, tt):
             num += tt[k] * nk
             den += nk * nk
             slack = t_min - tt[k]
+            room = t_max - tt[k]
             if nk > 1e-9:
                 lo = max(lo, slack / nk)
+                hi = min(hi, room / nk)
             elif nk < -1e-9:
                 hi = min(hi, slack / nk)
-            elif tt[k] < t_min - 1e-9 * scale:
+                lo = max(lo, room / nk)
+            elif tt[k] < t_min - 1e-9 * scale or tt[k] > t_max + 1e-9 * scale:
                 return False
         if not lo <= hi:
             return False
@@ -536,7 +556,8 @@ def _pure_tension(cols, m, wx, wy, wt, t_min, tt):
         return True
     if m == 3:
         a0, a1, a2, det = _solve3(cols, 0, 1, 2, wx, wy, wt)
-        if abs(det) > 1e-12 and a0 >= t_min and a1 >= t_min and a2 >= t_min:
+        if (abs(det) > 1e-12 and a0 >= t_min and a1 >= t_min and a2 >= t_min
+                and max(a0, a1, a2) <= t_max):
             tt[0] = a0
             tt[1] = a1
             tt[2] = a2
@@ -545,11 +566,12 @@ def _pure_tension(cols, m, wx, wy, wt, t_min, tt):
 
 
 @jit
-def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, settings, out):
+def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, settings, out):
     """Shared body of the distributions (a single QP call site keeps the inlined code small).
 
-    ``level`` is the pretension floor (``PRETENSION``) or target (``QP``); ``b``, ``normals``
-    and ``settings`` are read by ``QP`` only. Returns ``(status, iterations)``.
+    ``level`` is the pretension floor (``PRETENSION``) or target (``QP``) and ``t_hi`` the
+    largest tension of ``PRETENSION``; ``b``, ``normals`` and ``settings`` are read by ``QP``
+    only. Returns ``(status, iterations)``.
     """
     n_b = mask.shape[0]
     idx = np.empty(n_b, dtype=np.int64)
@@ -575,7 +597,7 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, settings, out
             cols[1, k] = u[i, 1]
             cols[2, k] = r[i, 0] * u[i, 1] - r[i, 1] * u[i, 0]
         tt = np.empty(m)
-        if _pure_tension(cols, m, wx, wy, wt, level, tt):
+        if _pure_tension(cols, m, wx, wy, wt, level, t_hi, tt):
             for k in range(m):
                 i = idx[k]
                 out[i, 0] = tt[k] * u[i, 0]
@@ -586,18 +608,22 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, settings, out
     g0 = np.zeros(nv)
     ce = np.zeros((3, nv))
     ce0 = np.empty(3)
-    ci = np.zeros((6 * m, nv))
-    ci0 = np.empty(6 * m)
+    ci = np.zeros((10 * m, nv))
+    ci0 = np.empty(10 * m)
     _equalities(r, u, idx, m, wx, wy, wt, ce, ce0)
     q = 0
     if method == PRETENSION:
-        # least lateral load: min sum (l^2 + eps t^2) with t_i >= t_min
+        # least lateral load: min sum (l^2 + eps t^2) with t_min <= t_i <= t_max
         for k in range(m):
             gd[2 * k] = PRETENSION_EPS
             gd[2 * k + 1] = 1.0
             ci[q, 2 * k] = 1.0
             ci0[q] = -level
             q += 1
+            if t_hi < math.inf:
+                ci[q, 2 * k] = -1.0
+                ci0[q] = t_hi
+                q += 1
     else:
         t_max = settings[S_T_MAX]
         f_lim = settings[S_FORCE_LIMIT]
@@ -625,15 +651,27 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, settings, out
                 ci[q, c0] = 1.0
                 ci0[q] = -lo
                 q += 1
-            m_lim = min(tau_lim, settings[S_M_ALLOW])
-            if m_lim < math.inf:       # |l| b <= min(tau_lim, M_allow)
-                lat = m_lim / b[i]
+            if tau_lim < math.inf:     # |l| b <= tau_lim
+                lat = tau_lim / b[i]
                 ci[q, c1] = -1.0
                 ci0[q] = lat
                 q += 1
                 ci[q, c1] = 1.0
                 ci0[q] = lat
                 q += 1
+            m_y = settings[S_M_YIELD]
+            if m_y < math.inf:
+                # |l| b + (S/A) t <= M_y/FoS  and  |l| b - (S/A + M_y/P_cr) t <= M_y/FoS
+                sa = settings[S_S_OVER_A]
+                for sgn in (1.0, -1.0):
+                    ci[q, c1] = -sgn * b[i]
+                    ci[q, c0] = -sa
+                    ci0[q] = m_y / fos
+                    q += 1
+                    ci[q, c1] = -sgn * b[i]
+                    ci[q, c0] = sa + m_y / p_cr
+                    ci0[q] = m_y / fos
+                    q += 1
             if grip:
                 # mu (x_n + F) -+ x_t >= 0 with x = t u + l u_perp, rows normalised
                 nx = normals[i, 0]
@@ -660,7 +698,7 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, settings, out
 
 
 @jit
-def pretension_distribution(r, u, mask, wx, wy, wt, t_min, out):
+def pretension_distribution(r, u, mask, wx, wy, wt, t_min, out, t_max=math.inf):
     """Distribution that keeps every anchored boom at or above a tension (see the module notes).
 
     Parameters
@@ -677,13 +715,16 @@ def pretension_distribution(r, u, mask, wx, wy, wt, t_min, out):
         Tension floor, N.
     out : numpy.ndarray, shape (n_booms, 2)
         Receives the contact forces ``x_i`` (N); zero for free booms.
+    t_max : float
+        Largest tension, N (a controller passes its prismatic actuator limit).
 
     Returns
     -------
     int
         :data:`OPTIMAL`, or :data:`INFEASIBLE` / :data:`NUMERICAL` with ``H^dagger w`` in ``out``.
     """
-    status, _ = _distribute(PRETENSION, r, u, u[:, 0], u, mask, wx, wy, wt, t_min, u[0], out)
+    status, _ = _distribute(PRETENSION, r, u, u[:, 0], u, mask, wx, wy, wt, t_min, t_max, u[0],
+                            out)
     return status
 
 
@@ -715,8 +756,8 @@ def qp_distribution(r, u, b, normals, mask, wx, wy, wt, settings, out):
     (int, int)
         Status and the number of active-set iterations.
     """
-    return _distribute(QP, r, u, b, normals, mask, wx, wy, wt, settings[S_PRETENSION], settings,
-                       out)
+    return _distribute(QP, r, u, b, normals, mask, wx, wy, wt, settings[S_PRETENSION], math.inf,
+                       settings, out)
 
 
 # --- controller entry point ------------------------------------------------------------------------------
@@ -777,8 +818,9 @@ def stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, se
             b[i] = 1.0
             u[i, 0] = 1.0
             u[i, 1] = 0.0
+    t_hi = min(settings[S_T_MAX], settings[S_FORCE_LIMIT])
     status, _ = _distribute(method, r, u, b, normals, mask, wx, wy, wt, settings[S_PRETENSION],
-                            settings, x)
+                            t_hi, settings, x)
     for i in range(corners.shape[0]):
         if mask[i]:
             f, t = joint_efforts(u[i, 0], u[i, 1], b[i], x[i, 0], x[i, 1])
@@ -790,10 +832,52 @@ def stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, se
 @jit_cold
 def stance_distribution_call(method, pose, c, s, corners, grips, mask, normals, settings,
                              wx, wy, wt, r, u, b, x, efforts):
-    """:func:`stance_distribution_cs` compiled as a function of its own (not inlined), so that
-    the simulation loop pays its compile time and size only once (see :mod:`reachbot._jit`)."""
-    return stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, settings,
-                                  wx, wy, wt, r, u, b, x, efforts)
+    """The controllers' distribution: :func:`stance_distribution_cs`, and when the wrench is
+    infeasible, the largest feasible fraction of it.
+
+    A wrench that the booms cannot give within their limits (buckling over the factor of
+    safety, tension, actuators, grip cones) is not forced on them: the fraction
+    ``alpha in [0, 1)`` of it is found by bisection (:data:`SCALE_STEPS` steps, from the
+    feasible ``alpha = 0`` where only internal forces remain) and distributed, with status
+    :data:`SCALED`; the body then follows its reference more slowly but safely. Only if even
+    ``alpha = 0`` is infeasible (or the solver fails) is the status ``INFEASIBLE`` (or
+    ``NUMERICAL``), with the full wrench's ``H^dagger w`` as in :func:`stance_distribution_cs`.
+
+    Compiled as a function of its own (not inlined), so that the simulation loop pays the QP's
+    compile time and size only when it uses it (see :mod:`reachbot._jit`). Arguments and return
+    as in :func:`stance_distribution_cs`.
+    """
+    lo = 0.0
+    hi = 1.0
+    alpha = 1.0
+    found = False
+    status = OPTIMAL
+    it = 0
+    last = SCALE_STEPS + 1
+    # one call site (the QP is large); the pass ``last`` recomputes the best fraction found
+    while True:
+        status = stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals,
+                                        settings, alpha * wx, alpha * wy, alpha * wt, r, u, b, x,
+                                        efforts)
+        if it == last or (it == 0 and status != INFEASIBLE):
+            break
+        if status == OPTIMAL:
+            lo = alpha
+            found = True
+        elif status == INFEASIBLE:
+            hi = alpha
+        else:
+            return status
+        it += 1
+        if it == 2 and not found:
+            it = last            # not even internal forces alone are feasible
+        if it == last:
+            alpha = lo if found else 1.0
+        else:
+            alpha = 0.0 if it == 1 else 0.5 * (lo + hi)
+    if found and status == OPTIMAL:
+        return SCALED
+    return status
 
 
 def anchored_efforts(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,
