@@ -117,6 +117,23 @@ def _summary(result, folder: Path, wall: float) -> None:
               f"{tot['body_path_length']:.2f} m, peak force {tot['peak_force']:.2f} N, peak torque "
               f"{tot['peak_torque']:.2f} N m, most clipped {worst} "
               f"({100 * clipped[worst]:.1f}% of steps)")
+    sf = m["safety"]
+    fos = "-" if sf["least_fos"] is None else (
+        f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, {sf['least_fos_mode']}, "
+        f"t = {sf['least_fos_time']:.1f} s)")
+    gm = "-" if sf["least_grip_margin"] is None else f"{sf['least_grip_margin']:.1f} N"
+    dist = sf["distribution"]
+    out.print(f"distribution {dist['method']}: least factor of safety {fos}, least grip margin "
+              f"{gm}, non-optimal distribution steps {dist['nonoptimal_steps']}")
+    g = sf["grips"]
+    if g["release_time"] is not None:
+        back = ("not re-gripped" if g["regrasp_time"] is None
+                else f"re-gripped at t = {g['regrasp_time']:.1f} s")
+        out.print(f"grip of boom {g['release_boom']} let go ({g['release_cause']}) at "
+                  f"t = {g['release_time']:.1f} s, {back}")
+    elif g["failure"] is not None and not g["failure_fired"]:
+        out.print("[yellow]the scenario's grasp failure never happened: its waypoint ended "
+                  "before the delay[/]")
     out.print(f"wrote {folder} in {wall:.1f} s")
 
 

@@ -1,4 +1,4 @@
-"""Run metrics: per-waypoint reach times and errors, totals, actuator clipping."""
+"""Run metrics: per-waypoint reach times and errors, totals, actuator clipping, safety."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from reachbot.planning.waypoints import BODY, STAGE_NAMES
 from reachbot.simulation import layout as L
 
 
-def _segment_distance(px, py, start, end):
-    """Distance of points to the segment ``start -> end`` (x, y only), m."""
+def segment_distance(px, py, start, end):
+    """Distance of points to the segment ``start -> end`` (x, y only), m; ``px, py`` arrays or
+    floats, ``start, end`` of shape (>= 2,)."""
     ax, ay = start[0], start[1]
     dx, dy = end[0] - ax, end[1] - ay
     den = dx * dx + dy * dy
@@ -80,11 +81,90 @@ def waypoint_metrics(data: dict, run) -> list[dict]:
                 ex, ey = px - data["ee_ref_x"][rows], py - data["ee_ref_y"][rows]
                 fx, fy = px[-1] - wp.end[0], py[-1] - wp.end[1]
             entry["peak_tracking_error"] = float(np.nanmax(np.hypot(ex, ey)))
-            entry["peak_path_deviation"] = float(np.max(_segment_distance(px, py, wp.start, wp.end)))
+            entry["peak_path_deviation"] = float(np.max(segment_distance(px, py, wp.start, wp.end)))
             entry["final_error"] = float(math.hypot(fx, fy))
         if reached:
             prev_reach = reach_time
         out.append(entry)
+    return out
+
+
+def _least(values: np.ndarray, t: np.ndarray, rows: np.ndarray) -> tuple:
+    """``(least, index)`` of ``values`` (shape (n_booms, n_rows)) over ``rows`` (bool), NaN
+    ignored; ``(None, None)`` if there is nothing."""
+    v = np.where(rows[None, :], values, np.nan)
+    if not np.isfinite(v).any():
+        return None, None
+    flat = int(np.nanargmin(v))
+    return float(v.flat[flat]), np.unravel_index(flat, v.shape)
+
+
+def safety_metrics(data: dict, run, scenario) -> dict:
+    """Boom and grip safety over a run (from the logged rows), and what happened to the grips.
+
+    Returns
+    -------
+    dict
+        - ``least_fos``, ``least_fos_body`` (body stages only), ``least_fos_boom``,
+          ``least_fos_time`` (s), ``least_fos_mode`` (:data:`reachbot.model.structure.MODE_NAMES`)
+          and ``fos_below_one`` (share of logged rows whose robot factor of safety is below 1);
+          ``None`` where no boom is loaded.
+        - ``least_grip_margin`` (N), ``least_grip_margin_boom``, ``least_grip_margin_time`` over
+          the anchored grips.
+        - ``distribution``: ``method``, ``pretension`` (N), ``nonoptimal_steps`` and
+          ``first_nonoptimal_time`` (s) from the kernel, ``rows`` per status name.
+        - ``grips``: ``failure`` (the scenario's forced failure: boom, waypoint, delay, or
+          ``None``), ``failure_fired``, ``release_time`` / ``release_boom`` / ``release_cause``
+          (``"forced"`` or ``"slip"``) of the first grip that let go, ``regrasp_time`` (s),
+          ``slips`` and ``lost_boom`` (-1).
+    """
+    from reachbot.control.distribution import STATUS_NAMES as DIST_NAMES
+    from reachbot.model.structure import MODE_NAMES, boom_fos
+
+    t = data["t"]
+    every = np.ones(len(t), bool)
+    body = data["stage"] == BODY
+    fos = np.array([data[f"fos{i}"] for i in range(L.N_BOOMS)])
+    least, where = _least(np.where(np.isfinite(fos), fos, np.nan), t, every)
+    least_body, _ = _least(np.where(np.isfinite(fos), fos, np.nan), t, body)
+    out = {"least_fos": least, "least_fos_body": least_body, "least_fos_boom": None,
+           "least_fos_time": None, "least_fos_mode": None,
+           "fos_below_one": float(np.mean(data["fos"] < 1.0)) if len(t) else 0.0}
+    if where is not None:
+        i, k = (int(v) for v in where)
+        section = scenario.robot.boom.section()
+        _, mode = boom_fos(data[f"b{i}"][k], data[f"tension{i}"][k], data[f"lateral{i}"][k],
+                           *section.fos_args())
+        out.update(least_fos_boom=i, least_fos_time=float(t[k]), least_fos_mode=MODE_NAMES[mode])
+    margins = np.array([data[f"grip_margin{i}"] for i in range(L.N_BOOMS)])
+    gm, gwhere = _least(margins, t, every)
+    out["least_grip_margin"] = gm
+    out["least_grip_margin_boom"] = None if gwhere is None else int(gwhere[0])
+    out["least_grip_margin_time"] = None if gwhere is None else float(t[int(gwhere[1])])
+    c = scenario.controller
+    status = data["dist_status"].astype(int)
+    dist = run.distribution
+    out["distribution"] = {
+        "method": c.distribution, "pretension": c.pretension,
+        "nonoptimal_steps": dist["bad_steps"],
+        "first_nonoptimal_time": (None if dist["first_bad_step"] < 0
+                                  else dist["first_bad_step"] * run.dt),
+        "rows": {name: int(np.sum(status == k)) for k, name in enumerate(DIST_NAMES)},
+    }
+    g = run.grips
+    f = scenario.failure
+    forced = g["failure_fired"] and f is not None and g["release_boom"] == f.boom and g["slips"] == 0
+    released = g["release_step"] >= 0
+    out["grips"] = {
+        "failure": None if f is None else f.model_dump(),
+        "failure_fired": g["failure_fired"],
+        "release_time": g["release_step"] * run.dt if released else None,
+        "release_boom": g["release_boom"] if released else None,
+        "release_cause": None if not released else ("forced" if forced else "slip"),
+        "regrasp_time": g["regrasp_step"] * run.dt if g["regrasp_step"] >= 0 else None,
+        "slips": g["slips"],
+        "lost_boom": g["lost_boom"],
+    }
     return out
 
 
@@ -96,7 +176,8 @@ def run_metrics(data: dict, run, scenario) -> dict:
     dict
         ``status``, ``message``, ``sim_time`` (s), ``steps``, ``waypoints`` (see
         :func:`waypoint_metrics`), ``totals`` (counts, path length, peak efforts) and
-        ``clipped_fraction`` (share of steps on which each actuator's command was clipped).
+        ``clipped_fraction`` (share of steps on which each actuator's command was clipped) and
+        ``safety`` (:func:`safety_metrics`).
     """
     wps = waypoint_metrics(data, run)
     steps = max(run.steps, 1)
@@ -127,4 +208,5 @@ def run_metrics(data: dict, run, scenario) -> dict:
         "waypoints": wps,
         "totals": totals,
         "clipped_fraction": clipped,
+        "safety": safety_metrics(data, run, scenario),
     }

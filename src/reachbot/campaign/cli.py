@@ -294,6 +294,54 @@ def mass_trade(
         quiet)
 
 
+@study_app.command("grasp-failure")
+def grasp_failure(
+    scenario: str | None = SCENARIO_ARG,
+    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (0 front-left, "
+                             "1 rear-left, 2 rear-right, 3 front-right)."),
+    waypoint: int | None = typer.Option(None, "--waypoint", help="Body waypoint (from 1) it "
+                                        "lets go in (default: the first body waypoint)."),
+    delay: float = typer.Option(10.0, "--delay", help="Seconds after that waypoint begins."),
+    detection: float | None = typer.Option(None, "--detection", help="Seconds until the "
+                                           "controller knows (default: the scenario's "
+                                           "controller.grip_loss_detection)."),
+    distributions: str = typer.Option("pinv,pretension,qp", "--distributions",
+                                      help="Force distributions to compare (comma-separated)."),
+    pretension: str = typer.Option("0,2", "--pretension", help="Pretension levels of the "
+                                   "pretension and qp cases, N (comma-separated)."),
+    out_dir: Path | None = OUT_OPT, workers: int | None = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT, figures: bool = FIGURES_OPT,
+    quiet: bool = QUIET_OPT,
+):
+    """One grip lets go during a body movement: with and without pretension, across
+    distributions (paper Section 3B). Each case also runs without the failure to compare."""
+    from reachbot.campaign.grasp_failure import cases, grasp_failure_study
+
+    state = {}
+
+    def folder_of():
+        _check_cluster(workers, scheduler)
+        if not 0 <= boom <= 3:
+            raise _BadInput(f"--boom: must be 0 to 3, got {boom}")
+        if not (math.isfinite(delay) and delay >= 0):
+            raise _BadInput(f"--delay: must be a non-negative number of seconds, got {delay:g}")
+        if detection is not None and not (math.isfinite(detection) and detection >= 0):
+            raise _BadInput(f"--detection: must be a non-negative number of seconds, got "
+                            f"{detection:g}")
+        state["pretensions"] = parse_floats(pretension, "pretension", positive=False)
+        if any(p < 0 for p in state["pretensions"]):
+            raise _BadInput("--pretension: levels must be non-negative")
+        state["distributions"] = [d.strip() for d in distributions.split(",") if d.strip()]
+        cases(state["distributions"], state["pretensions"])   # a bad name fails here (exit 2)
+        state["sc"] = _load(scenario)
+        return _default_folder(out_dir, "grasp-failure", state["sc"].name)
+
+    _execute("grasp-failure", folder_of, lambda folder, bar: grasp_failure_study(
+        state["sc"], boom=boom, waypoint=waypoint, delay=delay, detection=detection,
+        distributions=state["distributions"], pretensions=state["pretensions"], out=folder,
+        workers=workers, scheduler=scheduler, progress=bar, figures=figures), quiet)
+
+
 CONFIG_ARG = typer.Argument(..., help="Sweep file (TOML): [grid] and/or [random] over dotted "
                             "scenario keys; see reachbot.campaign.sweep.")
 SWEEP_SCENARIO_ARG = typer.Argument(None, help="Scenario TOML file or built-in name (default: the "

@@ -54,11 +54,31 @@ wp{n}.overshoot : float or None
     along the waypoint's direction of travel (0 when it never passes it), m.
 wp{n}.heading_overshoot : float or None
     Body waypoints that turn: the same for the heading, along the turn's direction, rad.
+safety.least_fos, safety.least_fos_body : float or None
+    Least factor of safety of the robot over the logged rows (all, body stages only).
+safety.fos_below_one : float
+    Share of logged rows whose factor of safety is below 1.
+safety.least_grip_margin : float or None
+    Least grip margin of an anchored end-effector, N.
+dist.nonoptimal_steps : int
+    Steps on which the force distribution was scaled or infeasible.
+grips.failure_fired, grips.slips : bool, int
+    The scenario's forced grasp failure happened; grips that let go on their cone limit.
+grips.release_time, grips.release_boom, grips.regrasp_time : float, int, float or None
+    First grip that let go (s, boom) and when it closed again (s).
+after_release.least_fos, after_release.least_grip_margin : float or None
+    Least factor of safety and least grip margin (of the remaining grips, N) from the release
+    until the waypoint it happened in was reached (or the run ended).
+after_release.waypoint : int or None
+    That waypoint.
 trace.dt : float
     Spacing of the trace samples, s (only with traces).
 trace.body_ex, trace.body_ey, trace.body_ephi : list of float32
     Body error from the active target in x, y (m) and heading (rad) at ``t = k * trace.dt``,
     NaN outside body movement (only with traces).
+trace.body_x, trace.body_y, trace.body_phi, trace.fos : list of float32
+    Body pose (m, rad) and the robot's factor of safety (``inf`` unloaded) at the same times
+    (only with traces).
 wall_s : float
     Seconds the run took on its worker. The only column that is not reproducible.
 """
@@ -70,6 +90,7 @@ import time
 
 import numpy as np
 
+from reachbot.analysis.metrics import segment_distance
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 from reachbot.simulation import layout as L
 
@@ -88,17 +109,6 @@ def _f(value) -> float | None:
         return None
     value = float(value)
     return value if math.isfinite(value) else None
-
-
-def _segment_distance(px, py, start, end) -> np.ndarray:
-    """Distance of points ``(px, py)`` from the segment ``start -> end`` (x, y only), m."""
-    ax, ay = float(start[0]), float(start[1])
-    dx, dy = float(end[0]) - ax, float(end[1]) - ay
-    den = dx * dx + dy * dy
-    if den == 0.0:
-        return np.hypot(px - ax, py - ay)
-    s = np.clip(((px - ax) * dx + (py - ay) * dy) / den, 0.0, 1.0)
-    return np.hypot(px - (ax + s * dx), py - (ay + s * dy))
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -173,7 +183,7 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         entry = {"overshoot": None, "heading_overshoot": None}
         if rows.any():
             px, py = d["body_x"][rows], d["body_y"][rows]
-            dev[rows] = _segment_distance(px, py, wp.start, wp.end)
+            dev[rows] = segment_distance(px, py, wp.start, wp.end)
             dx, dy = float(wp.end[0] - wp.start[0]), float(wp.end[1] - wp.start[1])
             length = math.hypot(dx, dy)
             if length > 0.0:
@@ -214,6 +224,35 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
             row[p + "overshoot"] = per_wp[n]["overshoot"]
             row[p + "heading_overshoot"] = per_wp[n]["heading_overshoot"]
 
+    sf = m["safety"]
+    g = sf["grips"]
+    row["safety.least_fos"] = _f(sf["least_fos"])
+    row["safety.least_fos_body"] = _f(sf["least_fos_body"])
+    row["safety.fos_below_one"] = float(sf["fos_below_one"])
+    row["safety.least_grip_margin"] = _f(sf["least_grip_margin"])
+    row["dist.nonoptimal_steps"] = int(sf["distribution"]["nonoptimal_steps"])
+    row["grips.failure_fired"] = bool(g["failure_fired"])
+    row["grips.slips"] = int(g["slips"])
+    row["grips.release_time"] = _f(g["release_time"])
+    row["grips.release_boom"] = g["release_boom"]
+    row["grips.regrasp_time"] = _f(g["regrasp_time"])
+    row["after_release.least_fos"] = None
+    row["after_release.least_grip_margin"] = None
+    row["after_release.waypoint"] = None
+    if g["release_time"] is not None:
+        t = d["t"]
+        k0 = int(np.searchsorted(t, g["release_time"] - 1e-9))
+        wp_no = int(wp_col[min(k0, len(t) - 1)]) if len(t) else None
+        end = next((w["reach_time"] for w in m["waypoints"] if w["number"] == wp_no), None)
+        win = (t >= g["release_time"] - 1e-9) & (t <= (end if end is not None else t[-1]) + 1e-9)
+        fos = d["fos"][win]
+        fos = fos[np.isfinite(fos)]
+        row["after_release.least_fos"] = float(fos.min()) if fos.size else None
+        margins = np.array([d[f"grip_margin{i}"][win] for i in range(L.N_BOOMS)])
+        row["after_release.least_grip_margin"] = (float(np.nanmin(margins))
+                                                  if np.isfinite(margins).any() else None)
+        row["after_release.waypoint"] = wp_no
+
     if traces:
         t = d["t"]
         log_dt = float(t[1] - t[0]) if len(t) > 1 else result.scenario.sim.log_interval
@@ -224,6 +263,8 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         row["trace.body_ex"] = np.where(body, ex, np.nan)[pick].astype(np.float32)
         row["trace.body_ey"] = np.where(body, ey, np.nan)[pick].astype(np.float32)
         row["trace.body_ephi"] = np.where(body, ephi, np.nan)[pick].astype(np.float32)
+        for name in ("body_x", "body_y", "body_phi", "fos"):
+            row[f"trace.{name}"] = d[name][pick].astype(np.float32)
     return row
 
 

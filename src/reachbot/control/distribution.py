@@ -22,9 +22,11 @@ The body controller asks the anchored booms for a resultant wrench ``w`` (paper 
     2. Otherwise (two or three booms whose pure-tension solution is out of bounds, a stance
        without tension closure, a floor that an unbalanced ``nu`` would push past ``t_max``)
        the booms are also loaded sideways, as little as possible: minimise
-       ``sum (l_i^2 + eps t_i^2)`` (``eps = 1e-3``) subject to ``H x = w`` and
-       ``t_min <= t_i <= t_max``, by the QP solver below; if that is infeasible too the status
-       says so.
+       ``sum (l_i^2 + eps t_i^2)`` (``eps = 1e-3``) subject to ``H x = w``,
+       ``t_min <= t_i <= t_max`` and, in a controller, ``|l_i| b_i <= tau_lim`` (the revolute
+       actuators), by the QP solver below; if that is infeasible too the status says so. (Three
+       booms cannot hold an internal tension without lateral loads: a floor may then be out of
+       the actuators' reach.)
 
     ``x - H^dagger w`` lies in the null space of ``H``: the result is the paper's distribution
     plus an internal force. ``t_min`` is the pretension floor (N); ``t_max`` is
@@ -88,8 +90,9 @@ OPTIMAL = 0
 INFEASIBLE = 1
 NUMERICAL = 2
 SCALED = 3            # controller entry point only: the largest feasible fraction of the wrench
-STATUS_NAMES = ("optimal", "infeasible", "numerical", "scaled")
-#: Bisection steps of :func:`stance_distribution_call` on the wrench fraction (1/1024).
+RELAXED = 4           # controller entry point only: the pretension floor lowered until feasible
+STATUS_NAMES = ("optimal", "infeasible", "numerical", "scaled", "relaxed")
+#: Bisection steps of :func:`stance_distribution_call` on the floor or the wrench fraction.
 SCALE_STEPS = 10
 
 #: Layout of the ``settings`` vector of :func:`qp_distribution` (see :func:`distribution_settings`).
@@ -566,12 +569,14 @@ def _pure_tension(cols, m, wx, wy, wt, t_min, t_max, tt):
 
 
 @jit
-def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, settings, out):
+def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, tau_hi, settings,
+                out):
     """Shared body of the distributions (a single QP call site keeps the inlined code small).
 
-    ``level`` is the pretension floor (``PRETENSION``) or target (``QP``) and ``t_hi`` the
-    largest tension of ``PRETENSION``; ``b``, ``normals`` and ``settings`` are read by ``QP``
-    only. Returns ``(status, iterations)``.
+    ``level`` is the pretension floor (``PRETENSION``) or target (``QP``); ``t_hi`` and
+    ``tau_hi`` are the largest tension and revolute torque of ``PRETENSION`` (``b`` is read
+    where ``tau_hi`` is finite); ``normals`` and ``settings`` are read by ``QP`` only. Returns
+    ``(status, iterations)``.
     """
     n_b = mask.shape[0]
     idx = np.empty(n_b, dtype=np.int64)
@@ -623,6 +628,13 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, setting
             if t_hi < math.inf:
                 ci[q, 2 * k] = -1.0
                 ci0[q] = t_hi
+                q += 1
+            if tau_hi < math.inf:          # |l| b <= tau_hi
+                ci[q, 2 * k + 1] = -1.0
+                ci0[q] = tau_hi / b[idx[k]]
+                q += 1
+                ci[q, 2 * k + 1] = 1.0
+                ci0[q] = tau_hi / b[idx[k]]
                 q += 1
     else:
         t_max = settings[S_T_MAX]
@@ -723,8 +735,8 @@ def pretension_distribution(r, u, mask, wx, wy, wt, t_min, out, t_max=math.inf):
     int
         :data:`OPTIMAL`, or :data:`INFEASIBLE` / :data:`NUMERICAL` with ``H^dagger w`` in ``out``.
     """
-    status, _ = _distribute(PRETENSION, r, u, u[:, 0], u, mask, wx, wy, wt, t_min, t_max, u[0],
-                            out)
+    status, _ = _distribute(PRETENSION, r, u, u[:, 0], u, mask, wx, wy, wt, t_min, t_max,
+                            math.inf, u[0], out)
     return status
 
 
@@ -757,7 +769,7 @@ def qp_distribution(r, u, b, normals, mask, wx, wy, wt, settings, out):
         Status and the number of active-set iterations.
     """
     return _distribute(QP, r, u, b, normals, mask, wx, wy, wt, settings[S_PRETENSION], math.inf,
-                       settings, out)
+                       math.inf, settings, out)
 
 
 # --- controller entry point ------------------------------------------------------------------------------
@@ -820,7 +832,7 @@ def stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, se
             u[i, 1] = 0.0
     t_hi = min(settings[S_T_MAX], settings[S_FORCE_LIMIT])
     status, _ = _distribute(method, r, u, b, normals, mask, wx, wy, wt, settings[S_PRETENSION],
-                            t_hi, settings, x)
+                            t_hi, settings[S_TORQUE_LIMIT], settings, x)
     for i in range(corners.shape[0]):
         if mask[i]:
             f, t = joint_efforts(u[i, 0], u[i, 1], b[i], x[i, 0], x[i, 1])
@@ -832,52 +844,79 @@ def stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, se
 @jit_cold
 def stance_distribution_call(method, pose, c, s, corners, grips, mask, normals, settings,
                              wx, wy, wt, r, u, b, x, efforts):
-    """The controllers' distribution: :func:`stance_distribution_cs`, and when the wrench is
-    infeasible, the largest feasible fraction of it.
+    """The controllers' distribution: :func:`stance_distribution_cs`, relaxed step by step when
+    the wrench cannot be given within the limits.
 
-    A wrench that the booms cannot give within their limits (buckling over the factor of
-    safety, tension, actuators, grip cones) is not forced on them: the fraction
-    ``alpha in [0, 1)`` of it is found by bisection (:data:`SCALE_STEPS` steps, from the
-    feasible ``alpha = 0`` where only internal forces remain) and distributed, with status
-    :data:`SCALED`; the body then follows its reference more slowly but safely. Only if even
-    ``alpha = 0`` is infeasible (or the solver fails) is the status ``INFEASIBLE`` (or
-    ``NUMERICAL``), with the full wrench's ``H^dagger w`` as in :func:`stance_distribution_cs`.
+    1. As asked. If that is infeasible:
+    2. ``PRETENSION`` with a floor: the largest feasible floor in ``[0, t_min)`` for the full
+       wrench (status :data:`RELAXED`). Three booms, for instance after a grip is lost, cannot
+       hold an internal tension without lateral loads, and the actuators may not reach it.
+    3. Otherwise (and for ``QP``, whose pretension is a target, not a floor): the largest
+       feasible fraction ``alpha in [0, 1)`` of the wrench (floor 0; status :data:`SCALED`).
+       The body then follows its reference more slowly but within every limit.
+    4. If not even ``alpha = 0`` is feasible: ``INFEASIBLE``, with the full wrench's
+       ``H^dagger w`` as in :func:`stance_distribution_cs`.
 
+    Each search is a bisection of :data:`SCALE_STEPS` steps, started at the feasible end.
     Compiled as a function of its own (not inlined), so that the simulation loop pays the QP's
-    compile time and size only when it uses it (see :mod:`reachbot._jit`). Arguments and return
-    as in :func:`stance_distribution_cs`.
+    compile time and size only when it uses it (see :mod:`reachbot._jit`); the QP is called
+    from one place. Arguments and return as in :func:`stance_distribution_cs`.
     """
+    st = settings.copy()
+    level0 = settings[S_PRETENSION]
+    relax = method == PRETENSION and level0 > 0.0
+    level_b = 0.0 if method == PRETENSION else level0   # the level while scaling the wrench
+    phase = 0            # 0 as asked, 1 floor search, 2 wrench search, 3 final pass
+    it = 0
+    alpha = 1.0
+    level = level0
     lo = 0.0
     hi = 1.0
-    alpha = 1.0
-    found = False
-    status = OPTIMAL
-    it = 0
-    last = SCALE_STEPS + 1
-    # one call site (the QP is large); the pass ``last`` recomputes the best fraction found
+    final = OPTIMAL
     while True:
-        status = stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals,
-                                        settings, alpha * wx, alpha * wy, alpha * wt, r, u, b, x,
-                                        efforts)
-        if it == last or (it == 0 and status != INFEASIBLE):
-            break
-        if status == OPTIMAL:
-            lo = alpha
-            found = True
-        elif status == INFEASIBLE:
-            hi = alpha
-        else:
+        st[S_PRETENSION] = level
+        status = stance_distribution_cs(method, pose, c, s, corners, grips, mask, normals, st,
+                                        alpha * wx, alpha * wy, alpha * wt, r, u, b, x, efforts)
+        if phase == 3:
+            return final if status == OPTIMAL else status
+        if phase == 0:
+            if status != INFEASIBLE:
+                return status
+            phase = 1 if relax else 2
+            it = 0
+            level = 0.0 if relax else level_b
+            alpha = 1.0 if relax else 0.0
+            continue
+        if status != OPTIMAL and status != INFEASIBLE:
             return status
-        it += 1
-        if it == 2 and not found:
-            it = last            # not even internal forces alone are feasible
-        if it == last:
-            alpha = lo if found else 1.0
+        if it == 0 and status == INFEASIBLE:
+            if phase == 1:       # not even without a floor: scale the wrench
+                phase = 2
+                level = level_b
+                alpha = 0.0
+                continue
+            phase = 3            # not even internal forces alone: report, H^dagger w
+            final = INFEASIBLE
+            alpha = 1.0
+            level = level0
+            continue
+        span = level0 if phase == 1 else 1.0
+        if it == 0:
+            lo = 0.0
+            hi = span
+        elif status == OPTIMAL:
+            lo = level if phase == 1 else alpha
         else:
-            alpha = 0.0 if it == 1 else 0.5 * (lo + hi)
-    if found and status == OPTIMAL:
-        return SCALED
-    return status
+            hi = level if phase == 1 else alpha
+        it += 1
+        mid = lo if it > SCALE_STEPS else 0.5 * (lo + hi)
+        if it > SCALE_STEPS:
+            final = RELAXED if phase == 1 else SCALED
+            phase = 3
+        if final == RELAXED or (phase == 1):
+            level = mid
+        else:
+            alpha = mid
 
 
 def anchored_efforts(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,

@@ -1,0 +1,109 @@
+"""``reachbot study grasp-failure`` and its Python API on the short traversal (fast path)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import typer
+from campaign_helpers import SHORT
+from typer.testing import CliRunner
+
+import reachbot
+from reachbot.analysis.metrics import segment_distance
+from reachbot.campaign.cli import register
+from reachbot.campaign.grasp_failure import case_label, cases, grasp_failure_study
+
+FAIL = dict(boom=0, waypoint=1, delay=2.0)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, client):
+    out = tmp_path_factory.mktemp("grasp")
+    return grasp_failure_study(SHORT, **FAIL, distributions=("pinv", "qp"), pretensions=(1.0,),
+                               out=out, client=client)
+
+
+def test_cases_and_labels():
+    assert cases() == [("pinv", 0.0), ("pretension", 0.0), ("pretension", 2.0), ("qp", 0.0),
+                       ("qp", 2.0)]
+    assert case_label("qp", 2.0) == "qp 2 N" and case_label("pinv", 0.0) == "pinv"
+    with pytest.raises(ValueError, match="lsq"):
+        cases(("lsq",))
+
+
+def test_study_reports_every_case(study):
+    s = study.summary()
+    assert [c["label"] for c in s["cases"]] == ["pinv", "qp 1 N"]
+    assert s["failure"] == {"boom": 0, "waypoint": 1, "delay": 2.0, "detection": 0.05}
+    for c in s["cases"]:
+        assert c["release_time"] == pytest.approx(2.0)
+        assert c["recovered"] and c["completed"] and c["grips_held"]
+        assert c["regrasp_time"] > c["release_time"]
+        assert c["peak_deviation"] >= 0 and c["baseline_peak_deviation"] >= 0
+    qp = s["cases"][1]
+    assert qp["least_fos"] >= 2.0 * (1 - 1e-6) and qp["baseline_least_fos"] >= 2.0 * (1 - 1e-6)
+    md = study.summary_markdown()
+    assert "| pinv |" in md and "| qp 1 N |" in md
+    names = {p.name for p in study.folder.iterdir()}
+    assert {"summary.md", "summary.json", "grasp_failure.png", "grasp_failure_summary.png"} <= names
+    assert json.loads((study.folder / "summary.json").read_text())["cases"][0]["label"] == "pinv"
+    assert study.plot().axes and study.plot("grasp_failure_summary").axes
+
+
+def test_study_deviation_matches_a_direct_simulation(study):
+    """The study's peak path deviation, recomputed from a run of the same case in-process."""
+    c = study.summary()["cases"][1]
+    res = reachbot.simulate(SHORT, **{"sim.grip_release": True, "controller.distribution": "qp",
+                                      "controller.pretension": 1.0, "failure": FAIL})
+    d = res.data
+    wp = res.run.plan.waypoints[0]
+    end = res.metrics["waypoints"][0]["reach_time"]
+    rows = (d["t"] >= c["release_time"] - 1e-9) & (d["t"] <= end + 1e-9)
+    dev = segment_distance(d["body_x"][rows], d["body_y"][rows], wp.start, wp.end)
+    assert c["peak_deviation"] == pytest.approx(float(dev.max()), rel=1e-5, abs=1e-8)
+    assert c["least_fos"] == pytest.approx(float(np.min(d["fos"][rows])), rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def app():
+    app = typer.Typer(add_completion=False)
+
+    @app.command()
+    def run():
+        """A stand-in for the main application's commands."""
+
+    register(app)
+    return app
+
+
+def invoke(app, *args):
+    return CliRunner().invoke(app, ["study", "grasp-failure", *map(str, args)],
+                              catch_exceptions=False)
+
+
+@pytest.mark.parametrize("args, words", [
+    (("--waypoint", 2), "failure.waypoint"),
+    (("--distributions", "pinv,lsq"), "lsq"),
+    (("--boom", 5), "--boom"),
+    (("--pretension", "-1"), "--pretension"),
+    (("--delay", "nan"), "--delay"),
+])
+def test_bad_arguments_give_one_line_and_exit_2(app, tmp_path, args, words):
+    out = tmp_path / "gf"
+    result = invoke(app, SHORT, *args, "--out", out, "--workers", 1)
+    assert result.exit_code == 2, (result.stdout, result.stderr)
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and words in lines[0], result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not out.exists()
+
+
+def test_cli_writes_the_study(app, tmp_path, client):
+    out = tmp_path / "gf"
+    result = invoke(app, SHORT, "--waypoint", 1, "--delay", 2, "--distributions", "pinv",
+                    "--out", out, "--scheduler", client.scheduler.address)
+    assert result.exit_code == 0, result.stderr
+    assert "# Grasp failure: short" in result.stdout and "| pinv |" in result.stdout
+    assert (out / "grasp_failure.png").stat().st_size > 10_000
