@@ -30,7 +30,9 @@ def test_run_is_a_complete_simulation_result(coupled_run, tmp_path):
     assert n == res.run.log.shape[0] > 100
     for name in L.COLUMNS:
         assert len(res.data[name]) == n, name
-        if name not in ("ee_ref_x", "ee_ref_y"):
+        # NaN by design: no tip target in a body stage, no grip margin without a grip;
+        # infinite factor of safety for an unloaded boom
+        if name not in ("ee_ref_x", "ee_ref_y") and not name.startswith(("grip_margin", "fos")):
             assert np.all(np.isfinite(res.data[name])), name
     assert set(np.unique(res.data["stage"])) == {BODY, END_EFFECTOR}
     mj = res.metrics["mujoco"]
