@@ -101,10 +101,14 @@ def clarabel_solve(r, u, b, normals, mask, w, st):
         n = normals[i]
         t = np.array([-n[1], n[0]])
         mu, fa = st[D.S_MU], st[D.S_ADHESION]
+        m_y, sa, fos = st[D.S_M_YIELD], st[D.S_S_OVER_A], st[D.S_FOS]
         for vec, rhs in ((uu, min(st[D.S_T_MAX], st[D.S_FORCE_LIMIT])),
-                         (-uu, min(p_cr / st[D.S_FOS], st[D.S_FORCE_LIMIT])),
-                         (b[i] * up, min(st[D.S_TORQUE_LIMIT], st[D.S_M_ALLOW])),
-                         (-b[i] * up, min(st[D.S_TORQUE_LIMIT], st[D.S_M_ALLOW])),
+                         (-uu, min(p_cr / fos, st[D.S_FORCE_LIMIT])),
+                         (b[i] * up, st[D.S_TORQUE_LIMIT]), (-b[i] * up, st[D.S_TORQUE_LIMIT]),
+                         # bending: tension side and the beam-column tangent in compression
+                         (b[i] * up + sa * uu, m_y / fos), (-b[i] * up + sa * uu, m_y / fos),
+                         (b[i] * up - (sa + m_y / p_cr) * uu, m_y / fos),
+                         (-b[i] * up - (sa + m_y / p_cr) * uu, m_y / fos),
                          (t - mu * n, mu * fa), (-t - mu * n, mu * fa)):
             row = np.zeros(2 * m)
             row[sl] = vec

@@ -6,9 +6,13 @@ Both are measured in this run on the default hallway traversal:
   every ``sim.log_interval`` as ``reachbot run`` does), best of ``--repeat`` runs;
 - numpy reference: one control-and-plant step of :mod:`reachbot.simulation.reference` (command,
   limits, RK4 step) on states sampled from that traversal, body and end-effector stages in the
-  proportion the traversal has them.
+  proportion the traversal has them;
+- with ``--distributions``: the same compiled traversal with the ``pretension`` (2 N floor) and
+  ``qp`` (2 N target) force distributions, as a ratio to the default ``pinv`` loop, and the
+  extra time per step that the distribution costs (its relaxation and wrench scaling included).
 
-Usage: ``python benchmarks/bench_simulation.py [--repeat N] [--reference-steps N]``
+Usage: ``python benchmarks/bench_simulation.py [--repeat N] [--reference-steps N]
+[--distributions]``
 """
 
 from __future__ import annotations
@@ -80,6 +84,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--reference-steps", type=int, default=3000)
+    parser.add_argument("--distributions", action="store_true",
+                        help="also time the pretension and qp distributions in the loop")
     args = parser.parse_args()
     scenario = reachbot.load_scenario()
     fast, steps = compiled_rate(scenario, args.repeat)
@@ -89,6 +95,14 @@ def main() -> None:
     print(f"compiled loop: {fast:.0f} steps/s")
     print(f"numpy reference step: {slow:.0f} steps/s")
     print(f"ratio compiled/reference: {fast / slow:.0f}")
+    if args.distributions:
+        for dist in ("pretension", "qp"):
+            sc = scenario.with_overrides(**{"controller.distribution": dist,
+                                            "controller.pretension": 2.0})
+            rate, n = compiled_rate(sc, args.repeat)
+            extra = (n / rate - steps / fast) / n
+            print(f"compiled loop ({dist} 2 N): {rate:.0f} steps/s, ratio to pinv "
+                  f"{rate / fast:.2f}, distribution cost {extra * 1e6:.2f} us/step")
 
 
 if __name__ == "__main__":
