@@ -103,3 +103,39 @@ def test_check_and_scenarios_commands():
     proc = reachbot("check")
     assert proc.returncode == 0 and "hallway: valid (14 waypoints)" in proc.stdout
     assert "hallway" in reachbot("scenarios").stdout
+
+
+def test_a_grasp_failure_run_reports_the_grip_and_the_safety(tmp_path):
+    sc = tmp_path / "fail.toml"
+    sc.write_text((DATA / "short.toml").read_text()
+                  + '\n[controller]\ndistribution = "qp"\npretension = 1.0\n'
+                    "[failure]\nboom = 0\nwaypoint = 1\ndelay = 2.0\n")
+    out = tmp_path / "run"
+    proc = reachbot("run", sc, "--out", out, "--no-figures")
+    assert proc.returncode == 0, proc.stderr
+    assert "distribution qp: least factor of safety" in proc.stdout
+    assert "grip of boom 0 let go (forced) at t = 2.0 s, re-gripped at t =" in proc.stdout
+    m = json.loads((out / "metrics.json").read_text())
+    g = m["safety"]["grips"]
+    assert g["failure"] == {"boom": 0, "waypoint": 1, "delay": 2.0} and g["release_time"] == 2.0
+    assert m["safety"]["distribution"]["method"] == "qp"
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "trajectory.parquet")
+    assert {"fos", "released", "dist_status", "fos0", "grip_margin3", "lateral2"} <= set(table.column_names)
+
+
+@pytest.mark.parametrize("extra, field", [
+    ("[failure]\nboom = 1\nwaypoint = 2\n", "failure.waypoint"),
+    ('[controller]\ndistribution = "pretension"\npretension = 6.0\n', "controller.pretension"),
+    ("[robot.gripper]\nmu = -0.5\n", "robot.gripper.mu"),
+])
+def test_bad_failure_and_distribution_tables_exit_2(tmp_path, extra, field):
+    sc = tmp_path / "bad.toml"
+    sc.write_text((DATA / "short.toml").read_text() + "\n" + extra)
+    out = tmp_path / "run"
+    proc = reachbot("run", sc, "--out", out)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert not out.exists()

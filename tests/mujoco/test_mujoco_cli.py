@@ -59,3 +59,20 @@ def test_run_with_mujoco_plant_writes_the_same_run_folder(tmp_path):
     assert set(ta.column_names) <= set(tb.column_names)
     dx = abs(ta.column("body_x").to_numpy() - tb.column("body_x").to_numpy())
     assert dx.max() < 1e-7
+
+
+@pytest.mark.parametrize("extra, field", [
+    ('[controller]\ndistribution = "qp"\n', "controller.distribution"),
+    ("[failure]\nboom = 0\nwaypoint = 1\ndelay = 1.0\n", "failure"),
+    ("[sim]\ngrip_release = true\n", "sim.grip_release"),
+])
+@pytest.mark.parametrize("command", [("run", "--plant", "mujoco"), ("validate",)])
+def test_options_of_the_builtin_plant_only_are_refused(tmp_path, extra, field, command):
+    sc = tmp_path / "sc.toml"
+    sc.write_text((DATA / "short.toml").read_text().replace("[[waypoint]]", extra + "[[waypoint]]", 1))
+    out = tmp_path / "out"
+    proc = reachbot_cli(*command, sc, "--out", out)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "built-in plant" in lines[0], proc.stderr
+    assert not out.exists()
