@@ -407,6 +407,13 @@ def test_logged_boom_quantities_match_reference():
         np.testing.assert_allclose([row[L.L_BOOM0 + i * L.L_BOOM_STRIDE + L.B_FOS] for i in range(4)],
                                    fos, rtol=1e-12)
         assert row[L.C_FOS] == pytest.approx(min(fos), rel=1e-12)
+        from reachbot.model.structure import boom_fos
+
+        k = int(np.argmin(fos))
+        assert row[L.C_FOS_BOOM] == k
+        bk = L.L_BOOM0 + k * L.L_BOOM_STRIDE
+        assert row[L.C_FOS_MODE] == boom_fos(row[bk + L.B_B], row[bk + L.B_TENSION],
+                                             row[bk + L.B_LATERAL], *section.fos_args())[1]
         for i in range(4):
             o = L.L_BOOM0 + i * L.L_BOOM_STRIDE
             np.testing.assert_array_equal(row[o + L.B_FORCE:o + L.B_TORQUE_CMD + 1],

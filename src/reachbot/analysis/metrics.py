@@ -119,7 +119,7 @@ def safety_metrics(data: dict, run, scenario) -> dict:
           ``slips`` and ``lost_boom`` (-1).
     """
     from reachbot.control.distribution import STATUS_NAMES as DIST_NAMES
-    from reachbot.model.structure import MODE_NAMES, boom_fos
+    from reachbot.model.structure import MODE_NAMES
 
     t = data["t"]
     every = np.ones(len(t), bool)
@@ -132,10 +132,8 @@ def safety_metrics(data: dict, run, scenario) -> dict:
            "fos_below_one": float(np.mean(data["fos"] < 1.0)) if len(t) else 0.0}
     if where is not None:
         i, k = (int(v) for v in where)
-        section = scenario.robot.boom.section()
-        _, mode = boom_fos(data[f"b{i}"][k], data[f"tension{i}"][k], data[f"lateral{i}"][k],
-                           *section.fos_args())
-        out.update(least_fos_boom=i, least_fos_time=float(t[k]), least_fos_mode=MODE_NAMES[mode])
+        out.update(least_fos_boom=i, least_fos_time=float(t[k]),
+                   least_fos_mode=MODE_NAMES[int(data["fos_mode"][k])])
     margins = np.array([data[f"grip_margin{i}"] for i in range(L.N_BOOMS)])
     gm, gwhere = _least(margins, t, every)
     out["least_grip_margin"] = gm

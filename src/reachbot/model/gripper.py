@@ -241,7 +241,9 @@ def anchor_normals(walls, anchors, toward) -> np.ndarray:
     a = np.asarray(anchors, float).reshape(-1, 2)
     p = np.broadcast_to(np.asarray(toward, float), a.shape)
     out = np.empty_like(a)
+    # a handful of anchors: the Python body of the compiled function, without compiling it
+    normal = wall_normal.py_func
     for i in range(len(a)):
-        nx, ny, _ = wall_normal(a[i, 0], a[i, 1], w, p[i, 0], p[i, 1])
+        nx, ny, _ = normal(a[i, 0], a[i, 1], w, p[i, 0], p[i, 1])
         out[i] = nx, ny
     return out

@@ -47,8 +47,8 @@ from reachbot.model.kinematics import (
 from reachbot.model.structure import boom_fos
 from reachbot.simulation.layout import (
     B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
-    B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_RELEASED,
-    L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
+    B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_FOS_BOOM,
+    C_FOS_MODE, C_RELEASED, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
     P_CLIP, P_COUPLED, P_DETECT_DELAY, P_DIST, P_DT, P_EE_MASS, P_EI, P_FAIL_BOOM, P_FAIL_DELAY,
     P_FAIL_WP, P_FORCE_LIMIT, P_GRIP_RELEASE, P_INERTIA, P_INERTIA_TRUE, P_INTEGRATOR,
     P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_NOISE, P_POS_TOL,
@@ -573,7 +573,7 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
     Besides the state and efforts, each boom's loads and safety: tension ``-f_b`` and lateral
     load ``-tau_theta / b`` (N; a massless boom carries its efforts to the tip), factor of safety
     (:func:`reachbot.model.structure.boom_fos`, ``inf`` unloaded; the robot's is the least over
-    all booms, the moving one included) and, for anchored booms, the grip margin
+    all booms, the moving one included, logged with its boom and failure mode) and, for anchored booms, the grip margin
     (:func:`reachbot.model.gripper.grip_margin`, N; NaN without a grip).
     """
     row[0] = t
@@ -596,6 +596,8 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
     row[C_RELEASED] = released
     row[C_DIST_STATUS] = dist_status
     least = math.inf
+    least_boom = -1
+    least_mode = 0
     c, s = math.cos(body[2]), math.sin(body[2])
     for i in range(corners.shape[0]):
         o = L_BOOM0 + i * L_BOOM_STRIDE
@@ -625,9 +627,12 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
             row[o + B_ATTACHED] = 0.0
         tension = -applied[i, 0]
         lateral = -applied[i, 1] / b
-        fos, _ = boom_fos(b, tension, lateral, prm[P_AREA], prm[P_EI], prm[P_S_MIN],
-                          prm[P_SIGMA_Y], prm[P_K_FACTOR], prm[P_KNOCKDOWN])
-        least = min(least, fos)
+        fos, mode = boom_fos(b, tension, lateral, prm[P_AREA], prm[P_EI], prm[P_S_MIN],
+                             prm[P_SIGMA_Y], prm[P_K_FACTOR], prm[P_KNOCKDOWN])
+        if fos < least:
+            least = fos
+            least_boom = i
+            least_mode = mode
         row[o + B_TENSION] = tension
         row[o + B_LATERAL] = lateral
         row[o + B_FOS] = fos
@@ -640,6 +645,8 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
         row[o + B_FORCE_CMD] = cmd[i, 0]
         row[o + B_TORQUE_CMD] = cmd[i, 1]
     row[C_FOS] = least
+    row[C_FOS_BOOM] = least_boom
+    row[C_FOS_MODE] = least_mode
 
 
 @jit

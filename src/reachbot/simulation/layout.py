@@ -79,7 +79,8 @@ STATUS_NAMES = {STATUS_RUNNING: "running", STATUS_DONE: "done", STATUS_TIMEOUT: 
 # --- log columns --------------------------------------------------------------------------------
 SCALAR_COLUMNS = ["t", "stage", "waypoint", "target", "body_x", "body_y", "body_phi",
                   "body_vx", "body_vy", "body_omega", "ref_x", "ref_y", "ref_phi",
-                  "ee_boom", "ee_ref_x", "ee_ref_y", "released", "dist_status", "fos"]
+                  "ee_boom", "ee_ref_x", "ee_ref_y", "released", "dist_status", "fos", "fos_boom",
+                  "fos_mode"]
 BOOM_FIELDS = ["b{i}", "theta{i}", "b_dot{i}", "theta_dot{i}", "force{i}", "torque{i}",
                "force_cmd{i}", "torque_cmd{i}", "tip{i}_x", "tip{i}_y", "attached{i}",
                "tension{i}", "lateral{i}", "grip_margin{i}", "fos{i}"]
@@ -88,10 +89,12 @@ L_BOOM_STRIDE = len(BOOM_FIELDS)
 (B_B, B_THETA, B_BDOT, B_THDOT, B_FORCE, B_TORQUE, B_FORCE_CMD, B_TORQUE_CMD, B_TIPX, B_TIPY,
  B_ATTACHED, B_TENSION, B_LATERAL, B_GRIP_MARGIN, B_FOS) = range(L_BOOM_STRIDE)
 #: Scalar columns written by name in the kernel (the others are written in order).
-C_RELEASED, C_DIST_STATUS, C_FOS = (SCALAR_COLUMNS.index(c) for c in ("released", "dist_status", "fos"))
+C_RELEASED, C_DIST_STATUS, C_FOS, C_FOS_BOOM, C_FOS_MODE = (
+    SCALAR_COLUMNS.index(c) for c in ("released", "dist_status", "fos", "fos_boom", "fos_mode"))
 N_COLUMNS = L_BOOM0 + N_BOOMS * L_BOOM_STRIDE
 COLUMNS = SCALAR_COLUMNS + [f.format(i=i) for i in range(N_BOOMS) for f in BOOM_FIELDS]
-INT_COLUMNS = {"stage", "waypoint", "target", "ee_boom", "released", "dist_status"} | {f"attached{i}" for i in range(N_BOOMS)}
+INT_COLUMNS = {"stage", "waypoint", "target", "ee_boom", "released", "dist_status", "fos_boom",
+               "fos_mode"} | {f"attached{i}" for i in range(N_BOOMS)}
 
 
 def empty_log(rows: int) -> np.ndarray:
