@@ -227,3 +227,16 @@ def test_bad_grip_and_distribution_settings_name_the_field(overrides, field):
     with pytest.raises(ScenarioError) as exc:
         reachbot.load_scenario(SHORT, **overrides)
     assert exc.value.field == field, str(exc.value)
+
+
+def test_chunking_does_not_change_a_bit_with_failures_and_the_qp():
+    from reachbot.simulation.runner import run_kernel
+
+    sc = reachbot.load_scenario(SHORT, **{"failure": FAIL, "sim.grip_release": True,
+                                          "controller.distribution": "qp",
+                                          "controller.pretension": 1.0})
+    whole = run_kernel(sc, chunk_steps=10**9)
+    pieces = run_kernel(sc, chunk_steps=997)
+    np.testing.assert_array_equal(whole.log, pieces.log)
+    assert whole.grips == pieces.grips and whole.distribution == pieces.distribution
+    np.testing.assert_array_equal(whole.reached_step, pieces.reached_step)

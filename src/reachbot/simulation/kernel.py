@@ -53,7 +53,7 @@ from reachbot.simulation.layout import (
     P_FAIL_WP, P_FORCE_LIMIT, P_GRIP_RELEASE, P_INERTIA, P_INERTIA_TRUE, P_INTEGRATOR,
     P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_NOISE, P_POS_TOL,
     P_REGRASP, P_S_MIN, P_SIGMA_Y, P_SLIP_TOL, P_SPEED_TOL, P_TORQUE_LIMIT, S_DIST_BAD,
-    S_DIST_FIRST, S_FAIL_BOOM, S_FAILED, S_FREE, S_FREE_STEP, S_LOG_EVERY, S_LOST_BOOM,
+    S_DIST_FIRST, S_DIST_LAST, S_FAIL_BOOM, S_FAILED, S_FREE, S_FREE_STEP, S_LOG_EVERY, S_LOST_BOOM,
     S_MAX_STEPS, S_NLOG, S_REGRASP, S_REGRASP_STEP, S_RELEASE_BOOM, S_RELEASE_STEP, S_SLIPS,
     S_STATUS, S_STEP, S_TARGET, S_WP_START, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE,
     STATUS_GRIP_LOST, STATUS_RUNNING, STATUS_TIMEOUT,
@@ -823,7 +823,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
     joint_target_k = -1
     b_d = 0.0
     th_d = 0.0
-    dstatus = 0
+    dstatus = istate[S_DIST_LAST]
     sigma = prm[P_NOISE]
     log_every = istate[S_LOG_EVERY]
     # first logged step at or after the current one (rows fall on multiples of log_every)
@@ -957,6 +957,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
         dstatus = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body, b_d,
                                 th_d, corners, grips, belief, normals, settings, prm, method,
                                 ctrl_coupled, kp, kd, ee_kp, ee_kd, cmd, r, u, bl, x)
+        istate[S_DIST_LAST] = dstatus
         if dstatus != 0:
             istate[S_DIST_BAD] += 1
             if istate[S_DIST_FIRST] < 0:

@@ -64,7 +64,8 @@ S_SLIPS = 15          # grips that let go because their cone was exceeded
 S_DIST_BAD = 16       # steps on which the distribution was not optimal (pinv fallback)
 S_DIST_FIRST = 17     # first such step (-1: none)
 S_LOST_BOOM = 18      # boom whose grip was lost when a second one let go (-1: none)
-N_ISTATE = 19
+S_DIST_LAST = 19      # status of the last step's force distribution (for rows logged before it)
+N_ISTATE = 20
 
 STATUS_RUNNING = 0
 STATUS_DONE = 1
