@@ -60,6 +60,8 @@ BOOM = 0
 DELAY = 10.0
 #: Time before the release shown in the figure, s.
 LEAD = 2.0
+#: Seconds after the release in the figure's zoomed column.
+ZOOM = 2.0
 
 
 def _last_sample(t: float, dt: float) -> int:
@@ -236,9 +238,10 @@ class GraspFailureStudy(StudyResult):
         from reachbot.figures._style import BOOM_COLORS, grid, new_figure
 
         rows = _Rows(self.table)
-        fig = new_figure((9.0, 7.4))
-        axes = fig.subplots(3, 1, sharex=True, gridspec_kw=grid(fig, 3, 1, left=0.8, right=1.9,
-                                                                top=0.45, bottom=0.55, hgap=0.15))
+        fig = new_figure((11.0, 7.4))
+        axes = fig.subplots(3, 2, sharey="row", gridspec_kw={
+            **grid(fig, 3, 2, left=0.85, right=1.9, top=0.5, bottom=0.55, hgap=0.15, wgap=0.15),
+            "width_ratios": [1.0, 2.2]})
         colors = list(BOOM_COLORS) + ["#555555", "#e0a800", "#56b4e9"]
         for i, (dist, pre) in enumerate(self.cases):
             w = self._window(rows, self.failure_ids[i], self.baseline_ids[i])
@@ -252,26 +255,35 @@ class GraspFailureStudy(StudyResult):
                 k1 = min(w["b"], len(tr["body_x"]))
                 t = np.arange(a, k1) * w["dt"] - w["t_rel"]
                 lw = 1.3 if ls == "-" else 0.9
-                axes[0].plot(t, 1e3 * tr["path_dev"][a:k1], color=color, lw=lw, ls=ls, label=lab)
-                axes[1].plot(t, 1e3 * np.abs(tr["body_ephi"][a:k1]), color=color, lw=lw, ls=ls)
                 fos = tr["fos"][a:k1]
-                axes[2].plot(t, np.where(np.isfinite(fos), fos, np.nan), color=color, lw=lw, ls=ls)
-        for ax in axes:
+                series = (1e3 * tr["path_dev"][a:k1], 1e3 * np.abs(tr["body_ephi"][a:k1]),
+                          np.where(np.isfinite(fos), fos, np.nan))
+                for row, y in enumerate(series):
+                    for ax in axes[row]:
+                        ax.plot(t, y, color=color, lw=lw, ls=ls, label=lab if row == 0 else None)
+        for ax in axes.flat:
             ax.axvline(0.0, color="#c0392b", lw=1.0, ls="--")
             ax.axvline(self.detection, color="#8c8c8c", lw=0.8, ls="-.")
             ax.grid(True, alpha=0.3)
-        axes[2].axhline(1.0, color="#c0392b", lw=1.2)
-        axes[2].set_yscale("log")
-        axes[2].set_ylim(0.2, 50.0)
-        axes[0].set_ylabel("body distance from\nnominal path (mm)")
-        axes[1].set_ylabel("heading error\n(mrad)")
-        axes[2].set_ylabel("robot factor\nof safety")
-        axes[2].set_xlabel(f"time since boom {self.boom}'s grip let go (s)")
-        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8,
-                       title="solid: failure\ndotted: none", title_fontsize=7)
-        axes[0].set_title(f"{self.scenario}: boom {self.boom} lets go {self.delay:g} s into body "
-                          f"waypoint {self.waypoint} (dashed), detected after "
-                          f"{1e3 * self.detection:g} ms (dash-dot); FoS = 1 in red", fontsize=9)
+        for ax in axes[:, 0]:
+            ax.set_xlim(-0.5, ZOOM)
+        for ax in axes[2]:
+            ax.axhline(1.0, color="#c0392b", lw=1.2)
+            ax.set_yscale("log")
+            ax.set_ylim(0.2, 50.0)
+        for ax in axes[:2].flat:
+            ax.tick_params(labelbottom=False)
+        axes[0, 0].set_ylabel("body distance from\nnominal path (mm)")
+        axes[1, 0].set_ylabel("heading error\n(mrad)")
+        axes[2, 0].set_ylabel("robot factor\nof safety")
+        axes[2, 0].set_xlabel("first seconds (s)")
+        axes[2, 1].set_xlabel(f"time since boom {self.boom}'s grip let go, to the end of the "
+                              "waypoint (s)")
+        axes[0, 1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8,
+                          title="solid: failure\ndotted: none", title_fontsize=7)
+        fig.suptitle(f"{self.scenario}: boom {self.boom} lets go {self.delay:g} s into body "
+                     f"waypoint {self.waypoint} (dashed), detected after "
+                     f"{1e3 * self.detection:g} ms (dash-dot); FoS = 1 in red", fontsize=9)
         return fig
 
     def _plot_grasp_failure_summary(self):
