@@ -60,9 +60,17 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
                 f"{r.boom_max_length:g}] m at t = {t:.3f} s during {what}")
     if run.status == L.STATUS_GRIP_LOST:
         g = run.grips
-        lost = g["release_boom"] if g["release_boom"] >= 0 else "?"
-        return (f"boom {g['lost_boom']} lost its grip too at t = {t:.3f} s during {what}, while "
-                f"boom {lost} had none: two booms cannot hold the body")
+        j = g["lost_boom"]
+        if g["free_boom"] >= 0:
+            other = f"boom {g['free_boom']} had lost its grip"
+        else:
+            other = f"boom {int(run.plan.boom[k])} was moving"
+        if g["lost_cause"] == "plan":
+            return (f"{what} would let boom {j} go at t = {t:.3f} s while {other}: two booms "
+                    "cannot hold the body (set controller.regrasp = true to grip it again first)")
+        how = "was overloaded beyond its cone" if g["lost_cause"] == "slip" else "was made to fail"
+        return (f"the grip of boom {j} {how} and let go at t = {t:.3f} s during {what} while "
+                f"{other}: two booms cannot hold the body")
     return f"stopped with status {L.STATUS_NAMES.get(run.status, run.status)} at t = {t:.3f} s"
 
 

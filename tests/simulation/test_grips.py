@@ -151,6 +151,13 @@ def test_a_grip_overloaded_beyond_its_cone_lets_go_only_when_asked():
     rows = col(slip, "t") <= g["release_step"] * slip.run.dt + 1e-9
     assert col(slip, "attached", g["release_boom"])[rows][-1] in (0.0, 1.0)
     assert slip.ok or slip.run.status in (L.STATUS_GRIP_LOST, L.STATUS_TIMEOUT)
+    # during an end-effector move a slip leaves two booms: the run ends and says why
+    lost = reachbot.simulate(SHORT, **weak(**{"sim.grip_release": True,
+                                              "robot.gripper.adhesion": 0.0,
+                                              "robot.gripper.mu": 0.0}))
+    assert lost.run.status == L.STATUS_GRIP_LOST and lost.run.grips["lost_cause"] == "slip"
+    assert "was overloaded beyond its cone and let go at t = " in lost.message
+    assert "two booms cannot hold the body" in lost.message
 
 
 def test_grip_margin_in_the_log_is_the_embedded_cone_of_the_applied_force(baseline):

@@ -161,6 +161,8 @@ class GraspFailureStudy(StudyResult):
         out = {"distribution": dist, "pretension": pre, "label": case_label(dist, pre),
                "failure_run": fail, "baseline_run": base,
                "release_time": rows.get(fail, "grips.release_time"),
+               "release_boom": rows.get(fail, "grips.release_boom"),
+               "release_cause": rows.get(fail, "grips.release_cause"),
                "status": rows.get(fail, "status"), "message": rows.get(fail, "message"),
                "baseline_status": rows.get(base, "status")}
         w = self._window(rows, fail, base)
@@ -210,7 +212,10 @@ class GraspFailureStudy(StudyResult):
             dev = (f"{_fmt(c['peak_deviation'], 1e3, 1)} ({_fmt(c['baseline_peak_deviation'], 1e3, 1)})")
             head_err = (f"{_fmt(c['peak_heading_error'], 1e3, 1)} "
                         f"({_fmt(c['baseline_peak_heading_error'], 1e3, 1)})")
-            body.append([c["label"], _fmt(c["release_time"], 1, 2), dev, head_err,
+            released = _fmt(c["release_time"], 1, 2)
+            if c["release_cause"] == "slip":
+                released += f" (slip, boom {c['release_boom']})"
+            body.append([c["label"], released, dev, head_err,
                          _fmt(c["least_fos"], 1, 2),
                          _fmt(c["baseline_least_fos"], 1, 2), _fmt(c["least_grip_margin"], 1, 1),
                          "yes" if c["grips_held"] else "**no**",

@@ -66,6 +66,8 @@ grips.failure_fired, grips.slips : bool, int
     The scenario's forced grasp failure happened; grips that let go on their cone limit.
 grips.release_time, grips.release_boom, grips.regrasp_time : float, int, float or None
     First grip that let go (s, boom) and when it closed again (s).
+grips.release_cause : str or None
+    ``"forced"`` (the scenario's failure) or ``"slip"`` (its cone was exceeded).
 after_release.least_fos, after_release.least_grip_margin : float or None
     Least factor of safety and least grip margin (of the remaining grips, N) from the release
     until the waypoint it happened in was reached (or the run ended).
@@ -236,6 +238,7 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     row["grips.release_time"] = _f(g["release_time"])
     row["grips.release_boom"] = g["release_boom"]
     row["grips.regrasp_time"] = _f(g["regrasp_time"])
+    row["grips.release_cause"] = g["release_cause"]
     row["after_release.least_fos"] = None
     row["after_release.least_grip_margin"] = None
     row["after_release.waypoint"] = None

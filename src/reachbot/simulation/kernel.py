@@ -46,6 +46,7 @@ from reachbot.model.kinematics import (
 )
 from reachbot.model.structure import boom_fos
 from reachbot.simulation.layout import (
+    LOST_FORCED, LOST_PLAN, LOST_SLIP, S_LOST_CAUSE,
     B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
     B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_FOS_BOOM,
     C_FOS_MODE, C_RELEASED, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
@@ -894,6 +895,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                     # the plan lets go of a second grip while one is lost
                     istate[S_STATUS] = STATUS_GRIP_LOST
                     istate[S_LOST_BOOM] = moving
+                    istate[S_LOST_CAUSE] = LOST_PLAN
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
@@ -921,6 +923,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                 if free >= 0:
                     istate[S_STATUS] = STATUS_GRIP_LOST
                     istate[S_LOST_BOOM] = fail_boom
+                    istate[S_LOST_CAUSE] = LOST_FORCED
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
@@ -972,6 +975,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                 if free >= 0 or stage != BODY:
                     istate[S_STATUS] = STATUS_GRIP_LOST
                     istate[S_LOST_BOOM] = j
+                    istate[S_LOST_CAUSE] = LOST_SLIP
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break

@@ -65,7 +65,12 @@ S_DIST_BAD = 16       # steps on which the distribution was not optimal (pinv fa
 S_DIST_FIRST = 17     # first such step (-1: none)
 S_LOST_BOOM = 18      # boom whose grip was lost when a second one let go (-1: none)
 S_DIST_LAST = 19      # status of the last step's force distribution (for rows logged before it)
-N_ISTATE = 20
+S_LOST_CAUSE = 20     # why the run ended with a lost stance: see LOST_*
+N_ISTATE = 21
+
+LOST_SLIP = 1         # a second grip let go on its cone limit
+LOST_FORCED = 2       # the scenario's forced failure came while another boom had no grip
+LOST_PLAN = 3         # the plan would move another boom while one has lost its grip
 
 STATUS_RUNNING = 0
 STATUS_DONE = 1

@@ -105,7 +105,9 @@ class KernelRun:
         What happened to the grips: ``release_step`` and ``release_boom`` (the first grip that
         let go, -1 if none), ``regrasp_step`` (when it closed again, -1 if not), ``slips``
         (grips that let go because their cone was exceeded), ``lost_boom`` (the grip whose loss
-        ended the run, -1), ``failure_fired`` (the scenario's forced failure happened).
+        ended the run, -1) and ``lost_cause`` (``"slip"``, ``"forced"``, ``"plan"``: the plan
+        would have moved it; ``None``), ``free_boom`` (a boom without its grip at the end, -1),
+        ``failure_fired`` (the scenario's forced failure happened).
     distribution : dict
         ``bad_steps`` (steps whose distribution was not optimal and fell back to ``H^dagger``)
         and ``first_bad_step`` (-1 if none).
@@ -187,7 +189,10 @@ def grip_events(istate) -> dict:
     return {"release_step": int(istate[L.S_RELEASE_STEP]),
             "release_boom": int(istate[L.S_RELEASE_BOOM]),
             "regrasp_step": int(istate[L.S_REGRASP_STEP]), "slips": int(istate[L.S_SLIPS]),
-            "lost_boom": int(istate[L.S_LOST_BOOM]), "failure_fired": bool(istate[L.S_FAILED])}
+            "lost_boom": int(istate[L.S_LOST_BOOM]), "failure_fired": bool(istate[L.S_FAILED]),
+            "free_boom": int(istate[L.S_FREE]),
+            "lost_cause": {L.LOST_SLIP: "slip", L.LOST_FORCED: "forced",
+                           L.LOST_PLAN: "plan"}.get(int(istate[L.S_LOST_CAUSE]))}
 
 
 def distribution_events(istate) -> dict:
