@@ -5,7 +5,8 @@
 - :func:`noise_study`, :func:`model_error_study`, :func:`mass_trade_study`,
   :func:`sweep_study` (:mod:`reachbot.campaign.studies`): the paper's Section 6B-C studies and
   user sweeps, each returning a result with ``table``, ``summary_markdown()``, ``plot()`` and
-  ``save()``.
+  ``save()``; :func:`grasp_failure_study` (:mod:`reachbot.campaign.grasp_failure`): one grip
+  lets go during a body movement, across distributions and pretension.
 - :func:`register` (:mod:`reachbot.campaign.cli`) adds ``reachbot study ...`` to the command line.
 
 Examples
@@ -27,11 +28,13 @@ _EXPORTS = {
     "StudyResult": "studies", "SweepStudy": "studies", "mass_trade_study": "studies",
     "model_error_study": "studies", "noise_study": "studies", "sweep_study": "studies",
     "SweepConfig": "sweep", "SweepConfigError": "sweep", "load_sweep": "sweep",
+    "GraspFailureStudy": "grasp_failure", "grasp_failure_study": "grasp_failure",
 }
 
-__all__ = ["Campaign", "CampaignError", "CampaignReport", "MassTradeStudy", "ModelErrorStudy",
+__all__ = ["Campaign", "CampaignError", "CampaignReport", "GraspFailureStudy", "MassTradeStudy",
+           "ModelErrorStudy",
            "NoiseStudy", "RunStore", "StudyResult", "SweepConfig", "SweepConfigError",
-           "SweepStudy", "drop_nondeterministic", "load_sweep", "mass_trade_study",
+           "SweepStudy", "drop_nondeterministic", "grasp_failure_study", "load_sweep", "mass_trade_study",
            "model_error_study", "noise_study", "run_id", "sweep_study"]
 assert sorted(__all__) == sorted(_EXPORTS)
 
