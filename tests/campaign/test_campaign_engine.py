@@ -71,6 +71,16 @@ def test_invalid_overrides_raise_or_are_recorded(tmp_path):
     assert set(report.table.column("status").to_pylist()) == {"invalid"}
 
 
+def test_checks_that_read_the_controller_are_not_skipped_by_the_shared_check():
+    """Runs differing only in controller keys share the physical check, except for the keys it
+    reads: a pretension floor at the actuator limit is refused even after a valid one."""
+    camp = Campaign(SHORT, [{"controller.distribution": "pretension", "controller.pretension": 1.0},
+                            {"controller.distribution": "pretension", "controller.pretension": 5.0},
+                            {"controller.body_kp": [2.0, 2.0, 2.0]}], invalid="record")
+    assert camp.specs[0].error is None and camp.specs[2].error is None
+    assert "controller.pretension" in camp.specs[1].error
+
+
 # --- rows ---------------------------------------------------------------------------------------
 
 def test_result_row_agrees_with_the_run_metrics():

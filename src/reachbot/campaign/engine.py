@@ -82,6 +82,8 @@ MANIFEST = "campaign.json"
 #: Tables of a scenario that the physical checks (:func:`reachbot.planning.feasibility.
 #: check_scenario`) do not read; runs that differ only there share one check.
 _CHECK_FREE = ("name", "description", "sim", "controller")
+#: The keys of those tables that the checks do read (the pretension floor's check).
+_CHECKED_KEYS = {"controller": ("distribution", "pretension", "clip")}
 
 log = logging.getLogger(__name__)
 
@@ -195,7 +197,10 @@ class _Resolver:
             validate(data)  # raises the ScenarioError naming the field
             raise
         dump = scenario.model_dump(mode="json")
-        key = canonical_json({k: v for k, v in dump.items() if k not in _CHECK_FREE})
+        read = {k: v for k, v in dump.items() if k not in _CHECK_FREE}
+        for table, keys in _CHECKED_KEYS.items():
+            read[table] = {k: dump[table][k] for k in keys}
+        key = canonical_json(read)
         if key not in self._checked:
             try:
                 self._check(scenario)
