@@ -8,7 +8,8 @@ torque in N m.
 Columns
 -------
 status : str
-    The kernel's status (``"done"``, ``"timeout"``, ``"diverged"``, ``"boom_out_of_range"``), or
+    The kernel's status (``"done"``, ``"timeout"``, ``"diverged"``, ``"boom_out_of_range"``,
+    ``"grip_lost"``), or
     ``"error"`` when the worker raised (see :data:`RETRYABLE`), or ``"invalid"`` when the run's
     scenario did not validate (written by the client, see :mod:`reachbot.campaign.engine`).
 ok : bool
