@@ -76,3 +76,19 @@ def _group_alive(pgid: int) -> bool:
 def die(items, traces=False, trace_dt=0.1):
     """A task that kills its worker process (stands in for a run that crashes the worker)."""
     os._exit(3)
+
+
+def invoke(app, *args):
+    """``reachbot study ARGS`` through Typer's test runner."""
+    from typer.testing import CliRunner
+
+    return CliRunner().invoke(app, ["study", *map(str, args)], catch_exceptions=False)
+
+
+def one_line_error(result, code=2):
+    """The one stderr line of a failed command, after checking its exit code and no traceback."""
+    assert result.exit_code == code, (result.stdout, result.stderr)
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    return lines[0]

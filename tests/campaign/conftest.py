@@ -34,3 +34,20 @@ def reference(tmp_path_factory, warm):
     report = make_campaign().run(folder)
     assert report.missing == 0 and report.failed == 0
     return report.table
+
+
+@pytest.fixture(scope="session")
+def app():
+    """A Typer application with the ``study`` command group (the main one's stand-in)."""
+    import typer
+
+    from reachbot.campaign.cli import register
+
+    app = typer.Typer(add_completion=False)
+
+    @app.command()
+    def run():
+        """A stand-in for the main application's commands."""
+
+    register(app)
+    return app

@@ -5,35 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
-import typer
-from campaign_helpers import SHORT
-from typer.testing import CliRunner
+from campaign_helpers import SHORT, invoke, one_line_error
 
-from reachbot.campaign.cli import parse_floats, register
-
-
-@pytest.fixture(scope="module")
-def app():
-    app = typer.Typer(add_completion=False)
-
-    @app.command()
-    def run():
-        """A stand-in for the main application's commands."""
-
-    register(app)
-    return app
-
-
-def invoke(app, *args):
-    return CliRunner().invoke(app, ["study", *map(str, args)], catch_exceptions=False)
-
-
-def one_line_error(result, code=2):
-    assert result.exit_code == code, (result.stdout, result.stderr)
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert "Traceback" not in result.stderr + result.stdout
-    return lines[0]
+from reachbot.campaign.cli import parse_floats
 
 
 def test_noise_writes_and_resumes(app, tmp_path, client):
@@ -144,6 +118,7 @@ def test_parse_floats():
 
 APP_SCRIPT = """
 import typer
+
 from reachbot.campaign.cli import register
 
 app = typer.Typer(add_completion=False)

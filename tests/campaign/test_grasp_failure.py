@@ -6,13 +6,10 @@ import json
 
 import numpy as np
 import pytest
-import typer
-from campaign_helpers import SHORT
-from typer.testing import CliRunner
+from campaign_helpers import SHORT, invoke, one_line_error
 
 import reachbot
 from reachbot.analysis.metrics import segment_distance
-from reachbot.campaign.cli import register
 from reachbot.campaign.grasp_failure import case_label, cases, grasp_failure_study
 
 FAIL = dict(boom=0, waypoint=1, delay=2.0)
@@ -66,23 +63,6 @@ def test_study_deviation_matches_a_direct_simulation(study):
     assert c["least_fos"] == pytest.approx(float(np.min(d["fos"][rows])), rel=1e-12)
 
 
-@pytest.fixture(scope="module")
-def app():
-    app = typer.Typer(add_completion=False)
-
-    @app.command()
-    def run():
-        """A stand-in for the main application's commands."""
-
-    register(app)
-    return app
-
-
-def invoke(app, *args):
-    return CliRunner().invoke(app, ["study", "grasp-failure", *map(str, args)],
-                              catch_exceptions=False)
-
-
 @pytest.mark.parametrize("args, words", [
     (("--waypoint", 2), "failure.waypoint"),
     (("--distributions", "pinv,lsq"), "lsq"),
@@ -92,17 +72,14 @@ def invoke(app, *args):
 ])
 def test_bad_arguments_give_one_line_and_exit_2(app, tmp_path, args, words):
     out = tmp_path / "gf"
-    result = invoke(app, SHORT, *args, "--out", out, "--workers", 1)
-    assert result.exit_code == 2, (result.stdout, result.stderr)
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and words in lines[0], result.stderr
-    assert "Traceback" not in result.stderr + result.stdout
+    line = one_line_error(invoke(app, "grasp-failure", SHORT, *args, "--out", out, "--workers", 1))
+    assert words in line
     assert not out.exists()
 
 
 def test_cli_writes_the_study(app, tmp_path, client):
     out = tmp_path / "gf"
-    result = invoke(app, SHORT, "--waypoint", 1, "--delay", 2, "--distributions", "pinv",
+    result = invoke(app, "grasp-failure", SHORT, "--waypoint", 1, "--delay", 2, "--distributions", "pinv",
                     "--out", out, "--scheduler", client.scheduler.address)
     assert result.exit_code == 0, result.stderr
     assert "# Grasp failure: short" in result.stdout and "| pinv |" in result.stdout

@@ -89,7 +89,7 @@ def waypoint_metrics(data: dict, run) -> list[dict]:
     return out
 
 
-def _least(values: np.ndarray, t: np.ndarray, rows: np.ndarray) -> tuple:
+def _least(values: np.ndarray, rows: np.ndarray) -> tuple:
     """``(least, index)`` of ``values`` (shape (n_booms, n_rows)) over ``rows`` (bool), NaN
     ignored; ``(None, None)`` if there is nothing."""
     v = np.where(rows[None, :], values, np.nan)
@@ -125,8 +125,9 @@ def safety_metrics(data: dict, run, scenario) -> dict:
     every = np.ones(len(t), bool)
     body = data["stage"] == BODY
     fos = np.array([data[f"fos{i}"] for i in range(L.N_BOOMS)])
-    least, where = _least(np.where(np.isfinite(fos), fos, np.nan), t, every)
-    least_body, _ = _least(np.where(np.isfinite(fos), fos, np.nan), t, body)
+    fos = np.where(np.isfinite(fos), fos, np.nan)
+    least, where = _least(fos, every)
+    least_body, _ = _least(fos, body)
     out = {"least_fos": least, "least_fos_body": least_body, "least_fos_boom": None,
            "least_fos_time": None, "least_fos_mode": None,
            "fos_below_one": float(np.mean(data["fos"] < 1.0)) if len(t) else 0.0}
@@ -135,7 +136,7 @@ def safety_metrics(data: dict, run, scenario) -> dict:
         out.update(least_fos_boom=i, least_fos_time=float(t[k]),
                    least_fos_mode=MODE_NAMES[int(data["fos_mode"][k])])
     margins = np.array([data[f"grip_margin{i}"] for i in range(L.N_BOOMS)])
-    gm, gwhere = _least(margins, t, every)
+    gm, gwhere = _least(margins, every)
     out["least_grip_margin"] = gm
     out["least_grip_margin_boom"] = None if gwhere is None else int(gwhere[0])
     out["least_grip_margin_time"] = None if gwhere is None else float(t[int(gwhere[1])])
@@ -151,14 +152,13 @@ def safety_metrics(data: dict, run, scenario) -> dict:
     }
     g = run.grips
     f = scenario.failure
-    forced = g["failure_fired"] and f is not None and g["release_boom"] == f.boom and g["slips"] == 0
     released = g["release_step"] >= 0
     out["grips"] = {
         "failure": None if f is None else f.model_dump(),
         "failure_fired": g["failure_fired"],
         "release_time": g["release_step"] * run.dt if released else None,
         "release_boom": g["release_boom"] if released else None,
-        "release_cause": None if not released else ("forced" if forced else "slip"),
+        "release_cause": g["release_cause"],
         "regrasp_time": g["regrasp_step"] * run.dt if g["regrasp_step"] >= 0 else None,
         "slips": g["slips"],
         "lost_boom": g["lost_boom"],

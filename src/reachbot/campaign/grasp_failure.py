@@ -47,6 +47,7 @@ from reachbot.analysis.metrics import segment_distance
 from reachbot.campaign.engine import Campaign
 from reachbot.campaign.studies import StudyResult, _fmt, _md_table, _Rows, _run
 from reachbot.errors import ScenarioError
+from reachbot.planning.waypoints import plan_waypoints
 from reachbot.scenario.loader import load_scenario
 from reachbot.scenario.schema import Scenario
 
@@ -323,11 +324,10 @@ class GraspFailureStudy(StudyResult):
         for ax in axes:
             ax.set_xticks(x, labels, rotation=35, ha="right", fontsize=8)
             ax.grid(True, axis="y", alpha=0.3)
-        for ax, c in ((axes[2], s),):
-            for k, cc in enumerate(c):
-                if not cc["recovered"]:
-                    ax.text(k, 0, "not\nrecovered", ha="center", va="bottom", fontsize=7,
-                            color="#c0392b")
+        for k, c in enumerate(s):
+            if not c["recovered"]:
+                axes[2].text(k, 0, "not\nrecovered", ha="center", va="bottom", fontsize=7,
+                             color="#c0392b")
         fig.suptitle(f"{self.scenario}: grasp failure of boom {self.boom} in waypoint "
                      f"{self.waypoint}", fontsize=9)
         return fig
@@ -410,8 +410,6 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     folder, report = _run(camp, out, "grasp-failure", workers, scheduler, client, progress,
                           batch_size)
     ids = [sp.run_id for sp in camp.specs]
-    from reachbot.planning.waypoints import plan_waypoints
-
     seg = plan_waypoints(base).waypoints[wp - 1]
     res = GraspFailureStudy(folder=folder, table=report.table, report=report, scenario=base.name,
                             cases=pairs, failure_ids=ids[1::2], baseline_ids=ids[0::2], boom=boom,

@@ -937,19 +937,30 @@ def anchored_efforts(method, pose, c, s, corners, grips, mask, normals, settings
         As in :func:`stance_distribution_cs`.
     settings : numpy.ndarray, shape (N_SETTINGS,), or None
         :func:`distribution_settings`; ``None`` forces ``PINV``.
-    r, u, b : numpy.ndarray, shapes (n_booms, 2), (n_booms, 2), (n_booms,)
-        Scratch (``u`` and ``b`` are not written by ``PINV``).
-    x : numpy.ndarray, shape (n_booms, 2)
-        Receives the contact forces, N.
-    efforts : numpy.ndarray, shape (n_booms, 2)
-        Receives ``(f_b, tau_theta)`` of the anchored booms (rows of free booms untouched).
+    r, u, b, x, efforts
+        As in :func:`stance_distribution_cs` (``u`` and ``b`` are not written by ``PINV``).
 
     Returns
     -------
     int
         Status of the distribution (:data:`OPTIMAL` for ``PINV``).
     """
-    if settings is None or method == PINV:
+    impl = _pinv_efforts if settings is None else _any_efforts
+    return impl(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt, r, u, b,
+                x, efforts)
+
+
+def _pinv_efforts(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt, r, u,
+                  b, x, efforts):
+    """:func:`anchored_efforts` without settings: the paper's ``H^dagger`` only."""
+    stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
+    return OPTIMAL
+
+
+def _any_efforts(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt, r, u,
+                 b, x, efforts):
+    """:func:`anchored_efforts` with settings: any method."""
+    if method == PINV:
         stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
         return OPTIMAL
     return stance_distribution_call(method, pose, c, s, corners, grips, mask, normals, settings,
@@ -959,21 +970,10 @@ def anchored_efforts(method, pose, c, s, corners, grips, mask, normals, settings
 @overload(anchored_efforts, inline="always")
 def _anchored_efforts_compiled(method, pose, c, s, corners, grips, mask, normals, settings, wx,
                                wy, wt, r, u, b, x, efforts):
+    """In compiled code the implementation is chosen from the type of ``settings``."""
     if isinstance(settings, (types.NoneType, types.Omitted)):
-        def pinv_only(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,
-                      r, u, b, x, efforts):
-            stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
-            return OPTIMAL
-        return pinv_only
-
-    def any_method(method, pose, c, s, corners, grips, mask, normals, settings, wx, wy, wt,
-                   r, u, b, x, efforts):
-        if method == PINV:
-            stance_efforts_cs(pose, c, s, corners, grips, mask, wx, wy, wt, r, x, efforts)
-            return OPTIMAL
-        return stance_distribution_call(method, pose, c, s, corners, grips, mask, normals,
-                                        settings, wx, wy, wt, r, u, b, x, efforts)
-    return any_method
+        return _pinv_efforts
+    return _any_efforts
 
 
 @jit

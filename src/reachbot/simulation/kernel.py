@@ -46,7 +46,7 @@ from reachbot.model.kinematics import (
 )
 from reachbot.model.structure import boom_fos
 from reachbot.simulation.layout import (
-    LOST_FORCED, LOST_PLAN, LOST_SLIP, S_LOST_CAUSE,
+    LOST_FORCED, LOST_PLAN, LOST_SLIP, S_LOST_CAUSE, S_RELEASE_CAUSE,
     B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
     B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_FOS_BOOM,
     C_FOS_MODE, C_RELEASED, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
@@ -501,10 +501,10 @@ def coupled_step(moving, body, ee, tip, corners, grips, attached, applied, prm, 
 
 # --- grips: safety and letting go ------------------------------------------------------------------
 @jit_cold
-def release_grip(i, step, body, tip, ee, corners, grips, attached, istate):
-    """Boom ``i``'s gripper lets go at ``step``: the boom is free, its end-effector starts at rest
-    at the grip (``ee`` and the joint state ``tip`` are set), and ``grips[i]`` keeps the lost
-    anchor for a re-grasp."""
+def release_grip(i, cause, step, body, tip, ee, corners, grips, attached, istate):
+    """Boom ``i``'s gripper lets go at ``step`` (``cause``: ``LOST_FORCED`` or ``LOST_SLIP``):
+    the boom is free, its end-effector starts at rest at the grip (``ee`` and the joint state
+    ``tip`` are set), and ``grips[i]`` keeps the lost anchor for a re-grasp."""
     attached[i] = False
     ee[0] = grips[i, 0]
     ee[1] = grips[i, 1]
@@ -516,6 +516,28 @@ def release_grip(i, step, body, tip, ee, corners, grips, attached, istate):
     if istate[S_RELEASE_STEP] < 0:
         istate[S_RELEASE_STEP] = step
         istate[S_RELEASE_BOOM] = i
+        istate[S_RELEASE_CAUSE] = cause
+
+
+@jit
+def _lose_stance(istate, boom, cause):
+    """End the run: boom ``boom``'s grip is lost (``LOST_*`` ``cause``) while another has none."""
+    istate[S_STATUS] = STATUS_GRIP_LOST
+    istate[S_LOST_BOOM] = boom
+    istate[S_LOST_CAUSE] = cause
+
+
+@jit
+def _let_go(i, cause, step, stage, free, body, tip, ee, corners, grips, attached, istate):
+    """Grip ``i`` lets go (``cause``: ``LOST_FORCED`` or ``LOST_SLIP``). With every other boom
+    anchored in a body stage the boom becomes free (:func:`release_grip`) and this returns
+    True; if another boom already has no grip (``free``, or the moving boom of an end-effector
+    stage) the stance is lost (:func:`_lose_stance`) and this returns False."""
+    if free >= 0 or stage != BODY:
+        _lose_stance(istate, i, cause)
+        return False
+    release_grip(i, cause, step, body, tip, ee, corners, grips, attached, istate)
+    return True
 
 
 @jit_cold
@@ -893,9 +915,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                 gphi = plan_target[k, 2]
                 if stage == END_EFFECTOR and free >= 0 and moving != free:
                     # the plan lets go of a second grip while one is lost
-                    istate[S_STATUS] = STATUS_GRIP_LOST
-                    istate[S_LOST_BOOM] = moving
-                    istate[S_LOST_CAUSE] = LOST_PLAN
+                    _lose_stance(istate, moving, LOST_PLAN)
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
@@ -920,14 +940,11 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             # the scenario's grasp failure
             istate[S_FAILED] = 1
             if attached[fail_boom]:
-                if free >= 0:
-                    istate[S_STATUS] = STATUS_GRIP_LOST
-                    istate[S_LOST_BOOM] = fail_boom
-                    istate[S_LOST_CAUSE] = LOST_FORCED
+                if not _let_go(fail_boom, LOST_FORCED, step, stage, free, body, tip, ee, corners,
+                               grips, attached, istate):
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
-                release_grip(fail_boom, step, body, tip, ee, corners, grips, attached, istate)
                 free = fail_boom
         # What the controller does: with a free boom in the body stage, it first (until the
         # loss is detected) believes the boom anchored, then treats it as a moving boom held at
@@ -972,14 +989,11 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             j = slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm)
             if j >= 0:
                 istate[S_SLIPS] += 1
-                if free >= 0 or stage != BODY:
-                    istate[S_STATUS] = STATUS_GRIP_LOST
-                    istate[S_LOST_BOOM] = j
-                    istate[S_LOST_CAUSE] = LOST_SLIP
+                if not _let_go(j, LOST_SLIP, step, stage, free, body, tip, ee, corners, grips,
+                               attached, istate):
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
-                release_grip(j, step, body, tip, ee, corners, grips, attached, istate)
                 free = j
         if step == next_log:
             next_log += log_every

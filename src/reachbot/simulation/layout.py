@@ -66,11 +66,14 @@ S_DIST_FIRST = 17     # first such step (-1: none)
 S_LOST_BOOM = 18      # boom whose grip was lost when a second one let go (-1: none)
 S_DIST_LAST = 19      # status of the last step's force distribution (for rows logged before it)
 S_LOST_CAUSE = 20     # why the run ended with a lost stance: see LOST_*
-N_ISTATE = 21
+S_RELEASE_CAUSE = 21  # why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)
+N_ISTATE = 22
 
-LOST_SLIP = 1         # a second grip let go on its cone limit
-LOST_FORCED = 2       # the scenario's forced failure came while another boom had no grip
+#: Why a grip let go (and, for ``S_LOST_CAUSE``, why the stance was lost).
+LOST_SLIP = 1         # its embedded cone was exceeded
+LOST_FORCED = 2       # the scenario's forced failure
 LOST_PLAN = 3         # the plan would move another boom while one has lost its grip
+LOST_NAMES = {LOST_SLIP: "slip", LOST_FORCED: "forced", LOST_PLAN: "plan"}
 
 STATUS_RUNNING = 0
 STATUS_DONE = 1

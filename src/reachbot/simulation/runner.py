@@ -103,7 +103,8 @@ class KernelRun:
     dt : float
     grips : dict
         What happened to the grips: ``release_step`` and ``release_boom`` (the first grip that
-        let go, -1 if none), ``regrasp_step`` (when it closed again, -1 if not), ``slips``
+        let go, -1 if none), ``release_cause`` (``"forced"``, ``"slip"`` or ``None``),
+        ``regrasp_step`` (when it closed again, -1 if not), ``slips``
         (grips that let go because their cone was exceeded), ``lost_boom`` (the grip whose loss
         ended the run, -1) and ``lost_cause`` (``"slip"``, ``"forced"``, ``"plan"``: the plan
         would have moved it; ``None``), ``free_boom`` (a boom without its grip at the end, -1),
@@ -191,8 +192,8 @@ def grip_events(istate) -> dict:
             "regrasp_step": int(istate[L.S_REGRASP_STEP]), "slips": int(istate[L.S_SLIPS]),
             "lost_boom": int(istate[L.S_LOST_BOOM]), "failure_fired": bool(istate[L.S_FAILED]),
             "free_boom": int(istate[L.S_FREE]),
-            "lost_cause": {L.LOST_SLIP: "slip", L.LOST_FORCED: "forced",
-                           L.LOST_PLAN: "plan"}.get(int(istate[L.S_LOST_CAUSE]))}
+            "release_cause": L.LOST_NAMES.get(int(istate[L.S_RELEASE_CAUSE])),
+            "lost_cause": L.LOST_NAMES.get(int(istate[L.S_LOST_CAUSE]))}
 
 
 def distribution_events(istate) -> dict:
