@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import json
-import os
 import platform
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -143,21 +139,32 @@ class SimulationResult:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        reachbot.errors.InputError
+            (a ``ValueError``) for an unknown ``kind``, listing the kinds.
         """
         from reachbot import figures
+        from reachbot.errors import InputError
 
+        if not isinstance(kind, str) or kind not in figures.FIGURES:
+            raise InputError("kind", f"unknown plot {kind!r}: give one of "
+                             f"{', '.join(map(repr, figures.FIGURES))}")
         return figures.FIGURES[kind](self, **kwargs)
 
     def save(self, out: str | Path, figures: bool = True, animate: bool = False) -> Path:
         """Write the run folder: trajectory, metrics, resolved scenario, figures.
 
         The folder is written under a temporary name beside ``out`` and moved into place when
-        complete, so an interrupted save never leaves a half-written result.
+        complete, so an interrupted save never leaves a half-written result, and it carries the
+        marker ``.reachbot.json`` (see :mod:`reachbot.outputs`).
 
         Parameters
         ----------
         out : str or pathlib.Path
-            The run folder; replaced if it exists.
+            The run folder. An existing one is replaced only if it is a reachbot run folder (or
+            empty); anything else is refused and left as it is.
         figures : bool
             Also write the PNG figures.
         animate : bool
@@ -166,20 +173,25 @@ class SimulationResult:
         Returns
         -------
         pathlib.Path
+
+        Raises
+        ------
+        reachbot.errors.OutputError
+            If ``out`` is a file, a symbolic link, a folder that is not a reachbot run folder,
+            the working folder, lies under a file or cannot be written (checked before anything
+            is written), or if writing fails.
         """
         import pyarrow.parquet as pq
         import tomli_w
 
-        out = Path(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-        tmp.chmod(0o755)
-        try:
+        from reachbot.outputs import json_text, replace_folder
+
+        with replace_folder(out, "run", field="out") as tmp:
             pq.write_table(self.table(), tmp / "trajectory.parquet", compression="zstd")
             meta = dict(self.metrics)
             meta["versions"] = self._versions
             meta["message"] = self.message
-            (tmp / "metrics.json").write_text(json.dumps(meta, indent=2) + "\n")
+            (tmp / "metrics.json").write_text(json_text(meta, indent=2) + "\n")
             header = "".join(f"# {k} {v}\n" for k, v in self._versions.items())
             resolved = self.scenario.model_dump(mode="json", exclude_none=True)
             (tmp / "scenario.toml").write_text(
@@ -189,13 +201,7 @@ class SimulationResult:
                 from reachbot import figures as figs
 
                 figs.save_all(self, tmp, animate=animate, still=figures)
-            if out.exists():
-                shutil.rmtree(out)
-            os.replace(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        return out
+        return Path(out)
 
 
 def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,

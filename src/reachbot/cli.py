@@ -1,22 +1,28 @@
 """Command line: ``reachbot run`` and friends.
 
 Exit status: 0 success, 1 a run that failed (timeout, divergence, boom out of range), 2 a bad
-scenario or bad command-line input.
+scenario, bad command-line input or a bad output place (see :mod:`reachbot.outputs`), 130
+interrupted (SIGINT), 143 terminated (SIGTERM); errors and interrupts are one line on standard
+error.
 """
 
 from __future__ import annotations
 
-import sys
-import time
-from pathlib import Path
-from typing import Optional
+from reachbot import console as _console
 
-import typer
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
+_console.guard_start_up()  # a signal during the imports below: one line, exit 130 / 143
 
-from reachbot.errors import ScenarioError
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Optional  # noqa: E402
+
+import typer  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from reachbot.console import fail, literal  # noqa: E402
+from reachbot.errors import OutputError, ScenarioError  # noqa: E402
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Model, control and simulate ReachBot (Schneider et al., IEEE Aerospace 2022).")
@@ -25,8 +31,7 @@ out = Console(highlight=False)
 
 
 def _fail_scenario(exc: ScenarioError) -> None:
-    err.print(f"[bold red]error:[/] scenario {exc}", soft_wrap=True)
-    raise typer.Exit(2)
+    fail(f"scenario {exc}")
 
 
 def _overrides(**values) -> dict:
@@ -65,8 +70,7 @@ def run(
     except ScenarioError as exc:
         _fail_scenario(exc)
     if plant not in ("analytic", "mujoco"):
-        err.print(f"[bold red]error:[/] --plant: must be analytic or mujoco (got {plant!r})")
-        raise typer.Exit(2)
+        fail(f"--plant: must be analytic or mujoco (got {plant!r})")
     if plant == "mujoco":
         from reachbot.mujoco.plant import check_mujoco_options
         from reachbot.mujoco.plant import simulate_mujoco as simulate  # noqa: F811
@@ -75,30 +79,39 @@ def run(
             check_mujoco_options(sc)
         except ScenarioError as exc:
             _fail_scenario(exc)
-    folder = out_dir if out_dir is not None else Path("runs") / sc.name
+    from reachbot.outputs import check_folder, slug
+
+    folder = out_dir if out_dir is not None else Path("runs") / slug(sc.name)
+    try:  # before simulating: a bad place fails at once
+        check_folder(folder, "run", field="--out")
+    except OutputError as exc:
+        fail(str(exc))
 
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.fields[targets]}"), TextColumn("t = {task.completed:.0f} s"),
                   TimeElapsedColumn(), console=err, disable=quiet, transient=True) as bar:
-        task = bar.add_task(f"simulating {sc.name}", total=sc.sim.max_time, targets="")
+        task = bar.add_task(f"simulating {literal(sc.name)}", total=sc.sim.max_time,
+                            targets="")
 
         def progress(t, done, total):
             bar.update(task, completed=t, targets=f"targets {done}/{total}")
 
         result = simulate(sc, progress=progress)
-    result.save(folder, figures=figures, animate=animate)
+    try:
+        result.save(folder, figures=figures, animate=animate)
+    except OutputError as exc:
+        fail(str(exc))
     wall = time.perf_counter() - started
     if not quiet:
         _summary(result, folder, wall)
     if not result.ok:
-        err.print(f"[bold red]run failed:[/] {result.message}", soft_wrap=True)
-        raise typer.Exit(1)
+        fail(result.message, code=1, prefix="run failed:")
 
 
 def _summary(result, folder: Path, wall: float) -> None:
     m = result.metrics
     tot = m["totals"]
-    table = Table(title=f"reachbot run: {m['scenario']}", show_header=True, header_style="bold")
+    table = Table(title=f"reachbot run: {literal(m['scenario'])}", show_header=True, header_style="bold")
     for col in ("#", "stage", "target / move", "reached", "at (s)", "took (s)", "path dev (mm)"):
         table.add_column(col, justify="left" if col in ("stage", "target / move") else "right",
                          no_wrap=True)
@@ -134,7 +147,7 @@ def _summary(result, folder: Path, wall: float) -> None:
     elif g["failure"] is not None and not g["failure_fired"]:
         out.print("[yellow]the scenario's grasp failure never happened: its waypoint ended "
                   "before the delay[/]")
-    out.print(f"wrote {folder} in {wall:.1f} s")
+    out.print(f"wrote {literal(folder)} in {wall:.1f} s")
 
 
 @app.command("scenarios")
@@ -143,7 +156,7 @@ def scenarios():
     from reachbot.scenario.loader import builtin_names, builtin_path
 
     for name in builtin_names():
-        out.print(f"{name}\t{builtin_path(name)}")
+        out.print(f"{name}\t{builtin_path(name)}", markup=False)
 
 
 @app.command("check")
@@ -155,7 +168,10 @@ def check(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML fil
         sc = load_scenario(scenario)
     except ScenarioError as exc:
         _fail_scenario(exc)
-    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints)")
+    from reachbot.planning.feasibility import describe_stance_quality, stance_quality
+
+    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints)", markup=False)
+    out.print(describe_stance_quality(stance_quality(sc)), markup=False, soft_wrap=True)
 
 
 def _register_extensions() -> None:
@@ -169,15 +185,13 @@ def _register_extensions() -> None:
 
 
 _register_extensions()
+_console.end_start_up()
 
 
 def main() -> None:
-    """Console-script entry point."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        err.print("interrupted")
-        sys.exit(130)
+    """Console-script entry point: SIGINT exits 130 and SIGTERM 143, with one line and the
+    temporary files removed."""
+    _console.run_app(app)
 
 
 if __name__ == "__main__":

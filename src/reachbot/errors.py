@@ -30,3 +30,63 @@ class RunFailure(RuntimeError):
     def __init__(self, message: str, result=None):
         self.result = result
         super().__init__(message)
+
+
+class OutputError(ValueError):
+    """An output place (run folder, study folder, report folder, output file) that cannot or
+    must not be written.
+
+    Raised before anything is computed when the place is checked, and by the writers
+    (``SimulationResult.save`` and friends) for a bad place or a failed write.
+
+    Parameters
+    ----------
+    field : str
+        What named the place: the command-line option (``"--out"``) or the argument
+        (``"out"``).
+    path : str
+        The place as given.
+    reason : str
+        What is wrong, in one line.
+    """
+
+    def __init__(self, field: str, path, reason: str):
+        self.field = field
+        self.path = str(path)
+        self.reason = reason
+        where = f"{field}: {self.path!r}" if field else repr(self.path)
+        super().__init__(f"{where} {reason}")
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived (the command line turns SIGTERM into this exception, so that the
+    ``finally`` blocks of the writers remove their temporary files, and exits 143).
+
+    A ``BaseException`` like :class:`KeyboardInterrupt`: ``except Exception`` does not stop it.
+    """
+
+    def __init__(self, signum: int = 15):
+        self.signum = signum
+        super().__init__("terminated")
+
+
+class InputError(ValueError):
+    """A bad argument or option of a function or command that is not a scenario field.
+
+    Parameters
+    ----------
+    field : str
+        The argument or option, e.g. ``"kind"`` or ``"--grid"``.
+    reason : str
+        What is wrong, in one line.
+    """
+
+    def __init__(self, field: str, reason: str):
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{field}: {reason}" if field else reason)
+
+
+class LimitError(InputError):
+    """A request past one of the stated size limits of :mod:`reachbot.scenario.limits` (grid
+    cells, campaign runs, ...); scenario fields past a limit raise :class:`ScenarioError`."""

@@ -2,7 +2,8 @@
 
 :func:`register` adds both commands to the ``reachbot`` Typer app. Exit status as for ``reachbot
 run``: 0 success, 1 a run that failed (or, with ``validate --strict``, plants that disagree beyond
-the tolerance), 2 a bad scenario or bad command-line input.
+the tolerance), 2 a bad scenario, bad command-line input or a bad output place (checked before
+anything runs; see :mod:`reachbot.outputs`).
 
 ``python -m reachbot.mujoco.cli ...`` runs the ``reachbot`` command line with these commands
 registered.
@@ -19,7 +20,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from reachbot.errors import ScenarioError
+from reachbot.console import fail, literal
+from reachbot.errors import OutputError, ScenarioError
 from reachbot.mujoco.mjcf import BOOM_MASS
 
 err = Console(stderr=True, highlight=False)
@@ -33,8 +35,7 @@ class StageMode(str, Enum):
 
 
 def _fail_scenario(exc: ScenarioError) -> None:
-    err.print(f"[bold red]error:[/] scenario {exc}", soft_wrap=True)
-    raise typer.Exit(2)
+    fail(f"scenario {exc}")
 
 
 def _load(scenario: str | None, **overrides):
@@ -48,15 +49,15 @@ def _load(scenario: str | None, **overrides):
 
 def _positive(value: float, option: str) -> None:
     if not value > 0.0:
-        err.print(f"[bold red]error:[/] {option} must be positive (got {value:g})", soft_wrap=True)
-        raise typer.Exit(2)
+        fail(f"{option} must be positive (got {value:g})")
 
 
 def export_mjcf(
     scenario: str | None = typer.Argument(None, help="Scenario TOML file or built-in name "
                                              "(default: the paper's hallway)."),
     output: Path | None = typer.Option(None, "--output", "--out", "-o", help="MJCF file to write "
-                                          "(default: standard output)."),
+                                          "(default: standard output); an existing file is "
+                                          "replaced only if reachbot wrote it."),
     boom_mass: float = typer.Option(BOOM_MASS, help="Mass of each boom, kg (MuJoCo needs one)."),
 ):
     """Write the scenario's robot, walls and anchors as a MuJoCo model (MJCF)."""
@@ -64,19 +65,44 @@ def export_mjcf(
 
     from reachbot.mujoco.mjcf import build_mjcf
 
+    from reachbot.outputs import check_file, write_file
+
     _positive(boom_mass, "--boom-mass")
     sc = _load(scenario)
+    if output is not None:
+        try:
+            check_file(output, field="--output")
+            _not_the_scenario(output, scenario)
+        except OutputError as exc:
+            fail(str(exc))
     xml = build_mjcf(sc, boom_mass)
-    model = mujoco.MjModel.from_xml_string(xml)  # never write a file MuJoCo would not load
+    try:
+        model = mujoco.MjModel.from_xml_string(xml)  # never write a file MuJoCo would not load
+    except ValueError as exc:
+        fail(f"MuJoCo does not load the model of this scenario: {' '.join(str(exc).split())}")
     if output is None:
         sys.stdout.write(xml)
         return
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(xml)
+    try:
+        write_file(output, xml, field="--output")
+    except OutputError as exc:
+        fail(str(exc))
     active = int(model.eq_active0.sum())
-    err.print(f"wrote {output}: {model.nv} degrees of freedom, {model.nu} actuators, "
+    err.print(f"wrote {literal(output)}: {model.nv} degrees of freedom, {model.nu} actuators, "
               f"{model.neq} equalities ({active} active at the start keyframe); view it with "
-              f"python -m mujoco.viewer --mjcf {output}", soft_wrap=True)
+              f"python -m mujoco.viewer --mjcf {literal(output)}", soft_wrap=True)
+
+
+def _not_the_scenario(output: Path, scenario: str | None) -> None:
+    """Refuse to write the model over the scenario file it comes from."""
+    if scenario is None:
+        return
+    try:
+        same = Path(scenario).is_file() and output.exists() and output.samefile(scenario)
+    except (OSError, ValueError):
+        same = False
+    if same:
+        raise OutputError("--output", str(output), "is the scenario file; not overwriting it")
 
 
 def validate(
@@ -101,14 +127,21 @@ def validate(
     _positive(boom_mass, "--boom-mass")
     _positive(tolerance, "--tolerance-mm")
     sc = _load(scenario)
+    if out_dir is not None:
+        from reachbot.outputs import check_folder
+
+        try:  # before running either plant
+            check_folder(out_dir, "validation", field="--out")
+        except OutputError as exc:
+            fail(str(exc))
     started = time.perf_counter()
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("t = {task.completed:.0f} s"), TimeElapsedColumn(), console=err,
                   disable=quiet, transient=True) as bar:
-        task = bar.add_task(f"{sc.name}: analytic plant", total=sc.sim.max_time)
+        task = bar.add_task(f"{literal(sc.name)}: analytic plant", total=sc.sim.max_time)
 
         def progress(plant, t, done, total):
-            bar.update(task, description=f"{sc.name}: {plant} plant", completed=t)
+            bar.update(task, description=f"{literal(sc.name)}: {plant} plant", completed=t)
 
         try:
             result = run_validation(sc, out_dir, mode=None if mode == StageMode.scenario else mode.value,
@@ -116,21 +149,21 @@ def validate(
                                     progress=progress)
         except ScenarioError as exc:
             _fail_scenario(exc)
+        except OutputError as exc:
+            fail(str(exc))
     if not quiet:
         out.print(_table(result))
         out.print(result.explanation(), soft_wrap=True)
         wall = time.perf_counter() - started
-        where = f", wrote {out_dir}" if out_dir is not None else ""
+        where = f", wrote {literal(out_dir)}" if out_dir is not None else ""
         out.print(f"ours {result.wall_time['analytic']:.1f} s, MuJoCo "
                   f"{result.wall_time['mujoco']:.1f} s, {wall:.1f} s in all{where}")
     if not (result.analytic.ok and result.mujoco.ok):
-        err.print(f"[bold red]run failed:[/] ours: {result.analytic.message or 'done'}; MuJoCo: "
-                  f"{result.mujoco.message or 'done'}", soft_wrap=True)
-        raise typer.Exit(1)
+        fail(f"ours: {result.analytic.message or 'done'}; MuJoCo: "
+             f"{result.mujoco.message or 'done'}", code=1, prefix="run failed:")
     if strict and not result.agree:
-        err.print(f"[bold red]disagreement:[/] bodies differ by "
-                  f"{1e3 * result.max_body_difference:.3g} mm > {tolerance:g} mm", soft_wrap=True)
-        raise typer.Exit(1)
+        fail(f"bodies differ by {1e3 * result.max_body_difference:.3g} mm > {tolerance:g} mm",
+             code=1, prefix="disagreement:")
 
 
 #: Terminal column headers of the quantities of :data:`reachbot.mujoco.validate.QUANTITIES`.
@@ -145,7 +178,7 @@ def _table(result) -> Table:
 
     from reachbot.mujoco.validate import QUANTITIES
 
-    table = Table(title=f"{result.scenario.name}: largest |ours - MuJoCo|", box=box.SIMPLE_HEAD,
+    table = Table(title=f"{literal(result.scenario.name)}: largest |ours - MuJoCo|", box=box.SIMPLE_HEAD,
                   header_style="bold", pad_edge=False)
     table.add_column("waypoint", no_wrap=True)
     for key, _, _ in QUANTITIES:

@@ -37,7 +37,6 @@ and two first-order integrators differ by O(dt) (millimetres on the short scenar
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -245,18 +244,27 @@ class ValidationResult:
 
     def save(self, out: str | Path, runs: bool = True) -> Path:
         """Write ``validation.md``, ``validation.json``, ``overlay.png`` and (``runs``) both run
-        folders (``analytic/``, ``mujoco/``, without figures) into ``out``."""
-        from reachbot.figures._style import save_figure
+        folders (``analytic/``, ``mujoco/``, without figures) into ``out``.
 
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "validation.md").write_text(self.markdown())
-        (out / "validation.json").write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        save_figure(self.figure(), out / "overlay.png")
-        if runs:
-            self.analytic.save(out / "analytic", figures=False)
-            self.mujoco.save(out / "mujoco", figures=False)
-        return out
+        The folder is built under a temporary name and moved into place; an existing ``out``
+        is replaced only if it is a reachbot validation folder (or empty).
+
+        Raises
+        ------
+        reachbot.errors.OutputError
+            A bad place (see :func:`reachbot.outputs.check_folder`) or a failed write.
+        """
+        from reachbot.figures._style import save_figure
+        from reachbot.outputs import json_text, replace_folder
+
+        with replace_folder(out, "validation", field="out") as tmp:
+            (tmp / "validation.md").write_text(self.markdown())
+            (tmp / "validation.json").write_text(json_text(self.to_dict(), indent=2) + "\n")
+            save_figure(self.figure(), tmp / "overlay.png")
+            if runs:
+                self.analytic.save(tmp / "analytic", figures=False)
+                self.mujoco.save(tmp / "mujoco", figures=False)
+        return Path(out)
 
 
 def _maxima(diff: dict, mask: np.ndarray, drift: np.ndarray | None) -> dict:
@@ -332,6 +340,11 @@ def validate(scenario=None, out: str | Path | None = None, *, mode: str | None =
     Returns
     -------
     ValidationResult
+
+    Raises
+    ------
+    reachbot.errors.OutputError
+        If ``out`` cannot hold the report folder (checked before either plant runs).
     """
     from reachbot.api import simulate
     from reachbot.mujoco.plant import simulate_mujoco
@@ -344,6 +357,11 @@ def validate(scenario=None, out: str | Path | None = None, *, mode: str | None =
         sc = scenario.with_overrides(**overrides) if overrides else scenario
     else:
         sc = load_scenario(scenario, **overrides)
+
+    if out is not None:
+        from reachbot.outputs import check_folder
+
+        check_folder(out, "validation", field="out")
 
     def relay(plant):
         if progress is None:
