@@ -151,7 +151,8 @@ def test_fos_command_writes_the_maps(tmp_path):
     result = CliRunner().invoke(cli_app(), ["fos", "--grid", "21", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "FoS < 1 on" in result.stdout and "pretension 100 N" in result.stdout
-    assert {p.name for p in out.iterdir()} == {"fos_map.png", "fos_map.npz", "fos_summary.json"}
+    assert {p.name for p in out.iterdir()} == {"fos_map.png", "fos_map.npz", "fos_summary.json",
+                                              ".reachbot.json"}
 
 
 @pytest.mark.parametrize("args,where", [

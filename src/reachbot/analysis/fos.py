@@ -24,7 +24,6 @@ reported as the fraction of the square where some grip would slip, without enter
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -333,22 +332,30 @@ class FosResult:
     def save(self, folder) -> Path:
         """Write ``fos_map.png``, ``fos_map.npz`` (the arrays) and ``fos_summary.json``.
 
+        The folder is built under a temporary name and moved into place; an existing one is
+        replaced only if it is a reachbot fos folder (or empty).
+
         Returns
         -------
         pathlib.Path
             The folder.
+
+        Raises
+        ------
+        reachbot.errors.OutputError
+            A bad place (see :func:`reachbot.outputs.check_folder`) or a failed write.
         """
         from reachbot.figures._style import save_figure
+        from reachbot.outputs import json_text, replace_folder
 
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        save_figure(self.plot(), folder / "fos_map.png")
-        np.savez_compressed(folder / "fos_map.npz", fx=self.fx, fy=self.fy, fos=self.fos,
-                            mode=self.mode, boom=self.boom, grip=self.grip, status=self.status,
-                            pretension=np.asarray(self.pretension, float))
-        (folder / "fos_summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n",
-                                                 encoding="utf-8")
-        return folder
+        with replace_folder(folder, "fos", field="folder") as tmp:
+            save_figure(self.plot(), tmp / "fos_map.png")
+            np.savez_compressed(tmp / "fos_map.npz", fx=self.fx, fy=self.fy, fos=self.fos,
+                                mode=self.mode, boom=self.boom, grip=self.grip,
+                                status=self.status, pretension=np.asarray(self.pretension, float))
+            (tmp / "fos_summary.json").write_text(json_text(self.summary(), indent=2) + "\n",
+                                                  encoding="utf-8")
+        return Path(folder)
 
 
 def _fmt(v) -> str:
@@ -505,20 +512,18 @@ def register(app) -> None:
 
     ``reachbot fos [SCENARIO] [--pretension 0,100] [--gravity lunar] [--force-range F]
     [--grid N] [--pose X,Y,PHI] [--out DIR] [--quiet]`` writes ``fos_map.png``,
-    ``fos_map.npz`` and ``fos_summary.json`` into ``DIR`` (default ``runs/<scenario>/fos``) and
-    prints one line per panel. Bad input: one line on stderr, exit status 2, nothing written.
+    ``fos_map.npz`` and ``fos_summary.json`` into ``DIR`` (default ``runs/<scenario>/fos``,
+    the scenario name as a slug) and prints one line per panel. Bad input or a bad output place
+    (checked before computing; see :mod:`reachbot.outputs`): one line on stderr, exit status 2,
+    nothing written.
     """
     import typer
     from rich.console import Console
 
-    from reachbot.errors import ScenarioError
+    from reachbot.console import fail, literal
+    from reachbot.errors import OutputError, ScenarioError
 
-    err = Console(stderr=True, highlight=False)
     out = Console(highlight=False)
-
-    def fail(message: str):
-        err.print(f"[bold red]error:[/] {message}", soft_wrap=True)
-        raise typer.Exit(2)
 
     @app.command("fos")
     def fos_command(
@@ -580,18 +585,22 @@ def register(app) -> None:
             sc = load_scenario(scenario)
         except ScenarioError as exc:
             fail(f"scenario {exc}")
+        from reachbot.outputs import check_folder, slug
+
+        folder = out_dir if out_dir is not None else Path("runs") / slug(sc.name) / "fos"
+        try:  # before computing
+            check_folder(folder, "fos", field="--out")
+        except OutputError as exc:
+            fail(str(exc))
         try:
             res = fos_map(sc, pretension=values, gravity=g, force_range=f_range, grid=n_grid,
                           pose=p, methods=names)
         except ValueError as exc:
             fail(str(exc))
-        folder = out_dir if out_dir is not None else Path("runs") / sc.name / "fos"
-        if folder.exists() and not folder.is_dir():
-            fail(f"--out: {str(folder)!r} exists and is not a folder")
         try:
             res.save(folder)
-        except OSError as exc:
-            fail(f"--out: cannot write {str(folder)!r}: {exc.strerror or exc}")
+        except OutputError as exc:
+            fail(f"--out: {exc.path!r} {exc.reason}")
         if not quiet:
             panels = res.summary()["panels"]
             for k, s in enumerate(panels):
@@ -601,4 +610,4 @@ def register(app) -> None:
                           f"{100 * s['grip_slip_fraction']:.1f}%")
             out.print(f"{len(res.fx)} x {len(res.fy)} grid, +-{res.force_range:g} N, gravity "
                       f"{res.gravity:g} m/s^2 ({res.gravity_force:.1f} N); maps computed in "
-                      f"{1e3 * res.elapsed:.0f} ms; wrote {folder}")
+                      f"{1e3 * res.elapsed:.0f} ms; wrote {literal(folder)}")

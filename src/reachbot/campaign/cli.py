@@ -7,9 +7,10 @@ Add the command group to the main application with :func:`register`::
 
 Exit status: 0 every run reached every waypoint; 1 some runs failed (timed out, diverged, boom
 out of range; everything is still written and the summary says which); 2 bad input (a malformed
-or impossible scenario, a bad sweep file or option value, an unreachable scheduler), one line on
-standard error; 130 interrupted (the finished runs are kept: run the same command again to
-resume).
+or impossible scenario, a bad sweep file or option value, an unreachable scheduler, a bad
+output place: see :mod:`reachbot.outputs`), one line on standard error; 130 interrupted (SIGINT)
+and 143 terminated (SIGTERM): the finished runs are kept, run the same command again to resume.
+A study folder that this command created and that got no run is removed again.
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from reachbot.errors import ScenarioError
+from reachbot.console import fail as _fail_line
+from reachbot.console import interrupt_status, interrupt_word, line
+from reachbot.errors import OutputError, ScenarioError, Terminated
 
 err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
@@ -52,8 +55,7 @@ class _BadInput(Exception):
 
 
 def _fail(message: str, code: int = 2) -> None:
-    err.print(f"[bold red]error:[/] {message}", soft_wrap=True, markup=True)
-    raise typer.Exit(code)
+    _fail_line(message, code)
 
 
 def parse_floats(text: str, what: str, positive: bool = True) -> list[float]:
@@ -133,25 +135,29 @@ def _execute(name: str, folder_of, call, quiet: bool):
     folder = None
     try:
         folder = folder_of()
+        from reachbot.outputs import check_folder
+
+        check_folder(folder, "study", field="--out")  # before any cluster or run starts
         with bar:
             result = call(folder, bar)
     except ScenarioError as exc:
         _fail(f"scenario {exc}")
     except SweepConfigError as exc:
         _fail(f"sweep {exc}")
-    except (CampaignError, _BadInput, ValueError) as exc:
+    except (CampaignError, OutputError, _BadInput, ValueError) as exc:
         _fail(str(exc))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as exc:
         saved, where = bar.done, ""
         if folder is not None:
             from reachbot.campaign.engine import RunStore
 
-            where = f" in {folder}"
+            if Path(folder).is_dir():
+                where = f" in {folder}"
             with contextlib.suppress(Exception):  # one line, whatever the folder holds
                 saved = max(saved, len(RunStore(folder).finished_ids()))
-        err.print(f"interrupted: {saved} of {bar.total} runs are saved{where}; run the same "
-                  "command again to resume", soft_wrap=True)
-        raise typer.Exit(130)
+        line(f"{interrupt_word(exc)}: {saved} of {bar.total} runs are saved{where}; run the "
+             "same command again to resume")
+        raise typer.Exit(interrupt_status(exc))
     wall = time.perf_counter() - started
     if not quiet:
         out.print(result.summary_markdown(), markup=False, soft_wrap=True)
@@ -160,9 +166,8 @@ def _execute(name: str, folder_of, call, quiet: bool):
         out.print(f"wrote {result.folder} ({result.table.num_rows} runs{before}, "
                   f"{result.failed} failed) in {wall:.1f} s", markup=False, soft_wrap=True)
     if result.failed:
-        err.print(f"[bold red]runs failed:[/] {result.failed} of {result.table.num_rows}; see "
-                  f"{result.folder / 'summary.md'}", soft_wrap=True)
-        raise typer.Exit(1)
+        _fail_line(f"{result.failed} of {result.table.num_rows}; see "
+                   f"{result.folder / 'summary.md'}", code=1, prefix="runs failed:")
     return result
 
 
@@ -173,7 +178,9 @@ def _load(scenario: str | None):
 
 
 def _default_folder(out_dir: Path | None, study: str, sc_name: str) -> Path:
-    return out_dir if out_dir is not None else Path("runs") / f"{study}-{sc_name}"
+    from reachbot.outputs import slug
+
+    return out_dir if out_dir is not None else Path("runs") / slug(f"{study}-{sc_name}")
 
 
 def _check_cluster(workers: int | None, scheduler: str | None) -> None:

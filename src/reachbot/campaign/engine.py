@@ -367,7 +367,10 @@ class Campaign:
         Parameters
         ----------
         folder : str or pathlib.Path
-            The run folder; created if needed. Rows go to ``folder/runs/part-*.parquet``.
+            The run folder; created (with the marker ``.reachbot.json``) if needed, or an
+            empty folder, or a study folder written before. Rows go to
+            ``folder/runs/part-*.parquet``. A folder this call created is removed again if the
+            call fails (or is interrupted) before any run is stored.
         workers : int, optional
             Size of the local cluster (default: one process per core, one thread each).
         scheduler : str, optional
@@ -393,10 +396,21 @@ class Campaign:
         CampaignError
             If the scheduler cannot be reached, it has no workers, or the folder holds a campaign
             written with other outputs.
+        reachbot.errors.OutputError
+            If ``folder`` is a file, a symbolic link, a folder with other files, or cannot be
+            written (see :mod:`reachbot.outputs`).
         """
-        started = time.perf_counter()
         store = RunStore(folder)
-        store.prepare(self.outputs)
+        fresh = store.prepare(self.outputs)
+        try:
+            return self._run(store, workers, scheduler, client, progress, batch_size, compact)
+        except BaseException:
+            if fresh and store.part_count() == 0:
+                store.discard()
+            raise
+
+    def _run(self, store, workers, scheduler, client, progress, batch_size, compact):
+        started = time.perf_counter()
         present = store.finished_ids()
         todo = [rid for rid in self.runs if rid not in present]
         invalid = [rid for rid in todo if self.runs[rid].scenario is None]
@@ -635,18 +649,64 @@ class RunStore:
         self.folder = Path(folder)
         self.parts = self.folder / PARTS
         self._counter = 0
+        self._fresh = False
+        self._created: list[Path] = []
         #: ``run_id -> ok`` of the rows last read by :meth:`finished_ids`.
         self.ok: dict[str, bool] = {}
 
-    def prepare(self, outputs: dict) -> None:
-        """Create the folder, remove temporary files of an interrupted write, check and write
-        ``campaign.json``.
+    def prepare(self, outputs: dict) -> bool:
+        """Check the place, create and mark the folder, remove temporary files of an
+        interrupted write, check and write ``campaign.json``.
+
+        Returns
+        -------
+        bool
+            Whether the folder was new or empty (then :meth:`discard` can undo this call).
 
         Raises
         ------
         CampaignError
             If the folder holds runs written with different outputs (traces).
+        reachbot.errors.OutputError
+            If the place cannot hold a study folder (see :func:`reachbot.outputs.check_folder`).
         """
+        from reachbot.outputs import prepare_folder
+
+        try:
+            with os.scandir(self.folder) as entries:
+                fresh = not any(True for _ in entries)
+        except OSError:
+            fresh = True
+        _, created = prepare_folder(self.folder, "study", field="out")
+        self._created = created if fresh else []
+        self._fresh = fresh
+        try:
+            self._prepare(outputs)
+        except BaseException:
+            self.discard()
+            raise
+        return fresh
+
+    def discard(self) -> None:
+        """Undo :meth:`prepare` on a folder that was new or empty and got no run: remove what
+        it wrote and the folders it created."""
+        from reachbot.outputs import MARKER, remove_created
+
+        if not getattr(self, "_fresh", False) or self.part_count():
+            return
+        (self.folder / MANIFEST).unlink(missing_ok=True)
+        try:
+            self.parts.rmdir()
+        except OSError:
+            pass
+        try:
+            if os.listdir(self.folder) == [MARKER]:
+                (self.folder / MARKER).unlink()
+        except OSError:
+            pass
+        remove_created(self._created)
+
+    def _prepare(self, outputs: dict) -> None:
         self.parts.mkdir(parents=True, exist_ok=True)
         for tmp in self.parts.glob(".part-*.tmp"):
             tmp.unlink(missing_ok=True)
@@ -665,7 +725,9 @@ class RunStore:
         import reachbot
 
         want["reachbot"] = reachbot.__version__
-        _atomic_write_text(manifest, json.dumps(want, indent=2) + "\n")
+        from reachbot.outputs import json_text
+
+        _atomic_write_text(manifest, json_text(want, indent=2) + "\n")
 
     def part_files(self) -> list[Path]:
         """The complete part files, oldest first."""

@@ -262,14 +262,21 @@ class StudyResult:
         -------
         dict of str to pathlib.Path
             The files written, by name.
+
+        Raises
+        ------
+        reachbot.errors.OutputError
+            If ``folder`` is not a study folder, a new or an empty one (see
+            :mod:`reachbot.outputs`).
         """
         from reachbot.figures._style import save_figure
+        from reachbot.outputs import json_text, prepare_folder
 
         folder = Path(folder) if folder is not None else self.folder
-        folder.mkdir(parents=True, exist_ok=True)
+        prepare_folder(folder, "study", field="folder")  # a study folder, new or empty
         out = {}
         for name, text in (("summary.md", self.summary_markdown()),
-                           ("summary.json", json.dumps(self.summary(), indent=2) + "\n")):
+                           ("summary.json", json_text(self.summary(), indent=2) + "\n")):
             tmp = folder / f".{name}.tmp"
             tmp.write_text(text)
             tmp.replace(folder / name)
