@@ -38,6 +38,7 @@ from reachbot.model.grasp import min_norm_distribution
 from reachbot.model.gripper import Gripper, anchor_normals, grip_margin
 from reachbot.model.kinematics import body_corners, boom_axis
 from reachbot.model.structure import MODE_NAMES, BoomSection, boom_fos
+from reachbot.scenario import limits as LIM
 
 #: Named gravity fields, m/s^2.
 GRAVITY = {"lunar": 1.62, "moon": 1.62, "mars": 3.71, "earth": 9.81, "none": 0.0, "zero": 0.0}
@@ -64,7 +65,35 @@ def gravity_value(gravity) -> float:
         value = float(gravity)
     if not (math.isfinite(value) and value >= 0.0):
         raise ValueError(f"gravity must be a finite number >= 0 m/s^2, got {gravity!r}")
+    if value > LIM.GRAVITY_MAX:
+        raise ValueError(f"gravity must be at most {LIM.GRAVITY_MAX:g} m/s^2, got {gravity!r}")
     return value
+
+
+def check_grid(grid, panels: int = 1, field: str = "grid") -> int:
+    """``grid`` as an int in ``[FOS_GRID_MIN, FOS_GRID_MAX]`` whose ``panels x grid^2`` cells stay
+    within :data:`reachbot.scenario.limits.FOS_MAX_CELLS`.
+
+    Raises
+    ------
+    reachbot.errors.LimitError
+        Naming ``field`` (``"grid"``, or ``"--grid"`` on the command line).
+    """
+    from reachbot.errors import LimitError
+
+    try:
+        whole = not isinstance(grid, bool) and int(grid) == grid
+    except (OverflowError, ValueError, TypeError):
+        whole = False
+    if not whole or grid < LIM.FOS_GRID_MIN:
+        raise LimitError(field, f"must be an integer >= {LIM.FOS_GRID_MIN}, got {grid!r}")
+    grid = int(grid)
+    if grid > LIM.FOS_GRID_MAX:
+        raise LimitError(field, f"{grid:,} nodes per axis, more than the limit of "
+                         f"{LIM.FOS_GRID_MAX:,}")
+    LIM.check_count(field, panels * grid * grid, LIM.FOS_MAX_CELLS,
+                    f"map cells ({panels} panels x {grid:,}^2 nodes)")
+    return grid
 
 
 @jit
@@ -391,6 +420,9 @@ def _pretension_values(pretension) -> tuple:
         values = tuple(float(v) for v in pretension)
     if not values:
         raise ValueError("give at least one pretension value")
+    if len(values) > LIM.FOS_MAX_PANELS:
+        raise ValueError(f"{len(values)} pretension values (one panel each), more than the limit "
+                         f"of {LIM.FOS_MAX_PANELS}")
     for v in values:
         if not (math.isfinite(v) and v >= 0.0):
             raise ValueError(f"pretension values must be finite and >= 0 N, got {v!r}")
@@ -452,9 +484,10 @@ def fos_map(scenario=None, pretension: Sequence[float] | float | str = (0.0, 100
     force_range = float(force_range)
     if not (math.isfinite(force_range) and force_range > 0.0):
         raise ValueError(f"force range must be a positive number of N, got {force_range!r}")
-    if isinstance(grid, bool) or int(grid) != grid or grid < 3:
-        raise ValueError(f"grid must be an integer >= 3, got {grid!r}")
-    grid = int(grid)
+    if force_range > LIM.FOS_FORCE_MAX:
+        raise ValueError(f"force range must be at most {LIM.FOS_FORCE_MAX:g} N, got "
+                         f"{force_range!r}")
+    grid = check_grid(grid, len(values))   # bounded before any map is allocated
     if mass not in ("total", "body"):
         raise ValueError(f"mass must be 'total' or 'body', got {mass!r}")
     section = section or BoomSection()
@@ -462,6 +495,8 @@ def fos_map(scenario=None, pretension: Sequence[float] | float | str = (0.0, 100
     p = np.array(sc.start.body if pose is None else pose, dtype=float)
     if p.shape != (3,) or not np.isfinite(p).all():
         raise ValueError(f"pose must be three finite numbers (x, y, phi), got {pose!r}")
+    if np.abs(p).max() > LIM.COORD_MAX:
+        raise ValueError(f"pose must be within +-{LIM.COORD_MAX:g} (m, m, rad), got {pose!r}")
     corners = body_corners(*sc.robot.body_size)
     anchors = np.asarray(sc.world.anchors, float)
     grips = anchors[list(sc.start.grasp)]
@@ -563,16 +598,21 @@ def register(app) -> None:
             fail(f"--gravity: {exc}")
         try:
             f_range = float(force_range)
-            if not (math.isfinite(f_range) and f_range > 0.0):
+            if not (math.isfinite(f_range) and 0.0 < f_range <= LIM.FOS_FORCE_MAX):
                 raise ValueError
         except ValueError:
-            fail(f"--force-range: must be a positive number of N, got {force_range!r}")
+            fail(f"--force-range: must be a positive number of N up to {LIM.FOS_FORCE_MAX:g}, "
+                 f"got {force_range!r}")
         try:
             n_grid = int(grid)
             if n_grid < 3:
                 raise ValueError
         except ValueError:
             fail(f"--grid: must be an integer >= 3, got {grid!r}")
+        try:
+            check_grid(n_grid, len(values), "--grid")
+        except ValueError as exc:
+            fail(str(exc))
         p = None
         if pose is not None:
             try:

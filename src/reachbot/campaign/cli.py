@@ -34,6 +34,7 @@ from rich.progress import (
 from reachbot.console import fail as _fail_line
 from reachbot.console import interrupt_status, interrupt_word, line
 from reachbot.errors import OutputError, ScenarioError, Terminated
+from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, MAX_LIST_VALUES, check_count
 
 err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
@@ -52,6 +53,16 @@ def register(app: typer.Typer) -> None:
 
 class _BadInput(Exception):
     """A command-line value that cannot be used (exit 2)."""
+
+
+def _bad(field: str, reason: str) -> _BadInput:
+    return _BadInput(f"{field}: {reason}")
+
+
+def _check_runs(option: str, runs: int, what: str) -> None:
+    """Refuse a study of more than :data:`reachbot.scenario.limits.MAX_CAMPAIGN_RUNS` runs,
+    naming the option, before anything is built."""
+    check_count(option, runs, MAX_CAMPAIGN_RUNS, f"runs ({what})", error=_bad)
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -74,12 +85,15 @@ def parse_floats(text: str, what: str, positive: bool = True) -> list[float]:
             start, stop, step = parts
             if not (step > 0 and stop >= start and all(map(math.isfinite, parts))):
                 raise _BadInput(f"--{what}: {text!r} needs start <= stop and step > 0")
-            n = math.floor((stop - start) / step + 1e-9) + 1
-            if n > 100_000:
-                raise _BadInput(f"--{what}: {text!r} gives {n} values; that is too many")
+            ratio = (stop - start) / step          # may be inf: compared before any int
+            if not ratio + 1 <= MAX_LIST_VALUES:
+                raise _BadInput(f"--{what}: {text!r} gives {ratio + 1:.3g} values, more than the "
+                                f"limit of {MAX_LIST_VALUES:,}")
+            n = math.floor(ratio + 1e-9) + 1
             values = [round(start + i * step, 12) for i in range(n)]
         else:
             values = [float(p) for p in text.split(",") if p.strip()]
+            check_count(f"--{what}", len(values), MAX_LIST_VALUES, "values", error=_bad)
     except ValueError:
         raise _BadInput(f"--{what}: {text!r} is not a comma-separated list of numbers or "
                         "start:stop:step") from None
@@ -225,6 +239,8 @@ def noise(
         if not (math.isfinite(trace_dt) and trace_dt > 0):
             raise _BadInput(f"--trace-dt: must be positive, got {trace_dt:g}")
         state["sigmas"] = parse_floats(sigmas, "sigmas")
+        n = len(state["sigmas"])
+        _check_runs("--seeds", 1 + n * seeds, f"{n} sigmas x {seeds:,} seeds + the noise-free run")
         state["sc"] = _load(scenario)
         return _default_folder(out_dir, "noise", state["sc"].name)
 
@@ -254,6 +270,7 @@ def model_error(
         if not (math.isfinite(trace_dt) and trace_dt > 0):
             raise _BadInput(f"--trace-dt: must be positive, got {trace_dt:g}")
         state["scales"] = parse_floats(scales, "scales")
+        _check_runs("--scales", len(state["scales"]), "one per scale")
         state["sc"] = _load(scenario)
         return _default_folder(out_dir, "model-error", state["sc"].name)
 
@@ -292,6 +309,10 @@ def mass_trade(
         if not (math.isfinite(threshold) and threshold > 0):
             raise _BadInput(f"--threshold: must be positive, got {threshold:g}")
         state["masses"] = parse_floats(masses, "masses")
+        from reachbot.campaign.studies import MOVEMENTS
+
+        n = len(state["masses"])
+        _check_runs("--masses", n * len(MOVEMENTS), f"{n:,} masses x {len(MOVEMENTS)} movements")
         state["sc"] = _load(scenario)
         return _default_folder(out_dir, "mass-trade", state["sc"].name)
 

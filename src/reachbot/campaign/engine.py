@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import itertools
 import json
 import logging
 import math
@@ -70,6 +71,7 @@ from reachbot.campaign.rows import (
     run_rows,
 )
 from reachbot.errors import ScenarioError
+from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, check_count
 from reachbot.scenario.loader import apply_overrides, load_scenario, validate
 from reachbot.scenario.schema import Scenario
 
@@ -193,7 +195,7 @@ class _Resolver:
         data = apply_overrides(copy.deepcopy(self._data), dict(_jsonable(dict(overrides))))
         try:
             scenario = Scenario.model_validate(data)
-        except ValidationError:
+        except (ValidationError, ArithmeticError, RecursionError, MemoryError):
             validate(data)  # raises the ScenarioError naming the field
             raise
         dump = scenario.model_dump(mode="json")
@@ -276,6 +278,8 @@ class Campaign:
     ------
     reachbot.errors.ScenarioError
         If the base scenario is invalid, or a run's overrides are and ``invalid="raise"``.
+    reachbot.errors.LimitError
+        If there are more than :data:`reachbot.scenario.limits.MAX_CAMPAIGN_RUNS` runs.
     """
 
     def __init__(self, scenario: Scenario | str | Path | None, runs: Iterable[Mapping[str, Any]],
@@ -290,6 +294,10 @@ class Campaign:
         resolve = _Resolver(self.base)
         base_json = self.base.model_dump(mode="json")
         self.specs: list[Run] = []
+        # bounded before any run is resolved (a generator is read one past the limit at most)
+        if not hasattr(runs, "__len__"):
+            runs = list(itertools.islice(runs, MAX_CAMPAIGN_RUNS + 1))
+        check_count("runs", len(runs), MAX_CAMPAIGN_RUNS, "runs in the campaign")
         for overrides in runs:
             overrides = dict(overrides)
             try:

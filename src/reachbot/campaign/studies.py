@@ -43,6 +43,7 @@ import pyarrow as pa
 from reachbot.campaign.engine import Campaign, CampaignReport
 from reachbot.campaign.sweep import SweepConfig, check_metric, load_sweep
 from reachbot.errors import ScenarioError
+from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, check_count
 from reachbot.scenario.loader import load_scenario
 from reachbot.scenario.schema import Scenario
 
@@ -531,6 +532,7 @@ def model_error_study(scenario: Scenario | str | Path | None = None, *,
     ModelErrorStudy
     """
     scales = _float_list(scales, "scales")
+    check_count("scales", len(scales), MAX_CAMPAIGN_RUNS, "runs (one per scale)")
     base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     runs = [{"sim.mass_scale": s, "sim.inertia_scale": s} for s in scales]
     camp = Campaign(base, runs, traces=True, trace_dt=trace_dt)
@@ -723,6 +725,11 @@ class NoiseStudy(StudyResult):
                                                 f"{len(self.seeds)} seeds")
 
 
+def _check_noise_runs(n_sigmas: int, n_seeds: int) -> None:
+    check_count("seeds", 1 + n_sigmas * n_seeds, MAX_CAMPAIGN_RUNS,
+                f"runs ({n_sigmas} sigmas x {n_seeds:,} seeds + the noise-free run)")
+
+
 def noise_study(scenario: Scenario | str | Path | None = None, *, sigmas=(0.05,), seeds=100,
                 out: str | Path | None = None, workers: int | None = None,
                 scheduler: str | None = None, client=None, progress=None, trace_dt: float = 0.1,
@@ -749,11 +756,13 @@ def noise_study(scenario: Scenario | str | Path | None = None, *, sigmas=(0.05,)
     if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
         if seeds < 1:
             raise ValueError(f"seeds: needs at least one seed, got {seeds}")
+        _check_noise_runs(len(sigmas), int(seeds))   # before the list of seeds is built
         seeds = list(range(int(seeds)))
     else:
         seeds = [int(s) for s in seeds]
         if not seeds or any(s < 0 for s in seeds):
             raise ValueError("seeds: needs at least one seed, each >= 0")
+        _check_noise_runs(len(sigmas), len(seeds))
     base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     runs = [{"sim.noise_std": 0.0}]
     runs += [{"sim.noise_std": sg, "sim.seed": sd} for sg in sigmas for sd in seeds]
@@ -1015,6 +1024,8 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
         _float_list(d, f"movements[{name!r}]", positive=False)
     if not (isinstance(threshold, (int, float)) and threshold > 0):
         raise ValueError(f"threshold: must be positive, got {threshold!r}")
+    check_count("masses", len(masses) * len(movements), MAX_CAMPAIGN_RUNS,
+                f"runs ({len(masses):,} masses x {len(movements)} movements)")
     base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     pairs = _movement_runs(base, masses, movements, step, max_time)
     camp = Campaign(base, [ov for _, ov in pairs])

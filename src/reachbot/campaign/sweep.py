@@ -34,7 +34,6 @@ from __future__ import annotations
 import itertools
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +41,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
+from reachbot.scenario.limits import INT_MAX, INT_MIN, MAX_CAMPAIGN_RUNS
 from reachbot.scenario.schema import Scenario
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
@@ -115,10 +115,17 @@ def _is_random_leaf(v: dict) -> bool:
     return _is_distribution(v) or not all(isinstance(x, dict) for x in v.values())
 
 
-def _number(key: str, v, what: str) -> float:
+def _number(field: str, v, what: str) -> float:
+    """``v`` as a float; ``field`` is the full path named in the error (``"trace_dt"``,
+    ``"random.sim.noise_std"``)."""
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise SweepConfigError(f"random.{key}: {what} must be a finite number (got {v!r})")
+        raise SweepConfigError(f"{field}: {what + ' ' if what else ''}must be a finite number "
+                               f"(got {v!r})")
     return float(v)
+
+
+def _error(field: str, reason: str) -> SweepConfigError:
+    return SweepConfigError(f"{field}: {reason}" if field else reason)
 
 
 def _check_distribution(key: str, spec: dict) -> None:
@@ -129,9 +136,15 @@ def _check_distribution(key: str, spec: dict) -> None:
         return
     if not isinstance(args, list) or len(args) != 2:
         raise SweepConfigError(f"random.{key}: {kind} needs two numbers [a, b] (got {args!r})")
-    a, b = (_number(key, v, kind) for v in args)
+    a, b = (_number(f"random.{key}", v, kind) for v in args)
     if kind in ("uniform", "loguniform", "integers") and not b > a:
         raise SweepConfigError(f"random.{key}: {kind} needs low < high (got {args!r})")
+    if kind in ("uniform", "normal") and not math.isfinite(b - a):
+        raise SweepConfigError(f"random.{key}: {kind} needs a range that is a finite number "
+                               f"(got {args!r})")
+    if kind == "integers" and not INT_MIN <= a < b <= INT_MAX:
+        raise SweepConfigError(f"random.{key}: integers needs 64-bit bounds "
+                               f"({INT_MIN} to {INT_MAX}, got {args!r})")
     if kind == "loguniform" and a <= 0:
         raise SweepConfigError(f"random.{key}: loguniform needs low > 0 (got {args!r})")
     if kind == "integers" and (a != int(a) or b != int(b)):
@@ -190,15 +203,54 @@ class SweepConfig:
         """The keys that vary from run to run."""
         return list(self.grid) + sorted(self.random)
 
+    @property
+    def n_runs(self) -> int:
+        """Runs of the sweep: the product of the grid sizes times the random samples (computed
+        without building any run)."""
+        return math.prod(len(v) for v in self.grid.values()) * (self.samples if self.random else 1)
+
+    def check_size(self) -> int:
+        """:attr:`n_runs`, refused past :data:`reachbot.scenario.limits.MAX_CAMPAIGN_RUNS`.
+
+        Raises
+        ------
+        SweepConfigError
+            Naming ``random.samples`` (when the samples alone, or with the grid, pass the
+            limit) or ``grid``.
+        """
+        points = math.prod(len(v) for v in self.grid.values())
+        n = self.n_runs
+        if n <= MAX_CAMPAIGN_RUNS:
+            return n
+        sizes = " x ".join(str(len(v)) for v in self.grid.values())
+        if self.random and (self.samples > MAX_CAMPAIGN_RUNS or points <= MAX_CAMPAIGN_RUNS):
+            grid = f" x {points:,} grid points" if self.grid else ""
+            raise SweepConfigError(f"random.samples: {self.samples:,} samples{grid} is "
+                                   f"{_big(n)} runs, more than the limit of "
+                                   f"{MAX_CAMPAIGN_RUNS:,} runs per campaign")
+        raise SweepConfigError(f"grid: {sizes} values is {_big(n)} runs, more than the limit of "
+                               f"{MAX_CAMPAIGN_RUNS:,} runs per campaign")
+
     def runs(self) -> list[dict]:
         """The override dict of every run: grid points (in file order, the last key fastest)
-        times random samples, each with the fixed keys."""
+        times random samples, each with the fixed keys.
+
+        Raises
+        ------
+        SweepConfigError
+            If there would be more than :data:`reachbot.scenario.limits.MAX_CAMPAIGN_RUNS`.
+        """
+        self.check_size()
         rng = np.random.default_rng(self.seed)
         samples = []
         for _ in range(self.samples if self.random else 1):
             samples.append({k: _draw(rng, self.random[k]) for k in sorted(self.random)})
         points = [dict(zip(self.grid, combo)) for combo in itertools.product(*self.grid.values())]
         return [{**self.fixed, **p, **s} for p in points for s in samples]
+
+
+def _big(n: int) -> str:
+    return f"{n:,}" if n < 10**15 else f"about 1e{len(str(n)) - 1}"
 
 
 def parse_sweep(data: dict, base_dir: Path | None = None) -> SweepConfig:
@@ -208,6 +260,11 @@ def parse_sweep(data: dict, base_dir: Path | None = None) -> SweepConfig:
     ------
     SweepConfigError
     """
+    from reachbot.scenario.loader import check_data
+
+    if not isinstance(data, dict):
+        raise SweepConfigError("a sweep is a table of keys")
+    check_data(data, "sweep", _error)      # nesting and 64-bit integers, before any recursion
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
         raise SweepConfigError(f"{unknown[0]}: unknown key (a sweep file has "
@@ -230,7 +287,7 @@ def parse_sweep(data: dict, base_dir: Path | None = None) -> SweepConfig:
             raise SweepConfigError("traces: must be true or false")
         cfg.traces = data["traces"]
     if "trace_dt" in data:
-        cfg.trace_dt = _number("trace_dt", data["trace_dt"], "trace_dt")
+        cfg.trace_dt = _number("trace_dt", data["trace_dt"], "")
         if cfg.trace_dt <= 0:
             raise SweepConfigError("trace_dt: must be positive")
     if "metric" in data:
@@ -267,6 +324,7 @@ def parse_sweep(data: dict, base_dir: Path | None = None) -> SweepConfig:
         raise SweepConfigError(f"{min(both)}: in both [grid] and [random]")
     if not cfg.grid and not cfg.random:
         raise SweepConfigError("a sweep needs a [grid] or a [random] table with at least one key")
+    cfg.check_size()
     return cfg
 
 
@@ -286,17 +344,12 @@ def load_sweep(path: str | Path) -> SweepConfig:
     SweepConfigError
         If the file cannot be read or is not a valid sweep.
     """
+    from reachbot.scenario.loader import parse_toml, read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepConfigError(f"cannot read sweep file {str(path)!r}: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise SweepConfigError(f"sweep file {str(path)!r} is not UTF-8 text") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepConfigError(f"TOML syntax error in {path.name}: {exc}") from None
+    # bounded like a scenario file (reachbot.scenario.limits): size, nesting, integers
+    text = read_text(path, "sweep", _error)
+    data = parse_toml(text, f" in {path.name}", _error, "sweep")
     cfg = parse_sweep(data, base_dir=path.parent)
     if "name" not in data:
         cfg.name = path.stem

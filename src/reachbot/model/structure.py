@@ -67,6 +67,7 @@ from typing import Literal
 import numpy as np
 
 from reachbot._jit import jit
+from reachbot.scenario.limits import BOOM_ANGLE_MIN, BOOM_MIN_THICKNESS_RATIO
 
 #: Failure-mode codes returned by :func:`boom_fos` and :func:`robot_fos`.
 MODE_NONE = 0
@@ -206,13 +207,28 @@ class BoomSection:
             raise ValueError(f"angle must be in (0, 2 pi) rad, got {self.angle!r}")
         if not 0.5 * self.thickness < self.radius:
             raise ValueError("thickness must be less than twice the radius")
+        if self.thickness < BOOM_MIN_THICKNESS_RATIO * self.radius:
+            raise ValueError(f"thickness must be at least {BOOM_MIN_THICKNESS_RATIO:g} times the "
+                             f"radius (got {self.thickness / self.radius:.3g} times): thinner "
+                             "walls lose the section's second moments to rounding")
+        if self.angle < BOOM_ANGLE_MIN:
+            raise ValueError(f"angle must be at least {BOOM_ANGLE_MIN:g} rad (got {self.angle!r}): "
+                             "narrower arcs lose the section's second moments to rounding")
         if not 0.0 < self.buckling_knockdown <= 1.0:
             raise ValueError("buckling_knockdown must be in (0, 1]")
         if not (math.isfinite(self.web) and self.web >= 0.0):
             raise ValueError("web must be a non-negative finite number")
         if self.kind == "trac" and self.web <= 0.0:
             raise ValueError("a TRAC section needs a positive web height")
-        object.__setattr__(self, "_props", self._compute())
+        try:
+            props = self._compute()
+        except ArithmeticError as exc:
+            raise ValueError(f"the section's properties cannot be computed ({exc})") from None
+        if not all(math.isfinite(props[k]) and props[k] > 0.0
+                   for k in ("area", "i_min", "i_max", "c_min", "c_max")):
+            raise ValueError("the section's area and second moments come out non-positive or "
+                             "not finite: radius, thickness and angle are out of range")
+        object.__setattr__(self, "_props", props)
 
     @classmethod
     def tape_measure(cls, **changes) -> "BoomSection":

@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from reachbot.errors import ScenarioError
 from reachbot.model.kinematics import wrap_angle
+from reachbot.scenario.limits import MAX_TARGETS
 
 BODY = 0
 END_EFFECTOR = 1
@@ -97,18 +99,82 @@ def segment_points(start, end, n: int) -> np.ndarray:
     return pts
 
 
-def pieces(start, end, step: float, angle_step: float) -> int:
-    """Number of pieces of a segment: each no longer than ``step`` in position and ``angle_step``
-    in heading, at least one."""
+def _piece_counts(start, end, step: float, angle_step: float) -> tuple[float, float]:
+    """Pieces needed along the position and along the heading, as floats (never overflowing:
+    a huge ratio stays a float, to be compared with the target limit before any ``int``)."""
     dist = math.hypot(end[0] - start[0], end[1] - start[1])
     turn = abs(wrap_angle(end[2] - start[2]))
-    return max(1, math.ceil(dist / step - 1e-9), math.ceil(turn / angle_step - 1e-9))
+    counts = []
+    for length, spacing in ((dist, step), (turn, angle_step)):
+        ratio = length / spacing
+        counts.append(float(math.ceil(ratio - 1e-9)) if math.isfinite(ratio) and ratio < 1e18
+                      else math.inf)
+    return counts[0], counts[1]
+
+
+def pieces(start, end, step: float, angle_step: float) -> int:
+    """Number of pieces of a segment: each no longer than ``step`` in position and ``angle_step``
+    in heading, at least one.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        If the segment alone needs more than :data:`reachbot.scenario.limits.MAX_TARGETS`.
+    """
+    n_pos, n_turn = _piece_counts(start, end, step, angle_step)
+    n = max(1.0, n_pos, n_turn)
+    if n > MAX_TARGETS:
+        _too_many_targets(n, n_pos >= n_turn, step, angle_step)
+    return int(n)
+
+
+def _too_many_targets(n: float, by_position: bool, step: float, angle_step: float):
+    field, value, unit = (("planner.step", step, "m") if by_position
+                          else ("planner.angle_step", angle_step, "rad"))
+    count = f"{int(n):,}" if n < 1e15 else f"{n:.3g}"
+    raise ScenarioError(field, f"{value:g} {unit} cuts the paths into {count} intermediate "
+                        f"targets, more than the limit of {MAX_TARGETS:,}; raise {field} or "
+                        "give fewer or shorter moves")
+
+
+def count_targets(scenario) -> int:
+    """Intermediate targets of a scenario's plan, counted from the path lengths without building
+    any array.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        Naming ``planner.step`` (or ``planner.angle_step``, whichever cuts more pieces) if the
+        plan would have more than :data:`reachbot.scenario.limits.MAX_TARGETS` targets.
+    """
+    anchors = scenario.world.anchors
+    pl = scenario.planner
+    pose = list(scenario.start.body)
+    grasp = list(scenario.start.grasp)
+    total, by_pos, by_turn = 0.0, 0.0, 0.0
+    for wp in scenario.waypoint:
+        if wp.body is not None:
+            start, end = pose, list(wp.body)
+            pose = end
+        else:
+            a0, a1 = anchors[grasp[wp.boom]], anchors[wp.anchor]
+            start, end = (a0[0], a0[1], 0.0), (a1[0], a1[1], 0.0)
+            grasp[wp.boom] = wp.anchor
+        n_pos, n_turn = _piece_counts(start, end, pl.step, pl.angle_step)
+        total += max(1.0, n_pos, n_turn)
+        by_pos += n_pos
+        by_turn += n_turn
+    if total > MAX_TARGETS:      # (the schema bounds the waypoints: this loop is short)
+        _too_many_targets(total, by_pos >= by_turn, pl.step, pl.angle_step)
+    return int(total)
 
 
 def plan_waypoints(scenario) -> Plan:
     """Expand a scenario's waypoints into intermediate targets.
 
     Anchor and boom indices are taken as given; :mod:`reachbot.planning.feasibility` checks them.
+    The number of targets is counted first (:func:`count_targets`) and bounded by
+    :data:`reachbot.scenario.limits.MAX_TARGETS`.
 
     Parameters
     ----------
@@ -118,6 +184,7 @@ def plan_waypoints(scenario) -> Plan:
     -------
     Plan
     """
+    count_targets(scenario)   # bounded before any array is built
     anchors = np.asarray(scenario.world.anchors, float)
     pl = scenario.planner
     pose = np.asarray(scenario.start.body, float)

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import os
+import re
+import stat
 import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from reachbot.errors import ScenarioError
+from reachbot.scenario import limits as LIM
+from reachbot.scenario.limits import show
 from reachbot.scenario.schema import Scenario
 
 DEFAULT_SCENARIO = "hallway"
@@ -36,15 +41,77 @@ def _reason(err: dict) -> str:
     if kind == "missing":
         return "required key is missing"
     if kind == "finite_number":
-        return f"must be a finite number (got {value!r})"
+        return f"must be a finite number (got {show(value)})"
+    ctx = err.get("ctx")
+    if (kind == "string_too_long" and isinstance(value, str) and isinstance(ctx, dict)
+            and isinstance(ctx.get("max_length"), int)):
+        return (f"{len(value):,} characters, more than the limit of {ctx['max_length']:,} "
+                "(see reachbot.scenario.limits)")
+    if (kind == "too_long" and isinstance(ctx, dict) and isinstance(ctx.get("actual_length"), int)
+            and isinstance(ctx.get("max_length"), int) and ctx["max_length"] >= 100):
+        return (f"{ctx.get('actual_length'):,} items, more than the limit of "
+                f"{ctx.get('max_length'):,} (see reachbot.scenario.limits)")
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
-    if kind in ("greater_than", "greater_than_equal", "less_than"):
-        return f"{msg[0].lower()}{msg[1:]} (got {value!r})"
+    if len(msg) > 300:        # a message that repeats a huge input
+        msg = msg[:300] + "..."
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        return f"{msg[0].lower()}{msg[1:]} (got {show(value)})"
     if kind.endswith("_type") or kind.startswith("literal") or "parsing" in kind:
-        return f"{msg[0].lower()}{msg[1:]} (got {type(value).__name__} {value!r})"
+        return f"{msg[0].lower()}{msg[1:]} (got {type(value).__name__} {show(value)})"
     return f"{msg[0].lower()}{msg[1:]}"
+
+
+def check_data(data: Any, what: str = "scenario", error=ScenarioError) -> None:
+    """Refuse parsed TOML (or Python) data nested deeper than
+    :data:`~reachbot.scenario.limits.MAX_TOML_DEPTH` or holding an integer outside the 64-bit
+    range of TOML, naming the field; iterative, so no depth of input can exhaust the stack.
+
+    Raises
+    ------
+    ScenarioError
+        (or ``error(field, reason)``).
+    """
+    lo, hi, containers = LIM.INT_MIN, LIM.INT_MAX, (dict, list, tuple)
+    if not isinstance(data, containers):
+        return
+    stack = [(data, ())]
+    while stack:
+        node, loc = stack.pop()
+        if len(loc) > LIM.MAX_TOML_DEPTH:
+            raise error(_named(loc), f"arrays or tables nested more than "
+                        f"{LIM.MAX_TOML_DEPTH} deep (the limit; a {what} needs at most 7)")
+        for key, value in (node.items() if isinstance(node, dict) else enumerate(node)):
+            if isinstance(value, containers):
+                stack.append((value, loc + (key,)))
+            elif isinstance(value, int) and not lo <= value <= hi:    # bools are in range
+                raise error(_field_path(loc + (key,)), f"{show(value)} is outside the 64-bit "
+                            f"range of TOML ({lo} to {hi})")
+
+
+def _named(loc: tuple) -> str:
+    """The field a too-deep value belongs to: its path up to the last key among the first four
+    levels (the rest is the nesting itself)."""
+    head = loc[:4]
+    last = max((i for i, k in enumerate(head) if isinstance(k, str)), default=-1)
+    return _field_path(head[:last + 1])
+
+
+def _locate(model: type[BaseModel], data: Any, exc_type: type, path: tuple = ()) -> tuple:
+    """The deepest table whose validation alone raises ``exc_type`` (best effort)."""
+    if not isinstance(data, dict):
+        return path
+    for name, info in model.model_fields.items():
+        sub, ann = data.get(name), info.annotation
+        if isinstance(sub, dict) and isinstance(ann, type) and issubclass(ann, BaseModel):
+            try:
+                ann.model_validate(sub)
+            except exc_type:
+                return _locate(ann, sub, exc_type, path + (name,))
+            except Exception:
+                pass
+    return path
 
 
 def apply_overrides(data: dict[str, Any], dotted: dict[str, Any]) -> dict[str, Any]:
@@ -79,20 +146,147 @@ def validate(data: dict[str, Any]) -> Scenario:
     """
     from reachbot.planning.feasibility import check_scenario
 
+    check_data(data)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
         raise ScenarioError(_field_path(err["loc"]), _reason(err)) from None
-    check_scenario(scenario)
+    except (ArithmeticError, RecursionError, MemoryError) as exc:
+        # the schema's ranges should make these impossible; never let one through
+        field = _field_path(_locate(Scenario, data, type(exc)))
+        raise ScenarioError(field, f"values the model cannot compute with "
+                            f"({type(exc).__name__}: {show(str(exc))})") from None
+    try:
+        check_scenario(scenario)
+    except (ArithmeticError, RecursionError, MemoryError) as exc:
+        raise ScenarioError("", f"the physical checks cannot compute with this scenario "
+                            f"({type(exc).__name__}: {show(str(exc))})") from None
     return scenario
 
 
-def _parse(text: str, where: str = "") -> dict:
+# --- reading and parsing, bounded ----------------------------------------------------------------
+_HEADER = re.compile(r"^[ \t]*\[(\[?)[ \t]*([A-Za-z0-9_\-.\"' \t]+?)[ \t]*\]\]?[ \t]*(?:#.*)?$",
+                     re.M)
+_KEY = re.compile(r"^[ \t]*([A-Za-z0-9_\-\"']+(?:[ \t]*\.[ \t]*[A-Za-z0-9_\-\"']+)*)[ \t]*=",
+                  re.M)
+_TOKEN = re.compile(r'"(?:\\.|[^"\\\n])*"|\'[^\'\n]*\'|#[^\n]*|[\[\]{}]')
+_BIG_INT = re.compile(r"[0-9][0-9_]{4000,}")
+
+
+def _key_at(text: str, index: int) -> str:
+    """Best-effort TOML path of the key whose value is at ``text[index]`` (for parse errors,
+    which ``tomllib`` does not locate by key)."""
+    table, table_end, counts = "", 0, {}
+    for m in _HEADER.finditer(text, 0, index):
+        name = re.sub(r"[\s\"']", "", m.group(2))
+        if m.group(1):   # [[array of tables]]: waypoints count from 1, others from 0
+            counts[name] = counts.get(name, 0) + 1
+            k = counts[name] if name == "waypoint" else counts[name] - 1
+            table = f"{name}[{k}]"
+        else:
+            table = name
+        table_end = m.end()
+    key = ""
+    for m in _KEY.finditer(text, table_end, index):
+        key = re.sub(r"[\s\"']", "", m.group(1))
+    return ".".join(p for p in (table, key) if p)
+
+
+def _deep_index(text: str, limit: int) -> int | None:
+    """Where arrays and inline tables first nest deeper than ``limit`` (strings and comments
+    skipped), or ``None``."""
+    depth = 0
+    for m in _TOKEN.finditer(text):
+        tok = m.group()
+        if tok in "[{":
+            depth += 1
+            if depth > limit:
+                return m.start()
+        elif tok in "]}":
+            depth -= 1
+    return None
+
+
+def parse_toml(text: str, where: str = "", error=ScenarioError, what: str = "scenario") -> dict:
+    """``tomllib.loads`` with the input bounds of :mod:`reachbot.scenario.limits`.
+
+    Refuses, with ``error(field, reason)``: text over :data:`~reachbot.scenario.limits.
+    MAX_FILE_BYTES`, syntax errors, integers too long for Python or outside 64 bits, and nesting
+    past :data:`~reachbot.scenario.limits.MAX_TOML_DEPTH` (including what makes ``tomllib``
+    itself recurse too deep).
+    """
+    if len(text) > LIM.MAX_FILE_BYTES:
+        raise error("", f"{what} text of {len(text):,} characters{where} is more than the limit "
+                    f"of {LIM.MAX_FILE_BYTES:,} bytes (1 MiB)")
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("", f"TOML syntax error{where}: {exc}") from None
+        raise error("", f"TOML syntax error{where}: {exc}") from None
+    except ValueError as exc:                  # an integer past Python's 4,300-digit limit
+        m = _BIG_INT.search(text)
+        field = _key_at(text, m.start()) if m else ""
+        raise error(field, f"an integer of more than 4,000 digits{where} is outside the 64-bit "
+                    f"range of TOML ({LIM.INT_MIN} to {LIM.INT_MAX})") from None
+    except (RecursionError, MemoryError):
+        i = _deep_index(text, LIM.MAX_TOML_DEPTH)
+        raise error("" if i is None else _key_at(text, i), f"arrays or tables nested more than "
+                    f"{LIM.MAX_TOML_DEPTH} deep{where} (the limit)") from None
+    check_data(data, what, error)
+    return data
+
+
+def read_text(path: str | Path, what: str = "scenario", error=ScenarioError) -> str:
+    """Read a UTF-8 text file of at most :data:`~reachbot.scenario.limits.MAX_FILE_BYTES`.
+
+    The file is opened without blocking and must be a regular file: a device (``/dev/zero``),
+    a FIFO or a directory is refused before anything is read; never more than the limit plus
+    one byte is read.
+
+    Raises
+    ------
+    ScenarioError
+        (or ``error(field, reason)``) with the field ``""``: the file as a whole.
+    """
+    name = str(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(name, flags)
+    except OSError as exc:
+        raise error("", f"cannot read {what} file {name!r}: {exc.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a directory" if stat.S_ISDIR(st.st_mode) else
+                    "a FIFO" if stat.S_ISFIFO(st.st_mode) else
+                    "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else
+                    "a socket or other special file")
+            raise error("", f"file {name!r} is {kind}, not a regular {what} file")
+        limit = LIM.MAX_FILE_BYTES
+        too_big = f"file {name!r} is larger than the limit of {limit:,} bytes (1 MiB)"
+        if st.st_size > limit:
+            raise error("", f"{too_big}: {st.st_size:,} bytes")
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 16, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > limit:
+            raise error("", too_big)
+    except OSError as exc:
+        raise error("", f"cannot read {what} file {name!r}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    try:
+        return b"".join(chunks).decode("utf-8")
+    except UnicodeDecodeError:
+        raise error("", f"file {name!r} is not UTF-8 text") from None
+
+
+def _parse(text: str, where: str = "") -> dict:
+    return parse_toml(text, where)
 
 
 def loads(text: str) -> Scenario:
@@ -138,12 +332,7 @@ def load_scenario(source: str | Path | None = None, **overrides) -> Scenario:
         path = Path(source)
         if not path.exists() and str(source) in builtin_names():
             path = builtin_path(str(source))
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError("", f"cannot read scenario file {str(path)!r}: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError("", f"scenario file {str(path)!r} is not UTF-8 text") from None
+    text = read_text(path)
     return validate(apply_overrides(_parse(text, f" in {path.name}"), overrides))
 
 
