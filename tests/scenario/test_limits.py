@@ -313,3 +313,16 @@ def test_study_sizes_are_bounded_before_anything_is_built(tmp_path):
     assert info.value.field == "runs"
     assert time.perf_counter() - started < HANG_GUARD
     assert not any(tmp_path.iterdir())
+
+
+def test_hostile_keys_give_one_short_line():
+    from reachbot.campaign.sweep import SweepConfigError, parse_sweep
+
+    for text in (SHORT + '"a\\nb" = 1\n', SHORT + '[sim]\n"' + "k" * 100_000 + '" = 1\n'):
+        with pytest.raises(ScenarioError, match="unknown key") as info:
+            loads(text)
+        assert "\n" not in str(info.value) and len(str(info.value)) < 300
+    for data in ({"grid": {"a\nb": [1]}}, {"grid": {"k" * 100_000: [1]}}):
+        with pytest.raises(SweepConfigError, match="unknown scenario key") as info:
+            parse_sweep(data)
+        assert "\n" not in str(info.value) and len(str(info.value)) <= 503

@@ -56,7 +56,18 @@ _WP_METRIC = re.compile(r"^wp[1-9][0-9]*\.(start_time|reach_time|duration|final_
 
 
 class SweepConfigError(ValueError):
-    """A sweep file that cannot be used; the message names the key and the reason."""
+    """A sweep file that cannot be used; the message names the key and the reason.
+
+    The message is one line of at most 500 characters (hostile keys are shortened, control
+    characters escaped)."""
+
+    def __init__(self, message: str = ""):
+        message = str(message)
+        if not message.isprintable():
+            message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+        if len(message) > 500:
+            message = message[:500] + "..."
+        super().__init__(message)
 
 
 def check_metric(name: str) -> str:

@@ -29,8 +29,13 @@ def _field_path(loc: tuple) -> str:
             index = item + 1 if parts and parts[-1] == "waypoint" else item
             parts[-1] = f"{parts[-1]}[{index}]"
         else:
-            parts.append(str(item))
-    return ".".join(parts)
+            key = str(item)   # a hostile key can be a megabyte long, or hold a newline
+            if not key.isprintable():
+                key = repr(key)[1:-1]
+            parts.append(key if len(key) <= LIM.MAX_SHOWN_CHARS
+                         else f"{key[:LIM.MAX_SHOWN_CHARS]}...")
+    path = ".".join(parts)
+    return path if len(path) <= 4 * LIM.MAX_SHOWN_CHARS else f"{path[:4 * LIM.MAX_SHOWN_CHARS]}..."
 
 
 def _reason(err: dict) -> str:
@@ -190,7 +195,8 @@ def _key_at(text: str, index: int) -> str:
     key = ""
     for m in _KEY.finditer(text, table_end, index):
         key = re.sub(r"[\s\"']", "", m.group(1))
-    return ".".join(p for p in (table, key) if p)
+    path = ".".join(p for p in (table, key) if p)
+    return path if len(path) <= 4 * LIM.MAX_SHOWN_CHARS else f"{path[:4 * LIM.MAX_SHOWN_CHARS]}..."
 
 
 def _deep_index(text: str, limit: int) -> int | None:
