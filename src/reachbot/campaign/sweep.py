@@ -66,8 +66,12 @@ class SweepConfigError(ValueError):
         if not message.isprintable():
             message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
         if len(message) > 500:
-            message = message[:500] + "..."
+            message = f"{message[:245]} ... {message[-250:]}"
         super().__init__(message)
+
+
+def _short(key: str) -> str:
+    return key if len(key) <= 80 else f"{key[:80]}..."
 
 
 def check_metric(name: str) -> str:
@@ -96,12 +100,13 @@ def check_key(key: str) -> str:
         fields = model.model_fields
         if part not in fields:
             where = ".".join(parts[:i]) or "the scenario"
-            raise SweepConfigError(f"{key}: unknown scenario key ({where} has no {part!r}; "
-                                   f"it has {', '.join(fields)})")
+            raise SweepConfigError(f"{_short(key)}: unknown scenario key ({_short(where)} has "
+                                   f"no {_short(part)!r}; it has {', '.join(fields)})")
         if i < len(parts) - 1:
             ann = fields[part].annotation
             if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
-                raise SweepConfigError(f"{key}: {'.'.join(parts[:i + 1])} is a value, not a table")
+                raise SweepConfigError(f"{_short(key)}: {_short('.'.join(parts[:i + 1]))} is a "
+                                       "value, not a table")
             model = ann
     return key
 
