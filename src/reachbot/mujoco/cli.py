@@ -52,6 +52,17 @@ def _positive(value: float, option: str) -> None:
         fail(f"{option} must be positive (got {value:g})")
 
 
+def _boom_mass(value: float) -> None:
+    """``--boom-mass`` positive and within the range MuJoCo can use
+    (:data:`reachbot.scenario.limits.MUJOCO_BOOM_MASS_MIN` and ``_MAX``)."""
+    from reachbot.scenario.limits import MUJOCO_BOOM_MASS_MAX, MUJOCO_BOOM_MASS_MIN
+
+    _positive(value, "--boom-mass")
+    if not MUJOCO_BOOM_MASS_MIN <= value <= MUJOCO_BOOM_MASS_MAX:
+        fail(f"--boom-mass must be within {MUJOCO_BOOM_MASS_MIN:g} to {MUJOCO_BOOM_MASS_MAX:g} kg "
+             f"(got {value:g})")
+
+
 def export_mjcf(
     scenario: str | None = typer.Argument(None, help="Scenario TOML file or built-in name "
                                              "(default: the paper's hallway)."),
@@ -67,7 +78,7 @@ def export_mjcf(
 
     from reachbot.outputs import check_file, write_file
 
-    _positive(boom_mass, "--boom-mass")
+    _boom_mass(boom_mass)
     sc = _load(scenario)
     if output is not None:
         try:
@@ -124,7 +135,7 @@ def validate(
 
     from reachbot.mujoco.validate import validate as run_validation
 
-    _positive(boom_mass, "--boom-mass")
+    _boom_mass(boom_mass)
     _positive(tolerance, "--tolerance-mm")
     sc = _load(scenario)
     if out_dir is not None:

@@ -101,6 +101,10 @@ FOS_MAX_PANELS = 16, FOS_MAX_CELLS = 16,000,000
     Pretension panels, and panels x grid^2 (300 MB of maps, about 3 s).
 FOS_FORCE_MAX = 1e9 N, GRAVITY_MAX = 1e3 m/s^2
     Disturbance half-width and gravity of the factor-of-safety maps.
+MUJOCO_BOOM_MASS_MIN, MUJOCO_BOOM_MASS_MAX = 1e-9 kg, 10 kg
+    ``reachbot validate --boom-mass`` (and ``export-mjcf``): the boom's inertia is the mass times
+    (0.05 m)^2, and MuJoCo refuses moving bodies below 1e-15 (``mjMINVAL``); above 10 kg the
+    MuJoCo booms outweigh the robot they are meant to leave unchanged.
 MAX_CAMPAIGN_RUNS = 100,000
     Runs of a study or sweep (product of grid sizes x random samples x seeds), computed before
     any run is built. A hallway run takes about 0.5 s of one core: 100,000 runs are about
@@ -152,6 +156,7 @@ FOS_MAX_PANELS = 16
 FOS_MAX_CELLS = 16_000_000
 FOS_FORCE_MAX = 1e9
 GRAVITY_MAX = 1e3
+MUJOCO_BOOM_MASS_MIN, MUJOCO_BOOM_MASS_MAX = 1e-9, 10.0
 MAX_CAMPAIGN_RUNS = 100_000
 MAX_LIST_VALUES = 100_000
 
