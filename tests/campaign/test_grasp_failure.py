@@ -38,7 +38,10 @@ def test_study_reports_every_case(study):
         assert c["release_time"] == pytest.approx(2.0)
         assert c["recovered"] and c["completed"] and c["grips_held"]
         assert c["regrasp_time"] > c["release_time"]
-        assert c["peak_deviation"] >= 0 and c["baseline_peak_deviation"] >= 0
+        # a distance is never negative, so bound it on both sides: the body leaves the path by
+        # millimetres (it does not stay on it, nor run off), and the baseline is another run
+        assert 1e-5 < c["peak_deviation"] < 0.02 and 1e-5 < c["baseline_peak_deviation"] < 0.02
+        assert c["peak_deviation"] != c["baseline_peak_deviation"]
     qp = s["cases"][1]
     assert qp["least_fos"] >= 2.0 * (1 - 1e-6) and qp["baseline_least_fos"] >= 2.0 * (1 - 1e-6)
     md = study.summary_markdown()

@@ -134,8 +134,96 @@ def test_without_regrasp_the_next_move_of_another_boom_loses_the_stance():
 
 
 def weak(**extra):
-    """Short traversal with grips that hold little: 0.2 N of adhesion, mu = 0.1."""
-    return {"robot.gripper.adhesion": 0.2, "robot.gripper.mu": 0.1, **extra}
+    """Short traversal with grips that hold little: 0.2 N of adhesion, mu = 0.1; every step
+    logged, so the step on which a grip lets go is a row."""
+    return {"robot.gripper.adhesion": 0.2, "robot.gripper.mu": 0.1, "sim.log_interval": 0.001,
+            **extra}
+
+
+def wall_normals(sc, points):
+    """Normal of the wall nearest to each point (a grip: on its anchor, or where an end-effector
+    move ended, within the position tolerance of it), towards the start body position; written
+    out here for the scenario's straight walls (not the package's anchor_normals)."""
+    start = np.asarray(sc.start.body[:2], float)
+    out = []
+    for p in np.asarray(points, float):
+        best = (np.inf, None)
+        for (a, b) in np.asarray(sc.world.walls, float):
+            d = b - a
+            s_ = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
+            dist = np.linalg.norm(a + s_ * d - p)
+            if dist < best[0]:
+                n = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+                best = (dist, n if n @ (start - a) > 0 else -n)
+        assert best[0] <= sc.planner.position_tolerance, f"{p} is on no wall"
+        out.append(best[1])
+    return np.array(out)
+
+
+def contact_force(res, rows, i, sign=1.0):
+    """The wall's force on end-effector i on logged rows ``rows``, x = J^-T tau with
+    J = -[u, b u_perp], from the logged efforts and geometry (``sign`` -1: the force of the
+    opposite sign); shape (len(rows), 2)."""
+    d = res.data
+    a = d["body_phi"][rows] + d[f"theta{i}"][rows]
+    b = d[f"b{i}"][rows]
+    u = np.column_stack([np.cos(a), np.sin(a)])
+    jac = np.stack([-u, -b[:, None] * np.column_stack([-u[:, 1], u[:, 0]])], axis=2)
+    tau = np.column_stack([d[f"force{i}"][rows], d[f"torque{i}"][rows]])
+    return sign * np.linalg.solve(np.transpose(jac, (0, 2, 1)), tau[:, :, None])[:, :, 0]
+
+
+def independent_margins(res, rows, i, sign=1.0):
+    """Embedded-cone margins (the gripper model) of boom i's grip on logged rows ``rows``, from
+    the logged efforts and the logged grip point (pass only rows on which the boom holds, or lets
+    go)."""
+    from reachbot.model.gripper import Gripper
+
+    sc, d = res.scenario, res.data
+    rows = np.atleast_1d(rows)
+    g = Gripper(sc.robot.gripper.mu, sc.robot.gripper.adhesion)
+    grips = np.column_stack([d[f"tip{i}_x"][rows], d[f"tip{i}_y"][rows]])
+    # one grip per stretch of rows: the normals of its distinct points
+    pts, inv = np.unique(np.round(grips, 12), axis=0, return_inverse=True)
+    normals = wall_normals(sc, pts)[inv.ravel()]
+    return g.margin(normals, contact_force(res, rows, i, sign))
+
+
+def margins_on_row(res, k, booms, sign=1.0):
+    return {i: float(independent_margins(res, [k], i, sign)[0]) for i in booms}
+
+
+def row_of_step(res, step):
+    rows = np.flatnonzero(np.isclose(col(res, "t"), step * res.run.dt, rtol=0, atol=1e-9))
+    assert len(rows) >= 1, f"step {step} not logged"
+    return int(rows[0])
+
+
+def assert_the_overloaded_grip_lets_go(res, step, boom):
+    """On ``step`` (logged), boom ``boom`` let go: among the grips held on that step its margin,
+    computed here from the logged efforts, is the least and below -slip_tolerance; with the
+    force's sign flipped the choice would be another boom or none; and no step before had a
+    grip beyond its cone."""
+    tol = res.scenario.sim.slip_tolerance
+    k = row_of_step(res, step)
+    held = [i for i in range(4) if col(res, "attached", i)[k] == 1 or i == boom]
+    m = margins_on_row(res, k, held)
+    worst = min(m, key=m.get)
+    assert m[worst] < -tol, m
+    assert worst == boom, f"boom {boom} let go, but boom {worst} was the most overloaded: {m}"
+    flipped = margins_on_row(res, k, held, sign=-1.0)
+    f_worst = min(flipped, key=flipped.get)
+    assert f_worst != boom or flipped[f_worst] >= -tol, (m, flipped)
+    # every step before is logged and no grip there was beyond its cone
+    np.testing.assert_allclose(np.diff(col(res, "t")[: k + 1]), res.run.dt, rtol=1e-6)
+    for i in range(4):
+        before = np.flatnonzero(col(res, "attached", i)[:k] == 1)
+        if len(before):
+            mi = independent_margins(res, before, i)
+            assert np.min(mi) >= -tol, (i, before[np.argmin(mi)], np.min(mi))
+            # the log's own margin column agrees with the independent one
+            np.testing.assert_allclose(col(res, "grip_margin", i)[before], mi, rtol=1e-9, atol=1e-9)
+    return k
 
 
 def test_a_grip_overloaded_beyond_its_cone_lets_go_only_when_asked():
@@ -143,14 +231,24 @@ def test_a_grip_overloaded_beyond_its_cone_lets_go_only_when_asked():
     margins = np.array([col(held, "grip_margin", i) for i in range(4)])
     assert np.nanmin(margins) < -1e-3                    # the cone is exceeded somewhere
     assert held.run.grips["release_step"] == -1           # but, switch off, nothing lets go
+    assert np.all(col(held, "released") == -1) and held.run.grips["slips"] == 0
     slip = reachbot.simulate(SHORT, **weak(**{"sim.grip_release": True}))
     g = slip.run.grips
     assert g["slips"] >= 1 and g["release_step"] >= 0
     assert slip.metrics["safety"]["grips"]["release_cause"] == "slip"
-    # the grip that let go is the first one logged with a negative margin, at or before release
-    rows = col(slip, "t") <= g["release_step"] * slip.run.dt + 1e-9
-    assert col(slip, "attached", g["release_boom"])[rows][-1] in (0.0, 1.0)
-    assert slip.ok or slip.run.status in (L.STATUS_GRIP_LOST, L.STATUS_TIMEOUT)
+    # the grip that let go is the one the applied efforts overloaded most on that step, and it
+    # is logged free from that step on
+    k = assert_the_overloaded_grip_lets_go(slip, g["release_step"], g["release_boom"])
+    assert col(slip, "released")[k] == g["release_boom"]
+    assert col(slip, "attached", g["release_boom"])[k] == 0.0
+    assert np.all(col(slip, "released")[:k] == -1)
+    # here every grip is overloaded on the first step, and the second slip loses the stance: the
+    # second grip to go is the most overloaded of the three left
+    assert slip.run.status == L.STATUS_GRIP_LOST and g["slips"] == 2
+    last = len(col(slip, "t")) - 1
+    left = [i for i in range(4) if i != g["release_boom"]]
+    m = margins_on_row(slip, last, left)
+    assert g["lost_boom"] == min(m, key=m.get) and m[g["lost_boom"]] < 0
     # during an end-effector move a slip leaves two booms: the run ends and says why
     lost = reachbot.simulate(SHORT, **weak(**{"sim.grip_release": True,
                                               "robot.gripper.adhesion": 0.0,
@@ -158,6 +256,28 @@ def test_a_grip_overloaded_beyond_its_cone_lets_go_only_when_asked():
     assert lost.run.status == L.STATUS_GRIP_LOST and lost.run.grips["lost_cause"] == "slip"
     assert "was overloaded beyond its cone and let go at t = " in lost.message
     assert "two booms cannot hold the body" in lost.message
+
+
+@pytest.mark.parametrize("stage_mode", ["frozen", "coupled"])
+def test_exactly_the_grip_whose_cone_is_exceeded_lets_go(stage_mode):
+    """Grips of 5 N adhesion and mu = 0.5 hold the whole traversal but one step: when boom 3
+    grips its new anchor the first body command pulls it beyond its cone while the three others
+    keep a margin. That boom, and only it, lets go; a slip test on the force of the wrong sign
+    would pick boom 1 instead (checked in :func:`assert_the_overloaded_grip_lets_go`). The robot
+    goes on on three booms and grips the anchor again."""
+    res = reachbot.simulate(SHORT, **{"robot.gripper.adhesion": 5.0, "robot.gripper.mu": 0.5,
+                                      "sim.grip_release": True, "sim.log_interval": 0.001,
+                                      "sim.end_effector_stage": stage_mode})
+    g = res.run.grips
+    assert g["slips"] == 1 and g["release_cause"] == "slip" and g["release_boom"] >= 0
+    k = assert_the_overloaded_grip_lets_go(res, g["release_step"], g["release_boom"])
+    held = [i for i in range(4) if i != g["release_boom"]]
+    others = margins_on_row(res, k, held)
+    assert min(others.values()) > 0.1, others          # exactly one cone is exceeded
+    flipped = margins_on_row(res, k, held + [g["release_boom"]], sign=-1.0)
+    assert min(flipped, key=flipped.get) != g["release_boom"] and min(flipped.values()) < 0
+    assert col(res, "released")[k] == g["release_boom"]
+    assert res.ok and g["regrasp_step"] > g["release_step"]
 
 
 def test_grip_margin_in_the_log_is_the_embedded_cone_of_the_applied_force(baseline):
