@@ -93,6 +93,7 @@ def test_run_refuses_hostile_options_before_simulating(tmp_path, option, value, 
     (["study", "noise", "--seeds", "1000000000"], "--seeds: "),
     (["study", "noise", "--sigmas", "0:1e300:1e-300"], "--sigmas: "),
     (["study", "mass-trade", "--masses", "1:100000:1"], "--masses: "),
+    (["study", "grasp-failure", "--pretension", "0:60:0.001"], "--pretension: "),
     (["validate", str(DATA / "short.toml"), "--boom-mass", "5e-324"], "--boom-mass must be within"),
     (["export-mjcf", str(DATA / "short.toml"), "--boom-mass", "1e300"], "--boom-mass must be within"),
 ])

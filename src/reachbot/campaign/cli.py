@@ -360,6 +360,9 @@ def grasp_failure(
         if any(p < 0 for p in state["pretensions"]):
             raise _BadInput("--pretension: levels must be non-negative")
         state["distributions"] = [d.strip() for d in distributions.split(",") if d.strip()]
+        n_d, n_p = len(state["distributions"]), len(state["pretensions"])
+        _check_runs("--pretension", 2 * n_d * n_p, f"{n_d} distributions x {n_p:,} levels x 2, "
+                    "with and without the failure")
         cases(state["distributions"], state["pretensions"])   # a bad name fails here (exit 2)
         state["sc"] = _load(scenario)
         return _default_folder(out_dir, "grasp-failure", state["sc"].name)

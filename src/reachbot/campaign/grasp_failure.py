@@ -77,13 +77,29 @@ def _peak(values: np.ndarray) -> float | None:
 
 def cases(distributions=DISTRIBUTIONS, pretensions=PRETENSIONS) -> list[tuple[str, float]]:
     """``(distribution, pretension)`` pairs: ``pinv`` once (it has no pretension), the others at
-    every level."""
-    out = []
+    every level.
+
+    Raises
+    ------
+    reachbot.errors.LimitError
+        If the study would have more than :data:`reachbot.scenario.limits.MAX_CAMPAIGN_RUNS`
+        runs (two per case: with and without the failure), counted before any pair is built.
+    """
+    from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, check_count
+
+    distributions, pretensions = list(distributions), list(pretensions)
+    check_count("pretensions", 2 * len(distributions) * len(pretensions), MAX_CAMPAIGN_RUNS,
+                f"runs ({len(distributions)} distributions x {len(pretensions):,} pretensions x "
+                "2, with and without the failure)")
+    out, seen = [], set()
     for d in distributions:
         if d not in DISTRIBUTIONS:
             raise ValueError(f"distributions: {d!r} is not one of {', '.join(DISTRIBUTIONS)}")
-        levels = [0.0] if d == "pinv" else list(pretensions)
-        out += [(d, float(p)) for p in levels if (d, float(p)) not in out]
+        levels = [0.0] if d == "pinv" else pretensions
+        for p in levels:
+            if (d, float(p)) not in seen:
+                seen.add((d, float(p)))
+                out.append((d, float(p)))
     if not out:
         raise ValueError("distributions: needs at least one")
     return out
