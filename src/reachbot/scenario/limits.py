@@ -14,15 +14,15 @@ Timings quoted below were measured on the 2-core development machine (December 2
 Input files
 -----------
 MAX_FILE_BYTES = 1 MiB
-    Scenario and sweep files. The paper's hallway is 2.2 kB; 1 MiB holds some 20,000
-    waypoint tables, well past :data:`MAX_WAYPOINTS`. Files are opened without blocking and
+    Scenario and sweep files. The paper's hallway is 2.2 kB; 1 MiB holds some 28,000
+    waypoint tables, well past :data:`MAX_WAYPOINTS`, and parses in about 1.5 s. Files are opened without blocking and
     must be regular files (``/dev/zero``, a FIFO or a directory is refused before reading), and
     at most ``MAX_FILE_BYTES + 1`` bytes are ever read.
 MAX_TOML_DEPTH = 20
     Nesting of arrays and tables. A scenario needs 4 (``world.walls``: table, list of
     segments, segment, point), a sweep over walls 7. Deeper input is refused before
-    validation (``tomllib`` itself stops with a RecursionError near depth 330, which is caught
-    and refused the same way).
+    validation, by an iterative walk (``tomllib`` itself recurses, and a few hundred levels
+    exhaust Python's stack: that RecursionError is caught and refused the same way).
 INT_MIN, INT_MAX = -2**63, 2**63 - 1
     TOML integers are 64-bit (TOML 1.0: "if an integer cannot be represented losslessly, an
     error must be thrown"); ``tomllib`` parses any size, up to Python's 4,300-digit limit.
@@ -37,8 +37,8 @@ Scenario sizes
 MAX_WAYPOINTS = 1,000
     ``reachbot check`` tests the stance at every intermediate body target: 1.7 ms per target
     with the scipy tension-closure LP of December 2026 (10,000 body waypoints took 17 s), about
-    0.1 ms with the stance check being rewritten then. 1,000 body waypoints check in 2.8 s and
-    1.3 s (with 1.1 s of start-up). The paper's hallway has 14.
+    0.1 ms with the stance check being rewritten then. 1,000 body waypoints check in 2.8 s
+    (LP) or 1.3 s (rewrite), 1.1 s of it start-up. The paper's hallway has 14.
 MAX_ANCHORS = 1,000, MAX_WALLS = 1,000
     The anchor normals pair every anchor with every wall in Python: 1,000 x 1,000 about 1 s.
 MAX_TARGETS = 20,000
@@ -110,7 +110,7 @@ MAX_CAMPAIGN_RUNS = 100,000
     any run is built. A hallway run takes about 0.5 s of one core: 100,000 runs are about
     14 core-hours, a cluster's job (``--scheduler``).
 MAX_LIST_VALUES = 100,000
-    Values of one ``start:stop:step`` command-line list.
+    Values of one command-line list (comma-separated or ``start:stop:step``).
 """
 
 from __future__ import annotations
