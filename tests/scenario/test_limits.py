@@ -326,3 +326,15 @@ def test_hostile_keys_give_one_short_line():
         with pytest.raises(SweepConfigError, match="unknown scenario key") as info:
             parse_sweep(data)
         assert "\n" not in str(info.value) and len(str(info.value)) <= 503
+
+
+def test_hostile_file_names_are_scenario_errors():
+    from reachbot.campaign.sweep import SweepConfigError, load_sweep, parse_sweep
+
+    for name in ("x" * 100_000, "a\x00b"):
+        with pytest.raises(ScenarioError, match="cannot read scenario file") as info:
+            load_scenario(name)
+        assert len(str(info.value)) < 400
+        with pytest.raises(SweepConfigError, match="cannot read sweep file"):
+            load_sweep(name)
+        assert parse_sweep({"scenario": name, "grid": {"sim.seed": [1]}}).scenario == name

@@ -265,6 +265,13 @@ class SweepConfig:
         return [{**self.fixed, **p, **s} for p in points for s in samples]
 
 
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):      # a name too long, a NUL byte: loading says so
+        return False
+
+
 def _big(n: int) -> str:
     return f"{n:,}" if n < 10**15 else f"about 1e{len(str(n)) - 1}"
 
@@ -295,9 +302,9 @@ def parse_sweep(data: dict, base_dir: Path | None = None) -> SweepConfig:
         if not isinstance(sc, str):
             raise SweepConfigError("scenario: must be a built-in name or a path")
         path = Path(sc)
-        if base_dir is not None and not path.is_absolute() and (base_dir / path).exists():
+        if base_dir is not None and not path.is_absolute() and _exists(base_dir / path):
             path = base_dir / path
-        cfg.scenario = str(path) if path.exists() else sc
+        cfg.scenario = str(path) if _exists(path) else sc
     if "traces" in data:
         if not isinstance(data["traces"], bool):
             raise SweepConfigError("traces: must be true or false")

@@ -254,12 +254,15 @@ def read_text(path: str | Path, what: str = "scenario", error=ScenarioError) -> 
     ScenarioError
         (or ``error(field, reason)``) with the field ``""``: the file as a whole.
     """
-    name = str(path)
+    path = str(path)
+    name = path if len(path) <= 4 * LIM.MAX_SHOWN_CHARS else f"{path[:4 * LIM.MAX_SHOWN_CHARS]}..."
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
-        fd = os.open(name, flags)
+        fd = os.open(path, flags)
     except OSError as exc:
         raise error("", f"cannot read {what} file {name!r}: {exc.strerror}") from None
+    except ValueError as exc:              # an embedded NUL byte
+        raise error("", f"cannot read {what} file {name!r}: {exc}") from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
@@ -336,7 +339,11 @@ def load_scenario(source: str | Path | None = None, **overrides) -> Scenario:
         path = builtin_path()
     else:
         path = Path(source)
-        if not path.exists() and str(source) in builtin_names():
+        try:
+            exists = path.exists()
+        except (OSError, ValueError):      # a name too long, a NUL byte: read_text says so
+            exists = False
+        if not exists and str(source) in builtin_names():
             path = builtin_path(str(source))
     text = read_text(path)
     return validate(apply_overrides(_parse(text, f" in {path.name}"), overrides))
