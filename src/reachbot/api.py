@@ -153,7 +153,7 @@ class SimulationResult:
                              f"{', '.join(map(repr, figures.FIGURES))}")
         return figures.FIGURES[kind](self, **kwargs)
 
-    def save(self, out: str | Path, figures: bool = True, animate: bool = False) -> Path:
+    def save(self, out: str | Path, figures: bool = True, animate=False) -> Path:
         """Write the run folder: trajectory, metrics, resolved scenario, figures.
 
         The folder is written under a temporary name beside ``out`` and moved into place when
@@ -167,8 +167,9 @@ class SimulationResult:
             empty); anything else is refused and left as it is.
         figures : bool
             Also write the PNG figures.
-        animate : bool
-            Also write ``animation.gif``.
+        animate : bool, str or sequence of str
+            Also write ``animation.gif`` (``True`` or ``"gif"``) and/or ``animation.mp4``
+            (``"mp4"``: H.264, drawn from the saved folder by :mod:`reachbot.replay.video`).
 
         Returns
         -------
@@ -197,10 +198,17 @@ class SimulationResult:
             (tmp / "scenario.toml").write_text(
                 f"# resolved scenario of a reachbot run (seed {self.scenario.sim.seed})\n"
                 + header + tomli_w.dumps(resolved))
-            if figures or animate:
+            formats = ({"gif"} if animate is True else set() if not animate
+                       else {animate} if isinstance(animate, str) else set(animate))
+            if figures or "gif" in formats:
                 from reachbot import figures as figs
 
-                figs.save_all(self, tmp, animate=animate, still=figures)
+                figs.save_all(self, tmp, animate="gif" in formats, still=figures)
+            if "mp4" in formats:
+                from reachbot.replay.scene import load_scene
+                from reachbot.replay.video import write_video
+
+                write_video(load_scene(tmp), tmp / "animation.mp4", field="out")
         return Path(out)
 
 

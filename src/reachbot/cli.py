@@ -53,7 +53,10 @@ def run(
     end_effector_stage: Optional[str] = typer.Option(
         None, "--end-effector-stage", help="frozen (the paper's held body) or coupled."),
     plant: str = typer.Option("analytic", help="analytic (our compiled model) or mujoco."),
-    animate: bool = typer.Option(False, "--animate", help="Also write animation.gif."),
+    animate: Optional[str] = typer.Option(
+        None, "--animate", metavar="gif|mp4|gif,mp4",
+        help="Also write animation.gif (--animate gif) and/or animation.mp4 (--animate mp4: "
+             "H.264, see reachbot animate)."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the PNG figures."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or summary."),
 ):
@@ -79,6 +82,7 @@ def run(
             check_mujoco_options(sc)
         except ScenarioError as exc:
             _fail_scenario(exc)
+    formats = _animate_formats(animate)
     from reachbot.outputs import check_folder, slug
 
     folder = out_dir if out_dir is not None else Path("runs") / slug(sc.name)
@@ -98,7 +102,7 @@ def run(
 
         result = simulate(sc, progress=progress)
     try:
-        result.save(folder, figures=figures, animate=animate)
+        result.save(folder, figures=figures, animate=formats)
     except OutputError as exc:
         fail(str(exc))
     wall = time.perf_counter() - started
@@ -106,6 +110,16 @@ def run(
         _summary(result, folder, wall)
     if not result.ok:
         fail(result.message, code=1, prefix="run failed:")
+
+
+def _animate_formats(value: Optional[str]) -> tuple:
+    """``--animate``'s formats: none, ``gif``, ``mp4`` or both."""
+    if value is None:
+        return ()
+    formats = tuple(dict.fromkeys(v.strip().lower() for v in value.split(",") if v.strip()))
+    if not formats or any(f not in ("gif", "mp4") for f in formats):
+        fail(f"--animate: give gif, mp4 or gif,mp4 (got {value!r})")
+    return formats
 
 
 def _summary(result, folder: Path, wall: float) -> None:
@@ -178,10 +192,12 @@ def _register_extensions() -> None:
     from reachbot.analysis.fos import register as register_fos
     from reachbot.campaign.cli import register as register_studies
     from reachbot.mujoco.cli import register as register_mujoco
+    from reachbot.replay.cli import register as register_replay
 
     register_studies(app)
     register_mujoco(app)
     register_fos(app)
+    register_replay(app)
 
 
 _register_extensions()

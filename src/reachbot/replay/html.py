@@ -1,0 +1,395 @@
+"""``reachbot export-html``: one self-contained HTML file that replays a run offline.
+
+Why our own renderer: viser's wheel ships its client as one 800 KB HTML page, but that client
+gets its scene over a websocket from a Python server, and its recorded-playback mode fetches the
+recording from a URL, which a page opened from ``file://`` cannot do. So the file carries a small
+renderer of its own (about 400 lines of JavaScript on a 2D canvas with a perspective projection
+of the z = 0 plane: walls as thin vertical strips, paths, anchors, body, booms, grippers) and the
+scene's data; nothing is fetched from anywhere.
+
+Size: the scene is decimated in time to :data:`DEFAULT_FPS` frames per simulated second (the
+last logged row at or before each instant, every waypoint's first row kept), and every per-frame
+channel is quantised to 16-bit integers between its own least and greatest value (a step of
+(max - min) / 65534: 0.2 mm over a 13 m hallway, 11 ms over 691 s; one code marks NaN), then
+base64-encoded. The default hallway (691 s) becomes about 13,800 frames of 44 channels: about
+1.6 MB.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from reachbot.replay import style
+from reachbot.replay.scene import N_BOOMS, Scene, decimated_rows
+
+#: Frames per simulated second kept in the HTML file.
+DEFAULT_FPS = 20.0
+#: Factors of safety above this are stored as this (drawn the same: green).
+FOS_CAP = 99.0
+#: The integer code of a missing value (NaN).
+NAN_CODE = -32768
+#: Text near the start of every file we write (``reachbot.outputs.check_file`` looks for it
+#: before overwriting a file).
+SIGNATURE = "written by reachbot"
+
+
+def _channels(scene: Scene) -> dict:
+    ch = {"t": scene.t, "stage": scene.stage, "waypoint": scene.waypoint,
+          "ee_boom": scene.ee_boom}
+    for j, a in enumerate("xyp"):
+        ch[f"body_{a}"] = scene.body[:, j]
+        ch[f"ref_{a}"] = scene.ref[:, j]
+    ch["ee_ref_x"], ch["ee_ref_y"] = scene.ee_ref[:, 0], scene.ee_ref[:, 1]
+    for i in range(N_BOOMS):
+        ch[f"tip{i}_x"], ch[f"tip{i}_y"] = scene.tips[:, i, 0], scene.tips[:, i, 1]
+        ch[f"att{i}"] = scene.attached[:, i].astype(float)
+        ch[f"ten{i}"] = scene.tension[:, i]
+        ch[f"fos{i}"] = np.minimum(np.where(np.isnan(scene.fos[:, i]), np.nan,
+                                            scene.fos[:, i]), FOS_CAP)
+        ch[f"grip{i}"] = scene.grip_margin[:, i]
+        ch[f"f{i}"] = scene.force[:, i]
+        ch[f"tau{i}"] = scene.torque[:, i]
+    return ch
+
+
+def quantise(values) -> dict:
+    """A channel as 16-bit codes: ``{"min", "step", "data"}`` (base64 of little-endian int16);
+    value = min + (code + 32767) * step, code -32768 = NaN."""
+    v = np.asarray(values, float)
+    finite = np.isfinite(v)
+    if finite.any():
+        lo, hi = float(v[finite].min()), float(v[finite].max())
+    else:
+        lo = hi = 0.0
+    step = (hi - lo) / 65534 if hi > lo else 1.0
+    codes = np.full(v.shape, NAN_CODE, np.int32)
+    codes[finite] = np.round((v[finite] - lo) / step).astype(np.int32) - 32767
+    data = codes.clip(-32768, 32767).astype("<i2").tobytes()
+    return {"min": lo, "step": step, "data": base64.b64encode(data).decode("ascii")}
+
+
+def payload(scene: Scene) -> dict:
+    """The data the page draws: static geometry and quantised channels."""
+    lo, hi = scene.bounds()
+    return {
+        "name": scene.name, "kind": scene.kind, "status": scene.status,
+        "message": scene.message, "body_size": list(scene.body_size),
+        "force_limit": scene.force_limit, "torque_limit": scene.torque_limit,
+        "walls": scene.walls.tolist(), "anchors": scene.anchors.tolist(),
+        "nominal": scene.nominal.tolist(),
+        "waypoints": [{k: w.get(k) for k in ("number", "kind", "boom", "anchor", "target",
+                                             "start")} for w in scene.waypoints],
+        "bounds": [lo.tolist(), hi.tolist()], "n": scene.n_frames,
+        "colors": {k: style.hex_color(getattr(style, k)) for k in (
+            "BODY", "BODY_EDGE", "NOMINAL", "ACTUAL", "WALL", "ANCHOR", "TARGET", "GRIP_CLOSED",
+            "GRIP_OPEN", "BACKGROUND", "UNLOADED", "TENSION", "COMPRESSION")},
+        "channels": {k: quantise(v) for k, v in _channels(scene).items()},
+    }
+
+
+def _script_json(data) -> str:
+    """JSON safe inside ``<script>``: no ``</`` and no HTML-significant characters."""
+    text = json.dumps(data, allow_nan=False, separators=(",", ":"))
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def render_html(scene: Scene, fps: float = DEFAULT_FPS) -> str:
+    """The whole HTML file of a scene (decimated to ``fps`` frames per simulated second; a plan
+    keeps all its stances)."""
+    small = scene if scene.kind == "plan" else scene.decimate(fps)
+    data = payload(small)
+    import reachbot
+
+    title = (scene.name.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;"))
+    return (_TEMPLATE.replace("__SIGNATURE__", f"{SIGNATURE} {reachbot.__version__}")
+            .replace("__TITLE__", title)
+            .replace("__DATA__", _script_json(data))
+            .replace("__SCRIPT__", _JS))
+
+
+def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output") -> dict:
+    """Write the replay of ``scene`` to ``path`` atomically (see :mod:`reachbot.outputs`: an
+    existing file is replaced only if reachbot wrote it).
+
+    Returns
+    -------
+    dict
+        ``path``, ``bytes``, ``frames`` and ``seconds`` (time taken).
+    """
+    from reachbot.outputs import write_file
+
+    started = time.perf_counter()
+    text = render_html(scene, fps)
+    full = write_file(path, text, field=field, signature=SIGNATURE)
+    frames = (scene.n_frames if scene.kind == "plan"
+              else len(decimated_rows(scene.t, fps, scene.waypoint)))
+    return {"path": full, "bytes": len(text.encode("utf-8")), "frames": frames,
+            "seconds": time.perf_counter() - started}
+
+
+_TEMPLATE = """<!DOCTYPE html>
+<!-- __SIGNATURE__: an offline replay; everything it needs is in this file -->
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>reachbot replay: __TITLE__</title>
+<style>
+html,body{margin:0;height:100%;font:13px/1.35 system-ui,sans-serif;background:#f4f4f2;color:#222}
+#wrap{display:flex;height:100%}
+#view{flex:1;position:relative;min-width:0}
+#cv{width:100%;height:100%;display:block;cursor:grab}
+#side{width:300px;overflow:auto;padding:10px 12px;border-left:1px solid #ccc;background:#fff}
+#bar{position:absolute;left:0;right:0;bottom:0;padding:6px 10px;background:rgba(255,255,255,.85);
+display:flex;gap:8px;align-items:center}
+#slider{flex:1}
+table{border-collapse:collapse;width:100%}td,th{padding:1px 4px;text-align:right}
+th:first-child,td:first-child{text-align:left}
+.meter{display:inline-block;width:48px;height:8px;background:#e5e5e5;position:relative}
+.meter i{position:absolute;left:0;top:0;bottom:0;background:#555}
+h1{font-size:15px;margin:0 0 6px}.k{color:#666}
+</style></head><body>
+<div id="wrap"><div id="view"><canvas id="cv"></canvas>
+<div id="bar"><button id="play">play</button>
+<input id="slider" type="range" min="0" max="0" value="0" step="1">
+<span id="clock">0.0 s</span>
+<label>speed <select id="speed"><option>1</option><option>2</option><option>5</option>
+<option selected>10</option><option>20</option><option>50</option><option>100</option></select>x</label>
+</div></div>
+<div id="side"><h1 id="title"></h1><div id="status" class="k"></div>
+<p><label>jump to waypoint <select id="wp"></select></label></p>
+<p><label>booms coloured by <select id="mode"><option value="load">load</option>
+<option value="fos">factor of safety</option></select></label>
+<label><input id="follow" type="checkbox" checked> follow</label></p>
+<div id="panel"></div>
+<p class="k">drag: orbit; shift-drag: pan; wheel: zoom. Tension blue, compression red.
+Grippers: filled closed, hollow open. Dashed: nominal path; solid: actual path.</p>
+</div></div>
+<script id="scene-data" type="application/json">__DATA__</script>
+<script>__SCRIPT__</script>
+</body></html>
+"""
+
+_JS = r"""
+"use strict";
+(function(){
+const S = JSON.parse(document.getElementById("scene-data").textContent);
+const C = S.colors, N = S.n;
+function decode(c){
+  const bin = atob(c.data), buf = new ArrayBuffer(bin.length), u8 = new Uint8Array(buf);
+  for (let i = 0; i < bin.length; i++) u8[i] = bin.charCodeAt(i);
+  const q = new Int16Array(buf), out = new Float64Array(q.length);
+  for (let i = 0; i < q.length; i++) out[i] = q[i] === -32768 ? NaN : c.min + (q[i] + 32767) * c.step;
+  return out;
+}
+const D = {};
+for (const k in S.channels) D[k] = decode(S.channels[k]);
+const T = D.t;
+const cv = document.getElementById("cv"), ctx = cv.getContext("2d");
+const slider = document.getElementById("slider"), clock = document.getElementById("clock");
+const playBtn = document.getElementById("play"), speedSel = document.getElementById("speed");
+const wpSel = document.getElementById("wp"), modeSel = document.getElementById("mode");
+const follow = document.getElementById("follow"), panel = document.getElementById("panel");
+document.getElementById("title").textContent = S.name + (S.kind === "plan" ? " (planned)" : "");
+document.getElementById("status").textContent = S.status + (S.message ? ": " + S.message : "");
+slider.max = String(N - 1);
+for (const w of S.waypoints) {
+  const o = document.createElement("option");
+  o.value = String(w.number);
+  o.textContent = w.number + ": " + (w.kind === "body" ? "body to (" + w.target.map(v => v.toFixed(2)).join(", ") + ")"
+                                                     : "boom " + w.boom + " to anchor " + w.anchor);
+  wpSel.appendChild(o);
+}
+const lo = S.bounds[0], hi = S.bounds[1];
+const cam = {yaw: -Math.PI / 2, pitch: 0.95, dist: Math.max(hi[0] - lo[0], hi[1] - lo[1]) * 0.55 + 2,
+             cx: (lo[0] + hi[0]) / 2, cy: (lo[1] + hi[1]) / 2};
+cam.dist = Math.min(cam.dist, 7);
+let frame = 0, playing = false, simTime = T[0], W = 1, H = 1;
+function hexRgb(h){ return [parseInt(h.slice(1,3),16), parseInt(h.slice(3,5),16), parseInt(h.slice(5,7),16)]; }
+function mix(a, b, s){ return [0,1,2].map(i => Math.round(a[i] + (b[i] - a[i]) * s)); }
+function rgb(c){ return "rgb(" + c[0] + "," + c[1] + "," + c[2] + ")"; }
+function loadColor(t){
+  if (!isFinite(t)) return hexRgb(C.UNLOADED);
+  const s = Math.sqrt(Math.min(Math.abs(t) / Math.max(S.force_limit, 1e-12), 1));
+  return mix(hexRgb(C.UNLOADED), hexRgb(t >= 0 ? C.TENSION : C.COMPRESSION), s);
+}
+function fosColor(f){
+  if (isNaN(f)) return hexRgb(C.UNLOADED);
+  const g = [0x1a,0x98,0x50], y = [0xf0,0xc0,0x20], r = [0xd7,0x26,0x1e];
+  if (f >= 4) return g; if (f >= 2) return mix(y, g, (f - 2) / 2); if (f > 1) return mix(r, y, f - 1); return r;
+}
+// camera: orbit about (cx, cy, 0); returns [px, py, depth] or null behind the eye
+function basis(){
+  const cp = Math.cos(cam.pitch), sp = Math.sin(cam.pitch), cy = Math.cos(cam.yaw), sy = Math.sin(cam.yaw);
+  const eye = [cam.cx + cam.dist * cp * cy, cam.cy + cam.dist * cp * sy, cam.dist * sp];
+  const f = [cam.cx - eye[0], cam.cy - eye[1], -eye[2]], fl = Math.hypot(f[0], f[1], f[2]);
+  f[0] /= fl; f[1] /= fl; f[2] /= fl;
+  let r = [f[1], -f[0], 0]; const rl = Math.hypot(r[0], r[1]) || 1; r = [r[0] / rl, r[1] / rl, 0];
+  const u = [r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]];
+  return {eye, f, r, u};
+}
+let B = basis();
+function project(x, y, z){
+  const d = [x - B.eye[0], y - B.eye[1], z - B.eye[2]];
+  const zc = d[0] * B.f[0] + d[1] * B.f[1] + d[2] * B.f[2];
+  if (zc < 0.05) return null;
+  const foc = 0.9 * Math.min(W, H) / Math.tan(0.5);
+  return [W / 2 + foc * (d[0] * B.r[0] + d[1] * B.r[1] + d[2] * B.r[2]) / zc,
+          H / 2 - foc * (d[0] * B.u[0] + d[1] * B.u[1] + d[2] * B.u[2]) / zc, zc];
+}
+function poly(pts, fill, stroke, lw){
+  const p = pts.map(q => project(q[0], q[1], q[2] || 0));
+  if (p.some(q => q === null)) return;
+  ctx.beginPath(); ctx.moveTo(p[0][0], p[0][1]);
+  for (let i = 1; i < p.length; i++) ctx.lineTo(p[i][0], p[i][1]);
+  ctx.closePath();
+  if (fill) { ctx.fillStyle = fill; ctx.fill(); }
+  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = lw || 1; ctx.stroke(); }
+}
+function path(pts, stroke, lw, dash){
+  ctx.beginPath(); let on = false;
+  for (const q of pts) {
+    const p = project(q[0], q[1], q[2] || 0);
+    if (!p || !isFinite(p[0])) { on = false; continue; }
+    if (on) ctx.lineTo(p[0], p[1]); else { ctx.moveTo(p[0], p[1]); on = true; }
+  }
+  ctx.strokeStyle = stroke; ctx.lineWidth = lw; ctx.setLineDash(dash || []); ctx.stroke(); ctx.setLineDash([]);
+}
+function dot(x, y, r, fill, stroke){
+  const p = project(x, y, 0); if (!p) return;
+  const rad = Math.max(2, r * 0.9 * Math.min(W, H) / Math.tan(0.5) / p[2]);
+  ctx.beginPath(); ctx.arc(p[0], p[1], rad, 0, 2 * Math.PI);
+  if (fill) { ctx.fillStyle = fill; ctx.fill(); }
+  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = 1.5; ctx.stroke(); }
+}
+function bodyCorners(k){
+  const x = D.body_x[k], y = D.body_y[k], p = D.body_p[k], a = S.body_size[0] / 2, b = S.body_size[1] / 2;
+  const c = Math.cos(p), s = Math.sin(p);
+  return [[a, b], [-a, b], [-a, -b], [a, -b]].map(q => [x + c * q[0] - s * q[1], y + s * q[0] + c * q[1]]);
+}
+// the actual path, decimated for drawing
+const trailIdx = []; { const step = Math.max(1, Math.floor(N / 3000)); for (let i = 0; i < N; i += step) trailIdx.push(i); }
+function draw(){
+  const k = frame;
+  if (follow.checked) { cam.cx = D.body_x[k]; cam.cy = D.body_y[k]; }
+  B = basis();
+  ctx.setTransform(devicePixelRatio, 0, 0, devicePixelRatio, 0, 0);
+  ctx.fillStyle = C.BACKGROUND; ctx.fillRect(0, 0, W, H);
+  // floor grid, 1 m
+  ctx.globalAlpha = 0.35;
+  for (let gx = Math.floor(lo[0]); gx <= hi[0]; gx++) path([[gx, lo[1]], [gx, hi[1]]], "#c8c8c8", 1);
+  for (let gy = Math.floor(lo[1]); gy <= hi[1]; gy++) path([[lo[0], gy], [hi[0], gy]], "#c8c8c8", 1);
+  ctx.globalAlpha = 1;
+  // walls: thin vertical strips standing on z = 0
+  for (const w of S.walls) {
+    ctx.globalAlpha = 0.45;
+    poly([[w[0][0], w[0][1], 0], [w[1][0], w[1][1], 0], [w[1][0], w[1][1], 0.25], [w[0][0], w[0][1], 0.25]], C.WALL);
+    ctx.globalAlpha = 1;
+    path([[w[0][0], w[0][1]], [w[1][0], w[1][1]]], C.WALL, 3);
+  }
+  for (const a of S.anchors) dot(a[0], a[1], 0.04, C.ANCHOR);
+  path(S.nominal, C.NOMINAL, 2, [8, 5]);
+  const trail = [];
+  for (const i of trailIdx) { if (i > k) break; trail.push([D.body_x[i], D.body_y[i]]); }
+  trail.push([D.body_x[k], D.body_y[k]]);
+  path(trail, C.ACTUAL, 1.5);
+  // active targets
+  if (isFinite(D.ref_x[k])) {
+    const p = project(D.ref_x[k], D.ref_y[k], 0);
+    if (p) { ctx.strokeStyle = C.TARGET; ctx.lineWidth = 2; ctx.beginPath();
+      ctx.moveTo(p[0] - 7, p[1] - 7); ctx.lineTo(p[0] + 7, p[1] + 7); ctx.moveTo(p[0] + 7, p[1] - 7); ctx.lineTo(p[0] - 7, p[1] + 7); ctx.stroke(); }
+  }
+  if (isFinite(D.ee_ref_x[k])) dot(D.ee_ref_x[k], D.ee_ref_y[k], 0.07, null, C.TARGET);
+  // body, booms, grippers
+  const corners = bodyCorners(k);
+  poly(corners, C.BODY, C.BODY_EDGE, 1.5);
+  const mode = modeSel.value;
+  for (let i = 0; i < 4; i++) {
+    const col = mode === "fos" ? fosColor(D["fos" + i][k]) : loadColor(D["ten" + i][k]);
+    path([corners[i], [D["tip" + i + "_x"][k], D["tip" + i + "_y"][k]]], rgb(col), 3.5);
+  }
+  for (let i = 0; i < 4; i++) {
+    const closed = D["att" + i][k] > 0.5;
+    dot(D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], 0.06, closed ? C.GRIP_CLOSED : C.GRIP_OPEN, C.GRIP_CLOSED);
+  }
+  panelUpdate(k);
+}
+function fmt(v, d){ return isFinite(v) ? v.toFixed(d) : "-"; }
+function meter(v, lim){
+  const s = isFinite(v) ? Math.min(Math.abs(v) / lim, 1) : 0;
+  return '<span class="meter"><i style="width:' + (100 * s).toFixed(0) + '%;background:' + (s >= 0.999 ? "#d7261e" : "#555") + '"></i></span>';
+}
+function panelUpdate(k){
+  clock.textContent = (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(1) + " s");
+  const w = Math.round(D.waypoint[k]), wp = S.waypoints.find(q => q.number === w);
+  let least = Infinity;
+  for (let i = 0; i < 4; i++) { const f = D["fos" + i][k]; if (isFinite(f) && f < least) least = f; }
+  let h = "<table><tr><th>time</th><td colspan=4>" + (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(2) + " s") + "</td></tr>";
+  h += "<tr><th>waypoint</th><td colspan=4>" + (w ? w + " of " + S.waypoints.length : "start") + (wp ? (wp.kind === "body" ? " (body)" : " (boom " + wp.boom + " to " + wp.anchor + ")") : "") + "</td></tr>";
+  h += "<tr><th>stage</th><td colspan=4>" + (Math.round(D.stage[k]) === 1 ? "end-effector" : "body") + "</td></tr>";
+  h += "<tr><th>least factor of safety</th><td colspan=4>" + (least >= 99 ? "unloaded" : fmt(least, 2)) + "</td></tr></table>";
+  h += "<table><tr><th>boom</th><th>force N</th><th></th><th>torque N m</th><th></th></tr>";
+  for (let i = 0; i < 4; i++) h += "<tr><td>" + i + "</td><td>" + fmt(D["f" + i][k], 2) + "</td><td>" + meter(D["f" + i][k], S.force_limit) + "</td><td>" + fmt(D["tau" + i][k], 2) + "</td><td>" + meter(D["tau" + i][k], S.torque_limit) + "</td></tr>";
+  h += "</table><p class=k>limits " + S.force_limit + " N, " + S.torque_limit + " N m</p>";
+  h += "<table><tr><th>boom</th><th>grip</th><th>tension N</th><th>FoS</th><th>margin N</th></tr>";
+  for (let i = 0; i < 4; i++) { const f = D["fos" + i][k];
+    h += "<tr><td>" + i + "</td><td>" + (D["att" + i][k] > 0.5 ? "closed" : "open") + "</td><td>" + fmt(D["ten" + i][k], 2) + "</td><td>" + (f >= 99 ? "&infin;" : fmt(f, 2)) + "</td><td>" + fmt(D["grip" + i][k], 1) + "</td></tr>"; }
+  panel.innerHTML = h + "</table>";
+}
+function frameAt(t){ let a = 0, b = N - 1; if (t <= T[0]) return 0; while (a < b) { const m = (a + b + 1) >> 1; if (T[m] <= t + 1e-9) a = m; else b = m - 1; } return a; }
+function setFrame(k){ frame = Math.max(0, Math.min(N - 1, k)); simTime = T[frame]; slider.value = String(frame); draw(); }
+function setTime(t){ setFrame(frameAt(t)); }
+function setPlaying(p){ playing = p && N > 1; playBtn.textContent = playing ? "pause" : "play"; if (playing) last = null; }
+slider.addEventListener("input", () => { setPlaying(false); setFrame(parseInt(slider.value, 10)); });
+playBtn.addEventListener("click", () => { if (!playing && frame >= N - 1) setFrame(0); setPlaying(!playing); });
+wpSel.addEventListener("change", () => { const w = S.waypoints.find(q => q.number === parseInt(wpSel.value, 10));
+  if (w) { const i = Array.prototype.findIndex.call(D.waypoint, v => Math.round(v) === w.number); if (i >= 0) setFrame(i); } });
+modeSel.addEventListener("change", draw); follow.addEventListener("change", draw);
+let last = null;
+function tick(now){
+  if (playing) {
+    if (last !== null) {
+      simTime += (now - last) / 1000 * parseFloat(speedSel.value) * (S.kind === "plan" ? 0.1 : 1);
+      const k = frameAt(simTime);
+      if (k >= N - 1) { setFrame(N - 1); setPlaying(false); } else if (k !== frame) { frame = k; slider.value = String(k); draw(); }
+    }
+    last = now;
+  }
+  requestAnimationFrame(tick);
+}
+function resize(){
+  const r = cv.getBoundingClientRect(); W = Math.max(1, r.width); H = Math.max(1, r.height);
+  cv.width = Math.round(W * devicePixelRatio); cv.height = Math.round(H * devicePixelRatio); draw();
+}
+let drag = null;
+cv.addEventListener("mousedown", e => { drag = {x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2}; });
+window.addEventListener("mouseup", () => { drag = null; });
+window.addEventListener("mousemove", e => {
+  if (!drag) return; const dx = e.clientX - drag.x, dy = e.clientY - drag.y; drag.x = e.clientX; drag.y = e.clientY;
+  if (drag.pan) { follow.checked = false; const s = cam.dist / 500;
+    cam.cx -= (dx * B.r[0] - dy * B.u[0]) * s; cam.cy -= (dx * B.r[1] - dy * B.u[1]) * s; }
+  else { cam.yaw -= dx * 0.005; cam.pitch = Math.max(0.1, Math.min(1.55, cam.pitch + dy * 0.005)); }
+  draw();
+});
+cv.addEventListener("contextmenu", e => e.preventDefault());
+cv.addEventListener("wheel", e => { e.preventDefault(); cam.dist = Math.max(0.5, Math.min(60, cam.dist * Math.exp(e.deltaY * 0.001))); draw(); }, {passive: false});
+window.addEventListener("resize", resize);
+function fromHash(){ const m = /(?:^#|&)t=([0-9.eE+-]+)/.exec(location.hash); if (m) { setPlaying(false); setTime(parseFloat(m[1])); return true; } return false; }
+window.addEventListener("hashchange", fromHash);
+resize();
+if (!fromHash()) setFrame(0);
+requestAnimationFrame(tick);
+window.replay = {
+  get frame(){ return frame; }, get time(){ return T[frame]; }, get playing(){ return playing; }, n: N,
+  setTime, setFrame, play(){ setPlaying(true); }, pause(){ setPlaying(false); },
+  project(x, y, z){ B = basis(); const p = project(x, y, z || 0); return p ? [p[0], p[1]] : null; },
+  body(){ return [D.body_x[frame], D.body_y[frame], D.body_p[frame]]; }, ready: true
+};
+})();
+"""
+
+__all__ = ["DEFAULT_FPS", "SIGNATURE", "export_html", "payload", "quantise", "render_html"]

@@ -1,0 +1,280 @@
+"""``reachbot animate`` and ``reachbot run --animate mp4``: a video of a run from its scene.
+
+Frames are drawn with Pillow straight from the :class:`~reachbot.replay.scene.Scene` (the same
+one the viewer and the HTML file draw): the world plane z = 0 seen from above, the walls,
+anchors, nominal (dashed) and actual paths, the body, the booms coloured by load (tension blue,
+compression red) or factor of safety, the grippers (filled: closed, hollow: open), the active
+targets and a line of text (time, waypoint, stage, least factor of safety). Each frame is drawn
+at twice its size and halved (anti-aliasing).
+
+Timing: frame ``j`` shows the simulated instant ``t0 + j * speed / fps``; a video of a run of
+``D`` simulated seconds has ``floor(D * fps / speed) + 1`` frames and lasts that many frames
+divided by ``fps``. MP4 is H.264 (``libx264``, ``yuv420p``, ``+faststart``) through the ffmpeg
+binary that the ``imageio-ffmpeg`` wheel ships; GIF is written by Pillow.
+
+Every file carries "written by reachbot" (MP4: a ``comment`` tag in its ``moov`` box; GIF: its
+comment), so that an existing file is replaced only if reachbot wrote it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from reachbot.errors import InputError, OutputError
+from reachbot.replay import style
+from reachbot.replay.scene import N_BOOMS, Scene
+
+SIGNATURE = "written by reachbot"
+DEFAULT_FPS = 30
+#: Simulated seconds per video second.
+DEFAULT_SPEED = 10.0
+DEFAULT_SIZE = (1280, 720)
+FORMATS = ("mp4", "gif")
+#: Largest number of frames a video may have.
+MAX_FRAMES = 100_000
+_SS = 2  # supersampling
+
+
+def frame_times(scene: Scene, fps: float, speed: float) -> np.ndarray:
+    """The simulated instant of every video frame."""
+    if not (fps > 0 and math.isfinite(fps)):
+        raise InputError("--fps", f"must be a positive number (got {fps!r})")
+    if not (speed > 0 and math.isfinite(speed)):
+        raise InputError("--speed", f"must be a positive number (got {speed!r})")
+    n = int(math.floor(scene.duration * fps / speed + 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise InputError("--speed", f"{n} frames at {fps:g} fps and {speed:g}x is more than "
+                         f"{MAX_FRAMES}; give a larger --speed")
+    return scene.t[0] + np.arange(n) * (speed / fps)
+
+
+class FrameRenderer:
+    """Draws frames of a scene as RGB NumPy arrays of ``size`` (width, height)."""
+
+    def __init__(self, scene: Scene, size=DEFAULT_SIZE, mode: str = "load"):
+        from PIL import Image, ImageDraw, ImageFont
+
+        self.scene, self.mode = scene, mode
+        self.w, self.h = size
+        W, H = self.w * _SS, self.h * _SS
+        self._Image, self._Draw = Image, ImageDraw
+        lo, hi = scene.bounds(margin=0.4)
+        top = 40 * _SS
+        scale = min(W / (hi[0] - lo[0]), (H - top) / (hi[1] - lo[1]))
+        self.scale = scale
+        cx, cy = (lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2
+        self._o = (W / 2 - cx * scale, top + (H - top) / 2 + cy * scale)
+        try:
+            self.font = ImageFont.load_default(size=15 * _SS)
+        except TypeError:  # Pillow < 10.1
+            self.font = ImageFont.load_default()
+        bg = Image.new("RGB", (W, H), style.BACKGROUND)
+        d = ImageDraw.Draw(bg)
+        for gx in range(math.floor(lo[0]), math.ceil(hi[0]) + 1):
+            d.line([self.px(gx, lo[1]), self.px(gx, hi[1])], fill=(222, 222, 218), width=_SS)
+        for gy in range(math.floor(lo[1]), math.ceil(hi[1]) + 1):
+            d.line([self.px(lo[0], gy), self.px(hi[0], gy)], fill=(222, 222, 218), width=_SS)
+        for (ax, ay), (bx, by) in scene.walls:
+            d.line([self.px(ax, ay), self.px(bx, by)], fill=style.WALL, width=5 * _SS)
+        r = max(3 * _SS, 0.04 * scale)
+        for x, y in scene.anchors:
+            p = self.px(x, y)
+            d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r], fill=style.ANCHOR)
+        self._dashed(d, scene.nominal[:, :2], style.NOMINAL, 2 * _SS)
+        self.background = bg
+        idx = np.unique(np.linspace(0, scene.n_frames - 1, min(scene.n_frames, 4000)).astype(int))
+        self._trail_rows = idx
+        self._trail_px = [self.px(*scene.body[i, :2]) for i in idx]
+
+    def px(self, x, y):
+        return (self._o[0] + x * self.scale, self._o[1] - y * self.scale)
+
+    def _dashed(self, d, pts, fill, width, on=12.0, off=8.0):
+        on, off = on * _SS, off * _SS
+        for a, b in zip(pts[:-1], pts[1:]):
+            p, q = np.array(self.px(*a)), np.array(self.px(*b))
+            length = float(np.hypot(*(q - p)))
+            s = 0.0
+            while s < length:
+                e = min(s + on, length)
+                d.line([tuple(p + (q - p) * s / length), tuple(p + (q - p) * e / length)],
+                       fill=fill, width=width)
+                s = e + off
+
+    def render(self, k: int) -> np.ndarray:
+        """Frame of scene row ``k``, shape (height, width, 3), uint8."""
+        sc = self.scene
+        img = self.background.copy()
+        d = self._Draw.Draw(img)
+        n = int(np.searchsorted(self._trail_rows, k, side="right"))
+        trail = self._trail_px[:n] + [self.px(*sc.body[k, :2])]
+        if len(trail) > 1:
+            d.line(trail, fill=style.ACTUAL, width=2 * _SS)
+        rx, ry = sc.ref[k, 0], sc.ref[k, 1]
+        if np.isfinite(rx) and np.isfinite(ry):
+            p, r = self.px(rx, ry), 7 * _SS
+            d.line([(p[0] - r, p[1] - r), (p[0] + r, p[1] + r)], fill=style.TARGET, width=2 * _SS)
+            d.line([(p[0] - r, p[1] + r), (p[0] + r, p[1] - r)], fill=style.TARGET, width=2 * _SS)
+        ex, ey = sc.ee_ref[k]
+        if np.isfinite(ex) and np.isfinite(ey):
+            p, r = self.px(ex, ey), max(8 * _SS, 0.07 * self.scale)
+            d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r], outline=style.TARGET,
+                      width=2 * _SS)
+        base = sc.base_points(k)
+        d.polygon([self.px(*c) for c in base], fill=style.BODY, outline=style.BODY_EDGE,
+                  width=2 * _SS)
+        for i in range(N_BOOMS):
+            d.line([self.px(*base[i]), self.px(*sc.tips[k, i])],
+                   fill=style.boom_color(sc, k, i, self.mode), width=4 * _SS)
+        r = max(5 * _SS, 0.06 * self.scale)
+        for i in range(N_BOOMS):
+            p = self.px(*sc.tips[k, i])
+            d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r],
+                      fill=style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN,
+                      outline=style.GRIP_CLOSED, width=2 * _SS)
+        least = float(sc.least_fos()[k])
+        w = int(sc.waypoint[k])
+        when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"t = {sc.t[k]:7.1f} s"
+        text = (f"{sc.name}    {when}    waypoint {w}/{len(sc.waypoints)} "
+                f"({'end-effector' if sc.stage[k] == 1 else 'body'})    least FoS "
+                f"{'-' if not math.isfinite(least) else f'{least:.2f}'}")
+        d.text((12 * _SS, 10 * _SS), text, fill=(30, 30, 30), font=self.font)
+        img = img.reduce(_SS)
+        return np.asarray(img)
+
+
+def _mp4_is_ours(path: Path) -> bool:
+    """Whether an MP4 file carries our signature in its ``moov`` box."""
+    try:
+        with open(path, "rb") as fh:
+            while True:
+                head = fh.read(8)
+                if len(head) < 8:
+                    return False
+                size, kind = struct.unpack(">I4s", head)
+                body = size - 8
+                if size == 1:
+                    body = struct.unpack(">Q", fh.read(8))[0] - 16
+                elif size == 0:
+                    return False
+                if kind == b"moov":
+                    return SIGNATURE.encode() in fh.read(min(body, 64 << 20))
+                fh.seek(body, os.SEEK_CUR)
+    except (OSError, struct.error):
+        return False
+
+
+def _gif_is_ours(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return SIGNATURE.encode() in fh.read(1 << 16)
+    except OSError:
+        return False
+
+
+def check_video(path, field: str = "--output") -> tuple[Path, str]:
+    """Check an output video place before rendering; return it and its format."""
+    from reachbot.outputs import check_file
+
+    p = Path(os.fsdecode(path))
+    fmt = p.suffix.lower().lstrip(".")
+    if fmt not in FORMATS:
+        raise OutputError(field, path, "must end in .mp4 or .gif")
+    full = check_file(path, field, signature="")  # links, folders, writability
+    if full.is_file() and full.stat().st_size:
+        ours = _mp4_is_ours(full) if fmt == "mp4" else _gif_is_ours(full)
+        if not ours:
+            raise OutputError(field, path, "exists and was not written by reachbot; not "
+                              "overwriting it")
+    return full, fmt
+
+
+def write_video(scene: Scene, path, *, fps: float = DEFAULT_FPS, speed: float = DEFAULT_SPEED,
+                size=DEFAULT_SIZE, mode: str = "load", progress=None,
+                field: str = "--output") -> dict:
+    """Render ``scene`` to an MP4 (H.264) or GIF file, atomically.
+
+    Parameters
+    ----------
+    progress : callable or None
+        ``progress(done, total)`` after every frame.
+
+    Returns
+    -------
+    dict
+        ``path``, ``frames``, ``fps``, ``duration`` (s of video) and ``bytes``.
+    """
+    full, fmt = check_video(path, field)
+    times = frame_times(scene, fps, speed)
+    w, h = (int(v) for v in size)
+    if fmt == "mp4" and (w % 16 or h % 16):
+        raise InputError("--size", "width and height must be multiples of 16")
+    renderer = FrameRenderer(scene, (w, h), mode)
+    rows = [scene.frame_at(t) for t in times]
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{full.name[:32]}.tmp-", suffix=f".{fmt}",
+                                    dir=full.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        if fmt == "mp4":
+            _write_mp4(renderer, rows, tmp, fps, progress)
+        else:
+            _write_gif(renderer, rows, tmp, fps, progress)
+        os.chmod(tmp, 0o644)
+        from reachbot.console import check_interrupt
+
+        check_interrupt()
+        os.replace(tmp, full)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(field, path, f"could not be written: {exc.strerror or exc}") from None
+    finally:
+        if tmp is not None:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+    return {"path": full, "frames": len(rows), "fps": fps, "duration": len(rows) / fps,
+            "bytes": full.stat().st_size}
+
+
+def _write_mp4(renderer, rows, path: Path, fps, progress) -> None:
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (renderer.w, renderer.h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+        quality=None, bitrate=None, macro_block_size=16, ffmpeg_log_level="error",
+        output_params=["-crf", "23", "-preset", "veryfast", "-movflags", "+faststart",
+                       "-metadata", f"comment={SIGNATURE}", "-f", "mp4"])
+    writer.send(None)
+    try:
+        for j, k in enumerate(rows):
+            writer.send(np.ascontiguousarray(renderer.render(k)))
+            if progress is not None:
+                progress(j + 1, len(rows))
+    finally:
+        writer.close()
+
+
+def _write_gif(renderer, rows, path: Path, fps, progress) -> None:
+    from PIL import Image
+
+    frames = []
+    for j, k in enumerate(rows):
+        frames.append(Image.fromarray(renderer.render(k)))
+        if progress is not None:
+            progress(j + 1, len(rows))
+    palette = frames[-1].quantize(colors=96)
+    images = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    images[0].save(path, format="gif", save_all=True, append_images=images[1:],
+                   duration=int(round(1000 / fps)), loop=0, comment=SIGNATURE)
+
+
+__all__ = ["DEFAULT_FPS", "DEFAULT_SPEED", "FORMATS", "FrameRenderer", "check_video",
+           "frame_times", "write_video"]

@@ -1,0 +1,321 @@
+"""``reachbot view``: an interactive 3D replay of a run in the browser, served by viser.
+
+Why viser: it is a pip-installable package whose wheel carries its built web client (three.js,
+WebGL), so a replay needs no Node build, no CDN and no display on the machine that runs it; the
+scene (boxes, spheres, line segments) and the controls (sliders, buttons, dropdowns, markdown)
+are driven from Python over a websocket, and the scene is the same :class:`~reachbot.replay.
+scene.Scene` the HTML file and the video draw.
+
+The page shows the walls (thin vertical strips standing on z = 0), the anchors, the body, each
+boom coloured by its load (tension blue, compression red, intensity by load) or by its factor of
+safety, the grippers (dark: closed, white: open), the nominal path through the waypoints' body
+targets, the actual path, and the active body and tip targets. Controls: a timeline slider,
+play / pause, playback speed, jump to a waypoint, colouring, and a panel with time, waypoint,
+stage, joint efforts against their limits, the least factor of safety and the grip margins.
+
+The server listens on 127.0.0.1 only. A busy port is refused before anything starts
+(:class:`PortBusy`): viser itself would silently move to the next free port.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import socket
+import threading
+import time
+
+import numpy as np
+
+from reachbot.replay import style
+from reachbot.replay.scene import N_BOOMS, Scene
+
+HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+#: Frames per simulated second the viewer keeps (a smaller scene, and smooth enough).
+VIEW_FPS = 50.0
+#: Redraws per wall-clock second while playing.
+PLAY_RATE = 20.0
+SPEEDS = ("1", "2", "5", "10", "20", "50", "100")
+
+
+class PortBusy(OSError):
+    """The port is taken by another program."""
+
+
+def check_port(port: int, host: str = HOST) -> None:
+    """Raise :class:`PortBusy` if ``host:port`` cannot be bound now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError as exc:
+            if exc.errno in (errno.EADDRINUSE, errno.EACCES):
+                raise PortBusy(exc.errno, f"port {port} on {host} is in use") from None
+            raise
+
+
+def _quat_z(phi: float) -> tuple:
+    return (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
+
+
+def _rgb(c) -> tuple:
+    return tuple(int(v) for v in c)
+
+
+class Replay:
+    """A viser server showing one scene (start with :meth:`start`, stop with :meth:`stop`)."""
+
+    def __init__(self, scene: Scene, port: int = DEFAULT_PORT, host: str = HOST):
+        self.full = scene
+        self.scene = scene if scene.kind == "plan" else scene.decimate(VIEW_FPS)
+        self.port, self.host = port, host
+        self.server = None
+        self.playing = False
+        self.frame = -1
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread = None
+        self._sim_time = float(self.scene.t[0])
+
+    # --- set-up -------------------------------------------------------------------------------
+
+    def start(self) -> "Replay":
+        import viser
+
+        check_port(self.port, self.host)
+        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False,
+                                        label=f"reachbot: {self.scene.name}")
+        if self.server.get_port() != self.port:  # taken between our check and viser's bind
+            self.server.stop()
+            raise PortBusy(errno.EADDRINUSE, f"port {self.port} on {self.host} is in use")
+        self._static()
+        self._gui()
+        self.show(0)
+        self._thread = threading.Thread(target=self._play_loop, name="replay-play", daemon=True)
+        self._thread.start()
+        return self
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/"
+
+    def _static(self) -> None:
+        sc, s = self.scene, self.server.scene
+        s.set_up_direction("+z")
+        lo, hi = sc.bounds()
+        x0, y0, phi0 = sc.body[0]
+        self.server.initial_camera.look_at = (float(x0), float(y0), 0.0)
+        self.server.initial_camera.position = (float(x0), float(y0) - 3.0, 3.5)
+        self.server.initial_camera.up_direction = (0.0, 0.0, 1.0)
+        s.add_grid("/floor", width=float(hi[0] - lo[0]), height=float(hi[1] - lo[1]),
+                   position=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2, -0.002),
+                   cell_size=0.5, section_size=1.0)
+        for j, ((ax, ay), (bx, by)) in enumerate(sc.walls):
+            length = math.hypot(bx - ax, by - ay)
+            if length <= 0:
+                continue
+            s.add_box(f"/walls/{j}", color=style.WALL, dimensions=(length, 0.02, 0.25),
+                      position=((ax + bx) / 2, (ay + by) / 2, 0.125),
+                      wxyz=_quat_z(math.atan2(by - ay, bx - ax)), opacity=0.5,
+                      cast_shadow=False)
+        if len(sc.anchors):
+            pts = np.column_stack([sc.anchors, np.zeros(len(sc.anchors))])
+            s.add_point_cloud("/anchors", points=pts.astype(np.float32), colors=style.ANCHOR,
+                              point_size=0.08, point_shape="circle")
+        if len(sc.nominal) > 1:
+            seg = np.stack([sc.nominal[:-1, :2], sc.nominal[1:, :2]], axis=1)
+            s.add_line_segments("/paths/nominal", points=np.dstack([seg, np.full(
+                seg.shape[:2], 0.004)]), colors=style.NOMINAL, thickness=0.015)
+        if sc.kind == "run" and sc.n_frames > 1:
+            idx = np.unique(np.linspace(0, sc.n_frames - 1, min(sc.n_frames, 2000)).astype(int))
+            p = sc.body[idx, :2]
+            seg = np.stack([p[:-1], p[1:]], axis=1)
+            s.add_line_segments("/paths/actual", points=np.dstack([seg, np.full(
+                seg.shape[:2], 0.006)]), colors=style.ACTUAL, thickness=0.01)
+        a, b = sc.body_size
+        self.h_body = s.add_box("/robot/body", color=style.BODY, dimensions=(a, b, 0.06))
+        seg = np.zeros((N_BOOMS, 2, 3), np.float32)
+        self.h_booms = s.add_line_segments("/robot/booms", points=seg,
+                                           colors=np.zeros((N_BOOMS, 2, 3), np.uint8),
+                                           thickness=0.04)
+        self.h_grips = [s.add_icosphere(f"/robot/grip{i}", radius=0.05, color=style.GRIP_CLOSED,
+                                        subdivisions=2) for i in range(N_BOOMS)]
+        self.h_ref = s.add_icosphere("/targets/body", radius=0.04, color=style.TARGET,
+                                     subdivisions=1)
+        self.h_ee_ref = s.add_icosphere("/targets/tip", radius=0.07, color=style.TARGET,
+                                        subdivisions=1, opacity=0.6)
+
+    def _gui(self) -> None:
+        sc, g = self.scene, self.server.gui
+        kind = "planned scenario (stances, no motion)" if sc.kind == "plan" else \
+            f"run: {sc.status}"
+        g.add_markdown(f"**{_md(sc.name)}** - {_md(kind)}" + (
+            f"\n\n{_md(sc.message)}" if sc.message and sc.kind == "run" else ""))
+        step = 1.0 if sc.kind == "plan" else max(round(1.0 / VIEW_FPS, 3), 0.001)
+        self.g_time = g.add_slider("time (s)" if sc.kind == "run" else "stance",
+                                   min=float(sc.t[0]), max=float(max(sc.t[-1], sc.t[0] + step)),
+                                   step=step, initial_value=float(sc.t[0]))
+        self.g_play = g.add_button("play / pause")
+        self.g_speed = g.add_dropdown("speed (x)", SPEEDS, initial_value="10")
+        options = ["-"] + [_waypoint_label(w) for w in sc.waypoints]
+        self.g_wp = g.add_dropdown("jump to waypoint", options, initial_value="-")
+        self.g_mode = g.add_dropdown("booms coloured by", ("load", "fos"), initial_value="load")
+        self.g_panel = g.add_markdown("")
+
+        @self.g_time.on_update
+        def _(_event) -> None:
+            if not self._setting:
+                self.playing = False
+                self._sim_time = float(self.g_time.value)
+                self.show(self.scene.frame_at(self._sim_time))
+
+        @self.g_play.on_click
+        def _(_event) -> None:
+            with self._lock:
+                if not self.playing and self.frame >= self.scene.n_frames - 1:
+                    self._sim_time = float(self.scene.t[0])
+                self.playing = not self.playing
+
+        @self.g_wp.on_update
+        def _(_event) -> None:
+            value = self.g_wp.value
+            for w in sc.waypoints:
+                if _waypoint_label(w) == value and w.get("start") is not None:
+                    self.playing = False
+                    self.seek(w["start"])
+
+        @self.g_mode.on_update
+        def _(_event) -> None:
+            self.show(self.frame, force=True)
+
+    _setting = False
+
+    # --- drawing ------------------------------------------------------------------------------
+
+    def seek(self, t: float) -> None:
+        """Show the frame at simulated time ``t`` and move the slider there."""
+        with self._lock:
+            self._sim_time = float(t)
+            self.show(self.scene.frame_at(t))
+
+    def show(self, k: int, force: bool = False) -> None:
+        sc = self.scene
+        k = min(max(int(k), 0), sc.n_frames - 1)
+        with self._lock:
+            if k == self.frame and not force:
+                return
+            self.frame = k
+            x, y, phi = (float(v) for v in sc.body[k])
+            self.h_body.position = (x, y, 0.03)
+            self.h_body.wxyz = _quat_z(phi)
+            base = sc.base_points(k)
+            mode = self.g_mode.value
+            pts = np.zeros((N_BOOMS, 2, 3), np.float32)
+            cols = np.zeros((N_BOOMS, 2, 3), np.uint8)
+            for i in range(N_BOOMS):
+                pts[i, 0, :2] = base[i]
+                pts[i, 1, :2] = sc.tips[k, i]
+                pts[i, :, 2] = 0.03
+                cols[i] = style.boom_color(sc, k, i, mode)
+                grip = self.h_grips[i]
+                grip.position = (float(sc.tips[k, i, 0]), float(sc.tips[k, i, 1]), 0.03)
+                grip.color = style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN
+            self.h_booms.points = pts
+            self.h_booms.colors = cols
+            rx, ry = sc.ref[k, 0], sc.ref[k, 1]
+            self.h_ref.visible = bool(np.isfinite(rx) and np.isfinite(ry))
+            if self.h_ref.visible:
+                self.h_ref.position = (float(rx), float(ry), 0.0)
+            ex, ey = sc.ee_ref[k]
+            self.h_ee_ref.visible = bool(np.isfinite(ex) and np.isfinite(ey))
+            if self.h_ee_ref.visible:
+                self.h_ee_ref.position = (float(ex), float(ey), 0.03)
+            self.g_panel.content = panel_markdown(sc, k)
+            self._setting = True
+            try:
+                self.g_time.value = float(sc.t[k])
+            finally:
+                self._setting = False
+
+    def _play_loop(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.wait(1.0 / PLAY_RATE):
+            now = time.perf_counter()
+            dt, last = now - last, now
+            if not self.playing:
+                continue
+            with self._lock:
+                speed = float(self.g_speed.value)
+                if self.scene.kind == "plan":
+                    speed *= 0.1
+                self._sim_time += dt * speed
+                k = self.scene.frame_at(self._sim_time)
+                if self._sim_time >= self.scene.t[-1]:
+                    k, self.playing = self.scene.n_frames - 1, False
+                self.show(k)
+
+    def wait(self) -> None:
+        """Block until :meth:`stop` (or an interrupt)."""
+        while not self._stop.wait(0.5):
+            pass
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+
+def _md(text) -> str:
+    """User text shown literally in markdown."""
+    out = []
+    for ch in str(text):
+        out.append("\\" + ch if ch in "\\`*_{}[]()#+-.!|<>~" else ch)
+    return "".join(out)
+
+
+def _waypoint_label(w: dict) -> str:
+    if w["kind"] == "body":
+        x, y, p = w["target"]
+        return f"{w['number']}: body to ({x:.2f}, {y:.2f}, {p:.2f})"
+    return f"{w['number']}: boom {w['boom']} to anchor {w['anchor']}"
+
+
+def _num(v, digits=2) -> str:
+    return f"{v:.{digits}f}" if v is not None and math.isfinite(v) else "-"
+
+
+def panel_markdown(sc: Scene, k: int) -> str:
+    """The state panel at frame ``k``: time, waypoint, stage, efforts against their limits,
+    least factor of safety, grips and their margins."""
+    w = int(sc.waypoint[k])
+    wp = next((q for q in sc.waypoints if q["number"] == w), None)
+    least = float(sc.least_fos()[k])
+    when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"{sc.t[k]:.2f} s"
+    lines = [f"**time** {when}  ",
+             f"**waypoint** {_md(_waypoint_label(wp)) if wp else 'start'} "
+             f"({w} of {len(sc.waypoints)})  ",
+             f"**stage** {'end-effector' if sc.stage[k] == 1 else 'body'}  ",
+             f"**least factor of safety** {'unloaded' if not math.isfinite(least) else _num(least)}",
+             "",
+             f"| boom | force N / {sc.force_limit:g} | torque N m / {sc.torque_limit:g} | grip | "
+             "FoS | margin N |",
+             "|---|---|---|---|---|---|"]
+    for i in range(N_BOOMS):
+        f, tau = float(sc.force[k, i]), float(sc.torque[k, i])
+        fos = float(sc.fos[k, i])
+        lines.append(f"| {i} | {_num(f)} ({_pct(f, sc.force_limit)}) | {_num(tau)} "
+                     f"({_pct(tau, sc.torque_limit)}) | "
+                     f"{'closed' if sc.attached[k, i] else 'open'} | "
+                     f"{'inf' if fos == math.inf else _num(fos)} | "
+                     f"{_num(float(sc.grip_margin[k, i]), 1)} |")
+    return "\n".join(lines)
+
+
+def _pct(v: float, limit: float) -> str:
+    if not math.isfinite(v) or limit <= 0:
+        return "-"
+    return f"{100 * abs(v) / limit:.0f}%"
+
+
+__all__ = ["DEFAULT_PORT", "HOST", "PortBusy", "Replay", "check_port", "panel_markdown"]
