@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test test-all bench clean
+.PHONY: run test test-all bench clean chromium
 
 $(BIN)/reachbot: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -23,6 +23,16 @@ test-all: $(BIN)/reachbot
 
 bench: $(BIN)/reachbot
 	$(BIN)/python benchmarks/bench_simulation.py
+
+# `make chromium`: Debian's chromium for the replay browser tests (root and apt-get needed;
+# elsewhere it says so and those tests skip). Playwright drives it; it never downloads a browser.
+chromium:
+	@if command -v chromium >/dev/null 2>&1; then echo "chromium: $$(command -v chromium)"; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null && \
+		echo "chromium: installed $$(command -v chromium)"; \
+	else echo "chromium: not installed (needs root and apt-get); the browser tests will skip"; fi
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

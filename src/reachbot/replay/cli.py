@@ -81,13 +81,15 @@ def export_html(
         check_file(output, "--output", signature=SIGNATURE)  # before reading anything
     except OutputError as exc:
         fail(str(exc))
+    started = time.perf_counter()
     scene = _scene(run_dir)
     try:
         info = write(scene, output, fps=fps)
     except (OutputError, InputError) as exc:
         fail(str(exc))
     err_console().print(f"wrote {literal(output)}: {info['bytes'] / 1e6:.2f} MB, "
-                        f"{info['frames']} frames, in {info['seconds']:.1f} s", soft_wrap=True)
+                        f"{info['frames']} frames, in {time.perf_counter() - started:.2f} s",
+                        soft_wrap=True)
 
 
 def animate(

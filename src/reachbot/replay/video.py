@@ -91,6 +91,7 @@ class FrameRenderer:
         idx = np.unique(np.linspace(0, scene.n_frames - 1, min(scene.n_frames, 4000)).astype(int))
         self._trail_rows = idx
         self._trail_px = [self.px(*scene.body[i, :2]) for i in idx]
+        self._least = scene.least_fos()
 
     def px(self, x, y):
         return (self._o[0] + x * self.scale, self._o[1] - y * self.scale)
@@ -138,7 +139,7 @@ class FrameRenderer:
             d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r],
                       fill=style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN,
                       outline=style.GRIP_CLOSED, width=2 * _SS)
-        least = float(sc.least_fos()[k])
+        least = float(self._least[k])
         w = int(sc.waypoint[k])
         when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"t = {sc.t[k]:7.1f} s"
         text = (f"{sc.name}    {when}    waypoint {w}/{len(sc.waypoints)} "

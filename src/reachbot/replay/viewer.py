@@ -76,6 +76,7 @@ class Replay:
         self._stop = threading.Event()
         self._thread = None
         self._sim_time = float(self.scene.t[0])
+        self._least = self.scene.least_fos()
 
     # --- set-up -------------------------------------------------------------------------------
 
@@ -105,7 +106,7 @@ class Replay:
         lo, hi = sc.bounds()
         x0, y0, phi0 = sc.body[0]
         self.server.initial_camera.look_at = (float(x0), float(y0), 0.0)
-        self.server.initial_camera.position = (float(x0), float(y0) - 3.0, 3.5)
+        self.server.initial_camera.position = (float(x0), float(y0) - 1.5, 2.2)
         self.server.initial_camera.up_direction = (0.0, 0.0, 1.0)
         s.add_grid("/floor", width=float(hi[0] - lo[0]), height=float(hi[1] - lo[1]),
                    position=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2, -0.002),
@@ -125,7 +126,7 @@ class Replay:
         if len(sc.nominal) > 1:
             seg = np.stack([sc.nominal[:-1, :2], sc.nominal[1:, :2]], axis=1)
             s.add_line_segments("/paths/nominal", points=np.dstack([seg, np.full(
-                seg.shape[:2], 0.004)]), colors=style.NOMINAL, thickness=0.015)
+                seg.shape[:2], 0.004)]), colors=style.NOMINAL, thickness=0.008)
         if sc.kind == "run" and sc.n_frames > 1:
             idx = np.unique(np.linspace(0, sc.n_frames - 1, min(sc.n_frames, 2000)).astype(int))
             p = sc.body[idx, :2]
@@ -230,7 +231,7 @@ class Replay:
             self.h_ee_ref.visible = bool(np.isfinite(ex) and np.isfinite(ey))
             if self.h_ee_ref.visible:
                 self.h_ee_ref.position = (float(ex), float(ey), 0.03)
-            self.g_panel.content = panel_markdown(sc, k)
+            self.g_panel.content = panel_markdown(sc, k, self._least)
             self._setting = True
             try:
                 self.g_time.value = float(sc.t[k])
@@ -285,12 +286,12 @@ def _num(v, digits=2) -> str:
     return f"{v:.{digits}f}" if v is not None and math.isfinite(v) else "-"
 
 
-def panel_markdown(sc: Scene, k: int) -> str:
+def panel_markdown(sc: Scene, k: int, least_fos=None) -> str:
     """The state panel at frame ``k``: time, waypoint, stage, efforts against their limits,
     least factor of safety, grips and their margins."""
     w = int(sc.waypoint[k])
     wp = next((q for q in sc.waypoints if q["number"] == w), None)
-    least = float(sc.least_fos()[k])
+    least = float((sc.least_fos() if least_fos is None else least_fos)[k])
     when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"{sc.t[k]:.2f} s"
     lines = [f"**time** {when}  ",
              f"**waypoint** {_md(_waypoint_label(wp)) if wp else 'start'} "

@@ -1,0 +1,213 @@
+"""In a real browser: ``reachbot view`` and the exported HTML file in headless Chromium.
+
+Debian's ``chromium`` driven by Playwright (``executable_path``; ``.ci/run`` installs both), WebGL
+through SwiftShader. Each page loads with no console error, a screenshot shows the body's colour
+where the body is, and moving the timeline changes the picture. The HTML file is opened from
+``file://`` with every other request blocked.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from replay_helpers import reachbot
+
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium")
+                                        else None)
+if CHROMIUM is None and os.environ.get("CI"):
+    raise RuntimeError("CI must run the browser tests, but chromium is not installed: .ci/run "
+                       "installs it with make chromium")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed "
+                                "(make chromium, or apt-get install -y chromium; .ci/run does)")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+BODY = np.array([0xE0, 0xA8, 0x00])
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:  # a fresh profile folder: Playwright's user_data_dir
+        context = p.chromium.launch_persistent_context(
+            str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM,
+            headless=True, args=ARGS)
+        yield context
+        context.close()
+
+
+class Page:
+    """A page with its console errors collected."""
+
+    def __init__(self, browser, width=1200, height=700):
+        self.page = browser.new_page()
+        self.page.set_viewport_size({"width": width, "height": height})
+        self.errors = []
+        self.requests = []
+        self.page.on("console", lambda m: m.type == "error" and self.errors.append(m.text))
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+
+    def shot(self, path=None) -> np.ndarray:
+        from PIL import Image
+
+        png = self.page.screenshot(path=path)
+        return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+
+def body_pixels(img, x, y, half, tol) -> int:
+    h, w, _ = img.shape
+    x0, x1 = max(int(x - half), 0), min(int(x + half), w)
+    y0, y1 = max(int(y - half), 0), min(int(y + half), h)
+    patch = img[y0:y1, x0:x1]
+    return int(np.sum(np.all(np.abs(patch - BODY) <= tol, axis=2)))
+
+
+def yellow_pixels(img, x, y, half) -> int:
+    """Pixels of the body's hue (its yellow, lit or not) in a square about (x, y): red high,
+    green a little below it, blue well below both (walls and grid are grey, the booms blue or
+    red, the background white)."""
+    h, w, _ = img.shape
+    patch = img[max(int(y - half), 0):min(int(y + half), h),
+                max(int(x - half), 0):min(int(x + half), w)]
+    r, g, b = patch[..., 0], patch[..., 1], patch[..., 2]
+    return int(np.sum((r >= 180) & (g >= 0.6 * r) & (g <= 0.97 * r) & (b <= 0.6 * r)
+                      & (r - b >= 100)))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# --- the exported HTML file, offline --------------------------------------------------------
+
+def test_html_replay_offline(browser, short_run, tmp_path):
+    out = tmp_path / "replay.html"
+    proc = reachbot("export-html", short_run, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    url = out.as_uri()
+    pg = Page(browser)
+    blocked = []
+
+    def route(r):
+        if r.request.url.split("#")[0] == url:
+            r.continue_()
+        else:
+            blocked.append(r.request.url)
+            r.abort()
+
+    pg.page.route("**/*", route)
+    pg.page.goto(url + "#t=30")
+    pg.page.wait_for_function("window.replay && window.replay.ready")
+    assert pg.page.evaluate("window.replay.playing") is False
+    t = pg.page.evaluate("window.replay.time")
+    assert 29.9 <= t <= 30.0 + 1e-6  # opens paused at 30 s
+    x, y = pg.page.evaluate("window.replay.project(...window.replay.body().slice(0, 2))")
+    img = pg.shot(str(tmp_path / "html_30s.png"))
+    assert body_pixels(img, x, y, 6, 8) >= 50, "no body colour where the body is"
+    # move the timeline with the slider: the picture changes
+    pg.page.locator("#slider").fill("0")
+    pg.page.wait_for_function("window.replay.frame === 0")
+    img0 = pg.shot(str(tmp_path / "html_0s.png"))
+    assert np.mean(np.any(img0 != img, axis=2)) > 0.001
+    x0, y0 = pg.page.evaluate("window.replay.project(...window.replay.body().slice(0, 2))")
+    assert body_pixels(img0, x0, y0, 6, 8) >= 50
+    # play runs the time forward
+    pg.page.click("#play")
+    pg.page.wait_for_function("window.replay.time > 1")
+    assert pg.errors == [] and blocked == []
+
+
+def test_html_plan(browser, tmp_path):
+    from replay_helpers import DATA
+
+    out = tmp_path / "plan.html"
+    assert reachbot("export-html", DATA / "short.toml", "-o", out).returncode == 0
+    pg = Page(browser)
+    pg.page.goto(out.as_uri() + "#t=2")
+    pg.page.wait_for_function("window.replay && window.replay.ready")
+    assert pg.page.evaluate("window.replay.frame") == 2
+    x, y = pg.page.evaluate("window.replay.project(...window.replay.body().slice(0, 2))")
+    assert body_pixels(pg.shot(), x, y, 6, 8) >= 50
+    assert pg.errors == []
+
+
+# --- the live viewer ------------------------------------------------------------------------
+
+def _start_view(run, port):
+    proc = subprocess.Popen([sys.executable, "-m", "reachbot.cli", "view", str(run), "--port",
+                             str(port), "--no-browser"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    line = ""
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if f"127.0.0.1:{port}" in line or proc.poll() is not None:
+            break
+    assert f"127.0.0.1:{port}" in line, (line, proc.poll())
+    return proc
+
+
+def _stop(proc):
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def test_view_in_browser(browser, short_run, tmp_path):
+    port = free_port()
+    proc = _start_view(short_run, port)
+    try:
+        pg = Page(browser)
+        pg.page.goto(f"http://127.0.0.1:{port}/")
+        pg.page.wait_for_selector("canvas", timeout=30000)
+        slider = pg.page.get_by_role("slider").first
+        slider.wait_for(timeout=30000)
+        img = None
+        for _ in range(40):  # until the scene has arrived and been drawn
+            pg.page.wait_for_timeout(250)
+            img = pg.shot()
+            h, w, _ = img.shape
+            if yellow_pixels(img, w / 2, h / 2, 60) >= 800:
+                break
+        pg.shot(str(tmp_path / "view_start.png"))
+        h, w, _ = img.shape
+        assert yellow_pixels(img, w / 2, h / 2, 60) >= 800, "no body at the centre of view"
+        slider.focus()
+        pg.page.keyboard.press("End")  # the timeline to its end: the body moves on
+        after = img
+        for _ in range(40):
+            pg.page.wait_for_timeout(250)
+            after = pg.shot()
+            if yellow_pixels(after, w / 2, h / 2, 60) < 800:
+                break
+        pg.shot(str(tmp_path / "view_end.png"))
+        assert np.mean(np.any(after != img, axis=2)) > 0.002
+        assert yellow_pixels(after, w / 2, h / 2, 60) < 800
+        assert pg.errors == [], pg.errors
+    finally:
+        _stop(proc)
+
+
+def test_view_busy_port(short_run):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        proc = reachbot("view", short_run, "--port", port, "--no-browser", timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "in use" in lines[0], proc.stderr

@@ -1,0 +1,137 @@
+"""The scene description: read from the run folder only; old, planned and broken folders."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from reachbot.errors import InputError
+from reachbot.replay import style
+from reachbot.replay.scene import load_scene
+
+from replay_helpers import DATA, reachbot
+
+
+def test_run_folder_scene(short_run):
+    sc = load_scene(short_run)
+    table = pq.read_table(short_run / "trajectory.parquet", columns=["t", "body_x", "tip3_x",
+                                                                      "attached3"])
+    assert sc.kind == "run" and sc.name == "short" and sc.status == "done"
+    assert sc.n_frames == table.num_rows
+    np.testing.assert_array_equal(sc.body[:, 0], table.column("body_x").to_numpy())
+    np.testing.assert_array_equal(sc.tips[:, 3, 0], table.column("tip3_x").to_numpy())
+    assert sc.attached.dtype == bool and not sc.attached[:, 3].all()  # boom 3 lets go and moves
+    assert sc.body_size == (0.3, 0.2) and sc.force_limit == 5.0 and sc.torque_limit == 2.5
+    assert [w["kind"] for w in sc.waypoints] == ["body", "end_effector", "body"]
+    assert sc.nominal.shape == (3, 3)  # the start and the two body targets
+    np.testing.assert_allclose(sc.nominal[1], [0.3, 2.1, 0.02])
+    # boom bases are the body corners
+    assert np.allclose(np.ptp(sc.base_points(0), axis=0), [0.3, 0.2], atol=1e-9)
+
+
+def test_decimation_keeps_waypoint_starts(short_run):
+    sc = load_scene(short_run)
+    small = sc.decimate(10)
+    assert small.n_frames <= sc.duration * 10 + 5
+    assert small.t[0] == sc.t[0] and small.t[-1] == sc.t[-1]
+    for w in sc.waypoints:
+        assert w["start"] in set(small.t.tolist())
+
+
+def test_older_run_without_safety_columns(short_copy):
+    """A run written before the load, grip and safety columns existed still opens."""
+    path = short_copy / "trajectory.parquet"
+    table = pq.read_table(path)
+    keep = [c for c in table.column_names
+            if not c.startswith(("tension", "fos", "grip_margin", "attached", "lateral"))]
+    pq.write_table(table.select(keep), path)
+    sc = load_scene(short_copy)
+    assert np.isnan(sc.tension).all() and sc.attached.all()
+    assert style.load_color(float(sc.tension[0, 0]), 5.0) == style.UNLOADED
+
+
+@pytest.mark.parametrize("where", ["file", "folder", "builtin"])
+def test_planned_scenario(where, tmp_path):
+    if where == "file":
+        src = DATA / "short.toml"
+    elif where == "folder":
+        src = tmp_path / "plan"
+        src.mkdir()
+        (src / "scenario.toml").write_text((DATA / "short.toml").read_text())
+    else:
+        src = "hallway"
+    sc = load_scene(src)
+    assert sc.kind == "plan" and sc.status == "planned"
+    assert sc.n_frames == len(sc.waypoints) + 1
+    anchors = sc.anchors
+    for k in range(sc.n_frames):  # every stance: the tips on anchors, grips closed
+        d = np.min(np.linalg.norm(sc.tips[k][:, None, :] - anchors[None], axis=2), axis=1)
+        assert np.all(d < 1e-12) and sc.attached[k].all()
+
+
+def test_colours():
+    assert style.load_color(5.0, 5.0) == style.TENSION
+    assert style.load_color(-9.0, 5.0) == style.COMPRESSION
+    assert style.load_color(0.0, 5.0) == style.UNLOADED
+    assert style.fos_color(math.inf) == style.fos_color(10.0) != style.fos_color(0.5)
+
+
+# --- broken run folders: one line, exit 2 ---------------------------------------------------
+
+def _breaks(folder, how):
+    if how == "missing parquet":
+        (folder / "trajectory.parquet").unlink()
+    elif how == "truncated parquet":
+        p = folder / "trajectory.parquet"
+        data = p.read_bytes()
+        p.write_bytes(data[: len(data) // 2])
+    elif how == "empty parquet":
+        (folder / "trajectory.parquet").write_bytes(b"")
+    elif how == "metrics of another run":
+        m = json.loads((folder / "metrics.json").read_text())
+        m["sim_time"] = m["sim_time"] + 30.0  # the same scenario, another (longer) run
+        (folder / "metrics.json").write_text(json.dumps(m))
+    elif how == "metrics of another scenario":
+        m = json.loads((folder / "metrics.json").read_text())
+        m["scenario"] = "hallway"
+        (folder / "metrics.json").write_text(json.dumps(m))
+    elif how == "broken metrics":
+        (folder / "metrics.json").write_text("{")
+    elif how == "broken scenario":
+        (folder / "scenario.toml").write_text("name = [")
+
+
+BROKEN = ["missing parquet", "truncated parquet", "empty parquet", "metrics of another run",
+          "metrics of another scenario", "broken metrics", "broken scenario"]
+
+
+@pytest.mark.parametrize("how", BROKEN)
+def test_broken_folder_is_refused(short_copy, how):
+    _breaks(short_copy, how)
+    with pytest.raises(InputError):
+        load_scene(short_copy)
+
+
+@pytest.mark.parametrize("how", ["missing parquet", "truncated parquet", "metrics of another run"])
+@pytest.mark.parametrize("command", ["export-html", "animate", "view"])
+def test_broken_folder_cli(short_copy, tmp_path, how, command):
+    _breaks(short_copy, how)
+    args = {"export-html": ["-o", tmp_path / "r.html"], "animate": ["-o", tmp_path / "r.mp4"],
+            "view": ["--no-browser"]}[command]
+    proc = reachbot(command, short_copy, *args, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "r.html").exists() and not (tmp_path / "r.mp4").exists()
+
+
+def test_not_a_run_folder(tmp_path):
+    proc = reachbot("export-html", tmp_path, "-o", tmp_path / "r.html")
+    assert proc.returncode == 2 and "not a run folder" in proc.stderr
+    proc = reachbot("view", tmp_path / "nowhere", "--no-browser")
+    assert proc.returncode == 2 and "does not exist" in proc.stderr
