@@ -121,9 +121,13 @@ def test_the_limits_themselves_are_accepted():
 def test_target_count_is_bounded_before_any_array_is_built():
     from reachbot.planning.waypoints import count_targets, plan_waypoints
 
-    for name in (None, DATA / "short.toml"):
-        sc = load_scenario(name, **{"planner.step": 0.01})
-        assert count_targets(sc) == len(plan_waypoints(sc).kind)
+    from reachbot.scenario.loader import builtin_path
+
+    for path in (builtin_path(), DATA / "short.toml"):   # the schema only: no stance checks
+        data = tomllib.loads(path.read_text())
+        data["planner"] = {"step": 0.01, "angle_step": 0.001}
+        sc = Scenario.model_validate(data)
+        assert count_targets(sc) == len(plan_waypoints(sc).kind) > 100
     # the hallway at 1 mm needs some 33,000 targets: refused, naming the step and the limit
     with pytest.raises(ScenarioError, match="more than the limit of 20,000") as info:
         load_scenario(None, **{"planner.step": 0.001})
