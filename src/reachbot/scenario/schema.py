@@ -2,8 +2,11 @@
 
 Every quantity is in SI units (m, kg, s, N, N m) and angles are in radians. The defaults are the
 paper's (Schneider et al., IEEE Aerospace 2022, Section 6A) where the paper gives a number, and
-documented choices of ours where it does not. Checks that need more than one field at a time
-(reach, anchors in use, force closure) live in :mod:`reachbot.scenario.checks`.
+documented choices of ours where it does not. Every number is also bounded to a range that keeps
+the model's arithmetic finite, and every size (waypoints, anchors, walls, simulated steps, log
+rows) to a limit: each range and limit, its value and why, in :mod:`reachbot.scenario.limits`.
+Checks that need more than one field at a time (reach, anchors in use, force closure) live in
+:mod:`reachbot.scenario.checks`.
 
 Conventions
 -----------
@@ -18,12 +21,53 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo,
+                      field_validator, model_validator)
+
+from reachbot.scenario import limits as LIM
+
+
+def _within(lo: float, hi: float, unit: str = ""):
+    """Validator: a finite number within ``[lo, hi]`` (:mod:`reachbot.scenario.limits` says why
+    each range is what it is); the message gives the value and the limit."""
+    def check(v: float) -> float:
+        if v < lo:
+            raise ValueError(f"must be at least {lo:g}{unit} (got {v!r}; see "
+                             "reachbot.scenario.limits)")
+        if v > hi:
+            raise ValueError(f"must be at most {hi:g}{unit} (got {v!r}; see "
+                             "reachbot.scenario.limits)")
+        return v
+    return AfterValidator(check)
+
+
+def _positive(lo: float, hi: float, unit: str = ""):
+    """A positive float (``"greater than 0"``) within ``[lo, hi]``."""
+    return Annotated[float, Field(gt=0.0), _within(lo, hi, unit)]
+
+
+def _non_negative(hi: float, unit: str = ""):
+    """A float in ``[0, hi]``."""
+    return Annotated[float, Field(ge=0.0), _within(0.0, hi, unit)]
+
 
 Pos = Annotated[float, Field(gt=0.0)]
 NonNeg = Annotated[float, Field(ge=0.0)]
-Point = Annotated[list[float], Field(min_length=2, max_length=2)]
-Pose = Annotated[list[float], Field(min_length=3, max_length=3)]
+# bounded physical quantities (ranges and reasons: reachbot.scenario.limits)
+Length = _positive(LIM.LENGTH_MIN, LIM.LENGTH_MAX, " m")
+Mass = _positive(LIM.MASS_MIN, LIM.MASS_MAX, " kg")
+Inertia = _positive(LIM.INERTIA_MIN, LIM.INERTIA_MAX, " kg m^2")
+Force = _positive(LIM.FORCE_MIN, LIM.FORCE_MAX)
+Effort = _non_negative(LIM.FORCE_MAX)
+Stress = _positive(LIM.STRESS_MIN, LIM.STRESS_MAX, " Pa")
+Gain = _positive(LIM.GAIN_MIN, LIM.GAIN_MAX)
+Ratio = _positive(LIM.RATIO_MIN, LIM.RATIO_MAX)
+Angle = _positive(LIM.ANGLE_MIN, LIM.ANGLE_MAX, " rad")
+Time = _positive(LIM.DT_MIN, LIM.TIME_MAX, " s")
+Delay = _non_negative(LIM.TIME_MAX, " s")
+Coord = Annotated[float, _within(-LIM.COORD_MAX, LIM.COORD_MAX)]
+Point = Annotated[list[Coord], Field(min_length=2, max_length=2)]
+Pose = Annotated[list[Coord], Field(min_length=3, max_length=3)]
 
 
 class _Table(BaseModel):
@@ -57,14 +101,14 @@ class BoomConfig(_Table):
     """
 
     kind: Literal["slit_tube", "trac"] = "slit_tube"
-    radius: Pos = 12.7e-3
-    thickness: Pos = 0.15e-3
-    angle: Pos | None = None
-    web: Pos | None = None
-    youngs_modulus: Pos = 200e9
-    yield_strength: Pos = 1.0e9
-    k_factor: Pos = 1.0
-    buckling_knockdown: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
+    radius: Length = 12.7e-3
+    thickness: Length = 0.15e-3
+    angle: _positive(LIM.BOOM_ANGLE_MIN, LIM.ANGLE_MAX, " rad") | None = None
+    web: Length | None = None
+    youngs_modulus: Stress = 200e9
+    yield_strength: Stress = 1.0e9
+    k_factor: Ratio = 1.0
+    buckling_knockdown: Annotated[float, Field(gt=0.0, le=1.0), _within(LIM.RATIO_MIN, 1.0)] = 1.0
 
     def section(self):
         """The :class:`reachbot.model.structure.BoomSection` of this table."""
@@ -80,7 +124,10 @@ class BoomConfig(_Table):
 
     @model_validator(mode="after")
     def _section(self):
-        self.section()   # BoomSection's checks (angle below 2 pi, thickness below the radius)
+        try:
+            self.section()   # BoomSection's checks (angle below 2 pi, thickness below the radius)
+        except ArithmeticError as exc:     # overflow or underflow: a ValueError pydantic reports
+            raise ValueError(f"the section's properties cannot be computed ({exc})") from None
         return self
 
 
@@ -97,8 +144,8 @@ class GripperConfig(_Table):
     Defaults and their sources: :class:`reachbot.model.gripper.Gripper`.
     """
 
-    mu: NonNeg = 1.0
-    adhesion: NonNeg = 200.0
+    mu: _non_negative(LIM.RATIO_MAX) = 1.0
+    adhesion: Effort = 200.0
 
     def gripper(self):
         """The :class:`reachbot.model.gripper.Gripper` of this table."""
@@ -134,14 +181,14 @@ class RobotConfig(_Table):
         Grip limits (``[robot.gripper]``).
     """
 
-    body_mass: Pos = 30.0
-    body_size: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.30, 0.20]
-    body_inertia: Pos | None = None
-    end_effector_mass: Pos = 1.0
-    boom_min_length: Pos = 0.05
-    boom_max_length: Pos = 5.0
-    prismatic_force_limit: Pos = 5.0
-    revolute_torque_limit: Pos = 2.5
+    body_mass: Mass = 30.0
+    body_size: Annotated[list[Length], Field(min_length=2, max_length=2)] = [0.30, 0.20]
+    body_inertia: Inertia | None = None
+    end_effector_mass: Mass = 1.0
+    boom_min_length: Length = 0.05
+    boom_max_length: Length = 5.0
+    prismatic_force_limit: Force = 5.0
+    revolute_torque_limit: Force = 2.5
     boom: BoomConfig = BoomConfig()
     gripper: GripperConfig = GripperConfig()
 
@@ -169,8 +216,9 @@ class WorldConfig(_Table):
     anchors : list of ``[x, y]`` in m
     """
 
-    walls: list[Annotated[list[Point], Field(min_length=2, max_length=2)]]
-    anchors: Annotated[list[Point], Field(min_length=4)]
+    walls: Annotated[list[Annotated[list[Point], Field(min_length=2, max_length=2)]],
+                     Field(max_length=LIM.MAX_WALLS)]
+    anchors: Annotated[list[Point], Field(min_length=4, max_length=LIM.MAX_ANCHORS)]
 
 
 class StartConfig(_Table):
@@ -226,17 +274,17 @@ class ControllerConfig(_Table):
         waypoint is reached, and the plan goes on.
     """
 
-    body_kp: Annotated[list[Pos], Field(min_length=3, max_length=3)] = [4.0, 4.0, 4.0]
-    body_kd: Annotated[list[Pos], Field(min_length=3, max_length=3)] = [3.0, 3.0, 3.0]
-    ee_kp: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [16.0, 100.0]
-    ee_kd: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [8.0, 60.0]
+    body_kp: Annotated[list[Gain], Field(min_length=3, max_length=3)] = [4.0, 4.0, 4.0]
+    body_kd: Annotated[list[Gain], Field(min_length=3, max_length=3)] = [3.0, 3.0, 3.0]
+    ee_kp: Annotated[list[Gain], Field(min_length=2, max_length=2)] = [16.0, 100.0]
+    ee_kd: Annotated[list[Gain], Field(min_length=2, max_length=2)] = [8.0, 60.0]
     clip: bool = True
     distribution: Literal["pinv", "pretension", "qp"] = "pinv"
-    pretension: NonNeg = 0.0
-    fos: Annotated[float, Field(ge=1.0)] = 2.0
-    max_tension: Pos | None = None
+    pretension: Effort = 0.0
+    fos: Annotated[float, Field(ge=1.0), _within(1.0, LIM.RATIO_MAX)] = 2.0
+    max_tension: Force | None = None
     grip_cones: bool = True
-    grip_loss_detection: NonNeg = 0.05
+    grip_loss_detection: Delay = 0.05
     regrasp: bool = True
 
 
@@ -257,12 +305,12 @@ class PlannerConfig(_Table):
         The same for the body heading, rad and rad/s.
     """
 
-    step: Pos = 0.1
-    angle_step: Pos = 0.05
-    position_tolerance: Pos = 0.005
-    speed_tolerance: Pos = 0.002
-    angle_tolerance: Pos = 0.005
-    angular_speed_tolerance: Pos = 0.002
+    step: Length = 0.1
+    angle_step: Angle = 0.05
+    position_tolerance: Length = 0.005
+    speed_tolerance: Ratio = 0.002
+    angle_tolerance: Angle = 0.005
+    angular_speed_tolerance: Ratio = 0.002
 
 
 class SimConfig(_Table):
@@ -302,17 +350,39 @@ class SimConfig(_Table):
         N.
     """
 
-    dt: Pos = 0.001
+    dt: _positive(LIM.DT_MIN, LIM.DT_MAX, " s") = 0.001
     integrator: Literal["rk4", "euler"] = "rk4"
-    max_time: Pos = 1200.0
-    mass_scale: Pos = 1.0
-    inertia_scale: Pos | None = None
-    noise_std: NonNeg = 0.0
+    max_time: Annotated[Time, Field(validate_default=True)] = 1200.0   # step count checked
+    mass_scale: Ratio = 1.0
+    inertia_scale: Ratio | None = None
+    noise_std: Effort = 0.0
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
-    log_interval: Pos = 0.01
     end_effector_stage: Literal["frozen", "coupled"] = "frozen"
+    log_interval: Annotated[Time, Field(validate_default=True)] = 0.01   # log rows checked
     grip_release: bool = False
-    slip_tolerance: NonNeg = 1e-6
+    slip_tolerance: Effort = 1e-6
+
+    @field_validator("max_time")
+    @classmethod
+    def _step_count(cls, v: float, info: ValidationInfo) -> float:
+        dt = info.data.get("dt")
+        problem = None if dt is None else LIM.steps_problem(v, dt)
+        if problem:
+            raise ValueError(problem)
+        return v
+
+    @field_validator("log_interval")
+    @classmethod
+    def _log_rows(cls, v: float, info: ValidationInfo) -> float:
+        dt, max_time = info.data.get("dt"), info.data.get("max_time")
+        if dt is None or max_time is None:
+            return v
+        if v > max_time:
+            raise ValueError(f"must be at most sim.max_time = {max_time:g} s (got {v!r})")
+        problem = LIM.log_rows_problem(max_time, dt, v)
+        if problem:
+            raise ValueError(problem)
+        return v
 
     @model_validator(mode="after")
     def _steps(self):
@@ -368,22 +438,22 @@ class FailureConfig(_Table):
 
     boom: Annotated[int, Field(ge=0, le=3)]
     waypoint: Annotated[int, Field(ge=1)]
-    delay: NonNeg = 0.0
+    delay: Delay = 0.0
 
 
 class Scenario(_Table):
     """A whole scenario: robot, world, start, controller, planner, simulation, waypoints and an
     optional grasp failure."""
 
-    name: str = "scenario"
-    description: str = ""
+    name: Annotated[str, Field(max_length=LIM.MAX_NAME_CHARS)] = "scenario"
+    description: Annotated[str, Field(max_length=LIM.MAX_DESCRIPTION_CHARS)] = ""
     robot: RobotConfig = RobotConfig()
     world: WorldConfig
     start: StartConfig
     controller: ControllerConfig = ControllerConfig()
     planner: PlannerConfig = PlannerConfig()
     sim: SimConfig = SimConfig()
-    waypoint: Annotated[list[Waypoint], Field(min_length=1)]
+    waypoint: Annotated[list[Waypoint], Field(min_length=1, max_length=LIM.MAX_WAYPOINTS)]
     failure: FailureConfig | None = None
 
     def with_overrides(self, **dotted) -> "Scenario":

@@ -11,6 +11,7 @@ from reachbot.control.distribution import METHODS, distribution_settings
 from reachbot.model.gripper import anchor_normals
 from reachbot.model.kinematics import body_corners
 from reachbot.planning.waypoints import Plan, plan_waypoints
+from reachbot.scenario.limits import check_sim_size
 from reachbot.simulation import layout as L
 from reachbot.simulation.kernel import run_chunk, seed_state
 
@@ -152,6 +153,8 @@ class KernelState:
         c = scenario.controller
         self.gains = tuple(np.array(g, float) for g in (c.body_kp, c.body_kd, c.ee_kp, c.ee_kd))
         self.efforts = np.zeros((2, 4, 2))
+        # sizes bounded before anything is allocated (reachbot.scenario.limits)
+        check_sim_size(sim.max_time, sim.dt, sim.log_interval)
         self.log_every = max(1, int(round(sim.log_interval / sim.dt)))
         self.max_steps = int(math.ceil(sim.max_time / sim.dt - 1e-9))
         self.istate = np.zeros(L.N_ISTATE, dtype=np.int64)
