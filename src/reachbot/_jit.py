@@ -7,6 +7,12 @@
   row, a grip letting go) or only with non-default options (the QP distribution): compiled as
   functions of their own, they keep the loop's compile time (issue 2: a cold run under 30 s)
   and its instruction cache small, at the price of a call where they run.
+- :data:`jit_loop` (the cold options without NRT, numba's reference-counting runtime) is for
+  the simulation loop itself: every array it touches is passed in, so it needs no allocation,
+  and without NRT the inlined calls bind their array arguments without the atomic reference
+  counting that numba's refcount pruning leaves in a loop this size (about 90 atomic operations
+  per step, a fifth of the loop's time). Functions it calls that are compiled on their own
+  (:data:`jit_cold`) keep NRT and count their own references.
 - ``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy (which the simulator
   reports as divergence) instead of raising, and spares the hot loop the checks.
 - ``fastmath``: reciprocal multiplication, fused multiply-add, reassociation and the fast
@@ -57,3 +63,4 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 jit = njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
 jit_cold = njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+jit_loop = njit(cache=True, error_model="numpy", fastmath=_FASTMATH, _nrt=False)

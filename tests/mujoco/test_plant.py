@@ -88,7 +88,7 @@ def test_grips_follow_the_attach_state(mode):
 
 
 def test_frozen_mode_holds_the_body():
-    res = simulate_mujoco(DATA / "short.toml")
+    res = simulate_mujoco(DATA / "short.toml", **{"sim.end_effector_stage": "frozen"})
     ee = res.data["stage"] == END_EFFECTOR
     x = res.data["body_x"][ee]
     assert np.ptp(x) < 1e-6 and np.ptp(res.data["body_y"][ee]) < 1e-6

@@ -88,8 +88,8 @@ def test_tip_joint_rates_match_finite_differences():
 
 
 def test_coupled_traversal_moves_the_body_a_little():
-    frozen = reachbot.simulate()
-    coupled = reachbot.simulate(**{"sim.end_effector_stage": "coupled"})
+    frozen = reachbot.simulate(**{"sim.end_effector_stage": "frozen"})
+    coupled = reachbot.simulate()       # coupled is the default
     assert coupled.ok
     ee = coupled.data["stage"] == 1
     speed = np.hypot(coupled.data["body_vx"][ee], coupled.data["body_vy"][ee])

@@ -45,11 +45,13 @@ def test_limits_hold_and_clipping_is_counted(hallway):
     assert any(v > 0 for v in frac.values()) and all(0 <= v < 1 for v in frac.values())
 
 
-def test_held_body_and_moving_tip_in_the_log(hallway):
+def test_free_body_and_moving_tip_in_the_log(hallway):
     d = hallway.data
     ee = d["stage"] == 1
-    # the paper's assumption: the anchored booms hold the body still while a boom moves
-    assert np.all(d["body_vx"][ee] == 0) and np.all(d["body_omega"][ee] == 0)
+    # the default (coupled) stage: the body is free while a boom moves, and the three anchored
+    # booms keep it within millimetres of its last body target
+    assert np.max(np.hypot(d["body_vx"][ee], d["body_vy"][ee])) > 0.0
+    assert np.max(np.hypot(d["body_x"][ee] - d["ref_x"][ee], d["body_y"][ee] - d["ref_y"][ee])) < 0.01
     for i in range(4):
         moving = ee & (d["ee_boom"] == i)
         assert np.all(d[f"attached{i}"][moving] == 0)
@@ -58,8 +60,8 @@ def test_held_body_and_moving_tip_in_the_log(hallway):
     from reachbot.model.kinematics import body_corners, tip_position
 
     corners = body_corners(0.3, 0.2)
-    j = np.flatnonzero(d["stage"] == 0)[::500]
     for i in range(4):
+        j = np.flatnonzero(d[f"attached{i}"] == 1)[::500]
         tx, ty = np.vectorize(tip_position)(d["body_x"][j], d["body_y"][j], d["body_phi"][j],
                                             corners[i, 0], corners[i, 1], d[f"b{i}"][j],
                                             d[f"theta{i}"][j])

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from reachbot.planning.waypoints import BODY, STAGE_NAMES
+from reachbot.planning.waypoints import BODY, END_EFFECTOR, STAGE_NAMES
 from reachbot.simulation import layout as L
 
 
@@ -99,20 +99,99 @@ def _least(values: np.ndarray, rows: np.ndarray) -> tuple:
     return float(v.flat[flat]), np.unravel_index(flat, v.shape)
 
 
+def _first_time(t: np.ndarray, rows: np.ndarray) -> float | None:
+    """Time of the first of ``rows`` (bool), s, or ``None``."""
+    hit = np.flatnonzero(rows)
+    return float(t[hit[0]]) if hit.size else None
+
+
+def stance_metrics(data: dict, scenario) -> dict:
+    """Tension-only force closure of a run: planned and along the logged path.
+
+    A quality, not a requirement (:mod:`reachbot.model.statics`): a stance outside it holds
+    the body only with booms that push.
+
+    Returns
+    -------
+    dict
+        ``planned``: :func:`reachbot.planning.feasibility.stance_quality` of the scenario;
+        ``logged``: over the logged rows with every boom anchored, ``rows``,
+        ``rows_without_closure``, ``first_time_without`` and ``last_time_without`` (s, ``None``
+        if never), and ``least_margin``.
+    """
+    from reachbot.model.kinematics import body_corners
+    from reachbot.model.statics import tension_closure_margins
+    from reachbot.planning.feasibility import CLOSURE_EPS, stance_quality
+
+    corners = body_corners(*scenario.robot.body_size)
+    n = len(data["t"])
+    held = np.ones(n, bool)
+    for i in range(L.N_BOOMS):
+        held &= data[f"attached{i}"] > 0.5
+    margins = np.full(n, np.nan)
+    rows = np.flatnonzero(held)
+    if rows.size:
+        grips = np.stack([np.stack([data[f"tip{i}_x"][rows], data[f"tip{i}_y"][rows]], axis=1)
+                          for i in range(L.N_BOOMS)], axis=1)          # (rows, booms, 2)
+        poses = np.stack([data["body_x"][rows], data["body_y"][rows], data["body_phi"][rows]],
+                         axis=1)
+        keys, group = np.unique(grips.reshape(len(rows), -1), axis=0, return_inverse=True)
+        for g in range(len(keys)):
+            sel = np.flatnonzero(group.ravel() == g)
+            margins[rows[sel]] = tension_closure_margins(poses[sel], corners,
+                                                         keys[g].reshape(-1, 2))
+    without = held & ~(margins > CLOSURE_EPS)
+    t = data["t"]
+    hit = np.flatnonzero(without)
+    return {"planned": stance_quality(scenario),
+            "logged": {"rows": int(held.sum()), "rows_without_closure": int(without.sum()),
+                       "first_time_without": float(t[hit[0]]) if hit.size else None,
+                       "last_time_without": float(t[hit[-1]]) if hit.size else None,
+                       "least_margin": float(np.nanmin(margins)) if rows.size else None}}
+
+
+def held_body_metrics(run, scenario) -> dict | None:
+    """What the held body of ``sim.end_effector_stage = "frozen"`` violated
+    (:func:`reachbot.simulation.runner.held_events`, with times in s); ``None`` for a coupled
+    run or a plant that does not record it."""
+    h = run.held
+    if h is None or scenario.sim.end_effector_stage != "frozen":
+        return None
+
+    def when(step):
+        return None if step < 0 else step * run.dt
+
+    return {"assumption": "frozen: the body is held still during end-effector movement",
+            "stops": h["stops"], "momentum_removed": h["momentum_removed"],
+            "angular_momentum_removed": h["angular_momentum_removed"],
+            "largest_momentum_removed": h["largest_momentum_removed"],
+            "largest_momentum_removed_time": when(h["largest_momentum_step"]),
+            "largest_angular_momentum_removed": h["largest_angular_momentum_removed"],
+            "largest_unbalanced_force": h["largest_unbalanced_force"],
+            "largest_unbalanced_force_time": when(h["largest_unbalanced_force_step"]),
+            "largest_unbalanced_moment": h["largest_unbalanced_moment"],
+            "largest_unbalanced_moment_time": when(h["largest_unbalanced_moment_step"])}
+
+
 def safety_metrics(data: dict, run, scenario) -> dict:
     """Boom and grip safety over a run (from the logged rows), and what happened to the grips.
 
     Returns
     -------
     dict
-        - ``least_fos``, ``least_fos_body`` (body stages only), ``least_fos_boom``,
+        - ``least_fos``, ``least_fos_body`` and ``least_fos_end_effector`` (over the rows of
+          one kind of stage), ``least_fos_boom``,
           ``least_fos_time`` (s), ``least_fos_mode`` (:data:`reachbot.model.structure.MODE_NAMES`)
           and ``fos_below_one`` (share of logged rows whose robot factor of safety is below 1);
           ``None`` where no boom is loaded.
         - ``least_grip_margin`` (N), ``least_grip_margin_boom``, ``least_grip_margin_time`` over
           the anchored grips.
         - ``distribution``: ``method``, ``pretension`` (N), ``nonoptimal_steps`` and
-          ``first_nonoptimal_time`` (s) from the kernel, ``rows`` per status name.
+          ``first_nonoptimal_time`` (s) from the kernel, ``rows`` per status name, and per
+          stage (``rows_by_stage``, ``first_nonoptimal_time_by_stage``: when and in which stage
+          the distribution could not give the wrench within its limits);
+          ``free_boom_limited_steps`` and ``first_free_boom_limited_time``: steps on which the
+          ``qp`` distribution limited a boom without a grip (the moving boom) to its strength.
         - ``grips``: ``failure`` (the scenario's forced failure: boom, waypoint, delay, or
           ``None``), ``failure_fired``, ``release_time`` / ``release_boom`` / ``release_cause``
           (``"forced"`` or ``"slip"``) of the first grip that let go, ``regrasp_time`` (s),
@@ -128,7 +207,9 @@ def safety_metrics(data: dict, run, scenario) -> dict:
     fos = np.where(np.isfinite(fos), fos, np.nan)
     least, where = _least(fos, every)
     least_body, _ = _least(fos, body)
-    out = {"least_fos": least, "least_fos_body": least_body, "least_fos_boom": None,
+    least_ee, _ = _least(fos, ~body)
+    out = {"least_fos": least, "least_fos_body": least_body, "least_fos_end_effector": least_ee,
+           "least_fos_boom": None,
            "least_fos_time": None, "least_fos_mode": None,
            "fos_below_one": float(np.mean(data["fos"] < 1.0)) if len(t) else 0.0}
     if where is not None:
@@ -149,6 +230,16 @@ def safety_metrics(data: dict, run, scenario) -> dict:
         "first_nonoptimal_time": (None if dist["first_bad_step"] < 0
                                   else dist["first_bad_step"] * run.dt),
         "rows": {name: int(np.sum(status == k)) for k, name in enumerate(DIST_NAMES)},
+        "rows_by_stage": {
+            STAGE_NAMES[stage]: {name: int(np.sum((status == k) & (data["stage"] == stage)))
+                                 for k, name in enumerate(DIST_NAMES)}
+            for stage in (BODY, END_EFFECTOR)},
+        "first_nonoptimal_time_by_stage": {
+            STAGE_NAMES[stage]: _first_time(t, (status != 0) & (data["stage"] == stage))
+            for stage in (BODY, END_EFFECTOR)},
+        "free_boom_limited_steps": dist.get("limited_steps", 0),
+        "first_free_boom_limited_time": (None if dist.get("first_limited_step", -1) < 0
+                                         else dist["first_limited_step"] * run.dt),
     }
     g = run.grips
     f = scenario.failure
@@ -174,8 +265,10 @@ def run_metrics(data: dict, run, scenario) -> dict:
     dict
         ``status``, ``message``, ``sim_time`` (s), ``steps``, ``waypoints`` (see
         :func:`waypoint_metrics`), ``totals`` (counts, path length, peak efforts) and
-        ``clipped_fraction`` (share of steps on which each actuator's command was clipped) and
-        ``safety`` (:func:`safety_metrics`).
+        ``clipped_fraction`` (share of steps on which each actuator's command was clipped),
+        ``safety`` (:func:`safety_metrics`), ``stance`` (:func:`stance_metrics`),
+        ``end_effector_stage`` and ``held_body``
+        (:func:`held_body_metrics`; ``None`` unless the body was held).
     """
     wps = waypoint_metrics(data, run)
     steps = max(run.steps, 1)
@@ -207,4 +300,7 @@ def run_metrics(data: dict, run, scenario) -> dict:
         "totals": totals,
         "clipped_fraction": clipped,
         "safety": safety_metrics(data, run, scenario),
+        "stance": stance_metrics(data, scenario),
+        "end_effector_stage": scenario.sim.end_effector_stage,
+        "held_body": held_body_metrics(run, scenario),
     }

@@ -569,6 +569,116 @@ def _pure_tension(cols, m, wx, wy, wt, t_min, t_max, tt):
 
 
 @jit
+def tension_bounds(settings, length):
+    """Axial bounds of one boom in the ``qp`` distribution: the tension row of the module notes.
+
+    Parameters
+    ----------
+    settings : numpy.ndarray, shape (N_SETTINGS,)
+        :func:`distribution_settings`.
+    length : float
+        Boom length ``b``, m.
+
+    Returns
+    -------
+    (float, float, float)
+        ``(lo, hi, p_cr)``: ``max(-P_cr(b) / FoS, -F_lim) <= t <= min(T_max, F_lim)`` (N, ``t``
+        the axial tension, negative in compression) and the Euler load ``P_cr(b)`` with its
+        knock-down, N.
+    """
+    p_cr = settings[S_KNOCKDOWN] * euler_load(settings[S_EI], settings[S_K], length)
+    lo = max(-p_cr / settings[S_FOS], -settings[S_FORCE_LIMIT])
+    hi = min(settings[S_T_MAX], settings[S_FORCE_LIMIT])
+    return lo, hi, p_cr
+
+
+@jit
+def limit_free_boom_efforts(settings, length, f, tau):
+    """Joint efforts of a boom without a grip, limited to the ``qp`` distribution's strength rows.
+
+    A free boom (the moving boom of an end-effector stage, or one that lost its grip) carries
+    its own efforts to its end-effector: tension ``t = -f`` and root moment ``|tau|``
+    (:func:`reachbot.model.grasp.joint_efforts` with ``tau = -b l``). The rows of the module
+    notes for one boom bound them in the ``(t, |tau|)`` plane::
+
+        lo' <= t <= hi'                                   (axial, with the bending rows at tau = 0)
+        |tau| <= min(tau_lim, M_y/FoS - (S/A) t, M_y/FoS + (S/A + M_y/P_cr) t)
+
+    with ``lo' = max(lo, -(M_y/FoS) / (S/A + M_y/P_cr))`` and ``hi' = min(hi, (M_y/FoS) / (S/A))``
+    (:func:`tension_bounds`). The command is projected onto that polygon axially first: ``t`` is
+    clamped to ``[lo', hi']``, then ``|tau|`` to its bound at that ``t``, keeping its sign. Every
+    failure mode of :func:`reachbot.model.structure.boom_fos` is then at least ``FoS``. A
+    command already inside is returned unchanged.
+
+    Parameters
+    ----------
+    settings : numpy.ndarray, shape (N_SETTINGS,)
+    length : float
+        Boom length, m.
+    f, tau : float
+        Commanded prismatic force (N, positive extends) and revolute torque (N m).
+
+    Returns
+    -------
+    (float, float, bool)
+        The limited ``(f, tau)`` and whether either was changed.
+    """
+    lo, hi, p_cr = tension_bounds(settings, length)
+    fos = settings[S_FOS]
+    tau_hi = settings[S_TORQUE_LIMIT]
+    m_y = settings[S_M_YIELD] / fos
+    sa = settings[S_S_OVER_A]
+    slope = sa + settings[S_M_YIELD] / p_cr
+    if m_y < math.inf:
+        lo = max(lo, -m_y / slope)
+        hi = min(hi, m_y / sa)
+    t = min(max(-f, lo), hi)
+    if m_y < math.inf:
+        tau_hi = min(tau_hi, m_y - sa * t, m_y + slope * t)
+    tau_hi = max(tau_hi, 0.0)
+    tau2 = min(max(tau, -tau_hi), tau_hi)
+    f2 = -t
+    return f2, tau2, (f2 != f) or (tau2 != tau)
+
+
+def free_boom_efforts(method, settings, length, f, tau):
+    """Efforts of a boom without a grip under the force distribution ``method``.
+
+    ``QP`` holds the free boom to its strength rows (:func:`limit_free_boom_efforts`), as it
+    holds the anchored ones; the other methods, and ``settings=None``, leave the command as it
+    is. In compiled code the choice is made on the type of ``settings``, as in
+    :func:`anchored_efforts`.
+
+    Returns
+    -------
+    (float, float, bool)
+        ``(f, tau, limited)``.
+    """
+    impl = _free_unlimited if settings is None else _free_any
+    return impl(method, settings, length, f, tau)
+
+
+def _free_unlimited(method, settings, length, f, tau):
+    """:func:`free_boom_efforts` without settings: the command unchanged."""
+    return f, tau, False
+
+
+def _free_any(method, settings, length, f, tau):
+    """:func:`free_boom_efforts` with settings."""
+    if method == QP:
+        return limit_free_boom_efforts(settings, length, f, tau)
+    return f, tau, False
+
+
+@overload(free_boom_efforts, inline="always")
+def _free_boom_efforts_compiled(method, settings, length, f, tau):
+    """In compiled code the implementation is chosen from the type of ``settings``."""
+    if isinstance(settings, (types.NoneType, types.Omitted)):
+        return _free_unlimited
+    return _free_any
+
+
+@jit
 def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, tau_hi, settings,
                 out):
     """Shared body of the distributions (a single QP call site keeps the inlined code small).
@@ -652,9 +762,7 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, tau_hi,
             gd[c0] = 1.0
             gd[c1] = settings[S_KAPPA]
             g0[c0] = -level
-            hi = min(t_max, f_lim)
-            p_cr = settings[S_KNOCKDOWN] * euler_load(settings[S_EI], settings[S_K], b[i])
-            lo = max(-p_cr / fos, -f_lim)
+            lo, hi, p_cr = tension_bounds(settings, b[i])
             if hi < math.inf:          # t <= hi
                 ci[q, c0] = -1.0
                 ci0[q] = hi

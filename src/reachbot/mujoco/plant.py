@@ -69,7 +69,7 @@ from reachbot.simulation.kernel import (
     seed_state,
 )
 from reachbot.simulation.runner import (
-    CHUNK_STEPS, KernelRun, distribution_events, grip_events, parameter_vector,
+    CHUNK_STEPS, KernelRun, distribution_events, grip_events, new_istate, parameter_vector,
     scenario_anchor_normals,
 )
 
@@ -420,12 +420,7 @@ class MujocoLoop:
         self.efforts = np.zeros((2, N_BOOMS, 2))
         self.log_every = max(1, round(sim.log_interval / sim.dt))
         self.max_steps = math.ceil(sim.max_time / sim.dt - 1e-9)
-        self.istate = np.zeros(L.N_ISTATE, dtype=np.int64)
-        self.istate[L.S_LOG_EVERY] = self.log_every
-        self.istate[L.S_MAX_STEPS] = self.max_steps
-        for slot in (L.S_FAIL_BOOM, L.S_FREE, L.S_RELEASE_STEP, L.S_RELEASE_BOOM,
-                     L.S_REGRASP_STEP, L.S_DIST_FIRST, L.S_LOST_BOOM):
-            self.istate[slot] = -1
+        self.istate = new_istate(self.log_every, self.max_steps)
         self.mstate = np.zeros(N_MSTATE, dtype=np.int64)
         self.rng = seed_state(sim.seed)
         self.clip_count = np.zeros((N_BOOMS, 2), dtype=np.int64)

@@ -303,6 +303,13 @@ class PlannerConfig(_Table):
         and 2 mm/s).
     angle_tolerance, angular_speed_tolerance : float
         The same for the body heading, rad and rad/s.
+    require_tension_closure : bool
+        Refuse a scenario whose four-boom stances cannot hold the body by pulling alone
+        (tension-only force closure, :func:`reachbot.model.statics.tension_closure_margin`) at
+        the start or at an intermediate target of a body path. Off by default: the paper's
+        ``H^dagger`` pushes as well as pulls, so such a stance still holds the body (its booms
+        are compressed, which the factor of safety reports); ``reachbot check`` and the run's
+        metrics say where along the path closure is lost.
     """
 
     step: Length = 0.1
@@ -311,6 +318,7 @@ class PlannerConfig(_Table):
     speed_tolerance: Ratio = 0.002
     angle_tolerance: Angle = 0.005
     angular_speed_tolerance: Ratio = 0.002
+    require_tension_closure: bool = False
 
 
 class SimConfig(_Table):
@@ -336,12 +344,17 @@ class SimConfig(_Table):
         Seed of the noise generator.
     log_interval : float
         Spacing of logged rows, s; rounded to a whole number of steps.
-    end_effector_stage : {"frozen", "coupled"}
-        ``"frozen"`` (the paper's assumption): during end-effector movement the three anchored
-        booms hold the body perfectly still and only the moving end-effector's polar dynamics are
-        integrated. ``"coupled"``: the body stays free, the anchored booms track the last body
-        target with the computed-torque law and cancel the moving boom's reaction, and that
-        reaction acts on the body.
+    end_effector_stage : {"coupled", "frozen"}
+        ``"coupled"`` (the default, physical): the body stays free during end-effector movement;
+        the anchored booms track the last body target with the computed-torque law and cancel
+        the moving boom's reaction, and every applied effort acts on the body (Newton-Euler holds
+        at every step, stage switches included). ``"frozen"`` (the paper's assumption, an
+        option): the three anchored booms hold the body perfectly still and only the moving
+        end-effector's polar dynamics are integrated. It **violates Newton's laws** twice: at
+        each switch to end-effector movement the body's velocity is set to zero in one step (a
+        momentum change no boom supplies), and while held the body ignores the resultant of the
+        applied efforts (clipped commands, process noise). Its metrics report both
+        (``metrics.json`` ``held_body``: momentum removed, largest unbalanced wrench ignored).
     grip_release : bool
         A grip whose embedded cone (``robot.gripper``) the applied efforts exceed by more than
         ``slip_tolerance`` (N) lets go; the run goes on with three booms (see
@@ -357,8 +370,8 @@ class SimConfig(_Table):
     inertia_scale: Ratio | None = None
     noise_std: Effort = 0.0
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
-    end_effector_stage: Literal["frozen", "coupled"] = "frozen"
     log_interval: Annotated[Time, Field(validate_default=True)] = 0.01   # log rows checked
+    end_effector_stage: Literal["frozen", "coupled"] = "coupled"
     grip_release: bool = False
     slip_tolerance: Effort = 1e-6
 

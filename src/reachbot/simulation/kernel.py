@@ -32,9 +32,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from reachbot._jit import jit, jit_cold
+from reachbot._jit import jit, jit_cold, jit_loop
 from reachbot.control.body import desired_wrench
-from reachbot.control.distribution import PINV, anchored_efforts
+from reachbot.control.distribution import PINV, anchored_efforts, free_boom_efforts
 from reachbot.control.end_effector import pd_efforts
 from reachbot.control.limits import clip
 from reachbot.model.dynamics import body_acceleration, polar_tip_acceleration
@@ -47,6 +47,8 @@ from reachbot.model.kinematics import (
 from reachbot.model.structure import boom_fos
 from reachbot.simulation.layout import (
     LOST_FORCED, LOST_PLAN, LOST_SLIP, S_LOST_CAUSE, S_RELEASE_CAUSE,
+    F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX, F_UNBAL_FORCE, F_UNBAL_MOMENT,
+    S_LIMITED, S_LIMITED_FIRST, S_STOP_MAX_STEP, S_STOPS, S_UNBAL_F_STEP, S_UNBAL_M_STEP,
     B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
     B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_FOS_BOOM,
     C_FOS_MODE, C_RELEASED, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
@@ -89,6 +91,32 @@ def fill_normal(rng, sigma, out):
         flat[k] = rad * math.cos(2.0 * math.pi * u2)
         if k + 1 < flat.shape[0]:
             flat[k + 1] = rad * math.sin(2.0 * math.pi * u2)
+
+
+def scratch_arrays(n_booms: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scratch arrays of :func:`run_chunk` for ``n_booms`` booms: ``(pairs, vecs, belief)``."""
+    return (np.zeros((4, n_booms, 2)), np.zeros((7, max(10, n_booms))),
+            np.zeros(n_booms, dtype=np.bool_))
+
+
+def prepare_distribution(method, settings, body, corners, grips, normals, efforts, scratch):
+    """Compile (or load) the force distribution that :func:`run_chunk` calls, before the loop.
+
+    The loop is compiled without numba's reference-counting runtime
+    (:data:`reachbot._jit.jit_loop`); a function it calls that allocates (the QP of
+    :func:`reachbot.control.distribution.stance_distribution_call`) must therefore be compiled in
+    its own context first, for the argument types the loop passes. This calls it once on copies
+    of those arrays (a zero wrench); nothing of the run is changed. ``settings=None`` (``pinv``)
+    needs nothing.
+    """
+    if settings is None:
+        return
+    from reachbot.control.distribution import stance_distribution_call
+
+    pairs, vecs, belief = (a.copy() for a in scratch)
+    stance_distribution_call(method, body.copy(), 1.0, 0.0, corners, grips.copy(), belief,
+                             normals.copy(), settings, 0.0, 0.0, 0.0, pairs[1], pairs[2],
+                             vecs[6], pairs[3], efforts[0].copy())
 
 
 def seed_state(seed: int) -> np.ndarray:
@@ -192,7 +220,14 @@ def coupled_derivative(z, corners, grips, mask, tau, moving, mass, inertia, ee_m
         True body mass (kg) and inertia (kg m^2), end-effector mass (kg).
     out : numpy.ndarray, shape (10,)
     """
-    c, s = math.cos(z[2]), math.sin(z[2])
+    coupled_derivative_cs(z, math.cos(z[2]), math.sin(z[2]), corners, grips, mask, tau, moving,
+                          mass, inertia, ee_mass, out)
+
+
+@jit
+def coupled_derivative_cs(z, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass,
+                          out):
+    """:func:`coupled_derivative` with ``c, s = cos(z[2]), sin(z[2])`` given."""
     fx, fy, tz = anchored_wrench(z, c, s, corners, grips, mask, tau)
     b, ux, uy = boom_axis_cs(z[0], z[1], c, s, corners[moving, 0], corners[moving, 1], z[6], z[7])
     ex, ey = boom_tip_force(ux, uy, b, tau[moving, 0], tau[moving, 1])
@@ -214,20 +249,33 @@ def coupled_derivative(z, corners, grips, mask, tau, moving, mass, inertia, ee_m
 def integrate_coupled(z, corners, grips, mask, tau, moving, mass, inertia, ee_mass, dt, method,
                       k1, k2, k3, k4, tmp):
     """Advance the coupled state ``z`` (shape (10,), in place) by ``dt``; scratch of shape (10,)."""
-    coupled_derivative(z, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k1)
+    integrate_coupled_cs(z, math.cos(z[2]), math.sin(z[2]), corners, grips, mask, tau, moving,
+                         mass, inertia, ee_mass, dt, method, k1, k2, k3, k4, tmp)
+
+
+@jit
+def integrate_coupled_cs(z, c0, s0, corners, grips, mask, tau, moving, mass, inertia, ee_mass,
+                         dt, method, k1, k2, k3, k4, tmp):
+    """:func:`integrate_coupled` with ``c0, s0 = cos(z[2]), sin(z[2])`` given; the stages' headings
+    follow from them by :func:`reachbot.model.kinematics.cos_sin_near`, as in
+    :func:`integrate_body`."""
+    coupled_derivative_cs(z, c0, s0, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k1)
     if method == 1:
         for j in range(10):
             z[j] += dt * k1[j]
         return
     for j in range(10):
         tmp[j] = z[j] + 0.5 * dt * k1[j]
-    coupled_derivative(tmp, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k2)
+    c, s = cos_sin_near(c0, s0, tmp[2] - z[2])
+    coupled_derivative_cs(tmp, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k2)
     for j in range(10):
         tmp[j] = z[j] + 0.5 * dt * k2[j]
-    coupled_derivative(tmp, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k3)
+    c, s = cos_sin_near(c0, s0, tmp[2] - z[2])
+    coupled_derivative_cs(tmp, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k3)
     for j in range(10):
         tmp[j] = z[j] + dt * k3[j]
-    coupled_derivative(tmp, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k4)
+    c, s = cos_sin_near(c0, s0, tmp[2] - z[2])
+    coupled_derivative_cs(tmp, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k4)
     for j in range(10):
         z[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
@@ -236,7 +284,13 @@ def integrate_coupled(z, corners, grips, mask, tau, moving, mass, inertia, ee_ma
 def tip_joint_state(body, corners, moving, ex, ey, evx, evy, tip):
     """Joint state ``(b, theta, b', theta')`` of a boom whose tip is at ``(ex, ey)`` moving at
     ``(evx, evy)`` (``C_w``), relative to the body ``body`` (shape (6,)); written to ``tip``."""
-    c, s = math.cos(body[2]), math.sin(body[2])
+    tip_joint_state_cs(body, math.cos(body[2]), math.sin(body[2]), corners, moving, ex, ey, evx,
+                       evy, tip)
+
+
+@jit
+def tip_joint_state_cs(body, c, s, corners, moving, ex, ey, evx, evy, tip):
+    """:func:`tip_joint_state` with ``c, s = cos(body[2]), sin(body[2])`` given."""
     sx, sy = shoulder_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1])
     dx, dy = ex - sx, ey - sy
     b = math.sqrt(dx * dx + dy * dy)
@@ -401,9 +455,13 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
 
     Returns
     -------
-    int
-        Status of the force distribution (0 optimal; see :mod:`reachbot.control.distribution`).
+    (int, bool)
+        Status of the force distribution (0 optimal; see :mod:`reachbot.control.distribution`),
+        and whether the moving boom's command was limited to its strength
+        (:func:`reachbot.control.distribution.free_boom_efforts`: the ``qp`` distribution holds
+        the boom without a grip to the same strength rows as the anchored ones).
     """
+    limited = False
     for i in range(cmd.shape[0]):
         cmd[i, 0] = 0.0
         cmd[i, 1] = 0.0
@@ -412,6 +470,7 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
     wt = 0.0
     if stage != BODY:
         f, t = pd_efforts(ee_kp, ee_kd, b_d, th_d, 0.0, 0.0, tip[0], tip[1], tip[2], tip[3])
+        f, t, limited = free_boom_efforts(method, settings, tip[0], f, t)
         cmd[moving, 0] = f
         cmd[moving, 1] = t
         if prm[P_CLIP] > 0.0:
@@ -429,8 +488,9 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
         wx += dx
         wy += dy
         wt += dt_
-    return anchored_efforts(method, body, c, s, corners, grips, mask, normals, settings, wx, wy,
-                            wt, r, u, b, x, cmd)
+    status = anchored_efforts(method, body, c, s, corners, grips, mask, normals, settings, wx, wy,
+                              wt, r, u, b, x, cmd)
+    return status, limited
 
 
 @jit
@@ -479,24 +539,26 @@ def plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
                       method, k1, k2, k3, k4, tmp)
 
 
-@jit_cold
-def coupled_step(moving, body, ee, tip, corners, grips, attached, applied, prm, zc,
+@jit
+def coupled_step(moving, body, c, s, ee, tip, corners, grips, attached, applied, prm, zc,
                  k1, k2, k3, k4, tmp):
-    """Advance body and free end-effector ``moving`` together by ``dt`` (:func:`integrate_coupled`),
-    then refresh the free boom's joint state ``tip``; scratch of shape (10,). Compiled on its
-    own (:data:`reachbot._jit.jit_cold`): the held-body default loop never calls it."""
+    """Advance body and free end-effector ``moving`` together by ``dt`` (:func:`integrate_coupled`,
+    ``c, s`` the cosine and sine of the body heading), then refresh the free boom's joint state
+    ``tip``; scratch of shape (10,). Inlined: the default (coupled) end-effector stage runs it
+    every step."""
     for j in range(6):
         zc[j] = body[j]
     for j in range(4):
         zc[6 + j] = ee[j]
-    integrate_coupled(zc, corners, grips, attached, applied, moving, prm[P_MASS_TRUE],
-                      prm[P_INERTIA_TRUE], prm[P_EE_MASS], prm[P_DT], int(prm[P_INTEGRATOR]),
-                      k1, k2, k3, k4, tmp)
+    integrate_coupled_cs(zc, c, s, corners, grips, attached, applied, moving, prm[P_MASS_TRUE],
+                         prm[P_INERTIA_TRUE], prm[P_EE_MASS], prm[P_DT], int(prm[P_INTEGRATOR]),
+                         k1, k2, k3, k4, tmp)
+    c1, s1 = cos_sin_near(c, s, zc[2] - body[2])
     for j in range(6):
         body[j] = zc[j]
     for j in range(4):
         ee[j] = zc[6 + j]
-    tip_joint_state(body, corners, moving, ee[0], ee[1], ee[2], ee[3], tip)
+    tip_joint_state_cs(body, c1, s1, corners, moving, ee[0], ee[1], ee[2], ee[3], tip)
 
 
 # --- grips: safety and letting go ------------------------------------------------------------------
@@ -673,6 +735,31 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
 
 
 @jit
+def loop_trig(stage, coupled, moving, body, tip, ee, corners):
+    """:func:`step_trig`, or in a coupled end-effector stage :func:`free_tip_trig` (the free tip's
+    world position ``ee`` is then the state, and its direction needs no trigonometry)."""
+    if coupled and stage == END_EFFECTOR:
+        return free_tip_trig(body, ee, corners, moving)
+    return step_trig(stage, body, tip)
+
+
+@jit
+def free_tip_trig(body, ee, corners, moving):
+    """Cosine and sine of the body heading and of the world angle of boom ``moving``, whose free
+    tip is at ``ee[0], ee[1]`` (``C_w``): the boom's unit axis from shoulder to tip.
+
+    Returns
+    -------
+    (float, float, float, float)
+        ``c, s, ca, sa`` as in :func:`step_trig`.
+    """
+    c, s = math.cos(body[2]), math.sin(body[2])
+    _, ca, sa = boom_axis_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
+                             ee[0], ee[1])
+    return c, s, ca, sa
+
+
+@jit
 def step_trig(stage, body, tip):
     """Cosine and sine of the body heading and of the moving boom's world angle, once per step.
 
@@ -706,10 +793,11 @@ def grip_at_tip(moving, body, tip, corners, grips, attached):
 
 @jit_cold
 def _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, attached,
-                  ref_body, coupled):
+                  ref_body, coupled, prm, fstate, istate, step):
     """Enter a target: a body target ``(gx, gy, gphi)`` becomes the body reference; the first target of an
     end-effector move detaches its boom, whose tip starts at rest where it was gripped. Held body
-    (``coupled`` false): the anchored booms stop the body. Coupled: the body keeps its motion
+    (``coupled`` false): the anchored booms stop the body (:func:`_stop_body`, which records the
+    momentum removed). Coupled: the body keeps its motion
     and ``ee`` (tip position and velocity in ``C_w``) starts at the grip. A boom that has already
     let go (later targets of a move, a re-grasp) goes on from where its tip is."""
     if stage == BODY:
@@ -733,13 +821,51 @@ def _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, at
         tip[1] = th
         tip[2] = 0.0
         tip[3] = 0.0
-        body[3] = 0.0
-        body[4] = 0.0
-        body[5] = 0.0
+        _stop_body(body, prm, fstate, istate, step)
     elif not coupled:
-        body[3] = 0.0
-        body[4] = 0.0
-        body[5] = 0.0
+        _stop_body(body, prm, fstate, istate, step)
+
+
+@jit
+def _stop_body(body, prm, fstate, istate, step):
+    """The held-body assumption (``sim.end_effector_stage = "frozen"``): the body's velocity is
+    set to zero in one step. Records the linear and angular momentum this removes, which no
+    force of the model supplies (``fstate[F_*]``, ``istate[S_STOPS]``, ``istate[S_STOP_MAX_STEP]``)."""
+    p = prm[P_MASS_TRUE] * math.sqrt(body[3] * body[3] + body[4] * body[4])
+    h = prm[P_INERTIA_TRUE] * abs(body[5])
+    if p > 0.0 or h > 0.0:
+        istate[S_STOPS] += 1
+        fstate[F_MOMENTUM] += p
+        fstate[F_ANG_MOMENTUM] += h
+        if p >= fstate[F_MOMENTUM_MAX]:
+            fstate[F_MOMENTUM_MAX] = p
+            istate[S_STOP_MAX_STEP] = step
+        fstate[F_ANG_MOMENTUM_MAX] = max(fstate[F_ANG_MOMENTUM_MAX], h)
+    body[3] = 0.0
+    body[4] = 0.0
+    body[5] = 0.0
+
+
+@jit_cold
+def held_body_imbalance(moving, body, c, s, ca, sa, tip, corners, grips, attached, applied,
+                        fstate, istate, step):
+    """Resultant wrench of the applied efforts on a held body (frozen end-effector stage), which
+    the held-body assumption ignores: the anchored booms' :func:`anchored_wrench` plus the moving
+    boom's reaction at its tip (as in :func:`coupled_derivative`). Keeps the largest force and
+    moment magnitudes and their steps (``fstate[F_UNBAL_*]``, ``istate[S_UNBAL_*_STEP]``)."""
+    fx, fy, tz = anchored_wrench(body, c, s, corners, grips, attached, applied)
+    ex, ey = boom_tip_force(ca, sa, tip[0], applied[moving, 0], applied[moving, 1])
+    px, py = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
+                             tip[0], ca, sa)
+    wx, wy, wt = contact_wrench(px - body[0], py - body[1], -ex, -ey)
+    force = math.sqrt((fx + wx) ** 2 + (fy + wy) ** 2)
+    moment = abs(tz + wt)
+    if force > fstate[F_UNBAL_FORCE]:
+        fstate[F_UNBAL_FORCE] = force
+        istate[S_UNBAL_F_STEP] = step
+    if moment > fstate[F_UNBAL_MOMENT]:
+        fstate[F_UNBAL_MOMENT] = moment
+        istate[S_UNBAL_M_STEP] = step
 
 
 @jit
@@ -752,10 +878,11 @@ def _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners, gr
         istate[S_NLOG] += 1
 
 
-@jit
+@jit_loop
 def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, plan_boom,
               plan_anchor, plan_wp, plan_final, plan_target, anchor_normals, body, tip, ee, grips,
-              normals, attached, ref_body, efforts, istate, rng, clip_count, reached_step, log):
+              normals, attached, ref_body, efforts, istate, fstate, rng, clip_count, reached_step,
+              log, pairs, vecs, belief):
     """Run up to ``n_steps`` steps of the closed loop, or until the plan ends or the run fails.
 
     All state lives in the arrays passed in and is updated in place, so a run can be split into
@@ -805,6 +932,9 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
         Last commanded (``[0]``) and applied (``[1]``) efforts.
     istate : numpy.ndarray of int64, shape (N_ISTATE,)
         Integer run state (:mod:`reachbot.simulation.layout`, ``S_*``).
+    fstate : numpy.ndarray, shape (N_FSTATE,)
+        Float run state (``F_*``): what the held body of the frozen end-effector stage violates
+        (momentum removed, unbalanced wrench ignored).
     rng : numpy.ndarray of uint64, shape (1,)
         Noise generator state.
     clip_count : numpy.ndarray of int64, shape (n, 2)
@@ -814,6 +944,16 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
     log : numpy.ndarray, shape (rows, N_COLUMNS)
         Logged rows (:data:`reachbot.simulation.layout.COLUMNS`); a final row is written when the
         run ends.
+    pairs : numpy.ndarray, shape (4, n, 2)
+        Scratch (:func:`scratch_arrays`): process noise, grip points relative to the body, boom
+        axes and planned contact forces.
+    vecs : numpy.ndarray, shape (7, >= max(10, n))
+        Scratch: the integrators' stages (rows 0-5) and boom lengths (row 6, first ``n``).
+    belief : numpy.ndarray of bool, shape (n,)
+        Scratch: the booms the controller believes anchored.
+
+    The loop is compiled without numba's reference-counting runtime (:data:`reachbot._jit.jit_loop`),
+    so it allocates nothing: every array it uses is passed in.
 
     Returns
     -------
@@ -824,18 +964,20 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
     n_targets = plan_kind.shape[0]
     cmd = efforts[0]
     applied = efforts[1]
-    noise = np.zeros((n, 2))
-    r = np.zeros((n, 2))
-    u = np.zeros((n, 2))
-    bl = np.zeros(n)
-    x = np.zeros((n, 2))
-    belief = np.zeros(n, dtype=np.bool_)
-    k1 = np.zeros(10)
-    k2 = np.zeros(10)
-    k3 = np.zeros(10)
-    k4 = np.zeros(10)
-    tmp = np.zeros(10)
-    zc = np.zeros(10)
+    noise = pairs[0]
+    r = pairs[1]
+    u = pairs[2]
+    x = pairs[3]
+    k1 = vecs[0]
+    k2 = vecs[1]
+    k3 = vecs[2]
+    k4 = vecs[3]
+    tmp = vecs[4]
+    zc = vecs[5]
+    bl = vecs[6]
+    for i in range(n):
+        noise[i, 0] = 0.0
+        noise[i, 1] = 0.0
     coupled = prm[P_COUPLED] > 0.0
     method = int(prm[P_DIST])
     release_on_slip = prm[P_GRIP_RELEASE] > 0.0
@@ -860,7 +1002,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             istate[S_WP_START] = 0
             _begin_target(plan_kind[0], plan_boom[0], plan_target[0, 0], plan_target[0, 1],
                           plan_target[0, 2], body, tip, ee, corners, grips, attached, ref_body,
-                          coupled)
+                          coupled, prm, fstate, istate, step)
         free = istate[S_FREE]
         regrasp = istate[S_REGRASP] > 0
         stage = plan_kind[k]
@@ -874,7 +1016,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             moving = free
             gx = grips[free, 0]
             gy = grips[free, 1]
-        c, s, ca, sa = step_trig(stage, body, tip)
+        c, s, ca, sa = loop_trig(stage, coupled, moving, body, tip, ee, corners)
         if _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corners, prm):
             advance = True
             if regrasp:
@@ -928,8 +1070,8 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                 gx = grips[free, 0]
                 gy = grips[free, 1]
             _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, attached,
-                          ref_body, coupled)
-            c, s, ca, sa = step_trig(stage, body, tip)
+                          ref_body, coupled, prm, fstate, istate, step)
+            c, s, ca, sa = loop_trig(stage, coupled, moving, body, tip, ee, corners)
         if step >= istate[S_MAX_STEPS]:
             istate[S_STATUS] = STATUS_TIMEOUT
             _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
@@ -974,9 +1116,14 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             b_d, th_d = boom_joints_cs(body[0], body[1], body[2], c, s, corners[ctrl_boom, 0],
                                        corners[ctrl_boom, 1], hx, hy)
             joint_target_k = k if not (regrasp or stage == BODY) else -1
-        dstatus = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body, b_d,
-                                th_d, corners, grips, belief, normals, settings, prm, method,
-                                ctrl_coupled, kp, kd, ee_kp, ee_kd, cmd, r, u, bl, x)
+        dstatus, limited = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body,
+                                         b_d, th_d, corners, grips, belief, normals, settings,
+                                         prm, method, ctrl_coupled, kp, kd, ee_kp, ee_kd, cmd, r,
+                                         u, bl, x)
+        if limited:
+            istate[S_LIMITED] += 1
+            if istate[S_LIMITED_FIRST] < 0:
+                istate[S_LIMITED_FIRST] = step
         istate[S_DIST_LAST] = dstatus
         if dstatus != 0:
             istate[S_DIST_BAD] += 1
@@ -1004,9 +1151,12 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             together = free
         elif coupled:
             together = moving
+        if stage != BODY and not coupled:
+            held_body_imbalance(moving, body, c, s, ca, sa, tip, corners, grips, attached, applied,
+                                fstate, istate, step)
         if together >= 0:
-            coupled_step(together, body, ee, tip, corners, grips, attached, applied, prm, zc,
-                         k1, k2, k3, k4, tmp)
+            coupled_step(together, body, c, s, ee, tip, corners, grips, attached, applied, prm,
+                         zc, k1, k2, k3, k4, tmp)
         else:
             plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
                        k1, k2, k3, k4, tmp)
@@ -1020,11 +1170,13 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                 status = STATUS_DIVERGED
         if body[3] * body[3] + body[4] * body[4] > prm[P_MAX_SPEED] ** 2:
             status = STATUS_DIVERGED
-        if status == STATUS_RUNNING and (stage != BODY or free >= 0 or step + 1 == next_log):
-            # Boom lengths: a free boom every step, the anchored ones at every logged row.
+        at_row = step + 1 == next_log
+        if status == STATUS_RUNNING and (stage != BODY or free >= 0 or at_row):
+            # Boom lengths: a free boom every step, the anchored ones at every logged row (a
+            # held body does not move them).
             for i in range(n):
                 if attached[i]:
-                    if stage != BODY and not coupled:
+                    if not at_row or (stage != BODY and not coupled):
                         continue
                     b, _, _ = boom_axis(body[0], body[1], body[2], corners[i, 0], corners[i, 1],
                                         grips[i, 0], grips[i, 1])

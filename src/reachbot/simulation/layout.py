@@ -67,7 +67,22 @@ S_LOST_BOOM = 18      # boom whose grip was lost when a second one let go (-1: n
 S_DIST_LAST = 19      # status of the last step's force distribution (for rows logged before it)
 S_LOST_CAUSE = 20     # why the run ended with a lost stance: see LOST_*
 S_RELEASE_CAUSE = 21  # why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)
-N_ISTATE = 22
+S_LIMITED = 22        # steps on which a free boom's command was limited to its strength (qp)
+S_LIMITED_FIRST = 23  # first such step (-1: none)
+S_STOPS = 24          # held body (frozen stage): times a moving body was stopped in one step
+S_STOP_MAX_STEP = 25  # step of the largest momentum so removed (-1: none)
+S_UNBAL_F_STEP = 26   # step of the largest unbalanced force ignored while held (-1: none)
+S_UNBAL_M_STEP = 27   # step of the largest unbalanced moment ignored while held (-1: none)
+N_ISTATE = 28
+
+# --- float run state: what the held body (sim.end_effector_stage = "frozen") violates ----------
+F_MOMENTUM = 0        # N s: sum of |m v| removed by stopping the body
+F_ANG_MOMENTUM = 1    # N m s: sum of |I omega| removed
+F_MOMENTUM_MAX = 2    # N s: the largest single removal of |m v|
+F_ANG_MOMENTUM_MAX = 3  # N m s: the largest single removal of |I omega|
+F_UNBAL_FORCE = 4     # N: the largest |resultant force| on the held body, ignored
+F_UNBAL_MOMENT = 5    # N m: the largest |resultant moment| on the held body, ignored
+N_FSTATE = 6
 
 #: Why a grip let go (and, for ``S_LOST_CAUSE``, why the stance was lost).
 LOST_SLIP = 1         # its embedded cone was exceeded
@@ -109,3 +124,41 @@ INT_COLUMNS = {"stage", "waypoint", "target", "ee_boom", "released", "dist_statu
 def empty_log(rows: int) -> np.ndarray:
     """An uninitialised log array of ``rows`` rows; the kernel writes every column of a row."""
     return np.empty((rows, N_COLUMNS))
+
+
+# --- the trajectory file ------------------------------------------------------------------------
+#: Integer type of each integer column in ``trajectory.parquet`` (every value fits: booms and
+#: flags in int8, waypoints and targets within the scenario limits in int32).
+INT_TYPES = {name: "int8" for name in INT_COLUMNS} | {"waypoint": "int32", "target": "int32"}
+#: Float columns that change only when a target changes: dictionary-encoded in the file.
+PIECEWISE_CONSTANT = ("ref_x", "ref_y", "ref_phi", "ee_ref_x", "ee_ref_y")
+#: zstd level of ``trajectory.parquet`` (level 9 writes the default hallway in about 0.5 s).
+ZSTD_LEVEL = 9
+
+
+def write_trajectory(table, path) -> None:
+    """Write a trajectory table to Parquet, losslessly and compactly.
+
+    Every float column stays float64 (bit for bit what the kernel logged); the continuous ones
+    are stored with the BYTE_STREAM_SPLIT encoding, which groups the bytes of equal
+    significance so that zstd finds the redundancy of smooth signals, and the piecewise-constant
+    ones (:data:`PIECEWISE_CONSTANT`) and every non-float column with a dictionary. On the default
+    hallway this takes the file from 35 MB (plain zstd) to about 23 MB.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        :meth:`reachbot.api.SimulationResult.table` (extra float columns, such as the MuJoCo
+        plant's drift, are encoded like the continuous ones).
+    path : str or pathlib.Path
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    dictionary = [f.name for f in table.schema
+                  if f.name in PIECEWISE_CONSTANT or not pa.types.is_floating(f.type)]
+    pq.write_table(table, path, compression="zstd", compression_level=ZSTD_LEVEL,
+                   use_dictionary=dictionary,
+                   column_encoding={name: "BYTE_STREAM_SPLIT" for name in floats
+                                    if name not in PIECEWISE_CONSTANT})

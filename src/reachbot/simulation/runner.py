@@ -13,7 +13,7 @@ from reachbot.model.kinematics import body_corners
 from reachbot.planning.waypoints import Plan, plan_waypoints
 from reachbot.scenario.limits import check_sim_size
 from reachbot.simulation import layout as L
-from reachbot.simulation.kernel import run_chunk, seed_state
+from reachbot.simulation.kernel import prepare_distribution, run_chunk, scratch_arrays, seed_state
 
 CHUNK_STEPS = 50_000
 MAX_BODY_SPEED = 50.0  # m/s: far beyond anything 20 N can give a robot; beyond it, divergence
@@ -83,6 +83,19 @@ def scenario_anchor_normals(scenario) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def new_istate(log_every: int, max_steps: int) -> np.ndarray:
+    """A fresh integer run state (:mod:`reachbot.simulation.layout`, ``S_*``): nothing done yet,
+    every "which boom / which step" slot at -1."""
+    istate = np.zeros(L.N_ISTATE, dtype=np.int64)
+    istate[L.S_LOG_EVERY] = log_every
+    istate[L.S_MAX_STEPS] = max_steps
+    for slot in (L.S_FAIL_BOOM, L.S_FREE, L.S_RELEASE_STEP, L.S_RELEASE_BOOM, L.S_REGRASP_STEP,
+                 L.S_DIST_FIRST, L.S_LOST_BOOM, L.S_LIMITED_FIRST, L.S_STOP_MAX_STEP,
+                 L.S_UNBAL_F_STEP, L.S_UNBAL_M_STEP):
+        istate[slot] = -1
+    return istate
+
+
 @dataclass
 class KernelRun:
     """Everything a finished kernel run leaves behind.
@@ -112,7 +125,11 @@ class KernelRun:
         ``failure_fired`` (the scenario's forced failure happened).
     distribution : dict
         ``bad_steps`` (steps whose distribution was not optimal and fell back to ``H^dagger``)
-        and ``first_bad_step`` (-1 if none).
+        and ``first_bad_step`` (-1 if none); ``limited_steps`` and ``first_limited_step``
+        (steps on which a boom without a grip had its command limited to its strength, ``qp``).
+    held : dict
+        What the held body of the frozen end-effector stage violates (:func:`held_events`);
+        ``None`` where the plant does not record it (MuJoCo).
     """
 
     plan: Plan
@@ -126,6 +143,7 @@ class KernelRun:
     dt: float
     grips: dict
     distribution: dict
+    held: dict | None = None
 
 
 class KernelState:
@@ -157,12 +175,11 @@ class KernelState:
         check_sim_size(sim.max_time, sim.dt, sim.log_interval)
         self.log_every = max(1, int(round(sim.log_interval / sim.dt)))
         self.max_steps = int(math.ceil(sim.max_time / sim.dt - 1e-9))
-        self.istate = np.zeros(L.N_ISTATE, dtype=np.int64)
-        self.istate[L.S_LOG_EVERY] = self.log_every
-        self.istate[L.S_MAX_STEPS] = self.max_steps
-        for slot in (L.S_FAIL_BOOM, L.S_FREE, L.S_RELEASE_STEP, L.S_RELEASE_BOOM,
-                     L.S_REGRASP_STEP, L.S_DIST_FIRST, L.S_LOST_BOOM):
-            self.istate[slot] = -1
+        self.istate = new_istate(self.log_every, self.max_steps)
+        self.fstate = np.zeros(L.N_FSTATE)
+        self.scratch = scratch_arrays(len(self.corners))
+        prepare_distribution(int(self.prm[L.P_DIST]), self.settings, self.body, self.corners,
+                             self.grips, self.normals, self.efforts, self.scratch)
         self.rng = seed_state(sim.seed)
         self.clip_count = np.zeros((4, 2), dtype=np.int64)
         self.reached_step = np.full(len(self.plan.kind), -1, dtype=np.int64)
@@ -174,8 +191,8 @@ class KernelState:
         return run_chunk(n_steps, self.prm, *self.gains, self.settings, self.corners, p.kind, p.boom,
                          p.anchor, p.waypoint, p.final, p.target, self.anchor_normals, self.body,
                          self.tip, self.ee, self.grips, self.normals, self.attached, self.ref_body,
-                         self.efforts, self.istate, self.rng, self.clip_count, self.reached_step,
-                         self.log)
+                         self.efforts, self.istate, self.fstate, self.rng, self.clip_count,
+                         self.reached_step, self.log, *self.scratch)
 
     def finish(self) -> KernelRun:
         """Package the outputs (the log trimmed to the rows written)."""
@@ -185,7 +202,8 @@ class KernelState:
                          fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
                          dt=float(self.prm[L.P_DT]), grips=grip_events(self.istate),
-                         distribution=distribution_events(self.istate))
+                         distribution=distribution_events(self.istate),
+                         held=held_events(self.istate, self.fstate))
 
 
 def grip_events(istate) -> dict:
@@ -202,7 +220,35 @@ def grip_events(istate) -> dict:
 def distribution_events(istate) -> dict:
     """The entries of :attr:`KernelRun.distribution` from a kernel's integer state."""
     return {"bad_steps": int(istate[L.S_DIST_BAD]),
-            "first_bad_step": int(istate[L.S_DIST_FIRST])}
+            "first_bad_step": int(istate[L.S_DIST_FIRST]),
+            "limited_steps": int(istate[L.S_LIMITED]),
+            "first_limited_step": int(istate[L.S_LIMITED_FIRST])}
+
+
+def held_events(istate, fstate) -> dict:
+    """What the held body of the frozen end-effector stage violated, from a kernel's state.
+
+    Returns
+    -------
+    dict
+        ``stops`` (times a moving body was stopped in one step), ``momentum_removed`` and
+        ``angular_momentum_removed`` (sums of ``|m v|``, N s, and ``|I omega|``, N m s),
+        ``largest_momentum_removed`` (N s) at ``largest_momentum_step``,
+        ``largest_angular_momentum_removed`` (N m s), ``largest_unbalanced_force`` (N) and
+        ``largest_unbalanced_moment`` (N m) ignored while the body was held, at
+        ``largest_unbalanced_force_step`` / ``largest_unbalanced_moment_step`` (-1: none). All
+        zero for a coupled run.
+    """
+    return {"stops": int(istate[L.S_STOPS]),
+            "momentum_removed": float(fstate[L.F_MOMENTUM]),
+            "angular_momentum_removed": float(fstate[L.F_ANG_MOMENTUM]),
+            "largest_momentum_removed": float(fstate[L.F_MOMENTUM_MAX]),
+            "largest_momentum_step": int(istate[L.S_STOP_MAX_STEP]),
+            "largest_angular_momentum_removed": float(fstate[L.F_ANG_MOMENTUM_MAX]),
+            "largest_unbalanced_force": float(fstate[L.F_UNBAL_FORCE]),
+            "largest_unbalanced_force_step": int(istate[L.S_UNBAL_F_STEP]),
+            "largest_unbalanced_moment": float(fstate[L.F_UNBAL_MOMENT]),
+            "largest_unbalanced_moment_step": int(istate[L.S_UNBAL_M_STEP])}
 
 
 def run_kernel(scenario, progress=None, chunk_steps: int = CHUNK_STEPS) -> KernelRun:
