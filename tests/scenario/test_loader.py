@@ -104,11 +104,32 @@ BAD = [
      "waypoint[1].anchor", r"boom 3 would need 5\.\d+ m to reach anchor 4"),
     ("body waypoint out of reach", lambda t: edit(t, "body = [1.0, 2.0, 0.0]", "body = [-4.5, 2.0, 0.0]"),
      "waypoint[2].body", r"boom \d would need .* on the way to this waypoint"),
-    ("body cannot be held", lambda t: edit(t, "body = [1.0, 2.0, 0.0]", "body = [3.2, 2.0, 0.0]"),
-     "waypoint[2].body", "cannot hold the body"),
-    ("start cannot be held", lambda t: edit(t, "body = [0.0, 2.0, 0.0]", "body = [1.8, 2.0, 0.0]"),
-     "start.body", "cannot hold the body"),
+    ("body cannot be held by pulling, when required",
+     lambda t: _require_closure(edit(t, "body = [1.0, 2.0, 0.0]", "body = [3.2, 2.0, 0.0]")),
+     "waypoint[2].body", "cannot hold the body by pulling alone"),
+    ("start cannot be held by pulling, when required",
+     lambda t: _require_closure(edit(t, "body = [0.0, 2.0, 0.0]", "body = [1.8, 2.0, 0.0]")),
+     "start.body", "cannot hold the body by pulling alone"),
 ]
+
+
+def _require_closure(text: str) -> str:
+    return edit(text, "[planner]\n", "[planner]\nrequire_tension_closure = true\n")
+
+
+@pytest.mark.parametrize("old,new,where", [
+    ("body = [1.0, 2.0, 0.0]", "body = [3.2, 2.0, 0.0]", 2),
+    ("body = [0.0, 2.0, 0.0]", "body = [1.8, 2.0, 0.0]", 0),
+])
+def test_stance_without_tension_closure_is_valid_and_reported(old, new, where):
+    """The paper's H^dagger pushes as well as pulls: a stance outside tension-only force closure
+    still holds the body, so it is reported, not refused (unless the scenario asks)."""
+    from reachbot.planning.feasibility import stance_quality
+
+    q = stance_quality(loads(edit(EXAMPLE, old, new)))
+    assert not q["held_everywhere"] and q["poses_without"] > 0
+    assert where in [e["waypoint"] for e in q["lost"]]
+    assert stance_quality(loads(EXAMPLE))["held_everywhere"]
 
 
 @pytest.mark.parametrize("name,mutate,field,reason", BAD, ids=[b[0] for b in BAD])

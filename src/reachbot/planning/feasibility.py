@@ -1,7 +1,10 @@
 """Checks that a scenario can be carried out: indices, reach, free anchors, stances that hold.
 
 Each failed check raises :class:`reachbot.errors.ScenarioError` naming the field (TOML path,
-waypoints counted from 1) and the reason.
+waypoints counted from 1) and the reason. A check refuses only what the physics forbids; a
+quality of the plan (tension-only force closure along the way) is measured by
+:func:`stance_quality` and reported, and refused only when the scenario asks
+(``planner.require_tension_closure``).
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ import numpy as np
 
 from reachbot.errors import ScenarioError
 from reachbot.model.kinematics import body_corners, boom_axis
-from reachbot.model.statics import tension_closure_margin
+from reachbot.model.statics import tension_closure_margins, wrench_rank
 from reachbot.planning.waypoints import BODY, plan_waypoints
 
 CLOSURE_EPS = 1e-6
@@ -33,12 +36,83 @@ def _check_reach(field, pose, corners, pairs, anchors, robot, where):
                                 f"less than robot.boom_min_length = {robot.boom_min_length} m")
 
 
-def _check_hold(field, pose, corners, grasp, anchors, where):
-    grips = anchors[list(grasp)]
-    if tension_closure_margin(pose, corners, grips) <= CLOSURE_EPS:
-        raise ScenarioError(field, f"the booms on anchors {list(grasp)} cannot hold the body {where}: "
-                            "no set of boom tensions balances every wrench (the body is outside "
-                            "the force-closure region of its anchors)")
+def _check_rank(field, pose, grasp, anchors, where):
+    """The anchored booms must be able to give every body wrench (:func:`wrench_rank`; the rank
+    does not depend on the body pose, so one check per stance covers its body paths)."""
+    if wrench_rank(pose, anchors[list(grasp)]) < 3:
+        raise ScenarioError(field, f"the booms on anchors {list(grasp)} cannot hold the body "
+                            f"{where}: their grips give the body no moment about one point "
+                            "(fewer than two distinct grip points)")
+
+
+def _closure_error(field, grasp, where):
+    return ScenarioError(field, f"the booms on anchors {list(grasp)} cannot hold the body by "
+                         f"pulling alone {where} (tension-only force closure, required by "
+                         "planner.require_tension_closure: the body is outside the "
+                         "force-closure region of its anchors)")
+
+
+def planned_stances(scenario):
+    """The four-boom stances a scenario's plan passes through, in order.
+
+    Yields
+    ------
+    (str, int, list of int, numpy.ndarray)
+        ``(field, waypoint, grasp, poses)``: the TOML field to name, the waypoint (0 for the
+        start), the anchors held by booms 0..3 and the body poses (shape (K, 3)): the start
+        pose, or the intermediate targets of a body waypoint.
+    """
+    plan = plan_waypoints(scenario)
+    grasp = list(scenario.start.grasp)
+    yield "start.body", 0, grasp, np.asarray(scenario.start.body, float)[None, :]
+    for wp in plan.waypoints:
+        if wp.kind == BODY:
+            yield (f"waypoint[{wp.number}].body", wp.number, grasp,
+                   plan.target[wp.first_target:wp.first_target + wp.n_targets])
+        grasp = list(wp.grasp)
+
+
+def stance_quality(scenario) -> dict:
+    """Tension-only force closure along a scenario's plan (a quality, not a requirement).
+
+    Returns
+    -------
+    dict
+        ``held_everywhere`` (every planned four-boom stance holds the body by pulling alone),
+        ``least_margin`` (:func:`reachbot.model.statics.tension_closure_margin`, in
+        ``[0, 1/4]``), ``poses`` and ``poses_without`` (planned poses checked, and those without
+        closure), and ``lost``: one entry per start or body waypoint where closure is lost,
+        ``{"waypoint", "anchors", "first_pose", "poses_without", "poses"}`` (waypoint 0: the
+        start).
+    """
+    corners = body_corners(*scenario.robot.body_size)
+    anchors = np.asarray(scenario.world.anchors, float)
+    lost = []
+    least = np.inf
+    total = without = 0
+    for _, number, grasp, poses in planned_stances(scenario):
+        m = tension_closure_margins(poses, corners, anchors[grasp])
+        bad = m <= CLOSURE_EPS
+        total += len(m)
+        without += int(bad.sum())
+        least = min(least, float(m.min()))
+        if bad.any():
+            lost.append({"waypoint": number, "anchors": grasp,
+                         "first_pose": [float(v) for v in poses[int(np.argmax(bad))]],
+                         "poses_without": int(bad.sum()), "poses": len(m)})
+    return {"held_everywhere": not lost, "least_margin": least, "poses": total,
+            "poses_without": without, "lost": lost}
+
+
+def describe_stance_quality(q: dict) -> str:
+    """One line for :func:`stance_quality`, as ``reachbot check`` prints it."""
+    if q["held_everywhere"]:
+        return (f"tension-only force closure holds at all {q['poses']} planned stance poses "
+                f"(least margin {q['least_margin']:.3f})")
+    where = ", ".join("the start" if e["waypoint"] == 0 else f"waypoint {e['waypoint']}"
+                      for e in q["lost"])
+    return (f"tension-only force closure is lost at {q['poses_without']} of {q['poses']} "
+            f"planned stance poses ({where}): booms there must push as well as pull")
 
 
 def _check_indices(scenario, n_anchors):
@@ -94,9 +168,12 @@ def check_scenario(scenario) -> None:
     Checks, in order: anchor and boom indices; no anchor held by two booms; the grasp failure
     during a body waypoint and a pretension floor below the prismatic limit; every boom within
     ``[boom_min_length, boom_max_length]`` at the start, at every intermediate target of every
-    body waypoint, and at the new anchor of every end-effector move; and the anchored booms able
-    to hold the body by pulling (:func:`reachbot.model.statics.tension_closure_margin`) at the
-    start and along every body path.
+    body waypoint, and at the new anchor of every end-effector move; the anchored booms able to
+    give every body wrench (:func:`reachbot.model.statics.wrench_rank`, pushing and pulling as
+    the paper's ``H^dagger`` does) at the start, along every body path and while each boom
+    moves; and, only with ``planner.require_tension_closure``, able to hold the body by pulling
+    alone (:func:`reachbot.model.statics.tension_closure_margins`) at the start and along every
+    body path.
 
     Raises
     ------
@@ -114,7 +191,7 @@ def check_scenario(scenario) -> None:
     start = np.asarray(scenario.start.body, float)
     grasp = list(scenario.start.grasp)
     _check_reach("start.body", start, corners, enumerate(grasp), anchors, robot, "at the start pose")
-    _check_hold("start.body", start, corners, grasp, anchors, f"at the start pose {_fmt_pose(start)}")
+    _check_rank("start.body", start, grasp, anchors, f"at the start pose {_fmt_pose(start)}")
 
     plan = plan_waypoints(scenario)
     pose = start
@@ -125,9 +202,19 @@ def check_scenario(scenario) -> None:
             for p in targets:
                 where = f"at {_fmt_pose(p)} on the way to this waypoint"
                 _check_reach(f"{field}.body", p, corners, enumerate(grasp), anchors, robot, where)
-                _check_hold(f"{field}.body", p, corners, grasp, anchors, where)
             pose = wp.end
         else:
             _check_reach(f"{field}.anchor", pose, corners, [(wp.boom, wp.anchor)], anchors, robot,
                          f"from the body pose {_fmt_pose(pose)}")
+            # the three booms that stay anchored while this one moves
+            _check_rank(f"{field}.boom", pose, [a for i, a in enumerate(grasp) if i != wp.boom],
+                        anchors, f"while boom {wp.boom} moves, from {_fmt_pose(pose)}")
         grasp = list(wp.grasp)
+    if scenario.planner.require_tension_closure:
+        for field, _, grasp, poses in planned_stances(scenario):
+            m = tension_closure_margins(poses, corners, anchors[grasp])
+            if (m <= CLOSURE_EPS).any():
+                p = poses[int(np.argmax(m <= CLOSURE_EPS))]
+                where = (f"at the start pose {_fmt_pose(p)}" if field == "start.body"
+                         else f"at {_fmt_pose(p)} on the way to this waypoint")
+                raise _closure_error(field, grasp, where)
