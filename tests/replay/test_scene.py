@@ -135,3 +135,16 @@ def test_not_a_run_folder(tmp_path):
     assert proc.returncode == 2 and "not a run folder" in proc.stderr
     proc = reachbot("view", tmp_path / "nowhere", "--no-browser")
     assert proc.returncode == 2 and "does not exist" in proc.stderr
+
+
+def test_mujoco_run_and_failed_run(tmp_path):
+    """A run of the MuJoCo plant opens like ours; so does a run that timed out."""
+    out = tmp_path / "mj"
+    proc = reachbot("run", DATA / "short.toml", "--plant", "mujoco", "--out", out,
+                    "--no-figures", "--quiet", "--max-time", "10")
+    assert proc.returncode == 1, proc.stderr  # timed out, folder written
+    sc = load_scene(out)
+    assert sc.kind == "run" and sc.status == "timeout" and "waypoint 2" in sc.message
+    assert sc.t[-1] == pytest.approx(10.0) and np.isfinite(sc.tension).all()
+    proc = reachbot("export-html", out, "-o", tmp_path / "mj.html")
+    assert proc.returncode == 0, proc.stderr

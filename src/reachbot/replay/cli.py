@@ -39,10 +39,23 @@ def view(
     """Serve an interactive 3D replay of a run on 127.0.0.1 (viser); Ctrl-C stops it."""
     if not 1 <= port <= 65535:
         fail(f"--port: must be 1..65535 (got {port})")
-    scene = _scene(run_dir)
+    from reachbot.replay.scene import find_runs, is_run_folder, resolve_source
+
+    runs, current = [], None
+    try:
+        path = resolve_source(run_dir)
+    except InputError as exc:
+        fail(str(exc))
+    if path.is_dir() and not is_run_folder(path) and not (path / "scenario.toml").exists():
+        runs = [(str(r.relative_to(path)), r) for r in find_runs(path)]
+    if runs:  # a folder of run folders: pick one in the page, the first to start with
+        current, first = runs[0]
+        scene = _scene(first)
+    else:
+        scene = _scene(run_dir)
     from reachbot.replay.viewer import PortBusy, Replay
 
-    replay = Replay(scene, port=port)
+    replay = Replay(scene, port=port, runs=runs, current=current)
     try:
         try:
             replay.start()
@@ -52,7 +65,8 @@ def view(
         except OSError as exc:
             fail(f"--port: cannot listen on 127.0.0.1:{port} ({exc.strerror or exc})")
         out = err_console()
-        what = "planned scenario" if scene.kind == "plan" else "run"
+        what = "planned scenario" if scene.kind == "plan" else (
+            f"run (1 of {len(runs)} in {literal(run_dir)})" if runs else "run")
         out.print(f"replaying {what} {literal(scene.name)} ({scene.n_frames} frames) at "
                   f"{replay.url} - Ctrl-C to stop", soft_wrap=True)
         if browser:

@@ -366,6 +366,37 @@ def _check_same_run(metrics: dict, sc: dict, t: np.ndarray, where: Path) -> None
             bad(f"simulated time {sim_time:.3f} s, but the trajectory ends at {t[-1]:.3f} s")
 
 
+def is_run_folder(path: Path) -> bool:
+    """Whether ``path`` holds a run (its trajectory or its metrics)."""
+    return (path / "trajectory.parquet").exists() or (path / "metrics.json").exists()
+
+
+def find_runs(folder, depth: int = 2, limit: int = 1000) -> list:
+    """Run folders inside ``folder`` (not itself), at most ``depth`` levels down, sorted:
+    the ``analytic/`` and ``mujoco/`` of a validation folder, the runs of a ``runs/`` folder.
+    Hidden folders (temporary ones among them) and symbolic links are skipped."""
+    found: list = []
+
+    def walk(p: Path, level: int) -> None:
+        if level > depth or len(found) >= limit:
+            return
+        try:
+            entries = sorted(os.scandir(p), key=lambda e: e.name)
+        except OSError:
+            return
+        for e in entries:
+            if e.name.startswith(".") or not e.is_dir(follow_symlinks=False):
+                continue
+            sub = Path(e.path)
+            if is_run_folder(sub):
+                found.append(sub)
+            else:
+                walk(sub, level + 1)
+
+    walk(Path(folder), 1)
+    return found[:limit]
+
+
 def resolve_source(source) -> Path:
     """The path a replay command was given: a run folder, a scenario folder or file, or a
     built-in scenario name."""
@@ -404,6 +435,12 @@ def load_scene(source) -> Scene:
     traj = path / "trajectory.parquet"
     if not traj.exists() and not (path / "metrics.json").exists():
         if not sc_path.exists():
+            inner = find_runs(path)
+            if inner:
+                names = ", ".join(str(r.relative_to(path)) for r in inner[:5])
+                raise InputError("RUN_DIR", f"{path} holds {len(inner)} run folders ({names}"
+                                 f"{', ...' if len(inner) > 5 else ''}): give one of them "
+                                 "(reachbot view lets you pick)")
             if (path / "campaign.json").exists():
                 raise InputError("RUN_DIR", f"{path} is a study folder; its runs keep no "
                                  "trajectory: run one of them with reachbot run to replay it")
@@ -485,4 +522,5 @@ def plan_scene(sc: dict, source: str) -> Scene:
     return scene
 
 
-__all__ = ["Scene", "decimated_rows", "load_scene", "plan_scene", "resolve_source"]
+__all__ = ["Scene", "decimated_rows", "find_runs", "is_run_folder", "load_scene", "plan_scene",
+           "resolve_source"]

@@ -65,18 +65,50 @@ def _rgb(c) -> tuple:
 class Replay:
     """A viser server showing one scene (start with :meth:`start`, stop with :meth:`stop`)."""
 
-    def __init__(self, scene: Scene, port: int = DEFAULT_PORT, host: str = HOST):
-        self.full = scene
-        self.scene = scene if scene.kind == "plan" else scene.decimate(VIEW_FPS)
+    def __init__(self, scene: Scene, port: int = DEFAULT_PORT, host: str = HOST,
+                 runs=None, current: str | None = None):
+        """``runs``: ``(label, path)`` of the run folders to pick from (a folder of runs), with
+        ``current`` the label of ``scene``."""
         self.port, self.host = port, host
         self.server = None
-        self.playing = False
-        self.frame = -1
+        self.runs = list(runs or [])
+        self.current = current
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread = None
+        self._set_scene(scene)
+
+    def _set_scene(self, scene: Scene) -> None:
+        self.full = scene
+        self.scene = scene if scene.kind == "plan" else scene.decimate(VIEW_FPS)
+        self.playing = False
+        self.frame = -1
         self._sim_time = float(self.scene.t[0])
         self._least = self.scene.least_fos()
+
+    def switch(self, label: str) -> bool:
+        """Show the run ``label`` of :attr:`runs` instead; ``False`` (and a note in the panel)
+        if its folder cannot be read."""
+        from reachbot.errors import InputError
+        from reachbot.replay.scene import load_scene
+
+        path = dict(self.runs).get(label)
+        if path is None or label == self.current:
+            return False
+        try:
+            scene = load_scene(path)
+        except InputError as exc:
+            self.g_panel.content = f"**cannot open {_md(label)}**: {_md(exc)}"
+            return False
+        with self._lock:
+            self.current = label
+            self._set_scene(scene)
+            self.server.scene.reset()
+            self.server.gui.reset()
+            self._static()
+            self._gui()
+            self.show(0)
+        return True
 
     # --- set-up -------------------------------------------------------------------------------
 
@@ -148,6 +180,13 @@ class Replay:
 
     def _gui(self) -> None:
         sc, g = self.scene, self.server.gui
+        if self.runs:
+            labels = [label for label, _ in self.runs]
+            self.g_run = g.add_dropdown("run", labels, initial_value=self.current or labels[0])
+
+            @self.g_run.on_update
+            def _(_event) -> None:
+                self.switch(self.g_run.value)
         kind = "planned scenario (stances, no motion)" if sc.kind == "plan" else \
             f"run: {sc.status}"
         g.add_markdown(f"**{_md(sc.name)}** - {_md(kind)}" + (
