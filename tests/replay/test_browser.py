@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 from replay_helpers import reachbot
 
+from reachbot.replay.scene import load_scene
+
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium")
                                         else None)
 if CHROMIUM is None and os.environ.get("CI"):
@@ -122,6 +124,18 @@ def test_html_replay_offline(browser, short_run, tmp_path):
     assert np.mean(np.any(img0 != img, axis=2)) > 0.001
     x0, y0 = pg.page.evaluate("window.replay.project(...window.replay.body().slice(0, 2))")
     assert body_pixels(img0, x0, y0, 6, 8) >= 50
+    # the page colours booms as the viewer and the video do
+    from reachbot.replay import style
+
+    for tension in (-7.0, -2.0, -0.1, 0.0, 0.3, 2.5, 5.0, float("nan")):
+        js = pg.page.evaluate(f"window.replay.loadColor({tension if tension == tension else 'NaN'})")
+        assert tuple(js) == style.load_color(tension, 5.0), tension
+    for fos in (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 99.0):
+        assert tuple(pg.page.evaluate(f"window.replay.fosColor({fos})")) == style.fos_color(fos)
+    # jump to a waypoint
+    pg.page.select_option("#wp", "3")
+    start3 = pg.page.evaluate("window.replay.time")
+    assert start3 == pytest.approx(load_scene(short_run).waypoints[2]["start"], abs=0.02)
     # play runs the time forward
     pg.page.click("#play")
     pg.page.wait_for_function("window.replay.time > 1")

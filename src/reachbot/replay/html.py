@@ -326,6 +326,7 @@ function meter(v, lim){
 function panelUpdate(k){
   clock.textContent = (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(1) + " s");
   const w = Math.round(D.waypoint[k]), wp = S.waypoints.find(q => q.number === w);
+  if (wp && document.activeElement !== wpSel) wpSel.value = String(w);
   let least = Infinity;
   for (let i = 0; i < 4; i++) { const f = D["fos" + i][k]; if (isFinite(f) && f < least) least = f; }
   let h = "<table><tr><th>time</th><td colspan=4>" + (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(2) + " s") + "</td></tr>";
@@ -387,7 +388,8 @@ window.replay = {
   get frame(){ return frame; }, get time(){ return T[frame]; }, get playing(){ return playing; }, n: N,
   setTime, setFrame, play(){ setPlaying(true); }, pause(){ setPlaying(false); },
   project(x, y, z){ B = basis(); const p = project(x, y, z || 0); return p ? [p[0], p[1]] : null; },
-  body(){ return [D.body_x[frame], D.body_y[frame], D.body_p[frame]]; }, ready: true
+  body(){ return [D.body_x[frame], D.body_y[frame], D.body_p[frame]]; },
+  loadColor, fosColor, ready: true
 };
 })();
 """
