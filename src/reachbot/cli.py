@@ -100,7 +100,10 @@ def run(
         def progress(t, done, total):
             bar.update(task, completed=t, targets=f"targets {done}/{total}")
 
-        result = simulate(sc, progress=progress)
+        try:
+            result = simulate(sc, progress=progress)
+        except ScenarioError as exc:   # a bound that only the run can see
+            _fail_scenario(exc)
     try:
         result.save(folder, figures=figures, animate=formats)
     except OutputError as exc:
@@ -123,41 +126,61 @@ def _animate_formats(value: Optional[str]) -> tuple:
 
 
 def _summary(result, folder: Path, wall: float) -> None:
+    """The end-of-run summary: a waypoint table and a few lines, each readable whole in an
+    80-column terminal."""
+    from rich import box
+
     m = result.metrics
     tot = m["totals"]
-    table = Table(title=f"reachbot run: {literal(m['scenario'])}", show_header=True, header_style="bold")
-    for col in ("#", "stage", "target / move", "reached", "at (s)", "took (s)", "path dev (mm)"):
+    table = Table(title=f"reachbot run: {literal(m['scenario'])}", show_header=True,
+                  header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False,
+                  caption="at, took: s; dev: peak deviation from the nominal path, mm")
+    for col in ("#", "stage", "target / move", "ok", "at", "took", "dev"):
         table.add_column(col, justify="left" if col in ("stage", "target / move") else "right",
                          no_wrap=True)
     for w in m["waypoints"]:
         move = (f"({w['target'][0]:.2f}, {w['target'][1]:.2f}, {w['target'][2]:.2f})"
                 if w["kind"] == "body" else f"boom {w['boom']} -> {w['anchor']}")
-        table.add_row(str(w["number"]), "body" if w["kind"] == "body" else "EE", move, "yes" if w["reached"] else "[red]no[/]",
+        table.add_row(str(w["number"]), "body" if w["kind"] == "body" else "EE", move,
+                      "yes" if w["reached"] else "[red]no[/]",
                       "-" if w["reach_time"] is None else f"{w['reach_time']:.1f}",
                       "-" if w["duration"] is None else f"{w['duration']:.1f}",
-                      "-" if w["peak_path_deviation"] is None else f"{1e3 * w['peak_path_deviation']:.1f}")
+                      "-" if w["peak_path_deviation"] is None
+                      else f"{1e3 * w['peak_path_deviation']:.1f}")
     out.print(table)
     clipped = m["clipped_fraction"]
     worst = max(clipped, key=clipped.get)
-    out.print(f"waypoints reached {tot['waypoints_reached']}/{tot['waypoints']}, "
-              f"sim time {m['sim_time']:.1f} s ({m['steps']} steps), body path "
-              f"{tot['body_path_length']:.2f} m, peak force {tot['peak_force']:.2f} N, peak torque "
-              f"{tot['peak_torque']:.2f} N m, most clipped {worst} "
-              f"({100 * clipped[worst]:.1f}% of steps)")
+    lines = [f"waypoints reached {tot['waypoints_reached']}/{tot['waypoints']}, sim time "
+             f"{m['sim_time']:.1f} s ({m['steps']} steps), body path "
+             f"{tot['body_path_length']:.2f} m",
+             f"peak force {tot['peak_force']:.2f} N, peak torque {tot['peak_torque']:.2f} N m, "
+             f"most clipped {worst} ({100 * clipped[worst]:.1f}% of steps)"]
     sf = m["safety"]
-    fos = "-" if sf["least_fos"] is None else (
-        f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, {sf['least_fos_mode']}, "
-        f"t = {sf['least_fos_time']:.1f} s)")
-    gm = "-" if sf["least_grip_margin"] is None else f"{sf['least_grip_margin']:.1f} N"
     dist = sf["distribution"]
-    out.print(f"distribution {dist['method']}: least factor of safety {fos}, least grip margin "
-              f"{gm}, non-optimal distribution steps {dist['nonoptimal_steps']}")
+    if sf["least_fos"] is None:
+        lines.append(f"distribution {dist['method']}: no boom loaded")
+    else:
+        lines.append(f"distribution {dist['method']}: least factor of safety "
+                     f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, t = "
+                     f"{sf['least_fos_time']:.1f} s)")
+        lines.append(f"  set by {sf['least_fos_mode']}")
+    gm = "-" if sf["least_grip_margin"] is None else f"{sf['least_grip_margin']:.1f} N"
+    lines.append(f"least grip margin {gm}, non-optimal distribution steps "
+                 f"{dist['nonoptimal_steps']}")
+    held = m.get("held_body")
+    if held is not None:
+        lines.append(f"held body (frozen): {held['momentum_removed']:.3f} N s of momentum "
+                     f"removed, up to {held['largest_unbalanced_force']:.3f} N")
+        lines.append(f"  and {held['largest_unbalanced_moment']:.3f} N m of unbalanced "
+                     "wrench ignored")
+    for line in lines:
+        out.print(line, markup=False)
     g = sf["grips"]
     if g["release_time"] is not None:
         back = ("not re-gripped" if g["regrasp_time"] is None
                 else f"re-gripped at t = {g['regrasp_time']:.1f} s")
         out.print(f"grip of boom {g['release_boom']} let go ({g['release_cause']}) at "
-                  f"t = {g['release_time']:.1f} s, {back}")
+                  f"t = {g['release_time']:.1f} s, {back}", markup=False)
     elif g["failure"] is not None and not g["failure_fired"]:
         out.print("[yellow]the scenario's grasp failure never happened: its waypoint ended "
                   "before the delay[/]")
