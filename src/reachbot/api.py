@@ -107,7 +107,9 @@ class SimulationResult:
         return self.run.plan
 
     def table(self):
-        """The trajectory as a :class:`pyarrow.Table` (``stage`` as text, flags as integers)."""
+        """The trajectory as a :class:`pyarrow.Table` (``stage`` as text, flags and indices as
+        the narrow integers of :data:`reachbot.simulation.layout.INT_TYPES`, every other column
+        float64)."""
         import pyarrow as pa
 
         cols = {}
@@ -116,7 +118,7 @@ class SimulationResult:
             if name == "stage":
                 cols[name] = pa.array(np.asarray(STAGE_NAMES)[values.astype(int)]).dictionary_encode()
             elif name in L.INT_COLUMNS:
-                cols[name] = pa.array(values.astype(np.int64))
+                cols[name] = pa.array(values.astype(L.INT_TYPES[name]))
             else:
                 cols[name] = pa.array(values)
         return pa.table(cols)
@@ -182,13 +184,12 @@ class SimulationResult:
             the working folder, lies under a file or cannot be written (checked before anything
             is written), or if writing fails.
         """
-        import pyarrow.parquet as pq
         import tomli_w
 
         from reachbot.outputs import json_text, replace_folder
 
         with replace_folder(out, "run", field="out") as tmp:
-            pq.write_table(self.table(), tmp / "trajectory.parquet", compression="zstd")
+            L.write_trajectory(self.table(), tmp / "trajectory.parquet")
             meta = dict(self.metrics)
             meta["versions"] = self._versions
             meta["message"] = self.message

@@ -155,6 +155,10 @@ def write_trajectory(table, path) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    # pyarrow would put a SIGINT handler of its own in place while it writes, and a signal that
+    # lands then can end the process by the default action instead of reachbot's handlers
+    # (reachbot.console): one line, the temporary folder removed, exit 130
+    pa.enable_signal_handlers(False)
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
     dictionary = [f.name for f in table.schema
                   if f.name in PIECEWISE_CONSTANT or not pa.types.is_floating(f.type)]
