@@ -185,6 +185,19 @@ def _stopped():
     raise KeyboardInterrupt
 
 
+def _exit_now(code: int) -> None:
+    """End an interrupted command with ``code``, now. Every ``finally`` block (the writers' clean-up
+    included) has run by the time the interrupt reaches :func:`run_app`; a normal interpreter exit
+    could still turn the status into "killed by SIGINT" (CPython does so after any interrupt that
+    an embedded evaluation did not handle), so the streams are flushed and the process exits."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def run_app(app) -> None:
     """Run a Typer application the way the ``reachbot`` command does: signals to exceptions,
     one line and exit 130 / 143 for an interrupt, no traceback."""
@@ -201,16 +214,27 @@ def run_app(app) -> None:
     except Terminated:
         if not reported():
             line("terminated")
-        sys.exit(143)
+        _exit_now(143)
     except KeyboardInterrupt:
         if not reported():
             line("interrupted")
-        sys.exit(130)
+        _exit_now(130)
     except SystemExit as exc:
         # typer turns KeyboardInterrupt into a silent exit 130
         if exc.code == 130 and not reported():
             line("interrupted")
+        if exc.code in (130, 143):
+            _exit_now(exc.code)
         raise
+    except Exception:
+        # an interrupt that a library turned into an error of its own on the way up (a C
+        # extension's import reports "initialization failed"): still the interrupt
+        sig = _state["signal"]
+        if sig is None:
+            raise
+        if not reported():
+            line(WORDS[sig])
+        _exit_now(EXIT_STATUS[sig])
     finally:
         # the outcome is decided: a signal from now on changes nothing (and Python's shutdown,
         # which puts back the default handlers, must not die of it)

@@ -222,8 +222,8 @@ def test_two_runs_racing_on_one_out_both_finish(tmp_path):
                                            (signal.SIGINT, 130, "interrupted")])
 def test_signals_mid_run_exit_with_one_line_and_no_temporary(tmp_path, sig, code, word):
     out = tmp_path / "r"
-    # the hallway at a finer step: several seconds of simulating
-    proc = reachbot("run", "--out", out, "--max-time", "1200", "--dt", "0.0002", "--no-figures",
+    # the hallway at a 20 us step: 60 M steps, well over ten seconds of simulating
+    proc = reachbot("run", "--out", out, "--max-time", "1200", "--dt", "0.00002", "--no-figures",
                     "-q")
     time.sleep(2.5)
     assert proc.poll() is None, proc.communicate()
