@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 
-class ScenarioError(ValueError):
-    """A scenario that is malformed or physically impossible.
+class FieldError(ValueError):
+    """A value that cannot be used, named by where it came from: ``"field: reason"``.
 
     Parameters
     ----------
     field : str
-        Dotted path of the offending field, e.g. ``"robot.body_mass"`` or
-        ``"waypoint[3].body"``; ``""`` for the file as a whole.
+        What named the value (a scenario field, an argument or option); ``""`` for the input as a
+        whole.
     reason : str
         What is wrong, in one line.
     """
@@ -19,6 +19,14 @@ class ScenarioError(ValueError):
         self.field = field
         self.reason = reason
         super().__init__(f"{field}: {reason}" if field else reason)
+
+
+class ScenarioError(FieldError):
+    """A scenario that is malformed or physically impossible.
+
+    ``field`` is the dotted path of the offending field, e.g. ``"robot.body_mass"`` or
+    ``"waypoint[3].body"``; ``""`` for the file as a whole.
+    """
 
 
 class RunFailure(RuntimeError):
@@ -70,21 +78,9 @@ class Terminated(BaseException):
         super().__init__("terminated")
 
 
-class InputError(ValueError):
-    """A bad argument or option of a function or command that is not a scenario field.
-
-    Parameters
-    ----------
-    field : str
-        The argument or option, e.g. ``"kind"`` or ``"--grid"``.
-    reason : str
-        What is wrong, in one line.
-    """
-
-    def __init__(self, field: str, reason: str):
-        self.field = field
-        self.reason = reason
-        super().__init__(f"{field}: {reason}" if field else reason)
+class InputError(FieldError):
+    """A bad argument or option of a function or command that is not a scenario field
+    (``field``: the argument or option, e.g. ``"kind"`` or ``"--grid"``)."""
 
 
 class LimitError(InputError):
