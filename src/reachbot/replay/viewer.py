@@ -19,7 +19,9 @@ The server listens on 127.0.0.1 only. A busy port is refused before anything sta
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import io
 import math
 import socket
 import threading
@@ -116,8 +118,9 @@ class Replay:
         import viser
 
         check_port(self.port, self.host)
-        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False,
-                                        label=f"reachbot: {self.scene.name}")
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: we print our own line
+            self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False,
+                                            label=f"reachbot: {self.scene.name}")
         if self.server.get_port() != self.port:  # taken between our check and viser's bind
             self.server.stop()
             raise PortBusy(errno.EADDRINUSE, f"port {self.port} on {self.host} is in use")
@@ -180,6 +183,8 @@ class Replay:
 
     def _gui(self) -> None:
         sc, g = self.scene, self.server.gui
+        # no share button: it would ask viser's tunnel service for a public URL
+        g.configure_theme(show_share_button=False, control_width="large")
         if self.runs:
             labels = [label for label, _ in self.runs]
             self.g_run = g.add_dropdown("run", labels, initial_value=self.current or labels[0])
