@@ -539,13 +539,15 @@ def plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
                       method, k1, k2, k3, k4, tmp)
 
 
-@jit
+@jit_cold
 def coupled_step(moving, body, c, s, ee, tip, corners, grips, attached, applied, prm, zc,
                  k1, k2, k3, k4, tmp):
     """Advance body and free end-effector ``moving`` together by ``dt`` (:func:`integrate_coupled`,
     ``c, s`` the cosine and sine of the body heading), then refresh the free boom's joint state
-    ``tip``; scratch of shape (10,). Inlined: the default (coupled) end-effector stage runs it
-    every step."""
+    ``tip``; scratch of shape (10,). Compiled on its own (:data:`reachbot._jit.jit_cold`) although
+    the default (coupled) end-effector stage runs it every step: inlined, it made the loop 7 %
+    faster (4.1 against 3.8 M steps/s) but its cold compile 7 s longer (26 against 19 s), past the
+    cold-run budget of the default run."""
     for j in range(6):
         zc[j] = body[j]
     for j in range(4):
