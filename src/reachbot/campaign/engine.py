@@ -81,6 +81,9 @@ FORMAT = 1
 PARTS = "runs"
 #: The campaign's description file inside a run folder.
 MANIFEST = "campaign.json"
+#: Key of ``campaign.json`` holding the resolved base scenario (written since the replay of a
+#: study's runs; older study folders lack it).
+BASE_KEY = "base_scenario"
 #: Tables of a scenario that the physical checks (:func:`reachbot.planning.feasibility.
 #: check_scenario`) do not read; runs that differ only there share one check.
 _CHECK_FREE = ("name", "description", "sim", "controller")
@@ -409,7 +412,8 @@ class Campaign:
             written (see :mod:`reachbot.outputs`).
         """
         store = RunStore(folder)
-        fresh = store.prepare(self.outputs)
+        fresh = store.prepare(self.outputs, base=self.base.model_dump(mode="json",
+                                                                      exclude_none=True))
         try:
             return self._run(store, workers, scheduler, client, progress, batch_size, compact)
         except BaseException:
@@ -662,9 +666,13 @@ class RunStore:
         #: ``run_id -> ok`` of the rows last read by :meth:`finished_ids`.
         self.ok: dict[str, bool] = {}
 
-    def prepare(self, outputs: dict) -> bool:
+    def prepare(self, outputs: dict, base: dict | None = None) -> bool:
         """Check the place, create and mark the folder, remove temporary files of an
         interrupted write, check and write ``campaign.json``.
+
+        ``base`` is the campaign's resolved base scenario (``model_dump(mode="json",
+        exclude_none=True)``), kept in ``campaign.json`` as ``base_scenario`` so that any run
+        can be rebuilt from it and its row's ``overrides`` (:mod:`reachbot.replay.study`).
 
         Returns
         -------
@@ -689,7 +697,7 @@ class RunStore:
         self._created = created if fresh else []
         self._fresh = fresh
         try:
-            self._prepare(outputs)
+            self._prepare(outputs, base)
         except BaseException:
             self.discard()
             raise
@@ -714,7 +722,7 @@ class RunStore:
             pass
         remove_created(self._created)
 
-    def _prepare(self, outputs: dict) -> None:
+    def _prepare(self, outputs: dict, base: dict | None = None) -> None:
         self.parts.mkdir(parents=True, exist_ok=True)
         for tmp in self.parts.glob(".part-*.tmp"):
             tmp.unlink(missing_ok=True)
@@ -733,6 +741,8 @@ class RunStore:
         import reachbot
 
         want["reachbot"] = reachbot.__version__
+        if base is not None:
+            want[BASE_KEY] = base
         from reachbot.outputs import json_text
 
         _atomic_write_text(manifest, json_text(want, indent=2) + "\n")

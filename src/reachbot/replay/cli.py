@@ -2,7 +2,10 @@
 
 Add the commands to the main application with :func:`register`. All three read the run folder
 only (:func:`reachbot.replay.scene.load_scene`), and accept a planned scenario too (a folder
-with only ``scenario.toml``, a scenario file or a built-in name: the stances, no motion).
+with only ``scenario.toml``, a scenario file or a built-in name: the stances, no motion), and a
+study folder: ``--run RUN_ID`` picks one of its runs, simulated again from the study's base
+scenario and the run's overrides (:mod:`reachbot.replay.study`); ``view`` without ``--run``
+starts with the first and lets you pick another in the page.
 
 Exit status: 0 done; 2 a broken run folder (a missing or truncated Parquet file, a metrics file
 of another run, a malformed scenario), a bad option, a bad output place or, for ``view``, a busy
@@ -29,33 +32,85 @@ def _scene(run_dir: str):
         fail(str(exc))
 
 
+_RUN_HELP = "Of a study folder: the run to replay (its id, or the id's first digits), " \
+    "simulated again from the study's base scenario and the run's overrides."
+
+
+def _study(run_dir: str, run: str | None, required: bool):
+    """For a study folder: ``(scene, runs, chosen, base)``, the chosen run simulated again
+    (``--run``, or without it the first valid run unless ``required``); ``None`` for any other
+    source (where ``--run`` is refused)."""
+    from reachbot.replay.scene import resolve_source
+    from reachbot.replay.study import base_scenario, choose_hint, is_study_folder, pick
+    from reachbot.replay.study import study_runs, study_scene
+
+    try:
+        path = resolve_source(run_dir)
+    except InputError as exc:
+        fail(str(exc))
+    if not is_study_folder(path):
+        if run is not None:
+            fail(f"--run: only for a study folder; {run_dir} is not one")
+        return None
+    try:
+        runs = study_runs(path)
+        base = base_scenario(path, runs)
+        valid = [r for r in runs if r.status != "invalid"]
+        if run is None:
+            if required or not valid:
+                fail(choose_hint(run_dir, runs))
+            chosen = valid[0]
+        else:
+            chosen = pick(runs, run, run_dir)
+        err_console().print(f"simulating run {chosen.run_id[:12]} ({literal(chosen.label)}) of "
+                            f"{literal(run_dir)} again", soft_wrap=True)
+        scene = study_scene(path, chosen, base)
+    except InputError as exc:
+        fail(str(exc))
+    return scene, valid, chosen, base
+
+
 def view(
-    run_dir: str = typer.Argument(..., help="Run folder, planned scenario folder or file, or "
-                                  "built-in scenario name."),
+    run_dir: str = typer.Argument(..., help="Run folder, folder of run folders, study folder, "
+                                  "planned scenario folder or file, or built-in scenario name."),
     port: int = typer.Option(8080, "--port", help="Port on 127.0.0.1."),
     browser: bool = typer.Option(True, "--browser/--no-browser",
                                  help="Open the page in the default browser."),
+    run: str = typer.Option(None, "--run", help=_RUN_HELP + " Default: the first; the page "
+                            "lets you pick another."),
 ):
     """Serve an interactive 3D replay of a run on 127.0.0.1 (viser); Ctrl-C stops it."""
     if not 1 <= port <= 65535:
         fail(f"--port: must be 1..65535 (got {port})")
     from reachbot.replay.scene import find_runs, is_run_folder, resolve_source
 
-    runs, current = [], None
-    try:
-        path = resolve_source(run_dir)
-    except InputError as exc:
-        fail(str(exc))
-    if path.is_dir() and not is_run_folder(path) and not (path / "scenario.toml").exists():
-        runs = [(str(r.relative_to(path)), r) for r in find_runs(path)]
-    if runs:  # a folder of run folders: pick one in the page, the first to start with
-        current, first = runs[0]
-        scene = _scene(first)
+    runs, current, load = [], None, None
+    study = _study(run_dir, run, required=False)
+    if study is not None:  # a study: pick a run in the page, each simulated again when picked
+        from reachbot.replay.study import study_scene
+
+        scene, valid, chosen, base = study
+        study_path = resolve_source(run_dir)
+        runs = [(r.label, r) for r in valid]
+        current = chosen.label
+
+        def load(r):
+            return study_scene(study_path, r, base)
     else:
-        scene = _scene(run_dir)
+        try:
+            path = resolve_source(run_dir)
+        except InputError as exc:
+            fail(str(exc))
+        if path.is_dir() and not is_run_folder(path) and not (path / "scenario.toml").exists():
+            runs = [(str(r.relative_to(path)), r) for r in find_runs(path)]
+        if runs:  # a folder of run folders: pick one in the page, the first to start with
+            current, first = runs[0]
+            scene = _scene(first)
+        else:
+            scene = _scene(run_dir)
     from reachbot.replay.viewer import PortBusy, Replay
 
-    replay = Replay(scene, port=port, runs=runs, current=current)
+    replay = Replay(scene, port=port, runs=runs, current=current, load=load)
     try:
         try:
             replay.start()
@@ -66,7 +121,8 @@ def view(
             fail(f"--port: cannot listen on 127.0.0.1:{port} ({exc.strerror or exc})")
         out = err_console()
         what = "planned scenario" if scene.kind == "plan" else (
-            f"run (1 of {len(runs)} in {literal(run_dir)})" if runs else "run")
+            f"run ({[lb for lb, _ in runs].index(current) + 1} of {len(runs)} in "
+            f"{literal(run_dir)})" if runs else "run")
         out.print(f"replaying {what} {literal(scene.name)} ({scene.n_frames} frames) at "
                   f"{replay.url} - Ctrl-C to stop", soft_wrap=True)
         if browser:
@@ -82,6 +138,7 @@ def export_html(
     run_dir: str = typer.Argument(..., help="Run folder or planned scenario."),
     output: Path = typer.Option(..., "--output", "-o", help="The HTML file to write."),
     fps: float = typer.Option(20.0, "--fps", help="Frames kept per simulated second."),
+    run: str = typer.Option(None, "--run", help=_RUN_HELP),
 ):
     """Write one self-contained HTML file that replays a run offline (open replay.html#t=120
     for a paused view at 120 s)."""
@@ -96,7 +153,8 @@ def export_html(
     except OutputError as exc:
         fail(str(exc))
     started = time.perf_counter()
-    scene = _scene(run_dir)
+    study = _study(run_dir, run, required=True)
+    scene = study[0] if study is not None else _scene(run_dir)
     try:
         info = write(scene, output, fps=fps)
     except (OutputError, InputError) as exc:
@@ -113,6 +171,7 @@ def animate(
     speed: float = typer.Option(10.0, "--speed", help="Simulated seconds per video second."),
     color: str = typer.Option("load", "--color", help="Booms coloured by load or fos."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    run: str = typer.Option(None, "--run", help=_RUN_HELP),
 ):
     """Render a video of a run: H.264 MP4 (ffmpeg from imageio-ffmpeg) or GIF."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -128,7 +187,8 @@ def animate(
         check_video(output, "--output")
     except OutputError as exc:
         fail(str(exc))
-    scene = _scene(run_dir)
+    study = _study(run_dir, run, required=True)
+    scene = study[0] if study is not None else _scene(run_dir)
     started = time.perf_counter()
     try:
         total = len(frame_times(scene, fps, speed))

@@ -443,7 +443,8 @@ def load_scene(source) -> Scene:
                                  "(reachbot view lets you pick)")
             if (path / "campaign.json").exists():
                 raise InputError("RUN_DIR", f"{path} is a study folder; its runs keep no "
-                                 "trajectory: run one of them with reachbot run to replay it")
+                                 "trajectory: pick one to simulate again (reachbot view, or "
+                                 "--run RUN_ID; reachbot.replay.study.study_scene)")
             raise InputError("RUN_DIR", f"{path} is not a run folder (no trajectory.parquet, "
                              "scenario.toml or metrics.json)")
         return plan_scene(_scenario(sc_path), str(path))

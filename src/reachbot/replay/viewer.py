@@ -68,13 +68,16 @@ class Replay:
     """A viser server showing one scene (start with :meth:`start`, stop with :meth:`stop`)."""
 
     def __init__(self, scene: Scene, port: int = DEFAULT_PORT, host: str = HOST,
-                 runs=None, current: str | None = None):
+                 runs=None, current: str | None = None, load=None):
         """``runs``: ``(label, path)`` of the run folders to pick from (a folder of runs), with
-        ``current`` the label of ``scene``."""
+        ``current`` the label of ``scene``; ``load(path)`` gives the scene of a picked run
+        (default :func:`~reachbot.replay.scene.load_scene`; a study's runs are simulated again,
+        :func:`reachbot.replay.study.study_scene`)."""
         self.port, self.host = port, host
         self.server = None
         self.runs = list(runs or [])
         self.current = current
+        self.load = load
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread = None
@@ -97,8 +100,10 @@ class Replay:
         path = dict(self.runs).get(label)
         if path is None or label == self.current:
             return False
+        if self.load is not None:
+            self.g_panel.content = f"simulating {_md(label)} ..."
         try:
-            scene = load_scene(path)
+            scene = (self.load or load_scene)(path)
         except InputError as exc:
             self.g_panel.content = f"**cannot open {_md(label)}**: {_md(exc)}"
             return False
