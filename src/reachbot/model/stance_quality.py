@@ -1,0 +1,298 @@
+"""Stance quality: how much a stance (a body pose and its anchored grips) can resist and hold.
+
+Foundations for a stance planner (issue 9). Every function is written against the grasp map
+``H`` (``w = H x``, :mod:`reachbot.model.grasp`) and the per-contact effort maps
+``tau_i = J_i^T x_i``; the wrench dimension ``d`` is ``H.shape[0]`` (3 in the plane), so the same
+programs serve a 3D robot (``d = 6``) given its maps.
+
+- :func:`wrench_capability`: radius of the largest ball of disturbance wrenches (Euclidean norm of
+  ``(f_x, f_y, m_z / L)``) that the stance resists within its actuator and tension limits.
+  *Exact*, not a polytope approximation: each contact's admissible forces form a box in its
+  boom frame (``|f_b| <= F``, ``|tau| <= T``, tension ``<= t_max``), so the resistible wrench set
+  is a zonotope whose facet normals are the cross products of generator pairs; the radius is the
+  least facet distance from the origin.
+- :func:`least_task_wrench`: the largest multiple of each signed basis wrench the stance resists
+  (``2 d`` directions: ``+-f_x, +-f_y, +-m_z`` in the plane; the 12 directions
+  ``+-f_x +-f_y +-f_z +-m_x +-m_y +-m_z`` of reachbot_manipulation in 3D, of which the plane keeps
+  the in-plane six, the out-of-plane ones being carried by the plane itself), with tensions only
+  (``0 <= t_i <= t_max``) or the full boom efforts; linear programs (HiGHS).
+- :func:`grip_success_probability`: the probability that no grip fails, maximised over the
+  tension distributions that hold a required wrench (a convex program, SLSQP).
+- :func:`least_fos`: least boom factor of safety of a tension distribution
+  (:func:`reachbot.model.structure.boom_fos`).
+
+Kept in :mod:`reachbot.model` (not :mod:`reachbot.analysis`) because these are properties of a
+stance computed from the model alone, before and without a simulation: the planner calls them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from scipy.optimize import linprog, minimize
+from scipy.special import log_ndtr
+
+from reachbot.model.statics import tension_directions
+from reachbot.model.structure import boom_fos
+
+
+def grasp_map(pose, grips) -> np.ndarray:
+    """Planar grasp map ``H`` (3 x 2n): column pair i is ``G_i`` of grip i about the body."""
+    g = np.asarray(grips, float).reshape(-1, 2)
+    r = g - np.asarray(pose, float)[:2]
+    h = np.zeros((3, 2 * len(g)))
+    h[0, 0::2] = 1.0
+    h[1, 1::2] = 1.0
+    h[2, 0::2] = -r[:, 1]
+    h[2, 1::2] = r[:, 0]
+    return h
+
+
+def boom_frames(pose, corners, grips):
+    """Boom axes ``u_i`` (shoulder to grip), lateral axes ``u_perp`` and lengths ``b_i``."""
+    x, y, phi = pose
+    c, s = math.cos(phi), math.sin(phi)
+    corners = np.asarray(corners, float).reshape(-1, 2)
+    grips = np.asarray(grips, float).reshape(-1, 2)
+    sh = np.stack([x + c * corners[:, 0] - s * corners[:, 1],
+                   y + s * corners[:, 0] + c * corners[:, 1]], axis=1)
+    d = grips - sh
+    b = np.hypot(d[:, 0], d[:, 1])
+    u = d / b[:, None]
+    return u, np.stack([-u[:, 1], u[:, 0]], axis=1), b
+
+
+def _contact_boxes(pose, corners, grips, force_limit, torque_limit, t_max):
+    """Per contact: its box of admissible forces ``x_i = a u + c u_perp``, a in [a_lo, a_hi]
+    (tension ``u . x``), c in [-T/b, T/b]. Returns (u, u_perp, a_lo, a_hi, c_hi)."""
+    u, up, b = boom_frames(pose, corners, grips)
+    a_hi = np.full(len(b), float(force_limit))
+    if t_max is not None:
+        a_hi = np.minimum(a_hi, float(t_max))
+    a_lo = np.full(len(b), -float(force_limit))
+    c_hi = float(torque_limit) / b
+    return u, up, a_lo, a_hi, c_hi
+
+
+def wrench_capability(pose, corners, grips, force_limit, torque_limit, t_max=None,
+                      length_scale=1.0, details=False):
+    """Largest ``r`` such that every disturbance ``w`` with ``||(f_x, f_y, m_z / L)||_2 <= r`` is
+    resisted: some ``x`` with ``H x = -w``, ``|f_b| <= F``, ``|tau| <= T``, tension ``<= t_max``.
+
+    Exact (no direction sampling): the resistible set ``-H(X)`` is a zonotope (``X`` a product of
+    boxes); ``r`` is its least facet distance from the origin in the scaled coordinates, zero if
+    the origin is not inside (rank-deficient stance, or a ``t_max`` below zero).
+
+    Parameters
+    ----------
+    pose : (3,) body pose; corners : (n, 2) body frame; grips : (n, 2) ``C_w``.
+    force_limit, torque_limit : float
+        ``F`` (N) and ``T`` (N m).
+    t_max : float or None
+        Tension limit (N); None: only ``F`` bounds the tension.
+    length_scale : float
+        ``L`` (m) that makes a moment comparable with a force.
+    details : bool
+        Also return the unit direction (scaled coordinates) of the least facet normal: the
+        disturbance direction resisted least.
+
+    Returns
+    -------
+    float, N (or ``(float, numpy.ndarray)`` with ``details``).
+    """
+    h = grasp_map(pose, grips)
+    u, up, a_lo, a_hi, c_hi = _contact_boxes(pose, corners, grips, force_limit, torque_limit,
+                                             t_max)
+    scale = np.diag([1.0, 1.0, 1.0 / float(length_scale)])
+    hs = scale @ h
+    gens, centre = [], np.zeros(3)
+    for i in range(len(u)):
+        g = hs[:, 2 * i:2 * i + 2]
+        ga, gc = g @ u[i], g @ up[i]
+        centre -= ga * 0.5 * (a_lo[i] + a_hi[i])       # resistible set is -H(X)
+        gens.append(ga * 0.5 * (a_hi[i] - a_lo[i]))
+        gens.append(gc * c_hi[i])
+    gens = np.array(gens)
+    return _zonotope_inradius(centre, gens, details)
+
+
+def _zonotope_inradius(centre, gens, details=False):
+    """Least distance from the origin to the facets of ``{centre + G^T s : |s|_inf <= 1}``
+    (``gens`` rows are generators, ``d`` columns); negative distances clip to zero."""
+    d = gens.shape[1]
+    gscale = float(np.max(np.linalg.norm(gens, axis=1), initial=0.0))
+    best, arg = math.inf, np.zeros(d)
+    if gscale == 0.0 or np.linalg.matrix_rank(gens, tol=1e-9 * gscale) < d:
+        return (0.0, arg) if details else 0.0
+    for sub in itertools.combinations(range(len(gens)), d - 1):
+        m = gens[list(sub)]
+        # normal of the hyperplane spanned by d-1 generators (generalised cross product)
+        _, sv, vt = np.linalg.svd(m)
+        if sv[-1] < 1e-9 * gscale:
+            continue
+        n = vt[-1]
+        support = np.sum(np.abs(gens @ n))
+        for sgn in (1.0, -1.0):
+            dist = support + sgn * float(n @ centre)  # h(sgn n) = sgn n.c + sum |n.g|
+            if dist < best:
+                best, arg = dist, sgn * n
+    r = max(0.0, best)
+    return (r, arg) if details else r
+
+
+def _basis_directions(d):
+    """The 2d signed basis wrenches, ordered +e_0, -e_0, +e_1, ..."""
+    e = np.eye(d)
+    return np.array([s * e[k] for k in range(d) for s in (1.0, -1.0)])
+
+
+def least_task_wrench(pose, corners, grips, t_max, force_limit=None, torque_limit=None,
+                      efforts=False):
+    """Least resisted signed basis wrench and the largest multiple of each.
+
+    For each signed basis direction ``e`` of the wrench space (dimension from the grasp map:
+    6 directions in the plane, 12 in 3D) the largest ``s >= 0`` such that the stance resists
+    ``w = s e``:
+
+    - ``efforts=False`` (tension members): ``A t = -s e``, ``0 <= t_i <= t_max`` with ``A`` the
+      tension map (:func:`reachbot.model.statics.tension_directions`);
+    - ``efforts=True``: contact forces ``H x = -s e`` within ``|f_b| <= F``, ``|tau| <= T`` and
+      tension ``<= t_max`` (``t_max`` may be None).
+
+    Returns
+    -------
+    (float, numpy.ndarray)
+        The least multiple (N, or N m for a moment direction) and all 2d multiples
+        (``+f_x, -f_x, +f_y, -f_y, +m_z, -m_z``); ``inf`` for an unbounded direction.
+    """
+    if efforts:
+        h = grasp_map(pose, grips)
+        u, up, a_lo, a_hi, c_hi = _contact_boxes(pose, corners, grips, force_limit,
+                                                 torque_limit, t_max)
+        # variables per contact (a_i, c_i): x_i = a_i u_i + c_i u_perp_i
+        n = len(u)
+        m = np.zeros((h.shape[0], 2 * n))
+        for i in range(n):
+            g = h[:, 2 * i:2 * i + 2]
+            m[:, 2 * i], m[:, 2 * i + 1] = g @ u[i], g @ up[i]
+        bounds = [b for i in range(n) for b in ((a_lo[i], a_hi[i]), (-c_hi[i], c_hi[i]))]
+    else:
+        m = tension_directions(pose, corners, grips)
+        bounds = [(0.0, float(t_max))] * m.shape[1]
+    dirs = _basis_directions(m.shape[0])
+    vals = np.array([_ray_lp(m, bounds, -e) for e in dirs])
+    return float(vals.min()), vals
+
+
+def _ray_lp(m, bounds, e):
+    """max s s.t. m z = s e, z within bounds, s >= 0 (0 if infeasible)."""
+    k = m.shape[1]
+    c = np.zeros(k + 1)
+    c[-1] = -1.0
+    a_eq = np.hstack([m, -e[:, None]])
+    res = linprog(c, A_eq=a_eq, b_eq=np.zeros(m.shape[0]), bounds=list(bounds) + [(0, None)],
+                  method="highs")
+    if res.status == 3:
+        return math.inf
+    if res.status != 0:
+        return 0.0
+    return float(res.x[-1])
+
+
+def _log_survival(t, mu, sigma):
+    return float(np.sum(log_ndtr((mu - t) / sigma)))
+
+
+def grip_success_probability(pose, corners, grips, strengths, t_max, wrench=None, normals=None,
+                             t_min=0.0):
+    """Probability that no grip fails, maximised over tension distributions.
+
+    Grip i fails when its load exceeds its pull strength ``S_i ~ N(mu_i, sigma_i)`` (independent);
+    the load is the boom tension ``T_i`` (``normals=None``) or its component along the anchor's
+    outward normal, ``T_i max(0, -n_i . u_i)`` (``normals``, shape (n, 2), out of the wall). The
+    program ``max sum_i log Phi((mu_i - load_i) / sigma_i)`` s.t. ``A t = wrench`` (the body held:
+    default zero), ``t_min <= t_i <= t_max`` is convex (``log Phi`` is concave); SLSQP from the
+    feasible start of a linear program.
+
+    Parameters
+    ----------
+    strengths : array_like, shape (n, 2)
+        ``(mu_i, sigma_i)`` of each held anchor's normal strength, N (``sigma > 0``).
+    wrench : array_like, shape (d,), optional
+        The wrench the tensions must give the body (default zero).
+    t_min : float
+        Pretension floor, N (default 0: with a zero wrench the booms may then go slack, and the
+        probability is that of unloaded grips).
+
+    Returns
+    -------
+    (float, numpy.ndarray)
+        The probability and the tensions (N); ``(0.0, None)`` where no tension set holds.
+    """
+    a = tension_directions(pose, corners, grips)
+    n = a.shape[1]
+    st = np.asarray(strengths, float).reshape(n, 2)
+    mu, sigma = st[:, 0], st[:, 1]
+    w = np.zeros(a.shape[0]) if wrench is None else np.asarray(wrench, float)
+    k = np.ones(n)
+    if normals is not None:
+        u, _, _ = boom_frames(pose, corners, grips)
+        k = np.maximum(0.0, -np.sum(np.asarray(normals, float) * u, axis=1))
+    lo, hi = float(t_min), float(t_max)
+    # feasible start: the tensions with the most room, max s s.t. A t = w, lo + s <= t <= hi - s
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    a_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]),
+                      np.hstack([np.eye(n), np.ones((n, 1))])])
+    b_ub = np.concatenate([np.full(n, -lo), np.full(n, hi)])
+    res = linprog(c, A_ub=a_ub, b_ub=b_ub, A_eq=np.hstack([a, np.zeros((a.shape[0], 1))]),
+                  b_eq=w, bounds=[(lo, hi)] * n + [(0, None)], method="highs")
+    if res.status != 0:
+        return 0.0, None
+    t0 = res.x[:n]
+
+    def f(t):
+        return -_log_survival(k * t, mu, sigma)
+
+    def grad(t):
+        z = (mu - k * t) / sigma
+        # d log Phi(z) / dz = phi(z) / Phi(z), computed in logs for large |z|
+        ratio = np.exp(-0.5 * z * z - 0.5 * math.log(2 * math.pi) - log_ndtr(z))
+        return ratio * k / sigma
+
+    cons = [{"type": "eq", "fun": lambda t: a @ t - w, "jac": lambda t: a}]
+    out = minimize(f, t0, jac=grad, bounds=[(lo, hi)] * n, constraints=cons,
+                   method="SLSQP", options={"ftol": 1e-12, "maxiter": 200})
+    t = out.x
+    if not (np.all(np.isfinite(t)) and np.max(np.abs(a @ t - w), initial=0.0) <= 1e-6
+            * (1.0 + float(t_max))) or f(t) > f(t0):
+        t = t0
+    t = np.clip(t, lo, hi)
+    return float(math.exp(-f(t))), t
+
+
+def least_fos(pose, corners, grips, tensions, section, laterals=None):
+    """Least factor of safety of the booms carrying ``tensions`` (N; laterals N, default 0).
+
+    Parameters
+    ----------
+    section : reachbot.model.structure.BoomSection
+
+    Returns
+    -------
+    (float, int, int)
+        ``(fos, mode, boom)``: :func:`reachbot.model.structure.boom_fos` of the weakest boom
+        (``inf``, mode 0, -1 if none is loaded).
+    """
+    _, _, b = boom_frames(pose, corners, grips)
+    t = np.asarray(tensions, float)
+    lat = np.zeros_like(t) if laterals is None else np.asarray(laterals, float)
+    best, mode, which = math.inf, 0, -1
+    args = section.fos_args()
+    for i in range(len(b)):
+        f, md = boom_fos(float(b[i]), float(t[i]), float(lat[i]), *args)
+        if f < best:
+            best, mode, which = f, int(md), i
+    return float(best), mode, which
