@@ -159,3 +159,48 @@ def test_least_fos_reuses_boom_fos(stance):
     each = [boom_fos(b[i], t[i], 0.0, *sec.fos_args())[0] for i in range(4)]
     assert boom == int(np.argmin(each)) and fos == min(each)
     assert sq.least_fos(pose, corners, grips, np.zeros(4), sec)[2] == -1
+
+
+def test_strength_utilisation_ellipse():
+    from reachbot.model.gripper import strength_utilisation
+    n = np.array([0.0, 1.0])
+    ang = np.linspace(0.0, math.pi, 7)                      # pulls on the ellipse's boundary
+    f = np.stack([20.0 * np.cos(ang), -40.0 * np.sin(ang)], axis=1)
+    np.testing.assert_allclose(strength_utilisation(n, f, 40.0, 20.0), 1.0)
+    assert strength_utilisation(n, [0.0, 100.0], 40.0, 20.0) == 0.0   # a push: no pull
+
+
+def test_planned_stance_quality_hallway():
+    import time
+    sc = reachbot.load_scenario()
+    n = len(sc.world.anchors)
+    sc = sc.with_overrides(**{"world.anchor_strength": [[6.0, 1.0, 3.0, 1.0]] * n,
+                              "controller.distribution": "pretension",
+                              "controller.pretension": 1.0})
+    t0 = time.perf_counter()
+    q = sq.planned_stance_quality(sc)
+    assert time.perf_counter() - t0 < 0.2
+    assert q[0]["waypoint"] == 0 and len(q) == 1 + sum(w.kind == "body" for w in sc.waypoint)
+    corners = body_corners(*sc.robot.body_size)
+    from reachbot.planning.feasibility import stance_quality
+    lost = {e["waypoint"] for e in stance_quality(sc)["lost"]}
+    for e in q:
+        grips = np.array(sc.world.anchors)[e["anchors"]]
+        assert e["wrench_capability"] == pytest.approx(sq.wrench_capability(
+            e["pose"], corners, grips, 5.0, 2.5, None, 1.0))
+        p = e["grip_success_probability"]
+        # p = 0 exactly where no internal tension set lies within [1, 5] N (independent LP)
+        a = tension_directions(e["pose"], corners, grips)
+        without = linprog(np.zeros(4), A_eq=a, b_eq=np.zeros(3), bounds=[(1.0, 5.0)] * 4,
+                          method="highs").status != 0
+        assert (p == 0.0) == without
+        if not without:
+            assert 0.5 < p <= 1.0
+            ref, _ = sq.grip_success_probability(e["pose"], corners, grips, [[6.0, 1.0]] * 4,
+                                                 5.0, t_min=1.0)
+            assert p == ref
+    # a stance without tension closure has no internal tensions at all
+    assert lost <= {e["waypoint"] for e in q if e["grip_success_probability"] == 0.0}
+    assert reachbot.load_scenario().world.anchor_strength is None
+    assert sq.planned_stance_quality(reachbot.load_scenario())[0]["grip_success_probability"] \
+        is None

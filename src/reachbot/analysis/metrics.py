@@ -117,7 +117,9 @@ def stance_metrics(data: dict, scenario) -> dict:
         ``planned``: :func:`reachbot.planning.feasibility.stance_quality` of the scenario;
         ``logged``: over the logged rows with every boom anchored, ``rows``,
         ``rows_without_closure``, ``first_time_without`` and ``last_time_without`` (s, ``None``
-        if never), and ``least_margin``.
+        if never), and ``least_margin``; ``quality``: per planned stance (the start and each
+        body waypoint at its first target) its wrench capability (N, moments over 1 m) and grip
+        success probability (:func:`reachbot.model.stance_quality.planned_stance_quality`).
     """
     from reachbot.model.kinematics import body_corners
     from reachbot.model.statics import tension_closure_margins
@@ -143,7 +145,10 @@ def stance_metrics(data: dict, scenario) -> dict:
     without = held & ~(margins > CLOSURE_EPS)
     t = data["t"]
     hit = np.flatnonzero(without)
+    from reachbot.model.stance_quality import planned_stance_quality
+
     return {"planned": stance_quality(scenario),
+            "quality": planned_stance_quality(scenario),
             "logged": {"rows": int(held.sum()), "rows_without_closure": int(without.sum()),
                        "first_time_without": float(t[hit[0]]) if hit.size else None,
                        "last_time_without": float(t[hit[-1]]) if hit.size else None,

@@ -247,3 +247,27 @@ def anchor_normals(walls, anchors, toward) -> np.ndarray:
         nx, ny, _ = normal(a[i, 0], a[i, 1], w, p[i, 0], p[i, 1])
         out[i] = nx, ny
     return out
+
+
+def strength_utilisation(normal, force, f_n, f_t) -> float | np.ndarray:
+    """Ellipsoidal pull-strength limit of an anchor: ``sqrt((p / F_n)^2 + (x_t / F_t)^2)``.
+
+    ``p = max(0, -x_n)`` is the pull away from the wall (a push loads the normal strength not at
+    all) and ``x_t`` the tangential load (:func:`contact_components`); the grip holds while the
+    value is at most 1 (``world.anchor_strength``: ``F_n``, ``F_t`` are the anchor's normal and
+    transverse pull strengths, the model of reachbot_manipulation's ``EllipsoidalLimitSurface``).
+
+    Parameters
+    ----------
+    normal : array_like, shape (..., 2)
+        Unit wall normal, out of the wall.
+    force : array_like, shape (..., 2)
+        Force of the wall on the end-effector, N.
+    f_n, f_t : float or array_like
+        Normal and transverse strengths, N (> 0).
+    """
+    n = np.asarray(normal, float)
+    f = np.asarray(force, float)
+    xn = n[..., 0] * f[..., 0] + n[..., 1] * f[..., 1]
+    xt = -n[..., 1] * f[..., 0] + n[..., 0] * f[..., 1]
+    return np.hypot(np.maximum(0.0, -xn) / f_n, xt / f_t)

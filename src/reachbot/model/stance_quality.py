@@ -138,7 +138,7 @@ def _zonotope_inradius(centre, gens, details=False):
             dist = support + sgn * float(n @ centre)  # h(sgn n) = sgn n.c + sum |n.g|
             if dist < best:
                 best, arg = dist, sgn * n
-    r = max(0.0, best)
+    r = max(0.0, float(best))
     return (r, arg) if details else r
 
 
@@ -296,3 +296,43 @@ def least_fos(pose, corners, grips, tensions, section, laterals=None):
         if f < best:
             best, mode, which = f, int(md), i
     return float(best), mode, which
+
+
+def planned_stance_quality(scenario, length_scale: float = 1.0) -> list[dict]:
+    """Quality of the planned stances of a scenario: the start, and each body waypoint at its
+    first intermediate target (``metrics.json`` ``stance.quality``).
+
+    Per stance: ``waypoint`` (0: the start), ``anchors``, ``pose``, ``wrench_capability``
+    (:func:`wrench_capability` with the robot's ``prismatic_force_limit`` and
+    ``revolute_torque_limit``, no further tension limit, ``L = length_scale``, N) and
+    ``grip_success_probability`` (:func:`grip_success_probability` on the anchors' normal
+    strengths, the body held at zero wrench, tensions from the controller's pretension floor,
+    0 under ``"pinv"``, up to the larger of it and the prismatic force limit; None without
+    ``world.anchor_strength``).
+    """
+    from reachbot.model.kinematics import body_corners
+    from reachbot.planning.feasibility import planned_stances
+
+    robot = scenario.robot
+    corners = body_corners(*robot.body_size)
+    anchors = np.asarray(scenario.world.anchors, float)
+    strength = scenario.world.anchor_strength
+    ctl = scenario.controller
+    t_min = float(ctl.pretension) if ctl.distribution == "pretension" else 0.0
+    t_max = max(float(robot.prismatic_force_limit), t_min)
+    out = []
+    for _, number, grasp, poses in planned_stances(scenario):
+        pose = np.asarray(poses[0], float)
+        grips = anchors[grasp]
+        entry = {"waypoint": int(number), "anchors": [int(a) for a in grasp],
+                 "pose": [float(v) for v in pose],
+                 "wrench_capability": float(wrench_capability(
+                     pose, corners, grips, robot.prismatic_force_limit,
+                     robot.revolute_torque_limit, None, length_scale)),
+                 "grip_success_probability": None}
+        if strength is not None:
+            st = np.asarray(strength, float)[grasp][:, :2]
+            p, _ = grip_success_probability(pose, corners, grips, st, t_max, t_min=t_min)
+            entry["grip_success_probability"] = p
+        out.append(entry)
+    return out

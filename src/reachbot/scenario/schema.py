@@ -207,18 +207,159 @@ class RobotConfig(_Table):
         return self
 
 
+class StrengthConfig(_Table):
+    """Pull-strength distribution of anchors, ``[world.strength]``: ``[mean, standard deviation]``
+    (N) of the pull a grip holds along its wall's normal and across it.
+
+    With a list of anchors every anchor gets it as is; with ``[world.generate]`` each generated
+    anchor draws its means from it (as reachbot_manipulation's ``core/env.py`` draws its sites).
+    Default ``normal = [40, 3]``, ``transverse = [20, 5]`` (that model's values).
+    """
+
+    normal: Annotated[list[Force], Field(min_length=2, max_length=2)] = [40.0, 3.0]
+    transverse: Annotated[list[Force], Field(min_length=2, max_length=2)] = [20.0, 5.0]
+
+
+class GenerateConfig(_Table):
+    """Generated anchors, ``[world.generate]``: ``count`` points drawn uniformly along the wall
+    segments ``walls`` (indices into ``world.walls``; default all) with
+    ``numpy.random.default_rng(seed)``, each with strengths drawn from ``[world.strength]``."""
+
+    count: Annotated[int, Field(ge=4, le=LIM.MAX_ANCHORS)]
+    seed: Annotated[int, Field(ge=0)] = 0
+    walls: Annotated[list[Annotated[int, Field(ge=0)]],
+                     Field(min_length=1, max_length=LIM.MAX_WALLS)] | None = None
+
+
+StrengthRow = Annotated[list[Force], Field(min_length=4, max_length=4)]
+
+
 class WorldConfig(_Table):
     """Walls (for drawing and for the user's eye) and the anchor points the grippers can hold.
 
     Attributes
     ----------
     walls : list of segments, each ``[[x0, y0], [x1, y1]]`` in m
-    anchors : list of ``[x, y]`` in m
+    anchors : list of ``[x, y]`` in m (or ``generate``)
+    generate : GenerateConfig or None
+        Anchors drawn along the walls instead of a list; resolved at load time into ``anchors``
+        and ``anchor_strength`` (a run's resolved ``scenario.toml`` lists them).
+    strength : StrengthConfig or None
+        One pull-strength distribution for every anchor (resolved into ``anchor_strength``).
+    anchor_strength : list of ``[mu_n, sigma_n, mu_t, sigma_t]`` (N), one per anchor, or None
+        Pull-strength model of each anchor: the grip holds a contact force whose pull along the
+        normal ``x_n`` and tangential part ``x_t`` satisfy ``(x_n / F_n)^2 + (x_t / F_t)^2 <= 1``,
+        ``F_n ~ N(mu_n, sigma_n)``, ``F_t ~ N(mu_t, sigma_t)``
+        (:func:`reachbot.model.gripper.strength_utilisation`). None (the default): no strength
+        model; the grip is the deterministic embedded cone of ``[robot.gripper]``. The model is
+        read by the stance-quality functions (:mod:`reachbot.model.stance_quality`); it does
+        not change the simulated grip.
     """
 
     walls: Annotated[list[Annotated[list[Point], Field(min_length=2, max_length=2)]],
                      Field(max_length=LIM.MAX_WALLS)]
-    anchors: Annotated[list[Point], Field(min_length=4, max_length=LIM.MAX_ANCHORS)]
+    anchors: Annotated[list[Point], Field(min_length=4, max_length=LIM.MAX_ANCHORS)] | None = None
+    generate: GenerateConfig | None = None
+    strength: StrengthConfig | None = None
+    anchor_strength: Annotated[list[StrengthRow],
+                               Field(min_length=4, max_length=LIM.MAX_ANCHORS)] | None = None
+
+    @field_validator("generate")
+    @classmethod
+    def _generate(cls, v, info: ValidationInfo):
+        if v is None:
+            return v
+        if info.data.get("anchors") is not None:
+            raise ValueError("give world.anchors or world.generate, not both")
+        walls = info.data.get("walls")
+        if walls is None:
+            return v
+        for k in v.walls if v.walls is not None else range(len(walls)):
+            if k >= len(walls):
+                raise ValueError(f"wall {k} does not exist (world.walls has {len(walls)})")
+        if not any(_seg_length(walls[k]) > 0.0
+                   for k in (v.walls if v.walls is not None else range(len(walls)))):
+            raise ValueError("needs a wall of non-zero length to draw anchors on")
+        return v
+
+    @field_validator("anchor_strength")
+    @classmethod
+    def _strength_rows(cls, v, info: ValidationInfo):
+        if v is None:
+            return v
+        if info.data.get("generate") is not None:
+            raise ValueError("not with world.generate (generated anchors draw their strengths "
+                             "from world.strength)")
+        if info.data.get("strength") is not None:
+            raise ValueError("give world.anchor_strength or world.strength, not both")
+        anchors = info.data.get("anchors")
+        if anchors is not None and len(v) != len(anchors):
+            raise ValueError(f"{len(v)} rows for {len(anchors)} anchors (one row per anchor)")
+        return v
+
+    @model_validator(mode="after")
+    def _resolve(self):
+        if self.anchors is None and self.generate is None:
+            raise ValueError("world.anchors is missing (give a list of anchors or "
+                             "[world.generate])")
+        if self.generate is not None:
+            anchors, rows = generate_anchors(self.walls, self.generate,
+                                             self.strength or StrengthConfig())
+            return self.model_copy(update={"anchors": anchors, "anchor_strength": rows,
+                                           "generate": None, "strength": None})
+        if self.strength is not None:
+            row = [*self.strength.normal, *self.strength.transverse]
+            return self.model_copy(update={"anchor_strength": [list(row) for _ in self.anchors],
+                                           "strength": None})
+        return self
+
+
+def _seg_length(seg) -> float:
+    return math.hypot(seg[1][0] - seg[0][0], seg[1][1] - seg[0][1])
+
+
+def generate_anchors(walls, gen: GenerateConfig, strength: StrengthConfig):
+    """Anchors drawn uniformly (by length) along the chosen wall segments, and their strengths.
+
+    With ``rng = numpy.random.default_rng(gen.seed)``: first ``count`` uniform positions along the
+    chosen walls laid end to end, then per anchor the normal and transverse means
+    ``~ N(mu, sigma)`` of ``strength`` (redrawn while below 1 % of the mean; the transverse mean
+    capped at the normal one, as reachbot_manipulation does); each anchor keeps ``sigma`` as its
+    standard deviations.
+
+    Returns
+    -------
+    (list of [x, y], list of [mu_n, sigma_n, mu_t, sigma_t])
+    """
+    import numpy as np
+
+    idx = list(gen.walls) if gen.walls is not None else list(range(len(walls)))
+    segs = np.array([walls[k] for k in idx], float)
+    seg_len = np.hypot(*(segs[:, 1] - segs[:, 0]).T)
+    cum = np.cumsum(seg_len)
+    rng = np.random.default_rng(gen.seed)
+    s = rng.uniform(0.0, cum[-1], gen.count)
+    # the first wall whose end lies past s: never an empty one, as cum rises there
+    k = np.minimum(np.searchsorted(cum, s, side="right"), len(segs) - 1)
+    frac = (s - (cum[k] - seg_len[k])) / seg_len[k]
+    frac = np.clip(frac, 0.0, 1.0)
+    pts = segs[k, 0] + frac[:, None] * (segs[k, 1] - segs[k, 0])
+
+    def draw(mu, sigma):
+        v = rng.normal(mu, sigma, gen.count)
+        for _ in range(100):
+            bad = v < 0.01 * mu
+            if not bad.any():
+                break
+            v[bad] = rng.normal(mu, sigma, int(bad.sum()))
+        return np.maximum(v, 0.01 * mu)
+
+    (mn, sn), (mt, st) = strength.normal, strength.transverse
+    fn = draw(mn, sn)
+    ft = np.minimum(draw(mt, st), fn)
+    anchors = [[float(x), float(y)] for x, y in pts]
+    rows = [[float(fn[i]), float(sn), float(ft[i]), float(st)] for i in range(gen.count)]
+    return anchors, rows
 
 
 class StartConfig(_Table):
