@@ -28,8 +28,9 @@ def _with_world(base, **world):
 def test_default_has_no_strength_and_dumps_as_before(base):
     sc = reachbot.load_scenario()
     assert sc.world.anchor_strength is None
-    dumped = sc.model_dump(mode="json", exclude_none=True)["world"]
-    assert set(dumped) == {"walls", "anchors"}
+    for kw in ({"exclude_none": True}, {}):      # run ids hash model_dump(mode="json")
+        assert set(sc.model_dump(mode="json", **kw)["world"]) == {"walls", "anchors"}
+        assert set(sc.model_dump(**kw)["world"]) == {"walls", "anchors"}
 
 
 def test_per_anchor_rows_and_default_table(base):

@@ -22,7 +22,7 @@ import math
 from typing import Annotated, Literal
 
 from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo,
-                      field_validator, model_validator)
+                      field_validator, model_serializer, model_validator)
 
 from reachbot.scenario import limits as LIM
 
@@ -312,6 +312,16 @@ class WorldConfig(_Table):
             return self.model_copy(update={"anchor_strength": [list(row) for _ in self.anchors],
                                            "strength": None})
         return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        # the optional strength keys appear only when set: a world without them dumps (and
+        # hashes into a study's run ids) exactly as before they existed
+        out = handler(self)
+        for key in ("generate", "strength", "anchor_strength"):
+            if out.get(key, 0) is None:
+                del out[key]
+        return out
 
 
 def _seg_length(seg) -> float:
