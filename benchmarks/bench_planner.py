@@ -1,0 +1,91 @@
+"""Time of the published single-stance program (reachbot_manipulation) solved with HiGHS.
+
+For 8, 10, 15, 20, 25 and 30 grasp sites (seeded cylinder sampling, seed = number of sites) the
+stance MILP of :mod:`reachbot.planning.stance_program` is solved to optimality with
+scipy.optimize.milp and its wall time printed beside the published MOSEK time (other hardware).
+Each optimum is checked against an independent solve:
+
+- up to ``--exhaustive-max`` sites (default 10): enumeration of every one-to-one assignment that
+  respects the cone rule, one scipy linprog per direction per assignment;
+- above: the returned assignment is re-evaluated with independent LPs (must equal the reported
+  optimum), and the optimum must lie between the best of ``--samples`` random allowed assignments
+  (a lower bound) and the LP relaxation (an upper bound). This sandwich is not a proof.
+
+Usage: ``python benchmarks/bench_planner.py [--sizes 8 10 ...] [--exhaustive-max N] [--samples N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from reachbot.planning import stance_program as sp
+
+PUBLISHED = {8: 0.64, 10: 2.19, 15: 5.15, 20: 9.65, 25: 11.0, 30: 30.8}
+TOL = 1e-6
+
+
+def random_lower_bound(sites, n_samples, rng):
+    """Best objective over random cone-respecting one-to-one assignments (a lower bound)."""
+    corners = sp.cube_corners()
+    ok = sp.allowed_pairs(corners, sites, np.pi / 2)
+    best = -np.inf
+    for _ in range(n_samples):
+        free = np.ones(len(sites), dtype=bool)
+        perm = []
+        for c in rng.permutation(len(corners)):
+            cand = np.flatnonzero(ok[c] & free)
+            if cand.size == 0:
+                break
+            s = rng.choice(cand)
+            free[s] = False
+            perm.append((c, s))
+        if len(perm) < len(corners):
+            continue
+        a = np.empty(len(corners), dtype=int)
+        for c, s in perm:
+            a[c] = s
+        best = max(best, sp.evaluate_assignment(a, sites, corners, stop_below=best))
+    return best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=sorted(PUBLISHED))
+    ap.add_argument("--exhaustive-max", type=int, default=10)
+    ap.add_argument("--samples", type=int, default=200)
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(0)
+    failed = False
+    for n in args.sizes:
+        sites = sp.sample_sites(n, seed=n)
+        t0 = time.perf_counter()
+        res = sp.solve_stance_program(sites)
+        dt = time.perf_counter() - t0
+        pub = f"published {PUBLISHED[n]} s" if n in PUBLISHED else "no published time"
+        if res.status != "optimal":
+            print(f"stance program, {n} sites: {dt:.3f} s ({pub}), {res.status}")
+            continue
+        again = sp.evaluate_assignment(res.assignment, sites)
+        ok_eval = abs(again - res.objective) <= TOL * max(1.0, abs(res.objective))
+        if n <= args.exhaustive_max:
+            ex, _ = sp.exhaustive_optimum(sites)
+            good = ok_eval and abs(ex - res.objective) <= TOL * max(1.0, abs(ex))
+            how = "optimum checked (exhaustive)" if good else f"CHECK FAILED (exhaustive {ex:.6f})"
+        else:
+            lb = random_lower_bound(sites, args.samples, rng)
+            ub = sp.solve_stance_program(sites, relax=True).objective
+            good = ok_eval and lb <= res.objective + TOL and res.objective <= ub + TOL
+            how = (f"bounds consistent, not a proof ({lb:.3f} <= {res.objective:.3f} <= {ub:.3f} N from "
+                   f"{args.samples} random assignments / LP relaxation; assignment re-evaluated)")
+            if not good:
+                how = "CHECK FAILED " + how
+        failed |= not good
+        print(f"stance program, {n} sites: {dt:.3f} s ({pub}), {how}", flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
