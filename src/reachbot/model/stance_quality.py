@@ -34,20 +34,8 @@ import numpy as np
 from scipy.optimize import linprog, minimize
 from scipy.special import log_ndtr
 
-from reachbot.model.statics import tension_directions
+from reachbot.model.statics import grasp_map, tension_directions
 from reachbot.model.structure import boom_fos
-
-
-def grasp_map(pose, grips) -> np.ndarray:
-    """Planar grasp map ``H`` (3 x 2n): column pair i is ``G_i`` of grip i about the body."""
-    g = np.asarray(grips, float).reshape(-1, 2)
-    r = g - np.asarray(pose, float)[:2]
-    h = np.zeros((3, 2 * len(g)))
-    h[0, 0::2] = 1.0
-    h[1, 1::2] = 1.0
-    h[2, 0::2] = -r[:, 1]
-    h[2, 1::2] = r[:, 0]
-    return h
 
 
 def boom_frames(pose, corners, grips):

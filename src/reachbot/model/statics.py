@@ -70,15 +70,35 @@ def wrench_rank(pose, grips, tol: float = 1e-9) -> int:
     g = np.asarray(grips, float).reshape(-1, 2)
     if len(g) == 0:
         return 0
+    sv = np.linalg.svd(grasp_map(pose, g), compute_uv=False)
+    scale = 1.0 + float(np.max(np.abs(g - np.asarray(pose, float)[:2])))
+    return int(np.sum(sv > tol * scale))
+
+
+def grasp_map(pose, grips) -> np.ndarray:
+    """Planar grasp map ``H`` of the grips about the body position.
+
+    Parameters
+    ----------
+    pose : array_like, shape (>= 2,)
+        Body position first, m (``C_w``).
+    grips : array_like, shape (n, 2)
+        Grip points, ``C_w``, m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 2n)
+        Column pair ``2i, 2i+1`` is ``G_i``: the wrench ``(f_x, f_y, m_z)`` (N, N, N m) of a unit
+        contact force along x and y at grip i, so that ``w = H x``.
+    """
+    g = np.asarray(grips, float).reshape(-1, 2)
     r = g - np.asarray(pose, float)[:2]
     h = np.zeros((3, 2 * len(g)))
     h[0, 0::2] = 1.0
     h[1, 1::2] = 1.0
     h[2, 0::2] = -r[:, 1]
     h[2, 1::2] = r[:, 0]
-    sv = np.linalg.svd(h, compute_uv=False)
-    scale = 1.0 + float(np.max(np.abs(r)))
-    return int(np.sum(sv > tol * scale))
+    return h
 
 
 def tension_closure_margins(poses, corners, grips) -> np.ndarray:
