@@ -464,3 +464,45 @@ def test_qp_keeps_every_failure_mode_above_its_factor_of_safety():
         least, _, _ = robot_fos(b, t, lat, mask, *sec.fos_args())
         assert least >= fos * (1 - 1e-7), (least, fos)
     assert optimal > 300
+
+
+def test_free_boom_limit_keeps_every_failure_mode_above_the_factor_of_safety():
+    """The moving boom under ``qp`` (limit_free_boom_efforts), against the nonlinear structure
+    model: every limited command has FoS >= fos; a command already safe is left alone; a limited
+    one lies on a row of the QP's (linear, conservative) strength polygon, written here from the
+    section's properties: not limited more than those rows demand."""
+    from reachbot.model.structure import boom_fos
+
+    section = BoomSection()
+    fos = 2.0
+    settings = D.distribution_settings(0.0, section=section, fos=fos, force_limit=5.0,
+                                       torque_limit=2.5)
+    args = section.fos_args()
+    rng = np.random.default_rng(11)
+    changed = 0
+    for _ in range(4000):
+        b = rng.uniform(0.1, 5.0)
+        f, tau = rng.uniform(-6.0, 6.0), rng.uniform(-3.0, 3.0)
+        f2, tau2, limited = D.limit_free_boom_efforts(settings, b, f, tau)
+        # massless boom: tension -f, lateral load -tau / b (as the kernel logs them)
+        after, _ = boom_fos(b, -f2, -tau2 / b, *args)
+        assert after >= fos * (1 - 1e-9)
+        assert abs(f2) <= 5.0 + 1e-12 and abs(tau2) <= 2.5 + 1e-12
+        assert tau2 * tau >= 0.0                                  # the swing keeps its sense
+        before, _ = boom_fos(b, -f, -tau / b, *args)
+        if before >= fos and abs(f) <= 5.0 and abs(tau) <= 2.5:
+            assert not limited and (f2, tau2) == (f, tau)
+        elif limited:
+            changed += 1
+            p_cr = section.euler_load(b)
+            m_y, sa = section.yield_moment / fos, section.section_modulus / section.area
+            slope = sa + section.yield_moment / p_cr
+            t = -f2
+            t_lo = max(-p_cr / fos, -5.0, -m_y / slope)
+            t_hi = min(section.yield_load / fos, 5.0, m_y / sa)
+            m_hi = max(0.0, min(2.5, m_y - sa * t, m_y + slope * t))
+            axial_kept = f2 == f or math.isclose(t, t_lo, abs_tol=1e-12) or math.isclose(
+                t, t_hi, abs_tol=1e-12)
+            moment_kept = tau2 == tau or math.isclose(abs(tau2), m_hi, rel_tol=1e-9, abs_tol=1e-12)
+            assert axial_kept and moment_kept, (b, f, tau, f2, tau2)
+    assert changed > 500
