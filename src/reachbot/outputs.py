@@ -274,6 +274,20 @@ def _refuse_link(st, full: Path, field: str, shown: str) -> None:
                           "points to")
 
 
+def _existing(path, field: str):
+    """The checks every output place starts with: ``(shown, full, st)``, the place as shown in
+    messages, its absolute form and its ``lstat`` (``None`` where nothing is there yet, after
+    checking that the nearest existing parent can be written). A symbolic link is refused."""
+    shown = _shown(path)
+    full = _target(path, field)
+    st = _lstat(full, field, shown)
+    if st is None:
+        _probe(_existing_parent(full, field, shown), field, shown)
+        return shown, full, None
+    _refuse_link(st, full, field, shown)
+    return shown, full, st
+
+
 def check_folder(path, kind: str, field: str = "--out") -> Path:
     """Check that a folder of ``kind`` may be written at ``path``; nothing is created.
 
@@ -299,13 +313,9 @@ def check_folder(path, kind: str, field: str = "--out") -> Path:
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    shown = _shown(path)
-    full = _target(path, field)
-    st = _lstat(full, field, shown)
+    shown, full, st = _existing(path, field)
     if st is None:
-        _probe(_existing_parent(full, field, shown), field, shown)
         return full
-    _refuse_link(st, full, field, shown)
     if not stat.S_ISDIR(st.st_mode):
         raise OutputError(field, shown, "exists and is not a folder")
     try:
@@ -340,13 +350,9 @@ def check_file(path, field: str = "--output", signature: str = MJCF_SIGNATURE) -
     ------
     reachbot.errors.OutputError
     """
-    shown = _shown(path)
-    full = _target(path, field)
-    st = _lstat(full, field, shown)
+    shown, full, st = _existing(path, field)
     if st is None:
-        _probe(_existing_parent(full, field, shown), field, shown)
         return full
-    _refuse_link(st, full, field, shown)
     if stat.S_ISDIR(st.st_mode):
         raise OutputError(field, shown, "is a folder; give a file name")
     if not stat.S_ISREG(st.st_mode):
