@@ -50,8 +50,10 @@ from reachbot.simulation.layout import (
     F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX, F_UNBAL_FORCE, F_UNBAL_MOMENT,
     S_LIMITED, S_LIMITED_FIRST, S_STOP_MAX_STEP, S_STOPS, S_UNBAL_F_STEP, S_UNBAL_M_STEP,
     B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
-    B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_DIST_STATUS, C_FOS, C_FOS_BOOM,
-    C_FOS_MODE, C_RELEASED, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
+    B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_BODY_X, C_DIST_STATUS, C_EE_BOOM,
+    C_EE_REF_X, C_EE_REF_Y, C_FOS, C_FOS_BOOM, C_FOS_MODE, C_REF_PHI, C_REF_X, C_REF_Y, C_RELEASED,
+    C_STAGE, C_T, C_TARGET, C_WAYPOINT, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL,
+    P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
     P_CLIP, P_COUPLED, P_DETECT_DELAY, P_DIST, P_DT, P_EE_MASS, P_EI, P_FAIL_BOOM, P_FAIL_DELAY,
     P_FAIL_WP, P_FORCE_LIMIT, P_GRIP_RELEASE, P_INERTIA, P_INERTIA_TRUE, P_INTEGRATOR,
     P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_NOISE, P_POS_TOL,
@@ -663,23 +665,23 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
     all booms, the moving one included, logged with its boom and failure mode) and, for anchored booms, the grip margin
     (:func:`reachbot.model.gripper.grip_margin`, N; NaN without a grip).
     """
-    row[0] = t
-    row[1] = stage
-    row[2] = wp
-    row[3] = k
+    row[C_T] = t
+    row[C_STAGE] = stage
+    row[C_WAYPOINT] = wp
+    row[C_TARGET] = k
     for j in range(6):
-        row[4 + j] = body[j]
-    row[10] = ref_body[0]
-    row[11] = ref_body[1]
-    row[12] = ref_body[2]
+        row[C_BODY_X + j] = body[j]     # body_x ... body_omega, declared in this order
+    row[C_REF_X] = ref_body[0]
+    row[C_REF_Y] = ref_body[1]
+    row[C_REF_PHI] = ref_body[2]
     if stage == END_EFFECTOR:
-        row[13] = moving
-        row[14] = gx
-        row[15] = gy
+        row[C_EE_BOOM] = moving
+        row[C_EE_REF_X] = gx
+        row[C_EE_REF_Y] = gy
     else:
-        row[13] = -1
-        row[14] = np.nan
-        row[15] = np.nan
+        row[C_EE_BOOM] = -1
+        row[C_EE_REF_X] = np.nan
+        row[C_EE_REF_Y] = np.nan
     row[C_RELEASED] = released
     row[C_DIST_STATUS] = dist_status
     least = math.inf

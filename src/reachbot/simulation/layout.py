@@ -1,88 +1,307 @@
-"""Array layouts shared by the compiled kernel and the Python side: parameters, status, log."""
+"""Array layouts shared by the compiled kernel and the Python side: parameters, state, log.
+
+Each layout is declared once, below, as a tuple of entries in array order: the parameter vector
+(:data:`PARAMS`, constants ``P_*``), the integer run state (:data:`ISTATE`, ``S_*``), the float
+run state (:data:`FSTATE`, ``F_*``) and the log (:data:`LOG_SCALARS`, ``C_*``, then one block of
+:data:`LOG_BOOM` per boom, ``B_*`` within the block). Everything else is derived from these
+declarations: the integer offsets (plain module-level ``int`` constants, which numba compiles as
+constants), the sizes (:data:`N_PARAMS`, :data:`N_ISTATE`, :data:`N_FSTATE`, :data:`N_COLUMNS`),
+the column names (:data:`COLUMNS`), the integer columns and their file types
+(:data:`INT_COLUMNS`, :data:`INT_TYPES`), the piecewise-constant ones
+(:data:`PIECEWISE_CONSTANT`), a fresh state (:func:`initial`) and the tables at the end of this
+docstring. Adding a quantity is one line in its declaration.
+
+A size in a declaration is an ``int``, :data:`BOOMS` (one slot per boom) or a tuple of these
+(their product, e.g. ``(BOOMS, 2)``), so that a layout follows the number of booms
+(:func:`offsets` takes it as a parameter; :data:`N_BOOMS` is 4 for the planar robot). The offset
+constant of an entry of size above one is its first slot.
+"""
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 N_BOOMS = 4
 
-# --- parameter vector -------------------------------------------------------------------------
-P_DT = 0
-P_MASS = 1            # modelled body mass, kg
-P_INERTIA = 2         # modelled body inertia, kg m^2
-P_MASS_TRUE = 3       # plant body mass, kg
-P_INERTIA_TRUE = 4    # plant body inertia, kg m^2
-P_EE_MASS = 5         # end-effector mass, kg
-P_FORCE_LIMIT = 6     # N
-P_TORQUE_LIMIT = 7    # N m
-P_CLIP = 8            # 1.0 clips commands to the limits
-P_POS_TOL = 9
-P_SPEED_TOL = 10
-P_ANG_TOL = 11
-P_ANGSPEED_TOL = 12
-P_B_MIN = 13
-P_B_MAX = 14
-P_NOISE = 15          # N or N m
-P_INTEGRATOR = 16     # 0 RK4, 1 explicit Euler
-P_MAX_SPEED = 17      # body speed beyond which the run counts as diverged, m/s
-P_COUPLED = 18        # 1.0: the body is free during end-effector movement (else held still)
-P_DIST = 19           # force distribution, reachbot.control.distribution.METHODS
-P_GRIP_RELEASE = 20   # 1.0: a grip whose embedded cone is exceeded lets go
-P_SLIP_TOL = 21       # N: margin below -tolerance counts as exceeded
-P_MU = 22             # grip friction coefficient
-P_ADHESION = 23       # N: grip tensile capacity
-P_AREA = 24           # m^2: boom section area
-P_EI = 25             # N m^2: E I_min of the boom section
-P_S_MIN = 26          # m^3: smaller section modulus
-P_SIGMA_Y = 27        # Pa: yield strength
-P_K_FACTOR = 28       # effective-length factor of Euler buckling
-P_KNOCKDOWN = 29      # buckling knock-down
-P_FAIL_BOOM = 30      # boom whose grip is made to let go (-1: none)
-P_FAIL_WP = 31        # 1-based body waypoint during which it lets go
-P_FAIL_DELAY = 32     # s after that waypoint starts
-P_DETECT_DELAY = 33   # s between a grip letting go and the controller knowing it
-P_REGRASP = 34        # 1.0: after the body waypoint, the boom grips its lost anchor again
-N_PARAMS = 35
+#: In a declared size: one slot per boom.
+BOOMS = "booms"
 
-# --- integer run state --------------------------------------------------------------------------
-S_TARGET = 0          # active target index
-S_STEP = 1            # steps taken
-S_STATUS = 2          # see STATUS_*
-S_NLOG = 3            # rows logged
-S_LOG_EVERY = 4       # steps between logged rows
-S_MAX_STEPS = 5
-S_FAIL_BOOM = 6       # boom that left its length range
-S_FREE = 7            # boom that lost its grip outside an end-effector move (-1: none)
-S_FREE_STEP = 8       # step at which it let go
-S_FAILED = 9          # 1 once the scenario's forced grip failure has happened
-S_WP_START = 10       # step at which the active waypoint began
-S_REGRASP = 11        # 1 while the free boom moves back to its lost anchor
-S_RELEASE_STEP = 12   # step of the first grip that let go (-1: none)
-S_RELEASE_BOOM = 13   # its boom (-1: none)
-S_REGRASP_STEP = 14   # step at which the first lost grip closed again (-1: not yet)
-S_SLIPS = 15          # grips that let go because their cone was exceeded
-S_DIST_BAD = 16       # steps on which the distribution was not optimal (pinv fallback)
-S_DIST_FIRST = 17     # first such step (-1: none)
-S_LOST_BOOM = 18      # boom whose grip was lost when a second one let go (-1: none)
-S_DIST_LAST = 19      # status of the last step's force distribution (for rows logged before it)
-S_LOST_CAUSE = 20     # why the run ended with a lost stance: see LOST_*
-S_RELEASE_CAUSE = 21  # why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)
-S_LIMITED = 22        # steps on which a free boom's command was limited to its strength (qp)
-S_LIMITED_FIRST = 23  # first such step (-1: none)
-S_STOPS = 24          # held body (frozen stage): times a moving body was stopped in one step
-S_STOP_MAX_STEP = 25  # step of the largest momentum so removed (-1: none)
-S_UNBAL_F_STEP = 26   # step of the largest unbalanced force ignored while held (-1: none)
-S_UNBAL_M_STEP = 27   # step of the largest unbalanced moment ignored while held (-1: none)
-N_ISTATE = 28
+
+class Slot(NamedTuple):
+    """One entry of a state or parameter layout.
+
+    Attributes
+    ----------
+    name : str
+        The module constant that holds its offset (``P_*``, ``S_*``, ``F_*``).
+    size : int, BOOMS or tuple
+        Slots it takes: an ``int``, :data:`BOOMS` or a tuple of these (their product).
+    unit : str
+    doc : str
+    init : float
+        Its value in a fresh array (:func:`initial`).
+    """
+
+    name: str
+    size: int | str | tuple = 1
+    unit: str = ""
+    doc: str = ""
+    init: float = 0
+
+
+class Column(NamedTuple):
+    """One log column (in :data:`LOG_BOOM`, one per boom).
+
+    Attributes
+    ----------
+    name : str
+        Column name; in :data:`LOG_BOOM` a template of the boom number ``{i}``.
+    const : str
+        The module constant of its index: ``C_*`` in the row, ``B_*`` within a boom's block.
+    unit : str
+    doc : str
+    kind : str
+        How ``trajectory.parquet`` stores it: ``"float"`` (float64, byte-stream split),
+        ``"step"`` (float64 that changes only when a target does, dictionary-encoded), or the
+        integer type of an integer column (``"int8"``, ``"int32"``).
+    """
+
+    name: str
+    const: str
+    unit: str = ""
+    doc: str = ""
+    kind: str = "float"
+
+    size = 1  # every column is one slot of a row
+
+
+def count(size, n_booms: int = N_BOOMS) -> int:
+    """Slots of a declared size (:class:`Slot`) for ``n_booms`` booms."""
+    if isinstance(size, tuple):
+        return int(np.prod([count(s, n_booms) for s in size], dtype=np.int64))
+    if size == BOOMS:
+        return n_booms
+    if isinstance(size, (int, np.integer)) and not isinstance(size, bool) and size >= 0:
+        return int(size)
+    raise ValueError(f"a layout size is a non-negative int, BOOMS or a tuple of them, not {size!r}")
+
+
+def offsets(entries, n_booms: int = N_BOOMS) -> tuple[dict[str, int], int]:
+    """Offsets of a declaration's entries, contiguous in declaration order, and the total size.
+
+    Parameters
+    ----------
+    entries : sequence of Slot or Column
+    n_booms : int
+
+    Returns
+    -------
+    dict of str to int
+        Offset of each entry by its constant name (:attr:`Slot.name`, :attr:`Column.const`).
+    int
+        Slots in all.
+    """
+    out = {}
+    at = 0
+    for e in entries:
+        key = e.const if isinstance(e, Column) else e.name
+        if key in out:
+            raise ValueError(f"{key} is declared twice")
+        out[key] = at
+        at += count(e.size, n_booms)
+    return out, at
+
+
+def initial(entries, n_booms: int = N_BOOMS, dtype=np.float64) -> np.ndarray:
+    """A fresh array of a layout: every entry at its declared :attr:`Slot.init`."""
+    where, n = offsets(entries, n_booms)
+    out = np.zeros(n, dtype=dtype)
+    for e in entries:
+        if e.init:
+            at = where[e.name]
+            out[at:at + count(e.size, n_booms)] = e.init
+    return out
+
+
+def log_columns(n_booms: int = N_BOOMS) -> list[tuple[str, Column]]:
+    """The log's columns for ``n_booms`` booms in row order, each as ``(name, declaration)``:
+    :data:`LOG_SCALARS`, then :data:`LOG_BOOM` for boom 0, 1, ..."""
+    return ([(c.name, c) for c in LOG_SCALARS]
+            + [(c.name.format(i=i), c) for i in range(n_booms) for c in LOG_BOOM])
+
+
+def describe(entries, n_booms: int = N_BOOMS) -> str:
+    """A plain-text table of a declaration: offset, name, size, unit and meaning."""
+    where, _ = offsets(entries, n_booms)
+    lines = []
+    for e in entries:
+        key = e.const if isinstance(e, Column) else e.name
+        label = f"{key} ({e.name})" if isinstance(e, Column) else key
+        size = count(e.size, n_booms)
+        extra = f" x{size}" if size != 1 else ""
+        unit = f" [{e.unit}]" if e.unit else ""
+        lines.append(f"    {where[key]:3d}  {label}{extra}{unit}: {e.doc}")
+    return "\n".join(lines)
+
+
+# --- parameter vector (float64, set by reachbot.simulation.runner.parameter_vector) -------------
+PARAMS = (
+    Slot("P_DT", 1, "s", "time step"),
+    Slot("P_MASS", 1, "kg", "modelled body mass"),
+    Slot("P_INERTIA", 1, "kg m^2", "modelled body inertia"),
+    Slot("P_MASS_TRUE", 1, "kg", "plant body mass"),
+    Slot("P_INERTIA_TRUE", 1, "kg m^2", "plant body inertia"),
+    Slot("P_EE_MASS", 1, "kg", "end-effector mass"),
+    Slot("P_FORCE_LIMIT", 1, "N", "prismatic actuator limit"),
+    Slot("P_TORQUE_LIMIT", 1, "N m", "revolute actuator limit"),
+    Slot("P_CLIP", 1, "", "1.0 clips commands to the limits"),
+    Slot("P_POS_TOL", 1, "m", "switching tolerance on position"),
+    Slot("P_SPEED_TOL", 1, "m/s", "switching tolerance on speed"),
+    Slot("P_ANG_TOL", 1, "rad", "switching tolerance on heading"),
+    Slot("P_ANGSPEED_TOL", 1, "rad/s", "switching tolerance on angular speed"),
+    Slot("P_B_MIN", 1, "m", "shortest boom length"),
+    Slot("P_B_MAX", 1, "m", "longest boom length"),
+    Slot("P_NOISE", 1, "N or N m", "process noise standard deviation"),
+    Slot("P_INTEGRATOR", 1, "", "0 RK4, 1 explicit Euler"),
+    Slot("P_MAX_SPEED", 1, "m/s", "body speed beyond which the run counts as diverged"),
+    Slot("P_COUPLED", 1, "", "1.0: the body is free during end-effector movement (else held)"),
+    Slot("P_DIST", 1, "", "force distribution, reachbot.control.distribution.METHODS"),
+    Slot("P_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go"),
+    Slot("P_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded"),
+    Slot("P_MU", 1, "", "grip friction coefficient"),
+    Slot("P_ADHESION", 1, "N", "grip tensile capacity"),
+    Slot("P_AREA", 1, "m^2", "boom section area"),
+    Slot("P_EI", 1, "N m^2", "E I_min of the boom section"),
+    Slot("P_S_MIN", 1, "m^3", "smaller section modulus"),
+    Slot("P_SIGMA_Y", 1, "Pa", "yield strength"),
+    Slot("P_K_FACTOR", 1, "", "effective-length factor of Euler buckling"),
+    Slot("P_KNOCKDOWN", 1, "", "buckling knock-down"),
+    Slot("P_FAIL_BOOM", 1, "", "boom whose grip is made to let go (-1: none)"),
+    Slot("P_FAIL_WP", 1, "", "1-based body waypoint during which it lets go"),
+    Slot("P_FAIL_DELAY", 1, "s", "after that waypoint starts"),
+    Slot("P_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it"),
+    Slot("P_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again"),
+)
+
+# --- integer run state (int64; a fresh one from reachbot.simulation.runner.new_istate) ----------
+ISTATE = (
+    Slot("S_TARGET", 1, "", "active target index"),
+    Slot("S_STEP", 1, "", "steps taken"),
+    Slot("S_STATUS", 1, "", "see STATUS_*"),
+    Slot("S_NLOG", 1, "", "rows logged"),
+    Slot("S_LOG_EVERY", 1, "", "steps between logged rows (set by the runner)"),
+    Slot("S_MAX_STEPS", 1, "", "steps allowed (set by the runner)"),
+    Slot("S_FAIL_BOOM", 1, "", "boom that left its length range", -1),
+    Slot("S_FREE", 1, "", "boom that lost its grip outside an end-effector move (-1: none)", -1),
+    Slot("S_FREE_STEP", 1, "", "step at which it let go"),
+    Slot("S_FAILED", 1, "", "1 once the scenario's forced grip failure has happened"),
+    Slot("S_WP_START", 1, "", "step at which the active waypoint began"),
+    Slot("S_REGRASP", 1, "", "1 while the free boom moves back to its lost anchor"),
+    Slot("S_RELEASE_STEP", 1, "", "step of the first grip that let go (-1: none)", -1),
+    Slot("S_RELEASE_BOOM", 1, "", "its boom (-1: none)", -1),
+    Slot("S_REGRASP_STEP", 1, "", "step at which the first lost grip closed again (-1: not yet)",
+         -1),
+    Slot("S_SLIPS", 1, "", "grips that let go because their cone was exceeded"),
+    Slot("S_DIST_BAD", 1, "", "steps on which the distribution was not optimal (pinv fallback)"),
+    Slot("S_DIST_FIRST", 1, "", "first such step (-1: none)", -1),
+    Slot("S_LOST_BOOM", 1, "", "boom whose grip was lost when a second one let go (-1: none)", -1),
+    Slot("S_DIST_LAST", 1, "", "status of the last step's force distribution (for rows logged "
+         "before it)"),
+    Slot("S_LOST_CAUSE", 1, "", "why the run ended with a lost stance: see LOST_*"),
+    Slot("S_RELEASE_CAUSE", 1, "", "why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)"),
+    Slot("S_LIMITED", 1, "", "steps on which a free boom's command was limited to its strength"),
+    Slot("S_LIMITED_FIRST", 1, "", "first such step (-1: none)", -1),
+    Slot("S_STOPS", 1, "", "held body (frozen stage): times a moving body was stopped in one step"),
+    Slot("S_STOP_MAX_STEP", 1, "", "step of the largest momentum so removed (-1: none)", -1),
+    Slot("S_UNBAL_F_STEP", 1, "", "step of the largest unbalanced force ignored while held "
+         "(-1: none)", -1),
+    Slot("S_UNBAL_M_STEP", 1, "", "step of the largest unbalanced moment ignored while held "
+         "(-1: none)", -1),
+)
 
 # --- float run state: what the held body (sim.end_effector_stage = "frozen") violates ----------
-F_MOMENTUM = 0        # N s: sum of |m v| removed by stopping the body
-F_ANG_MOMENTUM = 1    # N m s: sum of |I omega| removed
-F_MOMENTUM_MAX = 2    # N s: the largest single removal of |m v|
-F_ANG_MOMENTUM_MAX = 3  # N m s: the largest single removal of |I omega|
-F_UNBAL_FORCE = 4     # N: the largest |resultant force| on the held body, ignored
-F_UNBAL_MOMENT = 5    # N m: the largest |resultant moment| on the held body, ignored
-N_FSTATE = 6
+FSTATE = (
+    Slot("F_MOMENTUM", 1, "N s", "sum of |m v| removed by stopping the body"),
+    Slot("F_ANG_MOMENTUM", 1, "N m s", "sum of |I omega| removed"),
+    Slot("F_MOMENTUM_MAX", 1, "N s", "the largest single removal of |m v|"),
+    Slot("F_ANG_MOMENTUM_MAX", 1, "N m s", "the largest single removal of |I omega|"),
+    Slot("F_UNBAL_FORCE", 1, "N", "the largest |resultant force| on the held body, ignored"),
+    Slot("F_UNBAL_MOMENT", 1, "N m", "the largest |resultant moment| on the held body, ignored"),
+)
+
+# --- log columns: the scalars, then one block per boom (reachbot.simulation.kernel._log_row) ----
+LOG_SCALARS = (
+    Column("t", "C_T", "s", "time"),
+    Column("stage", "C_STAGE", "", "0 body, 1 end-effector (text in the file)", "int8"),
+    Column("waypoint", "C_WAYPOINT", "", "1-based waypoint of the active target", "int32"),
+    Column("target", "C_TARGET", "", "active target index", "int32"),
+    # body_x ... body_omega: the kernel writes the 6 body state entries in this order
+    Column("body_x", "C_BODY_X", "m", "body position"),
+    Column("body_y", "C_BODY_Y", "m", "body position"),
+    Column("body_phi", "C_BODY_PHI", "rad", "body heading"),
+    Column("body_vx", "C_BODY_VX", "m/s", "body velocity"),
+    Column("body_vy", "C_BODY_VY", "m/s", "body velocity"),
+    Column("body_omega", "C_BODY_OMEGA", "rad/s", "body angular velocity"),
+    Column("ref_x", "C_REF_X", "m", "active body target", "step"),
+    Column("ref_y", "C_REF_Y", "m", "active body target", "step"),
+    Column("ref_phi", "C_REF_PHI", "rad", "active body target", "step"),
+    Column("ee_boom", "C_EE_BOOM", "", "moving boom (-1 in a body stage)", "int8"),
+    Column("ee_ref_x", "C_EE_REF_X", "m", "active tip target (NaN in a body stage)", "step"),
+    Column("ee_ref_y", "C_EE_REF_Y", "m", "active tip target (NaN in a body stage)", "step"),
+    Column("released", "C_RELEASED", "", "a boom that lost its grip (-1: none)", "int8"),
+    Column("dist_status", "C_DIST_STATUS", "", "force distribution: 0 optimal, 1 infeasible, "
+           "2 numerical, 3 wrench scaled, 4 floor relaxed", "int8"),
+    Column("fos", "C_FOS", "", "the robot's factor of safety: the least over all booms"),
+    Column("fos_boom", "C_FOS_BOOM", "", "its boom", "int8"),
+    Column("fos_mode", "C_FOS_MODE", "", "its failure mode, reachbot.model.structure.MODE_*",
+           "int8"),
+)
+LOG_BOOM = (
+    Column("b{i}", "B_B", "m", "boom length"),
+    Column("theta{i}", "B_THETA", "rad", "boom angle in the body frame"),
+    Column("b_dot{i}", "B_BDOT", "m/s", "boom length rate"),
+    Column("theta_dot{i}", "B_THDOT", "rad/s", "boom angle rate"),
+    Column("force{i}", "B_FORCE", "N", "applied prismatic effort"),
+    Column("torque{i}", "B_TORQUE", "N m", "applied revolute effort"),
+    Column("force_cmd{i}", "B_FORCE_CMD", "N", "commanded prismatic effort, before clipping"),
+    Column("torque_cmd{i}", "B_TORQUE_CMD", "N m", "commanded revolute effort, before clipping"),
+    Column("tip{i}_x", "B_TIPX", "m", "tip position (the grip point when anchored)"),
+    Column("tip{i}_y", "B_TIPY", "m", "tip position (the grip point when anchored)"),
+    Column("attached{i}", "B_ATTACHED", "", "1 anchored, 0 free", "int8"),
+    Column("tension{i}", "B_TENSION", "N", "axial load -f_b (a massless boom carries its efforts)"),
+    Column("lateral{i}", "B_LATERAL", "N", "lateral load -tau_theta / b"),
+    Column("grip_margin{i}", "B_GRIP_MARGIN", "N", "embedded-cone margin (NaN without a grip)"),
+    Column("fos{i}", "B_FOS", "", "factor of safety (inf unloaded)"),
+)
+
+# --- derived: offsets (plain ints, compile-time constants in numba) and sizes -------------------
+_P_AT, N_PARAMS = offsets(PARAMS)
+_S_AT, N_ISTATE = offsets(ISTATE)
+_F_AT, N_FSTATE = offsets(FSTATE)
+_C_AT, L_BOOM0 = offsets(LOG_SCALARS)
+_B_AT, L_BOOM_STRIDE = offsets(LOG_BOOM)
+#: Every offset constant derived from a declaration, by name; each is also a module constant
+#: (``P_DT``, ``S_STEP``, ``B_TENSION``, ...), which is how the kernel imports them.
+OFFSETS = {}
+for _at in (_P_AT, _S_AT, _F_AT, _C_AT, _B_AT):
+    if _at.keys() & (OFFSETS.keys() | globals().keys()):
+        raise ValueError("layout names declared twice or taken: "
+                         f"{sorted(_at.keys() & (OFFSETS.keys() | globals().keys()))}")
+    OFFSETS.update(_at)
+globals().update(OFFSETS)
+del _at
+
+N_COLUMNS = L_BOOM0 + N_BOOMS * L_BOOM_STRIDE
+_LOG = log_columns(N_BOOMS)
+COLUMNS = [name for name, _ in _LOG]
+SCALAR_COLUMNS = [c.name for c in LOG_SCALARS]
+BOOM_FIELDS = [c.name for c in LOG_BOOM]
+#: Integer-valued columns (float64 in the kernel's log, integers in the file).
+INT_COLUMNS = {name for name, c in _LOG if c.kind.startswith("int")}
+#: What each column holds, by name: ``(unit, doc)``.
+COLUMN_DOCS = {name: (c.unit, c.doc) for name, c in _LOG}
 
 #: Why a grip let go (and, for ``S_LOST_CAUSE``, why the stance was lost).
 LOST_SLIP = 1         # its embedded cone was exceeded
@@ -100,26 +319,6 @@ STATUS_NAMES = {STATUS_RUNNING: "running", STATUS_DONE: "done", STATUS_TIMEOUT: 
                 STATUS_DIVERGED: "diverged", STATUS_BOOM_RANGE: "boom_out_of_range",
                 STATUS_GRIP_LOST: "grip_lost"}
 
-# --- log columns --------------------------------------------------------------------------------
-SCALAR_COLUMNS = ["t", "stage", "waypoint", "target", "body_x", "body_y", "body_phi",
-                  "body_vx", "body_vy", "body_omega", "ref_x", "ref_y", "ref_phi",
-                  "ee_boom", "ee_ref_x", "ee_ref_y", "released", "dist_status", "fos", "fos_boom",
-                  "fos_mode"]
-BOOM_FIELDS = ["b{i}", "theta{i}", "b_dot{i}", "theta_dot{i}", "force{i}", "torque{i}",
-               "force_cmd{i}", "torque_cmd{i}", "tip{i}_x", "tip{i}_y", "attached{i}",
-               "tension{i}", "lateral{i}", "grip_margin{i}", "fos{i}"]
-L_BOOM0 = len(SCALAR_COLUMNS)
-L_BOOM_STRIDE = len(BOOM_FIELDS)
-(B_B, B_THETA, B_BDOT, B_THDOT, B_FORCE, B_TORQUE, B_FORCE_CMD, B_TORQUE_CMD, B_TIPX, B_TIPY,
- B_ATTACHED, B_TENSION, B_LATERAL, B_GRIP_MARGIN, B_FOS) = range(L_BOOM_STRIDE)
-#: Scalar columns written by name in the kernel (the others are written in order).
-C_RELEASED, C_DIST_STATUS, C_FOS, C_FOS_BOOM, C_FOS_MODE = (
-    SCALAR_COLUMNS.index(c) for c in ("released", "dist_status", "fos", "fos_boom", "fos_mode"))
-N_COLUMNS = L_BOOM0 + N_BOOMS * L_BOOM_STRIDE
-COLUMNS = SCALAR_COLUMNS + [f.format(i=i) for i in range(N_BOOMS) for f in BOOM_FIELDS]
-INT_COLUMNS = {"stage", "waypoint", "target", "ee_boom", "released", "dist_status", "fos_boom",
-               "fos_mode"} | {f"attached{i}" for i in range(N_BOOMS)}
-
 
 def empty_log(rows: int) -> np.ndarray:
     """An uninitialised log array of ``rows`` rows; the kernel writes every column of a row."""
@@ -127,12 +326,11 @@ def empty_log(rows: int) -> np.ndarray:
 
 
 # --- the trajectory file ------------------------------------------------------------------------
-#: Integer type of each integer column in ``trajectory.parquet`` (every value fits: booms and
-#: flags in int8, waypoints and targets within the scenario limits in int32).
-INT_TYPES = {name: "int8" for name in INT_COLUMNS} | {"waypoint": "int32", "target": "int32"}
+#: Integer type of each integer column in ``trajectory.parquet`` (:attr:`Column.kind`; every
+#: value fits: booms and flags in int8, waypoints and targets within the scenario limits in int32).
+INT_TYPES = {name: c.kind for name, c in _LOG if c.kind.startswith("int")}
 #: Float columns that change only when a target changes: dictionary-encoded in the file.
-PIECEWISE_CONSTANT = ("ref_x", "ref_y", "ref_phi", "ee_ref_x", "ee_ref_y")
-#: zstd level of ``trajectory.parquet`` (level 9 writes the default hallway in about 0.5 s).
+PIECEWISE_CONSTANT = tuple(name for name, c in _LOG if c.kind == "step")
 ZSTD_LEVEL = 9
 
 
@@ -166,3 +364,26 @@ def write_trajectory(table, path) -> None:
                    use_dictionary=dictionary,
                    column_encoding={name: "BYTE_STREAM_SPLIT" for name in floats
                                     if name not in PIECEWISE_CONSTANT})
+
+
+if __doc__ is not None:  # (python -OO strips docstrings)
+    __doc__ += f"""
+Parameter vector (:data:`PARAMS`, float64, {N_PARAMS} slots)::
+
+{describe(PARAMS)}
+
+Integer run state (:data:`ISTATE`, int64, {N_ISTATE} slots)::
+
+{describe(ISTATE)}
+
+Float run state (:data:`FSTATE`, float64, {N_FSTATE} slots)::
+
+{describe(FSTATE)}
+
+Log row (:data:`LOG_SCALARS`, {L_BOOM0} columns, then for each of the {N_BOOMS} booms a block of
+:data:`LOG_BOOM` at ``L_BOOM0 + i * L_BOOM_STRIDE``; {N_COLUMNS} columns)::
+
+{describe(LOG_SCALARS)}
+
+{describe(LOG_BOOM)}
+"""

@@ -84,15 +84,11 @@ def scenario_anchor_normals(scenario) -> np.ndarray:
 
 
 def new_istate(log_every: int, max_steps: int) -> np.ndarray:
-    """A fresh integer run state (:mod:`reachbot.simulation.layout`, ``S_*``): nothing done yet,
-    every "which boom / which step" slot at -1."""
-    istate = np.zeros(L.N_ISTATE, dtype=np.int64)
+    """A fresh integer run state (:data:`reachbot.simulation.layout.ISTATE`, ``S_*``): nothing
+    done yet, each slot at its declared initial value (every "which boom / which step" at -1)."""
+    istate = L.initial(L.ISTATE, dtype=np.int64)
     istate[L.S_LOG_EVERY] = log_every
     istate[L.S_MAX_STEPS] = max_steps
-    for slot in (L.S_FAIL_BOOM, L.S_FREE, L.S_RELEASE_STEP, L.S_RELEASE_BOOM, L.S_REGRASP_STEP,
-                 L.S_DIST_FIRST, L.S_LOST_BOOM, L.S_LIMITED_FIRST, L.S_STOP_MAX_STEP,
-                 L.S_UNBAL_F_STEP, L.S_UNBAL_M_STEP):
-        istate[slot] = -1
     return istate
 
 
@@ -176,7 +172,7 @@ class KernelState:
         self.log_every = max(1, int(round(sim.log_interval / sim.dt)))
         self.max_steps = int(math.ceil(sim.max_time / sim.dt - 1e-9))
         self.istate = new_istate(self.log_every, self.max_steps)
-        self.fstate = np.zeros(L.N_FSTATE)
+        self.fstate = L.initial(L.FSTATE)
         self.scratch = scratch_arrays(len(self.corners))
         prepare_distribution(int(self.prm[L.P_DIST]), self.settings, self.body, self.corners,
                              self.grips, self.normals, self.efforts, self.scratch)
