@@ -13,8 +13,9 @@ target was reached, the clip counts, and the run's end (status, steps, time, las
 11 requires that no change to the planar robot alters this trajectory by a bit.
 
 A different numba / llvmlite / numpy can legitimately change the last bits (another LLVM, another
-libm path), so the test is skipped, saying why, unless the installed versions are the recorded
-ones. :func:`test_digest_sees_a_gain_change_of_1e_12` shows the digest is sensitive enough to fail:
+libm path), and so can another CPU: the kernel is compiled for the host with fastmath (fused
+multiply-add, reassociation, see :mod:`reachbot._jit`). The test is therefore skipped, saying why,
+unless the installed versions and the CPU numba compiles for are the recorded ones. :func:`test_digest_sees_a_gain_change_of_1e_12` shows the digest is sensitive enough to fail:
 a body gain changed by 1e-12 gives another log.
 """
 
@@ -31,7 +32,7 @@ from reachbot.simulation import layout as L
 
 #: Versions the digest was taken with (commit b8732f4).
 RECORDED_VERSIONS = {"numba": "0.68.1", "llvmlite": "0.50.0", "numpy": "2.4.6",
-                     "machine": "x86_64"}
+                     "machine": "x86_64", "cpu": "rocketlake"}
 
 #: What the default hallway's kernel left behind at commit b8732f4.
 LOG_SHAPE = (69103, 81)
@@ -45,10 +46,12 @@ END = {"status": "done", "steps": 691018, "sim_time": 691.018, "target": 326}
 
 def installed_versions() -> dict:
     import llvmlite
+    import llvmlite.binding
     import numba
 
     return {"numba": numba.__version__, "llvmlite": llvmlite.__version__,
-            "numpy": np.__version__, "machine": platform.machine()}
+            "numpy": np.__version__, "machine": platform.machine(),
+            "cpu": numba.config.CPU_NAME or llvmlite.binding.get_host_cpu_name()}
 
 
 def sha256(array, dtype) -> str:
@@ -71,7 +74,7 @@ def test_default_hallway_log_is_bit_identical(hallway):
     installed = installed_versions()
     if installed != RECORDED_VERSIONS:
         pytest.skip(f"the log digest was recorded with {RECORDED_VERSIONS}, installed are "
-                    f"{installed}: another compiler or numpy may change the last bits")
+                    f"{installed}: another compiler, numpy or CPU may change the last bits")
     run = hallway.run
     m = hallway.metrics
     assert {"status": m["status"], "steps": run.steps, "sim_time": m["sim_time"],
