@@ -9,7 +9,10 @@ constants), the sizes (:data:`N_PARAMS`, :data:`N_ISTATE`, :data:`N_FSTATE`, :da
 the column names (:data:`COLUMNS`), the integer columns and their file types
 (:data:`INT_COLUMNS`, :data:`INT_TYPES`), the piecewise-constant ones
 (:data:`PIECEWISE_CONSTANT`), a fresh state (:func:`initial`) and the tables at the end of this
-docstring. Adding a quantity is one line in its declaration.
+docstring. Adding a quantity is one line in its declaration (and, for a log column, its write in
+:func:`reachbot.simulation.kernel._log_row`; ``tests/simulation/test_layout.py`` finds a column
+the kernel leaves unwritten). The offset constants are not spelled out as assignments: they are
+set from :data:`OFFSETS`, so look a name such as ``S_STEP`` up in its declaration.
 
 A size in a declaration is an ``int``, :data:`BOOMS` (one slot per boom) or a tuple of these
 (their product, e.g. ``(BOOMS, 2)``), so that a layout follows the number of booms
@@ -115,7 +118,7 @@ def offsets(entries, n_booms: int = N_BOOMS) -> tuple[dict[str, int], int]:
 
 
 def initial(entries, n_booms: int = N_BOOMS, dtype=np.float64) -> np.ndarray:
-    """A fresh array of a layout: every entry at its declared :attr:`Slot.init`."""
+    """A fresh array of a :class:`Slot` layout: every entry at its declared :attr:`Slot.init`."""
     where, n = offsets(entries, n_booms)
     out = np.zeros(n, dtype=dtype)
     for e in entries:
