@@ -2,7 +2,7 @@
 
 __version__ = "0.1.0"
 
-__all__ = ["Scenario", "__version__", "load_scenario", "simulate"]
+__all__ = ["Scenario", "__version__", "load_scenario", "plan", "simulate"]
 
 
 def __getattr__(name):
@@ -23,3 +23,10 @@ def simulate(scenario=None, **kwargs):
     from reachbot.api import simulate as _simulate
 
     return _simulate(scenario, **kwargs)
+
+
+def plan(scenario=None, goal=None, objective="moves", **overrides):
+    """Plan a traversal to a goal; see :func:`reachbot.planning.result.plan`."""
+    from reachbot.planning.result import plan as _plan
+
+    return _plan(scenario, goal, objective, **overrides)

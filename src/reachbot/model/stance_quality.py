@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 from scipy.optimize import linprog, minimize
-from scipy.special import log_ndtr
+from scipy.special import log_ndtr, ndtr, ndtri
 
 from reachbot.model.statics import grasp_map, tension_directions
 from reachbot.model.structure import boom_fos
@@ -128,6 +128,105 @@ def _zonotope_inradius(centre, gens, details=False):
                 best, arg = dist, sgn * n
     r = max(0.0, float(best))
     return (r, arg) if details else r
+
+
+def wrench_capabilities(poses, corners, grips, force_limit, torque_limit, length_scale=1.0):
+    """:func:`wrench_capability` (no tension limit) of one set of booms at many body poses.
+
+    The same exact zonotope inradius, vectorised: the generators of boom i at a pose are
+    ``F H_i u_i`` and ``(T / b_i) H_i u_perp_i`` (scaled by ``diag(1, 1, 1/L)``), the box of
+    admissible efforts is centred on zero, and the radius is the least over generator pairs of
+    ``sum_l |n . g_l|`` with ``n`` their unit cross product.
+
+    Parameters
+    ----------
+    poses : array_like, shape (K, 3)
+        Body poses ``(x, y, phi)``, m and rad.
+    corners : numpy.ndarray, shape (m, 2)
+        Shoulders of the holding booms, body frame, m.
+    grips : numpy.ndarray, shape (m, 2)
+        Their grip points, ``C_w``, m.
+    force_limit, torque_limit : float
+        N and N m.
+    length_scale : float
+        m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        N; zero where the booms cannot resist every wrench direction.
+    """
+    p = np.asarray(poses, float).reshape(-1, 3)
+    corners = np.asarray(corners, float).reshape(-1, 2)
+    grips = np.asarray(grips, float).reshape(-1, 2)
+    c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
+    sx = p[:, 0:1] + c * corners[:, 0] - s * corners[:, 1]
+    sy = p[:, 1:2] + s * corners[:, 0] + c * corners[:, 1]
+    dx, dy = grips[:, 0] - sx, grips[:, 1] - sy
+    b = np.hypot(dx, dy)
+    ux, uy = dx / b, dy / b
+    rx, ry = grips[:, 0] - p[:, 0:1], grips[:, 1] - p[:, 1:2]
+    inv_l = 1.0 / float(length_scale)
+    lat = float(torque_limit) / b
+    ten = np.stack([ux, uy, (rx * uy - ry * ux) * inv_l], -1) * float(force_limit)
+    side = np.stack([-uy, ux, (rx * ux + ry * uy) * inv_l], -1) * lat[..., None]
+    gens = np.concatenate([ten, side], axis=1)               # (K, 2m, 3)
+    j, k = np.triu_indices(gens.shape[1], 1)
+    n = np.cross(gens[:, j], gens[:, k])                      # (K, P, 3)
+    norm = np.linalg.norm(n, axis=-1)
+    gscale = np.max(np.linalg.norm(gens, axis=-1), axis=1)    # (K,)
+    good = norm > 1e-9 * gscale[:, None] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = n / norm[..., None]
+    support = np.sum(np.abs(np.einsum("kpd,kld->kpl", n, gens)), axis=-1)
+    support = np.where(good, support, np.inf)
+    r = np.min(support, axis=1)
+    return np.where(np.isfinite(r), np.maximum(r, 0.0), 0.0)
+
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
+
+
+def grip_hold_probability(load_n, load_t, mu_n, sigma_n, mu_t, sigma_t):
+    """Probability that a grip holds a load under the ellipsoidal strength model.
+
+    The grip holds while ``(L_n / S_n)^2 + (L_t / S_t)^2 <= 1`` with independent strengths
+    ``S_n ~ N(mu_n, sigma_n)`` (normal, pull-out) and ``S_t ~ N(mu_t, sigma_t)`` (transverse)
+    (:func:`reachbot.model.gripper.strength_utilisation`); a strength drawn at or below zero
+    holds no load along its axis. With both loads non-zero,
+
+        P = int_{S_t > L_t} Phi((mu_n - L_n / sqrt(1 - (L_t / S_t)^2)) / sigma_n) dF(S_t),
+
+    integrated by Gauss-Legendre quadrature (48 nodes) in ``u = F(S_t)`` over ``[F(L_t), 1]``,
+    where the integrand is smooth.
+
+    Parameters
+    ----------
+    load_n, load_t : array_like
+        Pull-out load along the anchor normal and transverse load magnitude, N (``>= 0``).
+    mu_n, sigma_n, mu_t, sigma_t : array_like
+        Strength means and standard deviations, N (``sigma > 0``); all broadcast together.
+
+    Returns
+    -------
+    numpy.ndarray
+        Probabilities in ``[0, 1]``, the broadcast shape.
+    """
+    ln, lt, mn, sn, mt, st = np.broadcast_arrays(*(np.asarray(v, float) for v in
+                                                   (load_n, load_t, mu_n, sigma_n, mu_t, sigma_t)))
+    only_n = np.where(ln > 0.0, ndtr((mn - ln) / sn), 1.0)
+    only_t = np.where(lt > 0.0, ndtr((mt - lt) / st), 1.0)
+    u0 = ndtr((lt - mt) / st)[..., None]
+    x = 0.5 * (_GL_NODES + 1.0)                               # nodes on [0, 1]
+    u = u0 + (1.0 - u0) * x
+    s_t = mt[..., None] + st[..., None] * ndtri(np.clip(u, 0.0, 1.0 - 1e-16))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.clip(1.0 - (lt[..., None] / s_t) ** 2, 0.0, 1.0)
+        need = np.where(q > 0.0, ln[..., None] / np.sqrt(q), np.inf)
+    inner = ndtr((mn[..., None] - need) / sn[..., None])
+    both = (1.0 - u0[..., 0]) * 0.5 * np.sum(_GL_WEIGHTS * inner, axis=-1)
+    out = np.where(lt <= 0.0, only_n, np.where(ln <= 0.0, only_t, both))
+    return np.clip(out, 0.0, 1.0)
 
 
 def _basis_directions(d):

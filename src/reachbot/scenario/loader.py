@@ -335,18 +335,48 @@ def load_scenario(source: str | Path | None = None, **overrides) -> Scenario:
     ScenarioError
         If the file cannot be read or the scenario is malformed or impossible.
     """
+    return validate(load_data(source, **overrides))
+
+
+def _source_path(source) -> Path:
     if source is None:
-        path = builtin_path()
-    else:
-        path = Path(source)
-        try:
-            exists = path.exists()
-        except (OSError, ValueError):      # a name too long, a NUL byte: read_text says so
-            exists = False
-        if not exists and str(source) in builtin_names():
-            path = builtin_path(str(source))
-    text = read_text(path)
-    return validate(apply_overrides(_parse(text, f" in {path.name}"), overrides))
+        return builtin_path()
+    path = Path(source)
+    try:
+        exists = path.exists()
+    except (OSError, ValueError):      # a name too long, a NUL byte: read_text says so
+        exists = False
+    if not exists and str(source) in builtin_names():
+        path = builtin_path(str(source))
+    return path
+
+
+def load_data(source: str | Path | None = None, **overrides) -> dict[str, Any]:
+    """The parsed TOML data of a scenario file or built-in name, overrides applied, not yet
+    validated (bounded reading and parsing as :func:`load_scenario`)."""
+    path = _source_path(source)
+    return apply_overrides(_parse(read_text(path), f" in {path.name}"), overrides)
+
+
+def without_waypoints(data: dict[str, Any]) -> dict[str, Any]:
+    """A scenario's data with its waypoints replaced by one body waypoint at the start pose, for
+    the planner, which ignores the waypoints it is given (the schema needs at least one).
+
+    Raises
+    ------
+    ScenarioError
+        ``failure``: a grasp failure names waypoints that the plan will not keep.
+    """
+    if not isinstance(data, dict):
+        return data
+    if "failure" in data:
+        raise ScenarioError("failure", "a planned scenario has new waypoints; remove the grasp "
+                            "failure from the input (add it to the planned scenario instead)")
+    out = {k: v for k, v in data.items() if k != "waypoint"}
+    start = out.get("start")
+    body = start.get("body") if isinstance(start, dict) else None
+    out["waypoint"] = [{"body": body}] if body is not None else [{"body": [0.0, 0.0, 0.0]}]
+    return out
 
 
 def resolve(scenario=None, **overrides) -> Scenario:

@@ -1,0 +1,227 @@
+"""The planner's Python API: :func:`plan` and its :class:`PlanResult` (``reachbot plan``)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from reachbot.errors import ScenarioError
+from reachbot.planning.planner import NoRoute, Route, check_goal, plan_route
+
+#: Marks a TOML file written by ``reachbot plan`` (an existing file is overwritten only if its
+#: first lines carry it).
+SIGNATURE = "planned by reachbot plan (written by reachbot)"
+
+
+@dataclass
+class PlanResult:
+    """A planned traversal.
+
+    Attributes
+    ----------
+    scenario : reachbot.scenario.Scenario
+        The input scenario with the planned waypoints, validated and checked: what
+        ``reachbot run`` carries out.
+    route : reachbot.planning.planner.Route
+    goal : numpy.ndarray, shape (2,) or (3,)
+    objective : str
+    seconds : float
+        Planning wall time, s.
+    """
+
+    scenario: object
+    route: Route
+    goal: np.ndarray
+    objective: str
+    seconds: float
+    _stances: list | None = field(default=None, repr=False)
+
+    @property
+    def stances(self) -> list[dict]:
+        """The stances in order, each with its quality at the pose where it is taken.
+
+        Per stance: ``stance`` (anchor of each boom), ``pose``, ``boom`` (that moved into it;
+        absent at the start), ``hold_capability`` (wrench capability of the booms that hold
+        the body while the next boom moves, N; the stance's own booms for the last one),
+        ``wrench_capability`` (all four booms, N), ``least_task_wrench`` (least of the signed
+        basis wrenches resisted with tensions up to the prismatic limit, N),
+        ``grip_probability`` (probability that every grip holds the design load; 1 without a
+        strength model) and ``least_fos`` (booms pulling with the design load,
+        :func:`reachbot.model.stance_quality.least_fos`).
+        """
+        if self._stances is None:
+            self._stances = _stance_table(self.scenario, self.route)
+        return self._stances
+
+    def summary(self) -> dict:
+        """Moves, estimated time, least qualities along the route (``plan.json``)."""
+        st = self.stances
+        n_moves = len(self.route.moves)
+        from reachbot.planning.planner import body_time, ee_time
+
+        est = 0.0
+        pose = self.route.start_pose
+        anchors = np.asarray(self.scenario.world.anchors, float)
+        stance = self.route.start_stance
+        for m in self.route.moves:
+            est += body_time(pose, m.pose) + ee_time(anchors[stance[m.boom]], anchors[m.anchor])
+            pose, stance = m.pose, m.stance
+        est += body_time(pose, self.route.goal_pose)
+        return {"objective": self.objective, "goal": [float(v) for v in self.goal],
+                "moves": n_moves, "waypoints": len(self.scenario.waypoint),
+                "estimated_time": est, "states_expanded": self.route.expanded,
+                "planning_seconds": self.seconds,
+                "least_hold_capability": min(s["hold_capability"] for s in st),
+                "least_wrench_capability": min(s["wrench_capability"] for s in st),
+                "least_fos": min(s["least_fos"] for s in st),
+                "grip_probability": float(np.prod([s["grip_probability"] for s in st])),
+                "stances": st}
+
+    def toml(self) -> str:
+        """The planned scenario as TOML text, headed by :data:`SIGNATURE`."""
+        import tomli_w
+
+        from reachbot.api import versions
+
+        head = [f"# {SIGNATURE}", f"# objective {self.objective}, goal "
+                f"{', '.join(f'{v:g}' for v in self.goal)}: {len(self.route.moves)} "
+                f"end-effector moves, {len(self.scenario.waypoint)} waypoints"]
+        head += [f"# {k} {v}" for k, v in versions().items()]
+        data = self.scenario.model_dump(mode="json", exclude_none=True)
+        return "\n".join(head) + "\n" + tomli_w.dumps(data)
+
+    def save(self, path: str | Path, field: str = "path") -> Path:
+        """Write the planned scenario (:meth:`toml`) atomically.
+
+        An existing file is replaced only if ``reachbot plan`` wrote it; anything else is
+        refused (:class:`reachbot.errors.OutputError`) and left as it is.
+        """
+        from reachbot.outputs import write_file
+
+        return write_file(path, self.toml(), field=field, signature=SIGNATURE)
+
+    def plot(self, ax=None, **kwargs):
+        """The plan over its world (:func:`reachbot.figures.plan.plot_plan`)."""
+        from reachbot.figures.plan import plot_plan
+
+        return plot_plan(self, ax=ax, **kwargs)
+
+    def simulate(self, **kwargs):
+        """Run the planned scenario (:func:`reachbot.api.simulate`)."""
+        from reachbot.api import simulate
+
+        return simulate(self.scenario, **kwargs)
+
+
+def _stance_table(scenario, route) -> list[dict]:
+    from reachbot.model.kinematics import body_corners
+    from reachbot.model.stance_quality import least_fos, least_task_wrench, wrench_capability
+    from reachbot.planning.stance_model import PlanarStanceModel
+
+    model = route.extra.get("graph").model if route.extra.get("graph") else \
+        PlanarStanceModel(scenario)
+    robot = scenario.robot
+    corners = body_corners(*robot.body_size)
+    anchors = np.asarray(scenario.world.anchors, float)
+    section = robot.boom.section()
+    rows = []
+    entries = [(route.start_stance, route.start_pose, None)]
+    entries += [(m.stance, m.pose, m.boom) for m in route.moves]
+    for k, (stance, pose, boom) in enumerate(entries):
+        grips = anchors[list(stance)]
+        nxt = route.moves[k] if k < len(route.moves) else None
+        hold_pose = nxt.pose if nxt is not None else pose
+        holding = [i for i in range(4) if nxt is None or i != nxt.boom]
+        hold_cap = float(model.hold_quality(holding, [stance[i] for i in holding],
+                                            np.asarray(hold_pose)[None])[0])
+        risk = float(model.hold_risk(range(4), stance, np.asarray(pose)[None])[0])
+        fos, _, _ = least_fos(pose, corners, grips, np.full(4, model.design_load), section)
+        task, _ = least_task_wrench(pose, corners, grips, robot.prismatic_force_limit)
+        row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
+               "hold_capability": hold_cap,
+               "wrench_capability": float(wrench_capability(
+                   pose, corners, grips, robot.prismatic_force_limit,
+                   robot.revolute_torque_limit)),
+               "least_task_wrench": float(task),
+               "grip_probability": math.exp(-risk), "least_fos": float(fos)}
+        if boom is not None:
+            row["boom"] = int(boom)
+        rows.append(row)
+    return rows
+
+
+def load_plan_input(scenario=None, **overrides):
+    """The scenario to plan in: a :class:`Scenario` (its waypoints ignored), a TOML path or
+    built-in name (its waypoints, if any, ignored; the rest validated and checked), or None for
+    the default hallway.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+    """
+    from reachbot.scenario.loader import load_data, validate, without_waypoints
+    from reachbot.scenario.schema import Scenario
+
+    if isinstance(scenario, Scenario):
+        data = scenario.model_dump(mode="python", exclude_none=True)
+        from reachbot.scenario.loader import apply_overrides
+
+        data = apply_overrides(data, overrides)
+    else:
+        data = load_data(scenario, **overrides)
+    return validate(without_waypoints(data))
+
+
+def plan(scenario=None, goal=None, objective: str = "moves", **overrides) -> PlanResult:
+    """Plan a traversal from a scenario's start to ``goal``.
+
+    Parameters
+    ----------
+    scenario : Scenario, str, pathlib.Path or None
+        World, robot and start (waypoints ignored); None: the default hallway.
+    goal : sequence of float
+        ``(x, y)`` or ``(x, y, phi)`` (m, rad). Default: the last body waypoint of the
+        hallway, ``(7, 2, 0)``, for the default scenario only.
+    objective : {"moves", "risk", "time"}
+        Fewest end-effector moves; least grip risk; least estimated time
+        (:mod:`reachbot.planning.planner`).
+    **overrides
+        Dotted-key overrides of the scenario.
+
+    Returns
+    -------
+    PlanResult
+
+    Raises
+    ------
+    reachbot.planning.planner.NoRoute
+        No route (its message names the farthest stance reached and what blocked it).
+    reachbot.errors.ScenarioError, reachbot.errors.InputError
+        Malformed input.
+    """
+    from reachbot.errors import InputError
+    from reachbot.scenario.loader import validate
+
+    if goal is None:
+        if scenario is not None:
+            raise InputError("goal", "give the goal position X,Y or X,Y,PHI")
+        goal = (7.0, 2.0, 0.0)
+    g = check_goal(goal, "goal")
+    base = load_plan_input(scenario, **overrides)
+    started = time.perf_counter()
+    route = plan_route(base, g, objective)
+    data = base.model_dump(mode="python", exclude_none=True)
+    data["waypoint"] = route.waypoints()
+    try:
+        planned = validate(data)
+    except ScenarioError as exc:       # the planner and the scenario checks disagree
+        raise NoRoute(f"no route: the planned waypoints fail the scenario check ({exc})",
+                      {}, route.expanded) from None
+    return PlanResult(planned, route, g, objective, time.perf_counter() - started)
+
+
+__all__ = ["PlanResult", "plan", "load_plan_input", "NoRoute", "SIGNATURE"]

@@ -1,0 +1,461 @@
+"""What the stance planner asks of a robot and its world: the planar answers.
+
+The search of :mod:`reachbot.planning.planner` knows stances (the anchor held by each boom),
+body poses and costs, and nothing of geometry. It asks a *stance model* four questions, each
+vectorised over candidate body poses:
+
+- :meth:`PlanarStanceModel.check_poses`: can the booms of a stance hold these anchors at these
+  poses (boom length range, no boom through the body, no boom crossing another boom or a wall,
+  the body clear of the walls, grips that hold the design load)? A reason code per pose;
+- :meth:`PlanarStanceModel.hold_quality`: how large a disturbance the holding booms resist
+  (:func:`reachbot.model.stance_quality.wrench_capabilities`, from the grasp map);
+- :meth:`PlanarStanceModel.candidate_poses`: body poses worth trying for a set of
+  (boom, anchor) pairs that must all be in reach;
+- :meth:`PlanarStanceModel.path_poses` and :meth:`PlanarStanceModel.tip_path_reason`: is a
+  straight body path, or a straight end-effector path, clear?
+
+A 3D robot gives the same methods for its poses ``(x, y, z, quaternion)`` and its terrain.
+
+Frames and units: ``C_w`` (the world), m and rad; a body pose is ``(x, y, phi)``, shape (3,);
+poses stack as shape (K, 3). Booms are numbered as in the scenario (0 front-left, 1 rear-left,
+2 rear-right, 3 front-right) and hold anchors of ``world.anchors`` by index.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from reachbot.model.gripper import anchor_normals
+from reachbot.model.kinematics import body_corners, wrap_angle
+from reachbot.model.stance_quality import grip_hold_probability, wrench_capabilities
+from reachbot.planning import _geometry as geo
+
+# reason codes of a refused pose or move, in the order they are tested
+OK = 0
+TOO_LONG = 1
+TOO_SHORT = 2
+THROUGH_BODY = 3
+CROSSING = 4
+THROUGH_WALL = 5
+BODY_IN_WALL = 6
+GRIP = 7
+TIP_THROUGH_WALL = 8
+NO_POSE = 9
+COMMAND = 10
+#: The hand-made hallway's body paths ask the ``pinv`` distribution for up to 2.56 times the
+#: actuator limits at a target switch and are tracked (clipped); planned paths that asked for
+#: 6.3 times turned the body until a boom left its range. Planned paths stay within this factor.
+MAX_COMMAND_RATIO = 3.0
+REASONS = {
+    TOO_LONG: "a boom would be longer than robot.boom_max_length",
+    TOO_SHORT: "a boom would be shorter than robot.boom_min_length",
+    THROUGH_BODY: "a boom would pass through the body",
+    CROSSING: "two booms would cross",
+    THROUGH_WALL: "a boom would pass through a wall",
+    BODY_IN_WALL: "the body would touch a wall",
+    GRIP: "a grip would not hold the design load at its mean strength",
+    TIP_THROUGH_WALL: "the end-effector's straight path would pass through a wall",
+    NO_POSE: "no body pose reaches all five anchors of the move",
+    COMMAND: "the controller's pinv distribution of a body step would ask the booms for more "
+             "than max_command_ratio times their limits",
+}
+
+
+def _cross2(ax, ay, bx, by):
+    return ax * by - ay * bx
+
+
+def segments_cross(p0, p1, q0, q1, t_max=1.0, eps=1e-12):
+    """Whether segments ``p0 + t (p1 - p0)``, ``t in [0, t_max]``, and ``q0 + u (q1 - q0)``,
+    ``u in [0, 1]``, meet (parallel segments never do: a boom lying along a wall touches it).
+
+    Parameters
+    ----------
+    p0, p1 : numpy.ndarray, shape (..., 2)
+    q0, q1 : numpy.ndarray, shape (..., 2), broadcast against ``p0``
+    t_max : float or numpy.ndarray
+        Part of the first segment that counts (``< 1`` leaves its end, a grip on a wall, out).
+
+    Returns
+    -------
+    numpy.ndarray of bool, the broadcast shape
+    """
+    r = p1 - p0
+    s = q1 - q0
+    d = q0 - p0
+    den = _cross2(r[..., 0], r[..., 1], s[..., 0], s[..., 1])
+    scale = np.abs(r[..., 0]) + np.abs(r[..., 1]) + np.abs(s[..., 0]) + np.abs(s[..., 1])
+    ok = np.abs(den) > eps * scale * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = _cross2(d[..., 0], d[..., 1], s[..., 0], s[..., 1]) / den
+        u = _cross2(d[..., 0], d[..., 1], r[..., 0], r[..., 1]) / den
+    return ok & (t >= 0.0) & (t <= t_max) & (u >= 0.0) & (u <= 1.0)
+
+
+class PlanarStanceModel:
+    """The planar robot of a scenario in its world, as the planner sees it.
+
+    Parameters
+    ----------
+    scenario : reachbot.scenario.Scenario
+    reach_margin : float
+        m kept from both ends of the boom length range at every planned pose (room for the
+        tracking error of the body, about 1 cm in the paper's runs).
+    headings : sequence of float
+        Body headings (rad) tried for transition poses, added to the start heading.
+    grid : int
+        Candidate positions per axis in the box that the reach discs leave.
+    clearance : float
+        m of a boom next to its grip, and of an end-effector path next to its ends, where
+        meeting a wall does not count (anchors given a little inside or off the wall line).
+    design_load : float or None
+        Tension (N) each holding boom is assumed to pull with when grips are judged: default the
+        prismatic force limit, the most the clipped controller commands.
+
+    Attributes
+    ----------
+    anchors : numpy.ndarray, shape (N, 2)
+    normals : numpy.ndarray, shape (N, 2)
+        Unit wall normals of the anchors, out of the wall towards the start position.
+    strength : numpy.ndarray, shape (N, 4) or None
+        ``world.anchor_strength`` rows ``(mu_n, sigma_n, mu_t, sigma_t)``, N.
+    """
+
+    n_booms = 4
+    pose_size = 3
+
+    def __init__(self, scenario, reach_margin: float = 0.05, headings=(0.0, -0.1, 0.1),
+                 grid: int = 9, design_load: float | None = None,
+                 max_command_ratio: float = MAX_COMMAND_RATIO, clearance: float = 0.05):
+        robot = scenario.robot
+        self.scenario = scenario
+        self.corners = body_corners(*robot.body_size)
+        self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 2)
+        walls = np.asarray(scenario.world.walls, float).reshape(-1, 2, 2)
+        self.walls = walls[np.hypot(*(walls[:, 1] - walls[:, 0]).T) > 0.0]
+        self.b_min = float(robot.boom_min_length) + reach_margin
+        self.b_max = float(robot.boom_max_length) - reach_margin
+        self.force_limit = float(robot.prismatic_force_limit)
+        self.torque_limit = float(robot.revolute_torque_limit)
+        self.design_load = self.force_limit if design_load is None else float(design_load)
+        self.step = float(scenario.planner.step)
+        self.angle_step = float(scenario.planner.angle_step)
+        start = np.asarray(scenario.start.body, float)
+        self.headings = tuple(sorted({round(float(start[2]) + h, 6) for h in headings},
+                                     key=lambda h: (abs(h - start[2]), h)))
+        self.grid = int(grid)
+        self.clearance = float(clearance)
+        self._headings = np.asarray(self.headings, float)
+        ctl = scenario.controller
+        self.max_command_ratio = float(max_command_ratio)
+        self.check_commands = ctl.distribution == "pinv"
+        self._gain = np.array([robot.body_mass, robot.body_mass, robot.inertia]) * np.asarray(
+            ctl.body_kp, float)
+        self.normals = (anchor_normals(self.walls, self.anchors, start[:2]) if len(self.walls)
+                        else np.tile([0.0, 1.0], (len(self.anchors), 1)))
+        st = scenario.world.anchor_strength
+        self.strength = None if st is None else np.asarray(st, float).reshape(-1, 4)
+        # the booms' body-frame corner signs: a boom must not point into the body's quadrant
+        self._sign = np.sign(self.corners)
+        self._reach = 2.0 * self.b_max + float(np.hypot(*robot.body_size))
+
+    # --- geometry ---------------------------------------------------------------------------
+    def shoulders(self, poses) -> np.ndarray:
+        """Shoulder positions at body poses: shape (K, 4, 2), m (``C_w``)."""
+        p = np.asarray(poses, float).reshape(-1, 3)
+        c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
+        x = p[:, 0:1] + c * self.corners[:, 0] - s * self.corners[:, 1]
+        y = p[:, 1:2] + s * self.corners[:, 0] + c * self.corners[:, 1]
+        return np.stack([x, y], axis=-1)
+
+    def could_reach(self, anchor_ids) -> bool:
+        """A cheap necessary condition: every pair of the anchors within two booms and the body."""
+        a = self.anchors[list(anchor_ids)]
+        d = np.hypot(*(a[:, None, :] - a[None, :, :]).transpose(2, 0, 1))
+        return bool(np.all(d <= self._reach))
+
+    def check_poses(self, booms, anchor_ids, poses) -> np.ndarray:
+        """Reason codes of :meth:`check_poses_reference`, compiled
+        (:func:`reachbot.planning._geometry.pose_codes`) and with the grip check after."""
+        booms = list(booms)
+        p = np.ascontiguousarray(np.asarray(poses, float).reshape(-1, 3))
+        code = geo.pose_codes(p, self.corners[booms], self._sign[booms],
+                              self.anchors[list(anchor_ids)], self.corners, self.walls,
+                              self.b_min, self.b_max, self.clearance)
+        if self.strength is not None:
+            ok = code == 0
+            if ok.any():
+                util = self.grip_utilisation(booms, anchor_ids, p[ok])
+                code[np.flatnonzero(ok)[np.any(util > 1.0, axis=1)]] = GRIP
+        return code
+
+    def check_poses_reference(self, booms, anchor_ids, poses) -> np.ndarray:
+        """Why booms ``booms`` cannot hold anchors ``anchor_ids`` at each pose (0: they can).
+
+        Tested in order (the first failure is the code): length within
+        ``[boom_min_length, boom_max_length]`` less the reach margin; the boom pointing out of
+        the body at its corner; no two booms crossing; no boom through a wall (its grip end on
+        the wall excluded); no body edge through a wall; each grip holding the design load at
+        its mean strength.
+
+        Parameters
+        ----------
+        booms : sequence of int, length m
+        anchor_ids : sequence of int, length m
+            Anchor held by each of those booms.
+        poses : array_like, shape (K, 3)
+
+        Returns
+        -------
+        numpy.ndarray of int64, shape (K,)
+            Reason codes (:data:`REASONS`).
+        """
+        booms = list(booms)
+        p = np.asarray(poses, float).reshape(-1, 3)
+        sh = self.shoulders(p)[:, booms]                       # (K, m, 2)
+        a = self.anchors[list(anchor_ids)][None]               # (1, m, 2)
+        d = a - sh
+        length = np.hypot(d[..., 0], d[..., 1])                # (K, m)
+        code = np.zeros(len(p), np.int64)
+
+        def mark(bad, reason):
+            code[(code == 0) & bad] = reason
+
+        mark(np.any(length > self.b_max, axis=1), TOO_LONG)
+        mark(np.any(length < self.b_min, axis=1), TOO_SHORT)
+        c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
+        dbx = c * d[..., 0] + s * d[..., 1]                    # boom direction, body frame
+        dby = -s * d[..., 0] + c * d[..., 1]
+        sg = self._sign[booms]
+        mark(np.any((dbx * sg[:, 0] < 0.0) & (dby * sg[:, 1] < 0.0), axis=1), THROUGH_BODY)
+        m = len(booms)
+        for i in range(m):
+            for j in range(i + 1, m):
+                mark(segments_cross(sh[:, i], a[:, i], sh[:, j], a[:, j]), CROSSING)
+        if len(self.walls):
+            w0 = self.walls[None, None, :, 0]
+            w1 = self.walls[None, None, :, 1]
+            keep = 1.0 - self.clearance / np.maximum(length, 1e-9)   # next to the grip
+            hit = segments_cross(sh[:, :, None], a[:, :, None], w0, w1, keep[..., None])
+            mark(np.any(hit, axis=(1, 2)), THROUGH_WALL)
+            allsh = self.shoulders(p)
+            nxt = np.roll(allsh, -1, axis=1)
+            edge = segments_cross(allsh[:, :, None], nxt[:, :, None], w0, w1)
+            mark(np.any(edge, axis=(1, 2)), BODY_IN_WALL)
+        if self.strength is not None:
+            util = self.grip_utilisation(booms, anchor_ids, p)
+            mark(np.any(util > 1.0, axis=1), GRIP)
+        return code
+
+    def _grip_loads(self, booms, anchor_ids, poses):
+        """Pull-out (normal) and transverse loads (N) of the design tension on each grip."""
+        sh = self.shoulders(poses)[:, list(booms)]
+        ids = list(anchor_ids)
+        d = self.anchors[ids][None] - sh
+        u = d / np.hypot(d[..., 0], d[..., 1])[..., None]    # shoulder -> anchor
+        n = self.normals[ids][None]
+        # the boom pulls its grip towards the shoulder: force -T u on the anchor
+        load_n = self.design_load * np.maximum(0.0, -np.sum(u * n, axis=-1))
+        load_t = self.design_load * np.abs(u[..., 0] * n[..., 1] - u[..., 1] * n[..., 0])
+        return load_n, load_t
+
+    def grip_utilisation(self, booms, anchor_ids, poses) -> np.ndarray:
+        """``sqrt((p / mu_n)^2 + (x_t / mu_t)^2)`` of the design load per grip, shape (K, m)
+        (the ellipsoidal limit of :func:`reachbot.model.gripper.strength_utilisation` at the mean
+        strengths); zeros without a strength model."""
+        p = np.asarray(poses, float).reshape(-1, 3)
+        if self.strength is None:
+            return np.zeros((len(p), len(list(booms))))
+        ln, lt = self._grip_loads(booms, anchor_ids, p)
+        st = self.strength[list(anchor_ids)]
+        return np.hypot(ln / st[:, 0], lt / st[:, 2])
+
+    def hold_risk(self, booms, anchor_ids, poses) -> np.ndarray:
+        """``-sum log P(grip holds the design load)`` over the grips, shape (K,) (nats; zero
+        without a strength model): :func:`reachbot.model.stance_quality.grip_hold_probability`."""
+        p = np.asarray(poses, float).reshape(-1, 3)
+        if self.strength is None:
+            return np.zeros(len(p))
+        ln, lt = self._grip_loads(booms, anchor_ids, p)
+        st = self.strength[list(anchor_ids)]
+        prob = grip_hold_probability(ln, lt, st[:, 0], st[:, 1], st[:, 2], st[:, 3])
+        with np.errstate(divide="ignore"):
+            return -np.sum(np.log(prob), axis=1)
+
+    def hold_quality(self, booms, anchor_ids, poses) -> np.ndarray:
+        """Wrench capability (N, length scale 1 m) of the booms holding their anchors at each
+        pose within the actuator limits: :func:`reachbot.model.stance_quality.wrench_capabilities`."""
+        return wrench_capabilities(poses, self.corners[list(booms)], self.anchors[list(anchor_ids)],
+                                   self.force_limit, self.torque_limit)
+
+    def candidate_poses(self, booms, anchor_ids) -> np.ndarray:
+        """Body poses where every boom of ``booms`` might reach its anchor, shape (K, 3).
+
+        For each heading of :attr:`headings` the positions lie on a ``grid x grid`` lattice in
+        the box of the intersection of the reach discs (boom ``i`` on anchor ``a`` puts the body
+        within ``b_max`` of ``a - R(phi) c_i``), rounded to 0.1 mm, inside every disc
+        (compiled: :func:`reachbot.planning._geometry.reach_candidates`; this method's NumPy
+        body is :meth:`candidate_poses_reference`).
+        """
+        return np.round(geo.reach_candidates(self.corners[list(booms)],
+                                             self.anchors[list(anchor_ids)], self._headings,
+                                             self.b_max, self.grid), 4)
+
+    def candidate_poses_reference(self, booms, anchor_ids) -> np.ndarray:
+        """NumPy twin of :meth:`candidate_poses`."""
+        out = []
+        a = self.anchors[list(anchor_ids)]
+        c = self.corners[list(booms)]
+        k = np.linspace(0.0, 1.0, self.grid)
+        for phi in self.headings:
+            cs, sn = math.cos(phi), math.sin(phi)
+            centre = a - np.stack([cs * c[:, 0] - sn * c[:, 1], sn * c[:, 0] + cs * c[:, 1]], 1)
+            lo = np.max(centre - self.b_max, axis=0)
+            hi = np.min(centre + self.b_max, axis=0)
+            if np.any(lo > hi):
+                continue
+            gx, gy = np.meshgrid(lo[0] + k * (hi[0] - lo[0]), lo[1] + k * (hi[1] - lo[1]))
+            xy = np.round(np.stack([gx.ravel(), gy.ravel()], 1), 4)
+            inside = np.all(np.hypot(*(xy[:, None, :] - centre[None]).transpose(2, 0, 1))
+                            <= self.b_max, axis=1)
+            xy = xy[inside]
+            out.append(np.column_stack([xy, np.full(len(xy), phi)]))
+        return np.concatenate(out) if out else np.empty((0, 3))
+
+    def goal_poses(self, goal) -> np.ndarray:
+        """Poses to try at the goal: ``(x, y, phi)`` as given, or one per heading."""
+        g = np.asarray(goal, float)
+        if len(g) >= 3:
+            return g[None, :3]
+        return np.array([[g[0], g[1], h] for h in self.headings])
+
+    def path_poses(self, start, end) -> np.ndarray:
+        """Poses along the straight body path, no farther apart than ``planner.step`` (m) and
+        ``planner.angle_step`` (rad), both ends included; shape (K, 3)."""
+        s = np.asarray(start, float)
+        e = np.asarray(end, float)
+        dphi = wrap_angle(e[2] - s[2])
+        n = max(1, int(math.ceil(max(math.hypot(e[0] - s[0], e[1] - s[1]) / self.step,
+                                     abs(dphi) / self.angle_step) - 1e-9)))
+        k = np.linspace(0.0, 1.0, n + 1)[:, None]
+        pts = s + k * np.array([e[0] - s[0], e[1] - s[1], dphi])
+        pts[-1] = e
+        return pts
+
+    def body_path_reason(self, anchor_ids, start, end) -> int:
+        """Why the body cannot move straight from ``start`` to ``end`` while all four booms hold
+        ``anchor_ids`` (0: it can): every sampled pose checked, and the centre's path against
+        the walls."""
+        if len(self.walls) and np.any(segments_cross(
+                np.asarray(start, float)[:2], np.asarray(end, float)[:2],
+                self.walls[:, 0], self.walls[:, 1])):
+            return BODY_IN_WALL
+        poses = self.path_poses(start, end)
+        codes = self.check_poses(range(4), anchor_ids, poses)
+        bad = codes[codes != 0]
+        if len(bad):
+            return int(bad[0])
+        if self.check_commands and len(poses) > 1:
+            step = poses[1] - poses[0]
+            step[2] = wrap_angle(step[2])
+            if np.max(self.command_ratio(anchor_ids, poses, self._gain * step)) \
+                    > self.max_command_ratio:
+                return COMMAND
+        return OK
+
+    def pinv_efforts(self, anchor_ids, poses) -> np.ndarray:
+        """The linear map from a commanded body wrench to the joint efforts of the paper's
+        ``pinv`` distribution, per pose, each row divided by its actuator limit.
+
+        The controller maps a body wrench ``w`` to contact forces ``x = H^+ w``
+        (:func:`reachbot.model.statics.grasp_map`) and to joint efforts ``tau_i = J_i^T x_i``:
+        prismatic ``u_i . x_i`` and revolute ``b_i u_perp_i . x_i``.
+
+        Parameters
+        ----------
+        anchor_ids : sequence of int, length n
+        poses : array_like, shape (K, 3)
+
+        Returns
+        -------
+        numpy.ndarray, shape (K, 2n, 3)
+            Rows ``f_i / F`` (n of them) then ``tau_i / T``, per unit of ``(f_x, f_y, m_z)``.
+        """
+        p = np.asarray(poses, float).reshape(-1, 3)
+        g = self.anchors[list(anchor_ids)]
+        n = len(g)
+        r = g[None] - p[:, None, :2]                                  # (K, n, 2)
+        h = np.zeros((len(p), 3, 2 * n))
+        h[:, 0, 0::2] = 1.0
+        h[:, 1, 1::2] = 1.0
+        h[:, 2, 0::2] = -r[..., 1]
+        h[:, 2, 1::2] = r[..., 0]
+        hp = np.linalg.pinv(h).reshape(len(p), n, 2, 3)              # x_i = hp[:, i] @ w
+        d = g[None] - self.shoulders(p)[:, :n] if n == 4 else None
+        if d is None:
+            raise ValueError("pinv_efforts needs the four booms' anchors")
+        b = np.hypot(d[..., 0], d[..., 1])
+        u = d / b[..., None]
+        f = np.einsum("kic,kicw->kiw", u, hp) / self.force_limit
+        up = np.stack([-u[..., 1], u[..., 0]], -1)
+        tau = b[..., None] * np.einsum("kic,kicw->kiw", up, hp) / self.torque_limit
+        return np.concatenate([f, tau], axis=1)
+
+    def command_ratio(self, anchor_ids, poses, wrench) -> np.ndarray:
+        """``max_i max(|f_i| / F, |tau_i| / T)`` of the ``pinv`` distribution of ``wrench``
+        (shape (3,), N and N m) at each pose: shape (K,) (:meth:`pinv_efforts`)."""
+        e = self.pinv_efforts(anchor_ids, poses) @ np.asarray(wrench, float)
+        return np.max(np.abs(e), axis=1)
+
+    def pinv_capability(self, anchor_ids, poses) -> np.ndarray:
+        """Radius (N, length scale 1 m) of the largest ball of body wrenches whose ``pinv``
+        distribution stays within the actuator limits: ``1 / max_i |E_i|`` over the rows of
+        :meth:`pinv_efforts`; shape (K,)."""
+        e = self.pinv_efforts(anchor_ids, poses)
+        return 1.0 / np.max(np.linalg.norm(e, axis=2), axis=1)
+
+    def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
+        """Why boom ``boom`` cannot carry its end-effector straight from its anchor in
+        ``stance`` to ``new_anchor`` with the body at ``pose`` (0: it can): the path itself
+        through a wall, and, at points along it no farther apart than ``planner.step``, the
+        moving boom's length, its direction out of the body, and no crossing with the other
+        booms or a wall."""
+        a0 = self.anchors[stance[boom]]
+        a1 = self.anchors[new_anchor]
+        if len(self.walls):
+            length = math.hypot(*(a1 - a0))
+            cut = min(0.5, self.clearance / max(length, 1e-9))
+            keep = 1.0 - 2.0 * cut
+            # both ends lie on walls: only a crossing away from them counts
+            mid = segments_cross(a0 + (a1 - a0) * cut, a1,
+                                 self.walls[:, 0], self.walls[:, 1], keep)
+            if np.any(mid):
+                return TIP_THROUGH_WALL
+        n = max(2, int(math.ceil(math.hypot(*(a1 - a0)) / self.step)) + 1)
+        tips = a0 + np.linspace(0.0, 1.0, n)[:, None] * (a1 - a0)
+        pose = np.asarray(pose, float)
+        sh = self.shoulders(pose)[0]
+        d = tips - sh[boom]
+        length = np.hypot(d[:, 0], d[:, 1])
+        if np.any(length > self.b_max + 1e-9):
+            return TOO_LONG
+        if np.any(length < self.b_min - 1e-9):
+            return TOO_SHORT
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        dbx, dby = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        sg = self._sign[boom]
+        if np.any((dbx * sg[0] < 0.0) & (dby * sg[1] < 0.0)):
+            return THROUGH_BODY
+        for j in range(4):
+            if j != boom and np.any(segments_cross(sh[boom][None], tips, sh[j][None],
+                                                   self.anchors[stance[j]][None])):
+                return CROSSING
+        if len(self.walls):
+            keep = 1.0 - self.clearance / np.maximum(length, 1e-9)
+            hit = segments_cross(sh[boom][None, None], tips[:, None], self.walls[None, :, 0],
+                                 self.walls[None, :, 1], keep[:, None])
+            if np.any(hit):
+                return THROUGH_WALL
+        return OK
