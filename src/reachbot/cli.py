@@ -215,12 +215,14 @@ def _register_extensions() -> None:
     from reachbot.analysis.fos import register as register_fos
     from reachbot.campaign.cli import register as register_studies
     from reachbot.mujoco.cli import register as register_mujoco
+    from reachbot.planning.cli import register as register_plan
     from reachbot.replay.cli import register as register_replay
 
     register_studies(app)
     register_mujoco(app)
     register_fos(app)
     register_replay(app)
+    register_plan(app)
 
 
 _register_extensions()

@@ -534,9 +534,10 @@ def replace_folder(path, kind: str, field: str = "out"):
             remove_created(created)
 
 
-def write_file(path, text: str, field: str = "--output", signature: str = MJCF_SIGNATURE) -> Path:
-    """Write a text file atomically after :func:`check_file` (temporary file beside it, then
-    rename); an interrupt leaves no temporary file.
+def write_file(path, text: str | bytes, field: str = "--output",
+               signature: str = MJCF_SIGNATURE) -> Path:
+    """Write a text (or, given bytes, a binary) file atomically after :func:`check_file`
+    (temporary file beside it, then rename); an interrupt leaves no temporary file.
 
     Raises
     ------
@@ -551,8 +552,12 @@ def write_file(path, text: str, field: str = "--output", signature: str = MJCF_S
             created = _make_parents(full.parent)
             fd, name = tempfile.mkstemp(prefix=f".{_short(full.name)}.tmp-", dir=full.parent)
             tmp = Path(name)
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
+            if isinstance(text, bytes):
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(text)
+            else:
+                with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                    fh.write(text)
             os.chmod(tmp, 0o644)
             from reachbot.console import check_interrupt
 

@@ -162,6 +162,51 @@ def _inward_normals(scenario, anchors: np.ndarray, centre: np.ndarray) -> np.nda
     return out
 
 
+def draw_world(ax, scenario, centre, anchor_color=None, **scatter):
+    """Walls (a grey band behind each surface line) and numbered anchors.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    scenario : reachbot.scenario.Scenario
+    centre : numpy.ndarray, shape (2,)
+        A point in the free space: bands go behind the walls, labels off them.
+    anchor_color : array_like, optional
+        One value per anchor, coloured through ``scatter``'s ``cmap`` and ``norm``; by default
+        every anchor in :data:`ANCHOR_COLOR`.
+
+    Returns
+    -------
+    matplotlib.artist.Artist
+        The anchors (a ``PathCollection`` when coloured, else a ``Line2D``).
+    """
+    anchors = np.asarray(scenario.world.anchors, float)
+    walls = np.asarray(scenario.world.walls, float).reshape(-1, 2, 2)
+    for a, b in walls:
+        d = b - a
+        length = float(np.hypot(*d))
+        if length == 0.0:
+            continue
+        nrm = np.array([-d[1], d[0]]) / length
+        if nrm @ (centre - 0.5 * (a + b)) < 0:
+            nrm = -nrm
+        back = -nrm * WALL_DEPTH
+        ax.add_patch(Polygon([a, b, b + back, a + back], closed=True, facecolor=WALL_FILL,
+                             edgecolor="none", zorder=1))
+        ax.plot([a[0], b[0]], [a[1], b[1]], color=WALL_COLOR, linewidth=1.2, zorder=1.5)
+    if anchor_color is None:
+        (dots,) = ax.plot(anchors[:, 0], anchors[:, 1], linestyle="none", marker="o",
+                          markersize=3.6, color=ANCHOR_COLOR, zorder=2)
+    else:
+        dots = ax.scatter(anchors[:, 0], anchors[:, 1], c=anchor_color, s=22.0, zorder=2,
+                          edgecolors="#333333", linewidths=0.4, **scatter)
+    normals = _inward_normals(scenario, anchors, centre)
+    for j, (p, nrm) in enumerate(zip(anchors, normals)):
+        ax.annotate(str(j), p, xytext=-nrm * 11.0, textcoords="offset points",
+                    ha="center", va="center", fontsize=6.5, color="#4d4d4d", zorder=2)
+    return dots
+
+
 def _bounds(points: list[np.ndarray], margin: float):
     pts = np.concatenate([p.reshape(-1, 2) for p in points if p.size])
     pts = pts[np.isfinite(pts).all(axis=1)]
@@ -249,26 +294,9 @@ def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title
         ax.grid(False)
         ax.set_aspect("equal", adjustable="box")
 
-        # World: each wall a grey band behind its surface line, anchors on the surface.
         centre = nominal_body.mean(axis=0)
-        for a, b in walls:
-            d = b - a
-            length = float(np.hypot(*d))
-            if length == 0.0:
-                continue
-            nrm = np.array([-d[1], d[0]]) / length
-            if nrm @ (centre - 0.5 * (a + b)) < 0:
-                nrm = -nrm
-            back = -nrm * WALL_DEPTH
-            ax.add_patch(Polygon([a, b, b + back, a + back], closed=True, facecolor=WALL_FILL,
-                                 edgecolor="none", zorder=1))
-            ax.plot([a[0], b[0]], [a[1], b[1]], color=WALL_COLOR, linewidth=1.2, zorder=1.5)
-        ax.plot(anchors[:, 0], anchors[:, 1], linestyle="none", marker="o", markersize=3.6,
-                color=ANCHOR_COLOR, zorder=2)
+        draw_world(ax, sc, centre)
         normals = _inward_normals(sc, anchors, centre)
-        for j, (p, nrm) in enumerate(zip(anchors, normals)):
-            ax.annotate(str(j), p, xytext=-nrm * 11.0, textcoords="offset points",
-                        ha="center", va="center", fontsize=6.5, color="#4d4d4d", zorder=2)
 
         # Nominal (light, dashed, wide) under actual (dark, solid, thin) paths.
         ax.plot(nominal_body[:, 0], nominal_body[:, 1], color=BODY_COLOR, linewidth=2.2,

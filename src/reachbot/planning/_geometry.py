@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from reachbot._jit import jit, jit_cold
+from reachbot.model.kinematics import wrap_angle
 
 # the reason codes of reachbot.planning.stance_model (kept equal by a test)
 OK = 0
@@ -43,8 +44,78 @@ def cross_segments(p0x, p0y, p1x, p1y, q0x, q0y, q1x, q1y, t_max):
     return t >= 0.0 and t <= t_max and u >= 0.0 and u <= 1.0
 
 
+GRIP = 7
+COMMAND = 10
+
+
+@jit
+def _pose_code(x, y, phi, corners, signs, grips, all_corners, walls, b_min, b_max, clearance,
+               normals, mu_n, mu_t, load, sh, length, outline):
+    """Reason code of one pose (see :func:`pose_codes`); ``sh``, ``length``, ``outline`` are
+    scratch arrays of shapes (m, 2), (m,), (4, 2)."""
+    m = corners.shape[0]
+    n_wall = walls.shape[0]
+    c = math.cos(phi)
+    s = math.sin(phi)
+    long = False
+    short = False
+    inward = False
+    for i in range(m):
+        sh[i, 0] = x + c * corners[i, 0] - s * corners[i, 1]
+        sh[i, 1] = y + s * corners[i, 0] + c * corners[i, 1]
+        dx = grips[i, 0] - sh[i, 0]
+        dy = grips[i, 1] - sh[i, 1]
+        length[i] = math.sqrt(dx * dx + dy * dy)
+        if length[i] > b_max:
+            long = True
+        if length[i] < b_min:
+            short = True
+        dbx = c * dx + s * dy
+        dby = -s * dx + c * dy
+        if dbx * signs[i, 0] < 0.0 and dby * signs[i, 1] < 0.0:
+            inward = True
+    if long:
+        return TOO_LONG
+    if short:
+        return TOO_SHORT
+    if inward:
+        return THROUGH_BODY
+    for i in range(m):
+        for j in range(i + 1, m):
+            if cross_segments(sh[i, 0], sh[i, 1], grips[i, 0], grips[i, 1],
+                              sh[j, 0], sh[j, 1], grips[j, 0], grips[j, 1], 1.0):
+                return CROSSING
+    for i in range(m):
+        keep = 1.0 - clearance / max(length[i], 1e-9)
+        for w in range(n_wall):
+            if cross_segments(sh[i, 0], sh[i, 1], grips[i, 0], grips[i, 1], walls[w, 0, 0],
+                              walls[w, 0, 1], walls[w, 1, 0], walls[w, 1, 1], keep):
+                return THROUGH_WALL
+    n_c = all_corners.shape[0]
+    for i in range(n_c):
+        outline[i, 0] = x + c * all_corners[i, 0] - s * all_corners[i, 1]
+        outline[i, 1] = y + s * all_corners[i, 0] + c * all_corners[i, 1]
+    for i in range(n_c):
+        j = (i + 1) % n_c
+        for w in range(n_wall):
+            if cross_segments(outline[i, 0], outline[i, 1], outline[j, 0], outline[j, 1],
+                              walls[w, 0, 0], walls[w, 0, 1], walls[w, 1, 0], walls[w, 1, 1],
+                              1.0):
+                return BODY_IN_WALL
+    if mu_n.shape[0] > 0:
+        for i in range(m):
+            ux = (grips[i, 0] - sh[i, 0]) / length[i]
+            uy = (grips[i, 1] - sh[i, 1]) / length[i]
+            ln = load * max(0.0, -(ux * normals[i, 0] + uy * normals[i, 1]))
+            lt = load * abs(ux * normals[i, 1] - uy * normals[i, 0])
+            if math.sqrt((ln / mu_n[i]) ** 2 + (lt / mu_t[i]) ** 2) > 1.0:
+                return GRIP
+    return OK
+
+
 @jit_cold
-def pose_codes(poses, corners, signs, grips, all_corners, walls, b_min, b_max, clearance):
+def pose_codes(poses, corners, signs, grips, all_corners, walls, b_min, b_max, clearance,
+               normals, mu_n, mu_t, load):
     """Reason code per pose for booms (shoulders ``corners``, body frame) holding ``grips``.
 
     Parameters
@@ -59,83 +130,123 @@ def pose_codes(poses, corners, signs, grips, all_corners, walls, b_min, b_max, c
         m.
     clearance : float
         m of each boom next to its grip where meeting a wall does not count.
+    normals : numpy.ndarray, shape (m, 2)
+        Unit wall normals of the grips (out of the wall).
+    mu_n, mu_t : numpy.ndarray, shape (m,) or (0,)
+        Mean normal and transverse strengths, N; empty: no grip check.
+    load : float
+        Design tension of each boom, N.
 
     Returns
     -------
     numpy.ndarray of int64, shape (K,)
     """
-    n_pose = poses.shape[0]
     m = corners.shape[0]
-    n_wall = walls.shape[0]
-    out = np.zeros(n_pose, np.int64)
+    out = np.zeros(poses.shape[0], np.int64)
     sh = np.empty((m, 2))
     length = np.empty(m)
     outline = np.empty((all_corners.shape[0], 2))
-    for k in range(n_pose):
-        x = poses[k, 0]
-        y = poses[k, 1]
-        c = math.cos(poses[k, 2])
-        s = math.sin(poses[k, 2])
-        long = False
-        short = False
-        inward = False
-        for i in range(m):
-            sh[i, 0] = x + c * corners[i, 0] - s * corners[i, 1]
-            sh[i, 1] = y + s * corners[i, 0] + c * corners[i, 1]
-            dx = grips[i, 0] - sh[i, 0]
-            dy = grips[i, 1] - sh[i, 1]
-            length[i] = math.sqrt(dx * dx + dy * dy)
-            if length[i] > b_max:
-                long = True
-            if length[i] < b_min:
-                short = True
-            dbx = c * dx + s * dy
-            dby = -s * dx + c * dy
-            if dbx * signs[i, 0] < 0.0 and dby * signs[i, 1] < 0.0:
-                inward = True
-        if long:
-            out[k] = TOO_LONG
-            continue
-        if short:
-            out[k] = TOO_SHORT
-            continue
-        if inward:
-            out[k] = THROUGH_BODY
-            continue
-        crossing = False
-        for i in range(m):
-            for j in range(i + 1, m):
-                if cross_segments(sh[i, 0], sh[i, 1], grips[i, 0], grips[i, 1],
-                                  sh[j, 0], sh[j, 1], grips[j, 0], grips[j, 1], 1.0):
-                    crossing = True
-        if crossing:
-            out[k] = CROSSING
-            continue
-        wall = False
-        for i in range(m):
-            keep = 1.0 - clearance / max(length[i], 1e-9)
-            for w in range(n_wall):
-                if cross_segments(sh[i, 0], sh[i, 1], grips[i, 0], grips[i, 1], walls[w, 0, 0],
-                                  walls[w, 0, 1], walls[w, 1, 0], walls[w, 1, 1], keep):
-                    wall = True
-        if wall:
-            out[k] = THROUGH_WALL
-            continue
-        n_c = all_corners.shape[0]
-        for i in range(n_c):
-            outline[i, 0] = x + c * all_corners[i, 0] - s * all_corners[i, 1]
-            outline[i, 1] = y + s * all_corners[i, 0] + c * all_corners[i, 1]
-        touch = False
-        for i in range(n_c):
-            j = (i + 1) % n_c
-            for w in range(n_wall):
-                if cross_segments(outline[i, 0], outline[i, 1], outline[j, 0], outline[j, 1],
-                                  walls[w, 0, 0], walls[w, 0, 1], walls[w, 1, 0], walls[w, 1, 1],
-                                  1.0):
-                    touch = True
-        if touch:
-            out[k] = BODY_IN_WALL
+    for k in range(poses.shape[0]):
+        out[k] = _pose_code(poses[k, 0], poses[k, 1], poses[k, 2], corners, signs, grips,
+                            all_corners, walls, b_min, b_max, clearance, normals, mu_n, mu_t,
+                            load, sh, length, outline)
     return out
+
+
+@jit
+def _command_ratio(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit):
+    """``max_i max(|f_i| / F, |tau_i| / T)`` of the ``pinv`` distribution ``x = H^T (H H^T)^-1 w``
+    of body wrench ``(wx, wy, wm)`` at one pose (``H`` of full row rank: two distinct grips)."""
+    m = corners.shape[0]
+    # H H^T = [[m, 0, -sum ry], [0, m, sum rx], [-sum ry, sum rx, sum |r|^2]]
+    sx = 0.0
+    sy = 0.0
+    sr = 0.0
+    for i in range(m):
+        rx = grips[i, 0] - x
+        ry = grips[i, 1] - y
+        sx += rx
+        sy += ry
+        sr += rx * rx + ry * ry
+    a00 = float(m)
+    a02 = -sy
+    a12 = sx
+    a22 = sr
+    # solve [[a00, 0, a02], [0, a00, a12], [a02, a12, a22]] v = w by elimination
+    den = a22 - (a02 * a02 + a12 * a12) / a00
+    if not abs(den) > 1e-12 * max(a22, 1.0):
+        return math.inf
+    v2 = (wm - (a02 * wx + a12 * wy) / a00) / den
+    v0 = (wx - a02 * v2) / a00
+    v1 = (wy - a12 * v2) / a00
+    c = math.cos(phi)
+    s = math.sin(phi)
+    worst = 0.0
+    for i in range(m):
+        rx = grips[i, 0] - x
+        ry = grips[i, 1] - y
+        fx = v0 - ry * v2                      # x_i = G_i^T v
+        fy = v1 + rx * v2
+        shx = x + c * corners[i, 0] - s * corners[i, 1]
+        shy = y + s * corners[i, 0] + c * corners[i, 1]
+        dx = grips[i, 0] - shx
+        dy = grips[i, 1] - shy
+        b = math.sqrt(dx * dx + dy * dy)
+        ux = dx / b
+        uy = dy / b
+        f = abs(ux * fx + uy * fy) / force_limit
+        t = abs(b * (-uy * fx + ux * fy)) / torque_limit
+        worst = max(worst, max(f, t))
+    return worst
+
+
+@jit_cold
+def path_code(start, end, step, angle_step, corners, signs, grips, all_corners, walls, b_min,
+              b_max, clearance, normals, mu_n, mu_t, load, gain, force_limit, torque_limit,
+              max_ratio):
+    """Reason code of a straight body path (compiled twin of
+    ``PlanarStanceModel.body_path_reason_reference``): the centre's path against the walls, then
+    every pose no farther apart than ``step`` and ``angle_step`` (:func:`pose_codes`), then, with
+    ``max_ratio > 0``, the ``pinv`` distribution of one step's wrench ``gain * step_vector``
+    within ``max_ratio`` times the limits at every pose.
+    """
+    for w in range(walls.shape[0]):
+        if cross_segments(start[0], start[1], end[0], end[1], walls[w, 0, 0], walls[w, 0, 1],
+                          walls[w, 1, 0], walls[w, 1, 1], 1.0):
+            return BODY_IN_WALL
+    dx = end[0] - start[0]
+    dy = end[1] - start[1]
+    dphi = wrap_angle(end[2] - start[2])
+    n = max(1, int(math.ceil(max(math.sqrt(dx * dx + dy * dy) / step,
+                                 abs(dphi) / angle_step) - 1e-9)))
+    m = corners.shape[0]
+    sh = np.empty((m, 2))
+    length = np.empty(m)
+    outline = np.empty((all_corners.shape[0], 2))
+    for k in range(n + 1):
+        f = k / n
+        if k == n:
+            x, y, phi = end[0], end[1], end[2]
+        else:
+            x, y, phi = start[0] + f * dx, start[1] + f * dy, start[2] + f * dphi
+        code = _pose_code(x, y, phi, corners, signs, grips, all_corners, walls, b_min, b_max,
+                          clearance, normals, mu_n, mu_t, load, sh, length, outline)
+        if code != OK:
+            return code
+    if max_ratio > 0.0:
+        wx = gain[0] * dx / n
+        wy = gain[1] * dy / n
+        wm = gain[2] * dphi / n
+        for k in range(n + 1):
+            f = k / n
+            if k == n:
+                x, y, phi = end[0], end[1], end[2]
+            else:
+                x, y, phi = start[0] + f * dx, start[1] + f * dy, start[2] + f * dphi
+            if _command_ratio(x, y, phi, corners, grips, wx, wy, wm, force_limit,
+                              torque_limit) > max_ratio:
+                return COMMAND
+    return OK
 
 
 @jit_cold
@@ -195,3 +306,131 @@ def reach_candidates(corners, grips, headings, b_max, grid):
                     out[n, 2] = phi
                     n += 1
     return out[:n].copy()
+
+
+@jit
+def _zonotope_radius(x, y, phi, corners, grips, force_limit, torque_limit, inv_l, gens):
+    """Wrench capability of booms at one pose (the exact zonotope inradius of
+    :func:`reachbot.model.stance_quality.wrench_capabilities`); ``gens`` scratch (2m, 3)."""
+    m = corners.shape[0]
+    c = math.cos(phi)
+    s = math.sin(phi)
+    gscale = 0.0
+    for i in range(m):
+        shx = x + c * corners[i, 0] - s * corners[i, 1]
+        shy = y + s * corners[i, 0] + c * corners[i, 1]
+        dx = grips[i, 0] - shx
+        dy = grips[i, 1] - shy
+        b = math.sqrt(dx * dx + dy * dy)
+        ux = dx / b
+        uy = dy / b
+        rx = grips[i, 0] - x
+        ry = grips[i, 1] - y
+        lat = torque_limit / b
+        gens[i, 0] = ux * force_limit
+        gens[i, 1] = uy * force_limit
+        gens[i, 2] = (rx * uy - ry * ux) * inv_l * force_limit
+        gens[m + i, 0] = -uy * lat
+        gens[m + i, 1] = ux * lat
+        gens[m + i, 2] = (rx * ux + ry * uy) * inv_l * lat
+    n = 2 * m
+    for i in range(n):
+        gscale = max(gscale, math.sqrt(gens[i, 0] ** 2 + gens[i, 1] ** 2 + gens[i, 2] ** 2))
+    best = math.inf
+    for j in range(n):
+        for k in range(j + 1, n):
+            nx = gens[j, 1] * gens[k, 2] - gens[j, 2] * gens[k, 1]
+            ny = gens[j, 2] * gens[k, 0] - gens[j, 0] * gens[k, 2]
+            nz = gens[j, 0] * gens[k, 1] - gens[j, 1] * gens[k, 0]
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if not norm > 1e-9 * gscale * gscale:
+                continue
+            sup = 0.0
+            for l in range(n):
+                sup += abs(nx * gens[l, 0] + ny * gens[l, 1] + nz * gens[l, 2])
+            best = min(best, sup / norm)
+    if best == math.inf:
+        return 0.0
+    return max(best, 0.0)
+
+
+@jit
+def _pinv_capability(x, y, phi, corners, grips, force_limit, torque_limit):
+    """Radius of the largest wrench ball whose ``pinv`` distribution stays within the limits
+    at one pose: ``1 / max_i |E_i|`` over the effort rows (``E`` from three unit wrenches)."""
+    m = corners.shape[0]
+    worst = 0.0
+    for i in range(m):
+        for kind in range(2):
+            sq = 0.0
+            for k in range(3):
+                wx = 1.0 if k == 0 else 0.0
+                wy = 1.0 if k == 1 else 0.0
+                wm = 1.0 if k == 2 else 0.0
+                e = _effort(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit,
+                            i, kind)
+                sq += e * e
+            worst = max(worst, math.sqrt(sq))
+    return 1.0 / worst if worst > 0.0 else math.inf
+
+
+@jit
+def _effort(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit, i, kind):
+    """Effort of boom ``i`` (``kind`` 0 prismatic / F, 1 revolute / T) in the ``pinv``
+    distribution of body wrench ``(wx, wy, wm)``."""
+    m = corners.shape[0]
+    sx = 0.0
+    sy = 0.0
+    sr = 0.0
+    for j in range(m):
+        rx = grips[j, 0] - x
+        ry = grips[j, 1] - y
+        sx += rx
+        sy += ry
+        sr += rx * rx + ry * ry
+    a00 = float(m)
+    den = sr - (sy * sy + sx * sx) / a00
+    v2 = (wm - (-sy * wx + sx * wy) / a00) / den
+    v0 = (wx + sy * v2) / a00
+    v1 = (wy - sx * v2) / a00
+    rx = grips[i, 0] - x
+    ry = grips[i, 1] - y
+    fx = v0 - ry * v2
+    fy = v1 + rx * v2
+    c = math.cos(phi)
+    s = math.sin(phi)
+    dx = grips[i, 0] - (x + c * corners[i, 0] - s * corners[i, 1])
+    dy = grips[i, 1] - (y + s * corners[i, 0] + c * corners[i, 1])
+    b = math.sqrt(dx * dx + dy * dy)
+    ux = dx / b
+    uy = dy / b
+    if kind == 0:
+        return (ux * fx + uy * fy) / force_limit
+    return b * (-uy * fx + ux * fy) / torque_limit
+
+
+@jit_cold
+def move_quality(poses, hold_corners, hold_grips, corners, grips_old, grips_new, force_limit,
+                 torque_limit, length_scale, with_pinv):
+    """Quality of transition poses: the wrench capability of the holding booms, and with
+    ``with_pinv`` no more than the ``pinv`` capability of the old and new four-boom stances.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        N.
+    """
+    out = np.empty(poses.shape[0])
+    gens = np.empty((2 * hold_corners.shape[0], 3))
+    inv_l = 1.0 / length_scale
+    for k in range(poses.shape[0]):
+        x, y, phi = poses[k, 0], poses[k, 1], poses[k, 2]
+        q = _zonotope_radius(x, y, phi, hold_corners, hold_grips, force_limit, torque_limit,
+                             inv_l, gens)
+        if with_pinv:
+            q = min(q, _pinv_capability(x, y, phi, corners, grips_old, force_limit,
+                                        torque_limit))
+            q = min(q, _pinv_capability(x, y, phi, corners, grips_new, force_limit,
+                                        torque_limit))
+        out[k] = q
+    return out

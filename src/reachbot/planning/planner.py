@@ -5,21 +5,31 @@ The stance graph
 A *stance* is the anchor held by each boom (a tuple, boom 0 first). Two stances are adjacent
 when they differ in one boom; the move between them is one end-effector move of that boom while
 the other booms hold the body still at a *transition pose* valid for both stances (every boom of
-both in reach, nothing crossing, the holding booms able to resist every wrench). The transition
-pose of a move is chosen once, as the pose of the model's candidates (:meth:`candidate_poses`)
-where the holding booms' wrench capability is largest, so it depends on the move alone. Between
-two moves the body moves straight from the pose it arrived at to the next transition pose, and
-the stance must hold it all along the way; the last body move ends at the goal.
+both in reach, nothing crossing, nothing through a wall or the body, grips that hold). The
+transition pose of a move is chosen once, as the pose of the model's candidates
+(:meth:`candidate_poses`) where the holding booms resist the largest disturbance (with the
+paper's ``pinv`` distribution, also no more than what ``pinv`` reaches within the limits), so it
+depends on the move alone. Between two moves the body moves straight from the pose it arrived
+at to the next transition pose, and the stance must hold it all along the way
+(:meth:`body_path_reason`); the last body move ends at the goal.
 
-The search state is ``(stance, arrival pose)``: the arrival pose is that of the move that led
-there (or the start pose), so the graph of states is fixed and a shortest path in it is optimal.
-Search is A* (Dijkstra with an admissible, consistent heuristic) on a lexicographic cost:
+A search state is ``(stance, arrival pose)``: the arrival pose is the transition pose of the
+move that led there (or the start pose), so the graph of states is fixed and a shortest path in
+it is optimal; :func:`exhaustive` enumerates the graph and finds the same optimum.
+
+Search is A* with lazily evaluated edges (an edge is pushed with a lower bound of its cost and
+evaluated when it is popped) on a lexicographic cost:
 
 - ``moves``: (end-effector moves, estimated time);
 - ``time``: (estimated time, moves);
-- ``risk``: (grip risk in micro-nats, moves, estimated time), the risk of a stance being
-  ``-sum log P(grip holds the design load)`` over its four grips at the pose it is reached
-  (:meth:`hold_risk`).
+- ``risk``: (grip risk in micro-nats, moves, estimated time), the risk of a move being
+  ``-sum log P(grip holds the design load)`` over the new stance's four grips at the
+  transition pose (:meth:`hold_risk`).
+
+The heuristic is admissible and consistent: a boom whose anchor lies farther than ``d`` from
+the goal must move at least ``ceil((d - R) / 2R)`` times (``R``: boom reach plus shoulder
+radius; one move carries an anchor at most ``2R``), each move takes at least
+``EE_TIME_FIXED``, and the body must travel the distance to the goal.
 
 Estimated time (s) is a model fitted to the hallway's measured waypoint durations:
 ``BODY_TIME_PER_M`` per metre and ``BODY_TIME_PER_RAD`` per radian of body motion plus
@@ -128,8 +138,9 @@ class Route:
     extra: dict = field(default_factory=dict)
 
     def waypoints(self, tolerance: float = 1e-9) -> list[dict]:
-        """Scenario waypoints (``[[waypoint]]`` tables): a body move to each transition pose
-        that differs from the current pose, the end-effector move, and the final body move."""
+        """Scenario waypoints (``[[waypoint]]`` tables): per move, a body move to its
+        transition pose when that differs from the current pose, then the end-effector move;
+        last, the body move to the goal."""
         out = []
         pose = np.asarray(self.start_pose, float)
         for m in self.moves:
@@ -167,7 +178,7 @@ def ee_time(a0, a1) -> float:
 
 
 class StanceGraph:
-    """The stance graph of a model, a start and a goal, with its edges computed once.
+    """The stance graph of a model, a start and a goal; edges are computed once, on demand.
 
     Parameters
     ----------
@@ -184,34 +195,45 @@ class StanceGraph:
         self.start_stance = tuple(int(a) for a in start_stance)
         self.goal = np.asarray(goal, float)
         self.n_anchors = len(model.anchors)
+        self.booms = list(range(model.n_booms))
         self._moves: dict = {}
         self._paths: dict = {}
         self._goal: dict = {}
-        self.blocked: dict = {}     # state -> {reason: count} of refused moves
+        self.blocked: dict = {}     # stance -> {reason: count} of refused moves
+        radius = model.b_max + float(np.max(np.hypot(model.corners[:, 0], model.corners[:, 1])))
+        self.radius = radius
+        self._goal_dist = np.hypot(model.anchors[:, 0] - self.goal[0],
+                                   model.anchors[:, 1] - self.goal[1])
+        self._anchor_moves = np.maximum(0, np.ceil((self._goal_dist - radius) / (2 * radius)))
+        self.evaluated = 0
+        self.need_risk = True       # the search clears it for objectives without risk
 
-    # --- edges --------------------------------------------------------------------------------
+    def _quality(self, stance, poses):
+        """Quality of a four-boom stance at poses: its wrench capability, and with the paper's
+        ``pinv`` distribution no more than what ``pinv`` reaches within the limits."""
+        q = self.model.hold_quality(self.booms, stance, poses)
+        if self.model.check_commands:
+            q = np.minimum(q, self.model.pinv_capability(stance, poses))
+        return q
+
     def move(self, stance, boom, anchor):
         """The transition of boom ``boom`` of ``stance`` to ``anchor``: ``(pose, quality,
-        risk, reason)`` with ``pose`` None (and a reason code) when no pose serves."""
+        reason)`` with ``pose`` None (and a reason code) when no pose serves. Symmetric: the
+        move back uses the same pose."""
         new = stance[:boom] + (anchor,) + stance[boom + 1:]
         key = (min(stance, new), max(stance, new), boom)
         hit = self._moves.get(key)
         if hit is None:
             hit = self._compute_move(stance, boom, anchor, new)
             self._moves[key] = hit
-        pose, quality, reason = hit
-        if pose is None:
-            return None, 0.0, 0.0, reason
-        booms = list(range(self.model.n_booms))
-        risk = float(self.model.hold_risk(booms, new, pose[None])[0])
-        return pose, quality, risk, reason
+        return hit
 
     def _compute_move(self, stance, boom, anchor, new):
         model = self.model
         ids = list(stance) + [anchor]
         if not model.could_reach(ids):
             return None, 0.0, sm.TOO_LONG
-        booms = list(range(model.n_booms))
+        booms = self.booms
         holding = [i for i in booms if i != boom]
         cand = model.candidate_poses(booms + [boom], ids)
         if len(cand) == 0:
@@ -225,10 +247,7 @@ class StanceGraph:
         if not ok.any():
             return None, 0.0, int(np.bincount(codes).argmax()) if codes.any() else sm.NO_POSE
         cand = cand[ok]
-        quality = model.hold_quality(holding, [stance[i] for i in holding], cand)
-        if model.check_commands:     # the paper's pinv: the four-boom stances must track too
-            quality = np.minimum(quality, np.minimum(model.pinv_capability(stance, cand),
-                                                     model.pinv_capability(new, cand)))
+        quality = model.move_quality(boom, stance, new, cand)
         order = np.argsort(-quality, kind="stable")
         last = sm.NO_POSE
         for j in order[:8]:        # the best poses whose end-effector path is clear
@@ -241,57 +260,77 @@ class StanceGraph:
         return None, 0.0, last
 
     def body_path(self, stance, start, end) -> int:
-        """Reason code of the straight body path from ``start`` to ``end`` under ``stance``."""
-        key = (stance, tuple(start), tuple(end))
+        """Reason code of the straight body path from ``start`` to ``end`` under ``stance``
+        (symmetric, cached)."""
+        a, b = tuple(start), tuple(end)
+        key = (stance,) + ((a, b) if a <= b else (b, a))
         hit = self._paths.get(key)
         if hit is None:
-            hit = self.model.body_path_reason(list(stance), start, end)
+            hit = self.model.body_path_reason(list(stance), key[1], key[2])
             self._paths[key] = hit
         return hit
 
+    def edge(self, stance, pose, boom, anchor):
+        """The edge from state ``(stance, pose)`` moving ``boom`` to ``anchor``: ``(new_stance,
+        move_pose, quality, risk, time, reason)``; ``move_pose`` None when it is blocked
+        (``reason`` says why). ``time`` estimates the body leg and the end-effector move."""
+        self.evaluated += 1
+        new = stance[:boom] + (anchor,) + stance[boom + 1:]
+        mp, quality, reason = self.move(stance, boom, anchor)
+        if mp is None:
+            return new, None, 0.0, 0.0, 0.0, reason
+        r = self.body_path(stance, pose, mp)
+        if r != sm.OK:
+            return new, None, 0.0, 0.0, 0.0, r
+        risk = float(self.model.hold_risk(self.booms, new, mp[None])[0]) if self.need_risk \
+            else 0.0
+        a_pos = self.model.anchors
+        t = body_time(pose, mp) + ee_time(a_pos[stance[boom]], a_pos[anchor])
+        return new, mp, quality, risk, t, sm.OK
+
     def goal_reach(self, stance, pose):
-        """The goal pose to end at from ``(stance, pose)``: ``(goal_pose, quality, reason)``
-        (the best-quality clear one; ``goal_pose`` None and a reason when none is)."""
+        """The goal pose to end at from state ``(stance, pose)``: ``(goal_pose, quality,
+        reason)`` (the best-quality clear one; ``goal_pose`` None and a reason when none is)."""
         key = (stance, tuple(pose))
         hit = self._goal.get(key)
         if hit is not None:
             return hit
         model = self.model
-        booms = list(range(model.n_booms))
         cands = model.goal_poses(self.goal)
-        codes = model.check_poses(booms, stance, cands)
-        best, best_q, reason = None, -1.0, int(codes[codes != 0][0]) if (codes != 0).all() else 0
+        codes = model.check_poses(self.booms, stance, cands)
+        best, best_q = None, -1.0
+        reason = int(codes[codes != 0][0]) if (codes != 0).all() else sm.OK
         for j in np.flatnonzero(codes == 0):
-            r = self.body_path(stance, tuple(pose), tuple(cands[j]))
+            r = self.body_path(stance, pose, cands[j])
             if r != sm.OK:
                 reason = r
                 continue
-            q = float(model.hold_quality(booms, stance, cands[j][None])[0])
+            q = float(self._quality(stance, cands[j][None])[0])
             if q > best_q:
                 best, best_q = cands[j], q
         hit = (best, best_q, sm.OK if best is not None else reason)
         self._goal[key] = hit
         return hit
 
-    def successors(self, stance, pose):
-        """The moves out of state ``(stance, pose)``: yields ``(boom, anchor, move_pose,
-        quality, risk)`` for every adjacent stance whose move and body path are clear, and
-        records the reasons of the refused ones in :attr:`blocked`."""
+    def neighbours(self, stance):
+        """``(boom, anchor)`` of every adjacent stance worth evaluating (its anchors within
+        two reaches of each other), nearest the goal first."""
         held = set(stance)
-        counts = self.blocked.setdefault((stance, tuple(pose)), {})
-        for boom in range(self.model.n_booms):
-            for anchor in range(self.n_anchors):
-                if anchor in held:
-                    continue
-                mp, q, risk, reason = self.move(stance, boom, anchor)
-                if mp is None:
-                    counts[reason] = counts.get(reason, 0) + 1
-                    continue
-                r = self.body_path(stance, tuple(pose), tuple(mp))
-                if r != sm.OK:
-                    counts[r] = counts.get(r, 0) + 1
-                    continue
-                yield boom, anchor, mp, q, risk
+        a = self.model.anchors
+        reach = 2.0 * self.radius
+        out = []
+        for boom in self.booms:
+            others = [stance[i] for i in self.booms if i != boom]
+            d = np.max(np.hypot(a[others, None, 0] - a[None, :, 0],
+                                a[others, None, 1] - a[None, :, 1]), axis=0)
+            for anchor in np.flatnonzero(d <= reach):
+                if int(anchor) not in held:
+                    out.append((boom, int(anchor)))
+        return out
+
+    def moves_to_go(self, stance) -> int:
+        """Lower bound of the end-effector moves still needed (see the module notes)."""
+        return int(self._anchor_moves[list(stance)].sum())
 
 
 def _cost(objective, moves, time, risk):
@@ -302,27 +341,21 @@ def _cost(objective, moves, time, risk):
     return (int(round(risk / RISK_UNIT)), moves, time)
 
 
-def _add(objective, cost, moves, time, risk):
-    return tuple(a + b for a, b in zip(cost, _cost(objective, moves, time, risk)))
+def _plus(a, b):
+    return tuple(x + y for x, y in zip(a, b))
 
 
-def _heuristic(graph, objective, stance, pose):
-    """Admissible, consistent lower bound of the cost to go (per cost component).
-
-    Moves: the booms whose anchor cannot be reached from any pose at the goal (farther than
-    ``b_max`` plus the shoulder radius from the goal position) must each move at least once.
-    Time: the straight-line body distance to the goal at ``BODY_TIME_PER_M``."""
-    model = graph.model
-    radius = model.b_max + float(np.max(np.hypot(model.corners[:, 0], model.corners[:, 1])))
-    a = model.anchors[list(stance)]
-    far = int(np.sum(np.hypot(a[:, 0] - graph.goal[0], a[:, 1] - graph.goal[1]) > radius))
-    t = BODY_TIME_PER_M * math.hypot(graph.goal[0] - pose[0], graph.goal[1] - pose[1])
-    return _cost(objective, far, far * EE_TIME_FIXED + t, 0.0)
+def _heuristic(graph, objective, state):
+    """Admissible, consistent lower bound of the cost to go (per cost component)."""
+    stance, pose = state
+    k = graph.moves_to_go(stance)
+    d = math.hypot(graph.goal[0] - pose[0], graph.goal[1] - pose[1])
+    return _cost(objective, k, BODY_TIME_PER_M * d + k * EE_TIME_FIXED, 0.0)
 
 
 def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_STATES,
-           heuristic: bool = True) -> Route:
-    """A* over the states of ``graph`` for ``objective``.
+           heuristic: bool = True, weight: float = 1.0) -> Route:
+    """A* over the stances of ``graph`` for ``objective``, edges evaluated lazily.
 
     Returns
     -------
@@ -332,31 +365,56 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
     Raises
     ------
     NoRoute
-        If no state that can end at the goal is reachable (naming the farthest state and what
+        If no stance that can end at the goal is reachable (naming the farthest stance and what
         blocked it), or after ``max_states`` expansions.
     """
     if objective not in OBJECTIVES:
         raise InputError("--objective", f"unknown objective {objective!r}: give one of "
                          f"{', '.join(OBJECTIVES)}")
     model = graph.model
+    graph.need_risk = objective == "risk"
     start = (graph.start_stance, tuple(float(v) for v in graph.start_pose))
     zero = _cost(objective, 0, 0.0, 0.0)
     best = {start: zero}
     parent = {start: None}
-    tie = 0
-    h0 = _heuristic(graph, objective, *start) if heuristic else zero
-    heap = [(_add(objective, h0, 0, 0.0, 0.0), tie, zero, start, None)]
     closed = set()
+    tie = 0
+    def h(st):
+        if not heuristic:
+            return zero
+        return tuple(weight * v for v in _heuristic(graph, objective, st))
+
+    # entries: (key, tie, g, kind, item); kind 0 a state reached, 1 an edge to evaluate (its
+    # key a lower bound of the state it leads to), 2 the goal from a state
+    heap = [(_plus(zero, h(start)), tie, zero, 0, start)]
     expanded = 0
-    goal_found = None
     nearest = (math.inf, start)
+    found = None
+    a_pos = model.anchors
     while heap:
-        f, _, g, state, _ = heapq.heappop(heap)
-        if state in closed:
-            continue
-        if state[0] == "goal":
-            goal_found = (g, state)
+        key, _, g, kind, item = heapq.heappop(heap)
+        if kind == 2:
+            found = (g, item)
             break
+        if kind == 1:
+            state, boom, anchor = item
+            stance, pose = state
+            new, mp, q, risk, t, reason = graph.edge(stance, pose, boom, anchor)
+            if mp is None:
+                counts = graph.blocked.setdefault(state, {})
+                counts[reason] = counts.get(reason, 0) + 1
+                continue
+            nxt = (new, tuple(float(v) for v in mp))
+            cost = _plus(g, _cost(objective, 1, t, risk))
+            if nxt not in closed and cost < best.get(nxt, (math.inf,)):
+                best[nxt] = cost
+                parent[nxt] = (state, Move(boom, anchor, mp, new, q, risk))
+                tie += 1
+                heapq.heappush(heap, (_plus(cost, h(nxt)), tie, cost, 0, nxt))
+            continue
+        state = item
+        if state in closed or g > best[state]:
+            continue
         closed.add(state)
         expanded += 1
         if expanded > max_states:
@@ -366,76 +424,125 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
         dist = math.hypot(graph.goal[0] - pose[0], graph.goal[1] - pose[1])
         if dist < nearest[0]:
             nearest = (dist, state)
-        gp, gq, _ = graph.goal_reach(stance, pose)
+        gp, _, _ = graph.goal_reach(stance, pose)
         if gp is not None:
-            goal_state = ("goal", (stance, pose), tuple(float(v) for v in gp))
-            cost = _add(objective, g, 0, body_time(pose, gp), 0.0)
-            if cost < best.get(goal_state, (math.inf,)):
-                best[goal_state] = cost
-                parent[goal_state] = (state, None)
-                tie += 1
-                heapq.heappush(heap, (cost, tie, cost, goal_state, None))
-        a_pos = model.anchors
-        for boom, anchor, mp, q, risk in graph.successors(stance, pose):
+            cost = _plus(g, _cost(objective, 0, body_time(pose, gp), 0.0))
+            tie += 1
+            heapq.heappush(heap, (cost, tie, cost, 2, state))
+        for boom, anchor in graph.neighbours(stance):
+            # a lower bound of the edge and of the state it leads to: one move, the
+            # end-effector's time, no body motion, the heuristic from the anchors alone
+            lb = _cost(objective, 1, ee_time(a_pos[stance[boom]], a_pos[anchor]), 0.0)
             new = stance[:boom] + (anchor,) + stance[boom + 1:]
-            nxt = (new, tuple(float(v) for v in mp))
-            if nxt in closed:
-                continue
-            step_t = body_time(pose, mp) + ee_time(a_pos[stance[boom]], a_pos[anchor])
-            cost = _add(objective, g, 1, step_t, risk)
-            if cost < best.get(nxt, (math.inf,)):
-                best[nxt] = cost
-                parent[nxt] = (state, (boom, anchor, mp, q, risk))
-                tie += 1
-                h = _heuristic(graph, objective, *nxt) if heuristic else zero
-                heapq.heappush(heap, (tuple(a + b for a, b in zip(cost, h)), tie, cost, nxt,
-                                      None))
-    if goal_found is None:
+            k = graph.moves_to_go(new)
+            hb = tuple(weight * v for v in _cost(objective, k, k * EE_TIME_FIXED, 0.0)) \
+                if heuristic else zero
+            tie += 1
+            heapq.heappush(heap, (_plus(_plus(g, lb), hb), tie, g, 1, (state, boom, anchor)))
+    if found is None:
         raise _no_route(graph, nearest[1], nearest[0], expanded)
-    cost, goal_state = goal_found
+    cost, last = found
     moves = []
-    state = goal_state
-    while True:
-        link = parent[state]
-        if link is None:
-            break
-        prev, mv = link
-        if mv is not None:
-            boom, anchor, mp, q, risk = mv
-            moves.append(Move(boom, anchor, np.asarray(mp, float), state[0], q, risk))
+    state = last
+    while parent[state] is not None:
+        prev, mv = parent[state]
+        moves.append(mv)
         state = prev
     moves.reverse()
-    final_stance, final_pose = goal_state[1]
-    gp, gq, _ = graph.goal_reach(final_stance, final_pose)
-    booms = list(range(model.n_booms))
+    gp, gq, _ = graph.goal_reach(*last)
     route = Route(graph.start_stance, graph.start_pose.copy(), np.asarray(gp, float), moves,
                   cost, objective, expanded, gq)
-    route.extra["start_quality"] = float(model.hold_quality(booms, graph.start_stance,
+    route.extra["start_quality"] = float(model.hold_quality(graph.booms, graph.start_stance,
                                                             graph.start_pose[None])[0])
-    route.extra["start_risk"] = float(model.hold_risk(booms, graph.start_stance,
+    route.extra["start_risk"] = float(model.hold_risk(graph.booms, graph.start_stance,
                                                       graph.start_pose[None])[0])
+    route.extra["evaluated"] = graph.evaluated
     return route
+
+
+def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 20_000):
+    """The optimal cost to the goal by exhaustive enumeration: every state reachable from the
+    start is found by breadth-first search over every edge (every boom to every anchor), then
+    Bellman-Ford relaxation over the whole graph until no cost improves (no heuristic, no
+    ordering, no pruning).
+
+    Returns
+    -------
+    (tuple or None, int)
+        The optimal cost (None: no route) and the number of states reachable.
+    """
+    start = (graph.start_stance, tuple(float(v) for v in graph.start_pose))
+    edges = {}
+    seen = {start}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for state in frontier:
+            stance, pose = state
+            out = []
+            for boom in graph.booms:
+                for anchor in range(graph.n_anchors):
+                    if anchor in stance:
+                        continue
+                    new, mp, q, risk, t, reason = graph.edge(stance, pose, boom, anchor)
+                    if mp is None:
+                        continue
+                    target = (new, tuple(float(v) for v in mp))
+                    out.append((target, _cost(objective, 1, t, risk)))
+                    if target not in seen:
+                        seen.add(target)
+                        nxt.append(target)
+            edges[state] = out
+        if len(seen) > max_states:
+            raise ValueError(f"more than {max_states} states: too large to enumerate")
+        frontier = nxt
+    dist = {s: None for s in seen}
+    dist[start] = _cost(objective, 0, 0.0, 0.0)
+    for _ in range(len(seen)):
+        changed = False
+        for s, out in edges.items():
+            if dist[s] is None:
+                continue
+            for new, c in out:
+                cand = _plus(dist[s], c)
+                if dist[new] is None or cand < dist[new]:
+                    dist[new] = cand
+                    changed = True
+        if not changed:
+            break
+    best = None
+    for s in seen:
+        if dist[s] is None:
+            continue
+        gp, _, _ = graph.goal_reach(*s)
+        if gp is None:
+            continue
+        c = _plus(dist[s], _cost(objective, 0, body_time(s[1], gp), 0.0))
+        if best is None or c < best:
+            best = c
+    return best, len(seen)
 
 
 def _no_route(graph, state, dist, expanded) -> NoRoute:
     stance, pose = state
     _, _, goal_reason = graph.goal_reach(stance, pose)
-    counts = graph.blocked.get((stance, tuple(pose)), {})
+    counts = graph.blocked.get(state, {})
     parts = [f"the goal from there: {sm.REASONS.get(goal_reason, 'blocked')}"]
     if counts:
         top = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[:3]
-        parts.append("its other moves blocked because " + "; ".join(
+        parts.append("its moves blocked because " + "; ".join(
             f"{sm.REASONS.get(r, r)} ({n})" for r, n in top))
+    elif not graph.neighbours(stance):
+        parts.append("no other anchor lies within reach of its booms")
     where = f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} rad)"
     goal = ", ".join(f"{v:g}" for v in graph.goal)
-    msg = (f"no route to the goal ({goal}) in {expanded} stances: the farthest stance reached "
-           f"holds anchors {list(stance)} with the body at {where}, {dist:.2f} m from the goal; "
-           + "; ".join(parts))
-    return NoRoute(msg, {"stance": list(stance), "pose": list(pose), "distance": dist},
-                   expanded)
-
-
-def plan_route(scenario, goal, objective: str = "moves", model=None, **model_options) -> Route:
+    msg = (f"no route to the goal ({goal}) after {expanded} stances: the farthest stance "
+           f"reached holds anchors {list(stance)} with the body at {where}, {dist:.2f} m from "
+           "the goal; " + "; ".join(parts))
+    return NoRoute(msg, {"stance": list(stance), "pose": [float(v) for v in pose],
+                         "distance": dist}, expanded)
+def plan_route(scenario, goal, objective: str = "moves", model=None, weight: float = 1.0,
+               **model_options) -> Route:
     """Plan a route for a scenario's robot from its start to ``goal``.
 
     Parameters
@@ -456,7 +563,7 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, **model_opt
     if model is None:
         model = PlanarStanceModel(scenario, **model_options)
     graph = StanceGraph(model, scenario.start.body, scenario.start.grasp, goal)
-    route = search(graph, objective)
+    route = search(graph, objective, weight=weight)
     route.extra["graph"] = graph
     return route
 

@@ -50,8 +50,8 @@ class PlanResult:
         ``wrench_capability`` (all four booms, N), ``least_task_wrench`` (least of the signed
         basis wrenches resisted with tensions up to the prismatic limit, N),
         ``grip_probability`` (probability that every grip holds the design load; 1 without a
-        strength model) and ``least_fos`` (booms pulling with the design load,
-        :func:`reachbot.model.stance_quality.least_fos`).
+        strength model) and ``least_fos`` (each boom pulling with the design load and bent by
+        the revolute limit at its tip, ``T / b``: :func:`reachbot.model.stance_quality.least_fos`).
         """
         if self._stances is None:
             self._stances = _stance_table(self.scenario, self.route)
@@ -61,16 +61,7 @@ class PlanResult:
         """Moves, estimated time, least qualities along the route (``plan.json``)."""
         st = self.stances
         n_moves = len(self.route.moves)
-        from reachbot.planning.planner import body_time, ee_time
-
-        est = 0.0
-        pose = self.route.start_pose
-        anchors = np.asarray(self.scenario.world.anchors, float)
-        stance = self.route.start_stance
-        for m in self.route.moves:
-            est += body_time(pose, m.pose) + ee_time(anchors[stance[m.boom]], anchors[m.anchor])
-            pose, stance = m.pose, m.stance
-        est += body_time(pose, self.route.goal_pose)
+        est = estimated_time(self.scenario, self.route)
         return {"objective": self.objective, "goal": [float(v) for v in self.goal],
                 "moves": n_moves, "waypoints": len(self.scenario.waypoint),
                 "estimated_time": est, "states_expanded": self.route.expanded,
@@ -117,6 +108,21 @@ class PlanResult:
         return simulate(self.scenario, **kwargs)
 
 
+def estimated_time(scenario, route) -> float:
+    """The planner's estimate of a route's duration, s (:func:`reachbot.planning.planner.
+    body_time` and :func:`~reachbot.planning.planner.ee_time` summed over its moves)."""
+    from reachbot.planning.planner import body_time, ee_time
+
+    est = 0.0
+    pose = route.start_pose
+    anchors = np.asarray(scenario.world.anchors, float)
+    stance = route.start_stance
+    for m in route.moves:
+        est += body_time(pose, m.pose) + ee_time(anchors[stance[m.boom]], anchors[m.anchor])
+        pose, stance = m.pose, m.stance
+    return est + body_time(pose, route.goal_pose)
+
+
 def _stance_table(scenario, route) -> list[dict]:
     from reachbot.model.kinematics import body_corners
     from reachbot.model.stance_quality import least_fos, least_task_wrench, wrench_capability
@@ -139,7 +145,9 @@ def _stance_table(scenario, route) -> list[dict]:
         hold_cap = float(model.hold_quality(holding, [stance[i] for i in holding],
                                             np.asarray(hold_pose)[None])[0])
         risk = float(model.hold_risk(range(4), stance, np.asarray(pose)[None])[0])
-        fos, _, _ = least_fos(pose, corners, grips, np.full(4, model.design_load), section)
+        lengths = np.hypot(*(grips - model.shoulders(np.asarray(pose))[0]).T)
+        fos, _, _ = least_fos(pose, corners, grips, np.full(4, model.design_load), section,
+                              laterals=robot.revolute_torque_limit / lengths)
         task, _ = least_task_wrench(pose, corners, grips, robot.prismatic_force_limit)
         row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
                "hold_capability": hold_cap,
@@ -216,6 +224,10 @@ def plan(scenario=None, goal=None, objective: str = "moves", **overrides) -> Pla
     route = plan_route(base, g, objective)
     data = base.model_dump(mode="python", exclude_none=True)
     data["waypoint"] = route.waypoints()
+    if "max_time" not in base.sim.model_fields_set:
+        # room for the planned traversal: twice its estimated time, at least the default
+        est = estimated_time(base, route)
+        data["sim"]["max_time"] = float(max(base.sim.max_time, 100.0 * math.ceil(est / 50.0)))
     try:
         planned = validate(data)
     except ScenarioError as exc:       # the planner and the scenario checks disagree

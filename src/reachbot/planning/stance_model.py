@@ -147,6 +147,7 @@ class PlanarStanceModel:
                                      key=lambda h: (abs(h - start[2]), h)))
         self.grid = int(grid)
         self.clearance = float(clearance)
+        self._empty = np.empty(0)
         self._headings = np.asarray(self.headings, float)
         ctl = scenario.controller
         self.max_command_ratio = float(max_command_ratio)
@@ -178,18 +179,19 @@ class PlanarStanceModel:
 
     def check_poses(self, booms, anchor_ids, poses) -> np.ndarray:
         """Reason codes of :meth:`check_poses_reference`, compiled
-        (:func:`reachbot.planning._geometry.pose_codes`) and with the grip check after."""
+        (:func:`reachbot.planning._geometry.pose_codes`)."""
         booms = list(booms)
+        ids = list(anchor_ids)
         p = np.ascontiguousarray(np.asarray(poses, float).reshape(-1, 3))
-        code = geo.pose_codes(p, self.corners[booms], self._sign[booms],
-                              self.anchors[list(anchor_ids)], self.corners, self.walls,
-                              self.b_min, self.b_max, self.clearance)
-        if self.strength is not None:
-            ok = code == 0
-            if ok.any():
-                util = self.grip_utilisation(booms, anchor_ids, p[ok])
-                code[np.flatnonzero(ok)[np.any(util > 1.0, axis=1)]] = GRIP
-        return code
+        return geo.pose_codes(p, self.corners[booms], self._sign[booms], self.anchors[ids],
+                              self.corners, self.walls, self.b_min, self.b_max, self.clearance,
+                              *self._grip_args(ids))
+
+    def _grip_args(self, ids):
+        if self.strength is None:
+            return self.normals[ids], self._empty, self._empty, self.design_load
+        st = self.strength[ids]
+        return self.normals[ids], st[:, 0].copy(), st[:, 2].copy(), self.design_load
 
     def check_poses_reference(self, booms, anchor_ids, poses) -> np.ndarray:
         """Why booms ``booms`` cannot hold anchors ``anchor_ids`` at each pose (0: they can).
@@ -290,6 +292,17 @@ class PlanarStanceModel:
         return wrench_capabilities(poses, self.corners[list(booms)], self.anchors[list(anchor_ids)],
                                    self.force_limit, self.torque_limit)
 
+    def move_quality(self, boom, stance, new, poses) -> np.ndarray:
+        """Quality of transition poses for boom ``boom`` moving from ``stance`` to ``new``: the
+        wrench capability of the holding booms (:meth:`hold_quality`) and, with the paper's
+        ``pinv`` distribution, no more than :meth:`pinv_capability` of either four-boom stance;
+        compiled (:func:`reachbot.planning._geometry.move_quality`), shape (K,), N."""
+        holding = [i for i in range(4) if i != boom]
+        return geo.move_quality(np.ascontiguousarray(np.asarray(poses, float).reshape(-1, 3)),
+                                self.corners[holding], self.anchors[[stance[i] for i in holding]],
+                                self.corners, self.anchors[list(stance)], self.anchors[list(new)],
+                                self.force_limit, self.torque_limit, 1.0, self.check_commands)
+
     def candidate_poses(self, booms, anchor_ids) -> np.ndarray:
         """Body poses where every boom of ``booms`` might reach its anchor, shape (K, 3).
 
@@ -346,18 +359,31 @@ class PlanarStanceModel:
 
     def body_path_reason(self, anchor_ids, start, end) -> int:
         """Why the body cannot move straight from ``start`` to ``end`` while all four booms hold
-        ``anchor_ids`` (0: it can): every sampled pose checked, and the centre's path against
-        the walls."""
+        ``anchor_ids`` (0: it can): :meth:`body_path_reason_reference`, compiled
+        (:func:`reachbot.planning._geometry.path_code`)."""
+        ids = list(anchor_ids)
+        return int(geo.path_code(
+            np.asarray(start, float), np.asarray(end, float), self.step, self.angle_step,
+            self.corners, self._sign, self.anchors[ids], self.corners, self.walls, self.b_min,
+            self.b_max, self.clearance, *self._grip_args(ids), self._gain, self.force_limit,
+            self.torque_limit, self.max_command_ratio if self.check_commands else 0.0))
+
+    def body_path_reason_reference(self, anchor_ids, start, end) -> int:
+        """Why the body cannot move straight from ``start`` to ``end`` while all four booms hold
+        ``anchor_ids`` (0: it can), in NumPy: the centre's path against the walls; every pose of
+        :meth:`path_poses` (:meth:`check_poses_reference`); with the paper's ``pinv``
+        distribution, one step's wrench ``diag(m, m, I) K_P step`` asks no more than
+        ``max_command_ratio`` times the limits at any of them (:meth:`command_ratio`)."""
         if len(self.walls) and np.any(segments_cross(
                 np.asarray(start, float)[:2], np.asarray(end, float)[:2],
                 self.walls[:, 0], self.walls[:, 1])):
             return BODY_IN_WALL
         poses = self.path_poses(start, end)
-        codes = self.check_poses(range(4), anchor_ids, poses)
+        codes = self.check_poses_reference(range(4), anchor_ids, poses)
         bad = codes[codes != 0]
         if len(bad):
             return int(bad[0])
-        if self.check_commands and len(poses) > 1:
+        if self.check_commands:
             step = poses[1] - poses[0]
             step[2] = wrap_angle(step[2])
             if np.max(self.command_ratio(anchor_ids, poses, self._gain * step)) \

@@ -1,0 +1,134 @@
+"""A planned route over its world: anchors coloured by strength, the stances in order, and the
+quality of each stance along the route."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from reachbot.figures._style import BODY_COLOR, BODY_DARK, DPI, grid, new_figure, style
+from reachbot.figures.overview import RobotArtist, _bounds, draw_world
+
+#: Written into the PNG's text chunk: an existing ``--figure`` file is replaced only if it
+#: carries it.
+PNG_SIGNATURE = "plan figure written by reachbot"
+
+
+def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
+    """Draw a plan: the world, the robot at each stance and the stances' qualities.
+
+    Parameters
+    ----------
+    result : reachbot.planning.result.PlanResult
+    ax : sequence of two matplotlib.axes.Axes, optional
+        Axes for the map and for the quality panel; by default a new figure.
+    figsize : tuple of float, optional
+    dpi : float
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    sc = result.scenario
+    route = result.route
+    stances = result.stances
+    anchors = np.asarray(sc.world.anchors, float)
+    poses = np.array([s["pose"] for s in stances] + [list(route.goal_pose)])
+    strength = sc.world.anchor_strength
+    lo, hi = _bounds([anchors, poses[:, :2]], margin=0.6)
+    with style():
+        if ax is None:
+            aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)
+            w_in = 10.0
+            h_map = float(np.clip((w_in - 1.4) * aspect, 2.0, 6.5))
+            fig = new_figure(figsize or (w_in, h_map + 3.2), dpi)
+            gs = fig.add_gridspec(2, 1, height_ratios=[h_map, 1.9],
+                                  **grid(fig, 2, 1, left=0.75, right=0.9, top=0.4, bottom=0.55,
+                                         hgap=0.75))
+            ax_map, ax_q = fig.add_subplot(gs[0]), fig.add_subplot(gs[1])
+        else:
+            ax_map, ax_q = ax
+            fig = ax_map.get_figure()
+        ax_map.grid(False)
+        ax_map.set_aspect("equal", adjustable="box")
+        centre = poses[:, :2].mean(axis=0)
+        if strength is not None:
+            st = np.asarray(strength, float)
+            dots = draw_world(ax_map, sc, centre, anchor_color=st[:, 0], cmap="viridis")
+            fig.colorbar(dots, ax=ax_map, fraction=0.03, pad=0.01,
+                         label="mean normal strength (N)")
+        else:
+            draw_world(ax_map, sc, centre)
+        ax_map.plot(poses[:, 0], poses[:, 1], color=BODY_COLOR, linewidth=1.6,
+                    linestyle=(0, (4, 2.5)), zorder=3, label="body path")
+        length, width = sc.robot.body_size
+        n = len(stances)
+        labels: dict = {}
+        for k, s in enumerate(stances):
+            robot = RobotArtist(ax_map, length, width, alpha=1.0 if k == 0 else 0.45,
+                                zorder=6 if k == 0 else 5)
+            robot.update(s["pose"], anchors[s["stance"]], [True] * 4)
+            labels.setdefault(tuple(np.round(s["pose"][:2], 3)), []).append(str(k))
+        for where, ks in labels.items():       # stances taken at one pose share a label
+            ax_map.annotate(",".join(ks), where, xytext=(0, 9), textcoords="offset points",
+                            ha="center", fontsize=8, fontweight="bold", color=BODY_DARK,
+                            zorder=8)
+        g = route.goal_pose
+        RobotArtist(ax_map, length, width, zorder=6).update(g, anchors[stances[-1]["stance"]],
+                                                            [True] * 4)
+        ax_map.plot(g[0], g[1], marker="*", markersize=10, color="#d62728", linestyle="none",
+                    zorder=9, label="goal")
+        ax_map.set_xlim(lo[0], hi[0])
+        ax_map.set_ylim(lo[1], hi[1])
+        ax_map.set_xlabel("x (m)")
+        ax_map.set_ylabel("y (m)")
+        ax_map.legend(loc="upper right", fontsize=7, frameon=True)
+        ax_map.set_title(f"{sc.name}: {len(route.moves)} end-effector moves to "
+                         f"({', '.join(f'{v:g}' for v in result.goal)}), objective "
+                         f"{result.objective}")
+
+        idx = np.arange(n)
+        ax_q.plot(idx, [s["hold_capability"] for s in stances], marker="o", color=BODY_DARK,
+                  label="hold capability (N): booms holding while the next moves")
+        ax_q.plot(idx, [s["wrench_capability"] for s in stances], marker="s", color=BODY_COLOR,
+                  label="wrench capability of the stance (N)")
+        ax_q.set_xticks(idx)
+        ax_q.set_xlabel("stance (0: start)")
+        ax_q.set_ylabel("N")
+        ax_q.set_ylim(bottom=0.0)
+        ax_p = ax_q.twinx()
+        ax_p.plot(idx, [s["grip_probability"] for s in stances], marker="^", color="#d62728",
+                  linestyle=":", label="P(no grip fails)")
+        ax_p.set_ylim(min(0.9, min(s["grip_probability"] for s in stances) - 0.02), 1.005)
+        ax_p.set_ylabel("probability")
+        ax_p.grid(False)
+        lines = ax_q.get_legend_handles_labels()
+        more = ax_p.get_legend_handles_labels()
+        ax_q.legend(lines[0] + more[0], lines[1] + more[1], fontsize=6.5, loc="lower left")
+    return fig
+
+
+def save_plan_figure(result, path, field: str = "--figure", check: bool = True):
+    """Draw :func:`plot_plan` into a PNG file carrying :data:`PNG_SIGNATURE`, atomically
+    (:func:`reachbot.outputs.write_file`; ``check=False`` inside a run folder being written).
+    """
+    import io
+
+    from PIL import Image, PngImagePlugin
+
+    from reachbot.outputs import write_file
+
+    fig = plot_plan(result)
+    fig.canvas.draw()
+    w, h = fig.canvas.get_width_height(physical=True)
+    image = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", PNG_SIGNATURE)
+    buf = io.BytesIO()
+    res = round(float(fig.dpi))
+    image.convert("RGB").save(buf, format="png", compress_level=3, dpi=(res, res), pnginfo=info)
+    if check:
+        return write_file(path, buf.getvalue(), field=field, signature=PNG_SIGNATURE)
+    from pathlib import Path
+
+    Path(path).write_bytes(buf.getvalue())
+    return Path(path)

@@ -1,0 +1,878 @@
+"""Compiled kernels of the stance program's branch and bound (see :mod:`reachbot.planning.stance_program`).
+
+Notation (shared with :mod:`reachbot.planning.stance_program`)
+----------------------------------------------------------------
+``G[c, s]`` (shape (n_members, n_sites, 6)) is the unit-tension wrench of member ``c`` on site ``s``
+in the world frame (N and N m per N); ``H[c, s] = cap_s G[c, s]`` (shape (n_members, n_sites, 6))
+is the same column scaled by the site's tension limit ``cap_s = t_max w_s`` (N). ``Bl[k] = b_k /
+lambda_k`` (shape (n_directions, 6)) are the task directions divided by their weights and ``w0``
+(shape (6,)) is the applied wrench. A stance ``a`` (site of each member) spans the wrench zonotope
+``Z(a) = {sum_c t_c G[c, a_c] : 0 <= t_c <= cap}``.
+
+The bound
+---------
+For any wrench-space vector ``y`` (N^-1 units do not matter: everything below is homogeneous of
+degree 0 in ``y``) and any stance ``a``, weak LP duality of the direction LP
+``max s : w0 + s b_k in Z(a)`` gives ``s_k(a) <= (h_a(y) - y.w0) / (y.b_k)`` whenever ``y.b_k > 0``,
+with the support function ``h_a(y) = sum_c max(0, y.H[c, a_c])``. Hence the objective
+``min_k lambda_k s_k(a)`` is at most
+
+    phi_a(y) = (h_a(y) - y.w0) / rho(y),     rho(y) = max_k y.Bl[k]   (when rho(y) > 0),
+
+and replacing, for every member not yet fixed, its term by the largest term over the sites still
+open to it gives a bound valid for every completion of a partial stance. This holds for *any*
+``y``: the choice of ``y`` only decides how tight the bound is, never whether it is valid, and every
+member's term (fixed or not) is always summed, so an inaccurate ``y`` cannot drop a positive term.
+The tight choices are the facet normals of ``Z``: when the columns are in general position, the
+facets of the full-dimensional zonotope ``Z(a)`` have the normals of the 5-subsets of its columns,
+and ``min_k lambda_k s_k(a)`` is exactly the least ``phi_a`` over the ``C(n_members, 5)`` normals and
+their negatives (``-inf`` when one of them has ``h_a(y) < y.w0``, i.e. ``w0`` is outside ``Z(a)``).
+
+The search
+----------
+Depth-first over members, the member with the fewest open sites first. At a node with ``d``
+members fixed:
+
+- every 5-subset of the fixed members gives a facet normal; its bound, with the free members at
+  their best open site, prunes the node, and a free member's site is closed when the bound with the
+  member on it cannot beat the incumbent (repeated until nothing changes);
+- look-ahead (``d >= 4``): every 4-subset ``S`` of the fixed members together with one free member
+  ``c`` on an open site ``s`` gives the facet normal the child would have; ``s`` is closed for ``c``
+  when that bound cannot beat the incumbent;
+- Hall's condition (a system of distinct open sites for the free members) must hold;
+- at a leaf the facet bounds are the exact objective (see above), which becomes the incumbent when
+  it beats the old one by more than ``tol``.
+
+A node is pruned when its bound is ``<= incumbent + tol``: the search proves that no stance beats the
+returned one by more than ``tol`` (plus floating-point rounding of the bounds, ~1e-13 relative).
+The caller re-evaluates the returned stance with independent LPs, which guards the one place where
+the facet formula needs general position (the exact value at a leaf).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_INF = np.inf
+
+
+@njit(cache=True, error_model="numpy")
+def _dot6(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+
+
+@njit(cache=True, error_model="numpy")
+def _rho_pm(n, Bl):
+    """``(max_k n.Bl[k], max_k -n.Bl[k])``."""
+    hi = -_INF
+    lo = _INF
+    for k in range(Bl.shape[0]):
+        v = _dot6(n, Bl[k])
+        if v > hi:
+            hi = v
+        if v < lo:
+            lo = v
+    return hi, -lo
+
+
+@njit(cache=True, error_model="numpy")
+def _side_bound(supply, wn, rho):
+    """Bound from one side ``y`` of a normal: ``(h(y) - y.w0) / rho(y)``; no bound (inf) when ``rho(y) <= 0``."""
+    if rho > 1e-12:
+        return (supply - wn) / rho
+    return _INF
+
+
+@njit(cache=True, error_model="numpy")
+def _facet_bound(sp, sm, n, w0, Bl):
+    """Bound of the normal pair ``+n, -n`` with supports ``sp = h(n)``, ``sm = h(-n)``."""
+    wn = _dot6(n, w0)
+    rp, rm = _rho_pm(n, Bl)
+    return min(_side_bound(sp, wn, rp), _side_bound(sm, -wn, rm))
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_bound(Fp, Fm, A, Bv, m, wn, rp, rm, zt):
+    """Bound of a normal pair when ``m`` free members each pull on one side only.
+
+    A member on one site contributes to ``h(n)`` or to ``h(-n)``, never to both; ``A[i]`` and
+    ``Bv[i]`` are free member ``i``'s largest contribution to each side over its open sites and
+    ``Fp``, ``Fm`` the fixed members' sum. The bound is the largest, over the ``2**m`` choices of a
+    side for each free member, of the lesser side bound. Stops as soon as one choice exceeds ``zt``
+    (then the value returned is only some value above ``zt``).
+    """
+    best = -_INF
+    for mask in range(1 << m):
+        sp = Fp
+        sm = Fm
+        for i in range(m):
+            if (mask >> i) & 1:
+                sp += A[i]
+            else:
+                sm += Bv[i]
+        b = min(_side_bound(sp, wn, rp), _side_bound(sm, -wn, rm))
+        if b > best:
+            best = b
+            if best > zt:
+                return best
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _leaf_value(asg, normals, nf, H, B, lam, w0):
+    """Objective of a full stance from the normals ``normals[:nf]`` of its 5-subsets, per direction.
+
+    For each direction ``k`` the scales ``s`` with ``w0 + s b_k`` in the zonotope form the interval
+    cut out by the facet inequalities ``+-n.(w0 + s b_k) <= h(+-n)`` and ``s >= 0``; the stance is
+    infeasible (``-inf``) when an interval is empty, and otherwise the objective is
+    ``min_k lambda_k`` (upper end). A facet nearly parallel to ``b_k`` (``|n.b_k| <= 1e-12``) is
+    skipped, so that doubt always errs upwards: an overestimate is caught by the caller's LP check
+    of the returned stance, an underestimate could not be.
+    """
+    nc = asg.shape[0]
+    nk = B.shape[0]
+    hi = np.full(nk, _INF)
+    lo = np.zeros(nk)
+    for f in range(nf):
+        n = normals[f]
+        sp = 0.0
+        sm = 0.0
+        for c in range(nc):
+            v = _dot6(n, H[c, asg[c]])
+            if v > 0:
+                sp += v
+            else:
+                sm -= v
+        wn = _dot6(n, w0)
+        nump = sp - wn  # +n: s q <= nump
+        numm = sm + wn  # -n: -s q <= numm
+        for k in range(nk):
+            q = _dot6(n, B[k])
+            if q > 1e-12:
+                hi[k] = min(hi[k], nump / q)
+                lo[k] = max(lo[k], -numm / q)
+            elif q < -1e-12:
+                hi[k] = min(hi[k], numm / -q)
+                lo[k] = max(lo[k], nump / q)
+    val = _INF
+    for k in range(nk):
+        if lo[k] > hi[k] + 1e-9 * max(1.0, abs(hi[k])):
+            return -_INF
+        val = min(val, lam[k] * hi[k])
+    return val
+
+
+@njit(cache=True, error_model="numpy")
+def _complement(rows, m, out_basis):
+    """Orthonormal basis of the orthogonal complement of ``rows[:m]`` (each shape (6,)).
+
+    Modified Gram-Schmidt on the rows (twice), then on the unit vectors. Writes ``6 - m`` unit
+    vectors into ``out_basis`` and returns the smallest relative residual met on the rows (0 when
+    the rows are dependent; the complement is then still an orthonormal set, only larger).
+    """
+    q = np.empty((6, 6))
+    v = np.empty(6)
+    bv = np.empty(6)
+    nq = 0
+    cond = 1.0
+    for i in range(m):
+        for t in range(6):
+            v[t] = rows[i, t]
+        nv0 = np.sqrt(_dot6(v, v))
+        for rep in range(2):
+            for j in range(nq):
+                p = _dot6(q[j], v)
+                for t in range(6):
+                    v[t] -= p * q[j, t]
+        nv = np.sqrt(_dot6(v, v))
+        r = nv / nv0 if nv0 > 0 else 0.0
+        if r < cond:
+            cond = r
+        if r > 1e-10:
+            for t in range(6):
+                q[nq, t] = v[t] / nv
+            nq += 1
+    nb = 0
+    while nq < 6 and nb < 6 - m:
+        best = 0.0
+        for e in range(6):
+            for t in range(6):
+                v[t] = 0.0
+            v[e] = 1.0
+            for rep in range(2):
+                for j in range(nq):
+                    p = q[j, e] if rep == 0 else _dot6(q[j], v)
+                    for t in range(6):
+                        v[t] -= p * q[j, t]
+            nv = np.sqrt(_dot6(v, v))
+            if nv > best:
+                best = nv
+                for t in range(6):
+                    bv[t] = v[t] / nv
+        for t in range(6):
+            q[nq, t] = bv[t]
+            out_basis[nb, t] = bv[t]
+        nq += 1
+        nb += 1
+    return cond
+
+
+@njit(cache=True, error_model="numpy")
+def _normal5(rows, out, work):
+    """Unit normal of five 6-vectors ``rows[:5]`` into ``out`` (``work``: scratch, shape (6, 6)).
+
+    Returns the conditioning of the rows (0 when they are dependent).
+    """
+    cond = _complement(rows, 5, work)
+    for t in range(6):
+        out[t] = work[0, t]
+    return cond
+
+
+@njit(cache=True, error_model="numpy")
+def stance_value(asg, G, H, B, lam, w0, comb5):
+    """Objective ``min_k lambda_k s_k`` of a full stance from the normals of its 5-subsets.
+
+    Parameters
+    ----------
+    asg : numpy.ndarray
+        Site of each member, shape (n_members,), int.
+    G, H, B, lam, w0
+        See the module notes (``B`` unweighted directions (n_directions, 6), ``lam`` (n_directions,)).
+    comb5 : numpy.ndarray
+        All 5-subsets of ``range(n_members)``, shape (C(n_members, 5), 5), int.
+
+    Returns
+    -------
+    float
+        The objective (exact for columns in general position, never below it), ``-inf`` when the
+        stance cannot hold ``w0`` together with every task direction.
+    """
+    nf = comb5.shape[0]
+    rows = np.empty((5, 6))
+    work = np.empty((6, 6))
+    normals = np.empty((nf, 6))
+    k = 0
+    for f in range(nf):
+        for i in range(5):
+            c = comb5[f, i]
+            for t in range(6):
+                rows[i, t] = G[c, asg[c], t]
+        if _normal5(rows, normals[k], work) > 1e-12:
+            k += 1
+    return _leaf_value(asg, normals, k, H, B, lam, w0)
+
+
+@njit(cache=True, error_model="numpy")
+def _hall(dn, dl, free_m, nfree, ns):
+    """Whether the free members ``free_m[:nfree]`` can take distinct open sites (augmenting paths)."""
+    owner = np.full(ns, -1, dtype=np.int64)
+    held = np.full(dn.shape[0], -1, dtype=np.int64)
+    from_m = np.empty(ns, dtype=np.int64)
+    seen = np.empty(ns, dtype=np.bool_)
+    queue = np.empty(nfree + 1, dtype=np.int64)
+    for i in range(nfree):
+        c0 = free_m[i]
+        seen[:] = False
+        head = 0
+        tail = 1
+        queue[0] = c0
+        found = -1
+        while head < tail and found < 0:
+            c = queue[head]
+            head += 1
+            for j in range(dn[c]):
+                s = dl[c, j]
+                if seen[s]:
+                    continue
+                seen[s] = True
+                from_m[s] = c
+                if owner[s] < 0:
+                    found = s
+                    break
+                queue[tail] = owner[s]
+                tail += 1
+        if found < 0:
+            return False
+        s = found
+        while True:
+            c = from_m[s]
+            prev = held[c]
+            owner[s] = c
+            held[c] = s
+            if c == c0:
+                break
+            s = prev
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _facet_sides(n, H, asg, dn_d, dl_d, free_m, nfree, skip_c, skip_s, A, Bv):
+    """Fixed supports ``(h(n), h(-n))`` of the fixed members, and each other free member's best sides.
+
+    Member ``skip_c`` (if >= 0) is taken as fixed on site ``skip_s``, which the other free members may
+    not use. ``A[i]``, ``Bv[i]`` receive the largest ``max(0, +-n.H)`` over the open sites of the
+    ``i``-th other free member; returns ``(Fp, Fm, m)`` with ``m`` the number of other free members.
+    """
+    tp = 0.0
+    tm = 0.0
+    nc = asg.shape[0]
+    for c in range(nc):
+        if asg[c] >= 0:
+            v = _dot6(n, H[c, asg[c]])
+            if v > 0:
+                tp += v
+            else:
+                tm -= v
+    if skip_c >= 0:
+        v = _dot6(n, H[skip_c, skip_s])
+        if v > 0:
+            tp += v
+        else:
+            tm -= v
+    m = 0
+    for i in range(nfree):
+        c = free_m[i]
+        if c == skip_c:
+            continue
+        a1 = 0.0
+        a2 = 0.0
+        for j in range(dn_d[c]):
+            s = dl_d[c, j]
+            if s == skip_s:
+                continue
+            v = _dot6(n, H[c, s])
+            if v > a1:
+                a1 = v
+            elif -v > a2:
+                a2 = -v
+        A[m] = a1
+        Bv[m] = a2
+        m += 1
+    return tp, tm, m
+
+
+@njit(cache=True, error_model="numpy")
+def _cross3(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3):
+    """Pair look-ahead: close site ``s1`` of free member ``c1`` when some other free member ``c2`` has no
+    open site ``s2`` such that every facet (3 fixed members, c1@s1, c2@s2) can beat ``zt``.
+
+    Returns False when a free member is left without an open site.
+    """
+    nc, ns = asg.shape[0], G.shape[1]
+    nk = Bl.shape[0]
+    ncomb = 1
+    for i in range(3):
+        ncomb = ncomb * (dcur - i) // (i + 1)
+    rows = np.empty((5, 6))
+    basis = np.empty((6, 6))
+    PG = np.empty((ncomb, nc, ns, 3))
+    PH = np.empty((ncomb, nc, ns, 3))
+    PO = np.empty((ncomb, nc, 3))  # fixed members' H projected
+    nout = np.zeros(ncomb, dtype=np.int64)
+    PL = np.empty((ncomb, nk, 3))
+    PW = np.empty((ncomb, 3))
+    okT = np.zeros(ncomb, dtype=np.bool_)
+    m = np.empty(3)
+    A = np.empty(nc)
+    Bv = np.empty(nc)
+    for f in range(ncomb):
+        for i in range(3):
+            pi = comb3[f, i]
+            for t in range(6):
+                rows[i, t] = G[path_c[pi], path_s[pi], t]
+        if _complement(rows, 3, basis) < 1e-12:
+            continue
+        okT[f] = True
+        for i in range(nfree):
+            c = free_m[i]
+            for j in range(dn_d[c]):
+                s = dl_d[c, j]
+                for r in range(3):
+                    PG[f, c, j, r] = _dot6(basis[r], G[c, s])
+                    PH[f, c, j, r] = _dot6(basis[r], H[c, s])
+        k = 0
+        for c in range(nc):
+            if asg[c] >= 0:
+                for r in range(3):
+                    PO[f, k, r] = _dot6(basis[r], H[c, asg[c]])
+                k += 1
+        nout[f] = k
+        for kk in range(nk):
+            for r in range(3):
+                PL[f, kk, r] = _dot6(basis[r], Bl[kk])
+        for r in range(3):
+            PW[f, r] = _dot6(basis[r], w0)
+    changed = True
+    while changed:
+        changed = False
+        for i1 in range(nfree):
+            c1 = free_m[i1]
+            k1 = 0
+            for j1 in range(dn_d[c1]):
+                s1 = dl_d[c1, j1]
+                keep = True
+                for i2 in range(nfree):
+                    if i2 == i1:
+                        continue
+                    c2 = free_m[i2]
+                    supported = False
+                    for j2 in range(dn_d[c2]):
+                        s2 = dl_d[c2, j2]
+                        if s2 == s1:
+                            continue
+                        good = True
+                        for f in range(ncomb):
+                            if not okT[f]:
+                                continue
+                            _cross3(PG[f, c1, j1], PG[f, c2, j2], m)
+                            nm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+                            if nm < 1e-9:
+                                continue
+                            tp = 0.0
+                            tm = 0.0
+                            for k in range(nout[f]):
+                                v = (m[0] * PO[f, k, 0] + m[1] * PO[f, k, 1] + m[2] * PO[f, k, 2]) / nm
+                                if v > 0:
+                                    tp += v
+                                else:
+                                    tm -= v
+                            mm = 0
+                            for i3 in range(nfree):
+                                c3 = free_m[i3]
+                                if c3 == c1 or c3 == c2:
+                                    continue
+                                a1 = 0.0
+                                a2 = 0.0
+                                for j3 in range(dn_d[c3]):
+                                    s3 = dl_d[c3, j3]
+                                    if s3 == s1 or s3 == s2:
+                                        continue
+                                    v = (m[0] * PH[f, c3, j3, 0] + m[1] * PH[f, c3, j3, 1]
+                                         + m[2] * PH[f, c3, j3, 2]) / nm
+                                    if v > a1:
+                                        a1 = v
+                                    elif -v > a2:
+                                        a2 = -v
+                                A[mm] = a1
+                                Bv[mm] = a2
+                                mm += 1
+                            hi = -_INF
+                            lo = _INF
+                            for kk in range(nk):
+                                v = (m[0] * PL[f, kk, 0] + m[1] * PL[f, kk, 1] + m[2] * PL[f, kk, 2]) / nm
+                                if v > hi:
+                                    hi = v
+                                if v < lo:
+                                    lo = v
+                            wn = (m[0] * PW[f, 0] + m[1] * PW[f, 1] + m[2] * PW[f, 2]) / nm
+                            if _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt) <= zt:
+                                good = False
+                                break
+                        if good:
+                            supported = True
+                            break
+                    if not supported:
+                        keep = False
+                        break
+                if keep:
+                    dl_d[c1, k1] = s1
+                    for f in range(ncomb):
+                        for r in range(3):
+                            PG[f, c1, k1, r] = PG[f, c1, j1, r]
+                            PH[f, c1, k1, r] = PH[f, c1, j1, r]
+                    k1 += 1
+            if k1 < dn_d[c1]:
+                changed = True
+                dn_d[c1] = k1
+                if k1 == 0:
+                    return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_nodes, pair_depth=-1):
+    """Best stance by depth-first branch and bound with facet bounds (see the module notes).
+
+    Parameters
+    ----------
+    G, H : numpy.ndarray
+        Unit and capped wrench columns, shape (n_members, n_sites, 6).
+    ok : numpy.ndarray
+        Allowed member-site pairs, shape (n_members, n_sites), bool.
+    B, lam, w0 : numpy.ndarray
+        Task directions (n_directions, 6), their weights (n_directions,) and the applied wrench (6,).
+    z0 : float
+        The value to beat: a stance is only returned when its value exceeds ``z0`` by the tolerance
+        (the value of the starting incumbent ``asg0``, or slightly below 0 for none).
+    asg0 : numpy.ndarray
+        Starting incumbent, shape (n_members,), int (its sites are tried first).
+    tol_rel : float
+        A node is pruned when its bound is ``<= z + tol_rel * max(1, |z|)``.
+    comb3, comb4 : numpy.ndarray
+        3- and 4-subsets of ``range(n_members)`` in colex order, shapes (C(n, 3), 3), (C(n, 4), 4).
+    max_nodes : int
+        Give up (status 1) after this many nodes.
+
+    Returns
+    -------
+    tuple
+        ``(value, stance (n_members,), nodes, leaves, status)``: the best value found (``z0`` when
+        nothing beat it), its stance (``asg0`` then), nodes and leaves visited, status 0 when the
+        search is complete.
+    """
+    nc, ns = ok.shape
+    Bl = np.empty_like(B)
+    for k in range(B.shape[0]):
+        for t in range(6):
+            Bl[k, t] = B[k, t] / lam[k]
+    dn = np.zeros((nc + 1, nc), dtype=np.int64)
+    dl = np.zeros((nc + 1, nc, ns), dtype=np.int64)
+    for c in range(nc):
+        k = 0
+        for s in range(ns):
+            if ok[c, s]:
+                dl[0, c, k] = s
+                k += 1
+        dn[0, c] = k
+    asg = np.full(nc, -1, dtype=np.int64)
+    path_c = np.zeros(nc, dtype=np.int64)
+    path_s = np.zeros(nc, dtype=np.int64)
+    br_c = np.zeros(nc + 1, dtype=np.int64)
+    br_sites = np.zeros((nc + 1, ns), dtype=np.int64)
+    br_n = np.zeros(nc + 1, dtype=np.int64)
+    br_i = np.zeros(nc + 1, dtype=np.int64)
+    max_f = 1
+    for i in range(5):
+        max_f = max_f * (nc - i) // (i + 1)
+    fnorm = np.zeros((max_f + 1, 6))
+    fcount = np.zeros(nc + 1, dtype=np.int64)
+    lab = np.full((nc, ns), _INF)
+    best_z = z0
+    best_a = asg0.copy()
+    free_m = np.zeros(nc, dtype=np.int64)
+    rows = np.zeros((5, 6))
+    basis = np.zeros((6, 6))
+    work = np.zeros((6, 6))
+    n = np.zeros(6)
+    Mp = np.zeros(nc)
+    Mm = np.zeros(nc)
+    A = np.zeros(nc)
+    Bv = np.zeros(nc)
+    nk = B.shape[0]
+    PG0 = np.zeros((nc, ns))
+    PG1 = np.zeros((nc, ns))
+    PH0 = np.zeros((nc, ns))
+    PH1 = np.zeros((nc, ns))
+    drop = np.zeros((nc, ns), dtype=np.bool_)
+    FX0 = np.zeros(nc)
+    FX1 = np.zeros(nc)
+    L0 = np.zeros(nk)
+    L1 = np.zeros(nk)
+    vp = np.zeros((nc, ns))
+    vm = np.zeros((nc, ns))
+    nodes = 0
+    leaves = 0
+    status = 0
+    made = np.zeros(nc + 1, dtype=np.int64)
+    kept = np.zeros(nc + 1, dtype=np.int64)
+
+    for c in range(nc):
+        free_m[c] = c
+    if not _hall(dn[0], dl[0], free_m, nc, ns):
+        return best_z, best_a, 0, 0, 0, np.zeros(nc + 1, dtype=np.int64), np.zeros(nc + 1, dtype=np.int64)
+    d = 0
+    state = 1  # 1: set up the branching of the node at depth d; 2: its next child; 3: backtrack
+    while True:
+        if state == 1:
+            cbest = -1
+            nbest = ns + 1
+            for c in range(nc):
+                if asg[c] < 0 and dn[d, c] < nbest:
+                    nbest = dn[d, c]
+                    cbest = c
+            br_c[d] = cbest
+            m = dn[d, cbest]
+            for i in range(m):
+                br_sites[d, i] = dl[d, cbest, i]
+            if d >= 4:  # largest look-ahead bound first
+                for i in range(1, m):
+                    s = br_sites[d, i]
+                    v = lab[cbest, s]
+                    j = i - 1
+                    while j >= 0 and lab[cbest, br_sites[d, j]] < v:
+                        br_sites[d, j + 1] = br_sites[d, j]
+                        j -= 1
+                    br_sites[d, j + 1] = s
+            s0 = best_a[cbest]
+            for i in range(m):  # the incumbent's site first
+                if br_sites[d, i] == s0:
+                    for j in range(i, 0, -1):
+                        br_sites[d, j] = br_sites[d, j - 1]
+                    br_sites[d, 0] = s0
+                    break
+            br_n[d] = m
+            br_i[d] = 0
+            state = 2
+            continue
+        if state == 3:
+            if d == 0:
+                break
+            d -= 1
+            asg[br_c[d]] = -1
+            state = 2
+            continue
+        # state 2
+        if br_i[d] >= br_n[d]:
+            state = 3
+            continue
+        c = br_c[d]
+        s = br_sites[d, br_i[d]]
+        br_i[d] += 1
+        asg[c] = s
+        path_c[d] = c
+        path_s[d] = s
+        nodes += 1
+        if nodes > max_nodes:
+            status = 1
+            break
+        dc = d + 1
+        made[dc] += 1
+        zt = best_z + tol_rel * max(1.0, abs(best_z))
+        nfree = 0
+        alive = True
+        for c2 in range(nc):
+            if asg[c2] >= 0:
+                dn[dc, c2] = 0
+                continue
+            k = 0
+            for i in range(dn[d, c2]):
+                s2 = dl[d, c2, i]
+                if s2 != s:
+                    dl[dc, c2, k] = s2
+                    k += 1
+            dn[dc, c2] = k
+            free_m[nfree] = c2
+            nfree += 1
+            if k == 0:
+                alive = False
+        if not alive:
+            asg[c] = -1
+            continue
+        # new full facets: the newest member with every 4-subset of the earlier path
+        fc = fcount[d]
+        if dc >= 5:
+            ncomb = 1
+            for i in range(4):
+                ncomb = ncomb * (dc - 1 - i) // (i + 1)
+            for f in range(ncomb):
+                for i in range(4):
+                    pi = comb4[f, i]
+                    for t in range(6):
+                        rows[i, t] = G[path_c[pi], path_s[pi], t]
+                for t in range(6):
+                    rows[4, t] = G[c, s, t]
+                if _normal5(rows, fnorm[fc], work) > 1e-12:
+                    fc += 1
+        fcount[dc] = fc
+        # full facets: prune, and close the sites of free members that cannot beat zt (to a fixpoint)
+        for it in range(50):
+            changed = False
+            for f in range(fc):
+                tp = 0.0
+                tm = 0.0
+                for c2 in range(nc):
+                    if asg[c2] >= 0:
+                        v = _dot6(fnorm[f], H[c2, asg[c2]])
+                        if v > 0:
+                            tp += v
+                        else:
+                            tm -= v
+                for i in range(nfree):
+                    c2 = free_m[i]
+                    a1 = 0.0
+                    a2 = 0.0
+                    for j in range(dn[dc, c2]):
+                        v = _dot6(fnorm[f], H[c2, dl[dc, c2, j]])
+                        if v > 0:
+                            vp[c2, j] = v
+                            vm[c2, j] = 0.0
+                            if v > a1:
+                                a1 = v
+                        else:
+                            vp[c2, j] = 0.0
+                            vm[c2, j] = -v
+                            if -v > a2:
+                                a2 = -v
+                    Mp[i] = a1
+                    Mm[i] = a2
+                wn = _dot6(fnorm[f], w0)
+                rp, rm = _rho_pm(fnorm[f], Bl)
+                if _pattern_bound(tp, tm, Mp, Mm, nfree, wn, rp, rm, zt) <= zt:
+                    alive = False
+                    break
+                for i in range(nfree):
+                    c2 = free_m[i]
+                    # the other free members' sides, member i left out
+                    for i2 in range(nfree - 1):
+                        src = i2 if i2 < i else i2 + 1
+                        A[i2] = Mp[src]
+                        Bv[i2] = Mm[src]
+                    k = 0
+                    m = dn[dc, c2]
+                    for j in range(m):
+                        b2 = _pattern_bound(tp + vp[c2, j], tm + vm[c2, j], A, Bv, nfree - 1,
+                                            wn, rp, rm, zt)
+                        if b2 > zt:
+                            dl[dc, c2, k] = dl[dc, c2, j]
+                            vp[c2, k] = vp[c2, j]
+                            vm[c2, k] = vm[c2, j]
+                            k += 1
+                    if k < m:
+                        changed = True
+                        dn[dc, c2] = k
+                        if k == 0:
+                            alive = False
+                            break
+                if not alive:
+                    break
+            if not alive or not changed:
+                break
+        if alive and dc == nc:
+            leaves += 1
+            val = _leaf_value(asg, fnorm, fc, H, B, lam, w0)
+            if val > zt:
+                best_z = val
+                for c2 in range(nc):
+                    best_a[c2] = asg[c2]
+            asg[c] = -1
+            continue
+        if alive and dc == pair_depth:
+            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zt, comb3)
+        if alive and dc >= 4:
+            # look-ahead: each 4-subset (newest member + 3 earlier) with one free member on an open site
+            for i in range(nfree):
+                c2 = free_m[i]
+                for j in range(dn[dc, c2]):
+                    lab[c2, dl[dc, c2, j]] = _INF
+            ncomb = 1
+            for i in range(3):
+                ncomb = ncomb * (dc - 1 - i) // (i + 1)
+            for f in range(ncomb):
+                for i in range(3):
+                    pi = comb3[f, i]
+                    for t in range(6):
+                        rows[i, t] = G[path_c[pi], path_s[pi], t]
+                for t in range(6):
+                    rows[3, t] = G[c, s, t]
+                if _complement(rows, 4, basis) < 1e-12:
+                    continue
+                # everything in the 2-D complement (b0, b1) of the 4 columns: a candidate normal is
+                # n = q0 b1 - q1 b0 with (q0, q1) = (b0.G, b1.G) of the fifth column, and
+                # n.x = q0 (b1.x) - q1 (b0.x) for any wrench x
+                f0 = 0.0
+                f1 = 0.0
+                for i in range(nfree):
+                    c2 = free_m[i]
+                    for j in range(dn[dc, c2]):
+                        s2 = dl[dc, c2, j]
+                        PG0[c2, j] = _dot6(basis[0], G[c2, s2])
+                        PG1[c2, j] = _dot6(basis[1], G[c2, s2])
+                        PH0[c2, j] = _dot6(basis[0], H[c2, s2])
+                        PH1[c2, j] = _dot6(basis[1], H[c2, s2])
+                        drop[c2, j] = False
+                nfx = 0
+                for c3 in range(nc):
+                    if asg[c3] >= 0:
+                        FX0[nfx] = _dot6(basis[0], H[c3, asg[c3]])
+                        FX1[nfx] = _dot6(basis[1], H[c3, asg[c3]])
+                        nfx += 1
+                for k in range(nk):
+                    L0[k] = _dot6(basis[0], Bl[k])
+                    L1[k] = _dot6(basis[1], Bl[k])
+                W0 = _dot6(basis[0], w0)
+                W1 = _dot6(basis[1], w0)
+                for i in range(nfree):
+                    c2 = free_m[i]
+                    for j in range(dn[dc, c2]):
+                        s2 = dl[dc, c2, j]
+                        q0 = PG0[c2, j]
+                        q1 = PG1[c2, j]
+                        nrm = np.sqrt(q0 * q0 + q1 * q1)
+                        if nrm <= 1e-9:
+                            continue
+                        q0 /= nrm
+                        q1 /= nrm
+                        tp = 0.0
+                        tm = 0.0
+                        for i3 in range(nfx):
+                            v = q0 * FX1[i3] - q1 * FX0[i3]
+                            if v > 0:
+                                tp += v
+                            else:
+                                tm -= v
+                        v = q0 * PH1[c2, j] - q1 * PH0[c2, j]
+                        if v > 0:
+                            tp += v
+                        else:
+                            tm -= v
+                        m = 0
+                        for i3 in range(nfree):
+                            c3 = free_m[i3]
+                            if c3 == c2:
+                                continue
+                            a1 = 0.0
+                            a2 = 0.0
+                            for j3 in range(dn[dc, c3]):
+                                v = q0 * PH1[c3, j3] - q1 * PH0[c3, j3]
+                                if v > a1:
+                                    if dl[dc, c3, j3] != s2:
+                                        a1 = v
+                                elif -v > a2:
+                                    if dl[dc, c3, j3] != s2:
+                                        a2 = -v
+                            A[m] = a1
+                            Bv[m] = a2
+                            m += 1
+                        hi = -_INF
+                        lo = _INF
+                        for k in range(nk):
+                            v = q0 * L1[k] - q1 * L0[k]
+                            if v > hi:
+                                hi = v
+                            if v < lo:
+                                lo = v
+                        b = _pattern_bound(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, zt)
+                        if b < lab[c2, s2]:
+                            lab[c2, s2] = b
+                        if b <= zt:
+                            drop[c2, j] = True
+                for i in range(nfree):
+                    c2 = free_m[i]
+                    k = 0
+                    for j in range(dn[dc, c2]):
+                        if not drop[c2, j]:
+                            dl[dc, c2, k] = dl[dc, c2, j]
+                            k += 1
+                    dn[dc, c2] = k
+                    if k == 0:
+                        alive = False
+                if not alive:
+                    break
+        if alive and not _hall(dn[dc], dl[dc], free_m, nfree, ns):
+            alive = False
+        if alive:
+            kept[dc] += 1
+            d = dc
+            state = 1
+        else:
+            asg[c] = -1
+    return best_z, best_a, nodes, leaves, status, made, kept

@@ -1,0 +1,158 @@
+"""``reachbot plan``: plan a traversal to a goal and write it as a scenario (optionally run it)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+
+def parse_goal(text: str):
+    """``"X,Y"`` or ``"X,Y,PHI"`` to a tuple of floats (:class:`reachbot.errors.InputError`
+    naming ``--goal`` otherwise)."""
+    from reachbot.errors import InputError
+    from reachbot.planning.planner import check_goal
+
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InputError("--goal", f"give X,Y or X,Y,PHI as numbers (got {text!r})") from None
+    return tuple(check_goal(values))
+
+
+def register(app) -> None:
+    """Add the ``plan`` command to a typer application.
+
+    ``reachbot plan [SCENARIO] --goal X,Y[,PHI] [-o planned.toml] [--objective moves|risk|time]
+    [--figure plan.png] [--run] [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and
+    run); 1 no route (one line naming the farthest stance reached and what blocked it; nothing
+    written) or a planned run that failed; 2 bad input or a bad output place (checked before
+    planning).
+    """
+    import typer
+    from rich.console import Console
+
+    from reachbot.console import fail, literal
+    from reachbot.errors import FieldError, OutputError, ScenarioError
+
+    out = Console(highlight=False)
+    err = Console(stderr=True, highlight=False)
+
+    @app.command("plan")
+    def plan_command(
+        scenario: Optional[str] = typer.Argument(None, help="Scenario TOML file or built-in "
+                                                 "name: its world, robot and start (its "
+                                                 "waypoints are ignored)."),
+        goal: Optional[str] = typer.Option(None, "--goal", help="Goal body position X,Y or "
+                                           "pose X,Y,PHI (m, rad); default for the built-in "
+                                           "hallway only: its far end, 7,2,0."),
+        output: Optional[Path] = typer.Option(None, "--output", "-o", help="Planned scenario "
+                                              "file (default: runs/<scenario>-planned.toml)."),
+        objective: str = typer.Option("moves", "--objective", help="moves (fewest "
+                                      "end-effector moves), risk (least grip risk) or time "
+                                      "(least estimated time)."),
+        figure: Optional[Path] = typer.Option(None, "--figure", help="Also draw the plan "
+                                              "over its world into this PNG file."),
+        run: bool = typer.Option(False, "--run", help="Then simulate the planned scenario "
+                                 "(as reachbot run) into a run folder with plan.png and "
+                                 "plan.json."),
+        run_dir: Optional[Path] = typer.Option(None, "--out", help="Run folder for --run "
+                                               "(default: runs/<scenario>-planned)."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
+    ):
+        """Plan stances and moves from the scenario's start to a goal."""
+        from reachbot.outputs import check_file, check_folder, slug
+        from reachbot.planning.planner import OBJECTIVES, NoRoute
+        from reachbot.planning.result import SIGNATURE, load_plan_input, plan
+
+        if objective not in OBJECTIVES:
+            fail(f"--objective: give one of {', '.join(OBJECTIVES)} (got {objective!r})")
+        try:
+            g = parse_goal(goal) if goal is not None else None
+            if g is None and scenario is not None:
+                fail("--goal: give the goal position X,Y or X,Y,PHI")
+            base = load_plan_input(scenario)
+        except ScenarioError as exc:
+            fail(f"scenario {exc}")
+        except FieldError as exc:
+            fail(str(exc))
+        name = slug(base.name)
+        target = output if output is not None else Path("runs") / f"{name}-planned.toml"
+        folder = run_dir if run_dir is not None else Path("runs") / f"{name}-planned"
+        try:  # every output place, before planning
+            check_file(target, "--output", signature=SIGNATURE)
+            if figure is not None:
+                from reachbot.figures.plan import PNG_SIGNATURE
+
+                check_file(figure, "--figure", signature=PNG_SIGNATURE)
+            if run:
+                check_folder(folder, "run", field="--out")
+        except OutputError as exc:
+            fail(str(exc))
+        try:
+            with err.status(f"planning {literal(base.name)}", spinner="dots") if not quiet \
+                    else _nothing():
+                result = plan(base, g if g is not None else (7.0, 2.0, 0.0), objective)
+        except NoRoute as exc:
+            fail(exc.message, code=1, prefix="error:")
+        except FieldError as exc:
+            fail(str(exc))
+        try:
+            result.save(target, field="--output")
+            if figure is not None:
+                from reachbot.figures.plan import save_plan_figure
+
+                save_plan_figure(result, figure, field="--figure")
+        except OutputError as exc:
+            fail(str(exc))
+        s = result.summary()
+        if not quiet:
+            out.print(f"planned {literal(base.name)}: {s['moves']} end-effector moves, "
+                      f"{s['waypoints']} waypoints, estimated {s['estimated_time']:.0f} s "
+                      f"({s['states_expanded']} stances searched in "
+                      f"{s['planning_seconds']:.2f} s)", markup=False)
+            out.print(f"least hold capability {s['least_hold_capability']:.2f} N, least "
+                      f"boom factor of safety {s['least_fos']:.2f}, probability that no grip "
+                      f"fails {s['grip_probability']:.6f}", markup=False)
+            out.print(f"wrote {literal(target)}", markup=False)
+        if run:
+            _run_plan(result, folder, quiet, fail, out)
+
+    def _run_plan(result, folder, quiet, fail, out):
+        import time
+
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        from reachbot.outputs import write_json
+
+        sc = result.scenario
+        started = time.perf_counter()
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                      TextColumn("t = {task.completed:.0f} s"), TimeElapsedColumn(),
+                      console=err, disable=quiet, transient=True) as bar:
+            task = bar.add_task(f"simulating {literal(sc.name)}", total=sc.sim.max_time)
+            run_result = result.simulate(progress=lambda t, d, n: bar.update(task, completed=t))
+        try:
+            run_result.save(folder, figures=True)
+            from reachbot.figures.plan import save_plan_figure
+
+            save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
+            write_json(Path(folder) / "plan.json", result.summary())
+        except OutputError as exc:
+            fail(str(exc))
+        if not quiet:
+            m = run_result.metrics
+            out.print(f"ran the plan: waypoints reached {m['totals']['waypoints_reached']}/"
+                      f"{m['totals']['waypoints']}, sim time {m['sim_time']:.1f} s; wrote "
+                      f"{literal(folder)} in {time.perf_counter() - started:.1f} s",
+                      markup=False)
+        if not run_result.ok:
+            fail(run_result.message, code=1, prefix="run failed:")
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False

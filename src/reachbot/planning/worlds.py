@@ -1,0 +1,142 @@
+"""Seeded planar worlds for the planner: generated hallways and caves with strength models.
+
+Each world is scenario TOML text in the documented format: walls, ``[world.generate]`` (anchors
+drawn along the walls with the seed) and ``[world.strength]``, a start pose near the left end
+with the stance of greatest hold capability there, and one body waypoint at the start (the
+planner ignores waypoints). :func:`goal_of` gives the goal near the right end.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Widths and strengths of the generated worlds. Hallways keep reachbot_manipulation's
+#: generated-site strengths (normal N(40, 3) N, transverse N(20, 5) N); caves have weathered
+#: rock, weak enough that some grips cannot take the 5 N design load (normal N(12, 4) N,
+#: transverse N(8, 3) N).
+HALLWAY = {"width": 4.0, "normal": [40.0, 3.0], "transverse": [20.0, 5.0]}
+CAVE = {"width": 4.0, "normal": [12.0, 4.0], "transverse": [8.0, 3.0], "vertex_every": 2.5,
+        "roughness": 0.4}
+
+
+def _walls(kind: str, length: float, rng) -> list:
+    x0, x1 = -2.0, length - 2.0
+    if kind == "hallway":
+        w = HALLWAY["width"]
+        return [[[x0, 0.0], [x1, 0.0]], [[x0, w], [x1, w]]]
+    n = max(2, int(math.ceil((x1 - x0) / CAVE["vertex_every"])))
+    xs = np.linspace(x0, x1, n + 1)
+    rough = CAVE["roughness"]
+    lower = rng.uniform(-rough, rough, n + 1)
+    upper = CAVE["width"] + rng.uniform(-rough, rough, n + 1)
+    walls = []
+    for ys in (lower, upper):
+        for k in range(n):
+            walls.append([[round(float(xs[k]), 4), round(float(ys[k]), 4)],
+                          [round(float(xs[k + 1]), 4), round(float(ys[k + 1]), 4)]])
+    return walls
+
+
+def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = None) -> str:
+    """A generated world as scenario TOML text.
+
+    Parameters
+    ----------
+    kind : {"hallway", "cave"}
+    seed : int
+        Seeds the walls (caves) and ``[world.generate]``.
+    length : float
+        m along x.
+    count : int, optional
+        Anchors; default about 0.45 per metre of wall (hallways) and 0.5 (caves).
+
+    Raises
+    ------
+    ValueError
+        If no stance holds the body anywhere in the first third of the world.
+    """
+    import tomli_w
+
+    from reachbot.scenario.loader import validate, without_waypoints
+
+    if kind not in ("hallway", "cave"):
+        raise ValueError(f"kind must be hallway or cave (got {kind!r})")
+    rng = np.random.default_rng(seed)
+    walls = _walls(kind, length, rng)
+    params = HALLWAY if kind == "hallway" else CAVE
+    if count is None:
+        count = int(round((0.45 if kind == "hallway" else 0.5) * 2 * length))
+    data = {"name": f"{kind}-{seed}",
+            "description": f"generated {kind}, {length:g} m, {count} anchors, seed {seed}",
+            "world": {"walls": walls,
+                      "generate": {"count": int(count), "seed": int(seed)},
+                      "strength": {"normal": params["normal"],
+                                   "transverse": params["transverse"]}}}
+    start, grasp = _start(data, length)
+    data["start"] = {"body": start, "grasp": grasp}
+    data["waypoint"] = [{"body": start}]
+    validate(without_waypoints(data))           # the world as written must load
+    return tomli_w.dumps(data)
+
+
+def _start(data: dict, length: float):
+    """The first pose along the middle of the world (0.25 m steps) with a stance that holds
+    it, and that stance (the one of greatest hold capability)."""
+    import itertools
+
+    from reachbot.planning.stance_model import PlanarStanceModel
+    from reachbot.scenario.schema import WorldConfig
+
+    world = WorldConfig.model_validate(data["world"])
+    walls = np.asarray(world.walls, float)
+    anchors = np.asarray(world.anchors, float)
+
+    class _Probe:                     # the pieces of a scenario the stance model reads
+        pass
+
+    from reachbot.scenario.schema import ControllerConfig, PlannerConfig, RobotConfig
+
+    probe = _Probe()
+    probe.robot, probe.world = RobotConfig(), world
+    probe.controller, probe.planner = ControllerConfig(), PlannerConfig()
+    for x in np.arange(-0.5, length / 3.0, 0.25):
+        mid = _middle(walls, x)
+        pose = [round(float(x), 4), round(float(mid), 4), 0.0]
+        start = _Probe()
+        start.body = pose
+        probe.start = start
+        model = PlanarStanceModel(probe)
+        near = [a for a in range(len(anchors))
+                if np.hypot(*(anchors[a] - pose[:2])) <= model.b_max + 0.2]
+        best, best_q = None, 0.0
+        for combo in itertools.permutations(near, 4):
+            code = model.check_poses(range(4), combo, np.array([pose]))[0]
+            if code:
+                continue
+            q = float(model.hold_quality(range(4), combo, np.array([pose]))[0])
+            if q > best_q:
+                best, best_q = list(combo), q
+        if best is not None:
+            return pose, [int(a) for a in best]
+    raise ValueError("no stance holds the body in the first third of the world")
+
+
+def _middle(walls: np.ndarray, x: float) -> float:
+    """Mid-height between the lowest and highest wall lines at ``x``."""
+    ys = []
+    for (x0, y0), (x1, y1) in walls:
+        if min(x0, x1) <= x <= max(x0, x1) and x1 != x0:
+            ys.append(y0 + (y1 - y0) * (x - x0) / (x1 - x0))
+    return 0.5 * (min(ys) + max(ys)) if ys else 2.0
+
+
+def goal_of(toml_text: str, length: float = 15.0) -> tuple:
+    """The goal of a generated world: mid-height, 2.5 m before its right end."""
+    import tomllib
+
+    data = tomllib.loads(toml_text)
+    walls = np.asarray(data["world"]["walls"], float)
+    x = length - 2.0 - 2.5
+    return (round(x, 4), round(_middle(walls, x), 4))
