@@ -204,3 +204,40 @@ def test_planned_stance_quality_hallway():
     assert reachbot.load_scenario().world.anchor_strength is None
     assert sq.planned_stance_quality(reachbot.load_scenario())[0]["grip_success_probability"] \
         is None
+
+
+def test_vectorised_wrench_capabilities_equal_the_scalar_program():
+    from reachbot.model.kinematics import body_corners
+    from reachbot.model.stance_quality import wrench_capabilities
+
+    rng = np.random.default_rng(11)
+    corners = body_corners(0.3, 0.2)
+    grips = np.array([[1.5, 4.0], [-1.5, 4.0], [-1.5, 0.0], [1.5, 0.0]])
+    poses = np.column_stack([rng.uniform(-1, 1, 40), rng.uniform(1, 3, 40),
+                             rng.uniform(-0.3, 0.3, 40)])
+    for sel, scale in (([0, 1, 2, 3], 1.0), ([0, 1, 3], 0.7), ([1, 2], 1.0)):
+        got = wrench_capabilities(poses, corners[sel], grips[sel], 5.0, 2.5, scale)
+        ref = [sq.wrench_capability(p, corners[sel], grips[sel], 5.0, 2.5, None, scale)
+               for p in poses]
+        assert np.allclose(got, ref, rtol=1e-12, atol=1e-12)
+    # one boom alone cannot resist every wrench direction
+    assert np.all(wrench_capabilities(poses, corners[[0]], grips[[0]], 5.0, 2.5) < 1e-12)
+
+
+@pytest.mark.parametrize("load_n,load_t", [(5.0, 3.0), (35.0, 10.0), (38.0, 15.0), (0.0, 18.0),
+                                           (30.0, 0.0), (0.0, 0.0)])
+def test_grip_hold_probability_against_monte_carlo(load_n, load_t):
+    from reachbot.model.stance_quality import grip_hold_probability
+
+    rng = np.random.default_rng(5)
+    n = 400_000
+    s_n = rng.normal(40.0, 3.0, n)
+    s_t = rng.normal(20.0, 5.0, n)
+    # a strength drawn at or below zero holds no load along its axis
+    with np.errstate(divide="ignore", invalid="ignore"):
+        un = np.where(s_n > 0, load_n / np.where(s_n > 0, s_n, 1.0), np.where(load_n > 0, np.inf, 0))
+        ut = np.where(s_t > 0, load_t / np.where(s_t > 0, s_t, 1.0), np.where(load_t > 0, np.inf, 0))
+    mc = float(np.mean(un ** 2 + ut ** 2 <= 1.0))
+    p = float(grip_hold_probability(load_n, load_t, 40.0, 3.0, 20.0, 5.0))
+    se = max(np.sqrt(mc * (1 - mc) / n), 1.0 / n)
+    assert abs(p - mc) <= 5 * se + 1e-6
