@@ -1,0 +1,129 @@
+"""``reachbot plan`` as a user meets it: a scenario that runs, "no route" with exit 1, bad input
+with one line and exit 2, output places checked before planning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).parents[1] / "data"
+
+# a cave written by hand in the documented format, with a strength model and no waypoints
+CAVE = """
+name = "someone's cave"
+[world]
+walls = [[[-3.0, -0.2], [1.0, -0.6]], [[1.0, -0.6], [4.0, 0.3]], [[4.0, 0.3], [9.0, 0.0]],
+         [[-3.0, 3.8], [1.0, 4.3]], [[1.0, 4.3], [4.0, 3.9]], [[4.0, 3.9], [9.0, 4.5]]]
+anchors = [[-1.5, -0.35], [1.4, -0.48], [3.0, 0.0], [5.5, 0.21], [7.5, 0.09],
+           [-1.5, 3.9875], [1.4, 4.2467], [3.2, 4.0067], [5.8, 4.116], [7.6, 4.332]]
+[world.strength]
+normal = [40.0, 3.0]
+transverse = [20.0, 5.0]
+[start]
+body = [0.0, 1.9, 0.05]
+grasp = [6, 5, 0, 1]
+"""
+
+
+def reachbot(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "reachbot.cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def one_line(proc) -> str:
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+@pytest.fixture
+def cave(tmp_path):
+    path = tmp_path / "cave.toml"
+    path.write_text(CAVE)
+    return path
+
+
+def test_plan_writes_a_scenario_that_runs(tmp_path, cave):
+    out = tmp_path / "planned.toml"
+    proc = reachbot("plan", cave, "--goal", "5,2", "-o", out, "--figure", tmp_path / "p.png")
+    assert proc.returncode == 0, proc.stderr
+    assert "end-effector moves" in proc.stdout
+    data = tomllib.loads(out.read_text())
+    assert data["world"]["anchor_strength"]            # the same world, resolved
+    kinds = {"body" if "body" in w else "ee" for w in data["waypoint"]}
+    assert kinds == {"body", "ee"}
+    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    run = reachbot("run", out, "--out", tmp_path / "run", "--no-figures", "-q")
+    assert run.returncode == 0, run.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["totals"]["waypoints_reached"] == len(data["waypoint"])
+    # planning again replaces its own file
+    again = reachbot("plan", cave, "--goal", "5,2", "-o", out, "-q")
+    assert again.returncode == 0, again.stderr
+
+
+def test_plan_and_run_writes_the_plan_into_the_run_folder(tmp_path):
+    proc = reachbot("plan", "--run", "--out", tmp_path / "run", "-o", tmp_path / "h.toml", "-q")
+    assert proc.returncode == 0, proc.stderr
+    names = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"plan.png", "plan.json", "metrics.json", "trajectory.parquet"} <= names
+    plan = json.loads((tmp_path / "run" / "plan.json").read_text())
+    assert plan["moves"] <= 8 and plan["stances"][0]["stance"] == [6, 5, 0, 1]
+
+
+def test_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path, cave):
+    out = tmp_path / "never.toml"
+    proc = reachbot("plan", cave, "--goal", "30,2", "-o", out)
+    assert proc.returncode == 1
+    line = one_line(proc)
+    assert "no route" in line and "farthest stance reached holds anchors" in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args,field", [
+    (["--goal", "1,x"], "--goal"),
+    (["--goal", "1"], "--goal"),
+    (["--goal", "nan,2"], "--goal"),
+    (["--goal", "5,2", "--objective", "fastest"], "--objective"),
+    ([], "--goal"),
+])
+def test_bad_arguments_are_one_line_exit_2(tmp_path, cave, args, field):
+    proc = reachbot("plan", cave, *args, "-o", tmp_path / "x.toml")
+    assert proc.returncode == 2
+    assert field in one_line(proc)
+    assert not (tmp_path / "x.toml").exists()
+
+
+@pytest.mark.parametrize("text,field", [
+    ("name = 'x'\n[world\n", "TOML syntax"),
+    (CAVE.replace("grasp = [6, 5, 0, 1]", "grasp = [6, 5, 0, 99]"), "start.grasp"),
+    (CAVE.replace("body = [0.0, 1.9, 0.05]", "body = [0.0, nan, 0.05]"), "start.body"),
+    (CAVE.replace("[world.strength]", "[world.strength]\nshear = 3"), "world.strength"),
+    (CAVE + "\n[failure]\nboom = 1\nwaypoint = 1\n", "failure"),
+])
+def test_bad_scenarios_are_one_line_exit_2(tmp_path, text, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    proc = reachbot("plan", path, "--goal", "5,2", "-o", tmp_path / "x.toml")
+    assert proc.returncode == 2
+    assert field in one_line(proc)
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_output_places_are_checked_before_planning(tmp_path, cave):
+    mine = tmp_path / "notes.toml"
+    mine.write_text("# my own notes\n")
+    proc = reachbot("plan", cave, "--goal", "5,2", "-o", mine)
+    assert proc.returncode == 2 and "not written by reachbot" in one_line(proc)
+    assert mine.read_text() == "# my own notes\n"
+    pic = tmp_path / "holiday.png"
+    pic.write_bytes(b"\x89PNG\r\n\x1a\nnot ours")
+    proc = reachbot("plan", cave, "--goal", "5,2", "-o", tmp_path / "p.toml", "--figure", pic)
+    assert proc.returncode == 2 and "--figure" in one_line(proc)
+    assert pic.read_bytes() == b"\x89PNG\r\n\x1a\nnot ours"
+    assert not (tmp_path / "p.toml").exists()
