@@ -1,17 +1,26 @@
-"""Time of the published single-stance program (reachbot_manipulation) solved with HiGHS.
+"""Time of the published single-stance program (reachbot_manipulation) solved to proven optimality.
 
 For 8, 10, 15, 20, 25 and 30 grasp sites (seeded cylinder sampling, seed = number of sites) the
-stance MILP of :mod:`reachbot.planning.stance_program` is solved to optimality with
-scipy.optimize.milp and its wall time printed beside the published MOSEK time (other hardware).
+stance program of :mod:`reachbot.planning.stance_program` is solved by its branch and bound
+(:func:`~reachbot.planning.stance_program.solve_stance_bb`: a complete search, so the optimum is
+proven up to its 1e-9 relative tolerance) and the wall and CPU time of the solve are printed beside
+the published MOSEK time (other hardware). The time includes the starting local search and the
+LP re-evaluation of the returned stance; the one-off numba compilation (or loading of its cache)
+is done before the clock starts and printed on its own line.
+
 Each optimum is checked against an independent solve:
 
 - up to ``--exhaustive-max`` sites (default 10): enumeration of every one-to-one assignment that
-  respects the cone rule, one scipy linprog per direction per assignment;
-- above: the returned assignment is re-evaluated with independent LPs (must equal the reported
-  optimum), and the optimum must lie between the best of ``--samples`` random allowed assignments
-  (a lower bound) and the LP relaxation (an upper bound). This sandwich is not a proof.
+  respects the cone rule, one scipy linprog per direction per assignment (a proof);
+- up to ``--milp-max`` sites (default 20): the published big-M MILP solved by HiGHS through
+  scipy.optimize.milp (a proof by another solver; 20 s for 15 sites, 30 s for 20, 214 s for 25 and
+  289 s for 30 on this machine, hence the default);
+- above: the returned stance is re-evaluated with independent LPs (must equal the optimum) and the
+  optimum must lie between the best of ``--samples`` random allowed assignments (a lower bound)
+  and the MILP's LP relaxation (an upper bound). This sandwich is not a proof.
 
-Usage: ``python benchmarks/bench_planner.py [--sizes 8 10 ...] [--exhaustive-max N] [--samples N]``
+Usage: ``python benchmarks/bench_planner.py [--sizes 8 10 ...] [--exhaustive-max N] [--milp-max N]
+[--samples N]``
 """
 
 from __future__ import annotations
@@ -55,25 +64,38 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=sorted(PUBLISHED))
     ap.add_argument("--exhaustive-max", type=int, default=10)
+    ap.add_argument("--milp-max", type=int, default=20)
     ap.add_argument("--samples", type=int, default=200)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    sp.solve_stance_bb(sp.sample_sites(8, seed=0))  # compile, or load the compiled cache
+    print(f"stance program: numba compilation or cache load {time.perf_counter() - t0:.2f} s (once per process)")
     failed = False
     for n in args.sizes:
         sites = sp.sample_sites(n, seed=n)
-        t0 = time.perf_counter()
-        res = sp.solve_stance_program(sites)
-        dt = time.perf_counter() - t0
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = sp.solve_stance_bb(sites)
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         pub = f"published {PUBLISHED[n]} s" if n in PUBLISHED else "no published time"
+        head = f"stance program, {n} sites: {dt:.3f} s ({pub}; {dc:.3f} s CPU, {res.nodes} nodes)"
         if res.status != "optimal":
-            print(f"stance program, {n} sites: {dt:.3f} s ({pub}), {res.status}")
+            print(f"{head}, {res.status}")
             continue
         again = sp.evaluate_assignment(res.assignment, sites)
         ok_eval = abs(again - res.objective) <= TOL * max(1.0, abs(res.objective))
         if n <= args.exhaustive_max:
             ex, _ = sp.exhaustive_optimum(sites)
             good = ok_eval and abs(ex - res.objective) <= TOL * max(1.0, abs(ex))
-            how = "optimum checked (exhaustive)" if good else f"CHECK FAILED (exhaustive {ex:.6f})"
+            how = ("optimum checked (exhaustive enumeration)" if good
+                   else f"CHECK FAILED (exhaustive {ex:.6f})")
+        elif n <= args.milp_max:
+            t1 = time.perf_counter()
+            ref = sp.solve_stance_program(sites)
+            tm = time.perf_counter() - t1
+            good = ok_eval and abs(ref.objective - res.objective) <= TOL * max(1.0, abs(ref.objective))
+            how = (f"optimum checked (HiGHS MILP {ref.objective:.6f} N in {tm:.1f} s)" if good
+                   else f"CHECK FAILED (HiGHS MILP {ref.objective:.6f})")
         else:
             lb = random_lower_bound(sites, args.samples, rng)
             ub = sp.solve_stance_program(sites, relax=True).objective
@@ -83,7 +105,7 @@ def main(argv=None) -> int:
             if not good:
                 how = "CHECK FAILED " + how
         failed |= not good
-        print(f"stance program, {n} sites: {dt:.3f} s ({pub}), {how}", flush=True)
+        print(f"{head}, {how}", flush=True)
     return 1 if failed else 0
 
 

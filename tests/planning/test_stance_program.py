@@ -1,4 +1,8 @@
-"""The published stance program (MILP, HiGHS) against exhaustive enumeration with independent LPs."""
+"""The published stance program: the HiGHS MILP and the branch and bound against exhaustive enumeration
+(independent LPs per direction) and against each other."""
+
+import functools
+import itertools
 
 import numpy as np
 import pytest
@@ -72,3 +76,151 @@ def test_degenerate_sites_on_one_side_give_zero():
     assert res.status == "optimal"
     assert res.objective == pytest.approx(0.0, abs=1e-7)
     assert sp.evaluate_assignment(res.assignment, sites) == pytest.approx(0.0, abs=1e-7)
+
+
+# ---------------------------------------------------------------- branch and bound (solve_stance_bb)
+
+from reachbot.planning import _stance_bb as kernel  # noqa: E402
+
+
+@functools.lru_cache(maxsize=None)
+def _exhaustive(n, seed, cone=np.pi / 2):
+    """LP-based enumeration optimum of the seeded instance (cached: several tests use it)."""
+    return sp.exhaustive_optimum(sp.sample_sites(n, seed=seed), cone_angle=cone)[0]
+
+
+def _assert_same_optimum(res, value, what):
+    assert res.status == "optimal", what
+    assert res.objective == pytest.approx(value, rel=1e-6, abs=1e-6), what
+
+
+def _check_stance(res, sites, corners=None, cone=np.pi / 2, **kw):
+    """The returned stance is one-to-one, respects the cone and its LP value is the objective."""
+    corners = sp.cube_corners() if corners is None else corners
+    a = res.assignment
+    assert len(set(a.tolist())) == len(corners)
+    ok = sp.allowed_pairs(corners, sites, cone)
+    assert all(ok[c, s] for c, s in enumerate(a))
+    assert sp.evaluate_assignment(a, sites, corners, **kw) == pytest.approx(res.objective, rel=1e-6, abs=1e-6)
+
+
+def _facet_exhaustive(sites, corners, cone, max_tension=30.0, directions=None, task_weights=None,
+                      site_weights=None, applied_wrench=None):
+    """Best stance by enumeration, each valued by the facet formula (no bounds, no pruning)."""
+    B = sp.task_basis() if directions is None else np.asarray(directions, float)
+    lam = np.ones(len(B)) if task_weights is None else np.asarray(task_weights, float)
+    w = np.ones(len(sites)) if site_weights is None else np.asarray(site_weights, float)
+    w0 = np.zeros(6) if applied_wrench is None else np.asarray(applied_wrench, float)
+    G = sp.wrench_columns(corners, sites)
+    H = G * (max_tension * w)[None, :, None]
+    ok = sp.allowed_pairs(corners, sites, cone)
+    comb5 = sp._subsets(len(corners), 5)
+    best = -np.inf
+    for perm in itertools.permutations(range(len(sites)), len(corners)):
+        if all(ok[c, s] for c, s in enumerate(perm)):
+            best = max(best, kernel.stance_value(np.array(perm, np.int64), G, H, B, lam, w0, comb5))
+    return best
+
+
+@pytest.mark.parametrize("n, seed, cone", [(8, 1, np.pi / 2), (8, 2, 0.4 * np.pi), (9, 3, np.pi / 2),
+                                           (10, 5, np.pi / 2)])
+def test_bb_matches_exhaustive_lp_enumeration(n, seed, cone):
+    sites = sp.sample_sites(n, seed=seed)
+    ex = _exhaustive(n, seed, cone)
+    for starts in (0, 4):  # without a starting incumbent the search alone must find the optimum
+        res = sp.solve_stance_bb(sites, cone_angle=cone, starts=starts)
+        _assert_same_optimum(res, ex, (n, seed, cone, starts))
+        _check_stance(res, sites, cone=cone)
+        assert res.method == "bb"
+
+
+@pytest.mark.parametrize("n, seed, cone", [(9, 4, 0.6 * np.pi), (10, 7, 0.45 * np.pi), (12, 2, np.pi / 2)])
+def test_bb_matches_milp(n, seed, cone):
+    sites = sp.sample_sites(n, seed=seed)
+    milp_res = sp.solve_stance_program(sites, cone_angle=cone)
+    res = sp.solve_stance_bb(sites, cone_angle=cone, starts=0)
+    _assert_same_optimum(res, milp_res.objective, (n, seed, cone))
+    _check_stance(res, sites, cone=cone)
+
+
+def test_bb_matches_milp_with_weights_load_and_seven_members():
+    corners = sp.cube_corners()[:7]
+    sites = sp.sample_sites(9, seed=3)
+    kw = dict(site_weights=np.linspace(0.6, 1.0, 9), applied_wrench=[0.0, 0.0, -2.0, 0.0, 0.0, 0.0],
+              task_weights=np.r_[np.ones(6), 0.5 * np.ones(6)])
+    ex, _ = sp.exhaustive_optimum(sites, corners, **kw)
+    res = sp.solve_stance_bb(sites, corners, starts=0, **kw)
+    _assert_same_optimum(res, ex, "weights and load")
+    _check_stance(res, sites, corners, **kw)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bb_matches_facet_enumeration_on_random_instances(seed):
+    # random cones (or none), loads, uneven sites and task weights; 8 members, 8 sites
+    rng = np.random.default_rng(100 + seed)
+    sites = sp.sample_sites(8, seed=rng)
+    cone = [None, 0.45 * np.pi, 0.55 * np.pi, 0.7 * np.pi][seed % 4]
+    kw = dict(site_weights=rng.uniform(0.5, 1.0, 8), task_weights=rng.uniform(0.5, 2.0, 12),
+              applied_wrench=np.r_[rng.normal(0, 2, 3), rng.normal(0, 0.5, 3)] * (seed % 2))
+    ex = _facet_exhaustive(sites, sp.cube_corners(), cone, **kw)
+    res = sp.solve_stance_bb(sites, cone_angle=cone, starts=0, **kw)
+    if not np.isfinite(ex):
+        assert res.status == "infeasible"
+        return
+    _assert_same_optimum(res, ex, seed)
+    _check_stance(res, sites, cone=cone, **kw)
+
+
+def test_facet_value_equals_the_direction_lps():
+    # the leaf formula against scipy linprog, on random stances, loads that can and cannot be held
+    rng = np.random.default_rng(7)
+    corners = sp.cube_corners()
+    comb5 = sp._subsets(8, 5)
+    B = sp.task_basis()
+    for trial in range(40):
+        sites = sp.sample_sites(12, seed=rng)
+        a = rng.permutation(12)[:8]
+        w = rng.uniform(0.3, 1.0, 12)
+        lam = rng.uniform(0.5, 2.0, 12)
+        w0 = np.r_[rng.normal(0, 15, 3), rng.normal(0, 3, 3)] * (trial % 3 != 0)
+        G = sp.wrench_columns(corners, sites)
+        H = G * (30.0 * w)[None, :, None]
+        v = kernel.stance_value(a.astype(np.int64), G, H, B, lam, w0, comb5)
+        lp = sp.evaluate_assignment(a, sites, site_weights=w, task_weights=lam, applied_wrench=w0)
+        if np.isinf(lp):
+            assert v == -np.inf, trial
+        else:
+            assert v == pytest.approx(lp, rel=1e-7, abs=1e-7), trial
+
+
+def test_a_wrong_bound_is_caught():
+    # bounds scaled down by 20 % prune subtrees that hold the optimum: the comparison with
+    # enumeration must see it on these instances (so the tests above can fail)
+    caught = 0
+    for n, seed in [(8, 1), (9, 3), (10, 5)]:
+        sites = sp.sample_sites(n, seed=seed)
+        ex = _exhaustive(n, seed, np.pi / 2)
+        wrong = sp.solve_stance_bb(sites, starts=0, _bound_scale=0.8)
+        try:
+            _assert_same_optimum(wrong, ex, (n, seed))
+        except AssertionError:
+            caught += 1
+        _assert_same_optimum(sp.solve_stance_bb(sites, starts=0), ex, (n, seed))
+    assert caught >= 2
+
+
+def test_bb_infeasible_and_degenerate_instances():
+    assert sp.solve_stance_bb(sp.sample_sites(5, seed=1)).status == "infeasible"
+    assert sp.solve_stance_bb(sp.sample_sites(10, seed=1), cone_angle=1e-3).status == "infeasible"
+    res = sp.solve_stance_bb(sp.sample_sites(8, seed=8), applied_wrench=[0, 0, -1e4, 0, 0, 0])
+    assert res.status == "infeasible" and res.assignment is None
+    rng = np.random.default_rng(0)
+    sites = np.column_stack([rng.uniform(5, 15, 9), rng.uniform(-5, 5, 9), rng.uniform(-5, 5, 9)])
+    res = sp.solve_stance_bb(sites, cone_angle=None)
+    assert res.status == "optimal" and res.objective == pytest.approx(0.0, abs=1e-7)
+    assert sp.evaluate_assignment(res.assignment, sites) == pytest.approx(0.0, abs=1e-7)
+
+
+def test_bb_node_budget_raises():
+    with pytest.raises(RuntimeError, match="without a proof"):
+        sp.solve_stance_bb(sp.sample_sites(20, seed=20), starts=0, max_nodes=10)

@@ -20,7 +20,10 @@ with the support function ``h_a(y) = sum_c max(0, y.H[c, a_c])``. Hence the obje
     phi_a(y) = (h_a(y) - y.w0) / rho(y),     rho(y) = max_k y.Bl[k]   (when rho(y) > 0),
 
 and replacing, for every member not yet fixed, its term by the largest term over the sites still
-open to it gives a bound valid for every completion of a partial stance. This holds for *any*
+open to it gives a bound valid for every completion of a partial stance. A member on one site
+pulls on one side of ``y`` only (its term in ``h(y)`` or in ``h(-y)`` is zero), so the bound of the
+pair ``+y, -y`` is the largest, over the ways of sending each free member to one side, of the
+lesser of the two side bounds (:func:`_pattern_bound`); this is what makes the bounds tight. This holds for *any*
 ``y``: the choice of ``y`` only decides how tight the bound is, never whether it is valid, and every
 member's term (fixed or not) is always summed, so an inaccurate ``y`` cannot drop a positive term.
 The tight choices are the facet normals of ``Z``: when the columns are in general position, the
@@ -36,9 +39,13 @@ members fixed:
 - every 5-subset of the fixed members gives a facet normal; its bound, with the free members at
   their best open site, prunes the node, and a free member's site is closed when the bound with the
   member on it cannot beat the incumbent (repeated until nothing changes);
-- look-ahead (``d >= 4``): every 4-subset ``S`` of the fixed members together with one free member
-  ``c`` on an open site ``s`` gives the facet normal the child would have; ``s`` is closed for ``c``
-  when that bound cannot beat the incumbent;
+- pair look-ahead (``d == 4``, :func:`_pair_ac`): every 3-subset ``T`` of the fixed members with two
+  free members on open sites ``c1@s1``, ``c2@s2`` gives a facet normal; ``s1`` is closed for ``c1``
+  when some other free member has no open site ``s2`` for which every such bound beats the
+  incumbent (arc consistency, repeated while sites close);
+- look-ahead (``4 <= d <= n_members - 2``): every 4-subset ``S`` of the fixed members (with the
+  newest one) together with one free member ``c`` on an open site ``s`` gives the facet normal the
+  child would have; ``s`` is closed for ``c`` when that bound cannot beat the incumbent;
 - Hall's condition (a system of distinct open sites for the free members) must hold;
 - at a leaf the facet bounds are the exact objective (see above), which becomes the incumbent when
   it beats the old one by more than ``tol``.
@@ -377,6 +384,9 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
     PG = np.empty((ncomb, nc, ns, 3))
     PH = np.empty((ncomb, nc, ns, 3))
     PO = np.empty((ncomb, nc, 3))  # fixed members' H projected
+    PHx = np.empty((ncomb, nc, ns))
+    PHy = np.empty((ncomb, nc, ns))
+    PHz = np.empty((ncomb, nc, ns))
     nout = np.zeros(ncomb, dtype=np.int64)
     PL = np.empty((ncomb, nk, 3))
     PW = np.empty((ncomb, 3))
@@ -399,6 +409,9 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                 for r in range(3):
                     PG[f, c, j, r] = _dot6(basis[r], G[c, s])
                     PH[f, c, j, r] = _dot6(basis[r], H[c, s])
+                PHx[f, c, j] = PH[f, c, j, 0]
+                PHy[f, c, j] = PH[f, c, j, 1]
+                PHz[f, c, j] = PH[f, c, j, 2]
         k = 0
         for c in range(nc):
             if asg[c] >= 0:
@@ -437,10 +450,13 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                             nm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
                             if nm < 1e-9:
                                 continue
+                            m0 = m[0] / nm
+                            m1 = m[1] / nm
+                            m2 = m[2] / nm
                             tp = 0.0
                             tm = 0.0
                             for k in range(nout[f]):
-                                v = (m[0] * PO[f, k, 0] + m[1] * PO[f, k, 1] + m[2] * PO[f, k, 2]) / nm
+                                v = m0 * PO[f, k, 0] + m1 * PO[f, k, 1] + m2 * PO[f, k, 2]
                                 if v > 0:
                                     tp += v
                                 else:
@@ -452,28 +468,23 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                                     continue
                                 a1 = 0.0
                                 a2 = 0.0
+                                X = PHx[f, c3]
+                                Y = PHy[f, c3]
+                                Z = PHz[f, c3]
                                 for j3 in range(dn_d[c3]):
-                                    s3 = dl_d[c3, j3]
-                                    if s3 == s1 or s3 == s2:
-                                        continue
-                                    v = (m[0] * PH[f, c3, j3, 0] + m[1] * PH[f, c3, j3, 1]
-                                         + m[2] * PH[f, c3, j3, 2]) / nm
-                                    if v > a1:
-                                        a1 = v
-                                    elif -v > a2:
-                                        a2 = -v
+                                    v = m0 * X[j3] + m1 * Y[j3] + m2 * Z[j3]
+                                    a1 = max(a1, v)
+                                    a2 = min(a2, v)
                                 A[mm] = a1
-                                Bv[mm] = a2
+                                Bv[mm] = -a2
                                 mm += 1
                             hi = -_INF
                             lo = _INF
                             for kk in range(nk):
-                                v = (m[0] * PL[f, kk, 0] + m[1] * PL[f, kk, 1] + m[2] * PL[f, kk, 2]) / nm
-                                if v > hi:
-                                    hi = v
-                                if v < lo:
-                                    lo = v
-                            wn = (m[0] * PW[f, 0] + m[1] * PW[f, 1] + m[2] * PW[f, 2]) / nm
+                                v = m0 * PL[f, kk, 0] + m1 * PL[f, kk, 1] + m2 * PL[f, kk, 2]
+                                hi = max(hi, v)
+                                lo = min(lo, v)
+                            wn = m0 * PW[f, 0] + m1 * PW[f, 1] + m2 * PW[f, 2]
                             if _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt) <= zt:
                                 good = False
                                 break
@@ -489,6 +500,9 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                         for r in range(3):
                             PG[f, c1, k1, r] = PG[f, c1, j1, r]
                             PH[f, c1, k1, r] = PH[f, c1, j1, r]
+                        PHx[f, c1, k1] = PHx[f, c1, j1]
+                        PHy[f, c1, k1] = PHy[f, c1, j1]
+                        PHz[f, c1, k1] = PHz[f, c1, j1]
                     k1 += 1
             if k1 < dn_d[c1]:
                 changed = True
@@ -499,7 +513,8 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
 
 
 @njit(cache=True, error_model="numpy")
-def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_nodes, pair_depth=-1):
+def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_nodes, pair_depth,
+                     bound_scale):
     """Best stance by depth-first branch and bound with facet bounds (see the module notes).
 
     Parameters
@@ -647,6 +662,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
         dc = d + 1
         made[dc] += 1
         zt = best_z + tol_rel * max(1.0, abs(best_z))
+        zp = zt / bound_scale  # pruning threshold (bound_scale = 1: the bounds as derived)
         nfree = 0
         alive = True
         for c2 in range(nc):
@@ -716,7 +732,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                     Mm[i] = a2
                 wn = _dot6(fnorm[f], w0)
                 rp, rm = _rho_pm(fnorm[f], Bl)
-                if _pattern_bound(tp, tm, Mp, Mm, nfree, wn, rp, rm, zt) <= zt:
+                if _pattern_bound(tp, tm, Mp, Mm, nfree, wn, rp, rm, zp) <= zp:
                     alive = False
                     break
                 for i in range(nfree):
@@ -730,8 +746,8 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                     m = dn[dc, c2]
                     for j in range(m):
                         b2 = _pattern_bound(tp + vp[c2, j], tm + vm[c2, j], A, Bv, nfree - 1,
-                                            wn, rp, rm, zt)
-                        if b2 > zt:
+                                            wn, rp, rm, zp)
+                        if b2 > zp:
                             dl[dc, c2, k] = dl[dc, c2, j]
                             vp[c2, k] = vp[c2, j]
                             vm[c2, k] = vm[c2, j]
@@ -756,8 +772,8 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
             asg[c] = -1
             continue
         if alive and dc == pair_depth:
-            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zt, comb3)
-        if alive and dc >= 4:
+            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3)
+        if alive and dc >= 4 and dc <= nc - 2:
             # look-ahead: each 4-subset (newest member + 3 earlier) with one free member on an open site
             for i in range(nfree):
                 c2 = free_m[i]
@@ -850,10 +866,10 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                                 hi = v
                             if v < lo:
                                 lo = v
-                        b = _pattern_bound(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, zt)
+                        b = _pattern_bound(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, zp)
                         if b < lab[c2, s2]:
                             lab[c2, s2] = b
-                        if b <= zt:
+                        if b <= zp:
                             drop[c2, j] = True
                 for i in range(nfree):
                     c2 = free_m[i]
@@ -876,3 +892,142 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
         else:
             asg[c] = -1
     return best_z, best_a, nodes, leaves, status, made, kept
+
+
+@njit(cache=True, error_model="numpy")
+def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals):
+    """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one."""
+    nf = comb5.shape[0]
+    nc = asg.shape[0]
+    k = 0
+    for f in range(nf):
+        for i in range(5):
+            c = comb5[f, i]
+            for t in range(6):
+                rows[i, t] = G[c, asg[c], t]
+        if _normal5(rows, normals[k], work) > 1e-12:
+            sp = 0.0
+            sm = 0.0
+            for c in range(nc):
+                v = _dot6(normals[k], H[c, asg[c]])
+                if v > 0:
+                    sp += v
+                else:
+                    sm -= v
+            b = _facet_bound(sp, sm, normals[k], w0, Bl)
+            if b <= thr:
+                return b
+            k += 1
+    return _leaf_value(asg, normals, k, H, B, lam, w0)
+
+
+@njit(cache=True, error_model="numpy")
+def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
+    """Good starting stance: first-improvement local search (move a member, swap two) with kicks.
+
+    Each of ``n_starts`` random one-to-one stances that respect ``ok`` is improved until no move
+    (a member to another allowed open site) or swap (two members exchange sites) improves it, then
+    kicked ``n_kicks`` times (two members moved at random, improved again, kept if better).
+
+    Returns
+    -------
+    tuple
+        ``(value, stance (n_members,), evaluations)``; value ``-inf`` and stance of -1 when no
+        random start was found.
+    """
+    np.random.seed(seed)
+    nc, ns = ok.shape
+    Bl = np.empty_like(B)
+    for k in range(B.shape[0]):
+        for t in range(6):
+            Bl[k, t] = B[k, t] / lam[k]
+    rows = np.empty((5, 6))
+    work = np.empty((6, 6))
+    normals = np.empty((comb5.shape[0], 6))
+    best_v = -_INF
+    best_a = np.full(nc, -1, dtype=np.int64)
+    asg = np.full(nc, -1, dtype=np.int64)
+    owner = np.full(ns, -1, dtype=np.int64)
+    evals = 0
+    order = np.arange(nc)
+    sites = np.arange(ns)
+    for start in range(n_starts):
+        # random start
+        got = False
+        for attempt in range(20):
+            owner[:] = -1
+            np.random.shuffle(order)
+            got = True
+            for c in order:
+                np.random.shuffle(sites)
+                asg[c] = -1
+                for s in sites:
+                    if ok[c, s] and owner[s] < 0:
+                        asg[c] = s
+                        owner[s] = c
+                        break
+                if asg[c] < 0:
+                    got = False
+                    break
+            if got:
+                break
+        if not got:
+            continue
+        cur_v = stance_value(asg, G, H, B, lam, w0, comb5)
+        evals += 1
+        cur_a = asg.copy()
+        for kick in range(n_kicks + 1):
+            if kick > 0:
+                # kick the current best of this start: two members to random allowed sites
+                asg[:] = cur_a
+                owner[:] = -1
+                for c in range(nc):
+                    owner[asg[c]] = c
+                for r in range(2):
+                    c = np.random.randint(nc)
+                    np.random.shuffle(sites)
+                    for s in sites:
+                        if ok[c, s] and owner[s] < 0:
+                            owner[asg[c]] = -1
+                            asg[c] = s
+                            owner[s] = c
+                            break
+                v = stance_value(asg, G, H, B, lam, w0, comb5)
+                evals += 1
+            else:
+                v = cur_v
+            improved = True
+            while improved:
+                improved = False
+                for c in range(nc):
+                    s0 = asg[c]
+                    for s in range(ns):
+                        if s == s0 or not ok[c, s]:
+                            continue
+                        o = owner[s]
+                        if o >= 0 and not ok[o, s0]:
+                            continue
+                        asg[c] = s
+                        if o >= 0:
+                            asg[o] = s0
+                        thr = v + 1e-9 * max(1.0, abs(v))
+                        w = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals)
+                        evals += 1
+                        if w > thr:
+                            v = w
+                            owner[s] = c
+                            owner[s0] = o
+                            improved = True
+                            break
+                        asg[c] = s0
+                        if o >= 0:
+                            asg[o] = s
+                    if improved:
+                        break
+            if v > cur_v or kick == 0:
+                cur_v = v
+                cur_a[:] = asg
+        if cur_v > best_v:
+            best_v = cur_v
+            best_a[:] = cur_a
+    return best_v, best_a, evals

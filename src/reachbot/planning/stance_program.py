@@ -1,4 +1,4 @@
-"""Single-stance site assignment as a mixed-integer linear program (reachbot_manipulation's stance program).
+"""Single-stance site assignment (reachbot_manipulation's stance program): the MILP and a branch and bound.
 
 This rebuilds the stance program of the published ReachBot manipulation planner
 (StanfordASL/reachbot_manipulation, ``optimization/stance_planner.py`` and ``core/env.py``) for one
@@ -38,6 +38,17 @@ only depends on data, so it is applied by fixing the disallowed ``a_cs`` to 0. S
 not part of the published stance program (they only shape the grasp-quality model, entering here
 through the optional ``site_weights``). The published time table used a cone angle not recorded in
 the sources read; ``cone_angle`` defaults to pi/2 (member pulls into its corner's half-space).
+
+Two solvers, one problem
+------------------------
+:func:`solve_stance_program` builds the published MILP above and hands it to HiGHS (30 sites:
+about 290 s here). :func:`solve_stance_bb` solves the same problem (same optimum, checked against
+the MILP and against enumeration in the tests) by a dedicated branch and bound over the assignment
+(:mod:`reachbot.planning._stance_bb`): for a fixed stance the objective is the least, over the facet
+normals ``y`` of the wrench zonotope, of ``(h(y) - y.w_applied) / max_k (y.b_k / lambda_k)``, and
+replacing the members not yet placed by their best open site bounds a whole subtree by weak LP
+duality, with any ``y``. The returned stance is re-evaluated with one scipy ``linprog`` per
+direction.
 
 Sites (:func:`sample_sites`) are drawn, as in the published environment model, on the round
 surface of a cylinder of radius 10 m and length 40 m along the world x axis, centred on the robot,
@@ -141,7 +152,12 @@ class StanceResult:
     scales : numpy.ndarray or None
         Largest resisted multiple ``s_k`` of each task direction, shape (n_directions,).
     mip_gap : float
-        Relative gap HiGHS reports at termination.
+        Relative gap HiGHS reports at termination (0 for the branch and bound, whose search is
+        complete up to its tolerance ``tol``: see :func:`solve_stance_bb`).
+    method : str
+        ``"milp"`` (:func:`solve_stance_program`) or ``"bb"`` (:func:`solve_stance_bb`).
+    nodes : int
+        Branch-and-bound nodes visited (0 for the MILP, whose HiGHS node count is not reported).
     """
 
     status: str
@@ -149,6 +165,8 @@ class StanceResult:
     objective: float
     scales: np.ndarray | None
     mip_gap: float = 0.0
+    method: str = "milp"
+    nodes: int = 0
 
 
 def solve_stance_program(sites, corners=None, max_tension: float = MAX_TENSION, directions=None,
@@ -282,6 +300,111 @@ def _has_matching(ok: np.ndarray) -> bool:
     return all(augment(c, np.zeros(ns, dtype=bool)) for c in range(nc))
 
 
+# ---------------------------------------------------------------- branch and bound
+
+
+def _subsets(n: int, k: int) -> np.ndarray:
+    """All k-subsets of range(n) in colex order (those of range(m) come first), shape (C(n, k), k)."""
+    combos = sorted(itertools.combinations(range(n), k), key=lambda t: t[::-1])
+    return np.array(combos, dtype=np.int64).reshape(-1, k)
+
+
+def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, directions=None,
+                    task_weights=None, site_weights=None, applied_wrench=None,
+                    cone_angle: float | None = np.pi / 2, tol: float = 1e-9,
+                    max_nodes: int = 50_000_000, starts: int = 4, kicks: int = 10, seed: int = 0,
+                    verify: bool = True, _bound_scale: float = 1.0) -> StanceResult:
+    """The same stance program as :func:`solve_stance_program`, by a dedicated branch and bound.
+
+    Same problem, same optimum: the best one-to-one, cone-respecting assignment of members to sites
+    by ``min_k lambda_k s_k``, where ``s_k`` is the largest multiple of task direction ``b_k`` the
+    stance resists (with ``w_applied``) within tensions ``0 <= t <= t_max w_s``. The search
+    (:mod:`reachbot.planning._stance_bb`) bounds every subtree by LP duality with facet normals of
+    the wrench zonotope and is complete: a subtree is discarded only when its bound shows that no
+    stance in it beats the incumbent by more than ``tol`` (relative, ``tol * max(1, |z|)``).
+
+    Parameters
+    ----------
+    sites, corners, max_tension, directions, task_weights, site_weights, applied_wrench, cone_angle
+        As in :func:`solve_stance_program` (world frame, metres, newtons; ``sites`` shape
+        (n_sites, 3), ``corners`` (n_members, 3), ``directions`` (n_directions, 6)). Task weights
+        must be positive.
+    tol : float
+        Relative optimality tolerance of the proof.
+    max_nodes : int
+        Node budget; a search that exhausts it raises RuntimeError (no unproven answer is returned).
+    starts, kicks, seed : int
+        Local search that gives the first incumbent (:func:`reachbot.planning._stance_bb.local_search`);
+        it only changes the running time, never the optimum.
+    verify : bool
+        Re-evaluate the returned stance with one scipy ``linprog`` per direction (independent of the
+        facet formula) and fall back to the MILP if they disagree by more than 1e-6 relative.
+    _bound_scale : float
+        Test hook: multiplies every bound before pruning. Values below 1 make the bounds wrong (too
+        low), so that tests can show the comparison with enumeration catches a wrong bound.
+
+    Returns
+    -------
+    StanceResult
+        ``method="bb"``; ``scales`` are the largest resisted multiples ``s_k`` of the returned
+        stance (from the LPs when ``verify``), shape (n_directions,).
+
+    Notes
+    -----
+    Fewer than 6 members cannot span the wrench space; those instances go to the MILP.
+    """
+    from reachbot.planning import _stance_bb as kernel
+
+    sites = np.atleast_2d(np.asarray(sites, dtype=float))
+    corners = cube_corners() if corners is None else np.atleast_2d(np.asarray(corners, dtype=float))
+    B = task_basis() if directions is None else np.atleast_2d(np.asarray(directions, dtype=float))
+    nc, ns, nk = len(corners), len(sites), len(B)
+    lam = np.ones(nk) if task_weights is None else np.asarray(task_weights, dtype=float)
+    w_site = np.ones(ns) if site_weights is None else np.asarray(site_weights, dtype=float)
+    w0 = np.zeros(6) if applied_wrench is None else np.asarray(applied_wrench, dtype=float)
+    if lam.shape != (nk,) or np.any(lam <= 0):
+        raise ValueError("task_weights must be positive, one per direction")
+    if w_site.shape != (ns,) or np.any(w_site < 0) or B.shape[1] != 6 or w0.shape != (6,):
+        raise ValueError("site_weights (n_sites,) >= 0, directions (n, 6), applied_wrench (6,)")
+    common = dict(max_tension=max_tension, directions=B, task_weights=lam, site_weights=w_site,
+                  applied_wrench=w0)
+    ok = allowed_pairs(corners, sites, cone_angle)
+    if nc > ns or not _has_matching(ok):
+        return StanceResult("infeasible", None, float("nan"), None, method="bb")
+    if nc < 6:
+        return solve_stance_program(sites, corners, cone_angle=cone_angle, **common)
+    G = np.ascontiguousarray(wrench_columns(corners, sites))
+    H = np.ascontiguousarray(G * (max_tension * w_site)[None, :, None])
+    B = np.ascontiguousarray(B)
+    comb5 = _subsets(nc, 5)
+    z0, a0 = -np.inf, np.full(nc, -1, dtype=np.int64)
+    if starts > 0:
+        z0, a0, _ = kernel.local_search(G, H, ok, B, lam, w0, comb5, starts, kicks, seed)
+    if not np.isfinite(z0) or z0 < 0:
+        # a stance that holds w0 has every s_k >= 0: demand a value above -tol
+        z0, a0 = -2.0 * tol, np.full(nc, -1, dtype=np.int64)
+    z, a, nodes, _leaves, status, _made, _kept = kernel.branch_and_bound(
+        G, H, ok, B, lam, w0, float(z0), a0.astype(np.int64), tol, _subsets(nc, 3), _subsets(nc, 4),
+        int(max_nodes), 4, float(_bound_scale))
+    if status != 0:
+        raise RuntimeError(f"stance branch and bound stopped after {nodes} nodes without a proof")
+    if np.any(a < 0):
+        return StanceResult("infeasible", None, float("nan"), None, method="bb", nodes=int(nodes))
+    a = a.astype(int)
+    scales = None
+    if verify:
+        scales = assignment_scales(a, sites, corners, **common)
+        lp = float(np.min(lam * scales))
+        if not abs(lp - z) <= 1e-6 * max(1.0, abs(z)):
+            import warnings
+
+            warnings.warn(f"stance branch and bound value {z!r} differs from its LP check {lp!r}; "
+                          "solving the MILP instead", RuntimeWarning, stacklevel=2)
+            return solve_stance_program(sites, corners, cone_angle=cone_angle, **common)
+        z = lp
+    return StanceResult("optimal", a, float(z), scales, 0.0, method="bb", nodes=int(nodes))
+
+
 # ---------------------------------------------------------------- independent evaluation
 
 
@@ -349,6 +472,26 @@ def evaluate_assignment(assignment, sites, corners=None, max_tension: float = MA
         if best <= stop_below:
             break
     return best
+
+
+def assignment_scales(assignment, sites, corners=None, max_tension: float = MAX_TENSION,
+                      directions=None, task_weights=None, site_weights=None, applied_wrench=None):
+    """Largest resisted multiple ``s_k`` of every task direction for a fixed stance (LPs, linprog).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``s_k`` in N (or N m), shape (n_directions,); ``-inf`` where the direction LP is infeasible.
+        ``task_weights`` is accepted for a common signature and not used.
+    """
+    sites = np.atleast_2d(np.asarray(sites, float))
+    corners = cube_corners() if corners is None else np.atleast_2d(np.asarray(corners, float))
+    B = task_basis() if directions is None else np.atleast_2d(np.asarray(directions, float))
+    w_site = np.ones(len(sites)) if site_weights is None else np.asarray(site_weights, float)
+    assignment = np.asarray(assignment, int)
+    G = wrench_columns(corners, sites)[np.arange(len(corners)), assignment]
+    caps = max_tension * w_site[assignment]
+    return np.array([direction_capacity(G, b, caps, applied_wrench) for b in B])
 
 
 def exhaustive_optimum(sites, corners=None, cone_angle: float | None = np.pi / 2, **kw):
