@@ -25,8 +25,8 @@ def simulate(scenario=None, **kwargs):
     return _simulate(scenario, **kwargs)
 
 
-def plan(scenario=None, goal=None, objective="moves", **overrides):
+def plan(scenario=None, goal=None, objective="moves", search="auto", **overrides):
     """Plan a traversal to a goal; see :func:`reachbot.planning.result.plan`."""
     from reachbot.planning.result import plan as _plan
 
-    return _plan(scenario, goal, objective, **overrides)
+    return _plan(scenario, goal, objective, search, **overrides)

@@ -255,3 +255,31 @@ def test_optimal_on_more_small_worlds(tmp_path, kind, seed):
         assert (cost is None) == (best is None)
         if best is not None:
             assert cost[0] == pytest.approx(best[0]) and cost[1:] == pytest.approx(best[1:])
+
+
+@pytest.mark.parametrize("kind,seed", ROUTED + NO_ROUTE)
+def test_greedy_search_is_complete_valid_and_never_better_than_optimal(tmp_path, kind, seed):
+    base, goal = small_world(tmp_path, kind, seed)
+    best, _ = P.exhaustive(graph(base, goal))
+    if best is None:
+        with pytest.raises(P.NoRoute, match="no route"):
+            P.greedy_search(graph(base, goal))
+        return
+    model = PlanarStanceModel(base)
+    route = P.greedy_search(P.StanceGraph(model, base.start.body, base.start.grasp, goal))
+    assert route.extra["optimal"] is False
+    assert route.cost >= best
+    stance = tuple(base.start.grasp)
+    for m in route.moves:
+        assert _clear(model, m.stance, m.pose) is None and _clear(model, stance, m.pose) is None
+        stance = m.stance
+
+
+def test_auto_search_falls_back_to_greedy_past_its_budget(tmp_path, monkeypatch):
+    base, goal = small_world(tmp_path, "cave", 0)
+    assert P.plan_route(base, goal).extra["optimal"] is True
+    monkeypatch.setattr(P, "AUTO_OPTIMAL_STATES", 3)
+    route = P.plan_route(base, goal)
+    assert route.extra["optimal"] is False and "greedy" in route.extra["fallback"]
+    with pytest.raises(P.NoRoute, match="stopped after"):
+        P.search(graph(base, goal), max_states=3)

@@ -434,3 +434,89 @@ def move_quality(poses, hold_corners, hold_grips, corners, grips_old, grips_new,
                                         torque_limit))
         out[k] = q
     return out
+
+
+TIP_THROUGH_WALL = 8
+
+
+@jit_cold
+def tip_code(a0, a1, pose, boom, corners, signs, grips, walls, b_min, b_max, clearance, step):
+    """Reason code of an end-effector's straight path from ``a0`` to ``a1`` for boom ``boom``
+    with the body at ``pose`` and the other booms on ``grips`` (compiled twin of
+    ``PlanarStanceModel.tip_path_reason_reference``).
+
+    Parameters
+    ----------
+    a0, a1 : numpy.ndarray, shape (2,)
+    pose : numpy.ndarray, shape (3,)
+    boom : int
+    corners, signs : numpy.ndarray, shape (4, 2)
+    grips : numpy.ndarray, shape (4, 2)
+        The stance's grips (the moving boom's entry unused).
+    walls : numpy.ndarray, shape (W, 2, 2)
+    b_min, b_max, clearance, step : float
+    """
+    n_wall = walls.shape[0]
+    lx = a1[0] - a0[0]
+    ly = a1[1] - a0[1]
+    length = math.sqrt(lx * lx + ly * ly)
+    if n_wall > 0:
+        cut = min(0.5, clearance / max(length, 1e-9))
+        keep = 1.0 - 2.0 * cut
+        sx = a0[0] + lx * cut
+        sy = a0[1] + ly * cut
+        for w in range(n_wall):
+            if cross_segments(sx, sy, a1[0], a1[1], walls[w, 0, 0], walls[w, 0, 1],
+                              walls[w, 1, 0], walls[w, 1, 1], keep):
+                return TIP_THROUGH_WALL
+    n = max(2, int(math.ceil(length / step)) + 1)
+    x, y, phi = pose[0], pose[1], pose[2]
+    c = math.cos(phi)
+    s = math.sin(phi)
+    m = corners.shape[0]
+    shx = np.empty(m)
+    shy = np.empty(m)
+    for i in range(m):
+        shx[i] = x + c * corners[i, 0] - s * corners[i, 1]
+        shy[i] = y + s * corners[i, 0] + c * corners[i, 1]
+    code = OK
+    for k in range(n):
+        f = k / (n - 1)
+        tx = a0[0] + f * lx
+        ty = a0[1] + f * ly
+        dx = tx - shx[boom]
+        dy = ty - shy[boom]
+        b = math.sqrt(dx * dx + dy * dy)
+        if b > b_max + 1e-9:
+            return TOO_LONG
+        if b < b_min - 1e-9:
+            code = TOO_SHORT if code == OK or code > TOO_SHORT else code
+    if code != OK:
+        return code
+    for k in range(n):
+        f = k / (n - 1)
+        dx = a0[0] + f * lx - shx[boom]
+        dy = a0[1] + f * ly - shy[boom]
+        dbx = c * dx + s * dy
+        dby = -s * dx + c * dy
+        if dbx * signs[boom, 0] < 0.0 and dby * signs[boom, 1] < 0.0:
+            return THROUGH_BODY
+    for j in range(m):
+        if j == boom:
+            continue
+        for k in range(n):
+            f = k / (n - 1)
+            if cross_segments(shx[boom], shy[boom], a0[0] + f * lx, a0[1] + f * ly, shx[j],
+                              shy[j], grips[j, 0], grips[j, 1], 1.0):
+                return CROSSING
+    for k in range(n):
+        f = k / (n - 1)
+        tx = a0[0] + f * lx
+        ty = a0[1] + f * ly
+        b = math.sqrt((tx - shx[boom]) ** 2 + (ty - shy[boom]) ** 2)
+        keep = 1.0 - clearance / max(b, 1e-9)
+        for w in range(n_wall):
+            if cross_segments(shx[boom], shy[boom], tx, ty, walls[w, 0, 0], walls[w, 0, 1],
+                              walls[w, 1, 0], walls[w, 1, 1], keep):
+                return THROUGH_WALL
+    return OK

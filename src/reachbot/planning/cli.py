@@ -24,7 +24,7 @@ def register(app) -> None:
     """Add the ``plan`` command to a typer application.
 
     ``reachbot plan [SCENARIO] --goal X,Y[,PHI] [-o planned.toml] [--objective moves|risk|time]
-    [--figure plan.png] [--run] [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and
+    [--search auto|optimal|greedy] [--figure plan.png] [--run] [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and
     run); 1 no route (one line naming the farthest stance reached and what blocked it; nothing
     written) or a planned run that failed; 2 bad input or a bad output place (checked before
     planning).
@@ -51,6 +51,9 @@ def register(app) -> None:
         objective: str = typer.Option("moves", "--objective", help="moves (fewest "
                                       "end-effector moves), risk (least grip risk) or time "
                                       "(least estimated time)."),
+        search: str = typer.Option("auto", "--search", help="optimal (A*, proven optimal), "
+                                   "greedy (fast, not proven optimal) or auto (optimal up to "
+                                   "4,000 states, then greedy)."),
         figure: Optional[Path] = typer.Option(None, "--figure", help="Also draw the plan "
                                               "over its world into this PNG file."),
         run: bool = typer.Option(False, "--run", help="Then simulate the planned scenario "
@@ -65,8 +68,12 @@ def register(app) -> None:
         from reachbot.planning.planner import OBJECTIVES, NoRoute
         from reachbot.planning.result import SIGNATURE, load_plan_input, plan
 
+        from reachbot.planning.planner import SEARCHES
+
         if objective not in OBJECTIVES:
             fail(f"--objective: give one of {', '.join(OBJECTIVES)} (got {objective!r})")
+        if search not in SEARCHES:
+            fail(f"--search: give one of {', '.join(SEARCHES)} (got {search!r})")
         try:
             g = parse_goal(goal) if goal is not None else None
             if g is None and scenario is not None:
@@ -92,7 +99,7 @@ def register(app) -> None:
         try:
             with err.status(f"planning {literal(base.name)}", spinner="dots") if not quiet \
                     else _nothing():
-                result = plan(base, g if g is not None else (7.0, 2.0, 0.0), objective)
+                result = plan(base, g if g is not None else (7.0, 2.0, 0.0), objective, search)
         except NoRoute as exc:
             fail(exc.message, code=1, prefix="error:")
         except FieldError as exc:
@@ -110,7 +117,9 @@ def register(app) -> None:
             out.print(f"planned {literal(base.name)}: {s['moves']} end-effector moves, "
                       f"{s['waypoints']} waypoints, estimated {s['estimated_time']:.0f} s "
                       f"({s['states_expanded']} stances searched in "
-                      f"{s['planning_seconds']:.2f} s)", markup=False)
+                      f"{s['planning_seconds']:.2f} s, "
+                      f"{'optimal' if s['optimal'] else 'greedy: not proven optimal'})",
+                      markup=False)
             out.print(f"least hold capability {s['least_hold_capability']:.2f} N, least "
                       f"boom factor of safety {s['least_fos']:.2f}, probability that no grip "
                       f"fails {s['grip_probability']:.6f}", markup=False)

@@ -55,6 +55,7 @@ from reachbot.planning.stance_model import PlanarStanceModel
 OBJECTIVES = ("moves", "risk", "time")
 MAX_STATES = 200_000           # stances expanded before the search gives up, bounded memory
 RISK_UNIT = 1e-6               # nats: risk is compared in whole micro-nats
+GREEDY_STRIDE = 1.0            # m of body progress the greedy search expects per move
 
 BODY_TIME_PER_M = 19.0         # s/m
 BODY_TIME_PER_RAD = 100.0      # s/rad
@@ -231,8 +232,6 @@ class StanceGraph:
     def _compute_move(self, stance, boom, anchor, new):
         model = self.model
         ids = list(stance) + [anchor]
-        if not model.could_reach(ids):
-            return None, 0.0, sm.TOO_LONG
         booms = self.booms
         holding = [i for i in booms if i != boom]
         cand = model.candidate_poses(booms + [boom], ids)
@@ -313,20 +312,17 @@ class StanceGraph:
         return hit
 
     def neighbours(self, stance):
-        """``(boom, anchor)`` of every adjacent stance worth evaluating (its anchors within
-        two reaches of each other), nearest the goal first."""
+        """``(boom, anchor)`` of every adjacent stance worth evaluating: the new anchor within
+        two reaches of each of the stance's four (a necessary condition for a transition pose)."""
         held = set(stance)
         a = self.model.anchors
         reach = 2.0 * self.radius
         out = []
-        for boom in self.booms:
-            others = [stance[i] for i in self.booms if i != boom]
-            d = np.max(np.hypot(a[others, None, 0] - a[None, :, 0],
-                                a[others, None, 1] - a[None, :, 1]), axis=0)
-            for anchor in np.flatnonzero(d <= reach):
-                if int(anchor) not in held:
-                    out.append((boom, int(anchor)))
-        return out
+        # the body must reach all five anchors of a move: each within two reaches of the others
+        d = np.max(np.hypot(a[list(stance), None, 0] - a[None, :, 0],
+                            a[list(stance), None, 1] - a[None, :, 1]), axis=0)
+        near = [int(k) for k in np.flatnonzero(d <= reach) if int(k) not in held]
+        return [(boom, anchor) for boom in self.booms for anchor in near]
 
     def moves_to_go(self, stance) -> int:
         """Lower bound of the end-effector moves still needed (see the module notes)."""
@@ -442,6 +438,12 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
     if found is None:
         raise _no_route(graph, nearest[1], nearest[0], expanded)
     cost, last = found
+    return _route(graph, parent, last, cost, objective, expanded)
+
+
+def _route(graph, parent, last, cost, objective, expanded) -> Route:
+    """The route that ends at state ``last`` (followed through ``parent``) and the goal."""
+    model = graph.model
     moves = []
     state = last
     while parent[state] is not None:
@@ -458,6 +460,79 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
                                                       graph.start_pose[None])[0])
     route.extra["evaluated"] = graph.evaluated
     return route
+
+
+def greedy_search(graph: StanceGraph, objective: str = "moves",
+                  max_states: int = MAX_STATES) -> Route:
+    """Greedy best-first search over the same states, edges evaluated lazily.
+
+    A state's key is ``moves + d / GREEDY_STRIDE``, with ``d`` the distance from the centroid
+    of its stance's anchors to the goal: it needs no edge evaluated, so only the edges that come
+    up are evaluated. Fast where the optimal search's state space is large; the route is valid
+    (every check of :func:`search`) but not proven optimal (``Route.extra["optimal"]`` False),
+    and the search is complete over the graph like :func:`search` (it stops only at the goal or
+    when every reachable state is expanded).
+    """
+    graph.need_risk = objective == "risk"
+    start = (graph.start_stance, tuple(float(v) for v in graph.start_pose))
+    zero = _cost(objective, 0, 0.0, 0.0)
+    best = {start: zero}
+    parent = {start: None}
+    closed = set()
+    goal = graph.goal
+    anchors = graph.model.anchors
+
+    def key(stance, moves):
+        c = anchors[list(stance)].mean(axis=0)
+        return moves + math.hypot(goal[0] - c[0], goal[1] - c[1]) / GREEDY_STRIDE
+
+    # entries: (key, tie, moves, kind, item): kind 0 a state, 1 an edge to evaluate
+    heap = [(key(start[0], 0), 0, 0, 0, start)]
+    tie = 0
+    expanded = 0
+    nearest = (math.inf, start)
+    while heap:
+        k, _, n_moves, kind, item = heapq.heappop(heap)
+        if kind == 1:
+            state, boom, anchor = item
+            stance, pose = state
+            new, mp, q, risk, t, reason = graph.edge(stance, pose, boom, anchor)
+            if mp is None:
+                counts = graph.blocked.setdefault(state, {})
+                counts[reason] = counts.get(reason, 0) + 1
+                continue
+            nxt = (new, tuple(float(v) for v in mp))
+            if nxt in parent:
+                continue
+            best[nxt] = _plus(best[state], _cost(objective, 1, t, risk))
+            parent[nxt] = (state, Move(boom, anchor, mp, new, q, risk))
+            tie += 1
+            heapq.heappush(heap, (k, -tie, n_moves, 0, nxt))   # next, before its equals
+            continue
+        state = item
+        if state in closed:
+            continue
+        closed.add(state)
+        expanded += 1
+        if expanded > max_states:
+            raise NoRoute(f"no route: the search stopped after {max_states:,} stances "
+                          "(the limit) without reaching the goal", {}, expanded)
+        stance, pose = state
+        dist = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
+        if dist < nearest[0]:
+            nearest = (dist, state)
+        gp, _, _ = graph.goal_reach(stance, pose)
+        if gp is not None:
+            cost = _plus(best[state], _cost(objective, 0, body_time(pose, gp), 0.0))
+            route = _route(graph, parent, state, cost, objective, expanded)
+            route.extra["optimal"] = False
+            return route
+        for boom, anchor in graph.neighbours(stance):
+            new = stance[:boom] + (anchor,) + stance[boom + 1:]
+            tie += 1
+            heapq.heappush(heap, (key(new, n_moves + 1), tie, n_moves + 1, 1,
+                                  (state, boom, anchor)))
+    raise _no_route(graph, nearest[1], nearest[0], expanded)
 
 
 def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 20_000):
@@ -541,8 +616,14 @@ def _no_route(graph, state, dist, expanded) -> NoRoute:
            "the goal; " + "; ".join(parts))
     return NoRoute(msg, {"stance": list(stance), "pose": [float(v) for v in pose],
                          "distance": dist}, expanded)
-def plan_route(scenario, goal, objective: str = "moves", model=None, weight: float = 1.0,
-               **model_options) -> Route:
+SEARCHES = ("auto", "optimal", "greedy")
+#: States the optimal search may expand under ``search="auto"`` before the greedy search takes
+#: over (about 2 s here; the small worlds of the tests need at most a few hundred).
+AUTO_OPTIMAL_STATES = 4_000
+
+
+def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode: str = "auto",
+               weight: float = 1.0, **model_options) -> Route:
     """Plan a route for a scenario's robot from its start to ``goal``.
 
     Parameters
@@ -554,16 +635,38 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, weight: flo
     objective : {"moves", "risk", "time"}
     model : stance model, optional
         Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario.
+    search_mode : {"auto", "optimal", "greedy"}
+        ``optimal``: :func:`search` (A*, optimal, up to :data:`MAX_STATES` states); ``greedy``:
+        :func:`greedy_search`; ``auto``: optimal for up to :data:`AUTO_OPTIMAL_STATES` states,
+        then greedy (``route.extra["optimal"]`` says which answered).
 
     Raises
     ------
     NoRoute, reachbot.errors.InputError
     """
     goal = check_goal(goal)
+    if search_mode not in SEARCHES:
+        raise InputError("--search", f"give one of {', '.join(SEARCHES)} (got {search_mode!r})")
     if model is None:
         model = PlanarStanceModel(scenario, **model_options)
-    graph = StanceGraph(model, scenario.start.body, scenario.start.grasp, goal)
-    route = search(graph, objective, weight=weight)
+    def new_graph():
+        return StanceGraph(model, scenario.start.body, scenario.start.grasp, goal)
+
+    graph = new_graph()
+    if search_mode == "greedy":
+        route = greedy_search(graph, objective)
+    else:
+        limit = AUTO_OPTIMAL_STATES if search_mode == "auto" else MAX_STATES
+        try:
+            route = search(graph, objective, max_states=limit, weight=weight)
+            route.extra["optimal"] = weight == 1.0
+        except NoRoute as exc:
+            if search_mode != "auto" or exc.expanded <= limit:
+                raise
+            graph = new_graph()
+            route = greedy_search(graph, objective)
+            route.extra["fallback"] = (f"the optimal search stopped after {limit:,} states; "
+                                       "the greedy search answered")
     route.extra["graph"] = graph
     return route
 

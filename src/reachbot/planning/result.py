@@ -63,6 +63,8 @@ class PlanResult:
         n_moves = len(self.route.moves)
         est = estimated_time(self.scenario, self.route)
         return {"objective": self.objective, "goal": [float(v) for v in self.goal],
+                "optimal": bool(self.route.extra.get("optimal", False)),
+                "search_note": self.route.extra.get("fallback"),
                 "moves": n_moves, "waypoints": len(self.scenario.waypoint),
                 "estimated_time": est, "states_expanded": self.route.expanded,
                 "planning_seconds": self.seconds,
@@ -184,7 +186,8 @@ def load_plan_input(scenario=None, **overrides):
     return validate(without_waypoints(data))
 
 
-def plan(scenario=None, goal=None, objective: str = "moves", **overrides) -> PlanResult:
+def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto",
+         **overrides) -> PlanResult:
     """Plan a traversal from a scenario's start to ``goal``.
 
     Parameters
@@ -197,6 +200,9 @@ def plan(scenario=None, goal=None, objective: str = "moves", **overrides) -> Pla
     objective : {"moves", "risk", "time"}
         Fewest end-effector moves; least grip risk; least estimated time
         (:mod:`reachbot.planning.planner`).
+    search : {"auto", "optimal", "greedy"}
+        :func:`reachbot.planning.planner.plan_route`: optimal A*, greedy best-first, or optimal
+        up to a state budget and then greedy (the default).
     **overrides
         Dotted-key overrides of the scenario.
 
@@ -221,7 +227,7 @@ def plan(scenario=None, goal=None, objective: str = "moves", **overrides) -> Pla
     g = check_goal(goal, "goal")
     base = load_plan_input(scenario, **overrides)
     started = time.perf_counter()
-    route = plan_route(base, g, objective)
+    route = plan_route(base, g, objective, search_mode=search)
     data = base.model_dump(mode="python", exclude_none=True)
     data["waypoint"] = route.waypoints()
     if "max_time" not in base.sim.model_fields_set:

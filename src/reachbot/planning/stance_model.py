@@ -443,6 +443,14 @@ class PlanarStanceModel:
         return 1.0 / np.max(np.linalg.norm(e, axis=2), axis=1)
 
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
+        """:meth:`tip_path_reason_reference`, compiled (:func:`reachbot.planning._geometry.
+        tip_code`)."""
+        return int(geo.tip_code(self.anchors[stance[boom]], self.anchors[new_anchor],
+                                np.asarray(pose, float), int(boom), self.corners, self._sign,
+                                self.anchors[list(stance)], self.walls, self.b_min, self.b_max,
+                                self.clearance, self.step))
+
+    def tip_path_reason_reference(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector straight from its anchor in
         ``stance`` to ``new_anchor`` with the body at ``pose`` (0: it can): the path itself
         through a wall, and, at points along it no farther apart than ``planner.step``, the
