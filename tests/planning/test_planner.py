@@ -18,8 +18,9 @@ from reachbot.planning.stance_model import PlanarStanceModel
 from reachbot.planning.worlds import goal_of, world_toml
 
 # small generated worlds (8 m, 8 anchors): routes of 2 to 7 moves, and two without a route
-ROUTED = [("hallway", 0), ("hallway", 4), ("cave", 0), ("cave", 3), ("cave", 4)]
-NO_ROUTE = [("cave", 1), ("cave", 5)]
+ROUTED = [("hallway", 0), ("hallway", 7), ("cave", 0), ("cave", 3), ("cave", 5)]
+NO_ROUTE = [("cave", 1), ("hallway", 0)]     # the hallway's goal moved past its anchors
+FAR = (20.0, 2.0)
 
 
 def small_world(tmp_path, kind, seed):
@@ -58,6 +59,7 @@ def test_optimal_against_exhaustive_enumeration(tmp_path, kind, seed, objective)
 @pytest.mark.parametrize("kind,seed", NO_ROUTE)
 def test_complete_no_route_only_where_enumeration_finds_none(tmp_path, kind, seed):
     base, goal = small_world(tmp_path, kind, seed)
+    goal = FAR if kind == "hallway" else goal
     best, _ = P.exhaustive(graph(base, goal))
     assert best is None
     with pytest.raises(P.NoRoute, match="no route") as exc:
@@ -257,9 +259,12 @@ def test_optimal_on_more_small_worlds(tmp_path, kind, seed):
             assert cost[0] == pytest.approx(best[0]) and cost[1:] == pytest.approx(best[1:])
 
 
-@pytest.mark.parametrize("kind,seed", ROUTED + NO_ROUTE)
-def test_greedy_search_is_complete_valid_and_never_better_than_optimal(tmp_path, kind, seed):
+@pytest.mark.parametrize("kind,seed,far", [(k, s, False) for k, s in ROUTED]
+                         + [(k, s, k == "hallway") for k, s in NO_ROUTE])
+def test_greedy_search_is_complete_valid_and_never_better_than_optimal(tmp_path, kind, seed,
+                                                                        far):
     base, goal = small_world(tmp_path, kind, seed)
+    goal = FAR if far else goal
     best, _ = P.exhaustive(graph(base, goal))
     if best is None:
         with pytest.raises(P.NoRoute, match="no route"):
@@ -275,11 +280,15 @@ def test_greedy_search_is_complete_valid_and_never_better_than_optimal(tmp_path,
         stance = m.stance
 
 
-def test_auto_search_falls_back_to_greedy_past_its_budget(tmp_path, monkeypatch):
-    base, goal = small_world(tmp_path, "cave", 0)
-    assert P.plan_route(base, goal).extra["optimal"] is True
-    monkeypatch.setattr(P, "AUTO_OPTIMAL_STATES", 3)
+def test_auto_search_proves_or_improves_the_greedy_route(tmp_path, monkeypatch):
+    base, goal = small_world(tmp_path, ROUTED[2][0], ROUTED[2][1])
+    best, _ = P.exhaustive(graph(base, goal))
     route = P.plan_route(base, goal)
-    assert route.extra["optimal"] is False and "greedy" in route.extra["fallback"]
+    assert route.extra["optimal"] is True
+    assert route.cost[0] == best[0] and route.cost[1] == pytest.approx(best[1])
+    monkeypatch.setattr(P, "AUTO_OPTIMAL_STATES", 1)
+    route = P.plan_route(base, goal)
+    if route.extra.get("optimal") is not True:
+        assert "not proven optimal" in route.extra["fallback"]
     with pytest.raises(P.NoRoute, match="stopped after"):
-        P.search(graph(base, goal), max_states=3)
+        P.search(graph(base, goal), max_states=1)

@@ -39,13 +39,15 @@ members fixed:
 - every 5-subset of the fixed members gives a facet normal; its bound, with the free members at
   their best open site, prunes the node, and a free member's site is closed when the bound with the
   member on it cannot beat the incumbent (repeated until nothing changes);
-- pair look-ahead (``d == 4``, :func:`_pair_ac`): every 3-subset ``T`` of the fixed members with two
-  free members on open sites ``c1@s1``, ``c2@s2`` gives a facet normal; ``s1`` is closed for ``c1``
-  when some other free member has no open site ``s2`` for which every such bound beats the
-  incumbent (arc consistency, repeated while sites close);
 - look-ahead (``4 <= d <= n_members - 2``): every 4-subset ``S`` of the fixed members (with the
   newest one) together with one free member ``c`` on an open site ``s`` gives the facet normal the
   child would have; ``s`` is closed for ``c`` when that bound cannot beat the incumbent;
+- pair look-ahead (``d == 4``, after the look-ahead, :func:`_pair_ac`): every 3-subset ``T`` of the
+  fixed members with two free members on open sites ``c1@s1``, ``c2@s2`` gives a facet normal;
+  ``s1`` is closed for ``c1`` when some other free member has no open site ``s2`` for which every
+  such bound beats the incumbent (arc consistency, repeated while sites close). With 4 members
+  fixed, this is what prunes: at 30 sites it discards 99 % of the depth-4 nodes, whose facets
+  otherwise leave three free members outside;
 - Hall's condition (a system of distinct open sites for the free members) must hold;
 - at a leaf the facet bounds are the exact objective (see above), which becomes the incumbent when
   it beats the old one by more than ``tol``.
@@ -368,11 +370,20 @@ def _cross3(a, b, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3):
+def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat):
     """Pair look-ahead: close site ``s1`` of free member ``c1`` when some other free member ``c2`` has no
     open site ``s2`` such that every facet (3 fixed members, c1@s1, c2@s2) can beat ``zt``.
 
-    Returns False when a free member is left without an open site.
+    For each 3-subset ``T`` of the fixed members everything is done in the 3-D orthogonal complement
+    of their columns: the candidate normal is the cross product of the projected columns of
+    ``c1@s1`` and ``c2@s2`` (the fixed members of ``T`` and the pair pull orthogonally to it), the
+    other fixed members contribute their exact terms and the other free members their best open
+    site per side (:func:`_pattern_bound`). Members are taken fewest-``key`` first (the open-site
+    count); the 3-subset and the member ``c2`` that refuted the last site are tried first. Closing
+    sites shrinks the other members' best terms, so the sweep repeats until nothing closes.
+
+    ``stat[0]`` counts facet evaluations and ``stat[1]`` calls. Returns False when a free member is
+    left without an open site.
     """
     nc, ns = asg.shape[0], G.shape[1]
     nk = Bl.shape[0]
@@ -424,35 +435,62 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                 PL[f, kk, r] = _dot6(basis[r], Bl[kk])
         for r in range(3):
             PW[f, r] = _dot6(basis[r], w0)
+    # free members by open sites, fewest first (the likeliest to run out); T and c2 move to the
+    # front of their order when they refute a pair (the likeliest to refute the next one)
+    stat[1] += 1
+    ordm = np.empty(nfree, dtype=np.int64)
+    for i in range(nfree):
+        ordm[i] = free_m[i]
+    for i in range(1, nfree):
+        c = ordm[i]
+        j = i - 1
+        while j >= 0 and key[ordm[j]] > key[c]:
+            ordm[j + 1] = ordm[j]
+            j -= 1
+        ordm[j + 1] = c
+    ord2 = ordm.copy()
+    ordT = np.empty(ncomb, dtype=np.int64)
+    nT = 0
+    for f in range(ncomb):
+        if okT[f]:
+            ordT[nT] = f
+            nT += 1
     changed = True
     while changed:
         changed = False
         for i1 in range(nfree):
-            c1 = free_m[i1]
+            c1 = ordm[i1]
             k1 = 0
             for j1 in range(dn_d[c1]):
                 s1 = dl_d[c1, j1]
                 keep = True
                 for i2 in range(nfree):
-                    if i2 == i1:
+                    c2 = ord2[i2]
+                    if c2 == c1:
                         continue
-                    c2 = free_m[i2]
                     supported = False
                     for j2 in range(dn_d[c2]):
                         s2 = dl_d[c2, j2]
                         if s2 == s1:
                             continue
                         good = True
-                        for f in range(ncomb):
-                            if not okT[f]:
-                                continue
-                            _cross3(PG[f, c1, j1], PG[f, c2, j2], m)
-                            nm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+                        for iT in range(nT):
+                            f = ordT[iT]
+                            ax = PG[f, c1, j1, 0]
+                            ay = PG[f, c1, j1, 1]
+                            az = PG[f, c1, j1, 2]
+                            bx = PG[f, c2, j2, 0]
+                            by = PG[f, c2, j2, 1]
+                            bz = PG[f, c2, j2, 2]
+                            m0 = ay * bz - az * by
+                            m1 = az * bx - ax * bz
+                            m2 = ax * by - ay * bx
+                            nm = np.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
                             if nm < 1e-9:
                                 continue
-                            m0 = m[0] / nm
-                            m1 = m[1] / nm
-                            m2 = m[2] / nm
+                            m0 /= nm
+                            m1 /= nm
+                            m2 /= nm
                             tp = 0.0
                             tm = 0.0
                             for k in range(nout[f]):
@@ -485,14 +523,22 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                                 hi = max(hi, v)
                                 lo = min(lo, v)
                             wn = m0 * PW[f, 0] + m1 * PW[f, 1] + m2 * PW[f, 2]
+                            stat[0] += 1
                             if _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt) <= zt:
                                 good = False
+                                for t2 in range(iT, 0, -1):
+                                    ordT[t2] = ordT[t2 - 1]
+                                ordT[0] = f
                                 break
                         if good:
                             supported = True
                             break
                     if not supported:
                         keep = False
+                        # c2 refuted s1: try it first for the next site
+                        for t2 in range(i2, 0, -1):
+                            ord2[t2] = ord2[t2 - 1]
+                        ord2[0] = c2
                         break
                 if keep:
                     dl_d[c1, k1] = s1
@@ -536,13 +582,19 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
         3- and 4-subsets of ``range(n_members)`` in colex order, shapes (C(n, 3), 3), (C(n, 4), 4).
     max_nodes : int
         Give up (status 1) after this many nodes.
+    pair_depth : int
+        Depth at which the pair look-ahead (:func:`_pair_ac`) runs (4; -1 for none).
+    bound_scale : float
+        Every bound is multiplied by this before pruning (1; below 1 only to test that a wrong bound
+        is caught).
 
     Returns
     -------
     tuple
-        ``(value, stance (n_members,), nodes, leaves, status)``: the best value found (``z0`` when
-        nothing beat it), its stance (``asg0`` then), nodes and leaves visited, status 0 when the
-        search is complete.
+        ``(value, stance (n_members,), nodes, leaves, status, made, kept, stat)``: the best value
+        found (``z0`` when nothing beat it), its stance (``asg0`` then), nodes and leaves visited,
+        status 0 when the search is complete; nodes made and kept per depth (shape (n_members + 1,))
+        and the pair look-ahead's facet evaluations and calls (``stat[:2]``).
     """
     nc, ns = ok.shape
     Bl = np.empty_like(B)
@@ -598,12 +650,15 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     leaves = 0
     status = 0
     made = np.zeros(nc + 1, dtype=np.int64)
+    stat = np.zeros(4, dtype=np.int64)
+    key = np.zeros(nc)
     kept = np.zeros(nc + 1, dtype=np.int64)
 
     for c in range(nc):
         free_m[c] = c
     if not _hall(dn[0], dl[0], free_m, nc, ns):
-        return best_z, best_a, 0, 0, 0, np.zeros(nc + 1, dtype=np.int64), np.zeros(nc + 1, dtype=np.int64)
+        return (best_z, best_a, 0, 0, 0, np.zeros(nc + 1, dtype=np.int64), np.zeros(nc + 1, dtype=np.int64),
+                np.zeros(4, dtype=np.int64))
     d = 0
     state = 1  # 1: set up the branching of the node at depth d; 2: its next child; 3: backtrack
     while True:
@@ -771,8 +826,6 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                     best_a[c2] = asg[c2]
             asg[c] = -1
             continue
-        if alive and dc == pair_depth:
-            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3)
         if alive and dc >= 4 and dc <= nc - 2:
             # look-ahead: each 4-subset (newest member + 3 earlier) with one free member on an open site
             for i in range(nfree):
@@ -883,6 +936,11 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         alive = False
                 if not alive:
                     break
+        if alive and dc == pair_depth:
+            for c2 in range(nc):  # fewest open sites first
+                key[c2] = dn[dc, c2]
+            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3,
+                             key, stat)
         if alive and not _hall(dn[dc], dl[dc], free_m, nfree, ns):
             alive = False
         if alive:
@@ -891,7 +949,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
             state = 1
         else:
             asg[c] = -1
-    return best_z, best_a, nodes, leaves, status, made, kept
+    return best_z, best_a, nodes, leaves, status, made, kept, stat
 
 
 @njit(cache=True, error_model="numpy")

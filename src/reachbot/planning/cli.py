@@ -52,8 +52,8 @@ def register(app) -> None:
                                       "end-effector moves), risk (least grip risk) or time "
                                       "(least estimated time)."),
         search: str = typer.Option("auto", "--search", help="optimal (A*, proven optimal), "
-                                   "greedy (fast, not proven optimal) or auto (optimal up to "
-                                   "4,000 states, then greedy)."),
+                                   "greedy (fast, not proven optimal) or auto (greedy, then "
+                                   "A* bounded by its cost for up to 1,000 states)."),
         figure: Optional[Path] = typer.Option(None, "--figure", help="Also draw the plan "
                                               "over its world into this PNG file."),
         run: bool = typer.Option(False, "--run", help="Then simulate the planned scenario "

@@ -350,12 +350,18 @@ def _heuristic(graph, objective, state):
 
 
 def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_STATES,
-           heuristic: bool = True, weight: float = 1.0) -> Route:
+           heuristic: bool = True, weight: float = 1.0, bound=None) -> Route | None:
     """A* over the stances of ``graph`` for ``objective``, edges evaluated lazily.
+
+    Parameters
+    ----------
+    bound : tuple, optional
+        The cost of a known route: states whose lower bound reaches it are not searched, and
+        None is returned if no cheaper route exists (the known one is then optimal).
 
     Returns
     -------
-    Route
+    Route or None
         An optimal route in the stance graph for the objective.
 
     Raises
@@ -389,6 +395,8 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
     a_pos = model.anchors
     while heap:
         key, _, g, kind, item = heapq.heappop(heap)
+        if bound is not None and key >= bound:
+            return None            # every route left costs at least the known one
         if kind == 2:
             found = (g, item)
             break
@@ -436,6 +444,8 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
             tie += 1
             heapq.heappush(heap, (_plus(_plus(g, lb), hb), tie, g, 1, (state, boom, anchor)))
     if found is None:
+        if bound is not None:
+            return None
         raise _no_route(graph, nearest[1], nearest[0], expanded)
     cost, last = found
     return _route(graph, parent, last, cost, objective, expanded)
@@ -617,9 +627,9 @@ def _no_route(graph, state, dist, expanded) -> NoRoute:
     return NoRoute(msg, {"stance": list(stance), "pose": [float(v) for v in pose],
                          "distance": dist}, expanded)
 SEARCHES = ("auto", "optimal", "greedy")
-#: States the optimal search may expand under ``search="auto"`` before the greedy search takes
-#: over (about 2 s here; the small worlds of the tests need at most a few hundred).
-AUTO_OPTIMAL_STATES = 4_000
+#: States the bounded optimal search may expand under ``search="auto"`` (about 1 s here; the
+#: small worlds of the tests need at most a few hundred).
+AUTO_OPTIMAL_STATES = 1_000
 
 
 def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode: str = "auto",
@@ -637,8 +647,9 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
         Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario.
     search_mode : {"auto", "optimal", "greedy"}
         ``optimal``: :func:`search` (A*, optimal, up to :data:`MAX_STATES` states); ``greedy``:
-        :func:`greedy_search`; ``auto``: optimal for up to :data:`AUTO_OPTIMAL_STATES` states,
-        then greedy (``route.extra["optimal"]`` says which answered).
+        :func:`greedy_search`; ``auto``: greedy, then A* bounded by the greedy route's cost for
+        up to :data:`AUTO_OPTIMAL_STATES` states, which either finds a cheaper route, proves the
+        greedy one optimal, or runs out (``route.extra["optimal"]`` says which).
 
     Raises
     ------
@@ -653,20 +664,24 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
         return StanceGraph(model, scenario.start.body, scenario.start.grasp, goal)
 
     graph = new_graph()
-    if search_mode == "greedy":
-        route = greedy_search(graph, objective)
+    if search_mode == "optimal":
+        route = search(graph, objective, weight=weight)
+        route.extra["optimal"] = weight == 1.0
     else:
-        limit = AUTO_OPTIMAL_STATES if search_mode == "auto" else MAX_STATES
-        try:
-            route = search(graph, objective, max_states=limit, weight=weight)
-            route.extra["optimal"] = weight == 1.0
-        except NoRoute as exc:
-            if search_mode != "auto" or exc.expanded <= limit:
-                raise
-            graph = new_graph()
-            route = greedy_search(graph, objective)
-            route.extra["fallback"] = (f"the optimal search stopped after {limit:,} states; "
-                                       "the greedy search answered")
+        # greedy first: complete, so its "no route" is final, and its cost bounds the optimum
+        route = greedy_search(graph, objective)
+        if search_mode == "auto":
+            try:
+                better = search(new_graph(), objective, max_states=AUTO_OPTIMAL_STATES,
+                                bound=route.cost)
+            except NoRoute:
+                route.extra["fallback"] = (f"the optimal search stopped after "
+                                           f"{AUTO_OPTIMAL_STATES:,} states; the greedy route "
+                                           "is not proven optimal")
+            else:
+                if better is not None:
+                    route = better
+                route.extra["optimal"] = True
     route.extra["graph"] = graph
     return route
 

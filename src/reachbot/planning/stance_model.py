@@ -101,8 +101,9 @@ class PlanarStanceModel:
     ----------
     scenario : reachbot.scenario.Scenario
     reach_margin : float
-        m kept from both ends of the boom length range at every planned pose (room for the
-        tracking error of the body, about 1 cm in the paper's runs).
+        m kept from both ends of the boom length range at every planned pose: room for the
+        body's tracking error and for its drift while a boom swings (a plan with 5 cm let a
+        holding boom leave its range in a generated cave).
     headings : sequence of float
         Body headings (rad) tried for transition poses, added to the start heading.
     grid : int
@@ -126,7 +127,7 @@ class PlanarStanceModel:
     n_booms = 4
     pose_size = 3
 
-    def __init__(self, scenario, reach_margin: float = 0.05, headings=(0.0, -0.1, 0.1),
+    def __init__(self, scenario, reach_margin: float = 0.1, headings=(0.0, -0.15, 0.15, -0.3, 0.3),
                  grid: int = 9, design_load: float | None = None,
                  max_command_ratio: float = MAX_COMMAND_RATIO, clearance: float = 0.05):
         robot = scenario.robot

@@ -383,7 +383,7 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
     if not np.isfinite(z0) or z0 < 0:
         # a stance that holds w0 has every s_k >= 0: demand a value above -tol
         z0, a0 = -2.0 * tol, np.full(nc, -1, dtype=np.int64)
-    z, a, nodes, _leaves, status, _made, _kept = kernel.branch_and_bound(
+    z, a, nodes, _leaves, status, _made, _kept, _stat = kernel.branch_and_bound(
         G, H, ok, B, lam, w0, float(z0), a0.astype(np.int64), tol, _subsets(nc, 3), _subsets(nc, 4),
         int(max_nodes), 4, float(_bound_scale))
     if status != 0:

@@ -12,13 +12,13 @@ import math
 
 import numpy as np
 
-#: Widths and strengths of the generated worlds. Hallways keep reachbot_manipulation's
-#: generated-site strengths (normal N(40, 3) N, transverse N(20, 5) N); caves have weathered
-#: rock, weak enough that some grips cannot take the 5 N design load (normal N(12, 4) N,
-#: transverse N(8, 3) N).
-HALLWAY = {"width": 4.0, "normal": [40.0, 3.0], "transverse": [20.0, 5.0]}
-CAVE = {"width": 4.0, "normal": [12.0, 4.0], "transverse": [8.0, 3.0], "vertex_every": 2.5,
-        "roughness": 0.4}
+#: Widths, anchor densities (per metre of wall) and strengths of the generated worlds.
+#: Hallways keep reachbot_manipulation's generated-site strengths (normal N(40, 3) N,
+#: transverse N(20, 5) N); caves have weathered rock, weak enough that some grips cannot take
+#: the 5 N design load (normal N(20, 6) N, transverse N(10, 4) N).
+HALLWAY = {"width": 4.0, "density": 0.45, "normal": [40.0, 3.0], "transverse": [20.0, 5.0]}
+CAVE = {"width": 4.0, "density": 0.6, "normal": [20.0, 6.0], "transverse": [10.0, 4.0],
+        "vertex_every": 2.5, "roughness": 0.4}
 
 
 def _walls(kind: str, length: float, rng) -> list:
@@ -50,7 +50,7 @@ def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = N
     length : float
         m along x.
     count : int, optional
-        Anchors; default about 0.45 per metre of wall (hallways) and 0.5 (caves).
+        Anchors; default ``density`` per metre of wall.
 
     Raises
     ------
@@ -67,7 +67,7 @@ def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = N
     walls = _walls(kind, length, rng)
     params = HALLWAY if kind == "hallway" else CAVE
     if count is None:
-        count = int(round((0.45 if kind == "hallway" else 0.5) * 2 * length))
+        count = int(round(params["density"] * 2 * length))
     data = {"name": f"{kind}-{seed}",
             "description": f"generated {kind}, {length:g} m, {count} anchors, seed {seed}",
             "world": {"walls": walls,
@@ -83,9 +83,10 @@ def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = N
 
 def _start(data: dict, length: float):
     """The first pose along the middle of the world (0.25 m steps) with a stance that holds
-    it, and that stance (the one of greatest hold capability)."""
+    it and can move a boom, and that stance (of those, the one of greatest hold capability)."""
     import itertools
 
+    from reachbot.planning.planner import StanceGraph
     from reachbot.planning.stance_model import PlanarStanceModel
     from reachbot.scenario.schema import WorldConfig
 
@@ -110,16 +111,19 @@ def _start(data: dict, length: float):
         model = PlanarStanceModel(probe)
         near = [a for a in range(len(anchors))
                 if np.hypot(*(anchors[a] - pose[:2])) <= model.b_max + 0.2]
-        best, best_q = None, 0.0
+        valid = []
         for combo in itertools.permutations(near, 4):
-            code = model.check_poses(range(4), combo, np.array([pose]))[0]
-            if code:
+            if model.check_poses(range(4), combo, np.array([pose]))[0]:
                 continue
             q = float(model.hold_quality(range(4), combo, np.array([pose]))[0])
-            if q > best_q:
-                best, best_q = list(combo), q
-        if best is not None:
-            return pose, [int(a) for a in best]
+            if q > 0.0:
+                valid.append((q, combo))
+        # the best-holding stance that has a move to make (a few tried, best first)
+        for _, combo in sorted(valid, key=lambda v: -v[0])[:10]:
+            graph = StanceGraph(model, pose, combo, (length, pose[1]))
+            if any(graph.edge(combo, tuple(pose), b, a)[1] is not None
+                   for b, a in graph.neighbours(combo)):
+                return pose, [int(a) for a in combo]
     raise ValueError("no stance holds the body in the first third of the world")
 
 
@@ -140,3 +144,38 @@ def goal_of(toml_text: str, length: float = 15.0) -> tuple:
     walls = np.asarray(data["world"]["walls"], float)
     x = length - 2.0 - 2.5
     return (round(x, 4), round(_middle(walls, x), 4))
+
+
+def plan_and_run(source, goal, objective: str = "moves", search: str = "auto") -> dict:
+    """Plan a world to its goal and run the plan: one row of the worlds study.
+
+    Returns
+    -------
+    dict
+        ``planned`` and ``traversed`` (bool), ``reason`` (why not, one line; None when
+        traversed), ``moves``, ``waypoints``, ``plan_seconds``, ``optimal``, ``sim_time`` (s),
+        ``least_fos``, ``least_grip_margin`` (N), ``p_no_grip_failure`` (every grip holding the
+        largest load it carried, :func:`reachbot.analysis.grips.grip_holds`; None without a
+        strength model).
+    """
+    from reachbot.analysis.grips import grip_holds
+    from reachbot.planning.planner import NoRoute
+    from reachbot.planning.result import plan
+
+    row = {"planned": False, "traversed": False, "reason": None, "moves": None,
+           "waypoints": None, "plan_seconds": None, "optimal": None, "sim_time": None,
+           "least_fos": None, "least_grip_margin": None, "p_no_grip_failure": None}
+    try:
+        p = plan(source, goal, objective, search)
+    except NoRoute as exc:
+        row["reason"] = exc.message
+        return row
+    s = p.summary()
+    row.update(planned=True, moves=s["moves"], waypoints=s["waypoints"],
+               plan_seconds=s["planning_seconds"], optimal=s["optimal"])
+    run = p.simulate()
+    safety = run.metrics["safety"]
+    row.update(traversed=run.ok, reason=run.message, sim_time=run.metrics["sim_time"],
+               least_fos=safety["least_fos"], least_grip_margin=safety["least_grip_margin"],
+               p_no_grip_failure=grip_holds(run)["probability_no_failure"])
+    return row
