@@ -370,7 +370,8 @@ def _cross3(a, b, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat):
+def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat,
+             PG, PHx, PHy, PHz, PO, PL, PW, nout, okT, rows, basis, A, Bv):
     """Pair look-ahead: close site ``s1`` of free member ``c1`` when some other free member ``c2`` has no
     open site ``s2`` such that every facet (3 fixed members, c1@s1, c2@s2) can beat ``zt``.
 
@@ -390,22 +391,8 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
     ncomb = 1
     for i in range(3):
         ncomb = ncomb * (dcur - i) // (i + 1)
-    rows = np.empty((5, 6))
-    basis = np.empty((6, 6))
-    PG = np.empty((ncomb, nc, ns, 3))
-    PH = np.empty((ncomb, nc, ns, 3))
-    PO = np.empty((ncomb, nc, 3))  # fixed members' H projected
-    PHx = np.empty((ncomb, nc, ns))
-    PHy = np.empty((ncomb, nc, ns))
-    PHz = np.empty((ncomb, nc, ns))
-    nout = np.zeros(ncomb, dtype=np.int64)
-    PL = np.empty((ncomb, nk, 3))
-    PW = np.empty((ncomb, 3))
-    okT = np.zeros(ncomb, dtype=np.bool_)
-    m = np.empty(3)
-    A = np.empty(nc)
-    Bv = np.empty(nc)
     for f in range(ncomb):
+        okT[f] = False
         for i in range(3):
             pi = comb3[f, i]
             for t in range(6):
@@ -419,10 +406,9 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                 s = dl_d[c, j]
                 for r in range(3):
                     PG[f, c, j, r] = _dot6(basis[r], G[c, s])
-                    PH[f, c, j, r] = _dot6(basis[r], H[c, s])
-                PHx[f, c, j] = PH[f, c, j, 0]
-                PHy[f, c, j] = PH[f, c, j, 1]
-                PHz[f, c, j] = PH[f, c, j, 2]
+                PHx[f, c, j] = _dot6(basis[0], H[c, s])
+                PHy[f, c, j] = _dot6(basis[1], H[c, s])
+                PHz[f, c, j] = _dot6(basis[2], H[c, s])
         k = 0
         for c in range(nc):
             if asg[c] >= 0:
@@ -545,7 +531,6 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                     for f in range(ncomb):
                         for r in range(3):
                             PG[f, c1, k1, r] = PG[f, c1, j1, r]
-                            PH[f, c1, k1, r] = PH[f, c1, j1, r]
                         PHx[f, c1, k1] = PHx[f, c1, j1]
                         PHy[f, c1, k1] = PHy[f, c1, j1]
                         PHz[f, c1, k1] = PHz[f, c1, j1]
@@ -652,6 +637,18 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     made = np.zeros(nc + 1, dtype=np.int64)
     stat = np.zeros(4, dtype=np.int64)
     key = np.zeros(nc)
+    nT = 1
+    for i in range(3):
+        nT = nT * (max(pair_depth, 3) - i) // (i + 1)
+    pPG = np.zeros((nT, nc, ns, 3))
+    pPHx = np.zeros((nT, nc, ns))
+    pPHy = np.zeros((nT, nc, ns))
+    pPHz = np.zeros((nT, nc, ns))
+    pPO = np.zeros((nT, nc, 3))
+    pPL = np.zeros((nT, B.shape[0], 3))
+    pPW = np.zeros((nT, 3))
+    pnout = np.zeros(nT, dtype=np.int64)
+    pokT = np.zeros(nT, dtype=np.bool_)
     kept = np.zeros(nc + 1, dtype=np.int64)
 
     for c in range(nc):
@@ -940,7 +937,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
             for c2 in range(nc):  # fewest open sites first
                 key[c2] = dn[dc, c2]
             alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3,
-                             key, stat)
+                             key, stat, pPG, pPHx, pPHy, pPHz, pPO, pPL, pPW, pnout, pokT, rows, basis, A, Bv)
         if alive and not _hall(dn[dc], dl[dc], free_m, nfree, ns):
             alive = False
         if alive:
