@@ -83,6 +83,9 @@ class PlanResult:
         head = [f"# {SIGNATURE}", f"# objective {self.objective}, goal "
                 f"{', '.join(f'{v:g}' for v in self.goal)}: {len(self.route.moves)} "
                 f"end-effector moves, {len(self.scenario.waypoint)} waypoints"]
+        if "max_time" in self.route.extra:
+            head.append(f"# sim.max_time {self.scenario.sim.max_time:g} s: twice the estimated "
+                        "traversal, at least the default (the input did not set it)")
         head += [f"# {k} {v}" for k, v in versions().items()]
         data = self.scenario.model_dump(mode="json", exclude_none=True)
         return "\n".join(head) + "\n" + tomli_w.dumps(data)
@@ -234,6 +237,7 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
         # room for the planned traversal: twice its estimated time, at least the default
         est = estimated_time(base, route)
         data["sim"]["max_time"] = float(max(base.sim.max_time, 100.0 * math.ceil(est / 50.0)))
+        route.extra["max_time"] = data["sim"]["max_time"]
     try:
         planned = validate(data)
     except ScenarioError as exc:       # the planner and the scenario checks disagree
