@@ -383,14 +383,25 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
     count); the 3-subset and the member ``c2`` that refuted the last site are tried first. Closing
     sites shrinks the other members' best terms, so the sweep repeats until nothing closes.
 
-    ``stat[0]`` counts facet evaluations and ``stat[1]`` calls. Returns False when a free member is
-    left without an open site.
+    ``stat[0]`` counts facet evaluations and ``stat[1]`` calls; ``PG`` ... ``Bv`` are work arrays
+    of the caller (shapes in :func:`branch_and_bound`). Returns False when a free member is left
+    without an open site.
     """
     nc, ns = asg.shape[0], G.shape[1]
     nk = Bl.shape[0]
     ncomb = 1
     for i in range(3):
         ncomb = ncomb * (dcur - i) // (i + 1)
+    # task directions that come in +- pairs (the default basis): half of them give rho
+    nkr = nk
+    if nk % 2 == 0:
+        sym = True
+        for kk in range(nk // 2):
+            for t in range(6):
+                if Bl[kk + nk // 2, t] != -Bl[kk, t]:
+                    sym = False
+        if sym:
+            nkr = nk // 2
     for f in range(ncomb):
         okT[f] = False
         for i in range(3):
@@ -504,13 +515,28 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                                 mm += 1
                             hi = -_INF
                             lo = _INF
-                            for kk in range(nk):
+                            for kk in range(nkr):
                                 v = m0 * PL[f, kk, 0] + m1 * PL[f, kk, 1] + m2 * PL[f, kk, 2]
                                 hi = max(hi, v)
                                 lo = min(lo, v)
+                            if nkr < nk:  # directions in +- pairs: the other half is the negation
+                                hi = max(hi, -lo)
+                                lo = -hi
                             wn = m0 * PW[f, 0] + m1 * PW[f, 1] + m2 * PW[f, 2]
                             stat[0] += 1
-                            if _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt) <= zt:
+                            if mm == 2 and hi > 1e-12 and -lo > 1e-12:
+                                # the four ways of sending the two other free members to a side
+                                ip = 1.0 / hi
+                                im = -1.0 / lo
+                                xp = tp - wn
+                                xm = tm + wn
+                                b = min((xp + A[0] + A[1]) * ip, xm * im)
+                                b = max(b, min((xp + A[0]) * ip, (xm + Bv[1]) * im))
+                                b = max(b, min((xp + A[1]) * ip, (xm + Bv[0]) * im))
+                                b = max(b, min(xp * ip, (xm + Bv[0] + Bv[1]) * im))
+                            else:
+                                b = _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt)
+                            if b <= zt:
                                 good = False
                                 for t2 in range(iT, 0, -1):
                                     ordT[t2] = ordT[t2 - 1]
@@ -620,6 +646,15 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     A = np.zeros(nc)
     Bv = np.zeros(nc)
     nk = B.shape[0]
+    nkr = nk  # rows of Bl needed for rho: half when they come in +- pairs (the default basis)
+    if nk % 2 == 0:
+        sym = True
+        for k in range(nk // 2):
+            for t in range(6):
+                if Bl[k + nk // 2, t] != -Bl[k, t]:
+                    sym = False
+        if sym:
+            nkr = nk // 2
     PG0 = np.zeros((nc, ns))
     PG1 = np.zeros((nc, ns))
     PH0 = np.zeros((nc, ns))
@@ -910,12 +945,15 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                             m += 1
                         hi = -_INF
                         lo = _INF
-                        for k in range(nk):
+                        for k in range(nkr):
                             v = q0 * L1[k] - q1 * L0[k]
                             if v > hi:
                                 hi = v
                             if v < lo:
                                 lo = v
+                        if nkr < nk:  # directions in +- pairs
+                            hi = max(hi, -lo)
+                            lo = -hi
                         b = _pattern_bound(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, zp)
                         if b < lab[c2, s2]:
                             lab[c2, s2] = b
