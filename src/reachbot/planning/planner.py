@@ -164,10 +164,27 @@ class Route:
         return rows
 
 
+def distance(p, q, dim: int | None = None) -> float:
+    """Euclidean distance (m) between the positions (first ``dim`` coordinates) of two poses,
+    points or goals; ``dim`` defaults to that of a pose ``p``: 2 for a planar ``(x, y, phi)``,
+    3 for a spatial ``(x, y, z, quaternion)``."""
+    n = dim if dim is not None else (2 if len(p) == 3 else 3)
+    return math.sqrt(sum((float(q[k]) - float(p[k])) ** 2 for k in range(n)))
+
+
+def turn_angle(a, b) -> float:
+    """Rotation (rad) between two poses: the heading difference of planar poses ``(x, y, phi)``,
+    the angle ``2 acos |q_a . q_b|`` of spatial poses ``(x, y, z, quaternion)``."""
+    if len(a) == 3:
+        return abs(math.remainder(float(b[2]) - float(a[2]), 2 * math.pi))
+    dot = abs(sum(float(a[3 + k]) * float(b[3 + k]) for k in range(4)))
+    return 2.0 * math.acos(min(1.0, dot))
+
+
 def body_time(a, b) -> float:
     """Estimated time (s) of a straight body move between poses ``a`` and ``b``."""
-    d = math.hypot(b[0] - a[0], b[1] - a[1])
-    turn = abs(math.remainder(b[2] - a[2], 2 * math.pi))
+    d = distance(a, b)
+    turn = turn_angle(a, b)
     if d == 0.0 and turn == 0.0:
         return 0.0
     return BODY_TIME_FIXED + BODY_TIME_PER_M * d + BODY_TIME_PER_RAD * turn
@@ -175,7 +192,8 @@ def body_time(a, b) -> float:
 
 def ee_time(a0, a1) -> float:
     """Estimated time (s) of an end-effector move between anchors at ``a0`` and ``a1``."""
-    return EE_TIME_FIXED + EE_TIME_PER_M * math.hypot(a1[0] - a0[0], a1[1] - a0[1])
+    return EE_TIME_FIXED + EE_TIME_PER_M * float(np.linalg.norm(np.asarray(a1, float)
+                                                                - np.asarray(a0, float)))
 
 
 class StanceGraph:
@@ -201,10 +219,10 @@ class StanceGraph:
         self._paths: dict = {}
         self._goal: dict = {}
         self.blocked: dict = {}     # stance -> {reason: count} of refused moves
-        radius = model.b_max + float(np.max(np.hypot(model.corners[:, 0], model.corners[:, 1])))
+        radius = model.b_max + float(np.max(np.linalg.norm(model.corners, axis=1)))
         self.radius = radius
-        self._goal_dist = np.hypot(model.anchors[:, 0] - self.goal[0],
-                                   model.anchors[:, 1] - self.goal[1])
+        self.dim = dim = model.anchors.shape[1]
+        self._goal_dist = np.linalg.norm(model.anchors - self.goal[:dim], axis=1)
         self._anchor_moves = np.maximum(0, np.ceil((self._goal_dist - radius) / (2 * radius)))
         self.evaluated = 0
         self.need_risk = True       # the search clears it for objectives without risk
@@ -319,8 +337,7 @@ class StanceGraph:
         reach = 2.0 * self.radius
         out = []
         # the body must reach all five anchors of a move: each within two reaches of the others
-        d = np.max(np.hypot(a[list(stance), None, 0] - a[None, :, 0],
-                            a[list(stance), None, 1] - a[None, :, 1]), axis=0)
+        d = np.max(np.linalg.norm(a[list(stance), None, :] - a[None, :, :], axis=2), axis=0)
         near = [int(k) for k in np.flatnonzero(d <= reach) if int(k) not in held]
         return [(boom, anchor) for boom in self.booms for anchor in near]
 
@@ -345,7 +362,7 @@ def _heuristic(graph, objective, state):
     """Admissible, consistent lower bound of the cost to go (per cost component)."""
     stance, pose = state
     k = graph.moves_to_go(stance)
-    d = math.hypot(graph.goal[0] - pose[0], graph.goal[1] - pose[1])
+    d = distance(pose, graph.goal, graph.dim)
     return _cost(objective, k, BODY_TIME_PER_M * d + k * EE_TIME_FIXED, 0.0)
 
 
@@ -425,7 +442,7 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
             raise NoRoute(f"no route: the search stopped after {max_states:,} stances "
                           "(the limit) without reaching the goal", {}, expanded)
         stance, pose = state
-        dist = math.hypot(graph.goal[0] - pose[0], graph.goal[1] - pose[1])
+        dist = distance(pose, graph.goal, graph.dim)
         if dist < nearest[0]:
             nearest = (dist, state)
         gp, _, _ = graph.goal_reach(stance, pose)
@@ -494,7 +511,7 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
 
     def key(stance, moves):
         c = anchors[list(stance)].mean(axis=0)
-        return moves + math.hypot(goal[0] - c[0], goal[1] - c[1]) / GREEDY_STRIDE
+        return moves + distance(c, goal, graph.dim) / GREEDY_STRIDE
 
     # entries: (key, tie, moves, kind, item): kind 0 a state, 1 an edge to evaluate
     heap = [(key(start[0], 0), 0, 0, 0, start)]
@@ -528,7 +545,7 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
             raise NoRoute(f"no route: the search stopped after {max_states:,} stances "
                           "(the limit) without reaching the goal", {}, expanded)
         stance, pose = state
-        dist = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
+        dist = distance(pose, goal, graph.dim)
         if dist < nearest[0]:
             nearest = (dist, state)
         gp, _, _ = graph.goal_reach(stance, pose)
