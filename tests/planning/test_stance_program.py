@@ -123,7 +123,8 @@ def _facet_exhaustive(sites, corners, cone, max_tension=30.0, directions=None, t
 
 
 @pytest.mark.parametrize("n, seed, cone", [(8, 1, np.pi / 2), (8, 2, 0.4 * np.pi), (9, 3, np.pi / 2),
-                                           (10, 5, np.pi / 2)])
+                                           pytest.param(10, 5, np.pi / 2,
+                                                        marks=pytest.mark.slow)])
 def test_bb_matches_exhaustive_lp_enumeration(n, seed, cone):
     sites = sp.sample_sites(n, seed=seed)
     ex = _exhaustive(n, seed, cone)
@@ -134,7 +135,8 @@ def test_bb_matches_exhaustive_lp_enumeration(n, seed, cone):
         assert res.method == "bb"
 
 
-@pytest.mark.parametrize("n, seed, cone", [(9, 4, 0.6 * np.pi), (10, 7, 0.45 * np.pi), (12, 2, np.pi / 2)])
+@pytest.mark.parametrize("n, seed, cone", [(9, 4, 0.6 * np.pi), (10, 7, 0.45 * np.pi),
+                                           pytest.param(12, 2, np.pi / 2, marks=pytest.mark.slow)])
 def test_bb_matches_milp(n, seed, cone):
     sites = sp.sample_sites(n, seed=seed)
     milp_res = sp.solve_stance_program(sites, cone_angle=cone)
