@@ -36,7 +36,9 @@ def graph(base, goal, objective="moves"):
     return g
 
 
-@pytest.mark.parametrize("kind,seed", ROUTED)
+@pytest.mark.parametrize("kind,seed", [("hallway", 0), ("cave", 0), ("cave", 5)]
+                         + [pytest.param(k, s, marks=pytest.mark.slow)
+                            for k, s in (("hallway", 7), ("cave", 3))])
 @pytest.mark.parametrize("objective", P.OBJECTIVES)
 def test_optimal_against_exhaustive_enumeration(tmp_path, kind, seed, objective):
     base, goal = small_world(tmp_path, kind, seed)
