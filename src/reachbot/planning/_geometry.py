@@ -15,7 +15,8 @@ import numpy as np
 from reachbot._jit import jit, jit_cold
 from reachbot.model.kinematics import wrap_angle
 
-# the reason codes of reachbot.planning.stance_model (kept equal by a test)
+# why a pose or move is refused, in the order the checks run (explained in
+# reachbot.planning.stance_model.REASONS, which imports them from here)
 OK = 0
 TOO_LONG = 1
 TOO_SHORT = 2
@@ -23,6 +24,9 @@ THROUGH_BODY = 3
 CROSSING = 4
 THROUGH_WALL = 5
 BODY_IN_WALL = 6
+GRIP = 7
+TIP_THROUGH_WALL = 8
+COMMAND = 10
 
 
 @jit
@@ -42,10 +46,6 @@ def cross_segments(p0x, p0y, p1x, p1y, q0x, q0y, q1x, q1y, t_max):
     t = (dx * sy - dy * sx) / den
     u = (dx * ry - dy * rx) / den
     return t >= 0.0 and t <= t_max and u >= 0.0 and u <= 1.0
-
-
-GRIP = 7
-COMMAND = 10
 
 
 @jit
@@ -154,10 +154,11 @@ def pose_codes(poses, corners, signs, grips, all_corners, walls, b_min, b_max, c
 
 
 @jit
-def _command_ratio(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit):
-    """``max_i max(|f_i| / F, |tau_i| / T)`` of the ``pinv`` distribution ``x = H^T (H H^T)^-1 w``
-    of body wrench ``(wx, wy, wm)`` at one pose (``H`` of full row rank: two distinct grips)."""
-    m = corners.shape[0]
+def _pinv_multipliers(x, y, grips, wx, wy, wm):
+    """``v = (H H^T)^-1 w`` of the ``pinv`` distribution ``x_i = G_i^T v`` of body wrench
+    ``(wx, wy, wm)`` about ``(x, y)``; also ``den`` and ``sum |r|^2``, whose ratio says how
+    regular ``H H^T`` is (two distinct grips make it regular)."""
+    m = grips.shape[0]
     # H H^T = [[m, 0, -sum ry], [0, m, sum rx], [-sum ry, sum rx, sum |r|^2]]
     sx = 0.0
     sy = 0.0
@@ -169,34 +170,43 @@ def _command_ratio(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_li
         sy += ry
         sr += rx * rx + ry * ry
     a00 = float(m)
-    a02 = -sy
-    a12 = sx
-    a22 = sr
-    # solve [[a00, 0, a02], [0, a00, a12], [a02, a12, a22]] v = w by elimination
-    den = a22 - (a02 * a02 + a12 * a12) / a00
-    if not abs(den) > 1e-12 * max(a22, 1.0):
+    den = sr - (sy * sy + sx * sx) / a00           # the Schur complement of the m I block
+    v2 = (wm - (-sy * wx + sx * wy) / a00) / den
+    v0 = (wx + sy * v2) / a00
+    v1 = (wy - sx * v2) / a00
+    return v0, v1, v2, den, sr
+
+
+@jit
+def _boom_efforts(x, y, c, s, corners, grips, i, v0, v1, v2):
+    """Prismatic force ``u_i . x_i`` (N) and revolute torque ``b_i u_perp_i . x_i`` (N m) of
+    boom ``i`` for the contact force ``x_i = G_i^T v`` at the pose ``(x, y)``, ``c, s`` of its
+    heading."""
+    rx = grips[i, 0] - x
+    ry = grips[i, 1] - y
+    fx = v0 - ry * v2
+    fy = v1 + rx * v2
+    dx = grips[i, 0] - (x + c * corners[i, 0] - s * corners[i, 1])
+    dy = grips[i, 1] - (y + s * corners[i, 0] + c * corners[i, 1])
+    b = math.sqrt(dx * dx + dy * dy)
+    ux = dx / b
+    uy = dy / b
+    return ux * fx + uy * fy, b * (-uy * fx + ux * fy)
+
+
+@jit
+def _command_ratio(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit):
+    """``max_i max(|f_i| / F, |tau_i| / T)`` of the ``pinv`` distribution ``x = H^T (H H^T)^-1 w``
+    of body wrench ``(wx, wy, wm)`` at one pose (``inf`` where ``H`` is rank-deficient)."""
+    v0, v1, v2, den, sr = _pinv_multipliers(x, y, grips, wx, wy, wm)
+    if not abs(den) > 1e-12 * max(sr, 1.0):
         return math.inf
-    v2 = (wm - (a02 * wx + a12 * wy) / a00) / den
-    v0 = (wx - a02 * v2) / a00
-    v1 = (wy - a12 * v2) / a00
     c = math.cos(phi)
     s = math.sin(phi)
     worst = 0.0
-    for i in range(m):
-        rx = grips[i, 0] - x
-        ry = grips[i, 1] - y
-        fx = v0 - ry * v2                      # x_i = G_i^T v
-        fy = v1 + rx * v2
-        shx = x + c * corners[i, 0] - s * corners[i, 1]
-        shy = y + s * corners[i, 0] + c * corners[i, 1]
-        dx = grips[i, 0] - shx
-        dy = grips[i, 1] - shy
-        b = math.sqrt(dx * dx + dy * dy)
-        ux = dx / b
-        uy = dy / b
-        f = abs(ux * fx + uy * fy) / force_limit
-        t = abs(b * (-uy * fx + ux * fy)) / torque_limit
-        worst = max(worst, max(f, t))
+    for i in range(corners.shape[0]):
+        f, t = _boom_efforts(x, y, c, s, corners, grips, i, v0, v1, v2)
+        worst = max(worst, max(abs(f) / force_limit, abs(t) / torque_limit))
     return worst
 
 
@@ -378,35 +388,9 @@ def _pinv_capability(x, y, phi, corners, grips, force_limit, torque_limit):
 def _effort(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit, i, kind):
     """Effort of boom ``i`` (``kind`` 0 prismatic / F, 1 revolute / T) in the ``pinv``
     distribution of body wrench ``(wx, wy, wm)``."""
-    m = corners.shape[0]
-    sx = 0.0
-    sy = 0.0
-    sr = 0.0
-    for j in range(m):
-        rx = grips[j, 0] - x
-        ry = grips[j, 1] - y
-        sx += rx
-        sy += ry
-        sr += rx * rx + ry * ry
-    a00 = float(m)
-    den = sr - (sy * sy + sx * sx) / a00
-    v2 = (wm - (-sy * wx + sx * wy) / a00) / den
-    v0 = (wx + sy * v2) / a00
-    v1 = (wy - sx * v2) / a00
-    rx = grips[i, 0] - x
-    ry = grips[i, 1] - y
-    fx = v0 - ry * v2
-    fy = v1 + rx * v2
-    c = math.cos(phi)
-    s = math.sin(phi)
-    dx = grips[i, 0] - (x + c * corners[i, 0] - s * corners[i, 1])
-    dy = grips[i, 1] - (y + s * corners[i, 0] + c * corners[i, 1])
-    b = math.sqrt(dx * dx + dy * dy)
-    ux = dx / b
-    uy = dy / b
-    if kind == 0:
-        return (ux * fx + uy * fy) / force_limit
-    return b * (-uy * fx + ux * fy) / torque_limit
+    v0, v1, v2, _, _ = _pinv_multipliers(x, y, grips, wx, wy, wm)
+    f, t = _boom_efforts(x, y, math.cos(phi), math.sin(phi), corners, grips, i, v0, v1, v2)
+    return f / force_limit if kind == 0 else t / torque_limit
 
 
 @jit_cold
@@ -434,9 +418,6 @@ def move_quality(poses, hold_corners, hold_grips, corners, grips_old, grips_new,
                                         torque_limit))
         out[k] = q
     return out
-
-
-TIP_THROUGH_WALL = 8
 
 
 @jit_cold

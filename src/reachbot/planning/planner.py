@@ -305,6 +305,17 @@ class StanceGraph:
         t = body_time(pose, mp) + ee_time(a_pos[stance[boom]], a_pos[anchor])
         return new, mp, quality, risk, t, sm.OK
 
+    def step(self, state, boom, anchor):
+        """:meth:`edge` out of a search state: ``(next_state, Move, time)``, or None with the
+        reason counted in :attr:`blocked`."""
+        stance, pose = state
+        new, mp, q, risk, t, reason = self.edge(stance, pose, boom, anchor)
+        if mp is None:
+            counts = self.blocked.setdefault(state, {})
+            counts[reason] = counts.get(reason, 0) + 1
+            return None
+        return (new, tuple(float(v) for v in mp)), Move(boom, anchor, mp, new, q, risk), t
+
     def goal_reach(self, stance, pose):
         """The goal pose to end at from state ``(stance, pose)``: ``(goal_pose, quality,
         reason)`` (the best-quality clear one; ``goal_pose`` None and a reason when none is)."""
@@ -419,17 +430,14 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
             break
         if kind == 1:
             state, boom, anchor = item
-            stance, pose = state
-            new, mp, q, risk, t, reason = graph.edge(stance, pose, boom, anchor)
-            if mp is None:
-                counts = graph.blocked.setdefault(state, {})
-                counts[reason] = counts.get(reason, 0) + 1
+            hit = graph.step(state, boom, anchor)
+            if hit is None:
                 continue
-            nxt = (new, tuple(float(v) for v in mp))
-            cost = _plus(g, _cost(objective, 1, t, risk))
+            nxt, move, t = hit
+            cost = _plus(g, _cost(objective, 1, t, move.risk))
             if nxt not in closed and cost < best.get(nxt, (math.inf,)):
                 best[nxt] = cost
-                parent[nxt] = (state, Move(boom, anchor, mp, new, q, risk))
+                parent[nxt] = (state, move)
                 tie += 1
                 heapq.heappush(heap, (_plus(cost, h(nxt)), tie, cost, 0, nxt))
             continue
@@ -522,17 +530,12 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
         k, _, n_moves, kind, item = heapq.heappop(heap)
         if kind == 1:
             state, boom, anchor = item
-            stance, pose = state
-            new, mp, q, risk, t, reason = graph.edge(stance, pose, boom, anchor)
-            if mp is None:
-                counts = graph.blocked.setdefault(state, {})
-                counts[reason] = counts.get(reason, 0) + 1
+            hit = graph.step(state, boom, anchor)
+            if hit is None or hit[0] in parent:
                 continue
-            nxt = (new, tuple(float(v) for v in mp))
-            if nxt in parent:
-                continue
-            best[nxt] = _plus(best[state], _cost(objective, 1, t, risk))
-            parent[nxt] = (state, Move(boom, anchor, mp, new, q, risk))
+            nxt, move, t = hit
+            best[nxt] = _plus(best[state], _cost(objective, 1, t, move.risk))
+            parent[nxt] = (state, move)
             tie += 1
             heapq.heappush(heap, (k, -tie, n_moves, 0, nxt))   # next, before its equals
             continue

@@ -32,18 +32,13 @@ from reachbot.model.kinematics import body_corners, wrap_angle
 from reachbot.model.stance_quality import grip_hold_probability, wrench_capabilities
 from reachbot.planning import _geometry as geo
 
-# reason codes of a refused pose or move, in the order they are tested
-OK = 0
-TOO_LONG = 1
-TOO_SHORT = 2
-THROUGH_BODY = 3
-CROSSING = 4
-THROUGH_WALL = 5
-BODY_IN_WALL = 6
-GRIP = 7
-TIP_THROUGH_WALL = 8
+# reason codes of a refused pose or move, in the order they are tested (the compiled checks
+# return them); NO_POSE is the planner's own
+from reachbot.planning._geometry import (  # noqa: E402
+    BODY_IN_WALL, COMMAND, CROSSING, GRIP, OK, THROUGH_BODY, THROUGH_WALL, TIP_THROUGH_WALL,
+    TOO_LONG, TOO_SHORT)
+
 NO_POSE = 9
-COMMAND = 10
 #: The hand-made hallway's body paths ask the ``pinv`` distribution for up to 2.56 times the
 #: actuator limits at a target switch and are tracked (clipped); planned paths that asked for
 #: 6.3 times turned the body until a boom left its range. Planned paths stay within this factor.
