@@ -149,8 +149,10 @@ def plot_errors3(result, dpi: float = DPI):
         axes[2].set_ylabel("tip error to its\ntarget [mm]")
         axes[2].set_xlabel("time [s] (shaded: end-effector stages)")
         if axes[2].lines:
-            axes[2].legend(loc="upper right", ncol=4)
-        fig.subplots_adjust(left=0.12, right=0.97, top=0.96, bottom=0.09, hspace=0.12)
+            # outside the axes, on the right: inside, it hid the peaks of the tip errors
+            axes[2].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), handlelength=1.6,
+                           borderaxespad=0.0)
+        fig.subplots_adjust(left=0.12, right=0.85, top=0.96, bottom=0.09, hspace=0.12)
     return fig
 
 
@@ -173,9 +175,10 @@ def plot_efforts3(result, dpi: float = DPI):
                 ax.axhline(-boom.effort[j], color=_boom_color(i), ls="--", lw=0.6)
             ax.set_ylim(-1.25 * lim, 1.25 * lim)
             ax.set_ylabel(label)
-        axes[0].legend(loc="upper right", ncol=min(sc.n_booms, 4))
+        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), handlelength=1.6,
+                       borderaxespad=0.0)
         axes[2].set_xlabel("time [s] (dashed: effort limits)")
-        fig.subplots_adjust(left=0.1, right=0.97, top=0.96, bottom=0.09, hspace=0.12)
+        fig.subplots_adjust(left=0.1, right=0.85, top=0.96, bottom=0.09, hspace=0.12)
     return fig
 
 
