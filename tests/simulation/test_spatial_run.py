@@ -96,12 +96,17 @@ def test_kernel_state_starts_on_a_move_when_the_first_waypoint_is_one():
     assert np.array_equal(st.z[L3.Y_TIP:L3.Y_TIP + 3], st.grips[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["pretension", "qp"])
 def test_pretension_and_qp_hold_the_lava_tube_robot(method):
     """The 3D QPs in the loop (:mod:`reachbot.control.distribution3d`): a short lava-tube run
     reaches its waypoints with an optimal distribution on every step; ``pretension`` keeps every
     anchored boom at or above its floor, ``qp`` keeps every anchored boom's factor of safety at
-    or above ``controller.fos`` (today's structure model, from the logged loads)."""
+    or above ``controller.fos`` (today's structure model, from the logged loads).
+
+    Slow: compiling the 3D loop with the QP distributions takes about two minutes on a cold
+    cache. The default suite tests the same QPs outside the loop
+    (``tests/control/test_distribution3d.py``, against Clarabel and references)."""
     from reachbot.model.structure import boom_fos
 
     data = load_data("lava-tube")
