@@ -146,9 +146,11 @@ def test_ctrl_c_exits_130_and_the_study_resumes(app, tmp_path, client):
 
     script = tmp_path / "app.py"
     script.write_text(APP_SCRIPT)
-    scenario = tmp_path / "slow.toml"  # runs of about 0.2 s
+    # runs of about 0.5 s on a warm cache (at dt = 0.2 ms a warm study of 13 runs could finish
+    # before the interrupt arrived, and the test failed with exit 0)
+    scenario = tmp_path / "slow.toml"
     scenario.write_text(SHORT.read_text().replace('name = "short"',
-                                                  'name = "slow"\n[sim]\ndt = 0.0002'))
+                                                  'name = "slow"\n[sim]\ndt = 0.00005'))
     out = tmp_path / "out"
     proc = start_group([PYTHON, str(script), "study", "noise", str(scenario), "--seeds", "12",
                         "--workers", "1", "--out", str(out)], stdout=subprocess.PIPE,
