@@ -6,9 +6,9 @@ from pathlib import Path
 from typing import Optional
 
 
-def parse_goal(text: str):
-    """``"X,Y"`` or ``"X,Y,PHI"`` to a tuple of floats (:class:`reachbot.errors.InputError`
-    naming ``--goal`` otherwise)."""
+def parse_goal(text: str, dim: int = 2):
+    """``"X,Y"`` or ``"X,Y,PHI"`` (``dim`` 2, the planar robot) or ``"X,Y,Z"`` (``dim`` 3) to a
+    tuple of floats (:class:`reachbot.errors.InputError` naming ``--goal`` otherwise)."""
     from reachbot.errors import InputError
     from reachbot.planning.planner import check_goal
 
@@ -16,8 +16,9 @@ def parse_goal(text: str):
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise InputError("--goal", f"give X,Y or X,Y,PHI as numbers (got {text!r})") from None
-    return tuple(check_goal(values))
+        what = "X,Y or X,Y,PHI" if dim == 2 else "X,Y,Z"
+        raise InputError("--goal", f"give {what} as numbers (got {text!r})") from None
+    return tuple(check_goal(values, dim=dim))
 
 
 def register(app) -> None:
@@ -74,11 +75,14 @@ def register(app) -> None:
             fail(f"--objective: give one of {', '.join(OBJECTIVES)} (got {objective!r})")
         if search not in SEARCHES:
             fail(f"--search: give one of {', '.join(SEARCHES)} (got {search!r})")
+        from reachbot.planning.planner import is_spatial_scenario
+
         try:
-            g = parse_goal(goal) if goal is not None else None
-            if g is None and scenario is not None:
-                fail("--goal: give the goal position X,Y or X,Y,PHI")
+            if goal is None and scenario is not None:
+                fail("--goal: give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
             base = load_plan_input(scenario)
+            spatial = is_spatial_scenario(base)
+            g = parse_goal(goal, dim=3 if spatial else 2) if goal is not None else None
         except ScenarioError as exc:
             fail(f"scenario {exc}")
         except FieldError as exc:
@@ -88,6 +92,9 @@ def register(app) -> None:
         folder = run_dir if run_dir is not None else Path("runs") / f"{name}-planned"
         try:  # every output place, before planning
             check_file(target, "--output", signature=SIGNATURE)
+            if figure is not None and spatial:
+                fail("--figure: the plan figure is planar only so far (a 3D plan's run "
+                     "folder has the run's figures)")
             if figure is not None:
                 from reachbot.figures.plan import PNG_SIGNATURE
 
@@ -120,9 +127,14 @@ def register(app) -> None:
                       f"{s['planning_seconds']:.2f} s, "
                       f"{'optimal' if s['optimal'] else 'greedy: not proven optimal'})",
                       markup=False)
-            out.print(f"least hold capability {s['least_hold_capability']:.2f} N, least "
-                      f"boom factor of safety {s['least_fos']:.2f}, probability that no grip "
-                      f"fails {s['grip_probability']:.6f}", markup=False)
+            if spatial:
+                out.print(f"least hold capability {s['least_hold_capability']:.2f} times the "
+                          "weight (the controller's distribution, while a boom moves)",
+                          markup=False)
+            else:
+                out.print(f"least hold capability {s['least_hold_capability']:.2f} N, least "
+                          f"boom factor of safety {s['least_fos']:.2f}, probability that no "
+                          f"grip fails {s['grip_probability']:.6f}", markup=False)
             out.print(f"wrote {literal(target)}", markup=False)
         if run:
             _run_plan(result, folder, quiet, fail, out)
@@ -144,8 +156,10 @@ def register(app) -> None:
         try:
             run_result.save(folder, figures=True)
             from reachbot.figures.plan import save_plan_figure
+            from reachbot.planning.planner import is_spatial_scenario
 
-            save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
+            if not is_spatial_scenario(sc):
+                save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
             write_json(Path(folder) / "plan.json", result.summary())
         except OutputError as exc:
             fail(str(exc))

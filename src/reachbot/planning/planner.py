@@ -144,13 +144,19 @@ class Route:
         last, the body move to the goal."""
         out = []
         pose = np.asarray(self.start_pose, float)
+
+        def body(p):
+            if len(p) == 7:      # spatial: position and attitude
+                return {"body": [float(v) for v in p[:3]], "attitude": [float(v) for v in p[3:]]}
+            return {"body": [float(v) for v in p]}
+
         for m in self.moves:
             if np.max(np.abs(m.pose - pose)) > tolerance:
-                out.append({"body": [float(v) for v in m.pose]})
+                out.append(body(m.pose))
                 pose = m.pose
             out.append({"boom": int(m.boom), "anchor": int(m.anchor)})
         if np.max(np.abs(self.goal_pose - pose)) > tolerance or not out:
-            out.append({"body": [float(v) for v in self.goal_pose]})
+            out.append(body(self.goal_pose))
         return out
 
     def stances(self) -> list[dict]:
@@ -678,16 +684,18 @@ def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 2
 
 def _no_route(graph, state, dist, expanded) -> NoRoute:
     stance, pose = state
+    reasons = getattr(graph.model, "reasons", sm.REASONS)
     _, _, goal_reason = graph.goal_reach(stance, pose)
     counts = graph.blocked.get(state, {})
-    parts = [f"the goal from there: {sm.REASONS.get(goal_reason, 'blocked')}"]
+    parts = [f"the goal from there: {reasons.get(goal_reason, 'blocked')}"]
     if counts:
         top = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[:3]
         parts.append("its moves blocked because " + "; ".join(
-            f"{sm.REASONS.get(r, r)} ({n})" for r, n in top))
+            f"{reasons.get(r, r)} ({n})" for r, n in top))
     elif not graph.neighbours(stance):
         parts.append("no other anchor lies within reach of its booms")
-    where = f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} rad)"
+    where = (f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} rad)" if len(pose) == 3 else
+             f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} m)")
     goal = ", ".join(f"{v:g}" for v in graph.goal)
     msg = (f"no route to the goal ({goal}) after {expanded} stances: the farthest stance "
            f"reached holds anchors {list(stance)} with the body at {where}, {dist:.2f} m from "
@@ -723,12 +731,21 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     ------
     NoRoute, reachbot.errors.InputError
     """
-    goal = check_goal(goal)
+    spatial = is_spatial_scenario(scenario)
+    goal = check_goal(goal, dim=3 if spatial else 2)
     if search_mode not in SEARCHES:
         raise InputError("--search", f"give one of {', '.join(SEARCHES)} (got {search_mode!r})")
     if model is None:
-        model = PlanarStanceModel(scenario, **model_options)
-    graph = StanceGraph(model, scenario.start.body, scenario.start.grasp, goal)
+        if spatial:
+            from reachbot.planning.spatial_model import SpatialStanceModel
+
+            model = SpatialStanceModel(scenario, **model_options)
+        else:
+            model = PlanarStanceModel(scenario, **model_options)
+    start = (np.concatenate([scenario.start.body, scenario.start.attitude]) if spatial
+             else scenario.start.body)
+    graph = StanceGraph(model, start, scenario.start.grasp, goal)
+    budget = getattr(model, "auto_optimal_states", AUTO_OPTIMAL_STATES)
     if search_mode == "optimal":
         route = search(graph, objective, weight=weight)
         route.extra["optimal"] = weight == 1.0
@@ -739,11 +756,10 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
             try:
                 # on the same graph: the moves, paths and goal poses the greedy search evaluated
                 # are not evaluated again (each is a function of its stances and poses alone)
-                better = search(graph, objective, max_states=AUTO_OPTIMAL_STATES,
-                                bound=route.cost)
+                better = search(graph, objective, max_states=budget, bound=route.cost)
             except NoRoute:
                 route.extra["fallback"] = (f"the optimal search stopped after "
-                                           f"{AUTO_OPTIMAL_STATES:,} states; the greedy route "
+                                           f"{budget:,} states; the greedy route "
                                            "is not proven optimal")
             else:
                 if better is not None:
@@ -753,18 +769,26 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     return route
 
 
-def check_goal(goal, field: str = "--goal") -> np.ndarray:
-    """A goal as an array of 2 or 3 finite numbers (planar), else :class:`InputError`."""
+def is_spatial_scenario(scenario) -> bool:
+    """Whether a validated scenario is 3D (:class:`reachbot.scenario.spatial.Scenario3D`)."""
+    return getattr(scenario, "dimension", 2) == 3
+
+
+def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
+    """A goal as an array of finite numbers, else :class:`InputError`: 2 or 3 (``X,Y`` or
+    ``X,Y,PHI``) for the planar robot (``dim`` 2), exactly 3 (``X,Y,Z``) for the 3D one."""
+    what = "X,Y or X,Y,PHI" if dim == 2 else "X,Y,Z (a 3D scenario)"
     try:
         g = np.asarray([float(v) for v in goal], float)
     except (TypeError, ValueError):
-        raise InputError(field, f"give X,Y or X,Y,PHI as numbers (got {goal!r})") from None
-    if len(g) not in (2, 3):
-        raise InputError(field, f"give X,Y or X,Y,PHI (got {len(g)} numbers)")
+        raise InputError(field, f"give {what} as numbers (got {goal!r})") from None
+    if len(g) not in ((2, 3) if dim == 2 else (3,)):
+        raise InputError(field, f"give {what} (got {len(g)} numbers)")
     if not np.all(np.isfinite(g)) or np.max(np.abs(g)) > 1e6:
         raise InputError(field, "must be finite numbers within 1e6 m")
     return g
 
 
 __all__ = ["NoRoute", "Route", "Move", "StanceGraph", "search", "plan_route", "check_goal",
+           "is_spatial_scenario",
            "OBJECTIVES", "ScenarioError"]

@@ -70,7 +70,8 @@ class PlanResult:
                 "planning_seconds": self.seconds,
                 "least_hold_capability": min(s["hold_capability"] for s in st),
                 "least_wrench_capability": min(s["wrench_capability"] for s in st),
-                "least_fos": min(s["least_fos"] for s in st),
+                "least_fos": min((s["least_fos"] for s in st if s["least_fos"] is not None),
+                                 default=None),
                 "grip_probability": float(np.prod([s["grip_probability"] for s in st])),
                 "stances": st}
 
@@ -129,6 +130,10 @@ def estimated_time(scenario, route) -> float:
 
 
 def _stance_table(scenario, route) -> list[dict]:
+    from reachbot.planning.planner import is_spatial_scenario
+
+    if is_spatial_scenario(scenario):
+        return _stance_table3(scenario, route)
     from reachbot.model.kinematics import body_corners
     from reachbot.model.stance_quality import least_fos, least_task_wrench, wrench_capability
     from reachbot.planning.stance_model import PlanarStanceModel
@@ -167,6 +172,41 @@ def _stance_table(scenario, route) -> list[dict]:
     return rows
 
 
+def _stance_table3(scenario, route) -> list[dict]:
+    """:attr:`PlanResult.stances` of a 3D plan: per stance ``hold_capability`` (how many times
+    the weight the booms that hold the body while the next boom moves carry, its end-effector's
+    weight included, with the controller's distribution; the stance's own booms for the last
+    one), ``wrench_capability`` (the same of all the booms), ``hold_use`` (the largest share of
+    a joint's limit that holding the body takes with the controller's distribution, all
+    booms), ``grip_probability`` 1 (no strength model in 3D) and ``least_fos`` None (reported by
+    the run)."""
+    from reachbot.planning.spatial_model import SpatialStanceModel
+
+    graph = route.extra.get("graph")
+    model = graph.model if graph is not None else SpatialStanceModel(scenario)
+    n = model.n_booms
+    rows = []
+    entries = [(route.start_stance, route.start_pose, None)]
+    entries += [(m.stance, m.pose, m.boom) for m in route.moves]
+    for k, (stance, pose, boom) in enumerate(entries):
+        nxt = route.moves[k] if k < len(route.moves) else None
+        pose = np.asarray(pose, float)
+        if nxt is not None:
+            hold_cap = float(model.move_quality(nxt.boom, stance, nxt.stance,
+                                                np.asarray(nxt.pose)[None])[0])
+        else:
+            hold_cap = float(model.hold_quality(range(n), stance, pose[None])[0])
+        use = float(model.hold_uses(list(range(n)), model.anchors[list(stance)], pose[None])[0])
+        row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
+               "hold_capability": hold_cap,
+               "wrench_capability": float(model.hold_quality(range(n), stance, pose[None])[0]),
+               "hold_use": use, "grip_probability": 1.0, "least_fos": None}
+        if boom is not None:
+            row["boom"] = int(boom)
+        rows.append(row)
+    return rows
+
+
 def load_plan_input(scenario=None, **overrides):
     """The scenario to plan in: a :class:`Scenario` (its waypoints ignored), a TOML path or
     built-in name (its waypoints, if any, ignored; the rest validated and checked), or None for
@@ -178,8 +218,9 @@ def load_plan_input(scenario=None, **overrides):
     """
     from reachbot.scenario.loader import load_data, validate, without_waypoints
     from reachbot.scenario.schema import Scenario
+    from reachbot.scenario.spatial import Scenario3D
 
-    if isinstance(scenario, Scenario):
+    if isinstance(scenario, (Scenario, Scenario3D)):
         data = scenario.model_dump(mode="python", exclude_none=True)
         from reachbot.scenario.loader import apply_overrides
 
@@ -223,12 +264,14 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     from reachbot.errors import InputError
     from reachbot.scenario.loader import validate
 
+    from reachbot.planning.planner import is_spatial_scenario
+
     if goal is None:
         if scenario is not None:
-            raise InputError("goal", "give the goal position X,Y or X,Y,PHI")
+            raise InputError("goal", "give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
         goal = (7.0, 2.0, 0.0)
-    g = check_goal(goal, "goal")
     base = load_plan_input(scenario, **overrides)
+    g = check_goal(goal, "goal", dim=3 if is_spatial_scenario(base) else 2)
     started = time.perf_counter()
     route = plan_route(base, g, objective, search_mode=search)
     data = base.model_dump(mode="python", exclude_none=True)

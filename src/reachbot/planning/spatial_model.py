@@ -1,0 +1,552 @@
+"""What the stance planner asks of a robot and its world: the 3D answers.
+
+:class:`SpatialStanceModel` gives :class:`reachbot.planning.planner.StanceGraph` the methods of
+:class:`reachbot.planning.stance_model.PlanarStanceModel` for the spatial robot of a
+:class:`reachbot.scenario.spatial.Scenario3D`: any number of booms on two-axis shoulders, a
+terrain mesh, gravity. A body pose is ``(x, y, z, w, qx, qy, qz)`` (position, m, and the unit
+attitude quaternion, body to world), shape (7,); poses stack as shape (K, 7).
+
+The checks are those of :mod:`reachbot.planning.feasibility3d` (the scenario check every planned
+scenario passes), with margins, and vectorised over candidate poses:
+
+- joints ``(azimuth, elevation, length)`` of every anchored boom within their ranges, less
+  ``angle_margin`` and ``reach_margin`` (:func:`joints`, the vectorised
+  :func:`reachbot.model.se3.joints_of`);
+- no boom through the terrain (its last ``GRIP_SKIP`` at the grip excepted; the compiled
+  :func:`reachbot.model.mesh.segments_hit` that the scenario check calls);
+- the body in the free space, at least ``clearance`` from the rock, and its straight paths
+  through no triangle;
+- holding the body against gravity with the controller's own distribution (``pinv``: the
+  paper's ``H^dagger``; otherwise the effort-weighted one) within ``max_use`` of every joint's
+  limit, the moving end-effector's weight included while a boom moves (:func:`hold_uses`, the
+  vectorised twin of :func:`reachbot.planning.feasibility3d.hold_use`, which confirms every
+  chosen transition pose with its linear program);
+- the moving end-effector's path (:func:`reachbot.planning.waypoints3d.move_path`: lifted off
+  the rock by ``planner.ee_lift``) within its boom's reach, through no triangle, its weight held
+  by its boom's joints (``J^T m_e g``).
+
+Quality (:meth:`SpatialStanceModel.hold_quality`): with gravity, ``1 / use``, how many times its
+weight the stance holds with the controller's distribution (dimensionless); without, the radius
+of the ball of body wrenches (N, 1 m length scale) the distribution keeps within the limits.
+
+Candidate transition poses: points of a lattice of spacing ``spacing`` (m), anchored at the
+start position, in the intersection of the reach balls of the five (boom, anchor) pairs of a
+move (boom ``i`` on anchor ``a`` puts the body within ``b_max`` of ``a - R s_i``), at the start
+attitude turned about the world's z axis by each of ``yaws``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from reachbot.model.spatial import quat_slerp
+from reachbot.planning import feasibility3d as f3
+from reachbot.planning.stance_model import NO_POSE, OK
+
+# reason codes (OK = 0 and NO_POSE = 9 are the planner's)
+TOO_LONG = 1
+TOO_SHORT = 2
+ANGLE = 3
+BOOM_IN_TERRAIN = 4
+BODY_IN_TERRAIN = 5
+HOLD = 6
+TIP_IN_TERRAIN = 7
+TIP_REACH = 8
+TIP_HOLD = 10
+MOVE_HOLD = 11
+
+REASONS = {
+    TOO_LONG: "a boom would be longer than its length range allows",
+    TOO_SHORT: "a boom would be shorter than its length range allows",
+    ANGLE: "a boom's azimuth or elevation would leave its range",
+    BOOM_IN_TERRAIN: "a boom would pass through the terrain",
+    BODY_IN_TERRAIN: "the body would be in or too near the terrain, or its path would cross it",
+    HOLD: "the booms could not hold the body against gravity within max_use of their limits",
+    TIP_IN_TERRAIN: "the end-effector's path would pass through the terrain",
+    TIP_REACH: "the moving boom could not follow its end-effector's path",
+    NO_POSE: "no body pose reaches all five anchors of the move",
+    TIP_HOLD: "the moving boom could not hold its end-effector against gravity",
+    MOVE_HOLD: "the three holding booms could not hold the body (and the moving end-effector) "
+               "against gravity within max_use of their limits",
+}
+
+
+def quat_matrices(q) -> np.ndarray:
+    """Rotation matrices of unit quaternions ``(w, x, y, z)``, shape (K, 3, 3)."""
+    q = np.asarray(q, float).reshape(-1, 4)
+    w, x, y, z = q.T
+    out = np.empty((len(q), 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - w * z)
+    out[:, 0, 2] = 2 * (x * z + w * y)
+    out[:, 1, 0] = 2 * (x * y + w * z)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - w * x)
+    out[:, 2, 0] = 2 * (x * z - w * y)
+    out[:, 2, 1] = 2 * (y * z + w * x)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def yaw_quat(q, yaw: float) -> np.ndarray:
+    """The attitude ``q`` turned by ``yaw`` (rad) about the world's z axis."""
+    c, s = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    w, x, y, z = np.asarray(q, float)
+    out = np.array([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
+    out /= np.linalg.norm(out)
+    return out if out[0] >= 0 else -out
+
+
+def joints(poses, shoulders, axes, points):
+    """Joints ``(azimuth, elevation, length)`` of booms reaching points, per pose.
+
+    Parameters
+    ----------
+    poses : array_like, shape (K, 7)
+    shoulders : array_like, shape (m, 3)
+        Body frame, m.
+    axes : array_like, shape (m, 3, 3)
+        Shoulder axes (columns), body frame.
+    points : array_like, shape (m, 3) or (K, m, 3)
+        Tips, ``C_w``.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+        Joints (K, m, 3), rotations (K, 3, 3) and shoulder positions in ``C_w`` (K, m, 3).
+    """
+    p = np.asarray(poses, float).reshape(-1, 7)
+    R = quat_matrices(p[:, 3:])
+    sh = p[:, None, :3] + np.einsum("kij,mj->kmi", R, shoulders)
+    d = np.asarray(points, float) - sh                              # (K, m, 3) world
+    body = np.einsum("kji,kmj->kmi", R, d)                           # R^T d
+    local = np.einsum("mji,kmj->kmi", axes, body)                   # A^T R^T d
+    b = np.linalg.norm(local, axis=2)
+    az = np.arctan2(local[..., 1], local[..., 0])
+    el = np.arcsin(np.clip(local[..., 2] / np.maximum(b, 1e-300), -1.0, 1.0))
+    return np.stack([az, el, b], axis=-1), R, sh
+
+
+def boom_jacobians(R, axes, q) -> np.ndarray:
+    """``J_i`` (tip velocity relative to the body per joint rate, ``C_w``) for joints ``q``
+    (K, m, 3): shape (K, m, 3, 3), as :func:`reachbot.model.se3.boom_jacobian`."""
+    a, e, b = q[..., 0], q[..., 1], q[..., 2]
+    ca, sa, ce, se = np.cos(a), np.sin(a), np.cos(e), np.sin(e)
+    u = np.stack([ca * ce, sa * ce, se], -1)
+    du_a = np.stack([-sa * ce, ca * ce, np.zeros_like(a)], -1) * b[..., None]
+    du_e = np.stack([-ca * se, -sa * se, ce], -1) * b[..., None]
+    cols = np.stack([du_a, du_e, u], -1)                             # (K, m, 3, 3) shoulder
+    M = np.einsum("kij,mjl->kmil", R, axes)                           # R A
+    return M @ cols
+
+
+def grasp_maps(p, points) -> np.ndarray:
+    """World grasp maps ``[I; S(g_i - p)]`` per pose, shape (K, 6, 3m)."""
+    p = np.asarray(p, float).reshape(-1, 3)
+    pts = np.asarray(points, float)
+    if pts.ndim == 2:
+        pts = np.broadcast_to(pts, (len(p),) + pts.shape)
+    K, m = pts.shape[:2]
+    r = pts - p[:, None, :]
+    H = np.zeros((K, 6, 3 * m))
+    for i in range(m):
+        H[:, 0, 3 * i] = H[:, 1, 3 * i + 1] = H[:, 2, 3 * i + 2] = 1.0
+        rx, ry, rz = r[:, i, 0], r[:, i, 1], r[:, i, 2]
+        H[:, 3, 3 * i + 1], H[:, 3, 3 * i + 2] = -rz, ry
+        H[:, 4, 3 * i], H[:, 4, 3 * i + 2] = rz, -rx
+        H[:, 5, 3 * i], H[:, 5, 3 * i + 1] = -ry, rx
+    return H
+
+
+def effort_maps(p, points, J, limits, weighted: bool) -> np.ndarray:
+    """Linear maps from the body wrench to the joint efforts of a distribution, each row
+    divided by its joint's limit: shape (K, 3m, 6).
+
+    ``weighted`` False: ``tau_i = -J_i^T x_i`` with ``x = H^dagger w``; True: the efforts of
+    least ``sum (tau / l)^2`` (:func:`reachbot.control.spatial.weighted_efforts_reference`).
+    """
+    H = grasp_maps(p, points)
+    K, m = J.shape[:2]
+    lim = np.asarray(limits, float).reshape(-1)                      # (3m,)
+    blk = np.zeros((K, 3 * m, 3 * m))
+    if weighted:
+        Jinv_t = -np.linalg.inv(np.swapaxes(J, -1, -2))              # -J^{-T}
+        for i in range(m):
+            blk[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] = Jinv_t[:, i]
+        A = H @ blk                                                  # (K, 6, 3m)
+        L2 = lim ** 2
+        AL = A * L2[None, None, :]
+        S = AL @ np.swapaxes(A, -1, -2)                              # (K, 6, 6)
+        T = np.swapaxes(AL, -1, -2) @ np.linalg.inv(S)               # (K, 3m, 6)
+    else:
+        for i in range(m):
+            blk[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] = -np.swapaxes(J[:, i], -1, -2)
+        T = blk @ np.linalg.pinv(H)
+    return T / lim[None, :, None]
+
+
+class SpatialStanceModel:
+    """The 3D robot of a scenario in its terrain, as the planner sees it.
+
+    Parameters
+    ----------
+    scenario : reachbot.scenario.spatial.Scenario3D
+    reach_margin : float
+        m kept from both ends of each boom's length range at every planned pose.
+    angle_margin : float
+        rad kept from both ends of each azimuth and elevation range.
+    max_use : float
+        Largest share of any joint's effort limit the controller's distribution may need to
+        hold the body against gravity at a planned pose or during a move (room for the
+        dynamics of tracking).
+    spacing : float
+        Spacing of the lattice of candidate positions, m.
+    yaws : sequence of float
+        Turns (rad) about the world's z axis of the start attitude tried for transition poses.
+    clearance : float
+        Least distance from the body's centre to the rock, m.
+    max_candidates : int
+        Candidate positions per attitude and move at most (the lattice is thinned by taking
+        every second point along each axis until it fits).
+    """
+
+    pose_size = 7
+    reasons = REASONS
+    check_commands = False      # the planar pinv command check has no 3D counterpart here
+
+    def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
+                 max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0,),
+                 clearance: float = 0.4, max_candidates: int = 400):
+        from reachbot.planning.waypoints3d import anchor_normals3
+        from reachbot.simulation.runner3d import robot_arrays
+
+        robot = scenario.robot
+        self.scenario = scenario
+        self.arrays = arrays = robot_arrays(robot)
+        self.n_booms = len(robot.booms)
+        self.shoulders = arrays["shoulders"]
+        self.corners = self.shoulders              # StanceGraph's name for the shoulders
+        self.axes = arrays["axes"]
+        self.limits = arrays["limits"]
+        rng = arrays["ranges"].copy()
+        rng[:, :2, 0] += angle_margin
+        rng[:, :2, 1] -= angle_margin
+        rng[:, 2, 0] += reach_margin
+        rng[:, 2, 1] -= reach_margin
+        self.ranges = rng
+        self.b_max = float(np.max(rng[:, 2, 1]))
+        self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 3)
+        self.normals = anchor_normals3(scenario)
+        self.terrain = scenario.world.surface()
+        self.gravity = np.asarray(scenario.world.gravity, float)
+        self.mass = float(robot.body_mass)
+        self.ee_mass = float(robot.end_effector_mass)
+        self.weighted = scenario.controller.distribution != "pinv"
+        self.max_use = float(max_use)
+        self.spacing = float(spacing)
+        self.clearance = float(clearance)
+        self.max_candidates = int(max_candidates)
+        self.step = float(scenario.planner.step)
+        self.angle_step = float(scenario.planner.angle_step)
+        self.ee_lift = float(scenario.planner.ee_lift)
+        self.origin = np.asarray(scenario.start.body, float)
+        q0 = np.asarray(scenario.start.attitude, float)
+        q0 = q0 / np.linalg.norm(q0)
+        self.start_pose = np.concatenate([self.origin, q0])
+        self.attitudes = [q0] + [yaw_quat(q0, h) for h in yaws if h != 0.0]
+        self._free: dict = {}
+
+    # --- the checks ------------------------------------------------------------------------
+    def _segments_hit(self, P0, P1, skip):
+        return f3._segments_hit(self.terrain, np.asarray(P0, float).reshape(-1, 3),
+                                np.asarray(P1, float).reshape(-1, 3), skip)
+
+    def free_space(self, positions) -> np.ndarray:
+        """Whether each body centre lies on the free side of the rock, at least ``clearance``
+        from it (cached by position to 0.1 mm), shape (K,) bool."""
+        from reachbot.scenario.terrain import closest_points
+
+        pos = np.asarray(positions, float).reshape(-1, 3)
+        keys = [tuple(np.round(v, 4)) for v in pos]
+        todo = [k for k in dict.fromkeys(keys) if k not in self._free]
+        if todo:
+            pts = np.array(todo, float)
+            closest, dist, normal = closest_points(self.terrain, pts)
+            side = np.einsum("ki,ki->k", pts - closest, normal)
+            for k, ok in zip(todo, (side > 0.0) & (dist >= self.clearance)):
+                self._free[k] = bool(ok)
+        return np.array([self._free[k] for k in keys], bool)
+
+    def _reach_codes(self, q, booms):
+        rng = self.ranges[list(booms)]
+        code = np.zeros(q.shape[0], np.int64)
+
+        def mark(bad, reason):
+            code[(code == 0) & bad] = reason
+
+        mark(np.any(q[..., 2] > rng[None, :, 2, 1], axis=1), TOO_LONG)
+        mark(np.any(q[..., 2] < rng[None, :, 2, 0], axis=1), TOO_SHORT)
+        mark(np.any((q[..., :2] < rng[None, :, :2, 0]) | (q[..., :2] > rng[None, :, :2, 1]),
+                    axis=(1, 2)), ANGLE)
+        return code
+
+    def _wrench(self, p, tip=None):
+        """Wrench the contacts must give to hold the body (and a moving end-effector at
+        ``tip``) against gravity, ``C_w``: shape (K, 6)."""
+        p = np.asarray(p, float).reshape(-1, 3)
+        w = np.zeros((len(p), 6))
+        w[:, :3] = -self.mass * self.gravity
+        if tip is not None:
+            fe = self.ee_mass * self.gravity
+            w[:, :3] -= fe
+            w[:, 3:] -= np.cross(np.asarray(tip, float) - p, fe)
+        return w
+
+    def hold_uses(self, booms, points, poses, tip=None, q=None, R=None) -> np.ndarray:
+        """Largest ``|effort| / limit`` of the controller's distribution holding the body (and
+        an end-effector at ``tip``) against gravity with booms ``booms`` on ``points``
+        (shape (m, 3)), per pose: shape (K,); the vectorised
+        :func:`reachbot.planning.feasibility3d.hold_use` (its ``pinv`` or ``weighted`` figure)."""
+        p = np.asarray(poses, float).reshape(-1, 7)
+        booms = list(booms)
+        if q is None:
+            q, R, _ = joints(p, self.shoulders[booms], self.axes[booms], points)
+        J = boom_jacobians(R, self.axes[booms], q)
+        T = effort_maps(p[:, :3], points, J, self.limits[booms], self.weighted)
+        if not np.any(self.gravity):
+            return 1.0 / np.max(np.linalg.norm(T, axis=2), axis=1)
+        e = np.einsum("kij,kj->ki", T, self._wrench(p[:, :3], tip))
+        return np.max(np.abs(e), axis=1)
+
+    def _quality_of(self, booms, points, poses, tip=None, q=None, R=None):
+        use = self.hold_uses(booms, points, poses, tip, q, R)
+        if not np.any(self.gravity):
+            return use                                   # already the ball's radius
+        with np.errstate(divide="ignore"):
+            return 1.0 / use
+
+    def check_poses(self, booms, anchor_ids, poses, side: bool = True) -> np.ndarray:
+        """Why booms ``booms`` cannot hold anchors ``anchor_ids`` at each pose (0: they can):
+        joints in range, no boom through the terrain, the body in the free space (``side``:
+        tested by the nearest face's normal; else only the clearance), holding against gravity
+        within ``max_use``. Shape (K,) int64 (:data:`REASONS`)."""
+        booms = list(booms)
+        p = np.asarray(poses, float).reshape(-1, 7)
+        pts = self.anchors[list(anchor_ids)]
+        q, R, sh = joints(p, self.shoulders[booms], self.axes[booms], pts)
+        code = self._reach_codes(q, booms)
+        ok = np.flatnonzero(code == 0)
+        if len(ok):
+            hit = self._segments_hit(sh[ok].reshape(-1, 3),
+                                     np.broadcast_to(pts, sh[ok].shape).reshape(-1, 3),
+                                     f3.GRIP_SKIP).reshape(len(ok), -1)
+            code[ok[np.any(hit >= 0, axis=1)]] = BOOM_IN_TERRAIN
+        ok = np.flatnonzero(code == 0)
+        if len(ok):
+            free = self.free_space(p[ok, :3]) if side else self._clear(p[ok, :3])
+            code[ok[~free]] = BODY_IN_TERRAIN
+        ok = np.flatnonzero(code == 0)
+        if len(ok) and np.any(self.gravity):
+            use = self.hold_uses(booms, pts, p[ok], q=q[ok], R=R[ok])
+            code[ok[~(use <= self.max_use)]] = HOLD
+        return code
+
+    def _clear(self, positions) -> np.ndarray:
+        from reachbot.model.mesh import point_distance
+
+        acc = self.terrain.accel
+        return np.array([point_distance(np.ascontiguousarray(v), *acc, self.clearance)
+                         >= self.clearance for v in np.asarray(positions, float)], bool)
+
+    def hold_quality(self, booms, anchor_ids, poses) -> np.ndarray:
+        """Quality of booms ``booms`` holding ``anchor_ids`` at each pose (see the module
+        notes), shape (K,)."""
+        return self._quality_of(list(booms), self.anchors[list(anchor_ids)], poses)
+
+    def hold_risk(self, booms, anchor_ids, poses) -> np.ndarray:
+        """Grip risk: zero (the 3D world has no anchor strength model), shape (K,)."""
+        return np.zeros(len(np.asarray(poses, float).reshape(-1, 7)))
+
+    def _tip_mid(self, a0, a1):
+        path = self.tip_path(a0, a1)
+        return path[len(path) // 2]     # where the scenario check puts the moving weight
+
+    def move_quality(self, boom, stance, new, poses) -> np.ndarray:
+        """Quality of transition poses for boom ``boom`` moving from ``stance`` to ``new``:
+        :meth:`hold_quality` of the holding booms with the moving end-effector's weight at the
+        middle of its path, and 0 where they need more than ``max_use`` of a limit."""
+        holding = [i for i in range(self.n_booms) if i != boom]
+        pts = self.anchors[[stance[i] for i in holding]]
+        tip = self._tip_mid(stance[boom], new[boom])
+        quality = self._quality_of(holding, pts, poses, tip)
+        if np.any(self.gravity):
+            quality = np.where(quality >= 1.0 / self.max_use, quality, 0.0)
+        return quality
+
+    def move_candidates(self, stance, boom, anchor):
+        """Candidate transition poses of boom ``boom`` moving from ``stance`` to ``anchor`` and
+        their reason codes (the fused call of :class:`reachbot.planning.planner.StanceGraph`):
+        the poses of :meth:`candidate_poses` for every boom and the moving boom on its new
+        anchor; per pose the code of the moving boom's joints on the new anchor, then of
+        :meth:`check_poses` for every boom on ``stance``, then on the new stance.
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            Poses, shape (K, 7), and reason codes, shape (K,).
+        """
+        n = self.n_booms
+        ids = list(stance) + [anchor]
+        cand = self.candidate_poses(list(range(n)) + [boom], ids)
+        if len(cand) == 0:
+            return cand, np.zeros(0, np.int64)
+        q, _, _ = joints(cand, self.shoulders[[boom]], self.axes[[boom]],
+                         self.anchors[[anchor]])
+        codes = self._reach_codes(q, [boom])
+        new = list(stance)
+        new[boom] = anchor
+        for ids in (stance, new):
+            ok = np.flatnonzero(codes == 0)
+            if not len(ok):
+                break
+            codes[ok] = self.check_poses(range(n), ids, cand[ok])
+        return cand, codes
+
+    # --- candidates ------------------------------------------------------------------------
+    def could_reach(self, anchor_ids) -> bool:
+        a = self.anchors[list(anchor_ids)]
+        reach = 2.0 * (self.b_max + float(np.max(np.linalg.norm(self.shoulders, axis=1))))
+        return bool(np.all(np.linalg.norm(a[:, None] - a[None], axis=2) <= reach))
+
+    def candidate_poses(self, booms, anchor_ids) -> np.ndarray:
+        """Lattice poses where every boom of ``booms`` might reach its anchor, shape (K, 7)
+        (see the module notes)."""
+        booms = list(booms)
+        a = self.anchors[list(anchor_ids)]
+        b_max = self.ranges[booms, 2, 1]
+        out = []
+        for qa in self.attitudes:
+            R = quat_matrices(qa)[0]
+            centre = a - self.shoulders[booms] @ R.T
+            lo = np.max(centre - b_max[:, None], axis=0)
+            hi = np.min(centre + b_max[:, None], axis=0)
+            if np.any(lo > hi):
+                continue
+            s = self.spacing
+            while True:
+                i0 = np.ceil((lo - self.origin) / s - 1e-9)
+                i1 = np.floor((hi - self.origin) / s + 1e-9)
+                n = np.maximum(i1 - i0 + 1, 0)
+                if np.prod(n) <= 8 * self.max_candidates:
+                    break
+                s *= 2.0
+            axes = [self.origin[k] + s * np.arange(i0[k], i1[k] + 1) for k in range(3)]
+            g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+            inside = np.all(np.linalg.norm(g[:, None] - centre[None], axis=2)
+                            <= b_max[None], axis=1)
+            g = g[inside]
+            while len(g) > self.max_candidates:
+                s *= 2.0
+                idx = np.round((g - self.origin) / s, 6)
+                g = g[np.all(idx == np.round(idx), axis=1)]
+            g = np.round(g, 4)
+            out.append(np.column_stack([g, np.tile(qa, (len(g), 1))]))
+        return np.concatenate(out) if out else np.empty((0, 7))
+
+    def goal_poses(self, goal) -> np.ndarray:
+        """Poses to try at the goal: the position at each attitude of :attr:`attitudes`."""
+        g = np.asarray(goal, float)[:3]
+        return np.array([np.concatenate([g, qa]) for qa in self.attitudes])
+
+    # --- paths -----------------------------------------------------------------------------
+    def path_poses(self, start, end) -> np.ndarray:
+        """Poses along the straight body path (slerp in attitude), no farther apart than
+        ``planner.step`` and ``planner.angle_step``, both ends included; shape (K, 7)."""
+        s = np.asarray(start, float)
+        e = np.asarray(end, float)
+        qe = e[3:] if float(s[3:] @ e[3:]) >= 0.0 else -e[3:]
+        turn = 2.0 * math.acos(min(1.0, abs(float(s[3:] @ e[3:]))))
+        n = max(1, int(math.ceil(max(np.linalg.norm(e[:3] - s[:3]) / self.step,
+                                     turn / self.angle_step) - 1e-9)))
+        out = np.empty((n + 1, 7))
+        for k in range(n + 1):
+            t = k / n
+            out[k, :3] = s[:3] + t * (e[:3] - s[:3])
+            out[k, 3:] = quat_slerp(s[3:], qe, t)
+        out[-1] = e
+        return out
+
+    def body_path_reason(self, anchor_ids, start, end) -> int:
+        """Why the body cannot move straight from ``start`` to ``end`` while every boom holds
+        ``anchor_ids`` (0: it can): the centre's path through the terrain, then every pose of
+        :meth:`path_poses` (:meth:`check_poses`, the clearance alone between the ends, which
+        the path joins without crossing the rock)."""
+        s, e = np.asarray(start, float), np.asarray(end, float)
+        if np.linalg.norm(e[:3] - s[:3]) > 0.0 and \
+                self._segments_hit(s[:3], e[:3], 0.0)[0] >= 0:
+            return BODY_IN_TERRAIN
+        poses = self.path_poses(s, e)
+        codes = self.check_poses(range(self.n_booms), anchor_ids, poses, side=False)
+        bad = codes[codes != 0]
+        return int(bad[0]) if len(bad) else OK
+
+    def tip_path(self, a0: int, a1: int) -> np.ndarray:
+        """Points of the end-effector's path from anchor ``a0`` to ``a1`` as the run follows
+        it (:func:`reachbot.planning.waypoints3d.move_path`, pieces no longer than
+        ``planner.step``), the start left out (the targets of the run): shape (k, 3)."""
+        from reachbot.planning.waypoints3d import move_path
+
+        corners = move_path(self.anchors[a0], self.anchors[a1], self.normals[a0],
+                            self.normals[a1], self.ee_lift)
+        pts = []
+        for a, b in zip(corners[:-1], corners[1:]):
+            m = max(1, int(math.ceil(np.linalg.norm(b - a) / self.step - 1e-9)))
+            pts.extend(a + (k / m) * (b - a) for k in range(1, m + 1))
+        return np.array(pts)
+
+    def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
+        """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
+        ``new_anchor`` with the body at ``pose`` (0: it can): the body in the free space; the
+        moving boom's joints in range along the path and able to hold its end-effector's weight;
+        the path through no triangle (``GRIP_SKIP`` at both grips excepted); and the holding
+        booms holding the body and the end-effector at the path's middle, confirmed by
+        :func:`reachbot.planning.feasibility3d.hold_use` (its best distribution within the
+        limits, the controller's within ``max_use``)."""
+        pose = np.asarray(pose, float)
+        if not self.free_space(pose[None, :3])[0]:
+            return BODY_IN_TERRAIN
+        tips = self.tip_path(stance[boom], new_anchor)
+        path = np.vstack([self.anchors[stance[boom]], tips])
+        q, R, _ = joints(np.broadcast_to(pose, (len(path), 7)), self.shoulders[[boom]],
+                         self.axes[[boom]], path[:, None, :])
+        if np.any(self._reach_codes(q, [boom]) != 0):
+            return TIP_REACH
+        if np.any(self.gravity):
+            J = boom_jacobians(R, self.axes[[boom]], q)[:, 0]             # (k, 3, 3)
+            use = np.abs(np.einsum("kji,j->ki", J, -self.ee_mass * self.gravity)) \
+                / self.limits[boom]
+            if use.max() > f3.HOLD_LIMIT:
+                return TIP_HOLD
+        a, b = path[:-1].copy(), path[1:].copy()
+        length = np.linalg.norm(b - a, axis=1)
+        u = (b - a) / np.maximum(length, 1e-300)[:, None]
+        a[0] += min(f3.GRIP_SKIP, 0.5 * length[0]) * u[0]
+        b[-1] -= min(f3.GRIP_SKIP, 0.5 * length[-1]) * u[-1]
+        if np.any(self._segments_hit(a, b, 0.0) >= 0):
+            return TIP_IN_TERRAIN
+        if np.any(self.gravity):
+            holding = [i for i in range(self.n_booms) if i != boom]
+            R0 = quat_matrices(pose[3:])[0]
+            u_pinv, u_weighted, u_best = f3.hold_use(
+                pose[:3], R0, self.arrays, holding, self.anchors[[stance[i] for i in holding]],
+                self._wrench(pose[:3], tips[len(tips) // 2])[0])
+            own = u_weighted if self.weighted else u_pinv
+            if not (u_best <= f3.HOLD_LIMIT and own <= self.max_use + 1e-9):
+                return MOVE_HOLD
+        return OK
+
+
+__all__ = ["SpatialStanceModel", "REASONS", "joints", "boom_jacobians", "effort_maps",
+           "quat_matrices", "yaw_quat"]
