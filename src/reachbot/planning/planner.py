@@ -272,8 +272,12 @@ class StanceGraph:
         booms = self.booms
         holding = [i for i in booms if i != boom]
         fused = getattr(model, "move_candidates", None)
+        given = None
         if fused is not None:      # the candidates and both stances' checks in one call
-            cand, codes = fused(stance, boom, anchor)
+            out = fused(stance, boom, anchor)
+            cand, codes = out[0], out[1]
+            if len(out) > 2:       # and the quality of every candidate
+                given = out[2]
         else:
             cand = model.candidate_poses(booms + [boom], ids)
             codes = None
@@ -290,8 +294,9 @@ class StanceGraph:
                 ok = codes == 0
         if not ok.any():
             return None, 0.0, int(np.bincount(codes).argmax()) if codes.any() else sm.NO_POSE
+        quality = given[ok] if given is not None else model.move_quality(boom, stance, new,
+                                                                          cand[ok])
         cand = cand[ok]
-        quality = model.move_quality(boom, stance, new, cand)
         order = np.argsort(-quality, kind="stable")
         last = sm.NO_POSE
         for j in order[:8]:        # the best poses whose end-effector path is clear

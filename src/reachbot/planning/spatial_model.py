@@ -18,9 +18,11 @@ scenario passes), with margins, and vectorised over candidate poses:
   through no triangle;
 - holding the body against gravity with the controller's own distribution (``pinv``: the
   paper's ``H^dagger``; otherwise the effort-weighted one) within ``max_use`` of every joint's
-  limit, the moving end-effector's weight included while a boom moves (:func:`hold_uses`, the
-  vectorised twin of :func:`reachbot.planning.feasibility3d.hold_use`, which confirms every
-  chosen transition pose with its linear program);
+  limit, the moving end-effector's weight included while a boom moves
+  (:meth:`SpatialStanceModel.hold_uses`, the vectorised twin of the ``pinv`` and ``weighted``
+  figures of :func:`reachbot.planning.feasibility3d.hold_use`; its linear program's best
+  distribution needs no more, so ``max_use <= 1`` passes the scenario check's holding test,
+  which :func:`reachbot.planning.result.plan` runs on the planned scenario);
 - the moving end-effector's path (:func:`reachbot.planning.waypoints3d.move_path`: lifted off
   the rock by ``planner.ee_lift``) within its boom's reach, through no triangle, its weight held
   by its boom's joints (``J^T m_e g``).
@@ -257,6 +259,8 @@ class SpatialStanceModel:
         self.start_pose = np.concatenate([self.origin, q0])
         self.attitudes = [q0] + [yaw_quat(q0, h) for h in yaws if h != 0.0]
         self._free: dict = {}
+        self._codes: dict = {}
+        self._rot = [quat_matrices(qa)[0] for qa in self.attitudes]
 
     # --- the checks ------------------------------------------------------------------------
     def _segments_hit(self, P0, P1, skip):
@@ -390,29 +394,59 @@ class SpatialStanceModel:
         their reason codes (the fused call of :class:`reachbot.planning.planner.StanceGraph`):
         the poses of :meth:`candidate_poses` for every boom and the moving boom on its new
         anchor; per pose the code of the moving boom's joints on the new anchor, then of
-        :meth:`check_poses` for every boom on ``stance``, then on the new stance.
+        :meth:`check_poses` for every boom on ``stance``, then on the new stance, then of the
+        holding booms (:meth:`move_quality`: ``MOVE_HOLD``).
 
         Returns
         -------
-        (numpy.ndarray, numpy.ndarray)
-            Poses, shape (K, 7), and reason codes, shape (K,).
+        (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+            Poses, shape (K, 7), reason codes, shape (K,), and :meth:`move_quality` (0 where a
+            code is not 0).
         """
         n = self.n_booms
         ids = list(stance) + [anchor]
         cand = self.candidate_poses(list(range(n)) + [boom], ids)
         if len(cand) == 0:
-            return cand, np.zeros(0, np.int64)
+            return cand, np.zeros(0, np.int64), np.zeros(0)
         q, _, _ = joints(cand, self.shoulders[[boom]], self.axes[[boom]],
                          self.anchors[[anchor]])
         codes = self._reach_codes(q, [boom])
         new = list(stance)
         new[boom] = anchor
+        keys = self._keys(cand)
         for ids in (stance, new):
             ok = np.flatnonzero(codes == 0)
             if not len(ok):
                 break
-            codes[ok] = self.check_poses(range(n), ids, cand[ok])
-        return cand, codes
+            codes[ok] = self._stance_codes(ids, cand[ok], keys[ok])
+        ok = np.flatnonzero(codes == 0)
+        quality = np.zeros(len(cand))
+        if len(ok):
+            quality[ok] = self.move_quality(boom, stance, new, cand[ok])
+            codes[ok[quality[ok] <= 0.0]] = MOVE_HOLD
+        return cand, codes, quality
+
+    def _keys(self, poses) -> np.ndarray:
+        """An integer per lattice pose: its position's indices on the base lattice and its
+        attitude's index."""
+        idx = np.rint((poses[:, :3] - self.origin) / self.spacing).astype(np.int64) + 32768
+        att = np.zeros(len(poses), np.int64)
+        for k, qa in enumerate(self.attitudes[1:], 1):
+            att[np.all(np.abs(poses[:, 3:] - qa) < 1e-12, axis=1)] = k
+        return (((idx[:, 0] << 16 | idx[:, 1]) << 16 | idx[:, 2]) << 4) | att
+
+    def _stance_codes(self, ids, poses, keys) -> np.ndarray:
+        """:meth:`check_poses` of every boom on ``ids`` at lattice poses, cached per stance
+        and pose (the moves out of one stance share most of their candidates)."""
+        cache = self._codes.setdefault(tuple(ids), {})
+        keys = keys.tolist()
+        out = np.array([cache.get(k, -1) for k in keys], np.int64)
+        todo = np.flatnonzero(out < 0)
+        if len(todo):
+            c = self.check_poses(range(self.n_booms), ids, poses[todo])
+            out[todo] = c
+            cache.update(zip([keys[j] for j in todo], c.tolist()))
+        return out
 
     # --- candidates ------------------------------------------------------------------------
     def could_reach(self, anchor_ids) -> bool:
@@ -427,8 +461,7 @@ class SpatialStanceModel:
         a = self.anchors[list(anchor_ids)]
         b_max = self.ranges[booms, 2, 1]
         out = []
-        for qa in self.attitudes:
-            R = quat_matrices(qa)[0]
+        for qa, R in zip(self.attitudes, self._rot):
             centre = a - self.shoulders[booms] @ R.T
             lo = np.max(centre - b_max[:, None], axis=0)
             hi = np.min(centre + b_max[:, None], axis=0)
@@ -510,10 +543,8 @@ class SpatialStanceModel:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
         ``new_anchor`` with the body at ``pose`` (0: it can): the body in the free space; the
         moving boom's joints in range along the path and able to hold its end-effector's weight;
-        the path through no triangle (``GRIP_SKIP`` at both grips excepted); and the holding
-        booms holding the body and the end-effector at the path's middle, confirmed by
-        :func:`reachbot.planning.feasibility3d.hold_use` (its best distribution within the
-        limits, the controller's within ``max_use``)."""
+        the path through no triangle (``GRIP_SKIP`` at both grips excepted). (The holding
+        booms are judged by :meth:`move_quality`.)"""
         pose = np.asarray(pose, float)
         if not self.free_space(pose[None, :3])[0]:
             return BODY_IN_TERRAIN
@@ -536,15 +567,6 @@ class SpatialStanceModel:
         b[-1] -= min(f3.GRIP_SKIP, 0.5 * length[-1]) * u[-1]
         if np.any(self._segments_hit(a, b, 0.0) >= 0):
             return TIP_IN_TERRAIN
-        if np.any(self.gravity):
-            holding = [i for i in range(self.n_booms) if i != boom]
-            R0 = quat_matrices(pose[3:])[0]
-            u_pinv, u_weighted, u_best = f3.hold_use(
-                pose[:3], R0, self.arrays, holding, self.anchors[[stance[i] for i in holding]],
-                self._wrench(pose[:3], tips[len(tips) // 2])[0])
-            own = u_weighted if self.weighted else u_pinv
-            if not (u_best <= f3.HOLD_LIMIT and own <= self.max_use + 1e-9):
-                return MOVE_HOLD
         return OK
 
 

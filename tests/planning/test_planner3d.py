@@ -1,0 +1,224 @@
+"""The stance planner on the 3D robot: optimal and complete against exhaustive enumeration on a
+small lava tube, "no route" where there is none, planned stances that pass the scenario check
+(:mod:`reachbot.planning.feasibility3d`) independently, the vectorised model equal to the
+literal SE(3) model, and ``reachbot plan`` on a 3D scenario."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import reachbot
+from reachbot.model import se3
+from reachbot.planning import feasibility3d as f3
+from reachbot.planning import planner as P
+from reachbot.planning import spatial_model as S
+from reachbot.scenario.loader import load_data, validate, without_waypoints
+
+# lava-tube anchors kept for the small worlds: the start stance (4, 7 at x = 3 m; 9, 10 at
+# 5 m) and two or four of the station at 7 m; or two at 19 m, out of every boom's reach
+SMALL = [4, 7, 9, 10, 12, 14]
+SMALL_GOAL = (7.0, 0.0, -0.5)
+NONE = [4, 7, 9, 10, 36, 39]
+NONE_GOAL = (18.0, 0.0, -0.5)
+
+
+def small_data(keep):
+    data = load_data("lava-tube")
+    anchors = data["world"]["anchors"]
+    data["world"]["anchors"] = [anchors[k] for k in keep]
+    data["start"]["grasp"] = [keep.index(a) for a in data["start"]["grasp"]]
+    data["name"] = "small lava tube"
+    return data
+
+
+def small_world(keep):
+    return validate(without_waypoints(small_data(keep)))
+
+
+def graph(base, goal, objective="moves"):
+    model = S.SpatialStanceModel(base)
+    start = np.concatenate([base.start.body, base.start.attitude])
+    g = P.StanceGraph(model, start, base.start.grasp, goal)
+    g.need_risk = objective == "risk"
+    return g
+
+
+@pytest.fixture(scope="module")
+def small():
+    return small_world(SMALL)
+
+
+@pytest.mark.parametrize("objective", ["moves", "time"])
+def test_3d_route_is_optimal_against_exhaustive_enumeration(small, objective):
+    route = P.search(graph(small, SMALL_GOAL, objective), objective)
+    best, n_states = P.exhaustive(graph(small, SMALL_GOAL, objective), objective)
+    assert n_states > 50
+    assert best is not None and len(route.moves) >= 2
+    assert route.cost[0] == pytest.approx(best[0]) and route.cost[1] == pytest.approx(best[1])
+    # the greedy search finds a route, never a cheaper one
+    greedy = P.greedy_search(graph(small, SMALL_GOAL, objective), objective)
+    assert greedy.cost >= route.cost or greedy.cost == pytest.approx(route.cost)
+
+
+def test_3d_no_route_where_enumeration_finds_none(small):
+    # the small tube's anchors end at x = 7 m: every stance is reachable, none ends at 14 m
+    far = (14.0, 0.0, -0.5)
+    best, n_states = P.exhaustive(graph(small, far))
+    assert best is None and n_states > 50
+    with pytest.raises(P.NoRoute, match="no route") as exc:
+        P.search(graph(small, far))
+    msg = exc.value.message
+    assert "farthest stance reached holds anchors" in msg and "\n" not in msg
+    assert "[2, 0, 1, 3]" not in msg.split("holds anchors")[1][:14]     # it got somewhere
+    assert "rad" not in msg.split("the body at")[1].split(")")[0]       # a 3D position
+    assert "the goal from there" in msg
+    # and with no anchor in reach of a move, at once
+    with pytest.raises(P.NoRoute, match="no route"):
+        P.search(graph(small_world(NONE), NONE_GOAL))
+
+
+def _independent_hold(base, p, q, booms, points, tip=None):
+    """The scenario check's own figures: feasibility3d.hold_use, joints by se3.joints_of."""
+    from reachbot.simulation.runner3d import robot_arrays
+
+    arrays = robot_arrays(base.robot)
+    R = se3.quat_matrix(q)
+    for i, pt in zip(booms, points):
+        qi = se3.joints_of(p, R, arrays["shoulders"][i], arrays["axes"][i], pt)
+        lo, hi = arrays["ranges"][i, :, 0], arrays["ranges"][i, :, 1]
+        assert np.all(qi >= lo) and np.all(qi <= hi), (i, qi)
+    return f3.hold_use(p, R, arrays, booms, points, f3._gravity_wrench(base, p, tip))
+
+
+def test_planned_3d_stances_and_moves_pass_the_scenario_check(small):
+    result = reachbot.plan(small, SMALL_GOAL)
+    sc = result.scenario
+    f3.check_spatial(sc)                           # raises on any failure
+    model = result.route.extra["graph"].model
+    anchors = np.asarray(sc.world.anchors, float)
+    stance = list(result.route.start_stance)
+    for m in result.route.moves:
+        p, q = m.pose[:3], m.pose[3:]
+        holding = [i for i in range(4) if i != m.boom]
+        tip = model.tip_path(stance[m.boom], m.anchor)
+        tip = tip[len(tip) // 2]
+        u_pinv, u_weighted, u_best = _independent_hold(
+            sc, p, q, holding, anchors[[stance[i] for i in holding]], tip)
+        assert u_best <= u_weighted <= model.max_use + 1e-9
+        stance[m.boom] = m.anchor
+        u_pinv, u_weighted, u_best = _independent_hold(sc, p, q, range(4), anchors[stance])
+        assert u_weighted <= model.max_use + 1e-9
+    assert all(r["best_use"] <= 1.0 for r in f3.hold_report(sc))
+    body = [w for w in sc.waypoint if w.body is not None]
+    assert body[-1].body == pytest.approx(list(SMALL_GOAL))
+    assert all(w.attitude is not None for w in body)
+    rows = result.stances
+    assert len(rows) == len(result.route.moves) + 1
+    assert all(r["hold_capability"] >= 1.0 / model.max_use - 1e-9 for r in rows[:-1])
+
+
+def test_vectorised_model_equals_the_literal_se3_model(small):
+    from reachbot.control.spatial import weighted_efforts_reference
+    from reachbot.simulation.runner3d import robot_arrays
+
+    rng = np.random.default_rng(3)
+    arrays = robot_arrays(small.robot)
+    anchors = np.asarray(small.world.anchors, float)
+    poses = []
+    for _ in range(6):
+        q = rng.normal(size=4) * [1.0, 0.2, 0.2, 0.4]
+        poses.append(np.concatenate([[4.0, 0.0, -0.5] + rng.normal(size=3) * 0.7,
+                                     q / np.linalg.norm(q)]))
+    poses = np.array(poses)
+    booms = [0, 1, 2, 3]
+    pts = anchors[[2, 0, 1, 3]]
+    jq, R, sh = S.joints(poses, arrays["shoulders"], arrays["axes"], pts)
+    J = S.boom_jacobians(R, arrays["axes"], jq)
+    for model_kind in ("pinv", "weighted"):
+        base = small.model_copy(update={"controller": small.controller.model_copy(
+            update={"distribution": model_kind})})
+        model = S.SpatialStanceModel(base)
+        uses = model.hold_uses(booms, pts, poses)
+        for k, pose in enumerate(poses):
+            Rk = se3.quat_matrix(pose[3:])
+            assert R[k] == pytest.approx(Rk, abs=1e-12)
+            for i in booms:
+                ref = se3.joints_of(pose[:3], Rk, arrays["shoulders"][i], arrays["axes"][i],
+                                    pts[i])
+                assert jq[k, i] == pytest.approx(ref, abs=1e-12)
+                assert J[k, i] == pytest.approx(se3.boom_jacobian(Rk, arrays["axes"][i], ref),
+                                                abs=1e-12)
+            u_pinv, u_weighted, _ = f3.hold_use(pose[:3], Rk, arrays, booms, pts,
+                                               f3._gravity_wrench(base, pose[:3]))
+            assert uses[k] == pytest.approx(u_weighted if model_kind == "weighted" else u_pinv,
+                                            rel=1e-9)
+        # the weighted map is weighted_efforts_reference's
+        w = f3._gravity_wrench(base, poses[0, :3])
+        H = se3.world_grasp_map(poses[0, :3], pts)
+        ref = weighted_efforts_reference(H, list(J[0]), arrays["limits"], w)
+        T = S.effort_maps(poses[:1, :3], pts, J[:1], arrays["limits"], True)[0]
+        assert (T @ w) * arrays["limits"].ravel() == pytest.approx(ref.ravel(), abs=1e-9)
+
+
+def test_3d_candidates_lie_on_the_lattice_and_within_every_reach_ball(small):
+    model = S.SpatialStanceModel(small)
+    ids = [2, 0, 1, 3, 4]
+    cand = model.candidate_poses([0, 1, 2, 3, 0], ids)
+    assert 0 < len(cand) <= model.max_candidates * len(model.attitudes)
+    steps = (cand[:, :3] - model.origin) / model.spacing
+    assert np.allclose(steps, np.round(steps), atol=1e-3)
+    jq, _, _ = S.joints(cand, model.shoulders[[0, 1, 2, 3, 0]], model.axes[[0, 1, 2, 3, 0]],
+                        model.anchors[ids])
+    assert np.all(jq[..., 2] <= model.b_max + 1e-9)
+
+
+def reachbot_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "reachbot.cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def one_line(proc) -> str:
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+def test_3d_cli_bad_goal_is_one_line_exit_2_and_writes_nothing(tmp_path):
+    out = tmp_path / "p.toml"
+    proc = reachbot_cli("plan", "lava-tube", "--goal", "8,0", "-o", out)
+    assert proc.returncode == 2
+    line = one_line(proc)
+    assert "--goal" in line and "X,Y,Z" in line
+    assert not out.exists()
+
+
+def test_3d_cli_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path):
+    import tomli_w
+
+    src = tmp_path / "none.toml"
+    src.write_text(tomli_w.dumps(small_data(NONE)))
+    out = tmp_path / "p.toml"
+    proc = reachbot_cli("plan", src, "--goal", ",".join(map(str, NONE_GOAL)), "-o", out)
+    assert proc.returncode == 1
+    line = one_line(proc)
+    assert "no route" in line and "farthest stance reached" in line
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_lava_tube_plan_runs_to_every_waypoint(tmp_path):
+    """The built-in lava tube, planned to the end of its hand-made traversal and run."""
+    out = tmp_path / "planned.toml"
+    proc = reachbot_cli("plan", "lava-tube", "--goal", "8,0,-0.5", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    proc = reachbot_cli("run", out, "--out", tmp_path / "run", "--no-figures", "-q")
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    totals = metrics["totals"]
+    assert totals["waypoints_reached"] == totals["waypoints"]
+    assert metrics["sim_time"] < 760.0               # the hand-made traversal's 760.7 s
