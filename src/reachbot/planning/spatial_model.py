@@ -32,9 +32,10 @@ weight the stance holds with the controller's distribution (dimensionless); with
 of the ball of body wrenches (N, 1 m length scale) the distribution keeps within the limits.
 
 Candidate transition poses: points of a lattice of spacing ``spacing`` (m), anchored at the
-start position, in the intersection of the reach balls of the five (boom, anchor) pairs of a
-move (boom ``i`` on anchor ``a`` puts the body within ``b_max`` of ``a - R s_i``), at the start
-attitude turned about the world's z axis by each of ``yaws``.
+start position, from which each of the five (boom, anchor) pairs of a move reaches with its
+joints in range (boom ``i`` on anchor ``a`` puts the body within ``b_max`` of ``a - R s_i``; the
+lattice set of each pair is computed once), at the start attitude turned about the world's z
+axis by each of ``yaws``.
 """
 
 from __future__ import annotations
@@ -260,6 +261,8 @@ class SpatialStanceModel:
         self.attitudes = [q0] + [yaw_quat(q0, h) for h in yaws if h != 0.0]
         self._free: dict = {}
         self._codes: dict = {}
+        self._reach: dict = {}
+        self._tips: dict = {}
         self._rot = [quat_matrices(qa)[0] for qa in self.attitudes]
 
     # --- the checks ------------------------------------------------------------------------
@@ -393,9 +396,9 @@ class SpatialStanceModel:
         """Candidate transition poses of boom ``boom`` moving from ``stance`` to ``anchor`` and
         their reason codes (the fused call of :class:`reachbot.planning.planner.StanceGraph`):
         the poses of :meth:`candidate_poses` for every boom and the moving boom on its new
-        anchor; per pose the code of the moving boom's joints on the new anchor, then of
-        :meth:`check_poses` for every boom on ``stance``, then on the new stance, then of the
-        holding booms (:meth:`move_quality`: ``MOVE_HOLD``).
+        anchor (all in reach); per pose the code of :meth:`check_poses` for every boom on
+        ``stance``, then on the new stance, then of the holding booms (:meth:`move_quality`:
+        ``MOVE_HOLD``).
 
         Returns
         -------
@@ -408,9 +411,7 @@ class SpatialStanceModel:
         cand = self.candidate_poses(list(range(n)) + [boom], ids)
         if len(cand) == 0:
             return cand, np.zeros(0, np.int64), np.zeros(0)
-        q, _, _ = joints(cand, self.shoulders[[boom]], self.axes[[boom]],
-                         self.anchors[[anchor]])
-        codes = self._reach_codes(q, [boom])
+        codes = np.zeros(len(cand), np.int64)
         new = list(stance)
         new[boom] = anchor
         keys = self._keys(cand)
@@ -455,38 +456,61 @@ class SpatialStanceModel:
         return bool(np.all(np.linalg.norm(a[:, None] - a[None], axis=2) <= reach))
 
     def candidate_poses(self, booms, anchor_ids) -> np.ndarray:
-        """Lattice poses where every boom of ``booms`` might reach its anchor, shape (K, 7)
-        (see the module notes)."""
+        """Lattice poses where every boom of ``booms`` reaches its anchor with its joints in
+        range (less the margins), shape (K, 7): the intersection of the pairs' lattice sets
+        (:meth:`reach_keys`), thinned to at most ``max_candidates`` per attitude by keeping the
+        points whose lattice indices are multiples of 2, then 4, ..."""
         booms = list(booms)
-        a = self.anchors[list(anchor_ids)]
-        b_max = self.ranges[booms, 2, 1]
+        ids = list(anchor_ids)
         out = []
-        for qa, R in zip(self.attitudes, self._rot):
-            centre = a - self.shoulders[booms] @ R.T
-            lo = np.max(centre - b_max[:, None], axis=0)
-            hi = np.min(centre + b_max[:, None], axis=0)
-            if np.any(lo > hi):
-                continue
-            s = self.spacing
-            while True:
-                i0 = np.ceil((lo - self.origin) / s - 1e-9)
-                i1 = np.floor((hi - self.origin) / s + 1e-9)
-                n = np.maximum(i1 - i0 + 1, 0)
-                if np.prod(n) <= 8 * self.max_candidates:
+        for att in range(len(self.attitudes)):
+            sets = sorted((self.reach_keys(b, a, att) for b, a in zip(booms, ids)), key=len)
+            keys = sets[0]
+            for other in sets[1:]:
+                if not len(keys):
                     break
-                s *= 2.0
-            axes = [self.origin[k] + s * np.arange(i0[k], i1[k] + 1) for k in range(3)]
-            g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-            inside = np.all(np.linalg.norm(g[:, None] - centre[None], axis=2)
-                            <= b_max[None], axis=1)
-            g = g[inside]
-            while len(g) > self.max_candidates:
-                s *= 2.0
-                idx = np.round((g - self.origin) / s, 6)
-                g = g[np.all(idx == np.round(idx), axis=1)]
-            g = np.round(g, 4)
-            out.append(np.column_stack([g, np.tile(qa, (len(g), 1))]))
+                at = np.minimum(np.searchsorted(other, keys), len(other) - 1)
+                keys = keys[other[at] == keys]        # both sorted and unique
+            if not len(keys):
+                continue
+            idx = self._indices(keys)
+            stride = 2
+            while len(idx) > self.max_candidates:
+                idx = idx[np.all(idx % stride == 0, axis=1)]
+                stride *= 2
+            g = np.round(self.origin + self.spacing * idx, 4)
+            out.append(np.column_stack([g, np.tile(self.attitudes[att], (len(g), 1))]))
         return np.concatenate(out) if out else np.empty((0, 7))
+
+    def _indices(self, keys) -> np.ndarray:
+        """Lattice indices ``(i, j, k)`` (relative to the start position) of pose keys."""
+        k = np.asarray(keys, np.int64) >> 4
+        return np.column_stack([(k >> 32) & 0xFFFF, (k >> 16) & 0xFFFF, k & 0xFFFF]) - 32768
+
+    def reach_keys(self, boom: int, anchor: int, att: int) -> np.ndarray:
+        """Sorted keys (:meth:`_keys`) of the lattice poses at attitude ``att`` from which boom
+        ``boom`` reaches anchor ``anchor`` with its joints in range, less the margins (cached:
+        computed once per boom, anchor and attitude)."""
+        key = (boom, anchor, att)
+        hit = self._reach.get(key)
+        if hit is not None:
+            return hit
+        R = self._rot[att]
+        b_max = self.ranges[boom, 2, 1]
+        centre = self.anchors[anchor] - R @ self.shoulders[boom]
+        i0 = np.ceil((centre - b_max - self.origin) / self.spacing - 1e-9).astype(np.int64)
+        i1 = np.floor((centre + b_max - self.origin) / self.spacing + 1e-9).astype(np.int64)
+        idx = np.stack(np.meshgrid(*[np.arange(i0[k], i1[k] + 1) for k in range(3)],
+                                   indexing="ij"), -1).reshape(-1, 3)
+        pos = np.round(self.origin + self.spacing * idx, 4)
+        inside = np.linalg.norm(pos - centre, axis=1) <= b_max
+        idx, pos = idx[inside], pos[inside]
+        poses = np.column_stack([pos, np.tile(self.attitudes[att], (len(pos), 1))])
+        q, _, _ = joints(poses, self.shoulders[[boom]], self.axes[[boom]],
+                         self.anchors[[anchor]])
+        ok = self._reach_codes(q, [boom]) == 0
+        hit = self._reach[key] = np.unique(self._keys(poses[ok]))
+        return hit
 
     def goal_poses(self, goal) -> np.ndarray:
         """Poses to try at the goal: the position at each attitude of :attr:`attitudes`."""
@@ -529,6 +553,9 @@ class SpatialStanceModel:
         """Points of the end-effector's path from anchor ``a0`` to ``a1`` as the run follows
         it (:func:`reachbot.planning.waypoints3d.move_path`, pieces no longer than
         ``planner.step``), the start left out (the targets of the run): shape (k, 3)."""
+        hit = self._tips.get((a0, a1))
+        if hit is not None:
+            return hit
         from reachbot.planning.waypoints3d import move_path
 
         corners = move_path(self.anchors[a0], self.anchors[a1], self.normals[a0],
@@ -537,7 +564,8 @@ class SpatialStanceModel:
         for a, b in zip(corners[:-1], corners[1:]):
             m = max(1, int(math.ceil(np.linalg.norm(b - a) / self.step - 1e-9)))
             pts.extend(a + (k / m) * (b - a) for k in range(1, m + 1))
-        return np.array(pts)
+        hit = self._tips[(a0, a1)] = np.array(pts)
+        return hit
 
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
