@@ -40,8 +40,9 @@ def small_world(keep):
     return validate(without_waypoints(small_data(keep)))
 
 
-def graph(base, goal, objective="moves"):
-    model = S.SpatialStanceModel(base)
+def graph(base, goal, objective="moves", yaws=(0.0,)):
+    # one attitude keeps the enumeration small (three triple it); plan() uses the default three
+    model = S.SpatialStanceModel(base, yaws=yaws)
     start = np.concatenate([base.start.body, base.start.attitude])
     g = P.StanceGraph(model, start, base.start.grasp, goal)
     g.need_risk = objective == "risk"

@@ -722,10 +722,11 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     scenario : reachbot.scenario.Scenario
         Its world, robot and start are used; its waypoints are ignored.
     goal : sequence of float
-        ``(x, y)`` or ``(x, y, phi)``, m and rad.
+        ``(x, y)`` or ``(x, y, phi)``, m and rad; ``(x, y, z)``, m, for a 3D scenario.
     objective : {"moves", "risk", "time"}
     model : stance model, optional
-        Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario.
+        Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario, or
+        :class:`reachbot.planning.spatial_model.SpatialStanceModel` of a 3D one.
     search_mode : {"auto", "optimal", "greedy"}
         ``optimal``: :func:`search` (A*, optimal, up to :data:`MAX_STATES` states); ``greedy``:
         :func:`greedy_search`; ``auto``: greedy, then A* bounded by the greedy route's cost for

@@ -239,8 +239,9 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     scenario : Scenario, str, pathlib.Path or None
         World, robot and start (waypoints ignored); None: the default hallway.
     goal : sequence of float
-        ``(x, y)`` or ``(x, y, phi)`` (m, rad). Default: the last body waypoint of the
-        hallway, ``(7, 2, 0)``, for the default scenario only.
+        ``(x, y)`` or ``(x, y, phi)`` (m, rad); ``(x, y, z)`` (m) for a 3D scenario
+        (:class:`reachbot.planning.spatial_model.SpatialStanceModel`). Default: the last body
+        waypoint of the hallway, ``(7, 2, 0)``, for the default scenario only.
     objective : {"moves", "risk", "time"}
         Fewest end-effector moves; least grip risk; least estimated time
         (:mod:`reachbot.planning.planner`).

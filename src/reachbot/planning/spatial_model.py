@@ -220,7 +220,7 @@ class SpatialStanceModel:
     check_commands = False      # the planar pinv command check has no 3D counterpart here
 
     def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
-                 max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0,),
+                 max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
                  clearance: float = 0.4, max_candidates: int = 400):
         from reachbot.planning.waypoints3d import anchor_normals3
         from reachbot.simulation.runner3d import robot_arrays
