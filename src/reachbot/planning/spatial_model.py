@@ -218,6 +218,10 @@ class SpatialStanceModel:
     pose_size = 7
     reasons = REASONS
     check_commands = False      # the planar pinv command check has no 3D counterpart here
+    #: States the bounded optimal search of ``search="auto"`` may expand (a 3D edge costs
+    #: about 1 ms, 10 to 100 times a planar one: the lava tube to (8, 0, -0.5) is proven
+    #: optimal in 142 states, 10 s; to (15, 0, -0.5) 1,000 states take 65 s and prove nothing)
+    auto_optimal_states = 300
 
     def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
                  max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
