@@ -196,6 +196,10 @@ def test_3d_cli_bad_goal_is_one_line_exit_2_and_writes_nothing(tmp_path):
     line = one_line(proc)
     assert "--goal" in line and "X,Y,Z" in line
     assert not out.exists()
+    proc = reachbot_cli("plan", "lava-tube", "--goal", "8,0,-0.5", "-o", out,
+                        "--figure", tmp_path / "p.png")
+    assert proc.returncode == 2 and "--figure" in one_line(proc)
+    assert not out.exists()
 
 
 def test_3d_cli_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path):

@@ -127,10 +127,14 @@ def register(app) -> None:
                       f"{s['planning_seconds']:.2f} s, "
                       f"{'optimal' if s['optimal'] else 'greedy: not proven optimal'})",
                       markup=False)
-            if spatial:
+            if spatial and any(base.world.gravity):
                 out.print(f"least hold capability {s['least_hold_capability']:.2f} times the "
                           "weight (the controller's distribution, while a boom moves)",
                           markup=False)
+            elif spatial:
+                out.print(f"least hold capability {s['least_hold_capability']:.2f} N (the "
+                          "largest wrench ball the controller's distribution keeps within the "
+                          "limits, 1 m length scale, while a boom moves)", markup=False)
             else:
                 out.print(f"least hold capability {s['least_hold_capability']:.2f} N, least "
                           f"boom factor of safety {s['least_fos']:.2f}, probability that no "
