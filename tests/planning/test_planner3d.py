@@ -158,6 +158,12 @@ def test_vectorised_model_equals_the_literal_se3_model(small):
                                                f3._gravity_wrench(base, pose[:3]))
             assert uses[k] == pytest.approx(u_weighted if model_kind == "weighted" else u_pinv,
                                             rel=1e-9)
+        # three grips on one line cannot hold a weight off that line: infinite, as hold_use
+        line = np.array([[3.0, 1.0, 4.0], [4.0, 1.0, 4.0], [5.0, 1.0, 4.0]])
+        u = model.hold_uses([0, 1, 3], line, poses[:1])[0]
+        ref = f3.hold_use(poses[0, :3], R[0], arrays, [0, 1, 3], line,
+                          f3._gravity_wrench(base, poses[0, :3]))
+        assert u == np.inf and ref[0] == np.inf
         # the weighted map is weighted_efforts_reference's
         w = f3._gravity_wrench(base, poses[0, :3])
         H = se3.world_grasp_map(poses[0, :3], pts)

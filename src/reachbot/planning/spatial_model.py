@@ -163,31 +163,41 @@ def grasp_maps(p, points) -> np.ndarray:
     return H
 
 
-def effort_maps(p, points, J, limits, weighted: bool) -> np.ndarray:
+def _inv(M) -> np.ndarray:
+    """Batched inverse, the pseudo-inverse where a matrix is singular."""
+    try:
+        return np.linalg.inv(M)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(M)
+
+
+def effort_maps(p, points, J, limits, weighted: bool, resultant: bool = False):
     """Linear maps from the body wrench to the joint efforts of a distribution, each row
     divided by its joint's limit: shape (K, 3m, 6).
 
     ``weighted`` False: ``tau_i = -J_i^T x_i`` with ``x = H^dagger w``; True: the efforts of
     least ``sum (tau / l)^2`` (:func:`reachbot.control.spatial.weighted_efforts_reference`).
+    ``resultant``: also return ``A = H blockdiag(-J_i^{-T})``, shape (K, 6, 3m), the wrench the
+    efforts give (``A tau = w`` holds only where the stance can give ``w``).
     """
     H = grasp_maps(p, points)
     K, m = J.shape[:2]
     lim = np.asarray(limits, float).reshape(-1)                      # (3m,)
     blk = np.zeros((K, 3 * m, 3 * m))
+    Jinv_t = -_inv(np.swapaxes(J, -1, -2))                           # -J^{-T}
+    for i in range(m):
+        blk[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] = Jinv_t[:, i]
+    A = H @ blk                                                      # (K, 6, 3m)
     if weighted:
-        Jinv_t = -np.linalg.inv(np.swapaxes(J, -1, -2))              # -J^{-T}
-        for i in range(m):
-            blk[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] = Jinv_t[:, i]
-        A = H @ blk                                                  # (K, 6, 3m)
-        L2 = lim ** 2
-        AL = A * L2[None, None, :]
-        S = AL @ np.swapaxes(A, -1, -2)                              # (K, 6, 6)
-        T = np.swapaxes(AL, -1, -2) @ np.linalg.inv(S)               # (K, 3m, 6)
+        AL = A * (lim ** 2)[None, None, :]
+        T = np.swapaxes(AL, -1, -2) @ _inv(AL @ np.swapaxes(A, -1, -2))   # (K, 3m, 6)
     else:
+        tr = np.zeros((K, 3 * m, 3 * m))
         for i in range(m):
-            blk[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] = -np.swapaxes(J[:, i], -1, -2)
-        T = blk @ np.linalg.pinv(H)
-    return T / lim[None, :, None]
+            tr[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] = -np.swapaxes(J[:, i], -1, -2)
+        T = tr @ np.linalg.pinv(H)
+    T = T / lim[None, :, None]
+    return (T, A) if resultant else T
 
 
 class SpatialStanceModel:
@@ -325,11 +335,19 @@ class SpatialStanceModel:
         if q is None:
             q, R, _ = joints(p, self.shoulders[booms], self.axes[booms], points)
         J = boom_jacobians(R, self.axes[booms], q)
-        T = effort_maps(p[:, :3], points, J, self.limits[booms], self.weighted)
+        lim = self.limits[booms].reshape(-1)
+        T, A = effort_maps(p[:, :3], points, J, self.limits[booms], self.weighted, True)
         if not np.any(self.gravity):
-            return 1.0 / np.max(np.linalg.norm(T, axis=2), axis=1)
-        e = np.einsum("kij,kj->ki", T, self._wrench(p[:, :3], tip))
-        return np.max(np.abs(e), axis=1)
+            # a stance that cannot give every wrench (A T != I) has no ball at all
+            gives = np.max(np.abs(A @ (T * lim[None, :, None]) - np.eye(6)), axis=(1, 2))
+            cap = 1.0 / np.max(np.linalg.norm(T, axis=2), axis=1)
+            return np.where(gives <= 1e-6, cap, 0.0)
+        w = self._wrench(p[:, :3], tip)
+        e = np.einsum("kij,kj->ki", T, w)
+        # as hold_use: infinite where the contacts cannot give the wrench
+        res = np.einsum("kij,kj->ki", A, e * lim) - w
+        bad = np.linalg.norm(res, axis=1) > 1e-9 * max(1.0, float(np.abs(w).max())) * 1e3
+        return np.where(bad, np.inf, np.max(np.abs(e), axis=1))
 
     def _quality_of(self, booms, points, poses, tip=None, q=None, R=None):
         use = self.hold_uses(booms, points, poses, tip, q, R)
