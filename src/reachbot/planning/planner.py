@@ -38,6 +38,11 @@ end-effector move. The simulated traversal (``reachbot run``) measures the real 
 
 The search is complete over this graph: it stops only when the goal is reached or every state
 reachable from the start has been expanded (bounded by :data:`MAX_STATES`).
+
+The graph and the searches know nothing of geometry: a planar scenario is planned with
+:class:`reachbot.planning.stance_model.PlanarStanceModel` (poses ``(x, y, phi)``), a 3D one with
+:class:`reachbot.planning.spatial_model.SpatialStanceModel` (poses ``(x, y, z, quaternion)``,
+goal ``(x, y, z)``, any number of booms, the terrain and gravity).
 """
 
 from __future__ import annotations
