@@ -38,6 +38,11 @@ end-effector move. The simulated traversal (``reachbot run``) measures the real 
 
 The search is complete over this graph: it stops only when the goal is reached or every state
 reachable from the start has been expanded (bounded by :data:`MAX_STATES`).
+
+The graph and the searches know nothing of geometry: a planar scenario is planned with
+:class:`reachbot.planning.stance_model.PlanarStanceModel` (poses ``(x, y, phi)``), a 3D one with
+:class:`reachbot.planning.spatial_model.SpatialStanceModel` (poses ``(x, y, z, quaternion)``,
+goal ``(x, y, z)``, any number of booms, the terrain and gravity).
 """
 
 from __future__ import annotations
@@ -144,13 +149,19 @@ class Route:
         last, the body move to the goal."""
         out = []
         pose = np.asarray(self.start_pose, float)
+
+        def body(p):
+            if len(p) == 7:      # spatial: position and attitude
+                return {"body": [float(v) for v in p[:3]], "attitude": [float(v) for v in p[3:]]}
+            return {"body": [float(v) for v in p]}
+
         for m in self.moves:
             if np.max(np.abs(m.pose - pose)) > tolerance:
-                out.append({"body": [float(v) for v in m.pose]})
+                out.append(body(m.pose))
                 pose = m.pose
             out.append({"boom": int(m.boom), "anchor": int(m.anchor)})
         if np.max(np.abs(self.goal_pose - pose)) > tolerance or not out:
-            out.append({"body": [float(v) for v in self.goal_pose]})
+            out.append(body(self.goal_pose))
         return out
 
     def stances(self) -> list[dict]:
@@ -266,8 +277,12 @@ class StanceGraph:
         booms = self.booms
         holding = [i for i in booms if i != boom]
         fused = getattr(model, "move_candidates", None)
+        given = None
         if fused is not None:      # the candidates and both stances' checks in one call
-            cand, codes = fused(stance, boom, anchor)
+            out = fused(stance, boom, anchor)
+            cand, codes = out[0], out[1]
+            if len(out) > 2:       # and the quality of every candidate
+                given = out[2]
         else:
             cand = model.candidate_poses(booms + [boom], ids)
             codes = None
@@ -284,8 +299,9 @@ class StanceGraph:
                 ok = codes == 0
         if not ok.any():
             return None, 0.0, int(np.bincount(codes).argmax()) if codes.any() else sm.NO_POSE
+        quality = given[ok] if given is not None else model.move_quality(boom, stance, new,
+                                                                          cand[ok])
         cand = cand[ok]
-        quality = model.move_quality(boom, stance, new, cand)
         order = np.argsort(-quality, kind="stable")
         last = sm.NO_POSE
         for j in order[:8]:        # the best poses whose end-effector path is clear
@@ -678,16 +694,18 @@ def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 2
 
 def _no_route(graph, state, dist, expanded) -> NoRoute:
     stance, pose = state
+    reasons = getattr(graph.model, "reasons", sm.REASONS)
     _, _, goal_reason = graph.goal_reach(stance, pose)
     counts = graph.blocked.get(state, {})
-    parts = [f"the goal from there: {sm.REASONS.get(goal_reason, 'blocked')}"]
+    parts = [f"the goal from there: {reasons.get(goal_reason, 'blocked')}"]
     if counts:
         top = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[:3]
         parts.append("its moves blocked because " + "; ".join(
-            f"{sm.REASONS.get(r, r)} ({n})" for r, n in top))
+            f"{reasons.get(r, r)} ({n})" for r, n in top))
     elif not graph.neighbours(stance):
         parts.append("no other anchor lies within reach of its booms")
-    where = f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} rad)"
+    where = (f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} rad)" if len(pose) == 3 else
+             f"({pose[0]:.2f} m, {pose[1]:.2f} m, {pose[2]:.2f} m)")
     goal = ", ".join(f"{v:g}" for v in graph.goal)
     msg = (f"no route to the goal ({goal}) after {expanded} stances: the farthest stance "
            f"reached holds anchors {list(stance)} with the body at {where}, {dist:.2f} m from "
@@ -709,10 +727,11 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     scenario : reachbot.scenario.Scenario
         Its world, robot and start are used; its waypoints are ignored.
     goal : sequence of float
-        ``(x, y)`` or ``(x, y, phi)``, m and rad.
+        ``(x, y)`` or ``(x, y, phi)``, m and rad; ``(x, y, z)``, m, for a 3D scenario.
     objective : {"moves", "risk", "time"}
     model : stance model, optional
-        Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario.
+        Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario, or
+        :class:`reachbot.planning.spatial_model.SpatialStanceModel` of a 3D one.
     search_mode : {"auto", "optimal", "greedy"}
         ``optimal``: :func:`search` (A*, optimal, up to :data:`MAX_STATES` states); ``greedy``:
         :func:`greedy_search`; ``auto``: greedy, then A* bounded by the greedy route's cost for
@@ -723,12 +742,21 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     ------
     NoRoute, reachbot.errors.InputError
     """
-    goal = check_goal(goal)
+    spatial = is_spatial_scenario(scenario)
+    goal = check_goal(goal, dim=3 if spatial else 2)
     if search_mode not in SEARCHES:
         raise InputError("--search", f"give one of {', '.join(SEARCHES)} (got {search_mode!r})")
     if model is None:
-        model = PlanarStanceModel(scenario, **model_options)
-    graph = StanceGraph(model, scenario.start.body, scenario.start.grasp, goal)
+        if spatial:
+            from reachbot.planning.spatial_model import SpatialStanceModel
+
+            model = SpatialStanceModel(scenario, **model_options)
+        else:
+            model = PlanarStanceModel(scenario, **model_options)
+    start = (np.concatenate([scenario.start.body, scenario.start.attitude]) if spatial
+             else scenario.start.body)
+    graph = StanceGraph(model, start, scenario.start.grasp, goal)
+    budget = getattr(model, "auto_optimal_states", AUTO_OPTIMAL_STATES)
     if search_mode == "optimal":
         route = search(graph, objective, weight=weight)
         route.extra["optimal"] = weight == 1.0
@@ -739,11 +767,10 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
             try:
                 # on the same graph: the moves, paths and goal poses the greedy search evaluated
                 # are not evaluated again (each is a function of its stances and poses alone)
-                better = search(graph, objective, max_states=AUTO_OPTIMAL_STATES,
-                                bound=route.cost)
+                better = search(graph, objective, max_states=budget, bound=route.cost)
             except NoRoute:
                 route.extra["fallback"] = (f"the optimal search stopped after "
-                                           f"{AUTO_OPTIMAL_STATES:,} states; the greedy route "
+                                           f"{budget:,} states; the greedy route "
                                            "is not proven optimal")
             else:
                 if better is not None:
@@ -753,18 +780,26 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     return route
 
 
-def check_goal(goal, field: str = "--goal") -> np.ndarray:
-    """A goal as an array of 2 or 3 finite numbers (planar), else :class:`InputError`."""
+def is_spatial_scenario(scenario) -> bool:
+    """Whether a validated scenario is 3D (:class:`reachbot.scenario.spatial.Scenario3D`)."""
+    return getattr(scenario, "dimension", 2) == 3
+
+
+def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
+    """A goal as an array of finite numbers, else :class:`InputError`: 2 or 3 (``X,Y`` or
+    ``X,Y,PHI``) for the planar robot (``dim`` 2), exactly 3 (``X,Y,Z``) for the 3D one."""
+    what = "X,Y or X,Y,PHI" if dim == 2 else "X,Y,Z (a 3D scenario)"
     try:
         g = np.asarray([float(v) for v in goal], float)
     except (TypeError, ValueError):
-        raise InputError(field, f"give X,Y or X,Y,PHI as numbers (got {goal!r})") from None
-    if len(g) not in (2, 3):
-        raise InputError(field, f"give X,Y or X,Y,PHI (got {len(g)} numbers)")
+        raise InputError(field, f"give {what} as numbers (got {goal!r})") from None
+    if len(g) not in ((2, 3) if dim == 2 else (3,)):
+        raise InputError(field, f"give {what} (got {len(g)} numbers)")
     if not np.all(np.isfinite(g)) or np.max(np.abs(g)) > 1e6:
         raise InputError(field, "must be finite numbers within 1e6 m")
     return g
 
 
 __all__ = ["NoRoute", "Route", "Move", "StanceGraph", "search", "plan_route", "check_goal",
+           "is_spatial_scenario",
            "OBJECTIVES", "ScenarioError"]
