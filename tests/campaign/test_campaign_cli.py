@@ -117,6 +117,8 @@ def test_parse_floats():
 
 
 APP_SCRIPT = """
+import signal
+
 import typer
 
 from reachbot.campaign.cli import register
@@ -132,6 +134,10 @@ def run():
 register(app)
 
 if __name__ == "__main__":
+    # Ctrl-C raises KeyboardInterrupt as in a terminal, even if this test runs where SIGINT is
+    # ignored (a background job of a shell without job control: Python then installs no
+    # handler, and the study ran to its end with exit 0)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     app()
 """
 
@@ -146,11 +152,9 @@ def test_ctrl_c_exits_130_and_the_study_resumes(app, tmp_path, client):
 
     script = tmp_path / "app.py"
     script.write_text(APP_SCRIPT)
-    # runs of about 0.5 s on a warm cache (at dt = 0.2 ms a warm study of 13 runs could finish
-    # before the interrupt arrived, and the test failed with exit 0)
-    scenario = tmp_path / "slow.toml"
+    scenario = tmp_path / "slow.toml"  # runs of about 0.25 s on a warm cache
     scenario.write_text(SHORT.read_text().replace('name = "short"',
-                                                  'name = "slow"\n[sim]\ndt = 0.00005'))
+                                                  'name = "slow"\n[sim]\ndt = 0.0001'))
     out = tmp_path / "out"
     proc = start_group([PYTHON, str(script), "study", "noise", str(scenario), "--seeds", "12",
                         "--workers", "1", "--out", str(out)], stdout=subprocess.PIPE,
