@@ -15,11 +15,13 @@ $(BIN)/reachbot: pyproject.toml
 run: $(BIN)/reachbot
 	$(BIN)/reachbot run
 
+# Two pytest workers (pytest-xdist), a test file to each at a time (its module fixtures computed
+# once): the suite is CPU-bound, and about half of a cold run is numba compiling.
 test: $(BIN)/reachbot
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-all: $(BIN)/reachbot
-	$(BIN)/python -m pytest -q -m ''
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m ''
 
 bench: $(BIN)/reachbot
 	$(BIN)/python benchmarks/bench_simulation.py
