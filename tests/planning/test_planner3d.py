@@ -96,8 +96,13 @@ def _independent_hold(base, p, q, booms, points, tip=None):
     return f3.hold_use(p, R, arrays, booms, points, f3._gravity_wrench(base, p, tip))
 
 
-def test_planned_3d_stances_and_moves_pass_the_scenario_check(small):
-    result = reachbot.plan(small, SMALL_GOAL)
+@pytest.fixture(scope="module")
+def small_plan(small):
+    return reachbot.plan(small, SMALL_GOAL)
+
+
+def test_planned_3d_stances_and_moves_pass_the_scenario_check(small, small_plan):
+    result = small_plan
     sc = result.scenario
     f3.check_spatial(sc)                           # raises on any failure
     model = result.route.extra["graph"].model
@@ -202,10 +207,30 @@ def test_3d_cli_bad_goal_is_one_line_exit_2_and_writes_nothing(tmp_path):
     line = one_line(proc)
     assert "--goal" in line and "X,Y,Z" in line
     assert not out.exists()
-    proc = reachbot_cli("plan", "lava-tube", "--goal", "8,0,-0.5", "-o", out,
-                        "--figure", tmp_path / "p.png")
-    assert proc.returncode == 2 and "--figure" in one_line(proc)
-    assert not out.exists()
+
+
+def test_3d_plan_figure_draws_every_stance_over_the_terrain(small_plan, tmp_path):
+    """The 3D plan figure: a 3D map with one body box (12 edges) per stance and at the goal,
+    one boom line per boom and box, the stance numbers, and the quality panel with a point per
+    stance; saved as a PNG that carries the plan figure's signature."""
+    from PIL import Image
+
+    from reachbot.figures.plan import PNG_SIGNATURE, save_plan_figure
+
+    fig = small_plan.plot()
+    fig.canvas.draw()                  # (a 3D collection's segments are its projected ones)
+    ax3, ax_q = fig.axes[0], fig.axes[1]
+    assert ax3.name == "3d"
+    n = len(small_plan.stances)
+    boxes = [c for c in ax3.collections if type(c).__name__ == "Line3DCollection"]
+    assert len(boxes) == n + 1 and all(len(c.get_segments()) == 12 for c in boxes)
+    labels = sorted(t.get_text() for t in ax3.texts)
+    assert labels == sorted(str(k) for k in range(n))
+    assert all(len(line.get_xdata()) == n for line in ax_q.lines)
+    with pytest.raises(ValueError, match="ax"):
+        small_plan.plot(ax=ax_q)
+    path = save_plan_figure(small_plan, tmp_path / "plan.png")
+    assert Image.open(path).text.get("Software") == PNG_SIGNATURE
 
 
 def test_3d_cli_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path):

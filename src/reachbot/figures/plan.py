@@ -1,5 +1,5 @@
 """A planned route over its world: anchors coloured by strength, the stances in order, and the
-quality of each stance along the route."""
+quality of each stance along the route (:func:`plot_plan`; a 3D plan: :func:`plot_plan3`)."""
 
 from __future__ import annotations
 
@@ -86,23 +86,128 @@ def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
                          f"({', '.join(f'{v:g}' for v in result.goal)}), objective "
                          f"{result.objective}")
 
-        idx = np.arange(n)
-        ax_q.plot(idx, [s["hold_capability"] for s in stances], marker="o", color=BODY_DARK,
-                  label="hold capability (N): booms holding while the next moves")
-        ax_q.plot(idx, [s["wrench_capability"] for s in stances], marker="s", color=BODY_COLOR,
-                  label="wrench capability of the stance (N)")
-        ax_q.set_xticks(idx)
-        ax_q.set_xlabel("stance (0: start)")
-        ax_q.set_ylabel("N")
-        ax_q.set_ylim(bottom=0.0)
+        _draw_qualities(ax_q, stances, "N", "hold capability (N): booms holding while the "
+                        "next moves", "wrench capability of the stance (N)")
         ax_p = ax_q.twinx()
-        ax_p.plot(idx, [s["grip_probability"] for s in stances], marker="^", color="#d62728",
-                  linestyle=":", label="P(no grip fails)")
+        ax_p.plot(np.arange(n), [s["grip_probability"] for s in stances], marker="^",
+                  color="#d62728", linestyle=":", label="P(no grip fails)")
         ax_p.set_ylim(min(0.9, min(s["grip_probability"] for s in stances) - 0.02), 1.005)
         ax_p.set_ylabel("probability")
         ax_p.grid(False)
         lines = ax_q.get_legend_handles_labels()
         more = ax_p.get_legend_handles_labels()
+        ax_q.legend(lines[0] + more[0], lines[1] + more[1], fontsize=6.5, loc="lower left")
+    return fig
+
+
+def _draw_qualities(ax, stances, unit: str, hold_label: str, wrench_label: str) -> None:
+    """The quality panel under a plan: hold and wrench capability of each stance in order."""
+    idx = np.arange(len(stances))
+    ax.plot(idx, [s["hold_capability"] for s in stances], marker="o", color=BODY_DARK,
+            label=hold_label)
+    ax.plot(idx, [s["wrench_capability"] for s in stances], marker="s", color=BODY_COLOR,
+            label=wrench_label)
+    ax.set_xticks(idx)
+    ax.set_xlabel("stance (0: start)")
+    ax.set_ylabel(unit)
+    ax.set_ylim(bottom=0.0)
+
+
+def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
+               dpi: float = DPI):
+    """Draw a 3D plan: the terrain and anchors around the route, the robot at each stance (body box and
+    booms to their anchors) with the stance numbers, the body path and the goal; below, each
+    stance's hold and wrench capability (:attr:`PlanResult.stances` of a 3D plan: in times the
+    body's weight under gravity, in N without), and the share of a joint's limit holding takes.
+
+    Parameters
+    ----------
+    result : reachbot.planning.result.PlanResult
+        A plan of a 3D scenario.
+    elev, azim : float
+        View (degrees, matplotlib's convention).
+    figsize : tuple of float, optional
+    dpi : float
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    from reachbot.figures._style import ANCHOR_COLOR
+    from reachbot.figures.spatial import MAX_DRAWN_FACES, _box_edges, _boom_color
+    from reachbot.model.se3 import quat_matrix
+
+    sc, route, stances = result.scenario, result.route, result.stances
+    anchors = np.asarray(sc.world.anchors, float)
+    poses = np.array([s["pose"] for s in stances] + [list(route.goal_pose)], float)
+    shoulders = np.array([b.shoulder for b in sc.robot.booms], float)
+    gravity = float(np.linalg.norm(sc.world.gravity)) > 0.0
+    with style():
+        fig = new_figure(figsize or (8.0, 8.6), dpi)
+        gs = fig.add_gridspec(2, 1, height_ratios=[3.2, 1.0], left=0.08, right=0.9, top=0.95,
+                              bottom=0.07, hspace=0.12)
+        ax = fig.add_subplot(gs[0], projection="3d")
+        ax_q = fig.add_subplot(gs[1])
+        # the region of the route: the poses and the anchors gripped, 0.75 m around, a cube
+        used = sorted({a for s in stances for a in s["stance"]})
+        pts = np.vstack([poses[:, :3], anchors[used]])
+        mid = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        half = 0.5 * float(np.max(pts.max(axis=0) - pts.min(axis=0))) + 0.75
+        lo, hi = mid - half, mid + half
+        faces = sc.world.surface().triangles
+        inside = np.all((faces.min(axis=1) <= hi) & (faces.max(axis=1) >= lo), axis=1)
+        faces = faces[inside]
+        k = max(1, int(np.ceil(len(faces) / MAX_DRAWN_FACES)))
+        ax.add_collection3d(Poly3DCollection(faces[::k], facecolor="#d9d9d9",
+                                             edgecolor="#b0b0b0", linewidths=0.15, alpha=0.1))
+        near = np.all((anchors >= lo) & (anchors <= hi), axis=1)
+        ax.scatter(*anchors[near].T, s=6, color=ANCHOR_COLOR, alpha=0.5, depthshade=False,
+                   label="anchors")
+        ax.scatter(*anchors[used].T, s=18, color=ANCHOR_COLOR, depthshade=False,
+                   label="anchors gripped")
+        ax.plot(*poses[:, :3].T, "--", color=BODY_COLOR, lw=1.4, label="body path")
+        entries = [(s["pose"], s["stance"], str(k)) for k, s in enumerate(stances)]
+        entries.append((list(route.goal_pose), stances[-1]["stance"], None))
+        for pose, stance, label in entries:
+            p, q = np.asarray(pose[:3], float), np.asarray(pose[3:], float)
+            ax.add_collection3d(Line3DCollection(_box_edges(p, q, sc.robot.body_size),
+                                                 colors=BODY_DARK, linewidths=0.8))
+            R = quat_matrix(q)
+            for i, a in enumerate(stance):
+                ax.plot(*np.stack([p + R @ shoulders[i], anchors[a]]).T, color=_boom_color(i),
+                        lw=0.8, alpha=0.8)
+            if label is not None:
+                ax.text(*(p + np.array([0.0, 0.0, 0.3])), label, fontsize=8,
+                        fontweight="bold", color=BODY_DARK)
+        g = np.asarray(route.goal_pose[:3], float)
+        ax.scatter(*g, marker="*", s=90, color="#d62728", depthshade=False, label="goal")
+        for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo, hi):
+            setter(a, b)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.view_init(elev=elev, azim=azim)
+        ax.legend(loc="upper left", fontsize=7)
+        ax.set_title(f"{sc.name}: {len(route.moves)} end-effector moves to "
+                     f"({', '.join(f'{v:g}' for v in result.goal)}), objective "
+                     f"{result.objective}")
+        if gravity:
+            _draw_qualities(ax_q, stances, "times the weight", "hold capability: booms "
+                            "holding while the next moves", "all booms of the stance")
+        else:
+            _draw_qualities(ax_q, stances, "N", "hold capability (N): booms holding while "
+                            "the next moves", "wrench capability of the stance (N)")
+        ax_u = ax_q.twinx()
+        ax_u.plot(np.arange(len(stances)), [s["hold_use"] for s in stances], marker="^",
+                  color="#d62728", linestyle=":", label="holding: largest share of a limit")
+        ax_u.set_ylim(0.0, max(1.0, 1.05 * max(s["hold_use"] for s in stances)))
+        ax_u.set_ylabel("share of a limit")
+        ax_u.grid(False)
+        lines = ax_q.get_legend_handles_labels()
+        more = ax_u.get_legend_handles_labels()
         ax_q.legend(lines[0] + more[0], lines[1] + more[1], fontsize=6.5, loc="lower left")
     return fig
 
@@ -117,7 +222,9 @@ def save_plan_figure(result, path, field: str = "--figure", check: bool = True):
 
     from reachbot.outputs import write_file
 
-    fig = plot_plan(result)
+    from reachbot.planning.planner import is_spatial_scenario
+
+    fig = (plot_plan3 if is_spatial_scenario(result.scenario) else plot_plan)(result)
     fig.canvas.draw()
     w, h = fig.canvas.get_width_height(physical=True)
     image = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)

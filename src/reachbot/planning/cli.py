@@ -92,9 +92,6 @@ def register(app) -> None:
         folder = run_dir if run_dir is not None else Path("runs") / f"{name}-planned"
         try:  # every output place, before planning
             check_file(target, "--output", signature=SIGNATURE)
-            if figure is not None and spatial:
-                fail("--figure: the plan figure is planar only so far (a 3D plan's run "
-                     "folder has the run's figures)")
             if figure is not None:
                 from reachbot.figures.plan import PNG_SIGNATURE
 
@@ -160,10 +157,8 @@ def register(app) -> None:
         try:
             run_result.save(folder, figures=True)
             from reachbot.figures.plan import save_plan_figure
-            from reachbot.planning.planner import is_spatial_scenario
 
-            if not is_spatial_scenario(sc):
-                save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
+            save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
             write_json(Path(folder) / "plan.json", result.summary())
         except OutputError as exc:
             fail(str(exc))

@@ -102,9 +102,15 @@ class PlanResult:
         return write_file(path, self.toml(), field=field, signature=SIGNATURE)
 
     def plot(self, ax=None, **kwargs):
-        """The plan over its world (:func:`reachbot.figures.plan.plot_plan`)."""
-        from reachbot.figures.plan import plot_plan
+        """The plan over its world (:func:`reachbot.figures.plan.plot_plan`; a 3D plan:
+        :func:`reachbot.figures.plan.plot_plan3`, which draws its own axes)."""
+        from reachbot.figures.plan import plot_plan, plot_plan3
+        from reachbot.planning.planner import is_spatial_scenario
 
+        if is_spatial_scenario(self.scenario):
+            if ax is not None:
+                raise ValueError("ax: a 3D plan draws its own 3D axes")
+            return plot_plan3(self, **kwargs)
         return plot_plan(self, ax=ax, **kwargs)
 
     def simulate(self, **kwargs):
