@@ -4,12 +4,12 @@ with one line and exit 2, output places checked before planning."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
 import pytest
+from cli_helpers import one_line
+from cli_helpers import reachbot_cli as reachbot
 
 DATA = Path(__file__).parents[1] / "data"
 
@@ -29,16 +29,6 @@ body = [0.0, 1.9, 0.05]
 grasp = [6, 5, 0, 1]
 """
 
-
-def reachbot(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "reachbot.cli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
-
-
-def one_line(proc) -> str:
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, proc.stderr
-    return lines[0]
 
 
 @pytest.fixture

@@ -6,11 +6,10 @@ literal SE(3) model, and ``reachbot plan`` on a 3D scenario."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_helpers import one_line, reachbot_cli
 
 import reachbot
 from reachbot.model import se3
@@ -188,16 +187,6 @@ def test_3d_candidates_lie_on_the_lattice_and_within_every_reach_ball(small):
                         model.anchors[ids])
     assert np.all(jq[..., 2] <= model.b_max + 1e-9)
 
-
-def reachbot_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "reachbot.cli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
-
-
-def one_line(proc) -> str:
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, proc.stderr
-    return lines[0]
 
 
 def test_3d_cli_bad_goal_is_one_line_exit_2_and_writes_nothing(tmp_path):

@@ -61,7 +61,6 @@ def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
         ax_map.plot(poses[:, 0], poses[:, 1], color=BODY_COLOR, linewidth=1.6,
                     linestyle=(0, (4, 2.5)), zorder=3, label="body path")
         length, width = sc.robot.body_size
-        n = len(stances)
         labels: dict = {}
         for k, s in enumerate(stances):
             robot = RobotArtist(ax_map, length, width, alpha=1.0 if k == 0 else 0.45,
@@ -86,22 +85,17 @@ def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
                          f"({', '.join(f'{v:g}' for v in result.goal)}), objective "
                          f"{result.objective}")
 
+        p = [s["grip_probability"] for s in stances]
         _draw_qualities(ax_q, stances, "N", "hold capability (N): booms holding while the "
-                        "next moves", "wrench capability of the stance (N)")
-        ax_p = ax_q.twinx()
-        ax_p.plot(np.arange(n), [s["grip_probability"] for s in stances], marker="^",
-                  color="#d62728", linestyle=":", label="P(no grip fails)")
-        ax_p.set_ylim(min(0.9, min(s["grip_probability"] for s in stances) - 0.02), 1.005)
-        ax_p.set_ylabel("probability")
-        ax_p.grid(False)
-        lines = ax_q.get_legend_handles_labels()
-        more = ax_p.get_legend_handles_labels()
-        ax_q.legend(lines[0] + more[0], lines[1] + more[1], fontsize=6.5, loc="lower left")
+                        "next moves", "wrench capability of the stance (N)",
+                        (p, "P(no grip fails)", "probability", (min(0.9, min(p) - 0.02), 1.005)))
     return fig
 
 
-def _draw_qualities(ax, stances, unit: str, hold_label: str, wrench_label: str) -> None:
-    """The quality panel under a plan: hold and wrench capability of each stance in order."""
+def _draw_qualities(ax, stances, unit: str, hold_label: str, wrench_label: str,
+                    right) -> None:
+    """The quality panel under a plan: hold and wrench capability of each stance in order, and
+    ``right = (values, label, ylabel, ylim)`` on a second axis, one legend for all three."""
     idx = np.arange(len(stances))
     ax.plot(idx, [s["hold_capability"] for s in stances], marker="o", color=BODY_DARK,
             label=hold_label)
@@ -111,6 +105,15 @@ def _draw_qualities(ax, stances, unit: str, hold_label: str, wrench_label: str) 
     ax.set_xlabel("stance (0: start)")
     ax.set_ylabel(unit)
     ax.set_ylim(bottom=0.0)
+    values, label, ylabel, ylim = right
+    ax_r = ax.twinx()
+    ax_r.plot(idx, values, marker="^", color="#d62728", linestyle=":", label=label)
+    ax_r.set_ylim(*ylim)
+    ax_r.set_ylabel(ylabel)
+    ax_r.grid(False)
+    lines = ax.get_legend_handles_labels()
+    more = ax_r.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=6.5, loc="lower left")
 
 
 def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
@@ -194,21 +197,15 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
         ax.set_title(f"{sc.name}: {len(route.moves)} end-effector moves to "
                      f"({', '.join(f'{v:g}' for v in result.goal)}), objective "
                      f"{result.objective}")
+        use = [s["hold_use"] for s in stances]
+        right = (use, "holding: largest share of a limit", "share of a limit",
+                 (0.0, max(1.0, 1.05 * max(use))))
         if gravity:
             _draw_qualities(ax_q, stances, "times the weight", "hold capability: booms "
-                            "holding while the next moves", "all booms of the stance")
+                            "holding while the next moves", "all booms of the stance", right)
         else:
             _draw_qualities(ax_q, stances, "N", "hold capability (N): booms holding while "
-                            "the next moves", "wrench capability of the stance (N)")
-        ax_u = ax_q.twinx()
-        ax_u.plot(np.arange(len(stances)), [s["hold_use"] for s in stances], marker="^",
-                  color="#d62728", linestyle=":", label="holding: largest share of a limit")
-        ax_u.set_ylim(0.0, max(1.0, 1.05 * max(s["hold_use"] for s in stances)))
-        ax_u.set_ylabel("share of a limit")
-        ax_u.grid(False)
-        lines = ax_q.get_legend_handles_labels()
-        more = ax_u.get_legend_handles_labels()
-        ax_q.legend(lines[0] + more[0], lines[1] + more[1], fontsize=6.5, loc="lower left")
+                            "the next moves", "wrench capability of the stance (N)", right)
     return fig
 
 
