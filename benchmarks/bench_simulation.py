@@ -105,7 +105,7 @@ def compiled_rate3(scenario) -> tuple[float, int]:
     t0 = time.process_time()
     state.advance(10**9)
     elapsed = time.process_time() - t0
-    steps = int(state.istate[L3.S3_STEP])
+    steps = int(state.istate[L3.S_STEP])
     return steps / elapsed, steps
 
 
@@ -123,7 +123,7 @@ def mujoco_states3(scenario, sim_time: float, every: int):
     size = mujoco.mj_stateSize(m, spec)
     states = []
     limit = int(round(sim_time / scenario.sim.dt))
-    while loop.istate[L3.S3_STEP] < limit and loop.advance(every) == L.STATUS_RUNNING:
+    while loop.istate[L3.S_STEP] < limit and loop.advance(every) == L.STATUS_RUNNING:
         buf = np.empty(size)
         mujoco.mj_getState(m, d, buf, spec)
         states.append((buf, m.site_pos.copy()))

@@ -137,7 +137,7 @@ def _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd):
 def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes,
              grips, attached, efforts, qpos, qvel, jq, jd, R, W, tri, c):
     """A kernel log row, with MuJoCo's joint values, rates and tips, and the constraint drift."""
-    n = istate[L.S3_NLOG]
+    n = istate[L.S_NLOG]
     if n >= log.shape[0]:
         return
     row = log[n]
@@ -161,7 +161,7 @@ def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoul
                                     + (tz - grips[i, 2]) ** 2)
         else:
             drift[n, i] = np.nan
-    istate[L.S3_NLOG] = n + 1
+    istate[L.S_NLOG] = n + 1
 
 
 @jit
@@ -197,7 +197,7 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
         1 if the caller must now take one ``mj_step``; 0 if the run has ended (``istate`` holds
         the status).
     """
-    if istate[L.S3_STATUS] != STATUS_RUNNING:
+    if istate[L.S_STATUS] != STATUS_RUNNING:
         return 0
     n = shoulders.shape[0]
     R = m33[0]
@@ -210,8 +210,8 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
     applied = efforts[1]
     noise = efforts[2]
     dt = prm[L.P3_DT]
-    step = istate[L.S3_STEP]
-    k = istate[L.S3_TARGET]
+    step = istate[L.S_STEP]
+    k = istate[L.S_TARGET]
     stage = plan_kind[k]
     moving = istate[L.S3_MOVING]
     _read_state(qpos, qvel, fa, z, R)
@@ -228,15 +228,15 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
                 ok = False
         vmax = prm[L.P3_MAX_SPEED]
         if not ok or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
-            istate[L.S3_STATUS] = STATUS_DIVERGED
+            istate[L.S_STATUS] = STATUS_DIVERGED
             return 0
         bad = _mj_booms_in_range(qpos, jq, ranges, attached, moving)
         if bad >= 0:
-            istate[L.S3_FAIL_BOOM] = bad
-            istate[L.S3_STATUS] = STATUS_BOOM_RANGE
+            istate[L.S_FAIL_BOOM] = bad
+            istate[L.S_STATUS] = STATUS_BOOM_RANGE
             return 0
-        if step >= istate[L.S3_MAX_STEPS]:
-            istate[L.S3_STATUS] = STATUS_TIMEOUT
+        if step >= istate[L.S_MAX_STEPS]:
+            istate[L.S_STATUS] = STATUS_TIMEOUT
             return 0
     # 1. target switching
     if _reached(stage, z, ref, tip_ref, prm):
@@ -267,12 +267,12 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
             attached[i] = True
             istate[L.S3_MOVING] = -1
         k += 1
-        istate[L.S3_TARGET] = k
+        istate[L.S_TARGET] = k
         if k >= plan_kind.shape[0]:
-            istate[L.S3_STATUS] = STATUS_DONE
+            istate[L.S_STATUS] = STATUS_DONE
             return 0
         if plan_wp[k] != plan_wp[k - 1]:
-            istate[L.S3_WP_START] = step
+            istate[L.S_WP_START] = step
         stage = plan_kind[k]
         if stage == BODY:
             for j in range(7):
@@ -292,7 +292,7 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
     if step >= mstate[M_NEXT_LOG]:
         _mj_log3(log, drift, istate, step * dt, stage, moving, plan_wp[k], k, z, ref, tip_ref,
                  shoulders, axes, grips, attached, efforts, qpos, qvel, jq, jd, R, W, tri, c)
-        mstate[M_NEXT_LOG] += istate[L.S3_LOG_EVERY]
+        mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
     # 2-3. control, limits, noise
     command3(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm, R, W,
              tri, c, w, m66, lam, x, bs, cmd)
@@ -303,7 +303,7 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
     for i in range(n):
         for j in range(3):
             ctrl[act[i, j]] = applied[i, j]
-    istate[L.S3_STEP] = step + 1
+    istate[L.S_STEP] = step + 1
     mstate[M_STEPPED] = 1
     return 1
 
@@ -321,8 +321,8 @@ def _final_row3(log, drift, istate, prm, plan_kind, plan_wp, shoulders, axes, qp
     moving = istate[L.S3_MOVING]
     if moving >= 0:
         _read_tip(z, R, W, c, shoulders, axes, moving, qpos, qvel, jq, jd)
-    k = min(istate[L.S3_TARGET], plan_kind.shape[0] - 1)
-    _mj_log3(log, drift, istate, istate[L.S3_STEP] * prm[L.P3_DT], plan_kind[k], moving,
+    k = min(istate[L.S_TARGET], plan_kind.shape[0] - 1)
+    _mj_log3(log, drift, istate, istate[L.S_STEP] * prm[L.P3_DT], plan_kind[k], moving,
              plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts, qpos,
              qvel, jq, jd, R, W, tri, c)
 
@@ -478,7 +478,7 @@ class MujocoLoop3:
                 if control_step3(*args) == 0:
                     break
                 mujoco.mj_step(m, d)
-        return int(self.istate[L.S3_STATUS])
+        return int(self.istate[L.S_STATUS])
 
     def finish(self) -> KernelRun:
         """Package the outputs: a final row, the log trimmed to the rows written."""
@@ -487,10 +487,10 @@ class MujocoLoop3:
                     r["shoulders"], r["axes"], d.qpos, d.qvel, self.index.free,
                     self.index.joint_qpos, self.index.joint_dof, self.z, self.grips,
                     self.attached, self.ref, self.tip_ref, self.efforts)
-        n = int(self.istate[L.S3_NLOG])
-        return KernelRun(plan=self.plan, log=self.log[:n], status=int(self.istate[L.S3_STATUS]),
-                         steps=int(self.istate[L.S3_STEP]), target=int(self.istate[L.S3_TARGET]),
-                         fail_boom=int(self.istate[L.S3_FAIL_BOOM]),
+        n = int(self.istate[L.S_NLOG])
+        return KernelRun(plan=self.plan, log=self.log[:n], status=int(self.istate[L.S_STATUS]),
+                         steps=int(self.istate[L.S_STEP]), target=int(self.istate[L.S_TARGET]),
+                         fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
                          dt=float(self.prm[L.P3_DT]), grips={}, distribution={}, held=None)
 

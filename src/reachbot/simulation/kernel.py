@@ -45,23 +45,24 @@ from reachbot.model.kinematics import (
     tip_position, tip_position_cs, wrap_angle,
 )
 from reachbot.model.structure import boom_fos
+from reachbot.simulation.state_machine import (
+    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
+    let_go, target_reached,
+)
 from reachbot.simulation.layout import (
-    LOST_FORCED, LOST_PLAN, LOST_SLIP, S_LOST_CAUSE, S_RELEASE_CAUSE,
-    F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX, F_UNBAL_FORCE, F_UNBAL_MOMENT,
-    S_LIMITED, S_LIMITED_FIRST, S_STOP_MAX_STEP, S_STOPS, S_UNBAL_F_STEP, S_UNBAL_M_STEP,
-    B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS, B_GRIP_MARGIN, B_LATERAL, B_TENSION,
-    B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD, C_BODY_X, C_DIST_STATUS, C_EE_BOOM,
-    C_EE_REF_X, C_EE_REF_Y, C_FOS, C_FOS_BOOM, C_FOS_MODE, C_REF_PHI, C_REF_X, C_REF_Y, C_RELEASED,
-    C_STAGE, C_T, C_TARGET, C_WAYPOINT, L_BOOM0, L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL,
-    P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN,
-    P_CLIP, P_COUPLED, P_DETECT_DELAY, P_DIST, P_DT, P_EE_MASS, P_EI, P_FAIL_BOOM, P_FAIL_DELAY,
-    P_FAIL_WP, P_FORCE_LIMIT, P_GRIP_RELEASE, P_INERTIA, P_INERTIA_TRUE, P_INTEGRATOR,
-    P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_NOISE, P_POS_TOL,
-    P_REGRASP, P_S_MIN, P_SIGMA_Y, P_SLIP_TOL, P_SPEED_TOL, P_TORQUE_LIMIT, S_DIST_BAD,
-    S_DIST_FIRST, S_DIST_LAST, S_FAIL_BOOM, S_FAILED, S_FREE, S_FREE_STEP, S_LOG_EVERY, S_LOST_BOOM,
-    S_MAX_STEPS, S_NLOG, S_REGRASP, S_REGRASP_STEP, S_RELEASE_BOOM, S_RELEASE_STEP, S_SLIPS,
-    S_STATUS, S_STEP, S_TARGET, S_WP_START, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE,
-    STATUS_GRIP_LOST, STATUS_RUNNING, STATUS_TIMEOUT,
+    LOST_FORCED, LOST_SLIP, F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX,
+    F_UNBAL_FORCE, F_UNBAL_MOMENT, S_LIMITED, S_LIMITED_FIRST, S_STOP_MAX_STEP, S_STOPS,
+    S_UNBAL_F_STEP, S_UNBAL_M_STEP, B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS,
+    B_GRIP_MARGIN, B_LATERAL, B_TENSION, B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD,
+    C_BODY_X, C_DIST_STATUS, C_EE_BOOM, C_EE_REF_X, C_EE_REF_Y, C_FOS, C_FOS_BOOM, C_FOS_MODE,
+    C_REF_PHI, C_REF_X, C_REF_Y, C_RELEASED, C_STAGE, C_T, C_TARGET, C_WAYPOINT, L_BOOM0,
+    L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN, P_CLIP,
+    P_COUPLED, P_DETECT_DELAY, P_DIST, P_DT, P_EE_MASS, P_EI, P_FAIL_BOOM, P_FAIL_DELAY, P_FAIL_WP,
+    P_FORCE_LIMIT, P_GRIP_RELEASE, P_INERTIA, P_INERTIA_TRUE, P_INTEGRATOR, P_K_FACTOR,
+    P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_NOISE, P_POS_TOL, P_REGRASP, P_S_MIN,
+    P_SIGMA_Y, P_SLIP_TOL, P_SPEED_TOL, P_TORQUE_LIMIT, S_DIST_BAD, S_DIST_FIRST, S_DIST_LAST,
+    S_FAIL_BOOM, S_FREE, S_LOG_EVERY, S_MAX_STEPS, S_NLOG, S_SLIPS, S_STATUS, S_STEP, S_TARGET,
+    S_WP_START, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
 )
 
 BODY = 0
@@ -567,43 +568,17 @@ def coupled_step(moving, body, c, s, ee, tip, corners, grips, attached, applied,
 
 # --- grips: safety and letting go ------------------------------------------------------------------
 @jit_cold
-def release_grip(i, cause, step, body, tip, ee, corners, grips, attached, istate):
-    """Boom ``i``'s gripper lets go at ``step`` (``cause``: ``LOST_FORCED`` or ``LOST_SLIP``):
-    the boom is free, its end-effector starts at rest at the grip (``ee`` and the joint state
-    ``tip`` are set), and ``grips[i]`` keeps the lost anchor for a re-grasp."""
+def release_grip(i, body, tip, ee, corners, grips, attached):
+    """Boom ``i``'s gripper lets go (the physics; the run state is
+    :func:`reachbot.simulation.state_machine.let_go`'s): the boom is free, its end-effector
+    starts at rest at the grip (``ee`` and the joint state ``tip`` are set), and ``grips[i]``
+    keeps the lost anchor for a re-grasp."""
     attached[i] = False
     ee[0] = grips[i, 0]
     ee[1] = grips[i, 1]
     ee[2] = 0.0
     ee[3] = 0.0
     tip_joint_state(body, corners, i, ee[0], ee[1], 0.0, 0.0, tip)
-    istate[S_FREE] = i
-    istate[S_FREE_STEP] = step
-    if istate[S_RELEASE_STEP] < 0:
-        istate[S_RELEASE_STEP] = step
-        istate[S_RELEASE_BOOM] = i
-        istate[S_RELEASE_CAUSE] = cause
-
-
-@jit
-def _lose_stance(istate, boom, cause):
-    """End the run: boom ``boom``'s grip is lost (``LOST_*`` ``cause``) while another has none."""
-    istate[S_STATUS] = STATUS_GRIP_LOST
-    istate[S_LOST_BOOM] = boom
-    istate[S_LOST_CAUSE] = cause
-
-
-@jit
-def _let_go(i, cause, step, stage, free, body, tip, ee, corners, grips, attached, istate):
-    """Grip ``i`` lets go (``cause``: ``LOST_FORCED`` or ``LOST_SLIP``). With every other boom
-    anchored in a body stage the boom becomes free (:func:`release_grip`) and this returns
-    True; if another boom already has no grip (``free``, or the moving boom of an end-effector
-    stage) the stance is lost (:func:`_lose_stance`) and this returns False."""
-    if free >= 0 or stage != BODY:
-        _lose_stance(istate, i, cause)
-        return False
-    release_grip(i, cause, step, body, tip, ee, corners, grips, attached, istate)
-    return True
 
 
 @jit_cold
@@ -965,7 +940,6 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
         The status code after this chunk.
     """
     n = corners.shape[0]
-    n_targets = plan_kind.shape[0]
     cmd = efforts[0]
     applied = efforts[1]
     noise = pairs[0]
@@ -989,6 +963,7 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
     fail_wp = int(prm[P_FAIL_WP])
     fail_steps = int(math.ceil(prm[P_FAIL_DELAY] / prm[P_DT] - 1e-9))
     detect_steps = int(math.ceil(prm[P_DETECT_DELAY] / prm[P_DT] - 1e-9))
+    regrasp_on = prm[P_REGRASP] > 0.0
     joint_target_k = -1
     b_d = 0.0
     th_d = 0.0
@@ -1008,69 +983,39 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                           plan_target[0, 2], body, tip, ee, corners, grips, attached, ref_body,
                           coupled, prm, fstate, istate, step)
         free = istate[S_FREE]
-        regrasp = istate[S_REGRASP] > 0
-        stage = plan_kind[k]
-        moving = plan_boom[k]
+        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
         # the active target (a re-grasp aims at the lost anchor, kept in grips)
         gx = plan_target[k, 0]
         gy = plan_target[k, 1]
         gphi = plan_target[k, 2]
         if regrasp:
-            stage = END_EFFECTOR
-            moving = free
             gx = grips[free, 0]
             gy = grips[free, 1]
         c, s, ca, sa = loop_trig(stage, coupled, moving, body, tip, ee, corners)
         if _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corners, prm):
-            advance = True
-            if regrasp:
+            close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
+                                          plan_final, regrasp_on, step)
+            if close != CLOSE_NONE:
                 grip_at_tip(moving, body, tip, corners, grips, attached)
-                istate[S_FREE] = -1
-                istate[S_REGRASP] = 0
-                if istate[S_REGRASP_STEP] < 0:
-                    istate[S_REGRASP_STEP] = step
-                free = -1
-                regrasp = False
-            else:
-                reached_step[k] = step
-                if stage == END_EFFECTOR and plan_final[k]:
-                    grip_at_tip(moving, body, tip, corners, grips, attached)
+                if close == CLOSE_NEW:
                     normals[moving, 0] = anchor_normals[plan_anchor[k], 0]
                     normals[moving, 1] = anchor_normals[plan_anchor[k], 1]
-                    if moving == free:
-                        istate[S_FREE] = -1
-                        if istate[S_REGRASP_STEP] < 0:
-                            istate[S_REGRASP_STEP] = step
-                        free = -1
-                elif stage == BODY and plan_final[k] and free >= 0 and prm[P_REGRASP] > 0.0:
-                    advance = False
-            if advance:
-                if k + 1 == n_targets:
-                    istate[S_STATUS] = STATUS_DONE
-                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                             grips, attached, efforts, normals, stage, moving, k, dstatus)
-                    break
-                k += 1
-                istate[S_TARGET] = k
-                if plan_wp[k] != plan_wp[k - 1]:
-                    istate[S_WP_START] = step
-                stage = plan_kind[k]
-                moving = plan_boom[k]
-                gx = plan_target[k, 0]
-                gy = plan_target[k, 1]
-                gphi = plan_target[k, 2]
-                if stage == END_EFFECTOR and free >= 0 and moving != free:
-                    # the plan lets go of a second grip while one is lost
-                    _lose_stance(istate, moving, LOST_PLAN)
-                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                             grips, attached, efforts, normals, stage, moving, k, dstatus)
-                    break
-            else:
+            free = istate[S_FREE]
+            if event == EV_DONE:
+                _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                         grips, attached, efforts, normals, stage, moving, k, dstatus)
+                break
+            k = istate[S_TARGET]
+            stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+            gx = plan_target[k, 0]
+            gy = plan_target[k, 1]
+            gphi = plan_target[k, 2]
+            if event == EV_LOST:
+                _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
+                         grips, attached, efforts, normals, stage, moving, k, dstatus)
+                break
+            if regrasp:
                 # re-grasp: the free boom moves back to its lost anchor before the plan goes on
-                istate[S_REGRASP] = 1
-                regrasp = True
-                stage = END_EFFECTOR
-                moving = free
                 gx = grips[free, 0]
                 gy = grips[free, 1]
             _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, attached,
@@ -1081,16 +1026,14 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                      grips, attached, efforts, normals, stage, moving, k, dstatus)
             break
-        if (fail_boom >= 0 and istate[S_FAILED] == 0 and stage == BODY and plan_wp[k] == fail_wp
-                and step - istate[S_WP_START] >= fail_steps):
+        if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
             # the scenario's grasp failure
-            istate[S_FAILED] = 1
             if attached[fail_boom]:
-                if not _let_go(fail_boom, LOST_FORCED, step, stage, free, body, tip, ee, corners,
-                               grips, attached, istate):
+                if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
+                release_grip(fail_boom, body, tip, ee, corners, grips, attached)
                 free = fail_boom
         # What the controller does: with a free boom in the body stage, it first (until the
         # loss is detected) believes the boom anchored, then treats it as a moving boom held at
@@ -1098,16 +1041,14 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
         ctrl_stage = stage
         ctrl_boom = moving
         ctrl_coupled = coupled
-        unknown = -1
         if stage == BODY and free >= 0:
             ca = math.cos(body[2] + tip[1])
             sa = math.sin(body[2] + tip[1])
-            if step - istate[S_FREE_STEP] >= detect_steps:
-                ctrl_stage = END_EFFECTOR
-                ctrl_boom = free
-                ctrl_coupled = True
-            else:
-                unknown = free
+        known, unknown = controller_belief(istate, stage, step, detect_steps)
+        if known >= 0:
+            ctrl_stage = END_EFFECTOR
+            ctrl_boom = known
+            ctrl_coupled = True
         for i in range(n):
             belief[i] = attached[i] or i == unknown
         if ctrl_stage == END_EFFECTOR and (ctrl_coupled or regrasp or joint_target_k != k):
@@ -1140,11 +1081,11 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             j = slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm)
             if j >= 0:
                 istate[S_SLIPS] += 1
-                if not _let_go(j, LOST_SLIP, step, stage, free, body, tip, ee, corners, grips,
-                               attached, istate):
+                if not let_go(istate, j, LOST_SLIP, step, stage):
                     _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
                              grips, attached, efforts, normals, stage, moving, k, dstatus)
                     break
+                release_grip(j, body, tip, ee, corners, grips, attached)
                 free = j
         if step == next_log:
             next_log += log_every

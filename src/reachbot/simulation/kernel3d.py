@@ -47,8 +47,8 @@ from reachbot.simulation.layout3d import (
     C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P3_ANG_TOL, P3_ANGSPEED_TOL,
     P3_CLIP, P3_DIST, P3_DT, P3_EE_KD, P3_EE_KP, P3_EE_MASS, P3_GRAVITY, P3_INERTIA,
     P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P3_INTEGRATOR, P3_KD, P3_KP, P3_MASS, P3_MASS_TRUE,
-    P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, S3_DIST_BAD, S3_DIST_FIRST, S3_FAIL_BOOM,
-    S3_LOG_EVERY, S3_MAX_STEPS, S3_MOVING, S3_NLOG, S3_STATUS, S3_STEP, S3_TARGET, S3_WP_START,
+    P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM,
+    S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_STATUS, S_STEP, S_TARGET, S_WP_START,
     Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
 )
 
@@ -574,14 +574,14 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
     tri = m33[2]
     c = vec3[0]
     dt = prm[P3_DT]
-    log_every = istate[S3_LOG_EVERY]
-    next_log = ((istate[S3_STEP] + log_every - 1) // log_every) * log_every
+    log_every = istate[S_LOG_EVERY]
+    next_log = ((istate[S_STEP] + log_every - 1) // log_every) * log_every
     vmax = prm[P3_MAX_SPEED]
     for _ in range(n_steps):
-        if istate[S3_STATUS] != STATUS_RUNNING:
+        if istate[S_STATUS] != STATUS_RUNNING:
             break
-        step = istate[S3_STEP]
-        k = istate[S3_TARGET]
+        step = istate[S_STEP]
+        k = istate[S_TARGET]
         stage = plan_kind[k]
         moving = istate[S3_MOVING]
         # 1. target switching
@@ -596,12 +596,12 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
                 attached[i] = True
                 istate[S3_MOVING] = -1
             k += 1
-            istate[S3_TARGET] = k
+            istate[S_TARGET] = k
             if k >= n_targets:
-                istate[S3_STATUS] = STATUS_DONE
+                istate[S_STATUS] = STATUS_DONE
                 break
             if plan_wp[k] != plan_wp[k - 1]:
-                istate[S3_WP_START] = step
+                istate[S_WP_START] = step
             stage = plan_kind[k]
             if stage == BODY:
                 for j in range(7):
@@ -619,52 +619,52 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             moving = istate[S3_MOVING]
         # the log row of this step (state before the step, commands of the previous one)
         if step >= next_log:
-            row = istate[S3_NLOG]
+            row = istate[S_NLOG]
             if row < log.shape[0]:
                 _log_row3(log[row], step * dt, stage, moving, plan_wp[k], k, z, ref, tip_ref,
                           shoulders, axes, grips, attached, cmd, applied, R, W, tri, c)
-                istate[S3_NLOG] = row + 1
+                istate[S_NLOG] = row + 1
             next_log += log_every
         # 2-4. control, limits, integration
         dstatus = control_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached,
                                limits, prm, rng, noise, cmd, applied, clip_count, m33, c, vec6,
                                m66, x, bs, stages, settings, normals, qlim, work)
         if dstatus != 0:
-            if istate[S3_DIST_BAD] == 0:
-                istate[S3_DIST_FIRST] = step
-            istate[S3_DIST_BAD] += 1
-        istate[S3_STEP] = step + 1
+            if istate[S_DIST_BAD] == 0:
+                istate[S_DIST_FIRST] = step
+            istate[S_DIST_BAD] += 1
+        istate[S_STEP] = step + 1
         # failure checks: a boom the controller found out of range, a state no longer finite
         bad = _booms_in_range(shoulders, attached, moving, ranges, bs)
         if bad >= 0:
-            istate[S3_FAIL_BOOM] = bad
-            istate[S3_STATUS] = STATUS_BOOM_RANGE
+            istate[S_FAIL_BOOM] = bad
+            istate[S_STATUS] = STATUS_BOOM_RANGE
             break
         ok = True
         for j in range(z.shape[0]):
             if not math.isfinite(z[j]):
                 ok = False
         if not ok or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
-            istate[S3_STATUS] = STATUS_DIVERGED
+            istate[S_STATUS] = STATUS_DIVERGED
             break
-        if step + 1 >= istate[S3_MAX_STEPS]:
-            istate[S3_STATUS] = STATUS_TIMEOUT
+        if step + 1 >= istate[S_MAX_STEPS]:
+            istate[S_STATUS] = STATUS_TIMEOUT
             break
-    return istate[S3_STATUS]
+    return istate[S_STATUS]
 
 
 @jit_cold
 def final_row3(log, istate, prm, plan_kind, plan_wp, shoulders, axes, z, grips, attached, ref,
                tip_ref, efforts):
     """Log the final state once the run has ended (a row past the last regular one)."""
-    row = istate[S3_NLOG]
+    row = istate[S_NLOG]
     if row >= log.shape[0]:
         return
-    k = min(istate[S3_TARGET], plan_kind.shape[0] - 1)
-    _log_row3(log[row], istate[S3_STEP] * prm[P3_DT], plan_kind[k], istate[S3_MOVING],
+    k = min(istate[S_TARGET], plan_kind.shape[0] - 1)
+    _log_row3(log[row], istate[S_STEP] * prm[P3_DT], plan_kind[k], istate[S3_MOVING],
               plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts[0],
               efforts[1], np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3))
-    istate[S3_NLOG] = row + 1
+    istate[S_NLOG] = row + 1
 
 
 def scratch3(n_booms: int) -> dict:

@@ -192,7 +192,11 @@ PARAMS = (
 )
 
 # --- integer run state (int64; a fresh one from reachbot.simulation.runner.new_istate) ----------
-ISTATE = (
+#: The run-state slots of the waypoint state machine that both loops share
+#: (:mod:`reachbot.simulation.state_machine`): the planar :data:`ISTATE` and the spatial
+#: :data:`reachbot.simulation.layout3d.ISTATE` both begin with them, so the shared functions use
+#: one set of offsets (``S_TARGET``, ``S_FREE``, ...) in both dimensions.
+RUN_STATE = (
     Slot("S_TARGET", 1, "", "active target index"),
     Slot("S_STEP", 1, "", "steps taken"),
     Slot("S_STATUS", 1, "", "see STATUS_*"),
@@ -217,6 +221,9 @@ ISTATE = (
          "before it)"),
     Slot("S_LOST_CAUSE", 1, "", "why the run ended with a lost stance: see LOST_*"),
     Slot("S_RELEASE_CAUSE", 1, "", "why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)"),
+)
+#: The planar run state: :data:`RUN_STATE`, then what only the planar loop keeps.
+ISTATE = RUN_STATE + (
     Slot("S_LIMITED", 1, "", "steps on which a free boom's command was limited to its strength"),
     Slot("S_LIMITED_FIRST", 1, "", "first such step (-1: none)", -1),
     Slot("S_STOPS", 1, "", "held body (frozen stage): times a moving body was stopped in one step"),

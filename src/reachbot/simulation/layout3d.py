@@ -1,6 +1,6 @@
 """Array layouts of the spatial (3D) simulator, declared as :mod:`reachbot.simulation.layout`
 declares the planar ones: parameters (:data:`PARAMS`, constants ``P3_*``), integer run state
-(:data:`ISTATE`, ``S3_*``) and the log (:data:`LOG_SCALARS`, ``C3_*``, then one block of
+(:data:`ISTATE`, the shared ``S_*`` then ``S3_*``) and the log (:data:`LOG_SCALARS`, ``C3_*``, then one block of
 :data:`LOG_BOOM` per boom, ``B3_*`` within the block). Every offset, size, column name and file
 type is derived from these declarations by the functions of :mod:`reachbot.simulation.layout`;
 the number of booms is a run-time size (``log_columns(n)``), so a robot with any number of booms
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reachbot.simulation.layout import Column, Slot, describe, register
+from reachbot.simulation.layout import RUN_STATE, Column, Slot, describe, register
 from reachbot.simulation.layout import log_columns as _log_columns
 
 # --- parameter vector (float64, reachbot.simulation.runner3d.parameter_vector) ------------------
@@ -40,21 +40,24 @@ PARAMS = (
     Slot("P3_KD", 6, "1/s", "body gains on velocity (3) and angular velocity (3)"),
     Slot("P3_EE_KP", 3, "N m/rad, N m/rad, N/m", "end-effector gains on (alpha, beta, b)"),
     Slot("P3_EE_KD", 3, "N m s/rad, N m s/rad, N s/m", "end-effector damping"),
+    Slot("P3_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go"),
+    Slot("P3_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded"),
+    Slot("P3_MU", 1, "", "grip friction coefficient"),
+    Slot("P3_ADHESION", 1, "N", "grip tensile capacity"),
+    Slot("P3_FAIL_BOOM", 1, "", "boom whose grip is made to let go (-1: none)"),
+    Slot("P3_FAIL_WP", 1, "", "1-based body waypoint during which it lets go"),
+    Slot("P3_FAIL_DELAY", 1, "s", "after that waypoint starts"),
+    Slot("P3_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it"),
+    Slot("P3_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again"),
 )
 
 # --- integer run state (int64) ------------------------------------------------------------------
-ISTATE = (
-    Slot("S3_TARGET", 1, "", "active target index"),
-    Slot("S3_STEP", 1, "", "steps taken"),
-    Slot("S3_STATUS", 1, "", "see reachbot.simulation.layout.STATUS_*"),
-    Slot("S3_NLOG", 1, "", "rows logged"),
-    Slot("S3_LOG_EVERY", 1, "", "steps between logged rows (set by the runner)"),
-    Slot("S3_MAX_STEPS", 1, "", "steps allowed (set by the runner)"),
-    Slot("S3_FAIL_BOOM", 1, "", "boom that left its range", -1),
-    Slot("S3_MOVING", 1, "", "the boom without a grip (-1: all anchored)", -1),
-    Slot("S3_WP_START", 1, "", "step at which the active waypoint began"),
-    Slot("S3_DIST_BAD", 1, "", "steps on which the distribution was not optimal (pinv used)"),
-    Slot("S3_DIST_FIRST", 1, "", "first such step (-1: none)", -1),
+#: The shared slots of the waypoint state machine (:data:`reachbot.simulation.layout.RUN_STATE`,
+#: constants ``S_*`` at the planar offsets, :mod:`reachbot.simulation.state_machine`), then the
+#: spatial loop's own.
+ISTATE = RUN_STATE + (
+    Slot("S3_MOVING", 1, "", "the boom without a grip whose end-effector is in the plant state "
+         "(the moving boom, or one that let go; -1: all anchored)", -1),
 )
 
 # --- the state vector of the plant (float64) ----------------------------------------------------
@@ -166,8 +169,8 @@ def new_istate(log_every: int, max_steps: int) -> np.ndarray:
     from reachbot.simulation.layout import initial
 
     s = initial(ISTATE, dtype=np.int64)
-    s[S3_LOG_EVERY] = log_every
-    s[S3_MAX_STEPS] = max_steps
+    s[S_LOG_EVERY] = log_every  # noqa: F821 (set by register)
+    s[S_MAX_STEPS] = max_steps  # noqa: F821
     return s
 
 

@@ -20,7 +20,7 @@ from reachbot.simulation.kernel3d import final_row3, run_chunk3, scratch3
 from reachbot.simulation.runner import CHUNK_STEPS, MAX_BODY_SPEED, KernelRun, drive
 
 # drive() and the progress bar read the planar offsets of these slots
-assert (L.S3_TARGET, L.S3_STEP, L.S3_STATUS) == (L2.S_TARGET, L2.S_STEP, L2.S_STATUS)
+assert (L.S_TARGET, L.S_STEP, L.S_STATUS) == (L2.S_TARGET, L2.S_STEP, L2.S_STATUS)
 
 
 def robot_arrays(robot) -> dict:
@@ -139,14 +139,14 @@ class KernelState3:
         r, p = self.robot, self.plan
         final_row3(self.log, self.istate, self.prm, p.kind, p.waypoint, r["shoulders"], r["axes"],
                    self.z, self.grips, self.attached, self.ref, self.tip_ref, self.efforts)
-        return KernelRun(plan=self.plan, log=self.log[: self.istate[L.S3_NLOG]],
-                         status=int(self.istate[L.S3_STATUS]), steps=int(self.istate[L.S3_STEP]),
-                         target=int(self.istate[L.S3_TARGET]),
-                         fail_boom=int(self.istate[L.S3_FAIL_BOOM]),
+        return KernelRun(plan=self.plan, log=self.log[: self.istate[L.S_NLOG]],
+                         status=int(self.istate[L.S_STATUS]), steps=int(self.istate[L.S_STEP]),
+                         target=int(self.istate[L.S_TARGET]),
+                         fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
                          dt=float(self.prm[L.P3_DT]), grips={},
-                         distribution={"bad_steps": int(self.istate[L.S3_DIST_BAD]),
-                                       "first_bad_step": int(self.istate[L.S3_DIST_FIRST])},
+                         distribution={"bad_steps": int(self.istate[L.S_DIST_BAD]),
+                                       "first_bad_step": int(self.istate[L.S_DIST_FIRST])},
                          held=None)
 
 
