@@ -313,10 +313,11 @@ def step(wd, prm):
     cmd, applied = np.zeros((n, 3)), np.zeros((n, 3))
     prm = prm.copy()
     prm[L.P3_GRAVITY:L.P3_GRAVITY + 3] = wd["g"]
-    K.control_step_call(K.BODY if wd["moving"] < 0 else K.END_EFFECTOR, wd["moving"], z,
-                        wd["ref"], wd["tip_ref"], wd["shoulders"], wd["axes"], wd["grips"],
-                        wd["attached"], wd["limits"], prm, seed_state(0), np.zeros((n, 3)), cmd,
-                        applied, np.zeros((n, 3), dtype=np.int64))
+    K.control_step_call(K.BODY if wd["moving"] < 0 else K.END_EFFECTOR, wd["moving"],
+                        wd["moving"], z, wd["ref"], wd["tip_ref"], wd["shoulders"], wd["axes"],
+                        wd["grips"], wd["attached"], wd["attached"], wd["limits"], prm,
+                        seed_state(0), np.zeros((n, 3)), cmd, applied,
+                        np.zeros((n, 3), dtype=np.int64))
     return z, cmd, applied
 
 

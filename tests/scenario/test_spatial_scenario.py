@@ -94,6 +94,20 @@ BAD = [
     ("elevation past the pole", "robot.booms.0.elevation", [-1.6, 1.0],
      "robot.booms[0].elevation", "within"),
     ("held body in 3D", "sim.end_effector_stage", "frozen", "sim", "coupled"),
+    ("failure of a missing boom", "failure", {"boom": 4, "waypoint": 1}, "failure.boom",
+     "boom 4 does not exist (the robot has 4"),
+    ("failure of a negative boom", "failure", {"boom": -1, "waypoint": 1}, "failure.boom",
+     "greater than or equal to 0"),
+    ("failure in a missing waypoint", "failure", {"boom": 0, "waypoint": 9}, "failure.waypoint",
+     "does not exist"),
+    ("failure during a move", "failure", {"boom": 0, "waypoint": 2}, "failure.waypoint",
+     "end-effector move"),
+    ("negative failure delay", "failure", {"boom": 0, "waypoint": 1, "delay": -1.0},
+     "failure.delay", "greater than or equal to 0"),
+    ("negative detection delay", "controller.grip_loss_detection", -0.1,
+     "controller.grip_loss_detection", "greater than or equal to 0"),
+    ("unknown failure key", "failure", {"boom": 0, "waypoint": 1, "when": 2.0}, "failure.when",
+     "unknown key"),
 ]
 
 
@@ -194,6 +208,29 @@ def test_cli_bad_3d_scenario_one_line_exit_2_nothing_written(tmp_path):
     assert res.exit_code == 2
     lines = res.output.strip().splitlines()
     assert len(lines) == 1 and "start.attitude" in lines[0] and "Traceback" not in res.output
+    assert not out.exists()
+
+
+def test_3d_grasp_failure_and_grip_release_are_accepted():
+    data = edited(short_module(), "failure", {"boom": 3, "waypoint": 1, "delay": 2.5})
+    data = edited(data, "sim.grip_release", True)
+    data = edited(data, "controller.regrasp", False)
+    data = edited(data, "controller.grip_loss_detection", 0.2)
+    sc = validate(data)
+    assert (sc.failure.boom, sc.failure.waypoint, sc.failure.delay) == (3, 1, 2.5)
+    assert sc.sim.grip_release and not sc.controller.regrasp
+    assert sc.controller.grip_loss_detection == 0.2
+
+
+def test_cli_3d_failure_boom_out_of_range_one_line_exit_2(tmp_path):
+    data = edited(short_module(), "failure", {"boom": 7, "waypoint": 1, "delay": 1.0})
+    (tmp_path / "bad.toml").write_text(tomli_w.dumps(data))
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "bad.toml"), "--out", str(out)])
+    assert res.exit_code == 2
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and "failure.boom" in lines[0] and "Traceback" not in res.output
+    assert "boom 7 does not exist" in lines[0]
     assert not out.exists()
 
 

@@ -105,10 +105,18 @@ class Stepper:
         self.cmd, self.applied = np.zeros((n, 3)), np.zeros((n, 3))
         self.clip_count = np.zeros((n, 3), dtype=np.int64)
 
-    def step(self, z, ref, stage=K.BODY, moving=-1, tip_ref=None, noise=None):
+    def step(self, z, ref, stage=K.BODY, moving=-1, tip_ref=None, noise=None, free=None,
+             belief=None):
+        """One step; ``free`` (the plant's boom without a grip) defaults to the moving boom of
+        an end-effector stage, ``belief`` (the booms the controller believes anchored) to
+        ``attached``."""
         n = len(self.shoulders)
-        K.control_step_call(stage, moving, z, ref, np.zeros(3) if tip_ref is None else tip_ref,
-                            self.shoulders, self.axes, self.grips, self.attached, self.limits,
+        if free is None:
+            free = moving if stage == K.END_EFFECTOR else -1
+        K.control_step_call(stage, moving, free, z, ref,
+                            np.zeros(3) if tip_ref is None else tip_ref, self.shoulders,
+                            self.axes, self.grips, self.attached,
+                            self.attached if belief is None else belief, self.limits,
                             self.prm, self.rng, np.zeros((n, 3)) if noise is None else noise,
                             self.cmd, self.applied, self.clip_count)
 
@@ -219,6 +227,97 @@ def test_rk4_step_matches_the_oracle_when_the_body_turns_fast():
         case = random_case(rng, K.BODY, False, 0, omega=0.8)
         worst = max(worst, rel(compiled_step(case)[0], oracle_step(case)[0]))
     assert worst < 1e-12
+
+
+# --- a boom that lost its grip in a body stage ----------------------------------------------------
+def lost_grip_case(rng, clip_on, method):
+    """A random body-stage case in which boom ``j`` has let go: its end-effector is in the plant
+    state near the lost anchor, and the controller still believes it anchored."""
+    case = random_case(rng, K.BODY, clip_on, method)
+    case["attached"][:] = True
+    j = int(rng.integers(len(case["shoulders"])))
+    case["attached"][j] = False
+    case["belief"] = np.ones(len(case["shoulders"]), dtype=np.bool_)
+    case["free"] = j
+    z = case["z"]
+    z[L.Y_TIP:L.Y_TIP + 3] = case["grips"][j] + rng.normal(size=3) * 0.05
+    z[L.Y_TIPV:L.Y_TIPV + 3] = rng.normal(size=3) * 0.1
+    return case
+
+
+@pytest.mark.parametrize("clip_on,method", [(True, 0), (False, 0), (True, 1)],
+                         ids=["clip-rk4", "noclip-rk4", "clip-euler"])
+def test_free_boom_step_before_detection_matches_the_oracle(clip_on, method):
+    """A grip lost and not yet detected: the controller commands the boom as anchored at its
+    lost anchor, and the plant applies those efforts to the free end-effector coupled to the
+    body. Commands, efforts and the state (the free tip included) to 1e-12 of the oracle."""
+    rng = np.random.default_rng(1600 + 10 * clip_on + method)
+    moved = 0.0
+    for _ in range(30):
+        case = lost_grip_case(rng, clip_on, method)
+        st = Stepper(case["shoulders"], case["axes"], case["grips"], case["attached"],
+                     case["prm"])
+        z = case["z"].copy()
+        st.step(z, case["ref"], K.BODY, -1, case["tip_ref"], case["noise"].copy(),
+                free=case["free"], belief=case["belief"])
+        zr, cmd_r, applied_r = REF.step(K.BODY, -1, case["z"], case["ref"], case["tip_ref"],
+                                        case["shoulders"], case["axes"], case["grips"],
+                                        case["attached"], np.tile(LIMITS, (len(case["shoulders"]), 1)), case["prm"],
+                                        case["noise"], free=case["free"],
+                                        belief=case["belief"])
+        assert rel(st.cmd, cmd_r) < 1e-12
+        assert rel(st.applied, applied_r) < 1e-12
+        assert rel(z, zr) < 1e-12
+        j = case["free"]
+        assert np.abs(st.cmd[j]).max() > 0.0          # still commanded as anchored
+        moved = max(moved, np.abs(z[L.Y_TIPV:] - case["z"][L.Y_TIPV:]).max())
+    assert moved > 1e-6                                # the free tip is integrated
+
+
+def test_released_boom_and_body_conserve_momentum_without_efforts():
+    """With zero efforts and zero gravity a free end-effector and the body coast: every other
+    boom anchored but unloaded, the total linear momentum ``m v + m_e v_e`` and angular momentum
+    about the origin (spin, orbit, end-effector) are conserved by a step after the release; with
+    an effort on the free boom only (internal to body + end-effector) they still are."""
+    rng = np.random.default_rng(1700)
+    for with_effort in (False, True):
+        case = lost_grip_case(rng, False, 0)
+        prm = case["prm"].copy()
+        prm[L.P3_GRAVITY:L.P3_GRAVITY + 3] = 0.0
+        prm[L.P3_KP:L.P3_KP + 6] = 0.0
+        prm[L.P3_KD:L.P3_KD + 6] = 0.0
+        n = len(case["shoulders"])
+        j = case["free"]
+        attached = np.zeros(n, dtype=np.bool_)    # nothing on the rock: a closed system
+        belief = np.zeros(n, dtype=np.bool_)
+        if with_effort:                            # a PD law on the free boom only
+            prm[L.P3_EE_KP:L.P3_EE_KP + 3] = (5.0, 5.0, 10.0)
+            prm[L.P3_EE_KD:L.P3_EE_KD + 3] = 0.0
+        st = Stepper(case["shoulders"], case["axes"], case["grips"], attached, prm)
+        z = case["z"].copy()
+        tip_ref = case["grips"][j] + 0.3
+        m, me = prm[L.P3_MASS_TRUE], prm[L.P3_EE_MASS]
+        I_b = prm[L.P3_INERTIA_TRUE:L.P3_INERTIA_TRUE + 9].reshape(3, 3)
+
+        def momenta(z):
+            R = se3.quat_matrix(z[L.Y_Q:L.Y_Q + 4])
+            p, v = z[L.Y_P:L.Y_P + 3], z[L.Y_V:L.Y_V + 3]
+            e, ve = z[L.Y_TIP:L.Y_TIP + 3], z[L.Y_TIPV:L.Y_TIPV + 3]
+            spin = R @ I_b @ R.T @ z[L.Y_W:L.Y_W + 3]
+            return (m * v + me * ve,
+                    spin + m * np.cross(p, v) + me * np.cross(e, ve))
+
+        P0, H0 = momenta(z)
+        for _ in range(200):
+            if with_effort:
+                st.step(z, case["ref"], K.END_EFFECTOR, j, tip_ref, free=j, belief=belief)
+            else:
+                st.step(z, case["ref"], K.BODY, -1, None, free=j, belief=belief)
+        P1, H1 = momenta(z)
+        assert (np.abs(st.applied).max() > 0.1) == with_effort
+        np.testing.assert_allclose(P1, P0, rtol=0, atol=1e-10 * (1 + np.abs(P0).max()))
+        np.testing.assert_allclose(H1, H0, rtol=0, atol=1e-9 * (1 + np.abs(H0).max()))
+        assert np.abs(z[L.Y_TIP:] - case["z"][L.Y_TIP:]).max() > 1e-3   # it moved
 
 
 # --- torque-free asymmetric body ------------------------------------------------------------------

@@ -107,8 +107,9 @@ def run_metrics3(data: dict, run, scenario) -> dict:
         ``torque_az{i}``, ``torque_el{i}``, ``force{i}``), ``loads`` (:func:`boom_loads`) and
         ``holding`` (effort use of holding the body against gravity at each planned stance,
         ``pinv`` and the best distribution, :func:`reachbot.planning.feasibility3d.hold_report`;
-        a quality, reported) and ``distribution`` (method; steps on which ``pretension`` or
-        ``qp`` was not optimal and ``H^dagger`` was used, and the first such time).
+        a quality, reported), ``distribution`` (method; steps on which ``pretension`` or
+        ``qp`` was not optimal and ``H^dagger`` was used, and the first such time) and
+        ``grips`` (:func:`grip_metrics`: grasp failure, release, re-grasp, lost stance).
     """
     from reachbot.planning.feasibility3d import hold_report
 
@@ -151,4 +152,29 @@ def run_metrics3(data: dict, run, scenario) -> dict:
             "first_nonoptimal_time": (None if run.distribution.get("first_bad_step", -1) < 0
                                       else run.distribution["first_bad_step"] * run.dt)},
         "gravity": list(scenario.world.gravity),
+        "grips": grip_metrics(run, scenario),
+    }
+
+
+def grip_metrics(run, scenario) -> dict:
+    """What happened to the grips (the planar ``safety.grips`` of
+    :func:`reachbot.analysis.metrics.safety_metrics`): ``failure`` (the scenario's forced
+    failure: boom, waypoint, delay, or ``None``), ``failure_fired``, ``release_time`` (s) /
+    ``release_boom`` / ``release_cause`` (``"forced"`` or ``"slip"``) of the first grip that let
+    go, ``regrasp_time`` (s), ``slips`` (grips that let go because their cone was exceeded),
+    ``lost_boom`` and ``lost_cause`` (``"slip"``, ``"forced"`` or ``"plan"``) when the stance
+    was lost."""
+    g = run.grips
+    f = scenario.failure
+    released = g["release_step"] >= 0
+    return {
+        "failure": None if f is None else f.model_dump(),
+        "failure_fired": g["failure_fired"],
+        "release_time": g["release_step"] * run.dt if released else None,
+        "release_boom": g["release_boom"] if released else None,
+        "release_cause": g["release_cause"],
+        "regrasp_time": g["regrasp_step"] * run.dt if g["regrasp_step"] >= 0 else None,
+        "slips": g["slips"],
+        "lost_boom": g["lost_boom"] if g["lost_boom"] >= 0 else None,
+        "lost_cause": g["lost_cause"],
     }

@@ -117,6 +117,40 @@ def grip_margin(nx, ny, fx, fy, mu, f_adh):
 
 
 @jit
+def grip_margin3(nx, ny, nz, fx, fy, fz, mu, f_adh):
+    """Spare tangential capacity of an embedded-cone grip in space, N (the 3D :func:`grip_margin`).
+
+    The spatial gripper is a ball joint on the rock (:mod:`reachbot.model.spatial`): it holds a
+    force iff ``|x_t| <= mu (x_n + F_adh)``, the circular Coulomb cone about the surface normal
+    with its apex moved by the adhesion capacity to the tensile side. The planar two-face cone is
+    its section by the plane.
+
+    Parameters
+    ----------
+    nx, ny, nz : float
+        Unit surface normal at the anchor, out of the rock into the free space, world frame.
+    fx, fy, fz : float
+        Force of the rock on the end-effector, N, world frame (for an anchored massless boom,
+        ``-J^{-T} tau``: the opposite of the boom's push on its tip).
+    mu : float
+        Friction coefficient.
+    f_adh : float
+        Tensile (adhesion) capacity, N.
+
+    Returns
+    -------
+    float
+        ``mu (x_n + F_adh) - |x_t|`` with ``x_n = n . x`` and ``x_t = x - x_n n``: ``>= 0`` if
+        the grip holds, ``< 0`` if it slips.
+    """
+    xn = nx * fx + ny * fy + nz * fz
+    tx = fx - xn * nx
+    ty = fy - xn * ny
+    tz = fz - xn * nz
+    return mu * (xn + f_adh) - math.sqrt(tx * tx + ty * ty + tz * tz)
+
+
+@jit
 def cone_faces(nx, ny, mu):
     """The two faces of the embedded cone as ``a_k . x <= mu F_adh``.
 

@@ -66,7 +66,7 @@ from reachbot.simulation.kernel3d import (
 from reachbot.simulation.layout import (
     STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE, STATUS_RUNNING, STATUS_TIMEOUT,
 )
-from reachbot.simulation.runner import CHUNK_STEPS, KernelRun
+from reachbot.simulation.runner import CHUNK_STEPS, KernelRun, grip_events
 
 # The kernel's setting without inlining (as reachbot.mujoco.plant._compiled).
 _compiled = njit(cache=True, error_model="numpy",
@@ -352,7 +352,8 @@ def _compiled_loop3():
 
 def check_mujoco_options3(scenario) -> None:
     """Refuse what only the built-in plant simulates in 3D: the force distributions that are not
-    closed-form (the 3D schema already refuses the held body and grip release). The closed-form
+    closed-form (the 3D schema already refuses the held body); grasp failures and grip release
+    run on the built-in plant only. The closed-form
     ones (:data:`reachbot.control.spatial.METHODS3`: ``pinv``, ``weighted``) run in the kernel's
     :func:`~reachbot.simulation.kernel3d.command3`, which the MuJoCo plant calls.
 
@@ -369,6 +370,12 @@ def check_mujoco_options3(scenario) -> None:
                             f"only; the MuJoCo plant runs {' and '.join(map(repr, METHODS3))}")
     if scenario.sim.end_effector_stage != "coupled":
         raise ScenarioError("sim.end_effector_stage", "a 3D run is coupled")
+    if scenario.failure is not None:
+        raise ScenarioError("failure", "grasp failures run on the built-in plant only "
+                            "(the MuJoCo plant keeps every grip)")
+    if scenario.sim.grip_release:
+        raise ScenarioError("sim.grip_release", "grips letting go run on the built-in plant "
+                            "only (the MuJoCo plant keeps every grip)")
 
 
 class MujocoLoop3:
@@ -492,7 +499,8 @@ class MujocoLoop3:
                          steps=int(self.istate[L.S_STEP]), target=int(self.istate[L.S_TARGET]),
                          fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P3_DT]), grips={}, distribution={}, held=None)
+                         dt=float(self.prm[L.P3_DT]), grips=grip_events(self.istate),
+                         distribution={}, held=None)
 
 
 class MujocoResult3(SpatialResult):

@@ -130,7 +130,8 @@ def _segments_hit(terrain, P0, P1, skip_end):
 
 
 def _check_indices(scenario) -> None:
-    """One anchor per boom at the start; booms and anchors of the waypoints exist."""
+    """One anchor per boom at the start; booms and anchors of the waypoints exist; the grasp
+    failure names an existing boom and a body waypoint."""
     n = len(scenario.robot.booms)
     na = len(scenario.world.anchors)
     grasp = scenario.start.grasp
@@ -156,6 +157,18 @@ def _check_indices(scenario) -> None:
                 raise ScenarioError(f"waypoint[{k}].anchor", f"anchor {wp.anchor} is held by "
                                     f"boom {held.index(wp.anchor)} (one boom per anchor)")
             held[wp.boom] = wp.anchor
+    f = scenario.failure
+    if f is not None:
+        if f.boom >= n:
+            raise ScenarioError("failure.boom", f"boom {f.boom} does not exist (the robot has "
+                                f"{n}, numbered from 0)")
+        n_wp = len(scenario.waypoint)
+        if f.waypoint > n_wp:
+            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
+                                f"(the scenario has {n_wp}, numbered from 1)")
+        if scenario.waypoint[f.waypoint - 1].body is None:
+            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is an end-effector "
+                                "move; a grip can only be made to fail during a body movement")
 
 
 def check_spatial(scenario) -> None:

@@ -23,7 +23,7 @@ from pydantic import Field, field_validator, model_validator
 
 from reachbot.scenario import limits as LIM
 from reachbot.scenario.schema import (
-    BoomConfig, Coord, Effort, Force, Gain, GripperConfig, Length, Mass, PlannerConfig,
+    BoomConfig, Coord, Delay, Effort, Force, Gain, GripperConfig, Length, Mass, PlannerConfig,
     Scenario, SimConfig, _positive, _Table, _within,
 )
 
@@ -347,8 +347,12 @@ class Controller3DConfig(_Table):
         booms where ``H^dagger`` asks the small revolute actuators for lateral forces;
         ``"pretension"`` and ``"qp"`` as in the plane, with 3n unknowns
         (:mod:`reachbot.control.distribution3d`; about 20-50 us a step against 0.2 us).
-    pretension, fos, max_tension, grip_cones
-        As in the plane (:class:`reachbot.scenario.schema.ControllerConfig`).
+    pretension, fos, max_tension, grip_cones, grip_loss_detection, regrasp
+        As in the plane (:class:`reachbot.scenario.schema.ControllerConfig`): after a grip
+        lets go in a body stage the controller still commands the boom as anchored for
+        ``grip_loss_detection`` s, then holds its free tip at the lost anchor with the
+        end-effector law while the other booms carry the body; with ``regrasp`` the boom grips
+        that anchor again once the body waypoint is reached.
     """
 
     body_kp: Annotated[list[Gain], Field(min_length=6, max_length=6)] = [4.0] * 6
@@ -361,6 +365,8 @@ class Controller3DConfig(_Table):
     fos: Annotated[float, Field(ge=1.0), _within(1.0, LIM.RATIO_MAX)] = 2.0
     max_tension: Force | None = None
     grip_cones: bool = True
+    grip_loss_detection: Delay = 0.05
+    regrasp: bool = True
 
 
 class Waypoint3D(_Table):
@@ -410,16 +416,27 @@ class Planner3DConfig(PlannerConfig):
 
 class Sim3DConfig(SimConfig):
     """``[sim]`` of a 3D scenario: as in the plane, with the physical coupled end-effector stage
-    (the paper's held body is planar only) and without grip release (planar only so far)."""
+    (the paper's held body is planar only). ``grip_release`` tests each grip against its 3D
+    cone about the anchor's surface normal (``robot.gripper``,
+    :func:`reachbot.model.gripper.grip_margin3`)."""
 
     @model_validator(mode="after")
     def _spatial(self):
         if self.end_effector_stage != "coupled":
             raise ValueError("end_effector_stage: a 3D run is coupled (the held-body option of "
                              "the paper is planar only)")
-        if self.grip_release:
-            raise ValueError("grip_release: planar only so far")
         return self
+
+
+class Failure3DConfig(_Table):
+    """``[failure]`` of a 3D scenario: as in the plane
+    (:class:`reachbot.scenario.schema.FailureConfig`), the boom numbered from 0 among the
+    robot's booms (checked against their number by
+    :func:`reachbot.planning.feasibility3d.check_spatial`)."""
+
+    boom: Annotated[int, Field(ge=0)]
+    waypoint: Annotated[int, Field(ge=1)]
+    delay: Delay = 0.0
 
 
 class Scenario3D(_Table):
@@ -435,6 +452,7 @@ class Scenario3D(_Table):
     planner: Planner3DConfig = Planner3DConfig()
     sim: Sim3DConfig = Sim3DConfig()
     waypoint: Annotated[list[Waypoint3D], Field(min_length=1, max_length=LIM.MAX_WAYPOINTS)]
+    failure: Failure3DConfig | None = None
 
     @property
     def n_booms(self) -> int:
@@ -448,7 +466,7 @@ PLANAR_ONLY_REFUSED = ("dimension", "world.gravity", "world.sample", "start.atti
                        "robot.booms")
 #: ... and keys of a 2D scenario refused by name in a 3D one.
 SPATIAL_ONLY_REFUSED = ("world.walls", "world.generate", "world.strength",
-                        "world.anchor_strength", "failure")
+                        "world.anchor_strength")
 
 
 def is_spatial(data) -> bool:

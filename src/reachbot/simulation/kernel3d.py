@@ -7,16 +7,22 @@ two-axis shoulders (:mod:`reachbot.model.spatial`). One step of length ``dt``:
    ``P3_SPEED_TOL``, attitude error angle within ``P3_ANG_TOL`` and angular speed below
    ``P3_ANGSPEED_TOL``; end-effector: the tip within the position tolerance and slower than the
    speed tolerance), advance to the next target. Entering an end-effector waypoint lets the boom
-   go (its tip starts at rest at the old grip); finishing one grips where the tip is.
+   go (its tip starts at rest at the old grip); finishing one grips where the tip is. The
+   decisions (and those of grasp failure, detection and re-grasp below) are the planar loop's,
+   shared in :mod:`reachbot.simulation.state_machine`.
+   The scenario's grasp failure, if due, lets a grip go (see :func:`run_chunk3`).
 2. Compute the commands (zero-order hold over the step, :mod:`reachbot.control.spatial`): the
    computed-torque wrench shared among the anchored booms by ``H^dagger`` (the paper's) or the
    effort-weighted distribution; in an end-effector
    stage also the moving boom's PD law with gravity compensation, whose (clipped) reaction the
    anchored booms cancel.
-3. Clip every command to its joint's effort limit (counted) and add process noise.
+3. Clip every command to its joint's effort limit (counted) and add process noise; with grip
+   release on, a grip whose 3D cone (:func:`reachbot.model.gripper.grip_margin3`) the applied
+   efforts exceed lets go.
 4. Integrate the plant over ``dt`` (RK4 or Euler): the free body under gravity and the forces of
    the booms (massless, so each transmits ``J^{-T} tau`` to its tip and its opposite to the
-   body), and the free end-effector as a point mass under its boom's force and gravity. The
+   body), and the free end-effector (of the moving boom, or of a boom that lost its grip) as a
+   point mass under its boom's force and gravity. The
    quaternion is renormalised after each step.
 
 The readable NumPy oracle of one step is :mod:`reachbot.simulation.reference3d`.
@@ -37,9 +43,14 @@ from reachbot.model.spatial import (
     normalize_quat, quat_rate, quat_to_matrix, shoulder_axes, shoulder_world, tip_force,
     tip_force_body,
 )
+from reachbot.model.gripper import grip_margin3
 from reachbot.simulation.kernel import fill_normal
 from reachbot.simulation.layout import (
-    STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE, STATUS_RUNNING, STATUS_TIMEOUT,
+    LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
+)
+from reachbot.simulation.state_machine import (
+    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
+    let_go, target_reached,
 )
 from reachbot.simulation.layout3d import (
     B3_ATTACHED, B3_AZ, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ, B3_TORQUE_AZ_CMD,
@@ -47,9 +58,10 @@ from reachbot.simulation.layout3d import (
     C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P3_ANG_TOL, P3_ANGSPEED_TOL,
     P3_CLIP, P3_DIST, P3_DT, P3_EE_KD, P3_EE_KP, P3_EE_MASS, P3_GRAVITY, P3_INERTIA,
     P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P3_INTEGRATOR, P3_KD, P3_KP, P3_MASS, P3_MASS_TRUE,
-    P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM,
-    S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_STATUS, S_STEP, S_TARGET, S_WP_START,
-    Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
+    P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, P3_ADHESION, P3_DETECT_DELAY,
+    P3_FAIL_BOOM, P3_FAIL_DELAY, P3_FAIL_WP, P3_GRIP_RELEASE, P3_MU, P3_REGRASP, P3_SLIP_TOL,
+    S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM, S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_SLIPS,
+    S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
 )
 
 BODY = 0
@@ -349,40 +361,61 @@ def apply_limits3(cmd, limits, clip_on, noise, applied, clip_count):
 
 
 @jit
-def control_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm,
-                 rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs, stages, settings,
+def command_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief, limits, prm,
+                 rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs, settings,
                  normals, qlim, work):
-    """One closed-loop step without the state machine: command, limits and noise, integration.
-    (The loop of :func:`run_chunk3` and the tests' comparison with the NumPy oracle both use
-    it; scratch as in :func:`run_chunk3`, ``settings, normals, qlim, work`` as in
-    :func:`command3_with`.) Returns the distribution's status.
-
-    (Fewer than 30 arguments: CPython 3.11 passes a call with more as ``*args``, which numba
-    cannot inline.)"""
-    R = m33[0]
-    k1 = stages[0]
-    k2 = stages[1]
-    k3 = stages[2]
-    k4 = stages[3]
-    tmp = stages[4]
-    status = command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached,
-                           limits, prm, R, m33[1], m33[2], c, vec6[0], M, vec6[1], x, bs, cmd,
-                           settings, normals, qlim, work)
+    """The controller's part of one step: the commands (:func:`command3_with`, with ``belief``
+    the booms the controller believes anchored), then limits and noise (:func:`apply_limits3`).
+    Returns the distribution's status."""
+    status = command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief,
+                           limits, prm, m33[0], m33[1], m33[2], c, vec6[0], M, vec6[1], x, bs,
+                           cmd, settings, normals, qlim, work)
     sigma = prm[P3_NOISE]
     if sigma > 0.0:
         fill_normal(rng, sigma, noise)
     apply_limits3(cmd, limits, prm[P3_CLIP] > 0.0, noise, applied, clip_count)
-    integrate(z, shoulders, axes, grips, attached, applied, moving if stage == END_EFFECTOR
-              else -1, prm[P3_MASS_TRUE], prm[P3_INERTIA_TRUE:P3_INERTIA_TRUE + 9].reshape((3, 3)),
+    return status
+
+
+@jit
+def plant_step3(z, shoulders, axes, grips, attached, applied, free, prm, R, stages):
+    """The plant's part of one step: :func:`integrate` over ``prm[P3_DT]`` with the boom ``free``
+    (-1: none) without a grip, its end-effector in the state; ``stages`` (5, 19) scratch."""
+    integrate(z, shoulders, axes, grips, attached, applied, free, prm[P3_MASS_TRUE],
+              prm[P3_INERTIA_TRUE:P3_INERTIA_TRUE + 9].reshape((3, 3)),
               prm[P3_INERTIA_TRUE_INV:P3_INERTIA_TRUE_INV + 9].reshape((3, 3)), prm[P3_EE_MASS],
               prm[P3_GRAVITY:P3_GRAVITY + 3], prm[P3_DT], int(prm[P3_INTEGRATOR]), R,
-              k1, k2, k3, k4, tmp)
+              stages[0], stages[1], stages[2], stages[3], stages[4])
+
+
+@jit
+def control_step(stage, moving, free, z, ref, tip_ref, shoulders, axes, grips, attached, belief,
+                 limits, prm, rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs,
+                 stages, settings, normals, qlim, work):
+    """One closed-loop step without the state machine: :func:`command_step` then
+    :func:`plant_step3`. (The tests' comparison with the NumPy oracle uses it; the loop of
+    :func:`run_chunk3` calls the two halves, with the slip test between them.)
+
+    ``stage, moving`` are what the controller acts on and ``belief`` the booms it believes
+    anchored; ``attached`` the booms that are, and ``free`` the boom without a grip whose
+    end-effector the plant integrates (-1: none). In a plain step ``belief`` is ``attached``
+    and ``free`` the moving boom of an end-effector stage; after a grip lets go in a body stage
+    ``free`` is that boom, and ``belief`` still holds it until the loss is detected. Scratch as
+    in :func:`run_chunk3`, ``settings, normals, qlim, work`` as in :func:`command3_with`.
+    Returns the distribution's status.
+
+    (Fewer than 30 arguments: CPython 3.11 passes a call with more as ``*args``, which numba
+    cannot inline.)"""
+    status = command_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief, limits,
+                          prm, rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs,
+                          settings, normals, qlim, work)
+    plant_step3(z, shoulders, axes, grips, attached, applied, free, prm, m33[0], stages)
     return status
 
 
 @jit_cold
-def control_step_call(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits,
-                      prm, rng, noise, cmd, applied, clip_count):
+def control_step_call(stage, moving, free, z, ref, tip_ref, shoulders, axes, grips, attached,
+                      belief, limits, prm, rng, noise, cmd, applied, clip_count):
     """:func:`control_step` with its scratch allocated, for Python callers (tests)."""
     m33 = np.empty((3, 3, 3))
     c = np.empty(3)
@@ -391,9 +424,77 @@ def control_step_call(stage, moving, z, ref, tip_ref, shoulders, axes, grips, at
     x = np.empty((shoulders.shape[0], 3))
     bs = np.empty((shoulders.shape[0], 7, 3))
     k = np.empty((5, z.shape[0]))
-    return control_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits,
-                        prm, rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs, k,
-                        None, None, None, None)
+    return control_step(stage, moving, free, z, ref, tip_ref, shoulders, axes, grips, attached,
+                        belief, limits, prm, rng, noise, cmd, applied, clip_count, m33, c, vec6,
+                        M, x, bs, k, None, None, None, None)
+
+
+# --- grips: slipping and letting go -------------------------------------------------------------
+@jit_cold
+def slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W, tri, c):
+    """The anchored boom whose grip the applied efforts overload most, or -1.
+
+    The rock's force on an anchored (massless) boom's end-effector is ``-J^{-T} tau``
+    (:func:`reachbot.model.spatial.tip_force`); its cone margin
+    (:func:`reachbot.model.gripper.grip_margin3`, the anchor's normal, ``prm[P3_MU]``,
+    ``prm[P3_ADHESION]``) below ``-prm[P3_SLIP_TOL]`` means the grip lets go. ``R, W, tri``
+    (3, 3) and ``c`` (3,) are scratch.
+    """
+    quat_to_matrix(z[Y_Q:Y_Q + 4], R)
+    worst = -prm[P3_SLIP_TOL]
+    who = -1
+    for i in range(shoulders.shape[0]):
+        if not attached[i]:
+            continue
+        shoulder_world(z, R, shoulders, i, c)
+        shoulder_axes(R, axes, i, W)
+        _, _, b, cb = boom_triad(W, grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2],
+                                 tri)
+        fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
+        m = grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2], -fx, -fy, -fz,
+                         prm[P3_MU], prm[P3_ADHESION])
+        if m < worst:
+            worst = m
+            who = i
+    return who
+
+
+@jit
+def _free_tip(i, z, grips, attached, istate):
+    """Boom ``i`` has no grip: its end-effector enters the plant state at rest at the grip
+    (``grips[i]`` keeps the anchor, for a re-grasp); ``S3_MOVING`` names it."""
+    attached[i] = False
+    istate[S3_MOVING] = i
+    for j in range(3):
+        z[Y_TIP + j] = grips[i, j]
+        z[Y_TIPV + j] = 0.0
+
+
+@jit
+def _grip_at_tip3(i, z, grips, attached, istate):
+    """Boom ``i``'s gripper closes where its end-effector is (which leaves the plant state)."""
+    for j in range(3):
+        grips[i, j] = z[Y_TIP + j]
+        z[Y_TIPV + j] = 0.0
+    attached[i] = True
+    istate[S3_MOVING] = -1
+
+
+@jit
+def _enter_target3(stage, moving, regrasp, k, plan_target, z, grips, attached, ref, tip_ref,
+                   istate):
+    """Enter target ``k`` (:func:`reachbot.simulation.state_machine.active_target`): a body
+    target becomes the body reference; an end-effector target the tip target (a re-grasp's is
+    the lost anchor), and its boom lets go if it still grips (a boom already free goes on from
+    where its tip is)."""
+    if stage == BODY:
+        for j in range(7):
+            ref[j] = plan_target[k, j]
+        return
+    for j in range(3):
+        tip_ref[j] = grips[moving, j] if regrasp else plan_target[k, j]
+    if attached[moving]:
+        _free_tip(moving, z, grips, attached, istate)
 
 
 # --- state machine and log ----------------------------------------------------------------------
@@ -497,7 +598,7 @@ def _booms_in_range(shoulders, attached, moving, ranges, bs):
 def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, plan_wp,
                plan_final, plan_target, z, grips, attached, ref, tip_ref, efforts, istate, rng,
                clip_count, reached_step, log, m33, vec3, vec6, m66, x, bs, stages, settings,
-               plan_anchor, anchor_normals, normals, qlim, work):
+               plan_anchor, anchor_normals, normals, qlim, work, belief):
     """Run up to ``n_steps`` steps, or until the plan ends or the run fails.
 
     All state lives in the arrays passed in and is updated in place, so a run split into chunks
@@ -559,13 +660,25 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
         Effort limits the QP respects.
     work : tuple or None
         :func:`reachbot.control.distribution3d.scratch3d` (``None`` with ``settings``).
+    belief : numpy.ndarray of bool, shape (n,)
+        Scratch: the booms the controller believes anchored.
+
+    The waypoint state machine is the planar loop's (:mod:`reachbot.simulation.state_machine`):
+    the scenario's forced failure (``prm[P3_FAIL_*]``) or, with ``prm[P3_GRIP_RELEASE]``, a grip
+    whose cone the applied efforts exceed (:func:`slipping_grip3`) lets a grip go in a body
+    stage; the boom's end-effector then moves with the body in the plant state (as a moving
+    one does). For ``prm[P3_DETECT_DELAY]`` s the controller still believes it anchored, then
+    shares the body wrench among the others and holds the free tip at its lost anchor; with
+    ``prm[P3_REGRASP]`` the boom grips that anchor again once the body waypoint is reached. A
+    second grip lost, or the plan moving another boom meanwhile, ends the run with
+    ``STATUS_GRIP_LOST``.
 
     Returns
     -------
     int
         The status after this chunk.
     """
-    n_targets = plan_kind.shape[0]
+    n = shoulders.shape[0]
     cmd = efforts[0]
     applied = efforts[1]
     noise = efforts[2]
@@ -577,65 +690,83 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
     log_every = istate[S_LOG_EVERY]
     next_log = ((istate[S_STEP] + log_every - 1) // log_every) * log_every
     vmax = prm[P3_MAX_SPEED]
+    release_on_slip = prm[P3_GRIP_RELEASE] > 0.0
+    regrasp_on = prm[P3_REGRASP] > 0.0
+    fail_boom = int(prm[P3_FAIL_BOOM])
+    fail_wp = int(prm[P3_FAIL_WP])
+    fail_steps = int(math.ceil(prm[P3_FAIL_DELAY] / dt - 1e-9))
+    detect_steps = int(math.ceil(prm[P3_DETECT_DELAY] / dt - 1e-9))
     for _ in range(n_steps):
         if istate[S_STATUS] != STATUS_RUNNING:
             break
         step = istate[S_STEP]
-        k = istate[S_TARGET]
-        stage = plan_kind[k]
-        moving = istate[S3_MOVING]
-        # 1. target switching
+        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+        # 1. target switching (sm: the shared state machine; here only the grippers and tips)
         if _reached(stage, z, ref, tip_ref, prm):
-            reached_step[k] = step
-            if stage == END_EFFECTOR and plan_final[k]:
-                i = moving
-                for j in range(3):
-                    grips[i, j] = z[Y_TIP + j]
-                    z[Y_TIPV + j] = 0.0
-                    normals[i, j] = anchor_normals[plan_anchor[k], j]
-                attached[i] = True
-                istate[S3_MOVING] = -1
-            k += 1
-            istate[S_TARGET] = k
-            if k >= n_targets:
-                istate[S_STATUS] = STATUS_DONE
-                break
-            if plan_wp[k] != plan_wp[k - 1]:
-                istate[S_WP_START] = step
-            stage = plan_kind[k]
-            if stage == BODY:
-                for j in range(7):
-                    ref[j] = plan_target[k, j]
-            else:
-                for j in range(3):
-                    tip_ref[j] = plan_target[k, j]
-                if istate[S3_MOVING] < 0:
-                    i = plan_boom[k]
-                    attached[i] = False
-                    istate[S3_MOVING] = i
+            k = istate[S_TARGET]
+            close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
+                                          plan_final, regrasp_on, step)
+            if close != CLOSE_NONE:
+                _grip_at_tip3(moving, z, grips, attached, istate)
+                if close == CLOSE_NEW:
                     for j in range(3):
-                        z[Y_TIP + j] = grips[i, j]
-                        z[Y_TIPV + j] = 0.0
-            moving = istate[S3_MOVING]
+                        normals[moving, j] = anchor_normals[plan_anchor[k], j]
+            if event == EV_DONE or event == EV_LOST:
+                break
+            stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+            _enter_target3(stage, moving, regrasp, istate[S_TARGET], plan_target, z, grips,
+                           attached, ref, tip_ref, istate)
+        k = istate[S_TARGET]
         # the log row of this step (state before the step, commands of the previous one)
         if step >= next_log:
             row = istate[S_NLOG]
             if row < log.shape[0]:
-                _log_row3(log[row], step * dt, stage, moving, plan_wp[k], k, z, ref, tip_ref,
-                          shoulders, axes, grips, attached, cmd, applied, R, W, tri, c)
+                _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
+                          tip_ref, shoulders, axes, grips, attached, cmd, applied, R, W, tri, c)
                 istate[S_NLOG] = row + 1
             next_log += log_every
-        # 2-4. control, limits, integration
-        dstatus = control_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached,
-                               limits, prm, rng, noise, cmd, applied, clip_count, m33, c, vec6,
-                               m66, x, bs, stages, settings, normals, qlim, work)
+        # 2. the scenario's grasp failure
+        if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
+            if attached[fail_boom]:
+                if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
+                    break
+                _free_tip(fail_boom, z, grips, attached, istate)
+        # 3. what the controller acts on: with a free boom in a body stage it believes the boom
+        # anchored until the loss is detected, then holds the free tip at its lost anchor (an
+        # end-effector law) while the other booms carry the body
+        ctrl_stage = stage
+        ctrl_boom = moving
+        known, unknown = controller_belief(istate, stage, step, detect_steps)
+        if known >= 0:
+            ctrl_stage = END_EFFECTOR
+            ctrl_boom = known
+            for j in range(3):
+                tip_ref[j] = grips[known, j]
+        for i in range(n):
+            belief[i] = attached[i] or i == unknown
+        dstatus = command_step(ctrl_stage, ctrl_boom, z, ref, tip_ref, shoulders, axes, grips,
+                               belief, limits, prm, rng, noise, cmd, applied, clip_count, m33, c,
+                               vec6, m66, x, bs, settings, normals, qlim, work)
         if dstatus != 0:
             if istate[S_DIST_BAD] == 0:
                 istate[S_DIST_FIRST] = step
             istate[S_DIST_BAD] += 1
+        # 4. a grip whose cone the applied efforts exceed lets go
+        if release_on_slip:
+            j = slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W,
+                               tri, c)
+            if j >= 0:
+                istate[S_SLIPS] += 1
+                if not let_go(istate, j, LOST_SLIP, step, stage):
+                    break
+                _free_tip(j, z, grips, attached, istate)
+        # 5. the plant
+        plant_step3(z, shoulders, axes, grips, attached, applied, istate[S3_MOVING], prm, R,
+                    stages)
         istate[S_STEP] = step + 1
         # failure checks: a boom the controller found out of range, a state no longer finite
-        bad = _booms_in_range(shoulders, attached, moving, ranges, bs)
+        bad = _booms_in_range(shoulders, belief, ctrl_boom if ctrl_stage == END_EFFECTOR else -1,
+                              ranges, bs)
         if bad >= 0:
             istate[S_FAIL_BOOM] = bad
             istate[S_STATUS] = STATUS_BOOM_RANGE
@@ -672,4 +803,4 @@ def scratch3(n_booms: int) -> dict:
     return {"m33": np.zeros((3, 3, 3)), "vec3": np.zeros((1, 3)), "vec6": np.zeros((2, 6)),
             "m66": np.zeros((6, 6)), "x": np.zeros((n_booms, 3)),
             "bs": np.zeros((n_booms, 7, 3)),
-            "stages": np.zeros((5, N_STATE))}
+            "stages": np.zeros((5, N_STATE)), "belief": np.zeros(n_booms, dtype=np.bool_)}

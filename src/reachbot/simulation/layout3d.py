@@ -169,8 +169,8 @@ def new_istate(log_every: int, max_steps: int) -> np.ndarray:
     from reachbot.simulation.layout import initial
 
     s = initial(ISTATE, dtype=np.int64)
-    s[S_LOG_EVERY] = log_every  # noqa: F821 (set by register)
-    s[S_MAX_STEPS] = max_steps  # noqa: F821
+    s[OFFSETS["S_LOG_EVERY"]] = log_every
+    s[OFFSETS["S_MAX_STEPS"]] = max_steps
     return s
 
 

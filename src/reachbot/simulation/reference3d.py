@@ -118,8 +118,15 @@ def command(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, li
 
 
 def step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm,
-         noise=None):
+         noise=None, free=None, belief=None):
     """One step: command, clipping, noise (given), RK4 or Euler, renormalised quaternion.
+
+    ``stage, moving`` are what the controller acts on and ``belief`` (default ``attached``) the
+    booms it believes anchored; the plant has the booms of ``attached`` on the rock and the
+    end-effector of ``free`` (default: the moving boom of an end-effector stage, else none) in
+    its state. A grip lost during a body stage and not yet detected is ``stage = BODY``,
+    ``free = i``, ``belief[i]`` true: the controller commands boom ``i`` as if it held its grip
+    ``grips[i]``, and those efforts push the free end-effector (and the body back at the tip).
 
     Returns
     -------
@@ -127,11 +134,12 @@ def step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limit
         The new state (19,), commanded and applied efforts (n, 3).
     """
     P = _prm(prm)
-    cmd = command(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm)
+    belief = attached if belief is None else belief
+    cmd = command(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief, limits, prm)
     applied = np.clip(cmd, -limits, limits) if P["clip"] else cmd.copy()
     if noise is not None:
         applied = applied + noise
-    mv = moving if stage == END_EFFECTOR else -1
+    mv = (moving if stage == END_EFFECTOR else -1) if free is None else free
 
     def f(y):
         d = derivative(y, shoulders, axes, grips, attached, applied, mv, prm)

@@ -17,10 +17,12 @@ from reachbot.simulation import layout as L2
 from reachbot.simulation import layout3d as L
 from reachbot.simulation.kernel import seed_state
 from reachbot.simulation.kernel3d import final_row3, run_chunk3, scratch3
-from reachbot.simulation.runner import CHUNK_STEPS, MAX_BODY_SPEED, KernelRun, drive
+from reachbot.simulation.runner import (
+    CHUNK_STEPS, MAX_BODY_SPEED, KernelRun, drive, grip_events,
+)
 
-# drive() and the progress bar read the planar offsets of these slots
-assert (L.S_TARGET, L.S_STEP, L.S_STATUS) == (L2.S_TARGET, L2.S_STEP, L2.S_STATUS)
+# drive(), the progress bar and grip_events() read the planar offsets of the shared slots
+assert all(L.OFFSETS[s.name] == L2.OFFSETS[s.name] for s in L2.RUN_STATE)
 
 
 def robot_arrays(robot) -> dict:
@@ -69,6 +71,16 @@ def parameter_vector(scenario) -> np.ndarray:
     prm[L.P3_KD:L.P3_KD + 6] = c.body_kd
     prm[L.P3_EE_KP:L.P3_EE_KP + 3] = c.ee_kp
     prm[L.P3_EE_KD:L.P3_EE_KD + 3] = c.ee_kd
+    prm[L.P3_GRIP_RELEASE] = 1.0 if sim.grip_release else 0.0
+    prm[L.P3_SLIP_TOL] = sim.slip_tolerance
+    prm[L.P3_MU] = r.gripper.mu
+    prm[L.P3_ADHESION] = r.gripper.adhesion
+    f = scenario.failure
+    prm[L.P3_FAIL_BOOM] = -1.0 if f is None else f.boom
+    prm[L.P3_FAIL_WP] = 0.0 if f is None else f.waypoint
+    prm[L.P3_FAIL_DELAY] = 0.0 if f is None else f.delay
+    prm[L.P3_DETECT_DELAY] = c.grip_loss_detection
+    prm[L.P3_REGRASP] = 1.0 if c.regrasp else 0.0
     return prm
 
 
@@ -144,7 +156,7 @@ class KernelState3:
                          target=int(self.istate[L.S_TARGET]),
                          fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P3_DT]), grips={},
+                         dt=float(self.prm[L.P3_DT]), grips=grip_events(self.istate),
                          distribution={"bad_steps": int(self.istate[L.S_DIST_BAD]),
                                        "first_bad_step": int(self.istate[L.S_DIST_FIRST])},
                          held=None)
