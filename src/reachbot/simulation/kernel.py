@@ -10,6 +10,12 @@ One step of length ``dt`` at time ``t``:
    the speed tolerance; the heading too for body targets), advance to the next target. Finishing an
    end-effector move attaches the gripper where the tip is; starting one detaches the boom.
 2. The scenario's grasp failure, if due, lets a grip go (see :func:`run_chunk`).
+
+   The decisions of 1-2 and 4 (target advance, forced failure, letting go, what the controller
+   believes during the detection delay, re-grasp, lost stance) are taken by
+   :mod:`reachbot.simulation.state_machine`, which the 3D loop
+   (:func:`reachbot.simulation.kernel3d.run_chunk3`) shares; this loop keeps the planar physics
+   (reached test, gripper closing, release, slip margin).
 3. Compute the commands (zero-order hold over the step):
    - body stage: computed-torque wrench, shared among the anchored booms by the force
      distribution (``H^dagger`` by default, :mod:`reachbot.control.distribution`), mapped by
