@@ -1,5 +1,5 @@
 """3D scenarios in the studies: rows with the 3D metrics, 3D summaries and figures, sweeps over
-the number and placement of the booms, and the refusals (grasp-failure, bad layouts)."""
+the number and placement of the booms, grasp failure in 3D, and the refusals (bad layouts)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ from reachbot.campaign import mass_trade_study, model_error_study, noise_study
 from reachbot.campaign.layout import LayoutExpander, auto_grasp, grasp_costs, places
 from reachbot.campaign.studies import MOVEMENTS3, _movement_runs3
 from reachbot.campaign.sweep import SweepConfigError, parse_sweep
-from reachbot.errors import InputError
 from reachbot.planning.waypoints import BODY
 from reachbot.scenario.loader import load_scenario
 
@@ -274,14 +273,44 @@ def test_bad_3d_sweeps_exit_2_before_anything_runs(app, tmp_path, sweep, scenari
     assert not out.exists()
 
 
-def test_grasp_failure_refuses_3d(app, tmp_path):
-    line = one_line_error(invoke(app, "grasp-failure", "module", "--out", tmp_path / "gf"))
-    assert line.startswith("error: grasp-failure: planar only so far")
-    assert "module is a 3D scenario" in line and not (tmp_path / "gf").exists()
+def test_grasp_failure_study_3d(app, tmp_path, short3, client):
+    """The study on a 3D scenario: boom 0 lets go 5 s into the module's first body move; the
+    case recovers (re-grasp, then the boom move), and its peak path deviation is the one of a
+    direct run of the same case, measured in space from the release to the waypoint's end."""
     from reachbot.campaign import grasp_failure_study
 
-    with pytest.raises(InputError, match="^grasp-failure: planar only so far"):
-        grasp_failure_study(load_scenario("lava-tube"), out=tmp_path / "gf2")
+    fail = {"boom": 0, "waypoint": 1, "delay": 5.0}
+    res = grasp_failure_study(short3, **fail, distributions=("pinv",), out=tmp_path / "gf",
+                              client=client)
+    s = json.loads((tmp_path / "gf" / "summary.json").read_text())
+    assert s["dimension"] == 3 and s["failure"]["boom"] == 0
+    c = s["cases"][0]
+    assert c["release_time"] == pytest.approx(5.0) and c["release_cause"] == "forced"
+    assert c["recovered"] and c["completed"] and c["grips_held"]
+    assert c["regrasp_time"] > c["release_time"] and c["recovery_delay"] > 0.0
+    # three booms carry what four did: the robot's least factor of safety after the release is
+    # below the baseline's over the same window (the module's slender booms are under 1 even
+    # without a failure)
+    assert 0.0 < c["least_fos"] < c["baseline_least_fos"]
+    direct = reachbot.simulate(short3, **{"sim.grip_release": True, "failure": fail})
+    d = direct.data
+    wp = direct.run.plan.waypoints[0]
+    end = direct.metrics["waypoints"][0]["reach_time"]
+    rows = (d["t"] >= 5.0 - 1e-9) & (d["t"] <= end + 1e-9)
+    pts = np.column_stack([d["body_x"][rows], d["body_y"][rows], d["body_z"][rows]])
+    a, b = np.asarray(wp.start[:3]), np.asarray(wp.end[:3])
+    u = np.clip((pts - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+    dev = np.linalg.norm(pts - (a + u[:, None] * (b - a)), axis=1)
+    assert c["peak_deviation"] == pytest.approx(float(dev.max()), rel=1e-5, abs=1e-8)
+    assert c["peak_deviation"] != c["baseline_peak_deviation"]
+    assert c["peak_heading_error"] == pytest.approx(
+        float(d["att_error"][rows & (d["stage"] == BODY)].max()), rel=1e-5, abs=1e-8)
+    assert "peak attitude error (mrad)" in res.summary_markdown()
+    assert (tmp_path / "gf" / "grasp_failure.png").exists()
+    # a boom the 3D robot does not have: one line, exit 2, nothing written
+    line = one_line_error(invoke(app, "grasp-failure", "module", "--boom", 4, "--out",
+                                 tmp_path / "gf2"))
+    assert "--boom: must be 0 to 3 (the robot has 4 booms)" in line
     assert not (tmp_path / "gf2").exists()
 
 

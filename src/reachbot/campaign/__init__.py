@@ -6,8 +6,8 @@
   :func:`sweep_study` (:mod:`reachbot.campaign.studies`): the paper's Section 6B-C studies and
   user sweeps, each returning a result with ``table``, ``summary_markdown()``, ``plot()`` and
   ``save()``; :func:`grasp_failure_study` (:mod:`reachbot.campaign.grasp_failure`): one grip
-  lets go during a body movement, across distributions and pretension (planar only so far).
-  Every other study takes a planar or a 3D scenario; a 3D sweep can vary the number and
+  lets go during a body movement, across distributions and pretension.
+  Every study takes a planar or a 3D scenario; a 3D sweep can vary the number and
   placement of the booms (:mod:`reachbot.campaign.layout`).
 - :func:`register` (:mod:`reachbot.campaign.cli`) adds ``reachbot study ...`` to the command line.
 

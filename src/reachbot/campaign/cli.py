@@ -352,14 +352,15 @@ def mass_trade(
 GRASP_FAILURE_HELP = _help(
     'One grip lets go during a body movement: with and without pretension, across '
     'distributions (paper Section 3B). Each case also runs without the failure to compare.',
-    'Planar scenarios only so far (grip loss is not in the 3D simulator yet).')
+    'Planar and 3D scenarios.')
 
 
 @study_app.command("grasp-failure", help=GRASP_FAILURE_HELP)
 def grasp_failure(
     scenario: str | None = SCENARIO_ARG,
-    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (0 front-left, "
-                             "1 rear-left, 2 rear-right, 3 front-right)."),
+    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (planar: 0 "
+                             "front-left, 1 rear-left, 2 rear-right, 3 front-right; 3D: 0 to the "
+                             "robot's number of booms - 1)."),
     waypoint: int | None = typer.Option(None, "--waypoint", help="Body waypoint (from 1) it "
                                         "lets go in (default: the first body waypoint)."),
     delay: float = typer.Option(10.0, "--delay", help="Seconds after that waypoint begins."),
@@ -376,14 +377,14 @@ def grasp_failure(
 ):
     """One grip lets go during a body movement: with and without pretension, across
     distributions (paper Section 3B)."""
-    from reachbot.campaign.grasp_failure import cases, grasp_failure_study, refuse_spatial
+    from reachbot.campaign.grasp_failure import boom_count, cases, grasp_failure_study
 
     state = {}
 
     def folder_of():
         _check_cluster(workers, scheduler)
-        if not 0 <= boom <= 3:
-            raise _BadInput(f"--boom: must be 0 to 3, got {boom}")
+        if boom < 0:
+            raise _BadInput(f"--boom: must be 0 or more, got {boom}")
         if not (math.isfinite(delay) and delay >= 0):
             raise _BadInput(f"--delay: must be a non-negative number of seconds, got {delay:g}")
         if detection is not None and not (math.isfinite(detection) and detection >= 0):
@@ -398,7 +399,10 @@ def grasp_failure(
                     "with and without the failure")
         cases(state["distributions"], state["pretensions"])   # a bad name fails here (exit 2)
         state["sc"] = _load(scenario)
-        refuse_spatial(state["sc"])                           # planar only so far (exit 2)
+        n_booms = boom_count(state["sc"])
+        if boom >= n_booms:
+            raise _BadInput(f"--boom: must be 0 to {n_booms - 1} (the robot has {n_booms} "
+                            f"booms), got {boom}")
         return _default_folder(out_dir, "grasp-failure", state["sc"].name)
 
     _execute("grasp-failure", folder_of, lambda folder, bar: grasp_failure_study(

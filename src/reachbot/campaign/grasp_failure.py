@@ -13,6 +13,12 @@ pretension level) it runs the scenario twice, as one campaign:
   (``controller.regrasp``). Every run has ``sim.grip_release`` on, so that any other grip whose
   embedded cone is exceeded lets go too (and ends the run: two booms cannot hold the body).
 
+The study runs on planar and 3D scenarios alike (the same state machine drives both
+simulators): in 3D the heading error is the rotation angle of the attitude error, the path
+deviation is measured in space, and the factor of safety is the robot's least over its anchored
+booms from the logged loads (:func:`reachbot.campaign.rows.robot_fos3`; the 3D log has no grip
+margin, so ``least_grip_margin`` is ``None``).
+
 Both runs are identical, bit for bit, up to the release, so their difference afterwards is the
 failure's effect. Per case the study reports:
 
@@ -125,7 +131,8 @@ class GraspFailureStudy(StudyResult):
     delay, detection : float
         Seconds after the waypoint begins; seconds until the controller knows.
     segment : list
-        Nominal start and end poses ``[[x, y, phi], [x, y, phi]]`` of that waypoint.
+        Nominal start and end poses of that waypoint: ``[[x, y, phi], [x, y, phi]]``, in 3D
+        ``[[x, y, z, qw, qx, qy, qz], ...]``.
     """
 
     cases: list = field(default_factory=list)
@@ -157,12 +164,21 @@ class GraspFailureStudy(StudyResult):
         wp = self.waypoint
         ends = [rows.num(rid, f"wp{wp}.reach_time") for rid in (fail, base)]
         ends = [e if np.isfinite(e) else rows.num(rid, "sim_time") for e, rid in zip(ends, (fail, base))]
-        keys = ("body_x", "body_y", "body_phi", "body_ephi", "fos")
+        if self.dimension == 3:
+            keys = ("body_x", "body_y", "body_z", "body_eatt", "fos")
+        else:
+            keys = ("body_x", "body_y", "body_phi", "body_ephi", "fos")
         tr = {rid: {k: rows.trace(rid, f"trace.{k}") for k in keys} for rid in (fail, base)}
         start, end = (np.asarray(p, float) for p in self.segment)
         for rid in (fail, base):
-            tr[rid]["path_dev"] = segment_distance(tr[rid]["body_x"], tr[rid]["body_y"],
-                                                    start, end)
+            if self.dimension == 3:
+                pts = np.column_stack([tr[rid]["body_x"], tr[rid]["body_y"], tr[rid]["body_z"]])
+                tr[rid]["path_dev"] = _segment_distance3(pts, start[:3], end[:3])
+                tr[rid]["angle_error"] = tr[rid]["body_eatt"]
+            else:
+                tr[rid]["path_dev"] = segment_distance(tr[rid]["body_x"], tr[rid]["body_y"],
+                                                        start, end)
+                tr[rid]["angle_error"] = tr[rid]["body_ephi"]
         # sample k is at t = k dt: the window holds the samples with t_rel <= t <= end
         a = max(0, math.ceil((t_rel - LEAD) / dt - 1e-9))
         k_rel = math.ceil(t_rel / dt - 1e-9)
@@ -195,7 +211,7 @@ class GraspFailureStudy(StudyResult):
                 tr = w["traces"][rid]
                 k1 = min(_last_sample(end, w["dt"]), len(tr["body_x"]))
                 out[prefix + "peak_deviation"] = _peak(tr["path_dev"][k0:k1])
-                out[prefix + "peak_heading_error"] = _peak(np.abs(tr["body_ephi"][k0:k1]))
+                out[prefix + "peak_heading_error"] = _peak(np.abs(tr["angle_error"][k0:k1]))
                 if prefix:
                     fb = tr["fos"][k0:k1]
                     fb = fb[np.isfinite(fb)]
@@ -213,15 +229,18 @@ class GraspFailureStudy(StudyResult):
         return out
 
     def summary(self) -> dict:
-        return {"study": self.name, "scenario": self.scenario,
-                "failure": {"boom": self.boom, "waypoint": self.waypoint, "delay": self.delay,
-                            "detection": self.detection},
-                "cases": [self.case_summary(i) for i in range(len(self.cases))]}
+        """The study's numbers; in 3D ``"dimension": 3`` and ``peak_heading_error`` is the
+        rotation angle of the attitude error."""
+        return self._tag({"study": self.name, "scenario": self.scenario,
+                          "failure": {"boom": self.boom, "waypoint": self.waypoint,
+                                      "delay": self.delay, "detection": self.detection},
+                          "cases": [self.case_summary(i) for i in range(len(self.cases))]})
 
     def summary_markdown(self) -> str:
         s = self.summary()
         f = s["failure"]
-        head = ["case", "released (s)", "peak path deviation (mm)", "peak heading error (mrad)",
+        turn = "attitude" if self.dimension == 3 else "heading"
+        head = ["case", "released (s)", "peak path deviation (mm)", f"peak {turn} error (mrad)",
                 "least FoS", "baseline least FoS", "least grip margin (N)", "other grips held",
                 "waypoint recovered", "recovery delay (s)", "re-gripped (s)", "traversal done"]
         body = []
@@ -242,7 +261,7 @@ class GraspFailureStudy(StudyResult):
                  f"The grip of boom {f['boom']} lets go {f['delay']:g} s into body waypoint "
                  f"{f['waypoint']}; the controller knows {f['detection']:g} s later. From the "
                  "release to the end of the waypoint: path deviation, the body centre's "
-                 "largest distance from the waypoint's nominal straight path; heading error, "
+                 f"largest distance from the waypoint's nominal straight path; {turn} error, "
                  "from the active target; least FoS, the robot's factor of safety (buckling, "
                  "yield, axial + bending; every boom). In brackets, and in the baseline column, "
                  "the same run without the failure over its own rest of the waypoint.", "",
@@ -278,7 +297,7 @@ class GraspFailureStudy(StudyResult):
                 t = np.arange(a, k1) * w["dt"] - w["t_rel"]
                 lw = 1.3 if ls == "-" else 0.9
                 fos = tr["fos"][a:k1]
-                series = (1e3 * tr["path_dev"][a:k1], 1e3 * np.abs(tr["body_ephi"][a:k1]),
+                series = (1e3 * tr["path_dev"][a:k1], 1e3 * np.abs(tr["angle_error"][a:k1]),
                           np.where(np.isfinite(fos), fos, np.nan))
                 for row, y in enumerate(series):
                     for ax in axes[row]:
@@ -296,7 +315,8 @@ class GraspFailureStudy(StudyResult):
         for ax in axes[:2].flat:
             ax.tick_params(labelbottom=False)
         axes[0, 0].set_ylabel("body distance from\nnominal path (mm)")
-        axes[1, 0].set_ylabel("heading error\n(mrad)")
+        axes[1, 0].set_ylabel(("attitude" if self.dimension == 3 else "heading")
+                              + " error\n(mrad)")
         axes[2, 0].set_ylabel("robot factor\nof safety")
         axes[2, 0].set_xlabel("first seconds (s)")
         axes[2, 1].set_xlabel(f"time since boom {self.boom}'s grip let go, to the end of the "
@@ -357,21 +377,19 @@ def first_body_waypoint(scenario: Scenario) -> int:
     raise ScenarioError("waypoint", "the scenario has no body waypoint for a grip to fail in")
 
 
-def refuse_spatial(scenario) -> None:
-    """Refuse a 3D scenario: grip loss is not in the 3D simulator yet.
+def boom_count(scenario) -> int:
+    """The number of booms of a scenario's robot (4 in the plane)."""
+    return scenario.n_booms if getattr(scenario, "dimension", 2) == 3 else 4
 
-    Raises
-    ------
-    reachbot.errors.InputError
-        ``grasp-failure: planar only so far ...``, for a 3D scenario.
-    """
-    from reachbot.errors import InputError
 
-    if getattr(scenario, "dimension", 2) == 3:
-        raise InputError("grasp-failure", f"planar only so far: grip loss (a [failure] and "
-                         f"sim.grip_release) is not implemented in the 3D simulator yet, and "
-                         f"{scenario.name} is a 3D scenario; run the study on a planar one "
-                         "(such as hallway)")
+def _segment_distance3(points, start, end) -> np.ndarray:
+    """Distance of points (n, 3) to the segment ``start -> end``, m."""
+    d = end - start
+    den = float(d @ d)
+    if den == 0.0:
+        return np.linalg.norm(points - start, axis=1)
+    u = np.clip((points - start) @ d / den, 0.0, 1.0)
+    return np.linalg.norm(points - (start + u[:, None] * d), axis=1)
 
 
 def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: int = BOOM,
@@ -386,10 +404,11 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
 
     Parameters
     ----------
-    scenario : Scenario, str, pathlib.Path or None
-        Base scenario (default: the hallway). Its own ``[failure]`` table is replaced.
+    scenario : Scenario, Scenario3D, str, pathlib.Path or None
+        Base scenario (default: the hallway), planar or 3D. Its own ``[failure]`` table is
+        replaced.
     boom : int
-        The boom whose grip lets go.
+        The boom whose grip lets go (0 to the robot's number of booms - 1).
     waypoint : int, optional
         The body waypoint (from 1) it lets go in; default the first body waypoint.
     delay : float
@@ -418,9 +437,9 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     from reachbot.scenario.spatial import Scenario3D
 
     base = scenario if isinstance(scenario, (Scenario, Scenario3D)) else load_scenario(scenario)
-    refuse_spatial(base)
-    if not (isinstance(boom, int) and 0 <= boom <= 3):
-        raise ValueError(f"boom: must be 0 to 3, got {boom!r}")
+    n_booms = boom_count(base)
+    if not (isinstance(boom, int) and 0 <= boom < n_booms):
+        raise ValueError(f"boom: must be 0 to {n_booms - 1}, got {boom!r}")
     if not (math.isfinite(delay) and delay >= 0):
         raise ValueError(f"delay: must be a non-negative number of seconds, got {delay!r}")
     if detection is not None and not (math.isfinite(detection) and detection >= 0):
@@ -446,8 +465,15 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     folder, report = _run(camp, out, "grasp-failure", workers, scheduler, client, progress,
                           batch_size)
     ids = [sp.run_id for sp in camp.specs]
-    seg = plan_waypoints(base).waypoints[wp - 1]
+    dimension = getattr(base, "dimension", 2)
+    if dimension == 3:
+        from reachbot.planning.waypoints3d import plan_waypoints3
+
+        seg = plan_waypoints3(base).waypoints[wp - 1]
+    else:
+        seg = plan_waypoints(base).waypoints[wp - 1]
     res = GraspFailureStudy(folder=folder, table=report.table, report=report, scenario=base.name,
+                            dimension=dimension,
                             cases=pairs, failure_ids=ids[1::2], baseline_ids=ids[0::2], boom=boom,
                             waypoint=wp, delay=float(delay),
                             segment=[[float(v) for v in seg.start], [float(v) for v in seg.end]],
@@ -458,5 +484,5 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     return res
 
 
-__all__ = ["DISTRIBUTIONS", "PRETENSIONS", "GraspFailureStudy", "case_label", "cases",
-           "first_body_waypoint", "grasp_failure_study"]
+__all__ = ["DISTRIBUTIONS", "PRETENSIONS", "GraspFailureStudy", "boom_count", "case_label",
+           "cases", "first_body_waypoint", "grasp_failure_study"]

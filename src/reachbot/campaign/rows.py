@@ -93,9 +93,11 @@ both revolute joints of every boom), ``clip.force`` and ``clip.torque`` (the azi
 elevation joints together), ``body.track_*`` (3D distance from the active target),
 ``body.path_dev_*`` and ``body.overshoot_max`` (from and along the straight nominal segment in
 space), ``ee.track_*``, ``first_body``, the ``wp{n}.*`` columns but ``heading_overshoot``, and
-``safety.least_fos``. It has no ``body.heading_max``, ``wp{n}.heading_overshoot``, grip-margin,
-distribution or ``grips.*``/``after_release.*`` columns (grip loss is planar only so far), and
-adds:
+``safety.least_fos``; a run that can lose a grip (a ``[failure]`` or ``sim.grip_release``) also
+has ``dist.nonoptimal_steps``, the ``grips.*`` columns, ``after_release.least_fos`` and
+``after_release.waypoint`` (the robot's factor of safety from :func:`robot_fos3`). It has no
+``body.heading_max``, ``wp{n}.heading_overshoot`` or grip-margin columns (the 3D log has no grip
+margin), and adds:
 
 dimension, n_booms : int
     3, and the robot's number of booms.
@@ -114,7 +116,7 @@ hold.pinv_use, hold.weighted_use, hold.best_use : float or None
 trace.body_ex, trace.body_ey, trace.body_ez, trace.body_eatt : list of float32
     Body position error (m) and attitude error angle (rad) from the active target, NaN outside
     body movement; with ``trace.body_x``, ``trace.body_y``, ``trace.body_z`` (only with traces;
-    no ``trace.body_ephi``, ``trace.body_phi`` or ``trace.fos``).
+    no ``trace.body_ephi`` or ``trace.body_phi``; ``trace.fos`` for a run that can lose a grip).
 """
 
 from __future__ import annotations
@@ -453,6 +455,32 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         uses = [h[f"{key}_use"] for h in hold]
         row[f"hold.{key}_use"] = _f(max(uses)) if uses else None
 
+    # grips that let go (only for runs that can lose one: a [failure] or sim.grip_release)
+    robot_fos = None
+    if sc.failure is not None or sc.sim.grip_release:
+        g = m["grips"]
+        row["dist.nonoptimal_steps"] = int(m["distribution"]["nonoptimal_steps"])
+        row["grips.failure_fired"] = bool(g["failure_fired"])
+        row["grips.slips"] = int(g["slips"])
+        row["grips.release_time"] = _f(g["release_time"])
+        row["grips.release_boom"] = g["release_boom"]
+        row["grips.regrasp_time"] = _f(g["regrasp_time"])
+        row["grips.release_cause"] = g["release_cause"]
+        robot_fos = robot_fos3(d, sc)
+        row["after_release.least_fos"] = None
+        row["after_release.waypoint"] = None
+        if g["release_time"] is not None:
+            t = d["t"]
+            k0 = int(np.searchsorted(t, g["release_time"] - 1e-9))
+            wp_no = int(wp_col[min(k0, len(t) - 1)]) if len(t) else None
+            end = next((w["reach_time"] for w in m["waypoints"] if w["number"] == wp_no), None)
+            win = (t >= g["release_time"] - 1e-9) & (t <= (end if end is not None else t[-1])
+                                                      + 1e-9)
+            fos = robot_fos[win]
+            fos = fos[np.isfinite(fos)]
+            row["after_release.least_fos"] = float(fos.min()) if fos.size else None
+            row["after_release.waypoint"] = wp_no
+
     if traces:
         t = d["t"]
         log_dt = float(t[1] - t[0]) if len(t) > 1 else sc.sim.log_interval
@@ -465,7 +493,25 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         row["trace.body_eatt"] = np.where(body, d["att_error"], np.nan)[pick].astype(np.float32)
         for name in ("body_x", "body_y", "body_z"):
             row[f"trace.{name}"] = d[name][pick].astype(np.float32)
+        if robot_fos is not None:
+            row["trace.fos"] = robot_fos[pick].astype(np.float32)
     return row
+
+
+def robot_fos3(d: dict, scenario) -> np.ndarray:
+    """The robot's factor of safety at each logged row of a 3D run: the least over the anchored
+    booms of :func:`reachbot.model.structure.boom_fos` on the logged tension and lateral load
+    (as :func:`reachbot.analysis.metrics3d.boom_loads`; ``inf`` unloaded)."""
+    from reachbot.model.structure import boom_fos
+
+    args = scenario.robot.boom.section().fos_args()
+    out = np.full(len(d["t"]), np.inf)
+    for i in range(scenario.n_booms):
+        b, ten, lat = d[f"b{i}"], d[f"tension{i}"], d[f"lateral{i}"]
+        att = d[f"attached{i}"] > 0.5
+        for k in np.flatnonzero(att):
+            out[k] = min(out[k], boom_fos(b[k], ten[k], lat[k], *args)[0])
+    return out
 
 
 def error_row(status: str, message: str) -> dict:
