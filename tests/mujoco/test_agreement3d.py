@@ -122,3 +122,19 @@ def test_whole_traversal_agrees(name, bound):
     assert v.max_body_difference < bound
     assert v.stages["all"]["tip_position"] < 1e-6
     assert v.agree
+
+
+@pytest.mark.parametrize("override,field", [
+    ({"failure": {"boom": 0, "waypoint": 1, "delay": 1.0}}, "failure"),
+    ({"sim.grip_release": True}, "sim.grip_release"),
+])
+def test_grip_loss_is_refused_on_the_mujoco_plant(override, field):
+    """The MuJoCo plant keeps every grip: a 3D scenario that can lose one is refused, naming the
+    key, before anything is built."""
+    from reachbot.errors import ScenarioError
+    from reachbot.mujoco.plant3d import check_mujoco_options3
+
+    sc = module_short().with_overrides(**override)
+    with pytest.raises(ScenarioError) as exc:
+        check_mujoco_options3(sc)
+    assert exc.value.field == field and "built-in plant only" in str(exc.value)
