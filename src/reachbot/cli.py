@@ -161,6 +161,7 @@ def _summary(result, folder: Path, wall: float) -> None:
                      + " (lateral load on the weaker axis)")
         for line in lines:
             out.print(line, markup=False)
+        _grip_summary(m["grips"])
         out.print(f"wrote {literal(folder)} in {wall:.1f} s")
         return
     sf = m["safety"]
@@ -183,7 +184,12 @@ def _summary(result, folder: Path, wall: float) -> None:
                      "wrench ignored")
     for line in lines:
         out.print(line, markup=False)
-    g = sf["grips"]
+    _grip_summary(sf["grips"])
+    out.print(f"wrote {literal(folder)} in {wall:.1f} s")
+
+
+def _grip_summary(g: dict) -> None:
+    """The summary's line on a grip that let go (``metrics.json`` grips, planar or 3D)."""
     if g["release_time"] is not None:
         back = ("not re-gripped" if g["regrasp_time"] is None
                 else f"re-gripped at t = {g['regrasp_time']:.1f} s")
@@ -192,7 +198,6 @@ def _summary(result, folder: Path, wall: float) -> None:
     elif g["failure"] is not None and not g["failure_fired"]:
         out.print("[yellow]the scenario's grasp failure never happened: its waypoint ended "
                   "before the delay[/]")
-    out.print(f"wrote {literal(folder)} in {wall:.1f} s")
 
 
 @app.command("scenarios")

@@ -195,3 +195,28 @@ def test_a_second_grip_that_slips_loses_the_stance():
     g = res.metrics["grips"]
     assert g["release_cause"] == "slip" and g["lost_cause"] == "slip" and g["slips"] == 2
     assert g["lost_boom"] != g["release_boom"]
+
+
+def test_reachbot_run_reports_the_grip_and_writes_it_to_metrics(tmp_path):
+    """``reachbot run`` of a 3D scenario with a failure: the summary line and ``metrics.json``
+    ``grips`` (the release 5 s into the first body waypoint, the re-grasp)."""
+    import json
+
+    import tomli_w
+    from typer.testing import CliRunner
+
+    from reachbot.cli import app
+
+    data = load_data("module")
+    data["waypoint"] = BODY_THEN_MOVE[:1]
+    data["failure"] = {"boom": 1, "waypoint": 1, "delay": 5.0}
+    (tmp_path / "f.toml").write_text(tomli_w.dumps(data))
+    out = tmp_path / "run"
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "f.toml"), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "grip of boom 1 let go (forced) at t = 5.0 s, re-gripped at" in res.output
+    g = json.loads((out / "metrics.json").read_text())["grips"]
+    assert g["failure"] == {"boom": 1, "waypoint": 1, "delay": 5.0}
+    assert g["release_boom"] == 1 and g["release_time"] == pytest.approx(5.0)
+    assert g["regrasp_time"] > 5.0 and g["lost_cause"] is None
+    assert "[failure]" in (out / "scenario.toml").read_text()
