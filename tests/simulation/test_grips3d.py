@@ -105,6 +105,14 @@ def test_a_grip_just_inside_its_cone_holds_and_just_outside_lets_go():
     normals = anchor_normals3(strong)[list(strong.start.grasp)]
     x = rock_forces(strong, d, 0, 1)          # row 1 holds the efforts applied in step 0
     assert np.abs(x).max() > 0.1
+    # the logged margins (state and efforts of one row) are the cone's, from these forces
+    xr = rock_forces(strong, d, 5, 5)
+    for i in range(4):
+        xn = xr[i] @ normals[i]
+        expected = mu * (xn + 100.0) - np.linalg.norm(xr[i] - xn * normals[i])
+        assert d[f"grip_margin{i}"][5] == pytest.approx(expected, rel=1e-9)
+    assert res.metrics["grips"]["least_grip_margin"] == pytest.approx(
+        np.nanmin([d[f"grip_margin{i}"] for i in range(4)]))
 
     def on_cone(i):
         f = lambda adh: (  # noqa: E731
@@ -147,6 +155,8 @@ def test_forced_failure_fires_at_the_waypoint_start_plus_the_delay():
     assert (att[t <= t_rel] == 1).all()
     assert (att[(t > t_rel + 1e-9) & (t < t_back - 1e-9)] == 0).all()
     assert att[-1] == 1
+    margin = run.log[:, cols.index("grip_margin2")]
+    assert np.isnan(margin[att == 0]).all() and np.isfinite(margin[att == 1]).all()
 
 
 def test_regrasp_on_the_lost_anchor_then_the_plan_goes_on():

@@ -152,13 +152,15 @@ def run_metrics3(data: dict, run, scenario) -> dict:
             "first_nonoptimal_time": (None if run.distribution.get("first_bad_step", -1) < 0
                                       else run.distribution["first_bad_step"] * run.dt)},
         "gravity": list(scenario.world.gravity),
-        "grips": grip_metrics(run, scenario),
+        "grips": grip_metrics(data, run, scenario),
     }
 
 
-def grip_metrics(run, scenario) -> dict:
+def grip_metrics(data: dict, run, scenario) -> dict:
     """What happened to the grips (the planar ``safety.grips`` of
-    :func:`reachbot.analysis.metrics.safety_metrics`): ``failure`` (the scenario's forced
+    :func:`reachbot.analysis.metrics.safety_metrics`): ``least_grip_margin`` (N, the 3D cone
+    margin over the logged rows and anchored grips; ``None`` if none, e.g. on the MuJoCo plant)
+    with its ``least_grip_margin_boom`` and ``least_grip_margin_time`` (s), ``failure`` (the scenario's forced
     failure: boom, waypoint, delay, or ``None``), ``failure_fired``, ``release_time`` (s) /
     ``release_boom`` / ``release_cause`` (``"forced"`` or ``"slip"``) of the first grip that let
     go, ``regrasp_time`` (s), ``slips`` (grips that let go because their cone was exceeded),
@@ -167,7 +169,16 @@ def grip_metrics(run, scenario) -> dict:
     g = run.grips
     f = scenario.failure
     released = g["release_step"] >= 0
+    t = data["t"]
+    margins = np.array([data[f"grip_margin{i}"] for i in range(scenario.n_booms)])
+    least = where = None
+    if margins.size and np.isfinite(margins).any():
+        where = np.unravel_index(int(np.nanargmin(margins)), margins.shape)
+        least = float(margins[where])
     return {
+        "least_grip_margin": least,
+        "least_grip_margin_boom": None if where is None else int(where[0]),
+        "least_grip_margin_time": None if where is None else float(t[int(where[1])]),
         "failure": None if f is None else f.model_dump(),
         "failure_fired": g["failure_fired"],
         "release_time": g["release_step"] * run.dt if released else None,

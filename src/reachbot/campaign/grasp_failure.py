@@ -16,8 +16,8 @@ pretension level) it runs the scenario twice, as one campaign:
 The study runs on planar and 3D scenarios alike (the same state machine drives both
 simulators): in 3D the heading error is the rotation angle of the attitude error, the path
 deviation is measured in space, and the factor of safety is the robot's least over its anchored
-booms from the logged loads (:func:`reachbot.campaign.rows.robot_fos3`; the 3D log has no grip
-margin, so ``least_grip_margin`` is ``None``).
+booms from the logged loads (:func:`reachbot.campaign.rows.robot_fos3`) and the grip margin
+that of the 3D cone (:func:`reachbot.model.gripper.grip_margin3`).
 
 Both runs are identical, bit for bit, up to the release, so their difference afterwards is the
 failure's effect. Per case the study reports:

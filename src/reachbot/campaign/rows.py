@@ -94,10 +94,10 @@ elevation joints together), ``body.track_*`` (3D distance from the active target
 ``body.path_dev_*`` and ``body.overshoot_max`` (from and along the straight nominal segment in
 space), ``ee.track_*``, ``first_body``, the ``wp{n}.*`` columns but ``heading_overshoot``, and
 ``safety.least_fos``; a run that can lose a grip (a ``[failure]`` or ``sim.grip_release``) also
-has ``dist.nonoptimal_steps``, the ``grips.*`` columns, ``after_release.least_fos`` and
-``after_release.waypoint`` (the robot's factor of safety from :func:`robot_fos3`). It has no
-``body.heading_max``, ``wp{n}.heading_overshoot`` or grip-margin columns (the 3D log has no grip
-margin), and adds:
+has ``dist.nonoptimal_steps``, the ``grips.*`` and the ``after_release.*`` columns (the robot's
+factor of safety from :func:`robot_fos3`, the 3D cone margins of the log). It has no
+``body.heading_max``, ``wp{n}.heading_overshoot`` or ``safety.least_grip_margin`` columns, and
+adds:
 
 dimension, n_booms : int
     3, and the robot's number of booms.
@@ -468,6 +468,7 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         row["grips.release_cause"] = g["release_cause"]
         robot_fos = robot_fos3(d, sc)
         row["after_release.least_fos"] = None
+        row["after_release.least_grip_margin"] = None
         row["after_release.waypoint"] = None
         if g["release_time"] is not None:
             t = d["t"]
@@ -479,6 +480,9 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
             fos = robot_fos[win]
             fos = fos[np.isfinite(fos)]
             row["after_release.least_fos"] = float(fos.min()) if fos.size else None
+            margins = np.array([d[f"grip_margin{i}"][win] for i in range(n)])
+            row["after_release.least_grip_margin"] = (float(np.nanmin(margins))
+                                                      if np.isfinite(margins).any() else None)
             row["after_release.waypoint"] = wp_no
 
     if traces:

@@ -156,6 +156,7 @@ def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoul
         row[o + L.B3_TIPX] = tx
         row[o + L.B3_TIPY] = ty
         row[o + L.B3_TIPZ] = tz
+        row[o + L.B3_GRIP_MARGIN] = np.nan    # (this plant keeps every grip; no cone)
         if attached[i]:
             drift[n, i] = math.sqrt((tx - grips[i, 0]) ** 2 + (ty - grips[i, 1]) ** 2
                                     + (tz - grips[i, 2]) ** 2)

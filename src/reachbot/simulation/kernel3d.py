@@ -53,12 +53,12 @@ from reachbot.simulation.state_machine import (
     let_go, target_reached,
 )
 from reachbot.simulation.layout3d import (
-    B3_ATTACHED, B3_AZ, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ, B3_TORQUE_AZ_CMD,
-    C3_ATT_ERROR, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X, C3_STAGE, C3_T,
-    C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P3_ANG_TOL, P3_ANGSPEED_TOL,
-    P3_CLIP, P3_DIST, P3_DT, P3_EE_KD, P3_EE_KP, P3_EE_MASS, P3_GRAVITY, P3_INERTIA,
-    P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P3_INTEGRATOR, P3_KD, P3_KP, P3_MASS, P3_MASS_TRUE,
-    P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, P3_ADHESION, P3_DETECT_DELAY,
+    B3_ATTACHED, B3_AZ, B3_GRIP_MARGIN, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ,
+    B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X,
+    C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P3_ANG_TOL,
+    P3_ANGSPEED_TOL, P3_CLIP, P3_DIST, P3_DT, P3_EE_KD, P3_EE_KP, P3_EE_MASS, P3_GRAVITY,
+    P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P3_INTEGRATOR, P3_KD, P3_KP, P3_MASS,
+    P3_MASS_TRUE, P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, P3_ADHESION, P3_DETECT_DELAY,
     P3_FAIL_BOOM, P3_FAIL_DELAY, P3_FAIL_WP, P3_GRIP_RELEASE, P3_MU, P3_REGRASP, P3_SLIP_TOL,
     S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM, S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_SLIPS,
     S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
@@ -579,6 +579,26 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
         row[at + B3_LATERAL] = math.sqrt(lx * lx + ly * ly + lz * lz)
 
 
+@jit_cold
+def _log_grips3(row, z, shoulders, axes, grips, attached, normals, applied, prm, R, W, tri, c):
+    """Write the grip margins of a log row (``grip_margin{i}``): the 3D cone margin
+    (:func:`reachbot.model.gripper.grip_margin3`) of the rock's force ``-J^{-T} tau`` on each
+    anchored end-effector under the row's applied efforts, NaN without a grip."""
+    quat_to_matrix(z[Y_Q:Y_Q + 4], R)
+    for i in range(shoulders.shape[0]):
+        at = L3_BOOM0 + i * L3_BOOM_STRIDE
+        if not attached[i]:
+            row[at + B3_GRIP_MARGIN] = np.nan
+            continue
+        shoulder_world(z, R, shoulders, i, c)
+        shoulder_axes(R, axes, i, W)
+        _, _, b, cb = boom_triad(W, grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2],
+                                 tri)
+        fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
+        row[at + B3_GRIP_MARGIN] = grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2],
+                                                -fx, -fy, -fz, prm[P3_MU], prm[P3_ADHESION])
+
+
 @jit
 def _booms_in_range(shoulders, attached, moving, ranges, bs):
     """The first boom (with a grip, or moving) whose length or elevation the controller found
@@ -723,6 +743,8 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             if row < log.shape[0]:
                 _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
                           tip_ref, shoulders, axes, grips, attached, cmd, applied, R, W, tri, c)
+                _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
+                            R, W, tri, c)
                 istate[S_NLOG] = row + 1
             next_log += log_every
         # 2. the scenario's grasp failure
@@ -786,15 +808,18 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
 
 @jit_cold
 def final_row3(log, istate, prm, plan_kind, plan_wp, shoulders, axes, z, grips, attached, ref,
-               tip_ref, efforts):
+               tip_ref, efforts, normals):
     """Log the final state once the run has ended (a row past the last regular one)."""
     row = istate[S_NLOG]
     if row >= log.shape[0]:
         return
     k = min(istate[S_TARGET], plan_kind.shape[0] - 1)
+    R, W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     _log_row3(log[row], istate[S_STEP] * prm[P3_DT], plan_kind[k], istate[S3_MOVING],
               plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts[0],
-              efforts[1], np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3))
+              efforts[1], R, W, tri, c)
+    _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, efforts[1], prm, R, W,
+                tri, c)
     istate[S_NLOG] = row + 1
 
 

@@ -127,6 +127,8 @@ LOG_BOOM = (
     Column("tension{i}", "B3_TENSION", "N", "axial load -f_b (a massless boom carries its "
            "efforts)"),
     Column("lateral{i}", "B3_LATERAL", "N", "lateral load at the tip, |J^-T (tau_a, tau_b, 0)|"),
+    Column("grip_margin{i}", "B3_GRIP_MARGIN", "N", "3D cone margin of the grip "
+           "(reachbot.model.gripper.grip_margin3; NaN without a grip, and on the MuJoCo plant)"),
 )
 
 #: Every offset constant by name; each is also a module constant (``P3_DT``, ``Y_Q``, ...).

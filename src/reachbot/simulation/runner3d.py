@@ -150,7 +150,8 @@ class KernelState3:
         """Package the outputs: a final row, the log trimmed to the rows written."""
         r, p = self.robot, self.plan
         final_row3(self.log, self.istate, self.prm, p.kind, p.waypoint, r["shoulders"], r["axes"],
-                   self.z, self.grips, self.attached, self.ref, self.tip_ref, self.efforts)
+                   self.z, self.grips, self.attached, self.ref, self.tip_ref, self.efforts,
+                   self.normals)
         return KernelRun(plan=self.plan, log=self.log[: self.istate[L.S_NLOG]],
                          status=int(self.istate[L.S_STATUS]), steps=int(self.istate[L.S_STEP]),
                          target=int(self.istate[L.S_TARGET]),
