@@ -72,6 +72,7 @@ from reachbot.simulation.runner import (
     CHUNK_STEPS, KernelRun, distribution_events, grip_events, new_istate, parameter_vector,
     scenario_anchor_normals,
 )
+from reachbot.simulation.state_machine import CLOSE_NONE, EV_NEXT, target_reached
 
 # The kernel's setting without inlining: for control_step and for the rarely called helpers that
 # control_step calls from several places (inlining each call site would double its compile time).
@@ -257,8 +258,10 @@ def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_
     c, s, ca, sa = step_trig(stage, body, tip)
     if _target_reached(stage, moving, body, c, s, tip, ca, sa, plan_target[k, 0],
                        plan_target[k, 1], plan_target[k, 2], corners, prm):
-        reached_step[k] = step
-        if stage == END_EFFECTOR and plan_final[k]:
+        # the shared state machine (no grip is lost on this plant: no re-grasp, no lost stance)
+        close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
+                                      plan_final, False, step)
+        if close != CLOSE_NONE:
             tx, ty = grip_at_tip(moving, body, tip, corners, grips, attached)
             a = plan_anchor[k]
             site = ix[X_GRIP + n * ix[X_NANCH] + moving * ix[X_NANCH] + a]
@@ -269,13 +272,11 @@ def control_step(prm, kp, kd, ee_kp, ee_kd, corners, plan_kind, plan_boom, plan_
             held[moving] = a
             normals[moving, 0] = anchor_normals[a, 0]
             normals[moving, 1] = anchor_normals[a, 1]
-        if k + 1 == plan_kind.shape[0]:
-            istate[L.S_STATUS] = L.STATUS_DONE
+        if event != EV_NEXT:
             _mj_log(log, drift, istate, prm, plan_wp, plan_target, body, ref_body, tip, corners,
                     grips, attached, efforts, normals, stage, moving, k, qpos, qvel, ix)
             return 0
-        k += 1
-        istate[L.S_TARGET] = k
+        k = istate[L.S_TARGET]
         stage = plan_kind[k]
         moving = plan_boom[k]
         _mj_begin_target(stage, moving, plan_target[k], body, tip, grips, attached, held,

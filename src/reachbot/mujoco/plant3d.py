@@ -61,12 +61,13 @@ from reachbot.mujoco.mjcf3d import load_model3
 from reachbot.simulation import layout3d as L
 from reachbot.simulation.kernel import fill_normal, seed_state
 from reachbot.simulation.kernel3d import (
-    BODY, END_EFFECTOR, _log_row3, _reached, apply_limits3, command3,
+    BODY, _log_row3, _reached, apply_limits3, command3,
 )
 from reachbot.simulation.layout import (
-    STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_DONE, STATUS_RUNNING, STATUS_TIMEOUT,
+    STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
 )
 from reachbot.simulation.runner import CHUNK_STEPS, KernelRun, grip_events
+from reachbot.simulation.state_machine import CLOSE_NONE, EV_NEXT, target_reached
 
 # The kernel's setting without inlining (as reachbot.mujoco.plant._compiled).
 _compiled = njit(cache=True, error_model="numpy",
@@ -241,8 +242,10 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
             return 0
     # 1. target switching
     if _reached(stage, z, ref, tip_ref, prm):
-        reached_step[k] = step
-        if stage == END_EFFECTOR and plan_final[k]:
+        # the shared state machine (no grip is lost on this plant: no re-grasp, no lost stance)
+        close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
+                                      plan_final, False, step)
+        if close != CLOSE_NONE:
             i = moving
             a = plan_anchor[k]
             site = grip_site[i, a]
@@ -267,13 +270,9 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
                 z[L.Y_TIPV + j] = 0.0
             attached[i] = True
             istate[L.S3_MOVING] = -1
-        k += 1
-        istate[L.S_TARGET] = k
-        if k >= plan_kind.shape[0]:
-            istate[L.S_STATUS] = STATUS_DONE
+        if event != EV_NEXT:
             return 0
-        if plan_wp[k] != plan_wp[k - 1]:
-            istate[L.S_WP_START] = step
+        k = istate[L.S_TARGET]
         stage = plan_kind[k]
         if stage == BODY:
             for j in range(7):

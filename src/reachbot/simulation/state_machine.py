@@ -1,8 +1,10 @@
 """The waypoint state machine of both simulation loops, planar and spatial.
 
 :func:`reachbot.simulation.kernel.run_chunk` (plane) and :func:`reachbot.simulation.kernel3d.
-run_chunk3` (space) take the same decisions through these functions; each loop keeps only what
-depends on the physics: whether a target is reached, closing a gripper where the tip is, setting
+run_chunk3` (space) take the same decisions through these functions (and the MuJoCo plants'
+loops, :mod:`reachbot.mujoco.plant` and :mod:`reachbot.mujoco.plant3d`, their target switching
+through :func:`target_reached`: they keep every grip); each loop keeps only what depends on the
+physics: whether a target is reached, closing a gripper where the tip is, setting
 a free end-effector at rest at its lost anchor, the slip test of a grip's cone, and the control
 and the plant.
 
