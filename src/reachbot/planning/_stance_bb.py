@@ -24,8 +24,9 @@ open to it gives a bound valid for every completion of a partial stance. A membe
 pulls on one side of ``y`` only (its term in ``h(y)`` or in ``h(-y)`` is zero), so the bound of the
 pair ``+y, -y`` is the largest, over the ways of sending each free member to one side, of the
 lesser of the two side bounds (:func:`_pattern_bound`); this is what makes the bounds tight. This holds for *any*
-``y``: the choice of ``y`` only decides how tight the bound is, never whether it is valid, and every
-member's term (fixed or not) is always summed, so an inaccurate ``y`` cannot drop a positive term.
+``y``: the choice of ``y`` only decides how tight the bound is, never whether it is valid. Every
+member's term (fixed or not) is summed, except in the look-aheads the terms of the members whose
+columns ``y`` is built orthogonal to (zero by construction, up to rounding ~1e-15 of a term).
 The tight choices are the facet normals of ``Z``: when the columns are in general position, the
 facets of the full-dimensional zonotope ``Z(a)`` have the normals of the 5-subsets of its columns,
 and ``min_k lambda_k s_k(a)`` is exactly the least ``phi_a`` over the ``C(n_members, 5)`` normals and
@@ -123,6 +124,34 @@ def _pattern_bound(Fp, Fm, A, Bv, m, wn, rp, rm, zt):
         b = min(_side_bound(sp, wn, rp), _side_bound(sm, -wn, rm))
         if b > best:
             best = b
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_bound_h(Fp, Fm, A, Bv, m, wn, rp, rm, nrm, zt):
+    """:func:`_pattern_bound` for a normal of norm ``nrm`` (not 1): the same value, by homogeneity.
+
+    ``rp``, ``rm`` are ``max_k +-n.Bl[k]`` of that normal; a side whose ``rho <= 1e-12 nrm`` gives no
+    bound (as ``rho <= 1e-12`` for a unit normal). One division per side instead of one per mask.
+    """
+    ip = 1.0 / rp if rp > 1e-12 * nrm else 0.0
+    im = 1.0 / rm if rm > 1e-12 * nrm else 0.0
+    xp = Fp - wn
+    xm = Fm + wn
+    best = -_INF
+    for mask in range(1 << m):
+        sp = xp
+        sm = xm
+        for i in range(m):
+            if (mask >> i) & 1:
+                sp += A[i]
+            else:
+                sm += Bv[i]
+        bp = sp * ip if ip > 0 else _INF
+        bm = sm * im if im > 0 else _INF
+        b = min(bp, bm)
+        if b > best:
+            best = b
             if best > zt:
                 return best
     return best
@@ -174,56 +203,55 @@ def _leaf_value(asg, normals, nf, H, B, lam, w0):
 
 @njit(cache=True, error_model="numpy")
 def _complement(rows, m, out_basis):
-    """Orthonormal basis of the orthogonal complement of ``rows[:m]`` (each shape (6,)).
+    """Orthonormal basis of the orthogonal complement of ``rows[:m]`` (each shape (6,)), ``1 <= m <= 5``.
 
-    Modified Gram-Schmidt on the rows (twice), then on the unit vectors. Writes ``6 - m`` unit
-    vectors into ``out_basis`` and returns the smallest relative residual met on the rows (0 when
-    the rows are dependent; the complement is then still an orthonormal set, only larger).
+    Householder QR of the ``6 x m`` matrix whose columns are the rows: ``Q = H_0 ... H_{m-1}`` and the
+    complement is spanned by ``Q e_m, ..., Q e_5``. Writes these ``6 - m`` unit vectors into
+    ``out_basis[:6 - m]`` (shape (6, 6); its last ``m`` rows hold the reflection vectors on return) and
+    returns the smallest relative residual met on the rows, ``|R_jj| / |row_j|`` (the part of row ``j``
+    orthogonal to the rows before it). When that is 0 (dependent rows) the basis is not computed;
+    callers skip such subsets (they test the residual against 1e-12).
     """
-    q = np.empty((6, 6))
-    v = np.empty(6)
-    bv = np.empty(6)
-    nq = 0
     cond = 1.0
-    for i in range(m):
+    tmp = out_basis[0]
+    for j in range(m):
         for t in range(6):
-            v[t] = rows[i, t]
-        nv0 = np.sqrt(_dot6(v, v))
-        for rep in range(2):
-            for j in range(nq):
-                p = _dot6(q[j], v)
-                for t in range(6):
-                    v[t] -= p * q[j, t]
-        nv = np.sqrt(_dot6(v, v))
-        r = nv / nv0 if nv0 > 0 else 0.0
+            tmp[t] = rows[j, t]
+        n0 = np.sqrt(_dot6(tmp, tmp))
+        for i in range(j):  # the reflections so far
+            v = out_basis[6 - m + i]
+            d = 2.0 * _dot6(v, tmp)
+            for t in range(6):
+                tmp[t] -= d * v[t]
+        s2 = 0.0
+        for t in range(j, 6):
+            s2 += tmp[t] * tmp[t]
+        nx = np.sqrt(s2)
+        r = nx / n0 if n0 > 0 else 0.0
         if r < cond:
             cond = r
-        if r > 1e-10:
-            for t in range(6):
-                q[nq, t] = v[t] / nv
-            nq += 1
-    nb = 0
-    while nq < 6 and nb < 6 - m:
-        best = 0.0
-        for e in range(6):
-            for t in range(6):
-                v[t] = 0.0
-            v[e] = 1.0
-            for rep in range(2):
-                for j in range(nq):
-                    p = q[j, e] if rep == 0 else _dot6(q[j], v)
-                    for t in range(6):
-                        v[t] -= p * q[j, t]
-            nv = np.sqrt(_dot6(v, v))
-            if nv > best:
-                best = nv
-                for t in range(6):
-                    bv[t] = v[t] / nv
+        if not nx > 0:
+            return 0.0
+        alpha = -nx if tmp[j] >= 0 else nx
+        v = out_basis[6 - m + j]
+        for t in range(j):
+            v[t] = 0.0
+        v[j] = tmp[j] - alpha
+        for t in range(j + 1, 6):
+            v[t] = tmp[t]
+        vn = np.sqrt(_dot6(v, v))
         for t in range(6):
-            q[nq, t] = bv[t]
-            out_basis[nb, t] = bv[t]
-        nq += 1
-        nb += 1
+            v[t] /= vn
+    for k in range(6 - m):
+        x = out_basis[k]
+        for t in range(6):
+            x[t] = 0.0
+        x[m + k] = 1.0
+        for i in range(m - 1, -1, -1):
+            v = out_basis[6 - m + i]
+            d = 2.0 * _dot6(v, x)
+            for t in range(6):
+                x[t] -= d * v[t]
     return cond
 
 
@@ -421,8 +449,8 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                 PHy[f, c, j] = _dot6(basis[1], H[c, s])
                 PHz[f, c, j] = _dot6(basis[2], H[c, s])
         k = 0
-        for c in range(nc):
-            if asg[c] >= 0:
+        for c in range(nc):  # the fixed members outside T (those of T pull in its plane)
+            if asg[c] >= 0 and c != path_c[comb3[f, 0]] and c != path_c[comb3[f, 1]] and c != path_c[comb3[f, 2]]:
                 for r in range(3):
                     PO[f, k, r] = _dot6(basis[r], H[c, asg[c]])
                 k += 1
@@ -485,9 +513,8 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                             nm = np.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
                             if nm < 1e-9:
                                 continue
-                            m0 /= nm
-                            m1 /= nm
-                            m2 /= nm
+                            # the bound is homogeneous of degree 0 in m: m is left unnormalised and the
+                            # thresholds of unit m are scaled by its norm
                             tp = 0.0
                             tm = 0.0
                             for k in range(nout[f]):
@@ -524,19 +551,25 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                                 lo = -hi
                             wn = m0 * PW[f, 0] + m1 * PW[f, 1] + m2 * PW[f, 2]
                             stat[0] += 1
-                            if mm == 2 and hi > 1e-12 and -lo > 1e-12:
-                                # the four ways of sending the two other free members to a side
-                                ip = 1.0 / hi
-                                im = -1.0 / lo
+                            if mm == 2 and hi > 1e-12 * nm and -lo > 1e-12 * nm:
+                                # the four ways of sending the two other free members to a side; each
+                                # side bound (x / rho) compared with zt without dividing
                                 xp = tp - wn
                                 xm = tm + wn
-                                b = min((xp + A[0] + A[1]) * ip, xm * im)
-                                b = max(b, min((xp + A[0]) * ip, (xm + Bv[1]) * im))
-                                b = max(b, min((xp + A[1]) * ip, (xm + Bv[0]) * im))
-                                b = max(b, min(xp * ip, (xm + Bv[0] + Bv[1]) * im))
+                                hz = zt * hi
+                                mz = -zt * lo
+                                refuted = ((xp + A[0] + A[1] <= hz or xm <= mz)
+                                           and (xp + A[0] <= hz or xm + Bv[1] <= mz)
+                                           and (xp + A[1] <= hz or xm + Bv[0] <= mz)
+                                           and (xp <= hz or xm + Bv[0] + Bv[1] <= mz))
                             else:
-                                b = _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt)
-                            if b <= zt:
+                                inv = 1.0 / nm
+                                for i3 in range(mm):
+                                    A[i3] *= inv
+                                    Bv[i3] *= inv
+                                refuted = _pattern_bound(tp * inv, tm * inv, A, Bv, mm, wn * inv, hi * inv,
+                                                         -lo * inv, zt) <= zt
+                            if refuted:
                                 good = False
                                 for t2 in range(iT, 0, -1):
                                     ordT[t2] = ordT[t2 - 1]
@@ -890,12 +923,18 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         PH0[c2, j] = _dot6(basis[0], H[c2, s2])
                         PH1[c2, j] = _dot6(basis[1], H[c2, s2])
                         drop[c2, j] = False
+                # the fixed members outside the 4-subset (those in it pull in its plane: zero terms)
                 nfx = 0
                 for c3 in range(nc):
-                    if asg[c3] >= 0:
-                        FX0[nfx] = _dot6(basis[0], H[c3, asg[c3]])
-                        FX1[nfx] = _dot6(basis[1], H[c3, asg[c3]])
-                        nfx += 1
+                    if asg[c3] >= 0 and c3 != c:
+                        inside = False
+                        for i in range(3):
+                            if path_c[comb3[f, i]] == c3:
+                                inside = True
+                        if not inside:
+                            FX0[nfx] = _dot6(basis[0], H[c3, asg[c3]])
+                            FX1[nfx] = _dot6(basis[1], H[c3, asg[c3]])
+                            nfx += 1
                 for k in range(nk):
                     L0[k] = _dot6(basis[0], Bl[k])
                     L1[k] = _dot6(basis[1], Bl[k])
@@ -905,13 +944,13 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                     c2 = free_m[i]
                     for j in range(dn[dc, c2]):
                         s2 = dl[dc, c2, j]
+                        # the candidate normal is left unnormalised (the bound is homogeneous of
+                        # degree 0 in it); the thresholds of a unit normal are scaled by its norm
                         q0 = PG0[c2, j]
                         q1 = PG1[c2, j]
                         nrm = np.sqrt(q0 * q0 + q1 * q1)
                         if nrm <= 1e-9:
                             continue
-                        q0 /= nrm
-                        q1 /= nrm
                         tp = 0.0
                         tm = 0.0
                         for i3 in range(nfx):
@@ -920,11 +959,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                                 tp += v
                             else:
                                 tm -= v
-                        v = q0 * PH1[c2, j] - q1 * PH0[c2, j]
-                        if v > 0:
-                            tp += v
-                        else:
-                            tm -= v
+                        # (the candidate itself pulls in the facet plane: no term)
                         m = 0
                         for i3 in range(nfree):
                             c3 = free_m[i3]
@@ -934,27 +969,23 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                             a2 = 0.0
                             for j3 in range(dn[dc, c3]):
                                 v = q0 * PH1[c3, j3] - q1 * PH0[c3, j3]
-                                if v > a1:
-                                    if dl[dc, c3, j3] != s2:
-                                        a1 = v
-                                elif -v > a2:
-                                    if dl[dc, c3, j3] != s2:
-                                        a2 = -v
+                                if dl[dc, c3, j3] == s2:
+                                    v = 0.0
+                                a1 = max(a1, v)
+                                a2 = min(a2, v)
                             A[m] = a1
-                            Bv[m] = a2
+                            Bv[m] = -a2
                             m += 1
                         hi = -_INF
                         lo = _INF
                         for k in range(nkr):
                             v = q0 * L1[k] - q1 * L0[k]
-                            if v > hi:
-                                hi = v
-                            if v < lo:
-                                lo = v
+                            hi = max(hi, v)
+                            lo = min(lo, v)
                         if nkr < nk:  # directions in +- pairs
                             hi = max(hi, -lo)
                             lo = -hi
-                        b = _pattern_bound(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, zp)
+                        b = _pattern_bound_h(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, nrm, zp)
                         if b < lab[c2, s2]:
                             lab[c2, s2] = b
                         if b <= zp:
