@@ -43,12 +43,13 @@ members fixed:
 - look-ahead (``4 <= d <= n_members - 2``): every 4-subset ``S`` of the fixed members (with the
   newest one) together with one free member ``c`` on an open site ``s`` gives the facet normal the
   child would have; ``s`` is closed for ``c`` when that bound cannot beat the incumbent;
-- pair look-ahead (``d == 4``, after the look-ahead, :func:`_pair_ac`): every 3-subset ``T`` of the
+- pair look-ahead (``d == 4`` and ``d == 5``, after the look-ahead, :func:`_pair_ac`): every 3-subset ``T`` of the
   fixed members with two free members on open sites ``c1@s1``, ``c2@s2`` gives a facet normal;
   ``s1`` is closed for ``c1`` when some other free member has no open site ``s2`` for which every
   such bound beats the incumbent (arc consistency, repeated while sites close). With 4 members
   fixed, this is what prunes: at 30 sites it discards 99 % of the depth-4 nodes, whose facets
-  otherwise leave three free members outside;
+  otherwise leave three free members outside; at depth 5 it discards most of the survivors'
+  children when the incumbent is still poor;
 - Hall's condition (a system of distinct open sites for the free members) must hold;
 - at a leaf the facet bounds are the exact objective (see above), which becomes the incumbent when
   it beats the old one by more than ``tol``.
@@ -398,7 +399,7 @@ def _cross3(a, b, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat,
+def _pair_ac(G, H, capv, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat,
              PG, PHx, PHy, PHz, PO, PL, PW, nout, okT, rows, basis, A, Bv):
     """Pair look-ahead: close site ``s1`` of free member ``c1`` when some other free member ``c2`` has no
     open site ``s2`` such that every facet (3 fixed members, c1@s1, c2@s2) can beat ``zt``.
@@ -411,6 +412,7 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
     count); the 3-subset and the member ``c2`` that refuted the last site are tried first. Closing
     sites shrinks the other members' best terms, so the sweep repeats until nothing closes.
 
+    ``capv`` (shape (n_sites,)) is the tension cap of each site (``H[c, s] = capv[s] G[c, s]``).
     ``stat[0]`` counts facet evaluations and ``stat[1]`` calls; ``PG`` ... ``Bv`` are work arrays
     of the caller (shapes in :func:`branch_and_bound`). Returns False when a free member is left
     without an open site.
@@ -443,11 +445,15 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
             c = free_m[i]
             for j in range(dn_d[c]):
                 s = dl_d[c, j]
-                for r in range(3):
-                    PG[f, c, j, r] = _dot6(basis[r], G[c, s])
-                PHx[f, c, j] = _dot6(basis[0], H[c, s])
-                PHy[f, c, j] = _dot6(basis[1], H[c, s])
-                PHz[f, c, j] = _dot6(basis[2], H[c, s])
+                g0 = _dot6(basis[0], G[c, s])
+                g1 = _dot6(basis[1], G[c, s])
+                g2 = _dot6(basis[2], G[c, s])
+                PG[f, c, j, 0] = g0
+                PG[f, c, j, 1] = g1
+                PG[f, c, j, 2] = g2
+                PHx[f, c, j] = capv[s] * g0  # H = cap G
+                PHy[f, c, j] = capv[s] * g1
+                PHz[f, c, j] = capv[s] * g2
         k = 0
         for c in range(nc):  # the fixed members outside T (those of T pull in its plane)
             if asg[c] >= 0 and c != path_c[comb3[f, 0]] and c != path_c[comb3[f, 1]] and c != path_c[comb3[f, 2]]:
@@ -562,6 +568,12 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                                            and (xp + A[0] <= hz or xm + Bv[1] <= mz)
                                            and (xp + A[1] <= hz or xm + Bv[0] <= mz)
                                            and (xp <= hz or xm + Bv[0] + Bv[1] <= mz))
+                            elif mm == 1 and hi > 1e-12 * nm and -lo > 1e-12 * nm:
+                                xp = tp - wn
+                                xm = tm + wn
+                                hz = zt * hi
+                                mz = -zt * lo
+                                refuted = ((xp + A[0] <= hz or xm <= mz) and (xp <= hz or xm + Bv[0] <= mz))
                             else:
                                 inv = 1.0 / nm
                                 for i3 in range(mm):
@@ -627,7 +639,8 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     max_nodes : int
         Give up (status 1) after this many nodes.
     pair_depth : int
-        Depth at which the pair look-ahead (:func:`_pair_ac`) runs (4; -1 for none).
+        The pair look-ahead (:func:`_pair_ac`) runs at this depth and the next (4: depths 4 and 5;
+        -1 for none).
     bound_scale : float
         Every bound is multiplied by this before pruning (1; below 1 only to test that a wrong bound
         is caught).
@@ -645,6 +658,16 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     for k in range(B.shape[0]):
         for t in range(6):
             Bl[k, t] = B[k, t] / lam[k]
+    # the tension cap of each site: H[c, s] = capv[s] G[c, s] (the look-aheads project G only)
+    capv = np.zeros(ns)
+    for s in range(ns):
+        gg = _dot6(G[0, s], G[0, s])
+        if gg > 0:
+            capv[s] = _dot6(H[0, s], G[0, s]) / gg
+        for c in range(nc):
+            for t in range(6):
+                if abs(H[c, s, t] - capv[s] * G[c, s, t]) > 1e-12 * (1.0 + abs(H[c, s, t])):
+                    raise ValueError("H must be G times a tension cap per site")
     dn = np.zeros((nc + 1, nc), dtype=np.int64)
     dl = np.zeros((nc + 1, nc, ns), dtype=np.int64)
     for c in range(nc):
@@ -707,7 +730,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     key = np.zeros(nc)
     nT = 1
     for i in range(3):
-        nT = nT * (max(pair_depth, 3) - i) // (i + 1)
+        nT = nT * (max(pair_depth + 1, 3) - i) // (i + 1)
     pPG = np.zeros((nT, nc, ns, 3))
     pPHx = np.zeros((nT, nc, ns))
     pPHy = np.zeros((nT, nc, ns))
@@ -920,8 +943,8 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         s2 = dl[dc, c2, j]
                         PG0[c2, j] = _dot6(basis[0], G[c2, s2])
                         PG1[c2, j] = _dot6(basis[1], G[c2, s2])
-                        PH0[c2, j] = _dot6(basis[0], H[c2, s2])
-                        PH1[c2, j] = _dot6(basis[1], H[c2, s2])
+                        PH0[c2, j] = capv[s2] * PG0[c2, j]  # H = cap G
+                        PH1[c2, j] = capv[s2] * PG1[c2, j]
                         drop[c2, j] = False
                 # the fixed members outside the 4-subset (those in it pull in its plane: zero terms)
                 nfx = 0
@@ -1002,10 +1025,10 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         alive = False
                 if not alive:
                     break
-        if alive and dc == pair_depth:
+        if alive and (dc == pair_depth or (dc == pair_depth + 1 and pair_depth > 0)):
             for c2 in range(nc):  # fewest open sites first
                 key[c2] = dn[dc, c2]
-            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3,
+            alive = _pair_ac(G, H, capv, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3,
                              key, stat, pPG, pPHx, pPHy, pPHz, pPO, pPL, pPW, pnout, pokT, rows, basis, A, Bv)
         if alive and not _hall(dn[dc], dl[dc], free_m, nfree, ns):
             alive = False
