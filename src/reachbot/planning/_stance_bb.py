@@ -1042,16 +1042,23 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
 
 
 @njit(cache=True, error_model="numpy")
-def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals):
-    """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one."""
+def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, first):
+    """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one.
+
+    The 5-subsets are tried from index ``first`` on (cyclically); returns ``(value, f)`` with ``f``
+    the subset that stopped it (the likeliest to stop the next call), or ``first`` when none did.
+    """
     nf = comb5.shape[0]
     nc = asg.shape[0]
     k = 0
-    for f in range(nf):
-        for i in range(5):
-            c = comb5[f, i]
+    for i in range(nf):
+        f = first + i
+        if f >= nf:
+            f -= nf
+        for i5 in range(5):
+            c = comb5[f, i5]
             for t in range(6):
-                rows[i, t] = G[c, asg[c], t]
+                rows[i5, t] = G[c, asg[c], t]
         if _normal5(rows, normals[k], work) > 1e-12:
             sp = 0.0
             sm = 0.0
@@ -1063,9 +1070,9 @@ def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals):
                     sm -= v
             b = _facet_bound(sp, sm, normals[k], w0, Bl)
             if b <= thr:
-                return b
+                return b, f
             k += 1
-    return _leaf_value(asg, normals, k, H, B, lam, w0)
+    return _leaf_value(asg, normals, k, H, B, lam, w0), first
 
 
 @njit(cache=True, error_model="numpy")
@@ -1096,6 +1103,7 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
     asg = np.full(nc, -1, dtype=np.int64)
     owner = np.full(ns, -1, dtype=np.int64)
     evals = 0
+    first = 0
     order = np.arange(nc)
     sites = np.arange(ns)
     for start in range(n_starts):
@@ -1158,7 +1166,8 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
                         if o >= 0:
                             asg[o] = s0
                         thr = v + 1e-9 * max(1.0, abs(v))
-                        w = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals)
+                        w, first = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals,
+                                                first)
                         evals += 1
                         if w > thr:
                             v = w
