@@ -226,3 +226,95 @@ def test_bb_infeasible_and_degenerate_instances():
 def test_bb_node_budget_raises():
     with pytest.raises(RuntimeError, match="without a proof"):
         sp.solve_stance_bb(sp.sample_sites(20, seed=20), starts=0, max_nodes=10)
+
+
+def _restricted(ok, fixed):
+    """Allowed pairs with the members in ``fixed`` (member -> site) pinned to their sites."""
+    ok = ok.copy()
+    for c, s in fixed.items():
+        ok[c] = False
+        ok[c, s] = True
+        for c2 in range(len(ok)):
+            if c2 not in fixed:
+                ok[c2, s] = False
+    return ok
+
+
+def _best_completion(ok, G, H, B, lam, w0):
+    """Best facet value over every one-to-one stance allowed by ``ok`` (no bounds, no pruning)."""
+    comb5 = sp._subsets(ok.shape[0], 5)
+    best = -np.inf
+    for perm in itertools.permutations(range(ok.shape[1]), ok.shape[0]):
+        if all(ok[c, s] for c, s in enumerate(perm)):
+            best = max(best, kernel.stance_value(np.array(perm, np.int64), G, H, B, lam, w0, comb5))
+    return best
+
+
+def test_bounds_never_cut_off_the_best_completion():
+    # random partial stances (2 or 3 members pinned) on random 9-site instances: started just below
+    # the best completion (enumerated), the search must still reach it, so no bound -- look-aheads
+    # at depths 4 and 5 included -- discards a subtree holding a stance above the value to beat; the
+    # same search with every bound scaled down by 20 % must miss it on some of them
+    rng = np.random.default_rng(4242)
+    corners = sp.cube_corners()
+    B = sp.task_basis()
+    checked = missed = 0
+    for trial in range(12):
+        sites = sp.sample_sites(9, seed=rng)
+        cone = [None, 0.5 * np.pi, 0.6 * np.pi][trial % 3]
+        w = rng.uniform(0.5, 1.0, 9)
+        lam = rng.uniform(0.5, 2.0, 12)
+        w0 = np.r_[rng.normal(0, 2, 3), rng.normal(0, 0.5, 3)] * (trial % 2)
+        G = np.ascontiguousarray(sp.wrench_columns(corners, sites))
+        H = np.ascontiguousarray(G * (30.0 * w)[None, :, None])
+        ok0 = sp.allowed_pairs(corners, sites, cone)
+        members = rng.permutation(8)[:2 + trial % 2]
+        fixed = {}
+        for c in members:
+            free = [s for s in np.flatnonzero(ok0[c]) if s not in fixed.values()]
+            if not free:
+                break
+            fixed[int(c)] = int(rng.choice(free))
+        ok = _restricted(ok0, fixed)
+        best = _best_completion(ok, G, H, B, lam, w0)
+        if not np.isfinite(best) or best <= 0:
+            continue
+        z0 = best - 1e-6 * max(1.0, abs(best))
+        args = (G, H, ok, B, lam, w0, z0, np.full(8, -1, np.int64), 1e-9, sp._subsets(8, 3),
+                sp._subsets(8, 4), 10_000_000, 4)
+        z, a, *_ = kernel.branch_and_bound(*args, 1.0)
+        assert z == pytest.approx(best, rel=1e-9, abs=1e-9), trial
+        assert all(ok[c, s] for c, s in enumerate(a)) and len(set(a.tolist())) == 8
+        checked += 1
+        zw, *_ = kernel.branch_and_bound(*args, 0.8)
+        missed += zw < best - 1e-9 * max(1.0, abs(best))
+    assert checked >= 8
+    assert missed >= 2
+
+
+def test_householder_complement_and_division_free_pattern_bound():
+    rng = np.random.default_rng(5)
+    for m in range(1, 6):
+        for _ in range(50):
+            rows = rng.normal(size=(5, 6))
+            out = np.zeros((6, 6))
+            cond = kernel._complement(rows, m, out)
+            Q = out[:6 - m]
+            np.testing.assert_allclose(Q @ Q.T, np.eye(6 - m), atol=1e-12)
+            assert np.abs(Q @ rows[:m].T).max() < 1e-12
+            R = np.linalg.qr(rows[:m].T)[1]
+            ref = min(abs(R[j, j]) / np.linalg.norm(rows[j]) for j in range(m))
+            assert cond == pytest.approx(ref, rel=1e-9)
+        if m > 1:  # dependent rows are reported as such
+            rows[m - 1] = 2.0 * rows[0]
+            assert kernel._complement(rows, m, np.zeros((6, 6))) < 1e-12
+    # the pattern bound of a normal of any length equals that of the unit normal
+    for _ in range(200):
+        m = int(rng.integers(0, 4))
+        A, Bv = rng.uniform(0, 20, m), rng.uniform(0, 20, m)
+        Fp, Fm, wn = rng.uniform(0, 30), rng.uniform(0, 30), rng.normal(0, 3)
+        rp, rm = rng.uniform(0.05, 1.0, 2)
+        ref = kernel._pattern_bound(Fp, Fm, A, Bv, m, wn, rp, rm, np.inf)
+        k = rng.uniform(0.1, 10.0)
+        got = kernel._pattern_bound_h(k * Fp, k * Fm, k * A, k * Bv, m, k * wn, k * rp, k * rm, k, np.inf)
+        assert got == pytest.approx(ref, rel=1e-12)
