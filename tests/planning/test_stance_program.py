@@ -318,3 +318,30 @@ def test_householder_complement_and_division_free_pattern_bound():
         k = rng.uniform(0.1, 10.0)
         got = kernel._pattern_bound_h(k * Fp, k * Fm, k * A, k * Bv, m, k * wn, k * rp, k * rm, k, np.inf)
         assert got == pytest.approx(ref, rel=1e-12)
+
+
+def test_exact_polish_leaves_no_improving_three_member_move():
+    # the incumbent polish: never worse than its start, a valid stance, and (checked by enumerating
+    # every re-assignment of every three members) a local optimum of that neighbourhood
+    rng = np.random.default_rng(11)
+    corners = sp.cube_corners()
+    B, lam, w0 = sp.task_basis(), np.ones(12), np.zeros(6)
+    comb5 = sp._subsets(8, 5)
+    for trial in range(3):
+        sites = sp.sample_sites(10, seed=rng)
+        G = np.ascontiguousarray(sp.wrench_columns(corners, sites))
+        H = np.ascontiguousarray(30.0 * G)
+        ok = sp.allowed_pairs(corners, sites, None)
+        a0 = rng.permutation(10)[:8].astype(np.int64)
+        z0 = kernel.stance_value(a0, G, H, B, lam, w0, comb5)
+        z, a, _ = kernel.exact_polish(G, H, ok, B, lam, w0, z0, a0, 1e-9, sp._subsets(8, 3),
+                                      sp._subsets(8, 4), 10_000_000)
+        assert z >= z0 and len(set(a.tolist())) == 8
+        assert kernel.stance_value(a, G, H, B, lam, w0, comb5) == pytest.approx(z, rel=1e-9)
+        for trio in itertools.combinations(range(8), 3):
+            others = {int(a[c]) for c in range(8) if c not in trio}
+            free = [s for s in range(10) if s not in others]
+            for pick in itertools.permutations(free, 3):
+                b = a.copy()
+                b[list(trio)] = pick
+                assert kernel.stance_value(b, G, H, B, lam, w0, comb5) <= z + 1e-9 * max(1.0, abs(z))

@@ -1187,3 +1187,53 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
             best_v = cur_v
             best_a[:] = cur_a
     return best_v, best_a, evals
+
+
+@njit(cache=True, error_model="numpy")
+def exact_polish(G, H, ok, B, lam, w0, z, asg, tol_rel, comb3, comb4, max_nodes):
+    """Improve a stance by exact re-assignment of any three members (the others kept where they are).
+
+    For every 3-subset of the members, :func:`branch_and_bound` finds the best sites for those three
+    given the other members' sites (a proven optimum of that neighbourhood); the first improvement is
+    taken and the sweep starts again, until no 3-subset improves the stance. Only changes the
+    starting incumbent of the full search, never its optimum.
+
+    Returns
+    -------
+    tuple
+        ``(value, stance (n_members,), searches)``.
+    """
+    nc, ns = ok.shape
+    a = asg.copy()
+    ok2 = np.zeros((nc, ns), dtype=np.bool_)
+    freed = np.zeros(nc, dtype=np.bool_)
+    searches = 0
+    improved = True
+    while improved:
+        improved = False
+        for f in range(comb3.shape[0]):
+            freed[:] = False
+            for i in range(3):
+                freed[comb3[f, i]] = True
+            ok2[:, :] = False
+            for c in range(nc):
+                if freed[c]:
+                    for s in range(ns):
+                        ok2[c, s] = ok[c, s]
+                else:
+                    ok2[c, a[c]] = True
+            for c in range(nc):
+                if freed[c]:
+                    for c2 in range(nc):
+                        if not freed[c2]:
+                            ok2[c, a[c2]] = False
+            z2, a2, nodes, leaves, status, made, kept, stat = branch_and_bound(
+                G, H, ok2, B, lam, w0, z, a, tol_rel, comb3, comb4, max_nodes, 4, 1.0)
+            searches += 1
+            if z2 > z + tol_rel * max(1.0, abs(z)):
+                z = z2
+                for c in range(nc):
+                    a[c] = a2[c]
+                improved = True
+                break
+    return z, a, searches

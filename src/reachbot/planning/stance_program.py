@@ -312,8 +312,8 @@ def _subsets(n: int, k: int) -> np.ndarray:
 def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, directions=None,
                     task_weights=None, site_weights=None, applied_wrench=None,
                     cone_angle: float | None = np.pi / 2, tol: float = 1e-9,
-                    max_nodes: int = 50_000_000, starts: int = 4, kicks: int = 10, seed: int = 0,
-                    verify: bool = True, _bound_scale: float = 1.0) -> StanceResult:
+                    max_nodes: int = 50_000_000, starts: int | None = None, kicks: int = 10, seed: int = 0,
+                    polish: bool = True, verify: bool = True, _bound_scale: float = 1.0) -> StanceResult:
     """The same stance program as :func:`solve_stance_program`, by a dedicated branch and bound.
 
     Same problem, same optimum: the best one-to-one, cone-respecting assignment of members to sites
@@ -335,7 +335,11 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
         Node budget; a search that exhausts it raises RuntimeError (no unproven answer is returned).
     starts, kicks, seed : int
         Local search that gives the first incumbent (:func:`reachbot.planning._stance_bb.local_search`);
-        it only changes the running time, never the optimum.
+        it only changes the running time, never the optimum. ``starts`` defaults to
+        ``max(4, n_sites // 2)`` (the proof costs grow faster with the sites than the search does).
+    polish : bool
+        Improve the local search's stance by exact re-assignment of every three members
+        (:func:`reachbot.planning._stance_bb.exact_polish`); running time only, as above.
     verify : bool
         Re-evaluate the returned stance with one scipy ``linprog`` per direction (independent of the
         facet formula) and fall back to the MILP if they disagree by more than 1e-6 relative.
@@ -378,8 +382,13 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
     B = np.ascontiguousarray(B)
     comb5 = _subsets(nc, 5)
     z0, a0 = -np.inf, np.full(nc, -1, dtype=np.int64)
+    if starts is None:
+        starts = max(4, ns // 2)
     if starts > 0:
         z0, a0, _ = kernel.local_search(G, H, ok, B, lam, w0, comb5, starts, kicks, seed)
+        if np.isfinite(z0) and z0 >= 0 and polish:
+            z0, a0, _ = kernel.exact_polish(G, H, ok, B, lam, w0, float(z0), a0, tol, _subsets(nc, 3),
+                                            _subsets(nc, 4), int(max_nodes))
     if not np.isfinite(z0) or z0 < 0:
         # a stance that holds w0 has every s_k >= 0: demand a value above -tol
         z0, a0 = -2.0 * tol, np.full(nc, -1, dtype=np.int64)
