@@ -1042,11 +1042,35 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
 
 
 @njit(cache=True, error_model="numpy")
-def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, first):
+def _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, c1, c2):
+    """Normals of the 5-subsets of stance ``asg`` into ``nrm_cur`` (``okf``: independent columns).
+
+    Only the subsets holding member ``c1`` or ``c2`` are recomputed; all of them when ``c1 < 0``.
+    """
+    for f in range(comb5.shape[0]):
+        if c1 >= 0:
+            hit = False
+            for i5 in range(5):
+                if comb5[f, i5] == c1 or comb5[f, i5] == c2:
+                    hit = True
+            if not hit:
+                continue
+        for i5 in range(5):
+            c = comb5[f, i5]
+            for t in range(6):
+                rows[i5, t] = G[c, asg[c], t]
+        okf[f] = _normal5(rows, nrm_cur[f], work) > 1e-12
+
+
+@njit(cache=True, error_model="numpy")
+def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, first, nrm_cur, okf, c1, c2):
     """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one.
 
-    The 5-subsets are tried from index ``first`` on (cyclically); returns ``(value, f)`` with ``f``
-    the subset that stopped it (the likeliest to stop the next call), or ``first`` when none did.
+    ``asg`` differs from the stance whose normals are in ``nrm_cur``/``okf`` (:func:`_refresh_normals`)
+    only in members ``c1`` and ``c2`` (-1: none): the other subsets' normals are reused (same columns,
+    same normals). The 5-subsets are tried from index ``first`` on (cyclically); returns
+    ``(value, f)`` with ``f`` the subset that stopped it (the likeliest to stop the next call), or
+    ``first`` when none did.
     """
     nf = comb5.shape[0]
     nc = asg.shape[0]
@@ -1055,11 +1079,22 @@ def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, fir
         f = first + i
         if f >= nf:
             f -= nf
+        hit = False
         for i5 in range(5):
-            c = comb5[f, i5]
-            for t in range(6):
-                rows[i5, t] = G[c, asg[c], t]
-        if _normal5(rows, normals[k], work) > 1e-12:
+            if comb5[f, i5] == c1 or comb5[f, i5] == c2:
+                hit = True
+        if hit:
+            for i5 in range(5):
+                c = comb5[f, i5]
+                for t in range(6):
+                    rows[i5, t] = G[c, asg[c], t]
+            good = _normal5(rows, normals[k], work) > 1e-12
+        else:
+            good = okf[f]
+            if good:
+                for t in range(6):
+                    normals[k, t] = nrm_cur[f, t]
+        if good:
             sp = 0.0
             sm = 0.0
             for c in range(nc):
@@ -1098,6 +1133,8 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
     rows = np.empty((5, 6))
     work = np.empty((6, 6))
     normals = np.empty((comb5.shape[0], 6))
+    nrm_cur = np.empty((comb5.shape[0], 6))
+    okf = np.zeros(comb5.shape[0], dtype=np.bool_)
     best_v = -_INF
     best_a = np.full(nc, -1, dtype=np.int64)
     asg = np.full(nc, -1, dtype=np.int64)
@@ -1151,6 +1188,7 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
                 evals += 1
             else:
                 v = cur_v
+            _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, -1, -1)
             improved = True
             while improved:
                 improved = False
@@ -1167,12 +1205,13 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
                             asg[o] = s0
                         thr = v + 1e-9 * max(1.0, abs(v))
                         w, first = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals,
-                                                first)
+                                                first, nrm_cur, okf, c, o)
                         evals += 1
                         if w > thr:
                             v = w
                             owner[s] = c
                             owner[s0] = o
+                            _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, c, o)
                             improved = True
                             break
                         asg[c] = s0
