@@ -1063,22 +1063,49 @@ def _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, c1, c2):
 
 
 @njit(cache=True, error_model="numpy")
-def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, first, nrm_cur, okf, c1, c2):
+def _facet_order(asg, H, w0, Bl, nrm_cur, okf, fb, forder):
+    """``forder``: the 5-subsets by their facet bound for stance ``asg``, least first (``fb`` scratch)."""
+    nf = nrm_cur.shape[0]
+    nc = asg.shape[0]
+    for f in range(nf):
+        if okf[f]:
+            sp = 0.0
+            sm = 0.0
+            for c in range(nc):
+                v = _dot6(nrm_cur[f], H[c, asg[c]])
+                if v > 0:
+                    sp += v
+                else:
+                    sm -= v
+            fb[f] = _facet_bound(sp, sm, nrm_cur[f], w0, Bl)
+        else:
+            fb[f] = _INF
+    o = np.argsort(fb)
+    for f in range(nf):
+        forder[f] = o[f]
+
+
+@njit(cache=True, error_model="numpy")
+def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, first, nrm_cur, okf, c1, c2,
+                 forder):
     """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one.
 
     ``asg`` differs from the stance whose normals are in ``nrm_cur``/``okf`` (:func:`_refresh_normals`)
     only in members ``c1`` and ``c2`` (-1: none): the other subsets' normals are reused (same columns,
-    same normals). The 5-subsets are tried from index ``first`` on (cyclically); returns
-    ``(value, f)`` with ``f`` the subset that stopped it (the likeliest to stop the next call), or
-    ``first`` when none did.
+    same normals). The 5-subset ``first`` is tried first, then the others in the order ``forder``
+    (:func:`_facet_order`: tightest for the current stance first); returns ``(value, f)`` with ``f``
+    the subset that stopped it (the likeliest to stop the next call), or ``first`` when none did.
     """
     nf = comb5.shape[0]
     nc = asg.shape[0]
     k = 0
-    for i in range(nf):
-        f = first + i
-        if f >= nf:
-            f -= nf
+    for i in range(nf + 1):
+        if i == 0:
+            f = first
+        else:
+            f = forder[i - 1]
+            if f == first:
+                continue
         hit = False
         for i5 in range(5):
             if comb5[f, i5] == c1 or comb5[f, i5] == c2:
@@ -1135,6 +1162,8 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
     normals = np.empty((comb5.shape[0], 6))
     nrm_cur = np.empty((comb5.shape[0], 6))
     okf = np.zeros(comb5.shape[0], dtype=np.bool_)
+    fb = np.empty(comb5.shape[0])
+    forder = np.arange(comb5.shape[0])
     best_v = -_INF
     best_a = np.full(nc, -1, dtype=np.int64)
     asg = np.full(nc, -1, dtype=np.int64)
@@ -1189,6 +1218,7 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
             else:
                 v = cur_v
             _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, -1, -1)
+            _facet_order(asg, H, w0, Bl, nrm_cur, okf, fb, forder)
             improved = True
             while improved:
                 improved = False
@@ -1205,13 +1235,14 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
                             asg[o] = s0
                         thr = v + 1e-9 * max(1.0, abs(v))
                         w, first = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals,
-                                                first, nrm_cur, okf, c, o)
+                                                first, nrm_cur, okf, c, o, forder)
                         evals += 1
                         if w > thr:
                             v = w
                             owner[s] = c
                             owner[s0] = o
                             _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, c, o)
+                            _facet_order(asg, H, w0, Bl, nrm_cur, okf, fb, forder)
                             improved = True
                             break
                         asg[c] = s0
