@@ -24,8 +24,9 @@ open to it gives a bound valid for every completion of a partial stance. A membe
 pulls on one side of ``y`` only (its term in ``h(y)`` or in ``h(-y)`` is zero), so the bound of the
 pair ``+y, -y`` is the largest, over the ways of sending each free member to one side, of the
 lesser of the two side bounds (:func:`_pattern_bound`); this is what makes the bounds tight. This holds for *any*
-``y``: the choice of ``y`` only decides how tight the bound is, never whether it is valid, and every
-member's term (fixed or not) is always summed, so an inaccurate ``y`` cannot drop a positive term.
+``y``: the choice of ``y`` only decides how tight the bound is, never whether it is valid. Every
+member's term (fixed or not) is summed, except in the look-aheads the terms of the members whose
+columns ``y`` is built orthogonal to (zero by construction, up to rounding ~1e-15 of a term).
 The tight choices are the facet normals of ``Z``: when the columns are in general position, the
 facets of the full-dimensional zonotope ``Z(a)`` have the normals of the 5-subsets of its columns,
 and ``min_k lambda_k s_k(a)`` is exactly the least ``phi_a`` over the ``C(n_members, 5)`` normals and
@@ -42,12 +43,13 @@ members fixed:
 - look-ahead (``4 <= d <= n_members - 2``): every 4-subset ``S`` of the fixed members (with the
   newest one) together with one free member ``c`` on an open site ``s`` gives the facet normal the
   child would have; ``s`` is closed for ``c`` when that bound cannot beat the incumbent;
-- pair look-ahead (``d == 4``, after the look-ahead, :func:`_pair_ac`): every 3-subset ``T`` of the
+- pair look-ahead (``d == 4`` and ``d == 5``, after the look-ahead, :func:`_pair_ac`): every 3-subset ``T`` of the
   fixed members with two free members on open sites ``c1@s1``, ``c2@s2`` gives a facet normal;
   ``s1`` is closed for ``c1`` when some other free member has no open site ``s2`` for which every
   such bound beats the incumbent (arc consistency, repeated while sites close). With 4 members
   fixed, this is what prunes: at 30 sites it discards 99 % of the depth-4 nodes, whose facets
-  otherwise leave three free members outside;
+  otherwise leave three free members outside; at depth 5 it discards most of the survivors'
+  children when the incumbent is still poor;
 - Hall's condition (a system of distinct open sites for the free members) must hold;
 - at a leaf the facet bounds are the exact objective (see above), which becomes the incumbent when
   it beats the old one by more than ``tol``.
@@ -123,6 +125,34 @@ def _pattern_bound(Fp, Fm, A, Bv, m, wn, rp, rm, zt):
         b = min(_side_bound(sp, wn, rp), _side_bound(sm, -wn, rm))
         if b > best:
             best = b
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_bound_h(Fp, Fm, A, Bv, m, wn, rp, rm, nrm, zt):
+    """:func:`_pattern_bound` for a normal of norm ``nrm`` (not 1): the same value, by homogeneity.
+
+    ``rp``, ``rm`` are ``max_k +-n.Bl[k]`` of that normal; a side whose ``rho <= 1e-12 nrm`` gives no
+    bound (as ``rho <= 1e-12`` for a unit normal). One division per side instead of one per mask.
+    """
+    ip = 1.0 / rp if rp > 1e-12 * nrm else 0.0
+    im = 1.0 / rm if rm > 1e-12 * nrm else 0.0
+    xp = Fp - wn
+    xm = Fm + wn
+    best = -_INF
+    for mask in range(1 << m):
+        sp = xp
+        sm = xm
+        for i in range(m):
+            if (mask >> i) & 1:
+                sp += A[i]
+            else:
+                sm += Bv[i]
+        bp = sp * ip if ip > 0 else _INF
+        bm = sm * im if im > 0 else _INF
+        b = min(bp, bm)
+        if b > best:
+            best = b
             if best > zt:
                 return best
     return best
@@ -174,56 +204,55 @@ def _leaf_value(asg, normals, nf, H, B, lam, w0):
 
 @njit(cache=True, error_model="numpy")
 def _complement(rows, m, out_basis):
-    """Orthonormal basis of the orthogonal complement of ``rows[:m]`` (each shape (6,)).
+    """Orthonormal basis of the orthogonal complement of ``rows[:m]`` (each shape (6,)), ``1 <= m <= 5``.
 
-    Modified Gram-Schmidt on the rows (twice), then on the unit vectors. Writes ``6 - m`` unit
-    vectors into ``out_basis`` and returns the smallest relative residual met on the rows (0 when
-    the rows are dependent; the complement is then still an orthonormal set, only larger).
+    Householder QR of the ``6 x m`` matrix whose columns are the rows: ``Q = H_0 ... H_{m-1}`` and the
+    complement is spanned by ``Q e_m, ..., Q e_5``. Writes these ``6 - m`` unit vectors into
+    ``out_basis[:6 - m]`` (shape (6, 6); its last ``m`` rows hold the reflection vectors on return) and
+    returns the smallest relative residual met on the rows, ``|R_jj| / |row_j|`` (the part of row ``j``
+    orthogonal to the rows before it). When that is 0 (dependent rows) the basis is not computed;
+    callers skip such subsets (they test the residual against 1e-12).
     """
-    q = np.empty((6, 6))
-    v = np.empty(6)
-    bv = np.empty(6)
-    nq = 0
     cond = 1.0
-    for i in range(m):
+    tmp = out_basis[0]
+    for j in range(m):
         for t in range(6):
-            v[t] = rows[i, t]
-        nv0 = np.sqrt(_dot6(v, v))
-        for rep in range(2):
-            for j in range(nq):
-                p = _dot6(q[j], v)
-                for t in range(6):
-                    v[t] -= p * q[j, t]
-        nv = np.sqrt(_dot6(v, v))
-        r = nv / nv0 if nv0 > 0 else 0.0
+            tmp[t] = rows[j, t]
+        n0 = np.sqrt(_dot6(tmp, tmp))
+        for i in range(j):  # the reflections so far
+            v = out_basis[6 - m + i]
+            d = 2.0 * _dot6(v, tmp)
+            for t in range(6):
+                tmp[t] -= d * v[t]
+        s2 = 0.0
+        for t in range(j, 6):
+            s2 += tmp[t] * tmp[t]
+        nx = np.sqrt(s2)
+        r = nx / n0 if n0 > 0 else 0.0
         if r < cond:
             cond = r
-        if r > 1e-10:
-            for t in range(6):
-                q[nq, t] = v[t] / nv
-            nq += 1
-    nb = 0
-    while nq < 6 and nb < 6 - m:
-        best = 0.0
-        for e in range(6):
-            for t in range(6):
-                v[t] = 0.0
-            v[e] = 1.0
-            for rep in range(2):
-                for j in range(nq):
-                    p = q[j, e] if rep == 0 else _dot6(q[j], v)
-                    for t in range(6):
-                        v[t] -= p * q[j, t]
-            nv = np.sqrt(_dot6(v, v))
-            if nv > best:
-                best = nv
-                for t in range(6):
-                    bv[t] = v[t] / nv
+        if not nx > 0:
+            return 0.0
+        alpha = -nx if tmp[j] >= 0 else nx
+        v = out_basis[6 - m + j]
+        for t in range(j):
+            v[t] = 0.0
+        v[j] = tmp[j] - alpha
+        for t in range(j + 1, 6):
+            v[t] = tmp[t]
+        vn = np.sqrt(_dot6(v, v))
         for t in range(6):
-            q[nq, t] = bv[t]
-            out_basis[nb, t] = bv[t]
-        nq += 1
-        nb += 1
+            v[t] /= vn
+    for k in range(6 - m):
+        x = out_basis[k]
+        for t in range(6):
+            x[t] = 0.0
+        x[m + k] = 1.0
+        for i in range(m - 1, -1, -1):
+            v = out_basis[6 - m + i]
+            d = 2.0 * _dot6(v, x)
+            for t in range(6):
+                x[t] -= d * v[t]
     return cond
 
 
@@ -370,7 +399,7 @@ def _cross3(a, b, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat,
+def _pair_ac(G, H, capv, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree, zt, comb3, key, stat,
              PG, PHx, PHy, PHz, PO, PL, PW, nout, okT, rows, basis, A, Bv):
     """Pair look-ahead: close site ``s1`` of free member ``c1`` when some other free member ``c2`` has no
     open site ``s2`` such that every facet (3 fixed members, c1@s1, c2@s2) can beat ``zt``.
@@ -383,6 +412,7 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
     count); the 3-subset and the member ``c2`` that refuted the last site are tried first. Closing
     sites shrinks the other members' best terms, so the sweep repeats until nothing closes.
 
+    ``capv`` (shape (n_sites,)) is the tension cap of each site (``H[c, s] = capv[s] G[c, s]``).
     ``stat[0]`` counts facet evaluations and ``stat[1]`` calls; ``PG`` ... ``Bv`` are work arrays
     of the caller (shapes in :func:`branch_and_bound`). Returns False when a free member is left
     without an open site.
@@ -415,14 +445,18 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
             c = free_m[i]
             for j in range(dn_d[c]):
                 s = dl_d[c, j]
-                for r in range(3):
-                    PG[f, c, j, r] = _dot6(basis[r], G[c, s])
-                PHx[f, c, j] = _dot6(basis[0], H[c, s])
-                PHy[f, c, j] = _dot6(basis[1], H[c, s])
-                PHz[f, c, j] = _dot6(basis[2], H[c, s])
+                g0 = _dot6(basis[0], G[c, s])
+                g1 = _dot6(basis[1], G[c, s])
+                g2 = _dot6(basis[2], G[c, s])
+                PG[f, c, j, 0] = g0
+                PG[f, c, j, 1] = g1
+                PG[f, c, j, 2] = g2
+                PHx[f, c, j] = capv[s] * g0  # H = cap G
+                PHy[f, c, j] = capv[s] * g1
+                PHz[f, c, j] = capv[s] * g2
         k = 0
-        for c in range(nc):
-            if asg[c] >= 0:
+        for c in range(nc):  # the fixed members outside T (those of T pull in its plane)
+            if asg[c] >= 0 and c != path_c[comb3[f, 0]] and c != path_c[comb3[f, 1]] and c != path_c[comb3[f, 2]]:
                 for r in range(3):
                     PO[f, k, r] = _dot6(basis[r], H[c, asg[c]])
                 k += 1
@@ -485,9 +519,8 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                             nm = np.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
                             if nm < 1e-9:
                                 continue
-                            m0 /= nm
-                            m1 /= nm
-                            m2 /= nm
+                            # the bound is homogeneous of degree 0 in m: m is left unnormalised and the
+                            # thresholds of unit m are scaled by its norm
                             tp = 0.0
                             tm = 0.0
                             for k in range(nout[f]):
@@ -524,19 +557,31 @@ def _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, nfree,
                                 lo = -hi
                             wn = m0 * PW[f, 0] + m1 * PW[f, 1] + m2 * PW[f, 2]
                             stat[0] += 1
-                            if mm == 2 and hi > 1e-12 and -lo > 1e-12:
-                                # the four ways of sending the two other free members to a side
-                                ip = 1.0 / hi
-                                im = -1.0 / lo
+                            if mm == 2 and hi > 1e-12 * nm and -lo > 1e-12 * nm:
+                                # the four ways of sending the two other free members to a side; each
+                                # side bound (x / rho) compared with zt without dividing
                                 xp = tp - wn
                                 xm = tm + wn
-                                b = min((xp + A[0] + A[1]) * ip, xm * im)
-                                b = max(b, min((xp + A[0]) * ip, (xm + Bv[1]) * im))
-                                b = max(b, min((xp + A[1]) * ip, (xm + Bv[0]) * im))
-                                b = max(b, min(xp * ip, (xm + Bv[0] + Bv[1]) * im))
+                                hz = zt * hi
+                                mz = -zt * lo
+                                refuted = ((xp + A[0] + A[1] <= hz or xm <= mz)
+                                           and (xp + A[0] <= hz or xm + Bv[1] <= mz)
+                                           and (xp + A[1] <= hz or xm + Bv[0] <= mz)
+                                           and (xp <= hz or xm + Bv[0] + Bv[1] <= mz))
+                            elif mm == 1 and hi > 1e-12 * nm and -lo > 1e-12 * nm:
+                                xp = tp - wn
+                                xm = tm + wn
+                                hz = zt * hi
+                                mz = -zt * lo
+                                refuted = ((xp + A[0] <= hz or xm <= mz) and (xp <= hz or xm + Bv[0] <= mz))
                             else:
-                                b = _pattern_bound(tp, tm, A, Bv, mm, wn, hi, -lo, zt)
-                            if b <= zt:
+                                inv = 1.0 / nm
+                                for i3 in range(mm):
+                                    A[i3] *= inv
+                                    Bv[i3] *= inv
+                                refuted = _pattern_bound(tp * inv, tm * inv, A, Bv, mm, wn * inv, hi * inv,
+                                                         -lo * inv, zt) <= zt
+                            if refuted:
                                 good = False
                                 for t2 in range(iT, 0, -1):
                                     ordT[t2] = ordT[t2 - 1]
@@ -594,7 +639,8 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     max_nodes : int
         Give up (status 1) after this many nodes.
     pair_depth : int
-        Depth at which the pair look-ahead (:func:`_pair_ac`) runs (4; -1 for none).
+        The pair look-ahead (:func:`_pair_ac`) runs at this depth and the next (4: depths 4 and 5;
+        -1 for none).
     bound_scale : float
         Every bound is multiplied by this before pruning (1; below 1 only to test that a wrong bound
         is caught).
@@ -612,6 +658,16 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     for k in range(B.shape[0]):
         for t in range(6):
             Bl[k, t] = B[k, t] / lam[k]
+    # the tension cap of each site: H[c, s] = capv[s] G[c, s] (the look-aheads project G only)
+    capv = np.zeros(ns)
+    for s in range(ns):
+        gg = _dot6(G[0, s], G[0, s])
+        if gg > 0:
+            capv[s] = _dot6(H[0, s], G[0, s]) / gg
+        for c in range(nc):
+            for t in range(6):
+                if abs(H[c, s, t] - capv[s] * G[c, s, t]) > 1e-12 * (1.0 + abs(H[c, s, t])):
+                    raise ValueError("H must be G times a tension cap per site")
     dn = np.zeros((nc + 1, nc), dtype=np.int64)
     dl = np.zeros((nc + 1, nc, ns), dtype=np.int64)
     for c in range(nc):
@@ -674,7 +730,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     key = np.zeros(nc)
     nT = 1
     for i in range(3):
-        nT = nT * (max(pair_depth, 3) - i) // (i + 1)
+        nT = nT * (max(pair_depth + 1, 3) - i) // (i + 1)
     pPG = np.zeros((nT, nc, ns, 3))
     pPHx = np.zeros((nT, nc, ns))
     pPHy = np.zeros((nT, nc, ns))
@@ -887,15 +943,21 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         s2 = dl[dc, c2, j]
                         PG0[c2, j] = _dot6(basis[0], G[c2, s2])
                         PG1[c2, j] = _dot6(basis[1], G[c2, s2])
-                        PH0[c2, j] = _dot6(basis[0], H[c2, s2])
-                        PH1[c2, j] = _dot6(basis[1], H[c2, s2])
+                        PH0[c2, j] = capv[s2] * PG0[c2, j]  # H = cap G
+                        PH1[c2, j] = capv[s2] * PG1[c2, j]
                         drop[c2, j] = False
+                # the fixed members outside the 4-subset (those in it pull in its plane: zero terms)
                 nfx = 0
                 for c3 in range(nc):
-                    if asg[c3] >= 0:
-                        FX0[nfx] = _dot6(basis[0], H[c3, asg[c3]])
-                        FX1[nfx] = _dot6(basis[1], H[c3, asg[c3]])
-                        nfx += 1
+                    if asg[c3] >= 0 and c3 != c:
+                        inside = False
+                        for i in range(3):
+                            if path_c[comb3[f, i]] == c3:
+                                inside = True
+                        if not inside:
+                            FX0[nfx] = _dot6(basis[0], H[c3, asg[c3]])
+                            FX1[nfx] = _dot6(basis[1], H[c3, asg[c3]])
+                            nfx += 1
                 for k in range(nk):
                     L0[k] = _dot6(basis[0], Bl[k])
                     L1[k] = _dot6(basis[1], Bl[k])
@@ -905,13 +967,13 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                     c2 = free_m[i]
                     for j in range(dn[dc, c2]):
                         s2 = dl[dc, c2, j]
+                        # the candidate normal is left unnormalised (the bound is homogeneous of
+                        # degree 0 in it); the thresholds of a unit normal are scaled by its norm
                         q0 = PG0[c2, j]
                         q1 = PG1[c2, j]
                         nrm = np.sqrt(q0 * q0 + q1 * q1)
                         if nrm <= 1e-9:
                             continue
-                        q0 /= nrm
-                        q1 /= nrm
                         tp = 0.0
                         tm = 0.0
                         for i3 in range(nfx):
@@ -920,11 +982,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                                 tp += v
                             else:
                                 tm -= v
-                        v = q0 * PH1[c2, j] - q1 * PH0[c2, j]
-                        if v > 0:
-                            tp += v
-                        else:
-                            tm -= v
+                        # (the candidate itself pulls in the facet plane: no term)
                         m = 0
                         for i3 in range(nfree):
                             c3 = free_m[i3]
@@ -934,27 +992,23 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                             a2 = 0.0
                             for j3 in range(dn[dc, c3]):
                                 v = q0 * PH1[c3, j3] - q1 * PH0[c3, j3]
-                                if v > a1:
-                                    if dl[dc, c3, j3] != s2:
-                                        a1 = v
-                                elif -v > a2:
-                                    if dl[dc, c3, j3] != s2:
-                                        a2 = -v
+                                if dl[dc, c3, j3] == s2:
+                                    v = 0.0
+                                a1 = max(a1, v)
+                                a2 = min(a2, v)
                             A[m] = a1
-                            Bv[m] = a2
+                            Bv[m] = -a2
                             m += 1
                         hi = -_INF
                         lo = _INF
                         for k in range(nkr):
                             v = q0 * L1[k] - q1 * L0[k]
-                            if v > hi:
-                                hi = v
-                            if v < lo:
-                                lo = v
+                            hi = max(hi, v)
+                            lo = min(lo, v)
                         if nkr < nk:  # directions in +- pairs
                             hi = max(hi, -lo)
                             lo = -hi
-                        b = _pattern_bound(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, zp)
+                        b = _pattern_bound_h(tp, tm, A, Bv, m, q0 * W1 - q1 * W0, hi, -lo, nrm, zp)
                         if b < lab[c2, s2]:
                             lab[c2, s2] = b
                         if b <= zp:
@@ -971,10 +1025,10 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         alive = False
                 if not alive:
                     break
-        if alive and dc == pair_depth:
+        if alive and (dc == pair_depth or (dc == pair_depth + 1 and pair_depth > 0)):
             for c2 in range(nc):  # fewest open sites first
                 key[c2] = dn[dc, c2]
-            alive = _pair_ac(G, H, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3,
+            alive = _pair_ac(G, H, capv, Bl, w0, asg, path_c, path_s, dc, dn[dc], dl[dc], free_m, nfree, zp, comb3,
                              key, stat, pPG, pPHx, pPHy, pPHz, pPO, pPL, pPW, pnout, pokT, rows, basis, A, Bv)
         if alive and not _hall(dn[dc], dl[dc], free_m, nfree, ns):
             alive = False
@@ -988,17 +1042,86 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
 
 
 @njit(cache=True, error_model="numpy")
-def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals):
-    """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one."""
+def _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, c1, c2):
+    """Normals of the 5-subsets of stance ``asg`` into ``nrm_cur`` (``okf``: independent columns).
+
+    Only the subsets holding member ``c1`` or ``c2`` are recomputed; all of them when ``c1 < 0``.
+    """
+    for f in range(comb5.shape[0]):
+        if c1 >= 0:
+            hit = False
+            for i5 in range(5):
+                if comb5[f, i5] == c1 or comb5[f, i5] == c2:
+                    hit = True
+            if not hit:
+                continue
+        for i5 in range(5):
+            c = comb5[f, i5]
+            for t in range(6):
+                rows[i5, t] = G[c, asg[c], t]
+        okf[f] = _normal5(rows, nrm_cur[f], work) > 1e-12
+
+
+@njit(cache=True, error_model="numpy")
+def _facet_order(asg, H, w0, Bl, nrm_cur, okf, fb, forder):
+    """``forder``: the 5-subsets by their facet bound for stance ``asg``, least first (``fb`` scratch)."""
+    nf = nrm_cur.shape[0]
+    nc = asg.shape[0]
+    for f in range(nf):
+        if okf[f]:
+            sp = 0.0
+            sm = 0.0
+            for c in range(nc):
+                v = _dot6(nrm_cur[f], H[c, asg[c]])
+                if v > 0:
+                    sp += v
+                else:
+                    sm -= v
+            fb[f] = _facet_bound(sp, sm, nrm_cur[f], w0, Bl)
+        else:
+            fb[f] = _INF
+    o = np.argsort(fb)
+    for f in range(nf):
+        forder[f] = o[f]
+
+
+@njit(cache=True, error_model="numpy")
+def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, first, nrm_cur, okf, c1, c2,
+                 forder):
+    """:func:`stance_value`, except that it stops with a value ``<= thr`` once a facet bound shows one.
+
+    ``asg`` differs from the stance whose normals are in ``nrm_cur``/``okf`` (:func:`_refresh_normals`)
+    only in members ``c1`` and ``c2`` (-1: none): the other subsets' normals are reused (same columns,
+    same normals). The 5-subset ``first`` is tried first, then the others in the order ``forder``
+    (:func:`_facet_order`: tightest for the current stance first); returns ``(value, f)`` with ``f``
+    the subset that stopped it (the likeliest to stop the next call), or ``first`` when none did.
+    """
     nf = comb5.shape[0]
     nc = asg.shape[0]
     k = 0
-    for f in range(nf):
-        for i in range(5):
-            c = comb5[f, i]
-            for t in range(6):
-                rows[i, t] = G[c, asg[c], t]
-        if _normal5(rows, normals[k], work) > 1e-12:
+    for i in range(nf + 1):
+        if i == 0:
+            f = first
+        else:
+            f = forder[i - 1]
+            if f == first:
+                continue
+        hit = False
+        for i5 in range(5):
+            if comb5[f, i5] == c1 or comb5[f, i5] == c2:
+                hit = True
+        if hit:
+            for i5 in range(5):
+                c = comb5[f, i5]
+                for t in range(6):
+                    rows[i5, t] = G[c, asg[c], t]
+            good = _normal5(rows, normals[k], work) > 1e-12
+        else:
+            good = okf[f]
+            if good:
+                for t in range(6):
+                    normals[k, t] = nrm_cur[f, t]
+        if good:
             sp = 0.0
             sm = 0.0
             for c in range(nc):
@@ -1009,9 +1132,9 @@ def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals):
                     sm -= v
             b = _facet_bound(sp, sm, normals[k], w0, Bl)
             if b <= thr:
-                return b
+                return b, f
             k += 1
-    return _leaf_value(asg, normals, k, H, B, lam, w0)
+    return _leaf_value(asg, normals, k, H, B, lam, w0), first
 
 
 @njit(cache=True, error_model="numpy")
@@ -1037,11 +1160,16 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
     rows = np.empty((5, 6))
     work = np.empty((6, 6))
     normals = np.empty((comb5.shape[0], 6))
+    nrm_cur = np.empty((comb5.shape[0], 6))
+    okf = np.zeros(comb5.shape[0], dtype=np.bool_)
+    fb = np.empty(comb5.shape[0])
+    forder = np.arange(comb5.shape[0])
     best_v = -_INF
     best_a = np.full(nc, -1, dtype=np.int64)
     asg = np.full(nc, -1, dtype=np.int64)
     owner = np.full(ns, -1, dtype=np.int64)
     evals = 0
+    first = 0
     order = np.arange(nc)
     sites = np.arange(ns)
     for start in range(n_starts):
@@ -1089,6 +1217,8 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
                 evals += 1
             else:
                 v = cur_v
+            _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, -1, -1)
+            _facet_order(asg, H, w0, Bl, nrm_cur, okf, fb, forder)
             improved = True
             while improved:
                 improved = False
@@ -1104,12 +1234,15 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
                         if o >= 0:
                             asg[o] = s0
                         thr = v + 1e-9 * max(1.0, abs(v))
-                        w = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals)
+                        w, first = _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals,
+                                                first, nrm_cur, okf, c, o, forder)
                         evals += 1
                         if w > thr:
                             v = w
                             owner[s] = c
                             owner[s0] = o
+                            _refresh_normals(asg, G, comb5, nrm_cur, okf, rows, work, c, o)
+                            _facet_order(asg, H, w0, Bl, nrm_cur, okf, fb, forder)
                             improved = True
                             break
                         asg[c] = s0
@@ -1124,3 +1257,53 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
             best_v = cur_v
             best_a[:] = cur_a
     return best_v, best_a, evals
+
+
+@njit(cache=True, error_model="numpy")
+def exact_polish(G, H, ok, B, lam, w0, z, asg, tol_rel, comb3, comb4, max_nodes):
+    """Improve a stance by exact re-assignment of any three members (the others kept where they are).
+
+    For every 3-subset of the members, :func:`branch_and_bound` finds the best sites for those three
+    given the other members' sites (a proven optimum of that neighbourhood); the first improvement is
+    taken and the sweep starts again, until no 3-subset improves the stance. Only changes the
+    starting incumbent of the full search, never its optimum.
+
+    Returns
+    -------
+    tuple
+        ``(value, stance (n_members,), searches)``.
+    """
+    nc, ns = ok.shape
+    a = asg.copy()
+    ok2 = np.zeros((nc, ns), dtype=np.bool_)
+    freed = np.zeros(nc, dtype=np.bool_)
+    searches = 0
+    improved = True
+    while improved:
+        improved = False
+        for f in range(comb3.shape[0]):
+            freed[:] = False
+            for i in range(3):
+                freed[comb3[f, i]] = True
+            ok2[:, :] = False
+            for c in range(nc):
+                if freed[c]:
+                    for s in range(ns):
+                        ok2[c, s] = ok[c, s]
+                else:
+                    ok2[c, a[c]] = True
+            for c in range(nc):
+                if freed[c]:
+                    for c2 in range(nc):
+                        if not freed[c2]:
+                            ok2[c, a[c2]] = False
+            z2, a2, nodes, leaves, status, made, kept, stat = branch_and_bound(
+                G, H, ok2, B, lam, w0, z, a, tol_rel, comb3, comb4, max_nodes, 4, 1.0)
+            searches += 1
+            if z2 > z + tol_rel * max(1.0, abs(z)):
+                z = z2
+                for c in range(nc):
+                    a[c] = a2[c]
+                improved = True
+                break
+    return z, a, searches
