@@ -246,11 +246,20 @@ def safety_metrics(data: dict, run, scenario) -> dict:
         "first_free_boom_limited_time": (None if dist.get("first_limited_step", -1) < 0
                                          else dist["first_limited_step"] * run.dt),
     }
+    out["grips"] = grip_events(run, scenario.failure)
+    return out
+
+
+def grip_events(run, failure) -> dict:
+    """What the grips did in a run of either dimension (``run.grips``, the kernel's shared
+    state-machine slots, :mod:`reachbot.simulation.state_machine`): ``failure`` (the scenario's
+    forced failure as a dict, or ``None``), ``failure_fired``, ``release_time`` (s) /
+    ``release_boom`` / ``release_cause`` of the first grip that let go (``None`` if none),
+    ``regrasp_time`` (s, ``None`` if none), ``slips`` and ``lost_boom`` (-1: the stance held)."""
     g = run.grips
-    f = scenario.failure
     released = g["release_step"] >= 0
-    out["grips"] = {
-        "failure": None if f is None else f.model_dump(),
+    return {
+        "failure": None if failure is None else failure.model_dump(),
         "failure_fired": g["failure_fired"],
         "release_time": g["release_step"] * run.dt if released else None,
         "release_boom": g["release_boom"] if released else None,
@@ -259,7 +268,6 @@ def safety_metrics(data: dict, run, scenario) -> dict:
         "slips": g["slips"],
         "lost_boom": g["lost_boom"],
     }
-    return out
 
 
 def run_metrics(data: dict, run, scenario) -> dict:

@@ -8,8 +8,9 @@ from reachbot.planning.waypoints import BODY, STAGE_NAMES
 from reachbot.simulation import layout as L
 
 
-def _segment_distance(points, start, end):
-    """Distance of points (n, 3) to the segment ``start -> end``, m."""
+def segment_distance3(points, start, end) -> np.ndarray:
+    """Distance of points, shape (n, 3), to the segment ``start -> end`` (each shape (3,)), m;
+    shape (n,)."""
     d = end - start
     den = float(d @ d)
     if den == 0.0:
@@ -59,7 +60,7 @@ def waypoint_metrics3(data: dict, run) -> list[dict]:
             # and approach (its targets lie on the corners and along the pieces)
             nominal = np.vstack([wp.start[:3], run.plan.target[
                 wp.first_target:wp.first_target + wp.n_targets, :3]])
-            dev = np.min([_segment_distance(pts, a, b)
+            dev = np.min([segment_distance3(pts, a, b)
                           for a, b in zip(nominal[:-1], nominal[1:])], axis=0)
             entry["peak_path_deviation"] = float(dev.max())
             entry["final_error"] = float(np.linalg.norm(pts[-1] - wp.end[:3]))
@@ -166,26 +167,21 @@ def grip_metrics(data: dict, run, scenario) -> dict:
     go, ``regrasp_time`` (s), ``slips`` (grips that let go because their cone was exceeded),
     ``lost_boom`` and ``lost_cause`` (``"slip"``, ``"forced"`` or ``"plan"``) when the stance
     was lost."""
+    from reachbot.analysis.metrics import grip_events
+
     g = run.grips
-    f = scenario.failure
-    released = g["release_step"] >= 0
     t = data["t"]
     margins = np.array([data[f"grip_margin{i}"] for i in range(scenario.n_booms)])
     least = where = None
     if margins.size and np.isfinite(margins).any():
         where = np.unravel_index(int(np.nanargmin(margins)), margins.shape)
         least = float(margins[where])
+    events = grip_events(run, scenario.failure)
+    events["lost_boom"] = g["lost_boom"] if g["lost_boom"] >= 0 else None
     return {
         "least_grip_margin": least,
         "least_grip_margin_boom": None if where is None else int(where[0]),
         "least_grip_margin_time": None if where is None else float(t[int(where[1])]),
-        "failure": None if f is None else f.model_dump(),
-        "failure_fired": g["failure_fired"],
-        "release_time": g["release_step"] * run.dt if released else None,
-        "release_boom": g["release_boom"] if released else None,
-        "release_cause": g["release_cause"],
-        "regrasp_time": g["regrasp_step"] * run.dt if g["regrasp_step"] >= 0 else None,
-        "slips": g["slips"],
-        "lost_boom": g["lost_boom"] if g["lost_boom"] >= 0 else None,
+        **events,
         "lost_cause": g["lost_cause"],
     }

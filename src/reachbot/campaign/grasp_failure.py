@@ -50,6 +50,7 @@ from typing import ClassVar
 import numpy as np
 
 from reachbot.analysis.metrics import segment_distance
+from reachbot.analysis.metrics3d import segment_distance3
 from reachbot.campaign.engine import Campaign
 from reachbot.campaign.studies import StudyResult, _fmt, _md_table, _Rows, _run
 from reachbot.errors import ScenarioError
@@ -173,7 +174,7 @@ class GraspFailureStudy(StudyResult):
         for rid in (fail, base):
             if self.dimension == 3:
                 pts = np.column_stack([tr[rid]["body_x"], tr[rid]["body_y"], tr[rid]["body_z"]])
-                tr[rid]["path_dev"] = _segment_distance3(pts, start[:3], end[:3])
+                tr[rid]["path_dev"] = segment_distance3(pts, start[:3], end[:3])
                 tr[rid]["angle_error"] = tr[rid]["body_eatt"]
             else:
                 tr[rid]["path_dev"] = segment_distance(tr[rid]["body_x"], tr[rid]["body_y"],
@@ -380,16 +381,6 @@ def first_body_waypoint(scenario: Scenario) -> int:
 def boom_count(scenario) -> int:
     """The number of booms of a scenario's robot (4 in the plane)."""
     return scenario.n_booms if getattr(scenario, "dimension", 2) == 3 else 4
-
-
-def _segment_distance3(points, start, end) -> np.ndarray:
-    """Distance of points (n, 3) to the segment ``start -> end``, m."""
-    d = end - start
-    den = float(d @ d)
-    if den == 0.0:
-        return np.linalg.norm(points - start, axis=1)
-    u = np.clip((points - start) @ d / den, 0.0, 1.0)
-    return np.linalg.norm(points - (start + u[:, None] * d), axis=1)
 
 
 def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: int = BOOM,

@@ -148,6 +148,36 @@ def _f(value) -> float | None:
     return value if math.isfinite(value) else None
 
 
+def _grip_columns(row, g, m, d, wp_col, fos_series, n_booms) -> None:
+    """The ``grips.*`` and ``after_release.*`` columns of a run (either dimension): ``g`` its
+    metrics' grips, ``m`` its metrics, ``d`` its log, ``wp_col`` the waypoint of each row,
+    ``fos_series`` the robot's least factor of safety on each row. ``after_release.*`` covers
+    the rows from the first grip that let go to the end of the waypoint it let go in."""
+    row["grips.failure_fired"] = bool(g["failure_fired"])
+    row["grips.slips"] = int(g["slips"])
+    row["grips.release_time"] = _f(g["release_time"])
+    row["grips.release_boom"] = g["release_boom"]
+    row["grips.regrasp_time"] = _f(g["regrasp_time"])
+    row["grips.release_cause"] = g["release_cause"]
+    row["after_release.least_fos"] = None
+    row["after_release.least_grip_margin"] = None
+    row["after_release.waypoint"] = None
+    if g["release_time"] is None:
+        return
+    t = d["t"]
+    k0 = int(np.searchsorted(t, g["release_time"] - 1e-9))
+    wp_no = int(wp_col[min(k0, len(t) - 1)]) if len(t) else None
+    end = next((w["reach_time"] for w in m["waypoints"] if w["number"] == wp_no), None)
+    win = (t >= g["release_time"] - 1e-9) & (t <= (end if end is not None else t[-1]) + 1e-9)
+    fos = fos_series[win]
+    fos = fos[np.isfinite(fos)]
+    row["after_release.least_fos"] = float(fos.min()) if fos.size else None
+    margins = np.array([d[f"grip_margin{i}"][win] for i in range(n_booms)])
+    row["after_release.least_grip_margin"] = (float(np.nanmin(margins))
+                                              if np.isfinite(margins).any() else None)
+    row["after_release.waypoint"] = wp_no
+
+
 def _wrap(a: np.ndarray) -> np.ndarray:
     return np.arctan2(np.sin(a), np.cos(a))
 
@@ -268,28 +298,7 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     row["safety.fos_below_one"] = float(sf["fos_below_one"])
     row["safety.least_grip_margin"] = _f(sf["least_grip_margin"])
     row["dist.nonoptimal_steps"] = int(sf["distribution"]["nonoptimal_steps"])
-    row["grips.failure_fired"] = bool(g["failure_fired"])
-    row["grips.slips"] = int(g["slips"])
-    row["grips.release_time"] = _f(g["release_time"])
-    row["grips.release_boom"] = g["release_boom"]
-    row["grips.regrasp_time"] = _f(g["regrasp_time"])
-    row["grips.release_cause"] = g["release_cause"]
-    row["after_release.least_fos"] = None
-    row["after_release.least_grip_margin"] = None
-    row["after_release.waypoint"] = None
-    if g["release_time"] is not None:
-        t = d["t"]
-        k0 = int(np.searchsorted(t, g["release_time"] - 1e-9))
-        wp_no = int(wp_col[min(k0, len(t) - 1)]) if len(t) else None
-        end = next((w["reach_time"] for w in m["waypoints"] if w["number"] == wp_no), None)
-        win = (t >= g["release_time"] - 1e-9) & (t <= (end if end is not None else t[-1]) + 1e-9)
-        fos = d["fos"][win]
-        fos = fos[np.isfinite(fos)]
-        row["after_release.least_fos"] = float(fos.min()) if fos.size else None
-        margins = np.array([d[f"grip_margin{i}"][win] for i in range(L.N_BOOMS)])
-        row["after_release.least_grip_margin"] = (float(np.nanmin(margins))
-                                                  if np.isfinite(margins).any() else None)
-        row["after_release.waypoint"] = wp_no
+    _grip_columns(row, g, m, d, wp_col, d["fos"], L.N_BOOMS)
 
     if traces:
         t = d["t"]
@@ -460,30 +469,8 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     if sc.failure is not None or sc.sim.grip_release:
         g = m["grips"]
         row["dist.nonoptimal_steps"] = int(m["distribution"]["nonoptimal_steps"])
-        row["grips.failure_fired"] = bool(g["failure_fired"])
-        row["grips.slips"] = int(g["slips"])
-        row["grips.release_time"] = _f(g["release_time"])
-        row["grips.release_boom"] = g["release_boom"]
-        row["grips.regrasp_time"] = _f(g["regrasp_time"])
-        row["grips.release_cause"] = g["release_cause"]
         robot_fos = robot_fos3(d, sc)
-        row["after_release.least_fos"] = None
-        row["after_release.least_grip_margin"] = None
-        row["after_release.waypoint"] = None
-        if g["release_time"] is not None:
-            t = d["t"]
-            k0 = int(np.searchsorted(t, g["release_time"] - 1e-9))
-            wp_no = int(wp_col[min(k0, len(t) - 1)]) if len(t) else None
-            end = next((w["reach_time"] for w in m["waypoints"] if w["number"] == wp_no), None)
-            win = (t >= g["release_time"] - 1e-9) & (t <= (end if end is not None else t[-1])
-                                                      + 1e-9)
-            fos = robot_fos[win]
-            fos = fos[np.isfinite(fos)]
-            row["after_release.least_fos"] = float(fos.min()) if fos.size else None
-            margins = np.array([d[f"grip_margin{i}"][win] for i in range(n)])
-            row["after_release.least_grip_margin"] = (float(np.nanmin(margins))
-                                                      if np.isfinite(margins).any() else None)
-            row["after_release.waypoint"] = wp_no
+        _grip_columns(row, g, m, d, wp_col, robot_fos, n)
 
     if traces:
         t = d["t"]

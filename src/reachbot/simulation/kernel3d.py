@@ -430,6 +430,20 @@ def control_step_call(stage, moving, free, z, ref, tip_ref, shoulders, axes, gri
 
 
 # --- grips: slipping and letting go -------------------------------------------------------------
+@jit
+def _grip_margin(i, z, R, shoulders, axes, grips, normals, applied, prm, c, W, tri):
+    """The embedded-cone margin (N, :func:`reachbot.model.gripper.grip_margin3`) of anchored
+    boom ``i``'s grip under the applied efforts: the rock's force on the end-effector is
+    ``-J^{-T} tau`` (:func:`reachbot.model.spatial.tip_force`). ``R`` is the body's rotation
+    matrix; ``c`` (3,), ``W`` and ``tri`` (3, 3) are scratch."""
+    shoulder_world(z, R, shoulders, i, c)
+    shoulder_axes(R, axes, i, W)
+    _, _, b, cb = boom_triad(W, grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2], tri)
+    fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
+    return grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2], -fx, -fy, -fz, prm[P3_MU],
+                        prm[P3_ADHESION])
+
+
 @jit_cold
 def slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W, tri, c):
     """The anchored boom whose grip the applied efforts overload most, or -1.
@@ -446,13 +460,7 @@ def slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R
     for i in range(shoulders.shape[0]):
         if not attached[i]:
             continue
-        shoulder_world(z, R, shoulders, i, c)
-        shoulder_axes(R, axes, i, W)
-        _, _, b, cb = boom_triad(W, grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2],
-                                 tri)
-        fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
-        m = grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2], -fx, -fy, -fz,
-                         prm[P3_MU], prm[P3_ADHESION])
+        m = _grip_margin(i, z, R, shoulders, axes, grips, normals, applied, prm, c, W, tri)
         if m < worst:
             worst = m
             who = i
@@ -590,13 +598,8 @@ def _log_grips3(row, z, shoulders, axes, grips, attached, normals, applied, prm,
         if not attached[i]:
             row[at + B3_GRIP_MARGIN] = np.nan
             continue
-        shoulder_world(z, R, shoulders, i, c)
-        shoulder_axes(R, axes, i, W)
-        _, _, b, cb = boom_triad(W, grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2],
-                                 tri)
-        fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
-        row[at + B3_GRIP_MARGIN] = grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2],
-                                                -fx, -fy, -fz, prm[P3_MU], prm[P3_ADHESION])
+        row[at + B3_GRIP_MARGIN] = _grip_margin(i, z, R, shoulders, axes, grips, normals,
+                                                applied, prm, c, W, tri)
 
 
 @jit
