@@ -133,7 +133,8 @@ class SimulationResult:
 
     def _columns(self):
         """The log's column names and the file type of each integer column."""
-        return L.COLUMNS, L.INT_TYPES
+        n = self.scenario.n_booms
+        return L.columns(n), L.int_types(n)
 
     def to_pandas(self):
         """The trajectory as a pandas DataFrame (needs pandas)."""
@@ -231,7 +232,7 @@ class SimulationResult:
 
     def _piecewise(self):
         """The log's piecewise-constant float columns (dictionary-encoded in the file)."""
-        return L.PIECEWISE_CONSTANT
+        return L.piecewise_constant(self.scenario.n_booms)
 
     def _save_figures(self, folder: Path, still: bool, gif: bool) -> None:
         """The PNG figures (``still``) and ``animation.gif`` (``gif``) of the run folder."""
@@ -317,7 +318,7 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
     if getattr(sc, "dimension", 2) == 3:
         return _simulate3(sc, progress)
     run = run_kernel(sc, progress=progress)
-    data = {name: run.log[:, j] for j, name in enumerate(L.COLUMNS)}
+    data = {name: run.log[:, j] for j, name in enumerate(L.columns(sc.n_booms))}
     metrics = run_metrics(data, run, sc)
     return SimulationResult(scenario=sc, data=data, metrics=metrics, run=run,
                             message=failure_message(run, sc))

@@ -36,7 +36,7 @@ from reachbot._jit import jit
 from reachbot.control.distribution import OPTIMAL, PINV, PRETENSION, pretension_distribution
 from reachbot.model.grasp import min_norm_distribution
 from reachbot.model.gripper import Gripper, anchor_normals, grip_margin
-from reachbot.model.kinematics import body_corners, boom_axis
+from reachbot.model.kinematics import boom_axis
 from reachbot.model.structure import MODE_NAMES, BoomSection, boom_fos
 from reachbot.scenario import limits as LIM
 
@@ -497,7 +497,7 @@ def fos_map(scenario=None, pretension: Sequence[float] | float | str = (0.0, 100
         raise ValueError(f"pose must be three finite numbers (x, y, phi), got {pose!r}")
     if np.abs(p).max() > LIM.COORD_MAX:
         raise ValueError(f"pose must be within +-{LIM.COORD_MAX:g} (m, m, rad), got {pose!r}")
-    corners = body_corners(*sc.robot.body_size)
+    corners = sc.robot.shoulders()
     anchors = np.asarray(sc.world.anchors, float)
     grips = anchors[list(sc.start.grasp)]
     n = len(corners)

@@ -7,7 +7,6 @@ import numpy as np
 
 from reachbot.model.grasp import boom_tip_force
 from reachbot.model.gripper import strength_utilisation
-from reachbot.model.kinematics import body_corners
 from reachbot.model.stance_quality import grip_hold_probability
 
 
@@ -46,11 +45,11 @@ def grip_holds(result, strength=None) -> dict:
         from reachbot.simulation.runner import scenario_anchor_normals
 
         normals = scenario_anchor_normals(sc)
-    corners = body_corners(*sc.robot.body_size)
+    corners = sc.robot.shoulders()
     x, y, phi = data["body_x"], data["body_y"], data["body_phi"]
     c, s = np.cos(phi), np.sin(phi)
     holds = {}
-    for i in range(4):
+    for i in range(len(corners)):
         on = data[f"attached{i}"] > 0.5
         if not on.any():
             continue

@@ -105,6 +105,11 @@ def _first_time(t: np.ndarray, rows: np.ndarray) -> float | None:
     return float(t[hit[0]]) if hit.size else None
 
 
+#: Beyond four booms the logged tension-closure margin is a linear program per row; at most
+#: this many rows of each stance are solved (:func:`stance_metrics`).
+LP_ROWS = 64
+
+
 def stance_metrics(data: dict, scenario) -> dict:
     """Tension-only force closure of a run: planned and along the logged path.
 
@@ -117,29 +122,44 @@ def stance_metrics(data: dict, scenario) -> dict:
         ``planned``: :func:`reachbot.planning.feasibility.stance_quality` of the scenario;
         ``logged``: over the logged rows with every boom anchored, ``rows``,
         ``rows_without_closure``, ``first_time_without`` and ``last_time_without`` (s, ``None``
-        if never), and ``least_margin``; ``quality``: per planned stance (the start and each
+        if never), and ``least_margin`` (closed form for three and four booms; beyond four, the
+        linear program on at most :data:`LP_ROWS` rows of each stance, the rows between taking
+        the margin of the last row solved); ``quality``: per planned stance (the start and each
         body waypoint at its first target) its wrench capability (N, moments over 1 m) and grip
         success probability (:func:`reachbot.model.stance_quality.planned_stance_quality`).
     """
-    from reachbot.model.kinematics import body_corners
     from reachbot.model.statics import tension_closure_margins
     from reachbot.planning.feasibility import CLOSURE_EPS, stance_quality
 
-    corners = body_corners(*scenario.robot.body_size)
+    corners = scenario.robot.shoulders()
+    n_booms = len(corners)
     n = len(data["t"])
     held = np.ones(n, bool)
-    for i in range(L.N_BOOMS):
+    for i in range(n_booms):
         held &= data[f"attached{i}"] > 0.5
     margins = np.full(n, np.nan)
     rows = np.flatnonzero(held)
     if rows.size:
         grips = np.stack([np.stack([data[f"tip{i}_x"][rows], data[f"tip{i}_y"][rows]], axis=1)
-                          for i in range(L.N_BOOMS)], axis=1)          # (rows, booms, 2)
+                          for i in range(n_booms)], axis=1)          # (rows, booms, 2)
         poses = np.stack([data["body_x"][rows], data["body_y"][rows], data["body_phi"][rows]],
                          axis=1)
         keys, group = np.unique(grips.reshape(len(rows), -1), axis=0, return_inverse=True)
         for g in range(len(keys)):
             sel = np.flatnonzero(group.ravel() == g)
+            if n_booms == 3:
+                # three tension wrenches span the plane's wrenches only with no internal
+                # tension left (A t = 0 has t = 0 alone): never in tension-only closure
+                margins[rows[sel]] = 0.0
+                continue
+            if n_booms != 4 and len(sel) > LP_ROWS:
+                # no closed form beyond four booms: the linear program on LP_ROWS evenly spaced
+                # rows of the stance, each row taking the margin of the last one solved
+                at = np.unique(np.linspace(0, len(sel) - 1, LP_ROWS).round().astype(int))
+                m = tension_closure_margins(poses[sel[at]], corners, keys[g].reshape(-1, 2))
+                k = np.searchsorted(at, np.arange(len(sel)), side="right") - 1
+                margins[rows[sel]] = m[k]
+                continue
             margins[rows[sel]] = tension_closure_margins(poses[sel], corners,
                                                          keys[g].reshape(-1, 2))
     without = held & ~(margins > CLOSURE_EPS)
@@ -208,7 +228,8 @@ def safety_metrics(data: dict, run, scenario) -> dict:
     t = data["t"]
     every = np.ones(len(t), bool)
     body = data["stage"] == BODY
-    fos = np.array([data[f"fos{i}"] for i in range(L.N_BOOMS)])
+    n_booms = scenario.n_booms
+    fos = np.array([data[f"fos{i}"] for i in range(n_booms)])
     fos = np.where(np.isfinite(fos), fos, np.nan)
     least, where = _least(fos, every)
     least_body, _ = _least(fos, body)
@@ -221,7 +242,7 @@ def safety_metrics(data: dict, run, scenario) -> dict:
         i, k = (int(v) for v in where)
         out.update(least_fos_boom=i, least_fos_time=float(t[k]),
                    least_fos_mode=MODE_NAMES[int(data["fos_mode"][k])])
-    margins = np.array([data[f"grip_margin{i}"] for i in range(L.N_BOOMS)])
+    margins = np.array([data[f"grip_margin{i}"] for i in range(n_booms)])
     gm, gwhere = _least(margins, every)
     out["least_grip_margin"] = gm
     out["least_grip_margin_boom"] = None if gwhere is None else int(gwhere[0])
@@ -278,7 +299,8 @@ def run_metrics(data: dict, run, scenario) -> dict:
     wps = waypoint_metrics(data, run)
     steps = max(run.steps, 1)
     clipped = {}
-    for i in range(L.N_BOOMS):
+    n_booms = scenario.n_booms
+    for i in range(n_booms):
         clipped[f"force{i}"] = float(run.clip_count[i, 0] / steps)
         clipped[f"torque{i}"] = float(run.clip_count[i, 1] / steps)
     path = float(np.sum(np.hypot(np.diff(data["body_x"]), np.diff(data["body_y"]))))
@@ -290,9 +312,9 @@ def run_metrics(data: dict, run, scenario) -> dict:
         "targets_reached": int(np.sum(run.reached_step >= 0)),
         "traversal_time": wps[-1]["reach_time"] if wps and wps[-1]["reached"] else None,
         "body_path_length": path,
-        "peak_force": float(np.nanmax(np.abs([data[f"force{i}"] for i in range(L.N_BOOMS)]))),
-        "peak_torque": float(np.nanmax(np.abs([data[f"torque{i}"] for i in range(L.N_BOOMS)]))),
-        "peak_tension": float(np.nanmax([data[f"tension{i}"] for i in range(L.N_BOOMS)])),
+        "peak_force": float(np.nanmax(np.abs([data[f"force{i}"] for i in range(n_booms)]))),
+        "peak_torque": float(np.nanmax(np.abs([data[f"torque{i}"] for i in range(n_booms)]))),
+        "peak_tension": float(np.nanmax([data[f"tension{i}"] for i in range(n_booms)])),
         "clipped_steps_any": int(run.clip_count.sum()),
     }
     return {

@@ -397,11 +397,10 @@ def planned_stance_quality(scenario, length_scale: float = 1.0) -> list[dict]:
     0 under ``"pinv"``, up to the larger of it and the prismatic force limit; None without
     ``world.anchor_strength``).
     """
-    from reachbot.model.kinematics import body_corners
     from reachbot.planning.feasibility import planned_stances
 
     robot = scenario.robot
-    corners = body_corners(*robot.body_size)
+    corners = robot.shoulders()
     anchors = np.asarray(scenario.world.anchors, float)
     strength = scenario.world.anchor_strength
     ctl = scenario.controller

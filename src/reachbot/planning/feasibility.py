@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from reachbot.errors import ScenarioError
-from reachbot.model.kinematics import body_corners, boom_axis
+from reachbot.model.kinematics import boom_axis
 from reachbot.model.statics import tension_closure_margins, wrench_rank
 from reachbot.planning.waypoints import BODY, plan_waypoints
 
@@ -53,13 +53,13 @@ def _closure_error(field, grasp, where):
 
 
 def planned_stances(scenario):
-    """The four-boom stances a scenario's plan passes through, in order.
+    """The stances (every boom anchored) a scenario's plan passes through, in order.
 
     Yields
     ------
     (str, int, list of int, numpy.ndarray)
         ``(field, waypoint, grasp, poses)``: the TOML field to name, the waypoint (0 for the
-        start), the anchors held by booms 0..3 and the body poses (shape (K, 3)): the start
+        start), the anchors held by booms 0, 1, ... and the body poses (shape (K, 3)): the start
         pose, or the intermediate targets of a body waypoint.
     """
     plan = plan_waypoints(scenario)
@@ -78,14 +78,14 @@ def stance_quality(scenario) -> dict:
     Returns
     -------
     dict
-        ``held_everywhere`` (every planned four-boom stance holds the body by pulling alone),
+        ``held_everywhere`` (every planned stance of all booms holds the body by pulling alone),
         ``least_margin`` (:func:`reachbot.model.statics.tension_closure_margin`, in
         ``[0, 1/4]``), ``poses`` and ``poses_without`` (planned poses checked, and those without
         closure), and ``lost``: one entry per start or body waypoint where closure is lost,
         ``{"waypoint", "anchors", "first_pose", "poses_without", "poses"}`` (waypoint 0: the
         start).
     """
-    corners = body_corners(*scenario.robot.body_size)
+    corners = scenario.robot.shoulders()
     anchors = np.asarray(scenario.world.anchors, float)
     lost = []
     least = np.inf
@@ -116,8 +116,11 @@ def describe_stance_quality(q: dict) -> str:
 
 
 def _check_indices(scenario, n_anchors):
-    n_booms = 4
+    n_booms = scenario.robot.n_booms
     grasp = scenario.start.grasp
+    if len(grasp) != n_booms:
+        raise ScenarioError("start.grasp", f"{len(grasp)} anchors for {n_booms} booms (give one "
+                            "anchor per boom, in boom order)")
     for i, a in enumerate(grasp):
         if not 0 <= a < n_anchors:
             raise ScenarioError(f"start.grasp[{i}]", f"anchor index {a} is out of range "
@@ -132,7 +135,8 @@ def _check_indices(scenario, n_anchors):
             continue
         field = f"waypoint[{number}]"
         if not 0 <= wp.boom < n_booms:
-            raise ScenarioError(f"{field}.boom", f"boom index {wp.boom} is out of range (booms are 0 to 3)")
+            raise ScenarioError(f"{field}.boom", f"boom index {wp.boom} is out of range (booms are "
+                                f"0 to {n_booms - 1})")
         if not 0 <= wp.anchor < n_anchors:
             raise ScenarioError(f"{field}.anchor", f"anchor index {wp.anchor} is out of range "
                                 f"(world.anchors has {n_anchors}, numbered 0 to {n_anchors - 1})")
@@ -149,6 +153,10 @@ def _check_options(scenario) -> None:
     f = scenario.failure
     n_wp = len(scenario.waypoint)
     if f is not None:
+        n_booms = scenario.robot.n_booms
+        if f.boom >= n_booms:
+            raise ScenarioError("failure.boom", f"boom index {f.boom} is out of range (booms are "
+                                f"0 to {n_booms - 1})")
         if f.waypoint > n_wp:
             raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
                                 f"(the scenario has {n_wp}, numbered from 1)")
@@ -181,7 +189,7 @@ def check_scenario(scenario) -> None:
     """
     robot = scenario.robot
     anchors = np.asarray(scenario.world.anchors, float)
-    corners = body_corners(*robot.body_size)
+    corners = robot.shoulders()
     for i, seg in enumerate(scenario.world.walls):
         if seg[0] == seg[1]:
             raise ScenarioError(f"world.walls[{i}]", "a wall segment needs two distinct end points")
@@ -206,7 +214,7 @@ def check_scenario(scenario) -> None:
         else:
             _check_reach(f"{field}.anchor", pose, corners, [(wp.boom, wp.anchor)], anchors, robot,
                          f"from the body pose {_fmt_pose(pose)}")
-            # the three booms that stay anchored while this one moves
+            # the booms that stay anchored while this one moves
             _check_rank(f"{field}.boom", pose, [a for i, a in enumerate(grasp) if i != wp.boom],
                         anchors, f"while boom {wp.boom} moves, from {_fmt_pose(pose)}")
         grasp = list(wp.grasp)

@@ -10,7 +10,9 @@ Checks that need more than one field at a time (reach, anchors in use, force clo
 
 Conventions
 -----------
-- Booms are numbered 0..3 counter-clockwise from the front-left corner (+x, +y) of the body frame.
+- Booms are numbered from 0 in the order of ``[[robot.booms]]``; by default there are four, one
+  at each body corner, numbered 0..3 counter-clockwise from the front-left corner (+x, +y) of
+  the body frame.
 - Anchors are numbered from 0 in the order of ``world.anchors``.
 - Waypoints are numbered from 1 in the order of the ``[[waypoint]]`` tables, as in the paper's
   Figure full_trajectory.
@@ -154,8 +156,30 @@ class GripperConfig(_Table):
         return Gripper(mu=self.mu, adhesion=self.adhesion)
 
 
+#: Booms of a planar robot (``[[robot.booms]]``): three is the least that can hold the body
+#: while one of them moves (two distinct grips give every planar wrench).
+MIN_BOOMS, MAX_BOOMS = 3, 16
+
+
+class PlanarBoomConfig(_Table):
+    """One boom of the planar robot, ``[[robot.booms]]``.
+
+    Attributes
+    ----------
+    shoulder : list of float, shape (2,)
+        Shoulder (pivot) position in the body frame, m.
+
+    The planar booms share the robot-wide length range (``robot.boom_min_length``,
+    ``robot.boom_max_length``), effort limits (``robot.prismatic_force_limit``,
+    ``robot.revolute_torque_limit``), section and gripper; the revolute joint turns freely.
+    """
+
+    shoulder: Point
+
+
 class RobotConfig(_Table):
-    """Planar ReachBot: a rectangular body with one boom at each corner.
+    """Planar ReachBot: a rectangular body with booms on shoulders in the body frame (by default
+    one at each corner).
 
     Attributes
     ----------
@@ -179,6 +203,10 @@ class RobotConfig(_Table):
         Boom cross-section and material (``[robot.boom]``).
     gripper : GripperConfig
         Grip limits (``[robot.gripper]``).
+    booms : list of PlanarBoomConfig or None
+        ``[[robot.booms]]``, 3 to 16 booms, each its shoulder in the body frame. ``None`` (the
+        default): four booms at the body corners (:func:`reachbot.model.kinematics.body_corners`),
+        exactly as before the key existed (the key is then left out of the resolved scenario).
     """
 
     body_mass: Mass = 30.0
@@ -191,6 +219,33 @@ class RobotConfig(_Table):
     revolute_torque_limit: Force = 2.5
     boom: BoomConfig = BoomConfig()
     gripper: GripperConfig = GripperConfig()
+    booms: Annotated[list[PlanarBoomConfig], Field(min_length=MIN_BOOMS,
+                                                   max_length=MAX_BOOMS)] | None = None
+
+    @property
+    def n_booms(self) -> int:
+        """Number of booms (4 without ``[[robot.booms]]``)."""
+        return 4 if self.booms is None else len(self.booms)
+
+    def shoulders(self):
+        """Shoulder positions in the body frame, ``numpy.ndarray`` of shape (n_booms, 2), m:
+        ``[[robot.booms]]``, or the four body corners."""
+        import numpy as np
+
+        from reachbot.model.kinematics import body_corners
+
+        if self.booms is None:
+            return body_corners(*self.body_size)
+        return np.array([b.shoulder for b in self.booms], dtype=np.float64).reshape(-1, 2)
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        # without [[robot.booms]] the robot dumps (and hashes into a study's run ids) exactly
+        # as before the key existed
+        out = handler(self)
+        if out.get("booms", 0) is None:
+            del out["booms"]
+        return out
 
     @property
     def inertia(self) -> float:
@@ -379,12 +434,13 @@ class StartConfig(_Table):
     ----------
     body : list of float, shape (3,)
         ``[x, y, phi]`` of the body centre of mass in the world frame, m and rad.
-    grasp : list of int, shape (4,)
-        Anchor index held by booms 0..3.
+    grasp : list of int, shape (n_booms,)
+        Anchor index held by each boom, in boom order (its length is checked against the
+        number of booms by :mod:`reachbot.planning.feasibility`).
     """
 
     body: Pose
-    grasp: Annotated[list[int], Field(min_length=4, max_length=4)]
+    grasp: Annotated[list[int], Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
 
 
 class ControllerConfig(_Table):
@@ -592,7 +648,8 @@ class FailureConfig(_Table):
     Attributes
     ----------
     boom : int
-        The boom whose grip lets go (0 to 3).
+        The boom whose grip lets go (0 to n_booms - 1, checked against the robot by
+        :mod:`reachbot.planning.feasibility`).
     waypoint : int
         The body waypoint (numbered from 1) during which it lets go.
     delay : float
@@ -600,7 +657,7 @@ class FailureConfig(_Table):
         (the run's metrics say so).
     """
 
-    boom: Annotated[int, Field(ge=0, le=3)]
+    boom: Annotated[int, Field(ge=0, le=MAX_BOOMS - 1)]
     waypoint: Annotated[int, Field(ge=1)]
     delay: Delay = 0.0
 
@@ -619,6 +676,11 @@ class Scenario(_Table):
     sim: SimConfig = SimConfig()
     waypoint: Annotated[list[Waypoint], Field(min_length=1, max_length=LIM.MAX_WAYPOINTS)]
     failure: FailureConfig | None = None
+
+    @property
+    def n_booms(self) -> int:
+        """Number of booms of the robot (:attr:`RobotConfig.n_booms`)."""
+        return self.robot.n_booms
 
     def with_overrides(self, **dotted) -> "Scenario":
         """Return a copy with dotted keys replaced, validated again.

@@ -443,9 +443,9 @@ class Scenario3D(_Table):
     with_overrides = Scenario.with_overrides
 
 
-#: Keys of a 3D scenario refused by name in a 2D one (its world has walls)...
-PLANAR_ONLY_REFUSED = ("dimension", "world.gravity", "world.sample", "start.attitude",
-                       "robot.booms")
+#: Keys of a 3D scenario refused by name in a 2D one (its world has walls; a 2D robot has
+#: ``[[robot.booms]]`` of its own, :class:`reachbot.scenario.schema.PlanarBoomConfig`)...
+PLANAR_ONLY_REFUSED = ("dimension", "world.gravity", "world.sample", "start.attitude")
 #: ... and keys of a 2D scenario refused by name in a 3D one.
 SPATIAL_ONLY_REFUSED = ("world.walls", "world.generate", "world.strength",
                         "world.anchor_strength", "failure")

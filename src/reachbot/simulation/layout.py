@@ -351,9 +351,36 @@ STATUS_NAMES = {STATUS_RUNNING: "running", STATUS_DONE: "done", STATUS_TIMEOUT: 
                 STATUS_GRIP_LOST: "grip_lost"}
 
 
-def empty_log(rows: int) -> np.ndarray:
-    """An uninitialised log array of ``rows`` rows; the kernel writes every column of a row."""
-    return np.empty((rows, N_COLUMNS))
+def empty_log(rows: int, n_booms: int = N_BOOMS) -> np.ndarray:
+    """An uninitialised log array of ``rows`` rows for ``n_booms`` booms; the kernel writes every
+    column of a row."""
+    return np.empty((rows, n_columns(n_booms)))
+
+
+# --- the log for any number of booms (the constants above are those of the default four) -------
+def n_columns(n_booms: int = N_BOOMS) -> int:
+    """Log row width for ``n_booms`` booms."""
+    return L_BOOM0 + n_booms * L_BOOM_STRIDE
+
+
+def columns(n_booms: int = N_BOOMS) -> list[str]:
+    """Log column names for ``n_booms`` booms, in row order (:data:`COLUMNS` for four)."""
+    return [name for name, _ in log_columns(n_booms)]
+
+
+def int_types(n_booms: int = N_BOOMS) -> dict:
+    """File integer type of each integer column (:data:`INT_TYPES` for four booms)."""
+    return {name: c.kind for name, c in log_columns(n_booms) if c.kind.startswith("int")}
+
+
+def piecewise_constant(n_booms: int = N_BOOMS) -> tuple:
+    """Float columns that change only when a target does (:data:`PIECEWISE_CONSTANT` for four)."""
+    return tuple(name for name, c in log_columns(n_booms) if c.kind == "step")
+
+
+def column_docs(n_booms: int = N_BOOMS) -> dict:
+    """``(unit, doc)`` of every column by name (:data:`COLUMN_DOCS` for four booms)."""
+    return {name: (c.unit, c.doc) for name, c in log_columns(n_booms)}
 
 
 # --- the trajectory file ------------------------------------------------------------------------

@@ -9,7 +9,6 @@ import numpy as np
 
 from reachbot.control.distribution import METHODS, distribution_settings
 from reachbot.model.gripper import anchor_normals
-from reachbot.model.kinematics import body_corners
 from reachbot.planning.waypoints import Plan, plan_waypoints
 from reachbot.scenario.limits import check_sim_size
 from reachbot.simulation import layout as L
@@ -99,7 +98,7 @@ class KernelRun:
     Attributes
     ----------
     plan : Plan
-    log : numpy.ndarray, shape (rows, N_COLUMNS)
+    log : numpy.ndarray, shape (rows, layout.n_columns(n_booms))
     status : int
         ``layout.STATUS_*``.
     steps : int
@@ -109,7 +108,7 @@ class KernelRun:
     fail_boom : int
         Boom that left its length range (``-1`` otherwise).
     reached_step : numpy.ndarray of int64, shape (K,)
-    clip_count : numpy.ndarray of int64, shape (4, 2)
+    clip_count : numpy.ndarray of int64, shape (n_booms, 2)
     dt : float
     grips : dict
         What happened to the grips: ``release_step`` and ``release_boom`` (the first grip that
@@ -149,7 +148,8 @@ class KernelState:
         sim = scenario.sim
         self.plan = plan if plan is not None else plan_waypoints(scenario)
         self.prm = parameter_vector(scenario)
-        self.corners = body_corners(*scenario.robot.body_size)
+        self.corners = scenario.robot.shoulders()
+        n = len(self.corners)
         anchors = np.asarray(scenario.world.anchors, float)
         self.body = np.zeros(6)
         self.body[:3] = scenario.start.body
@@ -161,12 +161,12 @@ class KernelState:
         # None compiles (and caches) the loop without the QP: the default run's compile time
         self.settings = (None if scenario.controller.distribution == "pinv"
                          else scenario_distribution_settings(scenario))
-        self.attached = np.ones(4, dtype=np.bool_)
+        self.attached = np.ones(n, dtype=np.bool_)
         self.ref_body = np.zeros(9)
         self.ref_body[:3] = scenario.start.body
         c = scenario.controller
         self.gains = tuple(np.array(g, float) for g in (c.body_kp, c.body_kd, c.ee_kp, c.ee_kd))
-        self.efforts = np.zeros((2, 4, 2))
+        self.efforts = np.zeros((2, n, 2))
         # sizes bounded before anything is allocated (reachbot.scenario.limits)
         check_sim_size(sim.max_time, sim.dt, sim.log_interval)
         self.log_every = max(1, int(round(sim.log_interval / sim.dt)))
@@ -177,9 +177,9 @@ class KernelState:
         prepare_distribution(int(self.prm[L.P_DIST]), self.settings, self.body, self.corners,
                              self.grips, self.normals, self.efforts, self.scratch)
         self.rng = seed_state(sim.seed)
-        self.clip_count = np.zeros((4, 2), dtype=np.int64)
+        self.clip_count = np.zeros((n, 2), dtype=np.int64)
         self.reached_step = np.full(len(self.plan.kind), -1, dtype=np.int64)
-        self.log = L.empty_log(self.max_steps // self.log_every + 3)
+        self.log = L.empty_log(self.max_steps // self.log_every + 3, n)
 
     def advance(self, n_steps: int) -> int:
         """Run up to ``n_steps`` more steps; returns the status code."""
