@@ -38,7 +38,43 @@ COMPONENT_COLORS = ("#1f4e9c", "#c0392b", "#2e8b57")
 #: Faint vertical lines at waypoint switches.
 SWITCH_COLOR = "#8c8c8c"
 
+#: Colours of booms 4 and on (a robot with ``[[robot.booms]]``): the rest of Okabe-Ito, then
+#: distinct darker and lighter shades; sixteen booms in all, the most a robot has.
+MORE_BOOM_COLORS = ("#56b4e9", "#e69f00", "#000000", "#7f4f24", "#6a3d9a", "#b15928",
+                    "#1b7837", "#762a83", "#8c510a", "#01665e", "#c51b7d", "#4d4d4d")
+
 assert len(BOOM_COLORS) == N_BOOMS
+
+
+def boom_color(i: int) -> str:
+    """Colour of boom ``i`` (the four of :data:`BOOM_COLORS` first)."""
+    palette = BOOM_COLORS + MORE_BOOM_COLORS
+    return palette[i % len(palette)]
+
+
+def boom_colors(n: int) -> tuple:
+    """Colours of booms ``0 .. n - 1``."""
+    return tuple(boom_color(i) for i in range(n))
+
+
+def n_booms_of(data: dict) -> int:
+    """Number of booms of a planar log (its ``tip{i}_x`` columns)."""
+    n = 0
+    while f"tip{n}_x" in data:
+        n += 1
+    return n
+
+
+def boom_label(robot, i: int, short: bool = False) -> str:
+    """Legend label of boom ``i`` of a planar robot: its corner for the default four booms
+    (``"boom 0 (front-left)"``), else its shoulder in the body frame (``short``: just
+    ``"boom 5"``)."""
+    if getattr(robot, "booms", None) is None:
+        return f"boom {i} ({BOOM_NAMES[i]})"
+    if short:
+        return f"boom {i}"
+    x, y = robot.booms[i].shoulder
+    return f"boom {i} (at {x:+.2f}, {y:+.2f} m)"
 
 STYLE = {
     "font.size": 9,

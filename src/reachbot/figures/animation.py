@@ -16,8 +16,8 @@ from reachbot.figures._style import (
     ANCHOR_COLOR,
     BODY_COLOR,
     BODY_DARK,
-    BOOM_COLORS,
     WALL_COLOR,
+    boom_color,
     grid,
     new_figure,
     stride,
@@ -25,7 +25,6 @@ from reachbot.figures._style import (
 )
 from reachbot.figures.overview import RobotArtist, _bounds, robot_state
 from reachbot.planning.waypoints import BODY, STAGE_NAMES
-from reachbot.simulation.layout import N_BOOMS
 
 #: Frames per second and largest number of frames of the animation.
 FPS = 10
@@ -98,7 +97,7 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
     idx = stride(n, 2000)
     body_path = np.column_stack([data["body_x"][idx], data["body_y"][idx]])
     tips = [np.column_stack([data[f"tip{i}_x"][idx], data[f"tip{i}_y"][idx]])
-            for i in range(N_BOOMS)]
+            for i in range(sc.n_booms)]
     lo, hi = _bounds([anchors, nominal_body, body_path, *tips], margin=0.5)
     left, right, bottom, top = 0.5, 0.1, 0.42, 0.28
     aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)
@@ -118,7 +117,7 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
         for w in plan.waypoints:
             if w.kind != BODY:
                 ax.plot([w.start[0], w.end[0]], [w.start[1], w.end[1]],
-                        color=BOOM_COLORS[w.boom], linewidth=1.6, alpha=0.4,
+                        color=boom_color(w.boom), linewidth=1.6, alpha=0.4,
                         linestyle=(3.5 * (w.boom % 2), (3.5, 3.5)), zorder=3)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
@@ -126,7 +125,8 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
         ax.set_ylabel("y (m)")
         # Moving artists are "animated": left out of the background, drawn per frame.
         (trail,) = ax.plot([], [], color=BODY_DARK, linewidth=1.0, zorder=4, animated=True)
-        robot = RobotArtist(ax, *sc.robot.body_size, zorder=6)
+        robot = RobotArtist(ax, *sc.robot.body_size, zorder=6,
+                            shoulders=None if sc.robot.booms is None else sc.robot.shoulders())
         title = ax.set_title(" ", fontsize=8.5)
         moving = [trail, *robot.artists(), title]
         for artist in moving:

@@ -8,10 +8,10 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from reachbot.figures._style import (
-    BOOM_COLORS,
-    BOOM_NAMES,
     DPI,
     MAX_POINTS,
+    boom_color,
+    boom_label,
     envelope,
     grid,
     new_figure,
@@ -21,7 +21,6 @@ from reachbot.figures._style import (
     time_mask,
     window_bounds,
 )
-from reachbot.simulation.layout import N_BOOMS
 
 
 def _intervals(t: np.ndarray, flag: np.ndarray):
@@ -57,7 +56,7 @@ def plot_efforts(result, axes=None, *, window=None, title: bool = True, figsize=
     Parameters
     ----------
     result : reachbot.api.SimulationResult
-    axes : numpy.ndarray of matplotlib.axes.Axes, shape (4, 2), optional
+    axes : numpy.ndarray of matplotlib.axes.Axes, shape (n_booms, 2), optional
         Draw into these axes; by default a new figure is made.
     window : float, tuple of float or None
         The first ``window`` seconds, a ``(t0, t1)`` pair, or ``None`` (default) for the whole
@@ -79,28 +78,30 @@ def plot_efforts(result, axes=None, *, window=None, title: bool = True, figsize=
     """
     data = result.data
     robot = result.scenario.robot
+    n_booms = result.scenario.n_booms
     t = data["t"]
     mask = time_mask(t, window)
     tm = t[mask]
     limits = (robot.prismatic_force_limit, robot.revolute_torque_limit)
     with style():
         if axes is None:
-            fig = new_figure(figsize or (10.0, 7.6), dpi)
-            axes = fig.subplots(N_BOOMS, 2, sharex=True,
-                                gridspec_kw=grid(fig, N_BOOMS, 2, left=1.0, right=0.15,
+            # 1.7 in per boom row beyond the default four (7.6 in for four)
+            fig = new_figure(figsize or (10.0, 7.6 + 1.7 * (n_booms - 4)), dpi)
+            axes = fig.subplots(n_booms, 2, sharex=True,
+                                gridspec_kw=grid(fig, n_booms, 2, left=1.0, right=0.15,
                                                  bottom=0.85, top=0.62 if title else 0.35,
                                                  wgap=0.8, hgap=0.15))
             own = True
         else:
             fig = root_figure(np.asarray(axes).flat[0])
             own = False
-        axes = np.asarray(axes).reshape(N_BOOMS, 2)
+        axes = np.asarray(axes).reshape(n_booms, 2)
         if window is None:
             tlim = (float(t[0]), float(t[-1])) if len(t) > 1 else (0.0, 1.0)
         else:
             tlim = window_bounds(window)
-        for i in range(N_BOOMS):
-            color = BOOM_COLORS[i]
+        for i in range(n_booms):
+            color = boom_color(i)
             spans = _intervals(tm, data[f"attached{i}"][mask] < 0.5) if detached else []
             for j, (name, unit, limit) in enumerate((("force", "N", limits[0]),
                                                      ("torque", "N m", limits[1]))):
@@ -125,7 +126,7 @@ def plot_efforts(result, axes=None, *, window=None, title: bool = True, figsize=
                 ax.set_yticks(limit * np.arange(-int(top // limit), int(top // limit) + 1))
                 ax.yaxis.set_major_formatter(FuncFormatter(_tick_label))
                 ax.xaxis.set_major_locator(MaxNLocator(6, steps=[1, 2, 5, 10]))
-                ax.set_ylabel(f"boom {i} ({BOOM_NAMES[i]})\nforce (N)" if j == 0
+                ax.set_ylabel(f"{boom_label(robot, i, short=True)}\nforce (N)" if j == 0
                               else "torque (N m)")
                 if i == 0:
                     ax.set_title("prismatic force" if j == 0 else "revolute torque")

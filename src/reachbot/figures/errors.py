@@ -27,7 +27,7 @@ from reachbot.figures._style import (
     window_bounds,
 )
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
-from reachbot.simulation.layout import N_BOOMS
+from reachbot.figures._style import n_booms_of
 
 #: Default window of the error plots: the first minute, like the paper.
 WINDOW = 60.0
@@ -69,12 +69,13 @@ def ee_error(data: dict) -> dict:
         boom ``b = ee_boom`` (m).
     """
     n = len(data["t"])
+    n_booms = n_booms_of(data)
     boom = data["ee_boom"].astype(int)
-    moving = (data["stage"] == END_EFFECTOR) & (boom >= 0) & (boom < N_BOOMS)
+    moving = (data["stage"] == END_EFFECTOR) & (boom >= 0) & (boom < n_booms)
     b = np.where(moving, boom, 0)
     rows = np.arange(n)
-    tip_x = np.stack([data[f"tip{i}_x"] for i in range(N_BOOMS)]) if n else np.empty((N_BOOMS, 0))
-    tip_y = np.stack([data[f"tip{i}_y"] for i in range(N_BOOMS)]) if n else np.empty((N_BOOMS, 0))
+    tip_x = np.stack([data[f"tip{i}_x"] for i in range(n_booms)]) if n else np.empty((n_booms, 0))
+    tip_y = np.stack([data[f"tip{i}_y"] for i in range(n_booms)]) if n else np.empty((n_booms, 0))
     ex = np.where(moving, tip_x[b, rows] - data["ee_ref_x"], np.nan)
     ey = np.where(moving, tip_y[b, rows] - data["ee_ref_y"], np.nan)
     return {"x": ex, "y": ey}

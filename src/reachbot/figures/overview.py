@@ -16,13 +16,14 @@ from reachbot.figures._style import (
     BODY_COLOR,
     BODY_DARK,
     BODY_FILL,
-    BOOM_COLORS,
-    BOOM_NAMES,
     DPI,
     MAX_POINTS,
     WALL_COLOR,
     WALL_FILL,
+    boom_colors,
+    boom_label,
     grid,
+    n_booms_of,
     new_figure,
     root_figure,
     status_text,
@@ -31,7 +32,6 @@ from reachbot.figures._style import (
 )
 from reachbot.model.kinematics import body_corners
 from reachbot.planning.waypoints import BODY
-from reachbot.simulation.layout import N_BOOMS
 
 #: Drawn thickness of the walls behind their surface, m.
 WALL_DEPTH = 0.1
@@ -40,7 +40,7 @@ _HALO = [patheffects.withStroke(linewidth=2.2, foreground="white")]
 
 
 class RobotArtist:
-    """The planar robot as updatable artists: body rectangle, four booms, four end-effectors.
+    """The planar robot as updatable artists: body rectangle, its booms and end-effectors.
 
     Parameters
     ----------
@@ -50,30 +50,37 @@ class RobotArtist:
     alpha : float
         Opacity of the whole drawing.
     zorder : float
+    shoulders : numpy.ndarray, shape (n, 2), optional
+        Shoulders in the body frame (:meth:`reachbot.scenario.schema.RobotConfig.shoulders`);
+        default the four body corners.
     """
 
-    def __init__(self, ax, length: float, width: float, alpha: float = 1.0, zorder: float = 6):
-        self.corners = body_corners(length, width)
-        self.body = Polygon(self.corners, closed=True, facecolor=BODY_FILL, edgecolor=BODY_DARK,
+    def __init__(self, ax, length: float, width: float, alpha: float = 1.0, zorder: float = 6,
+                 shoulders=None):
+        self.outline = body_corners(length, width)
+        self.corners = self.outline if shoulders is None else np.asarray(shoulders, float)
+        self.body = Polygon(self.outline, closed=True, facecolor=BODY_FILL, edgecolor=BODY_DARK,
                             linewidth=0.9, alpha=alpha, zorder=zorder + 0.2)
         ax.add_patch(self.body)
         self.booms = []
         self.tips = []
-        for i in range(N_BOOMS):
-            (boom,) = ax.plot([], [], color=BOOM_COLORS[i], linewidth=0.9, alpha=alpha,
+        self.colors = boom_colors(len(self.corners))
+        for i in range(len(self.corners)):
+            (boom,) = ax.plot([], [], color=self.colors[i], linewidth=0.9, alpha=alpha,
                               zorder=zorder, solid_capstyle="round")
             (tip,) = ax.plot([], [], linestyle="none", marker="o", markersize=4.2,
-                             markeredgewidth=0.8, markeredgecolor=BOOM_COLORS[i],
-                             markerfacecolor=BOOM_COLORS[i], alpha=alpha, zorder=zorder + 0.4)
+                             markeredgewidth=0.8, markeredgecolor=self.colors[i],
+                             markerfacecolor=self.colors[i], alpha=alpha, zorder=zorder + 0.4)
             self.booms.append(boom)
             self.tips.append(tip)
 
-    def shoulders(self, pose) -> np.ndarray:
-        """Shoulder (body corner) positions in the world, shape (4, 2), m."""
+    def shoulders(self, pose, corners=None) -> np.ndarray:
+        """Shoulder positions in the world, shape (n, 2), m (``corners``: other body-frame
+        points, such as the body outline)."""
         x, y, phi = pose
         c, s = np.cos(phi), np.sin(phi)
         rot = np.array([[c, -s], [s, c]])
-        return np.array([x, y]) + self.corners @ rot.T
+        return np.array([x, y]) + (self.corners if corners is None else corners) @ rot.T
 
     def update(self, pose, tips, attached) -> None:
         """Move the drawing to a new state.
@@ -82,17 +89,18 @@ class RobotArtist:
         ----------
         pose : sequence of float
             Body ``(x, y, phi)``, m and rad.
-        tips : numpy.ndarray, shape (4, 2)
+        tips : numpy.ndarray, shape (n, 2)
             End-effector positions, m.
         attached : sequence of bool
             Anchored end-effectors are drawn filled, free ones hollow.
         """
         sh = self.shoulders(pose)
-        self.body.set_xy(sh)
-        for i in range(N_BOOMS):
+        self.body.set_xy(sh if self.corners is self.outline
+                         else self.shoulders(pose, self.outline))
+        for i in range(len(self.corners)):
             self.booms[i].set_data([sh[i, 0], tips[i, 0]], [sh[i, 1], tips[i, 1]])
             self.tips[i].set_data([tips[i, 0]], [tips[i, 1]])
-            self.tips[i].set_markerfacecolor(BOOM_COLORS[i] if attached[i] else "white")
+            self.tips[i].set_markerfacecolor(self.colors[i] if attached[i] else "white")
 
     def artists(self) -> list:
         """All artists of the drawing."""
@@ -105,12 +113,13 @@ def robot_state(data: dict, row: int):
     Returns
     -------
     pose : numpy.ndarray, shape (3,)
-    tips : numpy.ndarray, shape (4, 2)
-    attached : numpy.ndarray of bool, shape (4,)
+    tips : numpy.ndarray, shape (n_booms, 2)
+    attached : numpy.ndarray of bool, shape (n_booms,)
     """
+    n = n_booms_of(data)
     pose = np.array([data["body_x"][row], data["body_y"][row], data["body_phi"][row]])
-    tips = np.array([[data[f"tip{i}_x"][row], data[f"tip{i}_y"][row]] for i in range(N_BOOMS)])
-    attached = np.array([data[f"attached{i}"][row] > 0.5 for i in range(N_BOOMS)])
+    tips = np.array([[data[f"tip{i}_x"][row], data[f"tip{i}_y"][row]] for i in range(n)])
+    attached = np.array([data[f"attached{i}"][row] > 0.5 for i in range(n)])
     return pose, tips, attached
 
 
@@ -262,7 +271,9 @@ def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title
     idx = stride(n, max_points)
     body_path = np.column_stack([data["body_x"][idx], data["body_y"][idx]])
     tip_paths = []
-    for i in range(N_BOOMS):
+    n_booms = sc.n_booms
+    colors = boom_colors(n_booms)
+    for i in range(n_booms):
         segs = []
         for w in ee_wps:
             if w.boom != i:
@@ -302,15 +313,15 @@ def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title
         ax.plot(nominal_body[:, 0], nominal_body[:, 1], color=BODY_COLOR, linewidth=2.2,
                 linestyle=(0, (4, 2.5)), zorder=3)
         ax.plot(body_path[:, 0], body_path[:, 1], color=BODY_DARK, linewidth=0.9, zorder=4)
-        for i in range(N_BOOMS):
+        for i in range(n_booms):
             segs = [np.array([w.start[:2], w.end[:2]]) for w in ee_wps if w.boom == i]
             if segs:
                 nom = _path_with_breaks(segs)
                 # Dashes of neighbouring booms interleave where their paths coincide.
-                ax.plot(nom[:, 0], nom[:, 1], color=BOOM_COLORS[i], linewidth=2.4, alpha=0.6,
+                ax.plot(nom[:, 0], nom[:, 1], color=colors[i], linewidth=2.4, alpha=0.6,
                         linestyle=(3.5 * (i % 2), (3.5, 3.5)), zorder=3)
             if len(tip_paths[i]):
-                ax.plot(tip_paths[i][:, 0], tip_paths[i][:, 1], color=BOOM_COLORS[i],
+                ax.plot(tip_paths[i][:, 0], tip_paths[i][:, 1], color=colors[i],
                         linewidth=0.9, zorder=4)
 
         # Robot snapshots: start and end opaque, the others faded.
@@ -324,7 +335,9 @@ def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title
         for r in rows:
             edge = r in (0, n - 1)
             robot = RobotArtist(ax, length, width, alpha=1.0 if edge else 0.5,
-                                zorder=6 if edge else 5)
+                                zorder=6 if edge else 5,
+                                shoulders=None if sc.robot.booms is None
+                                else sc.robot.shoulders())
             robot.update(*robot_state(data, r))
         if n:
             for r, text in ((0, "start"), (n - 1, "end")):
@@ -349,7 +362,7 @@ def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title
             nrm = normals[w.anchor]
             ax.annotate(str(w.number), anchors[w.anchor], xytext=nrm * (10.0 + 10.5 * k),
                         textcoords="offset points", ha="center", va="center", fontsize=8.5,
-                        fontweight="bold", color=BOOM_COLORS[w.boom], zorder=8,
+                        fontweight="bold", color=colors[w.boom], zorder=8,
                         path_effects=_HALO)
 
         ax.set_xlim(lo[0], hi[0])
@@ -367,8 +380,8 @@ def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title
                 Line2D([], [], color=BODY_COLOR, marker="D", markeredgecolor=BODY_DARK,
                        linestyle="none", markersize=4.5, label="body waypoint"),
             ]
-            handles += [Line2D([], [], color=BOOM_COLORS[i], linewidth=1.4,
-                               label=f"boom {i} ({BOOM_NAMES[i]})") for i in range(N_BOOMS)]
+            handles += [Line2D([], [], color=colors[i], linewidth=1.4,
+                               label=boom_label(sc.robot, i)) for i in range(n_booms)]
             handles += [
                 Line2D([], [], color="#555555", linewidth=2.4, alpha=0.6,
                        linestyle=(0, (3.5, 3.5)), label="nominal end-effector path"),
