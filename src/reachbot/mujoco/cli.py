@@ -40,9 +40,12 @@ def _fail_scenario(exc: ScenarioError) -> None:
 
 def _load(scenario: str | None, **overrides):
     from reachbot.scenario.loader import load_scenario
+    from reachbot.scenario.schema import refuse_boom_layout
 
     try:
-        return load_scenario(scenario, **overrides)
+        sc = load_scenario(scenario, **overrides)
+        refuse_boom_layout(sc, "the MuJoCo model")
+        return sc
     except ScenarioError as exc:
         _fail_scenario(exc)
 

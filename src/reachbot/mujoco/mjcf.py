@@ -236,6 +236,9 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
                            ee_inertia=EE_INERTIA3 if ee_inertia is None else ee_inertia,
                            constraint_steps=constraint_steps, solimp=solimp, tolerance=tolerance,
                            iterations=iterations, visual_booms=visual_booms)
+    from reachbot.scenario.schema import refuse_boom_layout
+
+    refuse_boom_layout(scenario, "the MuJoCo model")
     if ee_inertia is None:
         ee_inertia = EE_INERTIA
     if not boom_mass > 0.0 or not ee_inertia > 0.0:

@@ -367,6 +367,9 @@ def check_mujoco_options(scenario) -> None:
         from reachbot.mujoco.plant3d import check_mujoco_options3
 
         return check_mujoco_options3(scenario)
+    from reachbot.scenario.schema import refuse_boom_layout
+
+    refuse_boom_layout(scenario, "the MuJoCo plant")
     if scenario.controller.distribution != "pinv":
         raise ScenarioError("controller.distribution", f"{scenario.controller.distribution!r} "
                             "runs on the built-in plant only; the MuJoCo plant uses 'pinv'")

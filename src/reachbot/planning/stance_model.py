@@ -125,6 +125,9 @@ class PlanarStanceModel:
     def __init__(self, scenario, reach_margin: float = 0.1, headings=(0.0, -0.15, 0.15, -0.3, 0.3),
                  grid: int = 9, design_load: float | None = None,
                  max_command_ratio: float = MAX_COMMAND_RATIO, clearance: float = 0.05):
+        from reachbot.scenario.schema import refuse_boom_layout
+
+        refuse_boom_layout(scenario, "the planner")   # its stances are of four corner booms
         robot = scenario.robot
         self.scenario = scenario
         self.corners = body_corners(*robot.body_size)

@@ -439,6 +439,17 @@ def _scenario(path: Path, data: dict | None = None) -> dict:
         "seed": (data.get("sim") or {}).get("seed"),
         "log_interval": float((data.get("sim") or {}).get("log_interval", 0.01)),
     }
+    booms = robot.get("booms")
+    if booms is not None:
+        # a planar robot of its own (issue 11): replays draw the four corner booms only so far
+        a, b = 0.5 * out["body_size"][0], 0.5 * out["body_size"][1]
+        corners = [[a, b], [-a, b], [-a, -b], [a, -b]]
+        shoulders = [bm.get("shoulder") if isinstance(bm, dict) else None for bm in booms]
+        if shoulders != corners:
+            raise InputError("scenario.toml", f"{path}: replays draw only the planar robot's "
+                             f"four corner booms so far (this robot has {len(booms)} booms in "
+                             "[[robot.booms]]); its run folder has overview.png and, with "
+                             "--animate gif, animation.gif")
     if len(out["grasp"]) != N_BOOMS or not all(0 <= g < len(out["anchors"]) for g in out["grasp"]):
         raise InputError("scenario.toml", "start.grasp must name 4 anchors of world.anchors")
     waypoints = []

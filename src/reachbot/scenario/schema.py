@@ -694,3 +694,38 @@ class Scenario(_Table):
         from reachbot.scenario.loader import apply_overrides, validate
 
         return validate(apply_overrides(self.model_dump(mode="python", exclude_none=True), dotted))
+
+
+def has_corner_booms(scenario) -> bool:
+    """Whether a planar scenario's robot has the default boom layout: four booms at the body
+    corners in their order (no ``[[robot.booms]]``, or ones that spell the corners out). A 3D
+    scenario answers True (its own code handles any layout)."""
+    if getattr(scenario, "dimension", 2) == 3:
+        return True
+    robot = scenario.robot
+    if robot.booms is None:
+        return True
+    from reachbot.model.kinematics import body_corners
+
+    return robot.n_booms == 4 and bool((robot.shoulders() == body_corners(*robot.body_size)).all())
+
+
+def refuse_boom_layout(scenario, what: str) -> None:
+    """Refuse a planar robot other than the four corner booms, for the parts of the package
+    that draw or model only that robot so far (MuJoCo, replays, the planner).
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        ``robot.booms: <what> supports only the four corner booms so far ...`` (the command line
+        prints it as one line and exits 2).
+    """
+    if has_corner_booms(scenario):
+        return
+    from reachbot.errors import ScenarioError
+
+    n = scenario.robot.n_booms
+    layout = f"{n} booms" if n != 4 else "4 booms off the body corners"
+    raise ScenarioError("robot.booms", f"{what} supports only the planar robot's four corner "
+                        f"booms so far (this robot has {layout}); run it with "
+                        "'reachbot run' (analytic plant)")
