@@ -358,8 +358,9 @@ GRASP_FAILURE_HELP = _help(
 @study_app.command("grasp-failure", help=GRASP_FAILURE_HELP)
 def grasp_failure(
     scenario: str | None = SCENARIO_ARG,
-    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (0 front-left, "
-                             "1 rear-left, 2 rear-right, 3 front-right)."),
+    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (default robot: 0 "
+                             "front-left, 1 rear-left, 2 rear-right, 3 front-right; with "
+                             "[[robot.booms]], their order)."),
     waypoint: int | None = typer.Option(None, "--waypoint", help="Body waypoint (from 1) it "
                                         "lets go in (default: the first body waypoint)."),
     delay: float = typer.Option(10.0, "--delay", help="Seconds after that waypoint begins."),
@@ -382,8 +383,8 @@ def grasp_failure(
 
     def folder_of():
         _check_cluster(workers, scheduler)
-        if not 0 <= boom <= 3:
-            raise _BadInput(f"--boom: must be 0 to 3, got {boom}")
+        if boom < 0:
+            raise _BadInput(f"--boom: must be 0 or more, got {boom}")
         if not (math.isfinite(delay) and delay >= 0):
             raise _BadInput(f"--delay: must be a non-negative number of seconds, got {delay:g}")
         if detection is not None and not (math.isfinite(detection) and detection >= 0):
@@ -399,6 +400,9 @@ def grasp_failure(
         cases(state["distributions"], state["pretensions"])   # a bad name fails here (exit 2)
         state["sc"] = _load(scenario)
         refuse_spatial(state["sc"])                           # planar only so far (exit 2)
+        n_booms = state["sc"].n_booms
+        if boom >= n_booms:
+            raise _BadInput(f"--boom: must be 0 to {n_booms - 1} (the robot's booms), got {boom}")
         return _default_folder(out_dir, "grasp-failure", state["sc"].name)
 
     _execute("grasp-failure", folder_of, lambda folder, bar: grasp_failure_study(

@@ -419,8 +419,9 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
 
     base = scenario if isinstance(scenario, (Scenario, Scenario3D)) else load_scenario(scenario)
     refuse_spatial(base)
-    if not (isinstance(boom, int) and 0 <= boom <= 3):
-        raise ValueError(f"boom: must be 0 to 3, got {boom!r}")
+    n_booms = base.n_booms
+    if not (isinstance(boom, int) and 0 <= boom < n_booms):
+        raise ValueError(f"boom: must be 0 to {n_booms - 1}, got {boom!r}")
     if not (math.isfinite(delay) and delay >= 0):
         raise ValueError(f"delay: must be a non-negative number of seconds, got {delay!r}")
     if detection is not None and not (math.isfinite(detection) and detection >= 0):

@@ -26,7 +26,7 @@ body_path_length : float
 peak_force, peak_torque, peak_tension : float
     Largest applied prismatic force (N), revolute torque (N m) and boom tension (N).
 clip.force, clip.torque : float
-    Largest share, over the four booms, of the steps on which the prismatic (revolute) command
+    Largest share, over the booms, of the steps on which the prismatic (revolute) command
     was clipped to its limit.
 body.track_max, body.track_mean : float or None
     Largest and mean distance, over the logged rows of body movement, of the body centre from its
@@ -126,7 +126,6 @@ import numpy as np
 
 from reachbot.analysis.metrics import segment_distance
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
-from reachbot.simulation import layout as L
 
 #: Statuses of runs that did not finish for reasons outside the simulation (an exception on the
 #: worker, a worker that kept dying); a re-run of the campaign tries them again.
@@ -237,8 +236,8 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     if moving.any():
         boom = d["ee_boom"][moving].astype(np.int64)
         idx = np.flatnonzero(moving)
-        tx = np.stack([d[f"tip{i}_x"][idx] for i in range(L.N_BOOMS)])
-        ty = np.stack([d[f"tip{i}_y"][idx] for i in range(L.N_BOOMS)])
+        tx = np.stack([d[f"tip{i}_x"][idx] for i in range(n_booms)])
+        ty = np.stack([d[f"tip{i}_y"][idx] for i in range(n_booms)])
         cols = np.arange(len(idx))
         ee = np.hypot(tx[boom, cols] - d["ee_ref_x"][idx], ty[boom, cols] - d["ee_ref_y"][idx])
         row["ee.track_max"], row["ee.track_mean"] = _stats(ee)
@@ -284,7 +283,7 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         fos = d["fos"][win]
         fos = fos[np.isfinite(fos)]
         row["after_release.least_fos"] = float(fos.min()) if fos.size else None
-        margins = np.array([d[f"grip_margin{i}"][win] for i in range(L.N_BOOMS)])
+        margins = np.array([d[f"grip_margin{i}"][win] for i in range(n_booms)])
         row["after_release.least_grip_margin"] = (float(np.nanmin(margins))
                                                   if np.isfinite(margins).any() else None)
         row["after_release.waypoint"] = wp_no

@@ -181,8 +181,8 @@ def check_keys(cfg: "SweepConfig", scenario) -> None:
                 if dim != 3:
                     raise SweepConfigError(
                         f"{table}.{_short(key)}: the boom layout keys apply to 3D scenarios only "
-                        f"({_short(scenario.name)} is planar: its four booms sit at the body "
-                        "corners)")
+                        f"({_short(scenario.name)} is planar: its booms are the "
+                        "[[robot.booms]] of its scenario file)")
                 continue
             try:
                 check_key(key, dim)
