@@ -222,8 +222,9 @@ def check(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML fil
     from reachbot.planning.feasibility import describe_stance_quality, stance_quality
 
     dim = getattr(sc, "dimension", 2)
-    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''})",
-              markup=False)
+    booms = f", {sc.n_booms} booms" if dim == 2 and sc.robot.booms is not None else ""
+    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''}"
+              f"{booms})", markup=False)
     if dim == 3:
         from reachbot.planning.feasibility3d import hold_report
 

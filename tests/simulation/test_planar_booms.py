@@ -242,3 +242,24 @@ def test_default_four_corner_robot_unchanged():
     np.testing.assert_array_equal(sc.robot.shoulders(), CORNERS)
     assert L.columns() == L.COLUMNS and L.int_types() == L.INT_TYPES
     assert L.piecewise_constant() == L.PIECEWISE_CONSTANT and L.n_columns() == L.N_COLUMNS
+
+
+def test_campaign_row_of_n_booms(many):
+    from reachbot.campaign.rows import result_row
+
+    result, n = many
+    row = result_row(result)
+    # the tip's distance from its active intermediate target (0.1 m apart), jumps included
+    assert row["ok"] and 0.0 < row["ee.track_max"] < result.scenario.planner.step + 0.02
+
+
+def test_grasp_failure_of_the_last_of_six_booms():
+    """Boom 5 of six lets go during the first body waypoint; the five others carry the body,
+    boom 5 grips its anchor again and the traversal goes on."""
+    res = reachbot.simulate(DATA / "six_booms.toml",
+                            **{"failure": {"boom": 5, "waypoint": 1, "delay": 2.0}})
+    g = res.metrics["safety"]["grips"]
+    assert g["failure_fired"] and g["release_boom"] == 5 and g["release_cause"] == "forced"
+    assert g["regrasp_time"] is not None and g["regrasp_time"] > g["release_time"] == 2.0
+    assert res.ok, res.message
+    assert res.data["released"].max() == 5 and res.data["attached5"].min() == 0.0

@@ -174,6 +174,7 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     d = result.data
     m = result.metrics
     tot = m["totals"]
+    n_booms = result.scenario.n_booms
     run = result.run
     plan = run.plan
     steps = max(run.steps, 1)

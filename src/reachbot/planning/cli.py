@@ -85,7 +85,8 @@ def register(app) -> None:
             if not spatial:
                 from reachbot.scenario.schema import refuse_boom_layout
 
-                refuse_boom_layout(base, "the planner")
+                refuse_boom_layout(base, "the planner",
+                                   "give its waypoints in the scenario file")
             g = parse_goal(goal, dim=3 if spatial else 2) if goal is not None else None
         except ScenarioError as exc:
             fail(f"scenario {exc}")

@@ -127,7 +127,8 @@ class PlanarStanceModel:
                  max_command_ratio: float = MAX_COMMAND_RATIO, clearance: float = 0.05):
         from reachbot.scenario.schema import refuse_boom_layout
 
-        refuse_boom_layout(scenario, "the planner")   # its stances are of four corner booms
+        # its stances are those of the four corner booms
+        refuse_boom_layout(scenario, "the planner", "give its waypoints in the scenario file")
         robot = scenario.robot
         self.scenario = scenario
         self.corners = body_corners(*robot.body_size)

@@ -710,7 +710,8 @@ def has_corner_booms(scenario) -> bool:
     return robot.n_booms == 4 and bool((robot.shoulders() == body_corners(*robot.body_size)).all())
 
 
-def refuse_boom_layout(scenario, what: str) -> None:
+def refuse_boom_layout(scenario, what: str,
+                       hint: str = "run it with 'reachbot run' (analytic plant)") -> None:
     """Refuse a planar robot other than the four corner booms, for the parts of the package
     that draw or model only that robot so far (MuJoCo, replays, the planner).
 
@@ -727,5 +728,4 @@ def refuse_boom_layout(scenario, what: str) -> None:
     n = scenario.robot.n_booms
     layout = f"{n} booms" if n != 4 else "4 booms off the body corners"
     raise ScenarioError("robot.booms", f"{what} supports only the planar robot's four corner "
-                        f"booms so far (this robot has {layout}); run it with "
-                        "'reachbot run' (analytic plant)")
+                        f"booms so far (this robot has {layout}); {hint}")
