@@ -1,6 +1,6 @@
 """Issue 11 item 1: a planar robot with 3 to 16 booms (``[[robot.booms]]``).
 
-Each test can fail: the 3- and 6-boom robots must reach every waypoint of a short traversal,
+Each test can fail: the 3-, 6- and 8-boom robots must reach every waypoint of a short traversal,
 the default corners written out must give the default log bit for bit, and the controllers'
 force distribution must give the body exactly the wrench asked for, for any number of booms.
 """
@@ -28,8 +28,9 @@ DATA = Path(__file__).parents[1] / "data"
 CORNERS = [[0.15, 0.10], [-0.15, 0.10], [-0.15, -0.10], [0.15, -0.10]]
 
 
-@pytest.fixture(scope="module", params=[("three_booms.toml", 3), ("six_booms.toml", 6)],
-                ids=["3 booms", "6 booms"])
+@pytest.fixture(scope="module", params=[("three_booms.toml", 3), ("six_booms.toml", 6),
+                                        ("eight_booms.toml", 8)],
+                ids=["3 booms", "6 booms", "8 booms"])
 def many(request):
     name, n = request.param
     return reachbot.simulate(DATA / name), n
@@ -66,12 +67,13 @@ def test_n_booms_run_folder(many, tmp_path):
     import pyarrow.parquet as pq
 
     result, n = many
-    out = result.save(tmp_path / "run", figures=True)
+    out = result.save(tmp_path / "run", figures=n == 8)     # the figures once (3 s)
     table = pq.read_table(out / "trajectory.parquet")
     assert table.column_names == L.columns(n)
     assert str(table.schema.field(f"attached{n - 1}").type) == "int8"
-    assert {"overview.png", "efforts.png", "body_error.png", "ee_error.png"} <= {
-        p.name for p in out.iterdir()}
+    if n == 8:
+        assert {"overview.png", "efforts.png", "body_error.png", "ee_error.png"} <= {
+            p.name for p in out.iterdir()}
     again = load_scenario(out / "scenario.toml")
     assert again.n_booms == n
     assert (again.robot.shoulders() == result.scenario.robot.shoulders()).all()
