@@ -83,6 +83,12 @@ def run(
         except ScenarioError as exc:
             _fail_scenario(exc)
     formats = _animate_formats(animate)
+    if "mp4" in formats:
+        from reachbot.scenario.schema import has_corner_booms
+
+        if not has_corner_booms(sc):
+            fail(f"--animate mp4: the video (reachbot.replay) draws only the planar robot's four "
+                 f"corner booms so far (this robot has {sc.n_booms} booms); use --animate gif")
     from reachbot.outputs import check_folder, slug
 
     folder = out_dir if out_dir is not None else Path("runs") / slug(sc.name)
@@ -221,8 +227,9 @@ def check(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML fil
     from reachbot.planning.feasibility import describe_stance_quality, stance_quality
 
     dim = getattr(sc, "dimension", 2)
-    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''})",
-              markup=False)
+    booms = f", {sc.n_booms} booms" if dim == 2 and sc.robot.booms is not None else ""
+    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''}"
+              f"{booms})", markup=False)
     if dim == 3:
         from reachbot.planning.feasibility3d import hold_report
 

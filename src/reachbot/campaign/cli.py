@@ -358,9 +358,9 @@ GRASP_FAILURE_HELP = _help(
 @study_app.command("grasp-failure", help=GRASP_FAILURE_HELP)
 def grasp_failure(
     scenario: str | None = SCENARIO_ARG,
-    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (planar: 0 "
-                             "front-left, 1 rear-left, 2 rear-right, 3 front-right; 3D: 0 to the "
-                             "robot's number of booms - 1)."),
+    boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (the default planar "
+                             "robot: 0 front-left, 1 rear-left, 2 rear-right, 3 front-right; with "
+                             "[[robot.booms]], their order)."),
     waypoint: int | None = typer.Option(None, "--waypoint", help="Body waypoint (from 1) it "
                                         "lets go in (default: the first body waypoint)."),
     delay: float = typer.Option(10.0, "--delay", help="Seconds after that waypoint begins."),
@@ -377,7 +377,7 @@ def grasp_failure(
 ):
     """One grip lets go during a body movement: with and without pretension, across
     distributions (paper Section 3B)."""
-    from reachbot.campaign.grasp_failure import boom_count, cases, grasp_failure_study
+    from reachbot.campaign.grasp_failure import cases, grasp_failure_study
 
     state = {}
 
@@ -399,7 +399,7 @@ def grasp_failure(
                     "with and without the failure")
         cases(state["distributions"], state["pretensions"])   # a bad name fails here (exit 2)
         state["sc"] = _load(scenario)
-        n_booms = boom_count(state["sc"])
+        n_booms = state["sc"].n_booms
         if boom >= n_booms:
             raise _BadInput(f"--boom: must be 0 to {n_booms - 1} (the robot has {n_booms} "
                             f"booms), got {boom}")

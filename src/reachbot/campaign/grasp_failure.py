@@ -378,11 +378,6 @@ def first_body_waypoint(scenario: Scenario) -> int:
     raise ScenarioError("waypoint", "the scenario has no body waypoint for a grip to fail in")
 
 
-def boom_count(scenario) -> int:
-    """The number of booms of a scenario's robot (4 in the plane)."""
-    return scenario.n_booms if getattr(scenario, "dimension", 2) == 3 else 4
-
-
 def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: int = BOOM,
                         waypoint: int | None = None, delay: float = DELAY,
                         detection: float | None = None, distributions=DISTRIBUTIONS,
@@ -428,7 +423,7 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     from reachbot.scenario.spatial import Scenario3D
 
     base = scenario if isinstance(scenario, (Scenario, Scenario3D)) else load_scenario(scenario)
-    n_booms = boom_count(base)
+    n_booms = base.n_booms
     if not (isinstance(boom, int) and 0 <= boom < n_booms):
         raise ValueError(f"boom: must be 0 to {n_booms - 1}, got {boom!r}")
     if not (math.isfinite(delay) and delay >= 0):
@@ -475,5 +470,5 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     return res
 
 
-__all__ = ["DISTRIBUTIONS", "PRETENSIONS", "GraspFailureStudy", "boom_count", "case_label",
+__all__ = ["DISTRIBUTIONS", "PRETENSIONS", "GraspFailureStudy", "case_label",
            "cases", "first_body_waypoint", "grasp_failure_study"]
