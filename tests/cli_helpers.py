@@ -17,3 +17,21 @@ def one_line(proc) -> str:
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, proc.stderr
     return lines[0]
+
+
+def invoke(app, *args):
+    """The Typer application ``app`` run in this process (typer's ``CliRunner``)."""
+    from typer.testing import CliRunner
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def one_line_error(result) -> str:
+    """The one line an in-process command refused with (no traceback, no exception but the
+    exit): :func:`one_line` for a ``CliRunner`` result."""
+    text = result.stderr
+    assert "Traceback" not in text + result.stdout, text
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    assert len(lines) == 1, text
+    return lines[0]

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 import tomli_w
-from typer.testing import CliRunner
+from cli_helpers import invoke
+from cli_helpers import one_line_error as one_line
 
 DATA = Path(__file__).parents[1] / "data"
 SHORT = DATA / "short.toml"
@@ -31,17 +32,6 @@ def app():
 
     return app
 
-
-def invoke(app, *args):
-    return CliRunner().invoke(app, [str(a) for a in args])
-
-
-def one_line(result) -> str:
-    text = result.stderr
-    assert "Traceback" not in text + result.stdout, text
-    lines = [ln for ln in text.splitlines() if ln.strip()]
-    assert len(lines) == 1, text
-    return lines[0]
 
 
 def snapshot(root: Path) -> dict:

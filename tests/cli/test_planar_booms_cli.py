@@ -7,7 +7,8 @@ import json
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+from cli_helpers import invoke
+from cli_helpers import one_line_error as one_line
 
 DATA = Path(__file__).parents[1] / "data"
 THREE = DATA / "three_booms.toml"
@@ -20,18 +21,6 @@ def app():
 
     return app
 
-
-def invoke(app, *args):
-    return CliRunner().invoke(app, [str(a) for a in args])
-
-
-def one_line(result) -> str:
-    text = result.stderr
-    assert "Traceback" not in text + result.stdout, text
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    lines = [ln for ln in text.splitlines() if ln.strip()]
-    assert len(lines) == 1, text
-    return lines[0]
 
 
 def test_check_n_booms(app):
