@@ -127,6 +127,7 @@ import time
 import numpy as np
 
 from reachbot.analysis.metrics import segment_distance
+from reachbot.analysis.metrics3d import segment_distance3
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 
 #: Statuses of runs that did not finish for reasons outside the simulation (an exception on the
@@ -188,6 +189,58 @@ def _stats(values: np.ndarray) -> tuple[float | None, float | None]:
     return float(values.max()), float(values.mean())
 
 
+def _summary_columns(result, extra: dict, peak_tension, clip_force, clip_torque) -> dict:
+    """The first columns of a run's row (either dimension): status, times, waypoint counts and
+    peaks from its metrics' totals, then ``extra``, the peak tension and the largest clipped
+    share of steps of the length (``clip_force``) and angle joints (``clip_torque``)."""
+    m = result.metrics
+    tot = m["totals"]
+    return {
+        "status": m["status"],
+        "ok": bool(result.ok),
+        "message": result.message,
+        **extra,
+        "sim_time": float(m["sim_time"]),
+        "steps": int(m["steps"]),
+        "traversal_time": _f(tot["traversal_time"]),
+        "waypoints": int(tot["waypoints"]),
+        "waypoints_reached": int(tot["waypoints_reached"]),
+        "body_path_length": _f(tot["body_path_length"]),
+        "peak_force": _f(tot["peak_force"]),
+        "peak_torque": _f(tot["peak_torque"]),
+        "peak_tension": peak_tension,
+        "clip.force": clip_force,
+        "clip.torque": clip_torque,
+    }
+
+
+def _waypoint_columns(row: dict, w: dict) -> str:
+    """Write the ``wp{N}.*`` columns both dimensions share from waypoint metrics ``w``; returns
+    the prefix ``"wp{N}."`` for the dimension's own."""
+    p = f"wp{int(w['number'])}."
+    for key in ("start_time", "reach_time", "duration", "final_error", "peak_tracking_error",
+                "peak_path_deviation"):
+        row[p + key] = _f(w[key])
+    return p
+
+
+def _ee_tracking(d: dict, n_booms: int, axes) -> tuple[float | None, float | None]:
+    """Largest and mean distance (m) of the moving tip from its target over the end-effector
+    rows of log ``d`` (``axes``: the coordinate names, ``("x", "y")`` or ``("x", "y", "z")``);
+    ``(None, None)`` without such rows."""
+    moving = (d["stage"] == END_EFFECTOR) & (d["ee_boom"] >= 0)
+    if not moving.any():
+        return None, None
+    idx = np.flatnonzero(moving)
+    boom = d["ee_boom"][idx].astype(np.int64)
+    cols = np.arange(len(idx))
+    gaps = [np.stack([d[f"tip{i}_{a}"][idx] for i in range(n_booms)])[boom, cols]
+            - d[f"ee_ref_{a}"][idx] for a in axes]
+    # (the plane's np.hypot, kept for its rounding)
+    dist = np.hypot(*gaps) if len(gaps) == 2 else np.sqrt(sum(g * g for g in gaps))
+    return _stats(dist)
+
+
 def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     """Flatten one simulation result into a campaign row (see the module docstring).
 
@@ -210,22 +263,9 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     run = result.run
     plan = run.plan
     steps = max(run.steps, 1)
-    row = {
-        "status": m["status"],
-        "ok": bool(result.ok),
-        "message": result.message,
-        "sim_time": float(m["sim_time"]),
-        "steps": int(m["steps"]),
-        "traversal_time": _f(tot["traversal_time"]),
-        "waypoints": int(tot["waypoints"]),
-        "waypoints_reached": int(tot["waypoints_reached"]),
-        "body_path_length": _f(tot["body_path_length"]),
-        "peak_force": _f(tot["peak_force"]),
-        "peak_torque": _f(tot["peak_torque"]),
-        "peak_tension": _f(tot["peak_tension"]),
-        "clip.force": float(run.clip_count[:, 0].max() / steps),
-        "clip.torque": float(run.clip_count[:, 1].max() / steps),
-    }
+    row = _summary_columns(result, {}, _f(tot["peak_tension"]),
+                           float(run.clip_count[:, 0].max() / steps),
+                           float(run.clip_count[:, 1].max() / steps))
 
     stage = d["stage"]
     body = stage == BODY
@@ -265,28 +305,12 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     shoots = [e["overshoot"] for e in per_wp.values() if e["overshoot"] is not None]
     row["body.overshoot_max"] = max(shoots) if shoots else None
 
-    moving = (stage == END_EFFECTOR) & (d["ee_boom"] >= 0)
-    if moving.any():
-        boom = d["ee_boom"][moving].astype(np.int64)
-        idx = np.flatnonzero(moving)
-        tx = np.stack([d[f"tip{i}_x"][idx] for i in range(n_booms)])
-        ty = np.stack([d[f"tip{i}_y"][idx] for i in range(n_booms)])
-        cols = np.arange(len(idx))
-        ee = np.hypot(tx[boom, cols] - d["ee_ref_x"][idx], ty[boom, cols] - d["ee_ref_y"][idx])
-        row["ee.track_max"], row["ee.track_mean"] = _stats(ee)
-    else:
-        row["ee.track_max"], row["ee.track_mean"] = None, None
+    row["ee.track_max"], row["ee.track_mean"] = _ee_tracking(d, n_booms, ("x", "y"))
     row["first_body"] = first_body
 
     for w in m["waypoints"]:
         n = int(w["number"])
-        p = f"wp{n}."
-        row[p + "start_time"] = _f(w["start_time"])
-        row[p + "reach_time"] = _f(w["reach_time"])
-        row[p + "duration"] = _f(w["duration"])
-        row[p + "final_error"] = _f(w["final_error"])
-        row[p + "peak_tracking_error"] = _f(w["peak_tracking_error"])
-        row[p + "peak_path_deviation"] = _f(w["peak_path_deviation"])
+        p = _waypoint_columns(row, w)
         if n in per_wp:
             row[p + "overshoot"] = per_wp[n]["overshoot"]
             row[p + "heading_overshoot"] = per_wp[n]["heading_overshoot"]
@@ -360,31 +384,16 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     """
     d = result.data
     m = result.metrics
-    tot = m["totals"]
     run = result.run
     plan = run.plan
     sc = result.scenario
     n = sc.n_booms
     steps = max(run.steps, 1)
     tension = [d[f"tension{i}"] for i in range(n)]
-    row = {
-        "status": m["status"],
-        "ok": bool(result.ok),
-        "message": result.message,
-        "dimension": 3,
-        "n_booms": int(n),
-        "sim_time": float(m["sim_time"]),
-        "steps": int(m["steps"]),
-        "traversal_time": _f(tot["traversal_time"]),
-        "waypoints": int(tot["waypoints"]),
-        "waypoints_reached": int(tot["waypoints_reached"]),
-        "body_path_length": _f(tot["body_path_length"]),
-        "peak_force": _f(tot["peak_force"]),
-        "peak_torque": _f(tot["peak_torque"]),
-        "peak_tension": _f(np.nanmax(tension)) if len(d["t"]) else None,
-        "clip.force": float(run.clip_count[:, 2].max() / steps),
-        "clip.torque": float(run.clip_count[:, :2].max() / steps),
-    }
+    row = _summary_columns(result, {"dimension": 3, "n_booms": int(n)},
+                           _f(np.nanmax(tension)) if len(d["t"]) else None,
+                           float(run.clip_count[:, 2].max() / steps),
+                           float(run.clip_count[:, :2].max() / steps))
 
     stage = d["stage"]
     body = stage == BODY
@@ -414,8 +423,7 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
             seg = b - a
             length = float(np.linalg.norm(seg))
             if length > 0.0:
-                s = np.clip((pos[rows] - a) @ seg / length**2, 0.0, 1.0)
-                dev[rows] = np.linalg.norm(pos[rows] - (a + s[:, None] * seg), axis=1)
+                dev[rows] = segment_distance3(pos[rows], a, b)
                 along = err[rows] @ seg / length
                 entry["overshoot"] = max(0.0, float(np.max(along)))
             else:
@@ -430,29 +438,12 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     shoots = [e["overshoot"] for e in per_wp.values() if e["overshoot"] is not None]
     row["body.overshoot_max"] = max(shoots) if shoots else None
 
-    moving = (stage == END_EFFECTOR) & (d["ee_boom"] >= 0)
-    if moving.any():
-        boom = d["ee_boom"][moving].astype(np.int64)
-        idx = np.flatnonzero(moving)
-        cols = np.arange(len(idx))
-        gap = np.zeros(len(idx))
-        for axis in ("x", "y", "z"):
-            tips = np.stack([d[f"tip{i}_{axis}"][idx] for i in range(n)])
-            gap += (tips[boom, cols] - d[f"ee_ref_{axis}"][idx]) ** 2
-        row["ee.track_max"], row["ee.track_mean"] = _stats(np.sqrt(gap))
-    else:
-        row["ee.track_max"], row["ee.track_mean"] = None, None
+    row["ee.track_max"], row["ee.track_mean"] = _ee_tracking(d, n, ("x", "y", "z"))
     row["first_body"] = first_body
 
     for w in m["waypoints"]:
         k = int(w["number"])
-        p = f"wp{k}."
-        row[p + "start_time"] = _f(w["start_time"])
-        row[p + "reach_time"] = _f(w["reach_time"])
-        row[p + "duration"] = _f(w["duration"])
-        row[p + "final_error"] = _f(w["final_error"])
-        row[p + "peak_tracking_error"] = _f(w["peak_tracking_error"])
-        row[p + "peak_path_deviation"] = _f(w["peak_path_deviation"])
+        p = _waypoint_columns(row, w)
         if k in per_wp:
             row[p + "peak_attitude_error"] = _f(w["peak_attitude_error"])
             row[p + "overshoot"] = per_wp[k]["overshoot"]
