@@ -60,16 +60,23 @@ def closed_loop_rate(scenario) -> tuple[float, int]:
 
 def traversal_states(scenario, every: int):
     """The MuJoCo closed loop's integration state (and grip sites) every ``every`` steps."""
-    import mujoco
-
     from reachbot.mujoco.plant import MujocoLoop
 
-    loop = MujocoLoop(scenario)
+    return loop_states(MujocoLoop(scenario), every)
+
+
+def loop_states(loop, every: int, limit: int | None = None):
+    """A MuJoCo closed loop's (planar or 3D) integration state and grip sites every ``every``
+    steps, until it ends or has taken ``limit`` steps: ``(loop, spec, states)`` for
+    :func:`raw_rate`."""
+    import mujoco
+
     m, d = loop.model, loop.data
     spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
     size = mujoco.mj_stateSize(m, spec)
     states = []
-    while loop.advance(every) == L.STATUS_RUNNING:
+    while ((limit is None or loop.istate[L.S_STEP] < limit)
+           and loop.advance(every) == L.STATUS_RUNNING):
         buf = np.empty(size)
         mujoco.mj_getState(m, d, buf, spec)
         states.append((buf, m.site_pos.copy()))

@@ -112,42 +112,17 @@ def compiled_rate3(scenario) -> tuple[float, int]:
 def mujoco_states3(scenario, sim_time: float, every: int):
     """The 3D MuJoCo closed loop's integration state and grip sites every ``every`` steps of its
     first ``sim_time`` seconds."""
-    import mujoco
+    from bench_mujoco import loop_states
 
     from reachbot.mujoco.plant3d import MujocoLoop3
-    from reachbot.simulation import layout3d as L3
 
-    loop = MujocoLoop3(scenario)
-    m, d = loop.model, loop.data
-    spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-    size = mujoco.mj_stateSize(m, spec)
-    states = []
-    limit = int(round(sim_time / scenario.sim.dt))
-    while loop.istate[L3.S_STEP] < limit and loop.advance(every) == L.STATUS_RUNNING:
-        buf = np.empty(size)
-        mujoco.mj_getState(m, d, buf, spec)
-        states.append((buf, m.site_pos.copy()))
-    return loop, spec, states
-
-
-def mj_step_rate(loop, spec, states, burst: int) -> float:
-    """Steps/s (CPU time) of ``mj_step`` bursts from the saved states."""
-    import mujoco
-
-    m, d = loop.model, loop.data
-    elapsed = 0.0
-    for buf, site_pos in states:
-        m.site_pos[:] = site_pos
-        mujoco.mj_setState(m, d, buf, spec)
-        t0 = time.process_time()
-        mujoco.mj_step(m, d, nstep=burst)
-        elapsed += time.process_time() - t0
-    return len(states) * burst / elapsed
+    return loop_states(MujocoLoop3(scenario), every, int(round(sim_time / scenario.sim.dt)))
 
 
 def bench3d(args) -> None:
     """The ``--3d`` lines (see the module docstring)."""
     import mujoco
+    from bench_mujoco import raw_rate
 
     from reachbot.mujoco.plant3d import MujocoLoop3
 
@@ -161,7 +136,7 @@ def bench3d(args) -> None:
     for _ in range(args.repeat):
         rate, steps = compiled_rate3(sc)
         fast = max(fast, rate)
-        raw = max(raw, mj_step_rate(loop, spec, states, args.burst))
+        raw = max(raw, raw_rate(loop, spec, states, args.burst))
     sim = sc.sim
     print(f"3d scenario: {sc.name}, {sc.n_booms} booms, {steps} steps of {sim.dt * 1e3:g} ms, "
           f"{sim.integrator}, logging every {sim.log_interval * 1e3:g} ms; MuJoCo "
