@@ -174,7 +174,8 @@ def render_html(scene: Scene, fps: float = DEFAULT_FPS) -> str:
     return (_TEMPLATE.replace("__SIGNATURE__", f"{SIGNATURE} {reachbot.__version__}")
             .replace("__TITLE__", title)
             .replace("__DATA__", _script_json(data))
-            .replace("__SCRIPT__", _JS3 if spatial else _JS))
+            .replace("__SCRIPT__", (_JS3 if spatial else _JS).replace("__PLAYBACK__\n",
+                                                                       _PLAYBACK)))
 
 
 def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output") -> dict:
@@ -236,6 +237,38 @@ Grippers: filled closed, hollow open. Dashed: nominal path; solid: actual path.<
 <script id="scene-data" type="application/json">__DATA__</script>
 <script>__SCRIPT__</script>
 </body></html>
+"""
+
+#: The playback controls (frame search, slider, play, waypoint jump, animation tick, resize
+#: and the start of a drag) of both pages, written once.
+_PLAYBACK = r"""function frameAt(t){ let a = 0, b = N - 1; if (t <= T[0]) return 0; while (a < b) { const m = (a + b + 1) >> 1; if (T[m] <= t + 1e-9) a = m; else b = m - 1; } return a; }
+function setFrame(k){ frame = Math.max(0, Math.min(N - 1, k)); simTime = T[frame]; slider.value = String(frame); draw(); }
+function setTime(t){ setFrame(frameAt(t)); }
+function setPlaying(p){ playing = p && N > 1; playBtn.textContent = playing ? "pause" : "play"; if (playing) last = null; }
+slider.addEventListener("input", () => { setPlaying(false); setFrame(parseInt(slider.value, 10)); });
+playBtn.addEventListener("click", () => { if (!playing && frame >= N - 1) setFrame(0); setPlaying(!playing); });
+wpSel.addEventListener("change", () => { const w = S.waypoints.find(q => q.number === parseInt(wpSel.value, 10));
+  if (w) { const i = Array.prototype.findIndex.call(D.waypoint, v => Math.round(v) === w.number); if (i >= 0) setFrame(i); } });
+modeSel.addEventListener("change", draw); follow.addEventListener("change", draw);
+let last = null;
+function tick(now){
+  if (playing) {
+    if (last !== null) {
+      simTime += (now - last) / 1000 * parseFloat(speedSel.value) * (S.kind === "plan" ? 0.1 : 1);
+      const k = frameAt(simTime);
+      if (k >= N - 1) { setFrame(N - 1); setPlaying(false); } else if (k !== frame) { frame = k; slider.value = String(k); draw(); }
+    }
+    last = now;
+  }
+  requestAnimationFrame(tick);
+}
+function resize(){
+  const r = cv.getBoundingClientRect(); W = Math.max(1, r.width); H = Math.max(1, r.height);
+  cv.width = Math.round(W * devicePixelRatio); cv.height = Math.round(H * devicePixelRatio); draw();
+}
+let drag = null;
+cv.addEventListener("mousedown", e => { drag = {x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2}; });
+window.addEventListener("mouseup", () => { drag = null; });
 """
 
 _JS = r"""
@@ -405,34 +438,7 @@ function panelUpdate(k){
     h += "<tr><td>" + i + "</td><td>" + (D["att" + i][k] > 0.5 ? "closed" : "open") + "</td><td>" + fmt(D["ten" + i][k], 2) + "</td><td>" + (f >= 99 ? "&infin;" : fmt(f, 2)) + "</td><td>" + fmt(D["grip" + i][k], 1) + "</td></tr>"; }
   panel.innerHTML = h + "</table>";
 }
-function frameAt(t){ let a = 0, b = N - 1; if (t <= T[0]) return 0; while (a < b) { const m = (a + b + 1) >> 1; if (T[m] <= t + 1e-9) a = m; else b = m - 1; } return a; }
-function setFrame(k){ frame = Math.max(0, Math.min(N - 1, k)); simTime = T[frame]; slider.value = String(frame); draw(); }
-function setTime(t){ setFrame(frameAt(t)); }
-function setPlaying(p){ playing = p && N > 1; playBtn.textContent = playing ? "pause" : "play"; if (playing) last = null; }
-slider.addEventListener("input", () => { setPlaying(false); setFrame(parseInt(slider.value, 10)); });
-playBtn.addEventListener("click", () => { if (!playing && frame >= N - 1) setFrame(0); setPlaying(!playing); });
-wpSel.addEventListener("change", () => { const w = S.waypoints.find(q => q.number === parseInt(wpSel.value, 10));
-  if (w) { const i = Array.prototype.findIndex.call(D.waypoint, v => Math.round(v) === w.number); if (i >= 0) setFrame(i); } });
-modeSel.addEventListener("change", draw); follow.addEventListener("change", draw);
-let last = null;
-function tick(now){
-  if (playing) {
-    if (last !== null) {
-      simTime += (now - last) / 1000 * parseFloat(speedSel.value) * (S.kind === "plan" ? 0.1 : 1);
-      const k = frameAt(simTime);
-      if (k >= N - 1) { setFrame(N - 1); setPlaying(false); } else if (k !== frame) { frame = k; slider.value = String(k); draw(); }
-    }
-    last = now;
-  }
-  requestAnimationFrame(tick);
-}
-function resize(){
-  const r = cv.getBoundingClientRect(); W = Math.max(1, r.width); H = Math.max(1, r.height);
-  cv.width = Math.round(W * devicePixelRatio); cv.height = Math.round(H * devicePixelRatio); draw();
-}
-let drag = null;
-cv.addEventListener("mousedown", e => { drag = {x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2}; });
-window.addEventListener("mouseup", () => { drag = null; });
+__PLAYBACK__
 window.addEventListener("mousemove", e => {
   if (!drag) return; const dx = e.clientX - drag.x, dy = e.clientY - drag.y; drag.x = e.clientX; drag.y = e.clientY;
   if (drag.pan) { follow.checked = false; const s = cam.dist / 500;
@@ -689,34 +695,7 @@ function panelUpdate(k){
     h += "<tr><td>" + i + "</td><td>" + (D["att" + i][k] > 0.5 ? "closed" : "open") + "</td><td>" + fmt(D["ten" + i][k], 2) + "</td></tr>";
   panel.innerHTML = h + "</table>";
 }
-function frameAt(t){ let a = 0, b = N - 1; if (t <= T[0]) return 0; while (a < b) { const m = (a + b + 1) >> 1; if (T[m] <= t + 1e-9) a = m; else b = m - 1; } return a; }
-function setFrame(k){ frame = Math.max(0, Math.min(N - 1, k)); simTime = T[frame]; slider.value = String(frame); draw(); }
-function setTime(t){ setFrame(frameAt(t)); }
-function setPlaying(p){ playing = p && N > 1; playBtn.textContent = playing ? "pause" : "play"; if (playing) last = null; }
-slider.addEventListener("input", () => { setPlaying(false); setFrame(parseInt(slider.value, 10)); });
-playBtn.addEventListener("click", () => { if (!playing && frame >= N - 1) setFrame(0); setPlaying(!playing); });
-wpSel.addEventListener("change", () => { const w = S.waypoints.find(q => q.number === parseInt(wpSel.value, 10));
-  if (w) { const i = Array.prototype.findIndex.call(D.waypoint, v => Math.round(v) === w.number); if (i >= 0) setFrame(i); } });
-modeSel.addEventListener("change", draw); follow.addEventListener("change", draw);
-let last = null;
-function tick(now){
-  if (playing) {
-    if (last !== null) {
-      simTime += (now - last) / 1000 * parseFloat(speedSel.value) * (S.kind === "plan" ? 0.1 : 1);
-      const k = frameAt(simTime);
-      if (k >= N - 1) { setFrame(N - 1); setPlaying(false); } else if (k !== frame) { frame = k; slider.value = String(k); draw(); }
-    }
-    last = now;
-  }
-  requestAnimationFrame(tick);
-}
-function resize(){
-  const r = cv.getBoundingClientRect(); W = Math.max(1, r.width); H = Math.max(1, r.height);
-  cv.width = Math.round(W * devicePixelRatio); cv.height = Math.round(H * devicePixelRatio); draw();
-}
-let drag = null;
-cv.addEventListener("mousedown", e => { drag = {x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2}; });
-window.addEventListener("mouseup", () => { drag = null; });
+__PLAYBACK__
 window.addEventListener("mousemove", e => {
   if (!drag) return; const dx = e.clientX - drag.x, dy = e.clientY - drag.y; drag.x = e.clientX; drag.y = e.clientY;
   if (drag.pan) { follow.checked = false; const s = cam.dist / 500;
