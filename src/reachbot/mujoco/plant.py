@@ -374,12 +374,24 @@ def check_mujoco_options(scenario) -> None:
     if scenario.controller.distribution != "pinv":
         raise ScenarioError("controller.distribution", f"{scenario.controller.distribution!r} "
                             "runs on the built-in plant only; the MuJoCo plant uses 'pinv'")
+    refuse_grip_loss(scenario, "--plant analytic")
+
+
+def refuse_grip_loss(scenario, hint: str) -> None:
+    """Refuse a scenario whose grips may let go (``[failure]`` or ``sim.grip_release``): the
+    MuJoCo plants keep every grip. ``hint`` closes the message in parentheses.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+    """
+    from reachbot.errors import ScenarioError
+
     if scenario.failure is not None:
-        raise ScenarioError("failure", "grasp failures run on the built-in plant only "
-                            "(--plant analytic)")
+        raise ScenarioError("failure", f"grasp failures run on the built-in plant only ({hint})")
     if scenario.sim.grip_release:
         raise ScenarioError("sim.grip_release", "grips letting go run on the built-in plant only "
-                            "(--plant analytic)")
+                            f"({hint})")
 
 
 class MujocoLoop:

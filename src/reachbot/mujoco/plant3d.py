@@ -58,6 +58,7 @@ from reachbot.model.spatial import (
 )
 from reachbot.mujoco.mjcf import BOOM_MASS, CONSTRAINT_STEPS
 from reachbot.mujoco.mjcf3d import load_model3
+from reachbot.mujoco.plant import refuse_grip_loss
 from reachbot.simulation import layout3d as L
 from reachbot.simulation.kernel import fill_normal, seed_state
 from reachbot.simulation.kernel3d import (
@@ -370,12 +371,7 @@ def check_mujoco_options3(scenario) -> None:
                             f"only; the MuJoCo plant runs {' and '.join(map(repr, METHODS3))}")
     if scenario.sim.end_effector_stage != "coupled":
         raise ScenarioError("sim.end_effector_stage", "a 3D run is coupled")
-    if scenario.failure is not None:
-        raise ScenarioError("failure", "grasp failures run on the built-in plant only "
-                            "(the MuJoCo plant keeps every grip)")
-    if scenario.sim.grip_release:
-        raise ScenarioError("sim.grip_release", "grips letting go run on the built-in plant "
-                            "only (the MuJoCo plant keeps every grip)")
+    refuse_grip_loss(scenario, "the MuJoCo plant keeps every grip")
 
 
 class MujocoLoop3:

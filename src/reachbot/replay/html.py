@@ -174,8 +174,7 @@ def render_html(scene: Scene, fps: float = DEFAULT_FPS) -> str:
     return (_TEMPLATE.replace("__SIGNATURE__", f"{SIGNATURE} {reachbot.__version__}")
             .replace("__TITLE__", title)
             .replace("__DATA__", _script_json(data))
-            .replace("__SCRIPT__", (_JS3 if spatial else _JS).replace("__PLAYBACK__\n",
-                                                                       _PLAYBACK)))
+            .replace("__SCRIPT__", _JS3 if spatial else _JS))
 
 
 def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output") -> dict:
@@ -721,6 +720,10 @@ window.replay = {
 };
 })();
 """
+
+# the shared playback controls in place
+_JS = _JS.replace("__PLAYBACK__\n", _PLAYBACK)
+_JS3 = _JS3.replace("__PLAYBACK__\n", _PLAYBACK)
 
 __all__ = ["DEFAULT_FPS", "MAX_HTML_FACES", "SIGNATURE", "export_html", "mesh_payload", "payload",
            "payload3", "quantise", "render_html"]
