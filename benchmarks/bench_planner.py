@@ -4,9 +4,12 @@ For 8, 10, 15, 20, 25 and 30 grasp sites (seeded cylinder sampling, seed = numbe
 stance program of :mod:`reachbot.planning.stance_program` is solved by its branch and bound
 (:func:`~reachbot.planning.stance_program.solve_stance_bb`: a complete search, so the optimum is
 proven up to its 1e-9 relative tolerance) and the wall and CPU time of the solve are printed beside
-the published MOSEK time (other hardware). The time includes the starting local search and the
-LP re-evaluation of the returned stance; the one-off numba compilation (or loading of its cache)
-is done before the clock starts and printed on its own line.
+the published MOSEK time (other hardware). The time includes the starting local search, the
+restricted search and the LP re-evaluation of the returned stance; the one-off numba compilation
+(or loading of its cache) is done before the clock starts and printed on its own line. The search
+runs in two parts on up to two threads (``--threads``); the same solve on one thread is timed
+beside it (same result, bit for bit) and the ratio printed. Each time is the least of
+``--repeat`` solves (this machine's speed varies by a third from minute to minute).
 
 Each optimum is checked against an independent solve:
 
@@ -20,7 +23,7 @@ Each optimum is checked against an independent solve:
   and the MILP's LP relaxation (an upper bound). This sandwich is not a proof.
 
 Usage: ``python benchmarks/bench_planner.py [--sizes 8 10 ...] [--exhaustive-max N] [--milp-max N]
-[--samples N]``
+[--samples N] [--repeat N] [--threads N]``
 """
 
 from __future__ import annotations
@@ -60,12 +63,25 @@ def random_lower_bound(sites, n_samples, rng):
     return best
 
 
+def timed(sites, repeat, **kw):
+    """Least wall time of ``repeat`` solves and that solve's CPU time, with the (identical) result."""
+    best = None
+    for _ in range(max(1, repeat)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = sp.solve_stance_bb(sites, **kw)
+        dt = (time.perf_counter() - t0, time.process_time() - c0)
+        best = dt if best is None or dt[0] < best[0] else best
+    return best, res
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=sorted(PUBLISHED))
     ap.add_argument("--exhaustive-max", type=int, default=10)
     ap.add_argument("--milp-max", type=int, default=20)
     ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=None, help="threads for the two parts (default: up to 2)")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
@@ -74,11 +90,14 @@ def main(argv=None) -> int:
     failed = False
     for n in args.sizes:
         sites = sp.sample_sites(n, seed=n)
-        t0, c0 = time.perf_counter(), time.process_time()
-        res = sp.solve_stance_bb(sites)
-        dt, dc = time.perf_counter() - t0, time.process_time() - c0
+        (dt, dc), res = timed(sites, args.repeat, threads=args.threads)
+        (d1, _), res1 = timed(sites, args.repeat, threads=1)
+        same = (res1.status == res.status and res1.nodes == res.nodes and res1.objective == res.objective
+                and np.array_equal(res1.assignment, res.assignment))
         pub = f"published {PUBLISHED[n]} s" if n in PUBLISHED else "no published time"
-        head = f"stance program, {n} sites: {dt:.3f} s ({pub}; {dc:.3f} s CPU, {res.nodes} nodes)"
+        head = (f"stance program, {n} sites: {dt:.3f} s ({pub}; {dc:.3f} s CPU, {res.nodes} nodes; "
+                f"one thread {d1:.3f} s, {d1 / dt:.2f}x, {'same stance' if same else 'DIFFERENT STANCE'})")
+        failed |= not same
         if res.status != "optimal":
             print(f"{head}, {res.status}")
             continue

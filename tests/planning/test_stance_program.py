@@ -282,14 +282,68 @@ def test_bounds_never_cut_off_the_best_completion():
         z0 = best - 1e-6 * max(1.0, abs(best))
         args = (G, H, ok, B, lam, w0, z0, np.full(8, -1, np.int64), 1e-9, sp._subsets(8, 3),
                 sp._subsets(8, 4), 10_000_000, 4)
-        z, a, *_ = kernel.branch_and_bound(*args, 1.0)
+        lead = rng.permutation(8)[:trial % 5].astype(np.int64)  # any branching order
+        z, a, *_ = kernel.branch_and_bound(*args, 1.0, 0, 1, 0, lead)
         assert z == pytest.approx(best, rel=1e-9, abs=1e-9), trial
         assert all(ok[c, s] for c, s in enumerate(a)) and len(set(a.tolist())) == 8
         checked += 1
-        zw, *_ = kernel.branch_and_bound(*args, 0.8)
+        zw, *_ = kernel.branch_and_bound(*args, 0.8, 0, 1, 0, lead)
         missed += zw < best - 1e-9 * max(1.0, abs(best))
     assert checked >= 8
     assert missed >= 2
+
+
+def test_parts_cover_the_search_exactly_once():
+    # the search dealt out to 1-3 parts at depth 2, 3 or 5: the nodes made there are split between the
+    # parts without overlap or gap (they sum to the whole search's), and started from nothing (the
+    # parts find better stances as they go, which must not change the tree they share) or just
+    # below the best completion (enumerated), the best part reaches it, whichever part holds it
+    rng = np.random.default_rng(77)
+    corners = sp.cube_corners()
+    B = sp.task_basis()
+    for trial in range(6):
+        sites = sp.sample_sites(9, seed=rng)
+        lam = rng.uniform(0.5, 2.0, 12)
+        G = np.ascontiguousarray(sp.wrench_columns(corners, sites))
+        H = np.ascontiguousarray(G * 30.0)
+        ok0 = sp.allowed_pairs(corners, sites, None)
+        c0, s0 = int(rng.integers(8)), int(rng.integers(9))
+        ok = _restricted(ok0, {c0: s0})  # one member pinned: 8! stances to enumerate
+        best = _best_completion(ok, G, H, B, lam, np.zeros(6))
+        z0 = best - 1e-6 * max(1.0, abs(best)) if trial % 3 == 2 else -1e-9
+        args = (G, H, ok, B, lam, np.zeros(6), z0, np.full(8, -1, np.int64), 1e-9, sp._subsets(8, 3),
+                sp._subsets(8, 4), 10_000_000, 4, 1.0)
+        lead = rng.permutation(8)[:4].astype(np.int64)
+        split = (2, 5, 3, 5, 2, 3)[trial]  # 5: the shared tree prunes (facets and look-ahead)
+        whole = kernel.branch_and_bound(*args, 0, 1, split, lead)
+        assert whole[0] == pytest.approx(best, rel=1e-9)
+        for n_parts in (2, 3):
+            parts = [kernel.branch_and_bound(*args, p, n_parts, split, lead) for p in range(n_parts)]
+            assert sum(r[5][split] for r in parts) == whole[5][split] > n_parts, (trial, n_parts)
+            assert all(r[5][split] > 0 for r in parts)
+            assert max(r[0] for r in parts) == pytest.approx(best, rel=1e-9), (trial, n_parts)
+
+
+def test_parts_and_threads_never_change_the_optimum():
+    # threads run the parts: the same stance, value and node count bit for bit on one thread or
+    # two; the local search's starts dealt out to parts give what one pass over them gives
+    sites = sp.sample_sites(16, seed=3)
+    one = sp.solve_stance_bb(sites, threads=1)
+    two = sp.solve_stance_bb(sites, threads=2)
+    assert one.objective == two.objective and one.nodes == two.nodes
+    np.testing.assert_array_equal(one.assignment, two.assignment)
+    serial = sp.solve_stance_bb(sites, parts=1)
+    assert serial.objective == pytest.approx(one.objective, rel=1e-9)
+    corners = sp.cube_corners()
+    G = np.ascontiguousarray(sp.wrench_columns(corners, sites))
+    H = np.ascontiguousarray(30.0 * G)
+    ok = sp.allowed_pairs(corners, sites, np.pi / 2)
+    args = (G, H, ok, sp.task_basis(), np.ones(12), np.zeros(6), sp._subsets(8, 5), 9, 3, 5)
+    z, a, _, start = kernel.local_search(*args, 0, 1)
+    found = [kernel.local_search(*args, p, 4) for p in range(4)]
+    zp, ap, _, startp = max(found, key=lambda r: (r[0], -r[3]))
+    assert (zp, startp) == (z, start)
+    np.testing.assert_array_equal(ap, a)
 
 
 def test_householder_complement_and_division_free_pattern_bound():

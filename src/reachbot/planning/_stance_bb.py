@@ -34,8 +34,9 @@ their negatives (``-inf`` when one of them has ``h_a(y) < y.w0``, i.e. ``w0`` is
 
 The search
 ----------
-Depth-first over members, the member with the fewest open sites first. At a node with ``d``
-members fixed:
+Depth-first over members: first the caller's ``lead`` members in their order (the caller passes
+four spread-out corners: fewer facet evaluations in the pair look-ahead below), then the member
+with the fewest open sites. At a node with ``d`` members fixed:
 
 - every 5-subset of the fixed members gives a facet normal; its bound, with the free members at
   their best open site, prunes the node, and a free member's site is closed when the bound with the
@@ -53,6 +54,16 @@ members fixed:
 - Hall's condition (a system of distinct open sites for the free members) must hold;
 - at a leaf the facet bounds are the exact objective (see above), which becomes the incumbent when
   it beats the old one by more than ``tol``.
+
+Parts
+-----
+The search splits into ``n_parts`` independent parts that can run on as many threads (the kernels
+release the GIL): the nodes made at ``split_depth`` are dealt out in turn. For every part to build
+the same tree above that depth, those nodes are pruned against the common starting value ``z0`` and
+branch the starting incumbent's site first; below it each part prunes against the best it has found
+itself. The parts share nothing while they run, so each one's result depends only on the problem,
+the start and its number, never on threads or timing; the caller keeps the best (the lowest part on
+ties).
 
 A node is pruned when its bound is ``<= incumbent + tol``: the search proves that no stance beats the
 returned one by more than ``tol`` (plus floating-point rounding of the bounds, ~1e-13 relative).
@@ -614,9 +625,9 @@ def _pair_ac(G, H, capv, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, 
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_nodes, pair_depth,
-                     bound_scale):
+                     bound_scale, part, n_parts, split_depth, lead):
     """Best stance by depth-first branch and bound with facet bounds (see the module notes).
 
     Parameters
@@ -644,6 +655,17 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     bound_scale : float
         Every bound is multiplied by this before pruning (1; below 1 only to test that a wrong bound
         is caught).
+    part, n_parts, split_depth : int
+        Search only part ``part`` of ``n_parts`` (see "Parts" in the module notes): the nodes made at
+        depth ``split_depth`` are numbered in the order made and this call keeps those whose number
+        is ``part`` modulo ``n_parts``. Above that depth every node is pruned against ``z0`` (not
+        the best value found so far) and branches the starting incumbent's site first, so every
+        part builds the same tree there and the parts cover the search exactly once between them.
+        ``0, 1, 0``: the whole search.
+    lead : numpy.ndarray
+        Members to branch on first, in this order (shape (n_lead,), int, distinct); below depth
+        ``n_lead`` the free member with the fewest open sites. Any order gives the same optimum;
+        it changes the work (see "The search" in the module notes).
 
     Returns
     -------
@@ -723,6 +745,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     vp = np.zeros((nc, ns))
     vm = np.zeros((nc, ns))
     nodes = 0
+    n_split = 0
     leaves = 0
     status = 0
     made = np.zeros(nc + 1, dtype=np.int64)
@@ -753,10 +776,13 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
         if state == 1:
             cbest = -1
             nbest = ns + 1
-            for c in range(nc):
-                if asg[c] < 0 and dn[d, c] < nbest:
-                    nbest = dn[d, c]
-                    cbest = c
+            if d < lead.shape[0]:
+                cbest = lead[d]
+            else:
+                for c in range(nc):
+                    if asg[c] < 0 and dn[d, c] < nbest:
+                        nbest = dn[d, c]
+                        cbest = c
             br_c[d] = cbest
             m = dn[d, cbest]
             for i in range(m):
@@ -770,7 +796,7 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                         br_sites[d, j + 1] = br_sites[d, j]
                         j -= 1
                     br_sites[d, j + 1] = s
-            s0 = best_a[cbest]
+            s0 = best_a[cbest] if d >= split_depth else asg0[cbest]
             for i in range(m):  # the incumbent's site first
                 if br_sites[d, i] == s0:
                     for j in range(i, 0, -1):
@@ -795,6 +821,11 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
         c = br_c[d]
         s = br_sites[d, br_i[d]]
         br_i[d] += 1
+        dc = d + 1
+        if dc == split_depth:
+            n_split += 1
+            if (n_split - 1) % n_parts != part:  # another part's node
+                continue
         asg[c] = s
         path_c[d] = c
         path_s[d] = s
@@ -802,9 +833,10 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
         if nodes > max_nodes:
             status = 1
             break
-        dc = d + 1
         made[dc] += 1
         zt = best_z + tol_rel * max(1.0, abs(best_z))
+        if dc < split_depth:  # the tree every part shares: pruned against the common start only
+            zt = z0 + tol_rel * max(1.0, abs(z0))
         zp = zt / bound_scale  # pruning threshold (bound_scale = 1: the bounds as derived)
         nfree = 0
         alive = True
@@ -1137,21 +1169,24 @@ def _value_above(asg, G, H, B, Bl, lam, w0, comb5, thr, rows, work, normals, fir
     return _leaf_value(asg, normals, k, H, B, lam, w0), first
 
 
-@njit(cache=True, error_model="numpy")
-def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
+@njit(cache=True, error_model="numpy", nogil=True)
+def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed, part, n_parts):
     """Good starting stance: first-improvement local search (move a member, swap two) with kicks.
 
     Each of ``n_starts`` random one-to-one stances that respect ``ok`` is improved until no move
     (a member to another allowed open site) or swap (two members exchange sites) improves it, then
-    kicked ``n_kicks`` times (two members moved at random, improved again, kept if better).
+    kicked ``n_kicks`` times (two members moved at random, improved again, kept if better). Start
+    ``i`` draws its random numbers from its own seed ``(seed * 1000003 + i) mod 2**32``, so the
+    starts are independent: this call runs the starts ``part, part + n_parts, ...`` (``0, 1``: all
+    of them), and the best over the parts, the earliest start on ties, is the same as one call's.
 
     Returns
     -------
     tuple
-        ``(value, stance (n_members,), evaluations)``; value ``-inf`` and stance of -1 when no
-        random start was found.
+        ``(value, stance (n_members,), evaluations, start)``: the best value, its stance and the
+        first start that reached it; value ``-inf``, stance of -1 and start -1 when no random start
+        was found.
     """
-    np.random.seed(seed)
     nc, ns = ok.shape
     Bl = np.empty_like(B)
     for k in range(B.shape[0]):
@@ -1172,7 +1207,13 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
     first = 0
     order = np.arange(nc)
     sites = np.arange(ns)
-    for start in range(n_starts):
+    best_start = -1
+    for start in range(part, n_starts, n_parts):
+        np.random.seed((seed * 1000003 + start) % 4294967296)
+        for c in range(nc):  # shuffled in place below: from the same order at every start
+            order[c] = c
+        for c in range(ns):
+            sites[c] = c
         # random start
         got = False
         for attempt in range(20):
@@ -1256,7 +1297,8 @@ def local_search(G, H, ok, B, lam, w0, comb5, n_starts, n_kicks, seed):
         if cur_v > best_v:
             best_v = cur_v
             best_a[:] = cur_a
-    return best_v, best_a, evals
+            best_start = start
+    return best_v, best_a, evals, best_start
 
 
 @njit(cache=True, error_model="numpy")
@@ -1298,7 +1340,8 @@ def exact_polish(G, H, ok, B, lam, w0, z, asg, tol_rel, comb3, comb4, max_nodes)
                         if not freed[c2]:
                             ok2[c, a[c2]] = False
             z2, a2, nodes, leaves, status, made, kept, stat = branch_and_bound(
-                G, H, ok2, B, lam, w0, z, a, tol_rel, comb3, comb4, max_nodes, 4, 1.0)
+                G, H, ok2, B, lam, w0, z, a, tol_rel, comb3, comb4, max_nodes, 4, 1.0, 0, 1, 0,
+                np.zeros(0, dtype=np.int64))
             searches += 1
             if z2 > z + tol_rel * max(1.0, abs(z)):
                 z = z2

@@ -58,6 +58,8 @@ from a scrambled 2-D Halton sequence seeded with :func:`numpy.random.default_rng
 from __future__ import annotations
 
 import itertools
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -303,6 +305,42 @@ def _has_matching(ok: np.ndarray) -> bool:
 # ---------------------------------------------------------------- branch and bound
 
 
+# depth at which the branch and bound's tree is dealt out to its parts: at 30 sites ~1,900 nodes,
+# ~11 children each; measured 1.95x on two threads (benchmarks/bench_planner.py --parts)
+_SPLIT_DEPTH = 3
+
+
+def _in_parts(run, parts: int, threads: int) -> list:
+    """``[run(0), ..., run(parts - 1)]``, on up to ``threads`` threads (the kernels release the GIL)."""
+    if threads <= 1 or parts == 1:
+        return [run(p) for p in range(parts)]
+    with ThreadPoolExecutor(max_workers=min(threads, parts)) as pool:
+        return list(pool.map(run, range(parts)))
+
+
+def _spread_order(corners: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Members in farthest-point order of their corners, from the one with the fewest allowed sites.
+
+    Each next member is the one whose least distance to those already chosen is largest (then the
+    largest summed distance, the fewest allowed sites, the lowest index). The branch and bound
+    branches on the first four in this order: spread-out members make the pair look-ahead at depth
+    4 refute with fewer facet evaluations (30 published sites, seeds 1-5 and 30: 16 % less time
+    than fewest-open-sites first).
+
+    Returns
+    -------
+    numpy.ndarray
+        Member indices, shape (n_members,), int64.
+    """
+    count = ok.sum(axis=1)
+    order = [int(np.argmin(count))]
+    while len(order) < len(corners):
+        dist = np.linalg.norm(corners[:, None, :] - corners[order][None, :, :], axis=-1)
+        keys = [(-dist[c].min(), -dist[c].sum(), count[c], c) for c in range(len(corners)) if c not in order]
+        order.append(min(keys)[3])
+    return np.array(order, dtype=np.int64)
+
+
 def _subsets(n: int, k: int) -> np.ndarray:
     """All k-subsets of range(n) in colex order (those of range(m) come first), shape (C(n, k), k)."""
     combos = sorted(itertools.combinations(range(n), k), key=lambda t: t[::-1])
@@ -313,7 +351,8 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
                     task_weights=None, site_weights=None, applied_wrench=None,
                     cone_angle: float | None = np.pi / 2, tol: float = 1e-9,
                     max_nodes: int = 50_000_000, starts: int | None = None, kicks: int = 10, seed: int = 0,
-                    polish: bool = True, verify: bool = True, _bound_scale: float = 1.0) -> StanceResult:
+                    polish: bool = True, restrict: int = 8, verify: bool = True, parts: int = 2,
+                    threads: int | None = None, _bound_scale: float = 1.0) -> StanceResult:
     """The same stance program as :func:`solve_stance_program`, by a dedicated branch and bound.
 
     Same problem, same optimum: the best one-to-one, cone-respecting assignment of members to sites
@@ -332,17 +371,32 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
     tol : float
         Relative optimality tolerance of the proof.
     max_nodes : int
-        Node budget; a search that exhausts it raises RuntimeError (no unproven answer is returned).
+        Node budget of each part; a search that exhausts it raises RuntimeError (no unproven answer
+        is returned).
     starts, kicks, seed : int
         Local search that gives the first incumbent (:func:`reachbot.planning._stance_bb.local_search`);
-        it only changes the running time, never the optimum. ``starts`` defaults to
-        ``max(4, n_sites // 2)`` (the proof costs grow faster with the sites than the search does).
+        it only changes the running time, never the optimum. ``starts`` defaults to 4 (the
+        restricted search below finds better starts for less time).
     polish : bool
-        Improve the local search's stance by exact re-assignment of every three members
+        Improve the starting stance by exact re-assignment of every three members
         (:func:`reachbot.planning._stance_bb.exact_polish`); running time only, as above.
+    restrict : int
+        Before the full search, solve the problem restricted to each member's ``restrict`` allowed
+        sites of largest moment at full tension (``|H[c, s, 3:]|``, the torque arm times the
+        tension cap) by the same branch and bound, starting from the local search's stance: a
+        better start (at 30 published sites it finds the optimum on 8 of 10 seeds where the local
+        search finds it on 1), running time only; 0 for none.
     verify : bool
         Re-evaluate the returned stance with one scipy ``linprog`` per direction (independent of the
         facet formula) and fall back to the MILP if they disagree by more than 1e-6 relative.
+    parts : int
+        The local search's starts and the branch and bound's tree are dealt out to this many
+        independent parts (see "Parts" in :mod:`reachbot.planning._stance_bb`), the best of them
+        kept. The stance returned depends on ``parts`` only among stances whose values agree to
+        ``tol``; for given ``parts`` it is the same bit for bit on any machine.
+    threads : int, optional
+        Threads that run the parts (default: as many as parts, at most the processor count). Never
+        changes the result.
     _bound_scale : float
         Test hook: multiplies every bound before pruning. Values below 1 make the bounds wrong (too
         low), so that tests can show the comparison with enumeration catches a wrong bound.
@@ -383,20 +437,48 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
     comb5 = _subsets(nc, 5)
     z0, a0 = -np.inf, np.full(nc, -1, dtype=np.int64)
     if starts is None:
-        starts = max(4, ns // 2)
+        starts = 4
+    if parts < 1:
+        raise ValueError("parts must be at least 1")
+    if threads is None:
+        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        threads = min(parts, cpus)
     if starts > 0:
-        z0, a0, _ = kernel.local_search(G, H, ok, B, lam, w0, comb5, starts, kicks, seed)
-        if np.isfinite(z0) and z0 >= 0 and polish:
-            z0, a0, _ = kernel.exact_polish(G, H, ok, B, lam, w0, float(z0), a0, tol, _subsets(nc, 3),
-                                            _subsets(nc, 4), int(max_nodes))
+        found = _in_parts(lambda p: kernel.local_search(G, H, ok, B, lam, w0, comb5, starts, kicks, seed, p, parts),
+                          parts, threads)
+        # the best value, the earliest start on ties: what one pass over all starts returns
+        z0, a0, _, _ = max(found, key=lambda r: (r[0], -r[3]))
     if not np.isfinite(z0) or z0 < 0:
         # a stance that holds w0 has every s_k >= 0: demand a value above -tol
         z0, a0 = -2.0 * tol, np.full(nc, -1, dtype=np.int64)
-    z, a, nodes, _leaves, status, _made, _kept, _stat = kernel.branch_and_bound(
-        G, H, ok, B, lam, w0, float(z0), a0.astype(np.int64), tol, _subsets(nc, 3), _subsets(nc, 4),
-        int(max_nodes), 4, float(_bound_scale))
-    if status != 0:
-        raise RuntimeError(f"stance branch and bound stopped after {nodes} nodes without a proof")
+    comb3, comb4, a0 = _subsets(nc, 3), _subsets(nc, 4), a0.astype(np.int64)
+    lead = _spread_order(corners, ok)[: min(4, nc)]
+    nodes = 0
+
+    def search(ok_search, z_start, a_start, bound_scale):
+        nonlocal nodes
+        split = _SPLIT_DEPTH if parts > 1 else 0
+        searched = _in_parts(lambda p: kernel.branch_and_bound(
+            G, H, ok_search, B, lam, w0, float(z_start), a_start, tol, comb3, comb4, int(max_nodes), 4,
+            float(bound_scale), p, parts, split, lead), parts, threads)
+        nodes += sum(int(r[2]) for r in searched)
+        if max(int(r[4]) for r in searched) != 0:
+            raise RuntimeError(f"stance branch and bound stopped after {nodes} nodes without a proof")
+        # each part returns z_start and a_start unless it beat them: the best part, the lowest on ties
+        best = max(range(parts), key=lambda p: (searched[p][0], -p))
+        return searched[best][0], searched[best][1]
+
+    if restrict > 0:
+        arm = np.linalg.norm(H[:, :, 3:], axis=-1)
+        ok_r = np.zeros_like(ok)
+        for c in range(nc):
+            allowed = np.flatnonzero(ok[c])
+            ok_r[c, allowed[np.argsort(-arm[c, allowed], kind="stable")[:restrict]]] = True
+        if not np.array_equal(ok_r, ok) and _has_matching(ok_r):
+            z0, a0 = search(ok_r, z0, a0, 1.0)
+    if np.all(a0 >= 0) and z0 >= 0 and polish:
+        z0, a0, _ = kernel.exact_polish(G, H, ok, B, lam, w0, float(z0), a0, tol, comb3, comb4, int(max_nodes))
+    z, a = search(ok, z0, a0, _bound_scale)
     if np.any(a < 0):
         return StanceResult("infeasible", None, float("nan"), None, method="bb", nodes=int(nodes))
     a = a.astype(int)
