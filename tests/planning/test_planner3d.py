@@ -6,6 +6,7 @@ literal SE(3) model, and ``reachbot plan`` on a 3D scenario."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -95,6 +96,38 @@ def _independent_hold(base, p, q, booms, points, tip=None):
     return f3.hold_use(p, R, arrays, booms, points, f3._gravity_wrench(base, p, tip))
 
 
+def _sampled_gap(a0, a1, b0, b1, n=300):
+    """A lower bound of the least distance between segments ``[a0, a1]`` and ``[b0, b1]`` from
+    ``n`` points on each (the sampled least distance less half a spacing on each segment)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    A, B = a0 + s * (a1 - a0), b0 + s * (b1 - b0)
+    slack = 0.5 * (np.linalg.norm(a1 - a0) + np.linalg.norm(b1 - b0)) / (n - 1)
+    return float(np.min(np.linalg.norm(A[:, None] - B[None], axis=-1))) - slack
+
+
+def _assert_booms_apart(sc, route, model):
+    """At every planned stance and along every end-effector move, every two booms' lines stay
+    farther apart than their sections' envelopes (sampled, independently of the clearance
+    module)."""
+    need = 2.0 * sc.robot.boom.section().envelope_radius
+    anchors = np.asarray(sc.world.anchors, float)
+    shoulders_b = np.array([b.shoulder for b in sc.robot.booms], float)
+    stance = list(route.start_stance)
+    for m in route.moves:
+        p, R = m.pose[:3], se3.quat_matrix(m.pose[3:])
+        sh = p + shoulders_b @ R.T
+        for new in (False, True):
+            for i in range(4):
+                for j in range(i + 1, 4):
+                    assert _sampled_gap(sh[i], anchors[stance[i]], sh[j], anchors[stance[j]]) > need
+            if not new:
+                for t in model.tip_path(stance[m.boom], m.anchor)[::3]:
+                    for j in range(4):
+                        if j != m.boom:
+                            assert _sampled_gap(sh[m.boom], t, sh[j], anchors[stance[j]]) > need
+                stance[m.boom] = m.anchor
+
+
 @pytest.fixture(scope="module")
 def small_plan(small):
     return reachbot.plan(small, SMALL_GOAL)
@@ -119,6 +152,7 @@ def test_planned_3d_stances_and_moves_pass_the_scenario_check(small, small_plan)
         u_pinv, u_weighted, u_best = _independent_hold(sc, p, q, range(4), anchors[stance])
         assert u_weighted <= model.max_use + 1e-9
     assert all(r["best_use"] <= 1.0 for r in f3.hold_report(sc))
+    _assert_booms_apart(sc, result.route, model)
     body = [w for w in sc.waypoint if w.body is not None]
     assert body[-1].body == pytest.approx(list(SMALL_GOAL))
     assert all(w.attitude is not None for w in body)
@@ -247,3 +281,73 @@ def test_lava_tube_plan_runs_to_every_waypoint(tmp_path):
     totals = metrics["totals"]
     assert totals["waypoints_reached"] == totals["waypoints"]
     assert metrics["sim_time"] < 760.0               # the hand-made traversal's 760.7 s
+
+
+def _strong_small(rng=None):
+    """The small tube with a strength model: per-anchor means drawn around twice the published
+    N(40, 3) / N(20, 5) model (the lava-tube booms pull up to 40 N)."""
+    data = small_data(SMALL)
+    if rng is None:
+        data["world"]["strength"] = {"normal": [80.0, 6.0], "transverse": [40.0, 10.0]}
+    else:
+        n = len(data["world"]["anchors"])
+        data["world"]["anchor_strength"] = [[float(rng.uniform(55, 110)), 6.0,
+                                             float(rng.uniform(25, 50)), 10.0] for _ in range(n)]
+    return validate(without_waypoints(data))
+
+
+def test_3d_grip_risk_equals_monte_carlo_of_the_strength_model():
+    # -log P(every grip holds its boom's 40 N pull), from quadrature, against sampled strengths;
+    # the loads rebuilt here from se3 and the anchors' normals
+    from reachbot.planning.waypoints3d import anchor_normals3
+
+    rng = np.random.default_rng(12)
+    sc = _strong_small(rng)
+    model = S.SpatialStanceModel(sc)
+    st = np.asarray(sc.world.anchor_strength, float)
+    normals = anchor_normals3(sc)
+    anchors = np.asarray(sc.world.anchors, float)
+    stance = list(sc.start.grasp)
+    for dz, yaw in ((0.0, 0.0), (0.3, 0.2), (-0.2, -0.3)):
+        pose = np.concatenate([sc.start.body + np.array([0.0, 0.0, dz]), S.yaw_quat(sc.start.attitude, yaw)])
+        R = se3.quat_matrix(pose[3:])
+        n_draw = 200_000
+        holds = np.ones(n_draw, bool)
+        for i, a in enumerate(stance):
+            u = anchors[a] - (pose[:3] + R @ np.asarray(sc.robot.booms[i].shoulder))
+            u /= np.linalg.norm(u)
+            force = -sc.robot.booms[i].effort[2] * u                    # on the anchor
+            pull = max(0.0, float(force @ normals[a]))
+            shear = float(np.linalg.norm(force - (force @ normals[a]) * normals[a]))
+            fn = rng.normal(st[a, 0], st[a, 1], n_draw)
+            ft = rng.normal(st[a, 2], st[a, 3], n_draw)
+            holds &= (fn > 0) & (ft > 0) & ((pull / fn) ** 2 + (shear / ft) ** 2 <= 1.0)
+        p_mc = holds.mean()
+        p = math.exp(-float(model.hold_risk(range(4), stance, pose[None])[0]))
+        assert 0.05 < p < 0.9999
+        assert p == pytest.approx(p_mc, abs=4.0 * math.sqrt(p_mc * (1 - p_mc) / n_draw) + 1e-4)
+
+
+def test_3d_risk_route_is_optimal_against_exhaustive_enumeration():
+    sc = _strong_small(np.random.default_rng(5))
+    route = P.search(graph(sc, SMALL_GOAL, "risk"), "risk")
+    best, n_states = P.exhaustive(graph(sc, SMALL_GOAL, "risk"), "risk")
+    assert n_states > 50 and best is not None
+    assert route.cost[0] == pytest.approx(best[0]) and route.cost[1] == pytest.approx(best[1])
+    moves = P.search(graph(sc, SMALL_GOAL, "moves"), "moves")
+    assert len(route.moves) >= len(moves.moves)
+    # the plan reports each stance's probability of no grip failure from the same model
+    result = reachbot.plan(sc, SMALL_GOAL, objective="risk")
+    probs = [s["grip_probability"] for s in result.stances]
+    assert all(0.0 < p < 1.0 for p in probs)
+
+
+def test_3d_grips_weaker_than_the_booms_pull_block_the_route():
+    # the published N(40, 3) / N(20, 5) anchors under 40 N booms: no grip holds a full pull at
+    # its mean strength, so the planner finds no move and says why
+    data = small_data(SMALL)
+    data["world"]["strength"] = {"normal": [40.0, 3.0], "transverse": [20.0, 5.0]}
+    sc = validate(without_waypoints(data))
+    with pytest.raises(P.NoRoute) as exc:
+        P.search(graph(sc, SMALL_GOAL), "moves")
+    assert S.REASONS[S.GRIP] in exc.value.message

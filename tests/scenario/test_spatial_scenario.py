@@ -162,6 +162,35 @@ def test_a_boom_through_the_terrain_is_refused(tmp_path):
     validate(data)
 
 
+def test_a_boom_swept_through_another_is_refused():
+    """The module from its start stance: rear-left boom 1 reaching along its rail to anchor 12
+    (x = 3.5 m) sweeps past front-left boom 0 on anchor 8 (x = 2.5 m) on the same rail. Sampled
+    independently, the two lines come closer than the sections allow; the check names both booms
+    and the field; the same boom to anchor 4 (behind it) is valid."""
+    from reachbot.planning.waypoints3d import anchor_normals3, move_path
+
+    data = short_module()
+    data["waypoint"] = [{"boom": 1, "anchor": 12}]
+    with pytest.raises(ScenarioError) as exc:
+        validate(data)
+    assert exc.value.field == "waypoint[1].anchor"
+    assert "booms 0 and 1 would come within" in str(exc.value) and "\n" not in str(exc.value)
+    validate(edited(data, "waypoint", [{"boom": 1, "anchor": 4}]))
+    # independently: points along boom 0 and along boom 1 swept to points of its tip's path
+    sc = load_scenario("module")
+    need = 2.0 * sc.robot.boom.section().envelope_radius
+    anchors = np.asarray(sc.world.anchors, float)
+    sh = np.asarray(sc.start.body, float) + np.array([b.shoulder for b in sc.robot.booms], float)
+    normals = anchor_normals3(sc)
+    corners = move_path(anchors[7], anchors[12], normals[7], normals[12], sc.planner.ee_lift)
+    s = np.linspace(0.0, 1.0, 400)[:, None]
+    path = np.vstack([a + s * (b - a) for a, b in zip(corners[:-1], corners[1:])])
+    boom0 = sh[0] + s * (anchors[8] - sh[0])
+    least = min(np.min(np.linalg.norm((sh[1] + s * (t - sh[1]))[:, None] - boom0[None], axis=-1))
+                for t in path[::4])
+    assert least < need
+
+
 def test_lava_tube_too_heavy_cannot_hold_against_gravity():
     data = edited(load_data("lava-tube"), "robot.body_mass", 60.0)
     with pytest.raises(ScenarioError) as exc:
@@ -237,3 +266,40 @@ def test_cli_3d_failure_boom_out_of_range_one_line_exit_2(tmp_path):
 def test_builtin_files_exist():
     for name in ("module", "lava-tube"):
         assert builtin_path(name).is_file()
+
+
+def test_3d_anchor_strength_resolves_like_the_plane():
+    # listed anchors: one distribution copied to every anchor, or one row each; sampled anchors
+    # draw their means (the positions stay those drawn without a strength model); a world
+    # without a model dumps without the keys; bad combinations name the field
+    from reachbot.scenario.schema import StrengthConfig, draw_strengths
+    from reachbot.scenario.spatial import World3DConfig
+
+    base = load_data("lava-tube")
+    n = len(base["world"]["anchors"])
+    sc = validate(edited(base, "world.strength", {"normal": [80.0, 6.0], "transverse": [40.0, 10.0]}))
+    assert sc.world.anchor_strength == [[80.0, 6.0, 40.0, 10.0]] * n and sc.world.strength is None
+    rows = [[50.0 + k, 2.0, 20.0, 5.0] for k in range(n)]
+    assert validate(edited(base, "world.anchor_strength", rows)).world.anchor_strength == rows
+    plain = validate(base).world.model_dump()
+    assert "strength" not in plain and "anchor_strength" not in plain
+    sampled = edited(edited(base, "world.anchors", None), "world.sample", {"count": 30, "seed": 4})
+    world = sampled["world"]
+    no_model = World3DConfig.model_validate(world)
+    with_model = World3DConfig.model_validate({**world, "strength": {"normal": [60.0, 5.0]}})
+    assert with_model.anchors == no_model.anchors and no_model.anchor_strength is None
+    strength = StrengthConfig(normal=[60.0, 5.0])
+    assert with_model.anchor_strength == draw_strengths(np.random.default_rng([4, 1]),
+                                                        len(no_model.anchors), strength)
+    assert with_model.anchor_strength == World3DConfig.model_validate(
+        {**world, "strength": {"normal": [60.0, 5.0]}}).anchor_strength
+    for data, field, reason in (
+            (edited(base, "world.anchor_strength", rows[:5]), "world.anchor_strength", "5 rows for"),
+            (edited(edited(base, "world.anchor_strength", rows), "world.strength", {}),
+             "world.anchor_strength", "not both"),
+            (edited(sampled, "world.anchor_strength", rows), "world.anchor_strength", "listed anchors"),
+            (edited(base, "world.strength", {"normal": [float("nan"), 3.0]}), "world.strength.normal[0]",
+             "finite")):
+        with pytest.raises(ScenarioError) as exc:
+            validate(data)
+        assert exc.value.field == field and reason in str(exc.value), (field, str(exc.value))

@@ -166,10 +166,19 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
         ax.add_collection3d(Poly3DCollection(faces[::k], facecolor="#d9d9d9",
                                              edgecolor="#b0b0b0", linewidths=0.15, alpha=0.1))
         near = np.all((anchors >= lo) & (anchors <= hi), axis=1)
-        ax.scatter(*anchors[near].T, s=6, color=ANCHOR_COLOR, alpha=0.5, depthshade=False,
-                   label="anchors")
-        ax.scatter(*anchors[used].T, s=18, color=ANCHOR_COLOR, depthshade=False,
-                   label="anchors gripped")
+        strength = sc.world.anchor_strength
+        if strength is None:
+            ax.scatter(*anchors[near].T, s=6, color=ANCHOR_COLOR, alpha=0.5, depthshade=False,
+                       label="anchors")
+            ax.scatter(*anchors[used].T, s=18, color=ANCHOR_COLOR, depthshade=False,
+                       label="anchors gripped")
+        else:  # coloured by mean normal strength, one scale for all
+            mu = np.asarray(strength, float)[:, 0]
+            kw = dict(cmap="viridis", vmin=float(mu.min()), vmax=float(mu.max()), depthshade=False)
+            dots = ax.scatter(*anchors[near].T, s=6, c=mu[near], alpha=0.6, label="anchors", **kw)
+            ax.scatter(*anchors[used].T, s=22, c=mu[used], edgecolors="k", linewidths=0.4,
+                       label="anchors gripped", **kw)
+            fig.colorbar(dots, ax=ax, shrink=0.5, pad=0.08, label="mean normal strength (N)")
         ax.plot(*poses[:, :3].T, "--", color=BODY_COLOR, lw=1.4, label="body path")
         entries = [(s["pose"], s["stance"], str(k)) for k, s in enumerate(stances)]
         entries.append((list(route.goal_pose), stances[-1]["stance"], None))

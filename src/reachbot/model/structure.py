@@ -331,6 +331,32 @@ class BoomSection:
         return self._props["axis_min"]
 
     @property
+    def envelope_radius(self) -> float:
+        """Radius of the least circle about the centroid that holds the whole section, m.
+
+        The boom's line (shoulder to grip) runs through the centroid, so two booms touch when
+        their lines come closer than the sum of their envelope radii
+        (:mod:`reachbot.model.clearance`). The farthest point of an annular sector from the
+        centroid is one of its four corners or the outer arc's point straight away from the
+        centroid (when that direction lies in the sector); of a rectangle, a corner.
+        """
+        xc, yc = self._props["centroid"]
+        far = 0.0
+        for part in self.parts():
+            if part[0] == "rect":
+                x0, x1, y0, y1 = part[1:]
+                far = max(far, *(math.hypot(x - xc, y - yc) for x in (x0, x1) for y in (y0, y1)))
+                continue
+            cx, cy, r_in, r_out, phi0, phi1 = part[1:]
+            for rho in (r_in, r_out):
+                for phi in (phi0, phi1):
+                    far = max(far, math.hypot(cx + rho * math.cos(phi) - xc, cy + rho * math.sin(phi) - yc))
+            gap = math.hypot(cx - xc, cy - yc)
+            if gap == 0.0 or _angle_in(math.atan2(cy - yc, cx - xc), phi0, phi1):
+                far = max(far, gap + r_out)
+        return far
+
+    @property
     def extreme_fibre(self) -> tuple[float, float]:
         """Largest distance of the section from its weak and its strong principal axis, m."""
         return self._props["c_min"], self._props["c_max"]

@@ -8,6 +8,10 @@
 - **No boom through the terrain**: the segment from each shoulder to its grip (the last 5 cm at
   the grip excepted) and the moving tip's straight path (5 cm at each end excepted) cross no
   triangle of the mesh.
+- **No boom through another**: no two anchored booms, and along an end-effector move no point of
+  the moving boom's sweep (shoulder to each point of the tip's path), come closer than twice the
+  section's envelope radius (:mod:`reachbot.model.clearance`): solid booms cannot pass through
+  each other.
 - **Holding against gravity**: at every intermediate body target and during every end-effector
   move (with the moving end-effector's weight on its boom), some contact forces of the anchored
   booms balance gravity within every joint's effort limit (a linear program; the ``pinv``
@@ -23,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from reachbot.errors import ScenarioError
-from reachbot.model import se3
+from reachbot.model import clearance, se3
 from reachbot.planning.waypoints import BODY
 from reachbot.planning.waypoints3d import plan_waypoints3
 
@@ -209,6 +213,7 @@ def check_spatial(scenario) -> None:
             if problem:
                 raise ScenarioError(field, f"boom {i} cannot reach anchor {grasp[i]} {where}: "
                                     f"{problem}")
+        clash_check(field, shoulders[list(booms)], pts, list(booms), where)
         hits = _segments_hit(terrain, shoulders[list(booms)], pts, GRIP_SKIP)
         if (hits >= 0).any():
             k = int(np.argmax(hits >= 0))
@@ -222,6 +227,20 @@ def check_spatial(scenario) -> None:
                 f"the best distribution needs {best:.0%} of a joint's limit")
             raise ScenarioError(field, f"the booms on anchors {[grasp[i] for i in booms]} "
                                 f"cannot hold the body against gravity {where}: {what}")
+
+    need = 2.0 * scenario.robot.boom.section().envelope_radius
+
+    def clash_check(field, shoulders, ends, booms, where, moving=None):
+        """No two of ``booms`` (segments shoulder -> end, rows of ``shoulders``/``ends`` in the
+        order of ``booms``) closer than ``need``; with ``moving``, only pairs with that boom."""
+        pairs = [(a, b) for a in range(len(booms)) for b in range(a + 1, len(booms))
+                 if moving is None or moving in (booms[a], booms[b])]
+        d, a, b = clearance.closest_booms(shoulders[None], ends[None], pairs)
+        if d[0] < need:
+            i, j = sorted((booms[a[0]], booms[b[0]]))
+            raise ScenarioError(field, f"booms {i} and {j} would come within "
+                                f"{1e3 * d[0]:.1f} mm of each other {where} (their sections need "
+                                f"{1e3 * need:.1f} mm between the lines: robot.boom)")
 
     stance_checks("start", p, q, list(range(n)), f"at the start {_fmt(p)}")
     g = np.asarray(scenario.world.gravity, float)
@@ -242,7 +261,13 @@ def check_spatial(scenario) -> None:
         path = plan.target[wp.first_target:wp.first_target + wp.n_targets, :3]
         stance_checks(field, p, q, holding, f"while boom {i} moves (body at {_fmt(p)})",
                       tip=path[len(path) // 2])
+        shoulders = p + (R @ arrays["shoulders"].T).T
+        order = holding + [i]
         for t in np.vstack([wp.start[:3], path]):
+            ends = np.vstack([anchors[[grasp[j] for j in holding]], t])
+            clash_check(f"{field}.anchor", shoulders[order], ends, order,
+                        f"while boom {i}'s end-effector passes {_fmt(t)} on the way to anchor "
+                        f"{wp.anchor}", moving=i)
             qi = _joints(p, R, arrays, i, t)
             problem = _reach_problem(qi, arrays["ranges"][i])
             if problem:

@@ -184,8 +184,8 @@ def _stance_table3(scenario, route) -> list[dict]:
     weight included, with the controller's distribution; the stance's own booms for the last
     one), ``wrench_capability`` (the same of all the booms), ``hold_use`` (the largest share of
     a joint's limit that holding the body takes with the controller's distribution, all
-    booms), ``grip_probability`` 1 (no strength model in 3D) and ``least_fos`` None (reported by
-    the run)."""
+    booms), ``grip_probability`` (that every grip holds its boom's design load, as in the plane;
+    1 without a strength model) and ``least_fos`` None (reported by the run)."""
     from reachbot.planning.spatial_model import SpatialStanceModel
 
     graph = route.extra.get("graph")
@@ -206,7 +206,9 @@ def _stance_table3(scenario, route) -> list[dict]:
         row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
                "hold_capability": hold_cap,
                "wrench_capability": float(model.hold_quality(range(n), stance, pose[None])[0]),
-               "hold_use": use, "grip_probability": 1.0, "least_fos": None}
+               "hold_use": use,
+               "grip_probability": math.exp(-float(model.hold_risk(range(n), stance, pose[None])[0])),
+               "least_fos": None}
         if boom is not None:
             row["boom"] = int(boom)
         rows.append(row)

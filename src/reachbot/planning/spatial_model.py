@@ -12,6 +12,9 @@ scenario passes), with margins, and vectorised over candidate poses:
 - joints ``(azimuth, elevation, length)`` of every anchored boom within their ranges, less
   ``angle_margin`` and ``reach_margin`` (:func:`joints`, the vectorised
   :func:`reachbot.model.se3.joints_of`);
+- no two booms closer than ``boom_gap`` (twice the section's envelope radius, and
+  ``boom_margin``; :mod:`reachbot.model.clearance`), the moving boom included along its
+  end-effector's path;
 - no boom through the terrain (its last ``GRIP_SKIP`` at the grip excepted; the compiled
   :func:`reachbot.model.mesh.segments_hit` that the scenario check calls);
 - the body in the free space, at least ``clearance`` from the rock, and its straight paths
@@ -44,7 +47,9 @@ import math
 
 import numpy as np
 
+from reachbot.model import clearance
 from reachbot.model.spatial import quat_slerp
+from reachbot.model.stance_quality import grip_hold_probability
 from reachbot.planning import feasibility3d as f3
 from reachbot.planning.stance_model import NO_POSE, OK
 
@@ -59,6 +64,8 @@ TIP_IN_TERRAIN = 7
 TIP_REACH = 8
 TIP_HOLD = 10
 MOVE_HOLD = 11
+BOOM_CLASH = 12
+GRIP = 13
 
 REASONS = {
     TOO_LONG: "a boom would be longer than its length range allows",
@@ -73,6 +80,9 @@ REASONS = {
     TIP_HOLD: "the moving boom could not hold its end-effector against gravity",
     MOVE_HOLD: "the three holding booms could not hold the body (and the moving end-effector) "
                "against gravity within max_use of their limits",
+    BOOM_CLASH: "two booms would come closer than their sections and boom_margin allow",
+    GRIP: "a grip would not hold its boom's full pull (the prismatic limit) at the anchor's mean "
+          "strength",
 }
 
 
@@ -235,7 +245,7 @@ class SpatialStanceModel:
 
     def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
                  max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
-                 clearance: float = 0.4, max_candidates: int = 400):
+                 clearance: float = 0.4, max_candidates: int = 400, boom_margin: float = 0.02):
         from reachbot.planning.waypoints3d import anchor_normals3
         from reachbot.simulation.runner3d import robot_arrays
 
@@ -256,6 +266,8 @@ class SpatialStanceModel:
         self.b_max = float(np.max(rng[:, 2, 1]))
         self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 3)
         self.normals = anchor_normals3(scenario)
+        st = scenario.world.anchor_strength
+        self.strength = None if st is None else np.asarray(st, float).reshape(-1, 4)
         self.terrain = scenario.world.surface()
         self.gravity = np.asarray(scenario.world.gravity, float)
         self.mass = float(robot.body_mass)
@@ -264,6 +276,8 @@ class SpatialStanceModel:
         self.max_use = float(max_use)
         self.spacing = float(spacing)
         self.clearance = float(clearance)
+        #: Least distance between two booms' lines, m: their sections' envelopes and a margin.
+        self.boom_gap = 2.0 * robot.boom.section().envelope_radius + float(boom_margin)
         self.max_candidates = int(max_candidates)
         self.step = float(scenario.planner.step)
         self.angle_step = float(scenario.planner.angle_step)
@@ -358,7 +372,8 @@ class SpatialStanceModel:
 
     def check_poses(self, booms, anchor_ids, poses, side: bool = True) -> np.ndarray:
         """Why booms ``booms`` cannot hold anchors ``anchor_ids`` at each pose (0: they can):
-        joints in range, no boom through the terrain, the body in the free space (``side``:
+        joints in range, no two booms closer than ``boom_gap``, no boom through the terrain, the
+        body in the free space (``side``:
         tested by the nearest face's normal; else only the clearance), holding against gravity
         within ``max_use``. Shape (K,) int64 (:data:`REASONS`)."""
         booms = list(booms)
@@ -366,6 +381,14 @@ class SpatialStanceModel:
         pts = self.anchors[list(anchor_ids)]
         q, R, sh = joints(p, self.shoulders[booms], self.axes[booms], pts)
         code = self._reach_codes(q, booms)
+        ok = np.flatnonzero(code == 0)
+        if len(ok) and len(booms) > 1:
+            near, _, _ = clearance.closest_booms(sh[ok], np.broadcast_to(pts, sh[ok].shape))
+            code[ok[near < self.boom_gap]] = BOOM_CLASH
+        ok = np.flatnonzero(code == 0)
+        if len(ok) and self.strength is not None:
+            use = self.grip_utilisation(booms, anchor_ids, p[ok], sh=sh[ok])
+            code[ok[np.any(use > 1.0, axis=1)]] = GRIP
         ok = np.flatnonzero(code == 0)
         if len(ok):
             hit = self._segments_hit(sh[ok].reshape(-1, 3),
@@ -394,9 +417,44 @@ class SpatialStanceModel:
         notes), shape (K,)."""
         return self._quality_of(list(booms), self.anchors[list(anchor_ids)], poses)
 
+    def _grip_loads(self, booms, anchor_ids, poses, sh=None):
+        """Pull-out (along the anchor's normal) and transverse loads, N, shape (K, m) each, of
+        each boom's design tension (its prismatic limit) on its grip: the boom pulls the grip
+        towards its shoulder, ``-T u`` with ``u`` the unit vector shoulder -> anchor."""
+        booms, ids = list(booms), list(anchor_ids)
+        pts = self.anchors[ids]
+        if sh is None:
+            _, _, sh = joints(poses, self.shoulders[booms], self.axes[booms], pts)
+        d = pts[None] - sh
+        u = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        un = np.einsum("kmi,mi->km", u, self.normals[ids])
+        tension = self.limits[booms, 2][None]
+        return tension * np.maximum(0.0, -un), tension * np.sqrt(np.maximum(0.0, 1.0 - un * un))
+
+    def grip_utilisation(self, booms, anchor_ids, poses, sh=None) -> np.ndarray:
+        """``sqrt((x_n / mu_n)^2 + (x_t / mu_t)^2)`` of each grip's design load at each pose, the
+        ellipsoidal limit at the anchor's mean strengths (above 1: the mean grip lets go), shape
+        (K, m); zeros without a strength model."""
+        p = np.asarray(poses, float).reshape(-1, 7)
+        if self.strength is None:
+            return np.zeros((len(p), len(list(booms))))
+        ln, lt = self._grip_loads(booms, anchor_ids, p, sh)
+        st = self.strength[list(anchor_ids)]
+        return np.hypot(ln / st[:, 0], lt / st[:, 2])
+
     def hold_risk(self, booms, anchor_ids, poses) -> np.ndarray:
-        """Grip risk: zero (the 3D world has no anchor strength model), shape (K,)."""
-        return np.zeros(len(np.asarray(poses, float).reshape(-1, 7)))
+        """``-sum log P(grip holds the design load)`` over the grips at each pose, shape (K,)
+        (nats; zero without a strength model), as in the plane:
+        :func:`reachbot.model.stance_quality.grip_hold_probability` of the loads of
+        :meth:`_grip_loads`."""
+        p = np.asarray(poses, float).reshape(-1, 7)
+        if self.strength is None:
+            return np.zeros(len(p))
+        ln, lt = self._grip_loads(booms, anchor_ids, p)
+        st = self.strength[list(anchor_ids)]
+        prob = grip_hold_probability(ln, lt, st[:, 0], st[:, 1], st[:, 2], st[:, 3])
+        with np.errstate(divide="ignore"):
+            return -np.sum(np.log(prob), axis=1)
 
     def _tip_mid(self, a0, a1):
         path = self.tip_path(a0, a1)
@@ -592,7 +650,9 @@ class SpatialStanceModel:
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
         ``new_anchor`` with the body at ``pose`` (0: it can): the body in the free space; the
-        moving boom's joints in range along the path and able to hold its end-effector's weight;
+        moving boom's joints in range along the path and, swept from its shoulder to each point
+        of the path, no closer than ``boom_gap`` to a holding boom; able to hold its
+        end-effector's weight;
         the path through no triangle (``GRIP_SKIP`` at both grips excepted). (The holding
         booms are judged by :meth:`move_quality`.)"""
         pose = np.asarray(pose, float)
@@ -604,6 +664,13 @@ class SpatialStanceModel:
                          self.axes[[boom]], path[:, None, :])
         if np.any(self._reach_codes(q, [boom]) != 0):
             return TIP_REACH
+        holding = [j for j in range(self.n_booms) if j != boom]
+        grips = self.anchors[[stance[j] for j in holding]]
+        _, _, sh_h = joints(pose[None], self.shoulders[holding], self.axes[holding], grips)
+        sh_m = pose[:3] + quat_matrices(pose[3:])[0] @ self.shoulders[boom]
+        near = clearance.segment_distance(sh_m, path[:, None, :], sh_h, grips[None])   # (k, n - 1)
+        if near.min() < self.boom_gap:
+            return BOOM_CLASH
         if np.any(self.gravity):
             J = boom_jacobians(R, self.axes[[boom]], q)[:, 0]             # (k, 3, 3)
             use = np.abs(np.einsum("kji,j->ki", J, -self.ee_mass * self.gravity)) \

@@ -410,8 +410,25 @@ def generate_anchors(walls, gen: GenerateConfig, strength: StrengthConfig):
     frac = np.clip(frac, 0.0, 1.0)
     pts = segs[k, 0] + frac[:, None] * (segs[k, 1] - segs[k, 0])
 
+    anchors = [[float(x), float(y)] for x, y in pts]
+    return anchors, draw_strengths(rng, gen.count, strength)
+
+
+def draw_strengths(rng, count: int, strength: StrengthConfig) -> list[list[float]]:
+    """Strength rows of ``count`` anchors drawn from ``strength``, as reachbot_manipulation draws
+    its sites: per anchor the normal and transverse means ``~ N(mu, sigma)`` (redrawn while
+    below 1 % of the mean, in that order from ``rng``), the transverse mean capped at the normal
+    one; each anchor keeps ``sigma`` as its standard deviations.
+
+    Returns
+    -------
+    list of [mu_n, sigma_n, mu_t, sigma_t]
+        N, one row per anchor.
+    """
+    import numpy as np
+
     def draw(mu, sigma):
-        v = rng.normal(mu, sigma, gen.count)
+        v = rng.normal(mu, sigma, count)
         for _ in range(100):
             bad = v < 0.01 * mu
             if not bad.any():
@@ -422,9 +439,7 @@ def generate_anchors(walls, gen: GenerateConfig, strength: StrengthConfig):
     (mn, sn), (mt, st) = strength.normal, strength.transverse
     fn = draw(mn, sn)
     ft = np.minimum(draw(mt, st), fn)
-    anchors = [[float(x), float(y)] for x, y in pts]
-    rows = [[float(fn[i]), float(sn), float(ft[i]), float(st)] for i in range(gen.count)]
-    return anchors, rows
+    return [[float(fn[i]), float(sn), float(ft[i]), float(st)] for i in range(count)]
 
 
 class StartConfig(_Table):

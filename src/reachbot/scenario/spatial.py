@@ -19,12 +19,12 @@ from functools import lru_cache
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
 from reachbot.scenario import limits as LIM
 from reachbot.scenario.schema import (
     BoomConfig, Coord, Delay, Effort, Force, Gain, GripperConfig, Length, Mass, PlannerConfig,
-    Scenario, SimConfig, _positive, _Table, _within,
+    Scenario, SimConfig, StrengthConfig, StrengthRow, _positive, _Table, _within, draw_strengths,
 )
 
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
@@ -253,6 +253,15 @@ class World3DConfig(_Table):
         Anchor points, m; each within 5 cm of the surface.
     sample : SampleConfig, optional
         Anchors sampled on the surface instead (resolved into ``anchors``).
+    strength : StrengthConfig, optional
+        One pull-strength distribution for the anchors, as in the plane: listed anchors all get
+        it as is; sampled anchors each draw their means from it (with
+        ``numpy.random.default_rng([sample.seed, 1])``, so the positions are those drawn without
+        it). Resolved into ``anchor_strength``.
+    anchor_strength : list of ``[mu_n, sigma_n, mu_t, sigma_t]`` (N), optional
+        Pull-strength model of each listed anchor along its surface normal and across it (the
+        ellipsoidal limit of the plane: :class:`reachbot.scenario.schema.WorldConfig`). Read by
+        the planner (grip strength, ``--objective risk``); it does not change the simulated grip.
     """
 
     gravity: Annotated[list[Annotated[float, _within(-GRAVITY_MAX, GRAVITY_MAX)]],
@@ -261,6 +270,24 @@ class World3DConfig(_Table):
     mesh: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
     anchors: Annotated[list[Vec3], Field(min_length=4, max_length=LIM.MAX_ANCHORS)] | None = None
     sample: SampleConfig | None = None
+    strength: StrengthConfig | None = None
+    anchor_strength: Annotated[list[StrengthRow],
+                               Field(min_length=4, max_length=LIM.MAX_ANCHORS)] | None = None
+
+    @field_validator("anchor_strength")
+    @classmethod
+    def _strength_rows(cls, v, info):
+        if v is None:
+            return v
+        if info.data.get("strength") is not None:
+            raise ValueError("give world.anchor_strength or world.strength, not both")
+        if info.data.get("sample") is not None:
+            raise ValueError("needs listed anchors (sampled anchors draw their strengths from "
+                             "world.strength)")
+        anchors = info.data.get("anchors")
+        if anchors is not None and len(v) != len(anchors):
+            raise ValueError(f"{len(v)} rows for {len(anchors)} anchors (one row per anchor)")
+        return v
 
     @model_validator(mode="after")
     def _resolve(self):
@@ -270,6 +297,7 @@ class World3DConfig(_Table):
             raise ValueError("give world.terrain or world.mesh (one of them)")
         if (self.anchors is None) == (self.sample is None):
             raise ValueError("give world.anchors or world.sample (one of them)")
+
         try:
             terrain = self.surface()
         except InputError as exc:
@@ -283,9 +311,28 @@ class World3DConfig(_Table):
             if len(pts) < 4:
                 raise ValueError(f"world.sample: only {len(pts)} anchors fall in the region "
                                  "(at least 4 are needed)")
+            rows = None
+            if self.strength is not None:
+                rows = draw_strengths(np.random.default_rng([self.sample.seed, 1]), len(pts),
+                                      self.strength)
             return self.model_copy(update={"anchors": [[float(v) for v in p] for p in pts],
-                                           "sample": None})
+                                           "sample": None, "strength": None,
+                                           "anchor_strength": rows})
+        if self.strength is not None:
+            row = [*self.strength.normal, *self.strength.transverse]
+            return self.model_copy(update={"anchor_strength": [list(row) for _ in self.anchors],
+                                           "strength": None})
         return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        # the strength keys appear only when set: a world without them dumps (and hashes into a
+        # study's run ids) exactly as before they existed
+        out = handler(self)
+        for key in ("strength", "anchor_strength"):
+            if out.get(key, 0) is None:
+                del out[key]
+        return out
 
     def surface(self):
         """The :class:`reachbot.scenario.terrain.Terrain` of this world (cached)."""
@@ -465,8 +512,7 @@ class Scenario3D(_Table):
 #: ``[[robot.booms]]`` of its own, :class:`reachbot.scenario.schema.PlanarBoomConfig`)...
 PLANAR_ONLY_REFUSED = ("dimension", "world.gravity", "world.sample", "start.attitude")
 #: ... and keys of a 2D scenario refused by name in a 3D one.
-SPATIAL_ONLY_REFUSED = ("world.walls", "world.generate", "world.strength",
-                        "world.anchor_strength")
+SPATIAL_ONLY_REFUSED = ("world.walls", "world.generate")
 
 
 def is_spatial(data) -> bool:
