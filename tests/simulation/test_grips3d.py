@@ -230,3 +230,28 @@ def test_reachbot_run_reports_the_grip_and_writes_it_to_metrics(tmp_path):
     assert g["release_boom"] == 1 and g["release_time"] == pytest.approx(5.0)
     assert g["regrasp_time"] > 5.0 and g["lost_cause"] is None
     assert "[failure]" in (out / "scenario.toml").read_text()
+
+
+def test_a_free_tip_past_its_booms_reach_before_detection_ends_the_run():
+    """Boom 0 lets go 5 s into the first body move and the loss is noticed only 10 s later: the
+    controller keeps commanding the boom as if it pulled on its anchor, which pushes the free
+    end-effector away. The range check follows the real boom (shoulder to free tip, not to the
+    lost anchor): the run ends ``boom_out_of_range`` naming boom 0 when that length, rebuilt
+    here from the logged body pose and tip, reaches the 5 m range, before detection."""
+    sc = module(BODY_THEN_MOVE, failure={"boom": 0, "waypoint": 1, "delay": 5.0},
+                controller={"grip_loss_detection": 10.0})
+    res = reachbot.simulate(sc)
+    assert res.metrics["status"] == "boom_out_of_range" and "boom 0 left its range" in res.message
+    d = res.data
+    t_end = float(d["t"][-1])
+    assert 5.0 < t_end < 15.0
+    p = np.column_stack([d["body_x"], d["body_y"], d["body_z"]])
+    q = np.column_stack([d["body_qw"], d["body_qx"], d["body_qy"], d["body_qz"]])
+    tip = np.column_stack([d["tip0_x"], d["tip0_y"], d["tip0_z"]])
+    s0 = np.asarray(sc.robot.booms[0].shoulder, float)
+    length = np.array([np.linalg.norm(tip[k] - (p[k] + se3.quat_matrix(q[k]) @ s0))
+                       for k in range(len(p))])
+    hi = sc.robot.booms[0].length[1]
+    assert np.all(length[:-1] <= hi + 1e-3) and length[-1] >= hi - 0.01
+    anchor = np.asarray(sc.world.anchors[sc.start.grasp[0]], float)
+    assert np.linalg.norm(tip[-1] - anchor) > 1.0            # far from the lost anchor

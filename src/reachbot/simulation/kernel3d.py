@@ -603,6 +603,18 @@ def _log_grips3(row, z, shoulders, axes, grips, attached, normals, applied, prm,
 
 
 @jit
+def _free_boom_geometry(i, z, R, shoulders, axes, bs, c, W, tri):
+    """``(b, cos beta)`` of free boom ``i`` to its end-effector in the plant state, into
+    ``bs[i, 6]``: what the range check reads while the controller still believes the boom
+    anchored (the detection delay), instead of the geometry to the lost anchor."""
+    shoulder_world(z, R, shoulders, i, c)
+    shoulder_axes(R, axes, i, W)
+    _, _, b, cb = boom_triad(W, z[Y_TIP] - c[0], z[Y_TIP + 1] - c[1], z[Y_TIP + 2] - c[2], tri)
+    bs[i, 6, 0] = b
+    bs[i, 6, 1] = cb
+
+
+@jit
 def _booms_in_range(shoulders, attached, moving, ranges, bs):
     """The first boom (with a grip, or moving) whose length or elevation the controller found
     out of range (-1: none), from :func:`command3`'s geometry (``bs`` row 6)."""
@@ -776,6 +788,8 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             if istate[S_DIST_BAD] == 0:
                 istate[S_DIST_FIRST] = step
             istate[S_DIST_BAD] += 1
+        if unknown >= 0:   # the real boom ends at its free end-effector, not at the anchor
+            _free_boom_geometry(unknown, z, R, shoulders, axes, bs, c, W, tri)
         # 4. a grip whose cone the applied efforts exceed lets go
         if release_on_slip:
             j = slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W,
