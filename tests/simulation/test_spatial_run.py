@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 import reachbot
 from reachbot.cli import app
+from reachbot.errors import ScenarioError
 from reachbot.scenario.loader import load_data, load_scenario, validate
 from reachbot.simulation import layout3d as L3
 from reachbot.simulation.runner3d import KernelState3, run_kernel3
@@ -62,16 +63,20 @@ def test_noise_is_seeded_and_chunking_changes_nothing():
 
 def test_six_booms_hold_and_move_the_body():
     """Any number of booms: the module's robot with two more booms on the body's top and bottom
-    faces (shoulder axes given by ``up``) holds the body on six anchors and moves it."""
+    faces (shoulder axes given by ``up``) holds the body on six anchors and moves it. (Boom 5
+    steps back along its rail: forward, to anchor 14, it would sweep past boom 3's grip on
+    anchor 10, which the scenario check refuses.)"""
     data = load_data("module")
     booms = [b.model_dump(exclude_none=True) for b in load_scenario("module").robot.booms]
     booms += [{"shoulder": [0.0, 0.0, 0.1], "direction": [0.0, 1.0, 1.0]},
               {"shoulder": [0.0, 0.0, -0.1], "direction": [0.0, -1.0, -1.0]}]
     data["robot"] = {"booms": booms}
     data["start"]["grasp"] = [8, 7, 5, 10, 4, 6]
-    data["waypoint"] = [{"body": [2.3, 0.0, 0.05]}, {"boom": 5, "anchor": 14}]
+    data["waypoint"] = [{"body": [2.3, 0.0, 0.05]}, {"boom": 5, "anchor": 2}]
     sc = validate(data)
     assert sc.n_booms == 6
+    with pytest.raises(ScenarioError, match="booms 3 and 5 would come within"):
+        validate({**data, "waypoint": [{"body": [2.3, 0.0, 0.05]}, {"boom": 5, "anchor": 14}]})
     res = reachbot.simulate(sc)
     assert res.ok, res.message
     assert len(res.data) == len(L3.columns(6))
