@@ -117,8 +117,6 @@ def test_parse_floats():
 
 
 APP_SCRIPT = """
-import signal
-
 import typer
 
 from reachbot.campaign.cli import register
@@ -134,10 +132,14 @@ def run():
 register(app)
 
 if __name__ == "__main__":
-    # Ctrl-C raises KeyboardInterrupt as in a terminal, even if this test runs where SIGINT is
-    # ignored (a background job of a shell without job control: Python then installs no
-    # handler, and the study ran to its end with exit 0)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    # the handlers the console entry point installs (reachbot.cli.main): Ctrl-C raises
+    # KeyboardInterrupt even if this test runs where SIGINT is ignored (a background job of a
+    # shell without job control: Python then installs no handler, and the study ran to its end
+    # with exit 0), and an interrupt that lands in a finalizer (a weakref callback, where
+    # Python's default handler's exception is swallowed) is delivered again
+    from reachbot.console import install_signal_handlers
+
+    install_signal_handlers()
     app()
 """
 
