@@ -28,7 +28,13 @@ scenario passes), with margins, and vectorised over candidate poses:
   which :func:`reachbot.planning.result.plan` runs on the planned scenario);
 - the moving end-effector's path (:func:`reachbot.planning.waypoints3d.move_path`: lifted off
   the rock by ``planner.ee_lift``) within its boom's reach, through no triangle, its weight held
-  by its boom's joints (``J^T m_e g``).
+  by its boom's joints (``J^T m_e g``);
+- with a strength model (``world.strength`` or ``world.anchor_strength``), every grip holding
+  its boom's full pull (the prismatic limit, along the boom) at its anchor's mean strength, about
+  the anchor's surface normal (:meth:`SpatialStanceModel.grip_utilisation`).
+
+Risk (:meth:`SpatialStanceModel.hold_risk`, the ``risk`` objective): ``-sum log P(grip holds)``
+of those loads under the anchors' strength distributions, as in the plane.
 
 Quality (:meth:`SpatialStanceModel.hold_quality`): with gravity, ``1 / use``, how many times its
 weight the stance holds with the controller's distribution (dimensionless); without, the radius

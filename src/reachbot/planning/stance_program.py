@@ -306,7 +306,8 @@ def _has_matching(ok: np.ndarray) -> bool:
 
 
 # depth at which the branch and bound's tree is dealt out to its parts: at 30 sites ~1,900 nodes,
-# ~11 children each; measured 1.95x on two threads (benchmarks/bench_planner.py --parts)
+# ~11 children each (the whole solve 1.86x faster on two threads than on one:
+# benchmarks/bench_planner.py)
 _SPLIT_DEPTH = 3
 
 
