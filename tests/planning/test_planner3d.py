@@ -336,10 +336,15 @@ def test_3d_risk_route_is_optimal_against_exhaustive_enumeration():
     assert route.cost[0] == pytest.approx(best[0]) and route.cost[1] == pytest.approx(best[1])
     moves = P.search(graph(sc, SMALL_GOAL, "moves"), "moves")
     assert len(route.moves) >= len(moves.moves)
-    # the plan reports each stance's probability of no grip failure from the same model
+    # the plan reports each stance's probability of no grip failure from the same model, and
+    # its figure draws it (and the anchors coloured by strength, with a colour bar)
     result = reachbot.plan(sc, SMALL_GOAL, objective="risk")
     probs = [s["grip_probability"] for s in result.stances]
     assert all(0.0 < p < 1.0 for p in probs)
+    fig = result.plot()
+    drawn = [line for ax in fig.axes for line in ax.lines if line.get_label() == "P(no grip fails)"]
+    assert len(drawn) == 1 and list(drawn[0].get_ydata()) == pytest.approx(probs)
+    assert any(ax.get_ylabel() == "mean normal strength (N)" for ax in fig.axes)
 
 
 def test_3d_grips_weaker_than_the_booms_pull_block_the_route():

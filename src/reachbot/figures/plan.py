@@ -93,9 +93,10 @@ def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
 
 
 def _draw_qualities(ax, stances, unit: str, hold_label: str, wrench_label: str,
-                    right) -> None:
+                    right, more_right=()) -> None:
     """The quality panel under a plan: hold and wrench capability of each stance in order, and
-    ``right = (values, label, ylabel, ylim)`` on a second axis, one legend for all three."""
+    ``right = (values, label, ylabel, ylim)`` on a second axis (with ``more_right``, more
+    ``(values, label)`` on it), one legend for all."""
     idx = np.arange(len(stances))
     ax.plot(idx, [s["hold_capability"] for s in stances], marker="o", color=BODY_DARK,
             label=hold_label)
@@ -108,6 +109,8 @@ def _draw_qualities(ax, stances, unit: str, hold_label: str, wrench_label: str,
     values, label, ylabel, ylim = right
     ax_r = ax.twinx()
     ax_r.plot(idx, values, marker="^", color="#d62728", linestyle=":", label=label)
+    for extra, extra_label in more_right:
+        ax_r.plot(idx, extra, marker="v", color="#6a3d9a", linestyle="-.", label=extra_label)
     ax_r.set_ylim(*ylim)
     ax_r.set_ylabel(ylabel)
     ax_r.grid(False)
@@ -121,7 +124,9 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
     """Draw a 3D plan: the terrain and anchors around the route, the robot at each stance (body box and
     booms to their anchors) with the stance numbers, the body path and the goal; below, each
     stance's hold and wrench capability (:attr:`PlanResult.stances` of a 3D plan: in times the
-    body's weight under gravity, in N without), and the share of a joint's limit holding takes.
+    body's weight under gravity, in N without), and the share of a joint's limit holding takes;
+    with a strength model the anchors are coloured by mean normal strength and each stance's
+    probability of no grip failure is drawn too.
 
     Parameters
     ----------
@@ -207,14 +212,17 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
                      f"({', '.join(f'{v:g}' for v in result.goal)}), objective "
                      f"{result.objective}")
         use = [s["hold_use"] for s in stances]
-        right = (use, "holding: largest share of a limit", "share of a limit",
-                 (0.0, max(1.0, 1.05 * max(use))))
+        right = (use, "holding: largest share of a limit",
+                 "share of a limit" if strength is None else "share of a limit, probability",
+                 (0.0, max(1.0 if strength is None else 1.05, 1.05 * max(use))))
+        more = () if strength is None else (([s["grip_probability"] for s in stances],
+                                             "P(no grip fails)"),)
         if gravity:
             _draw_qualities(ax_q, stances, "times the weight", "hold capability: booms "
-                            "holding while the next moves", "all booms of the stance", right)
+                            "holding while the next moves", "all booms of the stance", right, more)
         else:
             _draw_qualities(ax_q, stances, "N", "hold capability (N): booms holding while "
-                            "the next moves", "wrench capability of the stance (N)", right)
+                            "the next moves", "wrench capability of the stance (N)", right, more)
     return fig
 
 
