@@ -229,6 +229,29 @@ def grip_hold_probability(load_n, load_t, mu_n, sigma_n, mu_t, sigma_t):
     return np.clip(out, 0.0, 1.0)
 
 
+def grip_risk(load_n, load_t, strength) -> np.ndarray:
+    """``-sum log P(grip holds)`` over the grips of each stance, nats (the planner's ``risk``).
+
+    Parameters
+    ----------
+    load_n, load_t : array_like
+        Pull-out and transverse load of each grip, N, shape (K, m) (K stances or poses, m grips).
+    strength : array_like
+        ``(mu_n, sigma_n, mu_t, sigma_t)`` of each grip's anchor, N, shape (m, 4).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (K,); ``inf`` where some grip cannot hold (probability 0). Independent anchors:
+        the probability that no grip fails is ``exp(-risk)``
+        (:func:`grip_hold_probability` per grip).
+    """
+    st = np.asarray(strength, float).reshape(-1, 4)
+    prob = grip_hold_probability(load_n, load_t, st[:, 0], st[:, 1], st[:, 2], st[:, 3])
+    with np.errstate(divide="ignore"):
+        return -np.sum(np.log(prob), axis=-1)
+
+
 def _basis_directions(d):
     """The 2d signed basis wrenches, ordered +e_0, -e_0, +e_1, ..."""
     e = np.eye(d)

@@ -428,7 +428,7 @@ def _pair_ac(G, H, capv, Bl, w0, asg, path_c, path_s, dcur, dn_d, dl_d, free_m, 
     of the caller (shapes in :func:`branch_and_bound`). Returns False when a free member is left
     without an open site.
     """
-    nc, ns = asg.shape[0], G.shape[1]
+    nc = asg.shape[0]
     nk = Bl.shape[0]
     ncomb = 1
     for i in range(3):
@@ -718,7 +718,6 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
     rows = np.zeros((5, 6))
     basis = np.zeros((6, 6))
     work = np.zeros((6, 6))
-    n = np.zeros(6)
     Mp = np.zeros(nc)
     Mm = np.zeros(nc)
     A = np.zeros(nc)
@@ -967,8 +966,6 @@ def branch_and_bound(G, H, ok, B, lam, w0, z0, asg0, tol_rel, comb3, comb4, max_
                 # everything in the 2-D complement (b0, b1) of the 4 columns: a candidate normal is
                 # n = q0 b1 - q1 b0 with (q0, q1) = (b0.G, b1.G) of the fifth column, and
                 # n.x = q0 (b1.x) - q1 (b0.x) for any wrench x
-                f0 = 0.0
-                f1 = 0.0
                 for i in range(nfree):
                     c2 = free_m[i]
                     for j in range(dn[dc, c2]):

@@ -55,7 +55,7 @@ import numpy as np
 
 from reachbot.model import clearance
 from reachbot.model.spatial import quat_slerp
-from reachbot.model.stance_quality import grip_hold_probability
+from reachbot.model.stance_quality import grip_risk
 from reachbot.planning import feasibility3d as f3
 from reachbot.planning.stance_model import NO_POSE, OK
 
@@ -451,16 +451,12 @@ class SpatialStanceModel:
     def hold_risk(self, booms, anchor_ids, poses) -> np.ndarray:
         """``-sum log P(grip holds the design load)`` over the grips at each pose, shape (K,)
         (nats; zero without a strength model), as in the plane:
-        :func:`reachbot.model.stance_quality.grip_hold_probability` of the loads of
-        :meth:`_grip_loads`."""
+        :func:`reachbot.model.stance_quality.grip_risk` of the loads of :meth:`_grip_loads`."""
         p = np.asarray(poses, float).reshape(-1, 7)
         if self.strength is None:
             return np.zeros(len(p))
         ln, lt = self._grip_loads(booms, anchor_ids, p)
-        st = self.strength[list(anchor_ids)]
-        prob = grip_hold_probability(ln, lt, st[:, 0], st[:, 1], st[:, 2], st[:, 3])
-        with np.errstate(divide="ignore"):
-            return -np.sum(np.log(prob), axis=1)
+        return grip_risk(ln, lt, self.strength[list(anchor_ids)])
 
     def _tip_mid(self, a0, a1):
         path = self.tip_path(a0, a1)

@@ -29,7 +29,7 @@ import numpy as np
 
 from reachbot.model.gripper import anchor_normals
 from reachbot.model.kinematics import body_corners, wrap_angle
-from reachbot.model.stance_quality import grip_hold_probability, wrench_capabilities
+from reachbot.model.stance_quality import grip_risk, wrench_capabilities
 from reachbot.planning import _geometry as geo
 
 # reason codes of a refused pose or move, in the order they are tested (the compiled checks
@@ -300,15 +300,12 @@ class PlanarStanceModel:
 
     def hold_risk(self, booms, anchor_ids, poses) -> np.ndarray:
         """``-sum log P(grip holds the design load)`` over the grips, shape (K,) (nats; zero
-        without a strength model): :func:`reachbot.model.stance_quality.grip_hold_probability`."""
+        without a strength model): :func:`reachbot.model.stance_quality.grip_risk`."""
         p = np.asarray(poses, float).reshape(-1, 3)
         if self.strength is None:
             return np.zeros(len(p))
         ln, lt = self._grip_loads(booms, anchor_ids, p)
-        st = self.strength[list(anchor_ids)]
-        prob = grip_hold_probability(ln, lt, st[:, 0], st[:, 1], st[:, 2], st[:, 3])
-        with np.errstate(divide="ignore"):
-            return -np.sum(np.log(prob), axis=1)
+        return grip_risk(ln, lt, self.strength[list(anchor_ids)])
 
     def hold_quality(self, booms, anchor_ids, poses) -> np.ndarray:
         """Wrench capability (N, length scale 1 m) of the booms holding their anchors at each
