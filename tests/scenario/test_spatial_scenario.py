@@ -229,14 +229,19 @@ def test_mesh_file_relative_to_the_scenario_and_missing_or_corrupt_mesh(tmp_path
     assert "world.mesh" in str(exc.value)
 
 
-def test_cli_bad_3d_scenario_one_line_exit_2_nothing_written(tmp_path):
-    data = edited(short_module(), "start.attitude", [0.5, 0.5, 0.5, 0.6])
+@pytest.mark.parametrize("path, value, words", [
+    ("start.attitude", [0.5, 0.5, 0.5, 0.6], ["start.attitude"]),
+    ("failure", {"boom": 7, "waypoint": 1, "delay": 1.0}, ["failure.boom", "boom 7 does not exist"]),
+])
+def test_cli_bad_3d_scenario_one_line_exit_2_nothing_written(tmp_path, path, value, words):
+    data = edited(short_module(), path, value)
     (tmp_path / "bad.toml").write_text(tomli_w.dumps(data))
     out = tmp_path / "out"
     res = CliRunner().invoke(app, ["run", str(tmp_path / "bad.toml"), "--out", str(out)])
     assert res.exit_code == 2
     lines = res.output.strip().splitlines()
-    assert len(lines) == 1 and "start.attitude" in lines[0] and "Traceback" not in res.output
+    assert len(lines) == 1 and "Traceback" not in res.output
+    assert all(w in lines[0] for w in words), lines[0]
     assert not out.exists()
 
 
@@ -249,18 +254,6 @@ def test_3d_grasp_failure_and_grip_release_are_accepted():
     assert (sc.failure.boom, sc.failure.waypoint, sc.failure.delay) == (3, 1, 2.5)
     assert sc.sim.grip_release and not sc.controller.regrasp
     assert sc.controller.grip_loss_detection == 0.2
-
-
-def test_cli_3d_failure_boom_out_of_range_one_line_exit_2(tmp_path):
-    data = edited(short_module(), "failure", {"boom": 7, "waypoint": 1, "delay": 1.0})
-    (tmp_path / "bad.toml").write_text(tomli_w.dumps(data))
-    out = tmp_path / "out"
-    res = CliRunner().invoke(app, ["run", str(tmp_path / "bad.toml"), "--out", str(out)])
-    assert res.exit_code == 2
-    lines = res.output.strip().splitlines()
-    assert len(lines) == 1 and "failure.boom" in lines[0] and "Traceback" not in res.output
-    assert "boom 7 does not exist" in lines[0]
-    assert not out.exists()
 
 
 def test_builtin_files_exist():

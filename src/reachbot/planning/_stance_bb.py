@@ -122,21 +122,10 @@ def _pattern_bound(Fp, Fm, A, Bv, m, wn, rp, rm, zt):
     ``Bv[i]`` are free member ``i``'s largest contribution to each side over its open sites and
     ``Fp``, ``Fm`` the fixed members' sum. The bound is the largest, over the ``2**m`` choices of a
     side for each free member, of the lesser side bound. Stops as soon as one choice exceeds ``zt``
-    (then the value returned is only some value above ``zt``).
+    (then the value returned is only some value above ``zt``). A unit normal's case of
+    :func:`_pattern_bound_h`.
     """
-    best = -_INF
-    for mask in range(1 << m):
-        sp = Fp
-        sm = Fm
-        for i in range(m):
-            if (mask >> i) & 1:
-                sp += A[i]
-            else:
-                sm += Bv[i]
-        b = min(_side_bound(sp, wn, rp), _side_bound(sm, -wn, rm))
-        if b > best:
-            best = b
-    return best
+    return _pattern_bound_h(Fp, Fm, A, Bv, m, wn, rp, rm, 1.0, zt)
 
 
 @njit(cache=True, error_model="numpy")

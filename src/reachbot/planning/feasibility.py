@@ -148,21 +148,32 @@ def _check_indices(scenario, n_anchors):
         held[wp.boom] = wp.anchor
 
 
+def check_failure(scenario, n_booms: int) -> None:
+    """The scenario's grasp failure (if any) names one of the ``n_booms`` booms and a body
+    waypoint (both dimensions).
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+    """
+    f = scenario.failure
+    if f is None:
+        return
+    if f.boom >= n_booms:
+        raise ScenarioError("failure.boom", f"boom {f.boom} does not exist (the robot has "
+                            f"{n_booms}: booms are 0 to {n_booms - 1})")
+    n_wp = len(scenario.waypoint)
+    if f.waypoint > n_wp:
+        raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
+                            f"(the scenario has {n_wp}, numbered from 1)")
+    if scenario.waypoint[f.waypoint - 1].body is None:
+        raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is an end-effector move; "
+                            "a grip can only be made to fail during a body movement")
+
+
 def _check_options(scenario) -> None:
     """The grasp failure names a body waypoint; a pretension floor leaves the actuators room."""
-    f = scenario.failure
-    n_wp = len(scenario.waypoint)
-    if f is not None:
-        n_booms = scenario.robot.n_booms
-        if f.boom >= n_booms:
-            raise ScenarioError("failure.boom", f"boom index {f.boom} is out of range (booms are "
-                                f"0 to {n_booms - 1})")
-        if f.waypoint > n_wp:
-            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
-                                f"(the scenario has {n_wp}, numbered from 1)")
-        if scenario.waypoint[f.waypoint - 1].body is None:
-            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is an end-effector move; "
-                                "a grip can only be made to fail during a body movement")
+    check_failure(scenario, scenario.robot.n_booms)
     c, r = scenario.controller, scenario.robot
     if c.distribution == "pretension" and c.clip and c.pretension >= r.prismatic_force_limit:
         raise ScenarioError("controller.pretension", f"{c.pretension} N is not below "

@@ -28,6 +28,7 @@ import numpy as np
 
 from reachbot.errors import ScenarioError
 from reachbot.model import clearance, se3
+from reachbot.planning.feasibility import check_failure
 from reachbot.planning.waypoints import BODY
 from reachbot.planning.waypoints3d import plan_waypoints3
 
@@ -161,18 +162,7 @@ def _check_indices(scenario) -> None:
                 raise ScenarioError(f"waypoint[{k}].anchor", f"anchor {wp.anchor} is held by "
                                     f"boom {held.index(wp.anchor)} (one boom per anchor)")
             held[wp.boom] = wp.anchor
-    f = scenario.failure
-    if f is not None:
-        if f.boom >= n:
-            raise ScenarioError("failure.boom", f"boom {f.boom} does not exist (the robot has "
-                                f"{n}, numbered from 0)")
-        n_wp = len(scenario.waypoint)
-        if f.waypoint > n_wp:
-            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
-                                f"(the scenario has {n_wp}, numbered from 1)")
-        if scenario.waypoint[f.waypoint - 1].body is None:
-            raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is an end-effector "
-                                "move; a grip can only be made to fail during a body movement")
+    check_failure(scenario, n)
 
 
 def check_spatial(scenario) -> None:

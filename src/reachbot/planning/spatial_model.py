@@ -668,9 +668,8 @@ class SpatialStanceModel:
             return TIP_REACH
         holding = [j for j in range(self.n_booms) if j != boom]
         grips = self.anchors[[stance[j] for j in holding]]
-        _, _, sh_h = joints(pose[None], self.shoulders[holding], self.axes[holding], grips)
-        sh_m = pose[:3] + quat_matrices(pose[3:])[0] @ self.shoulders[boom]
-        near = clearance.segment_distance(sh_m, path[:, None, :], sh_h, grips[None])   # (k, n - 1)
+        sh = pose[:3] + self.shoulders @ R[0].T                          # every shoulder, C_w
+        near = clearance.segment_distance(sh[boom], path[:, None, :], sh[holding], grips[None])
         if near.min() < self.boom_gap:
             return BOOM_CLASH
         if np.any(self.gravity):

@@ -240,12 +240,7 @@ class RobotConfig(_Table):
 
     @model_serializer(mode="wrap")
     def _dump(self, handler):
-        # without [[robot.booms]] the robot dumps (and hashes into a study's run ids) exactly
-        # as before the key existed
-        out = handler(self)
-        if out.get("booms", 0) is None:
-            del out["booms"]
-        return out
+        return drop_unset(handler(self), ("booms",))
 
     @property
     def inertia(self) -> float:
@@ -340,17 +335,10 @@ class WorldConfig(_Table):
     @field_validator("anchor_strength")
     @classmethod
     def _strength_rows(cls, v, info: ValidationInfo):
-        if v is None:
-            return v
-        if info.data.get("generate") is not None:
+        if v is not None and info.data.get("generate") is not None:
             raise ValueError("not with world.generate (generated anchors draw their strengths "
                              "from world.strength)")
-        if info.data.get("strength") is not None:
-            raise ValueError("give world.anchor_strength or world.strength, not both")
-        anchors = info.data.get("anchors")
-        if anchors is not None and len(v) != len(anchors):
-            raise ValueError(f"{len(v)} rows for {len(anchors)} anchors (one row per anchor)")
-        return v
+        return check_strength_rows(v, info)
 
     @model_validator(mode="after")
     def _resolve(self):
@@ -363,20 +351,43 @@ class WorldConfig(_Table):
             return self.model_copy(update={"anchors": anchors, "anchor_strength": rows,
                                            "generate": None, "strength": None})
         if self.strength is not None:
-            row = [*self.strength.normal, *self.strength.transverse]
-            return self.model_copy(update={"anchor_strength": [list(row) for _ in self.anchors],
-                                           "strength": None})
+            return self.model_copy(update={"anchor_strength": uniform_strength_rows(
+                self.strength, len(self.anchors)), "strength": None})
         return self
 
     @model_serializer(mode="wrap")
     def _dump(self, handler):
-        # the optional strength keys appear only when set: a world without them dumps (and
-        # hashes into a study's run ids) exactly as before they existed
-        out = handler(self)
-        for key in ("generate", "strength", "anchor_strength"):
-            if out.get(key, 0) is None:
-                del out[key]
-        return out
+        return drop_unset(handler(self), ("generate", "strength", "anchor_strength"))
+
+
+def check_strength_rows(rows, info: ValidationInfo):
+    """``world.anchor_strength`` (both dimensions): not beside ``world.strength``, one row per
+    listed anchor."""
+    if rows is None:
+        return rows
+    if info.data.get("strength") is not None:
+        raise ValueError("give world.anchor_strength or world.strength, not both")
+    anchors = info.data.get("anchors")
+    if anchors is not None and len(rows) != len(anchors):
+        raise ValueError(f"{len(rows)} rows for {len(anchors)} anchors (one row per anchor)")
+    return rows
+
+
+def uniform_strength_rows(strength: StrengthConfig, count: int) -> list[list[float]]:
+    """``world.strength`` given to every one of ``count`` listed anchors as it is:
+    ``[mu_n, sigma_n, mu_t, sigma_t]`` rows (N)."""
+    row = [*strength.normal, *strength.transverse]
+    return [list(row) for _ in range(count)]
+
+
+def drop_unset(out: dict, keys) -> dict:
+    """A table's dump without its optional ``keys`` that are unset (None): a table without them
+    (a world without strength keys, a robot without ``[[robot.booms]]``) dumps, and hashes into
+    a study's run ids, exactly as before they existed."""
+    for key in keys:
+        if out.get(key, 0) is None:
+            del out[key]
+    return out
 
 
 def _seg_length(seg) -> float:

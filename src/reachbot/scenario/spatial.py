@@ -24,7 +24,8 @@ from pydantic import Field, field_validator, model_serializer, model_validator
 from reachbot.scenario import limits as LIM
 from reachbot.scenario.schema import (
     BoomConfig, Coord, Delay, Effort, Force, Gain, GripperConfig, Length, Mass, PlannerConfig,
-    Scenario, SimConfig, StrengthConfig, StrengthRow, _positive, _Table, _within, draw_strengths,
+    Scenario, SimConfig, StrengthConfig, StrengthRow, _positive, _Table, _within,
+    check_strength_rows, draw_strengths, drop_unset, uniform_strength_rows,
 )
 
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
@@ -277,17 +278,10 @@ class World3DConfig(_Table):
     @field_validator("anchor_strength")
     @classmethod
     def _strength_rows(cls, v, info):
-        if v is None:
-            return v
-        if info.data.get("strength") is not None:
-            raise ValueError("give world.anchor_strength or world.strength, not both")
-        if info.data.get("sample") is not None:
+        if v is not None and info.data.get("sample") is not None:
             raise ValueError("needs listed anchors (sampled anchors draw their strengths from "
                              "world.strength)")
-        anchors = info.data.get("anchors")
-        if anchors is not None and len(v) != len(anchors):
-            raise ValueError(f"{len(v)} rows for {len(anchors)} anchors (one row per anchor)")
-        return v
+        return check_strength_rows(v, info)
 
     @model_validator(mode="after")
     def _resolve(self):
@@ -319,20 +313,13 @@ class World3DConfig(_Table):
                                            "sample": None, "strength": None,
                                            "anchor_strength": rows})
         if self.strength is not None:
-            row = [*self.strength.normal, *self.strength.transverse]
-            return self.model_copy(update={"anchor_strength": [list(row) for _ in self.anchors],
-                                           "strength": None})
+            return self.model_copy(update={"anchor_strength": uniform_strength_rows(
+                self.strength, len(self.anchors)), "strength": None})
         return self
 
     @model_serializer(mode="wrap")
     def _dump(self, handler):
-        # the strength keys appear only when set: a world without them dumps (and hashes into a
-        # study's run ids) exactly as before they existed
-        out = handler(self)
-        for key in ("strength", "anchor_strength"):
-            if out.get(key, 0) is None:
-                del out[key]
-        return out
+        return drop_unset(handler(self), ("strength", "anchor_strength"))
 
     def surface(self):
         """The :class:`reachbot.scenario.terrain.Terrain` of this world (cached)."""

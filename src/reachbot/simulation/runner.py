@@ -43,19 +43,24 @@ def parameter_vector(scenario) -> np.ndarray:
     prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
     prm[L.P_COUPLED] = 1.0 if sim.end_effector_stage == "coupled" else 0.0
     prm[L.P_DIST] = METHODS[c.distribution]
-    prm[L.P_GRIP_RELEASE] = 1.0 if sim.grip_release else 0.0
-    prm[L.P_SLIP_TOL] = sim.slip_tolerance
-    prm[L.P_MU] = r.gripper.mu
-    prm[L.P_ADHESION] = r.gripper.adhesion
     (prm[L.P_AREA], prm[L.P_EI], prm[L.P_S_MIN], prm[L.P_SIGMA_Y], prm[L.P_K_FACTOR],
      prm[L.P_KNOCKDOWN]) = r.boom.section().fos_args()
-    f = scenario.failure
-    prm[L.P_FAIL_BOOM] = -1.0 if f is None else f.boom
-    prm[L.P_FAIL_WP] = 0.0 if f is None else f.waypoint
-    prm[L.P_FAIL_DELAY] = 0.0 if f is None else f.delay
-    prm[L.P_DETECT_DELAY] = c.grip_loss_detection
-    prm[L.P_REGRASP] = 1.0 if c.regrasp else 0.0
+    for name, value in grip_parameters(scenario).items():
+        prm[getattr(L, "P_" + name)] = value
     return prm
+
+
+def grip_parameters(scenario) -> dict:
+    """The grip and grip-loss slots of either dimension's parameter vector, by name without the
+    layout's prefix (``P_`` or ``P3_``): the embedded cone (``MU``, ``ADHESION``), whether an
+    exceeded cone lets go (``GRIP_RELEASE``, ``SLIP_TOL``), the forced failure (``FAIL_BOOM``, -1
+    for none; ``FAIL_WP``; ``FAIL_DELAY``), ``DETECT_DELAY`` and ``REGRASP``."""
+    sim, c, g, f = scenario.sim, scenario.controller, scenario.robot.gripper, scenario.failure
+    return {"GRIP_RELEASE": 1.0 if sim.grip_release else 0.0, "SLIP_TOL": sim.slip_tolerance,
+            "MU": g.mu, "ADHESION": g.adhesion,
+            "FAIL_BOOM": -1.0 if f is None else f.boom, "FAIL_WP": 0.0 if f is None else f.waypoint,
+            "FAIL_DELAY": 0.0 if f is None else f.delay, "DETECT_DELAY": c.grip_loss_detection,
+            "REGRASP": 1.0 if c.regrasp else 0.0}
 
 
 def scenario_distribution_settings(scenario) -> np.ndarray:

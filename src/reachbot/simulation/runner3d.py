@@ -18,7 +18,7 @@ from reachbot.simulation import layout3d as L
 from reachbot.simulation.kernel import seed_state
 from reachbot.simulation.kernel3d import final_row3, run_chunk3, scratch3
 from reachbot.simulation.runner import (
-    CHUNK_STEPS, MAX_BODY_SPEED, KernelRun, drive, grip_events,
+    CHUNK_STEPS, MAX_BODY_SPEED, KernelRun, drive, grip_events, grip_parameters,
 )
 
 # drive(), the progress bar and grip_events() read the planar offsets of the shared slots
@@ -71,16 +71,8 @@ def parameter_vector(scenario) -> np.ndarray:
     prm[L.P3_KD:L.P3_KD + 6] = c.body_kd
     prm[L.P3_EE_KP:L.P3_EE_KP + 3] = c.ee_kp
     prm[L.P3_EE_KD:L.P3_EE_KD + 3] = c.ee_kd
-    prm[L.P3_GRIP_RELEASE] = 1.0 if sim.grip_release else 0.0
-    prm[L.P3_SLIP_TOL] = sim.slip_tolerance
-    prm[L.P3_MU] = r.gripper.mu
-    prm[L.P3_ADHESION] = r.gripper.adhesion
-    f = scenario.failure
-    prm[L.P3_FAIL_BOOM] = -1.0 if f is None else f.boom
-    prm[L.P3_FAIL_WP] = 0.0 if f is None else f.waypoint
-    prm[L.P3_FAIL_DELAY] = 0.0 if f is None else f.delay
-    prm[L.P3_DETECT_DELAY] = c.grip_loss_detection
-    prm[L.P3_REGRASP] = 1.0 if c.regrasp else 0.0
+    for name, value in grip_parameters(scenario).items():
+        prm[getattr(L, "P3_" + name)] = value
     return prm
 
 
