@@ -49,6 +49,40 @@ def test_run_folder_log_has_the_declared_columns_and_reruns_bit_for_bit(module_r
         assert np.array_equal(again.data[name], table.column(name).to_numpy()), name
 
 
+def test_logged_factors_of_safety_are_the_sections_under_the_logged_loads(module_run):
+    """``fos{i}`` of a 3D log: never above the closed-form yield ``sigma_y A / |N|`` and buckling
+    ``k pi^2 E I_min / (K b)^2 / P`` factors of the row's loads (equal to the lesser where the
+    boom carries no lateral load), ``inf`` unloaded; ``fos`` the least over the booms, with its
+    boom and mode."""
+    import math
+
+    from reachbot.model.structure import MODE_BUCKLING, MODE_COMBINED, MODE_YIELD
+
+    _, out = module_run
+    table = pq.read_table(out / "trajectory.parquet")
+    d = {name: table.column(name).to_numpy() for name in table.column_names}
+    sec = load_scenario("module").robot.boom.section()
+    fos = np.stack([d[f"fos{i}"] for i in range(4)], axis=1)
+    for i in range(4):
+        b, n, v = d[f"b{i}"], d[f"tension{i}"], d[f"lateral{i}"]
+        with np.errstate(divide="ignore"):
+            yield_f = np.where(n != 0, sec.yield_strength * sec.area / np.abs(n), np.inf)
+            p_cr = (sec.buckling_knockdown * math.pi ** 2 * sec.bending_stiffness
+                    / (sec.k_factor * b) ** 2)
+            buck_f = np.where(n < 0, p_cr / np.maximum(-n, 0.0), np.inf)
+        closed = np.minimum(yield_f, buck_f)
+        assert np.all(fos[:, i] <= closed * (1 + 1e-12)), i
+        straight = v == 0
+        assert np.allclose(fos[straight, i], closed[straight], rtol=1e-12)
+        assert np.all(np.isinf(fos[(n == 0) & straight, i]))
+        assert np.all(fos[:, i] > 0)
+    loaded = np.isfinite(fos).any(axis=1)
+    assert loaded.mean() > 0.9       # the booms pull the body along the module
+    assert np.array_equal(d["fos"], fos.min(axis=1))
+    assert np.array_equal(d["fos_boom"][loaded], fos[loaded].argmin(axis=1))
+    assert set(np.unique(d["fos_mode"][loaded])) <= {MODE_BUCKLING, MODE_YIELD, MODE_COMBINED}
+
+
 def test_noise_is_seeded_and_chunking_changes_nothing():
     data = load_data("module")
     data["waypoint"] = data["waypoint"][:2]

@@ -137,14 +137,14 @@ def _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd):
 
 @_compiled
 def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes,
-             grips, attached, efforts, qpos, qvel, jq, jd, R, W, tri, c):
+             grips, attached, efforts, prm, qpos, qvel, jq, jd, R, W, tri, c):
     """A kernel log row, with MuJoCo's joint values, rates and tips, and the constraint drift."""
     n = istate[L.S_NLOG]
     if n >= log.shape[0]:
         return
     row = log[n]
     _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, grips, attached,
-              efforts[0], efforts[1], R, W, tri, c)
+              efforts[0], efforts[1], prm, R, W, tri, c)
     quat_to_matrix(z[3:7], R)
     for i in range(shoulders.shape[0]):
         o = L.L3_BOOM0 + i * L.L3_BOOM_STRIDE
@@ -292,7 +292,7 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
     # the log row of this step (state before the step, commands of the previous one)
     if step >= mstate[M_NEXT_LOG]:
         _mj_log3(log, drift, istate, step * dt, stage, moving, plan_wp[k], k, z, ref, tip_ref,
-                 shoulders, axes, grips, attached, efforts, qpos, qvel, jq, jd, R, W, tri, c)
+                 shoulders, axes, grips, attached, efforts, prm, qpos, qvel, jq, jd, R, W, tri, c)
         mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
     # 2-3. control, limits, noise
     command3(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm, R, W,
@@ -324,8 +324,8 @@ def _final_row3(log, drift, istate, prm, plan_kind, plan_wp, shoulders, axes, qp
         _read_tip(z, R, W, c, shoulders, axes, moving, qpos, qvel, jq, jd)
     k = min(istate[L.S_TARGET], plan_kind.shape[0] - 1)
     _mj_log3(log, drift, istate, istate[L.S_STEP] * prm[L.P3_DT], plan_kind[k], moving,
-             plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts, qpos,
-             qvel, jq, jd, R, W, tri, c)
+             plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts, prm,
+             qpos, qvel, jq, jd, R, W, tri, c)
 
 
 _loop3 = None

@@ -44,6 +44,7 @@ from reachbot.model.spatial import (
     tip_force_body,
 )
 from reachbot.model.gripper import grip_margin3
+from reachbot.model.structure import boom_fos
 from reachbot.simulation.kernel import fill_normal
 from reachbot.simulation.layout import (
     LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
@@ -53,15 +54,16 @@ from reachbot.simulation.state_machine import (
     let_go, target_reached,
 )
 from reachbot.simulation.layout3d import (
-    B3_ATTACHED, B3_AZ, B3_GRIP_MARGIN, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ,
-    B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X,
+    B3_ATTACHED, B3_AZ, B3_FOS, B3_GRIP_MARGIN, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ,
+    B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_FOS, C3_FOS_BOOM, C3_FOS_MODE, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X,
     C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P3_ANG_TOL,
     P3_ANGSPEED_TOL, P3_CLIP, P3_DIST, P3_DT, P3_EE_KD, P3_EE_KP, P3_EE_MASS, P3_GRAVITY,
     P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P3_INTEGRATOR, P3_KD, P3_KP, P3_MASS,
     P3_MASS_TRUE, P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, P3_ADHESION, P3_DETECT_DELAY,
     P3_FAIL_BOOM, P3_FAIL_DELAY, P3_FAIL_WP, P3_GRIP_RELEASE, P3_MU, P3_REGRASP, P3_SLIP_TOL,
     S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM, S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_SLIPS,
-    S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
+    S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W, P3_AREA, P3_EI, P3_S_MIN,
+    P3_SIGMA_Y, P3_K_FACTOR, P3_KNOCKDOWN,
 )
 
 BODY = 0
@@ -533,9 +535,15 @@ def _reached(stage, z, ref, tip_ref, prm):
 
 @jit_cold
 def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, grips, attached,
-              cmd, applied, R, W, tri, c):
+              cmd, applied, prm, R, W, tri, c):
     """Write one log row (:mod:`reachbot.simulation.layout3d`); ``R, W, tri`` (3 x 3) and
-    ``c`` (3,) are scratch."""
+    ``c`` (3,) are scratch.
+
+    Each boom's loads: tension ``-f_b`` and the lateral tip load (N; a massless boom carries its
+    efforts to the tip), and its factor of safety (:func:`reachbot.model.structure.boom_fos`
+    with the section of ``prm[P3_AREA:]``, ``inf`` unloaded); the robot's is the least over all
+    booms, the moving one included, logged with its boom and failure mode, as in the plane.
+    """
     quat_to_matrix(z[Y_Q:Y_Q + 4], R)
     row[C3_T] = t
     row[C3_STAGE] = stage
@@ -552,6 +560,9 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
     row[C3_POS_ERROR] = math.sqrt(dx * dx + dy * dy + dz * dz)
     d = abs(z[3] * ref[3] + z[4] * ref[4] + z[5] * ref[5] + z[6] * ref[6])
     row[C3_ATT_ERROR] = 2.0 * math.acos(min(d, 1.0))
+    least = math.inf
+    least_boom = -1
+    least_mode = 0
     for i in range(shoulders.shape[0]):
         at = L3_BOOM0 + i * L3_BOOM_STRIDE
         free = not attached[i]
@@ -582,9 +593,21 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
         row[at + B3_TIPX + 1] = ey
         row[at + B3_TIPX + 2] = ez
         row[at + B3_ATTACHED] = 0.0 if free else 1.0
-        row[at + B3_TENSION] = -applied[i, 2]
+        tension = -applied[i, 2]
         lx, ly, lz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], 0.0)
-        row[at + B3_LATERAL] = math.sqrt(lx * lx + ly * ly + lz * lz)
+        lateral = math.sqrt(lx * lx + ly * ly + lz * lz)
+        fos, mode = boom_fos(b, tension, lateral, prm[P3_AREA], prm[P3_EI], prm[P3_S_MIN],
+                             prm[P3_SIGMA_Y], prm[P3_K_FACTOR], prm[P3_KNOCKDOWN])
+        if fos < least:
+            least = fos
+            least_boom = i
+            least_mode = mode
+        row[at + B3_TENSION] = tension
+        row[at + B3_LATERAL] = lateral
+        row[at + B3_FOS] = fos
+    row[C3_FOS] = least
+    row[C3_FOS_BOOM] = least_boom
+    row[C3_FOS_MODE] = least_mode
 
 
 @jit_cold
@@ -757,7 +780,8 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             row = istate[S_NLOG]
             if row < log.shape[0]:
                 _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
-                          tip_ref, shoulders, axes, grips, attached, cmd, applied, R, W, tri, c)
+                          tip_ref, shoulders, axes, grips, attached, cmd, applied, prm, R, W, tri,
+                          c)
                 _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
                             R, W, tri, c)
                 istate[S_NLOG] = row + 1
@@ -834,7 +858,7 @@ def final_row3(log, istate, prm, plan_kind, plan_wp, shoulders, axes, z, grips, 
     R, W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     _log_row3(log[row], istate[S_STEP] * prm[P3_DT], plan_kind[k], istate[S3_MOVING],
               plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts[0],
-              efforts[1], R, W, tri, c)
+              efforts[1], prm, R, W, tri, c)
     _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, efforts[1], prm, R, W,
                 tri, c)
     istate[S_NLOG] = row + 1

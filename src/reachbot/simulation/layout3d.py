@@ -49,6 +49,13 @@ PARAMS = (
     Slot("P3_FAIL_DELAY", 1, "s", "after that waypoint starts"),
     Slot("P3_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it"),
     Slot("P3_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again"),
+    # the boom section, as the planar P_AREA ... P_KNOCKDOWN (reachbot.model.structure.boom_fos)
+    Slot("P3_AREA", 1, "m^2", "boom section area"),
+    Slot("P3_EI", 1, "N m^2", "E I_min of the boom section"),
+    Slot("P3_S_MIN", 1, "m^3", "smaller section modulus"),
+    Slot("P3_SIGMA_Y", 1, "Pa", "yield strength"),
+    Slot("P3_K_FACTOR", 1, "", "effective-length factor of Euler buckling"),
+    Slot("P3_KNOCKDOWN", 1, "", "buckling knock-down"),
 )
 
 # --- integer run state (int64) ------------------------------------------------------------------
@@ -104,6 +111,10 @@ LOG_SCALARS = (
     Column("ee_ref_z", "C3_EE_REF_Z", "m", "active tip target (NaN in a body stage)", "step"),
     Column("pos_error", "C3_POS_ERROR", "m", "|body position - active body target|"),
     Column("att_error", "C3_ATT_ERROR", "rad", "rotation angle of the attitude error"),
+    Column("fos", "C3_FOS", "", "the robot's factor of safety: the least over all booms"),
+    Column("fos_boom", "C3_FOS_BOOM", "", "its boom", "int8"),
+    Column("fos_mode", "C3_FOS_MODE", "", "its failure mode, reachbot.model.structure.MODE_*",
+           "int8"),
 )
 LOG_BOOM = (
     # az{i} ... b_dot{i}: joints then rates in this order
@@ -129,6 +140,9 @@ LOG_BOOM = (
     Column("lateral{i}", "B3_LATERAL", "N", "lateral load at the tip, |J^-T (tau_a, tau_b, 0)|"),
     Column("grip_margin{i}", "B3_GRIP_MARGIN", "N", "3D cone margin of the grip "
            "(reachbot.model.gripper.grip_margin3; NaN without a grip, and on the MuJoCo plant)"),
+    Column("fos{i}", "B3_FOS", "", "factor of safety (reachbot.model.structure.boom_fos, inf "
+           "unloaded): tension and the lateral load's magnitude, taken about the section's "
+           "weaker axis (E I_min, S_min) as in the plane"),
 )
 
 #: Every offset constant by name; each is also a module constant (``P3_DT``, ``Y_Q``, ...).

@@ -73,6 +73,8 @@ def parameter_vector(scenario) -> np.ndarray:
     prm[L.P3_EE_KD:L.P3_EE_KD + 3] = c.ee_kd
     for name, value in grip_parameters(scenario).items():
         prm[getattr(L, "P3_" + name)] = value
+    (prm[L.P3_AREA], prm[L.P3_EI], prm[L.P3_S_MIN], prm[L.P3_SIGMA_Y], prm[L.P3_K_FACTOR],
+     prm[L.P3_KNOCKDOWN]) = r.boom.section().fos_args()
     return prm
 
 
