@@ -1,4 +1,5 @@
-"""The Python API: :func:`simulate` and the :class:`SimulationResult` it returns."""
+"""The Python API: :func:`simulate` and the :class:`SimulationResult` it returns (one class for
+both dimensions and both plants, built by :func:`build_result`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reachbot.analysis.metrics import run_metrics
+from reachbot.analysis.metrics import dimension, run_metrics
 from reachbot.planning.waypoints import BODY, STAGE_NAMES
 from reachbot.scenario.loader import resolve
 from reachbot.scenario.schema import Scenario
@@ -53,7 +54,7 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
     if run.status == L.STATUS_DIVERGED:
         return (f"diverged at t = {t:.3f} s during {what}: the state stopped being finite or the "
                 f"body exceeded {MAX_BODY_SPEED:g} m/s")
-    if run.status == L.STATUS_BOOM_RANGE and getattr(scenario, "dimension", 2) == 3:
+    if run.status == L.STATUS_BOOM_RANGE and dimension(scenario) == 3:
         lo, hi = scenario.robot.booms[run.fail_boom].length
         return (f"boom {run.fail_boom} left its range (length [{lo:g}, {hi:g}] m, or its "
                 f"elevation reached the shoulder's pole) at t = {t:.3f} s during {what}")
@@ -77,23 +78,45 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
     return f"stopped with status {L.STATUS_NAMES.get(run.status, run.status)} at t = {t:.3f} s"
 
 
+#: The figures :meth:`SimulationResult.plot` draws, in either dimension.
+PLOTS = ("overview", "errors", "efforts")
+
+
+def _layout(dim: int):
+    """The log layout module of a dimension (:mod:`reachbot.simulation.layout` or
+    :mod:`reachbot.simulation.layout3d`)."""
+    if dim == 3:
+        from reachbot.simulation import layout3d
+
+        return layout3d
+    return L
+
+
 @dataclass
 class SimulationResult:
-    """What one simulated traversal produced.
+    """What one simulated traversal produced, in either dimension and on either plant.
+
+    What differs between the dimensions (the log's columns, the figures, the piecewise-constant
+    columns of the file) is chosen by the scenario's dimension. ``SpatialResult`` is another
+    name of this class, kept for code that imports it.
 
     Attributes
     ----------
-    scenario : Scenario
+    scenario : Scenario or Scenario3D
         The resolved scenario that was run.
     data : dict of numpy.ndarray
-        Trajectory columns, one row per logged step (:data:`reachbot.simulation.layout.COLUMNS`;
-        ``stage`` holds 0 for body and 1 for end-effector movement).
+        Trajectory columns, one row per logged step (:func:`reachbot.simulation.layout.columns`
+        in the plane, :func:`reachbot.simulation.layout3d.columns` in 3D; ``stage`` holds 0 for
+        body and 1 for end-effector movement), then the ``extra_columns``.
     metrics : dict
         See :func:`reachbot.analysis.metrics.run_metrics`.
     run : KernelRun
         Raw kernel outputs (plan, reach steps, clip counts).
     message : str or None
         Why the run failed, or ``None``.
+    extra_columns : tuple of str
+        Float columns of ``data`` beyond the log's (the MuJoCo plant's constraint drift),
+        appended to :meth:`table` and so to ``trajectory.parquet``.
     """
 
     scenario: Scenario
@@ -102,6 +125,7 @@ class SimulationResult:
     run: KernelRun
     message: str | None = None
     _versions: dict = field(default_factory=versions, repr=False)
+    extra_columns: tuple = ()
 
     @property
     def ok(self) -> bool:
@@ -113,15 +137,22 @@ class SimulationResult:
         """The :class:`reachbot.planning.waypoints.Plan` that was tracked."""
         return self.run.plan
 
+    @property
+    def dimension(self) -> int:
+        """2 (a world of walls) or 3 (a terrain)."""
+        return dimension(self.scenario)
+
     def table(self):
         """The trajectory as a :class:`pyarrow.Table` (``stage`` as text, flags and indices as
-        the narrow integers of :data:`reachbot.simulation.layout.INT_TYPES`, every other column
-        float64)."""
+        the narrow integers of the layout's ``int_types``, every other column float64; the
+        ``extra_columns`` last)."""
         import pyarrow as pa
 
-        names, types = self._columns()
+        lay = _layout(self.dimension)
+        n = self.scenario.n_booms
+        types = lay.int_types(n)
         cols = {}
-        for name in names:
+        for name in list(lay.columns(n)) + list(self.extra_columns):
             values = self.data[name]
             if name == "stage":
                 cols[name] = pa.array(np.asarray(STAGE_NAMES)[values.astype(int)]).dictionary_encode()
@@ -130,11 +161,6 @@ class SimulationResult:
             else:
                 cols[name] = pa.array(values)
         return pa.table(cols)
-
-    def _columns(self):
-        """The log's column names and the file type of each integer column."""
-        n = self.scenario.n_booms
-        return L.columns(n), L.int_types(n)
 
     def to_pandas(self):
         """The trajectory as a pandas DataFrame (needs pandas)."""
@@ -147,7 +173,8 @@ class SimulationResult:
         ----------
         kind : {"overview", "errors", "efforts"}
             The traversal overview (paper Figure full_trajectory), body and end-effector errors
-            (Figure nominal) or the joint efforts with their limits.
+            (Figure nominal) or the joint efforts with their limits (in 3D the figures of
+            :mod:`reachbot.figures.spatial`).
         **kwargs
             Passed to the figure function in :mod:`reachbot.figures`.
 
@@ -162,16 +189,14 @@ class SimulationResult:
         """
         from reachbot.errors import InputError
 
-        kinds = self._figures()
-        if not isinstance(kind, str) or kind not in kinds:
+        if not isinstance(kind, str) or kind not in PLOTS:
             raise InputError("kind", f"unknown plot {kind!r}: give one of "
-                             f"{', '.join(map(repr, kinds))}")
-        return kinds[kind](self, **kwargs)
-
-    def _figures(self) -> dict:
-        from reachbot import figures
-
-        return figures.FIGURES
+                             f"{', '.join(map(repr, PLOTS))}")
+        if self.dimension == 3:
+            from reachbot.figures.spatial import FIGURES3 as figures
+        else:
+            from reachbot.figures import FIGURES as figures
+        return figures[kind](self, **kwargs)
 
     def save(self, out: str | Path, figures: bool = True, animate=False) -> Path:
         """Write the run folder: trajectory, metrics, resolved scenario, figures.
@@ -186,7 +211,8 @@ class SimulationResult:
             The run folder. An existing one is replaced only if it is a reachbot run folder (or
             empty); anything else is refused and left as it is.
         figures : bool
-            Also write the PNG figures.
+            Also write the PNG figures (in 3D ``overview.png``, ``errors.png`` and
+            ``efforts.png`` of :mod:`reachbot.figures.spatial`).
         animate : bool, str or sequence of str
             Also write ``animation.gif`` (``True`` or ``"gif"``) and/or ``animation.mp4``
             (``"mp4"``: H.264, drawn from the saved folder by :mod:`reachbot.replay.video`).
@@ -216,18 +242,20 @@ class SimulationResult:
                 raise InputError("animate", f"animation.mp4 (drawn by reachbot.replay) supports "
                                  f"only the planar robot's four corner booms so far (this robot "
                                  f"has {self.scenario.n_booms} booms); use animate='gif'")
+        dim = self.dimension
         with replace_folder(out, "run", field="out") as tmp:
             L.write_trajectory(self.table(), tmp / "trajectory.parquet",
-                               piecewise=self._piecewise())
+                               piecewise=_layout(dim).piecewise_constant(self.scenario.n_booms))
             meta = dict(self.metrics)
             meta["versions"] = self._versions
             meta["message"] = self.message
             (tmp / "metrics.json").write_text(json_text(meta, indent=2) + "\n")
             header = "".join(f"# {k} {v}\n" for k, v in self._versions.items())
             resolved = self.scenario.model_dump(mode="json", exclude_none=True)
+            note = "dimension 3: a terrain" if dim == 3 else "dimension 2: a world of walls"
             (tmp / "scenario.toml").write_text(
                 f"# resolved scenario of a reachbot run (seed {self.scenario.sim.seed}, "
-                f"{self._dimension_note})\n" + header + tomli_w.dumps(resolved))
+                f"{note})\n" + header + tomli_w.dumps(resolved))
             formats = ({"gif"} if animate is True else set() if not animate
                        else {animate} if isinstance(animate, str) else set(animate))
             self._save_figures(tmp, figures, "gif" in formats)
@@ -238,67 +266,64 @@ class SimulationResult:
                 write_video(load_scene(tmp), tmp / "animation.mp4", field="out")
         return Path(out)
 
-    _dimension_note = "dimension 2: a world of walls"
-
-    def _piecewise(self):
-        """The log's piecewise-constant float columns (dictionary-encoded in the file)."""
-        return L.piecewise_constant(self.scenario.n_booms)
-
     def _save_figures(self, folder: Path, still: bool, gif: bool) -> None:
-        """The PNG figures (``still``) and ``animation.gif`` (``gif``) of the run folder."""
-        if still or gif:
+        """The PNG figures (``still``) and ``animation.gif`` (``gif``) of the run folder: in the
+        plane :func:`reachbot.figures.save_all`, in 3D
+        :func:`reachbot.figures.spatial.save_all3` and
+        :func:`reachbot.figures.animation3d.save_animation3`."""
+        if self.dimension == 3:
+            if still:
+                from reachbot.figures.spatial import save_all3
+
+                save_all3(self, folder)
+            if gif:
+                from reachbot.figures.animation3d import save_animation3
+
+                save_animation3(self, folder / "animation.gif")
+        elif still or gif:
             from reachbot import figures as figs
 
             figs.save_all(self, folder, animate=gif, still=still)
 
 
-@dataclass
-class SpatialResult(SimulationResult):
-    """What one simulated 3D traversal produced (the attributes of :class:`SimulationResult`;
-    ``data`` holds the columns of :func:`reachbot.simulation.layout3d.columns`)."""
-
-    def _columns(self):
-        from reachbot.simulation import layout3d as L3
-
-        n = self.scenario.n_booms
-        return L3.columns(n), L3.int_types(n)
-
-    def _figures(self) -> dict:
-        """``"overview"``, ``"errors"``, ``"efforts"`` of :mod:`reachbot.figures.spatial`."""
-        from reachbot.figures.spatial import FIGURES3
-
-        return FIGURES3
-
-    _dimension_note = "dimension 3: a terrain"
-
-    def _piecewise(self):
-        from reachbot.simulation import layout3d as L3
-
-        return L3.piecewise_constant(self.scenario.n_booms)
-
-    def _save_figures(self, folder: Path, still: bool, gif: bool) -> None:
-        """``overview.png``, ``errors.png`` and ``efforts.png`` (:mod:`reachbot.figures.spatial`)
-        and ``animation.gif`` (:func:`reachbot.figures.animation3d.save_animation3`)."""
-        if still:
-            from reachbot.figures.spatial import save_all3
-
-            save_all3(self, folder)
-        if gif:
-            from reachbot.figures.animation3d import save_animation3
-
-            save_animation3(self, folder / "animation.gif")
+#: The former name of the 3D result, now the same class as :class:`SimulationResult`.
+SpatialResult = SimulationResult
 
 
-def _simulate3(sc, progress=None) -> SpatialResult:
-    from reachbot.analysis.metrics3d import run_metrics3
-    from reachbot.simulation import layout3d as L3
-    from reachbot.simulation.runner3d import run_kernel3
+def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict | None = None,
+                 recorded: dict | None = None) -> SimulationResult:
+    """The result of a finished run of either dimension and either plant: its log as columns
+    (by the scenario's dimension), its metrics (:func:`reachbot.analysis.metrics.run_metrics`)
+    and why it failed.
 
-    run = run_kernel3(sc, progress=progress)
-    data = {name: run.log[:, j] for j, name in enumerate(L3.columns(sc.n_booms))}
-    metrics = run_metrics3(data, run, sc)
-    return SpatialResult(scenario=sc, data=data, metrics=metrics, run=run,
-                         message=failure_message(run, sc))
+    Parameters
+    ----------
+    sc : Scenario or Scenario3D
+        The resolved scenario that was run.
+    run : KernelRun
+        The run's kernel outputs.
+    extra : dict of numpy.ndarray, optional
+        Float columns beyond the log's, one value per logged row (the MuJoCo constraint drift);
+        kept in ``data`` and written to ``trajectory.parquet``.
+    metrics : dict, optional
+        Entries added to the metrics (``plant`` and ``mujoco`` of the MuJoCo plant).
+    recorded : dict, optional
+        The versions recorded with the result; default :func:`versions`.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    names = _layout(dimension(sc)).columns(sc.n_booms)
+    data = {name: run.log[:, j] for j, name in enumerate(names)}
+    extra = extra or {}
+    data.update(extra)
+    m = run_metrics(data, run, sc)
+    m.update(metrics or {})
+    return SimulationResult(scenario=sc, data=data, metrics=m, run=run,
+                            message=failure_message(run, sc),
+                            _versions=versions() if recorded is None else recorded,
+                            extra_columns=tuple(extra))
 
 
 def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
@@ -325,13 +350,45 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
         If the scenario (with overrides) is malformed or impossible.
     """
     sc = resolve(scenario, **overrides)
-    if getattr(sc, "dimension", 2) == 3:
-        return _simulate3(sc, progress)
-    run = run_kernel(sc, progress=progress)
-    data = {name: run.log[:, j] for j, name in enumerate(L.columns(sc.n_booms))}
-    metrics = run_metrics(data, run, sc)
-    return SimulationResult(scenario=sc, data=data, metrics=metrics, run=run,
-                            message=failure_message(run, sc))
+    if dimension(sc) == 3:
+        from reachbot.simulation.runner3d import run_kernel3
+
+        return build_result(sc, run_kernel3(sc, progress=progress))
+    return build_result(sc, run_kernel(sc, progress=progress))
 
 
-__all__ = ["SimulationResult", "SpatialResult", "simulate"]
+def simulate_mujoco(scenario: Scenario | str | Path | None = None, **kwargs) -> SimulationResult:
+    """Simulate a scenario of either dimension with MuJoCo as the plant (same controller, plan
+    and log as ours).
+
+    Parameters
+    ----------
+    scenario : Scenario, str, pathlib.Path or None
+        As for :func:`simulate`.
+    **kwargs
+        ``progress``, ``boom_mass``, ``compiled``, ``chunk_steps`` and dotted-key overrides, as
+        for :func:`reachbot.mujoco.plant.run_mujoco`.
+
+    Returns
+    -------
+    SimulationResult
+        With the MuJoCo constraint drift in ``data`` (``mj_constraint_drift{i}``, m, and their
+        largest, ``mj_constraint_drift``; written to ``trajectory.parquet`` as extra columns),
+        ``metrics["plant"] == "mujoco"`` and ``metrics["mujoco"]`` (the model and the drift),
+        and MuJoCo's version among the versions.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        If the scenario (with overrides) is malformed or impossible.
+    """
+    import mujoco
+
+    from reachbot.mujoco.plant import run_mujoco
+
+    sc, run, drift, summary = run_mujoco(scenario, **kwargs)
+    return build_result(sc, run, extra=drift, metrics={"plant": "mujoco", "mujoco": summary},
+                        recorded={**versions(), "mujoco": mujoco.__version__})
+
+
+__all__ = ["SimulationResult", "SpatialResult", "build_result", "simulate", "simulate_mujoco"]

@@ -76,7 +76,7 @@ def run(
         fail(f"--plant: must be analytic or mujoco (got {plant!r})")
     if plant == "mujoco":
         from reachbot.mujoco.plant import check_mujoco_options
-        from reachbot.mujoco.plant import simulate_mujoco as simulate  # noqa: F811
+        from reachbot.api import simulate_mujoco as simulate  # noqa: F811
 
         try:
             check_mujoco_options(sc)
@@ -161,15 +161,6 @@ def _summary(result, folder: Path, wall: float) -> None:
              f"{tot['body_path_length']:.2f} m",
              f"peak force {tot['peak_force']:.2f} N, peak torque {tot['peak_torque']:.2f} N m, "
              f"most clipped {worst} ({100 * clipped[worst]:.1f}% of steps)"]
-    if m.get("dimension") == 3:
-        fos = m["loads"]["least_fos"]
-        lines.append("least factor of safety " + ("-" if fos is None else f"{fos:.2f}")
-                     + " (lateral load on the weaker axis)")
-        for line in lines:
-            out.print(line, markup=False)
-        _grip_summary(m["grips"])
-        out.print(f"wrote {literal(folder)} in {wall:.1f} s")
-        return
     sf = m["safety"]
     dist = sf["distribution"]
     if sf["least_fos"] is None:

@@ -65,7 +65,7 @@ def test_noise_study_rows_have_the_3d_metrics(noise3, short3):
     assert nom["body.attitude_max"] == pytest.approx(d["att_error"][body].max(), rel=1e-12)
     assert nom["body.path_dev_max"] == pytest.approx(m["waypoints"][0]["peak_path_deviation"],
                                                      rel=1e-9)
-    assert nom["safety.least_fos"] == m["loads"]["least_fos"]
+    assert nom["safety.least_fos"] == m["safety"]["least_fos"]
     cf = m["clipped_fraction"]
     assert nom["clip.torque"] == max(v for k, v in cf.items() if k.startswith("torque"))
     assert nom["clip.force"] == max(v for k, v in cf.items() if k.startswith("force"))

@@ -27,3 +27,35 @@ def test_summary_fits_80_columns(tmp_path):
     assert any(line.startswith("held body (frozen):") for line in lines)
     # one sentence per line: no line continues a number or unit from the one before
     assert not any(line[:1].isdigit() for line in lines if not line.startswith(" "))
+
+
+def test_3d_summary_says_the_safety_lines_of_the_plane(tmp_path):
+    """A 3D run whose factor of safety falls below 1 says so in its summary as a planar run
+    does: the least factor of safety (boom, time, failure mode) and the least grip margin, from
+    its ``metrics.json`` ``safety``."""
+    import json
+
+    import tomli_w
+
+    from reachbot.scenario.loader import load_data
+
+    data = load_data("module")
+    data["waypoint"] = data["waypoint"][:2]
+    data["sim"] = {"max_time": 120.0}
+    path = tmp_path / "module2.toml"
+    path.write_text(tomli_w.dumps(data))
+    env = dict(os.environ, COLUMNS="80", LINES="50")
+    proc = subprocess.run([sys.executable, "-m", "reachbot.cli", "run", str(path),
+                           "--out", str(tmp_path / "run"), "--no-figures"],
+                          capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    sf = json.loads((tmp_path / "run" / "metrics.json").read_text())["safety"]
+    lines = proc.stdout.splitlines()
+    assert sf["least_fos"] < 1.0 and sf["least_grip_margin"] is not None   # a limit crossed
+    assert (f"distribution {sf['distribution']['method']}: least factor of safety "
+            f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, t = "
+            f"{sf['least_fos_time']:.1f} s)") in lines
+    assert f"  set by {sf['least_fos_mode']}" in lines
+    assert any(line.startswith(f"least grip margin {sf['least_grip_margin']:.1f} N")
+               for line in lines)
+    assert max(len(line) for line in lines) <= 80

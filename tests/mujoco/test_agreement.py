@@ -23,7 +23,7 @@ import pytest
 from mj_helpers import DATA, one_body_move
 
 import reachbot
-from reachbot.mujoco.plant import simulate_mujoco
+from reachbot.api import simulate_mujoco
 from reachbot.mujoco.validate import compare, validate
 
 

@@ -24,8 +24,7 @@ import tomli_w
 from mj_helpers import cut3, module_short, reachbot_cli
 
 import reachbot
-from reachbot.mujoco.plant import simulate_mujoco
-from reachbot.mujoco.plant3d import MujocoResult3
+from reachbot.api import SimulationResult, simulate_mujoco
 from reachbot.mujoco.validate import compare, validate
 from reachbot.simulation import layout3d as L3
 
@@ -43,7 +42,7 @@ def lava_body_move():
 
 def test_short_3d_run_agrees(short_runs):
     sc, ours, mj = short_runs
-    assert isinstance(mj, MujocoResult3)
+    assert isinstance(mj, SimulationResult) and mj.dimension == 3
     v = compare(ours, mj)
     assert v.analytic.ok and v.mujoco.ok
     np.testing.assert_array_equal(ours.run.reached_step, mj.run.reached_step)

@@ -9,8 +9,8 @@ import pytest
 from mj_helpers import DATA, one_body_move
 
 import reachbot
-from reachbot.api import SimulationResult
-from reachbot.mujoco.plant import MujocoLoop, simulate_mujoco
+from reachbot.api import SimulationResult, simulate_mujoco
+from reachbot.mujoco.plant import MujocoLoop
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 from reachbot.simulation import layout as L
 

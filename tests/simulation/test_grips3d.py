@@ -101,7 +101,7 @@ def test_a_grip_just_inside_its_cone_holds_and_just_outside_lets_go():
     strong = module(TWO_BODY, sim=sim, robot={"gripper": {"mu": mu, "adhesion": 100.0}})
     res = reachbot.simulate(strong)
     d = res.data
-    assert res.metrics["grips"]["slips"] == 0
+    assert res.metrics["safety"]["grips"]["slips"] == 0
     normals = anchor_normals3(strong)[list(strong.start.grasp)]
     x = rock_forces(strong, d, 0, 1)          # row 1 holds the efforts applied in step 0
     assert np.abs(x).max() > 0.1
@@ -111,7 +111,7 @@ def test_a_grip_just_inside_its_cone_holds_and_just_outside_lets_go():
         xn = xr[i] @ normals[i]
         expected = mu * (xn + 100.0) - np.linalg.norm(xr[i] - xn * normals[i])
         assert d[f"grip_margin{i}"][5] == pytest.approx(expected, rel=1e-9)
-    assert res.metrics["grips"]["least_grip_margin"] == pytest.approx(
+    assert res.metrics["safety"]["least_grip_margin"] == pytest.approx(
         np.nanmin([d[f"grip_margin{i}"] for i in range(4)]))
 
     def on_cone(i):
@@ -168,7 +168,7 @@ def test_regrasp_on_the_lost_anchor_then_the_plan_goes_on():
     res = reachbot.simulate(sc)
     assert res.ok, res.message
     assert all(w["reached"] for w in res.metrics["waypoints"])
-    g = res.metrics["grips"]
+    g = res.metrics["safety"]["grips"]
     assert g["release_time"] == pytest.approx(5.0) and g["release_boom"] == 0
     assert g["regrasp_time"] > 5.0 and g["lost_boom"] is None
     d = res.data
@@ -190,7 +190,7 @@ def test_without_regrasp_moving_another_boom_loses_the_stance():
                 controller={"regrasp": False})
     res = reachbot.simulate(sc)
     assert res.metrics["status"] == "grip_lost"
-    g = res.metrics["grips"]
+    g = res.metrics["safety"]["grips"]
     assert (g["release_boom"], g["lost_boom"], g["lost_cause"]) == (0, 1, "plan")
     assert "two booms cannot hold the body" in res.message
 
@@ -202,7 +202,7 @@ def test_a_second_grip_that_slips_loses_the_stance():
                 robot={"gripper": {"mu": 1.0, "adhesion": 2.0}})
     res = reachbot.simulate(sc)
     assert res.metrics["status"] == "grip_lost"
-    g = res.metrics["grips"]
+    g = res.metrics["safety"]["grips"]
     assert g["release_cause"] == "slip" and g["lost_cause"] == "slip" and g["slips"] == 2
     assert g["lost_boom"] != g["release_boom"]
 
@@ -225,7 +225,7 @@ def test_reachbot_run_reports_the_grip_and_writes_it_to_metrics(tmp_path):
     res = CliRunner().invoke(app, ["run", str(tmp_path / "f.toml"), "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert "grip of boom 1 let go (forced) at t = 5.0 s, re-gripped at" in res.output
-    g = json.loads((out / "metrics.json").read_text())["grips"]
+    g = json.loads((out / "metrics.json").read_text())["safety"]["grips"]
     assert g["failure"] == {"boom": 1, "waypoint": 1, "delay": 5.0}
     assert g["release_boom"] == 1 and g["release_time"] == pytest.approx(5.0)
     assert g["regrasp_time"] > 5.0 and g["lost_cause"] is None

@@ -154,7 +154,7 @@ def test_pretension_and_qp_hold_the_lava_tube_robot(method):
     sc = validate(data)
     res = reachbot.simulate(sc)
     assert res.ok, res.message
-    assert res.metrics["distribution"]["nonoptimal_steps"] == 0
+    assert res.metrics["safety"]["distribution"]["nonoptimal_steps"] == 0
     d = res.data
     args = sc.robot.boom.section().fos_args()
     for i in range(4):

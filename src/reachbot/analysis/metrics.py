@@ -1,4 +1,9 @@
-"""Run metrics: per-waypoint reach times and errors, totals, actuator clipping, safety."""
+"""Run metrics of either dimension (``metrics.json``): per-waypoint reach times and errors,
+totals, actuator clipping, safety, loads, and the stance's closure (plane) or holding (3D).
+
+One module for both dimensions: what differs is the tracking error of a waypoint (the hook
+:data:`TRACKING`), the joints of a boom (:data:`JOINTS`) and the stance reports each dimension
+has (``stance`` in the plane, ``holding`` in 3D; ``None`` in the other)."""
 
 from __future__ import annotations
 
@@ -22,24 +27,112 @@ def segment_distance(px, py, start, end):
     return np.hypot(px - (ax + s * dx), py - (ay + s * dy))
 
 
-def waypoint_metrics(data: dict, run) -> list[dict]:
-    """Per-waypoint metrics from the log and the kernel's reach records.
+def segment_distance3(points, start, end) -> np.ndarray:
+    """Distance of points, shape (n, 3), to the segment ``start -> end`` (each shape (3,)), m;
+    shape (n,)."""
+    d = end - start
+    den = float(d @ d)
+    if den == 0.0:
+        return np.linalg.norm(points - start, axis=1)
+    s = np.clip((points - start) @ d / den, 0.0, 1.0)
+    return np.linalg.norm(points - (start + s[:, None] * d), axis=1)
+
+
+def _tracking2(data: dict, rows: np.ndarray, wp, plan) -> dict:
+    """The planar hook of :func:`waypoint_metrics`: the errors of waypoint ``wp`` over the log's
+    ``rows`` (bool), x-y distances in the world frame, m, and heading in rad.
+
+    The tracked point is the body centre (body waypoints) or the moving boom's tip; the
+    tracking error is its distance from the active target (``ref_x/y`` or ``ee_ref_x/y``), the
+    nominal path the straight segment ``wp.start -> wp.end``. The attitude error of a planar
+    body is its heading error's magnitude (the rotation angle about the plane's normal)."""
+    out = {}
+    if wp.kind == BODY:
+        px, py = data["body_x"][rows], data["body_y"][rows]
+        ex, ey = px - data["ref_x"][rows], py - data["ref_y"][rows]
+        eh = np.angle(np.exp(1j * (data["body_phi"][rows] - data["ref_phi"][rows])))
+        out["peak_heading_error"] = out["peak_attitude_error"] = float(np.max(np.abs(eh)))
+    else:
+        b = wp.boom
+        px, py = data[f"tip{b}_x"][rows], data[f"tip{b}_y"][rows]
+        ex, ey = px - data["ee_ref_x"][rows], py - data["ee_ref_y"][rows]
+    fx, fy = px[-1] - wp.end[0], py[-1] - wp.end[1]
+    out["peak_tracking_error"] = float(np.nanmax(np.hypot(ex, ey)))
+    out["peak_path_deviation"] = float(np.max(segment_distance(px, py, wp.start, wp.end)))
+    out["final_error"] = float(math.hypot(fx, fy))
+    return out
+
+
+def _tracking3(data: dict, rows: np.ndarray, wp, plan) -> dict:
+    """The 3D hook of :func:`waypoint_metrics`: the errors of waypoint ``wp`` over the log's
+    ``rows`` (bool), world-frame distances in m and the attitude error's rotation angle in rad.
+
+    The tracking error of the body is the logged ``pos_error`` and its attitude error
+    ``att_error``; a moving tip's is its distance from ``ee_ref_x/y/z``. The nominal path is the
+    polyline from ``wp.start`` through the waypoint's intermediate targets (the body's straight
+    segment, or a move's lift-off, crossing and approach)."""
+    out = {}
+    if wp.kind == BODY:
+        pts = np.column_stack([data["body_x"][rows], data["body_y"][rows],
+                               data["body_z"][rows]])
+        out["peak_tracking_error"] = float(data["pos_error"][rows].max())
+        out["peak_attitude_error"] = float(data["att_error"][rows].max())
+    else:
+        b = wp.boom
+        pts = np.column_stack([data[f"tip{b}_x"][rows], data[f"tip{b}_y"][rows],
+                               data[f"tip{b}_z"][rows]])
+        ref = np.column_stack([data["ee_ref_x"][rows], data["ee_ref_y"][rows],
+                               data["ee_ref_z"][rows]])
+        err = np.linalg.norm(pts - ref, axis=1)
+        out["peak_tracking_error"] = float(np.nanmax(err)) if np.isfinite(err).any() else None
+    nominal = np.vstack([wp.start[:3], plan.target[wp.first_target:wp.first_target
+                                                    + wp.n_targets, :3]])
+    dev = np.min([segment_distance3(pts, a, b) for a, b in zip(nominal[:-1], nominal[1:])],
+                 axis=0)
+    out["peak_path_deviation"] = float(dev.max())
+    out["final_error"] = float(np.linalg.norm(pts[-1] - wp.end[:3]))
+    return out
+
+
+#: The per-dimension hook of :func:`waypoint_metrics`, by dimension.
+TRACKING = {2: _tracking2, 3: _tracking3}
+#: The joints of each boom in the order of the kernels' ``clip_count`` columns, by dimension;
+#: their names are the log's effort columns.
+JOINTS = {2: ("force", "torque"), 3: ("torque_az", "torque_el", "force")}
+#: The revolute joints of each boom (``totals.peak_torque``), by dimension.
+REVOLUTE = {2: ("torque",), 3: ("torque_az", "torque_el")}
+
+
+def dimension(scenario) -> int:
+    """2 for a planar scenario (a world of walls), 3 for a 3D one."""
+    return 3 if getattr(scenario, "dimension", 2) == 3 else 2
+
+
+def waypoint_metrics(data: dict, run, dim: int = 2) -> list[dict]:
+    """Per-waypoint metrics from the log and the kernel's reach records, in either dimension.
 
     Parameters
     ----------
     data : dict of numpy.ndarray
-        Trajectory columns (:data:`reachbot.simulation.layout.COLUMNS`).
+        Trajectory columns (:func:`reachbot.simulation.layout.columns` in the plane,
+        :func:`reachbot.simulation.layout3d.columns` in 3D).
     run : reachbot.simulation.runner.KernelRun
+    dim : {2, 3}
+        The dimension; chooses the tracking hook (:data:`TRACKING`).
 
     Returns
     -------
     list of dict
-        One entry per waypoint: ``number``, ``kind``, ``boom``, ``anchor``, ``target``,
-        ``reached``, ``start_time`` and ``reach_time`` (s, ``None`` if never), ``duration`` (s),
-        ``peak_tracking_error`` (m: largest distance of the tracked point from its active
-        intermediate target), ``peak_path_deviation`` (m: largest distance from the nominal
-        straight segment), ``peak_heading_error`` (rad, body waypoints) and ``final_error`` (m).
+        One entry per waypoint: ``number``, ``kind``, ``boom``, ``anchor``, ``target`` (a body
+        waypoint's pose: ``(x, y, phi)`` or ``(x, y, z, qw, qx, qy, qz)``; a move's anchor
+        point), ``reached``, ``start_time`` and ``reach_time`` (s, ``None`` if never),
+        ``duration`` (s), ``peak_tracking_error`` (m: largest distance of the tracked point from
+        its active intermediate target), ``peak_path_deviation`` (m: largest distance from the
+        nominal path), ``peak_heading_error`` (rad, planar body waypoints; ``None`` in 3D),
+        ``peak_attitude_error`` (rad, body waypoints: largest rotation angle of the attitude
+        error) and ``final_error`` (m). Keys a waypoint has no value for are ``None``.
     """
+    track = TRACKING[dim]
     dt = run.dt
     out = []
     wp_col = data["waypoint"]
@@ -54,7 +147,7 @@ def waypoint_metrics(data: dict, run) -> list[dict]:
             "kind": STAGE_NAMES[wp.kind],
             "boom": None if wp.kind == BODY else int(wp.boom),
             "anchor": None if wp.kind == BODY else int(wp.anchor),
-            "target": [float(v) for v in (wp.end if wp.kind == BODY else wp.end[:2])],
+            "target": [float(v) for v in (wp.end if wp.kind == BODY else wp.end[:dim])],
             "reached": reached,
             "start_time": None,
             "reach_time": reach_time,
@@ -62,6 +155,7 @@ def waypoint_metrics(data: dict, run) -> list[dict]:
             "peak_tracking_error": None,
             "peak_path_deviation": None,
             "peak_heading_error": None,
+            "peak_attitude_error": None,
             "final_error": None,
         }
         if rows.any():
@@ -69,20 +163,7 @@ def waypoint_metrics(data: dict, run) -> list[dict]:
             entry["start_time"] = start_time
             if reached:
                 entry["duration"] = reach_time - max(start_time, prev_reach)
-            if wp.kind == BODY:
-                px, py = data["body_x"][rows], data["body_y"][rows]
-                ex, ey = px - data["ref_x"][rows], py - data["ref_y"][rows]
-                eh = np.angle(np.exp(1j * (data["body_phi"][rows] - data["ref_phi"][rows])))
-                entry["peak_heading_error"] = float(np.max(np.abs(eh)))
-                fx, fy = px[-1] - wp.end[0], py[-1] - wp.end[1]
-            else:
-                b = wp.boom
-                px, py = data[f"tip{b}_x"][rows], data[f"tip{b}_y"][rows]
-                ex, ey = px - data["ee_ref_x"][rows], py - data["ee_ref_y"][rows]
-                fx, fy = px[-1] - wp.end[0], py[-1] - wp.end[1]
-            entry["peak_tracking_error"] = float(np.nanmax(np.hypot(ex, ey)))
-            entry["peak_path_deviation"] = float(np.max(segment_distance(px, py, wp.start, wp.end)))
-            entry["final_error"] = float(math.hypot(fx, fy))
+            entry.update(track(data, rows, wp, run.plan))
         if reached:
             prev_reach = reach_time
         out.append(entry)
@@ -199,7 +280,9 @@ def held_body_metrics(run, scenario) -> dict | None:
 
 
 def safety_metrics(data: dict, run, scenario) -> dict:
-    """Boom and grip safety over a run (from the logged rows), and what happened to the grips.
+    """Boom and grip safety over a run of either dimension (from the logged rows: ``fos{i}``,
+    ``fos``, ``fos_mode``, ``grip_margin{i}``, ``stage``, and ``dist_status`` where the log has
+    it), and what happened to the grips.
 
     Returns
     -------
@@ -210,17 +293,16 @@ def safety_metrics(data: dict, run, scenario) -> dict:
           and ``fos_below_one`` (share of logged rows whose robot factor of safety is below 1);
           ``None`` where no boom is loaded.
         - ``least_grip_margin`` (N), ``least_grip_margin_boom``, ``least_grip_margin_time`` over
-          the anchored grips.
+          the anchored grips (``None`` without one, or where the plant logs no margin).
         - ``distribution``: ``method``, ``pretension`` (N), ``nonoptimal_steps`` and
           ``first_nonoptimal_time`` (s) from the kernel, ``rows`` per status name, and per
           stage (``rows_by_stage``, ``first_nonoptimal_time_by_stage``: when and in which stage
-          the distribution could not give the wrench within its limits);
+          the distribution could not give the wrench within its limits; ``None`` where the log
+          has no ``dist_status``, as in 3D);
           ``free_boom_limited_steps`` and ``first_free_boom_limited_time``: steps on which the
-          ``qp`` distribution limited a boom without a grip (the moving boom) to its strength.
-        - ``grips``: ``failure`` (the scenario's forced failure: boom, waypoint, delay, or
-          ``None``), ``failure_fired``, ``release_time`` / ``release_boom`` / ``release_cause``
-          (``"forced"`` or ``"slip"``) of the first grip that let go, ``regrasp_time`` (s),
-          ``slips`` and ``lost_boom`` (-1).
+          ``qp`` distribution limited a boom without a grip (the moving boom) to its strength
+          (``None`` where the kernel does not count them, as in 3D).
+        - ``grips``: :func:`grip_events`.
     """
     from reachbot.control.distribution import STATUS_NAMES as DIST_NAMES
     from reachbot.model.structure import MODE_NAMES
@@ -229,6 +311,7 @@ def safety_metrics(data: dict, run, scenario) -> dict:
     every = np.ones(len(t), bool)
     body = data["stage"] == BODY
     n_booms = scenario.n_booms
+    c = scenario.controller
     fos = np.array([data[f"fos{i}"] for i in range(n_booms)])
     fos = np.where(np.isfinite(fos), fos, np.nan)
     least, where = _least(fos, every)
@@ -247,26 +330,28 @@ def safety_metrics(data: dict, run, scenario) -> dict:
     out["least_grip_margin"] = gm
     out["least_grip_margin_boom"] = None if gwhere is None else int(gwhere[0])
     out["least_grip_margin_time"] = None if gwhere is None else float(t[int(gwhere[1])])
-    c = scenario.controller
-    status = data["dist_status"].astype(int)
     dist = run.distribution
+    bad = dist.get("first_bad_step", -1)
+    limited = dist.get("first_limited_step", -1)
     out["distribution"] = {
         "method": c.distribution, "pretension": c.pretension,
-        "nonoptimal_steps": dist["bad_steps"],
-        "first_nonoptimal_time": (None if dist["first_bad_step"] < 0
-                                  else dist["first_bad_step"] * run.dt),
-        "rows": {name: int(np.sum(status == k)) for k, name in enumerate(DIST_NAMES)},
-        "rows_by_stage": {
-            STAGE_NAMES[stage]: {name: int(np.sum((status == k) & (data["stage"] == stage)))
-                                 for k, name in enumerate(DIST_NAMES)}
-            for stage in (BODY, END_EFFECTOR)},
-        "first_nonoptimal_time_by_stage": {
-            STAGE_NAMES[stage]: _first_time(t, (status != 0) & (data["stage"] == stage))
-            for stage in (BODY, END_EFFECTOR)},
-        "free_boom_limited_steps": dist.get("limited_steps", 0),
-        "first_free_boom_limited_time": (None if dist.get("first_limited_step", -1) < 0
-                                         else dist["first_limited_step"] * run.dt),
+        "nonoptimal_steps": dist.get("bad_steps", 0),
+        "first_nonoptimal_time": None if bad < 0 else bad * run.dt,
+        "rows": None, "rows_by_stage": None, "first_nonoptimal_time_by_stage": None,
+        "free_boom_limited_steps": dist.get("limited_steps"),
+        "first_free_boom_limited_time": None if limited < 0 else limited * run.dt,
     }
+    if "dist_status" in data:
+        status = data["dist_status"].astype(int)
+        out["distribution"].update(
+            rows={name: int(np.sum(status == k)) for k, name in enumerate(DIST_NAMES)},
+            rows_by_stage={
+                STAGE_NAMES[stage]: {name: int(np.sum((status == k) & (data["stage"] == stage)))
+                                     for k, name in enumerate(DIST_NAMES)}
+                for stage in (BODY, END_EFFECTOR)},
+            first_nonoptimal_time_by_stage={
+                STAGE_NAMES[stage]: _first_time(t, (status != 0) & (data["stage"] == stage))
+                for stage in (BODY, END_EFFECTOR)})
     out["grips"] = grip_events(run, scenario.failure)
     return out
 
@@ -275,8 +360,10 @@ def grip_events(run, failure) -> dict:
     """What the grips did in a run of either dimension (``run.grips``, the kernel's shared
     state-machine slots, :mod:`reachbot.simulation.state_machine`): ``failure`` (the scenario's
     forced failure as a dict, or ``None``), ``failure_fired``, ``release_time`` (s) /
-    ``release_boom`` / ``release_cause`` of the first grip that let go (``None`` if none),
-    ``regrasp_time`` (s, ``None`` if none), ``slips`` and ``lost_boom`` (-1: the stance held)."""
+    ``release_boom`` / ``release_cause`` (``"forced"`` or ``"slip"``) of the first grip that
+    let go (``None`` if none), ``regrasp_time`` (s, ``None`` if none), ``slips`` (grips that let
+    go because their cone was exceeded), and ``lost_boom`` and ``lost_cause`` (``"slip"``,
+    ``"forced"`` or ``"plan"``) when the stance was lost (``None`` while it held)."""
     g = run.grips
     released = g["release_step"] >= 0
     return {
@@ -287,47 +374,98 @@ def grip_events(run, failure) -> dict:
         "release_cause": g["release_cause"],
         "regrasp_time": g["regrasp_step"] * run.dt if g["regrasp_step"] >= 0 else None,
         "slips": g["slips"],
-        "lost_boom": g["lost_boom"],
+        "lost_boom": g["lost_boom"] if g["lost_boom"] >= 0 else None,
+        "lost_cause": g.get("lost_cause") if g["lost_boom"] >= 0 else None,
     }
 
 
+def boom_loads(data: dict, scenario) -> list[dict]:
+    """Per boom, from the logged rows: ``boom``, ``max_tension`` and ``max_compression`` (N,
+    along the boom), ``max_lateral`` (N, the largest magnitude of the logged lateral load),
+    ``least_fos`` (the least of the logged ``fos{i}``, ``None`` if the boom was never loaded)
+    and ``least_fos_time`` (s)."""
+    t = data["t"]
+    out = []
+    for i in range(scenario.n_booms):
+        ten = data[f"tension{i}"]
+        lat = np.abs(data[f"lateral{i}"])
+        fos = np.where(np.isfinite(data[f"fos{i}"]), data[f"fos{i}"], np.nan)
+        loaded = np.isfinite(fos).any()
+        k = int(np.nanargmin(fos)) if loaded else None
+        out.append({"boom": i, "max_tension": float(np.nanmax(ten)) if len(t) else 0.0,
+                    "max_compression": float(-np.nanmin(ten)) if len(t) else 0.0,
+                    "max_lateral": float(np.nanmax(lat)) if len(t) else 0.0,
+                    "least_fos": None if k is None else float(fos[k]),
+                    "least_fos_time": None if k is None else float(t[k])})
+    return out
+
+
+def _path_length(data: dict, dim: int) -> float:
+    """Length of the body centre's logged path, m (the plane's ``np.hypot``, kept for its
+    rounding)."""
+    if dim == 2:
+        return float(np.sum(np.hypot(np.diff(data["body_x"]), np.diff(data["body_y"]))))
+    body = np.column_stack([data["body_x"], data["body_y"], data["body_z"]])
+    return float(np.sum(np.linalg.norm(np.diff(body, axis=0), axis=1))) if len(body) else 0.0
+
+
 def run_metrics(data: dict, run, scenario) -> dict:
-    """All metrics of a run, as written to ``metrics.json``.
+    """All metrics of a run of either dimension, as written to ``metrics.json``: the same keys
+    with the same meaning in the plane and in 3D; a key a dimension has no value for is
+    ``None`` in it.
 
     Returns
     -------
     dict
-        ``status``, ``message``, ``sim_time`` (s), ``steps``, ``waypoints`` (see
-        :func:`waypoint_metrics`), ``totals`` (counts, path length, peak efforts) and
-        ``clipped_fraction`` (share of steps on which each actuator's command was clipped),
-        ``safety`` (:func:`safety_metrics`), ``stance`` (:func:`stance_metrics`),
-        ``end_effector_stage`` and ``held_body``
-        (:func:`held_body_metrics`; ``None`` unless the body was held).
+        ``dimension`` (2 or 3), ``scenario``, ``status``, ``sim_time`` (s), ``steps``,
+        ``seed``, ``waypoints`` (:func:`waypoint_metrics`), ``totals`` (counts, path length,
+        peak efforts: ``peak_torque`` over every revolute joint), ``clipped_fraction`` (share
+        of steps on which each joint's command was clipped, by the log's effort column:
+        :data:`JOINTS`), ``safety`` (:func:`safety_metrics`), ``loads`` (per boom,
+        :func:`boom_loads`), ``stance`` (:func:`stance_metrics`; ``None`` in 3D),
+        ``holding`` (effort use of holding the body against gravity at each planned stance,
+        :func:`reachbot.planning.feasibility3d.hold_report`; ``None`` in the plane, which has
+        no gravity), ``gravity`` (m/s^2, ``None`` in the plane), ``end_effector_stage`` and
+        ``held_body`` (:func:`held_body_metrics`; ``None`` unless the body was held).
     """
-    wps = waypoint_metrics(data, run)
+    dim = dimension(scenario)
+    wps = waypoint_metrics(data, run, dim)
     steps = max(run.steps, 1)
-    clipped = {}
     n_booms = scenario.n_booms
+    clipped = {}
     for i in range(n_booms):
-        clipped[f"force{i}"] = float(run.clip_count[i, 0] / steps)
-        clipped[f"torque{i}"] = float(run.clip_count[i, 1] / steps)
-    path = float(np.sum(np.hypot(np.diff(data["body_x"]), np.diff(data["body_y"]))))
-    n_reached = sum(w["reached"] for w in wps)
+        for j, name in enumerate(JOINTS[dim]):
+            clipped[f"{name}{i}"] = float(run.clip_count[i, j] / steps)
+    logged = len(data["t"]) > 0
+
+    def peak(names, signed=True):
+        if not logged:
+            return 0.0
+        vals = [data[f"{name}{i}"] for name in names for i in range(n_booms)]
+        return float(np.nanmax(np.abs(vals) if signed else vals))
+
     totals = {
         "waypoints": len(wps),
-        "waypoints_reached": n_reached,
+        "waypoints_reached": sum(w["reached"] for w in wps),
         "targets": len(run.plan.kind),
         "targets_reached": int(np.sum(run.reached_step >= 0)),
         "traversal_time": wps[-1]["reach_time"] if wps and wps[-1]["reached"] else None,
-        "body_path_length": path,
-        "peak_force": float(np.nanmax(np.abs([data[f"force{i}"] for i in range(n_booms)]))),
-        "peak_torque": float(np.nanmax(np.abs([data[f"torque{i}"] for i in range(n_booms)]))),
-        "peak_tension": float(np.nanmax([data[f"tension{i}"] for i in range(n_booms)])),
+        "body_path_length": _path_length(data, dim),
+        "peak_force": peak(("force",)),
+        "peak_torque": peak(REVOLUTE[dim]),
+        "peak_tension": peak(("tension",), signed=False),
         "clipped_steps_any": int(run.clip_count.sum()),
     }
+    if dim == 3:
+        from reachbot.planning.feasibility3d import hold_report
+
+        stance, holding, gravity = None, hold_report(scenario), list(scenario.world.gravity)
+    else:
+        stance, holding, gravity = stance_metrics(data, scenario), None, None
     return {
+        "dimension": dim,
         "scenario": scenario.name,
-        "status": L.STATUS_NAMES[run.status],
+        "status": L.STATUS_NAMES.get(run.status, str(run.status)),
         "sim_time": run.steps * run.dt,
         "steps": run.steps,
         "seed": scenario.sim.seed,
@@ -335,7 +473,10 @@ def run_metrics(data: dict, run, scenario) -> dict:
         "totals": totals,
         "clipped_fraction": clipped,
         "safety": safety_metrics(data, run, scenario),
-        "stance": stance_metrics(data, scenario),
+        "loads": boom_loads(data, scenario),
+        "stance": stance,
+        "holding": holding,
+        "gravity": gravity,
         "end_effector_stage": scenario.sim.end_effector_stage,
         "held_body": held_body_metrics(run, scenario),
     }

@@ -6,7 +6,7 @@ validated scenario on the client; its **run id** is the SHA-256 of the canonical
 resolved scenario (``Scenario.model_dump(mode="json")``, keys sorted), so it is the same in every
 process and on every machine, and two override dicts that give the same scenario are one run.
 The base scenario is planar or 3D (:class:`reachbot.scenario.spatial.Scenario3D`; its rows then
-carry the 3D columns of :func:`reachbot.campaign.rows.result_row3`).
+carry the 3D columns of :func:`reachbot.campaign.rows.result_row`).
 
 :meth:`Campaign.run` sends the runs that are not yet in the run folder to Dask workers, by
 default on a :class:`distributed.LocalCluster` with one single-threaded process per core, or on

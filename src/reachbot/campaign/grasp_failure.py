@@ -16,7 +16,7 @@ pretension level) it runs the scenario twice, as one campaign:
 The study runs on planar and 3D scenarios alike (the same state machine drives both
 simulators): in 3D the heading error is the rotation angle of the attitude error, the path
 deviation is measured in space, and the factor of safety is the robot's least over its anchored
-booms from the logged loads (:func:`reachbot.campaign.rows.robot_fos3`) and the grip margin
+booms (the log's ``fos``, as in the plane) and the grip margin
 that of the 3D cone (:func:`reachbot.model.gripper.grip_margin3`).
 
 Both runs are identical, bit for bit, up to the release, so their difference afterwards is the
@@ -49,8 +49,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from reachbot.analysis.metrics import segment_distance
-from reachbot.analysis.metrics3d import segment_distance3
+from reachbot.analysis.metrics import segment_distance, segment_distance3
 from reachbot.campaign.engine import Campaign
 from reachbot.campaign.studies import StudyResult, _fmt, _md_table, _Rows, _run
 from reachbot.errors import ScenarioError

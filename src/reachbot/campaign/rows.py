@@ -87,17 +87,17 @@ wall_s : float
 
 3D runs
 -------
-A 3D run (:class:`reachbot.api.SpatialResult`, :func:`result_row3`) has the columns above that
-mean the same in space, computed in 3D: ``status`` to ``peak_tension`` (``peak_torque`` over
+The row of a 3D run (the same :func:`result_row`) has the columns above that mean the same in
+space, computed in 3D: ``status`` to ``peak_tension`` (``peak_torque`` over
 both revolute joints of every boom), ``clip.force`` and ``clip.torque`` (the azimuth and
 elevation joints together), ``body.track_*`` (3D distance from the active target),
 ``body.path_dev_*`` and ``body.overshoot_max`` (from and along the straight nominal segment in
 space), ``ee.track_*``, ``first_body``, the ``wp{n}.*`` columns but ``heading_overshoot``, and
 ``safety.least_fos``; a run that can lose a grip (a ``[failure]`` or ``sim.grip_release``) also
-has ``dist.nonoptimal_steps``, the ``grips.*`` and the ``after_release.*`` columns (the robot's
-factor of safety from :func:`robot_fos3`, the 3D cone margins of the log). It has no
-``body.heading_max``, ``wp{n}.heading_overshoot`` or ``safety.least_grip_margin`` columns, and
-adds:
+has ``dist.nonoptimal_steps``, the ``grips.*`` and the ``after_release.*`` columns (the log's
+``fos``, the robot's least factor of safety over all its booms as in the plane, and the 3D cone
+margins of the log). It has no ``body.heading_max``, ``wp{n}.heading_overshoot`` or
+``safety.least_grip_margin`` columns, and adds:
 
 dimension, n_booms : int
     3, and the robot's number of booms.
@@ -126,8 +126,7 @@ import time
 
 import numpy as np
 
-from reachbot.analysis.metrics import segment_distance
-from reachbot.analysis.metrics3d import segment_distance3
+from reachbot.analysis.metrics import segment_distance, segment_distance3
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 
 #: Statuses of runs that did not finish for reasons outside the simulation (an exception on the
@@ -241,104 +240,6 @@ def _ee_tracking(d: dict, n_booms: int, axes) -> tuple[float | None, float | Non
     return _stats(dist)
 
 
-def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
-    """Flatten one simulation result into a campaign row (see the module docstring).
-
-    Parameters
-    ----------
-    result : reachbot.api.SimulationResult
-    traces : bool
-        Also return the body error traces.
-    trace_dt : float
-        Spacing of the trace samples, s; rounded to a whole number of logged rows.
-
-    Returns
-    -------
-    dict
-    """
-    d = result.data
-    m = result.metrics
-    tot = m["totals"]
-    n_booms = result.scenario.n_booms
-    run = result.run
-    plan = run.plan
-    steps = max(run.steps, 1)
-    row = _summary_columns(result, {}, _f(tot["peak_tension"]),
-                           float(run.clip_count[:, 0].max() / steps),
-                           float(run.clip_count[:, 1].max() / steps))
-
-    stage = d["stage"]
-    body = stage == BODY
-    ex = d["body_x"] - d["ref_x"]
-    ey = d["body_y"] - d["ref_y"]
-    ephi = _wrap(d["body_phi"] - d["ref_phi"])
-    track = np.where(body, np.hypot(ex, ey), np.nan)
-    row["body.track_max"], row["body.track_mean"] = _stats(track)
-    row["body.heading_max"] = _stats(np.where(body, np.abs(ephi), np.nan))[0]
-
-    # distance from the nominal straight segment, and overshoot past the active target
-    wp_col = d["waypoint"].astype(np.int64)
-    dev = np.full(len(stage), np.nan)
-    per_wp: dict[int, dict] = {}
-    first_body = None
-    for wp in plan.waypoints:
-        if wp.kind != BODY:
-            continue
-        if first_body is None:
-            first_body = int(wp.number)
-        rows = (wp_col == wp.number) & body
-        entry = {"overshoot": None, "heading_overshoot": None}
-        if rows.any():
-            px, py = d["body_x"][rows], d["body_y"][rows]
-            dev[rows] = segment_distance(px, py, wp.start, wp.end)
-            dx, dy = float(wp.end[0] - wp.start[0]), float(wp.end[1] - wp.start[1])
-            length = math.hypot(dx, dy)
-            if length > 0.0:
-                along = (ex[rows] * dx + ey[rows] * dy) / length
-                entry["overshoot"] = max(0.0, float(np.max(along)))
-            turn = float(_wrap(np.array(wp.end[2] - wp.start[2])))
-            if turn != 0.0:
-                entry["heading_overshoot"] = max(0.0, float(np.max(math.copysign(1.0, turn)
-                                                                   * ephi[rows])))
-        per_wp[int(wp.number)] = entry
-    row["body.path_dev_max"], row["body.path_dev_mean"] = _stats(dev)
-    shoots = [e["overshoot"] for e in per_wp.values() if e["overshoot"] is not None]
-    row["body.overshoot_max"] = max(shoots) if shoots else None
-
-    row["ee.track_max"], row["ee.track_mean"] = _ee_tracking(d, n_booms, ("x", "y"))
-    row["first_body"] = first_body
-
-    for w in m["waypoints"]:
-        n = int(w["number"])
-        p = _waypoint_columns(row, w)
-        if n in per_wp:
-            row[p + "overshoot"] = per_wp[n]["overshoot"]
-            row[p + "heading_overshoot"] = per_wp[n]["heading_overshoot"]
-
-    sf = m["safety"]
-    g = sf["grips"]
-    row["safety.least_fos"] = _f(sf["least_fos"])
-    row["safety.least_fos_body"] = _f(sf["least_fos_body"])
-    row["safety.fos_below_one"] = float(sf["fos_below_one"])
-    row["safety.least_grip_margin"] = _f(sf["least_grip_margin"])
-    row["dist.nonoptimal_steps"] = int(sf["distribution"]["nonoptimal_steps"])
-    _grip_columns(row, g, m, d, wp_col, d["fos"], n_booms)
-
-    if traces:
-        t = d["t"]
-        log_dt = float(t[1] - t[0]) if len(t) > 1 else result.scenario.sim.log_interval
-        log_dt = max(log_dt, result.scenario.sim.dt)
-        every = max(1, round(trace_dt / log_dt))
-        pick = np.arange(0, len(t), every)
-        row["trace.dt"] = float(every * log_dt)
-        row["trace.body_ex"] = np.where(body, ex, np.nan)[pick].astype(np.float32)
-        row["trace.body_ey"] = np.where(body, ey, np.nan)[pick].astype(np.float32)
-        row["trace.body_ephi"] = np.where(body, ephi, np.nan)[pick].astype(np.float32)
-        for name in ("body_x", "body_y", "body_phi", "fos"):
-            row[f"trace.{name}"] = d[name][pick].astype(np.float32)
-    return row
-
-
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton products of quaternions ``(w, x, y, z)``, rows of shape (n, 4) or (4,)."""
     aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
@@ -365,38 +266,64 @@ def _rotvec(q: np.ndarray) -> np.ndarray:
     return v * scale
 
 
-def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
-    """Flatten one 3D simulation result (:class:`reachbot.api.SpatialResult`) into a campaign
-    row: the planar columns that mean the same, computed in space, and the 3D ones (see the
-    module docstring, "3D runs").
-
-    Parameters
-    ----------
-    result : reachbot.api.SpatialResult
-    traces : bool
-        Also return the body error traces.
-    trace_dt : float
-        Spacing of the trace samples, s; rounded to a whole number of logged rows.
+def _body_errors2(d: dict, plan, body: np.ndarray):
+    """The planar hook of :func:`result_row`: the body's error from its active target, the
+    per-waypoint deviation and overshoots, and the trace columns.
 
     Returns
     -------
-    dict
+    track : numpy.ndarray, shape (rows,)
+        Distance of the body centre from the active target (x, y), m.
+    angle : dict
+        ``{"body.heading_max": ...}``, rad.
+    dev : numpy.ndarray, shape (rows,)
+        Distance from the waypoint's straight segment over body movement (NaN elsewhere), m.
+    per_wp : dict of int to dict
+        Per body waypoint: ``overshoot`` (m) and ``heading_overshoot`` (rad).
+    trace : dict of numpy.ndarray
+        ``body_ex``, ``body_ey``, ``body_ephi`` (NaN outside body movement) and the columns
+        ``body_x``, ``body_y``, ``body_phi``, ``fos`` of the log.
     """
-    d = result.data
-    m = result.metrics
-    run = result.run
-    plan = run.plan
-    sc = result.scenario
-    n = sc.n_booms
-    steps = max(run.steps, 1)
-    tension = [d[f"tension{i}"] for i in range(n)]
-    row = _summary_columns(result, {"dimension": 3, "n_booms": int(n)},
-                           _f(np.nanmax(tension)) if len(d["t"]) else None,
-                           float(run.clip_count[:, 2].max() / steps),
-                           float(run.clip_count[:, :2].max() / steps))
+    ex = d["body_x"] - d["ref_x"]
+    ey = d["body_y"] - d["ref_y"]
+    ephi = _wrap(d["body_phi"] - d["ref_phi"])
+    track = np.where(body, np.hypot(ex, ey), np.nan)
+    angle = {"body.heading_max": _stats(np.where(body, np.abs(ephi), np.nan))[0]}
+    wp_col = d["waypoint"].astype(np.int64)
+    dev = np.full(len(body), np.nan)
+    per_wp: dict[int, dict] = {}
+    for wp in plan.waypoints:
+        if wp.kind != BODY:
+            continue
+        rows = (wp_col == wp.number) & body
+        entry = {"overshoot": None, "heading_overshoot": None}
+        if rows.any():
+            px, py = d["body_x"][rows], d["body_y"][rows]
+            dev[rows] = segment_distance(px, py, wp.start, wp.end)
+            dx, dy = float(wp.end[0] - wp.start[0]), float(wp.end[1] - wp.start[1])
+            length = math.hypot(dx, dy)
+            if length > 0.0:
+                along = (ex[rows] * dx + ey[rows] * dy) / length
+                entry["overshoot"] = max(0.0, float(np.max(along)))
+            turn = float(_wrap(np.array(wp.end[2] - wp.start[2])))
+            if turn != 0.0:
+                entry["heading_overshoot"] = max(0.0, float(np.max(math.copysign(1.0, turn)
+                                                                   * ephi[rows])))
+        per_wp[int(wp.number)] = entry
+    trace = {"body_ex": np.where(body, ex, np.nan), "body_ey": np.where(body, ey, np.nan),
+             "body_ephi": np.where(body, ephi, np.nan)}
+    for name in ("body_x", "body_y", "body_phi", "fos"):
+        trace[name] = d[name]
+    return track, angle, dev, per_wp, trace
 
-    stage = d["stage"]
-    body = stage == BODY
+
+def _body_errors3(d: dict, plan, body: np.ndarray):
+    """The 3D hook of :func:`result_row`, as :func:`_body_errors2`: the position error in
+    space (m), ``{"body.attitude_max": ...}`` (the attitude error's largest rotation angle,
+    rad), the deviation from the straight segment in space, per body waypoint ``overshoot``
+    (m) and ``attitude_overshoot`` (rad: how far the attitude rotated past its target about the
+    waypoint's axis of turn), and the traces ``body_ex``, ``body_ey``, ``body_ez``,
+    ``body_eatt``, ``body_x``, ``body_y``, ``body_z``."""
     pos = np.column_stack([d["body_x"], d["body_y"], d["body_z"]])
     err = pos - np.column_stack([d["ref_x"], d["ref_y"], d["ref_z"]])
     q_body = np.column_stack([d["body_qw"], d["body_qx"], d["body_qy"], d["body_qz"]])
@@ -404,18 +331,13 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     # the attitude error as a rotation in the world frame: R_body R_ref^T
     e_rot = _rotvec(_qmul(q_body, _qconj(q_ref)))
     track = np.where(body, np.linalg.norm(err, axis=1), np.nan)
-    row["body.track_max"], row["body.track_mean"] = _stats(track)
-    row["body.attitude_max"] = _stats(np.where(body, d["att_error"], np.nan))[0]
-
+    angle = {"body.attitude_max": _stats(np.where(body, d["att_error"], np.nan))[0]}
     wp_col = d["waypoint"].astype(np.int64)
-    dev = np.full(len(stage), np.nan)
+    dev = np.full(len(body), np.nan)
     per_wp: dict[int, dict] = {}
-    first_body = None
     for wp in plan.waypoints:
         if wp.kind != BODY:
             continue
-        if first_body is None:
-            first_body = int(wp.number)
         rows = (wp_col == wp.number) & body
         entry = {"overshoot": None, "attitude_overshoot": None}
         if rows.any():
@@ -430,38 +352,92 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
                 dev[rows] = np.linalg.norm(pos[rows] - a, axis=1)
             turn = _rotvec(_qmul(np.asarray(wp.end[3:], float),
                                  _qconj(np.asarray(wp.start[3:], float))))
-            angle = float(np.linalg.norm(turn))
-            if angle > 1e-12:
-                entry["attitude_overshoot"] = max(0.0, float(np.max(e_rot[rows] @ turn / angle)))
+            angle_turn = float(np.linalg.norm(turn))
+            if angle_turn > 1e-12:
+                entry["attitude_overshoot"] = max(0.0, float(np.max(e_rot[rows] @ turn
+                                                                    / angle_turn)))
         per_wp[int(wp.number)] = entry
+    trace = {f"body_e{axis}": np.where(body, err[:, j], np.nan)
+             for j, axis in enumerate(("x", "y", "z"))}
+    trace["body_eatt"] = np.where(body, d["att_error"], np.nan)
+    for name in ("body_x", "body_y", "body_z"):
+        trace[name] = d[name]
+    return track, angle, dev, per_wp, trace
+
+
+def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
+    """Flatten one simulation result of either dimension into a campaign row (see the module
+    docstring; a 3D run has the columns of "3D runs").
+
+    Parameters
+    ----------
+    result : reachbot.api.SimulationResult
+    traces : bool
+        Also return the body error traces.
+    trace_dt : float
+        Spacing of the trace samples, s; rounded to a whole number of logged rows.
+
+    Returns
+    -------
+    dict
+    """
+    d = result.data
+    m = result.metrics
+    sc = result.scenario
+    n_booms = sc.n_booms
+    run = result.run
+    plan = run.plan
+    steps = max(run.steps, 1)
+    three = result.dimension == 3
+    # the kernels' clip columns: (force, torque) in the plane, (torque_az, torque_el, force)
+    # in 3D (reachbot.analysis.metrics.JOINTS)
+    force, angles = (run.clip_count[:, 2], run.clip_count[:, :2]) if three else \
+        (run.clip_count[:, 0], run.clip_count[:, 1])
+    row = _summary_columns(result, {"dimension": 3, "n_booms": int(n_booms)} if three else {},
+                           _f(m["totals"]["peak_tension"]) if len(d["t"]) else None,
+                           float(force.max() / steps), float(angles.max() / steps))
+
+    body = d["stage"] == BODY
+    track, angle, dev, per_wp, trace = (_body_errors3 if three else _body_errors2)(d, plan, body)
+    row["body.track_max"], row["body.track_mean"] = _stats(track)
+    row.update(angle)
     row["body.path_dev_max"], row["body.path_dev_mean"] = _stats(dev)
     shoots = [e["overshoot"] for e in per_wp.values() if e["overshoot"] is not None]
     row["body.overshoot_max"] = max(shoots) if shoots else None
 
-    row["ee.track_max"], row["ee.track_mean"] = _ee_tracking(d, n, ("x", "y", "z"))
-    row["first_body"] = first_body
+    row["ee.track_max"], row["ee.track_mean"] = _ee_tracking(d, n_booms,
+                                                             ("x", "y", "z")[:result.dimension])
+    row["first_body"] = next((int(wp.number) for wp in plan.waypoints if wp.kind == BODY), None)
 
     for w in m["waypoints"]:
         k = int(w["number"])
         p = _waypoint_columns(row, w)
         if k in per_wp:
-            row[p + "peak_attitude_error"] = _f(w["peak_attitude_error"])
-            row[p + "overshoot"] = per_wp[k]["overshoot"]
-            row[p + "attitude_overshoot"] = per_wp[k]["attitude_overshoot"]
+            if three:
+                row[p + "peak_attitude_error"] = _f(w["peak_attitude_error"])
+            for key, value in per_wp[k].items():
+                row[p + key] = value
 
-    row["safety.least_fos"] = _f(m["loads"]["least_fos"])
-    hold = m["holding"]
-    for key in ("pinv", "weighted", "best"):
-        uses = [h[f"{key}_use"] for h in hold]
-        row[f"hold.{key}_use"] = _f(max(uses)) if uses else None
-
-    # grips that let go (only for runs that can lose one: a [failure] or sim.grip_release)
-    robot_fos = None
-    if sc.failure is not None or sc.sim.grip_release:
-        g = m["grips"]
-        row["dist.nonoptimal_steps"] = int(m["distribution"]["nonoptimal_steps"])
-        robot_fos = robot_fos3(d, sc)
-        _grip_columns(row, g, m, d, wp_col, robot_fos, n)
+    sf = m["safety"]
+    wp_col = d["waypoint"].astype(np.int64)
+    row["safety.least_fos"] = _f(sf["least_fos"])
+    fos_series = None
+    if three:
+        for key in ("pinv", "weighted", "best"):
+            uses = [h[f"{key}_use"] for h in m["holding"]]
+            row[f"hold.{key}_use"] = _f(max(uses)) if uses else None
+        # grips that let go (only for runs that can lose one: a [failure] or sim.grip_release)
+        if sc.failure is not None or sc.sim.grip_release:
+            row["dist.nonoptimal_steps"] = int(sf["distribution"]["nonoptimal_steps"])
+            fos_series = d["fos"]
+            _grip_columns(row, sf["grips"], m, d, wp_col, fos_series, n_booms)
+    else:
+        row["safety.least_fos_body"] = _f(sf["least_fos_body"])
+        row["safety.fos_below_one"] = float(sf["fos_below_one"])
+        row["safety.least_grip_margin"] = _f(sf["least_grip_margin"])
+        row["dist.nonoptimal_steps"] = int(sf["distribution"]["nonoptimal_steps"])
+        fos_series = d["fos"]
+        _grip_columns(row, sf["grips"], m, d, wp_col, fos_series, n_booms)
 
     if traces:
         t = d["t"]
@@ -470,30 +446,11 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
         every = max(1, round(trace_dt / log_dt))
         pick = np.arange(0, len(t), every)
         row["trace.dt"] = float(every * log_dt)
-        for j, axis in enumerate(("x", "y", "z")):
-            row[f"trace.body_e{axis}"] = np.where(body, err[:, j], np.nan)[pick].astype(np.float32)
-        row["trace.body_eatt"] = np.where(body, d["att_error"], np.nan)[pick].astype(np.float32)
-        for name in ("body_x", "body_y", "body_z"):
-            row[f"trace.{name}"] = d[name][pick].astype(np.float32)
-        if robot_fos is not None:
-            row["trace.fos"] = robot_fos[pick].astype(np.float32)
+        if three and fos_series is not None:
+            trace["fos"] = fos_series
+        for name, values in trace.items():
+            row[f"trace.{name}"] = values[pick].astype(np.float32)
     return row
-
-
-def robot_fos3(d: dict, scenario) -> np.ndarray:
-    """The robot's factor of safety at each logged row of a 3D run: the least over the anchored
-    booms of :func:`reachbot.model.structure.boom_fos` on the logged tension and lateral load
-    (as :func:`reachbot.analysis.metrics3d.boom_loads`; ``inf`` unloaded)."""
-    from reachbot.model.structure import boom_fos
-
-    args = scenario.robot.boom.section().fos_args()
-    out = np.full(len(d["t"]), np.inf)
-    for i in range(scenario.n_booms):
-        b, ten, lat = d[f"b{i}"], d[f"tension{i}"], d[f"lateral{i}"]
-        att = d[f"attached{i}"] > 0.5
-        for k in np.flatnonzero(att):
-            out[k] = min(out[k], boom_fos(b[k], ten[k], lat[k], *args)[0])
-    return out
 
 
 def error_row(status: str, message: str) -> dict:
@@ -529,12 +486,9 @@ def run_rows(items, traces: bool = False, trace_dt: float = 0.1) -> list[dict]:
     for run_id, data in items:
         started = time.perf_counter()
         try:
-            if isinstance(data, dict) and data.get("dimension") == 3:
-                result = simulate(Scenario3D.model_validate(data))
-                row = result_row3(result, traces=traces, trace_dt=trace_dt)
-            else:
-                result = simulate(Scenario.model_validate(data))
-                row = result_row(result, traces=traces, trace_dt=trace_dt)
+            three = isinstance(data, dict) and data.get("dimension") == 3
+            result = simulate((Scenario3D if three else Scenario).model_validate(data))
+            row = result_row(result, traces=traces, trace_dt=trace_dt)
             del result
         except Exception as exc:  # noqa: BLE001 - a worker never raises for one run
             text = " ".join(str(exc).split()) or "no message"

@@ -182,7 +182,7 @@ def plot_efforts3(result, dpi: float = DPI):
     return fig
 
 
-#: The 3D figures by name (:meth:`reachbot.api.SpatialResult.plot`).
+#: The 3D figures by name (:meth:`reachbot.api.SimulationResult.plot` of a 3D run).
 FIGURES3 = {"overview": plot_overview3, "errors": plot_errors3, "efforts": plot_efforts3}
 #: The PNG files of a 3D run folder.
 STILL_FILES3 = ("overview.png", "errors.png", "efforts.png")

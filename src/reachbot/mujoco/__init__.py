@@ -1,7 +1,8 @@
 """ReachBot in MuJoCo: the same robot, scenario and controller on an independent physics engine.
 
 - :mod:`reachbot.mujoco.mjcf`: the MJCF model of a scenario (:func:`build_mjcf`, :func:`load_model`);
-- :mod:`reachbot.mujoco.plant`: MuJoCo as the plant of our closed loop (:func:`simulate_mujoco`);
+- :mod:`reachbot.mujoco.plant`: MuJoCo as the plant of our closed loop (:func:`run_mujoco`; the
+  result is made by :func:`reachbot.api.simulate_mujoco`);
 - :mod:`reachbot.mujoco.validate`: both plants on one scenario, compared (:func:`validate`);
 - :mod:`reachbot.mujoco.cli`: the ``export-mjcf`` and ``validate`` commands.
 """
@@ -10,8 +11,8 @@ __all__ = ["build_mjcf", "load_model", "simulate_mujoco", "validate"]
 
 
 def simulate_mujoco(scenario=None, **kwargs):
-    """Run a scenario with MuJoCo as the plant; see :func:`reachbot.mujoco.plant.simulate_mujoco`."""
-    from reachbot.mujoco.plant import simulate_mujoco as _run
+    """Run a scenario with MuJoCo as the plant; see :func:`reachbot.api.simulate_mujoco`."""
+    from reachbot.api import simulate_mujoco as _run
 
     return _run(scenario, **kwargs)
 

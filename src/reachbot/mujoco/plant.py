@@ -45,7 +45,6 @@ import numpy as np
 from numba import njit
 
 from reachbot._jit import jit
-from reachbot.api import SimulationResult
 from reachbot.model.kinematics import body_corners, tip_position, wrap_angle
 from reachbot.mujoco.mjcf import (
     BOOM_MASS,
@@ -494,40 +493,11 @@ class MujocoLoop:
                          distribution=distribution_events(self.istate))
 
 
-# --- the public entry point ----------------------------------------------------------------------
-class MujocoResult(SimulationResult):
-    """A :class:`reachbot.api.SimulationResult` whose plant was MuJoCo.
-
-    ``data`` also holds ``mj_constraint_drift{i}`` (m: distance of anchored tip i from its grip
-    point in MuJoCo, NaN while the boom moves) and ``mj_constraint_drift`` (their largest per
-    row); the trajectory table, and so the ``trajectory.parquet`` written by :meth:`save`, carries
-    them as extra columns. ``metrics["plant"]`` is ``"mujoco"`` and ``metrics["mujoco"]``
-    summarises the model and the drift.
-    """
-
-    DRIFT_COLUMNS = tuple(f"mj_constraint_drift{i}" for i in range(N_BOOMS)) + ("mj_constraint_drift",)
-
-    def table(self):
-        import pyarrow as pa
-
-        table = super().table()
-        for name in self.DRIFT_COLUMNS:
-            table = table.append_column(name, pa.array(self.data[name]))
-        return table
-
-
-def mujoco_versions() -> dict:
-    """:func:`reachbot.api.versions` plus MuJoCo's."""
-    import mujoco
-
-    from reachbot.api import versions
-
-    return {**versions(), "mujoco": mujoco.__version__}
-
-
-def simulate_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MASS,
-                    compiled: bool | None = None, chunk_steps: int = CHUNK_STEPS, **overrides):
-    """Simulate a scenario with MuJoCo as the plant (same controller, plan and log as ours).
+# --- the run and its pieces (the result is built by reachbot.api.simulate_mujoco) -------------
+def run_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MASS,
+               compiled: bool | None = None, chunk_steps: int = CHUNK_STEPS, **overrides):
+    """Simulate a scenario with MuJoCo as the plant (same controller, plan and log as ours);
+    :func:`reachbot.api.simulate_mujoco` makes the result of it.
 
     Parameters
     ----------
@@ -546,42 +516,39 @@ def simulate_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MAS
 
     Returns
     -------
-    MujocoResult
-        A :class:`reachbot.api.SimulationResult` with the MuJoCo constraint drift in ``data``
-        and ``metrics["mujoco"]``; ``.save()`` writes the same run folder as for our plant. A
-        3D scenario runs on :mod:`reachbot.mujoco.plant3d` and gives a
-        :class:`reachbot.mujoco.plant3d.MujocoResult3` (a :class:`reachbot.api.SpatialResult`).
+    sc : Scenario or Scenario3D
+        The resolved scenario (a 3D one runs on :func:`reachbot.mujoco.plant3d.run_mujoco3`).
+    run : reachbot.simulation.runner.KernelRun
+    drift : dict of numpy.ndarray
+        Per logged row, ``mj_constraint_drift{i}`` (m: distance of anchored tip i from its grip
+        point in MuJoCo, NaN while the boom moves) and ``mj_constraint_drift`` (their largest).
+    summary : dict
+        ``metrics["mujoco"]``: the model and the drift.
 
     Raises
     ------
     reachbot.errors.ScenarioError
         If the scenario (with overrides) is malformed or impossible.
     """
-    from reachbot.analysis.metrics import run_metrics
-    from reachbot.api import failure_message
     from reachbot.scenario.loader import resolve
     from reachbot.simulation.runner import drive
 
     sc = resolve(scenario, **overrides)
     if getattr(sc, "dimension", 2) == 3:
-        from reachbot.mujoco.plant3d import simulate_mujoco3
+        from reachbot.mujoco.plant3d import run_mujoco3
 
-        return simulate_mujoco3(sc, progress=progress, boom_mass=boom_mass, compiled=compiled,
+        return run_mujoco3(sc, progress=progress, boom_mass=boom_mass, compiled=compiled,
                                 chunk_steps=chunk_steps)
     loop = MujocoLoop(sc, boom_mass=boom_mass, compiled=compiled)
     run = drive(loop, sc.sim.dt, progress, chunk_steps)
-    data = {name: run.log[:, j] for j, name in enumerate(L.COLUMNS)}
     drift = loop.drift[: len(run.log)]
-    for i in range(N_BOOMS):
-        data[f"mj_constraint_drift{i}"] = drift[:, i].copy()
+    data = {f"mj_constraint_drift{i}": drift[:, i].copy() for i in range(N_BOOMS)}
     any_attached = np.isfinite(drift).any(axis=1)
     worst = np.full(len(drift), np.nan)
     worst[any_attached] = np.nanmax(drift[any_attached], axis=1)
     data["mj_constraint_drift"] = worst
-    metrics = run_metrics(data, run, sc)
     finite = worst[np.isfinite(worst)]
-    metrics["plant"] = "mujoco"
-    metrics["mujoco"] = {
+    summary = {
         "boom_mass": float(boom_mass),
         "constraint_timeconst": float(CONSTRAINT_STEPS * sc.sim.dt),
         "integrator": {"rk4": "RK4", "euler": "Euler"}[sc.sim.integrator],
@@ -590,5 +557,4 @@ def simulate_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MAS
         "mean_constraint_drift": float(finite.mean()) if finite.size else None,
         "compiled_loop": loop.compiled,
     }
-    return MujocoResult(scenario=sc, data=data, metrics=metrics, run=run,
-               message=failure_message(run, sc), _versions=mujoco_versions())
+    return sc, run, data, summary

@@ -1,6 +1,6 @@
 """MuJoCo as the plant of the 3D closed loop: same plan, controller, state machine and log.
 
-:func:`simulate_mujoco3` runs a 3D scenario exactly as :func:`reachbot.api.simulate` does,
+:func:`run_mujoco3` runs a 3D scenario exactly as :func:`reachbot.api.simulate` does,
 except that the plant integrated each step is MuJoCo's model of :mod:`reachbot.mujoco.mjcf3d`
 instead of our analytic equations. The controller is the compiled kernel's own code
 (:func:`reachbot.simulation.kernel3d.command3`, :func:`~reachbot.simulation.kernel3d.
@@ -51,7 +51,6 @@ import numpy as np
 from numba import njit
 
 from reachbot._jit import jit
-from reachbot.api import SpatialResult
 from reachbot.model.kinematics import wrap_angle
 from reachbot.model.spatial import (
     boom_triad, joint_rates, quat_to_matrix, shoulder_axes, shoulder_world,
@@ -499,34 +498,12 @@ class MujocoLoop3:
                          distribution={}, held=None)
 
 
-class MujocoResult3(SpatialResult):
-    """A :class:`reachbot.api.SpatialResult` whose plant was MuJoCo.
-
-    ``data`` also holds ``mj_constraint_drift{i}`` (m: distance of anchored tip i from its grip
-    point in MuJoCo, NaN while the boom moves) and ``mj_constraint_drift`` (their largest per
-    row); the trajectory table, and so ``trajectory.parquet``, carries them as extra columns.
-    ``metrics["plant"]`` is ``"mujoco"`` and ``metrics["mujoco"]`` summarises the model and the
-    drift.
-    """
-
-    def drift_columns(self) -> tuple:
-        return tuple(f"mj_constraint_drift{i}" for i in range(self.scenario.n_booms)) + (
-            "mj_constraint_drift",)
-
-    def table(self):
-        import pyarrow as pa
-
-        table = super().table()
-        for name in self.drift_columns():
-            table = table.append_column(name, pa.array(self.data[name]))
-        return table
-
-
-def simulate_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
-                     compiled: bool | None = None, chunk_steps: int = CHUNK_STEPS,
-                     stop_tip: bool = True, **options) -> MujocoResult3:
+def run_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
+                compiled: bool | None = None, chunk_steps: int = CHUNK_STEPS,
+                stop_tip: bool = True, **options):
     """Simulate a resolved 3D scenario with MuJoCo as the plant (same controller, plan and log as
-    ours); see :func:`reachbot.mujoco.plant.simulate_mujoco`, the public entry point.
+    ours); see :func:`reachbot.mujoco.plant.run_mujoco` and the public entry point
+    :func:`reachbot.api.simulate_mujoco`.
 
     Parameters
     ----------
@@ -540,28 +517,22 @@ def simulate_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
 
     Returns
     -------
-    MujocoResult3
+    sc, run, drift, summary
+        As for :func:`reachbot.mujoco.plant.run_mujoco` (``summary`` also has ``stop_tip``).
     """
-    from reachbot.analysis.metrics3d import run_metrics3
-    from reachbot.api import failure_message
-    from reachbot.mujoco.plant import mujoco_versions
     from reachbot.simulation.runner import drive
 
     loop = MujocoLoop3(sc, boom_mass=boom_mass, compiled=compiled, stop_tip=stop_tip, **options)
     run = drive(loop, sc.sim.dt, progress, chunk_steps)
     n = sc.n_booms
-    data = {name: run.log[:, j] for j, name in enumerate(L.columns(n))}
     drift = loop.drift[: len(run.log)]
-    for i in range(n):
-        data[f"mj_constraint_drift{i}"] = drift[:, i].copy()
+    data = {f"mj_constraint_drift{i}": drift[:, i].copy() for i in range(n)}
     any_attached = np.isfinite(drift).any(axis=1)
     worst = np.full(len(drift), np.nan)
     worst[any_attached] = np.nanmax(drift[any_attached], axis=1)
     data["mj_constraint_drift"] = worst
-    metrics = run_metrics3(data, run, sc)
     finite = worst[np.isfinite(worst)]
-    metrics["plant"] = "mujoco"
-    metrics["mujoco"] = {
+    summary = {
         "boom_mass": float(boom_mass),
         "constraint_timeconst": float(options.get("constraint_steps", CONSTRAINT_STEPS)
                                       * sc.sim.dt),
@@ -572,5 +543,4 @@ def simulate_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
         "mean_constraint_drift": float(finite.mean()) if finite.size else None,
         "compiled_loop": loop.compiled,
     }
-    return MujocoResult3(scenario=sc, data=data, metrics=metrics, run=run,
-                         message=failure_message(run, sc), _versions=mujoco_versions())
+    return sc, run, data, summary

@@ -428,8 +428,7 @@ def validate(scenario=None, out: str | Path | None = None, *, mode: str | None =
         (:func:`reachbot.mujoco.plant.check_mujoco_options`, also checked before either plant
         runs).
     """
-    from reachbot.api import simulate
-    from reachbot.mujoco.plant import simulate_mujoco
+    from reachbot.api import simulate, simulate_mujoco
     from reachbot.scenario.loader import load_scenario
     from reachbot.scenario.schema import Scenario
     from reachbot.scenario.spatial import Scenario3D
