@@ -266,64 +266,60 @@ def _rotvec(q: np.ndarray) -> np.ndarray:
     return v * scale
 
 
-def _body_errors2(d: dict, plan, body: np.ndarray):
-    """The planar hook of :func:`result_row`: the body's error from its active target, the
-    per-waypoint deviation and overshoots, and the trace columns.
+def _body_errors2(d: dict, body: np.ndarray):
+    """The planar hook of :func:`result_row`: the body's error from its active target.
 
     Returns
     -------
     track : numpy.ndarray, shape (rows,)
-        Distance of the body centre from the active target (x, y), m.
+        Distance of the body centre from the active target (x, y; NaN outside body movement), m.
     angle : dict
         ``{"body.heading_max": ...}``, rad.
-    dev : numpy.ndarray, shape (rows,)
-        Distance from the waypoint's straight segment over body movement (NaN elsewhere), m.
-    per_wp : dict of int to dict
-        Per body waypoint: ``overshoot`` (m) and ``heading_overshoot`` (rad).
     trace : dict of numpy.ndarray
         ``body_ex``, ``body_ey``, ``body_ephi`` (NaN outside body movement) and the columns
         ``body_x``, ``body_y``, ``body_phi``, ``fos`` of the log.
+    err : tuple
+        What :func:`_body_waypoint2` needs: the errors ``ex``, ``ey`` (m) and ``ephi`` (rad).
     """
     ex = d["body_x"] - d["ref_x"]
     ey = d["body_y"] - d["ref_y"]
     ephi = _wrap(d["body_phi"] - d["ref_phi"])
     track = np.where(body, np.hypot(ex, ey), np.nan)
     angle = {"body.heading_max": _stats(np.where(body, np.abs(ephi), np.nan))[0]}
-    wp_col = d["waypoint"].astype(np.int64)
-    dev = np.full(len(body), np.nan)
-    per_wp: dict[int, dict] = {}
-    for wp in plan.waypoints:
-        if wp.kind != BODY:
-            continue
-        rows = (wp_col == wp.number) & body
-        entry = {"overshoot": None, "heading_overshoot": None}
-        if rows.any():
-            px, py = d["body_x"][rows], d["body_y"][rows]
-            dev[rows] = segment_distance(px, py, wp.start, wp.end)
-            dx, dy = float(wp.end[0] - wp.start[0]), float(wp.end[1] - wp.start[1])
-            length = math.hypot(dx, dy)
-            if length > 0.0:
-                along = (ex[rows] * dx + ey[rows] * dy) / length
-                entry["overshoot"] = max(0.0, float(np.max(along)))
-            turn = float(_wrap(np.array(wp.end[2] - wp.start[2])))
-            if turn != 0.0:
-                entry["heading_overshoot"] = max(0.0, float(np.max(math.copysign(1.0, turn)
-                                                                   * ephi[rows])))
-        per_wp[int(wp.number)] = entry
     trace = {"body_ex": np.where(body, ex, np.nan), "body_ey": np.where(body, ey, np.nan),
              "body_ephi": np.where(body, ephi, np.nan)}
     for name in ("body_x", "body_y", "body_phi", "fos"):
         trace[name] = d[name]
-    return track, angle, dev, per_wp, trace
+    return track, angle, trace, (ex, ey, ephi)
 
 
-def _body_errors3(d: dict, plan, body: np.ndarray):
+def _body_waypoint2(d: dict, rows: np.ndarray, wp, err) -> tuple[np.ndarray, dict]:
+    """The planar hook of :func:`result_row` for body waypoint ``wp`` over the log's ``rows``
+    (bool, not empty): the distance of the body centre from the straight segment (x, y), m, and
+    ``{"overshoot": m, "heading_overshoot": rad}`` past the active target along the direction
+    of travel and of the turn (``None`` for a waypoint that does not move or turn)."""
+    ex, ey, ephi = err
+    entry = {"overshoot": None, "heading_overshoot": None}
+    px, py = d["body_x"][rows], d["body_y"][rows]
+    dev = segment_distance(px, py, wp.start, wp.end)
+    dx, dy = float(wp.end[0] - wp.start[0]), float(wp.end[1] - wp.start[1])
+    length = math.hypot(dx, dy)
+    if length > 0.0:
+        along = (ex[rows] * dx + ey[rows] * dy) / length
+        entry["overshoot"] = max(0.0, float(np.max(along)))
+    turn = float(_wrap(np.array(wp.end[2] - wp.start[2])))
+    if turn != 0.0:
+        entry["heading_overshoot"] = max(0.0, float(np.max(math.copysign(1.0, turn)
+                                                           * ephi[rows])))
+    return dev, entry
+
+
+def _body_errors3(d: dict, body: np.ndarray):
     """The 3D hook of :func:`result_row`, as :func:`_body_errors2`: the position error in
     space (m), ``{"body.attitude_max": ...}`` (the attitude error's largest rotation angle,
-    rad), the deviation from the straight segment in space, per body waypoint ``overshoot``
-    (m) and ``attitude_overshoot`` (rad: how far the attitude rotated past its target about the
-    waypoint's axis of turn), and the traces ``body_ex``, ``body_ey``, ``body_ez``,
-    ``body_eatt``, ``body_x``, ``body_y``, ``body_z``."""
+    rad), the traces ``body_ex``, ``body_ey``, ``body_ez``, ``body_eatt``, ``body_x``,
+    ``body_y``, ``body_z``, and for :func:`_body_waypoint3` the body positions, their errors
+    (shape (rows, 3), m) and the attitude errors' rotation vectors in the world frame (rad)."""
     pos = np.column_stack([d["body_x"], d["body_y"], d["body_z"]])
     err = pos - np.column_stack([d["ref_x"], d["ref_y"], d["ref_z"]])
     q_body = np.column_stack([d["body_qw"], d["body_qx"], d["body_qy"], d["body_qz"]])
@@ -332,37 +328,41 @@ def _body_errors3(d: dict, plan, body: np.ndarray):
     e_rot = _rotvec(_qmul(q_body, _qconj(q_ref)))
     track = np.where(body, np.linalg.norm(err, axis=1), np.nan)
     angle = {"body.attitude_max": _stats(np.where(body, d["att_error"], np.nan))[0]}
-    wp_col = d["waypoint"].astype(np.int64)
-    dev = np.full(len(body), np.nan)
-    per_wp: dict[int, dict] = {}
-    for wp in plan.waypoints:
-        if wp.kind != BODY:
-            continue
-        rows = (wp_col == wp.number) & body
-        entry = {"overshoot": None, "attitude_overshoot": None}
-        if rows.any():
-            a, b = np.asarray(wp.start[:3], float), np.asarray(wp.end[:3], float)
-            seg = b - a
-            length = float(np.linalg.norm(seg))
-            if length > 0.0:
-                dev[rows] = segment_distance3(pos[rows], a, b)
-                along = err[rows] @ seg / length
-                entry["overshoot"] = max(0.0, float(np.max(along)))
-            else:
-                dev[rows] = np.linalg.norm(pos[rows] - a, axis=1)
-            turn = _rotvec(_qmul(np.asarray(wp.end[3:], float),
-                                 _qconj(np.asarray(wp.start[3:], float))))
-            angle_turn = float(np.linalg.norm(turn))
-            if angle_turn > 1e-12:
-                entry["attitude_overshoot"] = max(0.0, float(np.max(e_rot[rows] @ turn
-                                                                    / angle_turn)))
-        per_wp[int(wp.number)] = entry
     trace = {f"body_e{axis}": np.where(body, err[:, j], np.nan)
              for j, axis in enumerate(("x", "y", "z"))}
     trace["body_eatt"] = np.where(body, d["att_error"], np.nan)
     for name in ("body_x", "body_y", "body_z"):
         trace[name] = d[name]
-    return track, angle, dev, per_wp, trace
+    return track, angle, trace, (pos, err, e_rot)
+
+
+def _body_waypoint3(d: dict, rows: np.ndarray, wp, state) -> tuple[np.ndarray, dict]:
+    """The 3D hook of :func:`result_row` for body waypoint ``wp``, as :func:`_body_waypoint2`:
+    the distance from the straight segment in space (m), ``overshoot`` along it (m) and
+    ``attitude_overshoot``: how far the attitude rotated past its target about the waypoint's
+    axis of turn (the attitude error's rotation vector along that axis), rad."""
+    pos, err, e_rot = state
+    entry = {"overshoot": None, "attitude_overshoot": None}
+    a, b = np.asarray(wp.start[:3], float), np.asarray(wp.end[:3], float)
+    seg = b - a
+    length = float(np.linalg.norm(seg))
+    if length > 0.0:
+        dev = segment_distance3(pos[rows], a, b)
+        along = err[rows] @ seg / length
+        entry["overshoot"] = max(0.0, float(np.max(along)))
+    else:
+        dev = np.linalg.norm(pos[rows] - a, axis=1)
+    turn = _rotvec(_qmul(np.asarray(wp.end[3:], float), _qconj(np.asarray(wp.start[3:], float))))
+    angle = float(np.linalg.norm(turn))
+    if angle > 1e-12:
+        entry["attitude_overshoot"] = max(0.0, float(np.max(e_rot[rows] @ turn / angle)))
+    return dev, entry
+
+
+#: The per-dimension hooks of :func:`result_row`: the body's errors, one body waypoint's
+#: deviation and overshoots, and the name of the turn's overshoot column.
+BODY_HOOKS = {2: (_body_errors2, _body_waypoint2, "heading_overshoot"),
+              3: (_body_errors3, _body_waypoint3, "attitude_overshoot")}
 
 
 def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
@@ -398,9 +398,21 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
                            float(force.max() / steps), float(angles.max() / steps))
 
     body = d["stage"] == BODY
-    track, angle, dev, per_wp, trace = (_body_errors3 if three else _body_errors2)(d, plan, body)
+    errors, waypoint, turn_key = BODY_HOOKS[result.dimension]
+    track, angle, trace, err = errors(d, body)
     row["body.track_max"], row["body.track_mean"] = _stats(track)
     row.update(angle)
+    # distance from the nominal straight segment, and overshoot past the active target
+    wp_col = d["waypoint"].astype(np.int64)
+    dev = np.full(len(body), np.nan)
+    per_wp: dict[int, dict] = {}
+    for wp in plan.waypoints:
+        if wp.kind != BODY:
+            continue
+        rows = (wp_col == wp.number) & body
+        per_wp[int(wp.number)] = {"overshoot": None, turn_key: None}
+        if rows.any():
+            dev[rows], per_wp[int(wp.number)] = waypoint(d, rows, wp, err)
     row["body.path_dev_max"], row["body.path_dev_mean"] = _stats(dev)
     shoots = [e["overshoot"] for e in per_wp.values() if e["overshoot"] is not None]
     row["body.overshoot_max"] = max(shoots) if shoots else None
@@ -419,7 +431,6 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
                 row[p + key] = value
 
     sf = m["safety"]
-    wp_col = d["waypoint"].astype(np.int64)
     row["safety.least_fos"] = _f(sf["least_fos"])
     fos_series = None
     if three:
