@@ -538,7 +538,7 @@ def run_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MASS,
         from reachbot.mujoco.plant3d import run_mujoco3
 
         return run_mujoco3(sc, progress=progress, boom_mass=boom_mass, compiled=compiled,
-                                chunk_steps=chunk_steps)
+                           chunk_steps=chunk_steps)
     loop = MujocoLoop(sc, boom_mass=boom_mass, compiled=compiled)
     run = drive(loop, sc.sim.dt, progress, chunk_steps)
     drift = loop.drift[: len(run.log)]
