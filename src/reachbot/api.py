@@ -206,16 +206,6 @@ class SimulationResult:
 
         from reachbot.outputs import json_text, replace_folder
 
-        if animate and "mp4" in ({animate} if isinstance(animate, str) else set()
-                                 if animate is True else set(animate)):
-            from reachbot.scenario.schema import has_corner_booms
-
-            if not has_corner_booms(self.scenario):
-                from reachbot.errors import InputError
-
-                raise InputError("animate", f"animation.mp4 (drawn by reachbot.replay) supports "
-                                 f"only the planar robot's four corner booms so far (this robot "
-                                 f"has {self.scenario.n_booms} booms); use animate='gif'")
         with replace_folder(out, "run", field="out") as tmp:
             L.write_trajectory(self.table(), tmp / "trajectory.parquet",
                                piecewise=self._piecewise())

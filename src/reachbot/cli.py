@@ -83,12 +83,6 @@ def run(
         except ScenarioError as exc:
             _fail_scenario(exc)
     formats = _animate_formats(animate)
-    if "mp4" in formats:
-        from reachbot.scenario.schema import has_corner_booms
-
-        if not has_corner_booms(sc):
-            fail(f"--animate mp4: the video (reachbot.replay) draws only the planar robot's four "
-                 f"corner booms so far (this robot has {sc.n_booms} booms); use --animate gif")
     from reachbot.outputs import check_folder, slug
 
     folder = out_dir if out_dir is not None else Path("runs") / slug(sc.name)

@@ -38,9 +38,10 @@ def test_run_three_booms_folder(app, tmp_path):
     assert m["status"] == "done" and all(w["reached"] for w in m["waypoints"])
     assert "booms = [" in (out / "scenario.toml").read_text() or \
         "[[robot.booms]]" in (out / "scenario.toml").read_text()
-    # a replay of the folder refuses the robot it cannot draw
-    line = one_line(res := invoke(app, "animate", out, "--output", tmp_path / "a.mp4"))
-    assert res.exit_code == 2 and "four corner booms" in line, line
+    # the replays draw it: three booms on the scenario's shoulders
+    res = invoke(app, "export-html", out, "--output", tmp_path / "a.html")
+    assert res.exit_code == 0, res.stderr
+    assert '"n_booms":3' in (tmp_path / "a.html").read_text()
 
 
 def _scenario(tmp_path, text) -> Path:
@@ -68,9 +69,7 @@ def test_bad_counts_exit_2(app, tmp_path, text, field):
     ("export-mjcf", THREE),
     ("validate", THREE),
     ("run", THREE, "--plant", "mujoco", "--quiet"),
-    ("run", THREE, "--animate", "mp4", "--quiet"),
     ("plan", THREE, "--goal", "3,2"),
-    ("animate", THREE, "--output", "never.mp4"),
 ])
 def test_four_corner_only_commands_refuse(app, tmp_path, args):
     res = invoke(app, *args)
@@ -86,9 +85,9 @@ def test_grasp_failure_boom_checked_against_the_count(app, tmp_path):
     assert "--boom: must be 0 to 2" in one_line(res)
 
 
-def test_api_refuses_without_crashing():
+def test_api_refuses_without_crashing(tmp_path):
     import reachbot
-    from reachbot.errors import InputError, ScenarioError
+    from reachbot.errors import ScenarioError
     from reachbot.mujoco.mjcf import build_mjcf
 
     sc = reachbot.load_scenario(THREE)
@@ -99,5 +98,5 @@ def test_api_refuses_without_crashing():
     with pytest.raises(ScenarioError, match="the planner"):
         PlanarStanceModel(sc)
     res = reachbot.simulate(sc, **{"sim.max_time": 1.0})
-    with pytest.raises(InputError, match="animation.mp4"):
-        res.save("/nonexistent-place/never-written", animate="mp4")
+    out = res.save(tmp_path / "run", figures=False, animate="mp4")  # the replay draws 3 booms
+    assert (out / "animation.mp4").stat().st_size > 0

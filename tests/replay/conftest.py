@@ -52,3 +52,12 @@ def module3_copy(module3_run, tmp_path) -> Path:
     dst = tmp_path / "copy3"
     shutil.copytree(module3_run, dst)
     return dst
+
+
+@pytest.fixture(scope="session")
+def six_run(tmp_path_factory) -> Path:
+    """A run folder of the six-boom planar robot (``tests/data/six_booms.toml``)."""
+    out = tmp_path_factory.mktemp("replay6") / "six"
+    proc = reachbot("run", DATA / "six_booms.toml", "--out", out, "--no-figures", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    return out

@@ -1,5 +1,5 @@
 """Replays of a 3D run folder: the scene read from the log, the viewer's state, the HTML file
-(with the terrain mesh) and the video; planar folders still give the planar scene and page."""
+(with the terrain mesh) and the video; a planar folder gives the same scene at z = 0."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from replay_helpers import DATA, reachbot
 
 from reachbot.errors import InputError
 from reachbot.replay import html as H
-from reachbot.replay.scene import Scene, Scene3D, load_scene, quat_matrices, simplify_mesh
+from reachbot.replay.scene import Scene, load_scene, quat_matrices, simplify_mesh
 from reachbot.scenario.loader import load_scenario
 
 POSE = ("body_x", "body_y", "body_z", "body_qw", "body_qx", "body_qy", "body_qz")
@@ -36,7 +36,7 @@ def test_3d_scene_is_the_log(module3_run, scene3):
     sc = scene3
     table = pq.read_table(module3_run / "trajectory.parquet")
     scenario = load_scenario(module3_run / "scenario.toml")
-    assert isinstance(sc, Scene3D) and sc.dimension == 3 and sc.kind == "run"
+    assert isinstance(sc, Scene) and sc.dimension == 3 and sc.kind == "run"
     assert sc.name == "module" and sc.status == "done"
     assert sc.n_frames == table.num_rows > 1000
     assert sc.n_booms == scenario.n_booms == 4
@@ -61,7 +61,14 @@ def test_3d_scene_is_the_log(module3_run, scene3):
     np.testing.assert_array_equal(sc.shoulders, [b.shoulder for b in scenario.robot.booms])
     assert [w["kind"] for w in sc.waypoints] == ["body", "end_effector", "end_effector"]
     np.testing.assert_allclose(sc.nominal, [[2, 0, 0, 1, 0, 0, 0], [2.5, 0, 0, 1, 0, 0, 0]])
-    assert sc.fos.shape == (sc.n_frames, 4) and np.isinf(sc.fos).all()  # not logged in 3D
+    # the factors of safety and grip margins are the log's, the least is the logged least
+    assert sc.fos_logged and sc.fos.shape == sc.grip_margin.shape == (sc.n_frames, 4)
+    for i in range(4):
+        np.testing.assert_array_equal(sc.fos[:, i], table.column(f"fos{i}").to_numpy())
+        np.testing.assert_array_equal(sc.grip_margin[:, i],
+                                      table.column(f"grip_margin{i}").to_numpy())
+    np.testing.assert_array_equal(sc.least_fos(), table.column("fos").to_numpy())
+    assert np.isfinite(sc.least_fos()).any()  # a loaded robot
 
 
 def test_3d_geometry_of_a_frame(scene3):
@@ -84,7 +91,7 @@ def test_3d_geometry_of_a_frame(scene3):
 
 def test_3d_decimation(scene3):
     small = scene3.decimate(10)
-    assert isinstance(small, Scene3D) and small.n_frames <= scene3.duration * 10 + 5
+    assert isinstance(small, Scene) and small.n_frames <= scene3.duration * 10 + 5
     assert small.torque_el.shape == (small.n_frames, 4) and small.faces is scene3.faces
     for w in scene3.waypoints:
         assert w["start"] in set(small.t.tolist())
@@ -92,7 +99,7 @@ def test_3d_decimation(scene3):
 
 def test_3d_planned_scenario(module3_run, tmp_path):
     sc = load_scene("module")  # a built-in 3D scenario: its stances
-    assert isinstance(sc, Scene3D) and sc.kind == "plan" and sc.n_frames == 21
+    assert isinstance(sc, Scene) and sc.kind == "plan" and sc.n_frames == 21
     for k in range(sc.n_frames):
         d = np.min(np.linalg.norm(sc.tips[k][:, None] - sc.anchors[None], axis=2), axis=1)
         assert np.all(d < 1e-12) and sc.attached[k].all()
@@ -157,8 +164,22 @@ def test_simplify_mesh_keeps_shape_and_winding():
 def test_3d_viewer_state(scene3):
     from reachbot.replay.viewer import Replay, panel_markdown
 
-    text = panel_markdown(scene3, scene3.n_frames // 2)
+    from reachbot.replay import style
+
+    k = scene3.n_frames // 2
+    text = panel_markdown(scene3, k)
     assert "az. N m / 2.5" in text and "force N / 5" in text and text.count("| closed |") >= 3
+    rows = [line.split("|")[1:-1] for line in text.splitlines() if line.startswith("| 0 ")
+            or line.startswith(("| 1 ", "| 2 ", "| 3 "))]
+    assert len(rows) == 4
+    for i, row in enumerate(rows):  # each boom's factor of safety and grip margin, as logged
+        fos, margin = row[-2].strip(), row[-1].strip()
+        expected = scene3.fos[k, i]
+        assert fos == ("inf" if np.isinf(expected) else f"{expected:.2f}")
+        assert margin == ("-" if np.isnan(scene3.grip_margin[k, i])
+                          else f"{scene3.grip_margin[k, i]:.1f}")
+    least = scene3.least_fos()[k]
+    assert f"**least factor of safety** {least:.2f} (boom {int(np.argmin(scene3.fos[k]))})" in text
     replay = Replay(scene3, port=free_port()).start()
     try:
         replay.seek(30.0)
@@ -171,8 +192,15 @@ def test_3d_viewer_state(scene3):
         pts = np.asarray(replay.h_booms.points)
         np.testing.assert_allclose(pts[:, 0], sc.base_points(k), atol=1e-6)  # shoulders
         np.testing.assert_allclose(pts[:, 1], sc.tips[k], atol=1e-6)  # to tips
-        assert len(replay.h_grips) == 4 and replay.g_mode.options == ("load",)
+        assert len(replay.h_grips) == 4 and replay.g_mode.options == ("load", "fos")
         assert np.asarray(replay.h_terrain.faces).shape == (5194, 3)
+        by_load = np.asarray(replay.h_booms.colors)[:, 0].tolist()
+        assert by_load == [list(style.load_color(float(sc.tension[k, i]), sc.force_limit))
+                           for i in range(4)]
+        replay.g_mode.value = "fos"  # coloured by factor of safety
+        by_fos = np.asarray(replay.h_booms.colors)[:, 0].tolist()
+        assert by_fos == [list(style.fos_color(float(sc.fos[k, i]))) for i in range(4)]
+        assert by_fos != by_load
     finally:
         replay.stop()
 
@@ -229,19 +257,43 @@ def test_3d_animate_mp4(module3_run, scene3, tmp_path):
     frames = iio.imread(out, plugin="FFMPEG", index=None)
     assert frames.shape == (expected, 720, 1280, 3)
     assert np.mean(np.any(frames[0] != frames[-1], axis=2)) > 0.001  # the robot moved
-    from reachbot.replay.video import write_video
+    # coloured by factor of safety: other boom colours, the same frame count
+    fos = tmp_path / "fos3.mp4"
+    proc = reachbot("animate", module3_run, "-o", fos, "--fps", "10", "--speed", "40", "-q",
+                    "--color", "fos")
+    assert proc.returncode == 0, proc.stderr
+    assert iio.imread(fos, plugin="FFMPEG", index=None).shape == frames.shape
 
-    with pytest.raises(InputError, match="--color"):  # no factors of safety in a 3D log
-        write_video(scene3, tmp_path / "fos.mp4", mode="fos")
+
+def test_older_3d_run_without_fos(module3_copy, tmp_path):
+    """A 3D run folder of an older version (no fos columns): the replays say the factor of
+    safety was not logged, and refuse to colour by it."""
+    from reachbot.replay.video import write_video
+    from reachbot.replay.viewer import panel_markdown
+
+    p = module3_copy / "trajectory.parquet"
+    table = pq.read_table(p)
+    pq.write_table(table.select([c for c in table.column_names if not c.startswith("fos")]), p)
+    sc = load_scene(module3_copy)
+    assert not sc.fos_logged and np.isnan(sc.fos).all() and np.isnan(sc.least_fos()).all()
+    assert np.isfinite(sc.tension).any()  # the loads are still there
+    text = panel_markdown(sc, sc.n_frames // 2)
+    assert "**least factor of safety** not logged" in text and "| n/a |" in text
+    data = H.payload(sc.decimate(H.DEFAULT_FPS))
+    assert data["fos_logged"] is False and not any(k.startswith("fos") for k in data["channels"])
+    with pytest.raises(InputError, match="--color"):
+        write_video(sc, tmp_path / "fos.mp4", mode="fos")
     assert not list(tmp_path.glob("*fos*"))
+    proc = reachbot("animate", module3_copy, "-o", tmp_path / "old.mp4", "--color", "fos", "-q")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_3d_video_frame_shows_the_body(scene3):
     from reachbot.replay import style
-    from reachbot.replay.video import FrameRenderer3, make_renderer
+    from reachbot.replay.video import FrameRenderer
 
-    r = make_renderer(scene3, (640, 368))
-    assert isinstance(r, FrameRenderer3) and r.faces_drawn > 100
+    r = FrameRenderer(scene3, (640, 368))
+    assert r.faces_drawn > 100
     k = scene3.n_frames // 2
     img = r.render(k).astype(int)
     x, y = (v / 2 for v in r.px(*scene3.body[k, :3]))  # drawn at twice the size, halved
@@ -250,23 +302,29 @@ def test_3d_video_frame_shows_the_body(scene3):
     assert shades.sum() >= 10, "no body colour where the body is"
 
 
-# --- planar folders are read and drawn as before ------------------------------------------------
+# --- a planar folder is the same scene at z = 0 ------------------------------------------------
 
-PLANAR_PAYLOAD_KEYS = {"name", "kind", "status", "message", "body_size", "force_limit",
-                       "torque_limit", "walls", "anchors", "nominal", "waypoints", "bounds", "n",
-                       "colors", "channels"}
-
-
-def test_planar_folder_is_unchanged(short_run):
-    from reachbot.replay.video import FrameRenderer, make_renderer
+def test_planar_run_is_a_scene_at_z0(short_run):
+    """A planar run: z = 0, the heading as a yaw quaternion, shoulders where the planar
+    kinematics puts them; the same page data and the same renderer as a 3D run."""
+    from reachbot.model.kinematics import shoulder_position
+    from reachbot.scenario.loader import load_scenario
 
     sc = load_scene(short_run)
+    table = pq.read_table(short_run / "trajectory.parquet")
     assert type(sc) is Scene and sc.dimension == 2 and sc.n_booms == 4
-    assert sc.body.shape == (sc.n_frames, 3) and sc.tips.shape == (sc.n_frames, 4, 2)
-    data = H.payload(sc.decimate(H.DEFAULT_FPS))
-    assert set(data) == PLANAR_PAYLOAD_KEYS and len(data["channels"]) == 44
-    text = H.render_html(sc)
-    assert H._JS in text and "drawnFaces" not in text and '"mesh"' not in text
-    assert type(make_renderer(sc)) is FrameRenderer
-    plan = load_scene(DATA / "short.toml")
-    assert type(plan) is Scene and plan.kind == "plan"
+    assert sc.body.shape == (sc.n_frames, 7) and sc.tips.shape == (sc.n_frames, 4, 3)
+    assert np.all(sc.body[:, 2] == 0) and np.all(sc.tips[:, :, 2] == 0)
+    np.testing.assert_allclose(np.linalg.norm(sc.body[:, 3:7], axis=1), 1.0, atol=1e-12)
+    phi = table.column("body_phi").to_numpy()
+    corners = load_scenario(short_run / "scenario.toml").robot.shoulders()
+    for k in np.linspace(0, sc.n_frames - 1, 7).astype(int):
+        x, y = sc.body[k, :2]
+        expected = [shoulder_position(x, y, phi[k], cx, cy) for cx, cy in corners]
+        np.testing.assert_allclose(sc.base_points(k)[:, :2], expected, atol=1e-12)
+        assert abs(np.angle(np.exp(1j * (sc.heading(k) - phi[k])))) < 1e-12
+    planar = H.payload(sc.decimate(H.DEFAULT_FPS))
+    spatial = H.payload(load_scene(DATA / "short.toml"))
+    assert set(planar) == set(spatial) and planar["dimension"] == 2
+    assert planar["mesh"]["n_faces"] == 0 and len(planar["walls"]) == 2
+    assert planar["channels"]["body_z"] == {"fill": 0.0}  # a constant channel costs nothing

@@ -262,4 +262,57 @@ def test_html_replay_3d(browser, module3_run, tmp_path):
     assert np.mean(np.any(end != img, axis=2)) > 0.001
     x1, y1 = pg.page.evaluate("window.replay.project(...window.replay.body().slice(0, 3))")
     assert yellow_pixels(end, x1, y1, 12) >= 40
+    # a factor of safety per boom in the panel, the log's, and the least of them
+    sc = load_scene(module3_run).decimate(20.0)
+    pg.page.evaluate("window.replay.setTime(30)")
+    k = pg.page.evaluate("window.replay.frame")
+    cells = pg.page.locator("#booms td.fos").all_inner_texts()
+    assert len(cells) == 4
+    for i, cell in enumerate(cells):
+        f = sc.fos[k, i]
+        if np.isinf(f):
+            assert cell == "\u221e"
+        elif f >= 99:
+            assert cell == "\u2265 99"
+        else:
+            assert float(cell) == pytest.approx(f, abs=0.011)
+    least = pg.page.locator("#least-fos").inner_text()
+    assert least.endswith(f"(boom {int(np.argmin(sc.fos[k]))})")
+    # colouring by factor of safety changes the booms' colours (and the picture)
+    by_load = pg.page.evaluate("[0, 1, 2, 3].map(i => window.replay.boomColor(i))")
+    before = pg.shot()
+    pg.page.select_option("#mode", "fos")
+    by_fos = pg.page.evaluate("[0, 1, 2, 3].map(i => window.replay.boomColor(i))")
+    from reachbot.replay import style
+
+    assert [tuple(c) for c in by_fos] == [style.fos_color(f) for f in sc.fos[k]]
+    assert by_fos != by_load
+    assert np.mean(np.any(pg.shot() != before, axis=2)) > 0.0005
     assert pg.errors == [] and blocked == []
+
+
+def test_html_six_booms(browser, six_run, tmp_path):
+    """A six-boom planar run's page: six booms from the scenario's shoulders to their tips,
+    six gripper rings each in its boom's colour, six rows in the panel."""
+    out = tmp_path / "six.html"
+    proc = reachbot("export-html", six_run, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    pg = Page(browser)
+    pg.page.goto(out.as_uri() + "#t=5")
+    pg.page.wait_for_function("window.replay && window.replay.ready")
+    assert pg.page.evaluate("[window.replay.booms, window.replay.dimension]") == [6, 2]
+    sc = load_scene(six_run).decimate(20.0)
+    k = pg.page.evaluate("window.replay.frame")
+    np.testing.assert_allclose(pg.page.evaluate("window.replay.shoulders()"),
+                               sc.base_points(k), atol=2e-3)
+    np.testing.assert_allclose(pg.page.evaluate("window.replay.tips()"), sc.tips[k], atol=2e-3)
+    assert len(pg.page.locator("#booms tr").all()) == 1 + 6
+    img = pg.shot(str(tmp_path / "six.png"))
+    from reachbot.replay import style
+
+    for i, color in enumerate(style.boom_identity_colors(6)):
+        x, y = pg.page.evaluate(f"window.replay.project(...window.replay.tips()[{i}])")
+        patch = img[int(y) - 12:int(y) + 13, int(x) - 12:int(x) + 13]
+        near = np.abs(patch - np.array(style.hex_rgb(color))).max(axis=2) <= 40
+        assert near.sum() >= 8, f"boom {i}'s colour not at its tip"
+    assert pg.errors == []

@@ -27,10 +27,11 @@ def test_run_folder_scene(short_run):
     assert sc.attached.dtype == bool and not sc.attached[:, 3].all()  # boom 3 lets go and moves
     assert sc.body_size == (0.3, 0.2) and sc.force_limit == 5.0 and sc.torque_limit == 2.5
     assert [w["kind"] for w in sc.waypoints] == ["body", "end_effector", "body"]
-    assert sc.nominal.shape == (3, 3)  # the start and the two body targets
-    np.testing.assert_allclose(sc.nominal[1], [0.3, 2.1, 0.02])
+    assert sc.nominal.shape == (3, 7)  # the start and the two body targets
+    np.testing.assert_allclose(sc.nominal[1, :3], [0.3, 2.1, 0.0])
+    np.testing.assert_allclose(sc.nominal[1, 3:], [np.cos(0.01), 0, 0, np.sin(0.01)])
     # boom bases are the body corners
-    assert np.allclose(np.ptp(sc.base_points(0), axis=0), [0.3, 0.2], atol=1e-9)
+    assert np.allclose(np.ptp(sc.base_points(0), axis=0), [0.3, 0.2, 0.0], atol=1e-9)
 
 
 def test_decimation_keeps_waypoint_starts(short_run):
@@ -52,6 +53,28 @@ def test_older_run_without_safety_columns(short_copy):
     sc = load_scene(short_copy)
     assert np.isnan(sc.tension).all() and sc.attached.all()
     assert style.load_color(float(sc.tension[0, 0]), 5.0) == style.UNLOADED
+    assert not sc.fos_logged and np.isnan(sc.least_fos()).all()  # not made up
+
+
+def test_run_scenario_read_through_the_schema(short_copy):
+    """A run folder's scenario.toml is read by the package's schema, with its defaults, and
+    tolerantly: a header comment and keys of an older version do not stop it."""
+    from reachbot.scenario.loader import load_scenario
+
+    p = short_copy / "scenario.toml"
+    text = p.read_text()
+    p.write_text("# written by an older reachbot\nretired_key = 1\n" + text.replace(
+        "[robot]", "[robot]\nold_robot_option = true", 1))
+    sc = load_scene(short_copy)
+    schema = load_scenario(DATA / "short.toml")
+    assert sc.body_size == tuple(schema.robot.body_size)
+    assert sc.force_limit == schema.robot.prismatic_force_limit
+    np.testing.assert_array_equal(sc.shoulders[:, :2], schema.robot.shoulders())
+    # a scenario the user gives (a plan) is not read tolerantly: the unknown key is named
+    plan = short_copy / "plan.toml"
+    plan.write_text("retired_key = 1\n" + text)
+    with pytest.raises(InputError, match="retired_key"):
+        load_scene(plan)
 
 
 @pytest.mark.parametrize("where", ["file", "folder", "builtin"])

@@ -3,24 +3,27 @@
 Why our own renderer: viser's wheel ships its client as one 800 KB HTML page, but that client
 gets its scene over a websocket from a Python server, and its recorded-playback mode fetches the
 recording from a URL, which a page opened from ``file://`` cannot do. So the file carries a small
-renderer of its own (about 400 lines of JavaScript on a 2D canvas with a perspective projection
-of the z = 0 plane: walls as thin vertical strips, paths, anchors, body, booms, grippers) and the
-scene's data; nothing is fetched from anywhere.
+renderer of its own (:data:`_JS`, about 300 lines of JavaScript on a 2D canvas with a perspective
+camera) and the scene's data; nothing is fetched from anywhere.
+
+One renderer for both dimensions, as the scene is one (:class:`~reachbot.replay.scene.Scene`:
+a planar run at z = 0 with a yaw attitude): the terrain mesh as shaded triangles drawn back to
+front, each only from the side it faces (so the near wall of a tube or module seen from outside
+is left out and the robot is seen inside), or, in the plane, a floor grid and the walls as thin
+vertical strips; the anchors, the body (a box at its attitude, the planar body a plate), the
+booms from their shoulders to their tips coloured by load or by factor of safety, the grippers
+(filled closed, hollow open, ringed in the boom's own colour as the figures draw it), the paths
+and targets. The panel shows per boom the joint efforts against their limits, the grip, the
+tension, the factor of safety and the grip margin, and the least factor of safety; a run whose
+log holds no factors of safety says so (and offers no colouring by them).
 
 Size: the scene is decimated in time to :data:`DEFAULT_FPS` frames per simulated second (the
 last logged row at or before each instant, every waypoint's first row kept), and every per-frame
 channel is quantised to 16-bit integers between its own least and greatest value (a step of
 (max - min) / 65534: 0.2 mm over a 13 m hallway, 11 ms over 691 s; one code marks NaN), then
-base64-encoded. The default hallway (691 s) becomes about 13,800 frames of 44 channels: about
-1.6 MB.
-
-A 3D run (:class:`~reachbot.replay.scene.Scene3D`) gets a renderer of its own (:data:`_JS3`, the
-planar page is unchanged): the terrain mesh as shaded triangles drawn back to front, each only
-from the side it faces (so the near wall of a tube or module seen from outside is left out and
-the robot is seen inside), the anchors, the body box at its attitude, the booms from their
-shoulders to their tips, the paths and targets in space. The mesh is stored once, as float32
-vertices and uint32 faces in base64, simplified to at most :data:`MAX_HTML_FACES` faces; the
-channels add z and the attitude quaternion and, per boom, both torques.
+base64-encoded; a channel of one value throughout (the z of a planar run) is stored as that value.
+The mesh of a 3D run is stored once, as float32 vertices and uint32 faces in base64, simplified
+to at most :data:`MAX_HTML_FACES` faces.
 """
 
 from __future__ import annotations
@@ -29,16 +32,16 @@ import base64
 import json
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 
 from reachbot.replay import style
-from reachbot.replay.scene import N_BOOMS, Scene, decimated_rows
+from reachbot.replay.scene import Scene, decimated_rows
 
 #: Frames per simulated second kept in the HTML file.
 DEFAULT_FPS = 20.0
-#: Factors of safety above this are stored as this (drawn the same: green).
+#: Finite factors of safety above this are stored as this (drawn the same: green; shown as
+#: ">= 99"); an infinite one (an unloaded boom) as ``FOS_CAP + 1`` (shown as infinity).
 FOS_CAP = 99.0
 #: The integer code of a missing value (NaN).
 NAN_CODE = -32768
@@ -47,63 +50,15 @@ MAX_HTML_FACES = 30_000
 #: Text near the start of every file we write (``reachbot.outputs.check_file`` looks for it
 #: before overwriting a file).
 SIGNATURE = "written by reachbot"
+#: The colours of :mod:`reachbot.replay.style` the page uses.
+_COLORS = ("BODY", "BODY_EDGE", "NOMINAL", "ACTUAL", "WALL", "ANCHOR", "TARGET", "GRIP_CLOSED",
+           "GRIP_OPEN", "BACKGROUND", "UNLOADED", "TENSION", "COMPRESSION", "TERRAIN",
+           "TERRAIN_DARK")
 
 
 def _channels(scene: Scene) -> dict:
-    ch = {"t": scene.t, "stage": scene.stage, "waypoint": scene.waypoint,
-          "ee_boom": scene.ee_boom}
-    for j, a in enumerate("xyp"):
-        ch[f"body_{a}"] = scene.body[:, j]
-        ch[f"ref_{a}"] = scene.ref[:, j]
-    ch["ee_ref_x"], ch["ee_ref_y"] = scene.ee_ref[:, 0], scene.ee_ref[:, 1]
-    for i in range(N_BOOMS):
-        ch[f"tip{i}_x"], ch[f"tip{i}_y"] = scene.tips[:, i, 0], scene.tips[:, i, 1]
-        ch[f"att{i}"] = scene.attached[:, i].astype(float)
-        ch[f"ten{i}"] = scene.tension[:, i]
-        ch[f"fos{i}"] = np.minimum(np.where(np.isnan(scene.fos[:, i]), np.nan,
-                                            scene.fos[:, i]), FOS_CAP)
-        ch[f"grip{i}"] = scene.grip_margin[:, i]
-        ch[f"f{i}"] = scene.force[:, i]
-        ch[f"tau{i}"] = scene.torque[:, i]
-    return ch
-
-
-def quantise(values) -> dict:
-    """A channel as 16-bit codes: ``{"min", "step", "data"}`` (base64 of little-endian int16);
-    value = min + (code + 32767) * step, code -32768 = NaN."""
-    v = np.asarray(values, float)
-    finite = np.isfinite(v)
-    if finite.any():
-        lo, hi = float(v[finite].min()), float(v[finite].max())
-    else:
-        lo = hi = 0.0
-    step = (hi - lo) / 65534 if hi > lo else 1.0
-    codes = np.full(v.shape, NAN_CODE, np.int32)
-    codes[finite] = np.round((v[finite] - lo) / step).astype(np.int32) - 32767
-    data = codes.clip(-32768, 32767).astype("<i2").tobytes()
-    return {"min": lo, "step": step, "data": base64.b64encode(data).decode("ascii")}
-
-
-def payload(scene: Scene) -> dict:
-    """The data the page draws: static geometry and quantised channels."""
-    lo, hi = scene.bounds()
-    return {
-        "name": scene.name, "kind": scene.kind, "status": scene.status,
-        "message": scene.message, "body_size": list(scene.body_size),
-        "force_limit": scene.force_limit, "torque_limit": scene.torque_limit,
-        "walls": scene.walls.tolist(), "anchors": scene.anchors.tolist(),
-        "nominal": scene.nominal.tolist(),
-        "waypoints": [{k: w.get(k) for k in ("number", "kind", "boom", "anchor", "target",
-                                             "start")} for w in scene.waypoints],
-        "bounds": [lo.tolist(), hi.tolist()], "n": scene.n_frames,
-        "colors": {k: style.hex_color(getattr(style, k)) for k in (
-            "BODY", "BODY_EDGE", "NOMINAL", "ACTUAL", "WALL", "ANCHOR", "TARGET", "GRIP_CLOSED",
-            "GRIP_OPEN", "BACKGROUND", "UNLOADED", "TENSION", "COMPRESSION")},
-        "channels": {k: quantise(v) for k, v in _channels(scene).items()},
-    }
-
-
-def _channels3(scene) -> dict:
+    """The per-frame channels of the page: time, stage, waypoint, pose, targets and, per boom
+    ``i``, the tip, grip, tension, force, torques, factor of safety (if logged) and margin."""
     ch = {"t": scene.t, "stage": scene.stage, "waypoint": scene.waypoint,
           "ee_boom": scene.ee_boom}
     for j, a in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
@@ -118,8 +73,31 @@ def _channels3(scene) -> dict:
         ch[f"ten{i}"] = scene.tension[:, i]
         ch[f"f{i}"] = scene.force[:, i]
         ch[f"taz{i}"] = scene.torque[:, i]
-        ch[f"tel{i}"] = scene.torque_el[:, i]
+        if scene.dimension == 3:
+            ch[f"tel{i}"] = scene.torque_el[:, i]
+        if scene.fos_logged:
+            fos = scene.fos[:, i]
+            ch[f"fos{i}"] = np.where(np.isposinf(fos), FOS_CAP + 1, np.minimum(fos, FOS_CAP))
+        ch[f"grip{i}"] = scene.grip_margin[:, i]
     return ch
+
+
+def quantise(values) -> dict:
+    """A channel as 16-bit codes: ``{"min", "step", "data"}`` (base64 of little-endian int16);
+    value = min + (code + 32767) * step, code -32768 = NaN. A channel of one value throughout
+    (or NaN throughout) is ``{"fill": value}`` (``None`` for NaN)."""
+    v = np.asarray(values, float)
+    finite = np.isfinite(v)
+    if not finite.any():
+        return {"fill": None}
+    lo, hi = float(v[finite].min()), float(v[finite].max())
+    if lo == hi and finite.all():
+        return {"fill": lo}
+    step = (hi - lo) / 65534 if hi > lo else 1.0
+    codes = np.full(v.shape, NAN_CODE, np.int32)
+    codes[finite] = np.round((v[finite] - lo) / step).astype(np.int32) - 32767
+    data = codes.clip(-32768, 32767).astype("<i2").tobytes()
+    return {"min": lo, "step": step, "data": base64.b64encode(data).decode("ascii")}
 
 
 def mesh_payload(vertices, faces, max_faces: int = MAX_HTML_FACES) -> dict:
@@ -133,26 +111,39 @@ def mesh_payload(vertices, faces, max_faces: int = MAX_HTML_FACES) -> dict:
             "faces": base64.b64encode(np.asarray(f, "<u4").tobytes()).decode("ascii")}
 
 
-def payload3(scene) -> dict:
-    """The data the page of a 3D run draws: static geometry, the mesh and quantised channels."""
+def _camera(scene: Scene, lo, hi) -> dict:
+    """The page's first camera: over the plane (a planar run), or orbiting the body of a 3D
+    run; ``pitch`` (rad above the horizon) within ``pitch_range``; ``dist`` m."""
+    if scene.dimension == 2:
+        dist = min(max(hi[0] - lo[0], hi[1] - lo[1]) * 0.55 + 2, 7.0)
+        return {"yaw": -math.pi / 2, "pitch": 0.95, "dist": float(dist),
+                "pitch_range": [0.1, 1.55]}
+    reach = max(hi[1] - lo[1], hi[2] - lo[2], 1.0)
+    return {"yaw": -math.pi / 2 + 0.35, "pitch": 0.42,
+            "dist": float(min(max(1.25 * reach + 1.5, 3.0), 80.0)), "pitch_range": [-1.5, 1.5]}
+
+
+def payload(scene: Scene) -> dict:
+    """The data the page draws: static geometry, the mesh (if any) and quantised channels."""
     lo, hi = scene.bounds()
+    effort = np.where(np.isfinite(scene.effort), scene.effort, 0.0)
     return {
-        "dimension": 3, "name": scene.name, "kind": scene.kind, "status": scene.status,
-        "message": scene.message, "body_size": list(scene.body_size),
+        "dimension": scene.dimension, "name": scene.name, "kind": scene.kind,
+        "status": scene.status, "message": scene.message, "body_size": list(scene.body_size),
         "n_booms": scene.n_booms, "force_limit": scene.force_limit,
-        "torque_limit": scene.torque_limit, "effort": scene.effort.tolist(),
-        "shoulders": scene.shoulders.tolist(), "anchors": scene.anchors.tolist(),
+        "effort": effort.tolist(), "shoulders": scene.shoulders.tolist(),
+        "fos_logged": bool(scene.fos_logged), "fos_cap": FOS_CAP,
+        "walls": scene.walls.tolist(),
+        "anchors": scene.anchors.tolist(),
         "anchor_normals": np.round(scene.anchor_normals(), 4).tolist(),
         "nominal": scene.nominal.tolist(),
         "waypoints": [{k: w.get(k) for k in ("number", "kind", "boom", "anchor", "target",
                                              "start")} for w in scene.waypoints],
-        "bounds": [lo.tolist(), hi.tolist()], "n": scene.n_frames,
-        "mesh": mesh_payload(scene.vertices, scene.faces),
-        "colors": {k: style.hex_color(getattr(style, k)) for k in (
-            "BODY", "BODY_EDGE", "NOMINAL", "ACTUAL", "ANCHOR", "TARGET", "GRIP_CLOSED",
-            "GRIP_OPEN", "BACKGROUND", "UNLOADED", "TENSION", "COMPRESSION", "TERRAIN",
-            "TERRAIN_DARK")},
-        "channels": {k: quantise(v) for k, v in _channels3(scene).items()},
+        "bounds": [lo.tolist(), hi.tolist()], "camera": _camera(scene, lo, hi),
+        "n": scene.n_frames, "mesh": mesh_payload(scene.vertices, scene.faces),
+        "colors": {k: style.hex_color(getattr(style, k)) for k in _COLORS},
+        "boom_colors": list(style.boom_identity_colors(scene.n_booms)),
+        "channels": {k: quantise(v) for k, v in _channels(scene).items()},
     }
 
 
@@ -166,15 +157,13 @@ def render_html(scene: Scene, fps: float = DEFAULT_FPS) -> str:
     """The whole HTML file of a scene (decimated to ``fps`` frames per simulated second; a plan
     keeps all its stances)."""
     small = scene if scene.kind == "plan" else scene.decimate(fps)
-    spatial = scene.dimension == 3
-    data = payload3(small) if spatial else payload(small)
     import reachbot
 
     title = (scene.name.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;"))
     return (_TEMPLATE.replace("__SIGNATURE__", f"{SIGNATURE} {reachbot.__version__}")
             .replace("__TITLE__", title)
-            .replace("__DATA__", _script_json(data))
-            .replace("__SCRIPT__", _JS3 if spatial else _JS))
+            .replace("__DATA__", _script_json(payload(small)))
+            .replace("__SCRIPT__", _JS))
 
 
 def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output") -> dict:
@@ -270,207 +259,15 @@ cv.addEventListener("mousedown", e => { drag = {x: e.clientX, y: e.clientY, pan:
 window.addEventListener("mouseup", () => { drag = null; });
 """
 
+# The renderer of every run, planar or 3D: the page of _TEMPLATE, a perspective camera orbiting
+# the body.
 _JS = r"""
 "use strict";
 (function(){
 const S = JSON.parse(document.getElementById("scene-data").textContent);
-const C = S.colors, N = S.n;
+const C = S.colors, N = S.n, NB = S.n_booms, PLANE = S.dimension === 2;
 function decode(c){
-  const bin = atob(c.data), buf = new ArrayBuffer(bin.length), u8 = new Uint8Array(buf);
-  for (let i = 0; i < bin.length; i++) u8[i] = bin.charCodeAt(i);
-  const q = new Int16Array(buf), out = new Float64Array(q.length);
-  for (let i = 0; i < q.length; i++) out[i] = q[i] === -32768 ? NaN : c.min + (q[i] + 32767) * c.step;
-  return out;
-}
-const D = {};
-for (const k in S.channels) D[k] = decode(S.channels[k]);
-const T = D.t;
-const cv = document.getElementById("cv"), ctx = cv.getContext("2d");
-const slider = document.getElementById("slider"), clock = document.getElementById("clock");
-const playBtn = document.getElementById("play"), speedSel = document.getElementById("speed");
-const wpSel = document.getElementById("wp"), modeSel = document.getElementById("mode");
-const follow = document.getElementById("follow"), panel = document.getElementById("panel");
-document.getElementById("title").textContent = S.name + (S.kind === "plan" ? " (planned)" : "");
-document.getElementById("status").textContent = S.status + (S.message ? ": " + S.message : "");
-slider.max = String(N - 1);
-for (const w of S.waypoints) {
-  const o = document.createElement("option");
-  o.value = String(w.number);
-  o.textContent = w.number + ": " + (w.kind === "body" ? "body to (" + w.target.map(v => v.toFixed(2)).join(", ") + ")"
-                                                     : "boom " + w.boom + " to anchor " + w.anchor);
-  wpSel.appendChild(o);
-}
-const lo = S.bounds[0], hi = S.bounds[1];
-const cam = {yaw: -Math.PI / 2, pitch: 0.95, dist: Math.max(hi[0] - lo[0], hi[1] - lo[1]) * 0.55 + 2,
-             cx: (lo[0] + hi[0]) / 2, cy: (lo[1] + hi[1]) / 2};
-cam.dist = Math.min(cam.dist, 7);
-let frame = 0, playing = false, simTime = T[0], W = 1, H = 1;
-function hexRgb(h){ return [parseInt(h.slice(1,3),16), parseInt(h.slice(3,5),16), parseInt(h.slice(5,7),16)]; }
-function mix(a, b, s){ return [0,1,2].map(i => Math.round(a[i] + (b[i] - a[i]) * s)); }
-function rgb(c){ return "rgb(" + c[0] + "," + c[1] + "," + c[2] + ")"; }
-function loadColor(t){
-  if (!isFinite(t)) return hexRgb(C.UNLOADED);
-  const s = Math.sqrt(Math.min(Math.abs(t) / Math.max(S.force_limit, 1e-12), 1));
-  return mix(hexRgb(C.UNLOADED), hexRgb(t >= 0 ? C.TENSION : C.COMPRESSION), s);
-}
-function fosColor(f){
-  if (isNaN(f)) return hexRgb(C.UNLOADED);
-  const g = [0x1a,0x98,0x50], y = [0xf0,0xc0,0x20], r = [0xd7,0x26,0x1e];
-  if (f >= 4) return g; if (f >= 2) return mix(y, g, (f - 2) / 2); if (f > 1) return mix(r, y, f - 1); return r;
-}
-// camera: orbit about (cx, cy, 0); returns [px, py, depth] or null behind the eye
-function basis(){
-  const cp = Math.cos(cam.pitch), sp = Math.sin(cam.pitch), cy = Math.cos(cam.yaw), sy = Math.sin(cam.yaw);
-  const eye = [cam.cx + cam.dist * cp * cy, cam.cy + cam.dist * cp * sy, cam.dist * sp];
-  const f = [cam.cx - eye[0], cam.cy - eye[1], -eye[2]], fl = Math.hypot(f[0], f[1], f[2]);
-  f[0] /= fl; f[1] /= fl; f[2] /= fl;
-  let r = [f[1], -f[0], 0]; const rl = Math.hypot(r[0], r[1]) || 1; r = [r[0] / rl, r[1] / rl, 0];
-  const u = [r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]];
-  return {eye, f, r, u};
-}
-let B = basis();
-function project(x, y, z){
-  const d = [x - B.eye[0], y - B.eye[1], z - B.eye[2]];
-  const zc = d[0] * B.f[0] + d[1] * B.f[1] + d[2] * B.f[2];
-  if (zc < 0.05) return null;
-  const foc = 0.9 * Math.min(W, H) / Math.tan(0.5);
-  return [W / 2 + foc * (d[0] * B.r[0] + d[1] * B.r[1] + d[2] * B.r[2]) / zc,
-          H / 2 - foc * (d[0] * B.u[0] + d[1] * B.u[1] + d[2] * B.u[2]) / zc, zc];
-}
-function poly(pts, fill, stroke, lw){
-  const p = pts.map(q => project(q[0], q[1], q[2] || 0));
-  if (p.some(q => q === null)) return;
-  ctx.beginPath(); ctx.moveTo(p[0][0], p[0][1]);
-  for (let i = 1; i < p.length; i++) ctx.lineTo(p[i][0], p[i][1]);
-  ctx.closePath();
-  if (fill) { ctx.fillStyle = fill; ctx.fill(); }
-  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = lw || 1; ctx.stroke(); }
-}
-function path(pts, stroke, lw, dash){
-  ctx.beginPath(); let on = false;
-  for (const q of pts) {
-    const p = project(q[0], q[1], q[2] || 0);
-    if (!p || !isFinite(p[0])) { on = false; continue; }
-    if (on) ctx.lineTo(p[0], p[1]); else { ctx.moveTo(p[0], p[1]); on = true; }
-  }
-  ctx.strokeStyle = stroke; ctx.lineWidth = lw; ctx.setLineDash(dash || []); ctx.stroke(); ctx.setLineDash([]);
-}
-function dot(x, y, r, fill, stroke){
-  const p = project(x, y, 0); if (!p) return;
-  const rad = Math.max(2, r * 0.9 * Math.min(W, H) / Math.tan(0.5) / p[2]);
-  ctx.beginPath(); ctx.arc(p[0], p[1], rad, 0, 2 * Math.PI);
-  if (fill) { ctx.fillStyle = fill; ctx.fill(); }
-  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = 1.5; ctx.stroke(); }
-}
-function bodyCorners(k){
-  const x = D.body_x[k], y = D.body_y[k], p = D.body_p[k], a = S.body_size[0] / 2, b = S.body_size[1] / 2;
-  const c = Math.cos(p), s = Math.sin(p);
-  return [[a, b], [-a, b], [-a, -b], [a, -b]].map(q => [x + c * q[0] - s * q[1], y + s * q[0] + c * q[1]]);
-}
-// the actual path, decimated for drawing
-const trailIdx = []; { const step = Math.max(1, Math.floor(N / 3000)); for (let i = 0; i < N; i += step) trailIdx.push(i); }
-function draw(){
-  const k = frame;
-  if (follow.checked) { cam.cx = D.body_x[k]; cam.cy = D.body_y[k]; }
-  B = basis();
-  ctx.setTransform(devicePixelRatio, 0, 0, devicePixelRatio, 0, 0);
-  ctx.fillStyle = C.BACKGROUND; ctx.fillRect(0, 0, W, H);
-  // floor grid, 1 m
-  ctx.globalAlpha = 0.35;
-  for (let gx = Math.floor(lo[0]); gx <= hi[0]; gx++) path([[gx, lo[1]], [gx, hi[1]]], "#c8c8c8", 1);
-  for (let gy = Math.floor(lo[1]); gy <= hi[1]; gy++) path([[lo[0], gy], [hi[0], gy]], "#c8c8c8", 1);
-  ctx.globalAlpha = 1;
-  // walls: thin vertical strips standing on z = 0
-  for (const w of S.walls) {
-    ctx.globalAlpha = 0.45;
-    poly([[w[0][0], w[0][1], 0], [w[1][0], w[1][1], 0], [w[1][0], w[1][1], 0.25], [w[0][0], w[0][1], 0.25]], C.WALL);
-    ctx.globalAlpha = 1;
-    path([[w[0][0], w[0][1]], [w[1][0], w[1][1]]], C.WALL, 3);
-  }
-  for (const a of S.anchors) dot(a[0], a[1], 0.04, C.ANCHOR);
-  path(S.nominal, C.NOMINAL, 2, [8, 5]);
-  const trail = [];
-  for (const i of trailIdx) { if (i > k) break; trail.push([D.body_x[i], D.body_y[i]]); }
-  trail.push([D.body_x[k], D.body_y[k]]);
-  path(trail, C.ACTUAL, 1.5);
-  // active targets
-  if (isFinite(D.ref_x[k])) {
-    const p = project(D.ref_x[k], D.ref_y[k], 0);
-    if (p) { ctx.strokeStyle = C.TARGET; ctx.lineWidth = 2; ctx.beginPath();
-      ctx.moveTo(p[0] - 7, p[1] - 7); ctx.lineTo(p[0] + 7, p[1] + 7); ctx.moveTo(p[0] + 7, p[1] - 7); ctx.lineTo(p[0] - 7, p[1] + 7); ctx.stroke(); }
-  }
-  if (isFinite(D.ee_ref_x[k])) dot(D.ee_ref_x[k], D.ee_ref_y[k], 0.07, null, C.TARGET);
-  // body, booms, grippers
-  const corners = bodyCorners(k);
-  poly(corners, C.BODY, C.BODY_EDGE, 1.5);
-  const mode = modeSel.value;
-  for (let i = 0; i < 4; i++) {
-    const col = mode === "fos" ? fosColor(D["fos" + i][k]) : loadColor(D["ten" + i][k]);
-    path([corners[i], [D["tip" + i + "_x"][k], D["tip" + i + "_y"][k]]], rgb(col), 3.5);
-  }
-  for (let i = 0; i < 4; i++) {
-    const closed = D["att" + i][k] > 0.5;
-    dot(D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], 0.06, closed ? C.GRIP_CLOSED : C.GRIP_OPEN, C.GRIP_CLOSED);
-  }
-  panelUpdate(k);
-}
-function fmt(v, d){ return isFinite(v) ? v.toFixed(d) : "-"; }
-function meter(v, lim){
-  const s = isFinite(v) ? Math.min(Math.abs(v) / lim, 1) : 0;
-  return '<span class="meter"><i style="width:' + (100 * s).toFixed(0) + '%;background:' + (s >= 0.999 ? "#d7261e" : "#555") + '"></i></span>';
-}
-function panelUpdate(k){
-  clock.textContent = (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(1) + " s");
-  const w = Math.round(D.waypoint[k]), wp = S.waypoints.find(q => q.number === w);
-  if (wp && document.activeElement !== wpSel) wpSel.value = String(w);
-  let least = Infinity;
-  for (let i = 0; i < 4; i++) { const f = D["fos" + i][k]; if (isFinite(f) && f < least) least = f; }
-  let h = "<table><tr><th>time</th><td colspan=4>" + (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(2) + " s") + "</td></tr>";
-  h += "<tr><th>waypoint</th><td colspan=4>" + (w ? w + " of " + S.waypoints.length : "start") + (wp ? (wp.kind === "body" ? " (body)" : " (boom " + wp.boom + " to " + wp.anchor + ")") : "") + "</td></tr>";
-  h += "<tr><th>stage</th><td colspan=4>" + (Math.round(D.stage[k]) === 1 ? "end-effector" : "body") + "</td></tr>";
-  h += "<tr><th>least factor of safety</th><td colspan=4>" + (least >= 99 ? "unloaded" : fmt(least, 2)) + "</td></tr></table>";
-  h += "<table><tr><th>boom</th><th>force N</th><th></th><th>torque N m</th><th></th></tr>";
-  for (let i = 0; i < 4; i++) h += "<tr><td>" + i + "</td><td>" + fmt(D["f" + i][k], 2) + "</td><td>" + meter(D["f" + i][k], S.force_limit) + "</td><td>" + fmt(D["tau" + i][k], 2) + "</td><td>" + meter(D["tau" + i][k], S.torque_limit) + "</td></tr>";
-  h += "</table><p class=k>limits " + S.force_limit + " N, " + S.torque_limit + " N m</p>";
-  h += "<table><tr><th>boom</th><th>grip</th><th>tension N</th><th>FoS</th><th>margin N</th></tr>";
-  for (let i = 0; i < 4; i++) { const f = D["fos" + i][k];
-    h += "<tr><td>" + i + "</td><td>" + (D["att" + i][k] > 0.5 ? "closed" : "open") + "</td><td>" + fmt(D["ten" + i][k], 2) + "</td><td>" + (f >= 99 ? "&infin;" : fmt(f, 2)) + "</td><td>" + fmt(D["grip" + i][k], 1) + "</td></tr>"; }
-  panel.innerHTML = h + "</table>";
-}
-__PLAYBACK__
-window.addEventListener("mousemove", e => {
-  if (!drag) return; const dx = e.clientX - drag.x, dy = e.clientY - drag.y; drag.x = e.clientX; drag.y = e.clientY;
-  if (drag.pan) { follow.checked = false; const s = cam.dist / 500;
-    cam.cx -= (dx * B.r[0] - dy * B.u[0]) * s; cam.cy -= (dx * B.r[1] - dy * B.u[1]) * s; }
-  else { cam.yaw -= dx * 0.005; cam.pitch = Math.max(0.1, Math.min(1.55, cam.pitch + dy * 0.005)); }
-  draw();
-});
-cv.addEventListener("contextmenu", e => e.preventDefault());
-cv.addEventListener("wheel", e => { e.preventDefault(); cam.dist = Math.max(0.5, Math.min(60, cam.dist * Math.exp(e.deltaY * 0.001))); draw(); }, {passive: false});
-window.addEventListener("resize", resize);
-function fromHash(){ const m = /(?:^#|&)t=([0-9.eE+-]+)/.exec(location.hash); if (m) { setPlaying(false); setTime(parseFloat(m[1])); return true; } return false; }
-window.addEventListener("hashchange", fromHash);
-resize();
-if (!fromHash()) setFrame(0);
-requestAnimationFrame(tick);
-window.replay = {
-  get frame(){ return frame; }, get time(){ return T[frame]; }, get playing(){ return playing; }, n: N,
-  setTime, setFrame, play(){ setPlaying(true); }, pause(){ setPlaying(false); },
-  project(x, y, z){ B = basis(); const p = project(x, y, z || 0); return p ? [p[0], p[1]] : null; },
-  body(){ return [D.body_x[frame], D.body_y[frame], D.body_p[frame]]; },
-  loadColor, fosColor, ready: true
-};
-})();
-"""
-
-
-# The renderer of a 3D run: the page of _TEMPLATE, a perspective camera orbiting the body.
-_JS3 = r"""
-"use strict";
-(function(){
-const S = JSON.parse(document.getElementById("scene-data").textContent);
-const C = S.colors, N = S.n, NB = S.n_booms;
-function decode(c){
+  if ("fill" in c) return new Float64Array(N).fill(c.fill === null ? NaN : c.fill);
   const bin = atob(c.data), buf = new ArrayBuffer(bin.length), u8 = new Uint8Array(buf);
   for (let i = 0; i < bin.length; i++) u8[i] = bin.charCodeAt(i);
   const q = new Int16Array(buf), out = new Float64Array(q.length);
@@ -485,7 +282,7 @@ function bytes(s){
 const D = {};
 for (const k in S.channels) D[k] = decode(S.channels[k]);
 const T = D.t;
-// the terrain: vertices, faces, unit face normals (into the free space) and centroids
+// the terrain (none in the plane): vertices, faces, unit face normals (into the free space), centroids
 const MV = new Float32Array(bytes(S.mesh.vertices)), MF = new Uint32Array(bytes(S.mesh.faces));
 const NV = MV.length / 3, NF = MF.length / 3;
 const FN = new Float64Array(3 * NF), FC = new Float64Array(3 * NF);
@@ -503,20 +300,24 @@ const slider = document.getElementById("slider"), clock = document.getElementByI
 const playBtn = document.getElementById("play"), speedSel = document.getElementById("speed");
 const wpSel = document.getElementById("wp"), modeSel = document.getElementById("mode");
 const follow = document.getElementById("follow"), panel = document.getElementById("panel");
-while (modeSel.options.length > 1) modeSel.remove(1);  // a 3D run logs no factors of safety
-document.getElementById("title").textContent = S.name + (S.kind === "plan" ? " (planned)" : "") + " (3D)";
+if (!S.fos_logged) {  // an older run, or a plan: no factors of safety to colour by
+  while (modeSel.options.length > 1) modeSel.remove(1);
+  modeSel.title = "this log holds no factors of safety";
+}
+document.getElementById("title").textContent = S.name + (S.kind === "plan" ? " (planned)" : "") + (PLANE ? "" : " (3D)");
 document.getElementById("status").textContent = S.status + (S.message ? ": " + S.message : "");
 slider.max = String(N - 1);
+function heading(q){ return 2 * Math.atan2(q[3], q[0]); }
 for (const w of S.waypoints) {
   const o = document.createElement("option");
   o.value = String(w.number);
-  o.textContent = w.number + ": " + (w.kind === "body" ? "body to (" + w.target.slice(0, 3).map(v => v.toFixed(2)).join(", ") + ")"
+  const to = PLANE ? [w.target[0], w.target[1], heading(w.target.slice(3, 7))] : w.target.slice(0, 3);
+  o.textContent = w.number + ": " + (w.kind === "body" ? "body to (" + to.map(v => v.toFixed(2)).join(", ") + ")"
                                                      : "boom " + w.boom + " to anchor " + w.anchor);
   wpSel.appendChild(o);
 }
-const lo = S.bounds[0], hi = S.bounds[1];
-const reach = Math.max(hi[1] - lo[1], hi[2] - lo[2], 1);
-const cam = {yaw: -Math.PI / 2 + 0.35, pitch: 0.42, dist: Math.min(Math.max(1.25 * reach + 1.5, 3), 80),
+const lo = S.bounds[0], hi = S.bounds[1], PR = S.camera.pitch_range;
+const cam = {yaw: S.camera.yaw, pitch: S.camera.pitch, dist: S.camera.dist,
              cx: D.body_x[0], cy: D.body_y[0], cz: D.body_z[0]};
 let frame = 0, playing = false, simTime = T[0], W = 1, H = 1, drawnFaces = 0;
 function hexRgb(h){ return [parseInt(h.slice(1,3),16), parseInt(h.slice(3,5),16), parseInt(h.slice(5,7),16)]; }
@@ -531,6 +332,9 @@ function fosColor(f){
   if (isNaN(f)) return hexRgb(C.UNLOADED);
   const g = [0x1a,0x98,0x50], y = [0xf0,0xc0,0x20], r = [0xd7,0x26,0x1e];
   if (f >= 4) return g; if (f >= 2) return mix(y, g, (f - 2) / 2); if (f > 1) return mix(r, y, f - 1); return r;
+}
+function boomColor(i, k){
+  return modeSel.value === "fos" && S.fos_logged ? fosColor(D["fos" + i][k]) : loadColor(D["ten" + i][k]);
 }
 // terrain shades: dark to light by the cosine to the eye, half way to the background (faint)
 const SHADES = [];
@@ -557,6 +361,15 @@ function project(x, y, z){
   return [W / 2 + foc * (d[0] * B.r[0] + d[1] * B.r[1] + d[2] * B.r[2]) / zc,
           H / 2 - foc * (d[0] * B.u[0] + d[1] * B.u[1] + d[2] * B.u[2]) / zc, zc];
 }
+function poly(pts, fill, stroke, lw){
+  const p = pts.map(q => project(q[0], q[1], q[2]));
+  if (p.some(q => q === null)) return;
+  ctx.beginPath(); ctx.moveTo(p[0][0], p[0][1]);
+  for (let i = 1; i < p.length; i++) ctx.lineTo(p[i][0], p[i][1]);
+  ctx.closePath();
+  if (fill) { ctx.fillStyle = fill; ctx.fill(); }
+  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = lw || 1; ctx.stroke(); }
+}
 function path(pts, stroke, lw, dash){
   ctx.beginPath(); let on = false;
   for (const q of pts) {
@@ -566,12 +379,12 @@ function path(pts, stroke, lw, dash){
   }
   ctx.strokeStyle = stroke; ctx.lineWidth = lw; ctx.setLineDash(dash || []); ctx.stroke(); ctx.setLineDash([]);
 }
-function dot(x, y, z, r, fill, stroke){
+function dot(x, y, z, r, fill, stroke, lw){
   const p = project(x, y, z); if (!p) return;
   const rad = Math.max(2, r * focal() / p[2]);
   ctx.beginPath(); ctx.arc(p[0], p[1], rad, 0, 2 * Math.PI);
   if (fill) { ctx.fillStyle = fill; ctx.fill(); }
-  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = 1.5; ctx.stroke(); }
+  if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = lw || 1.5; ctx.stroke(); }
 }
 const PV = new Float64Array(3 * NV), ORDER = new Uint32Array(NF), DEPTH = new Float64Array(NF);
 function drawTerrain(){
@@ -603,6 +416,18 @@ function drawTerrain(){
   }
   drawnFaces = list.length;
 }
+function drawFloor(){  // the plane: a 1 m grid and the walls as thin vertical strips on z = 0
+  ctx.globalAlpha = 0.35;
+  for (let gx = Math.floor(lo[0]); gx <= hi[0]; gx++) path([[gx, lo[1], 0], [gx, hi[1], 0]], "#c8c8c8", 1);
+  for (let gy = Math.floor(lo[1]); gy <= hi[1]; gy++) path([[lo[0], gy, 0], [hi[0], gy, 0]], "#c8c8c8", 1);
+  ctx.globalAlpha = 1;
+  for (const w of S.walls) {
+    ctx.globalAlpha = 0.45;
+    poly([[w[0][0], w[0][1], 0], [w[1][0], w[1][1], 0], [w[1][0], w[1][1], 0.25], [w[0][0], w[0][1], 0.25]], C.WALL);
+    ctx.globalAlpha = 1;
+    path([[w[0][0], w[0][1], 0], [w[1][0], w[1][1], 0]], C.WALL, 3);
+  }
+}
 function rotation(k){
   let w = D.body_qw[k], x = D.body_qx[k], y = D.body_qy[k], z = D.body_qz[k];
   const l = Math.hypot(w, x, y, z) || 1; w /= l; x /= l; y /= l; z /= l;
@@ -619,8 +444,9 @@ const CORNERS = [];
 for (const sx of [-1, 1]) for (const sy of [-1, 1]) for (const sz of [-1, 1]) CORNERS.push([sx, sy, sz]);
 const BOX = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]];
 function drawBody(k, R){
-  const h = S.body_size.map(v => v / 2);
+  const h = [S.body_size[0] / 2, S.body_size[1] / 2, (S.body_size[2] || 0) / 2];
   const c = CORNERS.map(q => toWorld(k, R, [q[0] * h[0], q[1] * h[1], q[2] * h[2]]));
+  if (PLANE) { poly(BOX[5].map(i => c[i]), C.BODY, C.BODY_EDGE, 1.5); return; }  // a plate
   const mid = [D.body_x[k], D.body_y[k], D.body_z[k]];
   for (const face of BOX) {
     const fc = [0, 1, 2].map(j => (c[face[0]][j] + c[face[2]][j]) / 2);
@@ -644,10 +470,11 @@ function draw(){
   B = basis();
   ctx.setTransform(devicePixelRatio, 0, 0, devicePixelRatio, 0, 0);
   ctx.fillStyle = C.BACKGROUND; ctx.fillRect(0, 0, W, H);
+  if (PLANE) drawFloor();
   drawTerrain();
   S.anchors.forEach((a, j) => {  // the anchors on the faces drawn
     const n = S.anchor_normals[j];
-    if ((B.eye[0] - a[0]) * n[0] + (B.eye[1] - a[1]) * n[1] + (B.eye[2] - a[2]) * n[2] > 0) dot(a[0], a[1], a[2], 0.03, C.ANCHOR);
+    if ((B.eye[0] - a[0]) * n[0] + (B.eye[1] - a[1]) * n[1] + (B.eye[2] - a[2]) * n[2] > 0) dot(a[0], a[1], a[2], PLANE ? 0.04 : 0.03, C.ANCHOR);
   });
   path(S.nominal, C.NOMINAL, 2, [8, 5]);
   const trail = [];
@@ -664,11 +491,11 @@ function draw(){
   drawBody(k, R);
   for (let i = 0; i < NB; i++) {
     const s = toWorld(k, R, S.shoulders[i]);
-    path([s, [D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], D["tip" + i + "_z"][k]]], rgb(loadColor(D["ten" + i][k])), 3.5);
+    path([s, [D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], D["tip" + i + "_z"][k]]], rgb(boomColor(i, k)), 3.5);
   }
-  for (let i = 0; i < NB; i++) {
+  for (let i = 0; i < NB; i++) {  // filled closed, hollow open; ringed in the boom's own colour
     const closed = D["att" + i][k] > 0.5;
-    dot(D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], D["tip" + i + "_z"][k], 0.05, closed ? C.GRIP_CLOSED : C.GRIP_OPEN, C.GRIP_CLOSED);
+    dot(D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], D["tip" + i + "_z"][k], 0.06, closed ? C.GRIP_CLOSED : C.GRIP_OPEN, S.boom_colors[i], 3);
   }
   panelUpdate(k);
 }
@@ -677,6 +504,16 @@ function meter(v, lim){
   const s = isFinite(v) && lim > 0 ? Math.min(Math.abs(v) / lim, 1) : 0;
   return '<span class="meter" style="width:24px"><i style="width:' + (100 * s).toFixed(0) + '%;background:' + (s >= 0.999 ? "#d7261e" : "#555") + '"></i></span>';
 }
+// the effort columns: label, channel prefix, column of S.effort
+const EFFORTS = PLANE ? [["force N", "f", 2], ["torque N m", "taz", 0]]
+                      : [["az. N m", "taz", 0], ["el. N m", "tel", 1], ["force N", "f", 2]];
+function fosText(f){ return f > S.fos_cap ? "&infin;" : f >= S.fos_cap ? "&ge; " + S.fos_cap : fmt(f, 2); }
+function leastFos(k){
+  let least = Infinity, which = -1;
+  for (let i = 0; i < NB; i++) { const f = D["fos" + i][k]; if (f < least) { least = f; which = i; } }
+  return [least, which];
+}
+function boomCell(i){ return '<td style="color:' + S.boom_colors[i] + ';font-weight:bold">' + i + "</td>"; }
 function panelUpdate(k){
   clock.textContent = (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(1) + " s");
   const w = Math.round(D.waypoint[k]), wp = S.waypoints.find(q => q.number === w);
@@ -684,22 +521,33 @@ function panelUpdate(k){
   let h = "<table><tr><th>time</th><td colspan=4>" + (S.kind === "plan" ? "stance " + T[k].toFixed(0) : T[k].toFixed(2) + " s") + "</td></tr>";
   h += "<tr><th>waypoint</th><td colspan=4>" + (w ? w + " of " + S.waypoints.length : "start") + (wp ? (wp.kind === "body" ? " (body)" : " (boom " + wp.boom + " to " + wp.anchor + ")") : "") + "</td></tr>";
   h += "<tr><th>stage</th><td colspan=4>" + (Math.round(D.stage[k]) === 1 ? "end-effector" : "body") + "</td></tr>";
-  h += "<tr><th>body</th><td colspan=4>(" + [D.body_x[k], D.body_y[k], D.body_z[k]].map(v => fmt(v, 2)).join(", ") + ") m</td></tr></table>";
-  h += "<table><tr><th>boom</th><th colspan=2>az. N m</th><th colspan=2>el. N m</th><th colspan=2>force N</th></tr>";
-  for (let i = 0; i < NB; i++) { const L = S.effort[i];
-    h += "<tr><td>" + i + "</td><td>" + fmt(D["taz" + i][k], 2) + "</td><td>" + meter(D["taz" + i][k], L[0]) + "</td><td>" + fmt(D["tel" + i][k], 2) + "</td><td>" + meter(D["tel" + i][k], L[1]) + "</td><td>" + fmt(D["f" + i][k], 2) + "</td><td>" + meter(D["f" + i][k], L[2]) + "</td></tr>"; }
-  h += "</table><p class=k>meters: each joint's effort against its own limit (" + S.effort.map(L => L.join(" / ")).filter((v, i, a) => a.indexOf(v) === i).join("; ") + ")</p>";
-  h += "<table><tr><th>boom</th><th>grip</th><th>tension N</th></tr>";
+  h += "<tr><th>body</th><td colspan=4>(" + (PLANE ? [D.body_x[k], D.body_y[k]] : [D.body_x[k], D.body_y[k], D.body_z[k]]).map(v => fmt(v, 2)).join(", ") + ") m"
+     + (PLANE ? ", " + fmt(heading([D.body_qw[k], 0, 0, D.body_qz[k]]), 3) + " rad" : "") + "</td></tr>";
+  let least = "not logged";
+  if (S.kind === "plan") least = "not simulated";
+  else if (S.fos_logged) { const [f, i] = leastFos(k); least = f > S.fos_cap ? "unloaded" : fosText(f) + " (boom " + i + ")"; }
+  h += '<tr><th>least factor of safety</th><td colspan=4 id="least-fos">' + least + "</td></tr></table>";
+  h += "<table><tr><th>boom</th>" + EFFORTS.map(e => "<th colspan=2>" + e[0] + "</th>").join("") + "</tr>";
   for (let i = 0; i < NB; i++)
-    h += "<tr><td>" + i + "</td><td>" + (D["att" + i][k] > 0.5 ? "closed" : "open") + "</td><td>" + fmt(D["ten" + i][k], 2) + "</td></tr>";
-  panel.innerHTML = h + "</table>";
+    h += "<tr>" + boomCell(i) + EFFORTS.map(e => "<td>" + fmt(D[e[1] + i][k], 2) + "</td><td>" + meter(D[e[1] + i][k], S.effort[i][e[2]]) + "</td>").join("") + "</tr>";
+  const limits = S.effort.map(L => EFFORTS.map(e => L[e[2]]).join(" / ")).filter((v, i, a) => a.indexOf(v) === i);
+  h += "</table><p class=k>meters: each joint's effort against its limit (" + limits.join("; ") + ")</p>";
+  h += '<table id="booms"><tr><th>boom</th><th>grip</th><th>tension N</th><th>FoS</th><th>margin N</th></tr>';
+  for (let i = 0; i < NB; i++) {
+    const f = S.fos_logged ? D["fos" + i][k] : NaN;
+    const fos = !S.fos_logged ? "n/a" : fosText(f);
+    h += "<tr>" + boomCell(i) + "<td>" + (D["att" + i][k] > 0.5 ? "closed" : "open") + "</td><td>" + fmt(D["ten" + i][k], 2) + '</td><td class="fos">' + fos + "</td><td>" + fmt(D["grip" + i][k], 1) + "</td></tr>";
+  }
+  h += "</table>";
+  if (!S.fos_logged && S.kind !== "plan") h += "<p class=k>this run's log holds no factors of safety (written by an older version)</p>";
+  panel.innerHTML = h;
 }
 __PLAYBACK__
 window.addEventListener("mousemove", e => {
   if (!drag) return; const dx = e.clientX - drag.x, dy = e.clientY - drag.y; drag.x = e.clientX; drag.y = e.clientY;
   if (drag.pan) { follow.checked = false; const s = cam.dist / 500;
     cam.cx -= (dx * B.r[0] - dy * B.u[0]) * s; cam.cy -= (dx * B.r[1] - dy * B.u[1]) * s; cam.cz -= (dx * B.r[2] - dy * B.u[2]) * s; }
-  else { cam.yaw -= dx * 0.005; cam.pitch = Math.max(-1.5, Math.min(1.5, cam.pitch + dy * 0.005)); }
+  else { cam.yaw -= dx * 0.005; cam.pitch = Math.max(PR[0], Math.min(PR[1], cam.pitch + dy * 0.005)); }
   draw();
 });
 cv.addEventListener("contextmenu", e => e.preventDefault());
@@ -715,7 +563,11 @@ window.replay = {
   setTime, setFrame, play(){ setPlaying(true); }, pause(){ setPlaying(false); },
   project(x, y, z){ B = basis(); const p = project(x, y, z || 0); return p ? [p[0], p[1]] : null; },
   body(){ return [D.body_x[frame], D.body_y[frame], D.body_z[frame], D.body_qw[frame], D.body_qx[frame], D.body_qy[frame], D.body_qz[frame]]; },
-  get drawnFaces(){ return drawnFaces; }, faces: NF, dimension: 3,
+  tips(){ const out = []; for (let i = 0; i < NB; i++) out.push([D["tip" + i + "_x"][frame], D["tip" + i + "_y"][frame], D["tip" + i + "_z"][frame]]); return out; },
+  shoulders(){ const R = rotation(frame); return S.shoulders.map(s => toWorld(frame, R, s)); },
+  boomColor(i){ return boomColor(i, frame); },
+  fos(i){ return S.fos_logged ? D["fos" + i][frame] : null; },
+  get drawnFaces(){ return drawnFaces; }, faces: NF, dimension: S.dimension, booms: NB,
   loadColor, fosColor, ready: true
 };
 })();
@@ -723,7 +575,6 @@ window.replay = {
 
 # the shared playback controls in place
 _JS = _JS.replace("__PLAYBACK__\n", _PLAYBACK)
-_JS3 = _JS3.replace("__PLAYBACK__\n", _PLAYBACK)
 
 __all__ = ["DEFAULT_FPS", "MAX_HTML_FACES", "SIGNATURE", "export_html", "mesh_payload", "payload",
-           "payload3", "quantise", "render_html"]
+           "quantise", "render_html"]

@@ -1,26 +1,35 @@
 """One scene description for every replay: the live viewer, the offline HTML file and the video.
 
 :func:`load_scene` reads **only** a run folder (``trajectory.parquet``, ``scenario.toml``,
-``metrics.json``) into a :class:`Scene`: the static geometry (walls, anchors, body size, actuator
-limits, the nominal path through the waypoints' body targets) and per-frame arrays (time, stage,
-waypoint, body pose, active targets, boom tips, grips, loads, factors of safety, grip margins).
-Nothing is recomputed with the current simulator, so runs of either plant (``--plant mujoco``
-writes the same columns), runs inside other folders and runs written by older versions open the
-same way: a column an older version did not log is filled with NaN (loads) or with its obvious
-value (every grip closed), and only the pose columns are required.
+``metrics.json``) into a :class:`Scene`: the static geometry (walls or terrain, anchors, body
+size, boom shoulders and effort limits, the nominal path through the waypoints' body targets) and
+per-frame arrays (time, stage, waypoint, body pose, active targets, boom tips, grips, loads,
+factors of safety, grip margins). Nothing is recomputed with the current simulator, so runs of
+either plant (``--plant mujoco`` writes the same columns), runs inside other folders and runs
+written by older versions open the same way: a column an older version did not log is filled
+with NaN (loads) or with its obvious value (every grip closed), and only the pose and tip
+columns are required. A log without the factor-of-safety columns (a 3D run of an older version)
+gives :attr:`Scene.fos_logged` ``False`` and NaN factors: the replays then say that the factor of
+safety was not logged.
 
 It also opens a *planned* scenario (a folder holding ``scenario.toml`` and no trajectory, or a
 scenario TOML file): one frame per stance, the start and the end of every waypoint, no motion and
 no loads.
 
-Planar runs are drawn in 3D at z = 0: every consumer places the world plane at z = 0.
+**One scene for both dimensions.** A planar run is a 3D scene at z = 0 whose attitude is the
+yaw quaternion of its heading: ``body`` is always x, y, z, qw, qx, qy, qz, tips and anchors have
+three coordinates, the shoulders (from ``[[robot.booms]]`` or the body corners, any number of
+booms) are in the body frame with z = 0. What really differs is data: a planar world has walls
+(segments in the plane) and no terrain mesh, a 3D one a terrain mesh and no walls; a planar boom
+has no elevation joint (its elevation limit and torque are NaN); ``dimension`` (2 or 3) says
+which, for the few choices of presentation (a camera over the plane, the heading shown).
 
-A 3D run folder (``scenario.toml`` with ``dimension = 3``, or a world with a terrain or a mesh)
-gives a :class:`Scene3D`: the same fields with a z coordinate and an attitude quaternion
-(``body`` is x, y, z, qw, qx, qy, qz), any number of booms, their shoulders in the body frame,
-their effort limits and the terrain mesh (the resolved scenario is read by the scenario loader
-and validated by the 3D schema, which builds the terrain or reads the mesh file it names; the
-physical checks before a run are not repeated). Planar folders are read exactly as before.
+The scenario is read through the package's own schema (:mod:`reachbot.scenario.loader` bounded
+reading, :class:`~reachbot.scenario.schema.Scenario` or
+:class:`~reachbot.scenario.spatial.Scenario3D`, with their defaults; the physical checks before
+a run are not repeated: a run folder passed them when it ran). The ``scenario.toml`` of a run
+folder is read tolerantly: a key that today's schema does not know (written by an older version)
+is left out, and a header comment is plain TOML.
 
 Every problem is a :class:`~reachbot.errors.InputError` with a one-line reason (the command line
 exits 2): a missing or truncated Parquet file, a missing pose column, a ``metrics.json`` that
@@ -33,7 +42,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -41,36 +49,49 @@ import numpy as np
 
 from reachbot.errors import InputError
 
-N_BOOMS = 4
 #: Largest scenario or metrics file read, bytes (as the scenario loader's limit).
 MAX_TEXT_BYTES = 1 << 20
 #: Largest trajectory read, rows (the simulator's own logging limit).
 MAX_ROWS = 2_000_000
 #: Stage numbers as logged (``stage`` column).
 STAGES = ("body", "end_effector")
+#: Thickness a planar body is drawn with where it is drawn as a box (the live viewer), m.
+PLANAR_THICKNESS = 0.06
+#: Most times the tolerant reader leaves out an unknown key of a run folder's scenario.
+MAX_UNKNOWN_KEYS = 64
 
-#: Defaults of a scenario file that left them out (the paper's values, as the schema).
-DEFAULT_BODY_SIZE = (0.30, 0.20)
-DEFAULT_FORCE_LIMIT = 5.0
-DEFAULT_TORQUE_LIMIT = 2.5
-
-#: Per-boom columns read (name pattern, scene field, value when the column is missing).
+#: Pose columns of the log per dimension.
+POSE_COLUMNS = {2: ("x", "y", "phi"), 3: ("x", "y", "z", "qw", "qx", "qy", "qz")}
+#: Per-boom columns read in both dimensions (name pattern, scene field, value when missing).
 _BOOM_COLUMNS = (
-    ("tip{i}_x", None, None),
-    ("tip{i}_y", None, None),
     ("attached{i}", "attached", 1.0),
     ("tension{i}", "tension", math.nan),
-    ("fos{i}", "fos", math.inf),
+    ("lateral{i}", "lateral", math.nan),
+    ("fos{i}", "fos", math.nan),
     ("grip_margin{i}", "grip_margin", math.nan),
     ("force{i}", "force", math.nan),
-    ("torque{i}", "torque", math.nan),
 )
-_REQUIRED = ("t", "body_x", "body_y", "body_phi")
+#: The columns of the joint torques per dimension: azimuth (the planar pivot) and elevation.
+_TORQUE_COLUMNS = {2: ("torque{i}", None), 3: ("torque_az{i}", "torque_el{i}")}
+
+
+def yaw_quaternions(phi) -> np.ndarray:
+    """Unit quaternions ``(w, x, y, z)`` of rotations by ``phi`` (rad) about the world z axis,
+    shape (..., 4): the attitude of a planar body of heading ``phi``."""
+    half = 0.5 * np.asarray(phi, float)
+    zero = np.zeros_like(half)
+    return np.stack([np.cos(half), zero, zero, np.sin(half)], axis=-1)
+
+
+def planar_heading(q) -> np.ndarray:
+    """The heading (rad, in (-pi, pi]) of yaw quaternions ``(w, x, y, z)``, shape (...)."""
+    q = np.asarray(q, float)
+    return 2.0 * np.arctan2(q[..., 3], q[..., 0])
 
 
 @dataclass
 class Scene:
-    """Static geometry and per-frame arrays of one run (or of a planned scenario).
+    """Static geometry and per-frame arrays of one run (or of a planned scenario), planar or 3D.
 
     Attributes
     ----------
@@ -80,48 +101,69 @@ class Scene:
         A simulated run, or the stances of a scenario that has not run.
     source : str
         The folder or file it was read from.
-    body_size : (float, float)
-        Body length along body x and width along body y, m.
-    force_limit, torque_limit : float
-        Prismatic force (N) and revolute torque (N m) limits.
+    dimension : {2, 3}
+        A planar scene (at z = 0, walls, heading) or a 3D one (terrain mesh).
+    body_size : tuple of float
+        Body length along body x and width along body y (and, in 3D, height along body z), m.
+    shoulders : numpy.ndarray, shape (n, 3)
+        Shoulder of each boom in the body frame, m (z = 0 in the plane).
+    effort : numpy.ndarray, shape (n, 3)
+        Effort limits of each boom: azimuth (the planar pivot) torque, elevation torque (N m;
+        NaN in the plane) and prismatic force (N).
     walls : numpy.ndarray, shape (W, 2, 2)
-        Wall segments in the plane.
-    anchors : numpy.ndarray, shape (A, 2)
-    nominal : numpy.ndarray, shape (K, 3)
-        The start pose and every body waypoint's target (x, y, phi): the nominal path.
+        Wall segments in the plane z = 0 (none in 3D).
+    anchors : numpy.ndarray, shape (A, 3)
+    vertices : numpy.ndarray, shape (V, 3)
+    faces : numpy.ndarray of int, shape (F, 3)
+        The terrain mesh, faces wound counter-clockwise seen from the free space (empty in the
+        plane).
+    terrain_kind : str
+        ``walls`` (the plane), ``lava_tube``, ``module`` or ``mesh``.
+    nominal : numpy.ndarray, shape (K, 7)
+        The start pose and every body waypoint's target (x, y, z, qw, qx, qy, qz): the nominal
+        path.
     waypoints : list of dict
         ``number`` (from 1), ``kind`` (``body`` / ``end_effector``), ``boom``, ``anchor``,
-        ``target`` (x, y[, phi]) and ``start`` (s; the first frame of the waypoint).
+        ``target`` (a body pose of 7 values, or the anchor's 3 coordinates) and ``start`` (s; the
+        first frame of the waypoint).
     status, message : str
         From ``metrics.json`` (``planned`` for a plan).
+    fos_logged : bool
+        Whether the log holds the factors of safety (``fos0`` ...); ``False`` for an older run
+        that lacks them and for a plan (then ``fos`` is NaN).
     t : numpy.ndarray, shape (N,)
         Frame times, s (for a plan: the stance number).
     stage, waypoint, ee_boom : numpy.ndarray of int, shape (N,)
-    body : numpy.ndarray, shape (N, 3)
-        x, y, phi.
-    ref : numpy.ndarray, shape (N, 3)
-        Active body target.
-    ee_ref : numpy.ndarray, shape (N, 2)
+    body, ref : numpy.ndarray, shape (N, 7)
+        Body pose and active body target, x, y, z, qw, qx, qy, qz (the planar log's heading as
+        a yaw quaternion).
+    ee_ref : numpy.ndarray, shape (N, 3)
         Active tip target (NaN when no boom moves).
-    tips : numpy.ndarray, shape (N, 4, 2)
-    attached : numpy.ndarray of bool, shape (N, 4)
-    tension, fos, grip_margin, force, torque : numpy.ndarray, shape (N, 4)
-        Axial tension (N, positive pulling), factor of safety (inf unloaded), grip margin (N,
-        NaN without a grip), applied prismatic force (N) and revolute torque (N m).
+    tips : numpy.ndarray, shape (N, n, 3)
+    attached : numpy.ndarray of bool, shape (N, n)
+    tension, lateral, fos, grip_margin, force, torque, torque_el : numpy.ndarray, shape (N, n)
+        Axial tension (N, positive pulling), lateral load at the tip (N), factor of safety (inf
+        unloaded, NaN not logged), grip margin (N, NaN without a grip), applied prismatic force
+        (N), azimuth (planar pivot) torque and elevation torque (N m, NaN in the plane).
     """
 
     name: str
     kind: str
     source: str
+    dimension: int
     body_size: tuple
-    force_limit: float
-    torque_limit: float
+    shoulders: np.ndarray
+    effort: np.ndarray
     walls: np.ndarray
     anchors: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray
+    terrain_kind: str
     nominal: np.ndarray
     waypoints: list
     status: str
     message: str
+    fos_logged: bool
     t: np.ndarray
     stage: np.ndarray
     waypoint: np.ndarray
@@ -132,16 +174,17 @@ class Scene:
     tips: np.ndarray
     attached: np.ndarray
     tension: np.ndarray
+    lateral: np.ndarray
     fos: np.ndarray
     grip_margin: np.ndarray
     force: np.ndarray
     torque: np.ndarray
+    torque_el: np.ndarray
     extra: dict = field(default_factory=dict)
 
     _FRAME_FIELDS = ("t", "stage", "waypoint", "ee_boom", "body", "ref", "ee_ref", "tips",
-                     "attached", "tension", "fos", "grip_margin", "force", "torque")
-    #: 2 for a planar scene, 3 for a :class:`Scene3D`.
-    dimension = 2
+                     "attached", "tension", "lateral", "fos", "grip_margin", "force", "torque",
+                     "torque_el")
 
     @property
     def n_frames(self) -> int:
@@ -150,6 +193,22 @@ class Scene:
     @property
     def n_booms(self) -> int:
         return int(self.tips.shape[1])
+
+    @property
+    def force_limit(self) -> float:
+        """The largest prismatic force limit of any boom, N (the scale of the load colours)."""
+        return float(np.max(self.effort[:, 2]))
+
+    @property
+    def torque_limit(self) -> float:
+        """The largest joint torque limit of any boom, N m."""
+        return float(np.nanmax(self.effort[:, :2]))
+
+    @property
+    def box_size(self) -> tuple:
+        """Body box along body x, y and z, m (a planar body :data:`PLANAR_THICKNESS` thick)."""
+        size = tuple(float(v) for v in self.body_size)
+        return size if len(size) == 3 else size + (PLANAR_THICKNESS,)
 
     @property
     def duration(self) -> float:
@@ -161,19 +220,37 @@ class Scene:
         k = int(np.searchsorted(self.t, time, side="right")) - 1
         return min(max(k, 0), self.n_frames - 1)
 
+    def heading(self, k: int) -> float:
+        """The planar body's heading at frame ``k``, rad."""
+        return float(planar_heading(self.body[k, 3:7]))
+
+    def rotation(self, k: int) -> np.ndarray:
+        """Body-to-world rotation at frame ``k``, shape (3, 3)."""
+        return quat_matrices(self.body[k, 3:7])
+
     def base_points(self, k: int) -> np.ndarray:
-        """The four boom bases (body corners) in the world at frame ``k``, shape (4, 2)."""
-        x, y, phi = self.body[k]
-        a, b = self.body_size[0] / 2, self.body_size[1] / 2
-        local = np.array([[a, b], [-a, b], [-a, -b], [a, -b]])
-        c, s = math.cos(phi), math.sin(phi)
-        return np.column_stack([x + c * local[:, 0] - s * local[:, 1],
-                                y + s * local[:, 0] + c * local[:, 1]])
+        """The boom shoulders in the world at frame ``k``, shape (n, 3)."""
+        return self.body[k, :3] + self.shoulders @ self.rotation(k).T
+
+    def box_corners(self, k: int) -> np.ndarray:
+        """The 8 corners of the body box in the world at frame ``k`` (see :data:`BOX_CORNERS`;
+        a planar body is a plate of no thickness), shape (8, 3)."""
+        size = np.zeros(3)
+        size[:len(self.body_size)] = self.body_size
+        local = BOX_CORNERS * (0.5 * size)
+        return self.body[k, :3] + local @ self.rotation(k).T
+
+    def outline(self, k: int) -> np.ndarray:
+        """The planar body's rectangle in the world at frame ``k`` (the top face of
+        :meth:`box_corners`, counter-clockwise from above), shape (4, 3)."""
+        return self.box_corners(k)[list(BOX_FACES[5])]
 
     def least_fos(self) -> np.ndarray:
-        """The least factor of safety over the booms, per frame."""
-        with np.errstate(invalid="ignore"):
-            return np.min(np.where(np.isnan(self.fos), np.inf, self.fos), axis=1)
+        """The least factor of safety over the booms, per frame (inf: unloaded; NaN: not
+        logged)."""
+        if not self.fos_logged or self.n_booms == 0:
+            return np.full(self.n_frames, math.nan)
+        return np.min(np.where(np.isnan(self.fos), np.inf, self.fos), axis=1)
 
     def select(self, rows) -> "Scene":
         """A scene of the frames ``rows`` only (same geometry)."""
@@ -186,18 +263,36 @@ class Scene:
         kept (so that a jump to a waypoint lands on it)."""
         return self.select(decimated_rows(self.t, fps, self.waypoint))
 
+    def anchor_normals(self) -> np.ndarray:
+        """The unit normal (into the free space) of the terrain face nearest to each anchor
+        (by the faces' centroids), shape (A, 3): a view that leaves out the faces turned away
+        from it leaves out these anchors too. Without a terrain (the plane): +z."""
+        if not len(self.anchors):
+            return np.zeros((0, 3))
+        if not len(self.faces):
+            return np.tile([0.0, 0.0, 1.0], (len(self.anchors), 1))
+        tri = self.vertices[self.faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        centre = tri.mean(axis=1)
+        nearest = [int(np.argmin(np.einsum("ij,ij->i", centre - a, centre - a)))
+                   for a in self.anchors]
+        return normal[nearest]
+
     def bounds(self, margin: float = 0.5):
-        """Lower and upper corners (x, y) of everything drawn, with a margin, m."""
-        pts = [self.anchors.reshape(-1, 2), self.walls.reshape(-1, 2), self.body[:, :2],
-               self.tips.reshape(-1, 2), self.nominal[:, :2]]
-        allp = np.concatenate([p for p in pts if len(p)])
-        allp = allp[np.all(np.isfinite(allp), axis=1)]
-        lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin
-        # walls are long: keep the view near the robot and anchors
-        near = np.concatenate([p for p in pts[:1] + pts[2:] if len(p)])
+        """Lower and upper corners (x, y, z) of what is drawn near the robot, m: the body path,
+        the tips and the nominal path with ``margin``, widened to the anchors, walls and terrain
+        but no more than 1.5 m beyond the robot's reach (walls are long)."""
+        near = [self.body[:, :3], self.tips.reshape(-1, 3), self.nominal[:, :3]]
+        near = np.concatenate([p for p in near if len(p)])
         near = near[np.all(np.isfinite(near), axis=1)]
-        nlo, nhi = near.min(axis=0) - 1.5, near.max(axis=0) + 1.5
-        return np.maximum(lo, nlo), np.minimum(hi, nhi)
+        walls = self.walls.reshape(-1, 2)
+        far = [near, self.anchors.reshape(-1, 3), np.column_stack([walls, np.zeros(len(walls))]),
+               self.vertices.reshape(-1, 3)]
+        far = np.concatenate([p for p in far if len(p)])
+        lo = np.maximum(far.min(axis=0) - margin, near.min(axis=0) - 1.5)
+        hi = np.minimum(far.max(axis=0) + margin, near.max(axis=0) + 1.5)
+        return lo, hi
 
 
 def quat_matrices(q: np.ndarray) -> np.ndarray:
@@ -218,100 +313,6 @@ BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz 
                        float)
 BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4),
              (1, 5, 7, 3))
-
-
-@dataclass
-class Scene3D(Scene):
-    """A 3D run (or planned 3D scenario): the fields of :class:`Scene` with a z coordinate and
-    an attitude, and any number ``n`` of booms.
-
-    Attributes
-    ----------
-    body_size : (float, float, float)
-        Body box along body x, y and z, m.
-    force_limit, torque_limit : float
-        The largest prismatic force (N) and revolute torque (N m) limit of any boom (the
-        colours of a load); each boom's own limits are in ``effort``.
-    walls : numpy.ndarray, shape (0, 2, 2)
-        Empty (a 3D world has a terrain).
-    anchors : numpy.ndarray, shape (A, 3)
-    nominal : numpy.ndarray, shape (K, 7)
-        The start pose and every body waypoint's target: x, y, z, qw, qx, qy, qz.
-    waypoints : list of dict
-        As in :class:`Scene`; a body waypoint's ``target`` is its pose (7 values).
-    body, ref : numpy.ndarray, shape (N, 7)
-        Body pose and active body target: x, y, z, qw, qx, qy, qz (as logged).
-    ee_ref : numpy.ndarray, shape (N, 3)
-    tips : numpy.ndarray, shape (N, n, 3)
-    attached, tension, force : shape (N, n)
-    torque, torque_el : numpy.ndarray, shape (N, n)
-        Applied azimuth and elevation torques, N m.
-    fos, grip_margin : numpy.ndarray, shape (N, n)
-        Not logged in 3D: infinite and NaN.
-    lateral : numpy.ndarray, shape (N, n)
-        Lateral load at the tip, N (NaN if not logged).
-    shoulders : numpy.ndarray, shape (n, 3)
-        Shoulder positions in the body frame, m.
-    effort : numpy.ndarray, shape (n, 3)
-        Effort limits of each boom: azimuth torque, elevation torque (N m), force (N).
-    vertices : numpy.ndarray, shape (V, 3)
-    faces : numpy.ndarray of int, shape (F, 3)
-        The terrain mesh, faces wound counter-clockwise seen from the free space.
-    terrain_kind : str
-        ``lava_tube``, ``module`` or ``mesh``.
-    """
-
-    shoulders: np.ndarray = None
-    effort: np.ndarray = None
-    vertices: np.ndarray = None
-    faces: np.ndarray = None
-    terrain_kind: str = "mesh"
-    torque_el: np.ndarray = None
-    lateral: np.ndarray = None
-
-    _FRAME_FIELDS = Scene._FRAME_FIELDS + ("torque_el", "lateral")
-    dimension = 3
-
-    def rotation(self, k: int) -> np.ndarray:
-        """Body-to-world rotation at frame ``k``, shape (3, 3)."""
-        return quat_matrices(self.body[k, 3:7])
-
-    def base_points(self, k: int) -> np.ndarray:
-        """The boom shoulders in the world at frame ``k``, shape (n, 3)."""
-        return self.body[k, :3] + self.shoulders @ self.rotation(k).T
-
-    def box_corners(self, k: int) -> np.ndarray:
-        """The 8 corners of the body box in the world at frame ``k`` (see :data:`BOX_CORNERS`),
-        shape (8, 3)."""
-        local = BOX_CORNERS * (0.5 * np.asarray(self.body_size, float))
-        return self.body[k, :3] + local @ self.rotation(k).T
-
-    def anchor_normals(self) -> np.ndarray:
-        """The unit normal (into the free space) of the terrain face nearest to each anchor
-        (by the faces' centroids), shape (A, 3): a view that leaves out the faces turned away
-        from it leaves out these anchors too."""
-        if not len(self.anchors):
-            return np.zeros((0, 3))
-        tri = self.vertices[self.faces]
-        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-        centre = tri.mean(axis=1)
-        nearest = [int(np.argmin(np.einsum("ij,ij->i", centre - a, centre - a)))
-                   for a in self.anchors]
-        return normal[nearest]
-
-    def bounds(self, margin: float = 0.5):
-        """Lower and upper corners (x, y, z) of what is drawn near the robot, m: the body path,
-        the tips and the nominal path with ``margin``, widened to the terrain and anchors but
-        no more than 1.5 m beyond the robot's reach."""
-        near = [self.body[:, :3], self.tips.reshape(-1, 3), self.nominal[:, :3]]
-        near = np.concatenate([p for p in near if len(p)])
-        near = near[np.all(np.isfinite(near), axis=1)]
-        far = [near, self.anchors.reshape(-1, 3), self.vertices]
-        far = np.concatenate([p for p in far if p is not None and len(p)])
-        lo = np.maximum(far.min(axis=0) - margin, near.min(axis=0) - 1.5)
-        hi = np.minimum(far.max(axis=0) + margin, near.max(axis=0) + 1.5)
-        return lo, hi
 
 
 def simplify_mesh(vertices, faces, max_faces: int):
@@ -384,97 +385,6 @@ def _read_text(path: Path, what: str) -> str:
             from None
 
 
-def _floats(value, shape, what) -> np.ndarray:
-    try:
-        arr = np.asarray(value, float)
-    except (TypeError, ValueError):
-        raise InputError(what, "must be a list of numbers") from None
-    if arr.size == 0:
-        return arr.reshape((0,) + shape[1:])
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
-        raise InputError(what, f"has the wrong shape {list(arr.shape)}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(what, "holds a value that is not finite")
-    return arr
-
-
-def _toml(path: Path) -> dict:
-    text = _read_text(path, "scenario.toml")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("scenario.toml", f"{path} is not valid TOML ({exc})") from None
-
-
-def _is_3d(data: dict) -> bool:
-    """Whether parsed scenario data is 3D (as :func:`reachbot.scenario.spatial.is_spatial`,
-    without importing the schema: a planar folder opens as fast as before)."""
-    if not isinstance(data, dict):
-        return False
-    world = data.get("world")
-    return data.get("dimension") == 3 or (isinstance(world, dict)
-                                          and ("terrain" in world or "mesh" in world))
-
-
-def _scenario(path: Path, data: dict | None = None) -> dict:
-    if data is None:
-        data = _toml(path)
-    world = data.get("world") or {}
-    start = data.get("start") or {}
-    robot = data.get("robot") or {}
-    if "anchors" not in world or "body" not in start or "grasp" not in start:
-        raise InputError("scenario.toml", f"{path} is not a reachbot scenario (it needs "
-                         "[world] anchors, [start] body and grasp)")
-    out = {
-        "name": str(data.get("name", path.parent.name if path.name == "scenario.toml"
-                             else path.stem)),
-        "walls": _floats(world.get("walls", []), (None, 2, 2), "world.walls"),
-        "anchors": _floats(world["anchors"], (None, 2), "world.anchors"),
-        "start": _floats(start["body"], (3,), "start.body"),
-        "grasp": [int(g) for g in start["grasp"]],
-        "body_size": tuple(_floats(robot.get("body_size", DEFAULT_BODY_SIZE), (2,),
-                                   "robot.body_size")),
-        "force_limit": float(robot.get("prismatic_force_limit", DEFAULT_FORCE_LIMIT)),
-        "torque_limit": float(robot.get("revolute_torque_limit", DEFAULT_TORQUE_LIMIT)),
-        "seed": (data.get("sim") or {}).get("seed"),
-        "log_interval": float((data.get("sim") or {}).get("log_interval", 0.01)),
-    }
-    booms = robot.get("booms")
-    if booms is not None:
-        # a planar robot of its own (issue 11): replays draw the four corner booms only so far
-        a, b = 0.5 * out["body_size"][0], 0.5 * out["body_size"][1]
-        corners = [[a, b], [-a, b], [-a, -b], [a, -b]]
-        shoulders = [bm.get("shoulder") if isinstance(bm, dict) else None for bm in booms]
-        if shoulders != corners:
-            raise InputError("scenario.toml", f"{path}: replays draw only the planar robot's "
-                             f"four corner booms so far (this robot has {len(booms)} booms in "
-                             "[[robot.booms]]); its run folder has overview.png and, with "
-                             "--animate gif, animation.gif")
-    if len(out["grasp"]) != N_BOOMS or not all(0 <= g < len(out["anchors"]) for g in out["grasp"]):
-        raise InputError("scenario.toml", "start.grasp must name 4 anchors of world.anchors")
-    waypoints = []
-    for k, w in enumerate(data.get("waypoint") or [], start=1):
-        if not isinstance(w, dict):
-            raise InputError("scenario.toml", f"waypoint[{k}] is not a table")
-        if "body" in w:
-            waypoints.append({"number": k, "kind": "body", "boom": None, "anchor": None,
-                              "target": _floats(w["body"], (3,), f"waypoint[{k}].body").tolist()})
-        elif "boom" in w and "anchor" in w:
-            b, a = int(w["boom"]), int(w["anchor"])
-            if not (0 <= b < N_BOOMS and 0 <= a < len(out["anchors"])):
-                raise InputError("scenario.toml", f"waypoint[{k}] names a boom or anchor that "
-                                 "does not exist")
-            waypoints.append({"number": k, "kind": "end_effector", "boom": b, "anchor": a,
-                              "target": out["anchors"][a].tolist()})
-        else:
-            raise InputError("scenario.toml", f"waypoint[{k}] is neither a body move nor an "
-                             "end-effector move")
-    out["waypoints"] = waypoints
-    out["nominal"] = np.array([out["start"]] + [w["target"] for w in waypoints
-                                                if w["kind"] == "body"], float)
-    return out
-
-
 def _metrics(path: Path) -> dict:
     text = _read_text(path, "metrics.json")
     try:
@@ -486,16 +396,11 @@ def _metrics(path: Path) -> dict:
     return data
 
 
-def _trajectory(path: Path, required=None, wanted=None) -> dict:
-    """The columns of a trajectory file: ``required`` ones (default: the planar pose and four
-    tips) must be there, the ``wanted`` ones (default :func:`_wanted_columns`) are read."""
+def _trajectory(path: Path, required, wanted) -> dict:
+    """The columns of a trajectory file: the ``required`` ones must be there, those of
+    ``wanted`` that are there are read (strings as stage numbers, the rest as floats)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
-
-    if required is None:
-        required = _REQUIRED + tuple(f"tip{i}_{a}" for i in range(N_BOOMS) for a in "xy")
-    if wanted is None:
-        wanted = _wanted_columns()
 
     if not path.exists():
         raise InputError("trajectory.parquet", f"{path} is missing")
@@ -531,14 +436,6 @@ def _trajectory(path: Path, required=None, wanted=None) -> dict:
         else:
             cols[name] = col.to_numpy(zero_copy_only=False).astype(float)
     return cols
-
-
-def _wanted_columns() -> set:
-    names = {"t", "stage", "waypoint", "body_x", "body_y", "body_phi", "ref_x", "ref_y", "ref_phi",
-             "ee_boom", "ee_ref_x", "ee_ref_y"}
-    for pattern, _, _ in _BOOM_COLUMNS:
-        names.update(pattern.format(i=i) for i in range(N_BOOMS))
-    return names
 
 
 def _check_same_run(metrics: dict, sc: dict, t: np.ndarray, where: Path) -> None:
@@ -607,6 +504,252 @@ def resolve_source(source) -> Path:
                      "folder or file, or a built-in scenario name)")
 
 
+def _drop(data, loc) -> bool:
+    """Remove the key at ``loc`` (a pydantic error location) from nested data; whether it was
+    there."""
+    node = data
+    for part in loc[:-1]:
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            return False
+    if isinstance(node, dict) and loc and loc[-1] in node:
+        del node[loc[-1]]
+        return True
+    return False
+
+
+def read_scenario(path: Path, tolerant: bool = False):
+    """A scenario file read through the package's schema, for a scene.
+
+    The loader's bounded reading and parsing (:func:`reachbot.scenario.loader.load_data`: a
+    mesh file relative to the scenario), then the schema of its dimension
+    (:func:`reachbot.scenario.spatial.is_spatial`) with its defaults; the physical checks of
+    :func:`~reachbot.scenario.loader.load_scenario` are not run (they take seconds, and a run
+    folder passed them when it ran).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+    tolerant : bool
+        Leave out keys the schema does not know (a run folder written by an older version)
+        instead of refusing them.
+
+    Returns
+    -------
+    (reachbot.scenario.schema.Scenario or reachbot.scenario.spatial.Scenario3D, int)
+        The scenario and its dimension.
+
+    Raises
+    ------
+    reachbot.errors.InputError
+        ``scenario.toml``: one line naming the file, the field and the reason.
+    """
+    from pydantic import ValidationError
+
+    from reachbot.errors import FieldError
+    from reachbot.scenario.loader import _field_path, _reason, check_data, load_data
+    from reachbot.scenario.schema import Scenario
+    from reachbot.scenario.spatial import Scenario3D, is_spatial
+
+    def bad(where, reason):
+        raise InputError("scenario.toml", f"{path}: {where + ': ' if where else ''}{reason}")
+
+    _read_text(path, "scenario.toml")  # a clear line for a missing, foreign or huge file
+    try:
+        data = load_data(path)
+        check_data(data)
+    except FieldError as exc:
+        bad("", str(exc))
+    if not isinstance(data, dict) or "world" not in data or "start" not in data:
+        bad("", "not a reachbot scenario (it needs [world] and [start])")
+    dimension = 3 if is_spatial(data) else 2
+    model = Scenario3D if dimension == 3 else Scenario
+    for _ in range(MAX_UNKNOWN_KEYS + 1):
+        try:
+            sc = model.model_validate(data)
+            if dimension == 3:
+                sc.world.surface()  # builds the terrain or reads the mesh: its errors here
+            return sc, dimension
+        except ValidationError as exc:
+            errors = exc.errors()
+            unknown = [e["loc"] for e in errors if e.get("type") == "extra_forbidden"]
+            if tolerant and unknown and all(_drop(data, loc) for loc in unknown):
+                continue
+            err = (errors[0] if not unknown or tolerant
+                   else next(e for e in errors if e.get("type") == "extra_forbidden"))
+            bad(_field_path(err["loc"]), _reason(err))
+        except FieldError as exc:
+            bad("", str(exc))
+        except (ArithmeticError, RecursionError, MemoryError) as exc:
+            bad("", f"cannot be read ({type(exc).__name__})")
+    bad("", f"more than {MAX_UNKNOWN_KEYS} keys this version does not know")
+
+
+def _static(sc, dimension: int, name: str) -> dict:
+    """The static fields of a :class:`Scene` and what reading its log needs (``start``,
+    ``grasp``, ``seed``, ``log_interval``), from a scenario of either dimension."""
+    robot, world, start = sc.robot, sc.world, sc.start
+    if dimension == 3:
+        anchors = np.array(world.anchors, float).reshape(-1, 3)
+        shoulders = np.array([b.shoulder for b in robot.booms], float).reshape(-1, 3)
+        effort = np.array([b.effort for b in robot.booms], float).reshape(-1, 3)
+        terrain = world.surface()
+        vertices, faces = np.array(terrain.vertices, float), np.array(terrain.faces, np.int64)
+        kind, walls = str(terrain.kind), np.zeros((0, 2, 2))
+        pose = np.array(list(start.body) + list(start.attitude), float)
+    else:
+        if world.anchors is None:
+            raise InputError("scenario.toml", f"{name}: world.anchors is missing")
+        flat = np.array(world.anchors, float).reshape(-1, 2)
+        anchors = np.column_stack([flat, np.zeros(len(flat))])
+        plane = robot.shoulders()
+        shoulders = np.column_stack([plane, np.zeros(len(plane))])
+        effort = np.tile([robot.revolute_torque_limit, math.nan, robot.prismatic_force_limit],
+                         (len(plane), 1))
+        vertices, faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+        kind, walls = "walls", np.array(world.walls, float).reshape(-1, 2, 2)
+        pose = _planar_pose(start.body)
+    nominal, waypoints = [pose.copy()], []
+    for k, w in enumerate(sc.waypoint, start=1):
+        if w.body is None:
+            if not (0 <= w.boom < len(shoulders) and 0 <= w.anchor < len(anchors)):
+                raise InputError("scenario.toml", f"{name}: waypoint[{k}] names a boom or "
+                                 "anchor that does not exist")
+            waypoints.append({"number": k, "kind": "end_effector", "boom": int(w.boom),
+                              "anchor": int(w.anchor),
+                              "target": anchors[int(w.anchor)].tolist()})
+            continue
+        if dimension == 2:
+            pose = _planar_pose(w.body)
+        elif w.attitude is not None:
+            pose = np.array(list(w.body) + list(w.attitude), float)
+        else:  # the attitude stays as it was
+            pose = np.concatenate([np.array(w.body, float), pose[3:]])
+        nominal.append(pose.copy())
+        waypoints.append({"number": k, "kind": "body", "boom": None, "anchor": None,
+                          "target": pose.tolist()})
+    grasp = [int(g) for g in start.grasp]
+    if len(grasp) != len(shoulders) or not all(0 <= g < len(anchors) for g in grasp):
+        raise InputError("scenario.toml", f"{name}: start.grasp must name one anchor of "
+                         f"world.anchors for each of the {len(shoulders)} booms")
+    return {
+        "static": dict(name=sc.name, dimension=dimension,
+                       body_size=tuple(float(v) for v in robot.body_size), shoulders=shoulders,
+                       effort=effort, walls=walls, anchors=anchors, vertices=vertices,
+                       faces=faces, terrain_kind=kind, nominal=np.array(nominal),
+                       waypoints=waypoints),
+        "start": nominal[0], "grasp": grasp, "seed": sc.sim.seed,
+        "log_interval": float(sc.sim.log_interval), "name": sc.name,
+        "waypoints": waypoints,
+    }
+
+
+def _planar_pose(xyphi) -> np.ndarray:
+    x, y, phi = (float(v) for v in xyphi)
+    return np.concatenate([[x, y, 0.0], yaw_quaternions(phi)])
+
+
+def _planned(sc: dict, source: str) -> Scene:
+    """The stances of a scenario that has not run: the start, then the end of every waypoint
+    (frame time = stance number)."""
+    grasp = list(sc["grasp"])
+    pose = np.array(sc["start"], float)
+    anchors = sc["static"]["anchors"]
+    frames = [(pose.copy(), list(grasp), 0, 0, -1)]
+    for w in sc["waypoints"]:
+        if w["kind"] == "body":
+            pose = np.array(w["target"], float)
+            frames.append((pose.copy(), list(grasp), w["number"], 0, -1))
+        else:
+            grasp[w["boom"]] = w["anchor"]
+            frames.append((pose.copy(), list(grasp), w["number"], 1, w["boom"]))
+    n, nb = len(frames), len(grasp)
+    nan = np.full((n, nb), math.nan)
+    body = np.array([f[0] for f in frames])
+    scene = Scene(
+        **sc["static"], kind="plan", source=source, status="planned",
+        message="planned scenario: stances only, not simulated", fos_logged=False,
+        t=np.arange(n, dtype=float), stage=np.array([f[3] for f in frames]),
+        waypoint=np.array([f[2] for f in frames]), ee_boom=np.array([f[4] for f in frames]),
+        body=body, ref=body.copy(), ee_ref=np.full((n, 3), math.nan),
+        tips=np.array([[anchors[g] for g in f[1]] for f in frames]).reshape(n, nb, 3),
+        attached=np.ones((n, nb), bool), tension=nan.copy(), lateral=nan.copy(),
+        fos=nan.copy(), grip_margin=nan.copy(), force=nan.copy(), torque=nan.copy(),
+        torque_el=nan.copy())
+    _waypoint_starts(scene)
+    return scene
+
+
+def _run_scene(path: Path, sc: dict) -> Scene:
+    """The scene of a run folder (its scenario already read), either dimension."""
+    dim, n = sc["static"]["dimension"], len(sc["grasp"])
+    metrics = _metrics(path / "metrics.json")
+    traj = path / "trajectory.parquet"
+    pose = POSE_COLUMNS[dim]
+    axes = "xyz"[:dim]
+    az, el = _TORQUE_COLUMNS[dim]
+    required = (("t",) + tuple(f"body_{a}" for a in pose)
+                + tuple(f"tip{i}_{a}" for i in range(n) for a in axes))
+    wanted = set(required) | {"stage", "waypoint", "ee_boom"}
+    wanted |= {f"ref_{a}" for a in pose} | {f"ee_ref_{a}" for a in axes}
+    for i in range(n):
+        wanted.update(p.format(i=i) for p, _, _ in _BOOM_COLUMNS)
+        wanted.update(p.format(i=i) for p in (az, el) if p is not None)
+    cols = _trajectory(traj, required, wanted)
+    t = cols["t"]
+    if np.any(~np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise InputError("trajectory.parquet", f"{traj}: column 't' is not increasing")
+    _check_same_run(metrics, sc, t, path / "metrics.json")
+    rows = len(t)
+
+    def col(name, fill=math.nan):
+        return cols[name] if name is not None and name in cols else np.full(rows, fill, float)
+
+    def per_boom(pattern, fill=math.nan):
+        return np.column_stack([col(pattern and pattern.format(i=i), fill) for i in range(n)])
+
+    def point(prefix, fill=None):
+        xyz = [col(f"{prefix}_{a}") for a in axes]
+        return np.column_stack(xyz + [np.zeros(rows)] * (3 - dim))
+
+    def attitude(prefix):
+        if dim == 3:
+            return np.column_stack([col(f"{prefix}_{a}") for a in pose[3:]])
+        return yaw_quaternions(col(f"{prefix}_phi"))
+
+    per = {key: per_boom(p, fill) for p, key, fill in _BOOM_COLUMNS}
+    fos_logged = all(f"fos{i}" in cols for i in range(n))
+    scene = Scene(
+        **sc["static"], kind="run", source=str(path),
+        status=str(metrics.get("status", "unknown")), message=str(metrics.get("message") or ""),
+        fos_logged=fos_logged, t=t, stage=np.nan_to_num(col("stage", 0)).astype(int),
+        waypoint=np.nan_to_num(col("waypoint", 0)).astype(int),
+        ee_boom=np.nan_to_num(col("ee_boom", -1), nan=-1).astype(int),
+        body=np.column_stack([point("body"), attitude("body")]),
+        ref=np.column_stack([point("ref"), attitude("ref")]),
+        ee_ref=np.column_stack([col(f"ee_ref_{a}") for a in axes]
+                               + [np.where(np.isfinite(col("ee_ref_x")), 0.0, math.nan)]
+                               * (3 - dim)),
+        tips=np.stack([point(f"tip{i}") for i in range(n)], axis=1),
+        attached=per["attached"] > 0.5, tension=per["tension"], lateral=per["lateral"],
+        fos=per["fos"], grip_margin=per["grip_margin"], force=per["force"],
+        torque=per_boom(az), torque_el=per_boom(el))
+    _waypoint_starts(scene)
+    return scene
+
+
+def _waypoint_starts(scene: Scene) -> None:
+    for w in scene.waypoints:
+        hits = np.flatnonzero(scene.waypoint == w["number"])
+        w["start"] = float(scene.t[hits[0]]) if len(hits) else None
+
+
+def _scenario_of(path: Path, tolerant: bool) -> dict:
+    sc, dimension = read_scenario(path, tolerant)
+    return _static(sc, dimension, str(path))
+
+
 def load_scene(source) -> Scene:
     """Read a run folder, or a planned scenario, into a :class:`Scene`.
 
@@ -624,10 +767,7 @@ def load_scene(source) -> Scene:
     """
     path = resolve_source(source)
     if path.is_file():
-        data = _toml(path)
-        if _is_3d(data):
-            return plan_scene3(_scenario3(path), str(path))
-        return plan_scene(_scenario(path, data), str(path))
+        return _planned(_scenario_of(path, tolerant=False), str(path))
     if not path.is_dir():
         raise InputError("RUN_DIR", f"{path} is neither a folder nor a file")
     sc_path = path / "scenario.toml"
@@ -646,242 +786,10 @@ def load_scene(source) -> Scene:
                                  "--run RUN_ID; reachbot.replay.study.study_scene)")
             raise InputError("RUN_DIR", f"{path} is not a run folder (no trajectory.parquet, "
                              "scenario.toml or metrics.json)")
-        data = _toml(sc_path)
-        if _is_3d(data):
-            return plan_scene3(_scenario3(sc_path), str(path))
-        return plan_scene(_scenario(sc_path, data), str(path))
-    data = _toml(sc_path)
-    if _is_3d(data):
-        return _run_scene3(path, _scenario3(sc_path))
-    sc = _scenario(sc_path, data)
-    metrics = _metrics(path / "metrics.json")
-    cols = _trajectory(traj)
-    t = cols["t"]
-    if np.any(~np.isfinite(t)) or np.any(np.diff(t) < 0):
-        raise InputError("trajectory.parquet", f"{traj}: column 't' is not increasing")
-    _check_same_run(metrics, sc, t, path / "metrics.json")
-    n = len(t)
-
-    def col(name, fill):
-        return cols[name] if name in cols else np.full(n, fill, float)
-
-    per = {}
-    for pattern, key, fill in _BOOM_COLUMNS:
-        if key is not None:
-            per[key] = np.column_stack([col(pattern.format(i=i), fill) for i in range(N_BOOMS)])
-    tips = np.stack([np.column_stack([cols[f"tip{i}_x"], cols[f"tip{i}_y"]])
-                     for i in range(N_BOOMS)], axis=1)
-    body = np.column_stack([cols["body_x"], cols["body_y"], cols["body_phi"]])
-    ref = np.column_stack([col("ref_x", math.nan), col("ref_y", math.nan),
-                           col("ref_phi", math.nan)])
-    waypoint = np.nan_to_num(col("waypoint", 0)).astype(int)
-    scene = Scene(
-        name=sc["name"], kind="run", source=str(path), body_size=sc["body_size"],
-        force_limit=sc["force_limit"], torque_limit=sc["torque_limit"], walls=sc["walls"],
-        anchors=sc["anchors"], nominal=sc["nominal"], waypoints=sc["waypoints"],
-        status=str(metrics.get("status", "unknown")), message=str(metrics.get("message") or ""),
-        t=t, stage=np.nan_to_num(col("stage", 0)).astype(int), waypoint=waypoint,
-        ee_boom=np.nan_to_num(col("ee_boom", -1), nan=-1).astype(int), body=body, ref=ref,
-        ee_ref=np.column_stack([col("ee_ref_x", math.nan), col("ee_ref_y", math.nan)]),
-        tips=tips, attached=per["attached"] > 0.5, tension=per["tension"], fos=per["fos"],
-        grip_margin=per["grip_margin"], force=per["force"], torque=per["torque"])
-    _waypoint_starts(scene)
-    return scene
+        return _planned(_scenario_of(sc_path, tolerant=False), str(path))
+    return _run_scene(path, _scenario_of(sc_path, tolerant=True))
 
 
-def _waypoint_starts(scene: Scene) -> None:
-    for w in scene.waypoints:
-        hits = np.flatnonzero(scene.waypoint == w["number"])
-        w["start"] = float(scene.t[hits[0]]) if len(hits) else None
-
-
-def plan_scene(sc: dict, source: str) -> Scene:
-    """The stances of a scenario that has not run: the start, then the end of every waypoint
-    (frame time = stance number)."""
-    grasp = list(sc["grasp"])
-    body = np.array(sc["start"], float)
-    anchors = sc["anchors"]
-    frames = [(body.copy(), list(grasp), 0, 0, -1)]
-    for w in sc["waypoints"]:
-        if w["kind"] == "body":
-            body = np.array(w["target"], float)
-            frames.append((body.copy(), list(grasp), w["number"], 0, -1))
-        else:
-            grasp[w["boom"]] = w["anchor"]
-            frames.append((body.copy(), list(grasp), w["number"], 1, w["boom"]))
-    n = len(frames)
-    nan4 = np.full((n, N_BOOMS), math.nan)
-    scene = Scene(
-        name=sc["name"], kind="plan", source=source, body_size=sc["body_size"],
-        force_limit=sc["force_limit"], torque_limit=sc["torque_limit"], walls=sc["walls"],
-        anchors=anchors, nominal=sc["nominal"], waypoints=sc["waypoints"], status="planned",
-        message="planned scenario: stances only, not simulated",
-        t=np.arange(n, dtype=float), stage=np.array([f[3] for f in frames]),
-        waypoint=np.array([f[2] for f in frames]), ee_boom=np.array([f[4] for f in frames]),
-        body=np.array([f[0] for f in frames]), ref=np.array([f[0] for f in frames]),
-        ee_ref=np.full((n, 2), math.nan),
-        tips=np.array([[anchors[g] for g in f[1]] for f in frames]),
-        attached=np.ones((n, N_BOOMS), bool), tension=nan4.copy(),
-        fos=np.full((n, N_BOOMS), math.inf), grip_margin=nan4.copy(), force=nan4.copy(),
-        torque=nan4.copy())
-    _waypoint_starts(scene)
-    return scene
-
-
-# --- 3D ----------------------------------------------------------------------------------------
-
-#: Per-boom columns of a 3D log read into the scene (name pattern, scene field, value when the
-#: column is missing); the tips are required.
-_BOOM_COLUMNS3 = (
-    ("attached{i}", "attached", 1.0),
-    ("tension{i}", "tension", math.nan),
-    ("lateral{i}", "lateral", math.nan),
-    ("force{i}", "force", math.nan),
-    ("torque_az{i}", "torque", math.nan),
-    ("torque_el{i}", "torque_el", math.nan),
-)
-_POSE3 = ("x", "y", "z", "qw", "qx", "qy", "qz")
-_REQUIRED3 = ("t",) + tuple(f"body_{a}" for a in _POSE3)
-
-
-def _scenario3(path: Path) -> dict:
-    """What a scene needs of a 3D scenario file: read by the scenario loader
-    (:func:`reachbot.scenario.loader.load_data`: bounded reading, a mesh file relative to the
-    scenario) and validated by its schema, which builds the terrain or reads the mesh. The
-    physical checks before a run (:func:`~reachbot.scenario.loader.load_scenario` runs them; a
-    run folder passed them when it ran) are not repeated: they take seconds."""
-    from pydantic import ValidationError
-
-    from reachbot.errors import FieldError
-    from reachbot.scenario.loader import load_data
-    from reachbot.scenario.spatial import Scenario3D
-
-    try:
-        sc = Scenario3D.model_validate(load_data(path))
-        terrain = sc.world.surface()
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        where = ".".join(str(p) for p in err.get("loc", ()))
-        raise InputError("scenario.toml", f"{path}: {where + ': ' if where else ''}"
-                         f"{err.get('msg', 'invalid')}") from None
-    except FieldError as exc:
-        raise InputError("scenario.toml", f"{path}: {exc}") from None
-    except (ArithmeticError, RecursionError, MemoryError) as exc:
-        raise InputError("scenario.toml", f"{path}: cannot be read ({type(exc).__name__})") \
-            from None
-    if getattr(sc, "dimension", 2) != 3:
-        raise InputError("scenario.toml", f"{path} is not a 3D scenario")
-    anchors = np.array(sc.world.anchors, float).reshape(-1, 3)
-    pose = np.array(list(sc.start.body) + list(sc.start.attitude), float)
-    waypoints, nominal = [], [pose.copy()]
-    for k, w in enumerate(sc.waypoint, start=1):
-        if w.body is not None:
-            if w.attitude is not None:
-                pose = np.array(list(w.body) + list(w.attitude), float)
-            else:
-                pose = np.concatenate([np.array(w.body, float), pose[3:]])
-            nominal.append(pose.copy())
-            waypoints.append({"number": k, "kind": "body", "boom": None, "anchor": None,
-                              "target": pose.tolist()})
-        else:
-            waypoints.append({"number": k, "kind": "end_effector", "boom": int(w.boom),
-                              "anchor": int(w.anchor),
-                              "target": anchors[int(w.anchor)].tolist()})
-    effort = np.array([b.effort for b in sc.robot.booms], float).reshape(-1, 3)
-    return {
-        "name": sc.name, "anchors": anchors, "start": np.array(nominal[0]),
-        "grasp": [int(g) for g in sc.start.grasp], "n_booms": sc.n_booms,
-        "body_size": tuple(float(v) for v in sc.robot.body_size),
-        "shoulders": np.array([b.shoulder for b in sc.robot.booms], float).reshape(-1, 3),
-        "effort": effort, "force_limit": float(effort[:, 2].max()),
-        "torque_limit": float(effort[:, :2].max()),
-        "vertices": np.array(terrain.vertices), "faces": np.array(terrain.faces),
-        "terrain_kind": str(terrain.kind), "seed": sc.sim.seed,
-        "log_interval": float(sc.sim.log_interval), "waypoints": waypoints,
-        "nominal": np.array(nominal),
-    }
-
-
-def _static3(sc: dict) -> dict:
-    return dict(name=sc["name"], body_size=sc["body_size"], force_limit=sc["force_limit"],
-                torque_limit=sc["torque_limit"], walls=np.zeros((0, 2, 2)),
-                anchors=sc["anchors"], nominal=sc["nominal"], waypoints=sc["waypoints"],
-                shoulders=sc["shoulders"], effort=sc["effort"], vertices=sc["vertices"],
-                faces=sc["faces"], terrain_kind=sc["terrain_kind"])
-
-
-def _run_scene3(path: Path, sc: dict) -> Scene3D:
-    """The scene of a 3D run folder (its scenario already read)."""
-    n = sc["n_booms"]
-    metrics = _metrics(path / "metrics.json")
-    traj = path / "trajectory.parquet"
-    wanted = set(_REQUIRED3) | {"stage", "waypoint", "ee_boom", "ee_ref_x", "ee_ref_y",
-                                "ee_ref_z"} | {f"ref_{a}" for a in _POSE3}
-    for i in range(n):
-        wanted.update(f"tip{i}_{a}" for a in "xyz")
-        wanted.update(pattern.format(i=i) for pattern, _, _ in _BOOM_COLUMNS3)
-    required = _REQUIRED3 + tuple(f"tip{i}_{a}" for i in range(n) for a in "xyz")
-    cols = _trajectory(traj, required, wanted)
-    t = cols["t"]
-    if np.any(~np.isfinite(t)) or np.any(np.diff(t) < 0):
-        raise InputError("trajectory.parquet", f"{traj}: column 't' is not increasing")
-    _check_same_run(metrics, sc, t, path / "metrics.json")
-    rows = len(t)
-
-    def col(name, fill):
-        return cols[name] if name in cols else np.full(rows, fill, float)
-
-    per = {key: np.column_stack([col(pattern.format(i=i), fill) for i in range(n)])
-           for pattern, key, fill in _BOOM_COLUMNS3}
-    tips = np.stack([np.column_stack([cols[f"tip{i}_{a}"] for a in "xyz"]) for i in range(n)],
-                    axis=1)
-    scene = Scene3D(
-        **_static3(sc), kind="run", source=str(path),
-        status=str(metrics.get("status", "unknown")), message=str(metrics.get("message") or ""),
-        t=t, stage=np.nan_to_num(col("stage", 0)).astype(int),
-        waypoint=np.nan_to_num(col("waypoint", 0)).astype(int),
-        ee_boom=np.nan_to_num(col("ee_boom", -1), nan=-1).astype(int),
-        body=np.column_stack([cols[f"body_{a}"] for a in _POSE3]),
-        ref=np.column_stack([col(f"ref_{a}", math.nan) for a in _POSE3]),
-        ee_ref=np.column_stack([col(f"ee_ref_{a}", math.nan) for a in "xyz"]),
-        tips=tips, attached=per["attached"] > 0.5, tension=per["tension"],
-        fos=np.full((rows, n), math.inf), grip_margin=np.full((rows, n), math.nan),
-        force=per["force"], torque=per["torque"], torque_el=per["torque_el"],
-        lateral=per["lateral"])
-    _waypoint_starts(scene)
-    return scene
-
-
-def plan_scene3(sc: dict, source: str) -> Scene3D:
-    """The stances of a 3D scenario that has not run (as :func:`plan_scene`)."""
-    grasp = list(sc["grasp"])
-    pose = np.array(sc["start"], float)
-    anchors = sc["anchors"]
-    frames = [(pose.copy(), list(grasp), 0, 0, -1)]
-    for w in sc["waypoints"]:
-        if w["kind"] == "body":
-            pose = np.array(w["target"], float)
-            frames.append((pose.copy(), list(grasp), w["number"], 0, -1))
-        else:
-            grasp[w["boom"]] = w["anchor"]
-            frames.append((pose.copy(), list(grasp), w["number"], 1, w["boom"]))
-    n, nb = len(frames), sc["n_booms"]
-    nan = np.full((n, nb), math.nan)
-    scene = Scene3D(
-        **_static3(sc), kind="plan", source=source, status="planned",
-        message="planned scenario: stances only, not simulated",
-        t=np.arange(n, dtype=float), stage=np.array([f[3] for f in frames]),
-        waypoint=np.array([f[2] for f in frames]), ee_boom=np.array([f[4] for f in frames]),
-        body=np.array([f[0] for f in frames]), ref=np.array([f[0] for f in frames]),
-        ee_ref=np.full((n, 3), math.nan),
-        tips=np.array([[anchors[g] for g in f[1]] for f in frames]).reshape(n, nb, 3),
-        attached=np.ones((n, nb), bool), tension=nan.copy(), fos=np.full((n, nb), math.inf),
-        grip_margin=nan.copy(), force=nan.copy(), torque=nan.copy(), torque_el=nan.copy(),
-        lateral=nan.copy())
-    _waypoint_starts(scene)
-    return scene
-
-
-__all__ = ["BOX_CORNERS", "BOX_FACES", "Scene", "Scene3D", "decimated_rows", "find_runs",
-           "is_run_folder", "load_scene", "plan_scene", "plan_scene3", "quat_matrices",
-           "resolve_source", "simplify_mesh"]
+__all__ = ["BOX_CORNERS", "BOX_FACES", "POSE_COLUMNS", "Scene", "decimated_rows", "find_runs",
+           "is_run_folder", "load_scene", "planar_heading", "quat_matrices", "read_scenario",
+           "resolve_source", "simplify_mesh", "yaw_quaternions"]

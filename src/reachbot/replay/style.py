@@ -6,6 +6,8 @@ repeats :func:`load_color` and :func:`fos_color`; ``tests/replay`` checks they a
   so its axial load is bounded by the limit). An unknown load (an older run) is grey.
 - **Factor of safety**: green at 4 or more, through yellow at 2, to red at 1 or less; an
   unloaded boom (infinite factor) is green.
+- **Which boom**: each boom's own colour, the figures' (:func:`reachbot.figures._style.
+  boom_color`), rings its gripper and marks its row in the panels.
 """
 
 from __future__ import annotations
@@ -59,9 +61,21 @@ def fos_color(fos: float) -> tuple:
 
 def boom_color(scene, k: int, i: int, mode: str = "load") -> tuple:
     """Colour of boom ``i`` at frame ``k`` of a scene, by ``load`` or ``fos``."""
-    if mode == "fos":
+    if mode == "fos" and scene.fos_logged:
         return fos_color(float(scene.fos[k, i]))
     return load_color(float(scene.tension[k, i]), scene.force_limit)
+
+
+def boom_identity_colors(n: int) -> tuple:
+    """Hex colours of booms ``0 .. n - 1``, as the figures draw them."""
+    from reachbot.figures._style import boom_colors
+
+    return boom_colors(n)
+
+
+def hex_rgb(text: str) -> tuple:
+    """RGB 0..255 of a ``#rrggbb`` colour."""
+    return tuple(int(text[j:j + 2], 16) for j in (1, 3, 5))
 
 
 def hex_color(rgb) -> str:

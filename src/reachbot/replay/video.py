@@ -1,24 +1,18 @@
 """``reachbot animate`` and ``reachbot run --animate mp4``: a video of a run from its scene.
 
 Frames are drawn with Pillow straight from the :class:`~reachbot.replay.scene.Scene` (the same
-one the viewer and the HTML file draw): the world plane z = 0 seen from above, the walls,
-anchors, nominal (dashed) and actual paths, the body, the booms coloured by load (tension blue,
-compression red) or factor of safety, the grippers (filled: closed, hollow: open), the active
-targets and a line of text (time, waypoint, stage, least factor of safety). Each frame is drawn
-at twice its size and halved (anti-aliasing).
+one the viewer and the HTML file draw) by one :class:`FrameRenderer` for both dimensions: a
+fixed orthographic view (a planar run from above, a 3D run from an elevation and azimuth), the
+walls or the terrain, anchors, nominal (dashed) and actual paths, the body, the booms coloured by
+load (tension blue, compression red) or factor of safety, the grippers (filled: closed, hollow:
+open, ringed in the boom's own colour), the active targets and a line of text (time, waypoint,
+stage, least factor of safety, or that the log holds none). Each frame is drawn at twice its
+size and halved (anti-aliasing).
 
 Timing: frame ``j`` shows the simulated instant ``t0 + j * speed / fps``; a video of a run of
 ``D`` simulated seconds has ``floor(D * fps / speed) + 1`` frames and lasts that many frames
 divided by ``fps``. MP4 is H.264 (``libx264``, ``yuv420p``, ``+faststart``) through the ffmpeg
 binary that the ``imageio-ffmpeg`` wheel ships; GIF is written by Pillow.
-
-A 3D run (:class:`~reachbot.replay.scene.Scene3D`) is drawn by :class:`FrameRenderer3`: a fixed
-orthographic view from ``elev`` and ``azim`` (degrees, matplotlib's convention; default
-:data:`VIEW3`) of the region about the robot; the terrain faint, each face only from the side it
-faces (so the near wall of a tube or module is left out), drawn once into the background with the
-anchors and the nominal path; per frame the actual path, the targets, the body box at its
-attitude, the booms from their shoulders to their tips and the grippers. Booms are coloured by
-load only (a 3D run logs no factors of safety).
 
 Every file carries "written by reachbot" (MP4: a ``comment`` tag in its ``moov`` box; GIF: its
 comment), so that an existing file is replaced only if reachbot wrote it.
@@ -36,7 +30,7 @@ import numpy as np
 
 from reachbot.errors import InputError, OutputError
 from reachbot.replay import style
-from reachbot.replay.scene import N_BOOMS, Scene
+from reachbot.replay.scene import Scene
 
 SIGNATURE = "written by reachbot"
 DEFAULT_FPS = 30
@@ -47,7 +41,9 @@ FORMATS = ("mp4", "gif")
 #: Largest number of frames a video may have.
 MAX_FRAMES = 100_000
 _SS = 2  # supersampling
-#: Elevation and azimuth of the fixed view of a 3D run, degrees.
+#: Elevation and azimuth of the fixed view of a planar run (from above, x to the right) and of
+#: a 3D run, degrees.
+VIEW2 = (90.0, -90.0)
 VIEW3 = (25.0, -60.0)
 #: Most terrain faces drawn in a 3D video (a finer mesh is simplified).
 MAX_VIDEO_FACES = 30_000
@@ -67,117 +63,38 @@ def frame_times(scene: Scene, fps: float, speed: float) -> np.ndarray:
 
 
 class FrameRenderer:
-    """Draws frames of a scene as RGB NumPy arrays of ``size`` (width, height)."""
+    """Draws frames of a scene, planar or 3D, as RGB NumPy arrays of ``size`` (width, height).
 
-    def __init__(self, scene: Scene, size=DEFAULT_SIZE, mode: str = "load"):
-        from PIL import Image, ImageDraw, ImageFont
+    One orthographic view for both dimensions: from ``view`` = (elevation, azimuth), degrees
+    (matplotlib's convention; default :data:`VIEW2` from above for a planar scene, :data:`VIEW3`
+    for a 3D one), scaled to the region about the robot. Drawn once into the background: the
+    floor grid and the walls (the plane) or the terrain, faint, each face only from the side it
+    faces (so the near wall of a tube or module is left out), the anchors on the faces drawn and
+    the nominal path. Per frame: the actual path, the targets, the body (a box at its attitude,
+    the planar body a plate), the booms from their shoulders to their tips coloured by load or
+    by factor of safety (``mode``), the grippers (filled closed, hollow open, ringed in the
+    boom's own colour) and a line of text.
 
-        self.scene, self.mode = scene, mode
-        self.w, self.h = size
-        W, H = self.w * _SS, self.h * _SS
-        self._Image, self._Draw = Image, ImageDraw
-        lo, hi = scene.bounds(margin=0.4)
-        top = 40 * _SS
-        scale = min(W / (hi[0] - lo[0]), (H - top) / (hi[1] - lo[1]))
-        self.scale = scale
-        cx, cy = (lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2
-        self._o = (W / 2 - cx * scale, top + (H - top) / 2 + cy * scale)
-        try:
-            self.font = ImageFont.load_default(size=15 * _SS)
-        except TypeError:  # Pillow < 10.1
-            self.font = ImageFont.load_default()
-        bg = Image.new("RGB", (W, H), style.BACKGROUND)
-        d = ImageDraw.Draw(bg)
-        for gx in range(math.floor(lo[0]), math.ceil(hi[0]) + 1):
-            d.line([self.px(gx, lo[1]), self.px(gx, hi[1])], fill=(222, 222, 218), width=_SS)
-        for gy in range(math.floor(lo[1]), math.ceil(hi[1]) + 1):
-            d.line([self.px(lo[0], gy), self.px(hi[0], gy)], fill=(222, 222, 218), width=_SS)
-        for (ax, ay), (bx, by) in scene.walls:
-            d.line([self.px(ax, ay), self.px(bx, by)], fill=style.WALL, width=5 * _SS)
-        r = max(3 * _SS, 0.04 * scale)
-        for x, y in scene.anchors:
-            p = self.px(x, y)
-            d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r], fill=style.ANCHOR)
-        self._dashed(d, scene.nominal[:, :2], style.NOMINAL, 2 * _SS)
-        self.background = bg
-        idx = np.unique(np.linspace(0, scene.n_frames - 1, min(scene.n_frames, 4000)).astype(int))
-        self._trail_rows = idx
-        self._trail_px = [self.px(*scene.body[i, :2]) for i in idx]
-        self._least = scene.least_fos()
+    Raises
+    ------
+    reachbot.errors.InputError
+        ``--color``: ``mode`` is ``fos`` and the log holds no factors of safety.
+    """
 
-    def px(self, x, y):
-        return (self._o[0] + x * self.scale, self._o[1] - y * self.scale)
-
-    def _dashed(self, d, pts, fill, width, on=12.0, off=8.0):
-        on, off = on * _SS, off * _SS
-        for a, b in zip(pts[:-1], pts[1:]):
-            p, q = np.array(self.px(*a)), np.array(self.px(*b))
-            length = float(np.hypot(*(q - p)))
-            s = 0.0
-            while s < length:
-                e = min(s + on, length)
-                d.line([tuple(p + (q - p) * s / length), tuple(p + (q - p) * e / length)],
-                       fill=fill, width=width)
-                s = e + off
-
-    def render(self, k: int) -> np.ndarray:
-        """Frame of scene row ``k``, shape (height, width, 3), uint8."""
-        sc = self.scene
-        img = self.background.copy()
-        d = self._Draw.Draw(img)
-        n = int(np.searchsorted(self._trail_rows, k, side="right"))
-        trail = self._trail_px[:n] + [self.px(*sc.body[k, :2])]
-        if len(trail) > 1:
-            d.line(trail, fill=style.ACTUAL, width=2 * _SS)
-        rx, ry = sc.ref[k, 0], sc.ref[k, 1]
-        if np.isfinite(rx) and np.isfinite(ry):
-            p, r = self.px(rx, ry), 7 * _SS
-            d.line([(p[0] - r, p[1] - r), (p[0] + r, p[1] + r)], fill=style.TARGET, width=2 * _SS)
-            d.line([(p[0] - r, p[1] + r), (p[0] + r, p[1] - r)], fill=style.TARGET, width=2 * _SS)
-        ex, ey = sc.ee_ref[k]
-        if np.isfinite(ex) and np.isfinite(ey):
-            p, r = self.px(ex, ey), max(8 * _SS, 0.07 * self.scale)
-            d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r], outline=style.TARGET,
-                      width=2 * _SS)
-        base = sc.base_points(k)
-        d.polygon([self.px(*c) for c in base], fill=style.BODY, outline=style.BODY_EDGE,
-                  width=2 * _SS)
-        for i in range(N_BOOMS):
-            d.line([self.px(*base[i]), self.px(*sc.tips[k, i])],
-                   fill=style.boom_color(sc, k, i, self.mode), width=4 * _SS)
-        r = max(5 * _SS, 0.06 * self.scale)
-        for i in range(N_BOOMS):
-            p = self.px(*sc.tips[k, i])
-            d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r],
-                      fill=style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN,
-                      outline=style.GRIP_CLOSED, width=2 * _SS)
-        least = float(self._least[k])
-        w = int(sc.waypoint[k])
-        when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"t = {sc.t[k]:7.1f} s"
-        text = (f"{sc.name}    {when}    waypoint {w}/{len(sc.waypoints)} "
-                f"({'end-effector' if sc.stage[k] == 1 else 'body'})    least FoS "
-                f"{'-' if not math.isfinite(least) else f'{least:.2f}'}")
-        d.text((12 * _SS, 10 * _SS), text, fill=(30, 30, 30), font=self.font)
-        img = img.reduce(_SS)
-        return np.asarray(img)
-
-
-class FrameRenderer3(FrameRenderer):
-    """Draws frames of a 3D scene (see the module docstring) as RGB arrays of ``size``."""
-
-    def __init__(self, scene, size=DEFAULT_SIZE, mode: str = "load", view=VIEW3):
+    def __init__(self, scene: Scene, size=DEFAULT_SIZE, mode: str = "load", view=None):
         from PIL import Image, ImageDraw, ImageFont
 
         from reachbot.replay.scene import BOX_CORNERS, simplify_mesh
 
-        if mode != "load":
-            raise InputError("--color", "a 3D run logs no factors of safety: its booms are "
-                             "coloured by load")
+        if mode == "fos" and not scene.fos_logged:
+            raise InputError("--color", "this log holds no factors of safety (a plan, or a run "
+                             "of an older version): colour the booms by load")
         self.scene, self.mode = scene, mode
         self.w, self.h = size
         W, H = self.w * _SS, self.h * _SS
         self._Image, self._Draw = Image, ImageDraw
-        el, az = (math.radians(float(v)) for v in view)
+        el, az = (math.radians(float(v)) for v in (view or (VIEW2 if scene.dimension == 2
+                                                            else VIEW3)))
         self._right = np.array([-math.sin(az), math.cos(az), 0.0])
         self._up = np.array([-math.sin(el) * math.cos(az), -math.sin(el) * math.sin(az),
                              math.cos(el)])
@@ -194,8 +111,18 @@ class FrameRenderer3(FrameRenderer):
             self.font = ImageFont.load_default(size=15 * _SS)
         except TypeError:  # Pillow < 10.1
             self.font = ImageFont.load_default()
+        self.rings = [style.hex_rgb(c) for c in style.boom_identity_colors(scene.n_booms)]
         bg = Image.new("RGB", (W, H), style.BACKGROUND)
         d = ImageDraw.Draw(bg)
+        if scene.dimension == 2:
+            for gx in range(math.floor(lo[0]), math.ceil(hi[0]) + 1):
+                d.line([self.px(gx, lo[1]), self.px(gx, hi[1])], fill=(222, 222, 218),
+                       width=_SS)
+            for gy in range(math.floor(lo[1]), math.ceil(hi[1]) + 1):
+                d.line([self.px(lo[0], gy), self.px(hi[0], gy)], fill=(222, 222, 218),
+                       width=_SS)
+        for (ax, ay), (bx, by) in scene.walls:
+            d.line([self.px(ax, ay), self.px(bx, by)], fill=style.WALL, width=5 * _SS)
         verts, faces = simplify_mesh(scene.vertices, scene.faces, MAX_VIDEO_FACES)
         tri = verts[faces]
         normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -203,8 +130,8 @@ class FrameRenderer3(FrameRenderer):
         cos = normal @ self._toward
         pu = (tri @ self._right) * scale + self._o[0]
         pv = self._o[1] - (tri @ self._up) * scale
-        inside = ((pu.max(axis=1) >= 0) & (pu.min(axis=1) <= W) & (pv.max(axis=1) >= 0)
-                  & (pv.min(axis=1) <= H))
+        inside = ((pu.max(axis=1, initial=-1.0) >= 0) & (pu.min(axis=1, initial=W + 1.0) <= W)
+                  & (pv.max(axis=1, initial=-1.0) >= 0) & (pv.min(axis=1, initial=H + 1.0) <= H))
         shown = np.flatnonzero((cos > 0) & inside)
         depth = tri[shown].mean(axis=1) @ self._toward
         dark, light = np.array(style.TERRAIN_DARK, float), np.array(style.TERRAIN, float)
@@ -215,7 +142,7 @@ class FrameRenderer3(FrameRenderer):
             pts = list(zip(pu[f].tolist(), pv[f].tolist()))
             d.polygon(pts, fill=c, outline=c)
         self.faces_drawn = len(shown)
-        r = max(3 * _SS, 0.03 * scale)
+        r = max(3 * _SS, (0.04 if scene.dimension == 2 else 0.03) * scale)
         facing = scene.anchor_normals() @ self._toward > 0  # on the faces drawn
         for a in scene.anchors[facing]:
             p = self.px(*a)
@@ -225,16 +152,68 @@ class FrameRenderer3(FrameRenderer):
         idx = np.unique(np.linspace(0, scene.n_frames - 1, min(scene.n_frames, 4000)).astype(int))
         self._trail_rows = idx
         self._trail_px = [self.px(*scene.body[i, :3]) for i in idx]
+        self._least = scene.least_fos()
 
     def px(self, x, y, z=0.0):
+        """Image coordinates (at twice the frame size) of the world point (x, y, z)."""
         p = np.array([x, y, z], float)
         return (float(self._o[0] + p @ self._right * self.scale),
                 float(self._o[1] - p @ self._up * self.scale))
 
-    def render(self, k: int) -> np.ndarray:
-        """Frame of scene row ``k``, shape (height, width, 3), uint8."""
+    def _dashed(self, d, pts, fill, width, on=12.0, off=8.0):
+        on, off = on * _SS, off * _SS
+        for a, b in zip(pts[:-1], pts[1:]):
+            p, q = np.array(self.px(*a)), np.array(self.px(*b))
+            length = float(np.hypot(*(q - p)))
+            s = 0.0
+            while s < length:
+                e = min(s + on, length)
+                d.line([tuple(p + (q - p) * s / length), tuple(p + (q - p) * e / length)],
+                       fill=fill, width=width)
+                s = e + off
+
+    def _body(self, d, k: int) -> None:
         from reachbot.replay.scene import BOX_FACES
 
+        sc = self.scene
+        if sc.dimension == 2:  # a plate
+            d.polygon([self.px(*c) for c in sc.outline(k)], fill=style.BODY,
+                      outline=style.BODY_EDGE, width=2 * _SS)
+            return
+        corners = sc.box_corners(k)
+        centre = sc.body[k, :3]
+        body, edge = np.array(style.BODY, float), np.array(style.BODY_EDGE, float)
+        for face in BOX_FACES:
+            c = corners[list(face)]
+            normal = (c[0] + c[2]) / 2 - centre
+            cos = float(normal @ self._toward) / max(float(np.linalg.norm(normal)), 1e-300)
+            if cos <= 0:
+                continue
+            shade = edge + (body - edge) * (0.55 + 0.45 * cos)
+            d.polygon([self.px(*q) for q in c], fill=tuple(int(round(x)) for x in shade),
+                      outline=style.BODY_EDGE, width=2 * _SS)
+
+    def caption(self, k: int) -> str:
+        """The line of text of frame ``k``: name, time, waypoint, stage, least factor of
+        safety (or that it was not logged)."""
+        sc = self.scene
+        w = int(sc.waypoint[k])
+        when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"t = {sc.t[k]:7.1f} s"
+        least = float(self._least[k])
+        if sc.kind == "plan":
+            fos = ""
+        elif not sc.fos_logged:
+            fos = "    FoS not logged"
+        elif math.isinf(least):
+            fos = "    least FoS - (unloaded)"
+        else:
+            fos = f"    least FoS {least:.2f}"
+        return (f"{sc.name}{'' if sc.dimension == 2 else ' (3D)'}    {when}    waypoint "
+                f"{w}/{len(sc.waypoints)} ({'end-effector' if sc.stage[k] == 1 else 'body'})"
+                f"{fos}")
+
+    def render(self, k: int) -> np.ndarray:
+        """Frame of scene row ``k``, shape (height, width, 3), uint8."""
         sc = self.scene
         img = self.background.copy()
         d = self._Draw.Draw(img)
@@ -252,42 +231,20 @@ class FrameRenderer3(FrameRenderer):
             p, r = self.px(*ee), max(8 * _SS, 0.07 * self.scale)
             d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r], outline=style.TARGET,
                       width=2 * _SS)
-        corners = sc.box_corners(k)
-        centre = sc.body[k, :3]
-        body, edge = np.array(style.BODY, float), np.array(style.BODY_EDGE, float)
-        for face in BOX_FACES:
-            c = corners[list(face)]
-            normal = (c[0] + c[2]) / 2 - centre
-            cos = float(normal @ self._toward) / max(float(np.linalg.norm(normal)), 1e-300)
-            if cos <= 0:
-                continue
-            shade = edge + (body - edge) * (0.55 + 0.45 * cos)
-            d.polygon([self.px(*q) for q in c], fill=tuple(int(round(x)) for x in shade),
-                      outline=style.BODY_EDGE, width=2 * _SS)
+        self._body(d, k)
         base = sc.base_points(k)
         for i in range(sc.n_booms):
             d.line([self.px(*base[i]), self.px(*sc.tips[k, i])],
-                   fill=style.boom_color(sc, k, i, "load"), width=4 * _SS)
-        r = max(5 * _SS, 0.05 * self.scale)
+                   fill=style.boom_color(sc, k, i, self.mode), width=4 * _SS)
+        r = max(5 * _SS, 0.06 * self.scale)
         for i in range(sc.n_booms):
             p = self.px(*sc.tips[k, i])
             d.ellipse([p[0] - r, p[1] - r, p[0] + r, p[1] + r],
                       fill=style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN,
-                      outline=style.GRIP_CLOSED, width=2 * _SS)
-        w = int(sc.waypoint[k])
-        when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"t = {sc.t[k]:7.1f} s"
-        text = (f"{sc.name} (3D)    {when}    waypoint {w}/{len(sc.waypoints)} "
-                f"({'end-effector' if sc.stage[k] == 1 else 'body'})")
-        d.text((12 * _SS, 10 * _SS), text, fill=(30, 30, 30), font=self.font)
+                      outline=self.rings[i], width=3 * _SS)
+        d.text((12 * _SS, 10 * _SS), self.caption(k), fill=(30, 30, 30), font=self.font)
         img = img.reduce(_SS)
         return np.asarray(img)
-
-
-def make_renderer(scene, size=DEFAULT_SIZE, mode: str = "load"):
-    """The frame renderer of a scene: :class:`FrameRenderer3` for a 3D one."""
-    if getattr(scene, "dimension", 2) == 3:
-        return FrameRenderer3(scene, size, mode)
-    return FrameRenderer(scene, size, mode)
 
 
 def _mp4_is_ours(path: Path) -> bool:
@@ -356,7 +313,7 @@ def write_video(scene: Scene, path, *, fps: float = DEFAULT_FPS, speed: float = 
     w, h = (int(v) for v in size)
     if fmt == "mp4" and (w % 16 or h % 16):
         raise InputError("--size", "width and height must be multiples of 16")
-    renderer = make_renderer(scene, (w, h), mode)
+    renderer = FrameRenderer(scene, (w, h), mode)
     rows = [scene.frame_at(t) for t in times]
     fd, tmp_name = tempfile.mkstemp(prefix=f".{full.name[:32]}.tmp-", suffix=f".{fmt}",
                                     dir=full.parent)
@@ -417,5 +374,5 @@ def _write_gif(renderer, rows, path: Path, fps, progress) -> None:
                    duration=int(round(1000 / fps)), loop=0, comment=SIGNATURE)
 
 
-__all__ = ["DEFAULT_FPS", "DEFAULT_SPEED", "FORMATS", "FrameRenderer", "FrameRenderer3", "VIEW3",
-           "check_video", "frame_times", "make_renderer", "write_video"]
+__all__ = ["DEFAULT_FPS", "DEFAULT_SPEED", "FORMATS", "FrameRenderer", "VIEW2", "VIEW3",
+           "check_video", "frame_times", "write_video"]

@@ -6,18 +6,18 @@ scene (boxes, spheres, line segments) and the controls (sliders, buttons, dropdo
 are driven from Python over a websocket, and the scene is the same :class:`~reachbot.replay.
 scene.Scene` the HTML file and the video draw.
 
-The page shows the walls (thin vertical strips standing on z = 0), the anchors, the body, each
-boom coloured by its load (tension blue, compression red, intensity by load) or by its factor of
-safety, the grippers (dark: closed, white: open), the nominal path through the waypoints' body
-targets, the actual path, and the active body and tip targets. Controls: a timeline slider,
-play / pause, playback speed, jump to a waypoint, colouring, and a panel with time, waypoint,
-stage, joint efforts against their limits, the least factor of safety and the grip margins.
-
-A 3D run (:class:`~reachbot.replay.scene.Scene3D`) shows its terrain as a mesh (at most
+The page shows one scene for both dimensions: the floor grid and the walls (thin vertical strips
+standing on z = 0) of a planar run, or the terrain mesh of a 3D one (at most
 :data:`MAX_VIEW_FACES` faces, simplified beyond; drawn from the side it faces, so that from
-outside a tube or module the near wall is left out and the robot is seen inside), the anchors,
-the body box at its attitude, the booms from their shoulders to their tips, the paths and targets
-in space, and a panel with both torques and the force of every boom against its own limits.
+outside a tube or module the near wall is left out and the robot is seen inside); the anchors,
+the body box at its attitude, each boom from its shoulder to its tip coloured by its load
+(tension blue, compression red, intensity by load) or by its factor of safety, the grippers
+(dark: closed, white: open), the nominal path through the waypoints' body targets, the actual
+path, and the active body and tip targets. Controls: a timeline slider, play / pause, playback
+speed, jump to a waypoint, colouring, and a panel with time, waypoint, stage, body position, the
+least factor of safety and, per boom, the joint efforts against their own limits, the grip, the
+tension, the factor of safety and the grip margin (:func:`panel_markdown`). A log without
+factors of safety (an older run) says so, and offers colouring by load only.
 
 The server listens on 127.0.0.1 only. A busy port is refused before anything starts
 (:class:`PortBusy`): viser itself would silently move to the next free port.
@@ -36,7 +36,7 @@ import time
 import numpy as np
 
 from reachbot.replay import style
-from reachbot.replay.scene import N_BOOMS, Scene
+from reachbot.replay.scene import Scene, planar_heading, yaw_quaternions
 
 HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
@@ -64,10 +64,6 @@ def check_port(port: int, host: str = HOST) -> None:
             if exc.errno in (errno.EADDRINUSE, errno.EACCES):
                 raise PortBusy(exc.errno, f"port {port} on {host} is in use") from None
             raise
-
-
-def _quat_z(phi: float) -> tuple:
-    return (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
 
 
 def _rgb(c) -> tuple:
@@ -151,121 +147,66 @@ class Replay:
         return f"http://{self.host}:{self.port}/"
 
     def _static(self) -> None:
-        if self.scene.dimension == 3:
-            return self._static3()
-        sc, s = self.scene, self.server.scene
-        s.set_up_direction("+z")
-        lo, hi = sc.bounds()
-        x0, y0, phi0 = sc.body[0]
-        self.server.initial_camera.look_at = (float(x0), float(y0), 0.0)
-        self.server.initial_camera.position = (float(x0), float(y0) - 1.5, 2.2)
-        self.server.initial_camera.up_direction = (0.0, 0.0, 1.0)
-        s.add_grid("/floor", width=float(hi[0] - lo[0]), height=float(hi[1] - lo[1]),
-                   position=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2, -0.002),
-                   cell_size=0.5, section_size=1.0)
-        for j, ((ax, ay), (bx, by)) in enumerate(sc.walls):
-            length = math.hypot(bx - ax, by - ay)
-            if length <= 0:
-                continue
-            s.add_box(f"/walls/{j}", color=style.WALL, dimensions=(length, 0.02, 0.25),
-                      position=((ax + bx) / 2, (ay + by) / 2, 0.125),
-                      wxyz=_quat_z(math.atan2(by - ay, bx - ax)), opacity=0.5,
-                      cast_shadow=False)
-        if len(sc.anchors):
-            pts = np.column_stack([sc.anchors, np.zeros(len(sc.anchors))])
-            s.add_point_cloud("/anchors", points=pts.astype(np.float32), colors=style.ANCHOR,
-                              point_size=0.08, point_shape="circle")
-        if len(sc.nominal) > 1:
-            seg = np.stack([sc.nominal[:-1, :2], sc.nominal[1:, :2]], axis=1)
-            s.add_line_segments("/paths/nominal", points=np.dstack([seg, np.full(
-                seg.shape[:2], 0.004)]), colors=style.NOMINAL, thickness=0.008)
-        if sc.kind == "run" and sc.n_frames > 1:
-            idx = np.unique(np.linspace(0, sc.n_frames - 1, min(sc.n_frames, 2000)).astype(int))
-            p = sc.body[idx, :2]
-            seg = np.stack([p[:-1], p[1:]], axis=1)
-            s.add_line_segments("/paths/actual", points=np.dstack([seg, np.full(
-                seg.shape[:2], 0.006)]), colors=style.ACTUAL, thickness=0.01)
-        a, b = sc.body_size
-        self.h_body = s.add_box("/robot/body", color=style.BODY, dimensions=(a, b, 0.06))
-        seg = np.zeros((N_BOOMS, 2, 3), np.float32)
-        self.h_booms = s.add_line_segments("/robot/booms", points=seg,
-                                           colors=np.zeros((N_BOOMS, 2, 3), np.uint8),
-                                           thickness=0.04)
-        self.h_grips = [s.add_icosphere(f"/robot/grip{i}", radius=0.05, color=style.GRIP_CLOSED,
-                                        subdivisions=2) for i in range(N_BOOMS)]
-        self.h_ref = s.add_icosphere("/targets/body", radius=0.04, color=style.TARGET,
-                                     subdivisions=1)
-        self.h_ee_ref = s.add_icosphere("/targets/tip", radius=0.07, color=style.TARGET,
-                                        subdivisions=1, opacity=0.6)
-
-    def _static3(self) -> None:
+        """The parts of the scene that do not move: the floor grid and walls (the plane) or the
+        terrain, the anchors, the paths; and the handles of the robot and the targets."""
         from reachbot.replay.scene import simplify_mesh
 
         sc, s = self.scene, self.server.scene
         s.set_up_direction("+z")
         lo, hi = sc.bounds()
         x0, y0, z0 = (float(v) for v in sc.body[0, :3])
-        reach = float(max(hi[1] - lo[1], hi[2] - lo[2]))
         self.server.initial_camera.look_at = (x0, y0, z0)
-        self.server.initial_camera.position = (x0, y0 - 0.8 * reach, z0 + 0.4 * reach)
+        if sc.dimension == 2:  # over the plane, behind the robot
+            self.server.initial_camera.position = (x0, y0 - 1.5, 2.2)
+        else:
+            reach = float(max(hi[1] - lo[1], hi[2] - lo[2]))
+            self.server.initial_camera.position = (x0, y0 - 0.8 * reach, z0 + 0.4 * reach)
         self.server.initial_camera.up_direction = (0.0, 0.0, 1.0)
-        vertices, faces = simplify_mesh(sc.vertices, sc.faces, MAX_VIEW_FACES)
-        self.h_terrain = s.add_mesh_simple(
-            "/terrain", vertices=vertices.astype(np.float32), faces=faces.astype(np.uint32),
-            color=style.TERRAIN, opacity=TERRAIN_OPACITY, flat_shading=True, side="front",
-            cast_shadow=False, receive_shadow=False)
+        if sc.dimension == 2:
+            s.add_grid("/floor", width=float(hi[0] - lo[0]), height=float(hi[1] - lo[1]),
+                       position=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2, -0.002),
+                       cell_size=0.5, section_size=1.0)
+        for j, ((ax, ay), (bx, by)) in enumerate(sc.walls):
+            length = math.hypot(bx - ax, by - ay)
+            if length <= 0:
+                continue
+            s.add_box(f"/walls/{j}", color=style.WALL, dimensions=(length, 0.02, 0.25),
+                      position=((ax + bx) / 2, (ay + by) / 2, 0.125),
+                      wxyz=tuple(float(v) for v in yaw_quaternions(math.atan2(by - ay, bx - ax))),
+                      opacity=0.5, cast_shadow=False)
+        if len(sc.faces):
+            vertices, faces = simplify_mesh(sc.vertices, sc.faces, MAX_VIEW_FACES)
+            self.h_terrain = s.add_mesh_simple(
+                "/terrain", vertices=vertices.astype(np.float32), faces=faces.astype(np.uint32),
+                color=style.TERRAIN, opacity=TERRAIN_OPACITY, flat_shading=True, side="front",
+                cast_shadow=False, receive_shadow=False)
         if len(sc.anchors):
             s.add_point_cloud("/anchors", points=sc.anchors.astype(np.float32),
-                              colors=style.ANCHOR, point_size=0.04, point_shape="circle")
+                              colors=style.ANCHOR, point_size=0.08 if sc.dimension == 2 else 0.04,
+                              point_shape="circle")
+        lift = np.array([0.0, 0.0, 0.004 if sc.dimension == 2 else 0.0])  # above the grid
         if len(sc.nominal) > 1:
-            seg = np.stack([sc.nominal[:-1, :3], sc.nominal[1:, :3]], axis=1)
+            seg = np.stack([sc.nominal[:-1, :3], sc.nominal[1:, :3]], axis=1) + lift
             s.add_line_segments("/paths/nominal", points=seg.astype(np.float32),
                                 colors=style.NOMINAL, thickness=0.008)
         if sc.kind == "run" and sc.n_frames > 1:
             idx = np.unique(np.linspace(0, sc.n_frames - 1, min(sc.n_frames, 2000)).astype(int))
             p = sc.body[idx, :3]
-            seg = np.stack([p[:-1], p[1:]], axis=1)
+            seg = np.stack([p[:-1], p[1:]], axis=1) + 1.5 * lift
             s.add_line_segments("/paths/actual", points=seg.astype(np.float32),
                                 colors=style.ACTUAL, thickness=0.01)
         n = sc.n_booms
-        self.h_body = s.add_box("/robot/body", color=style.BODY,
-                                dimensions=tuple(float(v) for v in sc.body_size))
+        self.h_body = s.add_box("/robot/body", color=style.BODY, dimensions=sc.box_size)
         self.h_booms = s.add_line_segments("/robot/booms", points=np.zeros((n, 2, 3), np.float32),
-                                           colors=np.zeros((n, 2, 3), np.uint8), thickness=0.03)
-        self.h_grips = [s.add_icosphere(f"/robot/grip{i}", radius=0.04, color=style.GRIP_CLOSED,
-                                        subdivisions=2) for i in range(n)]
+                                           colors=np.zeros((n, 2, 3), np.uint8),
+                                           thickness=0.04 if sc.dimension == 2 else 0.03)
+        self.h_grips = [s.add_icosphere(f"/robot/grip{i}", radius=0.05 if sc.dimension == 2
+                                        else 0.04, color=style.GRIP_CLOSED, subdivisions=2)
+                        for i in range(n)]
         self.h_ref = s.add_icosphere("/targets/body", radius=0.04, color=style.TARGET,
                                      subdivisions=1)
         self.h_ee_ref = s.add_icosphere("/targets/tip", radius=0.07, color=style.TARGET,
                                         subdivisions=1, opacity=0.6)
-
-    def _show3(self, k: int) -> None:
-        sc = self.scene
-        pose = sc.body[k]
-        self.h_body.position = tuple(float(v) for v in pose[:3])
-        q = pose[3:7] / np.linalg.norm(pose[3:7])
-        self.h_body.wxyz = tuple(float(v) for v in q)
-        base = sc.base_points(k)
-        n = sc.n_booms
-        pts = np.zeros((n, 2, 3), np.float32)
-        cols = np.zeros((n, 2, 3), np.uint8)
-        for i in range(n):
-            pts[i, 0] = base[i]
-            pts[i, 1] = sc.tips[k, i]
-            cols[i] = style.boom_color(sc, k, i, "load")
-            grip = self.h_grips[i]
-            grip.position = tuple(float(v) for v in sc.tips[k, i])
-            grip.color = style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN
-        self.h_booms.points = pts
-        self.h_booms.colors = cols
-        ref = sc.ref[k, :3]
-        self.h_ref.visible = bool(np.all(np.isfinite(ref)))
-        if self.h_ref.visible:
-            self.h_ref.position = tuple(float(v) for v in ref)
-        ee = sc.ee_ref[k]
-        self.h_ee_ref.visible = bool(np.all(np.isfinite(ee)))
-        if self.h_ee_ref.visible:
-            self.h_ee_ref.position = tuple(float(v) for v in ee)
 
     def _gui(self) -> None:
         sc, g = self.scene, self.server.gui
@@ -288,10 +229,10 @@ class Replay:
                                    step=step, initial_value=float(sc.t[0]))
         self.g_play = g.add_button("play / pause")
         self.g_speed = g.add_dropdown("speed (x)", SPEEDS, initial_value="10")
-        options = ["-"] + [_waypoint_label(w) for w in sc.waypoints]
+        options = ["-"] + [_waypoint_label(w, sc.dimension) for w in sc.waypoints]
         self.g_wp = g.add_dropdown("jump to waypoint", options, initial_value="-")
-        # a 3D run logs no factors of safety: its booms are coloured by load only
-        modes = ("load",) if sc.dimension == 3 else ("load", "fos")
+        # a log without factors of safety (a plan, an older run): by load only
+        modes = ("load", "fos") if sc.fos_logged else ("load",)
         self.g_mode = g.add_dropdown("booms coloured by", modes, initial_value="load")
         self.g_panel = g.add_markdown("")
 
@@ -313,7 +254,7 @@ class Replay:
         def _(_event) -> None:
             value = self.g_wp.value
             for w in sc.waypoints:
-                if _waypoint_label(w) == value and w.get("start") is not None:
+                if _waypoint_label(w, sc.dimension) == value and w.get("start") is not None:
                     self.playing = False
                     self.seek(w["start"])
 
@@ -332,41 +273,39 @@ class Replay:
             self.show(self.scene.frame_at(t))
 
     def show(self, k: int, force: bool = False) -> None:
+        """Draw frame ``k``: the body at its pose, the booms from their shoulders to their tips
+        in the chosen colouring, the grippers, the targets, the panel and the slider."""
         sc = self.scene
         k = min(max(int(k), 0), sc.n_frames - 1)
         with self._lock:
             if k == self.frame and not force:
                 return
             self.frame = k
-            if sc.dimension == 3:
-                self._show3(k)
-                self._panel_and_slider(k)
-                return
-            x, y, phi = (float(v) for v in sc.body[k])
-            self.h_body.position = (x, y, 0.03)
-            self.h_body.wxyz = _quat_z(phi)
+            pose = sc.body[k]
+            self.h_body.position = tuple(float(v) for v in pose[:3])
+            self.h_body.wxyz = tuple(float(v) for v in pose[3:7] / np.linalg.norm(pose[3:7]))
             base = sc.base_points(k)
             mode = self.g_mode.value
-            pts = np.zeros((N_BOOMS, 2, 3), np.float32)
-            cols = np.zeros((N_BOOMS, 2, 3), np.uint8)
-            for i in range(N_BOOMS):
-                pts[i, 0, :2] = base[i]
-                pts[i, 1, :2] = sc.tips[k, i]
-                pts[i, :, 2] = 0.03
+            n = sc.n_booms
+            pts = np.zeros((n, 2, 3), np.float32)
+            cols = np.zeros((n, 2, 3), np.uint8)
+            for i in range(n):
+                pts[i, 0] = base[i]
+                pts[i, 1] = sc.tips[k, i]
                 cols[i] = style.boom_color(sc, k, i, mode)
                 grip = self.h_grips[i]
-                grip.position = (float(sc.tips[k, i, 0]), float(sc.tips[k, i, 1]), 0.03)
+                grip.position = tuple(float(v) for v in sc.tips[k, i])
                 grip.color = style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN
             self.h_booms.points = pts
             self.h_booms.colors = cols
-            rx, ry = sc.ref[k, 0], sc.ref[k, 1]
-            self.h_ref.visible = bool(np.isfinite(rx) and np.isfinite(ry))
+            ref = sc.ref[k, :3]
+            self.h_ref.visible = bool(np.all(np.isfinite(ref)))
             if self.h_ref.visible:
-                self.h_ref.position = (float(rx), float(ry), 0.0)
-            ex, ey = sc.ee_ref[k]
-            self.h_ee_ref.visible = bool(np.isfinite(ex) and np.isfinite(ey))
+                self.h_ref.position = tuple(float(v) for v in ref)
+            ee = sc.ee_ref[k]
+            self.h_ee_ref.visible = bool(np.all(np.isfinite(ee)))
             if self.h_ee_ref.visible:
-                self.h_ee_ref.position = (float(ex), float(ey), 0.03)
+                self.h_ee_ref.position = tuple(float(v) for v in ee)
             self._panel_and_slider(k)
 
     def _panel_and_slider(self, k: int) -> None:
@@ -415,13 +354,14 @@ def _md(text) -> str:
     return "".join(out)
 
 
-def _waypoint_label(w: dict) -> str:
-    if w["kind"] == "body" and len(w["target"]) == 7:
+def _waypoint_label(w: dict, dimension: int) -> str:
+    if w["kind"] == "body" and dimension == 2:
+        x, y = w["target"][:2]
+        phi = float(planar_heading(np.asarray(w["target"][3:7])))
+        return f"{w['number']}: body to ({x:.2f}, {y:.2f}, {phi:.2f})"
+    if w["kind"] == "body":
         x, y, z = w["target"][:3]
         return f"{w['number']}: body to ({x:.2f}, {y:.2f}, {z:.2f})"
-    if w["kind"] == "body":
-        x, y, p = w["target"]
-        return f"{w['number']}: body to ({x:.2f}, {y:.2f}, {p:.2f})"
     return f"{w['number']}: boom {w['boom']} to anchor {w['anchor']}"
 
 
@@ -429,64 +369,61 @@ def _num(v, digits=2) -> str:
     return f"{v:.{digits}f}" if v is not None and math.isfinite(v) else "-"
 
 
+def least_fos_text(sc: Scene, k: int, least=None) -> str:
+    """The least factor of safety at frame ``k`` as the replays say it: its value and boom,
+    ``unloaded``, ``not logged`` (a log without factors of safety) or ``not simulated`` (a
+    plan)."""
+    if sc.kind == "plan":
+        return "not simulated"
+    if not sc.fos_logged:
+        return "not logged"
+    value = float((sc.least_fos() if least is None else least)[k])
+    if not math.isfinite(value):
+        return "unloaded"
+    return f"{_num(value)} (boom {int(np.nanargmin(sc.fos[k]))})"
+
+
 def panel_markdown(sc: Scene, k: int, least_fos=None) -> str:
-    """The state panel at frame ``k``: time, waypoint, stage, efforts against their limits,
-    least factor of safety, grips and their margins (in 3D: both torques and the force of
-    every boom against its own limits, grips and tensions)."""
-    if sc.dimension == 3:
-        return _panel3(sc, k)
-    w = int(sc.waypoint[k])
-    wp = next((q for q in sc.waypoints if q["number"] == w), None)
-    least = float((sc.least_fos() if least_fos is None else least_fos)[k])
-    when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"{sc.t[k]:.2f} s"
-    lines = [f"**time** {when}  ",
-             f"**waypoint** {_md(_waypoint_label(wp)) if wp else 'start'} "
-             f"({w} of {len(sc.waypoints)})  ",
-             f"**stage** {'end-effector' if sc.stage[k] == 1 else 'body'}  ",
-             f"**least factor of safety** {'unloaded' if not math.isfinite(least) else _num(least)}",
-             "",
-             f"| boom | force N / {sc.force_limit:g} | torque N m / {sc.torque_limit:g} | grip | "
-             "FoS | margin N |",
-             "|---|---|---|---|---|---|"]
-    for i in range(N_BOOMS):
-        f, tau = float(sc.force[k, i]), float(sc.torque[k, i])
-        fos = float(sc.fos[k, i])
-        lines.append(f"| {i} | {_num(f)} ({_pct(f, sc.force_limit)}) | {_num(tau)} "
-                     f"({_pct(tau, sc.torque_limit)}) | "
-                     f"{'closed' if sc.attached[k, i] else 'open'} | "
-                     f"{'inf' if fos == math.inf else _num(fos)} | "
-                     f"{_num(float(sc.grip_margin[k, i]), 1)} |")
-    return "\n".join(lines)
-
-
-def _panel3(sc, k: int) -> str:
+    """The state panel at frame ``k``: time, waypoint, stage, body position (and heading in the
+    plane), least factor of safety; per boom its joint efforts against their limits (the
+    planar pivot's torque and the force; in 3D both torques and the force), grip, tension,
+    factor of safety and grip margin."""
     w = int(sc.waypoint[k])
     wp = next((q for q in sc.waypoints if q["number"] == w), None)
     when = f"stance {int(sc.t[k])}" if sc.kind == "plan" else f"{sc.t[k]:.2f} s"
     x, y, z = (float(v) for v in sc.body[k, :3])
+    where = (f"({_num(x)}, {_num(y)}) m, heading {_num(sc.heading(k), 3)} rad"
+             if sc.dimension == 2 else f"({_num(x)}, {_num(y)}, {_num(z)}) m")
+    # the effort columns: label, per-frame values, column of sc.effort
+    efforts = ([("force N", sc.force, 2), ("torque N m", sc.torque, 0)] if sc.dimension == 2
+               else [("az. N m", sc.torque, 0), ("el. N m", sc.torque_el, 1),
+                     ("force N", sc.force, 2)])
+    same = bool(np.all(sc.effort[:, [c for _, _, c in efforts]]
+                       == sc.effort[:1, [c for _, _, c in efforts]]))
+    heads = [f"{label} / {float(sc.effort[0, c]):g}" if same else label
+             for label, _, c in efforts]
     lines = [f"**time** {when}  ",
-             f"**waypoint** {_md(_waypoint_label(wp)) if wp else 'start'} "
+             f"**waypoint** {_md(_waypoint_label(wp, sc.dimension)) if wp else 'start'} "
              f"({w} of {len(sc.waypoints)})  ",
              f"**stage** {'end-effector' if sc.stage[k] == 1 else 'body'}  ",
-             f"**body** ({_num(x)}, {_num(y)}, {_num(z)}) m",
+             f"**body** {where}  ",
+             f"**least factor of safety** {least_fos_text(sc, k, least_fos)}",
              "",
-             "| boom | az. N m | el. N m | force N | grip | tension N |",
-             "|---|---|---|---|---|---|"]
-    same = bool(np.all(sc.effort == sc.effort[:1]))
-    if same:  # one set of limits: in the header
-        la, le, lf = (float(v) for v in sc.effort[0])
-        lines[-2] = (f"| boom | az. N m / {la:g} | el. N m / {le:g} | force N / {lf:g} | grip | "
-                     "tension N |")
+             "| boom | " + " | ".join(heads) + " | grip | tension N | FoS | margin N |",
+             "|---" * (len(heads) + 5) + "|"]
     for i in range(sc.n_booms):
-        la, le, lf = (float(v) for v in sc.effort[i])
-        ta, te, f = float(sc.torque[k, i]), float(sc.torque_el[k, i]), float(sc.force[k, i])
-
-        def cell(v, lim):
-            return f"{_num(v)} ({_pct(v, lim)}{'' if same else f' of {lim:g}'})"
-
-        lines.append(f"| {i} | {cell(ta, la)} | {cell(te, le)} | {cell(f, lf)} | "
+        cells = []
+        for _, values, c in efforts:
+            v, lim = float(values[k, i]), float(sc.effort[i, c])
+            cells.append(f"{_num(v)} ({_pct(v, lim)}{'' if same else f' of {lim:g}'})")
+        fos = float(sc.fos[k, i])
+        fos_cell = "n/a" if not sc.fos_logged else ("inf" if fos == math.inf else _num(fos))
+        lines.append(f"| {i} | " + " | ".join(cells) + f" | "
                      f"{'closed' if sc.attached[k, i] else 'open'} | "
-                     f"{_num(float(sc.tension[k, i]))} |")
+                     f"{_num(float(sc.tension[k, i]))} | {fos_cell} | "
+                     f"{_num(float(sc.grip_margin[k, i]), 1)} |")
+    if not sc.fos_logged and sc.kind == "run":
+        lines += ["", "this run's log holds no factors of safety (written by an older version)"]
     return "\n".join(lines)
 
 
@@ -496,4 +433,5 @@ def _pct(v: float, limit: float) -> str:
     return f"{100 * abs(v) / limit:.0f}%"
 
 
-__all__ = ["DEFAULT_PORT", "HOST", "PortBusy", "Replay", "check_port", "panel_markdown"]
+__all__ = ["DEFAULT_PORT", "HOST", "PortBusy", "Replay", "check_port", "least_fos_text",
+           "panel_markdown"]
