@@ -264,8 +264,9 @@ def test_html_replay_3d(browser, module3_run, tmp_path):
     assert yellow_pixels(end, x1, y1, 12) >= 40
     # a factor of safety per boom in the panel, the log's, and the least of them
     sc = load_scene(module3_run).decimate(20.0)
-    pg.page.evaluate("window.replay.setTime(30)")
-    k = pg.page.evaluate("window.replay.frame")
+    k = int(np.argmin(sc.least_fos()))  # the most loaded frame: a factor below the cap
+    assert sc.least_fos()[k] < 99
+    pg.page.evaluate(f"window.replay.setFrame({k})")
     cells = pg.page.locator("#booms td.fos").all_inner_texts()
     assert len(cells) == 4
     for i, cell in enumerate(cells):
@@ -307,11 +308,15 @@ def test_html_six_booms(browser, six_run, tmp_path):
                                sc.base_points(k), atol=2e-3)
     np.testing.assert_allclose(pg.page.evaluate("window.replay.tips()"), sc.tips[k], atol=2e-3)
     assert len(pg.page.locator("#booms tr").all()) == 1 + 6
+    pg.page.mouse.move(450, 350)
+    pg.page.mouse.wheel(0, 700)  # zoom out: every tip in view
+    pg.page.wait_for_timeout(300)
     img = pg.shot(str(tmp_path / "six.png"))
     from reachbot.replay import style
 
     for i, color in enumerate(style.boom_identity_colors(6)):
         x, y = pg.page.evaluate(f"window.replay.project(...window.replay.tips()[{i}])")
+        assert 12 <= x < img.shape[1] - 12 and 12 <= y < img.shape[0] - 12, (i, x, y)
         patch = img[int(y) - 12:int(y) + 13, int(x) - 12:int(x) + 13]
         near = np.abs(patch - np.array(style.hex_rgb(color))).max(axis=2) <= 40
         assert near.sum() >= 8, f"boom {i}'s colour not at its tip"

@@ -507,7 +507,8 @@ function meter(v, lim){
 // the effort columns: label, channel prefix, column of S.effort
 const EFFORTS = PLANE ? [["force N", "f", 2], ["torque N m", "taz", 0]]
                       : [["az. N m", "taz", 0], ["el. N m", "tel", 1], ["force N", "f", 2]];
-function fosText(f){ return f > S.fos_cap ? "&infin;" : f >= S.fos_cap ? "&ge; " + S.fos_cap : fmt(f, 2); }
+// the capped codes (FOS_CAP; FOS_CAP + 1 for infinity) decode to within a quantisation step
+function fosText(f){ return f > S.fos_cap + 0.5 ? "&infin;" : f >= S.fos_cap - 0.01 ? "&ge; " + S.fos_cap : fmt(f, 2); }
 function leastFos(k){
   let least = Infinity, which = -1;
   for (let i = 0; i < NB; i++) { const f = D["fos" + i][k]; if (f < least) { least = f; which = i; } }
@@ -525,7 +526,7 @@ function panelUpdate(k){
      + (PLANE ? ", " + fmt(heading([D.body_qw[k], 0, 0, D.body_qz[k]]), 3) + " rad" : "") + "</td></tr>";
   let least = "not logged";
   if (S.kind === "plan") least = "not simulated";
-  else if (S.fos_logged) { const [f, i] = leastFos(k); least = f > S.fos_cap ? "unloaded" : fosText(f) + " (boom " + i + ")"; }
+  else if (S.fos_logged) { const [f, i] = leastFos(k); least = f > S.fos_cap + 0.5 ? "unloaded" : fosText(f) + " (boom " + i + ")"; }
   h += '<tr><th>least factor of safety</th><td colspan=4 id="least-fos">' + least + "</td></tr></table>";
   h += "<table><tr><th>boom</th>" + EFFORTS.map(e => "<th colspan=2>" + e[0] + "</th>").join("") + "</tr>";
   for (let i = 0; i < NB; i++)
