@@ -7,15 +7,12 @@ import shutil
 from pathlib import Path
 
 import pytest
-from replay_helpers import DATA, reachbot
+from replay_helpers import DATA, cli_run
 
 
 @pytest.fixture(scope="session")
 def short_run(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("replay") / "short"
-    proc = reachbot("run", DATA / "short.toml", "--out", out, "--no-figures", "--quiet")
-    assert proc.returncode == 0, proc.stderr
-    return out
+    return cli_run(tmp_path_factory.mktemp("replay") / "short", DATA / "short.toml")
 
 
 @pytest.fixture()
@@ -57,7 +54,4 @@ def module3_copy(module3_run, tmp_path) -> Path:
 @pytest.fixture(scope="session")
 def six_run(tmp_path_factory) -> Path:
     """A run folder of the six-boom planar robot (``tests/data/six_booms.toml``)."""
-    out = tmp_path_factory.mktemp("replay6") / "six"
-    proc = reachbot("run", DATA / "six_booms.toml", "--out", out, "--no-figures", "--quiet")
-    assert proc.returncode == 0, proc.stderr
-    return out
+    return cli_run(tmp_path_factory.mktemp("replay6") / "six", DATA / "six_booms.toml")

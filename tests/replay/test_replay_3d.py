@@ -6,12 +6,11 @@ from __future__ import annotations
 import base64
 import json
 import re
-import socket
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from replay_helpers import DATA, reachbot
+from replay_helpers import DATA, free_port, reachbot
 
 from reachbot.errors import InputError
 from reachbot.replay import html as H
@@ -19,12 +18,6 @@ from reachbot.replay.scene import Scene, load_scene, quat_matrices, simplify_mes
 from reachbot.scenario.loader import load_scenario
 
 POSE = ("body_x", "body_y", "body_z", "body_qw", "body_qx", "body_qy", "body_qz")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

@@ -4,20 +4,13 @@ of the run's scenario, each in its own colour."""
 
 from __future__ import annotations
 
-import socket
 
 import numpy as np
 import pyarrow.parquet as pq
-from replay_helpers import reachbot
+from replay_helpers import free_port, reachbot
 
 from reachbot.replay import style
 from reachbot.replay.scene import load_scene
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_six_boom_scene(six_run):

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 import pytest
-from replay_helpers import reachbot
+from replay_helpers import free_port, reachbot
 
 from reachbot.replay.scene import load_scene
 
@@ -83,12 +83,6 @@ def yellow_pixels(img, x, y, half) -> int:
     r, g, b = patch[..., 0], patch[..., 1], patch[..., 2]
     return int(np.sum((r >= 180) & (g >= 0.6 * r) & (g <= 0.97 * r) & (b <= 0.6 * r)
                       & (r - b >= 100)))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # --- the exported HTML file, offline --------------------------------------------------------

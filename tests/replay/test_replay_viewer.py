@@ -3,19 +3,12 @@
 from __future__ import annotations
 
 import shutil
-import socket
 
 import pytest
-from replay_helpers import DATA
+from replay_helpers import DATA, free_port
 
 from reachbot.replay.scene import find_runs, load_scene
 from reachbot.replay.viewer import PortBusy, Replay, check_port, panel_markdown
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_panel_shows_efforts_against_limits(short_run):
