@@ -83,8 +83,6 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
     ValueError
         If the result holds no logged rows.
     """
-    from PIL import Image
-
     path = Path(path)
     sc, data, plan = result.scenario, result.data, result.plan
     n = len(data["t"])
@@ -129,14 +127,8 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
                             shoulders=None if sc.robot.booms is None else sc.robot.shoulders())
         title = ax.set_title(" ", fontsize=8.5)
         moving = [trail, *robot.artists(), title]
-        for artist in moving:
-            artist.set_animated(True)
 
-        canvas = fig.canvas
-        canvas.draw()
-        background = canvas.copy_from_bbox(fig.bbox)
-
-        def render(r: int) -> Image.Image:
+        def update(r: int) -> None:
             k = int(np.searchsorted(idx, r, side="right"))
             trail.set_data(np.append(body_path[:k, 0], data["body_x"][r]),
                            np.append(body_path[:k, 1], data["body_y"][r]))
@@ -144,19 +136,61 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
             stage = STAGE_NAMES[int(data["stage"][r])].replace("_", "-")
             title.set_text(f"{sc.name}    t = {data['t'][r]:.1f} s    "
                            f"waypoint {int(data['waypoint'][r])} ({stage})")
-            canvas.restore_region(background)
-            for artist in moving:
-                ax.draw_artist(artist)
-            rgba = np.asarray(canvas.buffer_rgba())
-            return Image.fromarray(np.ascontiguousarray(rgba[..., :3]), "RGB")
 
-        # One palette for all frames, from the first and the last frame (full trail).
-        first, last = render(rows[0]), render(rows[-1])
-        both = Image.new("RGB", (first.width, 2 * first.height))
-        both.paste(first, (0, 0))
-        both.paste(last, (0, first.height))
-        palette = both.quantize(colors=PALETTE_COLORS)
-        images = [render(r).quantize(palette=palette, dither=Image.Dither.NONE) for r in rows]
+        write_blitted_gif(fig, moving, update, rows, path, fps)
+    return path
+
+
+def write_blitted_gif(fig, moving, update, rows, path: Path, fps: int, keys=()) -> None:
+    """The frame loop and the GIF of both animations (the plane's and the 3D one's).
+
+    The figure is drawn once without the ``moving`` artists (they are marked animated) as the
+    background; each frame ``update(r)`` sets the artists for log row ``r``, the background is
+    restored and only they are drawn (blitting). One palette of :data:`PALETTE_COLORS` serves
+    all frames: made from the first and the last frame (the full trail) and a band of each
+    colour of ``keys`` (colours small on the page that it would otherwise merge away). Written
+    by Pillow (``save_all``, frame ``duration``, ``loop=0``).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        With an Agg canvas.
+    moving : list of matplotlib.artist.Artist
+    update : callable
+        ``update(r)`` for a log row ``r``.
+    rows : numpy.ndarray of int
+        The log rows of the frames, in order.
+    path : pathlib.Path
+    fps : int
+    keys : sequence of colours (matplotlib), optional
+    """
+    from matplotlib.colors import to_rgb
+    from PIL import Image
+
+    for artist in moving:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+
+    def render(r: int) -> Image.Image:
+        update(r)
+        canvas.restore_region(background)
+        for artist in moving:
+            fig.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())
+        return Image.fromarray(np.ascontiguousarray(rgba[..., :3]), "RGB")
+
+    first, last = render(rows[0]), render(rows[-1])
+    band = 12
+    both = Image.new("RGB", (first.width, 2 * first.height + band * len(keys)))
+    both.paste(first, (0, 0))
+    both.paste(last, (0, first.height))
+    for j, c in enumerate(keys):
+        rgb = tuple(int(round(255 * v)) for v in to_rgb(c))
+        both.paste(rgb, (0, 2 * first.height + band * j, first.width,
+                         2 * first.height + band * (j + 1)))
+    palette = both.quantize(colors=PALETTE_COLORS)
+    images = [render(r).quantize(palette=palette, dither=Image.Dither.NONE) for r in rows]
     images[0].save(path, format="gif", save_all=True, append_images=images[1:],
                    duration=int(1000 / fps), loop=0)
-    return path

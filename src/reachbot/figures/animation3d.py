@@ -7,9 +7,9 @@ once, then per frame the actual body path so far, the body box at its attitude, 
 their shoulders to their tips and the grippers (filled: closed, hollow: open). At most
 :data:`reachbot.figures.animation.MAX_FRAMES` frames, spread evenly over the run.
 
-As :mod:`reachbot.figures.animation` does in the plane, the background is drawn once and each
-frame restores it and draws only the moving artists (blitting), and every frame is mapped onto
-one shared palette; the GIF is written by Pillow (``save_all``, frame ``duration``, ``loop=0``).
+The frame loop and the GIF are those of the plane's animation
+(:func:`reachbot.figures.animation.write_blitted_gif`: the background drawn once, each frame
+restoring it and drawing only the moving artists, one shared palette, written by Pillow).
 """
 
 from __future__ import annotations
@@ -19,9 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.figures._style import ANCHOR_COLOR, BODY_COLOR, BODY_DARK, new_figure, stride, style
-from reachbot.figures.animation import (
-    ANIMATION_DPI, FPS, MAX_FRAMES, PALETTE_COLORS, frame_rows,
-)
+from reachbot.figures.animation import ANIMATION_DPI, FPS, MAX_FRAMES, frame_rows, write_blitted_gif
 
 #: Width and height of the frames, inches.
 ANIMATION_SIZE3 = (6.4, 5.6)
@@ -29,15 +27,6 @@ ANIMATION_SIZE3 = (6.4, 5.6)
 MAX_FACES = 4000
 #: How far the view reaches beyond the body path, the tips and the nominal path, m.
 VIEW_MARGIN = 0.6
-_BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
-_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-
-
-def _quat_matrix(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def view_box(points, terrain_bounds, margin: float = VIEW_MARGIN):
@@ -96,11 +85,10 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
     ValueError
         If the result holds no logged rows.
     """
-    from matplotlib.colors import to_rgb
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-    from PIL import Image
 
     from reachbot.figures.spatial import _boom_color
+    from reachbot.replay.scene import BOX_CORNERS, BOX_FACES, quat_matrices
 
     path = Path(path)
     sc, data = result.scenario, result.data
@@ -153,20 +141,14 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
         grips = [ax.plot([], [], [], "o", ms=4, mec="#222222", mew=0.8)[0] for i in range(nb)]
         title = fig.suptitle(" ", fontsize=8.5, y=0.975)
         moving = [trail, box, *booms, *grips, title]
-        for artist in moving:
-            artist.set_animated(True)
 
-        canvas = fig.canvas
-        canvas.draw()
-        background = canvas.copy_from_bbox(fig.bbox)
-
-        def render(r: int) -> Image.Image:
+        def update(r: int) -> None:
             k = int(np.searchsorted(idx, r, side="right"))
             path_so_far = np.vstack([body[idx[:k]], body[r]])
             trail.set_data_3d(*path_so_far.T)
-            R = _quat_matrix(quat[r])
-            corners = body[r] + (_CORNERS * half) @ R.T
-            box.set_verts([corners[list(f)] for f in _BOX_FACES])
+            R = quat_matrices(quat[r])
+            corners = body[r] + (BOX_CORNERS * half) @ R.T
+            box.set_verts([corners[list(f)] for f in BOX_FACES])
             base = body[r] + shoulders @ R.T
             for i in range(nb):
                 booms[i].set_data_3d(*np.stack([base[i], tips[r, i]]).T)
@@ -176,30 +158,12 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
             stage = "end-effector" if data["stage"][r] > 0.5 else "body"
             title.set_text(f"{sc.name}    t = {data['t'][r]:.1f} s    "
                            f"waypoint {int(data['waypoint'][r])} ({stage})")
-            canvas.restore_region(background)
             box.do_3d_projection()
-            for artist in moving:
-                fig.draw_artist(artist)
-            rgba = np.asarray(canvas.buffer_rgba())
-            return Image.fromarray(np.ascontiguousarray(rgba[..., :3]), "RGB")
 
-        # One palette for all frames, from the first and the last frame (full trail) and a
-        # band of each colour of the robot (small on the page, it would be merged away).
-        first, last = render(rows[0]), render(rows[-1])
+        # the robot's colours are small on the page: each gets a band in the palette's source
         keys = [BODY_COLOR, BODY_DARK, ANCHOR_COLOR, "#222222"] + [_boom_color(i)
                                                                     for i in range(nb)]
-        band = 12
-        both = Image.new("RGB", (first.width, 2 * first.height + band * len(keys)))
-        both.paste(first, (0, 0))
-        both.paste(last, (0, first.height))
-        for j, c in enumerate(keys):
-            rgb = tuple(int(round(255 * v)) for v in to_rgb(c))
-            both.paste(rgb, (0, 2 * first.height + band * j, first.width,
-                             2 * first.height + band * (j + 1)))
-        palette = both.quantize(colors=PALETTE_COLORS)
-        images = [render(r).quantize(palette=palette, dither=Image.Dither.NONE) for r in rows]
-    images[0].save(path, format="gif", save_all=True, append_images=images[1:],
-                   duration=int(1000 / fps), loop=0)
+        write_blitted_gif(fig, moving, update, rows, path, fps, keys)
     return path
 
 
