@@ -220,7 +220,8 @@ h1{font-size:15px;margin:0 0 6px}.k{color:#666}
 <label><input id="follow" type="checkbox" checked> follow</label></p>
 <div id="panel"></div>
 <p class="k">drag: orbit; shift-drag: pan; wheel: zoom. Tension blue, compression red.
-Grippers: filled closed, hollow open. Dashed: nominal path; solid: actual path.</p>
+Grippers: filled closed, hollow open, ringed in the boom's colour. Dashed: nominal path; solid:
+actual path.</p>
 </div></div>
 <script id="scene-data" type="application/json">__DATA__</script>
 <script>__SCRIPT__</script>
@@ -526,7 +527,7 @@ function panelUpdate(k){
      + (PLANE ? ", " + fmt(heading([D.body_qw[k], 0, 0, D.body_qz[k]]), 3) + " rad" : "") + "</td></tr>";
   let least = "not logged";
   if (S.kind === "plan") least = "not simulated";
-  else if (S.fos_logged) { const [f, i] = leastFos(k); least = f > S.fos_cap + 0.5 ? "unloaded" : fosText(f) + " (boom " + i + ")"; }
+  else if (S.fos_logged) { const [f, i] = leastFos(k); least = f > S.fos_cap + 0.5 ? "unloaded" : fosText(f) + (f < S.fos_cap - 0.01 ? " (boom " + i + ")" : ""); }
   h += '<tr><th>least factor of safety</th><td colspan=4 id="least-fos">' + least + "</td></tr></table>";
   h += "<table><tr><th>boom</th>" + EFFORTS.map(e => "<th colspan=2>" + e[0] + "</th>").join("") + "</tr>";
   for (let i = 0; i < NB; i++)
