@@ -52,6 +52,11 @@ def test_six_boom_panel_and_viewer(six_run):
         assert pts.shape == (6, 2, 3) and len(replay.h_grips) == 6
         np.testing.assert_allclose(pts[:, 0], small.base_points(k), atol=1e-6)
         np.testing.assert_allclose(pts[:, 1], small.tips[k], atol=1e-6)
+        # each shoulder marked in its boom's colour
+        np.testing.assert_allclose([h.position for h in replay.h_shoulders],
+                                   small.base_points(k), atol=1e-6)
+        assert [tuple(h.color) for h in replay.h_shoulders] == [
+            style.hex_rgb(c) for c in style.boom_identity_colors(6)]
     finally:
         replay.stop()
 

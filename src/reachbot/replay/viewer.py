@@ -10,7 +10,8 @@ The page shows one scene for both dimensions: the floor grid and the walls (thin
 standing on z = 0) of a planar run, or the terrain mesh of a 3D one (at most
 :data:`MAX_VIEW_FACES` faces, simplified beyond; drawn from the side it faces, so that from
 outside a tube or module the near wall is left out and the robot is seen inside); the anchors,
-the body box at its attitude, each boom from its shoulder to its tip coloured by its load
+the body box at its attitude, each boom from its shoulder (marked in the boom's figure colour)
+to its tip coloured by its load
 (tension blue, compression red, intensity by load) or by its factor of safety, the grippers
 (dark: closed, white: open), the nominal path through the waypoints' body targets, the actual
 path, and the active body and tip targets. Controls: a timeline slider, play / pause, playback
@@ -203,6 +204,10 @@ class Replay:
         self.h_grips = [s.add_icosphere(f"/robot/grip{i}", radius=0.05 if sc.dimension == 2
                                         else 0.04, color=style.GRIP_CLOSED, subdivisions=2)
                         for i in range(n)]
+        # which boom is which: a marker on each shoulder in the boom's figure colour
+        self.h_shoulders = [s.add_icosphere(f"/robot/shoulder{i}", radius=0.03,
+                                            color=style.hex_rgb(c), subdivisions=1)
+                            for i, c in enumerate(style.boom_identity_colors(n))]
         self.h_ref = s.add_icosphere("/targets/body", radius=0.04, color=style.TARGET,
                                      subdivisions=1)
         self.h_ee_ref = s.add_icosphere("/targets/tip", radius=0.07, color=style.TARGET,
@@ -296,6 +301,7 @@ class Replay:
                 grip = self.h_grips[i]
                 grip.position = tuple(float(v) for v in sc.tips[k, i])
                 grip.color = style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN
+                self.h_shoulders[i].position = tuple(float(v) for v in base[i])
             self.h_booms.points = pts
             self.h_booms.colors = cols
             ref = sc.ref[k, :3]
