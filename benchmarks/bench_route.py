@@ -26,7 +26,15 @@ from reachbot.planning.worlds import goal_of, world_toml
 class ReferenceModel(PlanarStanceModel):
     """The stance model with its NumPy references in place of the compiled checks."""
 
-    move_candidates = None     # the planner then asks candidate_poses and check_poses, below
+    def move_candidates(self, stance, boom, anchor):
+        booms = list(range(self.n_booms))
+        new = stance[:boom] + (anchor,) + stance[boom + 1:]
+        cand = self.candidate_poses(booms + [boom], list(stance) + [anchor])
+        codes = self.check_poses(booms, stance, cand)
+        ok = codes == 0
+        if ok.any():
+            codes[ok] = self.check_poses(booms, new, cand[ok])
+        return cand, codes, None
 
     def check_poses(self, booms, anchor_ids, poses):
         return self.check_poses_reference(booms, anchor_ids, poses)
@@ -43,7 +51,7 @@ class ReferenceModel(PlanarStanceModel):
     def move_quality(self, boom, stance, new, poses):
         import numpy as np
 
-        holding = [i for i in range(4) if i != boom]
+        holding = [i for i in range(self.n_booms) if i != boom]
         q = self.hold_quality(holding, [stance[i] for i in holding], poses)
         if self.check_commands:
             q = np.minimum(q, np.minimum(self.pinv_capability(stance, poses),

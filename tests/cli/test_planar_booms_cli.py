@@ -69,7 +69,6 @@ def test_bad_counts_exit_2(app, tmp_path, text, field):
     ("validate", THREE),
     ("run", THREE, "--plant", "mujoco", "--quiet"),
     ("run", THREE, "--animate", "mp4", "--quiet"),
-    ("plan", THREE, "--goal", "3,2"),
     ("animate", THREE, "--output", "never.mp4"),
 ])
 def test_four_corner_only_commands_refuse(app, tmp_path, args):
@@ -94,10 +93,6 @@ def test_api_refuses_without_crashing():
     sc = reachbot.load_scenario(THREE)
     with pytest.raises(ScenarioError, match="robot.booms"):
         build_mjcf(sc)
-    from reachbot.planning.stance_model import PlanarStanceModel
-
-    with pytest.raises(ScenarioError, match="the planner"):
-        PlanarStanceModel(sc)
     res = reachbot.simulate(sc, **{"sim.max_time": 1.0})
     with pytest.raises(InputError, match="animation.mp4"):
         res.save("/nonexistent-place/never-written", animate="mp4")

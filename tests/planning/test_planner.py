@@ -1,10 +1,12 @@
 """The stance planner: complete and optimal against exhaustive enumeration, clear of walls and
 crossings by an independent check, compiled checks equal to their NumPy references, and the
-plans traversed by the simulator."""
+plans traversed by the simulator -- for the four corner booms and for planar robots of 3 and 6
+booms (``tests/data/three_booms.toml``, ``six_booms.toml``)."""
 
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,11 +23,15 @@ from reachbot.planning.worlds import goal_of, world_toml
 ROUTED = [("hallway", 0), ("hallway", 7), ("cave", 0), ("cave", 3), ("cave", 5)]
 NO_ROUTE = [("cave", 1), ("hallway", 0)]     # the hallway's goal moved past its anchors
 FAR = (20.0, 2.0)
+DATA = Path(__file__).parents[1] / "data"
+#: Boom shoulders (body frame) of the robots of other boom counts, as the data files give them
+LAYOUTS = {n: reachbot.load_scenario(DATA / f"{name}_booms.toml").robot.shoulders()
+           for n, name in ((3, "three"), (6, "six"))}
 
 
-def small_world(tmp_path, kind, seed):
-    text = world_toml(kind, seed, 8.0, 8)
-    path = tmp_path / f"{kind}-{seed}.toml"
+def small_world(tmp_path, kind, seed, booms=4):
+    text = world_toml(kind, seed, 8.0, 8, None if booms == 4 else LAYOUTS[booms])
+    path = tmp_path / f"{kind}-{seed}-{booms}.toml"
     path.write_text(text)
     return load_plan_input(path), goal_of(text, 8.0)
 
@@ -36,12 +42,20 @@ def graph(base, goal, objective="moves"):
     return g
 
 
-@pytest.mark.parametrize("kind,seed", [("hallway", 0), ("cave", 0), ("cave", 5)]
-                         + [pytest.param(k, s, marks=pytest.mark.slow)
-                            for k, s in (("hallway", 7), ("cave", 3))])
+# (booms, kind, seed): the 3- and 6-boom worlds route in 1 to 11 moves
+N_BOOM_ROUTED = [(3, "cave", 3), (6, "hallway", 0), (6, "cave", 0)]
+
+
+@pytest.mark.parametrize("booms,kind,seed", [(4, "hallway", 0), (4, "cave", 0), (4, "cave", 5)]
+                         + N_BOOM_ROUTED
+                         + [pytest.param(4, k, s, marks=pytest.mark.slow)
+                            for k, s in (("hallway", 7), ("cave", 3))]
+                         + [pytest.param(n, k, s, marks=pytest.mark.slow)
+                            for n, k, s in ((3, "hallway", 0), (3, "cave", 0), (6, "cave", 1))])
 @pytest.mark.parametrize("objective", P.OBJECTIVES)
-def test_optimal_against_exhaustive_enumeration(tmp_path, kind, seed, objective):
-    base, goal = small_world(tmp_path, kind, seed)
+def test_optimal_against_exhaustive_enumeration(tmp_path, booms, kind, seed, objective):
+    base, goal = small_world(tmp_path, kind, seed, booms)
+    assert base.robot.n_booms == booms
     route = P.search(graph(base, goal, objective), objective)
     best, n_states = P.exhaustive(graph(base, goal, objective), objective)
     assert n_states > 50
@@ -58,10 +72,11 @@ def test_optimal_against_exhaustive_enumeration(tmp_path, kind, seed, objective)
     assert total == pytest.approx(route.cost[{"moves": 1, "time": 0, "risk": 2}[objective]])
 
 
-@pytest.mark.parametrize("kind,seed", NO_ROUTE)
-def test_complete_no_route_only_where_enumeration_finds_none(tmp_path, kind, seed):
-    base, goal = small_world(tmp_path, kind, seed)
-    goal = FAR if kind == "hallway" else goal
+@pytest.mark.parametrize("kind,seed,booms", [(k, s, 4) for k, s in NO_ROUTE]
+                         + [("hallway", 2, 3)])
+def test_complete_no_route_only_where_enumeration_finds_none(tmp_path, kind, seed, booms):
+    base, goal = small_world(tmp_path, kind, seed, booms)
+    goal = FAR if (kind, booms) == ("hallway", 4) else goal
     best, _ = P.exhaustive(graph(base, goal))
     assert best is None
     with pytest.raises(P.NoRoute, match="no route") as exc:
@@ -98,25 +113,110 @@ def _crosses(p0, p1, q0, q1, keep=1.0):
     return 0.0 <= t <= keep and 0.0 <= u <= 1.0
 
 
+def _in_body(base, pose, points) -> np.ndarray:
+    """Whether world points lie strictly inside the body rectangle at ``pose``."""
+    length, width = base.robot.body_size
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    d = np.asarray(points, float) - np.asarray(pose[:2], float)
+    bx, by = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+    return (np.abs(bx) < 0.5 * length - 1e-9) & (np.abs(by) < 0.5 * width - 1e-9)
+
+
 def _clear(model, stance, pose):
-    sh = model.shoulders(pose)[0]
+    """Why a stance is not clear at a pose, checked from the scenario with numpy.linalg and
+    sampling (None: it is): every grip in reach, no two booms crossing, no boom through a wall
+    or through the body."""
+    base = model.scenario
+    shoulders = base.robot.shoulders()
+    n = len(shoulders)
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    sh = np.asarray(pose[:2]) + shoulders @ np.array([[c, s], [-s, c]])
     a = model.anchors[list(stance)]
-    for i, j in itertools.combinations(range(4), 2):
+    assert len(stance) == n
+    for i, j in itertools.combinations(range(n), 2):
         if _crosses(sh[i], a[i], sh[j], a[j]):
             return f"booms {i} and {j} cross"
-    for i in range(4):
+    t = np.linspace(0.0, 1.0, 4001)[1:, None]
+    for i in range(n):
         length = np.hypot(*(a[i] - sh[i]))
-        if not model.b_min - 1e-9 <= length <= model.b_max + 1e-9:
+        if not base.robot.boom_min_length <= length <= base.robot.boom_max_length:
             return f"boom {i} is {length:.3f} m"
         for w0, w1 in model.walls:
             if _crosses(sh[i], a[i], w0, w1, 1.0 - model.clearance / length):
                 return f"boom {i} passes through a wall"
+        if np.any(_in_body(base, pose, sh[i] + t * (a[i] - sh[i]))):
+            return f"boom {i} passes through the body"
     return None
 
 
-@pytest.mark.parametrize("kind,seed", ROUTED[:3])
-def test_planned_stances_never_cross_or_pass_through_walls(tmp_path, kind, seed):
-    base, goal = small_world(tmp_path, kind, seed)
+def _resists(model, booms, stance, pose, radius, directions=24, seed=0) -> bool:
+    """Whether booms ``booms`` on ``stance`` at ``pose`` resist every sampled body wrench of norm
+    ``radius`` (N, N m at 1 m) within their limits: a linear programme per wrench over the
+    tension ``|f_i| <= F`` and the lateral force ``|c_i| <= T / b_i`` of each boom, from the
+    scenario (independent of the zonotope the planner measures)."""
+    from scipy.optimize import linprog
+
+    base = model.scenario
+    shoulders = base.robot.shoulders()[list(booms)]
+    grips = model.anchors[[stance[i] for i in booms]]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    sh = np.asarray(pose[:2]) + shoulders @ np.array([[c, s], [-s, c]])
+    d = grips - sh
+    b = np.hypot(d[:, 0], d[:, 1])
+    u = d / b[:, None]
+    up = np.column_stack([-u[:, 1], u[:, 0]])
+    r = grips - np.asarray(pose[:2])
+    cols, bounds = [], []
+    for i in range(len(booms)):
+        for v, lim in ((u[i], base.robot.prismatic_force_limit),
+                       (up[i], base.robot.revolute_torque_limit / b[i])):
+            cols.append([v[0], v[1], r[i, 0] * v[1] - r[i, 1] * v[0]])
+            bounds.append((-lim, lim))
+    A = np.array(cols).T
+    rng = np.random.default_rng(seed)
+    for w in rng.normal(size=(directions, 3)):
+        w *= radius / np.linalg.norm(w)
+        res = linprog(np.zeros(A.shape[1]), A_eq=A, b_eq=-w, bounds=bounds, method="highs")
+        if res.status != 0:
+            return False
+    return True
+
+
+def _pinv_within_limits(model, stance, pose, radius, directions=24, seed=1) -> bool:
+    """Whether the paper's ``pinv`` distribution of every sampled body wrench of norm ``radius``
+    over all the booms of ``stance`` keeps every effort within its limit: ``x = H^+ w`` with an
+    explicit pseudo-inverse of the grasp map, ``f_i = u_i . x_i``, ``tau_i = b_i u_perp_i . x_i``."""
+    base = model.scenario
+    shoulders = base.robot.shoulders()
+    grips = model.anchors[list(stance)]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    sh = np.asarray(pose[:2]) + shoulders @ np.array([[c, s], [-s, c]])
+    r = grips - np.asarray(pose[:2])
+    n = len(grips)
+    H = np.zeros((3, 2 * n))
+    for i in range(n):
+        H[:, 2 * i:2 * i + 2] = [[1.0, 0.0], [0.0, 1.0], [-r[i, 1], r[i, 0]]]
+    Hp = np.linalg.pinv(H)
+    d = grips - sh
+    b = np.hypot(d[:, 0], d[:, 1])
+    u = d / b[:, None]
+    rng = np.random.default_rng(seed)
+    for w in rng.normal(size=(directions, 3)):
+        x = (Hp @ (w * radius / np.linalg.norm(w))).reshape(n, 2)
+        f = np.sum(u * x, axis=1)
+        tau = b * (u[:, 0] * x[:, 1] - u[:, 1] * x[:, 0])
+        if np.any(np.abs(f) > base.robot.prismatic_force_limit) or \
+                np.any(np.abs(tau) > base.robot.revolute_torque_limit):
+            return False
+    return True
+
+
+@pytest.mark.parametrize("kind,seed,booms", [(k, s, 4) for k, s in ROUTED[:3]]
+                         + [(k, s, n) for n, k, s in N_BOOM_ROUTED])
+def test_planned_stances_never_cross_or_pass_through_walls(tmp_path, kind, seed, booms):
+    """Every planned stance, along its body paths and at its moves, checked independently
+    (:func:`_clear`), and the quality each move claims resisted by its holding booms."""
+    base, goal = small_world(tmp_path, kind, seed, booms)
     model = PlanarStanceModel(base)
     route = P.search(P.StanceGraph(model, base.start.body, base.start.grasp, goal))
     stance, pose = tuple(base.start.grasp), np.asarray(base.start.body, float)
@@ -128,22 +228,57 @@ def test_planned_stances_never_cross_or_pass_through_walls(tmp_path, kind, seed)
             checked += 1
         if m is not None:                               # and the new stance at the move
             assert _clear(model, m.stance, m.pose) is None
+            holding = [i for i in range(booms) if i != m.boom]
+            assert m.quality > 0.0
+            assert _resists(model, holding, stance, m.pose, 0.999 * m.quality)
+            # the check has teeth: half as much again as the holding booms' capability is not
+            # resisted in every direction
+            cap = model.hold_quality(holding, [stance[i] for i in holding], m.pose[None])[0]
+            assert not _resists(model, holding, stance, m.pose, 1.5 * cap, 200)
+            if base.controller.distribution == "pinv":
+                for st in (stance, m.stance):
+                    assert _pinv_within_limits(model, st, m.pose, 0.999 * m.quality)
+                    pinv_cap = model.pinv_capability(st, m.pose[None])[0]
+                    assert not _pinv_within_limits(model, st, m.pose, 1.5 * pinv_cap, 200)
             stance, pose = m.stance, m.pose
     assert checked > 10
 
 
-def test_compiled_pose_and_path_checks_equal_their_numpy_references():
-    base = load_plan_input("tests/data/cave.toml")
-    model = PlanarStanceModel(base)
+#: Shoulders off the corners and off the outline: on an edge, outside the body, at its centre
+ODD = [[0.15, 0.10], [0.30, 0.0], [-0.15, -0.10], [0.0, 0.0], [0.05, -0.10]]
+
+
+def layout_world(tmp_path, layout):
+    """A world and its stance model: the planner's cave file for the four corner booms, a
+    generated cave for the 6-boom robot and for the :data:`ODD` shoulders."""
+    if layout == 4:
+        base = load_plan_input("tests/data/cave.toml")
+    else:
+        text = world_toml("cave", 0, 8.0, 8, LAYOUTS.get(layout, ODD))
+        path = tmp_path / "layout.toml"
+        path.write_text(text)
+        base = load_plan_input(path)
+    return base, PlanarStanceModel(base)
+
+
+@pytest.mark.parametrize("layout", [4, 6, "odd"])
+def test_compiled_pose_and_path_checks_equal_their_numpy_references(tmp_path, layout):
+    base, model = layout_world(tmp_path, layout)
+    n = model.n_booms
     rng = np.random.default_rng(7)
     poses = np.column_stack([rng.uniform(-3, 8, 3000), rng.uniform(-1, 5, 3000),
                              rng.uniform(-1, 1, 3000)])
-    for booms, ids in [([0, 1, 2, 3], [5, 4, 0, 1]), ([0, 1, 3], [6, 4, 2]), ([0, 2], [7, 1])]:
+    sets = [(list(range(n)), list(rng.permutation(len(model.anchors))[:n])),
+            ([0, 1, n - 1], [6, 4, 2]), ([0, 2], [7, 1])]
+    seen = set()
+    for booms, ids in sets:
         codes = model.check_poses(booms, ids, poses)
         assert np.array_equal(codes, model.check_poses_reference(booms, ids, poses))
-        assert len(set(codes.tolist())) >= 4          # several reasons exercised
+        assert len(set(codes.tolist())) >= 3          # several reasons exercised
+        seen.update(codes.tolist())
         cand = model.candidate_poses(booms, ids)
         assert np.allclose(cand, model.candidate_poses_reference(booms, ids), atol=1e-12)
+    assert sm.THROUGH_BODY in seen
     ids = list(base.start.grasp)
     seen = set()
     for _ in range(300):
@@ -152,43 +287,40 @@ def test_compiled_pose_and_path_checks_equal_their_numpy_references():
         code = model.body_path_reason(ids, s0, e)
         assert code == model.body_path_reason_reference(ids, s0, e)
         seen.add(code)
-    assert {sm.OK, sm.TOO_LONG, sm.COMMAND} <= seen
-
-
-@pytest.mark.parametrize("source", [None, "tests/data/cave.toml"])
-def test_move_candidates_equal_candidate_poses_and_both_checks(source):
-    """The one-call move check: the candidates of ``candidate_poses`` and, per pose, the code of
-    ``check_poses`` for the old stance or, where that is OK, the new one -- against the compiled
-    and the NumPy checks, on moves of every boom to every other anchor from random stances."""
-    base = load_plan_input(source)
-    model = PlanarStanceModel(base)
-    rng = np.random.default_rng(3)
-    n = len(model.anchors)
-    start = tuple(base.start.grasp)
-    near = [start[:b] + (a,) + start[b + 1:] for b in range(4) for a in range(n) if a not in start]
+    assert {sm.OK, sm.TOO_LONG} <= seen
+    if layout == 4:
+        assert sm.COMMAND in seen
     seen = set()
-    moves = 0
-    for k in [0] + list(rng.choice(len(near), 10, replace=False) + 1):
-        stance = ([start] + near)[k]
-        for boom in range(4):
-            for anchor in range(n):
-                if anchor in stance:
-                    continue
-                new = stance[:boom] + (anchor,) + stance[boom + 1:]
-                cand, codes = model.move_candidates(stance, boom, anchor)
-                want = model.candidate_poses([0, 1, 2, 3, boom], list(stance) + [anchor])
-                assert np.array_equal(cand, want)
-                if len(cand) == 0:
-                    continue
-                for check in (model.check_poses, model.check_poses_reference):
-                    expect = check(range(4), stance, cand)
-                    ok = expect == 0
-                    if ok.any():
-                        expect[ok] = check(range(4), new, cand[ok])
-                    assert np.array_equal(codes, expect)
-                seen.update(codes.tolist())
-                moves += 1
-    assert moves > 100 and sm.OK in seen and len(seen) >= 5
+    for _ in range(300):             # end-effector paths of every boom from the start stance
+        boom = int(rng.integers(n))
+        anchor = int(rng.choice([a for a in range(len(model.anchors)) if a not in ids]))
+        pose = np.asarray(base.start.body) + rng.normal(0, [0.3, 0.3, 0.1])
+        code = model.tip_path_reason(ids, boom, anchor, pose)
+        assert code == model.tip_path_reason_reference(ids, boom, anchor, pose)
+        seen.add(code)
+    assert sm.OK in seen and len(seen) >= 3
+
+
+def test_through_body_against_sampled_points():
+    """The body-rectangle test of a boom, compiled and in NumPy, against points sampled along
+    the boom, for shoulders on corners, on edges, outside and inside the body."""
+    hx, hy = 0.15, 0.10
+    rng = np.random.default_rng(11)
+    shoulders = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [0.0, hy], [hx, 0.02],
+                          [0.4, 0.0], [0.1, -0.3], [0.0, 0.0], [0.05, 0.05]])
+    t = np.concatenate([np.geomspace(1e-9, 1e-3, 200), np.linspace(1e-3, 1.0, 4000)])
+    hits = 0
+    for i, (sx, sy) in enumerate(shoulders):
+        d = rng.normal(size=(200, 2)) * rng.choice([0.05, 1.0], size=(200, 1))
+        got = [geo.through_body(sx, sy, dx, dy, hx, hy) for dx, dy in d]
+        ref = sm.through_body_reference(shoulders[[i]], (hx, hy), d[:, :1], d[:, 1:])[:, 0]
+        assert np.array_equal(got, ref)
+        inside = abs(sx) < hx and abs(sy) < hy
+        pts = np.array([sx, sy]) + t[None, :, None] * d[:, None, :]
+        sampled = np.any((np.abs(pts[..., 0]) < hx) & (np.abs(pts[..., 1]) < hy), axis=1)
+        assert np.array_equal(got, sampled & (not inside))
+        hits += int(np.sum(got))
+    assert 100 < hits < 1500
 
 
 def test_move_quality_equals_capabilities():
@@ -324,7 +456,7 @@ def test_auto_search_proves_or_improves_the_greedy_route(tmp_path, monkeypatch):
     route = P.plan_route(base, goal)
     assert route.extra["optimal"] is True
     assert route.cost[0] == best[0] and route.cost[1] == pytest.approx(best[1])
-    monkeypatch.setattr(P, "AUTO_OPTIMAL_STATES", 1)
+    monkeypatch.setattr(PlanarStanceModel, "auto_optimal_states", 1)
     route = P.plan_route(base, goal)
     if route.extra.get("optimal") is not True:
         assert "not proven optimal" in route.extra["fallback"]

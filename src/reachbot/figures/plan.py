@@ -61,19 +61,21 @@ def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
         ax_map.plot(poses[:, 0], poses[:, 1], color=BODY_COLOR, linewidth=1.6,
                     linestyle=(0, (4, 2.5)), zorder=3, label="body path")
         length, width = sc.robot.body_size
+        shoulders = sc.robot.shoulders()
+        every = [True] * len(shoulders)
         labels: dict = {}
         for k, s in enumerate(stances):
             robot = RobotArtist(ax_map, length, width, alpha=1.0 if k == 0 else 0.45,
-                                zorder=6 if k == 0 else 5)
-            robot.update(s["pose"], anchors[s["stance"]], [True] * 4)
+                                zorder=6 if k == 0 else 5, shoulders=shoulders)
+            robot.update(s["pose"], anchors[s["stance"]], every)
             labels.setdefault(tuple(np.round(s["pose"][:2], 3)), []).append(str(k))
         for where, ks in labels.items():       # stances taken at one pose share a label
             ax_map.annotate(",".join(ks), where, xytext=(0, 9), textcoords="offset points",
                             ha="center", fontsize=8, fontweight="bold", color=BODY_DARK,
                             zorder=8)
         g = route.goal_pose
-        RobotArtist(ax_map, length, width, zorder=6).update(g, anchors[stances[-1]["stance"]],
-                                                            [True] * 4)
+        RobotArtist(ax_map, length, width, zorder=6, shoulders=shoulders).update(
+            g, anchors[stances[-1]["stance"]], every)
         ax_map.plot(g[0], g[1], marker="*", markersize=10, color="#d62728", linestyle="none",
                     zorder=9, label="goal")
         ax_map.set_xlim(lo[0], hi[0])

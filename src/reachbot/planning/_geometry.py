@@ -53,7 +53,46 @@ def cross_segments(p0x, p0y, p1x, p1y, q0x, q0y, q1x, q1y, t_max):
 
 
 @jit
-def _pose_code(x, y, phi, corners, signs, grips, all_corners, walls, b_min, b_max, clearance,
+def through_body(sx, sy, dx, dy, hx, hy):
+    """Whether a boom from shoulder ``(sx, sy)`` to ``(sx + dx, sy + dy)`` (body frame, m)
+    passes through the open body rectangle ``|x| < hx, |y| < hy``.
+
+    The points ``s + t d``, ``t in (0, 1]``, inside both slabs of the rectangle form one open
+    interval of ``t`` (Liang-Barsky clipping); the boom passes through the body when that
+    interval is not empty. A shoulder on a corner thus fails exactly when the boom points into
+    the body's quadrant there, one on an edge when it points into the body's half-plane, one
+    outside the body when its boom crosses the rectangle. A shoulder strictly inside the body
+    is never refused: its boom leaves the (convex) body once and cannot come back.
+    """
+    if abs(sx) < hx and abs(sy) < hy:
+        return False
+    lo = 0.0
+    hi = 1.0
+    if dx == 0.0:
+        if not abs(sx) < hx:
+            return False
+    else:
+        t1 = (-hx - sx) / dx
+        t2 = (hx - sx) / dx
+        if t1 > t2:
+            t1, t2 = t2, t1
+        lo = max(lo, t1)
+        hi = min(hi, t2)
+    if dy == 0.0:
+        if not abs(sy) < hy:
+            return False
+    else:
+        t1 = (-hy - sy) / dy
+        t2 = (hy - sy) / dy
+        if t1 > t2:
+            t1, t2 = t2, t1
+        lo = max(lo, t1)
+        hi = min(hi, t2)
+    return lo < hi
+
+
+@jit
+def _pose_code(x, y, phi, corners, half, grips, all_corners, walls, b_min, b_max, clearance,
                normals, mu_n, mu_t, load, sh, length, outline):
     """Reason code of one pose (see :func:`pose_codes`); ``sh``, ``length``, ``outline`` are
     scratch arrays of shapes (m, 2), (m,), (4, 2)."""
@@ -76,7 +115,7 @@ def _pose_code(x, y, phi, corners, signs, grips, all_corners, walls, b_min, b_ma
             short = True
         dbx = c * dx + s * dy
         dby = -s * dx + c * dy
-        if dbx * signs[i, 0] < 0.0 and dby * signs[i, 1] < 0.0:
+        if through_body(corners[i, 0], corners[i, 1], dbx, dby, half[0], half[1]):
             inward = True
     if long:
         return TOO_LONG
@@ -118,7 +157,7 @@ def _pose_code(x, y, phi, corners, signs, grips, all_corners, walls, b_min, b_ma
 
 
 @jit
-def _moved_code(x, y, phi, i, gx, gy, nx, ny, grip, mn, mt, corners, signs, grips, walls, b_min,
+def _moved_code(x, y, phi, i, gx, gy, nx, ny, grip, mn, mt, corners, half, grips, walls, b_min,
                 b_max, clearance, load, sh):
     """Reason code of a pose for a stance that differs from one with code OK at the same pose
     in boom ``i`` alone, now on grip ``(gx, gy)`` (normal ``(nx, ny)``, mean strengths ``mn``,
@@ -136,7 +175,7 @@ def _moved_code(x, y, phi, i, gx, gy, nx, ny, grip, mn, mt, corners, signs, grip
         return TOO_SHORT
     dbx = c * dx + s * dy
     dby = -s * dx + c * dy
-    if dbx * signs[i, 0] < 0.0 and dby * signs[i, 1] < 0.0:
+    if through_body(corners[i, 0], corners[i, 1], dbx, dby, half[0], half[1]):
         return THROUGH_BODY
     for j in range(corners.shape[0]):      # the pairs in the order (lower, higher) of the check
         if j < i:
@@ -163,15 +202,17 @@ def _moved_code(x, y, phi, i, gx, gy, nx, ny, grip, mn, mt, corners, signs, grip
 
 
 @jit_cold
-def pose_codes(poses, corners, signs, grips, all_corners, walls, b_min, b_max, clearance,
+def pose_codes(poses, corners, half, grips, all_corners, walls, b_min, b_max, clearance,
                normals, mu_n, mu_t, load):
     """Reason code per pose for booms (shoulders ``corners``, body frame) holding ``grips``.
 
     Parameters
     ----------
     poses : numpy.ndarray, shape (K, 3)
-    corners, signs, grips : numpy.ndarray, shape (m, 2)
-        The booms' shoulders (body frame, m), the signs of those corners, their grips (m).
+    corners, grips : numpy.ndarray, shape (m, 2)
+        The booms' shoulders (body frame, m) and their grips (m).
+    half : numpy.ndarray, shape (2,)
+        Half length and half width of the body rectangle, m (:func:`through_body`).
     all_corners : numpy.ndarray, shape (4, 2)
         The body outline (body frame, m), counter-clockwise.
     walls : numpy.ndarray, shape (W, 2, 2)
@@ -195,25 +236,28 @@ def pose_codes(poses, corners, signs, grips, all_corners, walls, b_min, b_max, c
     sh = np.empty((m, 2))
     length = np.empty(m)
     outline = np.empty((all_corners.shape[0], 2))
-    near = _walls_near(poses, grips, all_corners, walls)
+    near = _walls_near(poses, grips, corners, all_corners, walls)
     for k in range(poses.shape[0]):
-        out[k] = _pose_code(poses[k, 0], poses[k, 1], poses[k, 2], corners, signs, grips,
+        out[k] = _pose_code(poses[k, 0], poses[k, 1], poses[k, 2], corners, half, grips,
                             all_corners, near, b_min, b_max, clearance, normals, mu_n, mu_t,
                             load, sh, length, outline)
     return out
 
 
 @jit
-def _walls_near(poses, grips, all_corners, walls):
+def _walls_near(poses, grips, corners, all_corners, walls):
     """The walls whose bounding boxes meet the box of every boom and body edge at ``poses``.
 
-    A boom runs from its shoulder, within the body's corner radius of the pose, to its grip;
-    a body edge lies within that radius. A wall outside the box of those points can meet none
-    of them, so leaving it out changes no code.
+    A boom runs from its shoulder (``corners``, body frame), within the radius of the farthest
+    shoulder or body corner from the pose, to its grip; a body edge lies within that radius. A
+    wall outside the box of those points can meet none of them, so leaving it out changes no
+    code.
     """
     r = 0.0
     for i in range(all_corners.shape[0]):
         r = max(r, math.sqrt(all_corners[i, 0] ** 2 + all_corners[i, 1] ** 2))
+    for i in range(corners.shape[0]):
+        r = max(r, math.sqrt(corners[i, 0] ** 2 + corners[i, 1] ** 2))
     lox = math.inf
     loy = math.inf
     hix = -math.inf
@@ -252,18 +296,22 @@ def _walls_near(poses, grips, all_corners, walls):
 
 
 @jit_cold
-def move_codes(poses, stance, boom, anchor, corners, signs, anchors, walls, b_min, b_max,
-               clearance, normals, mu_n, mu_t, load):
-    """Reason code per transition pose of a move: that of :func:`pose_codes` for the four booms
+def move_codes(poses, stance, boom, anchor, corners, half, outline, anchors, walls, b_min,
+               b_max, clearance, normals, mu_n, mu_t, load):
+    """Reason code per transition pose of a move: that of :func:`pose_codes` for all the booms
     on ``stance`` and, where that is OK, for the new stance (boom ``boom`` on ``anchor``) -- the
     codes of the two calls, in one.
 
     Parameters
     ----------
     poses : numpy.ndarray, shape (K, 3)
-    stance : numpy.ndarray of int64, shape (4,)
+    stance : numpy.ndarray of int64, shape (n,)
     boom, anchor : int
-    corners, signs : numpy.ndarray, shape (4, 2)
+    corners : numpy.ndarray, shape (n, 2)
+        The booms' shoulders, body frame, m.
+    half, outline
+        The body rectangle's half sizes, shape (2,), and outline, shape (4, 2), as in
+        :func:`pose_codes`.
     anchors, normals : numpy.ndarray, shape (N, 2)
         Every anchor of the world and its wall normal.
     mu_n, mu_t : numpy.ndarray, shape (N,) or (0,)
@@ -300,15 +348,15 @@ def move_codes(poses, stance, boom, anchor, corners, signs, anchors, walls, b_mi
     out = np.zeros(poses.shape[0], np.int64)
     sh = np.empty((m, 2))
     length = np.empty(m)
-    outline = np.empty((corners.shape[0], 2))
-    near = _walls_near(poses, g_both, corners, walls)
+    scratch = np.empty((outline.shape[0], 2))
+    near = _walls_near(poses, g_both, corners, outline, walls)
     for k in range(poses.shape[0]):
-        code = _pose_code(poses[k, 0], poses[k, 1], poses[k, 2], corners, signs, g_old,
-                          corners, near, b_min, b_max, clearance, n_old, mn_old, mt_old, load,
-                          sh, length, outline)
+        code = _pose_code(poses[k, 0], poses[k, 1], poses[k, 2], corners, half, g_old,
+                          outline, near, b_min, b_max, clearance, n_old, mn_old, mt_old, load,
+                          sh, length, scratch)
         if code == OK:             # the new stance: only the checks of the moving boom
             code = _moved_code(poses[k, 0], poses[k, 1], poses[k, 2], boom, ax, ay, nx, ny, grip,
-                               mn, mt, corners, signs, g_old, near, b_min, b_max, clearance,
+                               mn, mt, corners, half, g_old, near, b_min, b_max, clearance,
                                load, sh)
         out[k] = code
     return out
@@ -372,7 +420,7 @@ def _command_ratio(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_li
 
 
 @jit_cold
-def path_code(start, end, step, angle_step, corners, signs, grips, all_corners, walls, b_min,
+def path_code(start, end, step, angle_step, corners, half, grips, all_corners, walls, b_min,
               b_max, clearance, normals, mu_n, mu_t, load, gain, force_limit, torque_limit,
               max_ratio):
     """Reason code of a straight body path (compiled twin of
@@ -400,7 +448,7 @@ def path_code(start, end, step, angle_step, corners, signs, grips, all_corners, 
             x, y, phi = end[0], end[1], end[2]
         else:
             x, y, phi = start[0] + f * dx, start[1] + f * dy, start[2] + f * dphi
-        code = _pose_code(x, y, phi, corners, signs, grips, all_corners, walls, b_min, b_max,
+        code = _pose_code(x, y, phi, corners, half, grips, all_corners, walls, b_min, b_max,
                           clearance, normals, mu_n, mu_t, load, sh, length, outline)
         if code != OK:
             return code
@@ -558,7 +606,7 @@ def _effort(x, y, phi, corners, grips, wx, wy, wm, force_limit, torque_limit, i,
 def move_quality(poses, hold_corners, hold_grips, corners, grips_old, grips_new, force_limit,
                  torque_limit, length_scale, with_pinv):
     """Quality of transition poses: the wrench capability of the holding booms, and with
-    ``with_pinv`` no more than the ``pinv`` capability of the old and new four-boom stances.
+    ``with_pinv`` no more than the ``pinv`` capability of the old and new stances (all booms).
 
     Returns
     -------
@@ -582,7 +630,7 @@ def move_quality(poses, hold_corners, hold_grips, corners, grips_old, grips_new,
 
 
 @jit_cold
-def tip_code(a0, a1, pose, boom, corners, signs, grips, walls, b_min, b_max, clearance, step):
+def tip_code(a0, a1, pose, boom, corners, half, grips, walls, b_min, b_max, clearance, step):
     """Reason code of an end-effector's straight path from ``a0`` to ``a1`` for boom ``boom``
     with the body at ``pose`` and the other booms on ``grips`` (compiled twin of
     ``PlanarStanceModel.tip_path_reason_reference``).
@@ -592,8 +640,11 @@ def tip_code(a0, a1, pose, boom, corners, signs, grips, walls, b_min, b_max, cle
     a0, a1 : numpy.ndarray, shape (2,)
     pose : numpy.ndarray, shape (3,)
     boom : int
-    corners, signs : numpy.ndarray, shape (4, 2)
-    grips : numpy.ndarray, shape (4, 2)
+    corners : numpy.ndarray, shape (n, 2)
+        The booms' shoulders, body frame, m.
+    half : numpy.ndarray, shape (2,)
+        The body rectangle's half sizes, m (:func:`through_body`).
+    grips : numpy.ndarray, shape (n, 2)
         The stance's grips (the moving boom's entry unused).
     walls : numpy.ndarray, shape (W, 2, 2)
     b_min, b_max, clearance, step : float
@@ -641,7 +692,7 @@ def tip_code(a0, a1, pose, boom, corners, signs, grips, walls, b_min, b_max, cle
         dy = a0[1] + f * ly - shy[boom]
         dbx = c * dx + s * dy
         dby = -s * dx + c * dy
-        if dbx * signs[boom, 0] < 0.0 and dby * signs[boom, 1] < 0.0:
+        if through_body(corners[boom, 0], corners[boom, 1], dbx, dby, half[0], half[1]):
             return THROUGH_BODY
     for j in range(m):
         if j == boom:

@@ -82,11 +82,6 @@ def register(app) -> None:
                 fail("--goal: give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
             base = load_plan_input(scenario)
             spatial = is_spatial_scenario(base)
-            if not spatial:
-                from reachbot.scenario.schema import refuse_boom_layout
-
-                refuse_boom_layout(base, "the planner",
-                                   "give its waypoints in the scenario file")
             g = parse_goal(goal, dim=3 if spatial else 2) if goal is not None else None
         except ScenarioError as exc:
             fail(f"scenario {exc}")

@@ -23,8 +23,8 @@ evaluated when it is popped) on a lexicographic cost:
 - ``moves``: (end-effector moves, estimated time);
 - ``time``: (estimated time, moves);
 - ``risk``: (grip risk in micro-nats, moves, estimated time), the risk of a move being
-  ``-sum log P(grip holds the design load)`` over the new stance's four grips at the
-  transition pose (:meth:`hold_risk`).
+  ``-sum log P(grip holds the design load)`` over the new stance's grips at the transition
+  pose (:meth:`hold_risk`).
 
 The heuristic is admissible and consistent: a boom whose anchor lies farther than ``d`` from
 the goal must move at least ``ceil((d - R) / 2R)`` times (``R``: boom reach plus shoulder
@@ -39,8 +39,10 @@ end-effector move. The simulated traversal (``reachbot run``) measures the real 
 The search is complete over this graph: it stops only when the goal is reached or every state
 reachable from the start has been expanded (bounded by :data:`MAX_STATES`).
 
-The graph and the searches know nothing of geometry: a planar scenario is planned with
-:class:`reachbot.planning.stance_model.PlanarStanceModel` (poses ``(x, y, phi)``), a 3D one with
+The graph and the searches know nothing of geometry: they ask a stance model the questions of
+:class:`reachbot.planning.contract.StanceModel`. A planar scenario is planned with
+:class:`reachbot.planning.stance_model.PlanarStanceModel` (poses ``(x, y, phi)``, 3 to 16 booms
+on the scenario's shoulders, walls), a 3D one with
 :class:`reachbot.planning.spatial_model.SpatialStanceModel` (poses ``(x, y, z, quaternion)``,
 goal ``(x, y, z)``, any number of booms, the terrain and gravity).
 """
@@ -54,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from reachbot.errors import InputError, ScenarioError
+from reachbot.planning.contract import StanceModel
 from reachbot.planning import stance_model as sm
 from reachbot.planning.stance_model import PlanarStanceModel
 
@@ -220,14 +223,15 @@ class StanceGraph:
 
     Parameters
     ----------
-    model : PlanarStanceModel (or a 3D model with the same methods)
-    start_pose : array_like, shape (3,)
+    model : reachbot.planning.contract.StanceModel
+        The planar or the 3D stance model.
+    start_pose : array_like, shape (3,) or (7,)
     start_stance : sequence of int
     goal : array_like, shape (2,) or (3,)
         Goal position (and heading).
     """
 
-    def __init__(self, model, start_pose, start_stance, goal):
+    def __init__(self, model: StanceModel, start_pose, start_stance, goal):
         self.model = model
         self.start_pose = np.asarray(start_pose, float)
         self.start_stance = tuple(int(a) for a in start_stance)
@@ -238,8 +242,7 @@ class StanceGraph:
         self._paths: dict = {}
         self._goal: dict = {}
         self.blocked: dict = {}     # stance -> {reason: count} of refused moves
-        radius = model.b_max + float(np.max(np.linalg.norm(model.corners, axis=1)))
-        self.radius = radius
+        self.radius = radius = model.reach_radius
         self.dim = dim = model.anchors.shape[1]
         self._goal_dist = np.linalg.norm(model.anchors - self.goal[:dim], axis=1)
         self._anchor_moves = np.maximum(0, np.ceil((self._goal_dist - radius) / (2 * radius)))
@@ -250,14 +253,6 @@ class StanceGraph:
         self._near: dict = {}       # stance -> its neighbours()
         self.evaluated = 0
         self.need_risk = True       # the search clears it for objectives without risk
-
-    def _quality(self, stance, poses):
-        """Quality of a four-boom stance at poses: its wrench capability, and with the paper's
-        ``pinv`` distribution no more than what ``pinv`` reaches within the limits."""
-        q = self.model.hold_quality(self.booms, stance, poses)
-        if self.model.check_commands:
-            q = np.minimum(q, self.model.pinv_capability(stance, poses))
-        return q
 
     def move(self, stance, boom, anchor):
         """The transition of boom ``boom`` of ``stance`` to ``anchor``: ``(pose, quality,
@@ -273,30 +268,11 @@ class StanceGraph:
 
     def _compute_move(self, stance, boom, anchor, new):
         model = self.model
-        ids = list(stance) + [anchor]
-        booms = self.booms
-        holding = [i for i in booms if i != boom]
-        fused = getattr(model, "move_candidates", None)
-        given = None
-        if fused is not None:      # the candidates and both stances' checks in one call
-            out = fused(stance, boom, anchor)
-            cand, codes = out[0], out[1]
-            if len(out) > 2:       # and the quality of every candidate
-                given = out[2]
-        else:
-            cand = model.candidate_poses(booms + [boom], ids)
-            codes = None
+        # the candidates and both stances' checks in one call (and the 3D model's qualities)
+        cand, codes, given = model.move_candidates(stance, boom, anchor)
         if len(cand) == 0:
             return None, 0.0, sm.NO_POSE
-        if codes is not None:
-            ok = codes == 0
-        else:
-            codes = model.check_poses(booms, stance, cand)
-            ok = codes == 0
-            if ok.any():
-                c2 = model.check_poses(booms, new, cand[ok])
-                codes[np.flatnonzero(ok)[c2 != 0]] = c2[c2 != 0]
-                ok = codes == 0
+        ok = codes == 0
         if not ok.any():
             return None, 0.0, int(np.bincount(codes).argmax()) if codes.any() else sm.NO_POSE
         quality = given[ok] if given is not None else model.move_quality(boom, stance, new,
@@ -369,7 +345,7 @@ class StanceGraph:
             if r != sm.OK:
                 reason = r
                 continue
-            q = float(self._quality(stance, cands[j][None])[0])
+            q = float(model.stance_quality(stance, cands[j][None])[0])
             if q > best_q:
                 best, best_q = cands[j], q
         hit = (best, best_q, sm.OK if best is not None else reason)
@@ -378,13 +354,13 @@ class StanceGraph:
 
     def neighbours(self, stance):
         """``(boom, anchor)`` of every adjacent stance worth evaluating: the new anchor within
-        two reaches of each of the stance's four (a necessary condition for a transition pose)."""
+        two reaches of each of the stance's (a necessary condition for a transition pose)."""
         hit = self._near.get(stance)
         if hit is None:
             held = set(stance)
             a = self.model.anchors
             reach = 2.0 * self.radius
-            # the body must reach all five anchors of a move: each within two reaches of the others
+            # the body must reach every anchor of a move: each within two reaches of the others
             d = np.max(np.linalg.norm(a[list(stance), None, :] - a[None, :, :], axis=2), axis=0)
             near = [int(k) for k in np.flatnonzero(d <= reach) if int(k) not in held]
             hit = self._near[stance] = [(boom, anchor) for boom in self.booms for anchor in near]
@@ -694,7 +670,7 @@ def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 2
 
 def _no_route(graph, state, dist, expanded) -> NoRoute:
     stance, pose = state
-    reasons = getattr(graph.model, "reasons", sm.REASONS)
+    reasons = graph.model.reasons
     _, _, goal_reason = graph.goal_reach(stance, pose)
     counts = graph.blocked.get(state, {})
     parts = [f"the goal from there: {reasons.get(goal_reason, 'blocked')}"]
@@ -713,9 +689,6 @@ def _no_route(graph, state, dist, expanded) -> NoRoute:
     return NoRoute(msg, {"stance": list(stance), "pose": [float(v) for v in pose],
                          "distance": dist}, expanded)
 SEARCHES = ("auto", "optimal", "greedy")
-#: States the bounded optimal search may expand under ``search="auto"`` (about 1 s here; the
-#: small worlds of the tests need at most a few hundred).
-AUTO_OPTIMAL_STATES = 1_000
 
 
 def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode: str = "auto",
@@ -729,13 +702,13 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     goal : sequence of float
         ``(x, y)`` or ``(x, y, phi)``, m and rad; ``(x, y, z)``, m, for a 3D scenario.
     objective : {"moves", "risk", "time"}
-    model : stance model, optional
+    model : reachbot.planning.contract.StanceModel, optional
         Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario, or
         :class:`reachbot.planning.spatial_model.SpatialStanceModel` of a 3D one.
     search_mode : {"auto", "optimal", "greedy"}
         ``optimal``: :func:`search` (A*, optimal, up to :data:`MAX_STATES` states); ``greedy``:
         :func:`greedy_search`; ``auto``: greedy, then A* bounded by the greedy route's cost for
-        up to :data:`AUTO_OPTIMAL_STATES` states, which either finds a cheaper route, proves the
+        up to the model's ``auto_optimal_states`` states, which either finds a cheaper route, proves the
         greedy one optimal, or runs out (``route.extra["optimal"]`` says which).
 
     Raises
@@ -756,7 +729,7 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     start = (np.concatenate([scenario.start.body, scenario.start.attitude]) if spatial
              else scenario.start.body)
     graph = StanceGraph(model, start, scenario.start.grasp, goal)
-    budget = getattr(model, "auto_optimal_states", AUTO_OPTIMAL_STATES)
+    budget = model.auto_optimal_states
     if search_mode == "optimal":
         route = search(graph, objective, weight=weight)
         route.extra["optimal"] = weight == 1.0

@@ -47,7 +47,7 @@ class PlanResult:
         Per stance: ``stance`` (anchor of each boom), ``pose``, ``boom`` (that moved into it;
         absent at the start), ``hold_capability`` (wrench capability of the booms that hold
         the body while the next boom moves, N; the stance's own booms for the last one),
-        ``wrench_capability`` (all four booms, N), ``least_task_wrench`` (least of the signed
+        ``wrench_capability`` (all the booms, N), ``least_task_wrench`` (least of the signed
         basis wrenches resisted with tensions up to the prismatic limit, N),
         ``grip_probability`` (probability that every grip holds the design load; 1 without a
         strength model) and ``least_fos`` (each boom pulling with the design load and bent by
@@ -140,14 +140,14 @@ def _stance_table(scenario, route) -> list[dict]:
 
     if is_spatial_scenario(scenario):
         return _stance_table3(scenario, route)
-    from reachbot.model.kinematics import body_corners
     from reachbot.model.stance_quality import least_fos, least_task_wrench, wrench_capability
     from reachbot.planning.stance_model import PlanarStanceModel
 
     model = route.extra.get("graph").model if route.extra.get("graph") else \
         PlanarStanceModel(scenario)
     robot = scenario.robot
-    corners = body_corners(*robot.body_size)
+    corners = model.corners
+    n = model.n_booms
     anchors = np.asarray(scenario.world.anchors, float)
     section = robot.boom.section()
     rows = []
@@ -157,12 +157,12 @@ def _stance_table(scenario, route) -> list[dict]:
         grips = anchors[list(stance)]
         nxt = route.moves[k] if k < len(route.moves) else None
         hold_pose = nxt.pose if nxt is not None else pose
-        holding = [i for i in range(4) if nxt is None or i != nxt.boom]
+        holding = [i for i in range(n) if nxt is None or i != nxt.boom]
         hold_cap = float(model.hold_quality(holding, [stance[i] for i in holding],
                                             np.asarray(hold_pose)[None])[0])
-        risk = float(model.hold_risk(range(4), stance, np.asarray(pose)[None])[0])
+        risk = float(model.hold_risk(range(n), stance, np.asarray(pose)[None])[0])
         lengths = np.hypot(*(grips - model.shoulders(np.asarray(pose))[0]).T)
-        fos, _, _ = least_fos(pose, corners, grips, np.full(4, model.design_load), section,
+        fos, _, _ = least_fos(pose, corners, grips, np.full(n, model.design_load), section,
                               laterals=robot.revolute_torque_limit / lengths)
         task, _ = least_task_wrench(pose, corners, grips, robot.prismatic_force_limit)
         row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],

@@ -243,7 +243,6 @@ class SpatialStanceModel:
 
     pose_size = 7
     reasons = REASONS
-    check_commands = False      # the planar pinv command check has no 3D counterpart here
     #: States the bounded optimal search of ``search="auto"`` may expand (a 3D edge costs
     #: about 1 ms, 10 to 100 times a planar one: the lava tube to (8, 0, -0.5) is proven
     #: optimal in 142 states, 10 s; to (15, 0, -0.5) 1,000 states take 65 s and prove nothing)
@@ -260,7 +259,6 @@ class SpatialStanceModel:
         self.arrays = arrays = robot_arrays(robot)
         self.n_booms = len(robot.booms)
         self.shoulders = arrays["shoulders"]
-        self.corners = self.shoulders              # StanceGraph's name for the shoulders
         self.axes = arrays["axes"]
         self.limits = arrays["limits"]
         rng = arrays["ranges"].copy()
@@ -270,6 +268,8 @@ class SpatialStanceModel:
         rng[:, 2, 1] -= reach_margin
         self.ranges = rng
         self.b_max = float(np.max(rng[:, 2, 1]))
+        #: m: the longest boom's reach plus the farthest shoulder from the body centre
+        self.reach_radius = self.b_max + float(np.max(np.linalg.norm(self.shoulders, axis=1)))
         self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 3)
         self.normals = anchor_normals3(scenario)
         st = scenario.world.anchor_strength
@@ -423,6 +423,10 @@ class SpatialStanceModel:
         notes), shape (K,)."""
         return self._quality_of(list(booms), self.anchors[list(anchor_ids)], poses)
 
+    def stance_quality(self, stance, poses) -> np.ndarray:
+        """:meth:`hold_quality` of every boom holding ``stance`` at each pose, shape (K,)."""
+        return self.hold_quality(range(self.n_booms), stance, poses)
+
     def _grip_loads(self, booms, anchor_ids, poses, sh=None):
         """Pull-out (along the anchor's normal) and transverse loads, N, shape (K, m) each, of
         each boom's design tension (its prismatic limit) on its grip: the boom pulls the grip
@@ -532,11 +536,6 @@ class SpatialStanceModel:
         return out
 
     # --- candidates ------------------------------------------------------------------------
-    def could_reach(self, anchor_ids) -> bool:
-        a = self.anchors[list(anchor_ids)]
-        reach = 2.0 * (self.b_max + float(np.max(np.linalg.norm(self.shoulders, axis=1))))
-        return bool(np.all(np.linalg.norm(a[:, None] - a[None], axis=2) <= reach))
-
     def candidate_poses(self, booms, anchor_ids) -> np.ndarray:
         """Lattice poses where every boom of ``booms`` reaches its anchor with its joints in
         range (less the margins), shape (K, 7): the intersection of the pairs' lattice sets

@@ -17,8 +17,10 @@ vectorised over candidate body poses:
 A 3D robot gives the same methods for its poses ``(x, y, z, quaternion)`` and its terrain.
 
 Frames and units: ``C_w`` (the world), m and rad; a body pose is ``(x, y, phi)``, shape (3,);
-poses stack as shape (K, 3). Booms are numbered as in the scenario (0 front-left, 1 rear-left,
-2 rear-right, 3 front-right) and hold anchors of ``world.anchors`` by index.
+poses stack as shape (K, 3). Booms are numbered as in the scenario (``[[robot.booms]]``, 3 to
+16 of them on shoulders in the body frame; by default four at the corners: 0 front-left,
+1 rear-left, 2 rear-right, 3 front-right) and hold anchors of ``world.anchors`` by index; a
+stance holds one anchor per boom.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ REASONS = {
     BODY_IN_WALL: "the body would touch a wall",
     GRIP: "a grip would not hold the design load at its mean strength",
     TIP_THROUGH_WALL: "the end-effector's straight path would pass through a wall",
-    NO_POSE: "no body pose reaches all five anchors of the move",
+    NO_POSE: "no body pose reaches every anchor of the move (the stance's and the new one)",
     COMMAND: "the controller's pinv distribution of a body step would ask the booms for more "
              "than max_command_ratio times their limits",
 }
@@ -89,8 +91,32 @@ def segments_cross(p0, p1, q0, q1, t_max=1.0, eps=1e-12):
     return ok & (t >= 0.0) & (t <= t_max) & (u >= 0.0) & (u <= 1.0)
 
 
+def through_body_reference(shoulders, half, dbx, dby) -> np.ndarray:
+    """NumPy twin of :func:`reachbot.planning._geometry.through_body`, vectorised: whether booms
+    from ``shoulders`` (shape (m, 2), body frame, m) along the body-frame vectors
+    ``(dbx, dby)`` (shoulder to tip, m, shape (K, m) each) pass through the open body rectangle
+    ``|x| < half[0], |y| < half[1]``; shape (K, m) bool."""
+    sh = np.asarray(shoulders, float).reshape(-1, 2)
+    hx, hy = half
+    lo = np.zeros(np.shape(dbx))
+    hi = np.ones(np.shape(dbx))
+    out = np.ones(np.shape(dbx), bool)
+    for k, (d, h) in enumerate(((dbx, hx), (dby, hy))):
+        s0 = sh[:, k]
+        flat = d == 0.0
+        out &= ~(flat & ~(np.abs(s0) < h))      # parallel to the slab and not inside it
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (-h - s0) / d
+            t2 = (h - s0) / d
+        lo = np.where(flat, lo, np.maximum(lo, np.minimum(t1, t2)))
+        hi = np.where(flat, hi, np.minimum(hi, np.maximum(t1, t2)))
+    inside = (np.abs(sh[:, 0]) < hx) & (np.abs(sh[:, 1]) < hy)
+    return out & (lo < hi) & ~inside
+
+
 class PlanarStanceModel:
-    """The planar robot of a scenario in its world, as the planner sees it.
+    """The planar robot of a scenario in its world, as the planner sees it: any boom count of
+    the scenario (``robot.shoulders()``), the body rectangle ``robot.body_size``.
 
     Parameters
     ----------
@@ -112,6 +138,12 @@ class PlanarStanceModel:
 
     Attributes
     ----------
+    n_booms : int
+    corners : numpy.ndarray, shape (n_booms, 2)
+        The booms' shoulders, body frame, m (:meth:`reachbot.scenario.schema.RobotConfig.
+        shoulders`; the four body corners by default).
+    outline : numpy.ndarray, shape (4, 2)
+        The body rectangle's corners, body frame, m, counter-clockwise.
     anchors : numpy.ndarray, shape (N, 2)
     normals : numpy.ndarray, shape (N, 2)
         Unit wall normals of the anchors, out of the wall towards the start position.
@@ -119,19 +151,23 @@ class PlanarStanceModel:
         ``world.anchor_strength`` rows ``(mu_n, sigma_n, mu_t, sigma_t)``, N.
     """
 
-    n_booms = 4
     pose_size = 3
+    reasons = REASONS
+    #: States the bounded optimal search of ``search="auto"`` may expand (about 1 s here; the
+    #: small worlds of the tests need at most a few hundred).
+    auto_optimal_states = 1_000
 
     def __init__(self, scenario, reach_margin: float = 0.1, headings=(0.0, -0.15, 0.15, -0.3, 0.3),
                  grid: int = 9, design_load: float | None = None,
                  max_command_ratio: float = MAX_COMMAND_RATIO, clearance: float = 0.05):
-        from reachbot.scenario.schema import refuse_boom_layout
-
-        # its stances are those of the four corner booms
-        refuse_boom_layout(scenario, "the planner", "give its waypoints in the scenario file")
         robot = scenario.robot
         self.scenario = scenario
-        self.corners = body_corners(*robot.body_size)
+        self.outline = body_corners(*robot.body_size)
+        self.corners = np.ascontiguousarray(robot.shoulders(), dtype=float)
+        self.n_booms = len(self.corners)
+        self._all = tuple(range(self.n_booms))
+        # half length and width of the body rectangle (exactly the outline's coordinates)
+        self._half = np.abs(self.outline).max(axis=0)
         self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 2)
         walls = np.asarray(scenario.world.walls, float).reshape(-1, 2, 2)
         self.walls = walls[np.hypot(*(walls[:, 1] - walls[:, 0]).T) > 0.0]
@@ -160,24 +196,20 @@ class PlanarStanceModel:
         self.strength = None if st is None else np.asarray(st, float).reshape(-1, 4)
         self._mu_n = self._empty if st is None else self.strength[:, 0].copy()
         self._mu_t = self._empty if st is None else self.strength[:, 2].copy()
-        # the booms' body-frame corner signs: a boom must not point into the body's quadrant
-        self._sign = np.sign(self.corners)
-        self._reach = 2.0 * self.b_max + float(np.hypot(*robot.body_size))
+        #: m: a boom's reach plus the farthest shoulder from the body centre (one move carries
+        #: an anchor at most twice this far)
+        self.reach_radius = self.b_max + float(np.max(np.linalg.norm(self.corners, axis=1)))
 
     # --- geometry ---------------------------------------------------------------------------
-    def shoulders(self, poses) -> np.ndarray:
-        """Shoulder positions at body poses: shape (K, 4, 2), m (``C_w``)."""
+    def shoulders(self, poses, points=None) -> np.ndarray:
+        """Shoulder positions at body poses: shape (K, n_booms, 2), m (``C_w``); with
+        ``points`` (shape (m, 2), body frame, such as :attr:`outline`), those points instead."""
         p = np.asarray(poses, float).reshape(-1, 3)
+        b = self.corners if points is None else points
         c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
-        x = p[:, 0:1] + c * self.corners[:, 0] - s * self.corners[:, 1]
-        y = p[:, 1:2] + s * self.corners[:, 0] + c * self.corners[:, 1]
+        x = p[:, 0:1] + c * b[:, 0] - s * b[:, 1]
+        y = p[:, 1:2] + s * b[:, 0] + c * b[:, 1]
         return np.stack([x, y], axis=-1)
-
-    def could_reach(self, anchor_ids) -> bool:
-        """A cheap necessary condition: every pair of the anchors within two booms and the body."""
-        a = self.anchors[list(anchor_ids)]
-        d = np.hypot(*(a[:, None, :] - a[None, :, :]).transpose(2, 0, 1))
-        return bool(np.all(d <= self._reach))
 
     def check_poses(self, booms, anchor_ids, poses) -> np.ndarray:
         """Reason codes of :meth:`check_poses_reference`, compiled
@@ -185,31 +217,33 @@ class PlanarStanceModel:
         booms = list(booms)
         ids = list(anchor_ids)
         p = np.ascontiguousarray(np.asarray(poses, float).reshape(-1, 3))
-        return geo.pose_codes(p, self.corners[booms], self._sign[booms], self.anchors[ids],
-                              self.corners, self.walls, self.b_min, self.b_max, self.clearance,
+        return geo.pose_codes(p, self.corners[booms], self._half, self.anchors[ids],
+                              self.outline, self.walls, self.b_min, self.b_max, self.clearance,
                               *self._grip_args(ids))
 
     def move_candidates(self, stance, boom, anchor):
         """Candidate transition poses of boom ``boom`` moving from ``stance`` to ``anchor`` and
-        their reason codes: the poses of :meth:`candidate_poses` for the four booms and the
-        moving boom on its new anchor, and per pose the code of :meth:`check_poses` for the four
-        booms on ``stance`` or, where that is OK, on the new stance (both checks in one compiled
-        call: :func:`reachbot.planning._geometry.move_codes`).
+        their reason codes: the poses of :meth:`candidate_poses` for every boom and the moving
+        boom on its new anchor, and per pose the code of :meth:`check_poses` for every boom on
+        ``stance`` or, where that is OK, on the new stance (both checks in one compiled call:
+        :func:`reachbot.planning._geometry.move_codes`).
 
         Returns
         -------
-        (numpy.ndarray, numpy.ndarray)
-            Poses, shape (K, 3), and reason codes, shape (K,).
+        (numpy.ndarray, numpy.ndarray, None)
+            Poses, shape (K, 3), and reason codes, shape (K,); no qualities (the planner asks
+            :meth:`move_quality` for the poses that pass).
         """
         ids = list(stance)
         ids.append(anchor)
-        cand = self.candidate_poses((0, 1, 2, 3, boom), ids)
+        cand = self.candidate_poses(self._all + (boom,), ids)
         if len(cand) == 0:
-            return cand, np.zeros(0, np.int64)
+            return cand, np.zeros(0, np.int64), None
         return cand, geo.move_codes(cand, np.asarray(stance, np.int64), int(boom), int(anchor),
-                                    self.corners, self._sign, self.anchors, self.walls,
-                                    self.b_min, self.b_max, self.clearance, self.normals,
-                                    self._mu_n, self._mu_t, self.design_load)
+                                    self.corners, self._half, self.outline, self.anchors,
+                                    self.walls, self.b_min, self.b_max, self.clearance,
+                                    self.normals, self._mu_n, self._mu_t,
+                                    self.design_load), None
 
     def _grip_args(self, ids):
         if self.strength is None:
@@ -221,10 +255,10 @@ class PlanarStanceModel:
         """Why booms ``booms`` cannot hold anchors ``anchor_ids`` at each pose (0: they can).
 
         Tested in order (the first failure is the code): length within
-        ``[boom_min_length, boom_max_length]`` less the reach margin; the boom pointing out of
-        the body at its corner; no two booms crossing; no boom through a wall (its grip end on
-        the wall excluded); no body edge through a wall; each grip holding the design load at
-        its mean strength.
+        ``[boom_min_length, boom_max_length]`` less the reach margin; no boom through the body
+        rectangle (:func:`reachbot.planning._geometry.through_body`); no two booms crossing; no
+        boom through a wall (its grip end on the wall excluded); no body edge through a wall;
+        each grip holding the design load at its mean strength.
 
         Parameters
         ----------
@@ -254,8 +288,8 @@ class PlanarStanceModel:
         c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
         dbx = c * d[..., 0] + s * d[..., 1]                    # boom direction, body frame
         dby = -s * d[..., 0] + c * d[..., 1]
-        sg = self._sign[booms]
-        mark(np.any((dbx * sg[:, 0] < 0.0) & (dby * sg[:, 1] < 0.0), axis=1), THROUGH_BODY)
+        inward = through_body_reference(self.corners[booms], self._half, dbx, dby)
+        mark(np.any(inward, axis=1), THROUGH_BODY)
         m = len(booms)
         for i in range(m):
             for j in range(i + 1, m):
@@ -266,7 +300,7 @@ class PlanarStanceModel:
             keep = 1.0 - self.clearance / np.maximum(length, 1e-9)   # next to the grip
             hit = segments_cross(sh[:, :, None], a[:, :, None], w0, w1, keep[..., None])
             mark(np.any(hit, axis=(1, 2)), THROUGH_WALL)
-            allsh = self.shoulders(p)
+            allsh = self.shoulders(p, self.outline)
             nxt = np.roll(allsh, -1, axis=1)
             edge = segments_cross(allsh[:, :, None], nxt[:, :, None], w0, w1)
             mark(np.any(edge, axis=(1, 2)), BODY_IN_WALL)
@@ -313,12 +347,20 @@ class PlanarStanceModel:
         return wrench_capabilities(poses, self.corners[list(booms)], self.anchors[list(anchor_ids)],
                                    self.force_limit, self.torque_limit)
 
+    def stance_quality(self, stance, poses) -> np.ndarray:
+        """Quality of every boom holding ``stance`` at each pose: :meth:`hold_quality` and, with
+        the paper's ``pinv`` distribution, no more than :meth:`pinv_capability`; shape (K,), N."""
+        q = self.hold_quality(self._all, stance, poses)
+        if self.check_commands:
+            q = np.minimum(q, self.pinv_capability(stance, poses))
+        return q
+
     def move_quality(self, boom, stance, new, poses) -> np.ndarray:
         """Quality of transition poses for boom ``boom`` moving from ``stance`` to ``new``: the
         wrench capability of the holding booms (:meth:`hold_quality`) and, with the paper's
-        ``pinv`` distribution, no more than :meth:`pinv_capability` of either four-boom stance;
-        compiled (:func:`reachbot.planning._geometry.move_quality`), shape (K,), N."""
-        holding = [i for i in range(4) if i != boom]
+        ``pinv`` distribution, no more than :meth:`pinv_capability` of either stance (every
+        boom); compiled (:func:`reachbot.planning._geometry.move_quality`), shape (K,), N."""
+        holding = [i for i in self._all if i != boom]
         return geo.move_quality(np.ascontiguousarray(np.asarray(poses, float).reshape(-1, 3)),
                                 self.corners[holding], self.anchors[[stance[i] for i in holding]],
                                 self.corners, self.anchors[list(stance)], self.anchors[list(new)],
@@ -379,18 +421,18 @@ class PlanarStanceModel:
         return pts
 
     def body_path_reason(self, anchor_ids, start, end) -> int:
-        """Why the body cannot move straight from ``start`` to ``end`` while all four booms hold
+        """Why the body cannot move straight from ``start`` to ``end`` while every boom holds
         ``anchor_ids`` (0: it can): :meth:`body_path_reason_reference`, compiled
         (:func:`reachbot.planning._geometry.path_code`)."""
         ids = list(anchor_ids)
         return int(geo.path_code(
             np.asarray(start, float), np.asarray(end, float), self.step, self.angle_step,
-            self.corners, self._sign, self.anchors[ids], self.corners, self.walls, self.b_min,
+            self.corners, self._half, self.anchors[ids], self.outline, self.walls, self.b_min,
             self.b_max, self.clearance, *self._grip_args(ids), self._gain, self.force_limit,
             self.torque_limit, self.max_command_ratio if self.check_commands else 0.0))
 
     def body_path_reason_reference(self, anchor_ids, start, end) -> int:
-        """Why the body cannot move straight from ``start`` to ``end`` while all four booms hold
+        """Why the body cannot move straight from ``start`` to ``end`` while every boom holds
         ``anchor_ids`` (0: it can), in NumPy: the centre's path against the walls; every pose of
         :meth:`path_poses` (:meth:`check_poses_reference`); with the paper's ``pinv``
         distribution, one step's wrench ``diag(m, m, I) K_P step`` asks no more than
@@ -400,7 +442,7 @@ class PlanarStanceModel:
                 self.walls[:, 0], self.walls[:, 1])):
             return BODY_IN_WALL
         poses = self.path_poses(start, end)
-        codes = self.check_poses_reference(range(4), anchor_ids, poses)
+        codes = self.check_poses_reference(self._all, anchor_ids, poses)
         bad = codes[codes != 0]
         if len(bad):
             return int(bad[0])
@@ -422,13 +464,14 @@ class PlanarStanceModel:
 
         Parameters
         ----------
-        anchor_ids : sequence of int, length n
+        anchor_ids : sequence of int, length n_booms
+            The stance: the anchor of every boom.
         poses : array_like, shape (K, 3)
 
         Returns
         -------
-        numpy.ndarray, shape (K, 2n, 3)
-            Rows ``f_i / F`` (n of them) then ``tau_i / T``, per unit of ``(f_x, f_y, m_z)``.
+        numpy.ndarray, shape (K, 2 n_booms, 3)
+            Rows ``f_i / F`` (one per boom) then ``tau_i / T``, per unit of ``(f_x, f_y, m_z)``.
         """
         p = np.asarray(poses, float).reshape(-1, 3)
         g = self.anchors[list(anchor_ids)]
@@ -440,9 +483,10 @@ class PlanarStanceModel:
         h[:, 2, 0::2] = -r[..., 1]
         h[:, 2, 1::2] = r[..., 0]
         hp = np.linalg.pinv(h).reshape(len(p), n, 2, 3)              # x_i = hp[:, i] @ w
-        d = g[None] - self.shoulders(p)[:, :n] if n == 4 else None
-        if d is None:
-            raise ValueError("pinv_efforts needs the four booms' anchors")
+        if n != self.n_booms:
+            raise ValueError(f"pinv_efforts needs the anchors of all {self.n_booms} booms "
+                             f"(got {n})")
+        d = g[None] - self.shoulders(p)
         b = np.hypot(d[..., 0], d[..., 1])
         u = d / b[..., None]
         f = np.einsum("kic,kicw->kiw", u, hp) / self.force_limit
@@ -467,7 +511,7 @@ class PlanarStanceModel:
         """:meth:`tip_path_reason_reference`, compiled (:func:`reachbot.planning._geometry.
         tip_code`)."""
         return int(geo.tip_code(self.anchors[stance[boom]], self.anchors[new_anchor],
-                                np.asarray(pose, float), int(boom), self.corners, self._sign,
+                                np.asarray(pose, float), int(boom), self.corners, self._half,
                                 self.anchors[list(stance)], self.walls, self.b_min, self.b_max,
                                 self.clearance, self.step))
 
@@ -475,8 +519,8 @@ class PlanarStanceModel:
         """Why boom ``boom`` cannot carry its end-effector straight from its anchor in
         ``stance`` to ``new_anchor`` with the body at ``pose`` (0: it can): the path itself
         through a wall, and, at points along it no farther apart than ``planner.step``, the
-        moving boom's length, its direction out of the body, and no crossing with the other
-        booms or a wall."""
+        moving boom's length, not through the body, and no crossing with the other booms or a
+        wall."""
         a0 = self.anchors[stance[boom]]
         a1 = self.anchors[new_anchor]
         if len(self.walls):
@@ -500,10 +544,10 @@ class PlanarStanceModel:
             return TOO_SHORT
         c, s = math.cos(pose[2]), math.sin(pose[2])
         dbx, dby = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
-        sg = self._sign[boom]
-        if np.any((dbx * sg[0] < 0.0) & (dby * sg[1] < 0.0)):
+        if np.any(through_body_reference(self.corners[[boom]], self._half,
+                                         dbx[:, None], dby[:, None])):
             return THROUGH_BODY
-        for j in range(4):
+        for j in range(self.n_booms):
             if j != boom and np.any(segments_cross(sh[boom][None], tips, sh[j][None],
                                                    self.anchors[stance[j]][None])):
                 return CROSSING

@@ -39,7 +39,8 @@ def _walls(kind: str, length: float, rng) -> list:
     return walls
 
 
-def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = None) -> str:
+def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = None,
+               shoulders=None) -> str:
     """A generated world as scenario TOML text.
 
     Parameters
@@ -51,6 +52,9 @@ def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = N
         m along x.
     count : int, optional
         Anchors; default ``density`` per metre of wall.
+    shoulders : array_like, shape (n, 2), optional
+        The robot's boom shoulders (body frame, m), written as ``[[robot.booms]]``; default
+        the four body corners (no ``[robot]`` table).
 
     Raises
     ------
@@ -74,6 +78,9 @@ def world_toml(kind: str, seed: int, length: float = 15.0, count: int | None = N
                       "generate": {"count": int(count), "seed": int(seed)},
                       "strength": {"normal": params["normal"],
                                    "transverse": params["transverse"]}}}
+    if shoulders is not None:
+        data["robot"] = {"booms": [{"shoulder": [float(v) for v in row]}
+                                   for row in np.asarray(shoulders, float).reshape(-1, 2)]}
     start, grasp = _start(data, length)
     data["start"] = {"body": start, "grasp": grasp}
     data["waypoint"] = [{"body": start}]
@@ -100,7 +107,8 @@ def _start(data: dict, length: float):
     from reachbot.scenario.schema import ControllerConfig, PlannerConfig, RobotConfig
 
     probe = _Probe()
-    probe.robot, probe.world = RobotConfig(), world
+    probe.robot = RobotConfig.model_validate(data.get("robot", {}))
+    probe.world = world
     probe.controller, probe.planner = ControllerConfig(), PlannerConfig()
     for x in np.arange(-0.5, length / 3.0, 0.25):
         mid = _middle(walls, x)
@@ -112,10 +120,11 @@ def _start(data: dict, length: float):
         near = [a for a in range(len(anchors))
                 if np.hypot(*(anchors[a] - pose[:2])) <= model.b_max + 0.2]
         valid = []
-        for combo in itertools.permutations(near, 4):
-            if model.check_poses(range(4), combo, np.array([pose]))[0]:
+        every = range(model.n_booms)
+        for combo in itertools.permutations(near, model.n_booms):
+            if model.check_poses(every, combo, np.array([pose]))[0]:
                 continue
-            q = float(model.hold_quality(range(4), combo, np.array([pose]))[0])
+            q = float(model.hold_quality(every, combo, np.array([pose]))[0])
             if q > 0.0:
                 valid.append((q, combo))
         # the best-holding stance that has a move to make (a few tried, best first)
