@@ -1,4 +1,5 @@
-"""Planner speed (issue 9): the hallway plan and 50-anchor, 30 m generated caves.
+"""Planner speed (issue 9): the hallway plan and 50-anchor, 30 m generated caves; and
+(issue 19) generated 15 m hallways for the six-boom robot of ``tests/data/six_booms.toml``.
 
 Prints, per problem, the planning wall time with the compiled stance model (numba kernels of
 :mod:`reachbot.planning._geometry`, compiled and cached before timing), and for the hallway also
@@ -6,7 +7,7 @@ with the NumPy reference model (the same planner and search with every check run
 ``*_reference`` methods) and the ratio between the two, measured in this run. Targets of the
 issue: the hallway under 1 s, a 50-anchor 30 m cave under 5 s.
 
-Usage: ``python benchmarks/bench_route.py [--caves 5] [--search auto]``
+Usage: ``python benchmarks/bench_route.py [--caves 5] [--six 2] [--search auto]``
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def timed(base, goal, search, model=None, repeat=3):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--caves", type=int, default=5)
+    ap.add_argument("--six", type=int, default=2, help="six-boom 15 m hallways (seeds 0, 1, ...)")
     ap.add_argument("--search", default="auto")
     args = ap.parse_args()
     hallway = load_plan_input(None)
@@ -87,6 +89,16 @@ def main():
           f"(target: under 1 s)")
     times = []
     with tempfile.TemporaryDirectory() as tmp:
+        data = Path(__file__).parents[1] / "tests" / "data" / "six_booms.toml"
+        shoulders = load_plan_input(data).robot.shoulders()
+        for seed in range(args.six):
+            text = world_toml("hallway", seed, 15.0, None, shoulders)
+            path = Path(tmp) / f"six-{seed}.toml"
+            path.write_text(text)
+            t, r = timed(load_plan_input(path), goal_of(text, 15.0), args.search, repeat=1)
+            print(f"six-boom hallway 15 m, seed {seed}: {t:.3f} s ({len(r.moves)} moves, "
+                  f"{r.expanded} stances, "
+                  f"{'optimal' if r.extra.get('optimal') else 'not proven optimal'})", flush=True)
         for seed in range(args.caves):
             text = world_toml("cave", seed, 30.0, 50)
             path = Path(tmp) / f"cave-{seed}.toml"

@@ -323,6 +323,48 @@ def test_through_body_against_sampled_points():
     assert 100 < hits < 1500
 
 
+@pytest.mark.parametrize("source", [None, "tests/data/cave.toml", 6, "odd"])
+def test_move_candidates_equal_candidate_poses_and_both_checks(tmp_path, source):
+    """The one-call move check: the candidates of ``candidate_poses`` and, per pose, the code of
+    ``check_poses`` for the old stance or, where that is OK, the new one -- against the compiled
+    and the NumPy checks, on moves of every boom to every other anchor from random stances."""
+    if source in (6, "odd"):
+        base, model = layout_world(tmp_path, source)
+    else:
+        base = load_plan_input(source)
+        model = PlanarStanceModel(base)
+    rng = np.random.default_rng(3)
+    n = len(model.anchors)
+    every = list(range(model.n_booms))
+    start = tuple(base.start.grasp)
+    near = [start[:b] + (a,) + start[b + 1:] for b in every for a in range(n) if a not in start]
+    seen = set()
+    moves = 0
+    for k in [0] + list(rng.choice(len(near), min(10, len(near)), replace=False) + 1):
+        stance = ([start] + near)[k]
+        for boom in every:
+            for anchor in range(n):
+                if anchor in stance:
+                    continue
+                new = stance[:boom] + (anchor,) + stance[boom + 1:]
+                cand, codes, quality = model.move_candidates(stance, boom, anchor)
+                assert quality is None
+                want = model.candidate_poses(every + [boom], list(stance) + [anchor])
+                assert np.array_equal(cand, want)
+                if len(cand) == 0:
+                    continue
+                for check in (model.check_poses, model.check_poses_reference):
+                    expect = check(every, stance, cand)
+                    ok = expect == 0
+                    if ok.any():
+                        expect[ok] = check(every, new, cand[ok])
+                    assert np.array_equal(codes, expect)
+                seen.update(codes.tolist())
+                moves += 1
+    four = model.n_booms == 4
+    assert moves > (100 if four else 20) and sm.OK in seen and len(seen) >= (5 if four else 4)
+
+
 def test_move_quality_equals_capabilities():
     base = load_plan_input(None)
     model = PlanarStanceModel(base)

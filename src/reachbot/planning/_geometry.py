@@ -63,32 +63,33 @@ def through_body(sx, sy, dx, dy, hx, hy):
     the body's quadrant there, one on an edge when it points into the body's half-plane, one
     outside the body when its boom crosses the rectangle. A shoulder strictly inside the body
     is never refused: its boom leaves the (convex) body once and cannot come back.
+
+    On the outline (the usual shoulder) the interval starts at 0 and is not empty exactly when
+    the boom points inward across every face the shoulder lies on, ``d_k s_k < 0`` (the
+    rectangle is convex): that test is made without clipping.
     """
-    if abs(sx) < hx and abs(sy) < hy:
-        return False
-    lo = 0.0
-    hi = 1.0
-    if dx == 0.0:
-        if not abs(sx) < hx:
+    ax = abs(sx)
+    ay = abs(sy)
+    if ax <= hx and ay <= hy:
+        if ax < hx and ay < hy:
             return False
-    else:
-        t1 = (-hx - sx) / dx
-        t2 = (hx - sx) / dx
-        if t1 > t2:
-            t1, t2 = t2, t1
-        lo = max(lo, t1)
-        hi = min(hi, t2)
-    if dy == 0.0:
-        if not abs(sy) < hy:
-            return False
-    else:
-        t1 = (-hy - sy) / dy
-        t2 = (hy - sy) / dy
-        if t1 > t2:
-            t1, t2 = t2, t1
-        lo = max(lo, t1)
-        hi = min(hi, t2)
+        return (ax < hx or dx * sx < 0.0) and (ay < hy or dy * sy < 0.0)
+    lo, hi = _clip_slab(sx, dx, hx, 0.0, 1.0)
+    lo, hi = _clip_slab(sy, dy, hy, lo, hi)
     return lo < hi
+
+
+@jit
+def _clip_slab(s, d, h, lo, hi):
+    """The part of the interval ``(lo, hi)`` of ``t`` where ``|s + t d| < h`` (one slab of the
+    body rectangle, one coordinate): an empty interval (``lo >= hi``) when there is none."""
+    if d == 0.0:
+        return (lo, hi) if abs(s) < h else (1.0, 0.0)
+    t1 = (-h - s) / d
+    t2 = (h - s) / d
+    if t1 > t2:
+        t1, t2 = t2, t1
+    return max(lo, t1), min(hi, t2)
 
 
 @jit

@@ -1,8 +1,9 @@
 """What the stance planner asks of a robot and its world: the planar answers.
 
 The search of :mod:`reachbot.planning.planner` knows stances (the anchor held by each boom),
-body poses and costs, and nothing of geometry. It asks a *stance model* four questions, each
-vectorised over candidate body poses:
+body poses and costs, and nothing of geometry. It asks a *stance model* the questions of
+:class:`reachbot.planning.contract.StanceModel`, each vectorised over candidate body poses;
+at heart:
 
 - :meth:`PlanarStanceModel.check_poses`: can the booms of a stance hold these anchors at these
   poses (boom length range, no boom through the body, no boom crossing another boom or a wall,
@@ -14,7 +15,8 @@ vectorised over candidate body poses:
 - :meth:`PlanarStanceModel.path_poses` and :meth:`PlanarStanceModel.tip_path_reason`: is a
   straight body path, or a straight end-effector path, clear?
 
-A 3D robot gives the same methods for its poses ``(x, y, z, quaternion)`` and its terrain.
+A 3D robot gives the same methods for its poses ``(x, y, z, quaternion)`` and its terrain
+(:class:`reachbot.planning.spatial_model.SpatialStanceModel`).
 
 Frames and units: ``C_w`` (the world), m and rad; a body pose is ``(x, y, phi)``, shape (3,);
 poses stack as shape (K, 3). Booms are numbered as in the scenario (``[[robot.booms]]``, 3 to
