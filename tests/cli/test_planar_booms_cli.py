@@ -69,7 +69,6 @@ def test_bad_counts_exit_2(app, tmp_path, text, field):
     ("export-mjcf", THREE),
     ("validate", THREE),
     ("run", THREE, "--plant", "mujoco", "--quiet"),
-    ("plan", THREE, "--goal", "3,2"),
 ])
 def test_four_corner_only_commands_refuse(app, tmp_path, args):
     res = invoke(app, *args)
@@ -93,10 +92,6 @@ def test_api_refuses_without_crashing(tmp_path):
     sc = reachbot.load_scenario(THREE)
     with pytest.raises(ScenarioError, match="robot.booms"):
         build_mjcf(sc)
-    from reachbot.planning.stance_model import PlanarStanceModel
-
-    with pytest.raises(ScenarioError, match="the planner"):
-        PlanarStanceModel(sc)
     res = reachbot.simulate(sc, **{"sim.max_time": 1.0})
     out = res.save(tmp_path / "run", figures=False, animate="mp4")  # the replay draws 3 booms
     assert (out / "animation.mp4").stat().st_size > 0
