@@ -75,13 +75,7 @@ def run(
     if plant not in ("analytic", "mujoco"):
         fail(f"--plant: must be analytic or mujoco (got {plant!r})")
     if plant == "mujoco":
-        from reachbot.mujoco.plant import check_mujoco_options
         from reachbot.mujoco.plant import simulate_mujoco as simulate  # noqa: F811
-
-        try:
-            check_mujoco_options(sc)
-        except ScenarioError as exc:
-            _fail_scenario(exc)
     formats = _animate_formats(animate)
     if "mp4" in formats:
         from reachbot.scenario.schema import has_corner_booms

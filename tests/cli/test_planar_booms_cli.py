@@ -65,9 +65,6 @@ def test_bad_counts_exit_2(app, tmp_path, text, field):
 
 
 @pytest.mark.parametrize("args", [
-    ("export-mjcf", THREE),
-    ("validate", THREE),
-    ("run", THREE, "--plant", "mujoco", "--quiet"),
     ("run", THREE, "--animate", "mp4", "--quiet"),
     ("plan", THREE, "--goal", "3,2"),
     ("animate", THREE, "--output", "never.mp4"),
@@ -89,11 +86,8 @@ def test_grasp_failure_boom_checked_against_the_count(app, tmp_path):
 def test_api_refuses_without_crashing():
     import reachbot
     from reachbot.errors import InputError, ScenarioError
-    from reachbot.mujoco.mjcf import build_mjcf
 
     sc = reachbot.load_scenario(THREE)
-    with pytest.raises(ScenarioError, match="robot.booms"):
-        build_mjcf(sc)
     from reachbot.planning.stance_model import PlanarStanceModel
 
     with pytest.raises(ScenarioError, match="the planner"):

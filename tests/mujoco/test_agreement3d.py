@@ -112,29 +112,20 @@ def test_validate_command_and_mujoco_run_on_a_3d_scenario(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, bound", [("module", 1e-7), ("lava-tube", 2e-6)])
-def test_whole_traversal_agrees(name, bound):
+@pytest.mark.parametrize("name, overrides, bound", [
+    ("module", {}, 1e-7), ("lava-tube", {}, 2e-6),
+    # issue 19: a grasp failure (detected, re-gripped) and the qp distribution on MuJoCo
+    ("module", {"failure": {"boom": 0, "waypoint": 1, "delay": 5.0}}, 1e-7),
+    ("module", {"controller.distribution": "qp"}, 1e-7),
+    ("lava-tube", {"controller.distribution": "qp"}, 2e-6),
+])
+def test_whole_traversal_agrees(name, overrides, bound):
     # issue 11: under 1 mm over the whole traversals; measured 6e-9 m (module) and 6.4e-7 m
     # (lava-tube, the boom links' weight)
-    v = validate(name)
+    v = validate(name, **overrides)
     assert v.analytic.ok and v.mujoco.ok
+    assert v.compared["grip_events"]["same"] and v.compared["distribution_events"]["same"]
     np.testing.assert_array_equal(v.analytic.run.reached_step, v.mujoco.run.reached_step)
     assert v.max_body_difference < bound
     assert v.stages["all"]["tip_position"] < 1e-6
     assert v.agree
-
-
-@pytest.mark.parametrize("override,field", [
-    ({"failure": {"boom": 0, "waypoint": 1, "delay": 1.0}}, "failure"),
-    ({"sim.grip_release": True}, "sim.grip_release"),
-])
-def test_grip_loss_is_refused_on_the_mujoco_plant(override, field):
-    """The MuJoCo plant keeps every grip: a 3D scenario that can lose one is refused, naming the
-    key, before anything is built."""
-    from reachbot.errors import ScenarioError
-    from reachbot.mujoco.plant3d import check_mujoco_options3
-
-    sc = module_short().with_overrides(**override)
-    with pytest.raises(ScenarioError) as exc:
-        check_mujoco_options3(sc)
-    assert exc.value.field == field and "built-in plant only" in str(exc.value)

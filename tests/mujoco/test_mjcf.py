@@ -21,7 +21,10 @@ def rotated_start():
 
 SCENARIOS = {"hallway": lambda: reachbot.load_scenario(),
              "short": lambda: reachbot.load_scenario(DATA / "short.toml"),
-             "rotated": rotated_start}
+             "rotated": rotated_start,
+             "three-booms": lambda: reachbot.load_scenario(DATA / "three_booms.toml"),
+             "six-booms": lambda: reachbot.load_scenario(DATA / "six_booms.toml"),
+             "eight-booms": lambda: reachbot.load_scenario(DATA / "eight_booms.toml")}
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
@@ -37,7 +40,10 @@ def test_keyframe_closes_every_loop(name):
         assert np.linalg.norm(d.site_xpos[ix.tip_site[i], :2] - anchors[a]) < 1e-9
         assert d.site_xpos[ix.tip_site[i], 2] == 0.0
         assert d.eq_active[ix.grip_eq[i, a]]
-    assert d.eq_active.sum() == 4 and d.nefc == 12
+    n = sc.n_booms
+    assert len(ix.tip_site) == n and ix.actuator.shape == (n, 2) and m.nu == 2 * n
+    assert m.nv == 3 + 2 * n
+    assert d.eq_active.sum() == n and d.nefc == 3 * n
     # at rest with zero efforts nothing accelerates, and nothing moves over 200 steps
     assert np.abs(d.qacc).max() < 1e-9
     q0 = d.qpos.copy()
@@ -46,20 +52,24 @@ def test_keyframe_closes_every_loop(name):
     assert np.abs(d.qvel).max() < 1e-9
 
 
-def test_joint_coordinates_are_ours():
+@pytest.mark.parametrize("name", ["rotated", "six-booms"])
+def test_joint_coordinates_are_ours(name):
     # qpos of the body and boom joints are (x, y, phi) and (theta_i, b_i): the sites sit where our
     # kinematics puts the tips, for an arbitrary configuration
-    sc = rotated_start()
+    sc = SCENARIOS[name]()
     m, d, ix = load_model(sc)
     rng = np.random.default_rng(1)
-    corners = body_corners(*sc.robot.body_size)
+    corners = sc.robot.shoulders()
+    n = len(corners)
+    if name == "rotated":
+        assert np.array_equal(corners, body_corners(*sc.robot.body_size))
     for _ in range(5):
         d.qpos[ix.body_qpos] = [rng.uniform(-2, 2), rng.uniform(0, 4), rng.uniform(-3, 3)]
-        d.qpos[ix.theta_qpos] = rng.uniform(-3, 3, 4)
-        d.qpos[ix.b_qpos] = rng.uniform(0.5, 4, 4)
+        d.qpos[ix.theta_qpos] = rng.uniform(-3, 3, n)
+        d.qpos[ix.b_qpos] = rng.uniform(0.5, 4, n)
         mujoco.mj_kinematics(m, d)
         x, y, phi = d.qpos[ix.body_qpos]
-        for i in range(4):
+        for i in range(n):
             tip = tip_position(x, y, phi, corners[i, 0], corners[i, 1], d.qpos[ix.b_qpos[i]],
                                d.qpos[ix.theta_qpos[i]])
             assert d.site_xpos[ix.tip_site[i], :2] == pytest.approx(tip, abs=1e-12)

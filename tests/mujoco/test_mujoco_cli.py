@@ -61,47 +61,42 @@ def test_run_with_mujoco_plant_writes_the_same_run_folder(tmp_path):
     assert dx.max() < 1e-7
 
 
-REFUSED = [
-    ('[controller]\ndistribution = "qp"\n', "controller.distribution"),
-    ("[failure]\nboom = 0\nwaypoint = 1\ndelay = 1.0\n", "failure"),
-    ("[sim]\ngrip_release = true\n", "sim.grip_release"),
-]
-COMMANDS = [("run", "--plant", "mujoco"), ("validate",)]
-
-
-def _refusing_scenario(tmp_path, extra):
+def _scenario_with(tmp_path, extra, base=DATA / "short.toml"):
     sc = tmp_path / "sc.toml"
-    sc.write_text((DATA / "short.toml").read_text().replace("[[waypoint]]", extra + "[[waypoint]]", 1))
+    sc.write_text(base.read_text().replace("[[waypoint]]", extra + "[[waypoint]]", 1))
     return sc
 
 
-def _one_refusal_line(code, stderr, field):
-    assert code == 2, stderr
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0] and "built-in plant" in lines[0], stderr
-
-
-@pytest.mark.parametrize("extra, field", REFUSED)
-@pytest.mark.parametrize("command", COMMANDS)
-def test_options_of_the_builtin_plant_only_are_refused(tmp_path, extra, field, command):
-    """Every option and command in-process (Typer's test runner on the ``reachbot`` application,
-    which registers ``validate``); the console script itself in the test below."""
+def test_run_with_mujoco_plant_simulates_a_grasp_failure(tmp_path):
+    """What the MuJoCo plant once refused runs: ``[failure]`` from the command line, with the
+    grips in ``metrics.json`` as our plant's."""
     from typer.testing import CliRunner
 
     from reachbot.cli import app
 
-    out = tmp_path / "out"
-    res = CliRunner().invoke(app, [*command, str(_refusing_scenario(tmp_path, extra)), "--out",
-                                   str(out)])
-    assert "Traceback" not in res.stdout + res.stderr
-    _one_refusal_line(res.exit_code, res.stderr, field)
-    assert not out.exists()
+    sc = _scenario_with(tmp_path, "[failure]\nboom = 0\nwaypoint = 1\ndelay = 0.5\n")
+    runs = {}
+    for plant in ("analytic", "mujoco"):
+        out = tmp_path / plant
+        res = CliRunner().invoke(app, ["run", str(sc), "--plant", plant, "--out", str(out),
+                                       "--no-figures", "--quiet"])
+        assert res.exit_code == 0, res.stderr
+        runs[plant] = json.loads((out / "metrics.json").read_text())
+    assert runs["mujoco"]["plant"] == "mujoco"
+    ga, gb = runs["analytic"]["safety"]["grips"], runs["mujoco"]["safety"]["grips"]
+    assert gb["release_cause"] == "forced" and gb == ga
 
 
-@pytest.mark.parametrize("command", COMMANDS)
-def test_the_console_script_refuses_in_one_line(tmp_path, command):
-    extra, field = REFUSED[0]
+@pytest.mark.parametrize("command", ["export-mjcf", "validate"])
+def test_a_three_boom_robot_runs_on_mujoco_from_the_console_script(tmp_path, command):
     out = tmp_path / "out"
-    proc = reachbot_cli(*command, _refusing_scenario(tmp_path, extra), "--out", out)
-    _one_refusal_line(proc.returncode, proc.stderr, field)
-    assert not out.exists()
+    proc = reachbot_cli(command, DATA / "three_booms.toml", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    if command == "export-mjcf":
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_path(str(out))
+        assert m.nu == 6 and m.nv == 9
+    else:
+        report = json.loads((out / "validation.json").read_text())
+        assert report["agree"] and report["compared"]["booms"] == 3

@@ -40,12 +40,9 @@ def _fail_scenario(exc: ScenarioError) -> None:
 
 def _load(scenario: str | None, **overrides):
     from reachbot.scenario.loader import load_scenario
-    from reachbot.scenario.schema import refuse_boom_layout
 
     try:
-        sc = load_scenario(scenario, **overrides)
-        refuse_boom_layout(sc, "the MuJoCo model")
-        return sc
+        return load_scenario(scenario, **overrides)
     except ScenarioError as exc:
         _fail_scenario(exc)
 

@@ -7,10 +7,10 @@ from matplotlib.lines import Line2D
 
 from reachbot.figures._style import (
     BODY_DARK,
-    BOOM_COLORS,
     COMPONENT_COLORS,
     DPI,
     SWITCH_COLOR,
+    boom_color,
     envelope,
     grid,
     new_figure,
@@ -20,7 +20,6 @@ from reachbot.figures._style import (
 )
 from reachbot.figures.overview import plot_overview
 from reachbot.planning.waypoints import BODY
-from reachbot.simulation.layout import N_BOOMS
 
 #: Values below this are drawn at it on the logarithmic axes (exact agreement).
 FLOOR = 1e-12
@@ -31,6 +30,26 @@ def _log_series(ax, t, y, scale, **kw):
     y = np.where(np.isfinite(y), np.maximum(y, FLOOR * scale), np.nan)
     tt, yy = envelope(t, y)
     ax.plot(tt, yy, **kw)
+
+
+def _grip_marks(axes, result):
+    """Mark on each time axis where our run's grip let go and where it was gripped again (the
+    MuJoCo run's are the same steps when ``result.compared["grip_events"]["same"]``)."""
+    g = result.analytic.run.grips
+    dt = result.scenario.sim.dt
+    for step, color, label in ((g["release_step"], "#d62728", f"boom {g['release_boom']} lets go"),
+                               (g["regrasp_step"], "#2ca02c", "re-gripped")):
+        if step < 0:
+            continue
+        for k, ax in enumerate(axes):
+            ax.axvline(step * dt, color=color, lw=0.9, ls="--", zorder=1,
+                       label=label if k == 0 else None)
+
+
+def _wrapped(text: str, width: int = 110) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width))
 
 
 def plot_validation(result, dpi: float = DPI):
@@ -65,14 +84,15 @@ def plot_validation(result, dpi: float = DPI):
             top.plot(mb[f"tip{w.boom}_x"][rows], mb[f"tip{w.boom}_y"][rows], ":", color="black",
                      lw=1.0, zorder=9)
         handles = [Line2D([], [], color=BODY_DARK, lw=1.2, label="ours: body"),
-                   *[Line2D([], [], color=BOOM_COLORS[i], lw=1.0, label=f"ours: tip {i}")
-                     for i in range(N_BOOMS)],
+                   *[Line2D([], [], color=boom_color(i), lw=1.0, label=f"ours: tip {i}")
+                     for i in range(result.scenario.n_booms)],
                    Line2D([], [], color="black", ls=":", lw=1.2, label="MuJoCo")]
         top.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
         sc = result.scenario
         top.set_title(f"{sc.name}: our plant and MuJoCo (end-effector stage "
                       f"{sc.sim.end_effector_stage}, booms {result.boom_mass:g} kg) - body "
-                      f"agreement {1e3 * result.max_body_difference:.3g} mm")
+                      f"agreement {1e3 * result.max_body_difference:.3g} mm\n"
+                      + _wrapped(result.compared_text()), fontsize=8)
 
         t = d["t"]
         ax1 = fig.add_subplot(gs[1])
@@ -101,6 +121,7 @@ def plot_validation(result, dpi: float = DPI):
         ax3.set_ylabel("|ours - MuJoCo|")
         ax3.set_xlabel("time (s)")
         times, _ = switch_times(a.data["t"], a.data["waypoint"])
+        _grip_marks((ax1, ax2, ax3), result)
         for ax in (ax1, ax2, ax3):
             ax.set_yscale("log")
             for ts in times:
@@ -164,7 +185,8 @@ def plot_validation3(result, dpi: float = DPI):
                    Line2D([], [], color="black", ls=":", lw=1.2, label="MuJoCo")]
         views[1].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
         fig.suptitle(f"{sc.name}: our plant and MuJoCo (booms {result.boom_mass:g} kg) - body "
-                     f"agreement {1e3 * result.max_body_difference:.3g} mm", fontsize=10)
+                     f"agreement {1e3 * result.max_body_difference:.3g} mm\n"
+                     + _wrapped(result.compared_text()), fontsize=9)
 
         t = d["t"]
         ax1 = fig.add_subplot(gs[1, :])
@@ -193,6 +215,7 @@ def plot_validation3(result, dpi: float = DPI):
         ax3.set_ylabel("|ours - MuJoCo|")
         ax3.set_xlabel("time (s)")
         times, _ = switch_times(a.data["t"], a.data["waypoint"])
+        _grip_marks((ax1, ax2, ax3), result)
         for ax in (ax1, ax2, ax3):
             ax.set_yscale("log")
             for ts in times:

@@ -7,8 +7,10 @@ Model structure (all names are fixed, so scripts and the viewer can find things)
   turned) and the hinge ``body_yaw`` about the world z axis. Its inertial frame is at the
   centre of mass; mass and inertia are the *true* plant values (``robot.body_mass`` times
   ``sim.mass_scale``, the inertia times ``sim.inertia_scale``), as in our own plant.
-- ``boom{i}`` (i = 0..3, counter-clockwise from the front-left corner): a child of ``body`` at
-  corner ``c_i`` on the hinge ``theta{i}`` (the boom angle from the body x axis). It carries the
+- ``boom{i}`` (i = 0..n-1, the robot's booms in their order: by default the four corners
+  counter-clockwise from the front-left one, or the 3 to 16 shoulders of ``[[robot.booms]]``): a
+  child of ``body`` at the shoulder ``c_i`` on the hinge ``theta{i}`` (the boom angle from the
+  body x axis). It carries the
   boom's own small mass (``boom_mass``, at the shoulder, with an explicit small inertia).
 - ``ee{i}``: a child of ``boom{i}`` on the slide ``b{i}`` along the boom axis (the boom length);
   the end-effector point mass (``robot.end_effector_mass``, a tiny explicit inertia) with the tip
@@ -20,7 +22,7 @@ Model structure (all names are fixed, so scripts and the viewer can find things)
   stance itself, consistent with the anchors; the keyframe ``start`` holds the same state.
 - Actuators ``force{i}`` (on ``b{i}``) and ``torque{i}`` (on ``theta{i}``): motors with gear 1, so
   ``ctrl`` is ``(f_b, tau_theta)`` in N and N m; actuator ``2 i`` is the force and ``2 i + 1`` the
-  torque of boom i, i.e. ``data.ctrl.reshape(4, 2)`` is our efforts array. ``ctrlrange`` is plus or
+  torque of boom i, i.e. ``data.ctrl.reshape(n, 2)`` is our efforts array. ``ctrlrange`` is plus or
   minus the scenario's limits.
 - World: a site ``anchor{j}`` per anchor, a thin box geom ``wall{k}`` per wall segment (no
   collisions anywhere: contacts are disabled), and per possible anchoring (boom i on anchor j) a
@@ -49,8 +51,6 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-N_BOOMS = 4
-
 #: Default mass of each boom, kg. Our booms are massless, but MuJoCo rejects moving bodies without
 #: mass and inertia. The boom mass is the main physical difference between the plants: on the
 #: coupled hallway traversal the largest body difference is about 7 mm at 1e-2 kg, 1.3 mm at 1e-3,
@@ -76,6 +76,9 @@ ITERATIONS = 50
 WALL_THICKNESS = 0.05
 ANCHOR_RADIUS = 0.05
 EE_RADIUS = 0.04
+#: Boom colours (MJCF ``rgba``), repeated past the eighth boom.
+BOOM_RGBA = ("0 0.447 0.698 1", "0.835 0.369 0 1", "0 0.62 0.451 1", "0.8 0.475 0.655 1",
+             "0.941 0.894 0.259 1", "0.337 0.706 0.914 1", "0.902 0.624 0 1", "0 0 0 1")
 
 
 @dataclass(frozen=True)
@@ -86,16 +89,16 @@ class MjIndex:
     ----------
     body_qpos, body_dof : numpy.ndarray of int64, shape (3,)
         ``qpos`` and ``qvel`` addresses of ``body_x, body_y, body_yaw``.
-    theta_qpos, theta_dof, b_qpos, b_dof : numpy.ndarray of int64, shape (4,)
+    theta_qpos, theta_dof, b_qpos, b_dof : numpy.ndarray of int64, shape (n,)
         Addresses of each boom's hinge and slide.
-    actuator : numpy.ndarray of int64, shape (4, 2)
+    actuator : numpy.ndarray of int64, shape (n, 2)
         Actuator ids of ``(force{i}, torque{i})``.
-    grip_eq, grip_site : numpy.ndarray of int64, shape (4, n_anchors)
+    grip_eq, grip_site : numpy.ndarray of int64, shape (n, n_anchors)
         Connect equality and grip site of boom i on anchor j.
     hold_eq : numpy.ndarray of int64, shape (3,)
         The body-holding joint equalities (x, y, yaw).
     tip_site, shoulder_site, anchor_site : numpy.ndarray of int64
-        Site ids, shapes (4,), (4,), (n_anchors,).
+        Site ids, shapes (n,), (n,), (n_anchors,).
     """
 
     body_qpos: np.ndarray
@@ -127,14 +130,16 @@ class MjIndex:
         J, S, E, A = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE,
                       mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR)
         body_j = ids(J, ["body_x", "body_y", "body_yaw"])
-        theta_j = ids(J, [f"theta{i}" for i in range(N_BOOMS)])
-        b_j = ids(J, [f"b{i}" for i in range(N_BOOMS)])
+        n = sum(1 for k in range(model.njnt)
+                if (mujoco.mj_id2name(model, J, k) or "").startswith("theta"))
+        theta_j = ids(J, [f"theta{i}" for i in range(n)])
+        b_j = ids(J, [f"b{i}" for i in range(n)])
         anchor_site = np.array([k for k in range(model.nsite)
                                 if (mujoco.mj_id2name(model, S, k) or "").startswith("anchor")],
                                dtype=np.int64)
         n_anchors = len(anchor_site)
         anchor_site = ids(S, [f"anchor{j}" for j in range(n_anchors)])
-        pairs = [[f"grip{i}_{j}" for j in range(n_anchors)] for i in range(N_BOOMS)]
+        pairs = [[f"grip{i}_{j}" for j in range(n_anchors)] for i in range(n)]
         return cls(
             body_qpos=model.jnt_qposadr[body_j].astype(np.int64),
             body_dof=model.jnt_dofadr[body_j].astype(np.int64),
@@ -142,13 +147,13 @@ class MjIndex:
             theta_dof=model.jnt_dofadr[theta_j].astype(np.int64),
             b_qpos=model.jnt_qposadr[b_j].astype(np.int64),
             b_dof=model.jnt_dofadr[b_j].astype(np.int64),
-            actuator=ids(A, [n for i in range(N_BOOMS) for n in (f"force{i}", f"torque{i}")]
-                         ).reshape(N_BOOMS, 2),
-            grip_eq=np.array([ids(E, row) for row in pairs], dtype=np.int64).reshape(N_BOOMS, n_anchors),
-            grip_site=np.array([ids(S, row) for row in pairs], dtype=np.int64).reshape(N_BOOMS, n_anchors),
+            actuator=ids(A, [a for i in range(n) for a in (f"force{i}", f"torque{i}")]
+                         ).reshape(n, 2),
+            grip_eq=np.array([ids(E, row) for row in pairs], dtype=np.int64).reshape(n, n_anchors),
+            grip_site=np.array([ids(S, row) for row in pairs], dtype=np.int64).reshape(n, n_anchors),
             hold_eq=ids(E, ["hold_x", "hold_y", "hold_yaw"]),
-            tip_site=ids(S, [f"tip{i}" for i in range(N_BOOMS)]),
-            shoulder_site=ids(S, [f"shoulder{i}" for i in range(N_BOOMS)]),
+            tip_site=ids(S, [f"tip{i}" for i in range(n)]),
+            shoulder_site=ids(S, [f"shoulder{i}" for i in range(n)]),
             anchor_site=anchor_site,
         )
 
@@ -163,18 +168,18 @@ def _v(*values) -> str:
 
 
 def start_joints(scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Joint values of the start stance: ``(b, theta)`` of each boom, shapes (4,), (4,).
+    """Joint values of the start stance: ``(b, theta)`` of each boom, shapes (n,), (n,).
 
     Computed by :func:`reachbot.model.kinematics.boom_joints` from the start pose and the anchor
     each boom holds, so that every tip is exactly on its anchor.
     """
-    from reachbot.model.kinematics import body_corners, boom_joints
+    from reachbot.model.kinematics import boom_joints
 
-    corners = body_corners(*scenario.robot.body_size)
+    corners = scenario.robot.shoulders()
     anchors = np.asarray(scenario.world.anchors, float)
     x, y, phi = scenario.start.body
-    b = np.empty(N_BOOMS)
-    th = np.empty(N_BOOMS)
+    b = np.empty(len(corners))
+    th = np.empty(len(corners))
     for i, a in enumerate(scenario.start.grasp):
         b[i], th[i] = boom_joints(x, y, phi, corners[i, 0], corners[i, 1], anchors[a, 0], anchors[a, 1])
     return b, th
@@ -185,7 +190,7 @@ def start_qpos(scenario) -> np.ndarray:
     b), the ``start`` keyframe."""
     b, th = start_joints(scenario)
     q = list(scenario.start.body)
-    for i in range(N_BOOMS):
+    for i in range(len(b)):
         q += [th[i], b[i]]
     return np.array(q, float)
 
@@ -236,17 +241,13 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
                            ee_inertia=EE_INERTIA3 if ee_inertia is None else ee_inertia,
                            constraint_steps=constraint_steps, solimp=solimp, tolerance=tolerance,
                            iterations=iterations, visual_booms=visual_booms)
-    from reachbot.scenario.schema import refuse_boom_layout
-
-    refuse_boom_layout(scenario, "the MuJoCo model")
     if ee_inertia is None:
         ee_inertia = EE_INERTIA
     if not boom_mass > 0.0 or not ee_inertia > 0.0:
         raise ValueError("boom_mass and ee_inertia must be positive")
-    from reachbot.model.kinematics import body_corners
-
     r, sim, world = scenario.robot, scenario.sim, scenario.world
-    corners = body_corners(*r.body_size)
+    corners = r.shoulders()
+    n = len(corners)
     anchors = np.asarray(world.anchors, float)
     x0, y0, phi0 = (float(v) for v in scenario.start.body)
     b0, th0 = start_joints(scenario)
@@ -291,7 +292,7 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
     for j, (ax_, ay_) in enumerate(anchors):
         w(f'    <site name="anchor{j}" pos="{_v(ax_, ay_, 0.0)}" size="{_f(ANCHOR_RADIUS)}" '
           'rgba="0.95 0.95 0.95 1"/>')
-    for i in range(N_BOOMS):
+    for i in range(n):
         for j, (ax_, ay_) in enumerate(anchors):
             w(f'    <site name="grip{i}_{j}" pos="{_v(ax_, ay_, 0.0)}" size="0.01" group="5"/>')
     # The body frame is placed at the start pose; the slide axes are the world axes written in
@@ -305,8 +306,8 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
     w(f'      <geom name="body" type="box" size="{_v(0.5 * length, 0.5 * width, 0.03)}" '
       'rgba="0.96 0.86 0.54 1"/>')
     bi = boom_mass * BOOM_GYRATION ** 2
-    rgba = ("0 0.447 0.698 1", "0.835 0.369 0 1", "0 0.62 0.451 1", "0.8 0.475 0.655 1")
-    for i in range(N_BOOMS):
+    rgba = [BOOM_RGBA[i % len(BOOM_RGBA)] for i in range(n)]
+    for i in range(n):
         cx, cy = corners[i]
         w(f'      <body name="boom{i}" pos="{_v(cx, cy, 0.0)}" euler="{_v(0.0, 0.0, th0[i])}">')
         w(f'        <joint name="theta{i}" type="hinge" axis="0 0 1" ref="{_f(th0[i])}"/>')
@@ -324,12 +325,12 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
     w("  </worldbody>")
     if visual_booms:
         w("  <tendon>")
-        for i in range(N_BOOMS):
+        for i in range(n):
             w(f'    <spatial name="boom{i}" width="0.012" rgba="{rgba[i]}">'
               f'<site site="shoulder{i}"/><site site="tip{i}"/></spatial>')
         w("  </tendon>")
     w("  <equality>")
-    for i in range(N_BOOMS):
+    for i in range(n):
         for j in range(len(anchors)):
             active = "true" if grasp[i] == j else "false"
             w(f'    <connect name="grip{i}_{j}" site1="tip{i}" site2="grip{i}_{j}" active="{active}"/>')
@@ -337,7 +338,7 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
         w(f'    <joint name="{name}" joint1="{joint}" polycoef="0 0 0 0 0" active="false"/>')
     w("  </equality>")
     w("  <actuator>")
-    for i in range(N_BOOMS):
+    for i in range(n):
         w(f'    <motor name="force{i}" joint="b{i}" gear="1" ctrllimited="true" '
           f'ctrlrange="{_v(-r.prismatic_force_limit, r.prismatic_force_limit)}"/>')
         w(f'    <motor name="torque{i}" joint="theta{i}" gear="1" ctrllimited="true" '

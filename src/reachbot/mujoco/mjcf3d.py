@@ -67,8 +67,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from reachbot.mujoco.mjcf import (
-    ANCHOR_RADIUS, BOOM_GYRATION, BOOM_MASS, CONSTRAINT_STEPS, EE_RADIUS, ITERATIONS, SOLIMP,
-    TOLERANCE, _f, _v,
+    ANCHOR_RADIUS, BOOM_GYRATION, BOOM_MASS, BOOM_RGBA, CONSTRAINT_STEPS, EE_RADIUS, ITERATIONS,
+    SOLIMP, TOLERANCE, _f, _v,
 )
 
 #: Moment of inertia of a 3D end-effector about its own centre, kg m^2 (a point mass would be 0;
@@ -78,9 +78,6 @@ from reachbot.mujoco.mjcf import (
 #: at equal times; 6e-9 m at 1e-9, every switch at the same step).
 EE_INERTIA3 = 1e-9
 
-#: Colours of the booms (cycled for more than four).
-BOOM_RGBA = ("0 0.447 0.698 1", "0.835 0.369 0 1", "0 0.62 0.451 1", "0.8 0.475 0.655 1",
-             "0.941 0.894 0.259 1", "0.337 0.706 0.914 1", "0.902 0.624 0 1", "0 0 0 1")
 TERRAIN_RGBA = "0.62 0.58 0.52 0.35"
 
 

@@ -2,37 +2,52 @@
 
 :func:`simulate_mujoco3` runs a 3D scenario exactly as :func:`reachbot.api.simulate` does,
 except that the plant integrated each step is MuJoCo's model of :mod:`reachbot.mujoco.mjcf3d`
-instead of our analytic equations. The controller is the compiled kernel's own code
-(:func:`reachbot.simulation.kernel3d.command3`, :func:`~reachbot.simulation.kernel3d.
-apply_limits3`, :func:`~reachbot.simulation.kernel3d._reached`, :func:`~reachbot.simulation.
-kernel3d._log_row3` and the kernel's noise generator), fed with states read from MuJoCo.
-:func:`reachbot.mujoco.plant.simulate_mujoco` and ``reachbot run --plant mujoco`` hand 3D
-scenarios here. 3D runs are in the coupled end-effector mode (the only 3D mode).
+instead of our analytic equations: every force distribution, grasp failures and grips that let
+go. The decisions are the kernel's own code, fed with states read from MuJoCo: the shared state
+machine (:mod:`reachbot.simulation.state_machine`), :func:`reachbot.simulation.kernel3d._reached`,
+the command with its distribution, limits and noise
+(:func:`~reachbot.simulation.kernel3d.command_step`), the slip test
+(:func:`~reachbot.simulation.kernel3d.slipping_grip3`) and the log row
+(:func:`~reachbot.simulation.kernel3d._log_row3`, :func:`~reachbot.simulation.kernel3d.
+_log_grips3`). The run's arrays are the kernel's (:class:`reachbot.simulation.runner3d.
+KernelState3`). :func:`reachbot.mujoco.plant.simulate_mujoco` and ``reachbot run --plant
+mujoco`` hand 3D scenarios here. 3D runs are in the coupled end-effector mode (the only 3D mode).
 
 How one step of :func:`reachbot.simulation.kernel3d.run_chunk3` maps
 -------------------------------------------------------------------
-1. Measure: the kernel's state ``z`` (:data:`reachbot.simulation.layout3d.STATE`) from MuJoCo's
-   ``qpos``/``qvel``. The free joint's ``qpos`` is ``(p, q)`` as ours; its ``qvel`` is ``(v,
-   omega_r)`` with the angular velocity **in the body frame**, so ``omega = R(q) omega_r``
-   (``v`` is the centre-of-mass velocity in ``C_w`` in both: the body frame is at the centre of
-   mass). The moving boom's tip position and velocity are computed from MuJoCo's joints
+The MuJoCo operations are small compiled functions, the plant's side of the loop:
+:func:`mj_read_state3`, :func:`mj_grip_close3`, :func:`mj_grip_release3` and the plant step,
+MuJoCo's C ``mj_step`` (:func:`reachbot.mujoco.plant.compiled_loop`).
+
+1. Measure (:func:`mj_read_state3`): the kernel's state ``z``
+   (:data:`reachbot.simulation.layout3d.STATE`) from MuJoCo's ``qpos``/``qvel``. The free joint's
+   ``qpos`` is ``(p, q)`` as ours; its ``qvel`` is ``(v, omega_r)`` with the angular velocity
+   **in the body frame**, so ``omega = R(q) omega_r`` (``v`` is the centre-of-mass velocity in
+   ``C_w`` in both: the body frame is at the centre of mass). The tip position and velocity of
+   the boom without a grip (moving, or one that let go) are computed from MuJoCo's joints
    ``(alpha, beta, b)`` and their rates by the model's kinematics, ``t = p + R s_i + W_i b u``,
    ``t' = v + omega x (t - p) + W_i d(b u)/dt`` (MuJoCo's own site positions after ``mj_step``
    belong to the state before the step). The anchored booms' grip points are the grip sites
    their ``connect`` equalities hold them to.
-2. Target reached (same test, same tolerances): finishing an end-effector move closes the
-   gripper where the tip is: the grip site of (boom, new anchor) is moved to the tip and that
-   equality is switched on (``data.eq_active``). Our plant stops the end-effector there
-   (``Y_TIPV = 0``: its momentum is not passed to the body); the MuJoCo plant does the same by
-   setting the boom's joint rates to those that hold the tip still in the world,
-   ``q' = J^{-1} (0 - v - omega x (t - p))`` (the body's velocities are untouched), instead
-   of letting the soft constraint stop it over a few steps and push the body
-   (``stop_tip=False`` keeps MuJoCo's own impulse; see :mod:`reachbot.mujoco.validate`).
-   Starting a move switches the boom's equality off.
-3. Command, clip, noise: unchanged; the applied efforts go to ``data.ctrl`` (MuJoCo's own control
-   clamping is disabled, so what the kernel applies, noise included, is what acts).
-4. Plant: one ``mj_step`` (RK4 at the scenario's ``dt``, efforts held over the step).
-5. Checks after the step (finite state, body speed, boom lengths and elevations from MuJoCo's
+2. Target reached (same test, same tolerances, the state machine's transitions): closing a
+   gripper where the tip is (the end of a move, or a re-grasp of the lost anchor,
+   :func:`mj_grip_close3`) moves the grip site of (boom, anchor) to the tip and switches that
+   equality on (``data.eq_active``). Our plant stops the end-effector there (``Y_TIPV = 0``: its
+   momentum is not passed to the body); the MuJoCo plant does the same by setting the boom's
+   joint rates to those that hold the tip still in the world, ``q' = J^{-1} (0 - v - omega x (t -
+   p))`` (the body's velocities are untouched), instead of letting the soft constraint stop it
+   over a few steps and push the body (``stop_tip=False`` keeps MuJoCo's own impulse; see
+   :mod:`reachbot.mujoco.validate`). Starting a move switches the boom's equality off
+   (:func:`mj_grip_release3`).
+3. A grip that lets go (the scenario's ``[failure]`` when due, or with ``sim.grip_release`` a
+   grip whose cone the applied efforts exceed) switches its equality off: the end-effector body
+   then moves with its boom in MuJoCo's own dynamics. Detection delay and re-grasp as in the
+   kernel.
+4. Command, distribution, clip, noise: unchanged; the applied efforts go to ``data.ctrl``
+   (MuJoCo's own control clamping is disabled, so what the kernel applies, noise included, is
+   what acts).
+5. Plant: one ``mj_step`` (RK4 at the scenario's ``dt``, efforts held over the step).
+6. Checks after the step (finite state, body speed, boom lengths and elevations from MuJoCo's
    joints, the step limit) and the log row at every ``sim.log_interval``, with the same
    columns. Logged joint values, rates and tip positions are MuJoCo's own (an anchored tip is
    off its grip point by the constraint drift, which is logged too as
@@ -58,17 +73,20 @@ from reachbot.model.spatial import (
 )
 from reachbot.mujoco.mjcf import BOOM_MASS, CONSTRAINT_STEPS
 from reachbot.mujoco.mjcf3d import load_model3
-from reachbot.mujoco.plant import refuse_grip_loss
+from reachbot.mujoco.plant import DriftColumns, MujocoDriver, mujoco_result
 from reachbot.simulation import layout3d as L
-from reachbot.simulation.kernel import fill_normal, seed_state
 from reachbot.simulation.kernel3d import (
-    BODY, _log_row3, _reached, apply_limits3, command3,
+    BODY, END_EFFECTOR, _enter_target3, _free_tip, _grip_at_tip3, _log_grips3, _log_row3,
+    _reached, command_step, slipping_grip3,
 )
 from reachbot.simulation.layout import (
-    STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
+    LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
 )
 from reachbot.simulation.runner import CHUNK_STEPS, KernelRun, grip_events
-from reachbot.simulation.state_machine import CLOSE_NONE, EV_NEXT, target_reached
+from reachbot.simulation.state_machine import (
+    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
+    let_go, target_reached,
+)
 
 # The kernel's setting without inlining (as reachbot.mujoco.plant._compiled).
 _compiled = njit(cache=True, error_model="numpy",
@@ -135,16 +153,76 @@ def _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd):
     z[L.Y_TIPV + 2] = vz
 
 
+@jit
+def mj_read_state3(qpos, qvel, fa, jq, jd, shoulders, axes, free, z, R, W, c):
+    """Read the plant state back from MuJoCo: the body part of ``z`` (:func:`_read_state`) and,
+    if ``free`` >= 0 (the moving boom, or one that lost its grip), that boom's end-effector
+    position and velocity (:func:`_read_tip`). ``R, W`` (3, 3) and ``c`` (3,) are scratch; ``R``
+    holds ``R(q)`` afterwards."""
+    _read_state(qpos, qvel, fa, z, R)
+    if free >= 0:
+        _read_tip(z, R, W, c, shoulders, axes, free, qpos, qvel, jq, jd)
+
+
+@jit
+def mj_grip_close3(i, a, z, held, qvel, eq_active, site_pos, grip_eq, grip_site, shoulders, axes,
+                   jd, stop_tip, R, W, tri, c):
+    """Boom ``i``'s gripper closes on anchor ``a`` where its end-effector is, in MuJoCo.
+
+    The grip site of ``(i, a)`` is moved to the tip (``z[Y_TIP]``, m in ``C_w``) and that
+    ``connect`` equality is switched on; ``held[i] = a``. With ``stop_tip`` the boom's joint rates
+    are set to those that hold the tip still in the world, ``q' = J^{-1} (0 - v - omega x (t -
+    p))`` (:func:`reachbot.model.spatial.joint_rates`; the body's rates are untouched), as our
+    plant stops its end-effector. The caller then updates the run state as the kernel does
+    (:func:`reachbot.simulation.kernel3d._grip_at_tip3`: grip point, ``attached``,
+    ``S3_MOVING``). ``R`` must be ``R(q)`` of ``z``; ``W, tri`` (3, 3) and ``c`` (3,) are
+    scratch.
+    """
+    site = grip_site[i, a]
+    for j in range(3):
+        site_pos[site, j] = z[L.Y_TIP + j]
+    eq_active[grip_eq[i, a]] = 1
+    held[i] = a
+    if stop_tip:
+        shoulder_world(z, R, shoulders, i, c)
+        shoulder_axes(R, axes, i, W)
+        tx, ty, tz = z[L.Y_TIP], z[L.Y_TIP + 1], z[L.Y_TIP + 2]
+        _, _, b, cb = boom_triad(W, tx - c[0], ty - c[1], tz - c[2], tri)
+        rx, ry, rz = tx - z[0], ty - z[1], tz - z[2]
+        qa, qb, ql = joint_rates(tri, b, cb, -(z[7] + z[11] * rz - z[12] * ry),
+                                 -(z[8] + z[12] * rx - z[10] * rz),
+                                 -(z[9] + z[10] * ry - z[11] * rx))
+        qvel[jd[i, 0]] = qa
+        qvel[jd[i, 1]] = qb
+        qvel[jd[i, 2]] = ql
+
+
+@jit
+def mj_grip_release3(i, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes, jq, jd, R, W,
+                     c):
+    """Boom ``i``'s gripper lets go in MuJoCo: the ``connect`` equality of its anchor
+    ``held[i]`` is switched off (``held[i]`` keeps the anchor, for a re-grasp), so that the
+    end-effector body moves with the boom under the boom's efforts alone, and its position and
+    velocity are read back into ``z`` (:func:`_read_tip`). The caller has marked the boom free
+    as the kernel does (:func:`reachbot.simulation.kernel3d._free_tip`, whose end-effector at
+    rest at the grip this reading replaces by MuJoCo's). ``R`` must be ``R(q)`` of ``z``."""
+    eq_active[grip_eq[i, held[i]]] = 0
+    _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd)
+
+
 @_compiled
 def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes,
-             grips, attached, efforts, qpos, qvel, jq, jd, R, W, tri, c):
-    """A kernel log row, with MuJoCo's joint values, rates and tips, and the constraint drift."""
+             grips, attached, efforts, normals, prm, qpos, qvel, jq, jd, R, W, tri, c):
+    """A kernel log row (:func:`reachbot.simulation.kernel3d._log_row3` and its grip margins,
+    :func:`~reachbot.simulation.kernel3d._log_grips3`), with MuJoCo's joint values, rates and
+    tips, and the constraint drift."""
     n = istate[L.S_NLOG]
     if n >= log.shape[0]:
         return
     row = log[n]
     _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, grips, attached,
               efforts[0], efforts[1], R, W, tri, c)
+    _log_grips3(row, z, shoulders, axes, grips, attached, normals, efforts[1], prm, R, W, tri, c)
     quat_to_matrix(z[3:7], R)
     for i in range(shoulders.shape[0]):
         o = L.L3_BOOM0 + i * L.L3_BOOM_STRIDE
@@ -158,7 +236,6 @@ def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoul
         row[o + L.B3_TIPX] = tx
         row[o + L.B3_TIPY] = ty
         row[o + L.B3_TIPZ] = tz
-        row[o + L.B3_GRIP_MARGIN] = np.nan    # (this plant keeps every grip; no cone)
         if attached[i]:
             drift[n, i] = math.sqrt((tx - grips[i, 0]) ** 2 + (ty - grips[i, 1]) ** 2
                                     + (tz - grips[i, 2]) ** 2)
@@ -186,13 +263,21 @@ def _mj_booms_in_range(qpos, jq, ranges, attached, moving):
 def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, plan_anchor,
                   plan_wp, plan_final, plan_target, qpos, qvel, ctrl, eq_active, site_pos, fa, jq,
                   jd, act, grip_eq, grip_site, z, grips, attached, held, ref, tip_ref, efforts,
-                  istate, mstate, rng, clip_count, reached_step, log, drift, m33, vec6, m66, x,
-                  bs):
+                  istate, mstate, rng, clip_count, reached_step, log, drift, m33, vec3, vec6, m66,
+                  x, bs, settings, anchor_normals, normals, qlim, work, belief):
     """One iteration of the 3D closed loop around MuJoCo, up to (not including) the plant step.
 
-    First the checks of the step just taken (if any), then the state machine, the log row and
-    the command with its limits and noise, as in :func:`reachbot.simulation.kernel3d.
-    run_chunk3`; the applied efforts are written to ``ctrl``.
+    The step of :func:`reachbot.simulation.kernel3d.run_chunk3` in its order, with MuJoCo as the
+    plant: first the checks of the step just taken (if any); then the shared state machine
+    (:mod:`reachbot.simulation.state_machine`: target switching and re-grasp, the forced
+    failure, letting go, the controller's belief during the detection delay), the log row, the
+    kernel's command with its distribution, limits and noise
+    (:func:`reachbot.simulation.kernel3d.command_step`) and its slip test
+    (:func:`~reachbot.simulation.kernel3d.slipping_grip3`). A gripper closes
+    (:func:`mj_grip_close3`) or lets go (:func:`mj_grip_release3`) by switching its ``connect``
+    equality; the applied efforts are written to ``ctrl``. Arrays as in
+    :func:`~reachbot.simulation.kernel3d.run_chunk3`; the MuJoCo ones as in
+    :class:`MujocoLoop3`.
 
     Returns
     -------
@@ -206,20 +291,18 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
     R = m33[0]
     W = m33[1]
     tri = m33[2]
-    w = vec6[0]
-    lam = vec6[1]
-    c = vec6[2, :3]
+    c = vec3[0]
     cmd = efforts[0]
     applied = efforts[1]
     noise = efforts[2]
     dt = prm[L.P3_DT]
     step = istate[L.S_STEP]
-    k = istate[L.S_TARGET]
-    stage = plan_kind[k]
-    moving = istate[L.S3_MOVING]
-    _read_state(qpos, qvel, fa, z, R)
-    if moving >= 0:
-        _read_tip(z, R, W, c, shoulders, axes, moving, qpos, qvel, jq, jd)
+    stop_tip = mstate[M_STOP_TIP] > 0
+    regrasp_on = prm[L.P3_REGRASP] > 0.0
+    fail_boom = int(prm[L.P3_FAIL_BOOM])
+    fail_steps = int(math.ceil(prm[L.P3_FAIL_DELAY] / dt - 1e-9))
+    detect_steps = int(math.ceil(prm[L.P3_DETECT_DELAY] / dt - 1e-9))
+    mj_read_state3(qpos, qvel, fa, jq, jd, shoulders, axes, istate[L.S3_MOVING], z, R, W, c)
     if mstate[M_STEPPED]:
         mstate[M_STEPPED] = 0
         ok = True
@@ -233,7 +316,7 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
         if not ok or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
             istate[L.S_STATUS] = STATUS_DIVERGED
             return 0
-        bad = _mj_booms_in_range(qpos, jq, ranges, attached, moving)
+        bad = _mj_booms_in_range(qpos, jq, ranges, attached, istate[L.S3_MOVING])
         if bad >= 0:
             istate[L.S_FAIL_BOOM] = bad
             istate[L.S_STATUS] = STATUS_BOOM_RANGE
@@ -241,66 +324,78 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
         if step >= istate[L.S_MAX_STEPS]:
             istate[L.S_STATUS] = STATUS_TIMEOUT
             return 0
-    # 1. target switching
+    stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+    # 1. target switching (the shared state machine; here the grippers act on MuJoCo)
     if _reached(stage, z, ref, tip_ref, prm):
-        # the shared state machine (no grip is lost on this plant: no re-grasp, no lost stance)
-        close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
-                                      plan_final, False, step)
-        if close != CLOSE_NONE:
-            i = moving
-            a = plan_anchor[k]
-            site = grip_site[i, a]
-            for j in range(3):
-                grips[i, j] = z[L.Y_TIP + j]
-                site_pos[site, j] = z[L.Y_TIP + j]
-            eq_active[grip_eq[i, a]] = 1
-            held[i] = a
-            if mstate[M_STOP_TIP]:
-                shoulder_world(z, R, shoulders, i, c)
-                shoulder_axes(R, axes, i, W)
-                tx, ty, tz = z[L.Y_TIP], z[L.Y_TIP + 1], z[L.Y_TIP + 2]
-                _, _, b, cb = boom_triad(W, tx - c[0], ty - c[1], tz - c[2], tri)
-                rx, ry, rz = tx - z[0], ty - z[1], tz - z[2]
-                qa, qb, ql = joint_rates(tri, b, cb, -(z[7] + z[11] * rz - z[12] * ry),
-                                         -(z[8] + z[12] * rx - z[10] * rz),
-                                         -(z[9] + z[10] * ry - z[11] * rx))
-                qvel[jd[i, 0]] = qa
-                qvel[jd[i, 1]] = qb
-                qvel[jd[i, 2]] = ql
-            for j in range(3):
-                z[L.Y_TIPV + j] = 0.0
-            attached[i] = True
-            istate[L.S3_MOVING] = -1
-        if event != EV_NEXT:
-            return 0
         k = istate[L.S_TARGET]
-        stage = plan_kind[k]
-        if stage == BODY:
-            for j in range(7):
-                ref[j] = plan_target[k, j]
-        else:
-            for j in range(3):
-                tip_ref[j] = plan_target[k, j]
-            if istate[L.S3_MOVING] < 0:
-                i = plan_boom[k]
-                attached[i] = False
-                eq_active[grip_eq[i, held[i]]] = 0
-                held[i] = -1
-                istate[L.S3_MOVING] = i
-                _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd)
-        moving = istate[L.S3_MOVING]
+        close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
+                                      plan_final, regrasp_on, step)
+        if close != CLOSE_NONE:
+            # a re-grasp closes on the lost anchor (held), a move's end on the plan's anchor
+            a = plan_anchor[k] if close == CLOSE_NEW else held[moving]
+            mj_grip_close3(moving, a, z, held, qvel, eq_active, site_pos, grip_eq, grip_site,
+                           shoulders, axes, jd, stop_tip, R, W, tri, c)
+            _grip_at_tip3(moving, z, grips, attached, istate)
+            if close == CLOSE_NEW:
+                for j in range(3):
+                    normals[moving, j] = anchor_normals[a, j]
+        if event == EV_DONE or event == EV_LOST:
+            return 0
+        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+        lets_go = stage != BODY and attached[moving]
+        _enter_target3(stage, moving, regrasp, istate[L.S_TARGET], plan_target, z, grips,
+                       attached, ref, tip_ref, istate)
+        if lets_go:
+            mj_grip_release3(moving, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes,
+                             jq, jd, R, W, c)
+    k = istate[L.S_TARGET]
     # the log row of this step (state before the step, commands of the previous one)
     if step >= mstate[M_NEXT_LOG]:
-        _mj_log3(log, drift, istate, step * dt, stage, moving, plan_wp[k], k, z, ref, tip_ref,
-                 shoulders, axes, grips, attached, efforts, qpos, qvel, jq, jd, R, W, tri, c)
+        _mj_log3(log, drift, istate, step * dt, stage, istate[L.S3_MOVING], plan_wp[k], k, z,
+                 ref, tip_ref, shoulders, axes, grips, attached, efforts, normals, prm, qpos,
+                 qvel, jq, jd, R, W, tri, c)
         mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
-    # 2-3. control, limits, noise
-    command3(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm, R, W,
-             tri, c, w, m66, lam, x, bs, cmd)
-    sigma = prm[L.P3_NOISE]
-    if sigma > 0.0:
-        fill_normal(rng, sigma, noise)
-    apply_limits3(cmd, limits, prm[L.P3_CLIP] > 0.0, noise, applied, clip_count)
+    # 2. the scenario's grasp failure
+    if failure_due(istate, fail_boom, int(prm[L.P3_FAIL_WP]), fail_steps, stage, plan_wp[k],
+                   step):
+        if attached[fail_boom]:
+            if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
+                return 0
+            _free_tip(fail_boom, z, grips, attached, istate)
+            quat_to_matrix(z[3:7], R)
+            mj_grip_release3(fail_boom, z, held, eq_active, grip_eq, qpos, qvel, shoulders,
+                             axes, jq, jd, R, W, c)
+    # 3. what the controller acts on (its belief about a free boom), the command, limits, noise
+    ctrl_stage = stage
+    ctrl_boom = moving
+    known, unknown = controller_belief(istate, stage, step, detect_steps)
+    if known >= 0:
+        ctrl_stage = END_EFFECTOR
+        ctrl_boom = known
+        for j in range(3):
+            tip_ref[j] = grips[known, j]
+    for i in range(n):
+        belief[i] = attached[i] or i == unknown
+    dstatus = command_step(ctrl_stage, ctrl_boom, z, ref, tip_ref, shoulders, axes, grips,
+                           belief, limits, prm, rng, noise, cmd, applied, clip_count, m33, c,
+                           vec6, m66, x, bs, settings, normals, qlim, work)
+    if dstatus != 0:
+        if istate[L.S_DIST_BAD] == 0:
+            istate[L.S_DIST_FIRST] = step
+        istate[L.S_DIST_BAD] += 1
+    # 4. a grip whose cone the applied efforts exceed lets go
+    if prm[L.P3_GRIP_RELEASE] > 0.0:
+        j = slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W,
+                           tri, c)
+        if j >= 0:
+            istate[L.S_SLIPS] += 1
+            if not let_go(istate, j, LOST_SLIP, step, stage):
+                return 0
+            _free_tip(j, z, grips, attached, istate)
+            quat_to_matrix(z[3:7], R)
+            mj_grip_release3(j, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes, jq,
+                             jd, R, W, c)
+    # 5. the plant: the caller's mj_step under these efforts
     for i in range(n):
         for j in range(3):
             ctrl[act[i, j]] = applied[i, j]
@@ -311,70 +406,22 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
 
 @_compiled
 def _final_row3(log, drift, istate, prm, plan_kind, plan_wp, shoulders, axes, qpos, qvel, fa, jq,
-                jd, z, grips, attached, ref, tip_ref, efforts):
+                jd, z, grips, attached, ref, tip_ref, efforts, normals):
     """The row of the final state once the run has ended (as
     :func:`reachbot.simulation.kernel3d.final_row3`, with MuJoCo's joints)."""
     R = np.empty((3, 3))
     W = np.empty((3, 3))
     tri = np.empty((3, 3))
     c = np.empty(3)
-    _read_state(qpos, qvel, fa, z, R)
     moving = istate[L.S3_MOVING]
-    if moving >= 0:
-        _read_tip(z, R, W, c, shoulders, axes, moving, qpos, qvel, jq, jd)
+    mj_read_state3(qpos, qvel, fa, jq, jd, shoulders, axes, moving, z, R, W, c)
     k = min(istate[L.S_TARGET], plan_kind.shape[0] - 1)
     _mj_log3(log, drift, istate, istate[L.S_STEP] * prm[L.P3_DT], plan_kind[k], moving,
-             plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts, qpos,
-             qvel, jq, jd, R, W, tri, c)
+             plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts, normals,
+             prm, qpos, qvel, jq, jd, R, W, tri, c)
 
 
-_loop3 = None
-
-
-def _compiled_loop3():
-    """The numba loop around :func:`control_step3` and ``mj_step`` (compiled on first use;
-    ``None`` where MuJoCo's library cannot be called from compiled code)."""
-    global _loop3
-    from reachbot.mujoco import plant
-
-    if _loop3 is None and plant._MJ_STEP is not None:
-        mj_step = plant._MJ_STEP
-
-        @njit
-        def loop(n_steps, model_ptr, data_ptr, args):
-            for _ in range(n_steps):
-                if control_step3(*args) == 0:
-                    break
-                mj_step(model_ptr, data_ptr)
-
-        _loop3 = loop
-    return _loop3
-
-
-def check_mujoco_options3(scenario) -> None:
-    """Refuse what only the built-in plant simulates in 3D: the force distributions that are not
-    closed-form (the 3D schema already refuses the held body); grasp failures and grip release
-    run on the built-in plant only. The closed-form
-    ones (:data:`reachbot.control.spatial.METHODS3`: ``pinv``, ``weighted``) run in the kernel's
-    :func:`~reachbot.simulation.kernel3d.command3`, which the MuJoCo plant calls.
-
-    Raises
-    ------
-    reachbot.errors.ScenarioError
-    """
-    from reachbot.control.spatial import METHODS3
-    from reachbot.errors import ScenarioError
-
-    dist = scenario.controller.distribution
-    if dist not in METHODS3:
-        raise ScenarioError("controller.distribution", f"{dist!r} runs on the built-in plant "
-                            f"only; the MuJoCo plant runs {' and '.join(map(repr, METHODS3))}")
-    if scenario.sim.end_effector_stage != "coupled":
-        raise ScenarioError("sim.end_effector_stage", "a 3D run is coupled")
-    refuse_grip_loss(scenario, "the MuJoCo plant keeps every grip")
-
-
-class MujocoLoop3:
+class MujocoLoop3(MujocoDriver):
     """The arrays of one 3D run around a MuJoCo model, ready for :func:`control_step3`.
 
     Parameters
@@ -395,131 +442,65 @@ class MujocoLoop3:
                  stop_tip: bool = True, **options):
         import mujoco
 
-        from reachbot.planning.waypoints3d import plan_waypoints3
-        from reachbot.scenario.limits import check_sim_size
-        from reachbot.simulation.runner3d import parameter_vector, robot_arrays
+        from reachbot.simulation.runner3d import KernelState3
 
-        check_mujoco_options3(scenario)
         self.scenario = scenario
         self.boom_mass = boom_mass
-        sim = scenario.sim
         options.setdefault("visual_booms", False)
         options.setdefault("terrain", False)
         self.options = options
+        # the kernel's own arrays of the run (plan, parameters, state, distribution settings)
+        self.kernel = ks = KernelState3(scenario)
         self.model, self.data, self.index = load_model3(scenario, boom_mass, **options)
         m, d, ix = self.model, self.data, self.index
         # The kernel clips (and adds noise after clipping); NaN must propagate to be detected.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        self.plan = p = plan_waypoints3(scenario)
-        self.prm = parameter_vector(scenario)
-        self.robot = r = robot_arrays(scenario.robot)
+        self.plan = p = ks.plan
+        self.prm = ks.prm
+        self.robot = r = ks.robot
+        self.istate = ks.istate
         n = len(r["shoulders"])
-        anchors = np.asarray(scenario.world.anchors, float)
-        self.z = np.zeros(L.N_STATE)
-        self.z[:3] = scenario.start.body
-        q = np.asarray(scenario.start.attitude, float)
-        self.z[3:7] = q / np.linalg.norm(q)
-        self.grips = anchors[list(scenario.start.grasp)].copy()
-        self.attached = np.ones(n, dtype=np.bool_)
+        # the anchor whose equality each boom holds (kept when it lets go, for a re-grasp)
         self.held = np.array(scenario.start.grasp, dtype=np.int64)
-        self.ref = self.z[:7].copy()
-        self.tip_ref = np.zeros(3)
-        self.efforts = np.zeros((3, n, 3))
-        check_sim_size(sim.max_time, sim.dt, sim.log_interval)
-        self.log_every = max(1, int(round(sim.log_interval / sim.dt)))
-        self.max_steps = int(math.ceil(sim.max_time / sim.dt - 1e-9))
-        self.istate = L.new_istate(self.log_every, self.max_steps)
         self.mstate = np.zeros(N_MSTATE, dtype=np.int64)
         self.mstate[M_STOP_TIP] = 1 if stop_tip else 0
-        self.rng = seed_state(sim.seed)
-        self.clip_count = np.zeros((n, 3), dtype=np.int64)
-        self.reached_step = np.full(len(p.kind), -1, dtype=np.int64)
-        rows = self.max_steps // self.log_every + 3
-        self.log = np.empty((rows, L.n_columns(n)))
+        rows = len(ks.log)
         self.drift = np.full((rows, n), np.nan)
-        self.m33 = np.zeros((3, 3, 3))
-        self.vec6 = np.zeros((3, 6))
-        self.m66 = np.zeros((6, 6))
-        self.x = np.zeros((n, 3))
-        self.bs = np.zeros((n, 7, 3))
-        if p.kind[0] == BODY:
-            self.ref[:] = p.target[0]
-        else:  # the first target lets a boom go
+        if p.kind[0] != BODY:  # the first target lets a boom go (the kernel state has it free)
             i = int(p.boom[0])
-            self.tip_ref[:] = p.target[0, :3]
-            self.attached[i] = False
             d.eq_active[ix.grip_eq[i, self.held[i]]] = 0
-            self.held[i] = -1
-            self.istate[L.S3_MOVING] = i
-        self.loop = _compiled_loop3() if compiled is not False else None
-        if compiled and self.loop is None:
-            raise RuntimeError("the MuJoCo shared library could not be loaded for the compiled "
-                               "loop")
-        self.args = (self.prm, r["shoulders"], r["axes"], r["ranges"], r["limits"], p.kind,
-                     p.boom, p.anchor, p.waypoint, p.final, p.target, d.qpos, d.qvel, d.ctrl,
-                     d.eq_active, m.site_pos, ix.free, ix.joint_qpos, ix.joint_dof, ix.actuator,
-                     ix.grip_eq, ix.grip_site, self.z, self.grips, self.attached, self.held,
-                     self.ref, self.tip_ref, self.efforts, self.istate, self.mstate, self.rng,
-                     self.clip_count, self.reached_step, self.log, self.drift, self.m33,
-                     self.vec6, self.m66, self.x, self.bs)
-
-    @property
-    def compiled(self) -> bool:
-        """Whether ``mj_step`` is driven from compiled code."""
-        return self.loop is not None
-
-    def advance(self, n_steps: int) -> int:
-        """Run up to ``n_steps`` more steps; returns the status code."""
-        if self.loop is not None:
-            self.loop(n_steps, self.model._address, self.data._address, self.args)
-        else:
-            import mujoco
-
-            m, d, args = self.model, self.data, self.args
-            for _ in range(n_steps):
-                if control_step3(*args) == 0:
-                    break
-                mujoco.mj_step(m, d)
-        return int(self.istate[L.S_STATUS])
+        sc = ks.scratch
+        self._bind(control_step3, (
+            self.prm, r["shoulders"], r["axes"], r["ranges"], r["limits"], p.kind, p.boom,
+            p.anchor, p.waypoint, p.final, p.target, d.qpos, d.qvel, d.ctrl, d.eq_active,
+            m.site_pos, ix.free, ix.joint_qpos, ix.joint_dof, ix.actuator, ix.grip_eq,
+            ix.grip_site, ks.z, ks.grips, ks.attached, self.held, ks.ref, ks.tip_ref, ks.efforts,
+            ks.istate, self.mstate, ks.rng, ks.clip_count, ks.reached_step, ks.log, self.drift,
+            sc["m33"], sc["vec3"], sc["vec6"], sc["m66"], sc["x"], sc["bs"], ks.settings,
+            ks.anchor_normals, ks.normals, ks.qlim, ks.work, sc["belief"]), compiled)
 
     def finish(self) -> KernelRun:
         """Package the outputs: a final row, the log trimmed to the rows written."""
-        r, p, d = self.robot, self.plan, self.data
-        _final_row3(self.log, self.drift, self.istate, self.prm, p.kind, p.waypoint,
+        ks, r, p, d = self.kernel, self.robot, self.plan, self.data
+        _final_row3(ks.log, self.drift, ks.istate, self.prm, p.kind, p.waypoint,
                     r["shoulders"], r["axes"], d.qpos, d.qvel, self.index.free,
-                    self.index.joint_qpos, self.index.joint_dof, self.z, self.grips,
-                    self.attached, self.ref, self.tip_ref, self.efforts)
-        n = int(self.istate[L.S_NLOG])
-        return KernelRun(plan=self.plan, log=self.log[:n], status=int(self.istate[L.S_STATUS]),
-                         steps=int(self.istate[L.S_STEP]), target=int(self.istate[L.S_TARGET]),
-                         fail_boom=int(self.istate[L.S_FAIL_BOOM]),
-                         reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P3_DT]), grips=grip_events(self.istate),
-                         distribution={}, held=None)
+                    self.index.joint_qpos, self.index.joint_dof, ks.z, ks.grips, ks.attached,
+                    ks.ref, ks.tip_ref, ks.efforts, ks.normals)
+        n = int(ks.istate[L.S_NLOG])
+        return KernelRun(plan=p, log=ks.log[:n], status=int(ks.istate[L.S_STATUS]),
+                         steps=int(ks.istate[L.S_STEP]), target=int(ks.istate[L.S_TARGET]),
+                         fail_boom=int(ks.istate[L.S_FAIL_BOOM]),
+                         reached_step=ks.reached_step.copy(), clip_count=ks.clip_count.copy(),
+                         dt=float(self.prm[L.P3_DT]), grips=grip_events(ks.istate),
+                         distribution={"bad_steps": int(ks.istate[L.S_DIST_BAD]),
+                                       "first_bad_step": int(ks.istate[L.S_DIST_FIRST])},
+                         held=None)
 
 
-class MujocoResult3(SpatialResult):
-    """A :class:`reachbot.api.SpatialResult` whose plant was MuJoCo.
-
-    ``data`` also holds ``mj_constraint_drift{i}`` (m: distance of anchored tip i from its grip
-    point in MuJoCo, NaN while the boom moves) and ``mj_constraint_drift`` (their largest per
-    row); the trajectory table, and so ``trajectory.parquet``, carries them as extra columns.
-    ``metrics["plant"]`` is ``"mujoco"`` and ``metrics["mujoco"]`` summarises the model and the
-    drift.
-    """
-
-    def drift_columns(self) -> tuple:
-        return tuple(f"mj_constraint_drift{i}" for i in range(self.scenario.n_booms)) + (
-            "mj_constraint_drift",)
-
-    def table(self):
-        import pyarrow as pa
-
-        table = super().table()
-        for name in self.drift_columns():
-            table = table.append_column(name, pa.array(self.data[name]))
-        return table
+class MujocoResult3(DriftColumns, SpatialResult):
+    """A :class:`reachbot.api.SpatialResult` whose plant was MuJoCo (see
+    :class:`reachbot.mujoco.plant.DriftColumns`)."""
 
 
 def simulate_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
@@ -543,34 +524,10 @@ def simulate_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
     MujocoResult3
     """
     from reachbot.analysis.metrics3d import run_metrics3
-    from reachbot.api import failure_message
-    from reachbot.mujoco.plant import mujoco_versions
     from reachbot.simulation.runner import drive
 
     loop = MujocoLoop3(sc, boom_mass=boom_mass, compiled=compiled, stop_tip=stop_tip, **options)
     run = drive(loop, sc.sim.dt, progress, chunk_steps)
-    n = sc.n_booms
-    data = {name: run.log[:, j] for j, name in enumerate(L.columns(n))}
-    drift = loop.drift[: len(run.log)]
-    for i in range(n):
-        data[f"mj_constraint_drift{i}"] = drift[:, i].copy()
-    any_attached = np.isfinite(drift).any(axis=1)
-    worst = np.full(len(drift), np.nan)
-    worst[any_attached] = np.nanmax(drift[any_attached], axis=1)
-    data["mj_constraint_drift"] = worst
-    metrics = run_metrics3(data, run, sc)
-    finite = worst[np.isfinite(worst)]
-    metrics["plant"] = "mujoco"
-    metrics["mujoco"] = {
-        "boom_mass": float(boom_mass),
-        "constraint_timeconst": float(options.get("constraint_steps", CONSTRAINT_STEPS)
-                                      * sc.sim.dt),
-        "integrator": {"rk4": "RK4", "euler": "Euler"}[sc.sim.integrator],
-        "end_effector_stage": sc.sim.end_effector_stage,
-        "stop_tip": bool(stop_tip),
-        "max_constraint_drift": float(finite.max()) if finite.size else None,
-        "mean_constraint_drift": float(finite.mean()) if finite.size else None,
-        "compiled_loop": loop.compiled,
-    }
-    return MujocoResult3(scenario=sc, data=data, metrics=metrics, run=run,
-                         message=failure_message(run, sc), _versions=mujoco_versions())
+    return mujoco_result(MujocoResult3, loop, run, sc, L.columns(sc.n_booms), run_metrics3,
+                         boom_mass, options.get("constraint_steps", CONSTRAINT_STEPS),
+                         stop_tip=bool(stop_tip))

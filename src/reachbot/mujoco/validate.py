@@ -59,7 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reachbot.mujoco.mjcf import BOOM_MASS, N_BOOMS
+from reachbot.mujoco.mjcf import BOOM_MASS
 from reachbot.planning.waypoints import BODY, STAGE_NAMES
 
 #: Agreement of the body trajectories the issue asks for on the default traversal, m.
@@ -92,6 +92,24 @@ def _nanmax(values) -> float | None:
     return float(v.max()) if v.size else None
 
 
+def compared_features(sc) -> dict:
+    """What a validation of ``sc`` compares besides the nominal motion (both dimensions).
+
+    Returns
+    -------
+    dict
+        ``dimension`` (2 or 3), ``booms`` (count), ``distribution`` (``controller.distribution``),
+        ``failure`` (the ``[failure]`` table as a dict, or ``None``), ``grip_release``
+        (``sim.grip_release``), ``grip_loss_detection`` (s) and ``regrasp``.
+    """
+    failure = sc.failure.model_dump() if sc.failure is not None else None
+    return {"dimension": 3 if getattr(sc, "dimension", 2) == 3 else 2, "booms": sc.n_booms,
+            "distribution": sc.controller.distribution, "failure": failure,
+            "grip_release": bool(sc.sim.grip_release),
+            "grip_loss_detection": float(sc.controller.grip_loss_detection),
+            "regrasp": bool(sc.controller.regrasp)}
+
+
 def aligned_rows(a: dict, b: dict, dt: float):
     """Row indices of two logs at the same step: ``(ia, ib)``."""
     sa = np.rint(a["t"] / dt).astype(np.int64)
@@ -103,17 +121,19 @@ def aligned_rows(a: dict, b: dict, dt: float):
     return ia[ja], ib[jb]
 
 
-def differences(a: dict, b: dict, ia, ib) -> dict:
-    """Per aligned row: the compared quantities (see :data:`QUANTITIES`), except the drift."""
+def differences(a: dict, b: dict, ia, ib, n_booms: int) -> dict:
+    """Per aligned row: the compared quantities (see :data:`QUANTITIES`) over ``n_booms`` booms,
+    except the drift."""
     pos = np.hypot(a["body_x"][ia] - b["body_x"][ib], a["body_y"][ia] - b["body_y"][ib])
     dphi = a["body_phi"][ia] - b["body_phi"][ib]
     heading = np.abs(np.angle(np.exp(1j * dphi)))
     tips = np.max([np.hypot(a[f"tip{i}_x"][ia] - b[f"tip{i}_x"][ib],
-                            a[f"tip{i}_y"][ia] - b[f"tip{i}_y"][ib]) for i in range(N_BOOMS)], axis=0)
+                            a[f"tip{i}_y"][ia] - b[f"tip{i}_y"][ib]) for i in range(n_booms)],
+                  axis=0)
     force = np.max([np.abs(a[f"force_cmd{i}"][ia] - b[f"force_cmd{i}"][ib])
-                    for i in range(N_BOOMS)], axis=0)
+                    for i in range(n_booms)], axis=0)
     torque = np.max([np.abs(a[f"torque_cmd{i}"][ia] - b[f"torque_cmd{i}"][ib])
-                     for i in range(N_BOOMS)], axis=0)
+                     for i in range(n_booms)], axis=0)
     return {"t": a["t"][ia], "waypoint": a["waypoint"][ia], "stage": a["stage"][ia],
             "body_position": pos, "body_heading": heading, "tip_position": tips,
             "force_cmd": force, "torque_cmd": torque}
@@ -191,6 +211,46 @@ class ValidationResult:
                 and self.max_body_difference <= self.tolerance)
 
     @property
+    def compared(self) -> dict:
+        """What the runs exercise (:func:`compared_features`) and whether both plants took the
+        same decisions: ``grip_events`` and ``distribution_events`` of each run
+        (:attr:`reachbot.simulation.runner.KernelRun.grips`, ``.distribution``: releases,
+        re-grasps, slips, lost stances; steps on which the distribution was not optimal) with
+        ``same`` (equal on every key, steps included)."""
+        ga, gb = self.analytic.run.grips, self.mujoco.run.grips
+        da, db = self.analytic.run.distribution, self.mujoco.run.distribution
+        return {**compared_features(self.scenario),
+                "grip_events": {"analytic": ga, "mujoco": gb, "same": ga == gb},
+                "distribution_events": {"analytic": da, "mujoco": db, "same": da == db}}
+
+    def compared_text(self) -> str:
+        """:attr:`compared` in one sentence (the report's and the figure's)."""
+        c = self.compared
+        dt = self.scenario.sim.dt
+        parts = [f"{c['booms']} booms", f"distribution {c['distribution']!r}"]
+        f = c["failure"]
+        if f is not None:
+            parts.append(f"forced failure of boom {f['boom']} in waypoint {f['waypoint']} after "
+                         f"{f['delay']:g} s")
+        if c["grip_release"]:
+            parts.append("grips let go when their cone is exceeded")
+        g = c["grip_events"]["analytic"]
+        if g["release_step"] >= 0:
+            ev = (f"boom {g['release_boom']} let go ({g['release_cause']}) at "
+                  f"t = {g['release_step'] * dt:.4g} s")
+            if g["regrasp_step"] >= 0:
+                ev += f", re-gripped at t = {g['regrasp_step'] * dt:.4g} s"
+            if g["lost_boom"] >= 0:
+                ev += f", stance lost by boom {g['lost_boom']} ({g['lost_cause']})"
+            same = "on both plants" if c["grip_events"]["same"] else \
+                "in ours (MuJoCo's differ: see validation.json)"
+            parts.append(f"{ev} {same}")
+        elif f is not None or c["grip_release"]:
+            parts.append("no grip let go" + ("" if c["grip_events"]["same"] else
+                                              " in ours (MuJoCo's differ)"))
+        return "Compared: " + "; ".join(parts) + "."
+
+    @property
     def max_reach_offset(self) -> float:
         """Largest reach-time offset of any intermediate target, s."""
         ra, rb = self.analytic.run.reached_step, self.mujoco.run.reached_step
@@ -238,6 +298,15 @@ class ValidationResult:
                          f"{2 * sc.n_booms * self.boom_mass * g:.3g} N that our controller does "
                          f"not know of; its position gain holds them with a sag of about "
                          f"{1e3 * sag:.3g} mm (2 n m_link g / (m K_P)).")
+        c = self.compared
+        if not (c["grip_events"]["same"] and c["distribution_events"]["same"]):
+            lines.append("The plants did not take the same grip or distribution decisions "
+                         "(validation.json, compared): a threshold (a slip margin, a reach test) "
+                         "fell on a different step.")
+        elif c["grip_events"]["analytic"]["release_step"] >= 0:
+            lines.append("Both plants let the same grip go and gripped it again on the same "
+                         "steps; in MuJoCo the freed end-effector moves with its boom (its grip "
+                         "equality switched off).")
         drift = self.stages["all"]["drift"]
         if drift is not None and spatial:
             lines.append(f"MuJoCo's grip constraints hold the anchored tips within "
@@ -280,7 +349,8 @@ class ValidationResult:
         return (f"# reachbot validate: {sc.name}\n\n"
                 f"Our analytic plant against MuJoCo {self.mujoco._versions.get('mujoco', '')}, "
                 f"same controller and plan; end-effector stage {sc.sim.end_effector_stage!r}, "
-                f"dt = {sc.sim.dt:g} s, {sc.sim.integrator}; MuJoCo booms {self.boom_mass:g} kg.\n\n"
+                f"dt = {sc.sim.dt:g} s, {sc.sim.integrator}; MuJoCo booms {self.boom_mass:g} kg. "
+                f"{self.compared_text()}\n\n"
                 f"{self.table()}\n\n{self.explanation()}\n")
 
     def to_dict(self) -> dict:
@@ -290,6 +360,7 @@ class ValidationResult:
                 "boom_mass": self.boom_mass, "tolerance": self.tolerance, "agree": self.agree,
                 "max_body_difference": self.max_body_difference,
                 "max_reach_offset": self.max_reach_offset,
+                "compared": self.compared,
                 "analytic": {"status": self.analytic.metrics["status"],
                              "message": self.analytic.message,
                              "sim_time": self.analytic.metrics["sim_time"]},
@@ -360,7 +431,7 @@ def compare(analytic, mujoco, tolerance: float = TOLERANCE, boom_mass: float | N
         diff = differences3(a, b, ia, ib, sc.n_booms)
     else:
         quantities = QUANTITIES
-        diff = differences(a, b, ia, ib)
+        diff = differences(a, b, ia, ib, sc.n_booms)
     drift_all = b.get("mj_constraint_drift", np.full(len(b["t"]), np.nan))
     dt = sc.sim.dt
     waypoints = []
@@ -424,9 +495,7 @@ def validate(scenario=None, out: str | Path | None = None, *, mode: str | None =
     reachbot.errors.OutputError
         If ``out`` cannot hold the report folder (checked before either plant runs).
     reachbot.errors.ScenarioError
-        If the scenario asks for what only our plant simulates
-        (:func:`reachbot.mujoco.plant.check_mujoco_options`, also checked before either plant
-        runs).
+        If the scenario (with overrides) is malformed or impossible.
     """
     from reachbot.api import simulate
     from reachbot.mujoco.plant import simulate_mujoco
@@ -445,10 +514,6 @@ def validate(scenario=None, out: str | Path | None = None, *, mode: str | None =
         from reachbot.outputs import check_folder
 
         check_folder(out, "validation", field="out")
-    from reachbot.mujoco.plant import check_mujoco_options
-
-    check_mujoco_options(sc)   # what MuJoCo cannot run is refused before either plant runs
-
     def relay(plant):
         if progress is None:
             return None

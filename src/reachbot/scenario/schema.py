@@ -739,7 +739,8 @@ def has_corner_booms(scenario) -> bool:
 def refuse_boom_layout(scenario, what: str,
                        hint: str = "run it with 'reachbot run' (analytic plant)") -> None:
     """Refuse a planar robot other than the four corner booms, for the parts of the package
-    that draw or model only that robot so far (MuJoCo, replays, the planner).
+    that draw or model only that robot so far (the replays, the planner; the MuJoCo plant models
+    any planar robot).
 
     Raises
     ------
