@@ -90,15 +90,28 @@ def test_six_booms_agree():
     assert v.stages["all"]["tip_position"] < 2e-5        # measured 3.0e-6 m (the re-grip drift)
 
 
+#: A weak 3D gripper (2 N adhesion, mu = 1): boom 0 slips on the first step of the body move, the
+#: robot goes on on three booms with the end-effector free, and when the loss is detected (50
+#: steps later) the wrench shared among the other three makes a second grip slip: stance lost.
+WEAK3 = {"sim.grip_release": True, "robot.gripper.mu": 1.0, "robot.gripper.adhesion": 2.0}
+
+
 @pytest.mark.parametrize("overrides, bound", [
     (FAIL, 1e-7),                                         # measured 2.6e-9 m
-    ({"controller.distribution": "qp"}, 1e-7),
+    ({"controller.distribution": "qp"}, 1e-7),            # measured 2.6e-9 m
+    (WEAK3, 1e-7),
 ])
 def test_3d_runs_agree(overrides, bound):
     v = both(module_short(), **overrides)
-    assert v.analytic.ok and v.mujoco.ok
     assert_same_decisions(v)
-    assert v.max_body_difference < bound and v.agree
+    g = v.mujoco.run.grips
+    if overrides is WEAK3:
+        assert v.mujoco.run.status == L.STATUS_GRIP_LOST
+        assert (g["release_step"], g["release_cause"], g["lost_cause"]) == (0, "slip", "slip")
+        assert v.mujoco.run.steps >= 50        # the end-effector moved free until detected
+    else:
+        assert v.analytic.ok and v.mujoco.ok and v.agree
+    assert v.max_body_difference < bound
     assert v.stages["all"]["tip_position"] < bound
 
 

@@ -49,6 +49,21 @@ end-effector switch of ``module`` moved by a step and 138 of 261 followed (0.18 
 shifts 188 of the 261 targets by up to 8 ms (0.70 mm). A closing gripper: the MuJoCo plant
 stops the end-effector as ours does (``stop_tip``); left to the soft constraint the tip settles
 3.7 um off its grip point (the bodies do not notice: 6.1e-9 m).
+
+Grips that let go, the force distributions, any planar boom count
+-----------------------------------------------------------------
+Both plants take the same decisions from the same state machine and slip test, so a run with a
+``[failure]``, ``sim.grip_release``, the ``pretension`` or ``qp`` distribution or a planar robot
+of 3 to 16 booms is compared like a nominal one; :attr:`ValidationResult.compared` (and
+``validation.json``'s ``compared``) names what the run exercises and gives both runs' grip and
+distribution events, with whether they are the same. Measured (``reachbot validate``, boom
+links 1e-6 kg): ``module`` with boom 0 failing 5 s into its first body move (released at step
+5000, re-gripped at step 22868 on both plants) within 7.2e-9 m, ``module`` with ``qp`` within
+5.9e-9 m (the same 19001 steps on which the QP fell back to ``H^dagger`` on both), the planar
+six-boom robot (``tests/data/six_booms.toml``) within 3.8e-9 m, every target on the same step;
+``lava-tube`` with ``qp`` within 8.7e-5 m (tips 1.7e-4 m): there the boom links' weight (the
+6e-7 m sag above) moved target switches by one step (1 ms), the threshold effect described
+above.
 """
 
 from __future__ import annotations
