@@ -6,9 +6,9 @@ body moves with its boom. Checked here:
 
 - agreement with our plant (an independent engine) on a forced failure with detection and
   re-grasp, a grip released on its cone limit, the ``qp`` and ``pretension`` distributions and a
-  six-boom robot, planar and 3D: the same grip events on the same steps, every target reached
-  on the same step, the bodies within a few nanometres (the tolerances sit about 10 times above
-  the values measured, given beside each);
+  six-boom robot, planar and 3D (a grip released on its cone in 3D too): the same grip events on
+  the same steps, every target reached on the same step, the bodies within a few nanometres
+  (the tolerances sit about 10 times above the values measured, given beside each);
 - the physics of a release in MuJoCo itself: once the equality is off the end-effector's
   momentum changes by the boom's force alone (``m_e dv = F dt``, with ``F = J^{-T} tau`` of the
   applied efforts), while the grip held it the same balance misses by the grip's force; and no
@@ -54,16 +54,17 @@ def assert_same_decisions(v):
 
 # --- agreement with our plant ---------------------------------------------------------------------
 @pytest.mark.parametrize("name, overrides, bound", [
-    ("failure", {**COUPLED, **FAIL}, 1e-7),          # measured 2.6e-9 m
-    ("release", {**COUPLED, **WEAK}, 1e-7),          # measured 2.6e-9 m
-    ("qp", {**COUPLED, "controller.distribution": "qp"}, 1e-7),
-    ("pretension", {**COUPLED, "controller.distribution": "pretension"}, 1e-7),
+    ("failure", {**COUPLED, **FAIL}, 3e-8),          # measured 2.8e-9 m (tips 3.5e-8 m)
+    ("release", {**COUPLED, **WEAK}, 3e-8),          # measured 3.0e-9 m (tips 5.1e-8 m)
+    ("qp", {**COUPLED, "controller.distribution": "qp"}, 3e-8),                  # 2.3e-9 m
+    ("pretension", {**COUPLED, "controller.distribution": "pretension"}, 3e-8),  # 2.3e-9 m
 ])
 def test_planar_runs_agree(name, overrides, bound):
     v = both(SHORT, **overrides)
     assert v.analytic.ok and v.mujoco.ok, (v.analytic.message, v.mujoco.message)
     assert_same_decisions(v)
     assert v.max_body_difference < bound and v.agree
+    assert v.stages["all"]["tip_position"] < 10 * bound
     g = v.mujoco.run.grips
     if name == "failure":
         assert g["release_cause"] == "forced" and g["regrasp_step"] > g["release_step"] > 0
@@ -86,8 +87,8 @@ def test_six_booms_agree():
     assert v.analytic.ok and v.mujoco.ok
     assert_same_decisions(v)
     assert v.scenario.n_booms == 6 and "tip5_x" in v.mujoco.data
-    assert v.max_body_difference < 1e-7 and v.agree      # measured 3.8e-9 m
-    assert v.stages["all"]["tip_position"] < 2e-5        # measured 3.0e-6 m (the re-grip drift)
+    assert v.max_body_difference < 3e-8 and v.agree      # measured 3.8e-9 m
+    assert v.stages["all"]["tip_position"] < 3e-8        # measured 3.2e-9 m
 
 
 #: A weak 3D gripper (2 N adhesion, mu = 1): boom 0 slips on the first step of the body move, the
@@ -97,9 +98,9 @@ WEAK3 = {"sim.grip_release": True, "robot.gripper.mu": 1.0, "robot.gripper.adhes
 
 
 @pytest.mark.parametrize("overrides, bound", [
-    (FAIL, 1e-7),                                         # measured 2.6e-9 m
-    ({"controller.distribution": "qp"}, 1e-7),            # measured 2.6e-9 m
-    (WEAK3, 1e-7),
+    (FAIL, 5e-8),                                  # measured 2.6e-9 m (tips 5.3e-9 m)
+    ({"controller.distribution": "qp"}, 5e-8),     # measured 2.6e-9 m (tips 1.0e-8 m)
+    (WEAK3, 5e-8),                                 # measured 6.5e-11 m (tips 3.7e-9 m)
 ])
 def test_3d_runs_agree(overrides, bound):
     v = both(module_short(), **overrides)

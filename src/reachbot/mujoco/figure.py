@@ -154,7 +154,7 @@ def plot_validation3(result, dpi: float = DPI):
     with style():
         fig = new_figure((10.0, 10.0), dpi)
         gs = fig.add_gridspec(4, 2, height_ratios=[1.8, 1, 1, 1],
-                              **grid(fig, 4, 2, left=0.8, right=1.9, top=0.75, bottom=0.55,
+                              **grid(fig, 4, 2, left=0.8, right=1.9, top=1.0, bottom=0.55,
                                      hgap=0.5, wgap=0.7))
         views = (fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1]))
         for ax, (u, v, label) in zip(views, ((0, 1, "y (m)"), (0, 2, "z (m)"))):
