@@ -166,11 +166,13 @@ def test_a_released_end_effector_moves_under_its_boom_force_alone():
             assert abs(qfrc[jix[i, J_TH_D]]) + abs(qfrc[jix[i, J_B_D]]) < 1e-12
     assert len(held) > 10 and len(free) > 30
     assert loop.istate[L.S_FREE] == i and not loop.attached[i]
-    # gripped, the balance misses by the grip's force (here about the boom's force itself)
+    # gripped, the balance misses by the grip's force (the tip is held still, so by all of the
+    # boom's force: measured 1.0 of it)
     assert min(m for m, _ in held) > 0.1 * max(f for _, f in held)
-    # free, it holds to the boom's own mass (1e-6 kg against 1 kg) and the step's curvature
+    # free, it holds to the boom's own mass (1e-6 kg against 1 kg) and the step's curvature:
+    # measured 1.1e-7 of the force
     worst = max(m / f for m, f in free)
-    assert worst < 1e-3, worst
+    assert worst < 1e-5, worst
 
 
 def test_validate_says_what_it_compared(tmp_path):
