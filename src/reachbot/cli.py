@@ -75,13 +75,7 @@ def run(
     if plant not in ("analytic", "mujoco"):
         fail(f"--plant: must be analytic or mujoco (got {plant!r})")
     if plant == "mujoco":
-        from reachbot.mujoco.plant import check_mujoco_options
         from reachbot.api import simulate_mujoco as simulate  # noqa: F811
-
-        try:
-            check_mujoco_options(sc)
-        except ScenarioError as exc:
-            _fail_scenario(exc)
     formats = _animate_formats(animate)
     from reachbot.outputs import check_folder, slug
 

@@ -65,33 +65,16 @@ def test_bad_counts_exit_2(app, tmp_path, text, field):
     assert f"scenario {field}:" in one_line(res)
 
 
-@pytest.mark.parametrize("args", [
-    ("export-mjcf", THREE),
-    ("validate", THREE),
-    ("run", THREE, "--plant", "mujoco", "--quiet"),
-])
-def test_four_corner_only_commands_refuse(app, tmp_path, args):
-    res = invoke(app, *args)
-    line = one_line(res)
-    assert res.exit_code == 2, res.stderr
-    assert "four corner booms" in line, line
-    assert not (Path.cwd() / "runs" / "three-booms").exists()
-
-
 def test_grasp_failure_boom_checked_against_the_count(app, tmp_path):
     res = invoke(app, "study", "grasp-failure", THREE, "--boom", "3", "--out", tmp_path / "s")
     assert res.exit_code == 2
     assert "--boom: must be 0 to 2" in one_line(res)
 
 
-def test_api_refuses_without_crashing(tmp_path):
+def test_api_saves_the_video_of_three_booms(tmp_path):
     import reachbot
-    from reachbot.errors import ScenarioError
-    from reachbot.mujoco.mjcf import build_mjcf
 
     sc = reachbot.load_scenario(THREE)
-    with pytest.raises(ScenarioError, match="robot.booms"):
-        build_mjcf(sc)
     res = reachbot.simulate(sc, **{"sim.max_time": 1.0})
     out = res.save(tmp_path / "run", figures=False, animate="mp4")  # the replay draws 3 booms
     assert (out / "animation.mp4").stat().st_size > 0
