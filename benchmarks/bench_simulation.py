@@ -10,6 +10,11 @@ Both are measured in this run on the default hallway traversal:
 - with ``--distributions``: the same compiled traversal with the ``pretension`` (2 N floor) and
   ``qp`` (2 N target) force distributions, as a ratio to the default ``pinv`` loop, and the
   extra time per step that the distribution costs (its relaxation and wrench scaling included).
+- with ``--mujoco``: MuJoCo's raw ``mj_step`` of the same planar robot (the plant model of
+  :mod:`reachbot.mujoco.mjcf`, bursts of ``--burst`` steps from the states of its closed loop
+  :class:`reachbot.mujoco.plant.MujocoLoop` every ``--sample-every`` steps of its first
+  ``--mj-time`` simulated seconds, as below for 3D), against the compiled loop in CPU time, and
+  their ratio;
 - with ``--3d``: after the planar lines, the 3D robot on ``--scenario-3d`` (default the built-in
   ``module``: four booms, RK4 at 1 kHz, logging every 10 ms):
 
@@ -28,7 +33,7 @@ Both are measured in this run on the default hallway traversal:
   work on a busy machine counts as little as it can; the ratio is of the two figures of this run.
 
 Usage: ``python benchmarks/bench_simulation.py [--repeat N] [--reference-steps N]
-[--distributions] [--3d [--scenario-3d NAME] [--mj-time S] [--sample-every N] [--burst N]]``
+[--distributions] [--mujoco] [--3d [--scenario-3d NAME] [--mj-time S] [--sample-every N] [--burst N]]``
 """
 
 from __future__ import annotations
@@ -119,6 +124,28 @@ def mujoco_states3(scenario, sim_time: float, every: int):
     return loop_states(MujocoLoop3(scenario), every, int(round(sim_time / scenario.sim.dt)))
 
 
+def bench_mujoco_planar(args, scenario) -> None:
+    """The ``--mujoco`` lines (see the module docstring)."""
+    from bench_mujoco import compiled_rate as compiled_cpu_rate
+    from bench_mujoco import loop_states, raw_rate
+
+    from reachbot.mujoco.plant import MujocoLoop
+
+    MujocoLoop(scenario).advance(100)                     # warm up: compile or load the cache
+    loop, spec, states = loop_states(MujocoLoop(scenario), args.sample_every,
+                                     int(round(args.mj_time / scenario.sim.dt)))
+    if not states:
+        raise SystemExit(f"the MuJoCo run of {scenario.name} ended before its first sample")
+    fast = raw = 0.0
+    for _ in range(args.repeat):
+        fast = max(fast, compiled_cpu_rate(scenario)[0])
+        raw = max(raw, raw_rate(loop, spec, states, args.burst))
+    print(f"mujoco mj_step: {raw:.0f} steps/s ({loop.model.nv} dofs, {len(states)} states of "
+          f"the first {args.mj_time:g} s x {args.burst} steps; compiled loop in CPU time: "
+          f"{fast:.0f} steps/s)")
+    print(f"ratio compiled/mj_step: {fast / raw:.1f}")
+
+
 def bench3d(args) -> None:
     """The ``--3d`` lines (see the module docstring)."""
     import mujoco
@@ -153,17 +180,19 @@ def main() -> None:
     parser.add_argument("--reference-steps", type=int, default=3000)
     parser.add_argument("--distributions", action="store_true",
                         help="also time the pretension and qp distributions in the loop")
+    parser.add_argument("--mujoco", action="store_true",
+                        help="also time MuJoCo's mj_step of the same planar robot")
     parser.add_argument("--3d", dest="three_d", action="store_true",
                         help="also time the 3D compiled loop and MuJoCo's mj_step of the same "
                              "robot")
     parser.add_argument("--scenario-3d", default="module", help="3D scenario of --3d")
     parser.add_argument("--mj-time", type=float, default=120.0,
                         help="simulated seconds of the MuJoCo run whose states mj_step starts "
-                             "from (--3d)")
+                             "from (--mujoco, --3d)")
     parser.add_argument("--sample-every", type=int, default=500,
-                        help="steps between the saved MuJoCo states (--3d)")
+                        help="steps between the saved MuJoCo states (--mujoco, --3d)")
     parser.add_argument("--burst", type=int, default=200,
-                        help="mj_step steps from each saved state (--3d)")
+                        help="mj_step steps from each saved state (--mujoco, --3d)")
     args = parser.parse_args()
     scenario = reachbot.load_scenario()
     fast, steps = compiled_rate(scenario, args.repeat)
@@ -181,6 +210,8 @@ def main() -> None:
             extra = (n / rate - steps / fast) / n
             print(f"compiled loop ({dist} 2 N): {rate:.0f} steps/s, ratio to pinv "
                   f"{rate / fast:.2f}, distribution cost {extra * 1e6:.2f} us/step")
+    if args.mujoco:
+        bench_mujoco_planar(args, scenario)
     if args.three_d:
         bench3d(args)
 

@@ -8,28 +8,38 @@ import pytest
 import reachbot
 from reachbot.simulation import layout as L
 from reachbot.simulation.runner import KernelState, new_istate
+from reachbot.simulation.runner3d import KernelState3
 
-#: Each declared layout with its size constant and the prefix of its offset constants.
-LAYOUTS = [(L.PARAMS, L.N_PARAMS, "P_"), (L.ISTATE, L.N_ISTATE, "S_"),
-           (L.FSTATE, L.N_FSTATE, "F_"), (L.LOG_SCALARS, L.L_BOOM0, "C_"),
-           (L.LOG_BOOM, L.L_BOOM_STRIDE, "B_")]
+from reachbot.simulation import layout3d as L3
+
+#: Each declared layout of each dimension with its size and the prefixes of its constants.
+LAYOUTS = [(L, L.PARAMS, L.N_PARAMS, ("P_",)), (L, L.ISTATE, L.N_ISTATE, ("S_",)),
+           (L, L.FSTATE, L.N_FSTATE, ("F_",)), (L, L.BODY_STATE, L.N_BODY, ("Y_",)),
+           (L, L.TIP_STATE, L.N_TIP, ("T_",)), (L, L.EE_STATE, L.N_EE, ("E_",)),
+           (L, L.LOG_SCALARS, L.L_BOOM0, ("C_",)), (L, L.LOG_BOOM, L.L_BOOM_STRIDE, ("B_",)),
+           (L3, L3.PARAMS, L3.N_PARAMS, ("P_", "P3_")), (L3, L3.ISTATE, L3.N_ISTATE, ("S_", "S3_")),
+           (L3, L3.STATE, L3.N_STATE, ("Y_",)), (L3, L3.LOG_SCALARS, L3.L3_BOOM0, ("C3_",)),
+           (L3, L3.LOG_BOOM, L3.L3_BOOM_STRIDE, ("B3_",))]
+IDS = [f"{m.__name__.rsplit('.', 1)[1]}-{p[-1]}" for m, _, _, p in LAYOUTS]
+#: The two dimensions' layouts.
+DIMENSIONS = [pytest.param(L, id="planar"), pytest.param(L3, id="3d")]
 
 
 def key(entry) -> str:
     return entry.const if isinstance(entry, L.Column) else entry.name
 
 
-@pytest.mark.parametrize("entries, total, prefix", LAYOUTS, ids=[p for *_, p in LAYOUTS])
-def test_offsets_are_contiguous_unique_and_in_declaration_order(entries, total, prefix):
+@pytest.mark.parametrize("module, entries, total, prefixes", LAYOUTS, ids=IDS)
+def test_offsets_are_contiguous_unique_and_in_declaration_order(module, entries, total, prefixes):
     names = [key(e) for e in entries]
     assert len(set(names)) == len(names)
-    assert all(n.startswith(prefix) and n.isupper() for n in names)
+    assert all(n.startswith(prefixes) and n.isupper() for n in names)
     at = 0
     covered = []
     for e in entries:
         # every declared name is a module constant: a plain int, the next free slot
-        value = getattr(L, key(e))
-        assert type(value) is int and value == at == L.OFFSETS[key(e)], key(e)
+        value = getattr(module, key(e))
+        assert type(value) is int and value == at == module.OFFSETS[key(e)], key(e)
         n = L.count(e.size)
         covered += range(value, value + n)
         at += n
@@ -38,11 +48,49 @@ def test_offsets_are_contiguous_unique_and_in_declaration_order(entries, total, 
 
 
 def test_offset_constants_are_exactly_the_declared_ones():
-    declared = {key(e) for entries, *_ in LAYOUTS for e in entries}
+    declared = {key(e) for m, entries, *_ in LAYOUTS if m is L for e in entries}
     assert set(L.OFFSETS) == declared
     # nothing in the module looks like an offset constant without being declared
-    prefixed = {n for n in vars(L) if n[:2] in ("P_", "S_", "F_", "C_", "B_")}
+    prefixed = {n for n in vars(L) if n[:2] in ("P_", "S_", "F_", "C_", "B_", "Y_", "T_", "E_")}
     assert prefixed == declared
+    assert set(L3.OFFSETS) == {key(e) for m, entries, *_ in LAYOUTS if m is L3 for e in entries}
+
+
+def test_what_both_dimensions_have_is_declared_once():
+    # the shared parameters and run state: the first slots of both, one name, one offset
+    for shared, planar, spatial in ((L.COMMON_PARAMS, L.PARAMS, L3.PARAMS),
+                                    (L.RUN_STATE, L.ISTATE, L3.ISTATE)):
+        assert planar[:len(shared)] == spatial[:len(shared)] == shared
+        for s in shared:
+            assert L.OFFSETS[s.name] == L3.OFFSETS[s.name]
+    # the shared columns: one declaration (name, unit, meaning, file type) placed in both logs
+    for shared, planar, spatial in ((L.SHARED_SCALARS, L.LOG_SCALARS, L3.LOG_SCALARS),
+                                    (L.SHARED_BOOM, L.LOG_BOOM, L3.LOG_BOOM)):
+        for decl in (planar, spatial):
+            mine = {c.name: c for c in decl}
+            for name, c in shared.items():
+                assert mine[name][0] == c[0] and mine[name][2:] == c[2:], name
+        # and nothing else is declared twice under one name with another meaning
+        both = {c.name for c in planar} & {c.name for c in spatial}
+        assert both == set(shared)
+
+
+@pytest.mark.parametrize("module", DIMENSIONS)
+def test_a_layout_object_derives_the_log_of_any_boom_count(module):
+    lay = module.LAYOUT
+    for n in (3, 4, 7):
+        names = lay.columns(n)
+        assert len(names) == len(set(names)) == lay.n_columns(n)
+        assert names[: lay.boom0] == [c.name for c in lay.log_scalars]
+        assert names[-1] == lay.log_boom[-1].name.format(i=n - 1)
+        assert set(lay.column_docs(n)) == set(names)
+        assert set(lay.int_types(n)) | set(lay.piecewise_constant(n)) <= set(names)
+        assert lay.empty_log(2, n).shape == (2, lay.n_columns(n))
+    istate = lay.new_istate(7, 11)
+    assert istate.dtype == np.int64 and istate.shape == (lay.n_istate,)
+    for s in lay.istate:
+        expected = {"S_LOG_EVERY": 7, "S_MAX_STEPS": 11}.get(s.name, s.init)
+        assert istate[lay.offsets[s.name]] == expected, s.name
 
 
 def test_log_columns_follow_the_declaration():
@@ -93,10 +141,7 @@ def test_a_layout_follows_the_number_of_booms():
         fresh = L.initial(decl, n)
         assert fresh.shape == (total,) and (fresh[at["Z"]:] == -1).all()
         assert (fresh[: at["Z"]] == 0).all()
-        names = [name for name, _ in L.log_columns(n)]
-        assert len(names) == L.L_BOOM0 + n * L.L_BOOM_STRIDE
-        assert names[-1] == L.LOG_BOOM[-1].name.format(i=n - 1)
-    assert [name for name, _ in L.log_columns()] == L.COLUMNS
+    assert L.columns() == L.COLUMNS
     # adding a quantity is one line: it takes the next slot and the size grows by its count
     at, total = L.offsets(L.PARAMS + (L.Slot("P_NEW", L.BOOMS, "m", "a per-boom parameter"),))
     assert at["P_NEW"] == L.N_PARAMS and total == L.N_PARAMS + L.N_BOOMS
@@ -111,23 +156,29 @@ def test_bad_declarations_are_refused():
 
 
 def test_docs_are_derived():
-    for entries, total, _ in LAYOUTS:
+    for _, entries, total, _ in LAYOUTS:
         table = L.describe(entries)
         assert len(table.splitlines()) == len(entries)
         assert all(key(e) in table for e in entries)
         assert all(e.doc for e in entries)
     assert "P_REGRASP" in L.__doc__ and "grip_margin{i}" in L.__doc__
+    assert "P3_GRAVITY" in L3.__doc__ and "Y_TIPV" in L3.__doc__ and "B3_AZ" in L3.__doc__
 
 
-def test_kernel_writes_every_declared_column():
-    # a sentinel in every cell of the log: after a whole hallway no logged cell still holds it
-    state = KernelState(reachbot.load_scenario())
+@pytest.mark.parametrize("module, scenario", [pytest.param(L, None, id="planar"),
+                                              pytest.param(L3, "module", id="3d")])
+def test_kernel_writes_every_declared_column(module, scenario):
+    # a sentinel in every cell of the log: after a whole traversal no logged cell still holds it
+    sc = reachbot.load_scenario(scenario)
+    state = (KernelState if module is L else KernelState3)(sc)
     sentinel = -1.2345e300
     state.log[:] = sentinel
     state.advance(10**9)
     run = state.finish()
-    assert run.log.shape[1] == L.N_COLUMNS and len(run.log) > 1000
-    unwritten = [L.COLUMNS[j] for j in np.nonzero((run.log == sentinel).any(axis=0))[0]]
+    names = module.LAYOUT.columns(sc.n_booms)
+    assert run.log.shape[1] == len(names) and len(run.log) > 1000
+    unwritten = [names[j] for j in np.nonzero((run.log == sentinel).any(axis=0))[0]]
     assert unwritten == []
     # and the body and end-effector stages are both in it
-    assert set(np.unique(run.log[:, L.C_STAGE])) == {0.0, 1.0}
+    stage = module.OFFSETS["C_STAGE" if module is L else "C3_STAGE"]
+    assert set(np.unique(run.log[:, stage])) == {0.0, 1.0}

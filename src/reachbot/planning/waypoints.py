@@ -17,10 +17,7 @@ import numpy as np
 from reachbot.errors import ScenarioError
 from reachbot.model.kinematics import wrap_angle
 from reachbot.scenario.limits import MAX_TARGETS
-
-BODY = 0
-END_EFFECTOR = 1
-STAGE_NAMES = ("body", "end_effector")
+from reachbot.simulation.layout import BODY, END_EFFECTOR, STAGE_NAMES  # their one home
 
 
 @dataclass(frozen=True)

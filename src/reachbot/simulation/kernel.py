@@ -56,6 +56,7 @@ from reachbot.simulation.state_machine import (
     let_go, target_reached,
 )
 from reachbot.simulation.layout import (
+    BODY, END_EFFECTOR,
     LOST_FORCED, LOST_SLIP, F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX,
     F_UNBAL_FORCE, F_UNBAL_MOMENT, S_LIMITED, S_LIMITED_FIRST, S_STOP_MAX_STEP, S_STOPS,
     S_UNBAL_F_STEP, S_UNBAL_M_STEP, B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS,
@@ -69,10 +70,9 @@ from reachbot.simulation.layout import (
     P_SIGMA_Y, P_SLIP_TOL, P_SPEED_TOL, P_TORQUE_LIMIT, S_DIST_BAD, S_DIST_FIRST, S_DIST_LAST,
     S_FAIL_BOOM, S_FREE, S_LOG_EVERY, S_MAX_STEPS, S_NLOG, S_SLIPS, S_STATUS, S_STEP, S_TARGET,
     S_WP_START, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
+    E_VX, E_VY, E_X, E_Y, N_BODY, N_EE, N_TIP, T_B, T_BDOT, T_THDOT, T_THETA, Y_OMEGA, Y_PHI,
+    Y_VX, Y_VY, Y_X, Y_Y, Z_EE,
 )
-
-BODY = 0
-END_EFFECTOR = 1
 
 
 # --- noise --------------------------------------------------------------------------------------
@@ -147,7 +147,7 @@ def anchored_wrench(y, c, s, corners, grips, mask, tau):
     y : numpy.ndarray, shape (>= 3,)
         Body pose first.
     c, s : float
-        ``cos(y[2]), sin(y[2])``.
+        ``cos(y[Y_PHI]), sin(y[Y_PHI])``.
     corners, grips, mask, tau
         As in :func:`body_derivative`.
 
@@ -161,10 +161,10 @@ def anchored_wrench(y, c, s, corners, grips, mask, tau):
     tz = 0.0
     for i in range(corners.shape[0]):
         if mask[i]:
-            b, ux, uy = boom_axis_cs(y[0], y[1], c, s, corners[i, 0], corners[i, 1],
+            b, ux, uy = boom_axis_cs(y[Y_X], y[Y_Y], c, s, corners[i, 0], corners[i, 1],
                                      grips[i, 0], grips[i, 1])
             tx, ty = boom_tip_force(ux, uy, b, tau[i, 0], tau[i, 1])
-            wx, wy, wt = contact_wrench(grips[i, 0] - y[0], grips[i, 1] - y[1], -tx, -ty)
+            wx, wy, wt = contact_wrench(grips[i, 0] - y[Y_X], grips[i, 1] - y[Y_Y], -tx, -ty)
             fx += wx
             fy += wy
             tz += wt
@@ -173,15 +173,15 @@ def anchored_wrench(y, c, s, corners, grips, mask, tau):
 
 @jit
 def body_derivative_cs(y, c, s, corners, grips, mask, tau, mass, inertia, out):
-    """:func:`body_derivative` with ``c, s = cos(y[2]), sin(y[2])`` given."""
+    """:func:`body_derivative` with ``c, s = cos(y[Y_PHI]), sin(y[Y_PHI])`` given."""
     fx, fy, tz = anchored_wrench(y, c, s, corners, grips, mask, tau)
     ax, ay, al = body_acceleration(mass, inertia, fx, fy, tz)
-    out[0] = y[3]
-    out[1] = y[4]
-    out[2] = y[5]
-    out[3] = ax
-    out[4] = ay
-    out[5] = al
+    out[Y_X] = y[Y_VX]
+    out[Y_Y] = y[Y_VY]
+    out[Y_PHI] = y[Y_OMEGA]
+    out[Y_VX] = ax
+    out[Y_VY] = ay
+    out[Y_OMEGA] = al
 
 
 @jit
@@ -203,7 +203,7 @@ def body_derivative(y, corners, grips, mask, tau, mass, inertia, out):
     out : numpy.ndarray, shape (6,)
         Receives the derivative.
     """
-    body_derivative_cs(y, math.cos(y[2]), math.sin(y[2]), corners, grips, mask, tau, mass,
+    body_derivative_cs(y, math.cos(y[Y_PHI]), math.sin(y[Y_PHI]), corners, grips, mask, tau, mass,
                        inertia, out)
 
 
@@ -229,63 +229,65 @@ def coupled_derivative(z, corners, grips, mask, tau, moving, mass, inertia, ee_m
         True body mass (kg) and inertia (kg m^2), end-effector mass (kg).
     out : numpy.ndarray, shape (10,)
     """
-    coupled_derivative_cs(z, math.cos(z[2]), math.sin(z[2]), corners, grips, mask, tau, moving,
-                          mass, inertia, ee_mass, out)
+    coupled_derivative_cs(z, math.cos(z[Y_PHI]), math.sin(z[Y_PHI]), corners, grips, mask, tau,
+                          moving, mass, inertia, ee_mass, out)
 
 
 @jit
 def coupled_derivative_cs(z, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass,
                           out):
-    """:func:`coupled_derivative` with ``c, s = cos(z[2]), sin(z[2])`` given."""
+    """:func:`coupled_derivative` with ``c, s = cos(z[Y_PHI]), sin(z[Y_PHI])`` given."""
     fx, fy, tz = anchored_wrench(z, c, s, corners, grips, mask, tau)
-    b, ux, uy = boom_axis_cs(z[0], z[1], c, s, corners[moving, 0], corners[moving, 1], z[6], z[7])
+    b, ux, uy = boom_axis_cs(z[Y_X], z[Y_Y], c, s, corners[moving, 0], corners[moving, 1],
+                             z[Z_EE + E_X], z[Z_EE + E_Y])
     ex, ey = boom_tip_force(ux, uy, b, tau[moving, 0], tau[moving, 1])
-    wx, wy, wt = contact_wrench(z[6] - z[0], z[7] - z[1], -ex, -ey)
+    wx, wy, wt = contact_wrench(z[Z_EE + E_X] - z[Y_X], z[Z_EE + E_Y] - z[Y_Y], -ex, -ey)
     ax, ay, al = body_acceleration(mass, inertia, fx + wx, fy + wy, tz + wt)
-    out[0] = z[3]
-    out[1] = z[4]
-    out[2] = z[5]
-    out[3] = ax
-    out[4] = ay
-    out[5] = al
-    out[6] = z[8]
-    out[7] = z[9]
-    out[8] = ex / ee_mass
-    out[9] = ey / ee_mass
+    out[Y_X] = z[Y_VX]
+    out[Y_Y] = z[Y_VY]
+    out[Y_PHI] = z[Y_OMEGA]
+    out[Y_VX] = ax
+    out[Y_VY] = ay
+    out[Y_OMEGA] = al
+    out[Z_EE + E_X] = z[Z_EE + E_VX]
+    out[Z_EE + E_Y] = z[Z_EE + E_VY]
+    out[Z_EE + E_VX] = ex / ee_mass
+    out[Z_EE + E_VY] = ey / ee_mass
 
 
 @jit
 def integrate_coupled(z, corners, grips, mask, tau, moving, mass, inertia, ee_mass, dt, method,
                       k1, k2, k3, k4, tmp):
-    """Advance the coupled state ``z`` (shape (10,), in place) by ``dt``; scratch of shape (10,)."""
-    integrate_coupled_cs(z, math.cos(z[2]), math.sin(z[2]), corners, grips, mask, tau, moving,
-                         mass, inertia, ee_mass, dt, method, k1, k2, k3, k4, tmp)
+    """Advance the coupled state ``z`` (shape (N_BODY + N_EE,), in place) by ``dt``; scratch of
+    that shape."""
+    integrate_coupled_cs(z, math.cos(z[Y_PHI]), math.sin(z[Y_PHI]), corners, grips, mask, tau,
+                         moving, mass, inertia, ee_mass, dt, method, k1, k2, k3, k4, tmp)
 
 
 @jit
 def integrate_coupled_cs(z, c0, s0, corners, grips, mask, tau, moving, mass, inertia, ee_mass,
                          dt, method, k1, k2, k3, k4, tmp):
-    """:func:`integrate_coupled` with ``c0, s0 = cos(z[2]), sin(z[2])`` given; the stages' headings
-    follow from them by :func:`reachbot.model.kinematics.cos_sin_near`, as in
+    """:func:`integrate_coupled` with ``c0, s0 = cos(z[Y_PHI]), sin(z[Y_PHI])`` given; the stages'
+    headings follow from them by :func:`reachbot.model.kinematics.cos_sin_near`, as in
     :func:`integrate_body`."""
     coupled_derivative_cs(z, c0, s0, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k1)
     if method == 1:
-        for j in range(10):
+        for j in range(N_BODY + N_EE):
             z[j] += dt * k1[j]
         return
-    for j in range(10):
+    for j in range(N_BODY + N_EE):
         tmp[j] = z[j] + 0.5 * dt * k1[j]
-    c, s = cos_sin_near(c0, s0, tmp[2] - z[2])
+    c, s = cos_sin_near(c0, s0, tmp[Y_PHI] - z[Y_PHI])
     coupled_derivative_cs(tmp, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k2)
-    for j in range(10):
+    for j in range(N_BODY + N_EE):
         tmp[j] = z[j] + 0.5 * dt * k2[j]
-    c, s = cos_sin_near(c0, s0, tmp[2] - z[2])
+    c, s = cos_sin_near(c0, s0, tmp[Y_PHI] - z[Y_PHI])
     coupled_derivative_cs(tmp, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k3)
-    for j in range(10):
+    for j in range(N_BODY + N_EE):
         tmp[j] = z[j] + dt * k3[j]
-    c, s = cos_sin_near(c0, s0, tmp[2] - z[2])
+    c, s = cos_sin_near(c0, s0, tmp[Y_PHI] - z[Y_PHI])
     coupled_derivative_cs(tmp, c, s, corners, grips, mask, tau, moving, mass, inertia, ee_mass, k4)
-    for j in range(10):
+    for j in range(N_BODY + N_EE):
         z[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
@@ -293,34 +295,35 @@ def integrate_coupled_cs(z, c0, s0, corners, grips, mask, tau, moving, mass, ine
 def tip_joint_state(body, corners, moving, ex, ey, evx, evy, tip):
     """Joint state ``(b, theta, b', theta')`` of a boom whose tip is at ``(ex, ey)`` moving at
     ``(evx, evy)`` (``C_w``), relative to the body ``body`` (shape (6,)); written to ``tip``."""
-    tip_joint_state_cs(body, math.cos(body[2]), math.sin(body[2]), corners, moving, ex, ey, evx,
-                       evy, tip)
+    tip_joint_state_cs(body, math.cos(body[Y_PHI]), math.sin(body[Y_PHI]), corners, moving, ex, ey,
+                       evx, evy, tip)
 
 
 @jit
 def tip_joint_state_cs(body, c, s, corners, moving, ex, ey, evx, evy, tip):
-    """:func:`tip_joint_state` with ``c, s = cos(body[2]), sin(body[2])`` given."""
-    sx, sy = shoulder_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1])
+    """:func:`tip_joint_state` with ``c, s = cos(body[Y_PHI]), sin(body[Y_PHI])`` given."""
+    sx, sy = shoulder_position_cs(body[Y_X], body[Y_Y], c, s, corners[moving, 0],
+                                  corners[moving, 1])
     dx, dy = ex - sx, ey - sy
     b = math.sqrt(dx * dx + dy * dy)
     ux, uy = dx / b, dy / b
     # relative velocity of the tip with respect to the shoulder
-    rvx = evx - (body[3] - body[5] * (sy - body[1]))
-    rvy = evy - (body[4] + body[5] * (sx - body[0]))
-    tip[0] = b
-    tip[1] = wrap_angle(math.atan2(dy, dx) - body[2])
-    tip[2] = ux * rvx + uy * rvy
-    tip[3] = (ux * rvy - uy * rvx) / b - body[5]
+    rvx = evx - (body[Y_VX] - body[Y_OMEGA] * (sy - body[Y_Y]))
+    rvy = evy - (body[Y_VY] + body[Y_OMEGA] * (sx - body[Y_X]))
+    tip[T_B] = b
+    tip[T_THETA] = wrap_angle(math.atan2(dy, dx) - body[Y_PHI])
+    tip[T_BDOT] = ux * rvx + uy * rvy
+    tip[T_THDOT] = (ux * rvy - uy * rvx) / b - body[Y_OMEGA]
 
 
 @jit
 def tip_derivative(z, f, tau, mass, out):
     """Time derivative of a free end-effector's ``(b, theta, b', theta')`` (shoulder at rest)."""
-    bdd, thdd = polar_tip_acceleration(mass, z[0], z[2], z[3], f, tau)
-    out[0] = z[2]
-    out[1] = z[3]
-    out[2] = bdd
-    out[3] = thdd
+    bdd, thdd = polar_tip_acceleration(mass, z[T_B], z[T_BDOT], z[T_THDOT], f, tau)
+    out[T_B] = z[T_BDOT]
+    out[T_THETA] = z[T_THDOT]
+    out[T_BDOT] = bdd
+    out[T_THDOT] = thdd
 
 
 @jit
@@ -330,25 +333,25 @@ def integrate_body(y, corners, grips, mask, tau, mass, inertia, dt, method, k1, 
     ``method`` 0 is classical RK4, 1 explicit Euler. ``k1..k4`` (the stages) and ``tmp`` (the
     trial state) are scratch arrays of shape (6,).
     """
-    c0, s0 = math.cos(y[2]), math.sin(y[2])
+    c0, s0 = math.cos(y[Y_PHI]), math.sin(y[Y_PHI])
     body_derivative_cs(y, c0, s0, corners, grips, mask, tau, mass, inertia, k1)
     if method == 1:
-        for j in range(6):
+        for j in range(N_BODY):
             y[j] += dt * k1[j]
         return
-    for j in range(6):
+    for j in range(N_BODY):
         tmp[j] = y[j] + 0.5 * dt * k1[j]
-    c, s = cos_sin_near(c0, s0, tmp[2] - y[2])
+    c, s = cos_sin_near(c0, s0, tmp[Y_PHI] - y[Y_PHI])
     body_derivative_cs(tmp, c, s, corners, grips, mask, tau, mass, inertia, k2)
-    for j in range(6):
+    for j in range(N_BODY):
         tmp[j] = y[j] + 0.5 * dt * k2[j]
-    c, s = cos_sin_near(c0, s0, tmp[2] - y[2])
+    c, s = cos_sin_near(c0, s0, tmp[Y_PHI] - y[Y_PHI])
     body_derivative_cs(tmp, c, s, corners, grips, mask, tau, mass, inertia, k3)
-    for j in range(6):
+    for j in range(N_BODY):
         tmp[j] = y[j] + dt * k3[j]
-    c, s = cos_sin_near(c0, s0, tmp[2] - y[2])
+    c, s = cos_sin_near(c0, s0, tmp[Y_PHI] - y[Y_PHI])
     body_derivative_cs(tmp, c, s, corners, grips, mask, tau, mass, inertia, k4)
-    for j in range(6):
+    for j in range(N_BODY):
         y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
@@ -358,19 +361,19 @@ def integrate_tip(z, f, tau, mass, dt, method, k1, k2, k3, k4, tmp):
     and ``tmp`` are scratch arrays of shape (4,) or longer."""
     tip_derivative(z, f, tau, mass, k1)
     if method == 1:
-        for j in range(4):
+        for j in range(N_TIP):
             z[j] += dt * k1[j]
         return
-    for j in range(4):
+    for j in range(N_TIP):
         tmp[j] = z[j] + 0.5 * dt * k1[j]
     tip_derivative(tmp, f, tau, mass, k2)
-    for j in range(4):
+    for j in range(N_TIP):
         tmp[j] = z[j] + 0.5 * dt * k2[j]
     tip_derivative(tmp, f, tau, mass, k3)
-    for j in range(4):
+    for j in range(N_TIP):
         tmp[j] = z[j] + dt * k3[j]
     tip_derivative(tmp, f, tau, mass, k4)
-    for j in range(4):
+    for j in range(N_TIP):
         z[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
@@ -405,8 +408,8 @@ def command(stage, moving, body, tip, ref_body, tx_d, ty_d, corners, grips, atta
     r, x : numpy.ndarray, shape (n, 2)
         Scratch for the force distribution; ``x`` receives the planned contact forces.
     """
-    c, s = math.cos(body[2]), math.sin(body[2])
-    a = body[2] + tip[1]
+    c, s = math.cos(body[Y_PHI]), math.sin(body[Y_PHI])
+    a = body[Y_PHI] + tip[T_THETA]
     command_cs(stage, moving, body, c, s, tip, math.cos(a), math.sin(a), ref_body, tx_d, ty_d,
                corners, grips, attached, prm, kp, kd, ee_kp, ee_kd, cmd, r, x)
 
@@ -419,7 +422,7 @@ def command_cs(stage, moving, body, c, s, tip, ca, sa, ref_body, tx_d, ty_d, cor
     b_d = 0.0
     th_d = 0.0
     if stage == END_EFFECTOR:
-        b_d, th_d = boom_joints_cs(body[0], body[1], body[2], c, s, corners[moving, 0],
+        b_d, th_d = boom_joints_cs(body[Y_X], body[Y_Y], body[Y_PHI], c, s, corners[moving, 0],
                                    corners[moving, 1], tx_d, ty_d)
     command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, corners, grips,
                   attached, grips, None, prm, PINV, prm[P_COUPLED] > 0.0, kp, kd, ee_kp, ee_kd,
@@ -478,8 +481,9 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
     wy = 0.0
     wt = 0.0
     if stage != BODY:
-        f, t = pd_efforts(ee_kp, ee_kd, b_d, th_d, 0.0, 0.0, tip[0], tip[1], tip[2], tip[3])
-        f, t, limited = free_boom_efforts(method, settings, tip[0], f, t)
+        f, t = pd_efforts(ee_kp, ee_kd, b_d, th_d, 0.0, 0.0, tip[T_B], tip[T_THETA], tip[T_BDOT],
+                          tip[T_THDOT])
+        f, t, limited = free_boom_efforts(method, settings, tip[T_B], f, t)
         cmd[moving, 0] = f
         cmd[moving, 1] = t
         if prm[P_CLIP] > 0.0:
@@ -487,10 +491,10 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
             t = clip(t, prm[P_TORQUE_LIMIT])
         # The moving boom pushes its end-effector with F and the body with -F at the tip; the
         # anchored booms are asked for the opposite wrench so that the body stays still.
-        fx, fy = boom_tip_force(ca, sa, tip[0], f, t)
-        px, py = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
-                                 tip[0], ca, sa)
-        wx, wy, wt = contact_wrench(px - body[0], py - body[1], fx, fy)
+        fx, fy = boom_tip_force(ca, sa, tip[T_B], f, t)
+        px, py = tip_position_cs(body[Y_X], body[Y_Y], c, s, corners[moving, 0],
+                                 corners[moving, 1], tip[T_B], ca, sa)
+        wx, wy, wt = contact_wrench(px - body[Y_X], py - body[Y_Y], fx, fy)
     if stage == BODY or coupled:
         # The body moves: the anchored booms track the body reference (computed torque).
         dx, dy, dt_ = desired_wrench(prm[P_MASS], prm[P_INERTIA], kp, kd, body, ref_body)
@@ -557,19 +561,19 @@ def coupled_step(moving, body, c, s, ee, tip, corners, grips, attached, applied,
     the default (coupled) end-effector stage runs it every step: inlined, it made the loop 7 %
     faster (4.1 against 3.8 M steps/s) but its cold compile 7 s longer (26 against 19 s), past the
     cold-run budget of the default run."""
-    for j in range(6):
+    for j in range(N_BODY):
         zc[j] = body[j]
-    for j in range(4):
-        zc[6 + j] = ee[j]
+    for j in range(N_EE):
+        zc[Z_EE + j] = ee[j]
     integrate_coupled_cs(zc, c, s, corners, grips, attached, applied, moving, prm[P_MASS_TRUE],
                          prm[P_INERTIA_TRUE], prm[P_EE_MASS], prm[P_DT], int(prm[P_INTEGRATOR]),
                          k1, k2, k3, k4, tmp)
-    c1, s1 = cos_sin_near(c, s, zc[2] - body[2])
-    for j in range(6):
+    c1, s1 = cos_sin_near(c, s, zc[Y_PHI] - body[Y_PHI])
+    for j in range(N_BODY):
         body[j] = zc[j]
-    for j in range(4):
-        ee[j] = zc[6 + j]
-    tip_joint_state_cs(body, c1, s1, corners, moving, ee[0], ee[1], ee[2], ee[3], tip)
+    for j in range(N_EE):
+        ee[j] = zc[Z_EE + j]
+    tip_joint_state_cs(body, c1, s1, corners, moving, ee[E_X], ee[E_Y], ee[E_VX], ee[E_VY], tip)
 
 
 # --- grips: safety and letting go ------------------------------------------------------------------
@@ -580,11 +584,11 @@ def release_grip(i, body, tip, ee, corners, grips, attached):
     starts at rest at the grip (``ee`` and the joint state ``tip`` are set), and ``grips[i]``
     keeps the lost anchor for a re-grasp."""
     attached[i] = False
-    ee[0] = grips[i, 0]
-    ee[1] = grips[i, 1]
-    ee[2] = 0.0
-    ee[3] = 0.0
-    tip_joint_state(body, corners, i, ee[0], ee[1], 0.0, 0.0, tip)
+    ee[E_X] = grips[i, 0]
+    ee[E_Y] = grips[i, 1]
+    ee[E_VX] = 0.0
+    ee[E_VY] = 0.0
+    tip_joint_state(body, corners, i, ee[E_X], ee[E_Y], 0.0, 0.0, tip)
 
 
 @jit_cold
@@ -599,7 +603,7 @@ def slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm):
     who = -1
     for i in range(corners.shape[0]):
         if attached[i]:
-            b, ux, uy = boom_axis_cs(body[0], body[1], c, s, corners[i, 0], corners[i, 1],
+            b, ux, uy = boom_axis_cs(body[Y_X], body[Y_Y], c, s, corners[i, 0], corners[i, 1],
                                      grips[i, 0], grips[i, 1])
             fx, fy = boom_tip_force(ux, uy, b, applied[i, 0], applied[i, 1])
             m = grip_margin(normals[i, 0], normals[i, 1], -fx, -fy, prm[P_MU], prm[P_ADHESION])
@@ -615,22 +619,22 @@ def _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corner
     """Whether the target ``(gx, gy, gphi)`` (body pose, or tip position in the end-effector
     stage) counts as reached (``c, s, ca, sa`` as in :func:`command_cs`)."""
     if stage == BODY:
-        dx = body[0] - gx
-        dy = body[1] - gy
+        dx = body[Y_X] - gx
+        dy = body[Y_Y] - gy
         if dx * dx + dy * dy > prm[P_POS_TOL] ** 2:
             return False
-        if body[3] * body[3] + body[4] * body[4] > prm[P_SPEED_TOL] ** 2:
+        if body[Y_VX] * body[Y_VX] + body[Y_VY] * body[Y_VY] > prm[P_SPEED_TOL] ** 2:
             return False
-        if abs(wrap_angle(body[2] - gphi)) > prm[P_ANG_TOL]:
+        if abs(wrap_angle(body[Y_PHI] - gphi)) > prm[P_ANG_TOL]:
             return False
-        return abs(body[5]) <= prm[P_ANGSPEED_TOL]
-    tx, ty = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
-                             tip[0], ca, sa)
+        return abs(body[Y_OMEGA]) <= prm[P_ANGSPEED_TOL]
+    tx, ty = tip_position_cs(body[Y_X], body[Y_Y], c, s, corners[moving, 0], corners[moving, 1],
+                             tip[T_B], ca, sa)
     dx = tx - gx
     dy = ty - gy
     if dx * dx + dy * dy > prm[P_POS_TOL] ** 2:
         return False
-    speed2 = tip[2] * tip[2] + (tip[0] * tip[3]) ** 2
+    speed2 = tip[T_BDOT] * tip[T_BDOT] + (tip[T_B] * tip[T_THDOT]) ** 2
     return speed2 <= prm[P_SPEED_TOL] ** 2
 
 
@@ -650,7 +654,7 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
     row[C_STAGE] = stage
     row[C_WAYPOINT] = wp
     row[C_TARGET] = k
-    for j in range(6):
+    for j in range(N_BODY):
         row[C_BODY_X + j] = body[j]     # body_x ... body_omega, declared in this order
     row[C_REF_X] = ref_body[0]
     row[C_REF_Y] = ref_body[1]
@@ -668,19 +672,19 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
     least = math.inf
     least_boom = -1
     least_mode = 0
-    c, s = math.cos(body[2]), math.sin(body[2])
+    c, s = math.cos(body[Y_PHI]), math.sin(body[Y_PHI])
     for i in range(corners.shape[0]):
         o = L_BOOM0 + i * L_BOOM_STRIDE
         if attached[i]:
-            sx, sy = shoulder_position_cs(body[0], body[1], c, s, corners[i, 0], corners[i, 1])
-            b, ux, uy = boom_axis_cs(body[0], body[1], c, s, corners[i, 0], corners[i, 1],
+            sx, sy = shoulder_position_cs(body[Y_X], body[Y_Y], c, s, corners[i, 0], corners[i, 1])
+            b, ux, uy = boom_axis_cs(body[Y_X], body[Y_Y], c, s, corners[i, 0], corners[i, 1],
                                      grips[i, 0], grips[i, 1])
-            th = wrap_angle(math.atan2(uy, ux) - body[2])
+            th = wrap_angle(math.atan2(uy, ux) - body[Y_PHI])
             # Joint rates that keep the tip still: 0 = s' + b' u + b (omega + theta') u_perp.
-            vx = body[3] - body[5] * (sy - body[1])
-            vy = body[4] + body[5] * (sx - body[0])
+            vx = body[Y_VX] - body[Y_OMEGA] * (sy - body[Y_Y])
+            vy = body[Y_VY] + body[Y_OMEGA] * (sx - body[Y_X])
             bd = -(ux * vx + uy * vy)
-            thd = -(ux * vy - uy * vx) / b - body[5]
+            thd = -(ux * vy - uy * vx) / b - body[Y_OMEGA]
             # Contact force of the applied efforts, x = J^-T tau.
             fx, fy = boom_tip_force(ux, uy, b, applied[i, 0], applied[i, 1])
             row[o + B_GRIP_MARGIN] = grip_margin(normals[i, 0], normals[i, 1], -fx, -fy,
@@ -689,8 +693,9 @@ def _log_row(row, t, stage, moving, wp, k, body, ref_body, gx, gy, tip, corners,
             row[o + B_TIPY] = grips[i, 1]
             row[o + B_ATTACHED] = 1.0
         else:
-            b, th, bd, thd = tip[0], wrap_angle(tip[1]), tip[2], tip[3]
-            tx, ty = tip_position(body[0], body[1], body[2], corners[i, 0], corners[i, 1], b, th)
+            b, th, bd, thd = tip[T_B], wrap_angle(tip[T_THETA]), tip[T_BDOT], tip[T_THDOT]
+            tx, ty = tip_position(body[Y_X], body[Y_Y], body[Y_PHI], corners[i, 0], corners[i, 1],
+                                  b, th)
             row[o + B_GRIP_MARGIN] = np.nan
             row[o + B_TIPX] = tx
             row[o + B_TIPY] = ty
@@ -731,16 +736,16 @@ def loop_trig(stage, coupled, moving, body, tip, ee, corners):
 @jit
 def free_tip_trig(body, ee, corners, moving):
     """Cosine and sine of the body heading and of the world angle of boom ``moving``, whose free
-    tip is at ``ee[0], ee[1]`` (``C_w``): the boom's unit axis from shoulder to tip.
+    tip is at ``ee[E_X], ee[E_Y]`` (``C_w``): the boom's unit axis from shoulder to tip.
 
     Returns
     -------
     (float, float, float, float)
         ``c, s, ca, sa`` as in :func:`step_trig`.
     """
-    c, s = math.cos(body[2]), math.sin(body[2])
-    _, ca, sa = boom_axis_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
-                             ee[0], ee[1])
+    c, s = math.cos(body[Y_PHI]), math.sin(body[Y_PHI])
+    _, ca, sa = boom_axis_cs(body[Y_X], body[Y_Y], c, s, corners[moving, 0], corners[moving, 1],
+                             ee[E_X], ee[E_Y])
     return c, s, ca, sa
 
 
@@ -753,9 +758,9 @@ def step_trig(stage, body, tip):
     (float, float, float, float)
         ``c, s, ca, sa``; in the body stage ``ca, sa`` repeat ``c, s``.
     """
-    c, s = math.cos(body[2]), math.sin(body[2])
+    c, s = math.cos(body[Y_PHI]), math.sin(body[Y_PHI])
     if stage == END_EFFECTOR:
-        return c, s, math.cos(body[2] + tip[1]), math.sin(body[2] + tip[1])
+        return c, s, math.cos(body[Y_PHI] + tip[T_THETA]), math.sin(body[Y_PHI] + tip[T_THETA])
     return c, s, c, s
 
 
@@ -768,8 +773,8 @@ def grip_at_tip(moving, body, tip, corners, grips, attached):
     (float, float)
         The grip point in ``C_w``, m.
     """
-    tx, ty = tip_position(body[0], body[1], body[2], corners[moving, 0], corners[moving, 1],
-                          tip[0], tip[1])
+    tx, ty = tip_position(body[Y_X], body[Y_Y], body[Y_PHI], corners[moving, 0],
+                          corners[moving, 1], tip[T_B], tip[T_THETA])
     grips[moving, 0] = tx
     grips[moving, 1] = ty
     attached[moving] = True
@@ -794,18 +799,18 @@ def _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, at
     elif attached[moving]:
         attached[moving] = False
         if coupled:
-            ee[0] = grips[moving, 0]
-            ee[1] = grips[moving, 1]
-            ee[2] = 0.0
-            ee[3] = 0.0
-            tip_joint_state(body, corners, moving, ee[0], ee[1], 0.0, 0.0, tip)
+            ee[E_X] = grips[moving, 0]
+            ee[E_Y] = grips[moving, 1]
+            ee[E_VX] = 0.0
+            ee[E_VY] = 0.0
+            tip_joint_state(body, corners, moving, ee[E_X], ee[E_Y], 0.0, 0.0, tip)
             return
-        b, th = boom_joints(body[0], body[1], body[2], corners[moving, 0], corners[moving, 1],
-                            grips[moving, 0], grips[moving, 1])
-        tip[0] = b
-        tip[1] = th
-        tip[2] = 0.0
-        tip[3] = 0.0
+        b, th = boom_joints(body[Y_X], body[Y_Y], body[Y_PHI], corners[moving, 0],
+                            corners[moving, 1], grips[moving, 0], grips[moving, 1])
+        tip[T_B] = b
+        tip[T_THETA] = th
+        tip[T_BDOT] = 0.0
+        tip[T_THDOT] = 0.0
         _stop_body(body, prm, fstate, istate, step)
     elif not coupled:
         _stop_body(body, prm, fstate, istate, step)
@@ -816,8 +821,8 @@ def _stop_body(body, prm, fstate, istate, step):
     """The held-body assumption (``sim.end_effector_stage = "frozen"``): the body's velocity is
     set to zero in one step. Records the linear and angular momentum this removes, which no
     force of the model supplies (``fstate[F_*]``, ``istate[S_STOPS]``, ``istate[S_STOP_MAX_STEP]``)."""
-    p = prm[P_MASS_TRUE] * math.sqrt(body[3] * body[3] + body[4] * body[4])
-    h = prm[P_INERTIA_TRUE] * abs(body[5])
+    p = prm[P_MASS_TRUE] * math.sqrt(body[Y_VX] * body[Y_VX] + body[Y_VY] * body[Y_VY])
+    h = prm[P_INERTIA_TRUE] * abs(body[Y_OMEGA])
     if p > 0.0 or h > 0.0:
         istate[S_STOPS] += 1
         fstate[F_MOMENTUM] += p
@@ -826,9 +831,9 @@ def _stop_body(body, prm, fstate, istate, step):
             fstate[F_MOMENTUM_MAX] = p
             istate[S_STOP_MAX_STEP] = step
         fstate[F_ANG_MOMENTUM_MAX] = max(fstate[F_ANG_MOMENTUM_MAX], h)
-    body[3] = 0.0
-    body[4] = 0.0
-    body[5] = 0.0
+    body[Y_VX] = 0.0
+    body[Y_VY] = 0.0
+    body[Y_OMEGA] = 0.0
 
 
 @jit_cold
@@ -839,10 +844,10 @@ def held_body_imbalance(moving, body, c, s, ca, sa, tip, corners, grips, attache
     boom's reaction at its tip (as in :func:`coupled_derivative`). Keeps the largest force and
     moment magnitudes and their steps (``fstate[F_UNBAL_*]``, ``istate[S_UNBAL_*_STEP]``)."""
     fx, fy, tz = anchored_wrench(body, c, s, corners, grips, attached, applied)
-    ex, ey = boom_tip_force(ca, sa, tip[0], applied[moving, 0], applied[moving, 1])
-    px, py = tip_position_cs(body[0], body[1], c, s, corners[moving, 0], corners[moving, 1],
-                             tip[0], ca, sa)
-    wx, wy, wt = contact_wrench(px - body[0], py - body[1], -ex, -ey)
+    ex, ey = boom_tip_force(ca, sa, tip[T_B], applied[moving, 0], applied[moving, 1])
+    px, py = tip_position_cs(body[Y_X], body[Y_Y], c, s, corners[moving, 0], corners[moving, 1],
+                             tip[T_B], ca, sa)
+    wx, wy, wt = contact_wrench(px - body[Y_X], py - body[Y_Y], -ex, -ey)
     force = math.sqrt((fx + wx) ** 2 + (fy + wy) ** 2)
     moment = abs(tz + wt)
     if force > fstate[F_UNBAL_FORCE]:
@@ -1048,8 +1053,8 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
         ctrl_boom = moving
         ctrl_coupled = coupled
         if stage == BODY and free >= 0:
-            ca = math.cos(body[2] + tip[1])
-            sa = math.sin(body[2] + tip[1])
+            ca = math.cos(body[Y_PHI] + tip[T_THETA])
+            sa = math.sin(body[Y_PHI] + tip[T_THETA])
         known, unknown = controller_belief(istate, stage, step, detect_steps)
         if known >= 0:
             ctrl_stage = END_EFFECTOR
@@ -1064,8 +1069,8 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
             if stage == BODY:
                 hx = grips[ctrl_boom, 0]
                 hy = grips[ctrl_boom, 1]
-            b_d, th_d = boom_joints_cs(body[0], body[1], body[2], c, s, corners[ctrl_boom, 0],
-                                       corners[ctrl_boom, 1], hx, hy)
+            b_d, th_d = boom_joints_cs(body[Y_X], body[Y_Y], body[Y_PHI], c, s,
+                                       corners[ctrl_boom, 0], corners[ctrl_boom, 1], hx, hy)
             joint_target_k = k if not (regrasp or stage == BODY) else -1
         dstatus, limited = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body,
                                          b_d, th_d, corners, grips, belief, normals, settings,
@@ -1113,13 +1118,13 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                        k1, k2, k3, k4, tmp)
         istate[S_STEP] = step + 1
         status = STATUS_RUNNING
-        for j in range(6):
+        for j in range(N_BODY):
             if not math.isfinite(body[j]):
                 status = STATUS_DIVERGED
-        for j in range(4):
+        for j in range(N_TIP):
             if not math.isfinite(tip[j]):
                 status = STATUS_DIVERGED
-        if body[3] * body[3] + body[4] * body[4] > prm[P_MAX_SPEED] ** 2:
+        if body[Y_VX] * body[Y_VX] + body[Y_VY] * body[Y_VY] > prm[P_MAX_SPEED] ** 2:
             status = STATUS_DIVERGED
         at_row = step + 1 == next_log
         if status == STATUS_RUNNING and (stage != BODY or free >= 0 or at_row):
@@ -1129,10 +1134,10 @@ def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, 
                 if attached[i]:
                     if not at_row or (stage != BODY and not coupled):
                         continue
-                    b, _, _ = boom_axis(body[0], body[1], body[2], corners[i, 0], corners[i, 1],
-                                        grips[i, 0], grips[i, 1])
+                    b, _, _ = boom_axis(body[Y_X], body[Y_Y], body[Y_PHI], corners[i, 0],
+                                        corners[i, 1], grips[i, 0], grips[i, 1])
                 else:
-                    b = tip[0]
+                    b = tip[T_B]
                 if b > prm[P_B_MAX] or b < prm[P_B_MIN]:
                     status = STATUS_BOOM_RANGE
                     istate[S_FAIL_BOOM] = i

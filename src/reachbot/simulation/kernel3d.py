@@ -3,9 +3,9 @@
 The 3D counterpart of :mod:`reachbot.simulation.kernel`, for a robot with any number of booms on
 two-axis shoulders (:mod:`reachbot.model.spatial`). One step of length ``dt``:
 
-1. If the active target is reached (body: position within ``P3_POS_TOL`` and slower than
-   ``P3_SPEED_TOL``, attitude error angle within ``P3_ANG_TOL`` and angular speed below
-   ``P3_ANGSPEED_TOL``; end-effector: the tip within the position tolerance and slower than the
+1. If the active target is reached (body: position within ``P_POS_TOL`` and slower than
+   ``P_SPEED_TOL``, attitude error angle within ``P_ANG_TOL`` and angular speed below
+   ``P_ANGSPEED_TOL``; end-effector: the tip within the position tolerance and slower than the
    speed tolerance), advance to the next target. Entering an end-effector waypoint lets the boom
    go (its tip starts at rest at the old grip); finishing one grips where the tip is. The
    decisions (and those of grasp failure, detection and re-grasp below) are the planar loop's,
@@ -47,6 +47,7 @@ from reachbot.model.gripper import grip_margin3
 from reachbot.model.structure import boom_fos
 from reachbot.simulation.kernel import fill_normal
 from reachbot.simulation.layout import (
+    BODY, END_EFFECTOR,
     LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
 )
 from reachbot.simulation.state_machine import (
@@ -56,18 +57,16 @@ from reachbot.simulation.state_machine import (
 from reachbot.simulation.layout3d import (
     B3_ATTACHED, B3_AZ, B3_FOS, B3_GRIP_MARGIN, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ,
     B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_FOS, C3_FOS_BOOM, C3_FOS_MODE, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X,
-    C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P3_ANG_TOL,
-    P3_ANGSPEED_TOL, P3_CLIP, P3_DIST, P3_DT, P3_EE_KD, P3_EE_KP, P3_EE_MASS, P3_GRAVITY,
-    P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P3_INTEGRATOR, P3_KD, P3_KP, P3_MASS,
-    P3_MASS_TRUE, P3_MAX_SPEED, P3_NOISE, P3_POS_TOL, P3_SPEED_TOL, P3_ADHESION, P3_DETECT_DELAY,
-    P3_FAIL_BOOM, P3_FAIL_DELAY, P3_FAIL_WP, P3_GRIP_RELEASE, P3_MU, P3_REGRASP, P3_SLIP_TOL,
+    C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P_ANG_TOL,
+    P_ANGSPEED_TOL, P_CLIP, P_DIST, P_DT, P3_EE_KD, P3_EE_KP, P_EE_MASS, P3_GRAVITY,
+    P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P_INTEGRATOR, P3_KD, P3_KP, P_MASS,
+    P_MASS_TRUE, P_MAX_SPEED, P_NOISE, P_POS_TOL, P_SPEED_TOL, P_ADHESION, P_DETECT_DELAY,
+    P_FAIL_BOOM, P_FAIL_DELAY, P_FAIL_WP, P_GRIP_RELEASE, P_MU, P_REGRASP, P_SLIP_TOL,
     S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM, S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_SLIPS,
-    S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W, P3_AREA, P3_EI, P3_S_MIN,
-    P3_SIGMA_Y, P3_K_FACTOR, P3_KNOCKDOWN,
+    S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W, P_AREA, P_EI, P_S_MIN,
+    P_SIGMA_Y, P_K_FACTOR, P_KNOCKDOWN,
 )
 
-BODY = 0
-END_EFFECTOR = 1
 #: cos(pi/2 - 1 mrad): a boom whose cos(elevation) falls below it is at its shoulder's pole.
 POLE_COS = math.sin(1e-3)
 
@@ -113,7 +112,7 @@ def plant_derivative(z, shoulders, axes, grips, attached, tau, moving, mass, ine
         Receives ``z'``.
     """
     quat_to_matrix(z[Y_Q:Y_Q + 4], R)
-    px, py, pz = z[0], z[1], z[2]
+    px, py, pz = z[Y_P], z[Y_P + 1], z[Y_P + 2]
     fx = 0.0
     fy = 0.0
     fz = 0.0
@@ -283,22 +282,22 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         a, be, b, cb = boom_triad(W, tx - c[0], ty - c[1], tz - c[2], tri)
         bs[i, 6, 0] = b
         bs[i, 6, 1] = cb
-        rx, ry, rz = tx - z[0], ty - z[1], tz - z[2]
+        rx, ry, rz = tx - z[Y_P], ty - z[Y_P + 1], tz - z[Y_P + 2]
         # tip velocity relative to the body point under it
-        dvx = z[Y_TIPV] - (z[7] + z[11] * rz - z[12] * ry)
-        dvy = z[Y_TIPV + 1] - (z[8] + z[12] * rx - z[10] * rz)
-        dvz = z[Y_TIPV + 2] - (z[9] + z[10] * ry - z[11] * rx)
+        dvx = z[Y_TIPV] - (z[Y_V] + z[Y_W + 1] * rz - z[Y_W + 2] * ry)
+        dvy = z[Y_TIPV + 1] - (z[Y_V + 1] + z[Y_W + 2] * rx - z[Y_W] * rz)
+        dvz = z[Y_TIPV + 2] - (z[Y_V + 2] + z[Y_W] * ry - z[Y_W + 1] * rx)
         qa, qb, ql = joint_rates(tri, b, cb, dvx, dvy, dvz)
         kp = prm[P3_EE_KP:P3_EE_KP + 3]
         kd = prm[P3_EE_KD:P3_EE_KD + 3]
         pa, pb, pl = ee_pd_efforts(kp, kd, (ad, bd, ld), (a, be, b), (qa, qb, ql))
-        me = prm[P3_EE_MASS]
+        me = prm[P_EE_MASS]
         ga, gb, gl = joint_efforts(tri, b, cb, -me * g[0], -me * g[1], -me * g[2])
         cmd[i, 0] = pa + ga
         cmd[i, 1] = pb + gb
         cmd[i, 2] = pl + gl
         ea, eb, el = cmd[i, 0], cmd[i, 1], cmd[i, 2]
-        if prm[P3_CLIP] > 0.0:
+        if prm[P_CLIP] > 0.0:
             ea = clip(ea, limits[i, 0])
             eb = clip(eb, limits[i, 1])
             el = clip(el, limits[i, 2])
@@ -310,7 +309,7 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         w[3] = ry * Fz - rz * Fy
         w[4] = rz * Fx - rx * Fz
         w[5] = rx * Fy - ry * Fx
-    f0, f1, f2, t0, t1, t2 = desired_wrench3(prm[P3_MASS], inertia, prm[P3_KP:P3_KP + 6],
+    f0, f1, f2, t0, t1, t2 = desired_wrench3(prm[P_MASS], inertia, prm[P3_KP:P3_KP + 6],
                                              prm[P3_KD:P3_KD + 6], g, z, ref, R)
     w[0] += f0
     w[1] += f1
@@ -318,7 +317,7 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
     w[3] += t0
     w[4] += t1
     w[5] += t2
-    method = int(prm[P3_DIST])
+    method = int(prm[P_DIST])
     weighted = method == WEIGHTED3
     C = bs[:, 3:6, :]
     for i in range(n):
@@ -372,21 +371,21 @@ def command_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief,
     status = command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief,
                            limits, prm, m33[0], m33[1], m33[2], c, vec6[0], M, vec6[1], x, bs,
                            cmd, settings, normals, qlim, work)
-    sigma = prm[P3_NOISE]
+    sigma = prm[P_NOISE]
     if sigma > 0.0:
         fill_normal(rng, sigma, noise)
-    apply_limits3(cmd, limits, prm[P3_CLIP] > 0.0, noise, applied, clip_count)
+    apply_limits3(cmd, limits, prm[P_CLIP] > 0.0, noise, applied, clip_count)
     return status
 
 
 @jit
 def plant_step3(z, shoulders, axes, grips, attached, applied, free, prm, R, stages):
-    """The plant's part of one step: :func:`integrate` over ``prm[P3_DT]`` with the boom ``free``
+    """The plant's part of one step: :func:`integrate` over ``prm[P_DT]`` with the boom ``free``
     (-1: none) without a grip, its end-effector in the state; ``stages`` (5, 19) scratch."""
-    integrate(z, shoulders, axes, grips, attached, applied, free, prm[P3_MASS_TRUE],
+    integrate(z, shoulders, axes, grips, attached, applied, free, prm[P_MASS_TRUE],
               prm[P3_INERTIA_TRUE:P3_INERTIA_TRUE + 9].reshape((3, 3)),
-              prm[P3_INERTIA_TRUE_INV:P3_INERTIA_TRUE_INV + 9].reshape((3, 3)), prm[P3_EE_MASS],
-              prm[P3_GRAVITY:P3_GRAVITY + 3], prm[P3_DT], int(prm[P3_INTEGRATOR]), R,
+              prm[P3_INERTIA_TRUE_INV:P3_INERTIA_TRUE_INV + 9].reshape((3, 3)), prm[P_EE_MASS],
+              prm[P3_GRAVITY:P3_GRAVITY + 3], prm[P_DT], int(prm[P_INTEGRATOR]), R,
               stages[0], stages[1], stages[2], stages[3], stages[4])
 
 
@@ -442,8 +441,8 @@ def _grip_margin(i, z, R, shoulders, axes, grips, normals, applied, prm, c, W, t
     shoulder_axes(R, axes, i, W)
     _, _, b, cb = boom_triad(W, grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2], tri)
     fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
-    return grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2], -fx, -fy, -fz, prm[P3_MU],
-                        prm[P3_ADHESION])
+    return grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2], -fx, -fy, -fz, prm[P_MU],
+                        prm[P_ADHESION])
 
 
 @jit_cold
@@ -452,12 +451,12 @@ def slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R
 
     The rock's force on an anchored (massless) boom's end-effector is ``-J^{-T} tau``
     (:func:`reachbot.model.spatial.tip_force`); its cone margin
-    (:func:`reachbot.model.gripper.grip_margin3`, the anchor's normal, ``prm[P3_MU]``,
-    ``prm[P3_ADHESION]``) below ``-prm[P3_SLIP_TOL]`` means the grip lets go. ``R, W, tri``
+    (:func:`reachbot.model.gripper.grip_margin3`, the anchor's normal, ``prm[P_MU]``,
+    ``prm[P_ADHESION]``) below ``-prm[P_SLIP_TOL]`` means the grip lets go. ``R, W, tri``
     (3, 3) and ``c`` (3,) are scratch.
     """
     quat_to_matrix(z[Y_Q:Y_Q + 4], R)
-    worst = -prm[P3_SLIP_TOL]
+    worst = -prm[P_SLIP_TOL]
     who = -1
     for i in range(shoulders.shape[0]):
         if not attached[i]:
@@ -511,19 +510,19 @@ def _enter_target3(stage, moving, regrasp, k, plan_target, z, grips, attached, r
 @jit
 def _reached(stage, z, ref, tip_ref, prm):
     """Whether the active target is reached (see the module docstring)."""
-    tol = prm[P3_POS_TOL]
-    vtol = prm[P3_SPEED_TOL]
+    tol = prm[P_POS_TOL]
+    vtol = prm[P_SPEED_TOL]
     if stage == BODY:
-        dx, dy, dz = z[0] - ref[0], z[1] - ref[1], z[2] - ref[2]
+        dx, dy, dz = z[Y_P] - ref[0], z[Y_P + 1] - ref[1], z[Y_P + 2] - ref[2]
         if dx * dx + dy * dy + dz * dz > tol * tol:
             return False
-        if z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vtol * vtol:
+        if z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2] > vtol * vtol:
             return False
-        d = abs(z[3] * ref[3] + z[4] * ref[4] + z[5] * ref[5] + z[6] * ref[6])
-        if 2.0 * math.acos(min(d, 1.0)) > prm[P3_ANG_TOL]:
+        d = abs(z[Y_Q] * ref[3] + z[Y_Q + 1] * ref[4] + z[Y_Q + 2] * ref[5] + z[Y_Q + 3] * ref[6])
+        if 2.0 * math.acos(min(d, 1.0)) > prm[P_ANG_TOL]:
             return False
-        wt = prm[P3_ANGSPEED_TOL]
-        return z[10] * z[10] + z[11] * z[11] + z[12] * z[12] <= wt * wt
+        wt = prm[P_ANGSPEED_TOL]
+        return z[Y_W] * z[Y_W] + z[Y_W + 1] * z[Y_W + 1] + z[Y_W + 2] * z[Y_W + 2] <= wt * wt
     dx = z[Y_TIP] - tip_ref[0]
     dy = z[Y_TIP + 1] - tip_ref[1]
     dz = z[Y_TIP + 2] - tip_ref[2]
@@ -541,7 +540,7 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
 
     Each boom's loads: tension ``-f_b`` and the lateral tip load (N; a massless boom carries its
     efforts to the tip), and its factor of safety (:func:`reachbot.model.structure.boom_fos`
-    with the section of ``prm[P3_AREA:]``, ``inf`` unloaded); the robot's is the least over all
+    with the section of ``prm[P_AREA:]``, ``inf`` unloaded); the robot's is the least over all
     booms, the moving one included, logged with its boom and failure mode, as in the plane.
     """
     quat_to_matrix(z[Y_Q:Y_Q + 4], R)
@@ -556,9 +555,9 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
     row[C3_EE_BOOM] = moving if stage == END_EFFECTOR else -1
     for j in range(3):
         row[C3_EE_REF_X + j] = tip_ref[j] if stage == END_EFFECTOR else np.nan
-    dx, dy, dz = z[0] - ref[0], z[1] - ref[1], z[2] - ref[2]
+    dx, dy, dz = z[Y_P] - ref[0], z[Y_P + 1] - ref[1], z[Y_P + 2] - ref[2]
     row[C3_POS_ERROR] = math.sqrt(dx * dx + dy * dy + dz * dz)
-    d = abs(z[3] * ref[3] + z[4] * ref[4] + z[5] * ref[5] + z[6] * ref[6])
+    d = abs(z[Y_Q] * ref[3] + z[Y_Q + 1] * ref[4] + z[Y_Q + 2] * ref[5] + z[Y_Q + 3] * ref[6])
     row[C3_ATT_ERROR] = 2.0 * math.acos(min(d, 1.0))
     least = math.inf
     least_boom = -1
@@ -575,10 +574,10 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
         shoulder_world(z, R, shoulders, i, c)
         shoulder_axes(R, axes, i, W)
         a, be, b, cb = boom_triad(W, ex - c[0], ey - c[1], ez - c[2], tri)
-        rx, ry, rz = ex - z[0], ey - z[1], ez - z[2]
-        dvx = vx - (z[7] + z[11] * rz - z[12] * ry)
-        dvy = vy - (z[8] + z[12] * rx - z[10] * rz)
-        dvz = vz - (z[9] + z[10] * ry - z[11] * rx)
+        rx, ry, rz = ex - z[Y_P], ey - z[Y_P + 1], ez - z[Y_P + 2]
+        dvx = vx - (z[Y_V] + z[Y_W + 1] * rz - z[Y_W + 2] * ry)
+        dvy = vy - (z[Y_V + 1] + z[Y_W + 2] * rx - z[Y_W] * rz)
+        dvz = vz - (z[Y_V + 2] + z[Y_W] * ry - z[Y_W + 1] * rx)
         qa, qb, ql = joint_rates(tri, b, cb, dvx, dvy, dvz)
         row[at + B3_AZ] = a
         row[at + B3_AZ + 1] = be
@@ -596,8 +595,8 @@ def _log_row3(row, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes, gr
         tension = -applied[i, 2]
         lx, ly, lz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], 0.0)
         lateral = math.sqrt(lx * lx + ly * ly + lz * lz)
-        fos, mode = boom_fos(b, tension, lateral, prm[P3_AREA], prm[P3_EI], prm[P3_S_MIN],
-                             prm[P3_SIGMA_Y], prm[P3_K_FACTOR], prm[P3_KNOCKDOWN])
+        fos, mode = boom_fos(b, tension, lateral, prm[P_AREA], prm[P_EI], prm[P_S_MIN],
+                             prm[P_SIGMA_Y], prm[P_K_FACTOR], prm[P_KNOCKDOWN])
         if fos < least:
             least = fos
             least_boom = i
@@ -722,12 +721,12 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
         Scratch: the booms the controller believes anchored.
 
     The waypoint state machine is the planar loop's (:mod:`reachbot.simulation.state_machine`):
-    the scenario's forced failure (``prm[P3_FAIL_*]``) or, with ``prm[P3_GRIP_RELEASE]``, a grip
+    the scenario's forced failure (``prm[P3_FAIL_*]``) or, with ``prm[P_GRIP_RELEASE]``, a grip
     whose cone the applied efforts exceed (:func:`slipping_grip3`) lets a grip go in a body
     stage; the boom's end-effector then moves with the body in the plant state (as a moving
-    one does). For ``prm[P3_DETECT_DELAY]`` s the controller still believes it anchored, then
+    one does). For ``prm[P_DETECT_DELAY]`` s the controller still believes it anchored, then
     shares the body wrench among the others and holds the free tip at its lost anchor; with
-    ``prm[P3_REGRASP]`` the boom grips that anchor again once the body waypoint is reached. A
+    ``prm[P_REGRASP]`` the boom grips that anchor again once the body waypoint is reached. A
     second grip lost, or the plan moving another boom meanwhile, ends the run with
     ``STATUS_GRIP_LOST``.
 
@@ -744,16 +743,16 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
     W = m33[1]
     tri = m33[2]
     c = vec3[0]
-    dt = prm[P3_DT]
+    dt = prm[P_DT]
     log_every = istate[S_LOG_EVERY]
     next_log = ((istate[S_STEP] + log_every - 1) // log_every) * log_every
-    vmax = prm[P3_MAX_SPEED]
-    release_on_slip = prm[P3_GRIP_RELEASE] > 0.0
-    regrasp_on = prm[P3_REGRASP] > 0.0
-    fail_boom = int(prm[P3_FAIL_BOOM])
-    fail_wp = int(prm[P3_FAIL_WP])
-    fail_steps = int(math.ceil(prm[P3_FAIL_DELAY] / dt - 1e-9))
-    detect_steps = int(math.ceil(prm[P3_DETECT_DELAY] / dt - 1e-9))
+    vmax = prm[P_MAX_SPEED]
+    release_on_slip = prm[P_GRIP_RELEASE] > 0.0
+    regrasp_on = prm[P_REGRASP] > 0.0
+    fail_boom = int(prm[P_FAIL_BOOM])
+    fail_wp = int(prm[P_FAIL_WP])
+    fail_steps = int(math.ceil(prm[P_FAIL_DELAY] / dt - 1e-9))
+    detect_steps = int(math.ceil(prm[P_DETECT_DELAY] / dt - 1e-9))
     for _ in range(n_steps):
         if istate[S_STATUS] != STATUS_RUNNING:
             break
@@ -838,7 +837,8 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
         for j in range(z.shape[0]):
             if not math.isfinite(z[j]):
                 ok = False
-        if not ok or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
+        speed2 = z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2]
+        if not ok or speed2 > vmax * vmax:
             istate[S_STATUS] = STATUS_DIVERGED
             break
         if step + 1 >= istate[S_MAX_STEPS]:
@@ -856,7 +856,7 @@ def final_row3(log, istate, prm, plan_kind, plan_wp, shoulders, axes, z, grips, 
         return
     k = min(istate[S_TARGET], plan_kind.shape[0] - 1)
     R, W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    _log_row3(log[row], istate[S_STEP] * prm[P3_DT], plan_kind[k], istate[S3_MOVING],
+    _log_row3(log[row], istate[S_STEP] * prm[P_DT], plan_kind[k], istate[S3_MOVING],
               plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts[0],
               efforts[1], prm, R, W, tri, c)
     _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, efforts[1], prm, R, W,

@@ -1,15 +1,20 @@
-"""Array layouts shared by the compiled kernel and the Python side: parameters, state, log.
+"""Array layouts shared by the compiled kernels and the Python side: parameters, state, log.
 
 Each layout is declared once, below, as a tuple of entries in array order: the parameter vector
 (:data:`PARAMS`, constants ``P_*``), the integer run state (:data:`ISTATE`, ``S_*``), the float
-run state (:data:`FSTATE`, ``F_*``) and the log (:data:`LOG_SCALARS`, ``C_*``, then one block of
-:data:`LOG_BOOM` per boom, ``B_*`` within the block). Everything else is derived from these
-declarations: the integer offsets (plain module-level ``int`` constants, which numba compiles as
-constants), the sizes (:data:`N_PARAMS`, :data:`N_ISTATE`, :data:`N_FSTATE`, :data:`N_COLUMNS`),
-the column names (:data:`COLUMNS`), the integer columns and their file types
-(:data:`INT_COLUMNS`, :data:`INT_TYPES`), the piecewise-constant ones
-(:data:`PIECEWISE_CONSTANT`), a fresh state (:func:`initial`) and the tables at the end of this
-docstring. Adding a quantity is one line in its declaration (and, for a log column, its write in
+run state (:data:`FSTATE`, ``F_*``), the plant state vectors (:data:`BODY_STATE`, ``Y_*``;
+:data:`TIP_STATE`, ``T_*``; :data:`EE_STATE`, ``E_*``) and the log (:data:`LOG_SCALARS`, ``C_*``,
+then one block of :data:`LOG_BOOM` per boom, ``B_*`` within the block). What both dimensions
+have is declared once, for both: the first parameters (:data:`COMMON_PARAMS`) and run-state slots
+(:data:`RUN_STATE`), at the same offsets and with the same names in both, and the log columns of
+one meaning (:data:`SHARED_SCALARS`, :data:`SHARED_BOOM`), which each dimension places among its
+own (:func:`columns_of`); :mod:`reachbot.simulation.layout3d` extends them for the spatial robot.
+A :class:`Layout` holds one dimension's declarations and derives from them the sizes, column
+names, integer columns and their file types, piecewise-constant columns and a fresh run state
+(:data:`LAYOUT` is the planar one; the module functions :func:`columns`, :func:`n_columns`, ...
+are its methods). The offsets are plain module-level ``int`` constants, which numba compiles as
+constants, so that a kernel addresses every array by name, never by a literal index. Adding a
+quantity is one line in its declaration (and, for a log column, its write in
 :func:`reachbot.simulation.kernel._log_row`; ``tests/simulation/test_layout.py`` finds a column
 the kernel leaves unwritten). The offset constants are not spelled out as assignments: they are
 set from :data:`OFFSETS`, so look a name such as ``S_STEP`` up in its declaration.
@@ -128,16 +133,6 @@ def initial(entries, n_booms: int = N_BOOMS, dtype=np.float64) -> np.ndarray:
     return out
 
 
-def log_columns(n_booms: int = N_BOOMS, scalars=None, boom=None) -> list[tuple[str, Column]]:
-    """The log's columns for ``n_booms`` booms in row order, each as ``(name, declaration)``:
-    the scalar columns (default :data:`LOG_SCALARS`), then the per-boom block (default
-    :data:`LOG_BOOM`) for boom 0, 1, ... (:mod:`reachbot.simulation.layout3d` passes its own)."""
-    scalars = LOG_SCALARS if scalars is None else scalars
-    boom = LOG_BOOM if boom is None else boom
-    return ([(c.name, c) for c in scalars]
-            + [(c.name.format(i=i), c) for i in range(n_booms) for c in boom])
-
-
 def describe(entries, n_booms: int = N_BOOMS) -> str:
     """A plain-text table of a declaration: offset, name, size, unit and meaning."""
     where, _ = offsets(entries, n_booms)
@@ -152,144 +147,13 @@ def describe(entries, n_booms: int = N_BOOMS) -> str:
     return "\n".join(lines)
 
 
-# --- parameter vector (float64, set by reachbot.simulation.runner.parameter_vector) -------------
-PARAMS = (
-    Slot("P_DT", 1, "s", "time step"),
-    Slot("P_MASS", 1, "kg", "modelled body mass"),
-    Slot("P_INERTIA", 1, "kg m^2", "modelled body inertia"),
-    Slot("P_MASS_TRUE", 1, "kg", "plant body mass"),
-    Slot("P_INERTIA_TRUE", 1, "kg m^2", "plant body inertia"),
-    Slot("P_EE_MASS", 1, "kg", "end-effector mass"),
-    Slot("P_FORCE_LIMIT", 1, "N", "prismatic actuator limit"),
-    Slot("P_TORQUE_LIMIT", 1, "N m", "revolute actuator limit"),
-    Slot("P_CLIP", 1, "", "1.0 clips commands to the limits"),
-    Slot("P_POS_TOL", 1, "m", "switching tolerance on position"),
-    Slot("P_SPEED_TOL", 1, "m/s", "switching tolerance on speed"),
-    Slot("P_ANG_TOL", 1, "rad", "switching tolerance on heading"),
-    Slot("P_ANGSPEED_TOL", 1, "rad/s", "switching tolerance on angular speed"),
-    Slot("P_B_MIN", 1, "m", "shortest boom length"),
-    Slot("P_B_MAX", 1, "m", "longest boom length"),
-    Slot("P_NOISE", 1, "N or N m", "process noise standard deviation"),
-    Slot("P_INTEGRATOR", 1, "", "0 RK4, 1 explicit Euler"),
-    Slot("P_MAX_SPEED", 1, "m/s", "body speed beyond which the run counts as diverged"),
-    Slot("P_COUPLED", 1, "", "1.0: the body is free during end-effector movement (else held)"),
-    Slot("P_DIST", 1, "", "force distribution, reachbot.control.distribution.METHODS"),
-    Slot("P_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go"),
-    Slot("P_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded"),
-    Slot("P_MU", 1, "", "grip friction coefficient"),
-    Slot("P_ADHESION", 1, "N", "grip tensile capacity"),
-    Slot("P_AREA", 1, "m^2", "boom section area"),
-    Slot("P_EI", 1, "N m^2", "E I_min of the boom section"),
-    Slot("P_S_MIN", 1, "m^3", "smaller section modulus"),
-    Slot("P_SIGMA_Y", 1, "Pa", "yield strength"),
-    Slot("P_K_FACTOR", 1, "", "effective-length factor of Euler buckling"),
-    Slot("P_KNOCKDOWN", 1, "", "buckling knock-down"),
-    Slot("P_FAIL_BOOM", 1, "", "boom whose grip is made to let go (-1: none)"),
-    Slot("P_FAIL_WP", 1, "", "1-based body waypoint during which it lets go"),
-    Slot("P_FAIL_DELAY", 1, "s", "after that waypoint starts"),
-    Slot("P_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it"),
-    Slot("P_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again"),
-)
+def log_columns(n_booms: int, scalars, boom) -> list[tuple[str, Column]]:
+    """A log's columns for ``n_booms`` booms in row order, each as ``(name, declaration)``: the
+    scalar columns ``scalars``, then the per-boom block ``boom`` for boom 0, 1, ..."""
+    return ([(c.name, c) for c in scalars]
+            + [(c.name.format(i=i), c) for i in range(n_booms) for c in boom])
 
-# --- integer run state (int64; a fresh one from reachbot.simulation.runner.new_istate) ----------
-#: The run-state slots of the waypoint state machine that both loops share
-#: (:mod:`reachbot.simulation.state_machine`): the planar :data:`ISTATE` and the spatial
-#: :data:`reachbot.simulation.layout3d.ISTATE` both begin with them, so the shared functions use
-#: one set of offsets (``S_TARGET``, ``S_FREE``, ...) in both dimensions.
-RUN_STATE = (
-    Slot("S_TARGET", 1, "", "active target index"),
-    Slot("S_STEP", 1, "", "steps taken"),
-    Slot("S_STATUS", 1, "", "see STATUS_*"),
-    Slot("S_NLOG", 1, "", "rows logged"),
-    Slot("S_LOG_EVERY", 1, "", "steps between logged rows (set by the runner)"),
-    Slot("S_MAX_STEPS", 1, "", "steps allowed (set by the runner)"),
-    Slot("S_FAIL_BOOM", 1, "", "boom that left its length range", -1),
-    Slot("S_FREE", 1, "", "boom that lost its grip outside an end-effector move (-1: none)", -1),
-    Slot("S_FREE_STEP", 1, "", "step at which it let go"),
-    Slot("S_FAILED", 1, "", "1 once the scenario's forced grip failure has happened"),
-    Slot("S_WP_START", 1, "", "step at which the active waypoint began"),
-    Slot("S_REGRASP", 1, "", "1 while the free boom moves back to its lost anchor"),
-    Slot("S_RELEASE_STEP", 1, "", "step of the first grip that let go (-1: none)", -1),
-    Slot("S_RELEASE_BOOM", 1, "", "its boom (-1: none)", -1),
-    Slot("S_REGRASP_STEP", 1, "", "step at which the first lost grip closed again (-1: not yet)",
-         -1),
-    Slot("S_SLIPS", 1, "", "grips that let go because their cone was exceeded"),
-    Slot("S_DIST_BAD", 1, "", "steps on which the distribution was not optimal (pinv fallback)"),
-    Slot("S_DIST_FIRST", 1, "", "first such step (-1: none)", -1),
-    Slot("S_LOST_BOOM", 1, "", "boom whose grip was lost when a second one let go (-1: none)", -1),
-    Slot("S_DIST_LAST", 1, "", "status of the last step's force distribution (for rows logged "
-         "before it)"),
-    Slot("S_LOST_CAUSE", 1, "", "why the run ended with a lost stance: see LOST_*"),
-    Slot("S_RELEASE_CAUSE", 1, "", "why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)"),
-)
-#: The planar run state: :data:`RUN_STATE`, then what only the planar loop keeps.
-ISTATE = RUN_STATE + (
-    Slot("S_LIMITED", 1, "", "steps on which a free boom's command was limited to its strength"),
-    Slot("S_LIMITED_FIRST", 1, "", "first such step (-1: none)", -1),
-    Slot("S_STOPS", 1, "", "held body (frozen stage): times a moving body was stopped in one step"),
-    Slot("S_STOP_MAX_STEP", 1, "", "step of the largest momentum so removed (-1: none)", -1),
-    Slot("S_UNBAL_F_STEP", 1, "", "step of the largest unbalanced force ignored while held "
-         "(-1: none)", -1),
-    Slot("S_UNBAL_M_STEP", 1, "", "step of the largest unbalanced moment ignored while held "
-         "(-1: none)", -1),
-)
 
-# --- float run state: what the held body (sim.end_effector_stage = "frozen") violates ----------
-FSTATE = (
-    Slot("F_MOMENTUM", 1, "N s", "sum of |m v| removed by stopping the body"),
-    Slot("F_ANG_MOMENTUM", 1, "N m s", "sum of |I omega| removed"),
-    Slot("F_MOMENTUM_MAX", 1, "N s", "the largest single removal of |m v|"),
-    Slot("F_ANG_MOMENTUM_MAX", 1, "N m s", "the largest single removal of |I omega|"),
-    Slot("F_UNBAL_FORCE", 1, "N", "the largest |resultant force| on the held body, ignored"),
-    Slot("F_UNBAL_MOMENT", 1, "N m", "the largest |resultant moment| on the held body, ignored"),
-)
-
-# --- log columns: the scalars, then one block per boom (reachbot.simulation.kernel._log_row) ----
-LOG_SCALARS = (
-    Column("t", "C_T", "s", "time"),
-    Column("stage", "C_STAGE", "", "0 body, 1 end-effector (text in the file)", "int8"),
-    Column("waypoint", "C_WAYPOINT", "", "1-based waypoint of the active target", "int32"),
-    Column("target", "C_TARGET", "", "active target index", "int32"),
-    # body_x ... body_omega: the kernel writes the 6 body state entries in this order
-    Column("body_x", "C_BODY_X", "m", "body position"),
-    Column("body_y", "C_BODY_Y", "m", "body position"),
-    Column("body_phi", "C_BODY_PHI", "rad", "body heading"),
-    Column("body_vx", "C_BODY_VX", "m/s", "body velocity"),
-    Column("body_vy", "C_BODY_VY", "m/s", "body velocity"),
-    Column("body_omega", "C_BODY_OMEGA", "rad/s", "body angular velocity"),
-    Column("ref_x", "C_REF_X", "m", "active body target", "step"),
-    Column("ref_y", "C_REF_Y", "m", "active body target", "step"),
-    Column("ref_phi", "C_REF_PHI", "rad", "active body target", "step"),
-    Column("ee_boom", "C_EE_BOOM", "", "moving boom (-1 in a body stage)", "int8"),
-    Column("ee_ref_x", "C_EE_REF_X", "m", "active tip target (NaN in a body stage)", "step"),
-    Column("ee_ref_y", "C_EE_REF_Y", "m", "active tip target (NaN in a body stage)", "step"),
-    Column("released", "C_RELEASED", "", "a boom that lost its grip (-1: none)", "int8"),
-    Column("dist_status", "C_DIST_STATUS", "", "force distribution: 0 optimal, 1 infeasible, "
-           "2 numerical, 3 wrench scaled, 4 floor relaxed", "int8"),
-    Column("fos", "C_FOS", "", "the robot's factor of safety: the least over all booms"),
-    Column("fos_boom", "C_FOS_BOOM", "", "its boom", "int8"),
-    Column("fos_mode", "C_FOS_MODE", "", "its failure mode, reachbot.model.structure.MODE_*",
-           "int8"),
-)
-LOG_BOOM = (
-    Column("b{i}", "B_B", "m", "boom length"),
-    Column("theta{i}", "B_THETA", "rad", "boom angle in the body frame"),
-    Column("b_dot{i}", "B_BDOT", "m/s", "boom length rate"),
-    Column("theta_dot{i}", "B_THDOT", "rad/s", "boom angle rate"),
-    Column("force{i}", "B_FORCE", "N", "applied prismatic effort"),
-    Column("torque{i}", "B_TORQUE", "N m", "applied revolute effort"),
-    Column("force_cmd{i}", "B_FORCE_CMD", "N", "commanded prismatic effort, before clipping"),
-    Column("torque_cmd{i}", "B_TORQUE_CMD", "N m", "commanded revolute effort, before clipping"),
-    Column("tip{i}_x", "B_TIPX", "m", "tip position (the grip point when anchored)"),
-    Column("tip{i}_y", "B_TIPY", "m", "tip position (the grip point when anchored)"),
-    Column("attached{i}", "B_ATTACHED", "", "1 anchored, 0 free", "int8"),
-    Column("tension{i}", "B_TENSION", "N", "axial load -f_b (a massless boom carries its efforts)"),
-    Column("lateral{i}", "B_LATERAL", "N", "lateral load -tau_theta / b"),
-    Column("grip_margin{i}", "B_GRIP_MARGIN", "N", "embedded-cone margin (NaN without a grip)"),
-    Column("fos{i}", "B_FOS", "", "factor of safety (inf unloaded)"),
-)
-
-# --- derived: offsets (plain ints, compile-time constants in numba) and sizes -------------------
 def register(namespace: dict, *declarations, n_booms: int = N_BOOMS) -> tuple[dict, list[int]]:
     """Set the offset constants of declarations in a module's namespace.
 
@@ -326,20 +190,342 @@ def register(namespace: dict, *declarations, n_booms: int = N_BOOMS) -> tuple[di
     return found, sizes
 
 
+class Layout:
+    """The flat arrays of one dimension's closed loop, from their declarations.
+
+    Parameters
+    ----------
+    params, istate : sequence of Slot
+        The parameter vector (float64) and the integer run state (int64); both begin with the
+        declarations shared by the dimensions (:data:`COMMON_PARAMS`, :data:`RUN_STATE`), so
+        their shared slots have one name and one offset in both.
+    log_scalars, log_boom : sequence of Column
+        The log row: the scalar columns, then one block of ``log_boom`` per boom.
+    fstate : sequence of Slot
+        The float run state (float64; empty if the loop keeps none).
+    plant : dict of str to sequence of Slot
+        The plant state vectors by name (the planar ``body``, ``tip`` and ``ee``; the spatial
+        ``state``).
+
+    Attributes
+    ----------
+    offsets : dict of str to int
+        Every offset constant by name.
+    n_params, n_istate, n_fstate : int
+    sizes : dict of str to int
+        Length of each plant state vector.
+    boom0, boom_stride : int
+        Offset of boom 0's block in a log row, and the block's width.
+    """
+
+    def __init__(self, params, istate, log_scalars, log_boom, fstate=(), plant=None):
+        self.params, self.istate, self.fstate = tuple(params), tuple(istate), tuple(fstate)
+        self.log_scalars, self.log_boom = tuple(log_scalars), tuple(log_boom)
+        self.plant = dict(plant or {})
+        decls = [self.params, self.istate, self.fstate, *self.plant.values(), self.log_scalars,
+                 self.log_boom]
+        self.offsets, sizes = register({}, *decls)
+        self.n_params, self.n_istate, self.n_fstate = sizes[:3]
+        self.sizes = dict(zip(self.plant, sizes[3:-2]))
+        self.boom0, self.boom_stride = sizes[-2:]
+
+    def log_columns(self, n_booms: int = N_BOOMS) -> list[tuple[str, Column]]:
+        """``(name, Column)`` of each log column for ``n_booms`` booms, in row order."""
+        return log_columns(n_booms, self.log_scalars, self.log_boom)
+
+    def n_columns(self, n_booms: int = N_BOOMS) -> int:
+        """Log row width for ``n_booms`` booms."""
+        return self.boom0 + n_booms * self.boom_stride
+
+    def columns(self, n_booms: int = N_BOOMS) -> list[str]:
+        """Log column names for ``n_booms`` booms, in row order."""
+        return [name for name, _ in self.log_columns(n_booms)]
+
+    def int_types(self, n_booms: int = N_BOOMS) -> dict:
+        """File integer type (:attr:`Column.kind`) of each integer column by name."""
+        return {name: c.kind for name, c in self.log_columns(n_booms) if c.kind.startswith("int")}
+
+    def piecewise_constant(self, n_booms: int = N_BOOMS) -> tuple:
+        """Float columns that change only when a target does (dictionary-encoded in the file)."""
+        return tuple(name for name, c in self.log_columns(n_booms) if c.kind == "step")
+
+    def column_docs(self, n_booms: int = N_BOOMS) -> dict:
+        """``(unit, doc)`` of every column by name."""
+        return {name: (c.unit, c.doc) for name, c in self.log_columns(n_booms)}
+
+    def empty_log(self, rows: int, n_booms: int = N_BOOMS) -> np.ndarray:
+        """An uninitialised log of ``rows`` rows for ``n_booms`` booms; the kernel writes every
+        column of a row."""
+        return np.empty((rows, self.n_columns(n_booms)))
+
+    def new_istate(self, log_every: int, max_steps: int) -> np.ndarray:
+        """A fresh integer run state: nothing done yet, each slot at its declared initial value
+        (every "which boom / which step" at -1), the logging period and step budget set."""
+        istate = initial(self.istate, dtype=np.int64)
+        istate[self.offsets["S_LOG_EVERY"]] = log_every
+        istate[self.offsets["S_MAX_STEPS"]] = max_steps
+        return istate
+
+    def describe(self) -> str:
+        """The tables of every declaration (for the layout module's docstring)."""
+        parts = [f"Parameter vector (float64, {self.n_params} slots)::\n\n{describe(self.params)}",
+                 f"Integer run state (int64, {self.n_istate} slots)::\n\n{describe(self.istate)}"]
+        if self.fstate:
+            parts.append(f"Float run state ({self.n_fstate} slots)::\n\n{describe(self.fstate)}")
+        for name, decl in self.plant.items():
+            parts.append(f"Plant state ``{name}`` ({self.sizes[name]} slots)::\n\n"
+                         f"{describe(decl)}")
+        parts.append(f"Log row: {self.boom0} scalar columns, then for each boom a block of "
+                     f"{self.boom_stride} at ``boom0 + i * boom_stride``::\n\n"
+                     f"{describe(self.log_scalars)}\n\n{describe(self.log_boom)}")
+        return "\n\n".join(parts)
+
+
+# === shared by both dimensions ===================================================================
+# --- the stages of a plan (the log's ``stage`` column; reachbot.planning.waypoints.Plan.kind) --
+BODY = 0              # the body moves to a pose, every boom anchored
+END_EFFECTOR = 1      # one boom moves its end-effector to a new anchor
+STAGE_NAMES = ("body", "end_effector")
+
+# --- parameters: the first slots of both parameter vectors (same names, same offsets) ----------
+#: The parameters both dimensions have, with one meaning: the first slots of the planar
+#: :data:`PARAMS` and of :data:`reachbot.simulation.layout3d.PARAMS`, so each has one name
+#: (``P_DT``, ...) and one offset in both, as the run state's :data:`RUN_STATE`.
+COMMON_PARAMS = (
+    Slot("P_DT", 1, "s", "time step"),
+    Slot("P_INTEGRATOR", 1, "", "0 RK4, 1 explicit Euler"),
+    Slot("P_CLIP", 1, "", "1.0 clips commands to the limits"),
+    Slot("P_DIST", 1, "", "force distribution code (reachbot.control.distribution.METHODS; "
+         "in 3D reachbot.control.spatial.METHODS3)"),
+    Slot("P_MASS", 1, "kg", "modelled body mass"),
+    Slot("P_MASS_TRUE", 1, "kg", "plant body mass"),
+    Slot("P_EE_MASS", 1, "kg", "end-effector mass"),
+    Slot("P_POS_TOL", 1, "m", "switching tolerance on position"),
+    Slot("P_SPEED_TOL", 1, "m/s", "switching tolerance on speed"),
+    Slot("P_ANG_TOL", 1, "rad", "switching tolerance on heading (3D: the attitude error's "
+         "angle)"),
+    Slot("P_ANGSPEED_TOL", 1, "rad/s", "switching tolerance on angular speed"),
+    Slot("P_NOISE", 1, "N or N m", "process noise standard deviation"),
+    Slot("P_MAX_SPEED", 1, "m/s", "body speed beyond which the run counts as diverged"),
+    Slot("P_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go"),
+    Slot("P_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded"),
+    Slot("P_MU", 1, "", "grip friction coefficient"),
+    Slot("P_ADHESION", 1, "N", "grip tensile capacity"),
+    Slot("P_FAIL_BOOM", 1, "", "boom whose grip is made to let go (-1: none)"),
+    Slot("P_FAIL_WP", 1, "", "1-based body waypoint during which it lets go"),
+    Slot("P_FAIL_DELAY", 1, "s", "after that waypoint starts"),
+    Slot("P_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it"),
+    Slot("P_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again"),
+    # the boom section (reachbot.model.structure.boom_fos)
+    Slot("P_AREA", 1, "m^2", "boom section area"),
+    Slot("P_EI", 1, "N m^2", "E I_min of the boom section"),
+    Slot("P_S_MIN", 1, "m^3", "smaller section modulus"),
+    Slot("P_SIGMA_Y", 1, "Pa", "yield strength"),
+    Slot("P_K_FACTOR", 1, "", "effective-length factor of Euler buckling"),
+    Slot("P_KNOCKDOWN", 1, "", "buckling knock-down"),
+)
+
+# --- integer run state (int64) ------------------------------------------------------------------
+#: The run-state slots of the waypoint state machine that both loops share
+#: (:mod:`reachbot.simulation.state_machine`): the planar :data:`ISTATE` and the spatial
+#: :data:`reachbot.simulation.layout3d.ISTATE` both begin with them, so the shared functions use
+#: one set of offsets (``S_TARGET``, ``S_FREE``, ...) in both dimensions.
+RUN_STATE = (
+    Slot("S_TARGET", 1, "", "active target index"),
+    Slot("S_STEP", 1, "", "steps taken"),
+    Slot("S_STATUS", 1, "", "see STATUS_*"),
+    Slot("S_NLOG", 1, "", "rows logged"),
+    Slot("S_LOG_EVERY", 1, "", "steps between logged rows (set by the runner)"),
+    Slot("S_MAX_STEPS", 1, "", "steps allowed (set by the runner)"),
+    Slot("S_FAIL_BOOM", 1, "", "boom that left its length range", -1),
+    Slot("S_FREE", 1, "", "boom that lost its grip outside an end-effector move (-1: none)", -1),
+    Slot("S_FREE_STEP", 1, "", "step at which it let go"),
+    Slot("S_FAILED", 1, "", "1 once the scenario's forced grip failure has happened"),
+    Slot("S_WP_START", 1, "", "step at which the active waypoint began"),
+    Slot("S_REGRASP", 1, "", "1 while the free boom moves back to its lost anchor"),
+    Slot("S_RELEASE_STEP", 1, "", "step of the first grip that let go (-1: none)", -1),
+    Slot("S_RELEASE_BOOM", 1, "", "its boom (-1: none)", -1),
+    Slot("S_REGRASP_STEP", 1, "", "step at which the first lost grip closed again (-1: not yet)",
+         -1),
+    Slot("S_SLIPS", 1, "", "grips that let go because their cone was exceeded"),
+    Slot("S_DIST_BAD", 1, "", "steps on which the distribution was not optimal (pinv fallback)"),
+    Slot("S_DIST_FIRST", 1, "", "first such step (-1: none)", -1),
+    Slot("S_LOST_BOOM", 1, "", "boom whose grip was lost when a second one let go (-1: none)", -1),
+    Slot("S_DIST_LAST", 1, "", "status of the last step's force distribution (for rows logged "
+         "before it)"),
+    Slot("S_LOST_CAUSE", 1, "", "why the run ended with a lost stance: see LOST_*"),
+    Slot("S_RELEASE_CAUSE", 1, "", "why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)"),
+)
+
+# --- log columns both dimensions write, with one meaning -----------------------------------------
+#: The log's scalar columns common to both dimensions, by name. A dimension's
+#: :data:`LOG_SCALARS` places them by name among its own (:func:`columns_of`); their offset
+#: constants take the dimension's prefix (``C_T`` in the plane, ``C3_T`` in 3D), since their
+#: offsets differ.
+SHARED_SCALARS = {c.name: c for c in (
+    Column("t", "C_T", "s", "time"),
+    Column("stage", "C_STAGE", "", "0 body, 1 end-effector (text in the file)", "int8"),
+    Column("waypoint", "C_WAYPOINT", "", "1-based waypoint of the active target", "int32"),
+    Column("target", "C_TARGET", "", "active target index", "int32"),
+    Column("body_x", "C_BODY_X", "m", "body position"),
+    Column("body_y", "C_BODY_Y", "m", "body position"),
+    Column("body_vx", "C_BODY_VX", "m/s", "body velocity"),
+    Column("body_vy", "C_BODY_VY", "m/s", "body velocity"),
+    Column("ref_x", "C_REF_X", "m", "active body target", "step"),
+    Column("ref_y", "C_REF_Y", "m", "active body target", "step"),
+    Column("ee_boom", "C_EE_BOOM", "", "moving boom (-1 in a body stage)", "int8"),
+    Column("ee_ref_x", "C_EE_REF_X", "m", "active tip target (NaN in a body stage)", "step"),
+    Column("ee_ref_y", "C_EE_REF_Y", "m", "active tip target (NaN in a body stage)", "step"),
+    Column("fos", "C_FOS", "", "the robot's factor of safety: the least over all booms"),
+    Column("fos_boom", "C_FOS_BOOM", "", "its boom", "int8"),
+    Column("fos_mode", "C_FOS_MODE", "", "its failure mode, reachbot.model.structure.MODE_*",
+           "int8"),
+)}
+#: The per-boom columns common to both dimensions, by name (as :data:`SHARED_SCALARS`; offset
+#: constants ``B_*`` in the plane, ``B3_*`` in 3D).
+SHARED_BOOM = {c.name: c for c in (
+    Column("b{i}", "B_B", "m", "boom length"),
+    Column("b_dot{i}", "B_BDOT", "m/s", "boom length rate"),
+    Column("force{i}", "B_FORCE", "N", "applied prismatic effort"),
+    Column("force_cmd{i}", "B_FORCE_CMD", "N", "commanded prismatic effort, before clipping"),
+    Column("tip{i}_x", "B_TIPX", "m", "tip position (the grip point when anchored)"),
+    Column("tip{i}_y", "B_TIPY", "m", "tip position (the grip point when anchored)"),
+    Column("attached{i}", "B_ATTACHED", "", "1 anchored, 0 free", "int8"),
+    Column("tension{i}", "B_TENSION", "N", "axial load -f_b (a massless boom carries its efforts)"),
+    Column("lateral{i}", "B_LATERAL", "N", "lateral load at the tip: -tau_theta / b in the "
+           "plane, |J^-T (tau_a, tau_b, 0)| in 3D"),
+    Column("grip_margin{i}", "B_GRIP_MARGIN", "N", "embedded-cone margin of the grip "
+           "(reachbot.model.gripper.grip_margin, grip_margin3 in 3D; NaN without a grip, and on "
+           "the 3D MuJoCo plant)"),
+    Column("fos{i}", "B_FOS", "", "factor of safety (reachbot.model.structure.boom_fos, inf "
+           "unloaded): tension and the lateral load, about the section's weaker axis"),
+)}
+
+
+def columns_of(prefix: str, shared: dict, *entries) -> tuple:
+    """One dimension's log declaration: each entry a :class:`Column` of its own, or the name of
+    a shared column (:data:`SHARED_SCALARS`, :data:`SHARED_BOOM`), whose offset constant then
+    takes ``prefix`` (``"C3_"``: ``C_T`` becomes ``C3_T``)."""
+    out = []
+    for e in entries:
+        if isinstance(e, str):
+            c = shared[e]
+            e = c._replace(const=prefix + c.const.split("_", 1)[1])
+        out.append(e)
+    return tuple(out)
+
+
+# === the planar layout =============================================================================
+# --- parameter vector (float64, set by reachbot.simulation.runner.parameter_vector) -------------
+PARAMS = COMMON_PARAMS + (
+    Slot("P_INERTIA", 1, "kg m^2", "modelled body inertia"),
+    Slot("P_INERTIA_TRUE", 1, "kg m^2", "plant body inertia"),
+    Slot("P_FORCE_LIMIT", 1, "N", "prismatic actuator limit"),
+    Slot("P_TORQUE_LIMIT", 1, "N m", "revolute actuator limit"),
+    Slot("P_B_MIN", 1, "m", "shortest boom length"),
+    Slot("P_B_MAX", 1, "m", "longest boom length"),
+    Slot("P_COUPLED", 1, "", "1.0: the body is free during end-effector movement (else held)"),
+)
+
+#: The planar run state: :data:`RUN_STATE`, then what only the planar loop keeps.
+ISTATE = RUN_STATE + (
+    Slot("S_LIMITED", 1, "", "steps on which a free boom's command was limited to its strength"),
+    Slot("S_LIMITED_FIRST", 1, "", "first such step (-1: none)", -1),
+    Slot("S_STOPS", 1, "", "held body (frozen stage): times a moving body was stopped in one step"),
+    Slot("S_STOP_MAX_STEP", 1, "", "step of the largest momentum so removed (-1: none)", -1),
+    Slot("S_UNBAL_F_STEP", 1, "", "step of the largest unbalanced force ignored while held "
+         "(-1: none)", -1),
+    Slot("S_UNBAL_M_STEP", 1, "", "step of the largest unbalanced moment ignored while held "
+         "(-1: none)", -1),
+)
+
+# --- float run state: what the held body (sim.end_effector_stage = "frozen") violates ----------
+FSTATE = (
+    Slot("F_MOMENTUM", 1, "N s", "sum of |m v| removed by stopping the body"),
+    Slot("F_ANG_MOMENTUM", 1, "N m s", "sum of |I omega| removed"),
+    Slot("F_MOMENTUM_MAX", 1, "N s", "the largest single removal of |m v|"),
+    Slot("F_ANG_MOMENTUM_MAX", 1, "N m s", "the largest single removal of |I omega|"),
+    Slot("F_UNBAL_FORCE", 1, "N", "the largest |resultant force| on the held body, ignored"),
+    Slot("F_UNBAL_MOMENT", 1, "N m", "the largest |resultant moment| on the held body, ignored"),
+)
+
+# --- the plant state vectors (float64) ----------------------------------------------------------
+#: The body state ``body`` (shape (N_BODY,)), ``C_w``.
+BODY_STATE = (
+    Slot("Y_X", 1, "m", "body position"),
+    Slot("Y_Y", 1, "m", "body position"),
+    Slot("Y_PHI", 1, "rad", "body heading"),
+    Slot("Y_VX", 1, "m/s", "body velocity"),
+    Slot("Y_VY", 1, "m/s", "body velocity"),
+    Slot("Y_OMEGA", 1, "rad/s", "body angular velocity"),
+)
+#: The moving (or free) boom's joint state ``tip`` (shape (N_TIP,)), body frame.
+TIP_STATE = (
+    Slot("T_B", 1, "m", "boom length"),
+    Slot("T_THETA", 1, "rad", "boom angle in the body frame"),
+    Slot("T_BDOT", 1, "m/s", "length rate"),
+    Slot("T_THDOT", 1, "rad/s", "angle rate"),
+)
+#: The free end-effector ``ee`` (shape (N_EE,)) of a coupled motion, ``C_w``; the coupled state
+#: is the body state followed by it (shape (N_BODY + N_EE,)).
+EE_STATE = (
+    Slot("E_X", 1, "m", "end-effector position"),
+    Slot("E_Y", 1, "m", "end-effector position"),
+    Slot("E_VX", 1, "m/s", "end-effector velocity"),
+    Slot("E_VY", 1, "m/s", "end-effector velocity"),
+)
+
+# --- log columns: the scalars, then one block per boom (reachbot.simulation.kernel._log_row) ----
+LOG_SCALARS = columns_of(
+    "C_", SHARED_SCALARS, "t", "stage", "waypoint", "target",
+    # body_x ... body_omega: the kernel writes the 6 body state entries in this order
+    "body_x", "body_y",
+    Column("body_phi", "C_BODY_PHI", "rad", "body heading"),
+    "body_vx", "body_vy",
+    Column("body_omega", "C_BODY_OMEGA", "rad/s", "body angular velocity"),
+    "ref_x", "ref_y",
+    Column("ref_phi", "C_REF_PHI", "rad", "active body target", "step"),
+    "ee_boom", "ee_ref_x", "ee_ref_y",
+    Column("released", "C_RELEASED", "", "a boom that lost its grip (-1: none)", "int8"),
+    Column("dist_status", "C_DIST_STATUS", "", "force distribution: 0 optimal, 1 infeasible, "
+           "2 numerical, 3 wrench scaled, 4 floor relaxed", "int8"),
+    "fos", "fos_boom", "fos_mode",
+)
+LOG_BOOM = columns_of(
+    "B_", SHARED_BOOM, "b{i}",
+    Column("theta{i}", "B_THETA", "rad", "boom angle in the body frame"),
+    "b_dot{i}",
+    Column("theta_dot{i}", "B_THDOT", "rad/s", "boom angle rate"),
+    "force{i}",
+    Column("torque{i}", "B_TORQUE", "N m", "applied revolute effort"),
+    "force_cmd{i}",
+    Column("torque_cmd{i}", "B_TORQUE_CMD", "N m", "commanded revolute effort, before clipping"),
+    "tip{i}_x", "tip{i}_y", "attached{i}", "tension{i}", "lateral{i}", "grip_margin{i}", "fos{i}",
+)
+
+#: The planar layout.
+LAYOUT = Layout(PARAMS, ISTATE, LOG_SCALARS, LOG_BOOM, FSTATE,
+                {"body": BODY_STATE, "tip": TIP_STATE, "ee": EE_STATE})
+
+# --- derived: offsets (plain ints, compile-time constants in numba) and sizes -------------------
 #: Every offset constant derived from a declaration, by name; each is also a module constant
-#: (``P_DT``, ``S_STEP``, ``B_TENSION``, ...), which is how the kernel imports them.
-OFFSETS, (N_PARAMS, N_ISTATE, N_FSTATE, L_BOOM0, L_BOOM_STRIDE) = register(
-    globals(), PARAMS, ISTATE, FSTATE, LOG_SCALARS, LOG_BOOM)
+#: (``P_DT``, ``S_STEP``, ``B_TENSION``, ``Y_PHI``, ...), which is how the kernel imports them.
+OFFSETS, (N_PARAMS, N_ISTATE, N_FSTATE, N_BODY, N_TIP, N_EE, L_BOOM0, L_BOOM_STRIDE) = register(
+    globals(), PARAMS, ISTATE, FSTATE, BODY_STATE, TIP_STATE, EE_STATE, LOG_SCALARS, LOG_BOOM)
+
+#: The coupled state (body and free end-effector moving together, shape (N_BODY + N_EE,)): the
+#: body state, then the end-effector state (:data:`EE_STATE`) from this offset on.
+Z_EE = N_BODY
 
 N_COLUMNS = L_BOOM0 + N_BOOMS * L_BOOM_STRIDE
-_LOG = log_columns(N_BOOMS)
+_LOG = LAYOUT.log_columns(N_BOOMS)
 COLUMNS = [name for name, _ in _LOG]
 SCALAR_COLUMNS = [c.name for c in LOG_SCALARS]
 BOOM_FIELDS = [c.name for c in LOG_BOOM]
 #: Integer-valued columns (float64 in the kernel's log, integers in the file).
 INT_COLUMNS = {name for name, c in _LOG if c.kind.startswith("int")}
 #: What each column holds, by name: ``(unit, doc)``.
-COLUMN_DOCS = {name: (c.unit, c.doc) for name, c in _LOG}
+COLUMN_DOCS = LAYOUT.column_docs(N_BOOMS)
 
 #: Why a grip let go (and, for ``S_LOST_CAUSE``, why the stance was lost).
 LOST_SLIP = 1         # its embedded cone was exceeded
@@ -357,45 +543,21 @@ STATUS_NAMES = {STATUS_RUNNING: "running", STATUS_DONE: "done", STATUS_TIMEOUT: 
                 STATUS_DIVERGED: "diverged", STATUS_BOOM_RANGE: "boom_out_of_range",
                 STATUS_GRIP_LOST: "grip_lost"}
 
-
-def empty_log(rows: int, n_booms: int = N_BOOMS) -> np.ndarray:
-    """An uninitialised log array of ``rows`` rows for ``n_booms`` booms; the kernel writes every
-    column of a row."""
-    return np.empty((rows, n_columns(n_booms)))
-
-
-# --- the log for any number of booms (the constants above are those of the default four) -------
-def n_columns(n_booms: int = N_BOOMS) -> int:
-    """Log row width for ``n_booms`` booms."""
-    return L_BOOM0 + n_booms * L_BOOM_STRIDE
-
-
-def columns(n_booms: int = N_BOOMS) -> list[str]:
-    """Log column names for ``n_booms`` booms, in row order (:data:`COLUMNS` for four)."""
-    return [name for name, _ in log_columns(n_booms)]
-
-
-def int_types(n_booms: int = N_BOOMS) -> dict:
-    """File integer type of each integer column (:data:`INT_TYPES` for four booms)."""
-    return {name: c.kind for name, c in log_columns(n_booms) if c.kind.startswith("int")}
-
-
-def piecewise_constant(n_booms: int = N_BOOMS) -> tuple:
-    """Float columns that change only when a target does (:data:`PIECEWISE_CONSTANT` for four)."""
-    return tuple(name for name, c in log_columns(n_booms) if c.kind == "step")
-
-
-def column_docs(n_booms: int = N_BOOMS) -> dict:
-    """``(unit, doc)`` of every column by name (:data:`COLUMN_DOCS` for four booms)."""
-    return {name: (c.unit, c.doc) for name, c in log_columns(n_booms)}
+# the planar log for any number of booms (the constants above are those of the default four)
+empty_log = LAYOUT.empty_log
+n_columns = LAYOUT.n_columns
+columns = LAYOUT.columns
+int_types = LAYOUT.int_types
+piecewise_constant = LAYOUT.piecewise_constant
+column_docs = LAYOUT.column_docs
 
 
 # --- the trajectory file ------------------------------------------------------------------------
 #: Integer type of each integer column in ``trajectory.parquet`` (:attr:`Column.kind`; every
 #: value fits: booms and flags in int8, waypoints and targets within the scenario limits in int32).
-INT_TYPES = {name: c.kind for name, c in _LOG if c.kind.startswith("int")}
+INT_TYPES = LAYOUT.int_types(N_BOOMS)
 #: Float columns that change only when a target changes: dictionary-encoded in the file.
-PIECEWISE_CONSTANT = tuple(name for name, c in _LOG if c.kind == "step")
+PIECEWISE_CONSTANT = LAYOUT.piecewise_constant(N_BOOMS)
 ZSTD_LEVEL = 9
 
 
@@ -435,23 +597,4 @@ def write_trajectory(table, path, piecewise=PIECEWISE_CONSTANT) -> None:
 
 
 if __doc__ is not None:  # (python -OO strips docstrings)
-    __doc__ += f"""
-Parameter vector (:data:`PARAMS`, float64, {N_PARAMS} slots)::
-
-{describe(PARAMS)}
-
-Integer run state (:data:`ISTATE`, int64, {N_ISTATE} slots)::
-
-{describe(ISTATE)}
-
-Float run state (:data:`FSTATE`, float64, {N_FSTATE} slots)::
-
-{describe(FSTATE)}
-
-Log row (:data:`LOG_SCALARS`, {L_BOOM0} columns, then for each of the {N_BOOMS} booms a block of
-:data:`LOG_BOOM` at ``L_BOOM0 + i * L_BOOM_STRIDE``; {N_COLUMNS} columns)::
-
-{describe(LOG_SCALARS)}
-
-{describe(LOG_BOOM)}
-"""
+    __doc__ += "\n" + LAYOUT.describe() + "\n"

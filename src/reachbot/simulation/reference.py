@@ -60,6 +60,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from reachbot.simulation.layout import BODY, END_EFFECTOR
+
 __all__ = [
     "ReferenceCommand", "Stance", "basis_matrix", "body_derivative", "boom_jacobian", "clip",
     "combined_jacobian", "computed_torque", "contact_forces_from_efforts", "contact_transition",
@@ -69,9 +71,6 @@ __all__ = [
     "reference_command", "reference_step", "rk4_step", "rotation", "skew", "stance",
     "tip_derivative", "transition_matrix", "wall_jacobian", "wrap", "wrench_matrix",
 ]
-
-BODY = 0
-END_EFFECTOR = 1
 
 
 # --- planar rigid-body algebra ------------------------------------------------------------------

@@ -15,9 +15,8 @@ import numpy as np
 from reachbot.control.spatial import weighted_efforts_reference
 from reachbot.model import se3
 from reachbot.simulation import layout3d as L
+from reachbot.simulation.layout import BODY, END_EFFECTOR
 
-BODY = 0
-END_EFFECTOR = 1
 
 
 def quat_product(a, b) -> np.ndarray:
@@ -29,13 +28,13 @@ def quat_product(a, b) -> np.ndarray:
 
 def _prm(prm):
     return dict(
-        mass=prm[L.P3_MASS], mass_true=prm[L.P3_MASS_TRUE], ee_mass=prm[L.P3_EE_MASS],
+        mass=prm[L.P_MASS], mass_true=prm[L.P_MASS_TRUE], ee_mass=prm[L.P_EE_MASS],
         inertia=prm[L.P3_INERTIA:L.P3_INERTIA + 9].reshape(3, 3),
         inertia_true=prm[L.P3_INERTIA_TRUE:L.P3_INERTIA_TRUE + 9].reshape(3, 3),
         g=prm[L.P3_GRAVITY:L.P3_GRAVITY + 3], kp=prm[L.P3_KP:L.P3_KP + 6],
         kd=prm[L.P3_KD:L.P3_KD + 6], ee_kp=prm[L.P3_EE_KP:L.P3_EE_KP + 3],
-        ee_kd=prm[L.P3_EE_KD:L.P3_EE_KD + 3], dt=prm[L.P3_DT], clip=prm[L.P3_CLIP] > 0,
-        method=int(prm[L.P3_INTEGRATOR]))
+        ee_kd=prm[L.P3_EE_KD:L.P3_EE_KD + 3], dt=prm[L.P_DT], clip=prm[L.P_CLIP] > 0,
+        method=int(prm[L.P_INTEGRATOR]))
 
 
 def derivative(z, shoulders, axes, grips, attached, tau, moving, prm) -> np.ndarray:
@@ -106,7 +105,7 @@ def command(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, li
     idx = [i for i in range(n) if attached[i]]
     Js = [se3.boom_jacobian(R, axes[i], se3.joints_of(p, R, shoulders[i], axes[i], grips[i]))
           for i in idx]
-    if int(prm[L.P3_DIST]) == 1:
+    if int(prm[L.P_DIST]) == 1:
         cmd[idx] = weighted_efforts_reference(se3.world_grasp_map(p, grips[idx]), Js,
                                               limits[idx], wrench)
         return cmd

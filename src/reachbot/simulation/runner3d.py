@@ -48,33 +48,33 @@ def parameter_vector(scenario) -> np.ndarray:
     """The 3D kernel's parameter vector (:data:`reachbot.simulation.layout3d.PARAMS`)."""
     r, c, pl, sim = scenario.robot, scenario.controller, scenario.planner, scenario.sim
     prm = np.zeros(L.N_PARAMS)
-    prm[L.P3_DT] = sim.dt
-    prm[L.P3_INTEGRATOR] = {"rk4": 0, "euler": 1}[sim.integrator]
-    prm[L.P3_CLIP] = 1.0 if c.clip else 0.0
-    prm[L.P3_DIST] = {**METHODS3, **METHODS3_QP}[c.distribution]
-    prm[L.P3_MASS] = r.body_mass
-    prm[L.P3_MASS_TRUE] = r.body_mass * sim.mass_scale
-    prm[L.P3_EE_MASS] = r.end_effector_mass
+    prm[L.P_DT] = sim.dt
+    prm[L.P_INTEGRATOR] = {"rk4": 0, "euler": 1}[sim.integrator]
+    prm[L.P_CLIP] = 1.0 if c.clip else 0.0
+    prm[L.P_DIST] = {**METHODS3, **METHODS3_QP}[c.distribution]
+    prm[L.P_MASS] = r.body_mass
+    prm[L.P_MASS_TRUE] = r.body_mass * sim.mass_scale
+    prm[L.P_EE_MASS] = r.end_effector_mass
     inertia = r.inertia
     scale = sim.inertia_scale if sim.inertia_scale is not None else sim.mass_scale
     prm[L.P3_INERTIA:L.P3_INERTIA + 9] = inertia.ravel()
     prm[L.P3_INERTIA_TRUE:L.P3_INERTIA_TRUE + 9] = (inertia * scale).ravel()
     prm[L.P3_INERTIA_TRUE_INV:L.P3_INERTIA_TRUE_INV + 9] = np.linalg.inv(inertia * scale).ravel()
     prm[L.P3_GRAVITY:L.P3_GRAVITY + 3] = scenario.world.gravity
-    prm[L.P3_POS_TOL] = pl.position_tolerance
-    prm[L.P3_SPEED_TOL] = pl.speed_tolerance
-    prm[L.P3_ANG_TOL] = pl.angle_tolerance
-    prm[L.P3_ANGSPEED_TOL] = pl.angular_speed_tolerance
-    prm[L.P3_NOISE] = sim.noise_std
-    prm[L.P3_MAX_SPEED] = MAX_BODY_SPEED
+    prm[L.P_POS_TOL] = pl.position_tolerance
+    prm[L.P_SPEED_TOL] = pl.speed_tolerance
+    prm[L.P_ANG_TOL] = pl.angle_tolerance
+    prm[L.P_ANGSPEED_TOL] = pl.angular_speed_tolerance
+    prm[L.P_NOISE] = sim.noise_std
+    prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
     prm[L.P3_KP:L.P3_KP + 6] = c.body_kp
     prm[L.P3_KD:L.P3_KD + 6] = c.body_kd
     prm[L.P3_EE_KP:L.P3_EE_KP + 3] = c.ee_kp
     prm[L.P3_EE_KD:L.P3_EE_KD + 3] = c.ee_kd
     for name, value in grip_parameters(scenario).items():
         prm[getattr(L, "P3_" + name)] = value
-    (prm[L.P3_AREA], prm[L.P3_EI], prm[L.P3_S_MIN], prm[L.P3_SIGMA_Y], prm[L.P3_K_FACTOR],
-     prm[L.P3_KNOCKDOWN]) = r.boom.section().fos_args()
+    (prm[L.P_AREA], prm[L.P_EI], prm[L.P_S_MIN], prm[L.P_SIGMA_Y], prm[L.P_K_FACTOR],
+     prm[L.P_KNOCKDOWN]) = r.boom.section().fos_args()
     return prm
 
 
@@ -151,7 +151,7 @@ class KernelState3:
                          target=int(self.istate[L.S_TARGET]),
                          fail_boom=int(self.istate[L.S_FAIL_BOOM]),
                          reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P3_DT]), grips=grip_events(self.istate),
+                         dt=float(self.prm[L.P_DT]), grips=grip_events(self.istate),
                          distribution={"bad_steps": int(self.istate[L.S_DIST_BAD]),
                                        "first_bad_step": int(self.istate[L.S_DIST_FIRST])},
                          held=None)

@@ -37,13 +37,12 @@ from __future__ import annotations
 
 from reachbot._jit import jit
 from reachbot.simulation.layout import (
+    BODY, END_EFFECTOR,
     LOST_PLAN, S_FAILED, S_FREE, S_FREE_STEP, S_LOST_BOOM, S_LOST_CAUSE, S_REGRASP,
     S_REGRASP_STEP, S_RELEASE_BOOM, S_RELEASE_CAUSE, S_RELEASE_STEP, S_STATUS, S_TARGET,
     S_WP_START, STATUS_DONE, STATUS_GRIP_LOST,
 )
 
-BODY = 0
-END_EFFECTOR = 1
 
 #: Which gripper :func:`target_reached` closes where the tip is.
 CLOSE_NONE = 0
