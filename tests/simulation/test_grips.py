@@ -109,13 +109,13 @@ def test_controller_believes_the_grip_until_the_loss_is_detected(failed):
     for k in window:
         body, ref, tip = logged_state(failed, k)
         K.command(0, 0, body, tip, ref, 0.0, 0.0, corners, grips, np.ones(4, bool), st.prm,
-                  *st.gains, cmd, r, x)
+                  st.kp, st.kd, st.ee_kp, st.ee_kd, cmd, r, x)
         logged = [[col(failed, "force_cmd", i)[k], col(failed, "torque_cmd", i)[k]] for i in range(4)]
         np.testing.assert_allclose(logged, cmd, rtol=1e-9, atol=1e-12)
     for k in after:
         body, ref, tip = logged_state(failed, k)
         b_d, th_d = boom_joints(*body[:3], *corners[0], *grips[0])
-        f, tau = pd_efforts(*st.gains[2:], b_d, th_d, 0.0, 0.0, *tip)
+        f, tau = pd_efforts(st.ee_kp, st.ee_kd, b_d, th_d, 0.0, 0.0, *tip)
         np.testing.assert_allclose([col(failed, "force_cmd", 0)[k], col(failed, "torque_cmd", 0)[k]],
                                    [f, tau], rtol=1e-9, atol=1e-12)
 

@@ -21,7 +21,8 @@ from reachbot.model import se3
 from reachbot.model.gripper import grip_margin, grip_margin3
 from reachbot.planning.waypoints3d import anchor_normals3
 from reachbot.scenario.loader import load_data, validate
-from reachbot.simulation.runner3d import robot_arrays, run_kernel3
+from reachbot.simulation.model import robot_arrays
+from reachbot.simulation.runner3d import run_kernel3
 
 
 def module(waypoints, **tables):

@@ -79,17 +79,17 @@ def params(dt=1e-3, method=0, clip_on=False, gravity=(0.0, 0.0, 0.0), mass=30.0,
            mass_true=None, inertia=None, inertia_true=None, kp=(0.0,) * 6, kd=(0.0,) * 6,
            ee_kp=(0.0,) * 3, ee_kd=(0.0,) * 3):
     prm = np.zeros(L.N_PARAMS)
-    prm[L.P3_DT], prm[L.P3_INTEGRATOR] = dt, method
-    prm[L.P3_CLIP] = 1.0 if clip_on else 0.0
-    prm[L.P3_MASS] = mass
-    prm[L.P3_MASS_TRUE] = mass if mass_true is None else mass_true
-    prm[L.P3_EE_MASS] = 1.0
+    prm[L.P_DT], prm[L.P_INTEGRATOR] = dt, method
+    prm[L.P_CLIP] = 1.0 if clip_on else 0.0
+    prm[L.P_MASS] = mass
+    prm[L.P_MASS_TRUE] = mass if mass_true is None else mass_true
+    prm[L.P_EE_MASS] = 1.0
     inertia = np.diag([0.2, 0.325, 0.325]) if inertia is None else inertia
     set_inertia(prm, inertia, inertia if inertia_true is None else inertia_true)
     prm[L.P3_GRAVITY:L.P3_GRAVITY + 3] = gravity
     prm[L.P3_KP:L.P3_KP + 6], prm[L.P3_KD:L.P3_KD + 6] = kp, kd
     prm[L.P3_EE_KP:L.P3_EE_KP + 3], prm[L.P3_EE_KD:L.P3_EE_KD + 3] = ee_kp, ee_kd
-    prm[L.P3_MAX_SPEED] = 10.0
+    prm[L.P_MAX_SPEED] = 10.0
     return prm
 
 
@@ -172,7 +172,7 @@ def rel(a, b) -> float:
 
 
 # --- compiled step against the NumPy oracle ------------------------------------------------------
-DISTRIBUTIONS = [0] + ([1] if hasattr(L, "P3_DIST") else [])
+DISTRIBUTIONS = [0] + ([1] if hasattr(L, "P_DIST") else [])
 STEP_CASES = [(s, c, m, 0) for s in (0, 1) for c in (True, False) for m in (0, 1)] + \
     [(s, True, 0, 1) for s in (0, 1) if 1 in DISTRIBUTIONS]
 
@@ -189,7 +189,7 @@ def test_control_step_matches_the_oracle(stage, clip_on, method, dist):
     for _ in range(40):
         case = random_case(rng, stage, clip_on, method)
         if dist:
-            case["prm"][L.P3_DIST] = dist
+            case["prm"][L.P_DIST] = dist
         z, cmd, applied, count = compiled_step(case)
         zr, cmd_r, applied_r = oracle_step(case)
         assert rel(cmd, cmd_r) < 1e-12
@@ -212,7 +212,7 @@ def test_rk4_and_euler_steps_differ():
     rng = np.random.default_rng(1200)
     case = random_case(rng, K.BODY, False, 0)
     a = compiled_step(case)[0]
-    case["prm"][L.P3_INTEGRATOR] = 1
+    case["prm"][L.P_INTEGRATOR] = 1
     b = compiled_step(case)[0]
     assert np.max(np.abs(a - b)) > 1e-9
 
@@ -296,7 +296,7 @@ def test_released_boom_and_body_conserve_momentum_without_efforts():
         st = Stepper(case["shoulders"], case["axes"], case["grips"], attached, prm)
         z = case["z"].copy()
         tip_ref = case["grips"][j] + 0.3
-        m, me = prm[L.P3_MASS_TRUE], prm[L.P3_EE_MASS]
+        m, me = prm[L.P_MASS_TRUE], prm[L.P_EE_MASS]
         I_b = prm[L.P3_INERTIA_TRUE:L.P3_INERTIA_TRUE + 9].reshape(3, 3)
 
         def momenta(z):

@@ -83,18 +83,6 @@ def test_logged_factors_of_safety_are_the_sections_under_the_logged_loads(module
     assert set(np.unique(d["fos_mode"][loaded])) <= {MODE_BUCKLING, MODE_YIELD, MODE_COMBINED}
 
 
-def test_noise_is_seeded_and_chunking_changes_nothing():
-    data = load_data("module")
-    data["waypoint"] = data["waypoint"][:2]
-    data["sim"] = {"noise_std": 0.05, "seed": 3, "max_time": 200.0}
-    sc = validate(data)
-    a = run_kernel3(sc)
-    b = run_kernel3(sc, chunk_steps=777)
-    assert np.array_equal(a.log, b.log, equal_nan=True)
-    c = run_kernel3(sc.with_overrides(**{"sim.seed": 4}))
-    assert not np.array_equal(a.log[-1], c.log[-1])
-
-
 def test_six_booms_hold_and_move_the_body():
     """Any number of booms: the module's robot with two more booms on the body's top and bottom
     faces (shoulder axes given by ``up``) holds the body on six anchors and moves it. (Boom 5

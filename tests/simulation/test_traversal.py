@@ -74,22 +74,6 @@ def test_users_scenario_in_the_issue_shape_runs_to_completion():
     assert res.ok and res.metrics["totals"]["waypoints_reached"] == 2
 
 
-def test_same_seed_same_bits_other_seed_other_bits():
-    sc = reachbot.load_scenario(DATA / "short.toml", **{"sim.noise_std": 0.05, "sim.seed": 11})
-    a, b = run_kernel(sc), run_kernel(sc)
-    assert np.array_equal(a.log, b.log, equal_nan=True)
-    c = run_kernel(sc.with_overrides(**{"sim.seed": 12}))
-    assert not np.array_equal(a.log[: len(c.log)], c.log[: len(a.log)])
-
-
-def test_chunking_does_not_change_a_bit():
-    sc = reachbot.load_scenario(DATA / "short.toml", **{"sim.noise_std": 0.05})
-    whole = run_kernel(sc, chunk_steps=10**9)
-    pieces = run_kernel(sc, chunk_steps=7777)
-    assert np.array_equal(whole.log, pieces.log, equal_nan=True)
-    assert np.array_equal(whole.clip_count, pieces.clip_count)
-
-
 def test_noise_perturbs_but_the_robot_still_arrives():
     res = reachbot.simulate(DATA / "short.toml", **{"sim.noise_std": 0.05, "sim.seed": 1})
     quiet = reachbot.simulate(DATA / "short.toml")

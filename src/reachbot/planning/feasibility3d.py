@@ -74,7 +74,7 @@ def hold_use(p, R, arrays, booms, points, wrench):
     p : array_like, shape (3,)
     R : array_like, shape (3, 3)
     arrays : dict
-        :func:`reachbot.simulation.runner3d.robot_arrays`.
+        :func:`reachbot.simulation.model.robot_arrays`.
     booms : sequence of int
         The anchored booms.
     points : array_like, shape (m, 3)
@@ -175,7 +175,7 @@ def check_spatial(scenario) -> None:
     """
     from reachbot.scenario.spatial import ANCHOR_TOLERANCE
     from reachbot.scenario.terrain import closest_points
-    from reachbot.simulation.runner3d import robot_arrays
+    from reachbot.simulation.model import robot_arrays
 
     _check_indices(scenario)
     terrain = scenario.world.surface()
@@ -303,7 +303,7 @@ def hold_report(scenario) -> list[dict]:
     list of dict
         ``stance`` (what holds the body), ``pinv_use``, ``weighted_use``, ``best_use``.
     """
-    from reachbot.simulation.runner3d import robot_arrays
+    from reachbot.simulation.model import robot_arrays
 
     arrays = robot_arrays(scenario.robot)
     anchors = np.asarray(scenario.world.anchors, float)

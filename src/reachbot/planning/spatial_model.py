@@ -253,7 +253,7 @@ class SpatialStanceModel:
                  max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
                  clearance: float = 0.4, max_candidates: int = 400, boom_margin: float = 0.02):
         from reachbot.planning.waypoints3d import anchor_normals3
-        from reachbot.simulation.runner3d import robot_arrays
+        from reachbot.simulation.model import robot_arrays
 
         robot = scenario.robot
         self.scenario = scenario

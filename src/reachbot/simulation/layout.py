@@ -50,6 +50,10 @@ class Slot(NamedTuple):
     doc : str
     init : float
         Its value in a fresh array (:func:`initial`).
+    source : str
+        Of a parameter: the scenario attribute it is read from (``"sim.dt"``,
+        :func:`reachbot.simulation.model.declared_parameters`); empty where the model builder
+        computes it.
     """
 
     name: str
@@ -57,6 +61,7 @@ class Slot(NamedTuple):
     unit: str = ""
     doc: str = ""
     init: float = 0
+    source: str = ""
 
 
 class Column(NamedTuple):
@@ -143,7 +148,8 @@ def describe(entries, n_booms: int = N_BOOMS) -> str:
         size = count(e.size, n_booms)
         extra = f" x{size}" if size != 1 else ""
         unit = f" [{e.unit}]" if e.unit else ""
-        lines.append(f"    {where[key]:3d}  {label}{extra}{unit}: {e.doc}")
+        source = f" (``{e.source}``)" if getattr(e, "source", "") else ""
+        lines.append(f"    {where[key]:3d}  {label}{extra}{unit}: {e.doc}{source}")
     return "\n".join(lines)
 
 
@@ -292,30 +298,37 @@ STAGE_NAMES = ("body", "end_effector")
 #: :data:`PARAMS` and of :data:`reachbot.simulation.layout3d.PARAMS`, so each has one name
 #: (``P_DT``, ...) and one offset in both, as the run state's :data:`RUN_STATE`.
 COMMON_PARAMS = (
-    Slot("P_DT", 1, "s", "time step"),
+    Slot("P_DT", 1, "s", "time step", source="sim.dt"),
     Slot("P_INTEGRATOR", 1, "", "0 RK4, 1 explicit Euler"),
-    Slot("P_CLIP", 1, "", "1.0 clips commands to the limits"),
+    Slot("P_CLIP", 1, "", "1.0 clips commands to the limits", source="controller.clip"),
     Slot("P_DIST", 1, "", "force distribution code (reachbot.control.distribution.METHODS; "
          "in 3D reachbot.control.spatial.METHODS3)"),
-    Slot("P_MASS", 1, "kg", "modelled body mass"),
+    Slot("P_MASS", 1, "kg", "modelled body mass", source="robot.body_mass"),
     Slot("P_MASS_TRUE", 1, "kg", "plant body mass"),
-    Slot("P_EE_MASS", 1, "kg", "end-effector mass"),
-    Slot("P_POS_TOL", 1, "m", "switching tolerance on position"),
-    Slot("P_SPEED_TOL", 1, "m/s", "switching tolerance on speed"),
+    Slot("P_EE_MASS", 1, "kg", "end-effector mass", source="robot.end_effector_mass"),
+    Slot("P_POS_TOL", 1, "m", "switching tolerance on position",
+         source="planner.position_tolerance"),
+    Slot("P_SPEED_TOL", 1, "m/s", "switching tolerance on speed",
+         source="planner.speed_tolerance"),
     Slot("P_ANG_TOL", 1, "rad", "switching tolerance on heading (3D: the attitude error's "
-         "angle)"),
-    Slot("P_ANGSPEED_TOL", 1, "rad/s", "switching tolerance on angular speed"),
-    Slot("P_NOISE", 1, "N or N m", "process noise standard deviation"),
+         "angle)", source="planner.angle_tolerance"),
+    Slot("P_ANGSPEED_TOL", 1, "rad/s", "switching tolerance on angular speed",
+         source="planner.angular_speed_tolerance"),
+    Slot("P_NOISE", 1, "N or N m", "process noise standard deviation", source="sim.noise_std"),
     Slot("P_MAX_SPEED", 1, "m/s", "body speed beyond which the run counts as diverged"),
-    Slot("P_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go"),
-    Slot("P_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded"),
-    Slot("P_MU", 1, "", "grip friction coefficient"),
-    Slot("P_ADHESION", 1, "N", "grip tensile capacity"),
+    Slot("P_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go",
+         source="sim.grip_release"),
+    Slot("P_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded",
+         source="sim.slip_tolerance"),
+    Slot("P_MU", 1, "", "grip friction coefficient", source="robot.gripper.mu"),
+    Slot("P_ADHESION", 1, "N", "grip tensile capacity", source="robot.gripper.adhesion"),
     Slot("P_FAIL_BOOM", 1, "", "boom whose grip is made to let go (-1: none)"),
     Slot("P_FAIL_WP", 1, "", "1-based body waypoint during which it lets go"),
     Slot("P_FAIL_DELAY", 1, "s", "after that waypoint starts"),
-    Slot("P_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it"),
-    Slot("P_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again"),
+    Slot("P_DETECT_DELAY", 1, "s", "between a grip letting go and the controller knowing it",
+         source="controller.grip_loss_detection"),
+    Slot("P_REGRASP", 1, "", "1.0: after the body waypoint, the boom grips its lost anchor again",
+         source="controller.regrasp"),
     # the boom section (reachbot.model.structure.boom_fos)
     Slot("P_AREA", 1, "m^2", "boom section area"),
     Slot("P_EI", 1, "N m^2", "E I_min of the boom section"),
@@ -418,12 +431,14 @@ def columns_of(prefix: str, shared: dict, *entries) -> tuple:
 # === the planar layout =============================================================================
 # --- parameter vector (float64, set by reachbot.simulation.runner.parameter_vector) -------------
 PARAMS = COMMON_PARAMS + (
-    Slot("P_INERTIA", 1, "kg m^2", "modelled body inertia"),
+    Slot("P_INERTIA", 1, "kg m^2", "modelled body inertia", source="robot.inertia"),
     Slot("P_INERTIA_TRUE", 1, "kg m^2", "plant body inertia"),
-    Slot("P_FORCE_LIMIT", 1, "N", "prismatic actuator limit"),
-    Slot("P_TORQUE_LIMIT", 1, "N m", "revolute actuator limit"),
-    Slot("P_B_MIN", 1, "m", "shortest boom length"),
-    Slot("P_B_MAX", 1, "m", "longest boom length"),
+    Slot("P_FORCE_LIMIT", 1, "N", "prismatic actuator limit",
+         source="robot.prismatic_force_limit"),
+    Slot("P_TORQUE_LIMIT", 1, "N m", "revolute actuator limit",
+         source="robot.revolute_torque_limit"),
+    Slot("P_B_MIN", 1, "m", "shortest boom length", source="robot.boom_min_length"),
+    Slot("P_B_MAX", 1, "m", "longest boom length", source="robot.boom_max_length"),
     Slot("P_COUPLED", 1, "", "1.0: the body is free during end-effector movement (else held)"),
 )
 

@@ -21,14 +21,19 @@ from reachbot.simulation.layout import (
 
 # --- parameter vector (float64, reachbot.simulation.runner3d.parameter_vector) ------------------
 PARAMS = COMMON_PARAMS + (
-    Slot("P3_INERTIA", 9, "kg m^2", "modelled inertia tensor, body frame, row-major"),
+    Slot("P3_INERTIA", 9, "kg m^2", "modelled inertia tensor, body frame, row-major",
+         source="robot.inertia"),
     Slot("P3_INERTIA_TRUE", 9, "kg m^2", "plant inertia tensor, body frame, row-major"),
     Slot("P3_INERTIA_TRUE_INV", 9, "1/(kg m^2)", "its inverse"),
-    Slot("P3_GRAVITY", 3, "m/s^2", "gravity, world frame"),
-    Slot("P3_KP", 6, "1/s^2", "body gains on position (3) and attitude (3)"),
-    Slot("P3_KD", 6, "1/s", "body gains on velocity (3) and angular velocity (3)"),
-    Slot("P3_EE_KP", 3, "N m/rad, N m/rad, N/m", "end-effector gains on (alpha, beta, b)"),
-    Slot("P3_EE_KD", 3, "N m s/rad, N m s/rad, N s/m", "end-effector damping"),
+    Slot("P3_GRAVITY", 3, "m/s^2", "gravity, world frame", source="world.gravity"),
+    Slot("P3_KP", 6, "1/s^2", "body gains on position (3) and attitude (3)",
+         source="controller.body_kp"),
+    Slot("P3_KD", 6, "1/s", "body gains on velocity (3) and angular velocity (3)",
+         source="controller.body_kd"),
+    Slot("P3_EE_KP", 3, "N m/rad, N m/rad, N/m", "end-effector gains on (alpha, beta, b)",
+         source="controller.ee_kp"),
+    Slot("P3_EE_KD", 3, "N m s/rad, N m s/rad, N s/m", "end-effector damping",
+         source="controller.ee_kd"),
 )
 # --- integer run state (int64) ------------------------------------------------------------------
 #: The shared slots of the waypoint state machine (:data:`reachbot.simulation.layout.RUN_STATE`,

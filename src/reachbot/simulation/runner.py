@@ -1,99 +1,33 @@
-"""Python side of a run: scenario to kernel arrays, chunked execution, raw outputs."""
+"""Python side of a run: the model and data of a scenario, chunked execution, raw outputs.
+
+:class:`KernelState` is the run of either dimension: a model built once from the scenario and
+the data the run changes (:mod:`reachbot.simulation.model`), advanced chunk by chunk by
+:func:`drive` and packaged by :meth:`KernelState.finish`; the planar loop is this class, the 3D
+one :class:`reachbot.simulation.runner3d.KernelState3` (the same with the 3D model, data and
+loop).
+"""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from reachbot.control.distribution import METHODS, distribution_settings
-from reachbot.model.gripper import anchor_normals
-from reachbot.planning.waypoints import Plan, plan_waypoints
-from reachbot.scenario.limits import check_sim_size
+from reachbot.planning.waypoints import Plan
 from reachbot.simulation import layout as L
-from reachbot.simulation.kernel import prepare_distribution, run_chunk, scratch_arrays, seed_state
+from reachbot.simulation.kernel import run_chunk
+# (MAX_BODY_SPEED, parameter_vector and the scenario helpers are imported from here by the
+# MuJoCo plant, the API and the analysis)
+from reachbot.simulation.model import (
+    MAX_BODY_SPEED, data2, model2, parameter_vector, scenario_anchor_normals,
+    scenario_distribution_settings,
+)
 
 CHUNK_STEPS = 50_000
-MAX_BODY_SPEED = 50.0  # m/s: far beyond anything 20 N can give a robot; beyond it, divergence
 
 
-def parameter_vector(scenario) -> np.ndarray:
-    """The kernel's parameter vector (:mod:`reachbot.simulation.layout`) for a scenario."""
-    r, c, pl, sim = scenario.robot, scenario.controller, scenario.planner, scenario.sim
-    prm = np.zeros(L.N_PARAMS)
-    prm[L.P_DT] = sim.dt
-    prm[L.P_MASS] = r.body_mass
-    prm[L.P_INERTIA] = r.inertia
-    prm[L.P_MASS_TRUE] = r.body_mass * sim.mass_scale
-    inertia_scale = sim.inertia_scale if sim.inertia_scale is not None else sim.mass_scale
-    prm[L.P_INERTIA_TRUE] = r.inertia * inertia_scale
-    prm[L.P_EE_MASS] = r.end_effector_mass
-    prm[L.P_FORCE_LIMIT] = r.prismatic_force_limit
-    prm[L.P_TORQUE_LIMIT] = r.revolute_torque_limit
-    prm[L.P_CLIP] = 1.0 if c.clip else 0.0
-    prm[L.P_POS_TOL] = pl.position_tolerance
-    prm[L.P_SPEED_TOL] = pl.speed_tolerance
-    prm[L.P_ANG_TOL] = pl.angle_tolerance
-    prm[L.P_ANGSPEED_TOL] = pl.angular_speed_tolerance
-    prm[L.P_B_MIN] = r.boom_min_length
-    prm[L.P_B_MAX] = r.boom_max_length
-    prm[L.P_NOISE] = sim.noise_std
-    prm[L.P_INTEGRATOR] = {"rk4": 0, "euler": 1}[sim.integrator]
-    prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
-    prm[L.P_COUPLED] = 1.0 if sim.end_effector_stage == "coupled" else 0.0
-    prm[L.P_DIST] = METHODS[c.distribution]
-    (prm[L.P_AREA], prm[L.P_EI], prm[L.P_S_MIN], prm[L.P_SIGMA_Y], prm[L.P_K_FACTOR],
-     prm[L.P_KNOCKDOWN]) = r.boom.section().fos_args()
-    for name, value in grip_parameters(scenario).items():
-        prm[getattr(L, "P_" + name)] = value
-    return prm
-
-
-def grip_parameters(scenario) -> dict:
-    """The grip and grip-loss slots of either dimension's parameter vector, by name without the
-    layout's prefix (``P_`` or ``P3_``): the embedded cone (``MU``, ``ADHESION``), whether an
-    exceeded cone lets go (``GRIP_RELEASE``, ``SLIP_TOL``), the forced failure (``FAIL_BOOM``, -1
-    for none; ``FAIL_WP``; ``FAIL_DELAY``), ``DETECT_DELAY`` and ``REGRASP``."""
-    sim, c, g, f = scenario.sim, scenario.controller, scenario.robot.gripper, scenario.failure
-    return {"GRIP_RELEASE": 1.0 if sim.grip_release else 0.0, "SLIP_TOL": sim.slip_tolerance,
-            "MU": g.mu, "ADHESION": g.adhesion,
-            "FAIL_BOOM": -1.0 if f is None else f.boom, "FAIL_WP": 0.0 if f is None else f.waypoint,
-            "FAIL_DELAY": 0.0 if f is None else f.delay, "DETECT_DELAY": c.grip_loss_detection,
-            "REGRASP": 1.0 if c.regrasp else 0.0}
-
-
-def scenario_distribution_settings(scenario) -> np.ndarray:
-    """The force-distribution settings of a scenario
-    (:func:`reachbot.control.distribution.distribution_settings`): its pretension, boom section,
-    gripper and, when the controller clips, its actuator limits."""
-    r, c = scenario.robot, scenario.controller
-    inf = math.inf
-    return distribution_settings(
-        c.pretension, t_max=c.max_tension, section=r.boom.section(), fos=c.fos,
-        force_limit=r.prismatic_force_limit if c.clip else inf,
-        torque_limit=r.revolute_torque_limit if c.clip else inf,
-        gripper=r.gripper.gripper(), grip=c.grip_cones)
-
-
-def scenario_anchor_normals(scenario) -> np.ndarray:
-    """Wall normal at each anchor, out of its wall towards the start body position; with no
-    walls, the direction from the anchor to the start position."""
-    anchors = np.asarray(scenario.world.anchors, float)
-    start = np.asarray(scenario.start.body[:2], float)
-    if scenario.world.walls:
-        return anchor_normals(scenario.world.walls, anchors, start)
-    d = start - anchors
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def new_istate(log_every: int, max_steps: int) -> np.ndarray:
-    """A fresh integer run state (:data:`reachbot.simulation.layout.ISTATE`, ``S_*``): nothing
-    done yet, each slot at its declared initial value (every "which boom / which step" at -1)."""
-    istate = L.initial(L.ISTATE, dtype=np.int64)
-    istate[L.S_LOG_EVERY] = log_every
-    istate[L.S_MAX_STEPS] = max_steps
-    return istate
+#: A fresh planar integer run state (:meth:`reachbot.simulation.layout.Layout.new_istate`).
+new_istate = L.LAYOUT.new_istate
 
 
 @dataclass
@@ -147,64 +81,60 @@ class KernelRun:
 
 
 class KernelState:
-    """The arrays of one run, ready for :func:`reachbot.simulation.kernel.run_chunk`."""
+    """One run of a compiled closed loop: a model, its data and its plan.
 
-    def __init__(self, scenario, plan: Plan | None = None):
-        sim = scenario.sim
-        self.plan = plan if plan is not None else plan_waypoints(scenario)
-        self.prm = parameter_vector(scenario)
-        self.corners = scenario.robot.shoulders()
-        n = len(self.corners)
-        anchors = np.asarray(scenario.world.anchors, float)
-        self.body = np.zeros(6)
-        self.body[:3] = scenario.start.body
-        self.tip = np.zeros(4)
-        self.ee = np.zeros(4)
-        self.grips = anchors[list(scenario.start.grasp)].copy()
-        self.anchor_normals = scenario_anchor_normals(scenario)
-        self.normals = self.anchor_normals[list(scenario.start.grasp)].copy()
-        # None compiles (and caches) the loop without the QP: the default run's compile time
-        self.settings = (None if scenario.controller.distribution == "pinv"
-                         else scenario_distribution_settings(scenario))
-        self.attached = np.ones(n, dtype=np.bool_)
-        self.ref_body = np.zeros(9)
-        self.ref_body[:3] = scenario.start.body
-        c = scenario.controller
-        self.gains = tuple(np.array(g, float) for g in (c.body_kp, c.body_kd, c.ee_kp, c.ee_kd))
-        self.efforts = np.zeros((2, n, 2))
-        # sizes bounded before anything is allocated (reachbot.scenario.limits)
-        check_sim_size(sim.max_time, sim.dt, sim.log_interval)
-        self.log_every = max(1, int(round(sim.log_interval / sim.dt)))
-        self.max_steps = int(math.ceil(sim.max_time / sim.dt - 1e-9))
-        self.istate = new_istate(self.log_every, self.max_steps)
-        self.fstate = L.initial(L.FSTATE)
-        self.scratch = scratch_arrays(len(self.corners))
-        prepare_distribution(int(self.prm[L.P_DIST]), self.settings, self.body, self.corners,
-                             self.grips, self.normals, self.efforts, self.scratch)
-        self.rng = seed_state(sim.seed)
-        self.clip_count = np.zeros((n, 2), dtype=np.int64)
-        self.reached_step = np.full(len(self.plan.kind), -1, dtype=np.int64)
-        self.log = L.empty_log(self.max_steps // self.log_every + 3, n)
+    The model (:class:`reachbot.simulation.model.Model2`) is built once from the scenario and
+    never changed; the data (:class:`reachbot.simulation.model.Data2`) is what the run changes,
+    in place, so that a run split into chunks gives the same bits. Each array of either is an
+    attribute of the run by its name (``state.istate``, ``state.log``, ``state.prm``). A
+    dimension is this class with its own :attr:`build_model`, :attr:`build_data`,
+    :meth:`advance` and :meth:`events` (:class:`reachbot.simulation.runner3d.KernelState3`).
+    """
+
+    #: ``(scenario, plan or None) -> (model, plan)``.
+    build_model = staticmethod(model2)
+    #: ``(model, scenario) -> data``: a fresh run.
+    build_data = staticmethod(data2)
+
+    def __init__(self, scenario, plan: Plan | None = None, model=None):
+        """A fresh run of ``scenario`` (on ``plan``, else the scenario's own); ``model``: this
+        scenario's model, built before for ``plan`` and shared with other runs (a study's runs
+        that differ only in their data, such as the seed)."""
+        if model is None:
+            model, plan = self.build_model(scenario, plan)
+        self.model, self.plan = model, plan
+        self.data = self.build_data(self.model, scenario)
+
+    def __getattr__(self, name):
+        # called only for a name that is not an attribute: a field of the model or the data
+        for part in ("model", "data"):
+            tup = self.__dict__.get(part)
+            if tup is not None and name in tup._fields:
+                return getattr(tup, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
 
     def advance(self, n_steps: int) -> int:
-        """Run up to ``n_steps`` more steps; returns the status code."""
-        p = self.plan
-        return run_chunk(n_steps, self.prm, *self.gains, self.settings, self.corners, p.kind, p.boom,
-                         p.anchor, p.waypoint, p.final, p.target, self.anchor_normals, self.body,
-                         self.tip, self.ee, self.grips, self.normals, self.attached, self.ref_body,
-                         self.efforts, self.istate, self.fstate, self.rng, self.clip_count,
-                         self.reached_step, self.log, *self.scratch)
+        """Run up to ``n_steps`` more steps (:func:`reachbot.simulation.kernel.run_chunk`);
+        returns the status code."""
+        return run_chunk(n_steps, *self.model, *self.data)
+
+    def events(self) -> dict:
+        """The dimension's entries of :class:`KernelRun` besides the common ones, once the run
+        has ended: ``distribution`` and ``held``."""
+        d = self.data
+        return {"distribution": distribution_events(d.istate),
+                "held": held_events(d.istate, d.fstate)}
 
     def finish(self) -> KernelRun:
         """Package the outputs (the log trimmed to the rows written)."""
-        return KernelRun(plan=self.plan, log=self.log[: self.istate[L.S_NLOG]],
-                         status=int(self.istate[L.S_STATUS]), steps=int(self.istate[L.S_STEP]),
-                         target=int(self.istate[L.S_TARGET]),
-                         fail_boom=int(self.istate[L.S_FAIL_BOOM]),
-                         reached_step=self.reached_step.copy(), clip_count=self.clip_count.copy(),
-                         dt=float(self.prm[L.P_DT]), grips=grip_events(self.istate),
-                         distribution=distribution_events(self.istate),
-                         held=held_events(self.istate, self.fstate))
+        events = self.events()
+        istate = self.data.istate
+        return KernelRun(plan=self.plan, log=self.data.log[: istate[L.S_NLOG]],
+                         status=int(istate[L.S_STATUS]), steps=int(istate[L.S_STEP]),
+                         target=int(istate[L.S_TARGET]), fail_boom=int(istate[L.S_FAIL_BOOM]),
+                         reached_step=self.data.reached_step.copy(),
+                         clip_count=self.data.clip_count.copy(),
+                         dt=float(self.model.prm[L.P_DT]), grips=grip_events(istate), **events)
 
 
 def grip_events(istate) -> dict:

@@ -1,0 +1,367 @@
+"""The robot model of a run, built once from a scenario, and the data the run mutates.
+
+As in MuJoCo (``mjModel``/``mjData``) and Pinocchio (``Model``/``Data``), what a closed loop
+reads and never changes is kept apart from what it changes:
+
+- a **model** (:class:`Model2`, :class:`Model3`): the parameter vector
+  (:data:`reachbot.simulation.layout.PARAMS`, :data:`reachbot.simulation.layout3d.PARAMS`), the
+  robot's geometry and limits, the plan's arrays, the anchors' wall normals and the
+  force-distribution settings; built by :func:`model2` / :func:`model3`;
+- its **data** (:class:`Data2`, :class:`Data3`): the plant state, the run state (integer and
+  float), the log, the noise generator, the counters and the scratch; built fresh for a model by
+  :func:`data2` / :func:`data3`, so that runs which differ only in their data (seeds of a study)
+  share one model.
+
+Both are named tuples of arrays (plain structs to numba), in the order of the compiled loops'
+arguments. The planner and the checks take the robot's arrays from here too
+(:func:`robot_arrays`), so that none of them imports the simulator's runner.
+
+The parameter vector is filled from its declaration: a :class:`reachbot.simulation.layout.Slot`
+with a ``source`` (a scenario attribute path such as ``"sim.dt"``) is read from the scenario by
+:func:`declared_parameters`, and the builders compute the others.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from typing import NamedTuple
+
+import numpy as np
+
+from reachbot.control.distribution import METHODS, distribution_settings
+from reachbot.control.distribution3d import METHODS3_QP, scratch3d
+from reachbot.control.spatial import METHODS3
+from reachbot.model.gripper import anchor_normals
+from reachbot.model.spatial import shoulder_frame
+from reachbot.planning.waypoints import Plan, plan_waypoints
+from reachbot.planning.waypoints3d import anchor_normals3, plan_waypoints3
+from reachbot.scenario.limits import check_sim_size
+from reachbot.simulation import layout as L
+from reachbot.simulation import layout3d as L3
+from reachbot.simulation.kernel import prepare_distribution, scratch_arrays, seed_state
+from reachbot.simulation.kernel3d import scratch3
+from reachbot.simulation.layout import BODY, count
+
+MAX_BODY_SPEED = 50.0  # m/s: far beyond anything 20 N can give a robot; beyond it, divergence
+
+
+# --- the robot's arrays -------------------------------------------------------------------------
+def robot_arrays(robot) -> dict:
+    """The per-boom arrays of a :class:`reachbot.scenario.spatial.Robot3DConfig`.
+
+    Returns
+    -------
+    dict
+        ``shoulders`` (n, 3) body frame, m; ``axes`` (n, 3, 3) shoulder axes (columns);
+        ``ranges`` (n, 3, 2) of ``(azimuth, elevation, length)``; ``limits`` (n, 3) effort limits.
+    """
+    booms = robot.booms
+    return {
+        "shoulders": np.array([b.shoulder for b in booms], float),
+        "axes": np.array([shoulder_frame(b.direction, b.up if b.up is not None else (0, 0, 1))
+                          for b in booms]),
+        "ranges": np.array([[b.azimuth, b.elevation, b.length] for b in booms], float),
+        "limits": np.array([b.effort for b in booms], float),
+    }
+
+
+# --- the parameter vector -----------------------------------------------------------------------
+def declared_parameters(layout, scenario) -> np.ndarray:
+    """A layout's parameter vector with every slot that declares a ``source`` read from the
+    scenario (a bool as 1.0 or 0.0, an array flattened in C order); the other slots are zero."""
+    prm = np.zeros(layout.n_params)
+    for s in layout.params:
+        if s.source:
+            at = layout.offsets[s.name]
+            value = np.asarray(operator.attrgetter(s.source)(scenario), dtype=float)
+            prm[at:at + count(s.size)] = value.ravel()
+    return prm
+
+
+def common_parameters(scenario, prm: np.ndarray, methods: dict) -> None:
+    """Set the computed slots of :data:`reachbot.simulation.layout.COMMON_PARAMS` (in place):
+    integrator and distribution codes (``methods``: the dimension's name-to-code table), plant
+    mass, divergence speed, the forced grip failure and the boom section."""
+    r, c, sim, f = scenario.robot, scenario.controller, scenario.sim, scenario.failure
+    prm[L.P_INTEGRATOR] = {"rk4": 0, "euler": 1}[sim.integrator]
+    prm[L.P_DIST] = methods[c.distribution]
+    prm[L.P_MASS_TRUE] = r.body_mass * sim.mass_scale
+    prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
+    if f is None:
+        prm[L.P_FAIL_BOOM] = -1.0
+    else:
+        prm[L.P_FAIL_BOOM], prm[L.P_FAIL_WP], prm[L.P_FAIL_DELAY] = f.boom, f.waypoint, f.delay
+    (prm[L.P_AREA], prm[L.P_EI], prm[L.P_S_MIN], prm[L.P_SIGMA_Y], prm[L.P_K_FACTOR],
+     prm[L.P_KNOCKDOWN]) = r.boom.section().fos_args()
+
+
+def inertia_scale(sim) -> float:
+    """The plant's inertia over the model's: ``sim.inertia_scale``, else ``sim.mass_scale``."""
+    return sim.inertia_scale if sim.inertia_scale is not None else sim.mass_scale
+
+
+def parameter_vector(scenario) -> np.ndarray:
+    """The planar loop's parameter vector (:data:`reachbot.simulation.layout.PARAMS`)."""
+    prm = declared_parameters(L.LAYOUT, scenario)
+    common_parameters(scenario, prm, METHODS)
+    prm[L.P_INERTIA_TRUE] = scenario.robot.inertia * inertia_scale(scenario.sim)
+    prm[L.P_COUPLED] = 1.0 if scenario.sim.end_effector_stage == "coupled" else 0.0
+    return prm
+
+
+def parameter_vector3(scenario) -> np.ndarray:
+    """The 3D loop's parameter vector (:data:`reachbot.simulation.layout3d.PARAMS`)."""
+    prm = declared_parameters(L3.LAYOUT, scenario)
+    common_parameters(scenario, prm, {**METHODS3, **METHODS3_QP})
+    inertia = scenario.robot.inertia * inertia_scale(scenario.sim)
+    prm[L3.P3_INERTIA_TRUE:L3.P3_INERTIA_TRUE + 9] = inertia.ravel()
+    prm[L3.P3_INERTIA_TRUE_INV:L3.P3_INERTIA_TRUE_INV + 9] = np.linalg.inv(inertia).ravel()
+    return prm
+
+
+def scenario_distribution_settings(scenario) -> np.ndarray:
+    """The planar force-distribution settings of a scenario
+    (:func:`reachbot.control.distribution.distribution_settings`): its pretension, boom section,
+    gripper and, when the controller clips, its actuator limits."""
+    r, c = scenario.robot, scenario.controller
+    inf = math.inf
+    return distribution_settings(
+        c.pretension, t_max=c.max_tension, section=r.boom.section(), fos=c.fos,
+        force_limit=r.prismatic_force_limit if c.clip else inf,
+        torque_limit=r.revolute_torque_limit if c.clip else inf,
+        gripper=r.gripper.gripper(), grip=c.grip_cones)
+
+
+def scenario_anchor_normals(scenario) -> np.ndarray:
+    """Wall normal at each anchor of a planar scenario, out of its wall towards the start body
+    position; with no walls, the direction from the anchor to the start position."""
+    anchors = np.asarray(scenario.world.anchors, float)
+    start = np.asarray(scenario.start.body[:2], float)
+    if scenario.world.walls:
+        return anchor_normals(scenario.world.walls, anchors, start)
+    d = start - anchors
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def run_size(sim) -> tuple[int, int, int]:
+    """``(log_every, max_steps, log_rows)`` of a run: steps between logged rows, steps allowed
+    and the rows its log needs (every logged step, the final row and a margin), bounded before
+    anything is allocated (:func:`reachbot.scenario.limits.check_sim_size`)."""
+    check_sim_size(sim.max_time, sim.dt, sim.log_interval)
+    log_every = max(1, int(round(sim.log_interval / sim.dt)))
+    max_steps = int(math.ceil(sim.max_time / sim.dt - 1e-9))
+    return log_every, max_steps, max_steps // log_every + 3
+
+
+# --- the planar model and data ------------------------------------------------------------------
+class Model2(NamedTuple):
+    """What a planar run reads and never changes (the leading arguments of
+    :func:`reachbot.simulation.kernel.run_chunk`, in order).
+
+    Attributes
+    ----------
+    prm : numpy.ndarray, shape (N_PARAMS,)
+    kp, kd, ee_kp, ee_kd : numpy.ndarray, shapes (3,), (3,), (2,), (2,)
+        Controller gains.
+    settings : numpy.ndarray or None
+        Force-distribution settings (``None`` for ``pinv``, which compiles the loop without the
+        QP).
+    corners : numpy.ndarray, shape (n, 2)
+        Shoulder corners, body frame, m.
+    plan_kind, plan_boom, plan_anchor, plan_wp : numpy.ndarray of int64, shape (K,)
+    plan_final : numpy.ndarray of bool, shape (K,)
+    plan_target : numpy.ndarray, shape (K, 3)
+        The plan (:class:`reachbot.planning.waypoints.Plan`).
+    anchor_normals : numpy.ndarray, shape (n_anchors, 2)
+        Wall normal at each anchor.
+    """
+
+    prm: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    ee_kp: np.ndarray
+    ee_kd: np.ndarray
+    settings: np.ndarray | None
+    corners: np.ndarray
+    plan_kind: np.ndarray
+    plan_boom: np.ndarray
+    plan_anchor: np.ndarray
+    plan_wp: np.ndarray
+    plan_final: np.ndarray
+    plan_target: np.ndarray
+    anchor_normals: np.ndarray
+
+
+class Data2(NamedTuple):
+    """What a planar run changes (the trailing arguments of
+    :func:`reachbot.simulation.kernel.run_chunk`, in order; shapes there)."""
+
+    body: np.ndarray
+    tip: np.ndarray
+    ee: np.ndarray
+    grips: np.ndarray
+    normals: np.ndarray
+    attached: np.ndarray
+    ref_body: np.ndarray
+    efforts: np.ndarray
+    istate: np.ndarray
+    fstate: np.ndarray
+    rng: np.ndarray
+    clip_count: np.ndarray
+    reached_step: np.ndarray
+    log: np.ndarray
+    pairs: np.ndarray
+    vecs: np.ndarray
+    belief: np.ndarray
+
+
+def model2(scenario, plan: Plan | None = None) -> tuple[Model2, Plan]:
+    """The planar model of a scenario, and its plan (``plan``, else the scenario's
+    :func:`reachbot.planning.waypoints.plan_waypoints`)."""
+    plan = plan if plan is not None else plan_waypoints(scenario)
+    c = scenario.controller
+    gains = (np.array(g, float) for g in (c.body_kp, c.body_kd, c.ee_kp, c.ee_kd))
+    # None compiles (and caches) the loop without the QP: the default run's compile time
+    settings = None if c.distribution == "pinv" else scenario_distribution_settings(scenario)
+    return Model2(parameter_vector(scenario), *gains, settings, scenario.robot.shoulders(),
+                  plan.kind, plan.boom, plan.anchor, plan.waypoint, plan.final, plan.target,
+                  scenario_anchor_normals(scenario)), plan
+
+
+def data2(model: Model2, scenario) -> Data2:
+    """A fresh planar run of ``model``: the scenario's start, nothing logged."""
+    n = len(model.corners)
+    grasp = list(scenario.start.grasp)
+    body = np.zeros(L.N_BODY)
+    body[L.Y_X:L.Y_PHI + 1] = scenario.start.body
+    ref_body = np.zeros(9)
+    ref_body[:3] = scenario.start.body
+    log_every, max_steps, rows = run_size(scenario.sim)
+    pairs, vecs, belief = scratch_arrays(n)
+    d = Data2(body=body, tip=np.zeros(L.N_TIP), ee=np.zeros(L.N_EE),
+              grips=np.asarray(scenario.world.anchors, float)[grasp].copy(),
+              normals=model.anchor_normals[grasp].copy(), attached=np.ones(n, dtype=np.bool_),
+              ref_body=ref_body, efforts=np.zeros((2, n, 2)),
+              istate=L.LAYOUT.new_istate(log_every, max_steps), fstate=L.initial(L.FSTATE),
+              rng=seed_state(scenario.sim.seed), clip_count=np.zeros((n, 2), dtype=np.int64),
+              reached_step=np.full(len(model.plan_kind), -1, dtype=np.int64),
+              log=L.empty_log(rows, n), pairs=pairs, vecs=vecs, belief=belief)
+    prepare_distribution(int(model.prm[L.P_DIST]), model.settings, d.body, model.corners,
+                         d.grips, d.normals, d.efforts, (d.pairs, d.vecs, d.belief))
+    return d
+
+
+# --- the 3D model and data ----------------------------------------------------------------------
+class Model3(NamedTuple):
+    """What a 3D run reads and never changes (arguments of
+    :func:`reachbot.simulation.kernel3d.run_chunk3`, by name).
+
+    Attributes
+    ----------
+    prm : numpy.ndarray, shape (N_PARAMS,)
+    shoulders, axes, ranges, limits : numpy.ndarray
+        The robot (:func:`robot_arrays`).
+    plan_kind, plan_boom, plan_wp : numpy.ndarray of int64, shape (K,)
+    plan_final : numpy.ndarray of bool, shape (K,)
+    plan_target : numpy.ndarray, shape (K, 7)
+    plan_anchor : numpy.ndarray of int64, shape (K,)
+        The plan (:func:`reachbot.planning.waypoints3d.plan_waypoints3`).
+    anchor_normals : numpy.ndarray, shape (n_anchors, 3)
+        Wall normal at each anchor.
+    settings : numpy.ndarray or None
+        Settings of the ``pretension`` and ``qp`` distributions (``None`` compiles the loop
+        without them).
+    qlim : numpy.ndarray, shape (n, 3)
+        Effort limits the controller clips to (``inf`` when it does not clip).
+    """
+
+    prm: np.ndarray
+    shoulders: np.ndarray
+    axes: np.ndarray
+    ranges: np.ndarray
+    limits: np.ndarray
+    plan_kind: np.ndarray
+    plan_boom: np.ndarray
+    plan_wp: np.ndarray
+    plan_final: np.ndarray
+    plan_target: np.ndarray
+    plan_anchor: np.ndarray
+    anchor_normals: np.ndarray
+    settings: np.ndarray | None
+    qlim: np.ndarray
+
+
+class Data3(NamedTuple):
+    """What a 3D run changes (arguments of :func:`reachbot.simulation.kernel3d.run_chunk3`, by
+    name; shapes there)."""
+
+    z: np.ndarray
+    grips: np.ndarray
+    attached: np.ndarray
+    ref: np.ndarray
+    tip_ref: np.ndarray
+    efforts: np.ndarray
+    istate: np.ndarray
+    rng: np.ndarray
+    clip_count: np.ndarray
+    reached_step: np.ndarray
+    log: np.ndarray
+    normals: np.ndarray
+    work: tuple | None
+    m33: np.ndarray
+    vec3: np.ndarray
+    vec6: np.ndarray
+    m66: np.ndarray
+    x: np.ndarray
+    bs: np.ndarray
+    stages: np.ndarray
+    belief: np.ndarray
+
+
+def model3(scenario, plan: Plan | None = None) -> tuple[Model3, Plan]:
+    """The 3D model of a scenario, and its plan (``plan``, else the scenario's
+    :func:`reachbot.planning.waypoints3d.plan_waypoints3`)."""
+    plan = plan if plan is not None else plan_waypoints3(scenario)
+    c, robot = scenario.controller, robot_arrays(scenario.robot)
+    n = len(robot["shoulders"])
+    settings = None
+    if c.distribution in ("pretension", "qp"):
+        settings = distribution_settings(
+            c.pretension, t_max=c.max_tension, section=scenario.robot.boom.section(),
+            fos=c.fos, force_limit=math.inf, torque_limit=math.inf,
+            gripper=scenario.robot.gripper.gripper(), grip=c.grip_cones)
+    return Model3(parameter_vector3(scenario), **robot, plan_kind=plan.kind,
+                  plan_boom=plan.boom, plan_wp=plan.waypoint, plan_final=plan.final,
+                  plan_target=plan.target, plan_anchor=plan.anchor,
+                  anchor_normals=anchor_normals3(scenario), settings=settings,
+                  qlim=robot["limits"] if c.clip else np.full((n, 3), np.inf)), plan
+
+
+def data3(model: Model3, scenario) -> Data3:
+    """A fresh 3D run of ``model``: the scenario's start (the first target entered: a body pose
+    to track, or a boom let go), nothing logged."""
+    n = len(model.shoulders)
+    grasp = list(scenario.start.grasp)
+    z = np.zeros(L3.N_STATE)
+    z[L3.Y_P:L3.Y_P + 3] = scenario.start.body
+    q = np.asarray(scenario.start.attitude, float)
+    z[L3.Y_Q:L3.Y_Q + 4] = q / np.linalg.norm(q)
+    log_every, max_steps, rows = run_size(scenario.sim)
+    d = Data3(z=z, grips=np.asarray(scenario.world.anchors, float)[grasp].copy(),
+              attached=np.ones(n, dtype=np.bool_), ref=z[L3.Y_P:L3.Y_Q + 4].copy(),
+              tip_ref=np.zeros(3), efforts=np.zeros((3, n, 3)),
+              istate=L3.LAYOUT.new_istate(log_every, max_steps),
+              rng=seed_state(scenario.sim.seed), clip_count=np.zeros((n, 3), dtype=np.int64),
+              reached_step=np.full(len(model.plan_kind), -1, dtype=np.int64),
+              log=L3.LAYOUT.empty_log(rows, n), normals=model.anchor_normals[grasp].copy(),
+              work=scratch3d(n) if model.settings is not None else None, **scratch3(n))
+    if model.plan_kind[0] == BODY:
+        d.ref[:] = model.plan_target[0]
+    else:
+        i = int(model.plan_boom[0])
+        d.tip_ref[:] = model.plan_target[0, :3]
+        d.attached[i] = False
+        d.istate[L3.S3_MOVING] = i
+        d.z[L3.Y_TIP:L3.Y_TIP + 3] = d.grips[i]
+    return d
