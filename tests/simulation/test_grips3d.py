@@ -196,18 +196,6 @@ def test_without_regrasp_moving_another_boom_loses_the_stance():
     assert "two booms cannot hold the body" in res.message
 
 
-def test_a_second_grip_that_slips_loses_the_stance():
-    """A weak gripper (2 N adhesion): the most loaded grip lets go on the first step, then a
-    second one: grip_lost, both by slipping."""
-    sc = module(TWO_BODY, sim={"grip_release": True},
-                robot={"gripper": {"mu": 1.0, "adhesion": 2.0}})
-    res = reachbot.simulate(sc)
-    assert res.metrics["status"] == "grip_lost"
-    g = res.metrics["grips"]
-    assert g["release_cause"] == "slip" and g["lost_cause"] == "slip" and g["slips"] == 2
-    assert g["lost_boom"] != g["release_boom"]
-
-
 def test_reachbot_run_reports_the_grip_and_writes_it_to_metrics(tmp_path):
     """``reachbot run`` of a 3D scenario with a failure: the summary line and ``metrics.json``
     ``grips`` (the release 5 s into the first body waypoint, the re-grasp)."""

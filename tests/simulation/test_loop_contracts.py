@@ -1,5 +1,7 @@
 """What both compiled closed loops promise, tested once over the dimension: the same bits
-however a run is chunked, one seed one log (another seed another log)."""
+however a run is chunked, one seed one log (another seed another log), one model for many runs,
+a second grip lost ends the run, and every parameter read from the scenario where its slot
+says."""
 
 from __future__ import annotations
 
@@ -8,8 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import operator
+
 import reachbot
+from reachbot.errors import ScenarioError
 from reachbot.scenario.loader import load_data, validate
+from reachbot.simulation import layout as L
+from reachbot.simulation import layout3d as L3
+from reachbot.simulation.model import parameter_vector, parameter_vector3
 from reachbot.simulation.runner import KernelState, drive
 from reachbot.simulation.runner3d import KernelState3
 
@@ -20,11 +28,13 @@ def planar(**sim):
     return reachbot.load_scenario(DATA / "short.toml", **{f"sim.{k}": v for k, v in sim.items()})
 
 
-def spatial(**sim):
-    # the module's first two waypoints
+def spatial(waypoints=None, gripper=None, **sim):
+    # the module's first two waypoints (or others)
     data = load_data("module")
-    data["waypoint"] = data["waypoint"][:2]
+    data["waypoint"] = data["waypoint"][:2] if waypoints is None else waypoints
     data["sim"] = {"max_time": 200.0, **sim}
+    if gripper is not None:
+        data.setdefault("robot", {}).setdefault("gripper", {}).update(gripper)
     return validate(data)
 
 
@@ -72,3 +82,58 @@ def test_one_model_serves_many_runs(scenario, state_class):
     again = drive(state_class(sc, first.plan, model=first.model), sc.sim.dt)
     assert np.array_equal(again.log, ran.log, equal_nan=True)
     assert again.steps == ran.steps
+
+
+#: Grips too weak for the first steps' loads, on a traversal whose first waypoint is a body move.
+WEAK = [pytest.param(lambda: reachbot.load_scenario(
+            DATA / "short.toml", **{"robot.gripper.adhesion": 0.2, "robot.gripper.mu": 0.1,
+                                    "sim.grip_release": True}), id="planar"),
+        pytest.param(lambda: spatial([{"body": [2.2, 0.0, 0.0]}, {"body": [2.35, 0.0, 0.0]}],
+                                     {"mu": 1.0, "adhesion": 2.0}, grip_release=True),
+                     id="3d")]
+
+
+@pytest.mark.parametrize("scenario", WEAK)
+def test_a_second_grip_that_slips_loses_the_stance(scenario):
+    """The most loaded grip lets go, then a second one: the run ends ``grip_lost``, both by
+    slipping, naming two different booms."""
+    res = reachbot.simulate(scenario())
+    assert res.metrics["status"] == "grip_lost" and res.run.status == L.STATUS_GRIP_LOST
+    g = res.run.grips
+    assert g["release_cause"] == "slip" and g["lost_cause"] == "slip" and g["slips"] == 2
+    assert g["lost_boom"] != g["release_boom"] and min(g["lost_boom"], g["release_boom"]) >= 0
+
+
+def assert_sourced(layout, prm, sc):
+    for s in layout.params:
+        if s.source:
+            at, n = layout.offsets[s.name], L.count(s.size)
+            value = np.ravel(np.asarray(operator.attrgetter(s.source)(sc), float))
+            np.testing.assert_array_equal(prm[at:at + n], value, err_msg=s.name)
+
+
+@pytest.mark.parametrize("layout, build, scenario", [
+    pytest.param(L.LAYOUT, parameter_vector, lambda: planar(noise_std=0.05), id="planar"),
+    pytest.param(L3.LAYOUT, parameter_vector3, lambda: spatial(noise_std=0.05), id="3d")])
+def test_a_slot_with_a_source_holds_that_scenario_value(layout, build, scenario):
+    """Each parameter declared with a ``source`` holds the scenario's value there, also after
+    that value is changed in the scenario (which moves the slot)."""
+    sc = scenario()
+    prm = build(sc)
+    sourced = [s for s in layout.params if s.source]
+    assert len(sourced) >= 15
+    assert_sourced(layout, prm, sc)
+    changed = 0
+    for s in sourced:
+        value = operator.attrgetter(s.source)(sc)
+        if isinstance(value, bool) or not isinstance(value, float) or value <= 0:
+            continue                          # a flag, a vector or a zero: not scaled here
+        try:
+            other = sc.with_overrides(**{s.source: value * 1.5})
+        except ScenarioError:
+            continue                          # derived, not a scenario key (robot.inertia)
+        changed += 1
+        moved = build(other)
+        assert_sourced(layout, moved, other)
+        assert moved[layout.offsets[s.name]] != prm[layout.offsets[s.name]], s.name
+    assert changed >= 8
