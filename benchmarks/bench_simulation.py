@@ -33,7 +33,8 @@ Both are measured in this run on the default hallway traversal:
   work on a busy machine counts as little as it can; the ratio is of the two figures of this run.
 
 Usage: ``python benchmarks/bench_simulation.py [--repeat N] [--reference-steps N]
-[--distributions] [--mujoco] [--3d [--scenario-3d NAME] [--mj-time S] [--sample-every N] [--burst N]]``
+[--distributions] [--mujoco] [--3d [--scenario-3d NAME]] [--mj-time S] [--sample-every N]
+[--burst N]``
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ LAYOUTS = [(L, L.PARAMS, L.N_PARAMS, ("P_",)), (L, L.ISTATE, L.N_ISTATE, ("S_",)
            (L, L.FSTATE, L.N_FSTATE, ("F_",)), (L, L.BODY_STATE, L.N_BODY, ("Y_",)),
            (L, L.TIP_STATE, L.N_TIP, ("T_",)), (L, L.EE_STATE, L.N_EE, ("E_",)),
            (L, L.LOG_SCALARS, L.L_BOOM0, ("C_",)), (L, L.LOG_BOOM, L.L_BOOM_STRIDE, ("B_",)),
-           (L3, L3.PARAMS, L3.N_PARAMS, ("P_", "P3_")), (L3, L3.ISTATE, L3.N_ISTATE, ("S_", "S3_")),
+           (L3, L3.PARAMS, L3.N_PARAMS, ("P_", "P3_")),
+           (L3, L3.ISTATE, L3.N_ISTATE, ("S_", "S3_")),
            (L3, L3.STATE, L3.N_STATE, ("Y_",)), (L3, L3.LOG_SCALARS, L3.L3_BOOM0, ("C3_",)),
            (L3, L3.LOG_BOOM, L3.L3_BOOM_STRIDE, ("B3_",))]
 IDS = [f"{m.__name__.rsplit('.', 1)[1]}-{p[-1]}" for m, _, _, p in LAYOUTS]
