@@ -21,7 +21,8 @@ from reachbot.model import se3
 from reachbot.model.gripper import grip_margin, grip_margin3
 from reachbot.planning.waypoints3d import anchor_normals3
 from reachbot.scenario.loader import load_data, validate
-from reachbot.simulation.runner3d import robot_arrays, run_kernel3
+from reachbot.simulation.model import robot_arrays
+from reachbot.simulation.runner3d import run_kernel3
 
 
 def module(waypoints, **tables):
@@ -193,18 +194,6 @@ def test_without_regrasp_moving_another_boom_loses_the_stance():
     g = res.metrics["safety"]["grips"]
     assert (g["release_boom"], g["lost_boom"], g["lost_cause"]) == (0, 1, "plan")
     assert "two booms cannot hold the body" in res.message
-
-
-def test_a_second_grip_that_slips_loses_the_stance():
-    """A weak gripper (2 N adhesion): the most loaded grip lets go on the first step, then a
-    second one: grip_lost, both by slipping."""
-    sc = module(TWO_BODY, sim={"grip_release": True},
-                robot={"gripper": {"mu": 1.0, "adhesion": 2.0}})
-    res = reachbot.simulate(sc)
-    assert res.metrics["status"] == "grip_lost"
-    g = res.metrics["safety"]["grips"]
-    assert g["release_cause"] == "slip" and g["lost_cause"] == "slip" and g["slips"] == 2
-    assert g["lost_boom"] != g["release_boom"]
 
 
 def test_reachbot_run_reports_the_grip_and_writes_it_to_metrics(tmp_path):

@@ -652,12 +652,12 @@ class MujocoLoop(MujocoDriver):
         self.addresses = bix, jix = model_addresses(self.index)
         ix = self.index
         self._bind(control_step, (
-            ks.prm, *ks.gains, ks.settings, ks.corners, p.kind, p.boom, p.anchor, p.waypoint,
+            ks.prm, ks.kp, ks.kd, ks.ee_kp, ks.ee_kd, ks.settings, ks.corners, p.kind, p.boom, p.anchor, p.waypoint,
             p.final, p.target, ks.anchor_normals, d.qpos, d.qvel, m.qpos0, d.ctrl, d.eq_active,
             m.eq_data, m.site_pos, bix, jix, ix.grip_eq, ix.grip_site, ks.body, ks.tip, ks.grips,
             ks.normals, ks.attached, self.held, ks.ref_body, ks.efforts, ks.istate, self.mstate,
             self.joint_target, ks.rng, ks.clip_count, ks.reached_step, ks.log, self.drift,
-            *ks.scratch), compiled)
+            ks.pairs, ks.vecs, ks.belief), compiled)
 
     def finish(self) -> KernelRun:
         """The run's outputs as a :class:`reachbot.simulation.runner.KernelRun`."""

@@ -457,7 +457,8 @@ class MujocoLoop3(MujocoDriver):
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.plan = p = ks.plan
         self.prm = ks.prm
-        self.robot = r = ks.robot
+        self.robot = r = {"shoulders": ks.shoulders, "axes": ks.axes, "ranges": ks.ranges,
+                          "limits": ks.limits}
         self.istate = ks.istate
         n = len(r["shoulders"])
         # the anchor whose equality each boom holds (kept when it lets go, for a re-grasp)
@@ -469,15 +470,14 @@ class MujocoLoop3(MujocoDriver):
         if p.kind[0] != BODY:  # the first target lets a boom go (the kernel state has it free)
             i = int(p.boom[0])
             d.eq_active[ix.grip_eq[i, self.held[i]]] = 0
-        sc = ks.scratch
         self._bind(control_step3, (
             self.prm, r["shoulders"], r["axes"], r["ranges"], r["limits"], p.kind, p.boom,
             p.anchor, p.waypoint, p.final, p.target, d.qpos, d.qvel, d.ctrl, d.eq_active,
             m.site_pos, ix.free, ix.joint_qpos, ix.joint_dof, ix.actuator, ix.grip_eq,
             ix.grip_site, ks.z, ks.grips, ks.attached, self.held, ks.ref, ks.tip_ref, ks.efforts,
             ks.istate, self.mstate, ks.rng, ks.clip_count, ks.reached_step, ks.log, self.drift,
-            sc["m33"], sc["vec3"], sc["vec6"], sc["m66"], sc["x"], sc["bs"], ks.settings,
-            ks.anchor_normals, ks.normals, ks.qlim, ks.work, sc["belief"]), compiled)
+            ks.m33, ks.vec3, ks.vec6, ks.m66, ks.x, ks.bs, ks.settings, ks.anchor_normals,
+            ks.normals, ks.qlim, ks.work, ks.belief), compiled)
 
     def finish(self) -> KernelRun:
         """Package the outputs: a final row, the log trimmed to the rows written."""
