@@ -1,8 +1,8 @@
 """Time of the published single-stance program (reachbot_manipulation) solved to proven optimality.
 
 For 8, 10, 15, 20, 25 and 30 grasp sites (seeded cylinder sampling, seed = number of sites) the
-stance program of :mod:`reachbot.planning.stance_program` is solved by its branch and bound
-(:func:`~reachbot.planning.stance_program.solve_stance_bb`: a complete search, so the optimum is
+stance program of :mod:`reachbot.stance_program.program` is solved by its branch and bound
+(:func:`~reachbot.stance_program.program.solve_stance_bb`: a complete search, so the optimum is
 proven up to its 1e-9 relative tolerance) and the wall and CPU time of the solve are printed beside
 the published MOSEK time (other hardware). The time includes the starting local search, the
 restricted search and the LP re-evaluation of the returned stance; the one-off numba compilation
@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from reachbot.planning import stance_program as sp
+from reachbot.stance_program import program as sp
 
 PUBLISHED = {8: 0.64, 10: 2.19, 15: 5.15, 20: 9.65, 25: 11.0, 30: 30.8}
 TOL = 1e-6

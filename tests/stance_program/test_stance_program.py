@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from reachbot.planning import stance_program as sp
+from reachbot.stance_program import program as sp
 
 
 def test_sites_on_the_published_cylinder_and_seeded():
@@ -80,7 +80,7 @@ def test_degenerate_sites_on_one_side_give_zero():
 
 # ---------------------------------------------------------------- branch and bound (solve_stance_bb)
 
-from reachbot.planning import _stance_bb as kernel  # noqa: E402
+from reachbot.stance_program import _bb as kernel  # noqa: E402
 
 
 @functools.lru_cache(maxsize=None)

@@ -44,7 +44,7 @@ Two solvers, one problem
 :func:`solve_stance_program` builds the published MILP above and hands it to HiGHS (30 sites:
 about 290 s here). :func:`solve_stance_bb` solves the same problem (same optimum, checked against
 the MILP and against enumeration in the tests) by a dedicated branch and bound over the assignment
-(:mod:`reachbot.planning._stance_bb`): for a fixed stance the objective is the least, over the facet
+(:mod:`reachbot.stance_program._bb`): for a fixed stance the objective is the least, over the facet
 normals ``y`` of the wrench zonotope, of ``(h(y) - y.w_applied) / max_k (y.b_k / lambda_k)``, and
 replacing the members not yet placed by their best open site bounds a whole subtree by weak LP
 duality, with any ``y``. The returned stance is re-evaluated with one scipy ``linprog`` per
@@ -359,7 +359,7 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
     Same problem, same optimum: the best one-to-one, cone-respecting assignment of members to sites
     by ``min_k lambda_k s_k``, where ``s_k`` is the largest multiple of task direction ``b_k`` the
     stance resists (with ``w_applied``) within tensions ``0 <= t <= t_max w_s``. The search
-    (:mod:`reachbot.planning._stance_bb`) bounds every subtree by LP duality with facet normals of
+    (:mod:`reachbot.stance_program._bb`) bounds every subtree by LP duality with facet normals of
     the wrench zonotope and is complete: a subtree is discarded only when its bound shows that no
     stance in it beats the incumbent by more than ``tol`` (relative, ``tol * max(1, |z|)``).
 
@@ -375,12 +375,12 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
         Node budget of each part; a search that exhausts it raises RuntimeError (no unproven answer
         is returned).
     starts, kicks, seed : int
-        Local search that gives the first incumbent (:func:`reachbot.planning._stance_bb.local_search`);
+        Local search that gives the first incumbent (:func:`reachbot.stance_program._bb.local_search`);
         it only changes the running time, never the optimum. ``starts`` defaults to 4 (the
         restricted search below finds better starts for less time).
     polish : bool
         Improve the starting stance by exact re-assignment of every three members
-        (:func:`reachbot.planning._stance_bb.exact_polish`); running time only, as above.
+        (:func:`reachbot.stance_program._bb.exact_polish`); running time only, as above.
     restrict : int
         Before the full search, solve the problem restricted to each member's ``restrict`` allowed
         sites of largest moment at full tension (``|H[c, s, 3:]|``, the torque arm times the
@@ -392,7 +392,7 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
         facet formula) and fall back to the MILP if they disagree by more than 1e-6 relative.
     parts : int
         The local search's starts and the branch and bound's tree are dealt out to this many
-        independent parts (see "Parts" in :mod:`reachbot.planning._stance_bb`), the best of them
+        independent parts (see "Parts" in :mod:`reachbot.stance_program._bb`), the best of them
         kept. The stance returned depends on ``parts`` only among stances whose values agree to
         ``tol``; for given ``parts`` it is the same bit for bit on any machine.
     threads : int, optional
@@ -412,7 +412,7 @@ def solve_stance_bb(sites, corners=None, max_tension: float = MAX_TENSION, direc
     -----
     Fewer than 6 members cannot span the wrench space; those instances go to the MILP.
     """
-    from reachbot.planning import _stance_bb as kernel
+    from reachbot.stance_program import _bb as kernel
 
     sites = np.atleast_2d(np.asarray(sites, dtype=float))
     corners = cube_corners() if corners is None else np.atleast_2d(np.asarray(corners, dtype=float))

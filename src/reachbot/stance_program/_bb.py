@@ -1,6 +1,6 @@
-"""Compiled kernels of the stance program's branch and bound (see :mod:`reachbot.planning.stance_program`).
+"""Compiled kernels of the stance program's branch and bound (see :mod:`reachbot.stance_program.program`).
 
-Notation (shared with :mod:`reachbot.planning.stance_program`)
+Notation (shared with :mod:`reachbot.stance_program.program`)
 ----------------------------------------------------------------
 ``G[c, s]`` (shape (n_members, n_sites, 6)) is the unit-tension wrench of member ``c`` on site ``s``
 in the world frame (N and N m per N); ``H[c, s] = cap_s G[c, s]`` (shape (n_members, n_sites, 6))
