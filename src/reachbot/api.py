@@ -53,7 +53,7 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
     if run.status == L.STATUS_DIVERGED:
         return (f"diverged at t = {t:.3f} s during {what}: the state stopped being finite or the "
                 f"body exceeded {MAX_BODY_SPEED:g} m/s")
-    if run.status == L.STATUS_BOOM_RANGE and getattr(scenario, "dimension", 2) == 3:
+    if run.status == L.STATUS_BOOM_RANGE and scenario.dimension == 3:
         lo, hi = scenario.robot.booms[run.fail_boom].length
         return (f"boom {run.fail_boom} left its range (length [{lo:g}, {hi:g}] m, or its "
                 f"elevation reached the shoulder's pole) at t = {t:.3f} s during {what}")
@@ -325,7 +325,7 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
         If the scenario (with overrides) is malformed or impossible.
     """
     sc = resolve(scenario, **overrides)
-    if getattr(sc, "dimension", 2) == 3:
+    if sc.dimension == 3:
         return _simulate3(sc, progress)
     run = run_kernel(sc, progress=progress)
     data = {name: run.log[:, j] for j, name in enumerate(L.columns(sc.n_booms))}

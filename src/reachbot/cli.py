@@ -226,7 +226,7 @@ def check(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML fil
         _fail_scenario(exc)
     from reachbot.planning.feasibility import describe_stance_quality, stance_quality
 
-    dim = getattr(sc, "dimension", 2)
+    dim = sc.dimension
     booms = f", {sc.n_booms} booms" if dim == 2 and sc.robot.booms is not None else ""
     out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''}"
               f"{booms})", markup=False)

@@ -68,7 +68,7 @@ def test_default_booms_sit_at_the_body_corners_and_point_out():
 
 def test_planar_scenarios_are_not_touched():
     sc = load_scenario("hallway")
-    assert not hasattr(sc, "dimension") or getattr(sc, "dimension", 2) == 2
+    assert sc.dimension == 2
     assert "dimension" not in sc.model_dump(mode="json")
 
 

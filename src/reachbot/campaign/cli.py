@@ -336,7 +336,7 @@ def mass_trade(
         n = len(state["masses"])
         _check_runs("--masses", n * len(MOVEMENTS), f"{n:,} masses x {len(MOVEMENTS)} movements")
         state["sc"] = _load(scenario)
-        if getattr(state["sc"], "dimension", 2) == 3:
+        if state["sc"].dimension == 3:
             from reachbot.campaign.studies import MOVEMENTS3
 
             _check_runs("--masses", n * len(MOVEMENTS3),

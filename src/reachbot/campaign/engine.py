@@ -196,7 +196,7 @@ class _Resolver:
     a table they read has changed."""
 
     def __init__(self, base: Scenario | Scenario3D):
-        self._spatial = getattr(base, "dimension", 2) == 3
+        self._spatial = base.dimension == 3
         if self._spatial:
             from reachbot.planning.feasibility3d import check_spatial
 

@@ -451,7 +451,7 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     folder, report = _run(camp, out, "grasp-failure", workers, scheduler, client, progress,
                           batch_size)
     ids = [sp.run_id for sp in camp.specs]
-    dimension = getattr(base, "dimension", 2)
+    dimension = base.dimension
     if dimension == 3:
         from reachbot.planning.waypoints3d import plan_waypoints3
 

@@ -522,6 +522,7 @@ def run_rows(items, traces: bool = False, trace_dt: float = 0.1) -> list[dict]:
         One row per item, in order, each with its ``run_id`` and ``wall_s``.
     """
     from reachbot.api import simulate
+    from reachbot.scenario.dimension import dimension_of
     from reachbot.scenario.schema import Scenario
     from reachbot.scenario.spatial import Scenario3D
 
@@ -529,7 +530,7 @@ def run_rows(items, traces: bool = False, trace_dt: float = 0.1) -> list[dict]:
     for run_id, data in items:
         started = time.perf_counter()
         try:
-            if isinstance(data, dict) and data.get("dimension") == 3:
+            if dimension_of(data) == 3:
                 result = simulate(Scenario3D.model_validate(data))
                 row = result_row3(result, traces=traces, trace_dt=trace_dt)
             else:

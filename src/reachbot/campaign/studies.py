@@ -98,10 +98,6 @@ def _base(scenario) -> Scenario | Scenario3D:
     return scenario if isinstance(scenario, (Scenario, Scenario3D)) else load_scenario(scenario)
 
 
-def _dim(scenario) -> int:
-    return getattr(scenario, "dimension", 2)
-
-
 #: Trace keys (``trace.body_e<key>``) of the error panels, planar and 3D.
 _KEYS2 = ("x", "y", "phi")
 _KEYS3 = ("x", "y", "z", "att")
@@ -607,7 +603,7 @@ def model_error_study(scenario: Scenario | str | Path | None = None, *,
                           batch_size)
     first = next((i for i, w in enumerate(base.waypoint, 1) if w.body is not None), None)
     res = ModelErrorStudy(folder=folder, table=report.table, report=report, scenario=base.name,
-                          dimension=_dim(base),
+                          dimension=base.dimension,
                           scales=scales, ids=[sp.run_id for sp in camp.specs], first_body=first,
                           waypoints=_waypoint_kinds(base))
     if save:
@@ -856,7 +852,7 @@ def noise_study(scenario: Scenario | str | Path | None = None, *, sigmas=(0.05,)
     by_sigma = {sg: ids[1 + i * len(seeds): 1 + (i + 1) * len(seeds)] for i, sg in enumerate(sigmas)}
     first = next((i for i, w in enumerate(base.waypoint, 1) if w.body is not None), None)
     res = NoiseStudy(folder=folder, table=report.table, report=report, scenario=base.name,
-                     dimension=_dim(base),
+                     dimension=base.dimension,
                      sigmas=sigmas, seeds=seeds, ids=by_sigma, nominal_id=ids[0],
                      first_body=first)
     if save:
@@ -1159,7 +1155,7 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
     """
     masses = sorted(_float_list(masses, "masses"))
     base = _base(scenario)
-    spatial = _dim(base) == 3
+    spatial = base.dimension == 3
     shape = "(dx, dy, dz, rx, ry, rz)" if spatial else "(dx, dy, dphi)"
     movements = dict((MOVEMENTS3 if spatial else MOVEMENTS) if movements is None else movements)
     if not movements:
@@ -1188,7 +1184,7 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
     for (name, _), spec in zip(pairs, camp.specs):
         ids[name].append(spec.run_id)
     res = MassTradeStudy(folder=folder, table=report.table, report=report, scenario=base.name,
-                         dimension=_dim(base),
+                         dimension=base.dimension,
                          masses=masses, movements=movements, ids=ids, threshold=float(threshold),
                          step=step)
     if save:
@@ -1356,7 +1352,7 @@ def sweep_study(config: SweepConfig | str | Path, scenario: Scenario | str | Pat
                             f"{camp.specs[0].error}")
     folder, report = _run(camp, out, "sweep", workers, scheduler, client, progress, batch_size)
     res = SweepStudy(folder=folder, table=report.table, report=report, scenario=base.name,
-                     dimension=_dim(base),
+                     dimension=base.dimension,
                      config=cfg, ids=[sp.run_id for sp in camp.specs], overrides=runs,
                      metric=metric)
     if save:

@@ -173,7 +173,7 @@ def check_keys(cfg: "SweepConfig", scenario) -> None:
     ------
     SweepConfigError
     """
-    dim = getattr(scenario, "dimension", 2)
+    dim = scenario.dimension
     kind = "3D" if dim == 3 else "planar"
     for table, keys in (("fixed", cfg.fixed), ("grid", cfg.grid), ("random", cfg.random)):
         for key in keys:

@@ -236,9 +236,7 @@ def save_plan_figure(result, path, field: str = "--figure", check: bool = True):
 
     from reachbot.outputs import write_file
 
-    from reachbot.planning.planner import is_spatial_scenario
-
-    fig = (plot_plan3 if is_spatial_scenario(result.scenario) else plot_plan)(result)
+    fig = (plot_plan3 if result.scenario.dimension == 3 else plot_plan)(result)
     fig.canvas.draw()
     w, h = fig.canvas.get_width_height(physical=True)
     image = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)

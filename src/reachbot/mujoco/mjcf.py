@@ -229,7 +229,7 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
     str
         The XML text; ``mujoco.MjModel.from_xml_string`` compiles it.
     """
-    if getattr(scenario, "dimension", 2) == 3:
+    if scenario.dimension == 3:
         from reachbot.mujoco.mjcf3d import EE_INERTIA3, build_mjcf3
 
         return build_mjcf3(scenario, boom_mass,
@@ -371,7 +371,7 @@ def load_model(scenario, boom_mass: float = BOOM_MASS, **options):
         Reset to the ``start`` keyframe, with ``mj_forward`` applied.
     index : MjIndex
     """
-    if getattr(scenario, "dimension", 2) == 3:
+    if scenario.dimension == 3:
         from reachbot.mujoco.mjcf3d import load_model3
 
         return load_model3(scenario, boom_mass, **options)

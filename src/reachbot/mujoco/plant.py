@@ -364,7 +364,7 @@ def check_mujoco_options(scenario) -> None:
     """
     from reachbot.errors import ScenarioError
 
-    if getattr(scenario, "dimension", 2) == 3:
+    if scenario.dimension == 3:
         from reachbot.mujoco.plant3d import check_mujoco_options3
 
         return check_mujoco_options3(scenario)
@@ -563,7 +563,7 @@ def simulate_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MAS
     from reachbot.simulation.runner import drive
 
     sc = resolve(scenario, **overrides)
-    if getattr(sc, "dimension", 2) == 3:
+    if sc.dimension == 3:
         from reachbot.mujoco.plant3d import simulate_mujoco3
 
         return simulate_mujoco3(sc, progress=progress, boom_mass=boom_mass, compiled=compiled,

@@ -228,7 +228,7 @@ class ValidationResult:
                          "first); both are first-order, so they differ by O(dt), far more than "
                          "with RK4.")
         sc = self.scenario
-        spatial = getattr(sc, "dimension", 2) == 3
+        spatial = sc.dimension == 3
         if spatial and any(sc.world.gravity):
             # the boom links hang on the body; our controller compensates only the body's weight
             g = float(np.linalg.norm(sc.world.gravity))
@@ -304,7 +304,7 @@ class ValidationResult:
     def figure(self):
         """Overlay figure: both traversals (in the plane, or two views of the 3D paths), and the
         differences over time."""
-        if getattr(self.scenario, "dimension", 2) == 3:
+        if self.scenario.dimension == 3:
             from reachbot.mujoco.figure import plot_validation3
 
             return plot_validation3(self)
@@ -355,7 +355,7 @@ def compare(analytic, mujoco, tolerance: float = TOLERANCE, boom_mass: float | N
         boom_mass = mujoco.metrics.get("mujoco", {}).get("boom_mass", BOOM_MASS)
     a, b = analytic.data, mujoco.data
     ia, ib = aligned_rows(a, b, sc.sim.dt)
-    if getattr(sc, "dimension", 2) == 3:
+    if sc.dimension == 3:
         quantities = QUANTITIES3
         diff = differences3(a, b, ia, ib, sc.n_booms)
     else:

@@ -75,19 +75,17 @@ def register(app) -> None:
             fail(f"--objective: give one of {', '.join(OBJECTIVES)} (got {objective!r})")
         if search not in SEARCHES:
             fail(f"--search: give one of {', '.join(SEARCHES)} (got {search!r})")
-        from reachbot.planning.planner import is_spatial_scenario
-
         try:
             if goal is None and scenario is not None:
                 fail("--goal: give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
             base = load_plan_input(scenario)
-            spatial = is_spatial_scenario(base)
+            spatial = base.dimension == 3
             if not spatial:
                 from reachbot.scenario.schema import refuse_boom_layout
 
                 refuse_boom_layout(base, "the planner",
                                    "give its waypoints in the scenario file")
-            g = parse_goal(goal, dim=3 if spatial else 2) if goal is not None else None
+            g = parse_goal(goal, dim=base.dimension) if goal is not None else None
         except ScenarioError as exc:
             fail(f"scenario {exc}")
         except FieldError as exc:

@@ -742,8 +742,8 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     ------
     NoRoute, reachbot.errors.InputError
     """
-    spatial = is_spatial_scenario(scenario)
-    goal = check_goal(goal, dim=3 if spatial else 2)
+    spatial = scenario.dimension == 3
+    goal = check_goal(goal, dim=scenario.dimension)
     if search_mode not in SEARCHES:
         raise InputError("--search", f"give one of {', '.join(SEARCHES)} (got {search_mode!r})")
     if model is None:
@@ -780,11 +780,6 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     return route
 
 
-def is_spatial_scenario(scenario) -> bool:
-    """Whether a validated scenario is 3D (:class:`reachbot.scenario.spatial.Scenario3D`)."""
-    return getattr(scenario, "dimension", 2) == 3
-
-
 def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
     """A goal as an array of finite numbers, else :class:`InputError`: 2 or 3 (``X,Y`` or
     ``X,Y,PHI``) for the planar robot (``dim`` 2), exactly 3 (``X,Y,Z``) for the 3D one."""
@@ -801,5 +796,4 @@ def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
 
 
 __all__ = ["NoRoute", "Route", "Move", "StanceGraph", "search", "plan_route", "check_goal",
-           "is_spatial_scenario",
            "OBJECTIVES", "ScenarioError"]

@@ -105,9 +105,8 @@ class PlanResult:
         """The plan over its world (:func:`reachbot.figures.plan.plot_plan`; a 3D plan:
         :func:`reachbot.figures.plan.plot_plan3`, which draws its own axes)."""
         from reachbot.figures.plan import plot_plan, plot_plan3
-        from reachbot.planning.planner import is_spatial_scenario
 
-        if is_spatial_scenario(self.scenario):
+        if self.scenario.dimension == 3:
             if ax is not None:
                 raise ValueError("ax: a 3D plan draws its own 3D axes")
             return plot_plan3(self, **kwargs)
@@ -136,9 +135,7 @@ def estimated_time(scenario, route) -> float:
 
 
 def _stance_table(scenario, route) -> list[dict]:
-    from reachbot.planning.planner import is_spatial_scenario
-
-    if is_spatial_scenario(scenario):
+    if scenario.dimension == 3:
         return _stance_table3(scenario, route)
     from reachbot.model.kinematics import body_corners
     from reachbot.model.stance_quality import least_fos, least_task_wrench, wrench_capability
@@ -273,14 +270,12 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     from reachbot.errors import InputError
     from reachbot.scenario.loader import validate
 
-    from reachbot.planning.planner import is_spatial_scenario
-
     if goal is None:
         if scenario is not None:
             raise InputError("goal", "give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
         goal = (7.0, 2.0, 0.0)
     base = load_plan_input(scenario, **overrides)
-    g = check_goal(goal, "goal", dim=3 if is_spatial_scenario(base) else 2)
+    g = check_goal(goal, "goal", dim=base.dimension)
     started = time.perf_counter()
     route = plan_route(base, g, objective, search_mode=search)
     data = base.model_dump(mode="python", exclude_none=True)

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.errors import InputError
+from reachbot.scenario.dimension import dimension_of
 
 N_BOOMS = 4
 #: Largest scenario or metrics file read, bytes (as the scenario loader's limit).
@@ -406,16 +407,6 @@ def _toml(path: Path) -> dict:
         raise InputError("scenario.toml", f"{path} is not valid TOML ({exc})") from None
 
 
-def _is_3d(data: dict) -> bool:
-    """Whether parsed scenario data is 3D (as :func:`reachbot.scenario.spatial.is_spatial`,
-    without importing the schema: a planar folder opens as fast as before)."""
-    if not isinstance(data, dict):
-        return False
-    world = data.get("world")
-    return data.get("dimension") == 3 or (isinstance(world, dict)
-                                          and ("terrain" in world or "mesh" in world))
-
-
 def _scenario(path: Path, data: dict | None = None) -> dict:
     if data is None:
         data = _toml(path)
@@ -625,7 +616,7 @@ def load_scene(source) -> Scene:
     path = resolve_source(source)
     if path.is_file():
         data = _toml(path)
-        if _is_3d(data):
+        if dimension_of(data) == 3:
             return plan_scene3(_scenario3(path), str(path))
         return plan_scene(_scenario(path, data), str(path))
     if not path.is_dir():
@@ -647,11 +638,11 @@ def load_scene(source) -> Scene:
             raise InputError("RUN_DIR", f"{path} is not a run folder (no trajectory.parquet, "
                              "scenario.toml or metrics.json)")
         data = _toml(sc_path)
-        if _is_3d(data):
+        if dimension_of(data) == 3:
             return plan_scene3(_scenario3(sc_path), str(path))
         return plan_scene(_scenario(sc_path, data), str(path))
     data = _toml(sc_path)
-    if _is_3d(data):
+    if dimension_of(data) == 3:
         return _run_scene3(path, _scenario3(sc_path))
     sc = _scenario(sc_path, data)
     metrics = _metrics(path / "metrics.json")
@@ -769,7 +760,7 @@ def _scenario3(path: Path) -> dict:
     except (ArithmeticError, RecursionError, MemoryError) as exc:
         raise InputError("scenario.toml", f"{path}: cannot be read ({type(exc).__name__})") \
             from None
-    if getattr(sc, "dimension", 2) != 3:
+    if sc.dimension != 3:
         raise InputError("scenario.toml", f"{path} is not a 3D scenario")
     anchors = np.array(sc.world.anchors, float).reshape(-1, 3)
     pose = np.array(list(sc.start.body) + list(sc.start.attitude), float)

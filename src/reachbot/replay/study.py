@@ -125,7 +125,8 @@ def base_scenario(folder, runs: list[StudyRun] | None = None):
 
     from reachbot.campaign.engine import BASE_KEY, MANIFEST
     from reachbot.scenario.schema import Scenario
-    from reachbot.scenario.spatial import Scenario3D, is_spatial
+    from reachbot.scenario.dimension import dimension_of
+    from reachbot.scenario.spatial import Scenario3D
 
     folder = Path(folder)
     try:
@@ -141,7 +142,7 @@ def base_scenario(folder, runs: list[StudyRun] | None = None):
                          "the base scenario, so its runs cannot be rebuilt; re-run the study, or "
                          f"one run with reachbot run and its overrides: {listed}{more}")
     try:  # a 3D study's base scenario says dimension = 3
-        return (Scenario3D if is_spatial(base) else Scenario).model_validate(base)
+        return (Scenario3D if dimension_of(base) == 3 else Scenario).model_validate(base)
     except (ValidationError, ValueError) as exc:
         text = " ".join(str(exc).split())[:200]
         raise InputError("STUDY", f"{folder / MANIFEST}: the base scenario is malformed "

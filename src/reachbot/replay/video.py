@@ -285,7 +285,7 @@ class FrameRenderer3(FrameRenderer):
 
 def make_renderer(scene, size=DEFAULT_SIZE, mode: str = "load"):
     """The frame renderer of a scene: :class:`FrameRenderer3` for a 3D one."""
-    if getattr(scene, "dimension", 2) == 3:
+    if scene.dimension == 3:
         return FrameRenderer3(scene, size, mode)
     return FrameRenderer(scene, size, mode)
 

@@ -15,6 +15,7 @@ from pydantic import BaseModel, ValidationError
 from reachbot.errors import ScenarioError
 from reachbot.scenario import limits as LIM
 from reachbot.scenario import spatial as _spatial
+from reachbot.scenario.dimension import dimension_of
 from reachbot.scenario.limits import show
 from reachbot.scenario.schema import Scenario
 
@@ -153,7 +154,7 @@ def validate(data: dict[str, Any]) -> Scenario:
     from reachbot.planning.feasibility import check_scenario
 
     check_data(data)
-    if _spatial.is_spatial(data):
+    if dimension_of(data) == 3:
         return _validate_spatial(data)
     _refuse_keys(data, _spatial.PLANAR_ONLY_REFUSED, "a 3D key in a 2D world (world.walls); a "
                  "3D world names world.terrain or world.mesh")

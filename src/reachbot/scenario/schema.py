@@ -704,6 +704,12 @@ class Scenario(_Table):
     failure: FailureConfig | None = None
 
     @property
+    def dimension(self) -> Literal[2]:
+        """2: a planar scenario (:mod:`reachbot.scenario.dimension`). A property, not a field,
+        so that the resolved dump (run ids, ``scenario.toml``) has no ``dimension`` key."""
+        return 2
+
+    @property
     def n_booms(self) -> int:
         """Number of booms of the robot (:attr:`RobotConfig.n_booms`)."""
         return self.robot.n_booms
@@ -726,7 +732,7 @@ def has_corner_booms(scenario) -> bool:
     """Whether a planar scenario's robot has the default boom layout: four booms at the body
     corners in their order (no ``[[robot.booms]]``, or ones that spell the corners out). A 3D
     scenario answers True (its own code handles any layout)."""
-    if getattr(scenario, "dimension", 2) == 3:
+    if scenario.dimension == 3:
         return True
     robot = scenario.robot
     if robot.booms is None:

@@ -500,14 +500,3 @@ class Scenario3D(_Table):
 PLANAR_ONLY_REFUSED = ("dimension", "world.gravity", "world.sample", "start.attitude")
 #: ... and keys of a 2D scenario refused by name in a 3D one.
 SPATIAL_ONLY_REFUSED = ("world.walls", "world.generate")
-
-
-def is_spatial(data) -> bool:
-    """Whether parsed scenario data describes a 3D scenario (its world names a terrain or a
-    mesh, or it says ``dimension = 3``)."""
-    if not isinstance(data, dict):
-        return False
-    world = data.get("world")
-    if data.get("dimension") == 3:
-        return True
-    return isinstance(world, dict) and ("terrain" in world or "mesh" in world)
