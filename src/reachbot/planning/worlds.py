@@ -95,7 +95,7 @@ def _start(data: dict, length: float):
     anchors = np.asarray(world.anchors, float)
 
     class _Probe:                     # the pieces of a scenario the stance model reads
-        pass
+        dimension = 2
 
     from reachbot.scenario.schema import ControllerConfig, PlannerConfig, RobotConfig
 
