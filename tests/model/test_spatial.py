@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from reachbot.model import rotations as ROT
 from reachbot.model import se3
 from reachbot.model import spatial as S
 from reachbot.simulation import kernel3d as K
@@ -255,7 +256,7 @@ def random_world(rng, stage):
 
 def moved_world(wd, Q, d):
     """The same world after the rigid motion x -> Q x + d (body-frame data unchanged)."""
-    qQ = S.quat_from_matrix(Q)
+    qQ = ROT.matrix_to_quat(Q)
     ref = np.concatenate([Q @ wd["ref"][:3] + d, quat_mul(qQ, wd["ref"][3:])])
     return {**wd, "z": moved_state(wd["z"], Q, d), "ref": ref, "grips": wd["grips"] @ Q.T + d,
             "g": Q @ wd["g"], "tip_ref": Q @ wd["tip_ref"] + d}
@@ -263,7 +264,7 @@ def moved_world(wd, Q, d):
 
 def moved_state(z, Q, d):
     """A plant state (or its increment's frame-dependent parts) under x -> Q x + d."""
-    qQ = S.quat_from_matrix(Q)
+    qQ = ROT.matrix_to_quat(Q)
     out = z.copy()
     out[L.Y_P:L.Y_P + 3] = Q @ z[L.Y_P:L.Y_P + 3] + d
     out[L.Y_Q:L.Y_Q + 4] = quat_mul(qQ, z[L.Y_Q:L.Y_Q + 4])
@@ -451,7 +452,7 @@ def test_quat_from_matrix_round_trip_on_every_branch():
             mats.append(se3.rotation(axis, ang))
     branches = set()
     for R in mats:
-        q = S.quat_from_matrix(R)
+        q = ROT.matrix_to_quat(R)
         assert q[0] >= 0.0 and np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
         np.testing.assert_allclose(se3.quat_matrix(q), R, atol=1e-12)
         np.testing.assert_allclose(compiled_matrix(q), R, atol=1e-12)
@@ -459,7 +460,7 @@ def test_quat_from_matrix_round_trip_on_every_branch():
     assert branches == {0, 1, 2, 3}
     for _ in range(N_CASES):
         q = random_quat(rng)
-        np.testing.assert_allclose(S.quat_from_matrix(compiled_matrix(q)), q, atol=1e-12)
+        np.testing.assert_allclose(ROT.matrix_to_quat(compiled_matrix(q)), q, atol=1e-12)
 
 
 def test_slerp_endpoints_and_constant_rate_along_one_axis():
@@ -468,26 +469,26 @@ def test_slerp_endpoints_and_constant_rate_along_one_axis():
         q0, q1 = random_quat(rng), random_quat(rng)
         if rng.random() < 0.5:
             q1 = -q1                      # the same attitude: the shortest arc must not care
-        th = S.quat_angle(q0, q1)
+        th = ROT.quat_angle(q0, q1)
         # the angle is the rotation angle of R1 R0^T
         np.testing.assert_allclose(th, np.linalg.norm(se3.log_rotation(
             se3.quat_matrix(q1) @ se3.quat_matrix(q0).T)), atol=1e-7)
-        np.testing.assert_allclose(S.quat_slerp(q0, q1, 0.0), q0, atol=1e-14)
-        end = S.quat_slerp(q0, q1, 1.0)
+        np.testing.assert_allclose(ROT.quat_slerp(q0, q1, 0.0), q0, atol=1e-14)
+        end = ROT.quat_slerp(q0, q1, 1.0)
         np.testing.assert_allclose(se3.quat_matrix(end), se3.quat_matrix(q1), atol=1e-12)
         axis = np.array(S.attitude_error(q1, q0)) / th
         for s in rng.uniform(0, 1, 5):
-            qs = S.quat_slerp(q0, q1, s)
+            qs = ROT.quat_slerp(q0, q1, s)
             assert np.linalg.norm(qs) == pytest.approx(1.0, abs=1e-14)
-            assert S.quat_angle(q0, qs) == pytest.approx(s * th, abs=1e-7)
-            assert S.quat_angle(qs, q1) == pytest.approx((1 - s) * th, abs=1e-7)
+            assert ROT.quat_angle(q0, qs) == pytest.approx(s * th, abs=1e-7)
+            assert ROT.quat_angle(qs, q1) == pytest.approx((1 - s) * th, abs=1e-7)
             # on the great arc: a rotation of s theta about the axis of the whole turn
             np.testing.assert_allclose(S.attitude_error(qs, q0), s * th * axis, atol=1e-9)
     # nearly equal attitudes (the linear branch) stay unit and in between
     q0 = random_quat(rng)
     q1 = q0 + 1e-13 * rng.normal(size=4)
     q1 /= np.linalg.norm(q1)
-    qs = S.quat_slerp(q0, q1, 0.5)
+    qs = ROT.quat_slerp(q0, q1, 0.5)
     assert np.linalg.norm(qs) == pytest.approx(1.0, abs=1e-15)
     np.testing.assert_allclose(qs, 0.5 * (q0 + q1), atol=1e-15)
 

@@ -15,7 +15,8 @@ from replay_helpers import DATA, reachbot
 
 from reachbot.errors import InputError
 from reachbot.replay import html as H
-from reachbot.replay.scene import Scene, Scene3D, load_scene, quat_matrices, simplify_mesh
+from reachbot.model.rotations import quat_to_matrix
+from reachbot.replay.scene import Scene, Scene3D, load_scene, simplify_mesh
 from reachbot.scenario.loader import load_scenario
 
 POSE = ("body_x", "body_y", "body_z", "body_qw", "body_qx", "body_qy", "body_qz")
@@ -67,7 +68,7 @@ def test_3d_scene_is_the_log(module3_run, scene3):
 def test_3d_geometry_of_a_frame(scene3):
     sc = scene3
     k = sc.n_frames // 2
-    R = quat_matrices(sc.body[k, 3:7])
+    R = quat_to_matrix(sc.body[k, 3:7])
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(sc.base_points(k), sc.body[k, :3] + sc.shoulders @ R.T)
     corners = sc.box_corners(k)

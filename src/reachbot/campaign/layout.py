@@ -233,13 +233,14 @@ def grasp_costs(robot, world, body, attitude) -> np.ndarray:
     numpy.ndarray, shape (booms, anchors)
     """
     from reachbot.model import se3
+    from reachbot.model.rotations import quat_to_matrix
     from reachbot.planning.feasibility3d import GRIP_SKIP, _segments_hit
     from reachbot.simulation.runner3d import robot_arrays
 
     arrays = robot_arrays(robot)
     anchors = np.asarray(world.anchors, float)
     p = np.asarray(body, float)
-    R = se3.quat_matrix(np.asarray(attitude, float))
+    R = quat_to_matrix(attitude)
     n, m = len(arrays["shoulders"]), len(anchors)
     cost = np.full((n, m), _NO)
     shoulders = p + (R @ arrays["shoulders"].T).T

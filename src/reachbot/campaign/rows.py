@@ -128,6 +128,7 @@ import numpy as np
 
 from reachbot.analysis.metrics import segment_distance
 from reachbot.analysis.metrics3d import segment_distance3
+from reachbot.model.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 
 #: Statuses of runs that did not finish for reasons outside the simulation (an exception on the
@@ -339,32 +340,6 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     return row
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products of quaternions ``(w, x, y, z)``, rows of shape (n, 4) or (4,)."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b, float), -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
-
-
-def _qconj(q: np.ndarray) -> np.ndarray:
-    return np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _rotvec(q: np.ndarray) -> np.ndarray:
-    """Rotation vectors (axis times angle in [0, pi]) of unit quaternions, shape (..., 3)."""
-    q = np.asarray(q, float)
-    q = np.where(q[..., :1] < 0.0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, q[..., :1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(s > 1e-12, angle / np.where(s > 0, s, 1.0), 2.0)
-    return v * scale
-
-
 def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     """Flatten one 3D simulation result (:class:`reachbot.api.SpatialResult`) into a campaign
     row: the planar columns that mean the same, computed in space, and the 3D ones (see the
@@ -402,7 +377,7 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
     q_body = np.column_stack([d["body_qw"], d["body_qx"], d["body_qy"], d["body_qz"]])
     q_ref = np.column_stack([d["ref_qw"], d["ref_qx"], d["ref_qy"], d["ref_qz"]])
     # the attitude error as a rotation in the world frame: R_body R_ref^T
-    e_rot = _rotvec(_qmul(q_body, _qconj(q_ref)))
+    e_rot = quat_to_rotvec(quat_multiply(q_body, quat_conjugate(q_ref)))
     track = np.where(body, np.linalg.norm(err, axis=1), np.nan)
     row["body.track_max"], row["body.track_mean"] = _stats(track)
     row["body.attitude_max"] = _stats(np.where(body, d["att_error"], np.nan))[0]
@@ -428,8 +403,7 @@ def result_row3(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
                 entry["overshoot"] = max(0.0, float(np.max(along)))
             else:
                 dev[rows] = np.linalg.norm(pos[rows] - a, axis=1)
-            turn = _rotvec(_qmul(np.asarray(wp.end[3:], float),
-                                 _qconj(np.asarray(wp.start[3:], float))))
+            turn = quat_to_rotvec(quat_multiply(wp.end[3:], quat_conjugate(wp.start[3:])))
             angle = float(np.linalg.norm(turn))
             if angle > 1e-12:
                 entry["attitude_overshoot"] = max(0.0, float(np.max(e_rot[rows] @ turn / angle)))

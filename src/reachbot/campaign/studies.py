@@ -1080,18 +1080,10 @@ def _movement_runs(base: Scenario, masses, movements, step: bool, max_time: floa
     return out
 
 
-def _quat_of_rotvec(r) -> np.ndarray:
-    r = np.asarray(r, float)
-    angle = float(np.linalg.norm(r))
-    if angle == 0.0:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    return np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * r / angle])
-
-
 def _movement_runs3(base: Scenario3D, masses, movements, step: bool,
                     max_time: float) -> list[tuple]:
     """The runs of a 3D mass trade: one body waypoint, the start pose moved and turned."""
-    from reachbot.campaign.rows import _qmul
+    from reachbot.model.rotations import quat_multiply, rotvec_to_quat
 
     p0 = np.asarray(base.start.body, float)
     q0 = np.asarray(base.start.attitude, float)
@@ -1099,7 +1091,7 @@ def _movement_runs3(base: Scenario3D, masses, movements, step: bool,
     for name, (dx, dy, dz, rx, ry, rz) in movements.items():
         wp: dict[str, Any] = {"body": [float(v) for v in p0 + (dx, dy, dz)]}
         if (rx, ry, rz) != (0.0, 0.0, 0.0):
-            q = _qmul(_quat_of_rotvec((rx, ry, rz)), q0)
+            q = quat_multiply(rotvec_to_quat((rx, ry, rz)), q0)
             wp["attitude"] = [float(v) for v in q / np.linalg.norm(q)]
         for m in masses:
             ov: dict[str, Any] = {"robot.body_mass": float(m), "waypoint": [wp],

@@ -22,6 +22,7 @@ from reachbot.figures._style import ANCHOR_COLOR, BODY_COLOR, BODY_DARK, new_fig
 from reachbot.figures.animation import (
     ANIMATION_DPI, FPS, MAX_FRAMES, PALETTE_COLORS, frame_rows,
 )
+from reachbot.model.rotations import quat_to_matrix
 
 #: Width and height of the frames, inches.
 ANIMATION_SIZE3 = (6.4, 5.6)
@@ -31,13 +32,6 @@ MAX_FACES = 4000
 VIEW_MARGIN = 0.6
 _BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
 _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-
-
-def _quat_matrix(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def view_box(points, terrain_bounds, margin: float = VIEW_MARGIN):
@@ -164,7 +158,7 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
             k = int(np.searchsorted(idx, r, side="right"))
             path_so_far = np.vstack([body[idx[:k]], body[r]])
             trail.set_data_3d(*path_so_far.T)
-            R = _quat_matrix(quat[r])
+            R = quat_to_matrix(quat[r])
             corners = body[r] + (_CORNERS * half) @ R.T
             box.set_verts([corners[list(f)] for f in _BOX_FACES])
             base = body[r] + shoulders @ R.T

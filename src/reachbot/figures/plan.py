@@ -145,7 +145,7 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
 
     from reachbot.figures._style import ANCHOR_COLOR
     from reachbot.figures.spatial import MAX_DRAWN_FACES, _box_edges, _boom_color
-    from reachbot.model.se3 import quat_matrix
+    from reachbot.model.rotations import quat_to_matrix
 
     sc, route, stances = result.scenario, result.route, result.stances
     anchors = np.asarray(sc.world.anchors, float)
@@ -191,7 +191,7 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
             p, q = np.asarray(pose[:3], float), np.asarray(pose[3:], float)
             ax.add_collection3d(Line3DCollection(_box_edges(p, q, sc.robot.body_size),
                                                  colors=BODY_DARK, linewidths=0.8))
-            R = quat_matrix(q)
+            R = quat_to_matrix(q)
             for i, a in enumerate(stance):
                 ax.plot(*np.stack([p + R @ shoulders[i], anchors[a]]).T, color=_boom_color(i),
                         lw=0.8, alpha=0.8)

@@ -19,7 +19,7 @@ import numpy as np
 from reachbot.figures._style import (
     ANCHOR_COLOR, BODY_COLOR, BODY_DARK, DPI, envelope, new_figure, save_figure, stride, style,
 )
-from reachbot.model.se3 import quat_matrix
+from reachbot.model.rotations import quat_to_matrix
 
 #: One colour per boom (Okabe-Ito, then tab10 for booms past 8).
 BOOM_COLORS3 = ("#0072b2", "#d55e00", "#009e73", "#cc79a7", "#e69f00", "#56b4e9", "#f0e442",
@@ -35,7 +35,7 @@ def _boom_color(i: int) -> str:
 
 def _box_edges(p, q, size):
     """The 12 edges of the body box at pose ``(p, q)``, each (2, 3)."""
-    R = quat_matrix(q)
+    R = quat_to_matrix(q)
     h = 0.5 * np.asarray(size, float)
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
     world = p + corners @ R.T
@@ -91,7 +91,7 @@ def plot_overview3(result, elev: float = 25.0, azim: float = -60.0, instants: in
             q = np.array([d["body_qw"][r], d["body_qx"][r], d["body_qy"][r], d["body_qz"][r]])
             ax.add_collection3d(Line3DCollection(_box_edges(p, q, size), colors=BODY_DARK,
                                                  linewidths=0.8))
-            R = quat_matrix(q)
+            R = quat_to_matrix(q)
             for i in range(sc.n_booms):
                 s = p + R @ shoulders[i]
                 t = np.array([d[f"tip{i}_x"][r], d[f"tip{i}_y"][r], d[f"tip{i}_z"][r]])

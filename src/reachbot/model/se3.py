@@ -20,13 +20,23 @@ Section 4B of Schneider et al. (2022) in block-matrix form, for a robot with ``n
   ``I omega_r' + omega_r x I omega_r = tau_r``, with ``v_r``, ``omega_r`` the body twist in
   ``C_r``.
 
-Every function builds its matrices explicitly (rotation matrices from axis-angle, Jacobians from
-their columns) and none is compiled: it is slow and plain on purpose.
+Every function builds its matrices explicitly (Jacobians from their columns) and none is
+compiled: it is slow and plain on purpose. Rotations (quaternion to matrix, axis-angle, the
+matrix logarithm) come from :mod:`reachbot.model.rotations`, tested against scipy's.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from reachbot.model import rotations as _rot
+
+#: The rotation matrix of a quaternion ``(w, x, y, z)`` and the rotation vector (rad) of a
+#: matrix, under the names this module's readers (:mod:`reachbot.simulation.reference3d`, the
+#: tests) use: :func:`reachbot.model.rotations.quat_to_matrix` and
+#: :func:`~reachbot.model.rotations.matrix_to_rotvec`.
+quat_matrix = _rot.quat_to_matrix
+log_rotation = _rot.matrix_to_rotvec
 
 
 def skew(p) -> np.ndarray:
@@ -36,20 +46,10 @@ def skew(p) -> np.ndarray:
 
 
 def rotation(axis, angle: float) -> np.ndarray:
-    """Rotation matrix about a unit axis (Rodrigues), shape (3, 3)."""
+    """Rotation matrix by ``angle`` (rad) about ``axis`` (any non-zero length), shape (3, 3)
+    (:func:`reachbot.model.rotations.rotvec_to_matrix`)."""
     k = np.asarray(axis, float)
-    k = k / np.linalg.norm(k)
-    K = skew(k)
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
-
-
-def quat_matrix(q) -> np.ndarray:
-    """Rotation matrix of the unit quaternion ``(w, x, y, z)``, from its axis and angle."""
-    q = np.asarray(q, float)
-    s = np.linalg.norm(q[1:])
-    if s == 0.0:
-        return np.eye(3)
-    return rotation(q[1:] / s, 2.0 * np.arctan2(s, q[0]))
+    return _rot.rotvec_to_matrix(k / np.linalg.norm(k) * angle)
 
 
 def transition(A, p) -> np.ndarray:
@@ -163,15 +163,6 @@ def newton_euler_body(M, inertia, v_r, w_r, f_r, tau_r) -> tuple[np.ndarray, np.
     v_dot = np.linalg.solve(Mm, np.asarray(f_r, float) - np.cross(w_r, Mm @ v_r))
     w_dot = np.linalg.solve(inertia, np.asarray(tau_r, float) - np.cross(w_r, inertia @ w_r))
     return v_dot, w_dot
-
-
-def log_rotation(Rm) -> np.ndarray:
-    """Rotation vector of a rotation matrix (the matrix logarithm's vee), rad."""
-    Rm = np.asarray(Rm, float)
-    c = np.clip((np.trace(Rm) - 1.0) / 2.0, -1.0, 1.0)
-    th = np.arccos(c)
-    if th < 1e-12:
-        return 0.5 * np.array([Rm[2, 1] - Rm[1, 2], Rm[0, 2] - Rm[2, 0], Rm[1, 0] - Rm[0, 1]])
     if np.pi - th < 1e-6:
         # near pi: the axis from the symmetric part
         B = (Rm + np.eye(3)) / 2.0

@@ -45,7 +45,9 @@ from reachbot._jit import jit
 # --- rotations ----------------------------------------------------------------------------------
 @jit
 def quat_to_matrix(q, out):
-    """Rotation matrix of a quaternion's direction.
+    """Rotation matrix of a quaternion's direction: the compiled twin of
+    :func:`reachbot.model.rotations.quat_to_matrix` (numba needs one that writes one quaternion's
+    matrix into a caller's array inside the loop; the tests check the two agree).
 
     ``R = I + 2 / |q|^2 (w [v]_x + [v]_x^2)`` with ``q = (w, v)``: the rotation of ``q / |q|``
     for any non-zero ``q``, so the intermediate stages of an integrator (whose quaternions are not
@@ -102,7 +104,9 @@ def normalize_quat(y, at):
 
 @jit
 def attitude_error(q, qd):
-    """Rotation vector of the attitude error ``R R_d^T``, ``C_w`` (rad).
+    """Rotation vector of the attitude error ``R R_d^T``, ``C_w`` (rad): the compiled twin of
+    ``rotations.quat_to_rotvec(quat_multiply(q, quat_conjugate(qd)))``
+    (:mod:`reachbot.model.rotations`; tested against it).
 
     ``e = theta n`` where ``R R_d^T`` turns by ``theta`` in ``[0, pi]`` about the unit axis ``n``
     (from the quaternion ``q (x) q_d^{-1}``, taken with a non-negative scalar part). For a body
@@ -464,59 +468,6 @@ def shoulder_frame(neutral, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     z = z / np.linalg.norm(z)
     y = np.cross(z, x)
     return np.column_stack([x, y, z])
-
-
-def quat_from_matrix(R) -> np.ndarray:
-    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix (Shepperd's method).
-
-    Parameters
-    ----------
-    R : array_like, shape (3, 3)
-
-    Returns
-    -------
-    numpy.ndarray, shape (4,)
-    """
-    R = np.asarray(R, float)
-    tr = np.trace(R)
-    cands = np.array([tr, R[0, 0], R[1, 1], R[2, 2]])
-    k = int(np.argmax(cands))
-    if k == 0:
-        w = 0.5 * math.sqrt(1.0 + tr)
-        q = np.array([w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
-                      (R[1, 0] - R[0, 1]) / (4 * w)])
-    else:
-        i = k - 1
-        j, m = (i + 1) % 3, (i + 2) % 3
-        v = np.zeros(3)
-        v[i] = 0.5 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[m, m], 0.0))
-        v[j] = (R[j, i] + R[i, j]) / (4 * v[i])
-        v[m] = (R[m, i] + R[i, m]) / (4 * v[i])
-        w = (R[m, j] - R[j, m]) / (4 * v[i])
-        q = np.array([w, *v])
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
-
-
-def quat_slerp(q0, q1, s: float) -> np.ndarray:
-    """Spherical linear interpolation between unit quaternions (shortest arc), ``s`` in [0, 1]."""
-    q0 = np.asarray(q0, float)
-    q1 = np.asarray(q1, float)
-    d = float(q0 @ q1)
-    if d < 0.0:
-        q1, d = -q1, -d
-    if d > 1.0 - 1e-12:
-        q = q0 + s * (q1 - q0)
-        return q / np.linalg.norm(q)
-    th = math.acos(min(d, 1.0))
-    q = (math.sin((1 - s) * th) * q0 + math.sin(s * th) * q1) / math.sin(th)
-    return q / np.linalg.norm(q)
-
-
-def quat_angle(q0, q1) -> float:
-    """Rotation angle between two attitudes, rad in [0, pi]."""
-    d = abs(float(np.dot(q0, q1)))
-    return 2.0 * math.acos(min(d, 1.0))
 
 
 def box_inertia(mass: float, size) -> np.ndarray:

@@ -146,9 +146,9 @@ def _r_elevation(b: float) -> np.ndarray:
 
 
 def _quat(R) -> str:
-    from reachbot.model.spatial import quat_from_matrix
+    from reachbot.model.rotations import matrix_to_quat
 
-    return _v(*quat_from_matrix(R))
+    return _v(*matrix_to_quat(R))
 
 
 def _mesh_numbers(values, fmt: str) -> str:

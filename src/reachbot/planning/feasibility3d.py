@@ -28,6 +28,7 @@ import numpy as np
 
 from reachbot.errors import ScenarioError
 from reachbot.model import clearance, se3
+from reachbot.model.rotations import quat_to_matrix
 from reachbot.planning.feasibility import check_failure
 from reachbot.planning.waypoints import BODY
 from reachbot.planning.waypoints3d import plan_waypoints3
@@ -195,7 +196,7 @@ def check_spatial(scenario) -> None:
     q = np.asarray(scenario.start.attitude, float)
 
     def stance_checks(field, p, q, booms, where, tip=None):
-        R = se3.quat_matrix(q)
+        R = quat_to_matrix(q)
         shoulders = p + (R @ arrays["shoulders"].T).T
         pts = anchors[[grasp[i] for i in booms]]
         for i, pt in zip(booms, pts):
@@ -247,7 +248,7 @@ def check_spatial(scenario) -> None:
             continue
         i = wp.boom
         holding = [j for j in range(n) if j != i]
-        R = se3.quat_matrix(q)
+        R = quat_to_matrix(q)
         path = plan.target[wp.first_target:wp.first_target + wp.n_targets, :3]
         stance_checks(field, p, q, holding, f"while boom {i} moves (body at {_fmt(p)})",
                       tip=path[len(path) // 2])
@@ -324,7 +325,7 @@ def hold_report(scenario) -> list[dict]:
                            [j for j in range(n) if j != wp.boom], path[len(path) // 2]))
         grasp = wp.grasp
     for name, p, q, held, booms, tip in phases:
-        R = se3.quat_matrix(q)
+        R = quat_to_matrix(q)
         u_pinv, u_weighted, u_best = hold_use(
             p, R, arrays, booms, anchors[[held[i] for i in booms]],
             _gravity_wrench(scenario, np.asarray(p), tip))

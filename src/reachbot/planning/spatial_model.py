@@ -54,7 +54,7 @@ import math
 import numpy as np
 
 from reachbot.model import clearance
-from reachbot.model.spatial import quat_slerp
+from reachbot.model.rotations import quat_slerp, quat_to_matrix
 from reachbot.model.stance_quality import grip_risk
 from reachbot.planning import feasibility3d as f3
 from reachbot.planning.stance_model import NO_POSE, OK
@@ -92,23 +92,6 @@ REASONS = {
 }
 
 
-def quat_matrices(q) -> np.ndarray:
-    """Rotation matrices of unit quaternions ``(w, x, y, z)``, shape (K, 3, 3)."""
-    q = np.asarray(q, float).reshape(-1, 4)
-    w, x, y, z = q.T
-    out = np.empty((len(q), 3, 3))
-    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    out[:, 0, 1] = 2 * (x * y - w * z)
-    out[:, 0, 2] = 2 * (x * z + w * y)
-    out[:, 1, 0] = 2 * (x * y + w * z)
-    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    out[:, 1, 2] = 2 * (y * z - w * x)
-    out[:, 2, 0] = 2 * (x * z - w * y)
-    out[:, 2, 1] = 2 * (y * z + w * x)
-    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
-
-
 def yaw_quat(q, yaw: float) -> np.ndarray:
     """The attitude ``q`` turned by ``yaw`` (rad) about the world's z axis."""
     c, s = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
@@ -137,7 +120,7 @@ def joints(poses, shoulders, axes, points):
         Joints (K, m, 3), rotations (K, 3, 3) and shoulder positions in ``C_w`` (K, m, 3).
     """
     p = np.asarray(poses, float).reshape(-1, 7)
-    R = quat_matrices(p[:, 3:])
+    R = quat_to_matrix(p[:, 3:])
     sh = p[:, None, :3] + np.einsum("kij,mj->kmi", R, shoulders)
     d = np.asarray(points, float) - sh                              # (K, m, 3) world
     body = np.einsum("kji,kmj->kmi", R, d)                           # R^T d
@@ -297,7 +280,7 @@ class SpatialStanceModel:
         self._codes: dict = {}
         self._reach: dict = {}
         self._tips: dict = {}
-        self._rot = [quat_matrices(qa)[0] for qa in self.attitudes]
+        self._rot = [quat_to_matrix(qa) for qa in self.attitudes]
 
     # --- the checks ------------------------------------------------------------------------
     def _segments_hit(self, P0, P1, skip):
@@ -689,4 +672,4 @@ class SpatialStanceModel:
 
 
 __all__ = ["SpatialStanceModel", "REASONS", "joints", "boom_jacobians", "effort_maps",
-           "quat_matrices", "yaw_quat"]
+           "yaw_quat"]

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from reachbot.model.spatial import quat_angle, quat_slerp
+from reachbot.model.rotations import quat_angle, quat_slerp
 from reachbot.planning.waypoints import BODY, END_EFFECTOR, Plan, WaypointPlan, _too_many_targets
 from reachbot.scenario.limits import MAX_TARGETS
 

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.errors import InputError
+from reachbot.model.rotations import quat_to_matrix
 from reachbot.scenario.dimension import dimension_of
 
 N_BOOMS = 4
@@ -201,18 +202,6 @@ class Scene:
         return np.maximum(lo, nlo), np.minimum(hi, nhi)
 
 
-def quat_matrices(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (body to world) of unit quaternions ``(w, x, y, z)``, shape (..., 3, 3);
-    each quaternion is normalised first (a logged one is unit to rounding)."""
-    q = np.asarray(q, float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = (q[..., j] for j in range(4))
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
-
-
 #: The 8 corners of a unit box (half-sizes 1) and its 6 faces, each wound counter-clockwise
 #: seen from outside (corner ``4 sx + 2 sy + sz`` with ``s`` 0 for -1 and 1 for +1).
 BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
@@ -275,7 +264,7 @@ class Scene3D(Scene):
 
     def rotation(self, k: int) -> np.ndarray:
         """Body-to-world rotation at frame ``k``, shape (3, 3)."""
-        return quat_matrices(self.body[k, 3:7])
+        return quat_to_matrix(self.body[k, 3:7])
 
     def base_points(self, k: int) -> np.ndarray:
         """The boom shoulders in the world at frame ``k``, shape (n, 3)."""
@@ -874,5 +863,5 @@ def plan_scene3(sc: dict, source: str) -> Scene3D:
 
 
 __all__ = ["BOX_CORNERS", "BOX_FACES", "Scene", "Scene3D", "decimated_rows", "find_runs",
-           "is_run_folder", "load_scene", "plan_scene", "plan_scene3", "quat_matrices",
+           "is_run_folder", "load_scene", "plan_scene", "plan_scene3",
            "resolve_source", "simplify_mesh"]
