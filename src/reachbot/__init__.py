@@ -5,6 +5,30 @@ __version__ = "0.1.0"
 __all__ = ["Scenario", "__version__", "load_scenario", "plan", "simulate"]
 
 
+def _check_planar(scenario) -> None:
+    from reachbot.planning.feasibility import check_scenario
+
+    check_scenario(scenario)
+
+
+def _check_spatial(scenario) -> None:
+    from reachbot.planning.feasibility3d import check_spatial
+
+    check_spatial(scenario)
+
+
+def _register_checks() -> None:
+    # the scenario loader runs the planner's physical checks without importing the planner (a
+    # layer above it): they are wired here, where every ``reachbot.*`` import passes first
+    from reachbot.scenario import checks
+
+    checks.register(2, _check_planar)
+    checks.register(3, _check_spatial)
+
+
+_register_checks()
+
+
 def __getattr__(name):
     # imported on first use, so that ``import reachbot`` (and the command line's start-up,
     # which must answer Ctrl-C at once) does not load NumPy, numba and pydantic

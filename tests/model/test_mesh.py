@@ -14,7 +14,7 @@ import pytest
 import trimesh
 
 from reachbot.model import mesh as M
-from reachbot.scenario.terrain import Terrain, lava_tube, module, sample_anchors
+from reachbot.model.terrain import Terrain, lava_tube, module, sample_anchors
 
 
 @pytest.fixture(scope="module")

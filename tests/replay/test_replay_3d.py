@@ -131,7 +131,7 @@ def test_broken_3d_folder_is_refused(module3_copy, how):
 
 
 def _lava_tube():
-    from reachbot.scenario.terrain import lava_tube
+    from reachbot.model.terrain import lava_tube
 
     return lava_tube(radius=5.0, length=20.0, roughness=0.3, seed=0, resolution=0.5)
 

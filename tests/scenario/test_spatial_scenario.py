@@ -138,7 +138,7 @@ def test_a_boom_through_the_terrain_is_refused(tmp_path):
     x = 2 m, holding anchor 12 at x = 3.5 m would pass through the plate."""
     import trimesh
 
-    from reachbot.scenario.terrain import module
+    from reachbot.model.terrain import module
 
     plate = trimesh.creation.box(extents=(0.02, 3.0, 3.0))
     plate.apply_translation((2.8, 0.0, 0.0))
@@ -206,7 +206,7 @@ def test_end_effector_too_heavy_for_its_shoulder_under_gravity():
 
 
 def test_mesh_file_relative_to_the_scenario_and_missing_or_corrupt_mesh(tmp_path):
-    from reachbot.scenario.terrain import module
+    from reachbot.model.terrain import module
 
     module(diameter=4.2, length=8.0, resolution=0.5).to_trimesh().export(tmp_path / "m.stl")
     data = short_module()

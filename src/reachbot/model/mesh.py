@@ -1,6 +1,6 @@
 """Geometric queries on a triangle mesh: segment crossings and point distances, compiled.
 
-The terrain of a 3D scenario (:mod:`reachbot.scenario.terrain`) is a triangle mesh; a boom is a
+The terrain of a 3D scenario (:mod:`reachbot.model.terrain`) is a triangle mesh; a boom is a
 straight segment from its shoulder to its grip and the body a point (or a few points) that must
 keep clear of the surface. These functions answer "does this boom pass through the rock?" and
 "how far is this point from the rock?" on plain arrays, so that the compiled simulator can call

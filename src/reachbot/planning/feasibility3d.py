@@ -175,7 +175,7 @@ def check_spatial(scenario) -> None:
     reachbot.errors.ScenarioError
     """
     from reachbot.scenario.spatial import ANCHOR_TOLERANCE
-    from reachbot.scenario.terrain import closest_points
+    from reachbot.model.terrain import closest_points
     from reachbot.simulation.runner3d import robot_arrays
 
     _check_indices(scenario)

@@ -290,7 +290,7 @@ class SpatialStanceModel:
     def free_space(self, positions) -> np.ndarray:
         """Whether each body centre lies on the free side of the rock, at least ``clearance``
         from it (cached by position to 0.1 mm), shape (K,) bool."""
-        from reachbot.scenario.terrain import closest_points
+        from reachbot.model.terrain import closest_points
 
         pos = np.asarray(positions, float).reshape(-1, 3)
         keys = [tuple(np.round(v, 4)) for v in pos]

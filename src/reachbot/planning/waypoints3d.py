@@ -26,7 +26,7 @@ def _count(length: float, spacing: float) -> float:
 
 def anchor_normals3(scenario) -> np.ndarray:
     """Unit surface normal (into the free space) at each anchor, from the terrain, shape (n, 3)."""
-    from reachbot.scenario.terrain import closest_points
+    from reachbot.model.terrain import closest_points
 
     _, _, normals = closest_points(scenario.world.surface(),
                                    np.asarray(scenario.world.anchors, float))

@@ -15,6 +15,7 @@ from pydantic import BaseModel, ValidationError
 from reachbot.errors import ScenarioError
 from reachbot.scenario import limits as LIM
 from reachbot.scenario import spatial as _spatial
+from reachbot.scenario.checks import physical_checks
 from reachbot.scenario.dimension import dimension_of
 from reachbot.scenario.limits import show
 from reachbot.scenario.schema import Scenario
@@ -135,7 +136,8 @@ def apply_overrides(data: dict[str, Any], dotted: dict[str, Any]) -> dict[str, A
 
 
 def validate(data: dict[str, Any]) -> Scenario:
-    """Validate parsed TOML data and run the physical checks.
+    """Validate parsed TOML data and run the physical checks (the planner's, registered in
+    :mod:`reachbot.scenario.checks`).
 
     Parameters
     ----------
@@ -151,14 +153,12 @@ def validate(data: dict[str, Any]) -> Scenario:
     ScenarioError
         Naming the first offending field and the reason.
     """
-    from reachbot.planning.feasibility import check_scenario
-
     check_data(data)
     if dimension_of(data) == 3:
         return _validate_spatial(data)
     _refuse_keys(data, _spatial.PLANAR_ONLY_REFUSED, "a 3D key in a 2D world (world.walls); a "
                  "3D world names world.terrain or world.mesh")
-    return _validated(Scenario, data, check_scenario)
+    return _validated(Scenario, data, physical_checks(2))
 
 
 def _validated(model, data, checks):
@@ -194,11 +194,9 @@ def _refuse_keys(data, keys, reason) -> None:
 
 def _validate_spatial(data):
     """:func:`validate` for a 3D scenario (:mod:`reachbot.scenario.spatial`)."""
-    from reachbot.planning.feasibility3d import check_spatial
-
     _refuse_keys(data, _spatial.SPATIAL_ONLY_REFUSED, "a 2D key in a 3D world (world.terrain "
                  "or world.mesh); the plane's walls, strengths and failures do not apply")
-    return _validated(_spatial.Scenario3D, data, check_spatial)
+    return _validated(_spatial.Scenario3D, data, physical_checks(3))
 
 
 # --- reading and parsing, bounded ----------------------------------------------------------------

@@ -198,7 +198,7 @@ class TerrainConfig(_Table):
     ----------
     kind : {"lava_tube", "module"}
         A rough lava tube along +x, or a space-station module (a cylinder with end caps) along +x,
-        both centred on the x axis (:mod:`reachbot.scenario.terrain`).
+        both centred on the x axis (:mod:`reachbot.model.terrain`).
     radius : float
         Tube radius or module radius, m.
     length : float
@@ -298,7 +298,7 @@ class World3DConfig(_Table):
             where = "world.mesh" if self.mesh is not None else "world.terrain"
             raise ValueError(f"{where}: {exc.reason}") from None
         if self.sample is not None:
-            from reachbot.scenario.terrain import sample_anchors
+            from reachbot.model.terrain import sample_anchors
 
             pts, _ = sample_anchors(terrain, self.sample.count, self.sample.seed,
                                     region=self.sample.region)
@@ -322,7 +322,7 @@ class World3DConfig(_Table):
         return drop_unset(handler(self), ("strength", "anchor_strength"))
 
     def surface(self):
-        """The :class:`reachbot.scenario.terrain.Terrain` of this world (cached)."""
+        """The :class:`reachbot.model.terrain.Terrain` of this world (cached)."""
         if self.terrain is not None:
             t = self.terrain
             return _built_terrain(t.kind, t.radius, t.length, t.roughness, t.seed, t.resolution)
@@ -331,7 +331,7 @@ class World3DConfig(_Table):
 
 @lru_cache(maxsize=8)
 def _built_terrain(kind, radius, length, roughness, seed, resolution):
-    from reachbot.scenario import terrain as T
+    from reachbot.model import terrain as T
 
     if kind == "module":
         return T.module(diameter=2.0 * radius, length=length, resolution=resolution)
@@ -341,7 +341,7 @@ def _built_terrain(kind, radius, length, roughness, seed, resolution):
 
 @lru_cache(maxsize=8)
 def _loaded_mesh(path):
-    from reachbot.scenario.terrain import load_mesh
+    from reachbot.model.terrain import load_mesh
 
     return load_mesh(path)
 

@@ -1,4 +1,4 @@
-"""3D terrain (reachbot.scenario.terrain): generators, anchors, closest points, mesh files.
+"""3D terrain (reachbot.model.terrain): generators, anchors, closest points, mesh files.
 
 Expected values come from the geometry the generators promise (a tube of radius R +- roughness
 around the x axis, a closed cylinder), from trimesh (watertightness, signed volume, the
@@ -13,7 +13,7 @@ import trimesh
 
 from reachbot.errors import InputError, LimitError
 from reachbot.model.mesh import segments_hit
-from reachbot.scenario import terrain as T
+from reachbot.model import terrain as T
 
 
 @pytest.fixture(scope="module")
