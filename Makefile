@@ -1,5 +1,6 @@
 # `make run`: set up .venv if needed and simulate the built-in hallway into runs/hallway.
 # `make test`: set up .venv (with test extras) if needed and run the test suite.
+# Both install every optional extra ([all]: MuJoCo, the replays, the studies, mesh files).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -9,7 +10,7 @@ BIN := $(VENV)/bin
 $(BIN)/reachbot: pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[all,test]'
 	touch $(BIN)/reachbot
 
 run: $(BIN)/reachbot

@@ -75,6 +75,9 @@ def run(
     if plant not in ("analytic", "mujoco"):
         fail(f"--plant: must be analytic or mujoco (got {plant!r})")
     if plant == "mujoco":
+        from reachbot.extras import require
+
+        require("mujoco")  # before anything runs: one line naming the extra if it is missing
         from reachbot.mujoco.plant import check_mujoco_options
         from reachbot.mujoco.plant import simulate_mujoco as simulate  # noqa: F811
 

@@ -226,12 +226,19 @@ def run_app(app) -> None:
         if exc.code in (130, 143):
             _exit_now(exc.code)
         raise
-    except Exception:
+    except Exception as exc:
         # an interrupt that a library turned into an error of its own on the way up (a C
         # extension's import reports "initialization failed"): still the interrupt
         sig = _state["signal"]
         if sig is None:
-            raise
+            from reachbot.extras import missing_extra
+
+            missing = missing_extra(exc)
+            if missing is None:
+                raise
+            # an optional dependency the command needs: one line naming its extra, exit 2
+            line(str(missing), style="bold red", prefix="error:")
+            raise SystemExit(2) from None
         if not reported():
             line(WORDS[sig])
         _exit_now(EXIT_STATUS[sig])

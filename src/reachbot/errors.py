@@ -66,6 +66,25 @@ class OutputError(ValueError):
         super().__init__(f"{where} {reason}")
 
 
+class MissingExtra(ImportError):
+    """An optional dependency that is not installed, with the extra that installs it
+    (:mod:`reachbot.extras`); the command line prints the message and exits 2.
+
+    Parameters
+    ----------
+    module : str
+        The top-level module that could not be imported (``"mujoco"``).
+    extra : str
+        The extra of ``pyproject.toml`` that installs it (``"mujoco"``).
+    """
+
+    def __init__(self, module: str, extra: str):
+        self.module = module
+        self.extra = extra
+        super().__init__(f"{module} is not installed: install the {extra!r} extra, "
+                         f"pip install 'reachbot[{extra}]' (or 'reachbot[all]')", name=module)
+
+
 class Terminated(BaseException):
     """SIGTERM arrived (the command line turns SIGTERM into this exception, so that the
     ``finally`` blocks of the writers remove their temporary files, and exits 143).

@@ -34,6 +34,7 @@ from rich.progress import (
 from reachbot.console import fail as _fail_line
 from reachbot.console import interrupt_status, interrupt_word, line
 from reachbot.errors import OutputError, ScenarioError, Terminated
+from reachbot.extras import require
 from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, MAX_LIST_VALUES, check_count
 
 err = Console(stderr=True, highlight=False)
@@ -144,6 +145,7 @@ def _execute(name: str, folder_of, call, quiet: bool):
     from reachbot.campaign.engine import CampaignError
     from reachbot.campaign.sweep import SweepConfigError
 
+    require("distributed")  # the studies run on Dask: before any folder is made
     started = time.perf_counter()
     bar = _Bar(f"study {name}", quiet)
     folder = None

@@ -22,6 +22,7 @@ from rich.table import Table
 
 from reachbot.console import fail, literal
 from reachbot.errors import OutputError, ScenarioError
+from reachbot.extras import require
 from reachbot.mujoco.mjcf import BOOM_MASS
 
 err = Console(stderr=True, highlight=False)
@@ -134,6 +135,7 @@ def validate(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress or table."),
 ):
     """Run a scenario on our plant and on MuJoCo and compare them."""
+    require("mujoco")  # before anything runs: one line naming the extra if it is missing
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from reachbot.mujoco.validate import validate as run_validation
