@@ -54,7 +54,7 @@ import math
 import numpy as np
 
 from reachbot.model import clearance
-from reachbot.model.rotations import quat_slerp, quat_to_matrix
+from reachbot.model.rotations import quat_angle, quat_slerp, quat_to_matrix
 from reachbot.model.stance_quality import grip_risk
 from reachbot.planning import feasibility3d as f3
 from reachbot.planning.stance_model import NO_POSE, OK
@@ -589,7 +589,7 @@ class SpatialStanceModel:
         s = np.asarray(start, float)
         e = np.asarray(end, float)
         qe = e[3:] if float(s[3:] @ e[3:]) >= 0.0 else -e[3:]
-        turn = 2.0 * math.acos(min(1.0, abs(float(s[3:] @ e[3:]))))
+        turn = quat_angle(s[3:], e[3:])
         n = max(1, int(math.ceil(max(np.linalg.norm(e[:3] - s[:3]) / self.step,
                                      turn / self.angle_step) - 1e-9)))
         out = np.empty((n + 1, 7))
