@@ -1,7 +1,8 @@
 """The core without its optional dependencies: in a subprocess where MuJoCo, viser, Dask,
 trimesh and imageio(-ffmpeg) cannot be imported (a ``sys.meta_path`` finder refuses them), the
 core commands (``check``, ``run`` with its figures, ``plan``) work, and a command that needs an
-extra says which in one line and exits 2, writing nothing."""
+extra (``validate``, ``export-mjcf``, ``run --plant mujoco``, the studies, ``view``, ``animate``
+to MP4, a mesh world) says which in one line and exits 2, writing nothing."""
 
 from __future__ import annotations
 
@@ -71,6 +72,13 @@ def test_run_with_figures_and_simulate_work_without_the_extras(without_extras, t
             "print(r.ok, r.metrics['status'])")
     proc = without_extras("--python", code)
     assert proc.returncode == 0 and proc.stdout.split() == ["True", "done"], proc.stderr
+    # the replays of that run that need the replay extra say so, and write nothing
+    proc = without_extras("view", out)
+    assert proc.returncode == 2 and "reachbot[replay]" in one_line(proc)
+    video = tmp_path / "run.mp4"
+    proc = without_extras("animate", out, "-o", video)
+    assert proc.returncode == 2 and "reachbot[replay]" in one_line(proc)
+    assert not video.exists()
 
 
 def test_plan_works_without_the_extras(without_extras, tmp_path):
