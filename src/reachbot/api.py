@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reachbot.analysis.metrics import dimension, run_metrics
+from reachbot.analysis.metrics import run_metrics
 from reachbot.planning.waypoints import BODY, STAGE_NAMES
 from reachbot.scenario.loader import resolve
 from reachbot.scenario.schema import Scenario
@@ -54,7 +54,7 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
     if run.status == L.STATUS_DIVERGED:
         return (f"diverged at t = {t:.3f} s during {what}: the state stopped being finite or the "
                 f"body exceeded {MAX_BODY_SPEED:g} m/s")
-    if run.status == L.STATUS_BOOM_RANGE and dimension(scenario) == 3:
+    if run.status == L.STATUS_BOOM_RANGE and scenario.dimension == 3:
         lo, hi = scenario.robot.booms[run.fail_boom].length
         return (f"boom {run.fail_boom} left its range (length [{lo:g}, {hi:g}] m, or its "
                 f"elevation reached the shoulder's pole) at t = {t:.3f} s during {what}")
@@ -140,7 +140,7 @@ class SimulationResult:
     @property
     def dimension(self) -> int:
         """2 (a world of walls) or 3 (a terrain)."""
-        return dimension(self.scenario)
+        return self.scenario.dimension
 
     def table(self):
         """The trajectory as a :class:`pyarrow.Table` (``stage`` as text, flags and indices as
@@ -304,7 +304,7 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
     -------
     SimulationResult
     """
-    names = _layout(dimension(sc)).columns(sc.n_booms)
+    names = _layout(sc.dimension).columns(sc.n_booms)
     data = {name: run.log[:, j] for j, name in enumerate(names)}
     extra = extra or {}
     data.update(extra)
@@ -340,7 +340,7 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
         If the scenario (with overrides) is malformed or impossible.
     """
     sc = resolve(scenario, **overrides)
-    if dimension(sc) == 3:
+    if sc.dimension == 3:
         from reachbot.simulation.runner3d import run_kernel3
 
         return build_result(sc, run_kernel3(sc, progress=progress))

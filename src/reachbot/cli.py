@@ -75,6 +75,9 @@ def run(
     if plant not in ("analytic", "mujoco"):
         fail(f"--plant: must be analytic or mujoco (got {plant!r})")
     if plant == "mujoco":
+        from reachbot.extras import require
+
+        require("mujoco")  # before anything runs: one line naming the extra if it is missing
         from reachbot.api import simulate_mujoco as simulate  # noqa: F811
     formats = _animate_formats(animate)
     from reachbot.outputs import check_folder, slug
@@ -205,7 +208,7 @@ def check(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML fil
         _fail_scenario(exc)
     from reachbot.planning.feasibility import describe_stance_quality, stance_quality
 
-    dim = getattr(sc, "dimension", 2)
+    dim = sc.dimension
     booms = f", {sc.n_booms} booms" if dim == 2 and sc.robot.booms is not None else ""
     out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''}"
               f"{booms})", markup=False)

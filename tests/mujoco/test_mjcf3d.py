@@ -15,7 +15,7 @@ from reachbot.model.spatial import (
 from reachbot.mujoco.mjcf import build_mjcf, load_model
 from reachbot.mujoco.mjcf3d import EE_INERTIA3, MjIndex3, load_model3, start_qpos3, used_grips
 from reachbot.mujoco.plant3d import _mj_tip, _read_state
-from reachbot.simulation.runner3d import robot_arrays
+from reachbot.simulation.model import robot_arrays
 
 #: A full (non-diagonal) inertia tensor, kg m^2, body frame.
 FULL_INERTIA = [[0.2, 0.01, -0.02], [0.01, 0.325, 0.015], [-0.02, 0.015, 0.3]]

@@ -85,7 +85,7 @@ def test_3d_no_route_where_enumeration_finds_none(small):
 
 def _independent_hold(base, p, q, booms, points, tip=None):
     """The scenario check's own figures: feasibility3d.hold_use, joints by se3.joints_of."""
-    from reachbot.simulation.runner3d import robot_arrays
+    from reachbot.simulation.model import robot_arrays
 
     arrays = robot_arrays(base.robot)
     R = se3.quat_matrix(q)
@@ -163,7 +163,7 @@ def test_planned_3d_stances_and_moves_pass_the_scenario_check(small, small_plan)
 
 def test_vectorised_model_equals_the_literal_se3_model(small):
     from reachbot.control.spatial import weighted_efforts_reference
-    from reachbot.simulation.runner3d import robot_arrays
+    from reachbot.simulation.model import robot_arrays
 
     rng = np.random.default_rng(3)
     arrays = robot_arrays(small.robot)

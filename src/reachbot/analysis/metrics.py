@@ -103,11 +103,6 @@ JOINTS = {2: ("force", "torque"), 3: ("torque_az", "torque_el", "force")}
 REVOLUTE = {2: ("torque",), 3: ("torque_az", "torque_el")}
 
 
-def dimension(scenario) -> int:
-    """2 for a planar scenario (a world of walls), 3 for a 3D one."""
-    return 3 if getattr(scenario, "dimension", 2) == 3 else 2
-
-
 def waypoint_metrics(data: dict, run, dim: int = 2) -> list[dict]:
     """Per-waypoint metrics from the log and the kernel's reach records, in either dimension.
 
@@ -428,7 +423,7 @@ def run_metrics(data: dict, run, scenario) -> dict:
         no gravity), ``gravity`` (m/s^2, ``None`` in the plane), ``end_effector_stage`` and
         ``held_body`` (:func:`held_body_metrics`; ``None`` unless the body was held).
     """
-    dim = dimension(scenario)
+    dim = scenario.dimension
     wps = waypoint_metrics(data, run, dim)
     steps = max(run.steps, 1)
     n_booms = scenario.n_booms

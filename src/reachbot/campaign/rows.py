@@ -127,6 +127,7 @@ import time
 import numpy as np
 
 from reachbot.analysis.metrics import segment_distance, segment_distance3
+from reachbot.model.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 
 #: Statuses of runs that did not finish for reasons outside the simulation (an exception on the
@@ -240,32 +241,6 @@ def _ee_tracking(d: dict, n_booms: int, axes) -> tuple[float | None, float | Non
     return _stats(dist)
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products of quaternions ``(w, x, y, z)``, rows of shape (n, 4) or (4,)."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b, float), -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
-
-
-def _qconj(q: np.ndarray) -> np.ndarray:
-    return np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _rotvec(q: np.ndarray) -> np.ndarray:
-    """Rotation vectors (axis times angle in [0, pi]) of unit quaternions, shape (..., 3)."""
-    q = np.asarray(q, float)
-    q = np.where(q[..., :1] < 0.0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, q[..., :1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(s > 1e-12, angle / np.where(s > 0, s, 1.0), 2.0)
-    return v * scale
-
-
 def _body_errors2(d: dict, body: np.ndarray):
     """The planar hook of :func:`result_row`: the body's error from its active target.
 
@@ -325,7 +300,7 @@ def _body_errors3(d: dict, body: np.ndarray):
     q_body = np.column_stack([d["body_qw"], d["body_qx"], d["body_qy"], d["body_qz"]])
     q_ref = np.column_stack([d["ref_qw"], d["ref_qx"], d["ref_qy"], d["ref_qz"]])
     # the attitude error as a rotation in the world frame: R_body R_ref^T
-    e_rot = _rotvec(_qmul(q_body, _qconj(q_ref)))
+    e_rot = quat_to_rotvec(quat_multiply(q_body, quat_conjugate(q_ref)))
     track = np.where(body, np.linalg.norm(err, axis=1), np.nan)
     angle = {"body.attitude_max": _stats(np.where(body, d["att_error"], np.nan))[0]}
     trace = {f"body_e{axis}": np.where(body, err[:, j], np.nan)
@@ -352,7 +327,7 @@ def _body_waypoint3(d: dict, rows: np.ndarray, wp, state) -> tuple[np.ndarray, d
         entry["overshoot"] = max(0.0, float(np.max(along)))
     else:
         dev = np.linalg.norm(pos[rows] - a, axis=1)
-    turn = _rotvec(_qmul(np.asarray(wp.end[3:], float), _qconj(np.asarray(wp.start[3:], float))))
+    turn = quat_to_rotvec(quat_multiply(wp.end[3:], quat_conjugate(wp.start[3:])))
     angle = float(np.linalg.norm(turn))
     if angle > 1e-12:
         entry["attitude_overshoot"] = max(0.0, float(np.max(e_rot[rows] @ turn / angle)))
@@ -490,6 +465,7 @@ def run_rows(items, traces: bool = False, trace_dt: float = 0.1) -> list[dict]:
         One row per item, in order, each with its ``run_id`` and ``wall_s``.
     """
     from reachbot.api import simulate
+    from reachbot.scenario.dimension import dimension_of
     from reachbot.scenario.schema import Scenario
     from reachbot.scenario.spatial import Scenario3D
 
@@ -497,7 +473,7 @@ def run_rows(items, traces: bool = False, trace_dt: float = 0.1) -> list[dict]:
     for run_id, data in items:
         started = time.perf_counter()
         try:
-            three = isinstance(data, dict) and data.get("dimension") == 3
+            three = dimension_of(data) == 3
             result = simulate((Scenario3D if three else Scenario).model_validate(data))
             row = result_row(result, traces=traces, trace_dt=trace_dt)
             del result

@@ -62,7 +62,7 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
 
     Parameters
     ----------
-    result : reachbot.api.SpatialResult
+    result : reachbot.api.SimulationResult
     path : pathlib.Path
         Output ``.gif`` file.
     frames : int
@@ -88,7 +88,8 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     from reachbot.figures.spatial import _boom_color
-    from reachbot.replay.scene import BOX_CORNERS, BOX_FACES, quat_matrices
+    from reachbot.model.rotations import quat_to_matrix
+    from reachbot.replay.scene import BOX_CORNERS, BOX_FACES
 
     path = Path(path)
     sc, data = result.scenario, result.data
@@ -146,7 +147,7 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
             k = int(np.searchsorted(idx, r, side="right"))
             path_so_far = np.vstack([body[idx[:k]], body[r]])
             trail.set_data_3d(*path_so_far.T)
-            R = quat_matrices(quat[r])
+            R = quat_to_matrix(quat[r])
             corners = body[r] + (BOX_CORNERS * half) @ R.T
             box.set_verts([corners[list(f)] for f in BOX_FACES])
             base = body[r] + shoulders @ R.T

@@ -147,7 +147,7 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
 
     from reachbot.figures._style import ANCHOR_COLOR
     from reachbot.figures.spatial import MAX_DRAWN_FACES, _box_edges, _boom_color
-    from reachbot.model.se3 import quat_matrix
+    from reachbot.model.rotations import quat_to_matrix
 
     sc, route, stances = result.scenario, result.route, result.stances
     anchors = np.asarray(sc.world.anchors, float)
@@ -193,7 +193,7 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
             p, q = np.asarray(pose[:3], float), np.asarray(pose[3:], float)
             ax.add_collection3d(Line3DCollection(_box_edges(p, q, sc.robot.body_size),
                                                  colors=BODY_DARK, linewidths=0.8))
-            R = quat_matrix(q)
+            R = quat_to_matrix(q)
             for i, a in enumerate(stance):
                 ax.plot(*np.stack([p + R @ shoulders[i], anchors[a]]).T, color=_boom_color(i),
                         lw=0.8, alpha=0.8)
@@ -238,9 +238,7 @@ def save_plan_figure(result, path, field: str = "--figure", check: bool = True):
 
     from reachbot.outputs import write_file
 
-    from reachbot.planning.planner import is_spatial_scenario
-
-    fig = (plot_plan3 if is_spatial_scenario(result.scenario) else plot_plan)(result)
+    fig = (plot_plan3 if result.scenario.dimension == 3 else plot_plan)(result)
     fig.canvas.draw()
     w, h = fig.canvas.get_width_height(physical=True)
     image = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1)

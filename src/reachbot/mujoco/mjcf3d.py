@@ -103,7 +103,7 @@ def start_joints3(scenario) -> np.ndarray:
     """Joint values ``(alpha, beta, b)`` of each boom at the start stance, shape (n, 3): each
     boom's tip on the anchor it holds (:func:`reachbot.model.spatial.boom_triad`)."""
     from reachbot.model.spatial import boom_triad, quat_to_matrix, shoulder_axes, shoulder_world
-    from reachbot.simulation.runner3d import robot_arrays
+    from reachbot.simulation.model import robot_arrays
 
     arr = robot_arrays(scenario.robot)
     anchors = np.asarray(scenario.world.anchors, float)
@@ -143,9 +143,9 @@ def _r_elevation(b: float) -> np.ndarray:
 
 
 def _quat(R) -> str:
-    from reachbot.model.spatial import quat_from_matrix
+    from reachbot.model.rotations import matrix_to_quat
 
-    return _v(*quat_from_matrix(R))
+    return _v(*matrix_to_quat(R))
 
 
 def _mesh_numbers(values, fmt: str) -> str:
@@ -185,7 +185,7 @@ def build_mjcf3(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float = E
     """
     if not boom_mass > 0.0 or not ee_inertia > 0.0:
         raise ValueError("boom_mass and ee_inertia must be positive")
-    from reachbot.simulation.runner3d import robot_arrays
+    from reachbot.simulation.model import robot_arrays
 
     r, sim, world = scenario.robot, scenario.sim, scenario.world
     arr = robot_arrays(r)

@@ -754,7 +754,7 @@ def run_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MASS,
     from reachbot.simulation.runner import drive
 
     sc = resolve(scenario, **overrides)
-    if getattr(sc, "dimension", 2) == 3:
+    if sc.dimension == 3:
         from reachbot.mujoco.plant3d import run_mujoco3
 
         return run_mujoco3(sc, progress=progress, boom_mass=boom_mass, compiled=compiled,

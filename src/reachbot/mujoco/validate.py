@@ -118,7 +118,7 @@ def compared_features(sc) -> dict:
         (``sim.grip_release``), ``grip_loss_detection`` (s) and ``regrasp``.
     """
     failure = sc.failure.model_dump() if sc.failure is not None else None
-    return {"dimension": 3 if getattr(sc, "dimension", 2) == 3 else 2, "booms": sc.n_booms,
+    return {"dimension": sc.dimension, "booms": sc.n_booms,
             "distribution": sc.controller.distribution, "failure": failure,
             "grip_release": bool(sc.sim.grip_release),
             "grip_loss_detection": float(sc.controller.grip_loss_detection),
@@ -303,7 +303,7 @@ class ValidationResult:
                          "first); both are first-order, so they differ by O(dt), far more than "
                          "with RK4.")
         sc = self.scenario
-        spatial = getattr(sc, "dimension", 2) == 3
+        spatial = sc.dimension == 3
         if spatial and any(sc.world.gravity):
             # the boom links hang on the body; our controller compensates only the body's weight
             g = float(np.linalg.norm(sc.world.gravity))
@@ -390,7 +390,7 @@ class ValidationResult:
     def figure(self):
         """Overlay figure: both traversals (in the plane, or two views of the 3D paths), and the
         differences over time."""
-        if getattr(self.scenario, "dimension", 2) == 3:
+        if self.scenario.dimension == 3:
             from reachbot.mujoco.figure import plot_validation3
 
             return plot_validation3(self)
@@ -441,7 +441,7 @@ def compare(analytic, mujoco, tolerance: float = TOLERANCE, boom_mass: float | N
         boom_mass = mujoco.metrics.get("mujoco", {}).get("boom_mass", BOOM_MASS)
     a, b = analytic.data, mujoco.data
     ia, ib = aligned_rows(a, b, sc.sim.dt)
-    if getattr(sc, "dimension", 2) == 3:
+    if sc.dimension == 3:
         quantities = QUANTITIES3
         diff = differences3(a, b, ia, ib, sc.n_booms)
     else:

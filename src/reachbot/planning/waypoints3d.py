@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from reachbot.model.spatial import quat_angle, quat_slerp
+from reachbot.model.rotations import quat_angle, quat_slerp
 from reachbot.planning.waypoints import BODY, END_EFFECTOR, Plan, WaypointPlan, _too_many_targets
 from reachbot.scenario.limits import MAX_TARGETS
 
@@ -26,7 +26,7 @@ def _count(length: float, spacing: float) -> float:
 
 def anchor_normals3(scenario) -> np.ndarray:
     """Unit surface normal (into the free space) at each anchor, from the terrain, shape (n, 3)."""
-    from reachbot.scenario.terrain import closest_points
+    from reachbot.model.terrain import closest_points
 
     _, _, normals = closest_points(scenario.world.surface(),
                                    np.asarray(scenario.world.anchors, float))

@@ -48,6 +48,8 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.errors import InputError
+from reachbot.model.rotations import quat_to_matrix
+from reachbot.scenario.dimension import dimension_of
 
 #: Largest scenario or metrics file read, bytes (as the scenario loader's limit).
 MAX_TEXT_BYTES = 1 << 20
@@ -226,7 +228,7 @@ class Scene:
 
     def rotation(self, k: int) -> np.ndarray:
         """Body-to-world rotation at frame ``k``, shape (3, 3)."""
-        return quat_matrices(self.body[k, 3:7])
+        return quat_to_matrix(self.body[k, 3:7])
 
     def base_points(self, k: int) -> np.ndarray:
         """The boom shoulders in the world at frame ``k``, shape (n, 3)."""
@@ -293,18 +295,6 @@ class Scene:
         lo = np.maximum(far.min(axis=0) - margin, near.min(axis=0) - 1.5)
         hi = np.minimum(far.max(axis=0) + margin, near.max(axis=0) + 1.5)
         return lo, hi
-
-
-def quat_matrices(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (body to world) of unit quaternions ``(w, x, y, z)``, shape (..., 3, 3);
-    each quaternion is normalised first (a logged one is unit to rounding)."""
-    q = np.asarray(q, float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = (q[..., j] for j in range(4))
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
 
 
 #: The 8 corners of a unit box (half-sizes 1) and its 6 faces, each wound counter-clockwise
@@ -524,7 +514,7 @@ def read_scenario(path: Path, tolerant: bool = False):
 
     The loader's bounded reading and parsing (:func:`reachbot.scenario.loader.load_data`: a
     mesh file relative to the scenario), then the schema of its dimension
-    (:func:`reachbot.scenario.spatial.is_spatial`) with its defaults; the physical checks of
+    (:func:`reachbot.scenario.dimension.dimension_of`) with its defaults; the physical checks of
     :func:`~reachbot.scenario.loader.load_scenario` are not run (they take seconds, and a run
     folder passed them when it ran).
 
@@ -550,7 +540,8 @@ def read_scenario(path: Path, tolerant: bool = False):
     from reachbot.errors import FieldError
     from reachbot.scenario.loader import _field_path, _reason, check_data, load_data
     from reachbot.scenario.schema import Scenario
-    from reachbot.scenario.spatial import Scenario3D, is_spatial
+    from reachbot.scenario.dimension import dimension_of
+    from reachbot.scenario.spatial import Scenario3D
 
     def bad(where, reason):
         raise InputError("scenario.toml", f"{path}: {where + ': ' if where else ''}{reason}")
@@ -563,7 +554,7 @@ def read_scenario(path: Path, tolerant: bool = False):
         bad("", str(exc))
     if not isinstance(data, dict) or "world" not in data or "start" not in data:
         bad("", "not a reachbot scenario (it needs [world] and [start])")
-    dimension = 3 if is_spatial(data) else 2
+    dimension = dimension_of(data)
     model = Scenario3D if dimension == 3 else Scenario
     for _ in range(MAX_UNKNOWN_KEYS + 1):
         try:
@@ -791,5 +782,5 @@ def load_scene(source) -> Scene:
 
 
 __all__ = ["BOX_CORNERS", "BOX_FACES", "POSE_COLUMNS", "Scene", "decimated_rows", "find_runs",
-           "is_run_folder", "load_scene", "planar_heading", "quat_matrices", "read_scenario",
+           "is_run_folder", "load_scene", "planar_heading", "read_scenario",
            "resolve_source", "simplify_mesh", "yaw_quaternions"]
