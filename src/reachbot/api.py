@@ -301,7 +301,7 @@ def _simulate3(sc, progress=None) -> SpatialResult:
                          message=failure_message(run, sc))
 
 
-def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
+def simulate(scenario: Scenario | str | Path | None = None, *, progress=None, stance: bool = True,
              **overrides) -> SimulationResult:
     """Simulate a scenario from start to the last waypoint (or to failure).
 
@@ -311,6 +311,10 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
         A loaded scenario, a TOML path or built-in name, or ``None`` for the default hallway.
     progress : callable or None
         ``progress(sim_time, targets_done, n_targets)``, called every 50,000 steps.
+    stance : bool
+        Planar runs: also compute ``metrics["stance"]`` (the tension-only closure along the
+        logged path, :func:`reachbot.analysis.metrics.stance_metrics`); ``False`` leaves it
+        ``None`` (a campaign's rows do not read it). A 3D run's metrics have no such entry.
     **overrides
         Dotted-key overrides, e.g. ``simulate(**{"sim.mass_scale": 2.0})``.
 
@@ -329,7 +333,7 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
         return _simulate3(sc, progress)
     run = run_kernel(sc, progress=progress)
     data = {name: run.log[:, j] for j, name in enumerate(L.columns(sc.n_booms))}
-    metrics = run_metrics(data, run, sc)
+    metrics = run_metrics(data, run, sc, stance=stance)
     return SimulationResult(scenario=sc, data=data, metrics=metrics, run=run,
                             message=failure_message(run, sc))
 

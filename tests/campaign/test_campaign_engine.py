@@ -4,6 +4,7 @@ external clusters."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -28,8 +29,15 @@ from campaign_helpers import (
 import reachbot
 from reachbot.campaign import Campaign, CampaignError, RunStore
 from reachbot.campaign.engine import rows_to_table, run_id
-from reachbot.campaign.rows import result_row, run_rows
+from reachbot.campaign.rows import result_row
+from reachbot.campaign.worker import run_batch, warm
 from reachbot.errors import ScenarioError
+
+
+def engine_start_method():
+    from reachbot.campaign import engine
+
+    return engine.START_METHOD
 
 # --- run ids and resolution ---------------------------------------------------------------------
 
@@ -109,13 +117,45 @@ def test_result_row_agrees_with_the_run_metrics():
 
 def test_worker_function_never_raises():
     good = reachbot.load_scenario(SHORT, **{"sim.max_time": 5.0})
-    out = run_rows([("a", {"name": "broken"}), ("b", good.model_dump(mode="json"))])
+    out = run_batch([("a", {"name": "broken"}), ("b", good.model_dump(mode="json"))])
     assert [r["run_id"] for r in out] == ["a", "b"]
     assert out[0]["status"] == "error" and not out[0]["ok"]
     assert "ValidationError" in out[0]["message"] and "\n" not in out[0]["message"]
     assert out[1]["status"] == "timeout" and not out[1]["ok"]
     assert "did not reach waypoint" in out[1]["message"]
     assert all(r["wall_s"] >= 0 for r in out)
+
+
+def test_campaign_rows_are_the_rows_of_single_runs(reference):
+    """A campaign's row (the batched worker, metrics without the stance, forked workers) is the
+    row of a plain ``reachbot.simulate`` of the same scenario, bit for bit."""
+    camp = make_campaign()
+    table = rows(reference)
+    for spec in camp.specs[:3]:
+        i = table["run_id"].index(spec.run_id)
+        got = {k: v[i] for k, v in table.items()}
+        single = result_row(reachbot.simulate(SHORT, **spec.overrides))
+        assert single["status"] == "done"
+        assert {k: got[k] for k in single} == {k: None if isinstance(v, float) and
+                                                math.isnan(v) else v for k, v in single.items()}
+        assert set(got) - set(single) <= {"run_id", "overrides", "param.sim.dt",
+                                          "param.sim.noise_std", "param.sim.seed"}
+
+
+def test_warm_simulates_each_kind_of_run_once_and_briefly(monkeypatch):
+    from reachbot import api
+    from reachbot.campaign.worker import WARM_STEPS
+
+    seen = []
+    monkeypatch.setattr(api, "simulate", lambda sc, **kw: seen.append((sc, kw)))
+    short = reachbot.load_scenario(SHORT)
+    qp = short.with_overrides(**{"controller.distribution": "qp", "sim.seed": 4})
+    data = [s.model_dump(mode="json") for s in (short, short.with_overrides(**{"sim.seed": 3}),
+                                                qp, qp.with_overrides(**{"sim.seed": 5}))]
+    assert warm([*data, {"name": "broken"}]) == 3   # pinv, qp and the invalid one
+    assert [sc.controller.distribution for sc, _ in seen] == ["pinv", "qp"]
+    assert all(sc.sim.max_time == WARM_STEPS * sc.sim.dt for sc, _ in seen)
+    assert all(kw == {"stance": False} for _, kw in seen)
 
 
 # --- the store ----------------------------------------------------------------------------------
@@ -298,7 +338,7 @@ def test_a_task_that_keeps_killing_workers_is_lost_then_retried(tmp_path, warm, 
         cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                dashboard_address="127.0.0.1:0", silence_logs=50)
     cl = Client(cluster)
-    monkeypatch.setattr(engine, "run_rows", campaign_helpers.die)
+    monkeypatch.setattr(engine, "run_batch", campaign_helpers.die)
     try:
         report = Campaign(SHORT, RUNS[:2]).run(tmp_path, client=cl, batch_size=2)
     finally:
@@ -373,13 +413,23 @@ def test_unreachable_scheduler_is_a_campaign_error(tmp_path):
         pass
 
 
-def test_a_script_without_main_guard_gets_a_clear_error(tmp_path):
+@pytest.mark.parametrize("method", ["spawn", engine_start_method()])
+def test_a_script_without_main_guard_gets_a_clear_error_where_workers_are_spawned(tmp_path,
+                                                                                  method):
+    """Spawned workers import the main script: without the guard, one clear error. Forked
+    workers (Linux) do not import it: the same script runs."""
     script = tmp_path / "noguard.py"
     script.write_text(textwrap.dedent(f"""
-        from reachbot.campaign import Campaign
+        from reachbot.campaign import Campaign, engine
+        engine.START_METHOD = {method!r}
         Campaign({str(SHORT)!r}, [{{"sim.seed": 1}}]).run({str(tmp_path / 'out')!r}, workers=1)
+        print("finished")
     """))
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                           timeout=180, check=False)
-    assert proc.returncode != 0
-    assert "__main__" in proc.stderr
+    if method == "spawn":
+        assert proc.returncode != 0
+        assert "__main__" in proc.stderr
+    else:
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.split() == ["finished"]

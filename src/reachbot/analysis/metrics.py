@@ -291,8 +291,19 @@ def grip_events(run, failure) -> dict:
     }
 
 
-def run_metrics(data: dict, run, scenario) -> dict:
+def run_metrics(data: dict, run, scenario, *, stance: bool = True) -> dict:
     """All metrics of a run, as written to ``metrics.json``.
+
+    Parameters
+    ----------
+    data : dict
+        The run's log columns (:func:`reachbot.simulation.layout.columns`), each of shape (rows,).
+    run : reachbot.simulation.runner.KernelRun
+    scenario : reachbot.scenario.Scenario
+    stance : bool
+        Also compute ``stance`` (:func:`stance_metrics`); ``False`` leaves it ``None``, for
+        callers that do not read it (a campaign's rows): it is more than half of what a
+        hallway run costs beyond its loop. Every other entry is the same either way.
 
     Returns
     -------
@@ -335,7 +346,7 @@ def run_metrics(data: dict, run, scenario) -> dict:
         "totals": totals,
         "clipped_fraction": clipped,
         "safety": safety_metrics(data, run, scenario),
-        "stance": stance_metrics(data, scenario),
+        "stance": stance_metrics(data, scenario) if stance else None,
         "end_effector_stage": scenario.sim.end_effector_stage,
         "held_body": held_body_metrics(run, scenario),
     }

@@ -18,13 +18,21 @@ killed worker) and started again reads the parts, skips every finished run and s
 rest; a killed worker's task is re-run by Dask on another worker. When every run is present the
 parts are merged into one. Reading de-duplicates by run id, so the dataset holds each run once.
 
-Workers compile nothing ahead: the first run on a worker loads the compiled simulator from the
-numba cache on disk (shared by every process on one machine) or, on a machine that has none,
-compiles it once (about 20 s) and caches it for the next.
+A task is a batch of runs (:mod:`reachbot.campaign.worker`), about :data:`TASK_SECONDS` of work
+once the run time is known, so that Dask's cost per task and the client's Parquet part per task
+are paid about once a second per worker, not once per run.
 
-Scripts that run a campaign on the default local cluster must do it under
-``if __name__ == "__main__":``, because the worker processes are started afresh and import the
-main script (:class:`CampaignError` says so otherwise).
+On the default local cluster the client first loads the compiled simulator of each kind of run
+(:func:`reachbot.campaign.worker.warm`: from the numba cache on disk or, on a machine that has
+none, compiling it once), then starts the workers forked from itself (:data:`START_METHOD`, on
+Linux): they start with the package imported and the simulator loaded. On an existing cluster
+the first run on each worker loads the simulator from that machine's cache (or compiles it
+once there).
+
+Where the local workers are spawned instead of forked (not Linux), scripts that run a campaign
+on the default local cluster must do it under ``if __name__ == "__main__":``, because the
+worker processes are started afresh and import the main script (:class:`CampaignError` says so
+otherwise); the guard does no harm on Linux.
 
 A run that fails (times out, diverges, drives a boom out of range) is a row like any other, with
 ``ok = False``, its status and its reason; it does not stop the campaign. Only a Python exception
@@ -53,6 +61,7 @@ import math
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -65,13 +74,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from reachbot.campaign.rows import (
-    NONDETERMINISTIC,
-    RETRYABLE,
-    TRACE_COLUMNS,
-    error_row,
-    run_rows,
-)
+from reachbot.campaign.rows import NONDETERMINISTIC, RETRYABLE, TRACE_COLUMNS, error_row
+from reachbot.campaign.worker import run_batch, warm
 from reachbot.errors import ScenarioError
 from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, check_count
 from reachbot.scenario.loader import apply_overrides, load_scenario, validate
@@ -95,11 +99,23 @@ _CHECKED_KEYS = {"controller": ("distribution", "pretension", "clip")}
 #: The same for a 3D scenario (:func:`reachbot.planning.feasibility3d.check_spatial` reads no
 #: controller or simulation key).
 _CHECKED_KEYS3: dict[str, tuple[str, ...]] = {}
+#: Seconds of runs a task holds once the run time is known: Dask's cost per task and the
+#: client's Parquet part per task are paid about once a second per worker.
+TASK_SECONDS = 1.0
+#: Most runs in one task.
+MAX_BATCH = 16
 
 log = logging.getLogger(__name__)
 
 _MAIN_GUARD = ("worker processes are started afresh and import the main script, so a script "
                "that runs a campaign must do it under `if __name__ == \"__main__\":`")
+#: How the local cluster starts its worker processes: forked from the client where the platform
+#: has it (Linux), so that a worker starts with the package imported and the compiled loop
+#: loaded (:func:`reachbot.campaign.worker.warm`); spawned elsewhere (fresh interpreters that
+#: import the main script, hence :data:`_MAIN_GUARD`).
+START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
+#: Module that every local worker runs at its start (``dask_setup``: the signals of a worker).
+_PRELOAD = "reachbot.campaign.worker"
 
 
 class CampaignError(RuntimeError):
@@ -473,6 +489,9 @@ class Campaign:
         cluster_s, n_workers = 0.0, 0
         if todo:
             t0 = time.perf_counter()
+            if client is None and scheduler is None:
+                # the local workers are forked from this process: load the loop here, once
+                warm(self.runs[rid].scenario for rid in todo)
             with open_client(workers=workers, scheduler=scheduler, client=client) as cl:
                 cluster_s = time.perf_counter() - t0
                 n_workers = _worker_count(cl)
@@ -502,7 +521,12 @@ class Campaign:
         return sum(1 for rid in ids if not store.ok.get(rid, True))
 
     def _execute(self, client, todo: Sequence[str], batch_size: int | None):
-        """Submit the runs in a sliding window of tasks; yield each task's rows as it completes."""
+        """Submit the runs in a sliding window of tasks; yield each task's rows as it completes.
+
+        Without ``batch_size``, the first tasks hold one run each; then a task holds about
+        :data:`TASK_SECONDS` of runs at their measured mean (at most :data:`MAX_BATCH`), and at
+        most an equal share of what is left among twice the workers, so that the workers finish
+        together."""
         from distributed import as_completed
 
         queue = list(todo)
@@ -521,11 +545,11 @@ class Campaign:
             elif mean_run is None:
                 n = 1
             else:
-                n = int(min(16, max(1, 0.5 / max(mean_run, 1e-6))))
-                n = min(n, max(1, math.ceil(len(queue) / workers)))
+                n = int(min(MAX_BATCH, max(1, TASK_SECONDS / max(mean_run, 1e-6))))
+                n = min(n, max(1, math.ceil(len(queue) / (2 * workers))))
             items = [queue.pop() for _ in range(min(n, len(queue)))]
             payload = [(rid, self.runs[rid].scenario) for rid in items]
-            fut = client.submit(run_rows, payload, pure=False, key=f"reachbot-run-{items[0][:12]}-"
+            fut = client.submit(run_batch, payload, pure=False, key=f"reachbot-run-{items[0][:12]}-"
                                 f"{os.urandom(4).hex()}", **opts)
             in_flight[fut] = items
             ac.add(fut)
@@ -628,21 +652,28 @@ def open_client(workers: int | None = None, scheduler: str | None = None, client
         raise CampaignError(f"the number of workers must be at least 1, got {n}")
     if getattr(multiprocessing.current_process(), "_inheriting", False):
         raise CampaignError(_MAIN_GUARD)
-    try:
-        with _workers_ignore_sigint():
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address="127.0.0.1:0",
-                                   silence_logs=logging.CRITICAL)
-    except RuntimeError as exc:
-        raise CampaignError(f"cannot start {n} local Dask workers ({exc}); {_MAIN_GUARD}") from exc
-    try:
-        cl = Client(cluster)
+    import dask
+
+    preload = [*dask.config.get("distributed.worker.preload", []), _PRELOAD]
+    # for the cluster's lifetime: a worker that dies is started again the same way
+    with dask.config.set({"distributed.worker.multiprocessing-method": START_METHOD,
+                          "distributed.worker.preload": preload}):
         try:
-            yield cl
+            with _workers_ignore_sigint():
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       dashboard_address="127.0.0.1:0",
+                                       silence_logs=logging.CRITICAL)
+        except RuntimeError as exc:
+            raise CampaignError(f"cannot start {n} local Dask workers ({exc}); "
+                                f"{_MAIN_GUARD}") from exc
+        try:
+            cl = Client(cluster)
+            try:
+                yield cl
+            finally:
+                cl.close()
         finally:
-            cl.close()
-    finally:
-        cluster.close()
+            cluster.close()
 
 
 @contextmanager
@@ -697,6 +728,8 @@ class RunStore:
         self._counter = 0
         self._fresh = False
         self._created: list[Path] = []
+        #: The tables of the parts this store wrote, by path: read back from memory, not disk.
+        self._written: dict[Path, pa.Table] = {}
         #: ``run_id -> ok`` of the rows last read by :meth:`finished_ids`.
         self.ok: dict[str, bool] = {}
 
@@ -799,13 +832,22 @@ class RunStore:
         name = f"part-{time.time_ns():020d}-{os.getpid()}-{self._counter:06d}.parquet"
         path = self.parts / name
         tmp = self.parts / f".{name}.tmp"
-        pq.write_table(rows_to_table(rows), tmp, compression="zstd")
+        table = rows_to_table(rows)
+        pq.write_table(table, tmp, compression="zstd")
         os.replace(tmp, path)
+        self._written[path] = table
         return path
 
     def _read_parts(self, columns=None) -> pa.Table | None:
+        """The complete parts as one table; a part this store wrote is taken from memory (what
+        was written; Parquet gives it back the same)."""
         tables = []
         for path in self.part_files():
+            if path in self._written:
+                table = self._written[path]
+                tables.append(table if columns is None else table.select(
+                    [c for c in columns if c in table.column_names]))
+                continue
             try:
                 tables.append(pq.read_table(path, columns=columns))
             except (OSError, pa.ArrowInvalid) as exc:  # a damaged part: its runs are re-run
@@ -865,6 +907,7 @@ class RunStore:
         os.replace(tmp, self.parts / name)
         for path in old:
             path.unlink(missing_ok=True)
+            self._written.pop(path, None)
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
