@@ -14,7 +14,7 @@
 Examples
 --------
 >>> from reachbot.campaign import noise_study
->>> if __name__ == "__main__":                       # worker processes re-import the script
+>>> if __name__ == "__main__":                       # spawned workers re-import the script
 ...     res = noise_study(seeds=8, out="runs/noise")  # doctest: +SKIP
 ...     fig = res.plot()                             # doctest: +SKIP
 """

@@ -210,6 +210,42 @@ def _check_cluster(workers: int | None, scheduler: str | None) -> None:
         raise _BadInput(f"--workers: must be at least 1, got {workers}")
 
 
+def _check_trace_dt(trace_dt: float) -> None:
+    if not (math.isfinite(trace_dt) and trace_dt > 0):
+        raise _BadInput(f"--trace-dt: must be positive, got {trace_dt:g}")
+
+
+def _study(name: str, scenario: str | None, out_dir: Path | None, workers: int | None,
+           scheduler: str | None, figures: bool, quiet: bool, options, check=None,
+           scenario_default=None, label=None):
+    """Run the study ``name`` of :data:`reachbot.campaign.studies.STUDIES` with the progress bar
+    and the exit-status convention.
+
+    Before anything runs: the cluster options, ``options()`` (the study's own option values,
+    checked, as keyword arguments of its function), the scenario (the argument, else
+    ``scenario_default(kwargs)``, else the hallway), ``check(scenario, kwargs)`` (checks that
+    need the scenario) and the run folder (``--out``, else ``runs/<label>-<scenario>``, the label
+    ``label(kwargs)`` or the study's name). Any of them raising :class:`_BadInput` exits 2.
+    """
+    from reachbot.campaign.studies import study_function
+
+    state = {}
+
+    def folder_of():
+        _check_cluster(workers, scheduler)
+        kwargs = options()
+        default = scenario_default(kwargs) if scenario_default is not None else None
+        sc = _load(scenario if scenario is not None else default)
+        if check is not None:
+            check(sc, kwargs)
+        state["sc"], state["kwargs"] = sc, kwargs
+        return _default_folder(out_dir, label(kwargs) if label is not None else name, sc.name)
+
+    return _execute(name, folder_of, lambda folder, bar: study_function(name)(
+        scenario=state["sc"], **state["kwargs"], out=folder, workers=workers,
+        scheduler=scheduler, progress=bar, figures=figures), quiet)
+
+
 SCENARIO_ARG = typer.Argument(None, help="Scenario TOML file or built-in name (default: the "
                               "paper's hallway).")
 OUT_OPT = typer.Option(None, "--out", "-o", help="Run folder (default: runs/<study>-<scenario>).")
@@ -240,25 +276,17 @@ def noise(
     quiet: bool = QUIET_OPT,
 ):
     """Process noise on every actuator effort over many seeds (paper Figure noise)."""
-    from reachbot.campaign.studies import noise_study
 
-    state = {}
-
-    def folder_of():
-        _check_cluster(workers, scheduler)
+    def options():
         if seeds < 1:
             raise _BadInput(f"--seeds: must be at least 1, got {seeds}")
-        if not (math.isfinite(trace_dt) and trace_dt > 0):
-            raise _BadInput(f"--trace-dt: must be positive, got {trace_dt:g}")
-        state["sigmas"] = parse_floats(sigmas, "sigmas")
-        n = len(state["sigmas"])
+        _check_trace_dt(trace_dt)
+        values = parse_floats(sigmas, "sigmas")
+        n = len(values)
         _check_runs("--seeds", 1 + n * seeds, f"{n} sigmas x {seeds:,} seeds + the noise-free run")
-        state["sc"] = _load(scenario)
-        return _default_folder(out_dir, "noise", state["sc"].name)
+        return {"sigmas": values, "seeds": seeds, "trace_dt": trace_dt}
 
-    _execute("noise", folder_of, lambda folder, bar: noise_study(
-        state["sc"], sigmas=state["sigmas"], seeds=seeds, out=folder, workers=workers,
-        scheduler=scheduler, progress=bar, trace_dt=trace_dt, figures=figures), quiet)
+    _study("noise", scenario, out_dir, workers, scheduler, figures, quiet, options)
 
 
 MODEL_ERROR_HELP = _help(
@@ -278,22 +306,14 @@ def model_error(
     quiet: bool = QUIET_OPT,
 ):
     """True mass and inertia off the modelled values (paper Figure model_error)."""
-    from reachbot.campaign.studies import model_error_study
 
-    state = {}
+    def options():
+        _check_trace_dt(trace_dt)
+        values = parse_floats(scales, "scales")
+        _check_runs("--scales", len(values), "one per scale")
+        return {"scales": values, "trace_dt": trace_dt}
 
-    def folder_of():
-        _check_cluster(workers, scheduler)
-        if not (math.isfinite(trace_dt) and trace_dt > 0):
-            raise _BadInput(f"--trace-dt: must be positive, got {trace_dt:g}")
-        state["scales"] = parse_floats(scales, "scales")
-        _check_runs("--scales", len(state["scales"]), "one per scale")
-        state["sc"] = _load(scenario)
-        return _default_folder(out_dir, "model-error", state["sc"].name)
-
-    _execute("model-error", folder_of, lambda folder, bar: model_error_study(
-        state["sc"], scales=state["scales"], out=folder, workers=workers, scheduler=scheduler,
-        progress=bar, trace_dt=trace_dt, figures=figures), quiet)
+    _study("model-error", scenario, out_dir, workers, scheduler, figures, quiet, options)
 
 
 MASS_TRADE_HELP = _help(
@@ -320,33 +340,27 @@ def mass_trade(
     quiet: bool = QUIET_OPT,
 ):
     """Response time of four step movements versus body mass (paper Figure trade_study)."""
-    from reachbot.campaign.studies import mass_trade_study
+    from reachbot.campaign.studies import MOVEMENTS, MOVEMENTS3
 
-    state = {}
-
-    def folder_of():
-        _check_cluster(workers, scheduler)
+    def options():
         if not (math.isfinite(max_time) and max_time > 0):
             raise _BadInput(f"--max-time: must be positive, got {max_time:g}")
         if not (math.isfinite(threshold) and threshold > 0):
             raise _BadInput(f"--threshold: must be positive, got {threshold:g}")
-        state["masses"] = parse_floats(masses, "masses")
-        from reachbot.campaign.studies import MOVEMENTS
-
-        n = len(state["masses"])
+        values = parse_floats(masses, "masses")
+        n = len(values)
         _check_runs("--masses", n * len(MOVEMENTS), f"{n:,} masses x {len(MOVEMENTS)} movements")
-        state["sc"] = _load(scenario)
-        if getattr(state["sc"], "dimension", 2) == 3:
-            from reachbot.campaign.studies import MOVEMENTS3
+        return {"masses": values, "step": step, "max_time": max_time, "threshold": threshold}
 
+    def check(sc, kwargs):
+        from reachbot.scenario.spatial import Scenario3D
+
+        if isinstance(sc, Scenario3D):
+            n = len(kwargs["masses"])
             _check_runs("--masses", n * len(MOVEMENTS3),
                         f"{n:,} masses x {len(MOVEMENTS3)} movements")
-        return _default_folder(out_dir, "mass-trade", state["sc"].name)
 
-    _execute("mass-trade", folder_of, lambda folder, bar: mass_trade_study(
-        state["sc"], masses=state["masses"], step=step, max_time=max_time, threshold=threshold,
-        out=folder, workers=workers, scheduler=scheduler, progress=bar, figures=figures),
-        quiet)
+    _study("mass-trade", scenario, out_dir, workers, scheduler, figures, quiet, options, check)
 
 
 GRASP_FAILURE_HELP = _help(
@@ -377,12 +391,9 @@ def grasp_failure(
 ):
     """One grip lets go during a body movement: with and without pretension, across
     distributions (paper Section 3B)."""
-    from reachbot.campaign.grasp_failure import cases, grasp_failure_study
+    from reachbot.campaign.grasp_failure import cases
 
-    state = {}
-
-    def folder_of():
-        _check_cluster(workers, scheduler)
+    def options():
         if boom < 0:
             raise _BadInput(f"--boom: must be 0 or more, got {boom}")
         if not (math.isfinite(delay) and delay >= 0):
@@ -390,25 +401,24 @@ def grasp_failure(
         if detection is not None and not (math.isfinite(detection) and detection >= 0):
             raise _BadInput(f"--detection: must be a non-negative number of seconds, got "
                             f"{detection:g}")
-        state["pretensions"] = parse_floats(pretension, "pretension", positive=False)
-        if any(p < 0 for p in state["pretensions"]):
+        levels = parse_floats(pretension, "pretension", positive=False)
+        if any(p < 0 for p in levels):
             raise _BadInput("--pretension: levels must be non-negative")
-        state["distributions"] = [d.strip() for d in distributions.split(",") if d.strip()]
-        n_d, n_p = len(state["distributions"]), len(state["pretensions"])
+        names = [d.strip() for d in distributions.split(",") if d.strip()]
+        n_d, n_p = len(names), len(levels)
         _check_runs("--pretension", 2 * n_d * n_p, f"{n_d} distributions x {n_p:,} levels x 2, "
                     "with and without the failure")
-        cases(state["distributions"], state["pretensions"])   # a bad name fails here (exit 2)
-        state["sc"] = _load(scenario)
-        n_booms = state["sc"].n_booms
-        if boom >= n_booms:
-            raise _BadInput(f"--boom: must be 0 to {n_booms - 1} (the robot has {n_booms} "
-                            f"booms), got {boom}")
-        return _default_folder(out_dir, "grasp-failure", state["sc"].name)
+        cases(names, levels)   # a bad name fails here (exit 2)
+        return {"boom": boom, "waypoint": waypoint, "delay": delay, "detection": detection,
+                "distributions": names, "pretensions": levels}
 
-    _execute("grasp-failure", folder_of, lambda folder, bar: grasp_failure_study(
-        state["sc"], boom=boom, waypoint=waypoint, delay=delay, detection=detection,
-        distributions=state["distributions"], pretensions=state["pretensions"], out=folder,
-        workers=workers, scheduler=scheduler, progress=bar, figures=figures), quiet)
+    def check(sc, kwargs):
+        if boom >= sc.n_booms:
+            raise _BadInput(f"--boom: must be 0 to {sc.n_booms - 1} (the robot has "
+                            f"{sc.n_booms} booms), got {boom}")
+
+    _study("grasp-failure", scenario, out_dir, workers, scheduler, figures, quiet, options,
+           check)
 
 
 CONFIG_ARG = typer.Argument(..., help="Sweep file (TOML): \\[grid] and/or \\[random] over dotted "
@@ -454,23 +464,17 @@ def sweep(
     quiet: bool = QUIET_OPT,
 ):
     """Any grid or random sample over scenario keys, for your own studies."""
-    from reachbot.campaign.studies import sweep_study
     from reachbot.campaign.sweep import check_metric, load_sweep
 
-    state = {}
-
-    def folder_of():
-        _check_cluster(workers, scheduler)
+    def options():
         cfg = load_sweep(config)
         if metric is not None:
             check_metric(metric)
-        sc = _load(scenario if scenario is not None else cfg.scenario)
-        state["cfg"], state["sc"] = cfg, sc
-        return _default_folder(out_dir, f"sweep-{cfg.name}", sc.name)
+        return {"config": cfg, "metric": metric}
 
-    _execute("sweep", folder_of, lambda folder, bar: sweep_study(
-        state["cfg"], state["sc"], metric=metric, out=folder, workers=workers,
-        scheduler=scheduler, progress=bar, figures=figures), quiet)
+    _study("sweep", scenario, out_dir, workers, scheduler, figures, quiet, options,
+           scenario_default=lambda kwargs: kwargs["config"].scenario,
+           label=lambda kwargs: f"sweep-{kwargs['config'].name}")
 
 
 __all__ = ["parse_floats", "register", "study_app"]

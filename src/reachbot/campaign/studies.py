@@ -1364,11 +1364,31 @@ def sweep_study(config: SweepConfig | str | Path, scenario: Scenario | str | Pat
     return res
 
 
-#: The studies by name, as in ``reachbot study NAME``.
-STUDIES = {"model-error": model_error_study, "noise": noise_study,
-           "mass-trade": mass_trade_study, "sweep": sweep_study}
+#: The studies by name, as in ``reachbot study NAME`` (the ``name`` of each result class): the
+#: module and the function of each, imported by :func:`study_function` on first use
+#: (:mod:`reachbot.campaign.grasp_failure` builds on this module, so it cannot be imported here).
+STUDIES = {"model-error": ("reachbot.campaign.studies", "model_error_study"),
+           "noise": ("reachbot.campaign.studies", "noise_study"),
+           "mass-trade": ("reachbot.campaign.studies", "mass_trade_study"),
+           "grasp-failure": ("reachbot.campaign.grasp_failure", "grasp_failure_study"),
+           "sweep": ("reachbot.campaign.studies", "sweep_study")}
+
+
+def study_function(name: str):
+    """The function of the study called ``name`` in :data:`STUDIES`.
+
+    Raises
+    ------
+    KeyError
+        If there is no such study.
+    """
+    from importlib import import_module
+
+    module, function = STUDIES[name]
+    return getattr(import_module(module), function)
 
 __all__ = ["MASSES", "MOVEMENTS", "MOVEMENTS3", "PAPER", "STUDIES", "MassTradeStudy",
            "ModelErrorStudy",
            "NoiseStudy", "StudyResult", "SweepStudy", "column", "distribution",
-           "mass_trade_study", "model_error_study", "noise_study", "slow_onset", "sweep_study"]
+           "mass_trade_study", "model_error_study", "noise_study", "slow_onset", "study_function",
+           "sweep_study"]
