@@ -144,6 +144,26 @@ def test_slow_onset():
     assert slow_onset([10, 20], [np.nan, np.nan]) == (None, None)
 
 
+def test_column_percentiles_are_numpys_nanpercentile():
+    """The bands' percentiles, all columns at once, equal NumPy's column-by-column
+    ``nanpercentile`` (NaN ignored; an all-NaN column NaN), on random matrices."""
+    import warnings
+
+    from reachbot.campaign.plots import column_percentiles
+
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        m = rng.normal(size=(int(rng.integers(1, 25)), int(rng.integers(1, 40))))
+        m[rng.random(m.shape) < 0.3] = np.nan
+        if trial % 3 == 0:
+            m[:, 0] = np.nan
+        for q in (0.0, 5.0, 33.3, 50.0, 95.0, 100.0):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                want = np.nanpercentile(m, q, axis=0)
+            np.testing.assert_array_equal(column_percentiles(m, q), want)
+
+
 SWEEP = """
 name = "tiny"
 metric = "wp1.reach_time"

@@ -27,10 +27,36 @@ def _height(base: float, n: int) -> float:
     return base if n == 3 else base * (n + 0.5) / 3.5
 
 
-def _quiet_percentile(values: np.ndarray, q, axis: int = 0) -> np.ndarray:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanpercentile(values, q, axis=axis)
+def column_percentiles(matrix: np.ndarray, q: float) -> np.ndarray:
+    """The ``q``-th percentile of each column of ``matrix``, ignoring NaN: NumPy's
+    ``nanpercentile(matrix, q, axis=0)`` (its default ``linear`` method: between the order
+    statistics ``floor(h)`` and ``floor(h) + 1`` of a column's ``n`` finite values, ``h = (n - 1)
+    q / 100``, interpolated as NumPy does), for all columns at once instead of one at a time.
+
+    Parameters
+    ----------
+    matrix : numpy.ndarray, shape (runs, n)
+    q : float
+        Percentile, 0 to 100.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        NaN for a column without a finite value.
+    """
+    a = np.sort(np.asarray(matrix, float), axis=0)          # NaN sorts last
+    count = np.sum(~np.isnan(a), axis=0)
+    h = (np.maximum(count, 1) - 1) * (q / 100.0)
+    below = np.floor(h)
+    t = h - below
+    i = below.astype(np.int64)
+    j = np.minimum(i + 1, np.maximum(count - 1, 0))
+    x0 = np.take_along_axis(a, i[None, :], axis=0)[0]
+    x1 = np.take_along_axis(a, j[None, :], axis=0)[0]
+    diff = x1 - x0
+    out = np.where(t >= 0.5, x1 - diff * (1.0 - t), x0 + diff * t)
+    out[count == 0] = np.nan
+    return out
 
 
 def _quiet(fn, values: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -41,9 +67,9 @@ def _quiet(fn, values: np.ndarray, axis: int = 0) -> np.ndarray:
 
 def band_stats(matrix: np.ndarray, lo: float = 5.0, hi: float = 95.0) -> dict:
     """Per-column median, ``lo``/``hi`` percentiles, minimum and maximum over runs (rows),
-    ignoring NaN."""
-    return {"median": _quiet_percentile(matrix, 50.0), "lo": _quiet_percentile(matrix, lo),
-            "hi": _quiet_percentile(matrix, hi), "min": _quiet(np.nanmin, matrix),
+    ignoring NaN (:func:`column_percentiles`)."""
+    return {"median": column_percentiles(matrix, 50.0), "lo": column_percentiles(matrix, lo),
+            "hi": column_percentiles(matrix, hi), "min": _quiet(np.nanmin, matrix),
             "max": _quiet(np.nanmax, matrix)}
 
 
