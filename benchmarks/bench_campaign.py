@@ -1,21 +1,24 @@
-"""Throughput of campaigns against single runs: what the campaign layer costs.
+"""A study against its compute floor: the time around the loop.
 
-On the default hallway traversal, ``--runs`` runs of the noise study (``sim.noise_std = 0.05``,
-seeds ``0 .. runs-1``, body error traces kept, as ``reachbot study noise`` does) are timed
+``reachbot study noise --seeds N`` (``--sigmas 0.05``: N seeded runs and the noise-free run,
+traces, summary and figures, as a user runs it) is run as a command in a fresh process and a
+fresh run folder, ``--repeat`` times, on a local cluster of ``--workers`` (default one per
+core) or on a running Dask cluster (``--scheduler ADDRESS``). Each time, in the same run:
 
-- as single runs: ``reachbot.simulate`` one after the other in this (warm) process;
-- as a campaign on a fresh local cluster of 1 and of 2 workers, into a fresh run folder: the
-  whole call (cluster start, worker start-up with loading the compiled simulator, scheduling,
-  moving the rows, writing Parquet parts, merging them) and its steady part (from the cluster
-  being up to the last row written).
+- the loop's speed: the compiled loop of one of the study's runs (``sim.noise_std = 0.05``,
+  seed 0) in this process, steps per second, best of ``--loop-repeat``, in wall time (as
+  ``bench_simulation.py`` measures it) and in CPU time;
+- the study's wall time, and its CPU time (the command and the worker processes it started and
+  ended; on a remote cluster only the command's);
+- the floor: the study's simulated steps (the ``steps`` column of its rows) / (the loop's
+  steps per second per core x the cores used), and the wall time over it; the same in CPU
+  time (steps / CPU steps per second), which other load on the machine hardly moves.
 
-It prints the rates in runs per second, their ratios to the single-run rate, and the campaign
-layer's cost over the sum of the single runs, twice: in wall time,
-``workers * time / sum(single) - 1``, which other load on the machine distorts, and in CPU time,
-``(client + workers CPU) / single-run CPU - 1`` (the client process includes the local
-scheduler; the workers' CPU includes their start-up), which it hardly does.
+The load average is printed at the start and end of each measurement: the machine may be shared.
+To compare two checkouts, run this file with ``PYTHONPATH=<checkout>/src`` for each, interleaved.
 
-Usage: ``python benchmarks/bench_campaign.py [--runs N] [--workers 1,2]``
+Usage: ``python benchmarks/bench_campaign.py [--seeds 100] [--workers N | --scheduler ADDRESS]
+[--repeat 1] [--loop-repeat 3] [--scenario NAME]``
 """
 
 from __future__ import annotations
@@ -23,69 +26,99 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
+
+
+def loop_rate(scenario, repeat: int) -> tuple[float, float]:
+    """Best steps/s of the compiled loop on ``scenario``, in wall and in CPU time."""
+    from reachbot.scenario.spatial import Scenario3D
+    from reachbot.simulation.runner import run_kernel
+
+    if isinstance(scenario, Scenario3D):
+        from reachbot.simulation.runner3d import run_kernel3 as run_kernel
+    run_kernel(scenario)  # compile or load the cache
+    wall = cpu = 0.0
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        run = run_kernel(scenario)
+        t1, c1 = time.perf_counter(), time.process_time()
+        wall = max(wall, run.steps / (t1 - t0))
+        cpu = max(cpu, run.steps / (c1 - c0))
+    return wall, cpu
+
+
+def children_cpu() -> float:
+    k = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return k.ru_utime + k.ru_stime
+
+
+def cores_of(scheduler: str) -> int:
+    """Worker threads of a running Dask cluster."""
+    from distributed import Client
+
+    kwargs = ({"scheduler_file": scheduler} if Path(scheduler).is_file() else
+              {"address": scheduler})
+    with Client(**kwargs, timeout=15) as cl:
+        return sum(w["nthreads"] for w in cl.scheduler_info(n_workers=-1)["workers"].values())
+
+
+def study(args, folder: Path) -> tuple[float, float, int]:
+    """Run the study command; its wall time, CPU time and simulated steps."""
+    import pyarrow.parquet as pq
+
+    cmd = [sys.executable, "-m", "reachbot.cli", "study", "noise", "--seeds", str(args.seeds),
+           "--sigmas", "0.05", "--out", str(folder), "--quiet"]
+    if args.scenario:
+        cmd.insert(5, args.scenario)
+    cmd += ["--scheduler", args.scheduler] if args.scheduler else ["--workers", str(args.workers)]
+    c0, t0 = children_cpu(), time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    wall, cpu = time.perf_counter() - t0, children_cpu() - c0
+    if proc.returncode != 0:
+        raise SystemExit(f"the study failed ({proc.returncode}): {proc.stderr.strip()}")
+    steps = sum(pq.read_table(folder / "runs", columns=["steps"]).column(0).to_pylist())
+    return wall, cpu, steps
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=16, help="runs per measurement")
-    parser.add_argument("--workers", default="1,2", help="worker counts to measure")
+    parser.add_argument("--seeds", type=int, default=100, help="seeds of the noise study")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local worker processes (default: one per core)")
+    parser.add_argument("--scheduler", default=None,
+                        help="address or scheduler file of a running Dask cluster")
+    parser.add_argument("--repeat", type=int, default=1, help="studies to time")
+    parser.add_argument("--loop-repeat", type=int, default=3, help="loop runs per study")
+    parser.add_argument("--scenario", default=None, help="scenario (default: the hallway)")
     args = parser.parse_args()
 
     import reachbot
-    from reachbot.campaign import Campaign
 
-    base = reachbot.load_scenario()
-    runs = [{"sim.noise_std": 0.05, "sim.seed": s} for s in range(args.runs)]
-    reachbot.simulate(base)  # compile or load the simulator
-
-    single = []
-    cpu0 = time.process_time()
-    for ov in runs:
-        t0 = time.perf_counter()
-        reachbot.simulate(base, **ov)
-        single.append(time.perf_counter() - t0)
-    single_cpu = time.process_time() - cpu0
-    total_single = sum(single)
-    single_rate = len(runs) / total_single
-    sim_time = base.sim.max_time
-    res = reachbot.simulate(base, **runs[0])
-    sim_time = res.metrics["sim_time"]
-    print(f"scenario {base.name}: {len(runs)} runs of the noise study (sim.noise_std 0.05, seeds "
-          f"0-{len(runs) - 1}), about {sim_time:.0f} s simulated at "
-          f"{1 / base.sim.dt:.0f} Hz each")
-    print(f"single run: {single_rate:.3f} runs/s ({total_single / len(runs):.3f} s per run, "
-          f"{single_cpu / len(runs):.3f} s CPU, sequential, in one warm process)")
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start")
-
-    for n in [int(w) for w in args.workers.split(",")]:
-        camp = Campaign(base, runs, traces=True)
-        with tempfile.TemporaryDirectory(prefix="bench-campaign-") as folder:
-            t0, c0 = time.perf_counter(), time.process_time()
-            k0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            report = camp.run(folder, workers=n)
-            wall = time.perf_counter() - t0
-            client_cpu = time.process_time() - c0
-            k1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the workers, ended and reaped
-            worker_cpu = (k1.ru_utime - k0.ru_utime) + (k1.ru_stime - k0.ru_stime)
-        assert report.missing == 0 and report.failed == 0, report
-        steady = wall - report.cluster_s
-        rate, steady_rate = len(runs) / wall, len(runs) / steady
-        worker_s = sum(report.table.column("wall_s").to_pylist())
-        print(f"campaign {n} worker{'s' if n > 1 else ''}: {rate:.3f} runs/s "
-              f"({wall:.1f} s: {report.cluster_s:.1f} s starting the cluster, {steady:.1f} s "
-              f"running; steady {steady_rate:.3f} runs/s)")
-        print(f"  ratio to single run: {rate / single_rate:.2f} (steady "
-              f"{steady_rate / single_rate:.2f}; ideal {n})")
-        print(f"  campaign layer cost over the sum of the single runs: "
-              f"{100 * (n * wall / total_single - 1):+.1f}% (steady "
-              f"{100 * (n * steady / total_single - 1):+.1f}%); the runs on the workers took "
-              f"{worker_s:.1f} s, {100 * (worker_s / total_single - 1):+.1f}% over the single "
-              "runs (worker start-up and CPU shared with the client)")
-        print(f"  CPU: client {client_cpu:.1f} s, workers {worker_cpu:.1f} s; campaign layer cost "
-              f"{100 * ((client_cpu + worker_cpu) / single_cpu - 1):+.1f}% over the single runs' "
-              f"{single_cpu:.1f} s")
+    if args.workers is None and args.scheduler is None:
+        args.workers = len(os.sched_getaffinity(0))
+    base = reachbot.load_scenario(args.scenario)
+    run0 = base.with_overrides(**{"sim.noise_std": 0.05, "sim.seed": 0})
+    cores = cores_of(args.scheduler) if args.scheduler else args.workers
+    where = f"scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local workers"
+    print(f"reachbot {reachbot.__file__}; machine: {os.cpu_count()} cores; study: noise, "
+          f"{base.name}, {args.seeds} seeds + the noise-free run, {where} ({cores} cores used)")
+    for k in range(args.repeat):
+        load0 = os.getloadavg()[0]
+        rate, rate_cpu = loop_rate(run0, args.loop_repeat)
+        with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
+            wall, cpu, steps = study(args, Path(tmp) / "study")
+        load1 = os.getloadavg()[0]
+        floor = steps / (rate * cores)
+        floor_cpu = steps / rate_cpu
+        print(f"[{k + 1}] load {load0:.1f} -> {load1:.1f}; loop {rate / 1e6:.2f} M steps/s "
+              f"({rate_cpu / 1e6:.2f} M/s CPU); {steps / 1e6:.1f} M steps; study wall "
+              f"{wall:.1f} s, floor {floor:.1f} s, ratio {wall / floor:.2f}; CPU {cpu:.1f} s"
+              f"{' (the command only)' if args.scheduler else ''}, floor {floor_cpu:.1f} s, "
+              f"ratio {cpu / floor_cpu:.2f}", flush=True)
 
 
 if __name__ == "__main__":
