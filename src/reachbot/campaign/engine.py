@@ -116,6 +116,19 @@ _MAIN_GUARD = ("worker processes are started afresh and import the main script, 
 START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
 #: Module that every local worker runs at its start (``dask_setup``: the signals of a worker).
 _PRELOAD = "reachbot.campaign.worker"
+#: Dask settings of the local cluster: none of the periodic work whose cost grows with the wall
+#: time rather than with the runs (the workers' statistical profiler, sampling every 10 ms;
+#: work stealing, which a sliding window of equal tasks does not need; the event-loop and
+#: system monitors, every 20 ms and 500 ms in every process): on a loaded machine, where a
+#: 31-run noise study took 130 s of wall time, they were a seventh of its CPU time.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.scheduler.work-stealing": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+}
 
 
 class CampaignError(RuntimeError):
@@ -657,7 +670,7 @@ def open_client(workers: int | None = None, scheduler: str | None = None, client
     preload = [*dask.config.get("distributed.worker.preload", []), _PRELOAD]
     # for the cluster's lifetime: a worker that dies is started again the same way
     with dask.config.set({"distributed.worker.multiprocessing-method": START_METHOD,
-                          "distributed.worker.preload": preload}):
+                          "distributed.worker.preload": preload, **LOCAL_CLUSTER_CONFIG}):
         try:
             with _workers_ignore_sigint():
                 cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
