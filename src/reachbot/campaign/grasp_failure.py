@@ -449,7 +449,7 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     # the campaign validates every case's scenario before anything runs (one clear error)
     camp = Campaign(base, runs, traces=True, trace_dt=base.sim.log_interval)
     folder, report = _run(camp, out, "grasp-failure", workers, scheduler, client, progress,
-                          batch_size)
+                          batch_size, save and figures)
     ids = [sp.run_id for sp in camp.specs]
     dimension = getattr(base, "dimension", 2)
     if dimension == 3:

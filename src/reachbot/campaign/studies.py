@@ -40,7 +40,9 @@ from __future__ import annotations
 import json
 import math
 import tempfile
+import threading
 from dataclasses import dataclass, field
+from importlib import import_module
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -160,11 +162,33 @@ def _float_list(values, what: str, positive: bool = True) -> list[float]:
 
 
 def _run(campaign: Campaign, out, study: str, workers, scheduler, client, progress,
-         batch_size) -> tuple[Path, CampaignReport]:
+         batch_size, figures: bool = False) -> tuple[Path, CampaignReport]:
+    """Run a study's campaign into its folder. With ``figures`` (the study will draw them), the
+    plotting modules are imported in a background thread once the first task is back, while
+    the workers run, instead of after the last run."""
     folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix=f"reachbot-{study}-"))
+    if figures:
+        progress = _importing_plots(progress)
     report = campaign.run(folder, workers=workers, scheduler=scheduler, client=client,
                           progress=progress, batch_size=batch_size)
     return folder, report
+
+
+def _importing_plots(progress):
+    """``progress``, that also starts importing :mod:`reachbot.campaign.plots` (matplotlib) in a
+    daemon thread on its second call: the first task's rows, so after a local cluster's workers
+    were forked (they do not import it)."""
+    calls = [0]
+
+    def call(done: int, total: int, failed: int) -> None:
+        calls[0] += 1
+        if calls[0] == 2:
+            threading.Thread(target=import_module, args=("reachbot.campaign.plots",),
+                             daemon=True, name="reachbot-import-plots").start()
+        if progress is not None:
+            progress(done, total, failed)
+
+    return call
 
 
 class _Rows:
@@ -604,7 +628,7 @@ def model_error_study(scenario: Scenario | str | Path | None = None, *,
     runs = [{"sim.mass_scale": s, "sim.inertia_scale": s} for s in scales]
     camp = Campaign(base, runs, traces=True, trace_dt=trace_dt)
     folder, report = _run(camp, out, "model-error", workers, scheduler, client, progress,
-                          batch_size)
+                          batch_size, save and figures)
     first = next((i for i, w in enumerate(base.waypoint, 1) if w.body is not None), None)
     res = ModelErrorStudy(folder=folder, table=report.table, report=report, scenario=base.name,
                           dimension=_dim(base),
@@ -851,7 +875,8 @@ def noise_study(scenario: Scenario | str | Path | None = None, *, sigmas=(0.05,)
     runs = [{"sim.noise_std": 0.0}]
     runs += [{"sim.noise_std": sg, "sim.seed": sd} for sg in sigmas for sd in seeds]
     camp = Campaign(base, runs, traces=True, trace_dt=trace_dt)
-    folder, report = _run(camp, out, "noise", workers, scheduler, client, progress, batch_size)
+    folder, report = _run(camp, out, "noise", workers, scheduler, client, progress, batch_size,
+                          save and figures)
     ids = [sp.run_id for sp in camp.specs]
     by_sigma = {sg: ids[1 + i * len(seeds): 1 + (i + 1) * len(seeds)] for i, sg in enumerate(sigmas)}
     first = next((i for i, w in enumerate(base.waypoint, 1) if w.body is not None), None)
@@ -1183,7 +1208,7 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
         pairs = _movement_runs(base, masses, movements, step, max_time)
         camp = Campaign(base, [ov for _, ov in pairs])
     folder, report = _run(camp, out, "mass-trade", workers, scheduler, client, progress,
-                          batch_size)
+                          batch_size, save and figures)
     ids: dict[str, list] = {name: [] for name in movements}
     for (name, _), spec in zip(pairs, camp.specs):
         ids[name].append(spec.run_id)
@@ -1354,7 +1379,8 @@ def sweep_study(config: SweepConfig | str | Path, scenario: Scenario | str | Pat
     if all(sp.scenario is None for sp in camp.specs):
         raise ScenarioError("", f"no run of the sweep gives a valid scenario; the first: "
                             f"{camp.specs[0].error}")
-    folder, report = _run(camp, out, "sweep", workers, scheduler, client, progress, batch_size)
+    folder, report = _run(camp, out, "sweep", workers, scheduler, client, progress, batch_size,
+                          save and figures)
     res = SweepStudy(folder=folder, table=report.table, report=report, scenario=base.name,
                      dimension=_dim(base),
                      config=cfg, ids=[sp.run_id for sp in camp.specs], overrides=runs,
@@ -1382,8 +1408,6 @@ def study_function(name: str):
     KeyError
         If there is no such study.
     """
-    from importlib import import_module
-
     module, function = STUDIES[name]
     return getattr(import_module(module), function)
 
