@@ -96,7 +96,7 @@ def warm(scenarios: Iterable[dict]) -> int:
     Returns
     -------
     int
-        Kinds of run warmed.
+        Kinds of run found (one short run tried for each).
     """
     from reachbot.api import simulate
     from reachbot.errors import ScenarioError
