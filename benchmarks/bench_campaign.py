@@ -12,7 +12,8 @@ core) or on a running Dask cluster (``--scheduler ADDRESS``). Each time, in the 
   ended; on a remote cluster only the command's);
 - the floor: the study's simulated steps (the ``steps`` column of its rows) / (the loop's
   steps per second per core x the cores used), and the wall time over it; the same in CPU
-  time (steps / CPU steps per second), which other load on the machine hardly moves.
+  time (steps / CPU steps per second), which other load on the machine hardly moves (local
+  cluster only: a remote cluster's workers are not this process's children).
 
 The load average is printed at the start and end of each measurement: the machine may be shared.
 To compare two checkouts, run this file with ``PYTHONPATH=<checkout>/src`` for each, interleaved.
@@ -114,11 +115,13 @@ def main() -> None:
         load1 = os.getloadavg()[0]
         floor = steps / (rate * cores)
         floor_cpu = steps / rate_cpu
+        cpu_text = (f"CPU of the command (not of the cluster's workers) {cpu:.1f} s"
+                    if args.scheduler else
+                    f"CPU {cpu:.1f} s, floor {floor_cpu:.1f} s, ratio {cpu / floor_cpu:.2f}")
         print(f"[{k + 1}] load {load0:.1f} -> {load1:.1f}; loop {rate / 1e6:.2f} M steps/s "
               f"({rate_cpu / 1e6:.2f} M/s CPU); {steps / 1e6:.1f} M steps; study wall "
-              f"{wall:.1f} s, floor {floor:.1f} s, ratio {wall / floor:.2f}; CPU {cpu:.1f} s"
-              f"{' (the command only)' if args.scheduler else ''}, floor {floor_cpu:.1f} s, "
-              f"ratio {cpu / floor_cpu:.2f}", flush=True)
+              f"{wall:.1f} s, floor {floor:.1f} s, ratio {wall / floor:.2f}; {cpu_text}",
+              flush=True)
 
 
 if __name__ == "__main__":
