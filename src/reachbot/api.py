@@ -281,7 +281,7 @@ SpatialResult = SimulationResult
 
 
 def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict | None = None,
-                 recorded: dict | None = None) -> SimulationResult:
+                 recorded: dict | None = None, stance: bool = True) -> SimulationResult:
     """The result of a finished run of either dimension and either plant: its log as columns
     (by the scenario's dimension), its metrics (:func:`reachbot.analysis.metrics.run_metrics`)
     and why it failed.
@@ -297,6 +297,8 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
         kept in ``data`` and written to ``trajectory.parquet``.
     metrics : dict, optional
         Entries added to the metrics (``plant`` and ``mujoco`` of the MuJoCo plant).
+    stance : bool
+        Compute the planar ``stance`` metrics (:func:`reachbot.analysis.metrics.run_metrics`).
     recorded : dict, optional
         The versions recorded with the result; default :func:`versions`.
 
@@ -308,7 +310,7 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
     data = {name: run.log[:, j] for j, name in enumerate(names)}
     extra = extra or {}
     data.update(extra)
-    m = run_metrics(data, run, sc)
+    m = run_metrics(data, run, sc, stance=stance)
     m.update(metrics or {})
     return SimulationResult(scenario=sc, data=data, metrics=m, run=run,
                             message=failure_message(run, sc),
@@ -316,7 +318,7 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
                             extra_columns=tuple(extra))
 
 
-def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
+def simulate(scenario: Scenario | str | Path | None = None, *, progress=None, stance: bool = True,
              **overrides) -> SimulationResult:
     """Simulate a scenario from start to the last waypoint (or to failure).
 
@@ -326,6 +328,10 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
         A loaded scenario, a TOML path or built-in name, or ``None`` for the default hallway.
     progress : callable or None
         ``progress(sim_time, targets_done, n_targets)``, called every 50,000 steps.
+    stance : bool
+        Planar runs: also compute ``metrics["stance"]`` (the tension-only closure along the
+        logged path, :func:`reachbot.analysis.metrics.stance_metrics`); ``False`` leaves it
+        ``None`` (a campaign's rows do not read it). A 3D run's metrics have no such entry.
     **overrides
         Dotted-key overrides, e.g. ``simulate(**{"sim.mass_scale": 2.0})``.
 
@@ -343,8 +349,8 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None,
     if sc.dimension == 3:
         from reachbot.simulation.runner3d import run_kernel3
 
-        return build_result(sc, run_kernel3(sc, progress=progress))
-    return build_result(sc, run_kernel(sc, progress=progress))
+        return build_result(sc, run_kernel3(sc, progress=progress), stance=stance)
+    return build_result(sc, run_kernel(sc, progress=progress), stance=stance)
 
 
 def simulate_mujoco(scenario: Scenario | str | Path | None = None, **kwargs) -> SimulationResult:

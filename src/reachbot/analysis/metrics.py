@@ -404,10 +404,21 @@ def _path_length(data: dict, dim: int) -> float:
     return float(np.sum(np.linalg.norm(np.diff(body, axis=0), axis=1))) if len(body) else 0.0
 
 
-def run_metrics(data: dict, run, scenario) -> dict:
+def run_metrics(data: dict, run, scenario, *, stance: bool = True) -> dict:
     """All metrics of a run of either dimension, as written to ``metrics.json``: the same keys
     with the same meaning in the plane and in 3D; a key a dimension has no value for is
     ``None`` in it.
+
+    Parameters
+    ----------
+    data : dict
+        The run's log columns (:func:`reachbot.simulation.layout.columns`), each of shape (rows,).
+    run : reachbot.simulation.runner.KernelRun
+    scenario : reachbot.scenario.Scenario
+    stance : bool
+        Also compute ``stance`` (:func:`stance_metrics`); ``False`` leaves it ``None``, for
+        callers that do not read it (a campaign's rows): it is more than half of what a
+        hallway run costs beyond its loop. Every other entry is the same either way.
 
     Returns
     -------
@@ -454,9 +465,10 @@ def run_metrics(data: dict, run, scenario) -> dict:
     if dim == 3:
         from reachbot.planning.feasibility3d import hold_report
 
-        stance, holding, gravity = None, hold_report(scenario), list(scenario.world.gravity)
+        stance_table, holding, gravity = None, hold_report(scenario), list(scenario.world.gravity)
     else:
-        stance, holding, gravity = stance_metrics(data, scenario), None, None
+        stance_table = stance_metrics(data, scenario) if stance else None
+        holding, gravity = None, None
     return {
         "dimension": dim,
         "scenario": scenario.name,
@@ -469,7 +481,7 @@ def run_metrics(data: dict, run, scenario) -> dict:
         "clipped_fraction": clipped,
         "safety": safety_metrics(data, run, scenario),
         "loads": boom_loads(data, scenario),
-        "stance": stance,
+        "stance": stance_table,
         "holding": holding,
         "gravity": gravity,
         "end_effector_stage": scenario.sim.end_effector_stage,

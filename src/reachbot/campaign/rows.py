@@ -122,7 +122,6 @@ trace.body_ex, trace.body_ey, trace.body_ez, trace.body_eatt : list of float32
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -442,45 +441,3 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
 def error_row(status: str, message: str) -> dict:
     """The row of a run that produced no result (an exception, a lost worker, bad input)."""
     return {"status": status, "ok": False, "message": message}
-
-
-def run_rows(items, traces: bool = False, trace_dt: float = 0.1) -> list[dict]:
-    """Simulate a batch of resolved scenarios; the Dask task of a campaign.
-
-    Never raises for a run: an exception becomes a row with status ``"error"`` and the exception
-    as its message.
-
-    Parameters
-    ----------
-    items : list of (str, dict)
-        ``(run_id, scenario)`` pairs, the scenario as ``Scenario.model_dump(mode="json")``.
-    traces : bool
-        Also return the body error traces.
-    trace_dt : float
-        Spacing of the trace samples, s.
-
-    Returns
-    -------
-    list of dict
-        One row per item, in order, each with its ``run_id`` and ``wall_s``.
-    """
-    from reachbot.api import simulate
-    from reachbot.scenario.dimension import dimension_of
-    from reachbot.scenario.schema import Scenario
-    from reachbot.scenario.spatial import Scenario3D
-
-    out = []
-    for run_id, data in items:
-        started = time.perf_counter()
-        try:
-            three = dimension_of(data) == 3
-            result = simulate((Scenario3D if three else Scenario).model_validate(data))
-            row = result_row(result, traces=traces, trace_dt=trace_dt)
-            del result
-        except Exception as exc:  # noqa: BLE001 - a worker never raises for one run
-            text = " ".join(str(exc).split()) or "no message"
-            row = error_row("error", f"{type(exc).__name__}: {text}")
-        row["run_id"] = run_id
-        row["wall_s"] = time.perf_counter() - started
-        out.append(row)
-    return out
