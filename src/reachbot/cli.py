@@ -161,6 +161,10 @@ def _summary(result, folder: Path, wall: float) -> None:
                      f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, t = "
                      f"{sf['least_fos_time']:.1f} s)")
         lines.append(f"  set by {sf['least_fos_mode']}")
+        if sf["least_fos"] < 1.0:
+            # a crossed limit is said, not only logged: the structure model says the boom fails
+            lines.append(f"  BELOW 1: boom {sf['least_fos_boom']} would fail; "
+                         f"{100 * sf['fos_below_one']:.1f}% of logged rows below 1")
     gm = "-" if sf["least_grip_margin"] is None else f"{sf['least_grip_margin']:.1f} N"
     lines.append(f"least grip margin {gm}, non-optimal distribution steps "
                  f"{dist['nonoptimal_steps']}")

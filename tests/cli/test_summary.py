@@ -25,6 +25,11 @@ def test_summary_fits_80_columns(tmp_path):
     for header in ("stage", "target / move", "took", "dev"):
         assert header in proc.stdout
     assert any(line.startswith("held body (frozen):") for line in lines)
+    # the factor-of-safety line warns exactly when the least factor is below 1
+    import json
+
+    least = json.loads((tmp_path / "run" / "metrics.json").read_text())["safety"]["least_fos"]
+    assert any(line.startswith("  BELOW 1: boom") for line in lines) == (least < 1.0)
     # one sentence per line: no line continues a number or unit from the one before
     assert not any(line[:1].isdigit() for line in lines if not line.startswith(" "))
 
@@ -56,6 +61,8 @@ def test_3d_summary_says_the_safety_lines_of_the_plane(tmp_path):
             f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, t = "
             f"{sf['least_fos_time']:.1f} s)") in lines
     assert f"  set by {sf['least_fos_mode']}" in lines
+    assert (f"  BELOW 1: boom {sf['least_fos_boom']} would fail; "
+            f"{100 * sf['fos_below_one']:.1f}% of logged rows below 1") in lines
     assert any(line.startswith(f"least grip margin {sf['least_grip_margin']:.1f} N")
                for line in lines)
     assert max(len(line) for line in lines) <= 80
