@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from reachbot.palette import BOOM_COLORS, boom_color, boom_colors  # noqa: F401 (the figures' colours)
 from reachbot.simulation.layout import N_BOOMS
 
 #: Resolution of the saved PNG figures, dots per inch.
@@ -26,8 +27,6 @@ MAX_POINTS = 4000
 BODY_COLOR = "#e0a800"
 BODY_DARK = "#7a5c00"
 BODY_FILL = "#f6dc8a"
-#: One colour per boom 0..3 (Okabe-Ito, colour-blind safe).
-BOOM_COLORS = ("#0072b2", "#d55e00", "#009e73", "#cc79a7")
 #: Where each boom sits on the body (booms count counter-clockwise from the front-left corner).
 BOOM_NAMES = ("front-left", "rear-left", "rear-right", "front-right")
 WALL_COLOR = "#8c8c8c"
@@ -38,23 +37,7 @@ COMPONENT_COLORS = ("#1f4e9c", "#c0392b", "#2e8b57")
 #: Faint vertical lines at waypoint switches.
 SWITCH_COLOR = "#8c8c8c"
 
-#: Colours of booms 4 and on (a robot with ``[[robot.booms]]``): the rest of Okabe-Ito, then
-#: distinct darker and lighter shades; sixteen booms in all, the most a robot has.
-MORE_BOOM_COLORS = ("#56b4e9", "#e69f00", "#000000", "#7f4f24", "#6a3d9a", "#b15928",
-                    "#1b7837", "#762a83", "#8c510a", "#01665e", "#c51b7d", "#4d4d4d")
-
 assert len(BOOM_COLORS) == N_BOOMS
-
-
-def boom_color(i: int) -> str:
-    """Colour of boom ``i`` (the four of :data:`BOOM_COLORS` first)."""
-    palette = BOOM_COLORS + MORE_BOOM_COLORS
-    return palette[i % len(palette)]
-
-
-def boom_colors(n: int) -> tuple:
-    """Colours of booms ``0 .. n - 1``."""
-    return tuple(boom_color(i) for i in range(n))
 
 
 def n_booms_of(data: dict) -> int:

@@ -87,7 +87,7 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
     """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from reachbot.figures.spatial import _boom_color
+    from reachbot.palette import boom_color
     from reachbot.model.rotations import quat_to_matrix
     from reachbot.replay.scene import BOX_CORNERS, BOX_FACES
 
@@ -138,7 +138,7 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
         box = Poly3DCollection(np.zeros((6, 4, 3)), facecolor=BODY_COLOR, edgecolor=BODY_DARK,
                                linewidths=0.8)
         ax.add_collection3d(box)
-        booms = [ax.plot([], [], [], color=_boom_color(i), lw=1.6)[0] for i in range(nb)]
+        booms = [ax.plot([], [], [], color=boom_color(i), lw=1.6)[0] for i in range(nb)]
         grips = [ax.plot([], [], [], "o", ms=4, mec="#222222", mew=0.8)[0] for i in range(nb)]
         title = fig.suptitle(" ", fontsize=8.5, y=0.975)
         moving = [trail, box, *booms, *grips, title]
@@ -162,7 +162,7 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
             box.do_3d_projection()
 
         # the robot's colours are small on the page: each gets a band in the palette's source
-        keys = [BODY_COLOR, BODY_DARK, ANCHOR_COLOR, "#222222"] + [_boom_color(i)
+        keys = [BODY_COLOR, BODY_DARK, ANCHOR_COLOR, "#222222"] + [boom_color(i)
                                                                     for i in range(nb)]
         write_blitted_gif(fig, moving, update, rows, path, fps, keys)
     return path

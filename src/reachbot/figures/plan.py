@@ -146,7 +146,8 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from reachbot.figures._style import ANCHOR_COLOR
-    from reachbot.figures.spatial import MAX_DRAWN_FACES, _box_edges, _boom_color
+    from reachbot.figures.spatial import MAX_DRAWN_FACES, _box_edges
+    from reachbot.palette import boom_color
     from reachbot.model.rotations import quat_to_matrix
 
     sc, route, stances = result.scenario, result.route, result.stances
@@ -195,7 +196,7 @@ def plot_plan3(result, *, elev: float = 25.0, azim: float = -60.0, figsize=None,
                                                  colors=BODY_DARK, linewidths=0.8))
             R = quat_to_matrix(q)
             for i, a in enumerate(stance):
-                ax.plot(*np.stack([p + R @ shoulders[i], anchors[a]]).T, color=_boom_color(i),
+                ax.plot(*np.stack([p + R @ shoulders[i], anchors[a]]).T, color=boom_color(i),
                         lw=0.8, alpha=0.8)
             if label is not None:
                 ax.text(*(p + np.array([0.0, 0.0, 0.3])), label, fontsize=8,

@@ -17,20 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.figures._style import (
-    ANCHOR_COLOR, BODY_COLOR, BODY_DARK, DPI, envelope, new_figure, save_figure, stride, style,
+    ANCHOR_COLOR, BODY_COLOR, BODY_DARK, DPI, boom_color, envelope, new_figure, save_figure,
+    stride, style,
 )
 from reachbot.model.rotations import quat_to_matrix
 
-#: One colour per boom (Okabe-Ito, then tab10 for booms past 8).
-BOOM_COLORS3 = ("#0072b2", "#d55e00", "#009e73", "#cc79a7", "#e69f00", "#56b4e9", "#f0e442",
-                "#000000", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
-                "#e377c2", "#7f7f7f")
 #: Most terrain triangles drawn (a finer mesh is drawn with every k-th face).
 MAX_DRAWN_FACES = 6000
-
-
-def _boom_color(i: int) -> str:
-    return BOOM_COLORS3[i % len(BOOM_COLORS3)]
 
 
 def _box_edges(p, q, size):
@@ -80,7 +73,7 @@ def plot_overview3(result, elev: float = 25.0, azim: float = -60.0, instants: in
                 x = np.where(free, d[f"tip{i}_x"], np.nan)[idx]
                 y = np.where(free, d[f"tip{i}_y"], np.nan)[idx]
                 z = np.where(free, d[f"tip{i}_z"], np.nan)[idx]
-                ax.plot(x, y, z, color=_boom_color(i), lw=0.8, alpha=0.8)
+                ax.plot(x, y, z, color=boom_color(i), lw=0.8, alpha=0.8)
         # the robot at a few instants
         n = len(d["t"])
         rows = np.unique(np.linspace(0, n - 1, max(instants, 1)).astype(int)) if n else []
@@ -95,7 +88,7 @@ def plot_overview3(result, elev: float = 25.0, azim: float = -60.0, instants: in
             for i in range(sc.n_booms):
                 s = p + R @ shoulders[i]
                 t = np.array([d[f"tip{i}_x"][r], d[f"tip{i}_y"][r], d[f"tip{i}_z"][r]])
-                ax.plot(*np.stack([s, t]).T, color=_boom_color(i), lw=0.9)
+                ax.plot(*np.stack([s, t]).T, color=boom_color(i), lw=0.9)
             ax.text(*(p + np.array([0, 0, 0.25])), f"{d['t'][r]:.0f} s", fontsize=7)
         lo, hi = terrain.bounds
         span = float(np.max(hi - lo))
@@ -144,7 +137,7 @@ def plot_errors3(result, dpi: float = DPI):
                 continue
             e = np.sqrt((d[f"tip{i}_x"] - d["ee_ref_x"]) ** 2 + (d[f"tip{i}_y"] - d["ee_ref_y"])
                         ** 2 + (d[f"tip{i}_z"] - d["ee_ref_z"]) ** 2)
-            axes[2].plot(*envelope(t, np.where(rows, 1e3 * e, np.nan)), color=_boom_color(i),
+            axes[2].plot(*envelope(t, np.where(rows, 1e3 * e, np.nan)), color=boom_color(i),
                          label=f"boom {i}")
         axes[2].set_ylabel("tip error to its\ntarget [mm]")
         axes[2].set_xlabel("time [s] (shaded: end-effector stages)")
@@ -168,11 +161,11 @@ def plot_efforts3(result, dpi: float = DPI):
         for ax, (col, label, j) in zip(axes, names):
             lim = 0.0
             for i, boom in enumerate(sc.robot.booms):
-                ax.plot(*envelope(t, d[f"{col}{i}"]), color=_boom_color(i), lw=0.7,
+                ax.plot(*envelope(t, d[f"{col}{i}"]), color=boom_color(i), lw=0.7,
                         label=f"boom {i}")
                 lim = max(lim, boom.effort[j])
-                ax.axhline(boom.effort[j], color=_boom_color(i), ls="--", lw=0.6)
-                ax.axhline(-boom.effort[j], color=_boom_color(i), ls="--", lw=0.6)
+                ax.axhline(boom.effort[j], color=boom_color(i), ls="--", lw=0.6)
+                ax.axhline(-boom.effort[j], color=boom_color(i), ls="--", lw=0.6)
             ax.set_ylim(-1.25 * lim, 1.25 * lim)
             ax.set_ylabel(label)
         axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), handlelength=1.6,

@@ -145,7 +145,6 @@ def plot_validation3(result, dpi: float = DPI):
     -------
     matplotlib.figure.Figure
     """
-    from reachbot.figures.spatial import BOOM_COLORS3
 
     a, b = result.analytic, result.mujoco
     d = result.diff
@@ -170,7 +169,7 @@ def plot_validation3(result, dpi: float = DPI):
                         continue
                     rows = np.flatnonzero(md["waypoint"] == w.number)
                     rows = rows[stride(len(rows), 500)]
-                    color = BOOM_COLORS3[w.boom % len(BOOM_COLORS3)] if res is a else "black"
+                    color = boom_color(w.boom) if res is a else "black"
                     cu, cv = "xyz"[u], "xyz"[v]
                     ax.plot(md[f"tip{w.boom}_{cu}"][rows], md[f"tip{w.boom}_{cv}"][rows],
                             **{**kw, "color": color, "lw": 1.0})
@@ -180,7 +179,7 @@ def plot_validation3(result, dpi: float = DPI):
         views[0].set_title("from above")
         views[1].set_title("from the side")
         handles = [Line2D([], [], color=BODY_DARK, lw=1.2, label="ours: body"),
-                   *[Line2D([], [], color=BOOM_COLORS3[i % len(BOOM_COLORS3)], lw=1.0,
+                   *[Line2D([], [], color=boom_color(i), lw=1.0,
                             label=f"ours: tip {i}") for i in range(sc.n_booms)],
                    Line2D([], [], color="black", ls=":", lw=1.2, label="MuJoCo")]
         views[1].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)

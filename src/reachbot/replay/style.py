@@ -6,13 +6,15 @@ repeats :func:`load_color` and :func:`fos_color`; ``tests/replay`` checks they a
   so its axial load is bounded by the limit). An unknown load (an older run) is grey.
 - **Factor of safety**: green at 4 or more, through yellow at 2, to red at 1 or less; an
   unloaded boom (infinite factor) is green.
-- **Which boom**: each boom's own colour, the figures' (:func:`reachbot.figures._style.
-  boom_color`), rings its gripper and marks its row in the panels.
+- **Which boom**: each boom's own colour, the figures' (:func:`reachbot.palette.boom_color`,
+  which imports no matplotlib), rings its gripper and marks its row in the panels.
 """
 
 from __future__ import annotations
 
 import math
+
+from reachbot.palette import boom_colors
 
 #: The body (the paper's yellow, as the figures), its outline, paths, walls, anchors.
 BODY = (0xE0, 0xA8, 0x00)
@@ -68,8 +70,6 @@ def boom_color(scene, k: int, i: int, mode: str = "load") -> tuple:
 
 def boom_identity_colors(n: int) -> tuple:
     """Hex colours of booms ``0 .. n - 1``, as the figures draw them."""
-    from reachbot.figures._style import boom_colors
-
     return boom_colors(n)
 
 
