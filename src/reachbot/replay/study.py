@@ -51,11 +51,19 @@ class StudyRun:
 
 
 def is_study_folder(path) -> bool:
-    """Whether ``path`` is a study folder (``campaign.json`` and its ``runs/``)."""
-    from reachbot.campaign.engine import MANIFEST, PARTS
+    """Whether ``path`` is a study folder (``campaign.json`` and its ``runs/``).
+
+    A file or a run folder (what a replay is most often given; a study writes its runs below
+    its root, never in it) is answered without importing the campaign engine (about half a
+    second of a replay's start-up)."""
+    from reachbot.replay.scene import is_run_folder
 
     p = Path(path)
-    return p.is_dir() and (p / MANIFEST).is_file() and (p / PARTS).is_dir()
+    if not p.is_dir() or is_run_folder(p):
+        return False
+    from reachbot.campaign.engine import MANIFEST, PARTS
+
+    return (p / MANIFEST).is_file() and (p / PARTS).is_dir()
 
 
 def _cell(v) -> str:
