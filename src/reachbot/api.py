@@ -281,7 +281,8 @@ SpatialResult = SimulationResult
 
 
 def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict | None = None,
-                 recorded: dict | None = None, stance: bool = True) -> SimulationResult:
+                 recorded: dict | None = None, stance: bool = True,
+                 rows: bool = False) -> SimulationResult:
     """The result of a finished run of either dimension and either plant: its log as columns
     (by the scenario's dimension), its metrics (:func:`reachbot.analysis.metrics.run_metrics`)
     and why it failed.
@@ -299,6 +300,8 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
         Entries added to the metrics (``plant`` and ``mujoco`` of the MuJoCo plant).
     stance : bool
         Compute the planar ``stance`` metrics (:func:`reachbot.analysis.metrics.run_metrics`).
+    rows : bool
+        Only the metrics a campaign row reads (``run_metrics(rows=True)``).
     recorded : dict, optional
         The versions recorded with the result; default :func:`versions`.
 
@@ -310,7 +313,7 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
     data = {name: run.log[:, j] for j, name in enumerate(names)}
     extra = extra or {}
     data.update(extra)
-    m = run_metrics(data, run, sc, stance=stance)
+    m = run_metrics(data, run, sc, stance=stance, rows=rows)
     m.update(metrics or {})
     return SimulationResult(scenario=sc, data=data, metrics=m, run=run,
                             message=failure_message(run, sc),
@@ -319,7 +322,7 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
 
 
 def simulate(scenario: Scenario | str | Path | None = None, *, progress=None, stance: bool = True,
-             **overrides) -> SimulationResult:
+             rows: bool = False, **overrides) -> SimulationResult:
     """Simulate a scenario from start to the last waypoint (or to failure).
 
     Parameters
@@ -332,6 +335,10 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None, st
         Planar runs: also compute ``metrics["stance"]`` (the tension-only closure along the
         logged path, :func:`reachbot.analysis.metrics.stance_metrics`); ``False`` leaves it
         ``None`` (a campaign's rows do not read it). A 3D run's metrics have no such entry.
+    rows : bool
+        Only the metrics a campaign row reads (:func:`reachbot.campaign.rows.result_row`):
+        ``metrics["stance"]`` and ``metrics["loads"]`` are ``None``, and so are the force
+        distribution's counts by status (:func:`reachbot.analysis.metrics.run_metrics`).
     **overrides
         Dotted-key overrides, e.g. ``simulate(**{"sim.mass_scale": 2.0})``.
 
@@ -349,8 +356,8 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None, st
     if sc.dimension == 3:
         from reachbot.simulation.runner3d import run_kernel3
 
-        return build_result(sc, run_kernel3(sc, progress=progress), stance=stance)
-    return build_result(sc, run_kernel(sc, progress=progress), stance=stance)
+        return build_result(sc, run_kernel3(sc, progress=progress), stance=stance, rows=rows)
+    return build_result(sc, run_kernel(sc, progress=progress), stance=stance, rows=rows)
 
 
 def simulate_mujoco(scenario: Scenario | str | Path | None = None, **kwargs) -> SimulationResult:

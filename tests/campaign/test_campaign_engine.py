@@ -115,6 +115,43 @@ def test_result_row_agrees_with_the_run_metrics():
     assert np.isnan(row["trace.body_ex"]).any() and np.isfinite(row["trace.body_ex"]).any()
 
 
+def _same_row(a: dict, b: dict) -> bool:
+    """Two rows with the same columns and the same values, bit for bit (NaN equal to NaN)."""
+    if set(a) != set(b):
+        return False
+    for key, x in a.items():
+        y = b[key]
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not (x.dtype == y.dtype and np.array_equal(x, y, equal_nan=True)):
+                return False
+        elif x != y and not (isinstance(x, float) and math.isnan(x) and math.isnan(y)):
+            return False
+    return True
+
+
+def test_row_metrics_leave_out_only_what_no_row_reads():
+    """``simulate(rows=True)`` (the worker's): the stance, the loads and the distribution's
+    counts by status are left out; every other metric, and the row, is that of a full run."""
+    from reachbot.outputs import json_text
+
+    full = reachbot.simulate(SHORT)
+    lean = reachbot.simulate(SHORT, rows=True)
+    assert full.metrics["stance"] is not None and full.metrics["loads"]
+    assert full.metrics["safety"]["distribution"]["rows"] is not None
+    dropped = ("rows", "rows_by_stage", "first_nonoptimal_time_by_stage")
+    lean_m, full_m = dict(lean.metrics), dict(full.metrics)
+    assert lean_m.pop("stance") is None and lean_m.pop("loads") is None
+    full_m.pop("stance"), full_m.pop("loads")
+    lean_d = lean_m["safety"]["distribution"]
+    assert all(lean_d[k] is None for k in dropped)
+    full_m["safety"] = {**full_m["safety"], "distribution": {
+        k: v for k, v in full_m["safety"]["distribution"].items() if k not in dropped}}
+    lean_m["safety"] = {**lean_m["safety"], "distribution": {
+        k: v for k, v in lean_d.items() if k not in dropped}}
+    assert json_text(lean_m) == json_text(full_m)
+    assert _same_row(result_row(lean, traces=True), result_row(full, traces=True))
+
+
 def test_worker_function_never_raises():
     good = reachbot.load_scenario(SHORT, **{"sim.max_time": 5.0})
     out = run_batch([("a", {"name": "broken"}), ("b", good.model_dump(mode="json"))])
@@ -127,7 +164,7 @@ def test_worker_function_never_raises():
 
 
 def test_campaign_rows_are_the_rows_of_single_runs(reference):
-    """A campaign's row (the batched worker, metrics without the stance, forked workers) is the
+    """A campaign's row (the batched worker, the metrics a row reads, forked workers) is the
     row of a plain ``reachbot.simulate`` of the same scenario, bit for bit."""
     camp = make_campaign()
     table = rows(reference)
@@ -155,7 +192,7 @@ def test_warm_simulates_each_kind_of_run_once_and_briefly(monkeypatch):
     assert warm([*data, {"name": "broken"}]) == 3   # pinv, qp and the invalid one
     assert [sc.controller.distribution for sc, _ in seen] == ["pinv", "qp"]
     assert all(sc.sim.max_time == WARM_STEPS * sc.sim.dt for sc, _ in seen)
-    assert all(kw == {"stance": False} for _, kw in seen)
+    assert all(kw == {"rows": True} for _, kw in seen)
 
 
 # --- the store ----------------------------------------------------------------------------------

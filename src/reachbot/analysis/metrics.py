@@ -274,7 +274,7 @@ def held_body_metrics(run, scenario) -> dict | None:
             "largest_unbalanced_moment_time": when(h["largest_unbalanced_moment_step"])}
 
 
-def safety_metrics(data: dict, run, scenario) -> dict:
+def safety_metrics(data: dict, run, scenario, *, by_status: bool = True) -> dict:
     """Boom and grip safety over a run of either dimension (from the logged rows: ``fos{i}``,
     ``fos``, ``fos_mode``, ``grip_margin{i}``, ``stage``, and ``dist_status`` where the log has
     it), and what happened to the grips.
@@ -298,6 +298,10 @@ def safety_metrics(data: dict, run, scenario) -> dict:
           ``qp`` distribution limited a boom without a grip (the moving boom) to its strength
           (``None`` where the kernel does not count them, as in 3D).
         - ``grips``: :func:`grip_events`.
+
+    With ``by_status=False`` the distribution's ``rows``, ``rows_by_stage`` and
+    ``first_nonoptimal_time_by_stage`` are ``None`` (not counted from ``dist_status``), for
+    callers that do not read them (a campaign's rows); every other entry is the same.
     """
     from reachbot.control.distribution import STATUS_NAMES as DIST_NAMES
     from reachbot.model.structure import MODE_NAMES
@@ -336,7 +340,7 @@ def safety_metrics(data: dict, run, scenario) -> dict:
         "free_boom_limited_steps": dist.get("limited_steps"),
         "first_free_boom_limited_time": None if limited < 0 else limited * run.dt,
     }
-    if "dist_status" in data:
+    if by_status and "dist_status" in data:
         status = data["dist_status"].astype(int)
         out["distribution"].update(
             rows={name: int(np.sum(status == k)) for k, name in enumerate(DIST_NAMES)},
@@ -404,7 +408,7 @@ def _path_length(data: dict, dim: int) -> float:
     return float(np.sum(np.linalg.norm(np.diff(body, axis=0), axis=1))) if len(body) else 0.0
 
 
-def run_metrics(data: dict, run, scenario, *, stance: bool = True) -> dict:
+def run_metrics(data: dict, run, scenario, *, stance: bool = True, rows: bool = False) -> dict:
     """All metrics of a run of either dimension, as written to ``metrics.json``: the same keys
     with the same meaning in the plane and in 3D; a key a dimension has no value for is
     ``None`` in it.
@@ -419,6 +423,10 @@ def run_metrics(data: dict, run, scenario, *, stance: bool = True) -> dict:
         Also compute ``stance`` (:func:`stance_metrics`); ``False`` leaves it ``None``, for
         callers that do not read it (a campaign's rows): it is more than half of what a
         hallway run costs beyond its loop. Every other entry is the same either way.
+    rows : bool
+        Only what a campaign row reads (:func:`reachbot.campaign.rows.result_row`): also leaves
+        ``stance`` and ``loads`` ``None`` and the distribution's counts by status
+        (:func:`safety_metrics` with ``by_status=False``); every other entry is the same.
 
     Returns
     -------
@@ -467,7 +475,7 @@ def run_metrics(data: dict, run, scenario, *, stance: bool = True) -> dict:
 
         stance_table, holding, gravity = None, hold_report(scenario), list(scenario.world.gravity)
     else:
-        stance_table = stance_metrics(data, scenario) if stance else None
+        stance_table = stance_metrics(data, scenario) if stance and not rows else None
         holding, gravity = None, None
     return {
         "dimension": dim,
@@ -479,8 +487,8 @@ def run_metrics(data: dict, run, scenario, *, stance: bool = True) -> dict:
         "waypoints": wps,
         "totals": totals,
         "clipped_fraction": clipped,
-        "safety": safety_metrics(data, run, scenario),
-        "loads": boom_loads(data, scenario),
+        "safety": safety_metrics(data, run, scenario, by_status=not rows),
+        "loads": None if rows else boom_loads(data, scenario),
         "stance": stance_table,
         "holding": holding,
         "gravity": gravity,

@@ -232,9 +232,14 @@ def _ee_tracking(d: dict, n_booms: int, axes) -> tuple[float | None, float | Non
         return None, None
     idx = np.flatnonzero(moving)
     boom = d["ee_boom"][idx].astype(np.int64)
-    cols = np.arange(len(idx))
-    gaps = [np.stack([d[f"tip{i}_{a}"][idx] for i in range(n_booms)])[boom, cols]
-            - d[f"ee_ref_{a}"][idx] for a in axes]
+    # each row's moving tip, gathered boom by boom (only the rows that boom moves on)
+    per_boom = [(i, np.flatnonzero(boom == i)) for i in range(n_booms)]
+    gaps = []
+    for a in axes:
+        tip = np.empty(len(idx))
+        for i, at in per_boom:
+            tip[at] = d[f"tip{i}_{a}"][idx[at]]
+        gaps.append(tip - d[f"ee_ref_{a}"][idx])
     # (the plane's np.hypot, kept for its rounding)
     dist = np.hypot(*gaps) if len(gaps) == 2 else np.sqrt(sum(g * g for g in gaps))
     return _stats(dist)

@@ -3,8 +3,8 @@
 A task is a batch of runs (:meth:`reachbot.campaign.engine.Campaign.run` sizes it to about a
 second of work), so that Dask's per-task cost and the client's per-part write are paid once per
 batch, not per run. Each run is simulated by :func:`reachbot.simulate` without the metrics that
-no row reads (the planar ``metrics["stance"]``, more than half of what a hallway run costs beyond
-its loop) and flattened by the row builders of :mod:`reachbot.campaign.rows`, so a campaign's
+no row reads (``rows=True``: the planar ``metrics["stance"]``, more than half of what a hallway
+run costs beyond its loop, the boom loads and the distribution's counts by status) and flattened by the row builders of :mod:`reachbot.campaign.rows`, so a campaign's
 row is the row of a single ``reachbot.simulate`` run of the same scenario, bit for bit.
 
 :func:`warm` loads (or, on a machine without the cache, compiles) the compiled loop of each kind
@@ -37,7 +37,7 @@ def _row(scenario, traces: bool, trace_dt: float) -> dict:
     from reachbot.api import simulate
     from reachbot.campaign.rows import result_row
 
-    result = simulate(scenario, stance=False)
+    result = simulate(scenario, rows=True)
     return result_row(result, traces=traces, trace_dt=trace_dt)
 
 
@@ -109,7 +109,7 @@ def warm(scenarios: Iterable[dict]) -> int:
         try:
             sc = _scenario(data)
             short = sc.with_overrides(**{"sim.max_time": WARM_STEPS * sc.sim.dt})
-            simulate(short, stance=False)
+            simulate(short, rows=True)
         except (ScenarioError, ValueError, ArithmeticError):
             continue
     return len(kinds)
