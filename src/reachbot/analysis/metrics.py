@@ -455,8 +455,10 @@ def run_metrics(data: dict, run, scenario, *, stance: bool = True, rows: bool = 
     def peak(names, signed=True):
         if not logged:
             return 0.0
-        vals = [data[f"{name}{i}"] for name in names for i in range(n_booms)]
-        return float(np.nanmax(np.abs(vals) if signed else vals))
+        # each column's largest, then the largest of those (NaN ignored, as np.nanmax of the
+        # stacked columns, without stacking them)
+        cols = (data[f"{name}{i}"] for name in names for i in range(n_booms))
+        return float(np.fmax.reduce([np.fmax.reduce(np.abs(c) if signed else c) for c in cols]))
 
     totals = {
         "waypoints": len(wps),

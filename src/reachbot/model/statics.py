@@ -17,7 +17,6 @@ Two questions with different weight:
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linprog
 
 from reachbot.model.kinematics import boom_axis
 
@@ -149,6 +148,10 @@ def tension_closure_margins(poses, corners, grips) -> np.ndarray:
 
 def _closure_lp(a: np.ndarray) -> float:
     """The margin linear program of :func:`tension_closure_margin` for a tension map ``a``."""
+    # SciPy imported here, on the first program: what imports this module (the scenario checks
+    # of every command, a campaign's client) need not load scipy.optimize
+    from scipy.optimize import linprog
+
     n = a.shape[1]
     if np.linalg.matrix_rank(a, tol=1e-9) < 3:
         return 0.0
