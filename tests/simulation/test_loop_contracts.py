@@ -137,3 +137,65 @@ def test_a_slot_with_a_source_holds_that_scenario_value(layout, build, scenario)
         assert_sourced(layout, moved, other)
         assert moved[layout.offsets[s.name]] != prm[layout.offsets[s.name]], s.name
     assert changed >= 8
+
+
+#: The applied-effort columns of boom ``i``, in the order of the kernel's ``efforts[1][i]``.
+APPLIED = {KernelState: ("force{i}", "torque{i}"),
+           KernelState3: ("torque_az{i}", "torque_el{i}", "force{i}")}
+
+
+@pytest.mark.parametrize("scenario, state_class", DIMENSIONS)
+def test_a_row_holds_the_efforts_applied_over_the_step_that_follows_it(scenario, state_class):
+    """Row ``r`` (logged at step ``r * log_every``) holds the efforts the loop applies over that
+    step: right after that one step, the loop's applied efforts are the row's, in both
+    dimensions (with process noise, so they are not zero)."""
+    sc = scenario(noise_std=0.05, seed=7)
+    st = state_class(sc)
+    every = int(st.data.istate[L.S_LOG_EVERY])
+    n = st.data.efforts.shape[1]
+    names = (L3.LAYOUT if state_class is KernelState3 else L.LAYOUT).columns(n)
+    cols = [[names.index(c.format(i=i)) for c in APPLIED[state_class]] for i in range(n)]
+    for r in range(3):
+        st.advance(1)
+        assert int(st.data.istate[L.S_NLOG]) == r + 1
+        row = st.data.log[r]
+        assert row[names.index("t")] == pytest.approx(r * every * sc.sim.dt)
+        logged = np.array([[row[j] for j in cols[i]] for i in range(n)])
+        assert np.any(logged != 0.0)
+        np.testing.assert_array_equal(logged, st.data.efforts[1])
+        st.advance(every - 1)
+
+
+def test_the_first_3d_row_under_gravity_holds_the_body():
+    """Under Mars gravity the first row's booms are loaded (non-zero tensions), with the command
+    the controller computes at the row's state (recomputed by ``control_step_call``)."""
+    from reachbot.simulation import kernel3d as K
+
+    data = load_data("lava-tube")      # Mars gravity, the closed-form weighted distribution
+    data["waypoint"] = [{"body": [4.1, 0.0, -0.5]}]   # a body move from the start
+    data["sim"] = {"max_time": 0.05}
+    sc = validate(data)
+    st = KernelState3(sc)
+    m, d = st.model, st.data
+    assert m.settings is None and int(m.plan_kind[0]) == K.BODY
+    z, ref, rng = d.z.copy(), d.ref.copy(), d.rng.copy()
+    st.advance(1)
+    n = len(m.shoulders)
+    names = L3.LAYOUT.columns(n)
+    row = d.log[0]
+    state = ["body_x", "body_y", "body_z", "body_qw", "body_qx", "body_qy", "body_qz",
+             "body_vx", "body_vy", "body_vz", "body_wx", "body_wy", "body_wz"]
+    np.testing.assert_array_equal([row[names.index(c)] for c in state], z[:13])
+    tension = np.array([row[names.index(f"tension{i}")] for i in range(n)])
+    assert np.all(np.isfinite(tension)) and np.all(np.abs(tension) > 1e-3)
+    cmd, applied = np.zeros((n, 3)), np.zeros((n, 3))
+    K.control_step_call(K.BODY, -1, -1, z, ref, np.zeros(3), m.shoulders, m.axes, d.grips.copy(),
+                        np.ones(n, dtype=np.bool_), np.ones(n, dtype=np.bool_), m.limits, m.prm,
+                        rng, np.zeros((n, 3)), cmd, applied, np.zeros((n, 3), dtype=np.int64))
+    for i in range(n):
+        got = [row[names.index(c.format(i=i))] for c in APPLIED[KernelState3]]
+        want_cmd = [row[names.index(c.format(i=i))]
+                    for c in ("torque_az_cmd{i}", "torque_el_cmd{i}", "force_cmd{i}")]
+        np.testing.assert_allclose(got, applied[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(want_cmd, cmd[i], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tension, -applied[:, 2], rtol=1e-12, atol=1e-12)

@@ -43,13 +43,13 @@ MuJoCo's C ``mj_step`` (:func:`reachbot.mujoco.plant.compiled_loop`).
    grip whose cone the applied efforts exceed) switches its equality off: the end-effector body
    then moves with its boom in MuJoCo's own dynamics. Detection delay and re-grasp as in the
    kernel.
-4. Command, distribution, clip, noise: unchanged; the applied efforts go to ``data.ctrl``
-   (MuJoCo's own control clamping is disabled, so what the kernel applies, noise included, is
-   what acts).
+4. Command, distribution, clip, noise and the slip test: unchanged; the applied efforts go to
+   ``data.ctrl`` (MuJoCo's own control clamping is disabled, so what the kernel applies, noise
+   included, is what acts). Then the log row at every ``sim.log_interval``, with the same
+   columns and the kernel's meaning: the state before the step and the efforts applied over it.
 5. Plant: one ``mj_step`` (RK4 at the scenario's ``dt``, efforts held over the step).
 6. Checks after the step (finite state, body speed, boom lengths and elevations from MuJoCo's
-   joints, the step limit) and the log row at every ``sim.log_interval``, with the same
-   columns. Logged joint values, rates and tip positions are MuJoCo's own (an anchored tip is
+   joints, the step limit). Logged joint values, rates and tip positions are MuJoCo's own (an anchored tip is
    off its grip point by the constraint drift, which is logged too as
    ``mj_constraint_drift{i}``).
 
@@ -269,10 +269,11 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
     The step of :func:`reachbot.simulation.kernel3d.run_chunk3` in its order, with MuJoCo as the
     plant: first the checks of the step just taken (if any); then the shared state machine
     (:mod:`reachbot.simulation.state_machine`: target switching and re-grasp, the forced
-    failure, letting go, the controller's belief during the detection delay), the log row, the
-    kernel's command with its distribution, limits and noise
-    (:func:`reachbot.simulation.kernel3d.command_step`) and its slip test
-    (:func:`~reachbot.simulation.kernel3d.slipping_grip3`). A gripper closes
+    failure, letting go, the controller's belief during the detection delay), the kernel's
+    command with its distribution, limits and noise
+    (:func:`reachbot.simulation.kernel3d.command_step`), its slip test
+    (:func:`~reachbot.simulation.kernel3d.slipping_grip3`) and the log row (the state before
+    the step and the efforts applied over it). A gripper closes
     (:func:`mj_grip_close3`) or lets go (:func:`mj_grip_release3`) by switching its ``connect``
     equality; the applied efforts are written to ``ctrl``. Arrays as in
     :func:`~reachbot.simulation.kernel3d.run_chunk3`; the MuJoCo ones as in
@@ -348,12 +349,6 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
             mj_grip_release3(moving, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes,
                              jq, jd, R, W, c)
     k = istate[L.S_TARGET]
-    # the log row of this step (state before the step, commands of the previous one)
-    if step >= mstate[M_NEXT_LOG]:
-        _mj_log3(log, drift, istate, step * dt, stage, istate[L.S3_MOVING], plan_wp[k], k, z,
-                 ref, tip_ref, shoulders, axes, grips, attached, efforts, normals, prm, qpos,
-                 qvel, jq, jd, R, W, tri, c)
-        mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
     # 2. the scenario's grasp failure
     if failure_due(istate, fail_boom, int(prm[L.P3_FAIL_WP]), fail_steps, stage, plan_wp[k],
                    step):
@@ -394,6 +389,13 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
             quat_to_matrix(z[3:7], R)
             mj_grip_release3(j, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes, jq,
                              jd, R, W, c)
+    # the log row of this step, as in the kernel: the state before the step and the efforts
+    # applied over it
+    if step >= mstate[M_NEXT_LOG]:
+        _mj_log3(log, drift, istate, step * dt, stage, istate[L.S3_MOVING], plan_wp[k], k, z,
+                 ref, tip_ref, shoulders, axes, grips, attached, efforts, normals, prm, qpos,
+                 qvel, jq, jd, R, W, tri, c)
+        mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
     # 5. the plant: the caller's mj_step under these efforts
     for i in range(n):
         for j in range(3):

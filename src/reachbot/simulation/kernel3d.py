@@ -774,17 +774,6 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             _enter_target3(stage, moving, regrasp, istate[S_TARGET], plan_target, z, grips,
                            attached, ref, tip_ref, istate)
         k = istate[S_TARGET]
-        # the log row of this step (state before the step, commands of the previous one)
-        if step >= next_log:
-            row = istate[S_NLOG]
-            if row < log.shape[0]:
-                _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
-                          tip_ref, shoulders, axes, grips, attached, cmd, applied, prm, R, W, tri,
-                          c)
-                _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
-                            R, W, tri, c)
-                istate[S_NLOG] = row + 1
-            next_log += log_every
         # 2. the scenario's grasp failure
         if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
             if attached[fail_boom]:
@@ -822,6 +811,18 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
                 if not let_go(istate, j, LOST_SLIP, step, stage):
                     break
                 _free_tip(j, z, grips, attached, istate)
+        # the log row of this step, as in the plane: the state before the step and the efforts
+        # applied over it (after command, limits, noise and the slip test)
+        if step >= next_log:
+            row = istate[S_NLOG]
+            if row < log.shape[0]:
+                _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
+                          tip_ref, shoulders, axes, grips, attached, cmd, applied, prm, R, W, tri,
+                          c)
+                _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
+                            R, W, tri, c)
+                istate[S_NLOG] = row + 1
+            next_log += log_every
         # 5. the plant
         plant_step3(z, shoulders, axes, grips, attached, applied, istate[S3_MOVING], prm, R,
                     stages)
