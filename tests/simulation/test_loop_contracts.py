@@ -199,3 +199,14 @@ def test_the_first_3d_row_under_gravity_holds_the_body():
         np.testing.assert_allclose(got, applied[i], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(want_cmd, cmd[i], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(tension, -applied[:, 2], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("scenario, state_class", DIMENSIONS)
+def test_a_run_out_of_time_ends_timeout_after_the_step_limit(scenario, state_class):
+    """A run that cannot finish in ``sim.max_time`` takes exactly the step limit's steps and ends
+    ``timeout``, its final row at the time of the last state, in both dimensions."""
+    sc = scenario(max_time=0.2)
+    res = run(state_class, sc)
+    limit = int(state_class(sc).data.istate[L.S_MAX_STEPS])
+    assert res.status == L.STATUS_TIMEOUT and res.steps == limit
+    assert res.log[-1, 0] == pytest.approx(limit * sc.sim.dt)

@@ -48,9 +48,10 @@ MuJoCo's C ``mj_step`` (:func:`reachbot.mujoco.plant.compiled_loop`).
    included, is what acts). Then the log row at every ``sim.log_interval``, with the same
    columns and the kernel's meaning: the state before the step and the efforts applied over it.
 5. Plant: one ``mj_step`` (RK4 at the scenario's ``dt``, efforts held over the step).
-6. Checks after the step (finite state, body speed, boom lengths and elevations from MuJoCo's
-   joints, the step limit). Logged joint values, rates and tip positions are MuJoCo's own (an anchored tip is
-   off its grip point by the constraint drift, which is logged too as
+6. Checks after the step (finite state and body speed, then boom lengths and elevations from
+   MuJoCo's joints); the step limit is tested at the next step, after target switching, as in
+   the kernel. Logged joint values, rates and tip positions are MuJoCo's own (an anchored tip
+   is off its grip point by the constraint drift, which is logged too as
    ``mj_constraint_drift{i}``).
 
 The loop runs compiled when MuJoCo's shared library can be loaded (numba calls its ``mj_step``
@@ -268,8 +269,9 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
 
     The step of :func:`reachbot.simulation.kernel3d.run_chunk3` in its order, with MuJoCo as the
     plant: first the checks of the step just taken (if any); then the shared state machine
-    (:mod:`reachbot.simulation.state_machine`: target switching and re-grasp, the forced
-    failure, letting go, the controller's belief during the detection delay), the kernel's
+    (:mod:`reachbot.simulation.state_machine`: target switching and re-grasp, the step limit,
+    the forced failure, letting go, the controller's belief during the detection delay), the
+    kernel's
     command with its distribution, limits and noise
     (:func:`reachbot.simulation.kernel3d.command_step`), its slip test
     (:func:`~reachbot.simulation.kernel3d.slipping_grip3`) and the log row (the state before
@@ -321,9 +323,6 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
             istate[L.S_FAIL_BOOM] = bad
             istate[L.S_STATUS] = STATUS_BOOM_RANGE
             return 0
-        if step >= istate[L.S_MAX_STEPS]:
-            istate[L.S_STATUS] = STATUS_TIMEOUT
-            return 0
     stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
     # 1. target switching (the shared state machine; here the grippers act on MuJoCo)
     if _reached(stage, z, ref, tip_ref, prm):
@@ -349,6 +348,10 @@ def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, pl
             mj_grip_release3(moving, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes,
                              jq, jd, R, W, c)
     k = istate[L.S_TARGET]
+    # the step limit, as in the kernel: after target switching
+    if step >= istate[L.S_MAX_STEPS]:
+        istate[L.S_STATUS] = STATUS_TIMEOUT
+        return 0
     # 2. the scenario's grasp failure
     if failure_due(istate, fail_boom, int(prm[L.P3_FAIL_WP]), fail_steps, stage, plan_wp[k],
                    step):

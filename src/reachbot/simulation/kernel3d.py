@@ -774,6 +774,11 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             _enter_target3(stage, moving, regrasp, istate[S_TARGET], plan_target, z, grips,
                            attached, ref, tip_ref, istate)
         k = istate[S_TARGET]
+        # the step limit, as in the plane: after target switching, so that a target reached on
+        # the last state ends the run done
+        if step >= istate[S_MAX_STEPS]:
+            istate[S_STATUS] = STATUS_TIMEOUT
+            break
         # 2. the scenario's grasp failure
         if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
             if attached[fail_boom]:
@@ -827,13 +832,8 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
         plant_step3(z, shoulders, axes, grips, attached, applied, istate[S3_MOVING], prm, R,
                     stages)
         istate[S_STEP] = step + 1
-        # failure checks: a boom the controller found out of range, a state no longer finite
-        bad = _booms_in_range(shoulders, belief, ctrl_boom if ctrl_stage == END_EFFECTOR else -1,
-                              ranges, bs)
-        if bad >= 0:
-            istate[S_FAIL_BOOM] = bad
-            istate[S_STATUS] = STATUS_BOOM_RANGE
-            break
+        # failure checks, in the plane's order: a state no longer finite or too fast (diverged
+        # wins), then a boom the controller found out of range
         ok = True
         for j in range(z.shape[0]):
             if not math.isfinite(z[j]):
@@ -842,8 +842,11 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
         if not ok or speed2 > vmax * vmax:
             istate[S_STATUS] = STATUS_DIVERGED
             break
-        if step + 1 >= istate[S_MAX_STEPS]:
-            istate[S_STATUS] = STATUS_TIMEOUT
+        bad = _booms_in_range(shoulders, belief, ctrl_boom if ctrl_stage == END_EFFECTOR else -1,
+                              ranges, bs)
+        if bad >= 0:
+            istate[S_FAIL_BOOM] = bad
+            istate[S_STATUS] = STATUS_BOOM_RANGE
             break
     return istate[S_STATUS]
 
