@@ -104,7 +104,7 @@ def test_a_grip_just_inside_its_cone_holds_and_just_outside_lets_go():
     d = res.data
     assert res.metrics["safety"]["grips"]["slips"] == 0
     normals = anchor_normals3(strong)[list(strong.start.grasp)]
-    x = rock_forces(strong, d, 0, 1)          # row 1 holds the efforts applied in step 0
+    x = rock_forces(strong, d, 0, 0)          # row 0 holds the efforts applied in step 0
     assert np.abs(x).max() > 0.1
     # the logged margins (state and efforts of one row) are the cone's, from these forces
     xr = rock_forces(strong, d, 5, 5)
