@@ -774,17 +774,11 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
             _enter_target3(stage, moving, regrasp, istate[S_TARGET], plan_target, z, grips,
                            attached, ref, tip_ref, istate)
         k = istate[S_TARGET]
-        # the log row of this step (state before the step, commands of the previous one)
-        if step >= next_log:
-            row = istate[S_NLOG]
-            if row < log.shape[0]:
-                _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
-                          tip_ref, shoulders, axes, grips, attached, cmd, applied, prm, R, W, tri,
-                          c)
-                _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
-                            R, W, tri, c)
-                istate[S_NLOG] = row + 1
-            next_log += log_every
+        # the step limit, as in the plane: after target switching, so that a target reached on
+        # the last state ends the run done
+        if step >= istate[S_MAX_STEPS]:
+            istate[S_STATUS] = STATUS_TIMEOUT
+            break
         # 2. the scenario's grasp failure
         if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
             if attached[fail_boom]:
@@ -822,17 +816,24 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
                 if not let_go(istate, j, LOST_SLIP, step, stage):
                     break
                 _free_tip(j, z, grips, attached, istate)
+        # the log row of this step, as in the plane: the state before the step and the efforts
+        # applied over it (after command, limits, noise and the slip test)
+        if step >= next_log:
+            row = istate[S_NLOG]
+            if row < log.shape[0]:
+                _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
+                          tip_ref, shoulders, axes, grips, attached, cmd, applied, prm, R, W, tri,
+                          c)
+                _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
+                            R, W, tri, c)
+                istate[S_NLOG] = row + 1
+            next_log += log_every
         # 5. the plant
         plant_step3(z, shoulders, axes, grips, attached, applied, istate[S3_MOVING], prm, R,
                     stages)
         istate[S_STEP] = step + 1
-        # failure checks: a boom the controller found out of range, a state no longer finite
-        bad = _booms_in_range(shoulders, belief, ctrl_boom if ctrl_stage == END_EFFECTOR else -1,
-                              ranges, bs)
-        if bad >= 0:
-            istate[S_FAIL_BOOM] = bad
-            istate[S_STATUS] = STATUS_BOOM_RANGE
-            break
+        # failure checks, in the plane's order: a state no longer finite or too fast (diverged
+        # wins), then a boom the controller found out of range
         ok = True
         for j in range(z.shape[0]):
             if not math.isfinite(z[j]):
@@ -841,8 +842,11 @@ def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_bo
         if not ok or speed2 > vmax * vmax:
             istate[S_STATUS] = STATUS_DIVERGED
             break
-        if step + 1 >= istate[S_MAX_STEPS]:
-            istate[S_STATUS] = STATUS_TIMEOUT
+        bad = _booms_in_range(shoulders, belief, ctrl_boom if ctrl_stage == END_EFFECTOR else -1,
+                              ranges, bs)
+        if bad >= 0:
+            istate[S_FAIL_BOOM] = bad
+            istate[S_STATUS] = STATUS_BOOM_RANGE
             break
     return istate[S_STATUS]
 
