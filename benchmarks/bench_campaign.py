@@ -40,7 +40,7 @@ def loop_rate(scenario, repeat: int) -> tuple[float, float]:
     from reachbot.simulation.runner import run_kernel
 
     if isinstance(scenario, Scenario3D):
-        from reachbot.simulation.runner3d import run_kernel3 as run_kernel
+        from reachbot.simulation.runner import run_kernel as run_kernel
     run_kernel(scenario)  # compile or load the cache
     wall = cpu = 0.0
     for _ in range(repeat):

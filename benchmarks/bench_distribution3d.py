@@ -112,7 +112,7 @@ def main() -> None:
     print(f"{args.stances} random stances, {n} anchored booms, best of {args.repeat}")
     per_call = {}
     statuses = {}
-    for method, name in ((0, "pinv"), (D3.PRETENSION3, "pretension"), (D3.QP3, "qp")):
+    for method, name in ((0, "pinv"), (D3.PRETENSION, "pretension"), (D3.QP, "qp")):
         sl = slice(0, 2)
         run_loop(method, data["p"][sl], data["contacts"][sl], data["bs"][sl],
                  data["normals"][sl], mask, limits, st, data["w"][sl], work, C, M, lam, status)
@@ -129,7 +129,7 @@ def main() -> None:
 
     k = min(args.reference, args.stances)
     x = np.zeros((n, 3))
-    for name, method in (("pretension", D3.PRETENSION3), ("qp", D3.QP3)):
+    for name, method in (("pretension", D3.PRETENSION), ("qp", D3.QP)):
         agree = 0
         worst = 0.0
         t_all = t_solve = 0.0

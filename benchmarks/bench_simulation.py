@@ -19,10 +19,10 @@ Both are measured in this run on the default hallway traversal:
   ``module``: four booms, RK4 at 1 kHz, logging every 10 ms):
 
   - ``3d compiled loop``: the whole traversal in the compiled 3D loop
-    (:class:`reachbot.simulation.runner3d.KernelState3`);
+    (:class:`reachbot.simulation.runner.KernelState`);
   - ``3d mujoco mj_step``: MuJoCo's raw ``mj_step`` of the same robot with the same integrator
     (the plant model of :mod:`reachbot.mujoco.mjcf3d`, RK4 at the scenario's ``dt``) on states of
-    that traversal: the MuJoCo closed loop (:class:`reachbot.mujoco.plant3d.MujocoLoop3`) runs
+    that traversal: the MuJoCo closed loop (:class:`reachbot.mujoco.plant.MujocoLoop`) runs
     its first ``--mj-time`` simulated seconds and saves its full integration state (positions,
     velocities, controls, active grips, warm start) and grip sites every ``--sample-every``
     steps; each saved state is restored and stepped ``--burst`` times with its efforts held, by
@@ -105,9 +105,9 @@ def reference_rate(scenario, n_steps: int, seed: int = 0) -> float:
 def compiled_rate3(scenario) -> tuple[float, int]:
     """Steps/s (CPU time) of the compiled 3D loop over the whole traversal, and its steps."""
     from reachbot.simulation import layout3d as L3
-    from reachbot.simulation.runner3d import KernelState3
+    from reachbot.simulation.runner import KernelState
 
-    state = KernelState3(scenario)
+    state = KernelState(scenario)
     t0 = time.process_time()
     state.advance(10**9)
     elapsed = time.process_time() - t0
@@ -120,9 +120,9 @@ def mujoco_states3(scenario, sim_time: float, every: int):
     first ``sim_time`` seconds."""
     from bench_mujoco import loop_states
 
-    from reachbot.mujoco.plant3d import MujocoLoop3
+    from reachbot.mujoco.plant import MujocoLoop
 
-    return loop_states(MujocoLoop3(scenario), every, int(round(sim_time / scenario.sim.dt)))
+    return loop_states(MujocoLoop(scenario), every, int(round(sim_time / scenario.sim.dt)))
 
 
 def bench_mujoco_planar(args, scenario) -> None:
@@ -152,11 +152,11 @@ def bench3d(args) -> None:
     import mujoco
     from bench_mujoco import raw_rate
 
-    from reachbot.mujoco.plant3d import MujocoLoop3
+    from reachbot.mujoco.plant import MujocoLoop
 
     sc = reachbot.load_scenario(args.scenario_3d)
     compiled_rate3(sc)                                     # warm up: compile or load the cache
-    MujocoLoop3(sc).advance(100)
+    MujocoLoop(sc).advance(100)
     loop, spec, states = mujoco_states3(sc, args.mj_time, args.sample_every)
     if not states:
         raise SystemExit(f"the MuJoCo run of {sc.name} ended before its first sample")

@@ -35,3 +35,31 @@ def one_line_error(result) -> str:
     lines = [ln for ln in text.splitlines() if ln.strip()]
     assert len(lines) == 1, text
     return lines[0]
+
+
+def markdown_tables(text: str) -> list[list[list[str]]]:
+    """Every Markdown (GitHub) table in ``text``, each as its rows of cells (header first,
+    without the delimiter row), asserted well formed: a header row, a delimiter row of as many
+    cells, each ``---``, ``:---``, ``---:`` or ``:---:``, and body rows of as many cells."""
+    import re
+
+    def cells(line: str) -> list[str]:
+        inner = line.strip()
+        assert inner.startswith("|") and inner.endswith("|"), line
+        return [c.strip() for c in re.split(r"(?<!\\)\|", inner[1:-1])]
+
+    tables, block = [], []
+    for line in text.splitlines() + [""]:
+        if line.lstrip().startswith("|"):
+            block.append(line)
+            continue
+        if block:
+            assert len(block) >= 2, block
+            head, delim, *body = (cells(b) for b in block)
+            assert len(delim) == len(head), (head, delim)
+            assert all(re.fullmatch(r":?-{3,}:?", c) for c in delim), delim
+            for row in body:
+                assert len(row) == len(head), (head, row)
+            tables.append([head, *body])
+            block = []
+    return tables

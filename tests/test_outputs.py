@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import tempfile
 import threading
 
 import numpy as np
@@ -210,3 +212,61 @@ def test_json_text_is_strict():
     assert back == {"a": None, "b": [1.0, None, None], "c": None, "d": [0, 1, 2],
                     "e": [2, True], "f": {"g": 1.5}}
     json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict constant {c}"))
+
+
+def _raise_terminated(signum, frame):
+    from reachbot.errors import Terminated
+
+    raise Terminated(signum)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("when", ["after mkdtemp", "after rmdir"])
+def test_a_signal_during_the_writability_probe_leaves_no_probe_folder(tmp_path, monkeypatch,
+                                                                       sig, when):
+    """The probe of every output place (check_file, check_folder) creates and removes a folder:
+    a signal arriving between the two is held back until the folder is gone, then raised."""
+    from reachbot.errors import Terminated
+
+    real_mkdtemp, real_rmdir = tempfile.mkdtemp, os.rmdir
+
+    def mkdtemp(*args, **kwargs):
+        made = real_mkdtemp(*args, **kwargs)
+        if when == "after mkdtemp":
+            os.kill(os.getpid(), sig)
+        return made
+
+    def rmdir(path, *args, **kwargs):
+        real_rmdir(path, *args, **kwargs)
+        if when == "after rmdir":
+            os.kill(os.getpid(), sig)
+
+    monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
+    monkeypatch.setattr(os, "rmdir", rmdir)
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        with pytest.raises(KeyboardInterrupt if sig == signal.SIGINT else Terminated):
+            check_file(tmp_path / "replay.html", signature="x")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert os.listdir(tmp_path) == []
+
+
+def test_atomic_file_makes_the_missing_folders_and_removes_them_on_failure(tmp_path):
+    from reachbot.outputs import atomic_file
+
+    out = tmp_path / "new" / "sub" / "x.gif"
+    with atomic_file(out, signature="") as tmp:
+        assert tmp.parent == out.parent and tmp.name.startswith(".x.gif.tmp-")
+        tmp.write_bytes(b"GIF89a")
+    assert out.read_bytes() == b"GIF89a" and os.listdir(out.parent) == ["x.gif"]
+    other = tmp_path / "other" / "deeper" / "y.gif"
+    with pytest.raises(RuntimeError):
+        with atomic_file(other, signature="") as tmp:
+            tmp.write_bytes(b"half")
+            raise RuntimeError("the writer failed")
+    assert sorted(os.listdir(tmp_path)) == ["new"]          # nothing half-written is left
+    with pytest.raises(OutputError, match="could not be written"):
+        with atomic_file(other, signature="") as tmp:
+            raise OSError(28, "No space left on device")
+    assert sorted(os.listdir(tmp_path)) == ["new"]

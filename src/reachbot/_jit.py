@@ -31,12 +31,22 @@ import hashlib
 import os
 from pathlib import Path
 
+import warnings
+
 import numba
 from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
+
+# numba's internal pedantic check on the SSA form of functions inlined into the closed loop
+# (reachbot.simulation.loop: a hook with more than one return) warns of variables "not in scope"
+# that its own inliner renamed; the compiled code is unaffected (the loop's logs are
+# bit-identical to the hand-inlined loops they replaced, benchmarks/log_digest.py).
+warnings.filterwarnings("ignore", message=r"variable '.*' is not in scope",
+                        category=NumbaIRAssumptionWarning)
 
 
 #: Where every compiled function, and every function inlined into one, is written.
-COMPILED_SOURCES = ("_jit.py", "model", "control", "simulation")
+COMPILED_SOURCES = ("_jit.py", "model", "control", "simulation", "mujoco")
 
 
 def source_hash(root: Path | None = None) -> str:

@@ -79,7 +79,7 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
 
 
 #: The figures :meth:`SimulationResult.plot` draws, in either dimension.
-PLOTS = ("overview", "errors", "efforts")
+PLOTS = ("overview", "errors", "efforts", "safety")
 
 
 def _layout(dim: int):
@@ -97,8 +97,7 @@ class SimulationResult:
     """What one simulated traversal produced, in either dimension and on either plant.
 
     What differs between the dimensions (the log's columns, the figures, the piecewise-constant
-    columns of the file) is chosen by the scenario's dimension. ``SpatialResult`` is another
-    name of this class, kept for code that imports it.
+    columns of the file) is chosen by the scenario's dimension.
 
     Attributes
     ----------
@@ -131,6 +130,13 @@ class SimulationResult:
     def ok(self) -> bool:
         """Whether every waypoint was reached."""
         return self.message is None
+
+    @property
+    def safe(self) -> bool:
+        """Whether no boom's factor of safety fell below 1 and no grip slipped
+        (``metrics["safety"]["safe"]``, :func:`reachbot.analysis.metrics.safety_metrics`); a
+        finished run may be unsafe (``reachbot run --strict`` exits 1 on it)."""
+        return bool(self.metrics["safety"]["safe"])
 
     @property
     def plan(self):
@@ -171,10 +177,11 @@ class SimulationResult:
 
         Parameters
         ----------
-        kind : {"overview", "errors", "efforts"}
+        kind : {"overview", "errors", "efforts", "safety"}
             The traversal overview (paper Figure full_trajectory), body and end-effector errors
-            (Figure nominal) or the joint efforts with their limits (in 3D the figures of
-            :mod:`reachbot.figures.spatial`).
+            (Figure nominal), the joint efforts with their limits (in 3D the figures of
+            :mod:`reachbot.figures.spatial`) or each boom's factor of safety, tension and grip
+            margin (:func:`reachbot.figures.safety.plot_safety`, both dimensions).
         **kwargs
             Passed to the figure function in :mod:`reachbot.figures`.
 
@@ -192,11 +199,9 @@ class SimulationResult:
         if not isinstance(kind, str) or kind not in PLOTS:
             raise InputError("kind", f"unknown plot {kind!r}: give one of "
                              f"{', '.join(map(repr, PLOTS))}")
-        if self.dimension == 3:
-            from reachbot.figures.spatial import FIGURES3 as figures
-        else:
-            from reachbot.figures import FIGURES as figures
-        return figures[kind](self, **kwargs)
+        from reachbot.figures import figures_of
+
+        return figures_of(self.dimension)[kind](self, **kwargs)
 
     def save(self, out: str | Path, figures: bool = True, animate=False) -> Path:
         """Write the run folder: trajectory, metrics, resolved scenario, figures.
@@ -212,7 +217,7 @@ class SimulationResult:
             empty); anything else is refused and left as it is.
         figures : bool
             Also write the PNG figures (in 3D ``overview.png``, ``errors.png`` and
-            ``efforts.png`` of :mod:`reachbot.figures.spatial`).
+            ``efforts.png`` of :mod:`reachbot.figures.spatial`; ``safety.png`` in both).
         animate : bool, str or sequence of str
             Also write ``animation.gif`` (``True`` or ``"gif"``) and/or ``animation.mp4``
             (``"mp4"``: H.264, drawn from the saved folder by :mod:`reachbot.replay.video`).
@@ -257,27 +262,12 @@ class SimulationResult:
         return Path(out)
 
     def _save_figures(self, folder: Path, still: bool, gif: bool) -> None:
-        """The PNG figures (``still``) and ``animation.gif`` (``gif``) of the run folder: in the
-        plane :func:`reachbot.figures.save_all`, in 3D
-        :func:`reachbot.figures.spatial.save_all3` and
-        :func:`reachbot.figures.animation3d.save_animation3`."""
-        if self.dimension == 3:
-            if still:
-                from reachbot.figures.spatial import save_all3
-
-                save_all3(self, folder)
-            if gif:
-                from reachbot.figures.animation3d import save_animation3
-
-                save_animation3(self, folder / "animation.gif")
-        elif still or gif:
+        """The PNG figures (``still``) and ``animation.gif`` (``gif``) of the run folder
+        (:func:`reachbot.figures.save_all`, either dimension)."""
+        if still or gif:
             from reachbot import figures as figs
 
             figs.save_all(self, folder, animate=gif, still=still)
-
-
-#: The former name of the 3D result, now the same class as :class:`SimulationResult`.
-SpatialResult = SimulationResult
 
 
 def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict | None = None,
@@ -353,10 +343,6 @@ def simulate(scenario: Scenario | str | Path | None = None, *, progress=None, st
         If the scenario (with overrides) is malformed or impossible.
     """
     sc = resolve(scenario, **overrides)
-    if sc.dimension == 3:
-        from reachbot.simulation.runner3d import run_kernel3
-
-        return build_result(sc, run_kernel3(sc, progress=progress), stance=stance, rows=rows)
     return build_result(sc, run_kernel(sc, progress=progress), stance=stance, rows=rows)
 
 
@@ -394,4 +380,4 @@ def simulate_mujoco(scenario: Scenario | str | Path | None = None, **kwargs) -> 
                         recorded={**versions(), "mujoco": mujoco.__version__})
 
 
-__all__ = ["SimulationResult", "SpatialResult", "build_result", "simulate", "simulate_mujoco"]
+__all__ = ["SimulationResult", "build_result", "simulate", "simulate_mujoco"]

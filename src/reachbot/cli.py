@@ -21,13 +21,72 @@ from rich.console import Console  # noqa: E402
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from reachbot.console import fail, literal  # noqa: E402
+from reachbot.console import counted, fail, literal  # noqa: E402
 from reachbot.errors import OutputError, ScenarioError  # noqa: E402
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+class _OneLineUsageErrors(typer.core.TyperGroup):
+    """The command group of ``reachbot``: every usage error (a bad option value, an option
+    without its value, an unknown option or command) is one ``error:`` line and exit 2, the
+    one place where click's and typer's multi-line usage boxes are reformatted."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        ex = _click_exceptions()
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except ex.NoArgsIsHelpError as exc:    # ``reachbot`` alone: the help (printed), exit 2
+            raise SystemExit(exc.exit_code) from None
+        except ex.UsageError as exc:
+            _console.line(usage_error_line(exc), style="bold red", prefix="error:")
+            raise SystemExit(exc.exit_code) from None
+        except ex.ClickException as exc:
+            _console.line(" ".join(exc.format_message().split()), style="bold red",
+                          prefix="error:")
+            raise SystemExit(exc.exit_code) from None
+        except typer.Abort:
+            _console.line("aborted", style="bold red", prefix="error:")
+            raise SystemExit(1) from None
+        raise SystemExit(code if isinstance(code, int) else 0)
+
+
+def _click_exceptions():
+    """The exceptions module of the click that typer runs on (typer 0.2x vendors its own)."""
+    try:
+        from typer._click import exceptions
+    except ImportError:
+        from click import exceptions
+    return exceptions
+
+
+def usage_error_line(exc) -> str:
+    """One line for a click usage error: the reason, then where the command's help is."""
+    text = " ".join(exc.format_message().split())
+    ctx = getattr(exc, "ctx", None)
+    path = getattr(ctx, "command_path", None) if ctx is not None else None
+    return f"{text} (see '{path} --help')" if path else text
+
+
+app = typer.Typer(cls=_OneLineUsageErrors, add_completion=False, no_args_is_help=True,
                   help="Model, control and simulate ReachBot (Schneider et al., IEEE Aerospace 2022).")
 err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
+
+
+def _print_version(value: bool) -> None:
+    """``reachbot --version``: print ``reachbot X.Y.Z`` and exit 0."""
+    if value:
+        import reachbot
+
+        out.print(f"reachbot {reachbot.__version__}", markup=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", callback=_print_version,
+                                          is_eager=True, help="Print the version and exit.")):
+    """Model, control and simulate ReachBot (Schneider et al., IEEE Aerospace 2022)."""
 
 
 def _fail_scenario(exc: ScenarioError) -> None:
@@ -59,6 +118,9 @@ def run(
              "H.264, see reachbot animate)."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the PNG figures."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or summary."),
+    strict: bool = typer.Option(False, "--strict", help="Exit 1 (after writing the run folder) "
+                                "if a boom's factor of safety fell below 1 or a grip slipped "
+                                "(as sim.strict = true)."),
 ):
     """Simulate a traversal and write its run folder."""
     from reachbot.api import simulate
@@ -110,6 +172,10 @@ def run(
         _summary(result, folder, wall)
     if not result.ok:
         fail(result.message, code=1, prefix="run failed:")
+    if (strict or sc.sim.strict) and not result.safe:
+        from reachbot.analysis.metrics import safety_warning
+
+        fail(safety_warning(result.metrics["safety"]), code=1, prefix="run unsafe (strict):")
 
 
 def _animate_formats(value: Optional[str]) -> tuple:
@@ -137,7 +203,7 @@ def _summary(result, folder: Path, wall: float) -> None:
                          no_wrap=True)
     for w in m["waypoints"]:
         move = (f"({w['target'][0]:.2f}, {w['target'][1]:.2f}, {w['target'][2]:.2f})"
-                if w["kind"] == "body" else f"boom {w['boom']} -> {w['anchor']}")
+                if w["kind"] == "body" else f"boom {w['boom']} -> anchor {w['anchor']}")
         table.add_row(str(w["number"]), "body" if w["kind"] == "body" else "EE", move,
                       "yes" if w["reached"] else "[red]no[/]",
                       "-" if w["reach_time"] is None else f"{w['reach_time']:.1f}",
@@ -145,13 +211,12 @@ def _summary(result, folder: Path, wall: float) -> None:
                       "-" if w["peak_path_deviation"] is None
                       else f"{1e3 * w['peak_path_deviation']:.1f}")
     out.print(table)
-    clipped = m["clipped_fraction"]
-    worst = max(clipped, key=clipped.get)
-    lines = [f"waypoints reached {tot['waypoints_reached']}/{tot['waypoints']}, sim time "
+    waypoints = "waypoint" if tot["waypoints"] == 1 else "waypoints"   # "waypoint reached 1/1"
+    lines = [f"{waypoints} reached {tot['waypoints_reached']}/{tot['waypoints']}, sim time "
              f"{m['sim_time']:.1f} s ({m['steps']} steps), body path "
              f"{tot['body_path_length']:.2f} m",
-             f"peak force {tot['peak_force']:.2f} N, peak torque {tot['peak_torque']:.2f} N m, "
-             f"most clipped {worst} ({100 * clipped[worst]:.1f}% of steps)"]
+             f"peak force {tot['peak_force']:.2f} N, peak torque {tot['peak_torque']:.2f} N m",
+             _clipped(m["clipped_fraction"])]
     sf = m["safety"]
     dist = sf["distribution"]
     if sf["least_fos"] is None:
@@ -161,13 +226,23 @@ def _summary(result, folder: Path, wall: float) -> None:
                      f"{sf['least_fos']:.2f} (boom {sf['least_fos_boom']}, t = "
                      f"{sf['least_fos_time']:.1f} s)")
         lines.append(f"  set by {sf['least_fos_mode']}")
-        if sf["least_fos"] < 1.0:
+        if sf["first_below_one_time"] is not None:
             # a crossed limit is said, not only logged: the structure model says the boom fails
-            lines.append(f"  BELOW 1: boom {sf['least_fos_boom']} would fail; "
-                         f"{100 * sf['fos_below_one']:.1f}% of logged rows below 1")
+            lines.append(f"  BELOW 1: boom {sf['least_fos_boom']} would fail at t = "
+                         f"{sf['least_fos_time']:.1f} s in waypoint {sf['least_fos_waypoint']}")
+            lines.append(f"  {100 * sf['fos_below_one']:.1f}% of logged rows below 1, the first "
+                         f"at t = {sf['first_below_one_time']:.1f} s")
     gm = "-" if sf["least_grip_margin"] is None else f"{sf['least_grip_margin']:.1f} N"
     lines.append(f"least grip margin {gm}, non-optimal distribution steps "
                  f"{dist['nonoptimal_steps']}")
+    if sf["first_slip_time"] is not None:
+        lines.append(f"  SLIP: the grip of boom {sf['first_slip_boom']} left its cone at t = "
+                     f"{sf['first_slip_time']:.1f} s in waypoint {sf['first_slip_waypoint']}")
+    if sf["remedy"] is not None:
+        import textwrap
+
+        lines += textwrap.wrap(f"remedy: {sf['remedy']}", 78, initial_indent="  ",
+                               subsequent_indent="    ")
     held = m.get("held_body")
     if held is not None:
         lines.append(f"held body (frozen): {held['momentum_removed']:.3f} N s of momentum "
@@ -178,6 +253,17 @@ def _summary(result, folder: Path, wall: float) -> None:
         out.print(line, markup=False)
     _grip_summary(sf["grips"])
     out.print(f"wrote {literal(folder)} in {wall:.1f} s")
+
+
+def _clipped(clipped: dict) -> str:
+    """The summary's words on clipping: the joint clipped most often, named in words
+    (:func:`reachbot.analysis.metrics.joint_words`), or that none was."""
+    from reachbot.analysis.metrics import joint_words
+
+    worst = max(clipped, key=clipped.get, default=None)
+    if worst is None or clipped[worst] == 0.0:
+        return "no effort clipped"
+    return f"most clipped: {joint_words(worst)} ({100 * clipped[worst]:.1f}% of steps)"
 
 
 def _grip_summary(g: dict) -> None:
@@ -214,7 +300,8 @@ def check(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML fil
 
     dim = sc.dimension
     booms = f", {sc.n_booms} booms" if dim == 2 and sc.robot.booms is not None else ""
-    out.print(f"{sc.name}: valid ({len(sc.waypoint)} waypoints{', 3D' if dim == 3 else ''}"
+    out.print(f"{sc.name}: valid ({counted(len(sc.waypoint), 'waypoint')}"
+              f"{', 3D' if dim == 3 else ''}"
               f"{booms})", markup=False)
     if dim == 3:
         from reachbot.planning.feasibility3d import hold_report

@@ -3,7 +3,8 @@
 - :func:`fail` prints one ``error: ...`` line and exits with a status (2 by default). The
   message is printed literally: text from users (scenario names, paths) may hold ``[...]``,
   which rich would otherwise take for markup, or bytes a terminal cannot show.
-- :func:`literal` makes user text safe inside a rich markup string.
+- :func:`literal` makes user text safe inside a rich markup string; :func:`counted` says a
+  count with its noun (``"1 waypoint"``, ``"2 waypoints"``).
 - :func:`install_signal_handlers` (called by :func:`reachbot.cli.main`) turns SIGINT into
   :class:`KeyboardInterrupt` and SIGTERM into :class:`reachbot.errors.Terminated`, so that the
   ``finally`` blocks of the writers remove their temporary files; the command line then exits
@@ -43,6 +44,12 @@ def err_console():
 
         _err = Console(stderr=True, highlight=False)
     return _err
+
+
+def counted(n: int, noun: str) -> str:
+    """``n`` and ``noun``, plural unless ``n`` is 1: ``"1 waypoint"``, ``"14 waypoints"``
+    (a noun whose plural adds an s)."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def printable(text) -> str:

@@ -256,13 +256,44 @@ def _existing_parent(full: Path, field: str, shown: str) -> Path:
 
 def _probe(folder: Path, field: str, shown: str) -> None:
     """Create and remove a folder in ``folder``: the only check that also holds for root and
-    for read-only file systems."""
+    for read-only file systems. SIGINT and SIGTERM are held back meanwhile (delivered once the
+    probe is gone), so that an interrupt never leaves a ``.reachbot-probe-*`` folder behind."""
+    with _signals_deferred():
+        try:
+            probe = tempfile.mkdtemp(prefix=".reachbot-probe-", dir=folder)
+            os.rmdir(probe)
+        except OSError as exc:
+            raise OutputError(field, shown, f"cannot be written: {printable(folder)} is not "
+                              f"writable ({exc.strerror or exc})") from None
+
+
+@contextmanager
+def _signals_deferred():
+    """SIGINT and SIGTERM that arrive during the block are acted on once it ends, by the
+    handlers that were in place (so an interrupt raised by them cannot fall between creating
+    something and removing it). Python runs signal handlers in the main thread only; elsewhere
+    nothing is interrupted and nothing changes."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {}
     try:
-        probe = tempfile.mkdtemp(prefix=".reachbot-probe-", dir=folder)
-        os.rmdir(probe)
-    except OSError as exc:
-        raise OutputError(field, shown, f"cannot be written: {printable(folder)} is not "
-                          f"writable ({exc.strerror or exc})") from None
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, lambda n, frame: caught.append(n))
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+        for signum in dict.fromkeys(caught):
+            handler = previous.get(signum)
+            if callable(handler):
+                handler(signum, None)
+            elif handler in (signal.SIG_DFL, None):
+                signal.raise_signal(signum)
 
 
 def _refuse_link(st, full: Path, field: str, shown: str) -> None:
@@ -534,14 +565,18 @@ def replace_folder(path, kind: str, field: str = "out"):
             remove_created(created)
 
 
-def write_file(path, text: str | bytes, field: str = "--output",
-               signature: str = MJCF_SIGNATURE) -> Path:
-    """Write a text (or, given bytes, a binary) file atomically after :func:`check_file`
-    (temporary file beside it, then rename); an interrupt leaves no temporary file.
+@contextmanager
+def atomic_file(path, field: str = "--output", signature: str = MJCF_SIGNATURE,
+                suffix: str = ""):
+    """Write a file atomically after :func:`check_file`: yields a temporary file beside the
+    place (its missing folders created, as ``mkdir -p``), for the caller to fill; once the block
+    ends it is renamed into place. An error or an interrupt removes the temporary file and the
+    folders created for it.
 
     Raises
     ------
     reachbot.errors.OutputError
+        The place cannot be written (also for an ``OSError`` inside the block).
     """
     full = check_file(path, field, signature)
     shown = _shown(path)
@@ -550,14 +585,11 @@ def write_file(path, text: str | bytes, field: str = "--output",
     try:
         try:
             created = _make_parents(full.parent)
-            fd, name = tempfile.mkstemp(prefix=f".{_short(full.name)}.tmp-", dir=full.parent)
+            fd, name = tempfile.mkstemp(prefix=f".{_short(full.name)}.tmp-", suffix=suffix,
+                                        dir=full.parent)
+            os.close(fd)
             tmp = Path(name)
-            if isinstance(text, bytes):
-                with os.fdopen(fd, "wb") as fh:
-                    fh.write(text)
-            else:
-                with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                    fh.write(text)
+            yield tmp
             os.chmod(tmp, 0o644)
             from reachbot.console import check_interrupt
 
@@ -574,7 +606,22 @@ def write_file(path, text: str | bytes, field: str = "--output",
             except OSError:
                 pass
             remove_created(created)
-    return full
+
+
+def write_file(path, text: str | bytes, field: str = "--output",
+               signature: str = MJCF_SIGNATURE) -> Path:
+    """Write a text (or, given bytes, a binary) file atomically (:func:`atomic_file`).
+
+    Raises
+    ------
+    reachbot.errors.OutputError
+    """
+    with atomic_file(path, field, signature) as tmp:
+        if isinstance(text, bytes):
+            tmp.write_bytes(text)
+        else:
+            tmp.write_text(text, encoding="utf-8")
+    return _target(path, field)
 
 
 # --- JSON -------------------------------------------------------------------------------------

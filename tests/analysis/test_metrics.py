@@ -35,14 +35,21 @@ def module3(waypoints, **tables):
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """``metrics.json`` of a planar and of a 3D run, each with a forced grasp failure (so that
-    the grip entries hold values), and the 3D result."""
+def results():
+    """A planar and a 3D run, each with a forced grasp failure (so that the grip entries hold
+    values)."""
     fail = {"boom": 0, "waypoint": 1, "delay": 2.0}
     planar = reachbot.simulate(DATA / "short.toml", **{"sim.grip_release": True,
                                                        "failure": fail})
     spatial = reachbot.simulate(module3(load_data("module")["waypoint"][:2],
                                         failure={"boom": 0, "waypoint": 1, "delay": 5.0}))
+    return planar, spatial
+
+
+@pytest.fixture(scope="module")
+def runs(results, tmp_path_factory):
+    """``metrics.json`` of the two :func:`results`, and the 3D result."""
+    planar, spatial = results
     out = tmp_path_factory.mktemp("metrics")
     files = [json.loads((r.save(out / name, figures=False) / "metrics.json").read_text())
              for name, r in (("planar", planar), ("spatial", spatial))]
@@ -92,6 +99,14 @@ def test_both_dimensions_have_the_same_keys(runs):
     for m, dim in ((planar, 2), (spatial, 3)):
         n = len(m["loads"])
         assert set(m["clipped_fraction"]) == {f"{j}{i}" for j in JOINTS[dim] for i in range(n)}
+    # the safety verdict, in both: where the factor of safety first fell below 1, the first
+    # grip that slipped, whether the run was safe and what would make it so
+    verdict = {"least_fos_waypoint", "first_below_one_time", "first_below_one_boom",
+               "first_slip_time", "first_slip_boom", "first_slip_waypoint", "safe", "remedy"}
+    for m in (planar, spatial):
+        assert verdict <= set(m["safety"])
+        assert isinstance(m["safety"]["safe"], bool)
+        assert (m["safety"]["remedy"] is None) == m["safety"]["safe"]
     # the same meaning: a stance that held says so the same way (no -1 in one of them)
     for m in (planar, spatial):
         g = m["safety"]["grips"]
@@ -136,3 +151,61 @@ def test_3d_safety_is_what_its_log_says(runs):
         assert entry["max_lateral"] == np.abs(d[f"lateral{b}"]).max()
         assert entry["least_fos"] == fin[b].min()
     assert sf["distribution"]["method"] == sc.controller.distribution
+
+
+def _check_safety_facts(res) -> None:
+    """A run's ``safety`` verdict against its log: the first row on which a boom's factor of
+    safety is below 1, the least row's waypoint, the first row on which an anchored grip's
+    margin is beyond its slip tolerance (or an earlier release by slipping), ``safe`` and the
+    remedy."""
+    d, sc, sf = res.data, res.scenario, res.metrics["safety"]
+    t = d["t"]
+    n = sc.n_booms
+    fos = np.array([d[f"fos{i}"] for i in range(n)])
+    fos = np.where(np.isfinite(fos), fos, np.inf)
+    below = np.flatnonzero((fos < 1.0).any(axis=0))
+    if below.size:
+        k = below[0]
+        assert (sf["first_below_one_time"], sf["first_below_one_boom"]) == (
+            t[k], int(np.argmin(fos[:, k])))
+        assert sf["least_fos"] < 1.0
+    else:
+        assert sf["first_below_one_time"] is None and sf["first_below_one_boom"] is None
+    least = int(np.argmin(fos.min(axis=0)))
+    assert sf["least_fos_time"] == t[least]
+    assert sf["least_fos_waypoint"] == int(d["waypoint"][least])
+    margin = np.array([d[f"grip_margin{i}"] for i in range(n)])
+    slipped = np.flatnonzero((np.nan_to_num(margin, nan=np.inf) < -sc.sim.slip_tolerance)
+                             .any(axis=0))
+    g = sf["grips"]
+    times = ([t[slipped[0]]] if slipped.size else []) + (
+        [g["release_time"]] if g["release_cause"] == "slip" else [])
+    assert sf["first_slip_time"] == (min(times) if times else None)
+    assert sf["safe"] == (not below.size and not times)
+    if sf["safe"]:
+        assert sf["remedy"] is None
+    elif sc.controller.distribution != "qp":
+        assert sf["remedy"].startswith('set controller.distribution = "qp"')
+        assert ("grip inside its cone" in sf["remedy"]) == bool(times)
+        assert ("controller.fos" in sf["remedy"]) == bool(below.size)
+    assert res.safe == sf["safe"]
+
+
+def test_safety_verdict_is_what_the_log_says(results):
+    for res in results:
+        _check_safety_facts(res)
+
+
+@pytest.mark.parametrize("overrides, safe", [
+    ({}, False),                                                   # pinv: a boom below 1
+    ({"controller.distribution": "qp"}, True),                    # qp keeps controller.fos
+    ({"robot.gripper.mu": 0.2, "robot.gripper.adhesion": 0.5}, False),      # grips slip
+    ({"robot.gripper.mu": 0.2, "robot.gripper.adhesion": 0.5,
+      "sim.grip_release": True}, False),                          # ... and let go
+])
+def test_safety_verdict_of_safe_and_unsafe_runs(overrides, safe):
+    res = reachbot.simulate(DATA / "short.toml", **overrides)
+    assert res.safe == safe
+    _check_safety_facts(res)
+    if "robot.gripper.mu" in overrides:
+        assert res.metrics["safety"]["first_slip_time"] is not None

@@ -92,3 +92,11 @@ def one_line_error(result, code=2):
     assert len(lines) == 1, result.stderr
     assert "Traceback" not in result.stderr + result.stdout
     return lines[0]
+
+
+def unsafe_count(table, ids=None) -> int:
+    """Runs of a campaign ``table`` (those of ``ids``, default all) whose ``safety.unsafe`` is
+    true, counted from the table itself."""
+    rows = dict(zip(table.column("run_id").to_pylist(),
+                    table.column("safety.unsafe").to_pylist()))
+    return sum(bool(rows[rid]) for rid in (rows if ids is None else ids))

@@ -9,11 +9,12 @@ import math
 import numpy as np
 import pytest
 from campaign_helpers import invoke, one_line_error
+from cli_helpers import markdown_tables
 
 import reachbot
 from reachbot.campaign import mass_trade_study, model_error_study, noise_study
 from reachbot.campaign.layout import LayoutExpander, auto_grasp, grasp_costs, places
-from reachbot.campaign.studies import MOVEMENTS3, _movement_runs3
+from reachbot.campaign.studies import MOVEMENTS, _movement_runs3
 from reachbot.campaign.sweep import SweepConfigError, parse_sweep
 from reachbot.planning.waypoints import BODY
 from reachbot.scenario.loader import load_scenario
@@ -86,6 +87,7 @@ def test_noise_study_summary_and_figures_3d(noise3):
     assert "body.attitude_max" in s["sigmas"][0]["metrics"]
     md = noise3.summary_markdown()
     assert "max attitude error from the active target (mrad)" in md
+    markdown_tables(md)
     assert "paper (planar hallway, σ = 0.05)" in md and "heading" not in md
     axes = noise3.plot().axes
     assert [ax.get_ylabel() for ax in axes] == ["x error (m)", "y error (m)", "z error (m)",
@@ -117,7 +119,7 @@ def test_mass_trade_3d_records_masses_it_cannot_hold(tmp_path, client):
     res = mass_trade_study(lava, masses=[40.0, 12.0], max_time=60.0, out=tmp_path,
                            client=client)
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["dimension"] == 3 and set(s["movements"]) == set(MOVEMENTS3)
+    assert s["dimension"] == 3 and set(s["movements"]) == set(MOVEMENTS[3])
     status = res.table.column("status").to_pylist()
     assert status.count("done") == 5 and status.count("invalid") == 5
     # Mars gravity: 12 kg is held within the limits, 40 kg is not (refused before running)
@@ -126,13 +128,14 @@ def test_mass_trade_3d_records_masses_it_cannot_hold(tmp_path, client):
     for entry in s["movements"].values():
         assert entry["response_time_s"][0] is not None and entry["response_time_s"][1] is None
         assert entry["fastest_kg"] == 12.0 and entry["slowed_from_kg"] == 40.0
-    (name, ov), = [(n, o) for n, o in _movement_runs3(lava, [12.0], MOVEMENTS3, True, 60.0)
+    (name, ov), = [(n, o) for n, o in _movement_runs3(lava, [12.0], MOVEMENTS[3], True, 60.0)
                    if n == "+z 0.3 m"]
     direct = reachbot.simulate(lava, **ov)
     assert s["movements"][name]["response_time_s"][0] == direct.metrics["waypoints"][0][
         "reach_time"]
     md = res.summary_markdown()
     assert "for 5 step movements" in md and "Refused before running" in md
+    markdown_tables(md)
     assert "**mean of the 5**" in md
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from campaign_helpers import SHORT, invoke, one_line_error
+from campaign_helpers import SHORT, invoke, one_line_error, unsafe_count
 
 from reachbot.campaign.cli import parse_floats
 
@@ -23,7 +23,10 @@ def test_noise_writes_and_resumes(app, tmp_path, client):
                    "--no-figures")
     assert again.exit_code == 0, again.stderr
     assert "# Process-noise study: short" in again.stdout
-    assert f"wrote {out} (4 runs, 3 from an earlier run, 0 failed)" in again.stdout
+    from reachbot.campaign.engine import RunStore
+
+    unsafe = unsafe_count(RunStore(out).read())
+    assert f"wrote {out} (4 runs, 3 from an earlier run, 0 failed, {unsafe} unsafe)" in again.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["seeds"] == [0, 1, 2]
 
@@ -180,4 +183,7 @@ def test_ctrl_c_exits_130_and_the_study_resumes(app, tmp_path, client):
     resumed = invoke(app, "noise", scenario, "--seeds", 12, "--out", out, "--scheduler",
                      client.scheduler.address, "--no-figures")
     assert resumed.exit_code == 0, resumed.stderr
-    assert f"(13 runs, {saved} from an earlier run, 0 failed)" in resumed.stdout
+    from reachbot.campaign.engine import RunStore
+
+    unsafe = unsafe_count(RunStore(out).read())
+    assert f"(13 runs, {saved} from an earlier run, 0 failed, {unsafe} unsafe)" in resumed.stdout

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 import pytest
-from campaign_helpers import SHORT
+from campaign_helpers import SHORT, unsafe_count
+from cli_helpers import markdown_tables
 from matplotlib.figure import Figure
 from PIL import Image
 
@@ -61,7 +62,11 @@ def test_noise_study(noise):
     times = [noise.table.column("traversal_time").to_pylist()[i] for i in range(5)]
     assert len(set(times)) > 1
     md = noise.summary_markdown()
-    assert "## σ = 0.05 (4 runs, 4 reached every waypoint)" in md
+    unsafe = unsafe_count(noise.table, noise.ids[0.05])
+    assert s["sigmas"][0]["unsafe_runs"] == unsafe
+    assert f"## σ = 0.05 (4 runs, 4 reached every waypoint, {unsafe} unsafe)" in md
+    assert f"{unsafe_count(noise.table)} unsafe" in md
+    markdown_tables(md)
     assert "at most 20 cm" in md and "under 5 cm" in md
     assert md.count("\n| ") >= 8
 
@@ -107,6 +112,10 @@ def test_model_error_study(tmp_path, client):
     for text in ("## First body-movement stage (waypoint 1)", "## Whole traversal",
                  "## Time to reach each waypoint (s)", "| 200 % |", "boom 3 → anchor 4"):
         assert text in md
+    whole = next(t for t in markdown_tables(md) if t[0][1] == "status")
+    assert whole[0][-1] == "unsafe runs"
+    assert [int(row[-1]) for row in whole[1:]] == [unsafe_count(res.table, [rid])
+                                                   for rid in res.ids]
     lines = [ln for ln in res.plot().axes[0].get_lines() if ln.get_gid() == "run"]
     assert len(lines) == 3
 
@@ -115,7 +124,7 @@ def test_mass_trade_study(tmp_path, client):
     res = mass_trade_study(None, masses=[60, 10, 30], out=tmp_path, client=client)
     s = check_files(tmp_path, res.FIGURES)
     assert s["masses_kg"] == [10.0, 30.0, 60.0] and res.table.num_rows == 12
-    assert set(s["movements"]) == set(MOVEMENTS)
+    assert set(s["movements"]) == set(MOVEMENTS[2])
     for entry in s["movements"].values():
         times = entry["response_time_s"]
         assert all(t is not None and 0.5 < t < 60 for t in times)
@@ -124,7 +133,7 @@ def test_mass_trade_study(tmp_path, client):
     # the response time is the reach time of the one-waypoint step scenario
     base = reachbot.load_scenario()
     x, y, phi = base.start.body
-    dx, dy, dphi = MOVEMENTS["+x 0.5 m"]
+    dx, dy, dphi = MOVEMENTS[2]["+x 0.5 m"]
     direct = reachbot.simulate(base, **{"robot.body_mass": 60.0, "sim.max_time": 120.0,
                                         "waypoint": [{"body": [x + dx, y + dy, phi + dphi]}],
                                         "planner.step": 10.0, "planner.angle_step": 10.0})
@@ -135,6 +144,11 @@ def test_mass_trade_study(tmp_path, client):
     assert s["mean"]["response_time_s"] == pytest.approx(list(mean))
     md = res.summary_markdown()
     assert "| 30 |" in md and "about 30 kg" in md and "about 60 kg" in md
+    times = markdown_tables(md)[0]
+    assert times[0][-1] == "unsafe runs"
+    assert [int(row[-1]) for row in times[1:]] == [
+        unsafe_count(res.table, [ids[i] for ids in res.ids.values()])
+        for i in range(len(res.masses))]
 
 
 def test_slow_onset():
@@ -202,6 +216,8 @@ def test_sweep_study(tmp_path, client):
     assert np.isfinite(column(table, "wp1.reach_time")).sum() == 4
     md = res.summary_markdown()
     assert md.count("| invalid |") == 4 and "Failed runs:" in md
+    (runs,) = markdown_tables(md)
+    assert [int(row[-1]) for row in runs[1:]] == [unsafe_count(table, [rid]) for rid in res.ids]
     ax = res.plot().axes[0]
     assert ax.get_ylabel() == "wp1.reach_time"
 
@@ -267,3 +283,15 @@ def test_hallway_studies_beside_the_paper(tmp_path):
     mt = mass_trade_study(None, out=tmp_path / "mt").summary()
     assert all(math.isfinite(t) for e in mt["movements"].values()
                for t in e["response_time_s"])
+
+
+def test_markdown_tables_have_as_many_cells_as_their_header():
+    from reachbot.campaign.studies import _md_table
+
+    text = _md_table(["case", "least FoS"], [["pinv", "0.52"], ["qp", "2.00"]])
+    assert markdown_tables(text) == [[["case", "least FoS"], ["pinv", "0.52"], ["qp", "2.00"]]]
+    assert text.splitlines()[1] == "| --- | ---: |"
+    with pytest.raises(ValueError, match="2 columns given 3 alignments"):
+        _md_table(["case", "least FoS"], [["pinv", "0.52"]], "lrl")
+    with pytest.raises(ValueError, match=r"rows of \[1\] cells"):
+        _md_table(["case", "least FoS"], [["pinv"]])

@@ -6,7 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from campaign_helpers import SHORT, invoke, one_line_error
+from campaign_helpers import SHORT, invoke, one_line_error, unsafe_count
+from cli_helpers import markdown_tables
 
 import reachbot
 from reachbot.analysis.metrics import segment_distance
@@ -46,6 +47,12 @@ def test_study_reports_every_case(study):
     assert qp["least_fos"] >= 2.0 * (1 - 1e-6) and qp["baseline_least_fos"] >= 2.0 * (1 - 1e-6)
     md = study.summary_markdown()
     assert "| pinv |" in md and "| qp 1 N |" in md
+    (table,) = markdown_tables(md)              # 13 delimiter cells under 12 headers before
+    assert table[0][-1] == "unsafe runs" and [row[0] for row in table[1:]] == ["pinv", "qp 1 N"]
+    for row, c in zip(table[1:], s["cases"]):
+        assert int(row[-1]) == c["unsafe_runs"] == unsafe_count(
+            study.table, [c["failure_run"], c["baseline_run"]])
+    assert int(table[2][-1]) == 0               # qp keeps controller.fos, with the failure too
     names = {p.name for p in study.folder.iterdir()}
     assert {"summary.md", "summary.json", "grasp_failure.png", "grasp_failure_summary.png"} <= names
     assert json.loads((study.folder / "summary.json").read_text())["cases"][0]["label"] == "pinv"

@@ -139,3 +139,89 @@ def test_bad_failure_and_distribution_tables_exit_2(tmp_path, extra, field):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], proc.stderr
     assert not out.exists()
+
+
+def test_version_option_prints_the_package_version():
+    import reachbot as package
+
+    proc = reachbot("--version")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"reachbot {package.__version__}"
+
+
+def test_check_counts_one_waypoint_in_the_singular(tmp_path):
+    from reachbot.console import counted
+
+    sc = tmp_path / "one.toml"
+    text = (DATA / "short.toml").read_text()
+    sc.write_text(text[:text.index("[[waypoint]]")] + "[[waypoint]]\nbody = [0.3, 2.1, 0.0]\n")
+    proc = reachbot("check", sc)
+    assert proc.returncode == 0, proc.stderr
+    assert "short: valid (1 waypoint)" in proc.stdout
+    assert (counted(1, "waypoint"), counted(0, "waypoint"), counted(14, "waypoint")) == (
+        "1 waypoint", "0 waypoints", "14 waypoints")
+
+
+def _commands(group, path=()):
+    """Every command of a click group as ``(path, command)``, the group's subgroups included."""
+    import click
+
+    for name, cmd in group.commands.items():
+        yield (*path, name), cmd
+        if isinstance(cmd, click.Group):
+            yield from _commands(cmd, (*path, name))
+
+
+def test_help_text_survives_rich_markup():
+    """Every help text of every command and option reads as written once rich has rendered it:
+    square brackets that rich would take for markup (``[[robot.booms]]``) are escaped."""
+    import typer
+    from rich.text import Text
+
+    from reachbot.cli import app
+
+    group = typer.main.get_command(app)
+    texts = [(("reachbot",), group.help or "")]
+    for path, cmd in _commands(group):
+        texts.append((path, cmd.help or ""))
+        texts += [((*path, p.name), getattr(p, "help", None) or "") for p in cmd.params]
+    assert len(texts) > 50
+    for where, text in texts:
+        assert Text.from_markup(text).plain == text.replace("\\[", "["), where
+
+
+def test_help_shows_robot_booms_literally():
+    import os
+
+    env = dict(os.environ, COLUMNS="200")
+    proc = subprocess.run([sys.executable, "-m", "reachbot.cli", "study", "grasp-failure",
+                           "--help"], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "with [[robot.booms]], their order" in proc.stdout
+
+
+def test_readme_names_only_commands_that_exist():
+    """Every ``reachbot COMMAND [SUBCOMMAND]`` the README shows (a code line or an inline code
+    span that starts with ``reachbot``) is a command, and a subcommand of a group is one of
+    its commands."""
+    import re
+
+    import click
+    import typer
+
+    from reachbot.cli import app
+
+    group = typer.main.get_command(app)
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    shown = [line.split("#")[0].strip() for block in re.findall(r"```.*?```", readme, re.S)
+             for line in block.splitlines()]
+    shown += re.findall(r"`([^`\n]+)`", re.sub(r"```.*?```", "", readme, flags=re.S))
+    named = {tuple(m.group(1, 2)) for text in shown
+             if (m := re.match(r"reachbot ([a-z][a-z0-9-]*)(?: ([a-z][a-z0-9|-]*))?", text))}
+    assert len(named) >= 10
+    for first, second in sorted(named, key=str):
+        cmd = group.commands.get(first)
+        assert cmd is not None, f"README: reachbot {first} is not a command"
+        if isinstance(cmd, click.Group) and second is not None:
+            for sub in second.split("|"):          # "study noise|model-error|..."
+                assert sub in cmd.commands, f"README: reachbot {first} {sub} is not a command"

@@ -58,12 +58,19 @@ def test_plan_writes_a_scenario_that_runs(tmp_path, cave):
 
 
 def test_plan_and_run_writes_the_plan_into_the_run_folder(tmp_path):
-    proc = reachbot("plan", "--run", "--out", tmp_path / "run", "-o", tmp_path / "h.toml", "-q")
+    proc = reachbot("plan", "--run", "--out", tmp_path / "run", "-o", tmp_path / "h.toml")
     assert proc.returncode == 0, proc.stderr
     names = {p.name for p in (tmp_path / "run").iterdir()}
-    assert {"plan.png", "plan.json", "metrics.json", "trajectory.parquet"} <= names
+    assert {"plan.png", "plan.json", "metrics.json", "trajectory.parquet", "safety.png"} <= names
     plan = json.loads((tmp_path / "run" / "plan.json").read_text())
     assert plan["moves"] <= 8 and plan["stances"][0]["stance"] == [6, 5, 0, 1]
+    # the planned run's safety is said as reachbot run says it, and only when it is unsafe
+    sf = json.loads((tmp_path / "run" / "metrics.json").read_text())["safety"]
+    unsafe = [line for line in proc.stdout.splitlines() if line.startswith("UNSAFE: ")]
+    assert len(unsafe) == (not sf["safe"])
+    if unsafe:
+        assert f"boom {sf['least_fos_boom']}, t = {sf['least_fos_time']:.1f} s" in unsafe[0]
+        assert f"  remedy: {sf['remedy']}" in proc.stdout
 
 
 def test_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path, cave):
@@ -71,7 +78,8 @@ def test_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path, cave):
     proc = reachbot("plan", cave, "--goal", "30,2", "-o", out)
     assert proc.returncode == 1
     line = one_line(proc)
-    assert "no route" in line and "farthest stance reached holds anchors" in line
+    # no anchor within reach of the goal: refused before any search
+    assert "no route" in line and "beyond the anchors' reach" in line
     assert not out.exists()
 
 

@@ -18,6 +18,7 @@ from reachbot.model.grasp import boom_tip_force, contact_wrench
 from reachbot.model.kinematics import body_corners, boom_axis
 from reachbot.simulation import kernel as K
 from reachbot.simulation import layout as L
+from reachbot.simulation.loop import apply_limits as loop_apply_limits
 from reachbot.simulation.runner import KernelState
 
 CORNERS = body_corners(0.30, 0.20)
@@ -35,6 +36,13 @@ def params(dt, clip_on=False, mass_true=MASS, inertia_true=INERTIA, method=0):
     prm[L.P_CLIP] = 1.0 if clip_on else 0.0
     prm[L.P_INTEGRATOR] = method
     return prm
+
+
+def apply_limits(cmd, prm, noise, applied, count):
+    """The loop's limits step (:func:`reachbot.simulation.loop.apply_limits`) with the planar
+    limits and clip flag of a parameter vector."""
+    limits = np.tile([prm[L.P_FORCE_LIMIT], prm[L.P_TORQUE_LIMIT]], (cmd.shape[0], 1))
+    loop_apply_limits(cmd, limits, prm[L.P_CLIP] > 0.0, noise, applied, count)
 
 
 def simulate_body(dt, t_end, kp, kd, pose0, target, clip_on=False, check=None):
@@ -56,7 +64,7 @@ def simulate_body(dt, t_end, kp, kd, pose0, target, clip_on=False, check=None):
     for k in range(n):
         K.command(K.BODY, 0, body, tip, ref, 0.0, 0.0, CORNERS, GRIPS, attached, prm, kp, kd,
                   kp[:2], kd[:2], cmd, r, x)
-        K.apply_limits(cmd, prm, noise, applied, clip_count)
+        apply_limits(cmd, prm, noise, applied, clip_count)
         if check is not None:
             check(cmd, applied)
         K.plant_step(K.BODY, 0, body, tip, CORNERS, GRIPS, attached, applied, prm, *ks)
@@ -147,7 +155,7 @@ def test_model_error_breaks_the_analytic_response():
     for _ in range(1000):
         K.command(0, 0, body, np.zeros(4), ref, 0.0, 0.0, CORNERS, GRIPS, att, prm, kp, kd,
                   kp[:2], kd[:2], cmd, r, x)
-        K.apply_limits(cmd, prm, noise, applied, cc)
+        apply_limits(cmd, prm, noise, applied, cc)
         K.plant_step(0, 0, body, np.zeros(4), CORNERS, GRIPS, att, applied, prm, *ks)
     assert abs(body[0] - analytic_error(1.0, 0.1, 4.0, 4.0)) > 1e-2
 
@@ -174,10 +182,10 @@ def test_apply_limits_noise_after_clipping_and_clip_off():
     noise = np.full((4, 2), 0.25)
     applied = np.zeros((4, 2))
     count = np.zeros((4, 2), dtype=np.int64)
-    K.apply_limits(cmd, params(1e-3, clip_on=True), noise, applied, count)
+    apply_limits(cmd, params(1e-3, clip_on=True), noise, applied, count)
     np.testing.assert_array_equal(applied, [[5.25, -2.25], [-4.75, 1.25], [4.25, 2.75], [-4.75, -2.25]])
     np.testing.assert_array_equal(count, [[1, 1], [1, 0], [0, 1], [0, 0]])
-    K.apply_limits(cmd, params(1e-3, clip_on=False), np.zeros((4, 2)), applied, count)
+    apply_limits(cmd, params(1e-3, clip_on=False), np.zeros((4, 2)), applied, count)
     np.testing.assert_array_equal(applied, cmd)
     np.testing.assert_array_equal(count, [[1, 1], [1, 0], [0, 1], [0, 0]])
 

@@ -441,7 +441,11 @@ def test_boom_loads_and_settings():
     for bad in (dict(fos=0.5), dict(kappa=0.0), dict(force_limit=-1.0)):
         with pytest.raises(ValueError):
             D.distribution_settings(1.0, **bad)
-    assert D.METHODS == {"pinv": 0, "pretension": 1, "qp": 2}
+    from reachbot.control.methods import METHODS, METHODS_OF
+
+    assert {m: METHODS[m] for m in METHODS_OF[2]} == {"pinv": D.PINV, "pretension": D.PRETENSION,
+                                                       "qp": D.QP}
+    assert len(set(METHODS.values())) == len(METHODS)      # one code per method
 
 
 def test_qp_keeps_every_failure_mode_above_its_factor_of_safety():

@@ -19,6 +19,7 @@ from scipy.optimize import linprog
 
 from reachbot.control import distribution as D
 from reachbot.control import distribution3d as D3
+from reachbot.control.methods import METHODS
 from reachbot.model import se3
 from reachbot.model.spatial import boom_triad, shoulder_frame
 from reachbot.model.structure import BoomSection, robot_fos
@@ -177,7 +178,7 @@ class Problem:
 
 
 def qp_reference(p, contacts, jac, normals, mask, limits, st, w):
-    """The QP of distribute3(QP3) written directly in the contact forces (module notes)."""
+    """The QP of distribute3(QP) written directly in the contact forces (module notes)."""
     pr = Problem(p, contacts, mask, w)
     fos, m_y, sa = st[D.S_FOS], st[D.S_M_YIELD], st[D.S_S_OVER_A]
     for k, i in enumerate(pr.idx):
@@ -225,7 +226,7 @@ def test_scratch_and_compiled_without_the_runtime():
     assert work[5].shape == (5 * D3.ROWS_PER_BOOM, 15)
     # compiled without NRT: it cannot allocate, so the simulation loop can call it
     assert D3.distribute3.targetoptions.get("_nrt") is False
-    assert D3.METHODS3_QP == {"pretension": 2, "qp": 3}
+    assert {D3.PRETENSION, D3.QP} == {METHODS["pretension"], METHODS["qp"]}
     vals = np.array(D3.cone_tangents(0.3, -2.0, 0.5))
     basis = vals.reshape(3, 3)
     np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-14)
@@ -511,7 +512,7 @@ def test_scratch_for_more_booms_than_anchored_gives_the_same_result(n):
     st, limits = random_settings(rng, n)
     w = rng.normal(size=6)
     x1, x2 = np.zeros((n, 3)), np.zeros((n, 3))
-    for method in (D3.PRETENSION3, D3.QP3):
+    for method in (D3.PRETENSION, D3.QP):
         s1 = D3.distribute3(method, p, contacts, mask, bs, normals, limits, st, w, x1,
                             D3.scratch3d(n))
         big = D3.scratch3d(8)

@@ -65,10 +65,7 @@ def test_view_about_the_robot(result3):
 
 
 def test_spatial_save_writes_the_gif(result3, tmp_path):
-    """``SpatialResult.save(animate="gif")`` writes the animation (once api.py calls
-    :func:`save_animation3`)."""
-    if "not drawn in 3D" in (type(result3).save.__doc__ or ""):
-        pytest.skip("SpatialResult.save does not draw animations yet (api.py patch pending)")
+    """A 3D result's ``save(animate="gif")`` writes the animation (:func:`save_animation3`)."""
     out = result3.save(tmp_path / "run", figures=False, animate="gif")
     with Image.open(out / "animation.gif") as im:
         assert im.n_frames > 1

@@ -53,7 +53,7 @@ def line(ax, gid: str) -> Line2D:
 
 def test_save_all_writes_valid_pngs(result, tmp_path):
     out = figures.save_all(result, tmp_path)
-    assert set(out) == set(figures.STILL_FILES)
+    assert set(out) == set(figures.still_files(2))
     assert {"overview.png", "body_error.png", "ee_error.png", "efforts.png"} <= set(out)
     assert not (tmp_path / figures.ANIMATION_FILE).exists()
     for name, path in out.items():
@@ -113,18 +113,61 @@ def test_animation_is_small_gif(short, tmp_path):
 
 def test_result_save_writes_figures(short, tmp_path):
     folder = short.save(tmp_path / "run")
-    for name in figures.STILL_FILES:
+    for name in figures.still_files(2):
         assert (folder / name).stat().st_size > 0
 
 
 # --- figure structure ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kind, n_axes", [("overview", 1), ("errors", 2), ("efforts", 8)])
+@pytest.mark.parametrize("kind, n_axes", [("overview", 1), ("errors", 2), ("efforts", 8),
+                                          ("safety", 3)])
 def test_plot_returns_figure(result, kind, n_axes):
     fig = result.plot(kind)
     assert isinstance(fig, Figure)
     assert len(fig.axes) == n_axes
-    assert figures.FIGURES[kind] is getattr(figures, f"plot_{kind}")
+    assert figures.figures_of(2)[kind] is getattr(figures, f"plot_{kind}")
+
+
+def _spans(ax) -> int:
+    """Number of shaded end-effector stages of an axes."""
+    return sum(patch.get_gid() == "end-effector stage" for patch in ax.patches)
+
+
+@pytest.mark.parametrize("fixture", ["result", "short"])
+def test_safety_figure_draws_every_booms_log_against_its_bounds(fixture, request):
+    """``safety.png``: per boom, its logged factor of safety (log axis, the least reached as in
+    the metrics), tension and anchored grip margin over the whole run, the lines at 1 and at
+    ``controller.fos``, and one shaded span per end-effector stage."""
+    res = request.getfixturevalue(fixture)
+    d = res.data
+    fig = res.plot("safety")
+    fos_ax, ten_ax, grip_ax = fig.axes
+    assert fos_ax.get_yscale() == "log"
+    level = {ln.get_gid(): ln.get_ydata()[0] for ln in fos_ax.get_lines()
+             if ln.get_gid() in ("limit", "design")}
+    assert level == {"limit": 1.0, "design": res.scenario.controller.fos}
+    bottom, top = fos_ax.get_ylim()
+    for i, load in enumerate(res.metrics["loads"]):
+        fos = line(fos_ax, f"fos{i}").get_ydata()
+        assert np.nanmin(fos) == load["least_fos"]              # the envelope keeps the least
+        assert bottom < load["least_fos"] < top
+        tension = line(ten_ax, f"tension{i}").get_ydata()
+        assert np.nanmax(tension) == load["max_tension"]
+        assert -np.nanmin(tension) == load["max_compression"]
+        margin = line(grip_ax, f"grip_margin{i}").get_ydata()
+        anchored = d[f"grip_margin{i}"][d[f"attached{i}"] > 0.5]
+        if np.isfinite(anchored).any():
+            assert np.nanmin(margin) == np.nanmin(anchored)
+        else:                                    # never anchored in the run: nothing drawn
+            assert not np.isfinite(margin).any()
+        # the whole run: every logged bucket is drawn, within the log's times
+        t = line(ten_ax, f"tension{i}").get_xdata()
+        assert d["t"][0] <= t[0] < d["t"][0] + 0.01 * d["t"][-1] and t[-1] == d["t"][-1]
+    assert grip_ax.get_xlim() == (d["t"][0], d["t"][-1])
+    stages = np.flatnonzero(np.diff((d["stage"] > 0.5).astype(int)) == 1).size \
+        + int(d["stage"][0] > 0.5)
+    for ax in fig.axes:
+        assert _spans(ax) == stages > 0
 
 
 def test_overview_labels_every_waypoint_and_anchor(result):
@@ -314,9 +357,8 @@ def test_efforts_limits_and_clipping(result):
 
 
 def test_every_line_is_decimated(result):
-    for kind in figures.FIGURES:
-        fig = figures.FIGURES[kind](result, window=None) if kind != "overview" \
-            else figures.FIGURES[kind](result)
+    for kind, plot in figures.figures_of(2).items():
+        fig = plot(result, window=None) if kind != "overview" else plot(result)
         for ax in fig.axes:
             for ln in ax.get_lines():
                 assert len(ln.get_xdata()) <= 5000, (kind, ln.get_gid())

@@ -22,7 +22,7 @@ from reachbot.model import se3
 from reachbot.model import spatial as S
 from reachbot.simulation import kernel3d as K
 from reachbot.simulation import layout3d as L
-from reachbot.simulation.kernel import seed_state
+from reachbot.simulation.noise import seed_state
 
 N_CASES = 200
 

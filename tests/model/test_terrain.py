@@ -6,6 +6,11 @@ triangles of a file it wrote) and from counting.
 """
 
 import math
+import os
+import signal
+import socket
+import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -255,8 +260,9 @@ def one_line_error(path, exc=InputError, **kwargs):
 
 
 def test_load_mesh_errors(tmp_path, monkeypatch):
-    assert "does not exist" in one_line_error(tmp_path / "missing.stl")
-    assert "is a folder" in one_line_error(tmp_path)
+    assert "No such file" in one_line_error(tmp_path / "missing.stl")
+    (tmp_path / "folder.stl").mkdir()
+    assert "is a directory" in one_line_error(tmp_path / "folder.stl")
     (tmp_path / "empty.stl").write_bytes(b"")
     assert "is empty" in one_line_error(tmp_path / "empty.stl")
     (tmp_path / "mesh.txt").write_text("v 0 0 0\n")
@@ -270,6 +276,14 @@ def test_load_mesh_errors(tmp_path, monkeypatch):
     assert "cannot be read" in msg or "does not exist" in msg
     (tmp_path / "nan.obj").write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
     assert "non-finite" in one_line_error(tmp_path / "nan.obj")
+    (tmp_path / "far.obj").write_text("v 0 0 0\nv 1e308 0 0\nv 0 1e308 0\nf 1 2 3\n")
+    far_stl = ("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1e308 0 0\n"
+               "vertex 0 1e308 0\nendloop\nendfacet\nendsolid\n")
+    (tmp_path / "far.stl").write_text(far_stl)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                   # no overflow warning on the way
+        for name in ("far.obj", "far.stl"):
+            assert "vertex 1 at [1e+308, 0.0, 0.0]" in one_line_error(tmp_path / name)
     (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 3 2 1\n")
     assert "degenerate" in one_line_error(tmp_path / "flat.obj")
     (tmp_path / "nofaces.obj").write_text("v 0 0 0\nv 1 0 0\n")
@@ -285,7 +299,7 @@ def test_load_mesh_errors(tmp_path, monkeypatch):
     for ext in ("stl", "obj", "ply"):
         solid.export(tmp_path / f"c.{ext}")
     monkeypatch.setattr(T, "MAX_MESH_BYTES", 100)
-    assert "more than the limit of 100" in one_line_error(tmp_path / "c.stl", LimitError)
+    assert "larger than the limit of 100 bytes" in one_line_error(tmp_path / "c.stl", LimitError)
     monkeypatch.undo()
     monkeypatch.setattr(T, "MAX_FACES", 50)
     for ext in ("stl", "obj", "ply"):
@@ -302,3 +316,100 @@ def test_load_mesh_drops_degenerate_faces_and_keeps_order(tmp_path):
     assert len(t.faces) == 2
     np.testing.assert_allclose(t.normals[0], [0, 0, 1])
     np.testing.assert_allclose(t.triangles[1], [[1, 0, 0], [1, 1, 1], [0, 1, 0]])
+
+
+# --- a mesh file opens only itself ----------------------------------------------------------
+_OPENED: list = []
+
+
+#: Where Python's imports and the libraries' own resources are (not the input's files).
+_CODE = tuple(os.path.realpath(p) for p in {sys.prefix, sys.base_prefix, sys.exec_prefix,
+                                               os.path.dirname(os.path.dirname(T.__file__))})
+
+
+def _record_opens(event, args):
+    if event == "open" and _OPENED and _OPENED[0] is not None:
+        if not isinstance(args[0], (str, bytes, os.PathLike)):
+            return                                 # a file descriptor, already opened
+        name = os.fsdecode(args[0])
+        if not os.path.realpath(name).startswith(_CODE):
+            _OPENED.append(name)
+
+
+def _opened_while(fn):
+    """The files under test that ``fn()`` opens (by path), through Python's audit events."""
+    if _record_opens not in _HOOKED:
+        sys.addaudithook(_record_opens)
+        _HOOKED.append(_record_opens)
+    _OPENED[:] = [True]
+    try:
+        result = fn()
+    finally:
+        seen = _OPENED[1:]
+        _OPENED[:] = [None]
+    return result, seen
+
+
+_HOOKED: list = []
+
+
+@pytest.fixture
+def alarm():
+    """Fail a test that would hang (a FIFO opened for reading) instead of hanging the suite."""
+    def on_alarm(signum, frame):
+        raise TimeoutError("the mesh loader blocked")
+
+    previous = signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(30)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+def _obj_with_references(folder, target_mtl, texture):
+    (folder / "mat.mtl").write_text(f"newmtl rock\nKd 0.5 0.5 0.5\nmap_Kd {texture}\n")
+    (folder / "tex.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    path = folder / "room.obj"
+    path.write_text(f"mtllib {target_mtl}\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n"
+                    "usemtl rock\nf 1/1 2/2 3/3\n")
+    return path
+
+
+@pytest.mark.parametrize("kind", ["obj mtllib and texture", "obj mtllib names a FIFO",
+                                  "obj mtllib names a file elsewhere", "ply texture file",
+                                  "ply texture names a FIFO"])
+def test_a_mesh_opens_only_the_file_the_scenario_names(tmp_path, kind, alarm):
+    os.mkfifo(tmp_path / "pipe")
+    if kind.startswith("obj"):
+        mtl = {"obj mtllib and texture": "mat.mtl", "obj mtllib names a FIFO": "pipe",
+               "obj mtllib names a file elsewhere": "/etc/passwd"}[kind]
+        path = _obj_with_references(tmp_path, mtl, "tex.png")
+    else:
+        texture = "pipe" if "FIFO" in kind else "tex.png"
+        (tmp_path / "tex.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+        path = tmp_path / "room.ply"
+        path.write_text("ply\nformat ascii 1.0\ncomment TextureFile " + texture + "\n"
+                        "element vertex 3\nproperty float x\nproperty float y\n"
+                        "property float z\nelement face 1\nproperty list uchar int "
+                        "vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    terrain, opened = _opened_while(lambda: T.load_mesh(path))
+    assert len(terrain.faces) == 1
+    assert opened == [str(path)], opened
+
+
+@pytest.mark.parametrize("kind", ["FIFO", "socket", "folder", "link to a device"])
+def test_special_files_are_refused_before_reading(tmp_path, kind, alarm):
+    path = tmp_path / "world.stl"
+    if kind == "FIFO":
+        os.mkfifo(path)
+    elif kind == "socket":
+        sock = socket.socket(socket.AF_UNIX)
+        sock.bind(str(path))
+    elif kind == "folder":
+        path.mkdir()
+    else:
+        path.symlink_to("/dev/zero")
+    words = {"FIFO": "is a FIFO", "link to a device": "is a device",
+             "socket": "No such device or address",    # a socket cannot be opened as a file
+             "folder": "is a directory"}[kind]
+    assert words in one_line_error(path)

@@ -20,6 +20,7 @@ import json
 
 import numpy as np
 import pytest
+from cli_helpers import markdown_tables
 from mj_helpers import DATA, one_body_move
 
 import reachbot
@@ -77,4 +78,5 @@ def test_validate_reports_and_writes(tmp_path):
     assert [w["number"] for w in report["waypoints"]] == [1]
     md = (tmp_path / "val" / "validation.md").read_text()
     assert "| whole traversal |" in md and "same step" in md
+    markdown_tables(md)
     assert (tmp_path / "val" / "overlay.png").stat().st_size > 10_000

@@ -105,9 +105,10 @@ def test_validate_command_and_mujoco_run_on_a_3d_scenario(tmp_path):
     assert (out / "overlay.png").stat().st_size > 10_000
     assert (out / "mujoco" / "trajectory.parquet").exists()
     run = tmp_path / "run"
-    proc = reachbot_cli("run", path, "--plant", "mujoco", "--out", run, "--no-figures")
+    proc = reachbot_cli("run", path, "--plant", "mujoco", "--out", run)
     assert proc.returncode == 0, proc.stderr
     assert json.loads((run / "metrics.json").read_text())["plant"] == "mujoco"
+    assert (run / "safety.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow

@@ -44,12 +44,17 @@ def test_run_with_mujoco_plant_writes_the_same_run_folder(tmp_path):
     if not _run_has_plant_option():
         pytest.skip("reachbot run has no --plant option yet")
     a, b = tmp_path / "ours", tmp_path / "mujoco"
-    proc = reachbot_cli("run", DATA / "short.toml", "--out", b, "--plant", "mujoco", "--no-figures")
+    proc = reachbot_cli("run", DATA / "short.toml", "--out", b, "--plant", "mujoco")
     assert proc.returncode == 0, proc.stderr
     assert reachbot_cli("run", DATA / "short.toml", "--out", a, "--no-figures").returncode == 0
     assert {p.name for p in a.iterdir()} <= {p.name for p in b.iterdir()}
+    assert (b / "safety.png").stat().st_size > 10_000        # every run folder, either plant
     ours = json.loads((a / "metrics.json").read_text())
     theirs = json.loads((b / "metrics.json").read_text())
+    # the same safety verdict, said the same way
+    assert set(theirs["safety"]) == set(ours["safety"])
+    assert theirs["safety"]["safe"] == ours["safety"]["safe"] is False
+    assert "BELOW 1: boom" in proc.stdout and "remedy:" in proc.stdout
     assert theirs["plant"] == "mujoco" and theirs["status"] == "done"
     assert theirs["steps"] == ours["steps"]
 

@@ -142,7 +142,7 @@ def boom_force(loop, i, q):
 
 def test_a_released_end_effector_moves_under_its_boom_force_alone():
     sc = reachbot.load_scenario(SHORT, **{**COUPLED, **FAIL})
-    loop = MujocoLoop(sc, compiled=False)
+    loop = MujocoLoop(sc)
     i = sc.failure.boom
     release = int(np.ceil(sc.failure.delay / sc.sim.dt - 1e-9))
     loop.advance(release - 20)

@@ -36,7 +36,7 @@ def test_run_is_a_complete_simulation_result(coupled_run, tmp_path):
             assert np.all(np.isfinite(res.data[name])), name
     assert set(np.unique(res.data["stage"])) == {BODY, END_EFFECTOR}
     mj = res.metrics["mujoco"]
-    assert mj["compiled_loop"] and mj["end_effector_stage"] == "coupled"
+    assert mj["end_effector_stage"] == "coupled"
     assert 0.0 < mj["max_constraint_drift"] < 2e-5
     drift = res.data["mj_constraint_drift"]
     assert np.nanmax(drift) == pytest.approx(mj["max_constraint_drift"])
@@ -95,15 +95,31 @@ def test_frozen_mode_holds_the_body():
     assert np.abs(res.data["body_vx"][ee]).max() < 1e-6
 
 
-def test_compiled_and_python_loops_give_the_same_run():
-    sc = one_body_move(**{"sim.max_time": 1.5, "sim.noise_std": 0.05, "sim.seed": 4})
-    a = MujocoLoop(sc, compiled=True)
-    b = MujocoLoop(sc, compiled=False)
-    assert a.compiled and not b.compiled
-    assert a.advance(10**9) == b.advance(10**9) == L.STATUS_TIMEOUT
-    ra, rb = a.finish(), b.finish()
-    assert ra.steps == rb.steps == 1500
-    np.testing.assert_array_equal(ra.log, rb.log)
+def test_the_loop_steps_mujoco_as_its_python_bindings_do():
+    """The compiled loop's plant step calls MuJoCo's C mj_step through its address: one step of
+    it must leave the data exactly as the bindings' own mujoco.mj_step does."""
+    import mujoco
+    from numba import njit
+
+    from reachbot.mujoco.plant import call_mj_step, mj_step_address
+
+    @njit
+    def step(fn, m, d):
+        call_mj_step(fn, m, d)
+
+    sc = one_body_move(**{"sim.max_time": 1.5})
+    a = MujocoLoop(sc)
+    b = MujocoLoop(sc)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        ctrl = rng.normal(0.0, 2.0, a.data.ctrl.shape)
+        a.data.ctrl[:] = ctrl
+        b.data.ctrl[:] = ctrl
+        step(mj_step_address(), a.model._address, a.data._address)
+        mujoco.mj_step(b.model, b.data)
+        np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+        np.testing.assert_array_equal(a.data.qvel, b.data.qvel)
+    assert np.abs(a.data.qpos - a.model.qpos0).max() > 0.0     # it moved
 
 
 def test_same_noise_and_same_failure_as_our_plant():

@@ -440,6 +440,20 @@ def test_hallway_plan_runs_and_beats_the_hand_made_waypoints():
     assert run.metrics["totals"]["waypoints_reached"] == len(plan.scenario.waypoint)
 
 
+def test_plan_summary_is_text_and_facts_are_its_data():
+    """``PlanResult.summary()`` is what ``reachbot plan`` prints, in words, with the numbers of
+    ``facts()`` (the dict of ``plan.json``)."""
+    plan = reachbot.plan()
+    facts, text = plan.facts(), plan.summary()
+    assert isinstance(text, str) and isinstance(facts, dict)
+    assert text.startswith(f"planned {plan.scenario.name}: {facts['moves']} end-effector move")
+    assert f"{facts['waypoints']} waypoints" in text
+    assert f"estimated {facts['estimated_time']:.0f} s" in text
+    assert f"{facts['states_expanded']} stances searched" in text
+    assert f"least hold capability {facts['least_hold_capability']:.2f} N" in text
+    assert [s["stance"] for s in facts["stances"]] == [s["stance"] for s in plan.stances]
+
+
 def test_cave_plan_runs():
     plan = reachbot.plan("tests/data/cave.toml", (3.6, 2.2, 0.1))
     run = plan.simulate()
@@ -502,5 +516,5 @@ def test_auto_search_proves_or_improves_the_greedy_route(tmp_path, monkeypatch):
     route = P.plan_route(base, goal)
     if route.extra.get("optimal") is not True:
         assert "not proven optimal" in route.extra["fallback"]
-    with pytest.raises(P.NoRoute, match="stopped after"):
+    with pytest.raises(P.BudgetExceeded, match="within the budget"):
         P.search(graph(base, goal), max_states=1)

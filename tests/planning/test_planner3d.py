@@ -265,7 +265,8 @@ def test_3d_cli_no_route_is_one_line_exit_1_and_writes_nothing(tmp_path):
     proc = reachbot_cli("plan", src, "--goal", ",".join(map(str, NONE_GOAL)), "-o", out)
     assert proc.returncode == 1
     line = one_line(proc)
-    assert "no route" in line and "farthest stance reached" in line
+    # two anchors within reach of the goal for four booms: refused before any search
+    assert "no route" in line and "beyond the anchors' reach" in line
     assert not out.exists()
 
 

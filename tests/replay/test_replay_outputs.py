@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import re
+from html.parser import HTMLParser
 
 import pytest
 from replay_helpers import DATA, reachbot
@@ -36,6 +38,50 @@ def test_hostile_name_is_escaped(short_copy):
     sc.name = "</script><script>alert(1)</script>"
     text = render_html(sc)
     assert "<script>alert" not in text
+
+
+class _Page(HTMLParser):
+    """The title, the scripts and the JSON data of a page, as a browser's parser reads them."""
+
+    def __init__(self):
+        super().__init__()
+        self.title, self.scripts, self._in = "", [], None
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("title", "script"):
+            self._in = (tag, dict(attrs).get("id"))
+            if tag == "script":
+                self.scripts.append([self._in[1], ""])
+
+    def handle_endtag(self, tag):
+        self._in = None
+
+    def handle_data(self, data):
+        if self._in and self._in[0] == "title":
+            self.title += data
+        elif self._in:
+            self.scripts[-1][1] += data
+
+
+HOSTILE_NAMES = ["__SCRIPT__", "__DATA__ __TITLE__ __SIGNATURE__ __PLAYBACK__",
+                 "</script><script>alert(1)</script>", "</title><b>x</b>", "<!-- a -->",
+                 "&amp; &lt; \\u003c $& \\1 \\g<0>", "name \"quoted\" 'single'"]
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_any_name_renders_as_itself(short_copy, name):
+    """One escaping fill: whatever the name holds, the page's title and its data carry it as
+    text, and the page has exactly its own two scripts (data and code)."""
+    sc = load_scene(short_copy)
+    plain = _Page()
+    plain.feed(render_html(sc))
+    sc.name = name
+    page = _Page()
+    page.feed(render_html(sc))
+    assert page.title == f"reachbot replay: {name}"
+    assert [s[0] for s in page.scripts] == ["scene-data", None]
+    assert json.loads(page.scripts[0][1])["name"] == name
+    assert page.scripts[1][1] == plain.scripts[1][1]     # the code untouched by the name
 
 
 def test_hallway_html_under_10_mb(tmp_path):
@@ -103,7 +149,7 @@ def test_run_animate_mp4(tmp_path, name):
 def test_animate_gif_and_plan(tmp_path):
     from PIL import Image
 
-    out = tmp_path / "plan.gif"
+    out = tmp_path / "new" / "sub" / "plan.gif"     # missing folders made, as export-html does
     proc = reachbot("animate", DATA / "short.toml", "-o", out, "--fps", "2", "--speed", "1",
                     "-q")
     assert proc.returncode == 0, proc.stderr

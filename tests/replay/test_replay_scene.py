@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -126,20 +127,88 @@ def _breaks(folder, how):
         (folder / "metrics.json").write_text("{")
     elif how == "broken scenario":
         (folder / "scenario.toml").write_text("name = [")
+    elif how in _SPECIAL:
+        name, kind = _SPECIAL[how]
+        (folder / name).unlink()
+        if kind == "fifo":
+            os.mkfifo(folder / name)
+        else:
+            (folder / name).symlink_to("/dev/zero")
+    elif how in _METRICS_TEXT:
+        text = (folder / "metrics.json").read_text()
+        old, new = _METRICS_TEXT[how]
+        assert old in text
+        (folder / "metrics.json").write_text(text.replace(old, new, 1))
+    elif how in _METRICS_VALUE:
+        m = json.loads((folder / "metrics.json").read_text())
+        m.update(_METRICS_VALUE[how])
+        (folder / "metrics.json").write_text(json.dumps(m))
+    elif how in _SCENARIO_TEXT:
+        text = (folder / "scenario.toml").read_text()
+        old, new = _SCENARIO_TEXT[how]
+        assert old in text
+        (folder / "scenario.toml").write_text(text.replace(old, new, 1))
+    elif how in _COLUMNS:
+        import pyarrow as pa
 
+        name, value = _COLUMNS[how]
+        table = pq.read_table(folder / "trajectory.parquet")
+        column = pa.array([value] * table.num_rows)
+        table = table.set_column(table.schema.get_field_index(name), name, column)
+        pq.write_table(table, folder / "trajectory.parquet")
+
+
+# hand-edited and hostile run folders, by class: special files, JSON past the bounds or of the
+# wrong types, scenarios past the bounds, columns of the wrong kind
+_SPECIAL = {"trajectory a FIFO": ("trajectory.parquet", "fifo"),
+            "metrics a FIFO": ("metrics.json", "fifo"),
+            "scenario a FIFO": ("scenario.toml", "fifo"),
+            "metrics a device": ("metrics.json", "device"),
+            "trajectory a device": ("trajectory.parquet", "device")}
+_METRICS_TEXT = {"5000-digit integer in metrics": ('"seed": 0', '"seed": ' + "9" * 5000),
+                 "100,000-deep arrays in metrics": ('"seed": 0', '"seed": ' + "[" * 100_000
+                                                    + "]" * 100_000),
+                 "30-deep arrays in metrics": ('"seed": 0', '"seed": ' + "[" * 30 + "]" * 30),
+                 "NaN in metrics": ('"sim_time": ', '"sim_time": NaN, "x": '),
+                 "infinity in metrics": ('"sim_time": ', '"sim_time": -Infinity, "x": '),
+                 "integer past 64 bits in metrics": ('"seed": 0', '"seed": ' + "9" * 30)}
+_METRICS_VALUE = {"status a list": {"status": [1, 2]}, "seed as text": {"seed": "0"},
+                  "waypoints as text": {"waypoints": "abc"}, "scenario a table": {
+                      "scenario": {"a": 1}}, "sim_time as text": {"sim_time": "57"},
+                  "seed a boolean": {"seed": True}}
+_SCENARIO_TEXT = {"3000-deep arrays in scenario": ('name = "short"', 'name = "short"\nx = '
+                                                   + "[" * 3000 + "]" * 3000),
+                  "grasp as strings": ("grasp = [", 'grasp = ["a", "b", "c", "d"]\nunused = ['),
+                  "a limit as a string": ("prismatic_force_limit = 5.0",
+                                          'prismatic_force_limit = "5.0"'),
+                  "NaN in scenario": ("body_mass = 30.0", "body_mass = nan"),
+                  "infinity in scenario": ("body_mass = 30.0", "body_mass = -inf"),
+                  "5000-digit integer in scenario": ("seed = 0", "seed = " + "9" * 5000),
+                  "grasp naming anchor 999": ("grasp = [", "grasp = [999, 1, 2, 3]\nunused = ["),
+                  "a waypoint naming boom 9": ("boom = ", "boom = 9\nunused = ")}
+_COLUMNS = {"pose column of text": ("body_x", "a"), "safety column of text": ("fos0", "x"),
+            "unknown stage": ("stage", "flying"), "NaN pose": ("body_y", float("nan")),
+            "infinite time": ("t", float("inf"))}
 
 BROKEN = ["missing parquet", "truncated parquet", "empty parquet", "metrics of another run",
-          "metrics of another scenario", "broken metrics", "broken scenario"]
+          "metrics of another scenario", "broken metrics", "broken scenario", *_SPECIAL,
+          *_METRICS_TEXT, *_METRICS_VALUE, *_SCENARIO_TEXT, *_COLUMNS]
 
 
 @pytest.mark.parametrize("how", BROKEN)
 def test_broken_folder_is_refused(short_copy, how):
+    """Every broken folder is one line naming the file, read in bounded time and memory."""
     _breaks(short_copy, how)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError) as err:
         load_scene(short_copy)
+    assert err.value.field in ("trajectory.parquet", "metrics.json", "scenario.toml"), err.value
+    assert "\n" not in str(err.value) and len(str(err.value)) < 600, str(err.value)
 
 
-@pytest.mark.parametrize("how", ["missing parquet", "truncated parquet", "metrics of another run"])
+@pytest.mark.parametrize("how", ["missing parquet", "truncated parquet", "metrics of another run",
+                                 "trajectory a FIFO", "5000-digit integer in metrics",
+                                 "100,000-deep arrays in metrics", "grasp as strings",
+                                 "NaN in metrics", "pose column of text"])
 @pytest.mark.parametrize("command", ["export-html", "animate", "view"])
 def test_broken_folder_cli(short_copy, tmp_path, how, command):
     _breaks(short_copy, how)

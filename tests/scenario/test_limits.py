@@ -231,9 +231,9 @@ def test_limit_helpers_never_overflow():
 
 
 def test_plot_of_an_unknown_kind_is_a_package_error():
-    from reachbot.api import SimulationResult, SpatialResult
+    from reachbot.api import SimulationResult
 
-    for cls in (SimulationResult, SpatialResult):    # (no run needed: the kind is checked first)
+    for cls in (SimulationResult,):    # (no run needed: the kind is checked first)
         with pytest.raises(InputError) as info:
             cls.__new__(cls).plot("nope")
         assert isinstance(info.value, ValueError)

@@ -81,14 +81,14 @@ BAD = [
     ("unknown key", "robot.wheels", 4, "robot.wheels", "unknown key"),
     ("grasp for five booms", "start.grasp", [8, 7, 5, 10, 9], "start.grasp",
      "5 anchors for 4 booms"),
-    ("grasp for three booms", "start.grasp", [8, 7, 5], "start.grasp", "at least 4"),
+    ("grasp for three booms", "start.grasp", [8, 7, 5], "start.grasp", "one anchor per boom (4 to 16 booms), not 3"),
     ("missing boom", "waypoint.1.boom", 7, "waypoint[2].boom", "does not exist"),
     ("two booms on one anchor", "start.grasp", [8, 7, 5, 8], "start.grasp", "two booms"),
     ("move to a held anchor", "waypoint.1.anchor", 8, "waypoint[2].anchor", "held by boom 0"),
     ("missing anchor", "start.grasp", [8, 7, 5, 99], "start.grasp[3]", "does not exist"),
     ("boom out of reach", "start.body", [6.5, 0.0, 0.0], "start", "reach"),
     ("2D key in 3D", "world.walls", [[[0.0, 0.0], [1.0, 0.0]]], "world.walls", "2D key"),
-    ("terrain and mesh", "world.mesh", "x.stl", "world", "one of them"),
+    ("terrain and mesh", "world.mesh", "x.stl", "world.mesh", "one of them"),
     ("not an inertia", "robot.body_inertia", [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 5.0]],
      "robot.body_inertia", "principal moments"),
     ("elevation past the pole", "robot.booms.0.elevation", [-1.6, 1.0],
@@ -108,6 +108,24 @@ BAD = [
      "controller.grip_loss_detection", "greater than or equal to 0"),
     ("unknown failure key", "failure", {"boom": 0, "waypoint": 1, "when": 2.0}, "failure.when",
      "unknown key"),
+    # domain wording, not the validation library's
+    ("attitude of 3 numbers", "start.attitude", [1.0, 0.0, 0.0], "start.attitude",
+     "must be a unit quaternion [w, x, y, z] (scalar first): 4 numbers, not 3"),
+    ("attitude in degrees", "waypoint.0.attitude", [0.0, 0.0, 90.0, 0.0], "waypoint[1].attitude",
+     "components lie in [-1, 1] (got 90.0); a turn by the angle a (radians)"),
+    ("attitude not a list", "start.attitude", 1.0, "start.attitude", "got float 1.0"),
+    ("body of 2 numbers", "start.body", [0.0, 0.0], "start.body",
+     "must be a point [x, y, z] (m): 3 numbers, not 2"),
+    ("range of 3 numbers", "robot.booms.0.azimuth", [-1.0, 0.0, 1.0], "robot.booms[0].azimuth",
+     "must be a range [low, high]: 2 numbers, not 3"),
+    ("misspelt key", "robot.body_mas", 30.0, "robot.body_mas", "did you mean body_mass?"),
+    ("misspelt start key", "start.atitude", [1.0, 0.0, 0.0, 0.0], "start.atitude",
+     "did you mean attitude?"),
+    ("region of 3 corners", "world.sample", {"count": 10, "region": [[0, 0, 0]] * 3},
+     "world.sample.region", "must be a box [[x_min, y_min, z_min], [x_max, y_max, z_max]] (m): "
+     "2 corners, not 3"),
+    ("region upside down", "world.sample", {"count": 10, "region": [[1, -3, -3], [0, 3, 3]]},
+     "world.sample.region", "each minimum at most its maximum"),
 ]
 
 
@@ -124,6 +142,24 @@ def test_bad_3d_scenarios_name_the_field(name, path, value, field, reason):
     assert exc.value.field.startswith(field), (exc.value.field, str(exc.value))
     assert reason in str(exc.value), str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("drop,keep", [(("terrain",), ()), (("terrain", "gravity"), ()),
+                                       (("terrain", "gravity"), ("sample",))])
+def test_a_3d_world_without_terrain_names_what_it_lacks_not_walls(drop, keep):
+    """A 3D file (3D keys, or anchors of three coordinates) that forgot its terrain is told so,
+    never that it lacks world.walls, a key it could not have."""
+    data = short_module()
+    for key in drop:
+        data["world"].pop(key, None)
+    if "sample" in keep:
+        data["world"].pop("anchors")
+        data["world"]["sample"] = {"count": 10}
+    data["start"].pop("attitude", None)
+    with pytest.raises(ScenarioError) as exc:
+        validate(data)
+    assert exc.value.field == "world", str(exc.value)
+    assert "world.terrain" in exc.value.reason and "walls" not in exc.value.reason
 
 
 def test_3d_key_in_a_2d_world_is_named():
@@ -221,12 +257,42 @@ def test_mesh_file_relative_to_the_scenario_and_missing_or_corrupt_mesh(tmp_path
     _loaded_mesh.cache_clear()
     with pytest.raises(ScenarioError) as exc:
         load_scenario(tmp_path / "s.toml")
-    assert exc.value.field == "world" and "world.mesh" in str(exc.value)
+    assert exc.value.field == "world.mesh", str(exc.value)
     (tmp_path / "m.stl").unlink()
     _loaded_mesh.cache_clear()
     with pytest.raises(ScenarioError) as exc:
         load_scenario(tmp_path / "s.toml")
     assert "world.mesh" in str(exc.value)
+
+
+@pytest.mark.parametrize("how, words", [
+    ("a NUL in the path", "NUL character"), ("a FIFO", "is a FIFO"),
+    ("a vertex at 1e308", "beyond 1e+06 m"), ("a folder", "is a directory"),
+    ("a link to a device", "is a device")])
+def test_every_mesh_file_problem_is_one_line_naming_world_mesh(tmp_path, how, words):
+    import os
+    import warnings
+
+    data = short_module()
+    del data["world"]["terrain"]
+    name = {"a NUL in the path": "ro\x00om.obj"}.get(how, "room.obj")
+    data["world"]["mesh"] = name
+    room = tmp_path / "room.obj"
+    if how == "a FIFO":
+        os.mkfifo(room)
+    elif how == "a folder":
+        room.mkdir()
+    elif how == "a link to a device":
+        room.symlink_to("/dev/zero")
+    else:
+        room.write_text("v 0 0 0\nv 1e308 0 0\nv 0 1e308 0\nf 1 2 3\n")
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ScenarioError) as exc:
+            load_scenario(tmp_path / "s.toml")
+    assert exc.value.field == "world.mesh" and words in exc.value.reason, str(exc.value)
+    assert "\n" not in str(exc.value)
 
 
 @pytest.mark.parametrize("path, value, words", [
@@ -296,3 +362,69 @@ def test_3d_anchor_strength_resolves_like_the_plane():
         with pytest.raises(ScenarioError) as exc:
             validate(data)
         assert exc.value.field == field and reason in str(exc.value), (field, str(exc.value))
+
+
+def _sampled_module(grasp="auto", **sample):
+    data = short_module(1)
+    del data["world"]["anchors"]
+    data["world"]["sample"] = {"count": 60, "seed": 3, **sample}
+    data["start"]["grasp"] = grasp
+    data["waypoint"] = [{"body": data["start"]["body"]}]
+    return data
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_auto_grasp_takes_for_each_boom_the_nearest_free_anchor_it_reaches(seed):
+    """Against a brute-force search with the kinematics' own joints_of: boom by boom, no free
+    anchor nearer to the shoulder is within the joint ranges and clear of the terrain."""
+    from reachbot.model import se3
+    from reachbot.model.mesh import segments_hit
+    from reachbot.model.rotations import quat_to_matrix
+    from reachbot.model.spatial import shoulder_frame
+    from reachbot.scenario.spatial import ANCHOR_TOLERANCE
+
+    sc = validate(_sampled_module(**{"seed": seed}))
+    grasp = list(sc.start.grasp)
+    assert len(set(grasp)) == len(grasp) == sc.n_booms
+    p, R = np.asarray(sc.start.body), quat_to_matrix(np.asarray(sc.start.attitude))
+    anchors = np.asarray(sc.world.anchors)
+    accel = sc.world.surface().accel
+
+    def reaches(b, k):
+        A = shoulder_frame(b.direction, b.up if b.up is not None else (0, 0, 1))
+        q = se3.joints_of(p, R, b.shoulder, A, anchors[k])
+        ok = all(lo - 1e-9 <= v <= hi + 1e-9
+                 for v, (lo, hi) in zip(q, (b.azimuth, b.elevation, b.length)))
+        s = p + R @ np.asarray(b.shoulder)
+        return ok and segments_hit(s[None], anchors[k][None].copy(), *accel,
+                                   ANCHOR_TOLERANCE)[0] < 0, q[2]
+
+    for i, b in enumerate(sc.robot.booms):
+        ok, length = reaches(b, grasp[i])
+        assert ok
+        for k in range(len(anchors)):
+            if k not in grasp[:i] and k != grasp[i]:
+                other_ok, other_length = reaches(b, k)
+                assert not (other_ok and other_length < length - 1e-12), (i, k)
+    # the resolved scenario lists the indices, and reads back as the same scenario
+    again = validate(sc.model_dump(mode="python", exclude_none=True))
+    assert list(again.start.grasp) == grasp
+
+
+def test_auto_grasp_says_why_a_boom_reaches_no_anchor():
+    data = _sampled_module(**{"count": 6, "region": [[6, -3, -3], [8, 3, 3]]})
+    with pytest.raises(ScenarioError) as exc:
+        validate(data)
+    assert exc.value.field == "start.grasp"
+    assert '"auto": boom' in exc.value.reason and "reaches no free anchor" in exc.value.reason
+    assert "outside [" in exc.value.reason or "taken" in exc.value.reason
+
+
+@pytest.mark.parametrize("grasp,words", [("autox", 'or "auto" (got str'), (5, "(got int 5)"),
+                                         ([1, 2, 3], "one anchor per boom")])
+def test_a_malformed_grasp_is_named_in_words(grasp, words):
+    data = short_module()
+    data["start"]["grasp"] = grasp
+    with pytest.raises(ScenarioError) as exc:
+        validate(data)
+    assert exc.value.field == "start.grasp" and words in exc.value.reason, str(exc.value)

@@ -328,14 +328,14 @@ def test_pretension_in_the_loop_keeps_the_floor():
 
 def test_pinv_runs_compile_without_the_qp():
     """The default loop is the specialisation with settings=None (no QP compiled into it)."""
-    from reachbot.simulation.kernel import run_chunk
+    from reachbot.simulation.loop import run_loop
     from reachbot.simulation.runner import KernelState
 
     sc = reachbot.load_scenario(SHORT)
     assert KernelState(sc).settings is None
     assert KernelState(sc.with_overrides(**{"controller.distribution": "qp"})).settings is not None
     reachbot.simulate(sc)
-    assert any("none" in str(sig).lower() for sig in run_chunk.signatures)
+    assert any("Model2(" in str(sig) and ", none," in str(sig) for sig in run_loop.signatures)
 
 
 @pytest.mark.parametrize("overrides, field", [

@@ -22,7 +22,7 @@ from reachbot.model.gripper import grip_margin, grip_margin3
 from reachbot.planning.waypoints3d import anchor_normals3
 from reachbot.scenario.loader import load_data, validate
 from reachbot.simulation.model import robot_arrays
-from reachbot.simulation.runner3d import run_kernel3
+from reachbot.simulation.runner import run_kernel
 
 
 def module(waypoints, **tables):
@@ -126,7 +126,7 @@ def test_a_grip_just_inside_its_cone_holds_and_just_outside_lets_go():
     assert need[worst] > 0.01
     for delta, slips in ((1e-3, False), (-1e-3, True)):
         sc = strong.with_overrides(**{"robot.gripper.adhesion": float(need[worst] + delta)})
-        run = run_kernel3(sc)
+        run = run_kernel(sc)
         g = run.grips
         if slips:
             assert (g["release_step"], g["release_boom"], g["release_cause"]) == (0, worst,
@@ -141,7 +141,7 @@ def test_forced_failure_fires_at_the_waypoint_start_plus_the_delay():
     ceil(0.7503 / dt) = 751 steps; it is free in the log from then on until it grips its anchor
     again, and the plan completes."""
     sc = module(TWO_BODY, failure={"boom": 2, "waypoint": 2, "delay": 0.7503})
-    run = run_kernel3(sc)
+    run = run_kernel(sc)
     wp1 = run.plan.waypoints[0]
     start = int(run.reached_step[wp1.first_target + wp1.n_targets - 1])
     g = run.grips

@@ -16,12 +16,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from reachbot.control.methods import METHODS
 from reachbot.model import se3
 from reachbot.model.spatial import attitude_error, shoulder_frame
 from reachbot.simulation import kernel3d as K
 from reachbot.simulation import layout3d as L
 from reachbot.simulation import reference3d as REF
-from reachbot.simulation.kernel import seed_state
+from reachbot.simulation.noise import seed_state
 
 MARS = 3.71
 LIMITS = (2.5, 2.5, 5.0)     # N m, N m, N: the paper's robot
@@ -172,14 +173,14 @@ def rel(a, b) -> float:
 
 
 # --- compiled step against the NumPy oracle ------------------------------------------------------
-DISTRIBUTIONS = [0] + ([1] if hasattr(L, "P_DIST") else [])
+DISTRIBUTIONS = [METHODS["pinv"], METHODS["weighted"]]
 STEP_CASES = [(s, c, m, 0) for s in (0, 1) for c in (True, False) for m in (0, 1)] + \
     [(s, True, 0, 1) for s in (0, 1) if 1 in DISTRIBUTIONS]
 
 
 @pytest.mark.parametrize("stage,clip_on,method,dist", STEP_CASES,
                          ids=[f"{['body', 'ee'][s]}-{'clip' if c else 'noclip'}-"
-                              f"{['rk4', 'euler'][m]}-{['pinv', 'weighted'][d]}"
+                              f"{['rk4', 'euler'][m]}-{['pinv', 'weighted'][d > 0]}"
                               for s, c, m, d in STEP_CASES])
 def test_control_step_matches_the_oracle(stage, clip_on, method, dist):
     """Commands, applied efforts (clipped, plus noise), clip counts and the state after one step,

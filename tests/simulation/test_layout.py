@@ -8,7 +8,6 @@ import pytest
 import reachbot
 from reachbot.simulation import layout as L
 from reachbot.simulation.runner import KernelState, new_istate
-from reachbot.simulation.runner3d import KernelState3
 
 from reachbot.simulation import layout3d as L3
 
@@ -171,7 +170,7 @@ def test_docs_are_derived():
 def test_kernel_writes_every_declared_column(module, scenario):
     # a sentinel in every cell of the log: after a whole traversal no logged cell still holds it
     sc = reachbot.load_scenario(scenario)
-    state = (KernelState if module is L else KernelState3)(sc)
+    state = KernelState(sc)
     sentinel = -1.2345e300
     state.log[:] = sentinel
     state.advance(10**9)

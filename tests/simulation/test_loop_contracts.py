@@ -17,9 +17,8 @@ from reachbot.errors import ScenarioError
 from reachbot.scenario.loader import load_data, validate
 from reachbot.simulation import layout as L
 from reachbot.simulation import layout3d as L3
-from reachbot.simulation.model import parameter_vector, parameter_vector3
+from reachbot.simulation.model import parameter_vector
 from reachbot.simulation.runner import KernelState, drive
-from reachbot.simulation.runner3d import KernelState3
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -39,7 +38,7 @@ def spatial(waypoints=None, gripper=None, **sim):
 
 
 DIMENSIONS = [pytest.param(planar, KernelState, id="planar"),
-              pytest.param(spatial, KernelState3, id="3d")]
+              pytest.param(spatial, KernelState, id="3d")]
 
 
 def run(state_class, scenario, chunk_steps=10**9):
@@ -114,7 +113,7 @@ def assert_sourced(layout, prm, sc):
 
 @pytest.mark.parametrize("layout, build, scenario", [
     pytest.param(L.LAYOUT, parameter_vector, lambda: planar(noise_std=0.05), id="planar"),
-    pytest.param(L3.LAYOUT, parameter_vector3, lambda: spatial(noise_std=0.05), id="3d")])
+    pytest.param(L3.LAYOUT, parameter_vector, lambda: spatial(noise_std=0.05), id="3d")])
 def test_a_slot_with_a_source_holds_that_scenario_value(layout, build, scenario):
     """Each parameter declared with a ``source`` holds the scenario's value there, also after
     that value is changed in the scenario (which moves the slot)."""
@@ -140,8 +139,7 @@ def test_a_slot_with_a_source_holds_that_scenario_value(layout, build, scenario)
 
 
 #: The applied-effort columns of boom ``i``, in the order of the kernel's ``efforts[1][i]``.
-APPLIED = {KernelState: ("force{i}", "torque{i}"),
-           KernelState3: ("torque_az{i}", "torque_el{i}", "force{i}")}
+APPLIED = {2: ("force{i}", "torque{i}"), 3: ("torque_az{i}", "torque_el{i}", "force{i}")}
 
 
 @pytest.mark.parametrize("scenario, state_class", DIMENSIONS)
@@ -153,8 +151,8 @@ def test_a_row_holds_the_efforts_applied_over_the_step_that_follows_it(scenario,
     st = state_class(sc)
     every = int(st.data.istate[L.S_LOG_EVERY])
     n = st.data.efforts.shape[1]
-    names = (L3.LAYOUT if state_class is KernelState3 else L.LAYOUT).columns(n)
-    cols = [[names.index(c.format(i=i)) for c in APPLIED[state_class]] for i in range(n)]
+    names = (L3.LAYOUT if sc.dimension == 3 else L.LAYOUT).columns(n)
+    cols = [[names.index(c.format(i=i)) for c in APPLIED[sc.dimension]] for i in range(n)]
     for r in range(3):
         st.advance(1)
         assert int(st.data.istate[L.S_NLOG]) == r + 1
@@ -175,10 +173,11 @@ def test_the_first_3d_row_under_gravity_holds_the_body():
     data["waypoint"] = [{"body": [4.1, 0.0, -0.5]}]   # a body move from the start
     data["sim"] = {"max_time": 0.05}
     sc = validate(data)
-    st = KernelState3(sc)
+    st = KernelState(sc)
     m, d = st.model, st.data
     assert m.settings is None and int(m.plan_kind[0]) == K.BODY
-    z, ref, rng = d.z.copy(), d.ref.copy(), d.rng.copy()
+    # the loop enters the first target (this body pose) on its first step
+    z, ref, rng = d.z.copy(), m.plan_target[0].copy(), d.rng.copy()
     st.advance(1)
     n = len(m.shoulders)
     names = L3.LAYOUT.columns(n)
@@ -193,7 +192,7 @@ def test_the_first_3d_row_under_gravity_holds_the_body():
                         np.ones(n, dtype=np.bool_), np.ones(n, dtype=np.bool_), m.limits, m.prm,
                         rng, np.zeros((n, 3)), cmd, applied, np.zeros((n, 3), dtype=np.int64))
     for i in range(n):
-        got = [row[names.index(c.format(i=i))] for c in APPLIED[KernelState3]]
+        got = [row[names.index(c.format(i=i))] for c in APPLIED[3]]
         want_cmd = [row[names.index(c.format(i=i))]
                     for c in ("torque_az_cmd{i}", "torque_el_cmd{i}", "force_cmd{i}")]
         np.testing.assert_allclose(got, applied[i], rtol=1e-12, atol=1e-12)

@@ -17,7 +17,7 @@ import pytest
 from scipy import stats
 
 import reachbot
-from reachbot.simulation.kernel import fill_normal, seed_state
+from reachbot.simulation.noise import fill_normal, seed_state
 
 SHORT = Path(__file__).resolve().parents[1] / "data" / "short.toml"
 ALPHA = 1e-6                    # two-sided false-alarm level of every bound

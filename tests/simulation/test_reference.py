@@ -12,6 +12,7 @@ from reachbot.model.structure import BoomSection
 from reachbot.model.sampling import random_stance as sample_stance
 from reachbot.simulation import kernel as K
 from reachbot.simulation import layout as L
+from reachbot.simulation.loop import apply_limits as loop_apply_limits
 from reachbot.simulation import reference as R
 
 CORNERS = body_corners(0.30, 0.20)
@@ -73,6 +74,13 @@ def params(clip_on=True, method=0, dt=1e-3):
     prm[L.P_CLIP] = 1.0 if clip_on else 0.0
     prm[L.P_INTEGRATOR] = method
     return prm
+
+
+def apply_limits(cmd, prm, noise, applied, count):
+    """The loop's limits step (:func:`reachbot.simulation.loop.apply_limits`) with the planar
+    limits and clip flag of a parameter vector."""
+    limits = np.tile([prm[L.P_FORCE_LIMIT], prm[L.P_TORQUE_LIMIT]], (cmd.shape[0], 1))
+    loop_apply_limits(cmd, limits, prm[L.P_CLIP] > 0.0, noise, applied, count)
 
 
 def compiled_command(stage, moving, body, tip, ref, target, grips, attached, gains, clip_on):
@@ -267,7 +275,7 @@ def test_apply_limits_matches_reference():
             noise = rng.normal(size=(4, 2)) * 0.05
             applied = np.zeros((4, 2))
             count = np.zeros((4, 2), dtype=np.int64)
-            K.apply_limits(cmd, params(clip_on), noise, applied, count)
+            apply_limits(cmd, params(clip_on), noise, applied, count)
             ref, clipped = R.reference_apply_limits(cmd, clip_on=clip_on, force_limit=F_LIM,
                                                     torque_limit=T_LIM, noise=noise)
             np.testing.assert_allclose(applied, ref, rtol=1e-15, atol=1e-15)
@@ -336,7 +344,7 @@ def test_closed_loop_trajectories_agree(stage):
     for _ in range(500):
         K.command(stage, moving, cb, ct, ref, target[0], target[1], CORNERS, grips, att, prm,
                   gains["kp"], gains["kd"], gains["ee_kp"], gains["ee_kd"], cmd, r, x)
-        K.apply_limits(cmd, prm, noise, applied, count)
+        apply_limits(cmd, prm, noise, applied, count)
         K.plant_step(stage, moving, cb, ct, CORNERS, grips, att, applied, prm, *ks)
         rc = reference_command(stage, moving, rb, rt, ref, target, grips, att, gains, True)
         rapplied, clipped = R.reference_apply_limits(rc.efforts, clip_on=True, force_limit=F_LIM,

@@ -15,7 +15,7 @@ from reachbot.cli import app
 from reachbot.errors import ScenarioError
 from reachbot.scenario.loader import load_data, load_scenario, validate
 from reachbot.simulation import layout3d as L3
-from reachbot.simulation.runner3d import KernelState3, run_kernel3
+from reachbot.simulation.runner import KernelState, run_kernel
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def test_reachbot_run_module_reaches_every_waypoint(module_run):
     assert metrics["dimension"] == 3 and metrics["status"] == "done"
     assert all(w["reached"] for w in metrics["waypoints"])
     assert metrics["totals"]["waypoints_reached"] == len(load_scenario("module").waypoint)
-    for name in ("overview.png", "errors.png", "efforts.png", "scenario.toml",
+    for name in ("overview.png", "errors.png", "efforts.png", "safety.png", "scenario.toml",
                  "trajectory.parquet", ".reachbot.json"):
         assert (out / name).is_file(), name
 
@@ -118,9 +118,12 @@ def test_lava_tube_reaches_every_waypoint_under_mars_gravity():
 def test_kernel_state_starts_on_a_move_when_the_first_waypoint_is_one():
     data = load_data("module")
     data["waypoint"] = [{"boom": 0, "anchor": 12}]
-    st = KernelState3(validate(data))
+    st = KernelState(validate(data))
+    assert st.attached[0]                   # the loop enters the first target on its first step
+    st.advance(1)
     assert not st.attached[0] and st.istate[L3.S3_MOVING] == 0
-    assert np.array_equal(st.z[L3.Y_TIP:L3.Y_TIP + 3], st.grips[0])
+    # its end-effector started at rest at the grip: one step (1 ms) moves it by micrometres
+    assert np.linalg.norm(st.z[L3.Y_TIP:L3.Y_TIP + 3] - st.grips[0]) < 1e-4
 
 
 @pytest.mark.slow

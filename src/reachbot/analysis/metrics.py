@@ -101,6 +101,16 @@ TRACKING = {2: _tracking2, 3: _tracking3}
 JOINTS = {2: ("force", "torque"), 3: ("torque_az", "torque_el", "force")}
 #: The revolute joints of each boom (``totals.peak_torque``), by dimension.
 REVOLUTE = {2: ("torque",), 3: ("torque_az", "torque_el")}
+#: Each joint's effort in words, by the log's effort column name (:data:`JOINTS`).
+JOINT_WORDS = {"force": "prismatic force", "torque": "revolute torque",
+               "torque_az": "azimuth torque", "torque_el": "elevation torque"}
+
+
+def joint_words(column: str) -> str:
+    """A joint's effort column (``"torque2"``, ``"torque_az10"``: :data:`JOINTS` and the boom)
+    in words: ``"boom 2 revolute torque"``."""
+    name = column.rstrip("0123456789")
+    return f"boom {column[len(name):]} {JOINT_WORDS[name]}"
 
 
 def waypoint_metrics(data: dict, run, dim: int = 2) -> list[dict]:
@@ -285,10 +295,19 @@ def safety_metrics(data: dict, run, scenario, *, by_status: bool = True) -> dict
         - ``least_fos``, ``least_fos_body`` and ``least_fos_end_effector`` (over the rows of
           one kind of stage), ``least_fos_boom``,
           ``least_fos_time`` (s), ``least_fos_mode`` (:data:`reachbot.model.structure.MODE_NAMES`)
-          and ``fos_below_one`` (share of logged rows whose robot factor of safety is below 1);
-          ``None`` where no boom is loaded.
+          ``least_fos_waypoint`` (the waypoint, from 1, being tracked then) and
+          ``fos_below_one`` (share of logged rows whose robot factor of safety is below 1);
+          ``None`` where no boom is loaded. ``first_below_one_time`` (s) and
+          ``first_below_one_boom``: the first logged row below 1 (``None`` if none).
         - ``least_grip_margin`` (N), ``least_grip_margin_boom``, ``least_grip_margin_time`` over
           the anchored grips (``None`` without one, or where the plant logs no margin).
+        - ``first_slip_time`` (s), ``first_slip_boom``, ``first_slip_waypoint``: the first
+          logged row on which an anchored grip's margin is below ``-sim.slip_tolerance`` (its
+          cone exceeded: it slips, or with ``sim.grip_release`` lets go), or the first grip that
+          let go by slipping, whichever is earlier; ``None`` if no grip slipped.
+        - ``safe``: no logged factor of safety below 1 and no grip slipped; ``remedy``: for an
+          unsafe run, the controller setting that holds the limits (:func:`safety_remedy`),
+          else ``None``.
         - ``distribution``: ``method``, ``pretension`` (N), ``nonoptimal_steps`` and
           ``first_nonoptimal_time`` (s) from the kernel, ``rows`` per status name, and per
           stage (``rows_by_stage``, ``first_nonoptimal_time_by_stage``: when and in which stage
@@ -320,10 +339,15 @@ def safety_metrics(data: dict, run, scenario, *, by_status: bool = True) -> dict
            "least_fos_boom": None,
            "least_fos_time": None, "least_fos_mode": None,
            "fos_below_one": float(np.mean(data["fos"] < 1.0)) if len(t) else 0.0}
+    out["least_fos_waypoint"] = None
     if where is not None:
         i, k = (int(v) for v in where)
         out.update(least_fos_boom=i, least_fos_time=float(t[k]),
-                   least_fos_mode=MODE_NAMES[int(data["fos_mode"][k])])
+                   least_fos_mode=MODE_NAMES[int(data["fos_mode"][k])],
+                   least_fos_waypoint=int(data["waypoint"][k]))
+    boom, k = _first_below(fos, 1.0)
+    out["first_below_one_time"] = None if k is None else float(t[k])
+    out["first_below_one_boom"] = boom
     margins = np.array([data[f"grip_margin{i}"] for i in range(n_booms)])
     gm, gwhere = _least(margins, every)
     out["least_grip_margin"] = gm
@@ -351,8 +375,90 @@ def safety_metrics(data: dict, run, scenario, *, by_status: bool = True) -> dict
             first_nonoptimal_time_by_stage={
                 STAGE_NAMES[stage]: _first_time(t, (status != 0) & (data["stage"] == stage))
                 for stage in (BODY, END_EFFECTOR)})
-    out["grips"] = grip_events(run, scenario.failure)
+    grips = out["grips"] = grip_events(run, scenario.failure)
+    boom, k = _first_below(margins, -scenario.sim.slip_tolerance)
+    slip_time = None if k is None else float(t[k])
+    if grips["release_cause"] == "slip" and (slip_time is None
+                                             or grips["release_time"] <= slip_time):
+        boom, slip_time = grips["release_boom"], grips["release_time"]
+        k = min(int(np.searchsorted(t, slip_time - 1e-9)), len(t) - 1) if len(t) else None
+    out["first_slip_time"], out["first_slip_boom"] = slip_time, boom
+    out["first_slip_waypoint"] = None if k is None else int(data["waypoint"][k])
+    out["safe"] = out["first_below_one_time"] is None and slip_time is None
+    out["remedy"] = None if out["safe"] else safety_remedy(out, c)
     return out
+
+
+def safety_warning(safety: dict) -> str | None:
+    """One line saying how a run was unsafe (:func:`safety_metrics`): its least factor of
+    safety below 1 (boom, time, waypoint, failure mode) and the first grip that slipped;
+    ``None`` for a safe run."""
+    parts = []
+    if safety["first_below_one_time"] is not None:
+        parts.append(f"least factor of safety {safety['least_fos']:.2f} < 1 (boom "
+                     f"{safety['least_fos_boom']}, t = {safety['least_fos_time']:.1f} s, "
+                     f"waypoint {safety['least_fos_waypoint']}, {safety['least_fos_mode']}; "
+                     f"{100 * safety['fos_below_one']:.1f}% of logged rows below 1)")
+    if safety["first_slip_time"] is not None:
+        parts.append(f"the grip of boom {safety['first_slip_boom']} slipped at t = "
+                     f"{safety['first_slip_time']:.1f} s (waypoint "
+                     f"{safety['first_slip_waypoint']})")
+    return "; ".join(parts) or None
+
+
+def _first_below(values: np.ndarray, bound: float) -> tuple:
+    """``(boom, row)`` of the first logged row on which some boom's ``values`` (shape
+    (n_booms, n_rows), NaN where it has none) are below ``bound``, the least boom of that row;
+    ``(None, None)`` if none are."""
+    below = np.any(values < bound, axis=0)
+    if not below.any():
+        return None, None
+    k = int(np.argmax(below))
+    return int(np.nanargmin(values[:, k])), k
+
+
+def safety_remedy(safety: dict, controller) -> str:
+    """What to change in the scenario so that a run keeps its booms' factor of safety at 1 or
+    more and its grips inside their cones (one sentence, naming the settings).
+
+    Parameters
+    ----------
+    safety : dict
+        The run's :func:`safety_metrics` (``first_below_one_time``, ``first_slip_time``,
+        ``distribution``).
+    controller : ControllerConfig or Controller3DConfig
+        The scenario's ``[controller]``.
+
+    Returns
+    -------
+    str
+        ``controller.distribution = "qp"`` for any other distribution (it bounds each anchored
+        boom's compression by its Euler load over ``controller.fos`` and its bending by the
+        yield moment over ``controller.fos``, and with ``controller.grip_cones`` keeps every
+        grip inside its cone, wherever such a distribution exists: the remedy is a suggestion,
+        not a run); for a ``qp`` run the setting it lacked or the steps on which it found no
+        distribution within its limits.
+    """
+    fos = f"controller.fos = {controller.fos:g}"
+    if controller.distribution != "qp":
+        what = (f"every anchored boom's factor of safety at {fos} or more"
+                if safety["first_below_one_time"] is not None else "")
+        if safety["first_slip_time"] is not None:
+            what += (" and " if what else "") + "every grip inside its cone"
+        cones = "" if controller.grip_cones else ", with controller.grip_cones = true,"
+        return (f'set controller.distribution = "qp": it keeps{cones} {what} wherever a '
+                "distribution within the limits exists (its run counts the steps where none "
+                "does)")
+    if safety["first_slip_time"] is not None and not controller.grip_cones:
+        return "set controller.grip_cones = true: the qp then keeps every grip inside its cone"
+    dist = safety["distribution"]
+    if dist["nonoptimal_steps"]:
+        first = dist["first_nonoptimal_time"]
+        when = "" if first is None else f", first at t = {first:.1f} s"
+        return (f'the qp found no distribution within its limits on {dist["nonoptimal_steps"]} '
+                f"steps{when}: slow the waypoints or choose stances that ask less of the booms")
+    return (f"the qp kept its limits on the planned wrench; the rest came from the motion "
+            f"(tracking transients, noise, a moving boom): raise {fos} for more margin")
 
 
 def grip_events(run, failure) -> dict:

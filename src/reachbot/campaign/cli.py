@@ -180,7 +180,8 @@ def _execute(name: str, folder_of, call, quiet: bool):
         r = result.report
         before = f", {r.skipped} from an earlier run" if r is not None and r.skipped else ""
         out.print(f"wrote {result.folder} ({result.table.num_rows} runs{before}, "
-                  f"{result.failed} failed) in {wall:.1f} s", markup=False, soft_wrap=True)
+                  f"{result.failed} failed, {result.unsafe} unsafe) in {wall:.1f} s",
+                  markup=False, soft_wrap=True)
     if result.failed:
         _fail_line(f"{result.failed} of {result.table.num_rows}; see "
                    f"{result.folder / 'summary.md'}", code=1, prefix="runs failed:")
@@ -342,7 +343,7 @@ def mass_trade(
     quiet: bool = QUIET_OPT,
 ):
     """Response time of four step movements versus body mass (paper Figure trade_study)."""
-    from reachbot.campaign.studies import MOVEMENTS, MOVEMENTS3
+    from reachbot.campaign.studies import MOVEMENTS
 
     def options():
         if not (math.isfinite(max_time) and max_time > 0):
@@ -351,7 +352,8 @@ def mass_trade(
             raise _BadInput(f"--threshold: must be positive, got {threshold:g}")
         values = parse_floats(masses, "masses")
         n = len(values)
-        _check_runs("--masses", n * len(MOVEMENTS), f"{n:,} masses x {len(MOVEMENTS)} movements")
+        _check_runs("--masses", n * len(MOVEMENTS[2]),
+                    f"{n:,} masses x {len(MOVEMENTS[2])} movements")
         return {"masses": values, "step": step, "max_time": max_time, "threshold": threshold}
 
     def check(sc, kwargs):
@@ -359,8 +361,8 @@ def mass_trade(
 
         if isinstance(sc, Scenario3D):
             n = len(kwargs["masses"])
-            _check_runs("--masses", n * len(MOVEMENTS3),
-                        f"{n:,} masses x {len(MOVEMENTS3)} movements")
+            _check_runs("--masses", n * len(MOVEMENTS[3]),
+                        f"{n:,} masses x {len(MOVEMENTS[3])} movements")
 
     _study("mass-trade", scenario, out_dir, workers, scheduler, figures, quiet, options, check)
 
@@ -376,7 +378,7 @@ def grasp_failure(
     scenario: str | None = SCENARIO_ARG,
     boom: int = typer.Option(0, "--boom", help="Boom whose grip lets go (the default planar "
                              "robot: 0 front-left, 1 rear-left, 2 rear-right, 3 front-right; with "
-                             "[[robot.booms]], their order)."),
+                             "\\[\\[robot.booms]], their order)."),
     waypoint: int | None = typer.Option(None, "--waypoint", help="Body waypoint (from 1) it "
                                         "lets go in (default: the first body waypoint)."),
     delay: float = typer.Option(10.0, "--delay", help="Seconds after that waypoint begins."),

@@ -94,11 +94,10 @@ BASE_KEY = "base_scenario"
 #: Tables of a scenario that the physical checks (:func:`reachbot.planning.feasibility.
 #: check_scenario`) do not read; runs that differ only there share one check.
 _CHECK_FREE = ("name", "description", "sim", "controller")
-#: The keys of those tables that the checks do read (the pretension floor's check).
-_CHECKED_KEYS = {"controller": ("distribution", "pretension", "clip")}
-#: The same for a 3D scenario (:func:`reachbot.planning.feasibility3d.check_spatial` reads no
-#: controller or simulation key).
-_CHECKED_KEYS3: dict[str, tuple[str, ...]] = {}
+#: The keys of those tables that the checks do read, by dimension (the planar pretension floor's
+#: check; :func:`reachbot.planning.feasibility3d.check_spatial` reads no controller or
+#: simulation key).
+_CHECKED_KEYS = {2: {"controller": ("distribution", "pretension", "clip")}, 3: {}}
 #: Seconds of runs a task holds once the run time is known: Dask's cost per task and the
 #: client's Parquet part per task are paid about once a second per worker.
 TASK_SECONDS = 1.0
@@ -229,11 +228,11 @@ class _Resolver:
         if self._spatial:
             from reachbot.planning.feasibility3d import check_spatial
 
-            self._check, self._model, self._keys = check_spatial, Scenario3D, _CHECKED_KEYS3
+            self._check, self._model, self._keys = check_spatial, Scenario3D, _CHECKED_KEYS[3]
         else:
             from reachbot.planning.feasibility import check_scenario
 
-            self._check, self._model, self._keys = check_scenario, Scenario, _CHECKED_KEYS
+            self._check, self._model, self._keys = check_scenario, Scenario, _CHECKED_KEYS[2]
         self._data = base.model_dump(mode="python", exclude_none=True)
         self._checked: dict[str, str | None] = {}
 

@@ -51,7 +51,7 @@ import numpy as np
 
 from reachbot.analysis.metrics import segment_distance, segment_distance3
 from reachbot.campaign.engine import Campaign
-from reachbot.campaign.studies import StudyResult, _fmt, _md_table, _Rows, _run
+from reachbot.campaign.studies import StudyResult, _fmt, _md_table, _Rows, _run, unsafe_runs
 from reachbot.errors import ScenarioError
 from reachbot.planning.waypoints import plan_waypoints
 from reachbot.scenario.loader import load_scenario
@@ -226,6 +226,7 @@ class GraspFailureStudy(StudyResult):
         out["regrasp_time"] = rows.get(fail, "grips.regrasp_time")
         out["completed"] = bool(rows.get(fail, "ok"))
         out["nonoptimal_steps"] = rows.get(fail, "dist.nonoptimal_steps")
+        out["unsafe_runs"] = unsafe_runs(rows, [fail, base])
         return out
 
     def summary(self) -> dict:
@@ -242,7 +243,8 @@ class GraspFailureStudy(StudyResult):
         turn = "attitude" if self.dimension == 3 else "heading"
         head = ["case", "released (s)", "peak path deviation (mm)", f"peak {turn} error (mrad)",
                 "least FoS", "baseline least FoS", "least grip margin (N)", "other grips held",
-                "waypoint recovered", "recovery delay (s)", "re-gripped (s)", "traversal done"]
+                "waypoint recovered", "recovery delay (s)", "re-gripped (s)", "traversal done",
+                "unsafe runs"]
         body = []
         for c in s["cases"]:
             dev = (f"{_fmt(c['peak_deviation'], 1e3, 1)} ({_fmt(c['baseline_peak_deviation'], 1e3, 1)})")
@@ -256,7 +258,8 @@ class GraspFailureStudy(StudyResult):
                          _fmt(c["baseline_least_fos"], 1, 2), _fmt(c["least_grip_margin"], 1, 1),
                          "yes" if c["grips_held"] else "**no**",
                          "yes" if c["recovered"] else "**no**", _fmt(c["recovery_delay"], 1, 1),
-                         _fmt(c["regrasp_time"], 1, 1), "yes" if c["completed"] else "**no**"])
+                         _fmt(c["regrasp_time"], 1, 1), "yes" if c["completed"] else "**no**",
+                         str(c["unsafe_runs"])])
         lines = [f"# Grasp failure: {self.scenario}", "",
                  f"The grip of boom {f['boom']} lets go {f['delay']:g} s into body waypoint "
                  f"{f['waypoint']}; the controller knows {f['detection']:g} s later. From the "
@@ -264,8 +267,10 @@ class GraspFailureStudy(StudyResult):
                  f"largest distance from the waypoint's nominal straight path; {turn} error, "
                  "from the active target; least FoS, the robot's factor of safety (buckling, "
                  "yield, axial + bending; every boom). In brackets, and in the baseline column, "
-                 "the same run without the failure over its own rest of the waypoint.", "",
-                 _md_table(head, body, "l" + "r" * 6 + "lllrrl"), ""]
+                 "the same run without the failure over its own rest of the waypoint. Unsafe "
+                 "runs: of the case's two runs (with and without the failure), those whose least "
+                 "factor of safety fell below 1 or whose grips slipped, over the whole run.", "",
+                 _md_table(head, body, "l" + "r" * 6 + "llrrlr"), ""]
         for c in s["cases"]:
             if c["message"]:
                 lines.append(f"- {c['label']}: {c['message']}")

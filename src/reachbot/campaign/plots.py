@@ -16,10 +16,11 @@ from reachbot.figures._style import COMPONENT_COLORS, DPI, grid, new_figure, sty
 SERIES_COLORS = ("#0072b2", "#d55e00", "#009e73", "#cc79a7", "#e69f00", "#56b4e9")
 NOMINAL_COLOR = "#262626"
 PAPER_COLOR = "#8c8c8c"
-COMPONENTS = (("x", "x error (m)"), ("y", "y error (m)"), ("phi", "φ error (rad)"))
-#: The panels of a 3D run: position error in x, y, z and the attitude error's rotation angle.
-COMPONENTS3 = (("x", "x error (m)"), ("y", "y error (m)"), ("z", "z error (m)"),
-               ("att", "attitude error (rad)"))
+#: The error panels of a run, by dimension: in the plane x, y and heading; in 3D the position
+#: error in x, y, z and the attitude error's rotation angle.
+COMPONENTS = {2: (("x", "x error (m)"), ("y", "y error (m)"), ("phi", "φ error (rad)")),
+              3: (("x", "x error (m)"), ("y", "y error (m)"), ("z", "z error (m)"),
+                  ("att", "attitude error (rad)"))}
 
 
 def _height(base: float, n: int) -> float:
@@ -75,7 +76,7 @@ def band_stats(matrix: np.ndarray, lo: float = 5.0, hi: float = 95.0) -> dict:
 
 def plot_error_bands(t: np.ndarray, series: list[dict], *, nominal: dict | None = None,
                      title: str = "", xlabel: str = "time (s)", band: tuple = (5.0, 95.0),
-                     dpi: float = DPI, components=COMPONENTS):
+                     dpi: float = DPI, components=COMPONENTS[2]):
     """Body error components versus time: median, percentile band and extremes over runs.
 
     Parameters
@@ -93,8 +94,8 @@ def plot_error_bands(t: np.ndarray, series: list[dict], *, nominal: dict | None 
         Percentiles of the shaded band.
     dpi : float
     components : sequence of (str, str)
-        Key and axis label of each panel (:data:`COMPONENTS`; a 3D study passes
-        :data:`COMPONENTS3`, whose keys the series then carry).
+        Key and axis label of each panel (:data:`COMPONENTS` of the run's dimension; a 3D
+        study passes ``COMPONENTS[3]``, whose keys the series then carry).
 
     Returns
     -------
@@ -230,7 +231,7 @@ def plot_distributions(panels: list[dict], *, title: str = "", dpi: float = DPI)
 
 
 def plot_overlay(t_list: list[np.ndarray], series: list[dict], *, title: str = "",
-                 xlabel: str = "time (s)", dpi: float = DPI, components=COMPONENTS):
+                 xlabel: str = "time (s)", dpi: float = DPI, components=COMPONENTS[2]):
     """Body error components of a few runs overlaid (the paper's Figure model_error).
 
     Parameters
@@ -242,7 +243,7 @@ def plot_overlay(t_list: list[np.ndarray], series: list[dict], *, title: str = "
     title, xlabel : str
     dpi : float
     components : sequence of (str, str)
-        Key and axis label of each panel (:data:`COMPONENTS`, or :data:`COMPONENTS3`).
+        Key and axis label of each panel (:data:`COMPONENTS` of the dimension).
 
     Returns
     -------
@@ -421,7 +422,6 @@ def plot_sweep(params: list[dict], metric: str, values: np.ndarray, ok: np.ndarr
 
 __all__ = [
     "COMPONENTS",
-    "COMPONENTS3",
     "COMPONENT_COLORS",
     "band_stats",
     "plot_distributions",

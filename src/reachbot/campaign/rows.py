@@ -55,6 +55,10 @@ wp{n}.overshoot : float or None
     along the waypoint's direction of travel (0 when it never passes it), m.
 wp{n}.heading_overshoot : float or None
     Body waypoints that turn: the same for the heading, along the turn's direction, rad.
+safety.unsafe : bool
+    The run's least factor of safety fell below 1 or a grip slipped (``metrics.json``
+    ``safety.safe`` false, :func:`reachbot.analysis.metrics.safety_metrics`); the studies count
+    these runs per row of their tables.
 safety.least_fos, safety.least_fos_body : float or None
     Least factor of safety of the robot over the logged rows (all, body stages only).
 safety.fos_below_one : float
@@ -88,7 +92,7 @@ wall_s : float
 3D runs
 -------
 The row of a 3D run (the same :func:`result_row`) has the columns above that mean the same in
-space, computed in 3D: ``status`` to ``peak_tension`` (``peak_torque`` over
+space, computed in 3D: ``status`` to ``peak_tension``, ``safety.unsafe`` (``peak_torque`` over
 both revolute joints of every boom), ``clip.force`` and ``clip.torque`` (the azimuth and
 elevation joints together), ``body.track_*`` (3D distance from the active target),
 ``body.path_dev_*`` and ``body.overshoot_max`` (from and along the straight nominal segment in
@@ -410,6 +414,7 @@ def result_row(result, traces: bool = False, trace_dt: float = 0.1) -> dict:
                 row[p + key] = value
 
     sf = m["safety"]
+    row["safety.unsafe"] = not sf["safe"]
     row["safety.least_fos"] = _f(sf["least_fos"])
     fos_series = None
     if three:

@@ -32,7 +32,7 @@ Every study takes a planar or a 3D scenario (:class:`reachbot.scenario.spatial.S
 3D study's rows carry the 3D columns (:mod:`reachbot.campaign.rows`, "3D runs"): its tables and
 figures show the position error in x, y and z and the attitude error's rotation angle where a
 planar one shows x, y and the heading; ``summary.json`` says ``"dimension": 3``. The mass trade
-study moves a 3D body in x, y and z and turns it about z (:data:`MOVEMENTS3`).
+study moves a 3D body in x, y and z and turns it about z (:data:`MOVEMENTS`).
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ import pyarrow as pa
 
 from reachbot.campaign.engine import Campaign, CampaignReport
 from reachbot.campaign.sweep import SweepConfig, check_keys, check_metric, load_sweep
+from reachbot.console import counted
 from reachbot.errors import ScenarioError
 from reachbot.scenario.limits import MAX_CAMPAIGN_RUNS, check_count
 from reachbot.scenario.loader import load_scenario
@@ -70,23 +71,22 @@ PAPER = {
     "torque_limit_Nm": 2.5,
 }
 
-#: The four step movements of the mass trade study, from the start pose: ``(dx, dy, dphi)`` in
-#: m, m and rad: a move along the hallway, a move across it, a turn on the spot and a diagonal.
-MOVEMENTS = {
+#: The step movements of the mass trade study from the start pose, by dimension. In the plane
+#: ``(dx, dy, dphi)`` in m, m and rad: a move along the hallway, a move across it, a turn on the
+#: spot and a diagonal. In 3D ``(dx, dy, dz, rx, ry, rz)``: a translation (m) and a rotation
+#: vector (rad), both in the world frame, with a vertical move added.
+MOVEMENTS = {2: {
     "+x 0.5 m": (0.5, 0.0, 0.0),
     "+y 0.3 m": (0.0, 0.3, 0.0),
     "rotation +0.2 rad": (0.0, 0.0, 0.2),
     "diagonal +0.35/+0.35 m": (0.35, 0.35, 0.0),
-}
-#: The step movements of a 3D mass trade study: ``(dx, dy, dz, rx, ry, rz)``, a translation (m)
-#: and a rotation vector (rad), both in the world frame, from the start pose.
-MOVEMENTS3 = {
+}, 3: {
     "+x 0.5 m": (0.5, 0.0, 0.0, 0.0, 0.0, 0.0),
     "+y 0.3 m": (0.0, 0.3, 0.0, 0.0, 0.0, 0.0),
     "+z 0.3 m": (0.0, 0.0, 0.3, 0.0, 0.0, 0.0),
     "rotation +0.2 rad about z": (0.0, 0.0, 0.0, 0.0, 0.0, 0.2),
     "diagonal +0.35/+0.35 m": (0.35, 0.35, 0.0, 0.0, 0.0, 0.0),
-}
+}}
 #: Default mass grid of the trade study, kg.
 MASSES = tuple(float(m) for m in range(10, 101, 10))
 #: Planner spacing used for step movements: longer than any step, so the target jumps at once.
@@ -131,7 +131,20 @@ def _fmt(value, scale: float = 1.0, digits: int = 2) -> str:
 
 
 def _md_table(header: list[str], rows: list[list[str]], align: str | None = None) -> str:
+    """A Markdown (GitHub) table: ``header`` cells, one delimiter cell per column aligned by
+    ``align`` (``"l"`` or ``"r"`` per column; default the first left, the rest right) and the
+    ``rows``.
+
+    Raises
+    ------
+    ValueError
+        If ``align`` or a row has another number of cells than ``header``.
+    """
     align = align or "l" + "r" * (len(header) - 1)
+    bad = [len(r) for r in rows if len(r) != len(header)]
+    if len(align) != len(header) or bad:
+        raise ValueError(f"a table of {len(header)} columns given {len(align)} alignments and "
+                         f"rows of {sorted(set(bad))} cells")
     sep = ["---:" if a == "r" else "---" for a in align]
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(sep) + " |"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -185,6 +198,13 @@ def _importing_plots(progress):
             progress(done, total, failed)
 
     return call
+
+
+def unsafe_runs(rows: "_Rows", ids) -> int:
+    """How many of the runs ``ids`` were unsafe (the row's ``safety.unsafe``: least factor of
+    safety below 1 or a grip slipped); a row without the column (a run of an older version, a
+    run that produced no result) is not counted."""
+    return sum(bool(rows.get(rid, "safety.unsafe")) for rid in ids)
 
 
 class _Rows:
@@ -357,9 +377,9 @@ class StudyResult:
         return _KEYS3 if self.dimension == 3 else _KEYS2
 
     def _components(self):
-        from reachbot.campaign.plots import COMPONENTS, COMPONENTS3
+        from reachbot.campaign.plots import COMPONENTS
 
-        return COMPONENTS3 if self.dimension == 3 else COMPONENTS
+        return COMPONENTS[self.dimension]
 
     def _tag(self, summary: dict) -> dict:
         """``summary`` with ``"dimension": 3`` after ``"study"`` for a 3D study (a planar
@@ -369,10 +389,19 @@ class StudyResult:
         return {"study": summary["study"], "dimension": 3,
                 **{k: v for k, v in summary.items() if k != "study"}}
 
+    @property
+    def unsafe(self) -> int:
+        """Runs whose least factor of safety fell below 1 or whose grips slipped
+        (:func:`unsafe_runs`)."""
+        if not self.table.num_rows:
+            return 0
+        return unsafe_runs(_Rows(self.table), self.table.column("run_id").to_pylist())
+
     def _counts(self) -> str:
         r = self.report
         n = self.table.num_rows
-        text = f"{n} runs, {n - self.failed} finished, {self.failed} failed"
+        text = (f"{n} runs, {n - self.failed} finished, {self.failed} failed, {self.unsafe} "
+                "unsafe (a boom's factor of safety below 1 or a grip slipped)")
         if r is not None and r.skipped:
             text += f" ({r.skipped} taken from an earlier run of this campaign)"
         return text
@@ -423,7 +452,8 @@ class ModelErrorStudy(StudyResult):
                      "traversal_time_s": rows.get(rid, "traversal_time"),
                      "max_overshoot_m": rows.get(rid, "body.overshoot_max"),
                      "max_error_m": rows.get(rid, "body.track_max"),
-                     "mean_error_m": rows.get(rid, "body.track_mean")}
+                     "mean_error_m": rows.get(rid, "body.track_mean"),
+                     "unsafe_runs": unsafe_runs(rows, [rid])}
             last = int(rows.num(rid, "waypoints")) if np.isfinite(rows.num(rid, "waypoints")) else 0
             entry["final_error_m"] = rows.get(rid, f"wp{last}.final_error") if last else None
             if k is not None:
@@ -473,7 +503,7 @@ class ModelErrorStudy(StudyResult):
         for r in runs:
             if r["scale"] in (0.7, 2.0):
                 checks.append({"scale": r["scale"], "paper": "still converges to the waypoints",
-                               "ours": f"{r['waypoints_reached']} waypoints reached "
+                               "ours": f"{counted(r['waypoints_reached'], 'waypoint')} reached "
                                f"({r['status']})", "holds": r["status"] == "done"})
         return checks
 
@@ -501,11 +531,12 @@ class ModelErrorStudy(StudyResult):
         lines += ["## Whole traversal", "",
                   _md_table(["true / modelled mass", "status", "waypoints reached",
                              "traversal time (s)", "max overshoot (mm)", "final error (mm)",
-                             "max error (cm)", "mean error (cm)"],
+                             "max error (cm)", "mean error (cm)", "unsafe runs"],
                             [[_percent(r["scale"]), str(r["status"]), str(r["waypoints_reached"]),
                               _fmt(r["traversal_time_s"]), _fmt(r["max_overshoot_m"], 1e3),
                               _fmt(r["final_error_m"], 1e3), _fmt(r["max_error_m"], 1e2),
-                              _fmt(r["mean_error_m"], 1e2)] for r in s["runs"]]), ""]
+                              _fmt(r["mean_error_m"], 1e2), str(r["unsafe_runs"])]
+                             for r in s["runs"]]), ""]
         n_wp = max((len(r["reach_times_s"]) for r in s["runs"]), default=0)
         if n_wp:
             kinds = self._kinds(n_wp)
@@ -637,9 +668,10 @@ def model_error_study(scenario: Scenario | str | Path | None = None, *,
 
 # --- process noise ------------------------------------------------------------------------------
 
-#: The per-run quantities of the noise study: column, description, unit shown, scale to it,
-#: and the paper's statement about it.
-NOISE_METRICS = (
+#: The per-run quantities of the noise study, by dimension: column, description, unit shown,
+#: scale to it, and the paper's statement about it. In 3D the distances are 3D and the heading
+#: is the attitude error's rotation angle; the paper's statements are those of its hallway.
+NOISE_METRICS = {2: (
     ("body.track_max", "max body error from the active target", "cm", 1e2,
      "at most 20 cm (deviation from the nominal trajectory, single run)"),
     ("body.track_mean", "mean body error from the active target", "cm", 1e2,
@@ -648,10 +680,7 @@ NOISE_METRICS = (
     ("body.path_dev_mean", "mean deviation from the nominal straight path", "mm", 1e3, ""),
     ("body.heading_max", "max heading error from the active target", "mrad", 1e3, ""),
     ("traversal_time", "traversal time", "s", 1.0, ""),
-)
-#: The same for a 3D study: 3D distances, and the attitude error's rotation angle for the
-#: heading; the paper's statements are those of its planar hallway.
-NOISE_METRICS3 = (
+), 3: (
     ("body.track_max", "max body error from the active target", "cm", 1e2,
      "at most 20 cm (planar hallway, single run)"),
     ("body.track_mean", "mean body error from the active target", "cm", 1e2,
@@ -660,7 +689,7 @@ NOISE_METRICS3 = (
     ("body.path_dev_mean", "mean deviation from the nominal straight path", "mm", 1e3, ""),
     ("body.attitude_max", "max attitude error from the active target", "mrad", 1e3, ""),
     ("traversal_time", "traversal time", "s", 1.0, ""),
-)
+)}
 
 
 @dataclass
@@ -691,7 +720,7 @@ class NoiseStudy(StudyResult):
 
     def summary(self) -> dict:
         rows = _Rows(self.table)
-        metrics = list(NOISE_METRICS3 if self.dimension == 3 else NOISE_METRICS)
+        metrics = list(NOISE_METRICS[self.dimension])
         if self.first_body is not None:
             k = self.first_body
             metrics.insert(2, (f"wp{k}.peak_tracking_error",
@@ -709,6 +738,7 @@ class NoiseStudy(StudyResult):
             status = [rows.get(rid, "status") for rid in ids]
             entry = {"sigma": sigma, "runs": len(ids),
                      "finished": sum(s == "done" for s in status),
+                     "unsafe_runs": unsafe_runs(rows, ids),
                      "failed": [{"seed": seed, "status": st, "message": rows.get(rid, "message")}
                                 for seed, rid, st in zip(self.seeds, ids, status) if st != "done"],
                      "metrics": {m[0]: distribution([rows.num(rid, m[0]) for rid in ids])
@@ -728,7 +758,7 @@ class NoiseStudy(StudyResult):
                  f"{self._counts()}."), ""]
         for entry in s["sigmas"]:
             lines += [(f"## σ = {entry['sigma']:g} ({entry['runs']} runs, {entry['finished']} "
-                      "reached every waypoint)"), ""]
+                      f"reached every waypoint, {entry['unsafe_runs']} unsafe)"), ""]
             rows = []
             for m in s["metrics"]:
                 d = entry["metrics"][m["column"]]
@@ -983,15 +1013,18 @@ class MassTradeStudy(StudyResult):
                                               for v in c[name]],
                          "fastest_kg": fastest, "slowed_from_kg": onset}
         fastest, onset = slow_onset(self.masses, mean, self.threshold)
+        rows = _Rows(self.table)
+        unsafe = [unsafe_runs(rows, [ids[i] for ids in self.ids.values()])
+                  for i in range(len(self.masses))]
         out = {"study": self.name, "scenario": self.scenario, "masses_kg": list(self.masses),
                "threshold": self.threshold, "step": self.step, "movements": per,
                "mean": {"response_time_s": [None if not np.isfinite(v) else float(v)
                                             for v in mean],
                         "fastest_kg": fastest, "slowed_from_kg": onset},
+               "unsafe_runs": unsafe,
                "paper": {"fastest_kg": PAPER["trade_fastest_kg"],
                          "slowed_from_kg": PAPER["trade_limits_slow_kg"]}}
         if self.dimension == 3:
-            rows = _Rows(self.table)
             out["refused"] = [{"movement": name, "mass_kg": m,
                                "message": rows.get(rid, "message")}
                               for name, ids in self.ids.items()
@@ -1035,11 +1068,13 @@ class MassTradeStudy(StudyResult):
                 cl = s["movements"][n]["clipped_fraction"][i]
                 cells.append(f"{_fmt(t)} ({_fmt(cl, 100, 0)} %)")
             cells.append(_fmt(s["mean"]["response_time_s"][i]))
+            cells.append(str(s["unsafe_runs"][i]))
             rows.append(cells)
         lines += [("In brackets: the largest share of steps on which an actuator command was "
-                  "clipped to its limit."), "",
-                  _md_table(["body mass (kg)"] + names + ["mean"], rows), "", "## Beside the paper",
-                  ""]
+                  "clipped to its limit. Unsafe runs: of the movements at that mass, those whose "
+                  "least factor of safety fell below 1 or whose grips slipped."), "",
+                  _md_table(["body mass (kg)"] + names + ["mean", "unsafe runs"], rows), "",
+                  "## Beside the paper", ""]
 
         def kg(v):
             return "not on the grid" if v is None else f"{v:g} kg"
@@ -1155,7 +1190,8 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
     masses : sequence of float
         Body masses, kg (default 10, 20, ..., 100).
     movements : dict, optional
-        ``name -> (dx, dy, dphi)`` from the start pose, m, m, rad (default :data:`MOVEMENTS`).
+        ``name -> (dx, dy, dphi)`` from the start pose, m, m, rad (default: :data:`MOVEMENTS`
+        of the scenario's dimension).
     step : bool
         Step movements (default) or the planner's intermediate targets.
     max_time : float
@@ -1174,7 +1210,7 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
     base = _base(scenario)
     spatial = base.dimension == 3
     shape = "(dx, dy, dz, rx, ry, rz)" if spatial else "(dx, dy, dphi)"
-    movements = dict((MOVEMENTS3 if spatial else MOVEMENTS) if movements is None else movements)
+    movements = dict(MOVEMENTS[3 if spatial else 2] if movements is None else movements)
     if not movements:
         raise ValueError("movements: needs at least one movement")
     for name, d in movements.items():
@@ -1254,7 +1290,8 @@ class SweepStudy(StudyResult):
                          "status": rows.get(rid, "status"), "message": rows.get(rid, "message"),
                          self.metric: rows.get(rid, self.metric),
                          "body.track_max": rows.get(rid, "body.track_max"),
-                         "clip.torque": rows.get(rid, "clip.torque")})
+                         "clip.torque": rows.get(rid, "clip.torque"),
+                         "unsafe_runs": unsafe_runs(rows, [rid])})
             if self.dimension == 3:
                 runs[-1].update({k: rows.get(rid, k) for k in _SWEEP3_EXTRA})
         values = [r[self.metric] for r in runs]
@@ -1287,11 +1324,13 @@ class SweepStudy(StudyResult):
 
         table_rows = [[cell(r["overrides"][k]) for k in keys]
                       + [str(r["status"]), _fmt(r[self.metric], 1, 4),
-                         _fmt(r["body.track_max"], 1e2), _fmt(r["clip.torque"], 100, 1)]
+                         _fmt(r["body.track_max"], 1e2), _fmt(r["clip.torque"], 100, 1),
+                         str(r["unsafe_runs"])]
                       for r in s["runs"][:max_rows]]
         header = [f"`{k}`" for k in keys] + ["status", f"`{self.metric}`",
-                                             "max body error (cm)", "torque clipped (% steps)"]
-        align = "l" * len(keys) + "lrrr"
+                                             "max body error (cm)", "torque clipped (% steps)",
+                                             "unsafe runs"]
+        align = "l" * len(keys) + "lrrrr"
         if self.dimension == 3:
             for row, r in zip(table_rows, s["runs"]):
                 row += [cell(r["n_booms"]) if r["n_booms"] is not None else "–",
@@ -1399,7 +1438,7 @@ def study_function(name: str):
     module, function = STUDIES[name]
     return getattr(import_module(module), function)
 
-__all__ = ["MASSES", "MOVEMENTS", "MOVEMENTS3", "PAPER", "STUDIES", "MassTradeStudy",
+__all__ = ["MASSES", "MOVEMENTS", "PAPER", "STUDIES", "MassTradeStudy",
            "ModelErrorStudy",
            "NoiseStudy", "StudyResult", "SweepStudy", "column", "distribution",
            "mass_trade_study", "model_error_study", "noise_study", "slow_onset", "study_function",

@@ -74,16 +74,12 @@ from numba.extending import overload
 
 from reachbot._jit import jit, jit_cold
 from reachbot.control.body import stance_efforts_cs
+from reachbot.control.methods import PINV, PRETENSION, QP
 from reachbot.model.grasp import joint_efforts, min_norm_distribution
 from reachbot.model.kinematics import boom_axis_cs
 from reachbot.model.structure import BoomSection, euler_load
 from reachbot.model.gripper import Gripper
 
-#: Distribution methods (``[controller] distribution``).
-PINV = 0
-PRETENSION = 1
-QP = 2
-METHODS = {"pinv": PINV, "pretension": PRETENSION, "qp": QP}
 
 #: Status codes.
 OPTIMAL = 0

@@ -23,7 +23,7 @@ tightened by the scalar ``settings[S_TORQUE_LIMIT]`` / ``settings[S_FORCE_LIMIT]
 :func:`reachbot.control.distribution.distribution_settings` (``inf`` there by default), so
 ``la_i, lb_i, F_i``. ``inf`` disables a row.
 
-``pretension`` (:data:`PRETENSION3`)
+``pretension`` (:data:`PRETENSION`)
     Booms as tension members, floor ``t_min = settings[S_PRETENSION]``, ceiling
     ``t_hi,i = min(settings[S_T_MAX], F_i)``:
 
@@ -43,7 +43,7 @@ tightened by the scalar ``settings[S_TORQUE_LIMIT]`` / ``settings[S_FORCE_LIMIT]
     The result is ``H^dagger w`` plus an internal force (``x - H^dagger w`` lies in the null
     space of ``H``). No grip cone, no bending rows (as in the plane: ``qp`` has them).
 
-``qp`` (:data:`QP3`)
+``qp`` (:data:`QP`)
     The constrained optimum of the planar ``qp`` in 3D::
 
         minimise    1/2 sum_i [ (t_i - T)^2 + kappa (a_i^2 + c_i^2) ]   (T: S_PRETENSION)
@@ -107,14 +107,10 @@ from reachbot.control.distribution import (
     S_K, S_KAPPA, S_KNOCKDOWN, S_M_YIELD, S_MU, S_PRETENSION, S_S_OVER_A, S_T_MAX, S_TORQUE_LIMIT,
     STATUS_NAMES, gi_qp_work,
 )
+from reachbot.control.methods import PRETENSION, QP
 from reachbot.control.spatial import distributed_forces
 from reachbot.model.structure import euler_load
 
-#: 3D distribution methods, continuing :data:`reachbot.control.spatial.METHODS3`
-#: (``pinv`` 0, ``weighted`` 1).
-PRETENSION3 = 2
-QP3 = 3
-METHODS3_QP = {"pretension": PRETENSION3, "qp": QP3}
 
 #: Faces of the polygon that bounds the lateral load in the bending rows.
 BEND_FACES = 8
@@ -125,8 +121,8 @@ ROWS_PER_BOOM = 6 + 2 * BEND_FACES + CONE_FACES
 #: Iteration cap of the active-set solver (each iteration adds or drops one constraint).
 MAX_ITER3 = 500
 
-__all__ = ["BEND_FACES", "CONE_FACES", "INFEASIBLE", "MAX_ITER3", "METHODS3_QP", "NUMERICAL",
-           "OPTIMAL", "PRETENSION3", "QP3", "ROWS_PER_BOOM", "STATUS_NAMES", "cone_tangents",
+__all__ = ["BEND_FACES", "CONE_FACES", "INFEASIBLE", "MAX_ITER3", "NUMERICAL",
+           "OPTIMAL", "ROWS_PER_BOOM", "STATUS_NAMES", "cone_tangents",
            "distribute3", "pretension3", "qp3", "scratch3d"]
 
 
@@ -239,7 +235,7 @@ def _orthonormal_equalities(ce, ce0, nv, tol):
 @jit
 def _boom_rows(method, settings, bs, normals, limits, i, k, level, ci, ci0, q):
     """The inequality rows of anchored boom ``i`` (position ``k``; columns ``3k .. 3k + 2`` =
-    ``(t, a, c)``) for the lateral stage of ``PRETENSION3`` or for ``QP3``, appended from row
+    ``(t, a, c)``) for the lateral stage of ``PRETENSION`` or for ``QP``, appended from row
     ``q``. Returns the new row count."""
     nv = ci.shape[1]
     c0 = 3 * k
@@ -250,7 +246,7 @@ def _boom_rows(method, settings, bs, normals, limits, i, k, level, ci, ci0, q):
     f_lim = min(limits[i, 2], settings[S_FORCE_LIMIT])
     fos = settings[S_FOS]
     p_cr = settings[S_KNOCKDOWN] * euler_load(settings[S_EI], settings[S_K], b)
-    if method == PRETENSION3:
+    if method == PRETENSION:
         lo = level
         hi = min(settings[S_T_MAX], f_lim)
     else:
@@ -275,7 +271,7 @@ def _boom_rows(method, settings, bs, normals, limits, i, k, level, ci, ci0, q):
                 ci[q, col] = sgn
                 ci0[q] = lim
                 q += 1
-    if method == PRETENSION3:
+    if method == PRETENSION:
         return q
     m_y = settings[S_M_YIELD]
     if m_y < math.inf:
@@ -324,7 +320,7 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
     Parameters
     ----------
     method : int
-        :data:`PRETENSION3` or :data:`QP3` (module notes).
+        :data:`PRETENSION` or :data:`QP` (module notes).
     p : numpy.ndarray, shape (>= 3,)
         Body centre of mass, ``C_w``, m (the plant state's first entries).
     contacts : numpy.ndarray, shape (n, 3)
@@ -336,7 +332,7 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
         fills it: rows 0-2 the world triad ``u, e_alpha, e_beta``, row 6 ``(b, cos beta, .)``.
         Rows 3-5 are not read.
     normals : numpy.ndarray, shape (n, 3)
-        Surface normal at each grip, out of the surface (read by ``QP3`` with the grip cone on).
+        Surface normal at each grip, out of the surface (read by ``QP`` with the grip cone on).
     limits : numpy.ndarray, shape (n, 3)
         Effort limits ``(tau_alpha, tau_beta, f_b)``, N m, N m, N (``inf``: none).
     settings : numpy.ndarray, shape (N_SETTINGS,)
@@ -376,7 +372,7 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
         scale += abs(w[k])
     tol = 1e-9 * scale
     status = NUMERICAL
-    stage = 0 if method == PRETENSION3 else 1
+    stage = 0 if method == PRETENSION else 1
     while stage < 2:
         # stage 0: pure tension (variables t_k); stage 1: all three components (t, a, c)
         width = 1 if stage == 0 else 3
@@ -402,7 +398,7 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
                 if stage == 0:
                     gd[col] = 1.0
                     g0[col] = 0.0
-                elif method == PRETENSION3:
+                elif method == PRETENSION:
                     gd[col] = PRETENSION_EPS if j == 0 else 1.0
                     g0[col] = 0.0
                 else:
@@ -453,15 +449,15 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
 # compile distribute3 once per method.
 @jit
 def pretension3(p, contacts, mask, bs, normals, limits, settings, w, x, work):
-    """:func:`distribute3` with :data:`PRETENSION3` (floor ``settings[S_PRETENSION]``)."""
-    return distribute3(np.int64(PRETENSION3), p, contacts, mask, bs, normals, limits, settings,
+    """:func:`distribute3` with :data:`PRETENSION` (floor ``settings[S_PRETENSION]``)."""
+    return distribute3(np.int64(PRETENSION), p, contacts, mask, bs, normals, limits, settings,
                        w, x, work)
 
 
 @jit
 def qp3(p, contacts, mask, bs, normals, limits, settings, w, x, work):
-    """:func:`distribute3` with :data:`QP3` (target ``settings[S_PRETENSION]``)."""
-    return distribute3(np.int64(QP3), p, contacts, mask, bs, normals, limits, settings, w, x,
+    """:func:`distribute3` with :data:`QP` (target ``settings[S_PRETENSION]``)."""
+    return distribute3(np.int64(QP), p, contacts, mask, bs, normals, limits, settings, w, x,
                        work)
 
 
@@ -471,7 +467,7 @@ def anchored_forces3(method, p, contacts, mask, bs, normals, limits, settings, w
 
     ``settings=None`` runs the closed forms of :func:`reachbot.control.spatial.
     distributed_forces` (``pinv``, ``weighted``: their weights ``C_i`` in ``bs[:, 3:6]``);
-    otherwise ``PRETENSION3`` and ``QP3`` go to :func:`distribute3`. In compiled code the choice
+    otherwise ``PRETENSION`` and ``QP`` go to :func:`distribute3`. In compiled code the choice
     is made on the *type* of ``settings`` (numba ``overload``, as
     :func:`reachbot.control.distribution.anchored_efforts` does): with ``None`` the QPs are not
     compiled into the caller.
@@ -492,7 +488,7 @@ def _closed_forces3(method, p, contacts, mask, bs, normals, limits, settings, w,
 
 
 def _any_forces3(method, p, contacts, mask, bs, normals, limits, settings, w, M, lam, x, work):
-    if method >= PRETENSION3:
+    if method == PRETENSION or method == QP:
         return distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, work)
     distributed_forces(p, contacts, mask, bs[:, 3:6, :], w, M, lam, x)
     return OPTIMAL

@@ -256,10 +256,6 @@ def weighted_efforts_reference(H, jacobians, limits, wrench):
     return (L2 @ A.T @ np.linalg.solve(A @ L2 @ A.T, np.asarray(wrench, float))).reshape(m, 3)
 
 
-#: Force distributions of the 3D controller (``controller.distribution``).
-PINV3 = 0
-WEIGHTED3 = 1
-METHODS3 = {"pinv": PINV3, "weighted": WEIGHTED3}
 
 
 @jit
@@ -290,5 +286,5 @@ def ee_pd_efforts(kp, kd, qd, q, q_dot):
             kp[2] * (qd[2] - q[2]) - kd[2] * q_dot[2])
 
 
-__all__ = ["METHODS3", "contact_compliance", "desired_wrench3", "distributed_forces",
+__all__ = ["contact_compliance", "desired_wrench3", "distributed_forces",
            "ee_pd_efforts", "wrap_pi"]

@@ -4,6 +4,8 @@
 - :func:`plot_errors`: body and end-effector tracking errors (paper Figure nominal), also as the
   single panels :func:`plot_body_error` and :func:`plot_ee_error`.
 - :func:`plot_efforts`: joint forces and torques against the actuator limits.
+- :func:`plot_safety`: each boom's factor of safety, tension and grip margin over the whole run
+  (both dimensions).
 - :func:`save_animation`: an animated GIF of the run.
 
 Every function returns a :class:`matplotlib.figure.Figure` built without :mod:`matplotlib.pyplot`
@@ -36,18 +38,36 @@ from reachbot.figures.errors import (
     resolve_window,
 )
 from reachbot.figures.overview import plot_overview
+from reachbot.figures.safety import plot_safety
 
-#: The figures :meth:`reachbot.api.SimulationResult.plot` can draw, by name.
-FIGURES = {"overview": plot_overview, "errors": plot_errors, "efforts": plot_efforts}
-
-#: The PNG files :func:`save_all` writes.
-STILL_FILES = ("overview.png", "body_error.png", "ee_error.png", "efforts.png")
 ANIMATION_FILE = "animation.gif"
+
+
+def figures_of(dimension: int) -> dict:
+    """The figures :meth:`reachbot.api.SimulationResult.plot` can draw for a run of
+    ``dimension`` (2 or 3), by name: ``overview``, ``errors``, ``efforts`` (the 3D ones in
+    :mod:`reachbot.figures.spatial`, which draw the robot in space) and ``safety`` (one for both)."""
+    if dimension == 3:
+        from reachbot.figures.spatial import plot_efforts3, plot_errors3, plot_overview3
+
+        return {"overview": plot_overview3, "errors": plot_errors3, "efforts": plot_efforts3,
+                "safety": plot_safety}
+    return {"overview": plot_overview, "errors": plot_errors, "efforts": plot_efforts,
+            "safety": plot_safety}
+
+
+def still_files(dimension: int) -> tuple[str, ...]:
+    """The PNG files :func:`save_all` writes for a run of ``dimension``: in the plane the two
+    panels of the paper's Figure nominal are files of their own (``body_error.png``,
+    ``ee_error.png``), in 3D one ``errors.png``."""
+    if dimension == 3:
+        return ("overview.png", "errors.png", "efforts.png", "safety.png")
+    return ("overview.png", "body_error.png", "ee_error.png", "efforts.png", "safety.png")
 
 
 def save_all(result, folder: Path, animate: bool = False, still: bool = True,
              window="auto", dpi: float = DPI) -> dict[str, Path]:
-    """Write the figures of a run into ``folder``.
+    """Write the figures of a run (either dimension) into ``folder``.
 
     Parameters
     ----------
@@ -55,15 +75,18 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
     folder : pathlib.Path
         Existing or new folder.
     animate : bool
-        Also write ``animation.gif``.
+        Also write ``animation.gif`` (:func:`save_animation`, in 3D
+        :func:`reachbot.figures.animation3d.save_animation3`).
     still : bool
-        Write the PNG figures: ``overview.png`` (Figure full_trajectory), ``body_error.png`` and
-        ``ee_error.png`` (the two panels of Figure nominal; :func:`plot_errors` draws both in
-        one figure) and ``efforts.png``.
+        Write the PNG figures (:func:`still_files`): ``overview.png`` (Figure
+        full_trajectory), the tracking errors (in the plane ``body_error.png`` and
+        ``ee_error.png``, the two panels of Figure nominal, which :func:`plot_errors` draws in
+        one figure; in 3D ``errors.png``), ``efforts.png`` and ``safety.png``
+        (:func:`plot_safety`).
     window : float, tuple, None or "auto"
-        Time window of the error figures. ``"auto"`` (default) runs from the start until the
-        first body and the first end-effector waypoint are both reached (at least 60 s): the
-        paper's "first minute ... up to waypoint 3" segment, whatever the run's speed.
+        Time window of the planar error figures. ``"auto"`` (default) runs from the start until
+        the first body and the first end-effector waypoint are both reached (at least 60 s):
+        the paper's "first minute ... up to waypoint 3" segment, whatever the run's speed.
     dpi : float
         Resolution of the PNG files.
 
@@ -75,21 +98,30 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     out: dict[str, Path] = {}
+    dimension = result.dimension
     if still:
-        window = resolve_window(result, window)
-        makers = {
-            "overview.png": lambda: plot_overview(result, dpi=dpi),
-            "body_error.png": lambda: plot_body_error(result, window=window, dpi=dpi),
-            "ee_error.png": lambda: plot_ee_error(result, window=window, dpi=dpi),
-            "efforts.png": lambda: plot_efforts(result, dpi=dpi),
-        }
-        for name in STILL_FILES:
-            out[name] = save_figure(makers[name](), folder / name, dpi=dpi)
+        plots = figures_of(dimension)
+        makers = {name.replace(".png", ""): plots.get(name.replace(".png", ""))
+                  for name in still_files(dimension)}
+        if dimension == 2:
+            window = resolve_window(result, window)
+            makers["body_error"] = lambda result, dpi: plot_body_error(result, window=window,
+                                                                       dpi=dpi)
+            makers["ee_error"] = lambda result, dpi: plot_ee_error(result, window=window,
+                                                                   dpi=dpi)
+        for name in still_files(dimension):
+            fig = makers[name.replace(".png", "")](result, dpi=dpi)
+            out[name] = save_figure(fig, folder / name, dpi=dpi)
     if animate:
-        out[ANIMATION_FILE] = save_animation(result, folder / ANIMATION_FILE)
+        if dimension == 3:
+            from reachbot.figures.animation3d import save_animation3 as save
+        else:
+            save = save_animation
+        out[ANIMATION_FILE] = save(result, folder / ANIMATION_FILE)
     return out
 
 
-__all__ = ["ANIMATION_FILE", "FIGURES", "STILL_FILES", "WINDOW", "body_error", "ee_error",
+__all__ = ["ANIMATION_FILE", "WINDOW", "body_error", "ee_error",
            "plot_body_error", "plot_ee_error", "plot_efforts", "plot_errors", "plot_overview",
-           "resolve_window", "save_all", "save_animation"]
+           "plot_safety",
+           "figures_of", "resolve_window", "save_all", "save_animation", "still_files"]

@@ -308,11 +308,34 @@ def switch_times(t: np.ndarray, waypoint: np.ndarray):
     return t[idx], waypoint[idx].astype(int)
 
 
+def shade_stages(ax, t: np.ndarray, stage: np.ndarray) -> None:
+    """Shade the spans of the end-effector stages (``stage`` 1) on ``ax`` in light grey.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    t, stage : numpy.ndarray, shape (n,)
+        The log's times (s) and ``stage`` column (0 body, 1 end-effector movement).
+    """
+    if len(t) < 2:
+        return
+    on = stage > 0.5
+    edges = np.flatnonzero(np.diff(on.astype(int))) + 1
+    starts = ([0] if on[0] else []) + [e for e in edges if on[e]]
+    for s0 in starts:
+        after = edges[edges > s0]
+        s1 = after[0] if len(after) else len(t) - 1
+        ax.axvspan(t[s0], t[s1], color="#eeeeee", lw=0, gid="end-effector stage")
+
+
 def status_text(result) -> str:
     """``"all 14 waypoints reached in 762.9 s"`` or what was reached before the run stopped."""
+    from reachbot.console import counted
+
     totals = result.metrics["totals"]
     n, k = totals["waypoints"], totals["waypoints_reached"]
     if result.ok:
-        return f"all {n} waypoints reached in {result.metrics['sim_time']:.1f} s"
-    return (f"{k} of {n} waypoints reached, {result.metrics['status']} "
+        what = "the only waypoint" if n == 1 else f"all {n} waypoints"
+        return f"{what} reached in {result.metrics['sim_time']:.1f} s"
+    return (f"{k} of {counted(n, 'waypoint')} reached, {result.metrics['status']} "
             f"at t = {result.metrics['sim_time']:.1f} s")

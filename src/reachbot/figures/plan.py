@@ -88,9 +88,15 @@ def plot_plan(result, ax=None, *, figsize=None, dpi: float = DPI):
                          f"{result.objective}")
 
         p = [s["grip_probability"] for s in stances]
+        if None in p:     # no strength model: the stances' least factor of safety instead
+            f = [np.nan if s["least_fos"] is None else s["least_fos"] for s in stances]
+            top = np.nanmax(f) if np.isfinite(f).any() else 1.0
+            right = (f, "least boom factor of safety (controller's distribution)",
+                     "factor of safety", (0.0, 1.05 * max(1.0, top)))
+        else:
+            right = (p, "P(no grip fails)", "probability", (min(0.9, min(p) - 0.02), 1.005))
         _draw_qualities(ax_q, stances, "N", "hold capability (N): booms holding while the "
-                        "next moves", "wrench capability of the stance (N)",
-                        (p, "P(no grip fails)", "probability", (min(0.9, min(p) - 0.02), 1.005)))
+                        "next moves", "wrench capability of the stance (N)", right)
     return fig
 
 

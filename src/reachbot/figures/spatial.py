@@ -18,8 +18,9 @@ import numpy as np
 
 from reachbot.figures._style import (
     ANCHOR_COLOR, BODY_COLOR, BODY_DARK, DPI, boom_color, envelope, new_figure, save_figure,
-    stride, style,
+    shade_stages, stride, style,
 )
+from reachbot.figures.safety import plot_safety
 from reachbot.model.rotations import quat_to_matrix
 
 #: Most terrain triangles drawn (a finer mesh is drawn with every k-th face).
@@ -106,18 +107,6 @@ def plot_overview3(result, elev: float = 25.0, azim: float = -60.0, instants: in
     return fig
 
 
-def _shade_stages(ax, t, stage):
-    if len(t) < 2:
-        return
-    on = stage > 0.5
-    edges = np.flatnonzero(np.diff(on.astype(int))) + 1
-    starts = ([0] if on[0] else []) + [e for e in edges if on[e]]
-    for s0 in starts:
-        after = edges[edges > s0]
-        s1 = after[0] if len(after) else len(t) - 1
-        ax.axvspan(t[s0], t[s1], color="#eeeeee", lw=0)
-
-
 def plot_errors3(result, dpi: float = DPI):
     """Body position and attitude errors and moving-tip errors against time."""
     d = result.data
@@ -126,7 +115,7 @@ def plot_errors3(result, dpi: float = DPI):
         fig = new_figure((7.5, 6.0), dpi=dpi)
         axes = fig.subplots(3, 1, sharex=True)
         for ax in axes:
-            _shade_stages(ax, t, d["stage"])
+            shade_stages(ax, t, d["stage"])
         axes[0].plot(*envelope(t, 1e3 * d["pos_error"]), color=BODY_DARK)
         axes[0].set_ylabel("body position\nerror [mm]")
         axes[1].plot(*envelope(t, np.degrees(d["att_error"])), color=BODY_DARK)
@@ -173,18 +162,3 @@ def plot_efforts3(result, dpi: float = DPI):
         axes[2].set_xlabel("time [s] (dashed: effort limits)")
         fig.subplots_adjust(left=0.1, right=0.85, top=0.96, bottom=0.09, hspace=0.12)
     return fig
-
-
-#: The 3D figures by name (:meth:`reachbot.api.SimulationResult.plot` of a 3D run).
-FIGURES3 = {"overview": plot_overview3, "errors": plot_errors3, "efforts": plot_efforts3}
-#: The PNG files of a 3D run folder.
-STILL_FILES3 = ("overview.png", "errors.png", "efforts.png")
-
-
-def save_all3(result, folder: Path, dpi: float = DPI) -> dict:
-    """Write the 3D run's PNG figures into ``folder``."""
-    folder = Path(folder)
-    out = {}
-    for name, maker in zip(STILL_FILES3, (plot_overview3, plot_errors3, plot_efforts3)):
-        out[name] = save_figure(maker(result, dpi=dpi), folder / name, dpi=dpi)
-    return out

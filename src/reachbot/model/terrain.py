@@ -49,8 +49,7 @@ from __future__ import annotations
 
 import inspect
 import math
-import os
-import stat
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,7 +57,7 @@ import numpy as np
 
 from reachbot.errors import InputError, LimitError
 from reachbot.model import mesh as _mesh
-from reachbot.scenario.limits import show
+from reachbot.scenario.limits import COORD_MAX, show
 
 MAX_MESH_BYTES = 64 << 20
 MAX_FACES = 200_000
@@ -130,8 +129,9 @@ class Terrain:
             raise InputError("vertices", f"not an array of numbers ({exc})") from None
         if v.ndim != 2 or v.shape[1] != 3:
             raise InputError("vertices", f"shape {v.shape}, expected (V, 3)")
-        if not np.all(np.isfinite(v)):
-            raise InputError("vertices", "non-finite coordinates (NaN or infinity)")
+        problem = vertex_problem(v)
+        if problem:
+            raise InputError("vertices", problem)
         f = np.asarray(self.faces)
         if f.ndim != 2 or f.shape[1] != 3:
             raise InputError("faces", f"shape {f.shape}, expected (F, 3)")
@@ -202,6 +202,23 @@ class Terrain:
         box = ", ".join(f"{a:.3g}..{b:.3g}" for a, b in zip(lo, hi))
         return (f"Terrain(kind={self.kind!r}, {len(self.faces):,} faces, "
                 f"{len(self.vertices):,} vertices, box x,y,z {box} m)")
+
+
+def vertex_problem(v: np.ndarray) -> str | None:
+    """Why vertices (shape (V, 3), m) cannot make a terrain, or ``None``: a coordinate that is
+    not finite, or beyond :data:`reachbot.scenario.limits.COORD_MAX` (1e6 m, the range of every
+    position of a scenario; past it the areas and normals of the faces overflow)."""
+    finite = np.isfinite(v).all(axis=1)
+    if not finite.all():
+        return (f"{int((~finite).sum()):,} vertices have non-finite coordinates (NaN or "
+                f"infinity), the first is vertex {int(np.argmin(finite))}")
+    far = (np.abs(v) > COORD_MAX).any(axis=1)
+    if far.any():
+        k = int(np.argmax(far))
+        return (f"{int(far.sum()):,} vertices lie beyond {COORD_MAX:g} m, the first is vertex "
+                f"{k} at {show([float(c) for c in v[k]])} (the limit of every position: "
+                "reachbot.scenario.limits.COORD_MAX)")
+    return None
 
 
 def _degenerate(tri: np.ndarray, area: np.ndarray) -> np.ndarray:
@@ -454,6 +471,12 @@ def load_mesh(path, flip: bool = False) -> Terrain:
     Faces of zero area (see :data:`DEGENERATE_AREA`) are dropped; the others keep their order
     (vertices are not merged: an STL's triangle ``f`` is face ``f``).
 
+    Only the named file is opened, once, without blocking
+    (:func:`reachbot.scenario.loader.read_bytes`: a regular file, never a FIFO, device, socket
+    or folder, at most :data:`MAX_MESH_BYTES` read), and the parser reads those bytes: the
+    files an OBJ names (``mtllib``, its textures) or a PLY names (``TextureFile``) are not
+    followed, as the geometry is all a terrain needs.
+
     Parameters
     ----------
     path : str or os.PathLike
@@ -473,45 +496,45 @@ def load_mesh(path, flip: bool = False) -> Terrain:
         One line, field ``"path"``: a missing file, not a regular file, an unsupported suffix,
         an empty file, too large (:class:`reachbot.errors.LimitError`), unreadable or corrupt,
         no triangles, too many triangles (:class:`~reachbot.errors.LimitError`), non-finite
-        vertices, every face degenerate.
+        vertices or vertices beyond 1e6 m (:func:`vertex_problem`), every face degenerate.
     """
-    shown = repr(str(path))
+    from reachbot.scenario.loader import read_bytes
+
+    shown = repr(str(path))   # a NUL or a line break shown escaped, on one line
     p = Path(path)
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        raise InputError("path", f"{shown} does not exist") from None
-    except OSError as exc:
-        raise InputError("path", f"{shown} cannot be opened ({_first_line(exc)})") from None
-    if not stat.S_ISREG(st.st_mode):
-        what = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise InputError("path", f"{shown} is {what}, expected a mesh file")
     suffix = p.suffix.lower()
     if suffix not in MESH_FORMATS:
         raise InputError("path", f"{shown}: unsupported format {show(p.suffix or '(none)')}, "
                                  f"expected {', '.join(MESH_FORMATS)}")
-    if st.st_size == 0:
+
+    def refused(_, reason):
+        kind = LimitError if "larger than the limit" in reason else InputError
+        return kind("path", reason)
+
+    # the one file the scenario names, read once, without blocking, bounded; the parser then
+    # reads these bytes only: an OBJ's mtllib or texture, a PLY's texture file are not opened
+    data = read_bytes(path, MAX_MESH_BYTES, "mesh", refused)
+    if not data:
         raise InputError("path", f"{shown} is empty")
-    if st.st_size > MAX_MESH_BYTES:
-        raise LimitError("path", f"{shown} is {st.st_size:,} bytes, more than the limit of "
-                                 f"{MAX_MESH_BYTES:,} ({MAX_MESH_BYTES >> 20} MiB)")
-    try:
-        with open(p, "rb") as fh:
-            data = fh.read(MAX_MESH_BYTES + 1)
-    except OSError as exc:
-        raise InputError("path", f"{shown} cannot be read ({_first_line(exc)})") from None
     least = _least_faces(data, suffix)
     if least > MAX_FACES:
         raise LimitError("path", f"{shown} holds at least {least:,} triangles, more than the "
                                  f"limit of {MAX_FACES:,}")
-    del data
+    import io
+
     import trimesh
 
     try:
-        loaded = trimesh.load(str(p), file_type=suffix[1:], force="mesh", process=False)
+        # the parser's own arithmetic on hostile numbers (normals of vertices at 1e308) warns;
+        # the vertices are refused in one line below
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:], force="mesh",
+                                  process=False, skip_materials=True)
     except Exception as exc:  # trimesh's parsers raise anything on corrupt input
         raise InputError("path", f"{shown} cannot be read as {suffix[1:].upper()} "
                                  f"({_first_line(exc)})") from None
+    del data
     vertices = np.asarray(getattr(loaded, "vertices", np.empty((0, 3))), dtype=np.float64)
     faces = np.asarray(getattr(loaded, "faces", np.empty((0, 3))))
     if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
@@ -522,9 +545,9 @@ def load_mesh(path, flip: bool = False) -> Terrain:
                                  f"of {MAX_FACES:,}")
     if vertices.ndim != 2 or vertices.shape[1] != 3:
         raise InputError("path", f"{shown}: vertices of shape {vertices.shape}, expected (V, 3)")
-    if not np.all(np.isfinite(vertices)):
-        bad = int(np.sum(~np.all(np.isfinite(vertices), axis=1)))
-        raise InputError("path", f"{shown}: {bad:,} vertices have non-finite coordinates")
+    problem = vertex_problem(vertices)
+    if problem:
+        raise InputError("path", f"{shown}: {problem}")
     if faces.dtype.kind not in "iu" or faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("path", f"{shown}: a face refers to a vertex that does not exist")
     faces = faces.astype(np.int64)

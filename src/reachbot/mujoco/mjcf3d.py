@@ -14,7 +14,7 @@ Model structure (all names are fixed, so scripts and the viewer can find things)
   free joints; ours is ``omega = R omega_r`` in ``C_w``). Its mass and full inertia tensor
   (``fullinertia``, body frame) are the *true* plant values: ``robot.body_mass`` times
   ``sim.mass_scale`` and ``robot.inertia`` times ``sim.inertia_scale`` (default the mass scale),
-  as in :func:`reachbot.simulation.runner3d.parameter_vector`. A box geom of ``body_size``.
+  as in :func:`reachbot.simulation.model.parameter_vector`. A box geom of ``body_size``.
 - Per boom i, three bodies in a chain, at the shoulder ``s_i`` with the shoulder axes ``A_i``:
   ``boom{i}`` on the hinge ``az{i}`` about the shoulder z axis (the azimuth), ``elev{i}`` on the
   hinge ``el{i}`` about the rotated frame's ``-y`` axis (the elevation, positive towards the
@@ -93,7 +93,7 @@ def used_grips(scenario) -> list[tuple[int, int]]:
 
 def plant_masses3(scenario) -> tuple[float, np.ndarray]:
     """True body mass (kg) and inertia tensor (kg m^2, body frame) of the plant, as in
-    :func:`reachbot.simulation.runner3d.parameter_vector`."""
+    :func:`reachbot.simulation.model.parameter_vector`."""
     r, sim = scenario.robot, scenario.sim
     scale = sim.inertia_scale if sim.inertia_scale is not None else sim.mass_scale
     return r.body_mass * sim.mass_scale, r.inertia * scale

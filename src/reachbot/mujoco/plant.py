@@ -1,21 +1,21 @@
-"""MuJoCo as the plant of our closed loop: same plan, controller, state machine and log.
+"""MuJoCo as the plant of our closed loop: same loop, plan, controller, state machine and log.
 
 :func:`run_mujoco` runs a scenario exactly as :func:`reachbot.api.simulate` does, except that
 the plant integrated each step is MuJoCo's model of :mod:`reachbot.mujoco.mjcf` instead of our
 analytic equations: any planar robot (3 to 16 booms), every force distribution, grasp failures
-and grips that let go. The decisions are the kernel's own code, fed with states read from
-MuJoCo: the shared state machine (:mod:`reachbot.simulation.state_machine`), the reached test,
-the command with its force distribution (:func:`reachbot.simulation.kernel.command_joint`), the
-limits and noise, the slip test (:func:`~reachbot.simulation.kernel.slipping_grip`) and the log
-row (:func:`~reachbot.simulation.kernel._log_row`). The run's arrays are the kernel's
-(:class:`reachbot.simulation.runner.KernelState`).
+and grips that let go. It is the one closed loop (:func:`reachbot.simulation.loop.run_loop`) on
+a plant of its own: :class:`ModelMj2` and :class:`DataMj2` are the planar model and data with
+MuJoCo's arrays added, and the hooks registered here replace those of the planar plant where
+MuJoCo acts (measuring, grippers, target entry, the plant step, the checks and the log's joint
+values); the decisions (reached test, command with its force distribution, limits and noise,
+slip margin) are the planar plant's own hooks (:data:`reachbot.simulation.kernel.PLANAR_HOOKS`).
 
-How one step of :func:`reachbot.simulation.kernel.run_chunk` maps
------------------------------------------------------------------
-The MuJoCo operations are small compiled functions, the plant's side of the loop:
-:func:`mj_read_state` (the state back from MuJoCo), :func:`mj_grip_close`,
-:func:`mj_grip_release`, :func:`mj_hold_body` and :func:`mj_stop_body` (the held body), and the
-plant step, MuJoCo's C ``mj_step`` (:func:`compiled_loop`).
+How the planar plant's step maps
+--------------------------------
+The MuJoCo operations are small compiled functions: :func:`mj_read_state` (the state back from
+MuJoCo), :func:`mj_grip_close`, :func:`mj_grip_release`, :func:`mj_hold_body` and
+:func:`mj_stop_body` (the held body), and the plant step, MuJoCo's C ``mj_step`` called from the
+compiled loop (:func:`call_mj_step`).
 
 1. Measure (:func:`mj_read_state`): the body state ``(x, y, phi, v_x, v_y, omega)`` is
    ``qpos``/``qvel`` of ``body_x, body_y, body_yaw``; the joint state ``(b, theta, b',
@@ -39,16 +39,16 @@ plant step, MuJoCo's C ``mj_step`` (:func:`compiled_loop`).
 4. Command, distribution, clip, noise: unchanged; the applied efforts go to ``data.ctrl``
    (MuJoCo's own control clamping is disabled, so what the kernel applies, noise included, is
    what acts).
-5. Plant: one ``mj_step`` (RK4 at the scenario's ``dt``, efforts held over the step).
+5. Plant: one ``mj_step`` (RK4 at the scenario's ``dt``, efforts held over the step), then the
+   state read back (1.).
 6. Checks after the step (finite state, body speed, boom lengths from MuJoCo's joints) and the log
    row at every ``sim.log_interval``, with the same columns. Logged joint values and tip positions
    are MuJoCo's own (an anchored tip is off its grip point by the constraint drift, which is
    logged too as ``mj_constraint_drift{i}``).
 
-The loop runs compiled: numba calls ``mj_step`` of the MuJoCo shared library directly, so the
-only cost beyond MuJoCo's own step is our controller's. Where that library cannot be loaded the
-same compiled controller step is driven from Python (slower, same result); setting the
-environment variable ``REACHBOT_MUJOCO_PYLOOP=1`` forces that.
+The loop calls ``mj_step`` of the MuJoCo shared library that the ``mujoco`` bindings load (its
+address is run data, :func:`mj_step_address`), so the only cost beyond MuJoCo's own step is our
+controller's, and the loop is compiled once per plant and cached like our own.
 """
 
 from __future__ import annotations
@@ -58,29 +58,24 @@ import glob
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
-from reachbot._jit import jit
-from reachbot.model.kinematics import boom_joints_cs, tip_position, wrap_angle
+from reachbot._jit import jit, jit_cold
+from reachbot.model.kinematics import tip_position, wrap_angle
 from reachbot.mujoco.mjcf import BOOM_MASS, CONSTRAINT_STEPS, MjIndex, load_model
 from reachbot.simulation import layout as L
 from reachbot.simulation.kernel import (
-    BODY, END_EFFECTOR, _log_row, _target_reached, apply_limits, command_joint, fill_normal,
-    grip_at_tip, slipping_grip, step_trig, tip_joint_state,
+    BODY, END_EFFECTOR, PLANAR_HOOKS, _log_row, grip_at_tip, step_trig, tip_joint_state,
 )
-from reachbot.simulation.layout import LOST_FORCED, LOST_SLIP
-from reachbot.simulation.runner import CHUNK_STEPS, KernelRun, distribution_events, grip_events
-from reachbot.simulation.state_machine import (
-    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
-    let_go, target_reached,
-)
-
-# The kernel's setting without inlining: for control_step and for the rarely called helpers that
-# control_step calls from several places (inlining each call site would double its compile time).
-_compiled = njit(cache=True, error_model="numpy",
-                 fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+from reachbot.simulation.loop import hooks_in, measure, register, run_loop
+from reachbot.simulation.model import Data2, Model2
+from reachbot.simulation.runner import CHUNK_STEPS, KernelRun
+from reachbot.simulation.state_machine import CLOSE_NEW, active_target
 
 # --- model addresses (see model_addresses) --------------------------------------------------------
 #: Rows of the body address array: ``qpos`` and dof addresses of ``body_x, body_y, body_yaw``,
@@ -97,10 +92,6 @@ J_FORCE = 4       # actuator force{i}
 J_TORQUE = 5      # actuator torque{i}
 
 # --- extra state of the MuJoCo loop -----------------------------------------------------------------
-M_STEPPED = 0     # a plant step was taken since the last control step (checks pending)
-M_NEXT_LOG = 1    # next step to log
-M_JOINT_K = 2     # the target whose joint target (b_d, th_d) is held in the float state (-1: none)
-N_MSTATE = 3
 
 
 def model_addresses(ix: MjIndex) -> tuple[np.ndarray, np.ndarray]:
@@ -157,11 +148,12 @@ def mj_read_state(qpos, qvel, bix, jix, free, body, tip):
 
 @jit
 def mj_grip_close(i, a, tx, ty, body, corners, held, qvel, eq_active, site_pos, grip_eq,
-                  grip_site, jix, tip):
+                  grip_site, jix, tip, stop_tip):
     """Boom ``i``'s gripper closes on anchor ``a`` at ``(tx, ty)`` (m, ``C_w``: where the tip is,
     :func:`reachbot.simulation.kernel.grip_at_tip`): the grip site of ``(i, a)`` moves there and
     its ``connect`` equality is switched on; ``held[i] = a``. Our plant stops the end-effector
-    there (its momentum is not passed to the body); so does this, by setting the boom's joint
+    there (its momentum is not passed to the body); so does this (with ``stop_tip``), by setting
+    the boom's joint
     rates to those that hold the tip still in the world at the body's velocity ``body`` (the
     joint state of a tip at rest, :func:`reachbot.simulation.kernel.tip_joint_state`, written to
     ``tip``; the body's rates are untouched) instead of letting the soft constraint stop it over
@@ -173,9 +165,10 @@ def mj_grip_close(i, a, tx, ty, body, corners, held, qvel, eq_active, site_pos, 
     site_pos[site, 2] = 0.0
     eq_active[grip_eq[i, a]] = True
     held[i] = a
-    tip_joint_state(body, corners, i, tx, ty, 0.0, 0.0, tip)
-    qvel[jix[i, J_B_D]] = tip[2]
-    qvel[jix[i, J_TH_D]] = tip[3]
+    if stop_tip:
+        tip_joint_state(body, corners, i, tx, ty, 0.0, 0.0, tip)
+        qvel[jix[i, J_B_D]] = tip[2]
+        qvel[jix[i, J_TH_D]] = tip[3]
 
 
 @jit
@@ -186,20 +179,6 @@ def mj_grip_release(i, held, eq_active, grip_eq, qpos, qvel, jix, tip):
     The caller marks the boom free (``attached``) as the kernel does."""
     eq_active[grip_eq[i, held[i]]] = False
     _read_tip(qpos, qvel, jix, i, tip)
-
-
-@jit
-def _mj_let_go(i, cause, step, stage, istate, attached, held, eq_active, grip_eq, qpos, qvel,
-               jix, tip):
-    """Boom ``i``'s grip lets go (``cause``, the state machine's
-    :func:`reachbot.simulation.state_machine.let_go`): if the boom may become free it does, in the
-    run state and in MuJoCo (:func:`mj_grip_release`), and this returns True; False if the stance
-    is lost (the run ends)."""
-    if not let_go(istate, i, cause, step, stage):
-        return False
-    attached[i] = False
-    mj_grip_release(i, held, eq_active, grip_eq, qpos, qvel, jix, tip)
-    return True
 
 
 @jit
@@ -238,7 +217,7 @@ def _mj_tip(qpos, jix, corners, i, body):
                         qpos[jix[i, J_B_Q]], qpos[jix[i, J_TH_Q]])
 
 
-@_compiled
+@jit_cold
 def _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners, grips,
             attached, efforts, normals, stage, moving, k, qpos, qvel, jix):
     """A kernel log row (:func:`reachbot.simulation.kernel._log_row`), with MuJoCo's joint values
@@ -266,7 +245,7 @@ def _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corne
     istate[L.S_NLOG] = n + 1
 
 
-@_compiled
+@jit_cold
 def _mj_begin_target(stage, moving, gx, gy, gphi, body, tip, attached, held, ref_body, coupled,
                      qpos, qvel, qpos0, eq_active, eq_data, bix, jix, grip_eq):
     """:func:`reachbot.simulation.kernel._begin_target` acting on MuJoCo: a body target becomes
@@ -296,227 +275,153 @@ def _mj_begin_target(stage, moving, gx, gy, gphi, body, tip, attached, held, ref
         mj_hold_body(True, qpos, qpos0, eq_active, eq_data, bix)
 
 
-@_compiled
-def control_step(prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, plan_boom, plan_anchor,
-                 plan_wp, plan_final, plan_target, anchor_normals, qpos, qvel, qpos0, ctrl,
-                 eq_active, eq_data, site_pos, bix, jix, grip_eq, grip_site, body, tip, grips,
-                 normals, attached, held, ref_body, efforts, istate, mstate, joint_target, rng,
-                 clip_count, reached_step, log, drift, pairs, vecs, belief):
-    """One iteration of the closed loop around MuJoCo, up to (not including) the plant step.
+# --- the planar MuJoCo plant: the hooks of the one closed loop (reachbot.simulation.loop) --------
+#: What a planar run on MuJoCo reads and never changes: the fields of
+#: :class:`reachbot.simulation.model.Model2`, then MuJoCo's (``qpos0``; the addresses of
+#: :func:`model_addresses`, ``bix`` and ``jix``; ``grip_eq`` and ``grip_site``, shape (n,
+#: n_anchors), the equality and site of boom i on anchor j; ``stop_tip``: a closing gripper stops
+#: its end-effector as our plant does; ``mj_step``, ``mj_model``: the addresses of MuJoCo's C
+#: ``mj_step`` and of the ``mjModel``).
+ModelMj2 = NamedTuple("ModelMj2", [*Model2.__annotations__.items(), ("qpos0", np.ndarray),
+                                   ("bix", np.ndarray), ("jix", np.ndarray),
+                                   ("grip_eq", np.ndarray), ("grip_site", np.ndarray),
+                                   ("stop_tip", bool), ("mj_step", int), ("mj_model", int)])
+#: What it changes: the fields of :class:`reachbot.simulation.model.Data2` (``tip`` holds the
+#: joint state of the boom without a grip, read from MuJoCo), then MuJoCo's arrays (``qpos``,
+#: ``qvel``, ``ctrl``, ``eq_active`` of ``mjData``; ``eq_data``, ``site_pos`` of ``mjModel``,
+#: which the hold and the grippers move), ``held`` (n,) int64 (the anchor whose equality each
+#: boom last closed, kept while it has no grip), ``drift`` (rows, n): each anchored tip's
+#: distance from its grip point per log row, m (NaN without a grip), and ``mj_data``, the
+#: address of the ``mjData``.
+DataMj2 = NamedTuple("DataMj2", [*Data2.__annotations__.items(), ("qpos", np.ndarray),
+                                 ("qvel", np.ndarray), ("ctrl", np.ndarray),
+                                 ("eq_active", np.ndarray), ("eq_data", np.ndarray),
+                                 ("site_pos", np.ndarray), ("held", np.ndarray),
+                                 ("drift", np.ndarray), ("mj_data", int)])
 
-    The step of :func:`reachbot.simulation.kernel.run_chunk` in its order, with MuJoCo as the
-    plant: first the checks of the step just taken (if any; finite state, body speed, boom
-    lengths from MuJoCo's joints); then the shared state machine
-    (:mod:`reachbot.simulation.state_machine`: target switching and re-grasp, timeout, the forced
-    failure, letting go, the controller's belief during the detection delay), the kernel's
-    command with its force distribution (:func:`reachbot.simulation.kernel.command_joint`),
-    limits and noise, its slip test (:func:`~reachbot.simulation.kernel.slipping_grip`) and the
-    log row. Grippers close (:func:`mj_grip_close`) and let go (:func:`mj_grip_release`) by
-    switching their ``connect`` equalities; the applied efforts are written to ``ctrl``.
 
-    Parameters
-    ----------
-    prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_*, anchor_normals
-        As in :func:`~reachbot.simulation.kernel.run_chunk`.
-    qpos, qvel, qpos0, ctrl, eq_active, eq_data, site_pos
-        MuJoCo's arrays (``data.qpos``, ``data.qvel``, ``model.qpos0``, ``data.ctrl``,
-        ``data.eq_active``, ``model.eq_data``, ``model.site_pos``), changed in place.
-    bix, jix : numpy.ndarray of int64
-        :func:`model_addresses`.
-    grip_eq, grip_site : numpy.ndarray of int64, shape (n, n_anchors)
-        Equality and site of boom i on anchor j.
-    body, tip, grips, normals, attached, ref_body, efforts, istate, rng, clip_count,
-    reached_step, log, pairs, vecs, belief
-        As in :func:`~reachbot.simulation.kernel.run_chunk` (``tip`` holds the joint state of
-        the boom without a grip, read from MuJoCo).
-    held : numpy.ndarray of int64, shape (n,)
-        The anchor whose equality each boom last closed (kept while it has no grip).
-    mstate : numpy.ndarray of int64, shape (N_MSTATE,)
-        ``M_*``: checks pending, next logged step, the target of ``joint_target``.
-    joint_target : numpy.ndarray, shape (2,)
-        The moving boom's joint target ``(b_d, th_d)`` (m, rad), held over a held-body move.
-    drift : numpy.ndarray, shape (rows, n)
-        Receives each anchored tip's distance from its grip point per log row, m (NaN without
-        a grip).
+@intrinsic
+def call_mj_step(typingctx, fn, m, d):
+    """Call MuJoCo's C ``mj_step(const mjModel* m, mjData* d)`` at address ``fn`` on the model
+    and data at addresses ``m`` and ``d`` (integers), from compiled code. The addresses are run
+    data, so the loop that calls this is cached like any other."""
+    sig = types.none(types.intp, types.intp, types.intp)
 
-    Returns
-    -------
-    int
-        1 if the caller must now take one ``mj_step``; 0 if the run has ended (``istate`` holds
-        the status).
-    """
-    if istate[L.S_STATUS] != L.STATUS_RUNNING:
-        return 0
-    n = corners.shape[0]
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@jit
+def mj_state_finite(qpos, qvel):
+    """Whether MuJoCo's state (``qpos``, ``qvel``) is finite (both plants' divergence test)."""
+    for j in range(qpos.shape[0]):
+        if not math.isfinite(qpos[j]):
+            return False
+    for j in range(qvel.shape[0]):
+        if not math.isfinite(qvel[j]):
+            return False
+    return True
+
+
+@jit
+def _free_boom(istate, plan_kind, plan_boom):
+    # the boom whose joint state is the plant's tip: the moving one, or one that let go
+    stage, moving, _ = active_target(istate, plan_kind, plan_boom)
+    return moving if stage == END_EFFECTOR else istate[L.S_FREE]
+
+
+def h_measure(model, data):
+    mj_read_state(data.qpos, data.qvel, model.bix, model.jix,
+                  _free_boom(data.istate, model.plan_kind, model.plan_boom), data.body, data.tip)
+
+
+def h_geometry(model, data, stage, moving):
+    # the tip's joint state is MuJoCo's (step_trig), in the coupled stage too
+    return step_trig(stage, data.body, data.tip)
+
+
+def h_close_grip(model, data, moving, k, close):
+    # a re-grasp closes on the lost anchor (held), a move's end on the plan's anchor
+    a = model.plan_anchor[k] if close == CLOSE_NEW else data.held[moving]
+    tx, ty = grip_at_tip(moving, data.body, data.tip, model.corners, data.grips, data.attached)
+    mj_grip_close(moving, a, tx, ty, data.body, model.corners, data.held, data.qvel,
+                  data.eq_active, data.site_pos, model.grip_eq, model.grip_site, model.jix,
+                  data.tip, model.stop_tip)
+    if close == CLOSE_NEW:
+        data.normals[moving, 0] = model.anchor_normals[a, 0]
+        data.normals[moving, 1] = model.anchor_normals[a, 1]
+
+
+def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
+    gx, gy, gphi = goal
+    _mj_begin_target(stage, moving, gx, gy, gphi, data.body, data.tip, data.attached, data.held,
+                     data.ref_body, model.prm[L.P_COUPLED] > 0.0, data.qpos, data.qvel,
+                     model.qpos0, data.eq_active, data.eq_data, model.bix, model.jix,
+                     model.grip_eq)
+
+
+def h_release_grip(model, data, i):
+    data.attached[i] = False
+    mj_grip_release(i, data.held, data.eq_active, model.grip_eq, data.qpos, data.qvel, model.jix,
+                    data.tip)
+
+
+def h_log_row(model, data, stage, moving, k, goal):
+    gx, gy, _ = goal
+    _mj_log(data.log, data.drift, data.istate, model.prm, model.plan_wp, gx, gy, data.body,
+            data.ref_body, data.tip, model.corners, data.grips, data.attached, data.efforts,
+            data.normals, stage, moving, k, data.qpos, data.qvel, model.jix)
+
+
+def h_plant_step(model, data, stage, moving, geo):
+    # the applied efforts to MuJoCo's actuators, one mj_step, the state read back
+    applied = data.efforts[1]
+    jix = model.jix
+    for i in range(jix.shape[0]):
+        data.ctrl[jix[i, J_FORCE]] = applied[i, 0]
+        data.ctrl[jix[i, J_TORQUE]] = applied[i, 1]
+    call_mj_step(model.mj_step, model.mj_model, data.mj_data)
+    measure(model, data)
+
+
+def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
+    # run_loop's checks on MuJoCo's state: finite, the body's speed, boom lengths from the joints
+    qpos = data.qpos
+    qvel = data.qvel
+    body = data.body
+    prm = model.prm
+    status = L.STATUS_RUNNING
+    if not mj_state_finite(qpos, qvel):
+        status = L.STATUS_DIVERGED
+    if body[3] * body[3] + body[4] * body[4] > prm[L.P_MAX_SPEED] ** 2:
+        status = L.STATUS_DIVERGED
     coupled = prm[L.P_COUPLED] > 0.0
-    method = int(prm[L.P_DIST])
-    regrasp_on = prm[L.P_REGRASP] > 0.0
-    fail_boom = int(prm[L.P_FAIL_BOOM])
-    fail_steps = int(math.ceil(prm[L.P_FAIL_DELAY] / prm[L.P_DT] - 1e-9))
-    detect_steps = int(math.ceil(prm[L.P_DETECT_DELAY] / prm[L.P_DT] - 1e-9))
-    cmd = efforts[0]
-    applied = efforts[1]
-    noise = pairs[0]
-    r = pairs[1]
-    u = pairs[2]
-    x = pairs[3]
-    bl = vecs[6]
-    k = istate[L.S_TARGET]
-    step = istate[L.S_STEP]
-    free = istate[L.S_FREE]
-    stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-    mj_read_state(qpos, qvel, bix, jix, moving if stage == END_EFFECTOR else free, body, tip)
-    gx = plan_target[k, 0]
-    gy = plan_target[k, 1]
-    gphi = plan_target[k, 2]
-    if regrasp:
-        gx = grips[free, 0]
-        gy = grips[free, 1]
-    if mstate[M_STEPPED]:
-        # the checks of the step just taken (run_chunk's, on MuJoCo's state)
-        mstate[M_STEPPED] = 0
-        status = L.STATUS_RUNNING
-        for j in range(qpos.shape[0]):
-            if not math.isfinite(qpos[j]):
-                status = L.STATUS_DIVERGED
-        for j in range(qvel.shape[0]):
-            if not math.isfinite(qvel[j]):
-                status = L.STATUS_DIVERGED
-        if body[3] * body[3] + body[4] * body[4] > prm[L.P_MAX_SPEED] ** 2:
-            status = L.STATUS_DIVERGED
-        at_row = step == mstate[M_NEXT_LOG]
-        if status == L.STATUS_RUNNING and (stage != BODY or free >= 0 or at_row):
-            for i in range(n):
-                if attached[i] and (not at_row or (stage != BODY and not coupled)):
-                    continue
-                b = qpos[jix[i, J_B_Q]]
-                if b > prm[L.P_B_MAX] or b < prm[L.P_B_MIN]:
-                    status = L.STATUS_BOOM_RANGE
-                    istate[L.S_FAIL_BOOM] = i
-        if status != L.STATUS_RUNNING:
-            istate[L.S_STATUS] = status
-            _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                    grips, attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-            return 0
-    if step == 0 and k == 0:
-        istate[L.S_WP_START] = 0
-        _mj_begin_target(stage, moving, gx, gy, gphi, body, tip, attached, held, ref_body,
-                         coupled, qpos, qvel, qpos0, eq_active, eq_data, bix, jix, grip_eq)
-    c, s, ca, sa = step_trig(stage, body, tip)
-    if _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corners, prm):
-        close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
-                                      plan_final, regrasp_on, step)
-        if close != CLOSE_NONE:
-            # a re-grasp closes on the lost anchor (held), a move's end on the plan's anchor
-            a = plan_anchor[k] if close == CLOSE_NEW else held[moving]
-            tx, ty = grip_at_tip(moving, body, tip, corners, grips, attached)
-            mj_grip_close(moving, a, tx, ty, body, corners, held, qvel, eq_active, site_pos,
-                          grip_eq, grip_site, jix, tip)
-            if close == CLOSE_NEW:
-                normals[moving, 0] = anchor_normals[a, 0]
-                normals[moving, 1] = anchor_normals[a, 1]
-        free = istate[L.S_FREE]
-        if event == EV_DONE:
-            _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                    grips, attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-            return 0
-        k = istate[L.S_TARGET]
-        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-        gx = plan_target[k, 0]
-        gy = plan_target[k, 1]
-        gphi = plan_target[k, 2]
-        if event == EV_LOST:
-            _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                    grips, attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-            return 0
-        if regrasp:
-            gx = grips[free, 0]
-            gy = grips[free, 1]
-        _mj_begin_target(stage, moving, gx, gy, gphi, body, tip, attached, held, ref_body,
-                         coupled, qpos, qvel, qpos0, eq_active, eq_data, bix, jix, grip_eq)
-        c, s, ca, sa = step_trig(stage, body, tip)
-    if step >= istate[L.S_MAX_STEPS]:
-        istate[L.S_STATUS] = L.STATUS_TIMEOUT
-        _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners, grips,
-                attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-        return 0
-    if failure_due(istate, fail_boom, int(prm[L.P_FAIL_WP]), fail_steps, stage, plan_wp[k],
-                   step):
-        # the scenario's grasp failure
-        if attached[fail_boom]:
-            if not _mj_let_go(fail_boom, LOST_FORCED, step, stage, istate, attached, held,
-                              eq_active, grip_eq, qpos, qvel, jix, tip):
-                _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                        grips, attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-                return 0
-            free = fail_boom
-    # what the controller acts on: with a free boom in a body stage it believes the boom
-    # anchored until the loss is detected, then holds its tip at the lost anchor
-    ctrl_stage = stage
-    ctrl_boom = moving
-    ctrl_coupled = coupled
-    if stage == BODY and free >= 0:
-        ca = math.cos(body[2] + tip[1])
-        sa = math.sin(body[2] + tip[1])
-    known, unknown = controller_belief(istate, stage, step, detect_steps)
-    if known >= 0:
-        ctrl_stage = END_EFFECTOR
-        ctrl_boom = known
-        ctrl_coupled = True
-    for i in range(n):
-        belief[i] = attached[i] or i == unknown
-    if ctrl_stage == END_EFFECTOR and (ctrl_coupled or regrasp or mstate[M_JOINT_K] != k):
-        # the joint target of a tip target moves only with the body
-        hx = gx
-        hy = gy
-        if stage == BODY:
-            hx = grips[ctrl_boom, 0]
-            hy = grips[ctrl_boom, 1]
-        joint_target[0], joint_target[1] = boom_joints_cs(
-            body[0], body[1], body[2], c, s, corners[ctrl_boom, 0], corners[ctrl_boom, 1], hx, hy)
-        mstate[M_JOINT_K] = k if not (regrasp or stage == BODY) else -1
-    dstatus, limited = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body,
-                                     joint_target[0], joint_target[1], corners, grips, belief,
-                                     normals, settings, prm, method, ctrl_coupled, kp, kd, ee_kp,
-                                     ee_kd, cmd, r, u, bl, x)
-    if limited:
-        istate[L.S_LIMITED] += 1
-        if istate[L.S_LIMITED_FIRST] < 0:
-            istate[L.S_LIMITED_FIRST] = step
-    istate[L.S_DIST_LAST] = dstatus
-    if dstatus != 0:
-        istate[L.S_DIST_BAD] += 1
-        if istate[L.S_DIST_FIRST] < 0:
-            istate[L.S_DIST_FIRST] = step
-    if prm[L.P_NOISE] > 0.0:
-        fill_normal(rng, prm[L.P_NOISE], noise)
-    apply_limits(cmd, prm, noise, applied, clip_count)
-    if prm[L.P_GRIP_RELEASE] > 0.0:
-        j = slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm)
-        if j >= 0:
-            istate[L.S_SLIPS] += 1
-            if not _mj_let_go(j, LOST_SLIP, step, stage, istate, attached, held, eq_active,
-                              grip_eq, qpos, qvel, jix, tip):
-                _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                        grips, attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-                return 0
-    if step == mstate[M_NEXT_LOG]:
-        mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
-        _mj_log(log, drift, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners, grips,
-                attached, efforts, normals, stage, moving, k, qpos, qvel, jix)
-    # the plant: the caller's mj_step under these efforts
-    for i in range(n):
-        ctrl[jix[i, J_FORCE]] = applied[i, 0]
-        ctrl[jix[i, J_TORQUE]] = applied[i, 1]
-    istate[L.S_STEP] = step + 1
-    mstate[M_STEPPED] = 1
-    return 1
+    attached = data.attached
+    jix = model.jix
+    if status == L.STATUS_RUNNING and (stage != BODY or data.istate[L.S_FREE] >= 0 or at_row):
+        for i in range(jix.shape[0]):
+            if attached[i] and (not at_row or (stage != BODY and not coupled)):
+                continue
+            b = qpos[jix[i, J_B_Q]]
+            if b > prm[L.P_B_MAX] or b < prm[L.P_B_MIN]:
+                status = L.STATUS_BOOM_RANGE
+                data.istate[L.S_FAIL_BOOM] = i
+    return status
 
 
-# --- the compiled loop: numba calls MuJoCo's C mj_step ------------------------------------------
+register(ModelMj2, **{**PLANAR_HOOKS, **hooks_in(globals())})
+
+
+# --- the plant's C mj_step, found in MuJoCo's shared library --------------------------------------
 def _find_mj_step():
-    """``mj_step`` of the shared library the ``mujoco`` bindings use, as a ctypes function of two
-    addresses, or ``None`` (no library found, or one of another MuJoCo version)."""
+    """The address of ``mj_step`` in the shared library the ``mujoco`` bindings use (checked to
+    be of the bindings' version)."""
     import mujoco
 
     folder = Path(mujoco.__file__).parent
@@ -533,95 +438,49 @@ def _find_mj_step():
             version.restype = ctypes.c_char_p
             if version().decode() != mujoco.mj_versionString():
                 continue
-            fn = lib.mj_step
+            return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
         except (OSError, AttributeError, UnicodeDecodeError):
             continue
-        fn.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
-        fn.restype = None
-        return fn
-    return None
+    raise RuntimeError(f"MuJoCo's shared library (libmujoco, version {mujoco.__version__}) was "
+                       f"not found in {folder}: the MuJoCo plant calls its mj_step from the "
+                       f"compiled loop")
 
 
-_MJ_STEP = None if os.environ.get("REACHBOT_MUJOCO_PYLOOP") else _find_mj_step()
-_loops: dict = {}
+_MJ_STEP: list = []
 
 
-def compiled_loop(control):
-    """The numba loop that alternates ``control(*args)`` (a compiled control step,
-    :func:`control_step` or :func:`reachbot.mujoco.plant3d.control_step3`) and MuJoCo's C
-    ``mj_step``, until the step returns 0 or ``n_steps`` steps are taken: ``loop(n_steps,
-    model_address, data_address, args)``. Compiled on first use; ``None`` where MuJoCo's
-    library cannot be called from compiled code."""
-    if _MJ_STEP is None:
-        return None
-    if control not in _loops:
-        mj_step = _MJ_STEP
-
-        @njit
-        def loop(n_steps, model_ptr, data_ptr, args):
-            for _ in range(n_steps):
-                if control(*args) == 0:
-                    break
-                mj_step(model_ptr, data_ptr)
-
-        _loops[control] = loop
-    return _loops[control]
+def mj_step_address() -> int:
+    """The address of MuJoCo's C ``mj_step`` (:func:`_find_mj_step`, found once)."""
+    if not _MJ_STEP:
+        _MJ_STEP.append(_find_mj_step())
+    return _MJ_STEP[0]
 
 
-class MujocoDriver:
-    """What both MuJoCo loops share: ``model``, ``data``, the control step ``control`` and its
-    ``args``, driven by :meth:`advance` from compiled code (:func:`compiled_loop`) or from
-    Python; ``istate`` holds the run state. Subclasses set them in ``__init__`` through
-    :meth:`_bind`."""
-
-    def _bind(self, control, args, compiled):
-        self.control = control
-        self.args = args
-        self.loop = compiled_loop(control) if compiled is not False else None
-        if compiled and self.loop is None:
-            raise RuntimeError("the MuJoCo shared library could not be loaded for the compiled "
-                               "loop")
-
-    @property
-    def compiled(self) -> bool:
-        """Whether ``mj_step`` is driven from compiled code."""
-        return self.loop is not None
-
-    def advance(self, n_steps: int) -> int:
-        """Run up to ``n_steps`` more steps; returns the status code."""
-        if self.loop is not None:
-            self.loop(n_steps, self.model._address, self.data._address, self.args)
-        else:
-            import mujoco
-
-            m, d, control, args = self.model, self.data, self.control, self.args
-            for _ in range(n_steps):
-                if control(*args) == 0:
-                    break
-                mujoco.mj_step(m, d)
-        return int(self.istate[L.S_STATUS])
-
-
-class MujocoLoop(MujocoDriver):
-    """The arrays of one planar run around a MuJoCo model, ready for :func:`control_step`.
+class MujocoLoop:
+    """One run around a MuJoCo model, in either dimension: the plant's model and data
+    (:class:`ModelMj2` and :class:`DataMj2`, or :class:`reachbot.mujoco.plant3d.ModelMj3` and
+    :class:`~reachbot.mujoco.plant3d.DataMj3`), run by :func:`reachbot.simulation.loop.run_loop`.
 
     The run's own arrays (plan, parameters, state, distribution settings, log) are the kernel's
     (:class:`reachbot.simulation.runner.KernelState`, in ``kernel``); this adds MuJoCo's model
-    and data, the addresses (:func:`model_addresses`), the anchor each boom holds (``held``) and
-    the constraint drift per log row.
+    and data (``model``, ``data``, ``index``), the anchor each boom holds (``held``) and the
+    constraint drift per log row.
 
     Parameters
     ----------
-    scenario : reachbot.scenario.Scenario
+    scenario : reachbot.scenario.Scenario or reachbot.scenario.spatial.Scenario3D
     boom_mass : float
         Mass of each boom in the MuJoCo model, kg.
-    compiled : bool or None
-        Drive ``mj_step`` from compiled code (``None``: when available).
+    stop_tip : bool
+        A closing gripper stops its end-effector as our plant does (the boom's joint rates set
+        to hold the tip still); ``False`` leaves it to MuJoCo's soft constraint (see
+        :mod:`reachbot.mujoco.validate`).
     **options
-        Further keywords of :func:`reachbot.mujoco.mjcf.build_mjcf`.
+        Further keywords of :func:`reachbot.mujoco.mjcf.build_mjcf` (the plant leaves out the
+        visual booms, and in 3D the terrain, unless told otherwise).
     """
 
-    def __init__(self, scenario, boom_mass: float = BOOM_MASS, compiled: bool | None = None,
+    def __init__(self, scenario, boom_mass: float = BOOM_MASS, stop_tip: bool = True,
                  **options):
         import mujoco
 
@@ -629,46 +488,74 @@ class MujocoLoop(MujocoDriver):
 
         self.scenario = scenario
         self.boom_mass = boom_mass
-        self.options = options
         options.setdefault("visual_booms", False)
+        self.options = options
         self.kernel = ks = KernelState(scenario)
-        self.model, self.data, self.index = load_model(scenario, boom_mass, **options)
-        m, d = self.model, self.data
+        if scenario.dimension == 3:
+            from reachbot.mujoco.mjcf3d import load_model3 as load
+            from reachbot.mujoco.plant3d import loop_tuples
+
+            options.setdefault("terrain", False)
+        else:
+            load, loop_tuples = load_model, _planar_tuples
+        self.model, self.data, self.index = load(scenario, boom_mass, **options)
+        m = self.model
         # The kernel clips (and adds noise after clipping); NaN must propagate to be detected.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        self.plan = p = ks.plan
-        self.prm = ks.prm
-        self.corners = ks.corners
-        self.istate = ks.istate
-        self.attached = ks.attached
-        self.grips = ks.grips
-        n = len(ks.corners)
-        self.held = np.array(scenario.start.grasp, dtype=np.int64)
-        self.mstate = np.zeros(N_MSTATE, dtype=np.int64)
-        self.mstate[M_JOINT_K] = -1
-        self.joint_target = np.zeros(2)
-        self.drift = np.full((len(ks.log), n), np.nan)
-        self.addresses = bix, jix = model_addresses(self.index)
-        ix = self.index
-        self._bind(control_step, (
-            ks.prm, ks.kp, ks.kd, ks.ee_kp, ks.ee_kd, ks.settings, ks.corners, p.kind, p.boom, p.anchor, p.waypoint,
-            p.final, p.target, ks.anchor_normals, d.qpos, d.qvel, m.qpos0, d.ctrl, d.eq_active,
-            m.eq_data, m.site_pos, bix, jix, ix.grip_eq, ix.grip_site, ks.body, ks.tip, ks.grips,
-            ks.normals, ks.attached, self.held, ks.ref_body, ks.efforts, ks.istate, self.mstate,
-            self.joint_target, ks.rng, ks.clip_count, ks.reached_step, ks.log, self.drift,
-            ks.pairs, ks.vecs, ks.belief), compiled)
+        held = np.array(scenario.start.grasp, dtype=np.int64)
+        drift = np.full((len(ks.log), len(held)), np.nan)
+        self.loop_model, self.loop_data = loop_tuples(ks, m, self.data, self.index, held, drift,
+                                                      bool(stop_tip))
+
+    def __getattr__(self, name):
+        # a field of the loop's model or data (prm, attached, held, ...)
+        for part in ("loop_model", "loop_data"):
+            tup = self.__dict__.get(part)
+            if tup is not None and name in tup._fields:
+                return getattr(tup, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+
+    def advance(self, n_steps: int) -> int:
+        """Run up to ``n_steps`` more steps (the one compiled loop, MuJoCo's ``mj_step`` as the
+        plant step); returns the status code."""
+        return run_loop(n_steps, self.loop_model, self.loop_data)
 
     def finish(self) -> KernelRun:
-        """The run's outputs as a :class:`reachbot.simulation.runner.KernelRun`."""
-        ks = self.kernel
-        n = ks.istate[L.S_NLOG]
-        return KernelRun(plan=self.plan, log=ks.log[:n], status=int(ks.istate[L.S_STATUS]),
-                         steps=int(ks.istate[L.S_STEP]), target=int(ks.istate[L.S_TARGET]),
-                         fail_boom=int(ks.istate[L.S_FAIL_BOOM]),
-                         reached_step=ks.reached_step.copy(), clip_count=ks.clip_count.copy(),
-                         dt=float(self.prm[L.P_DT]), grips=grip_events(ks.istate),
-                         distribution=distribution_events(ks.istate))
+        """The run's outputs as a :class:`reachbot.simulation.runner.KernelRun` (no held-body
+        record: what MuJoCo's hold does is its own)."""
+        run = self.kernel.finish()
+        run.held = None
+        return run
+
+    @property
+    def istate(self):
+        return self.loop_data.istate
+
+    @property
+    def plan(self):
+        return self.kernel.plan
+
+    @property
+    def drift(self):
+        return self.loop_data.drift
+
+    @property
+    def addresses(self):
+        """The planar addresses ``(bix, jix)`` (:func:`model_addresses`)."""
+        return self.loop_model.bix, self.loop_model.jix
+
+
+def _planar_tuples(ks, m, d, ix, held, drift, stop_tip):
+    """:class:`ModelMj2` and :class:`DataMj2` of a planar run's kernel arrays ``ks`` on MuJoCo's
+    model ``m``, data ``d`` and index ``ix``."""
+    bix, jix = model_addresses(ix)
+    return (ModelMj2(*ks.model, qpos0=m.qpos0, bix=bix, jix=jix, grip_eq=ix.grip_eq,
+                     grip_site=ix.grip_site, stop_tip=stop_tip, mj_step=mj_step_address(),
+                     mj_model=m._address),
+            DataMj2(*ks.data, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl, eq_active=d.eq_active,
+                    eq_data=m.eq_data, site_pos=m.site_pos, held=held, drift=drift,
+                    mj_data=d._address))
 
 
 # --- the run and its pieces (the result is built by reachbot.api.simulate_mujoco) -------------
@@ -679,7 +566,7 @@ def drift_data(loop, run, sc, boom_mass: float, constraint_steps: float = CONSTR
 
     Parameters
     ----------
-    loop : MujocoDriver
+    loop : MujocoLoop
         The finished loop (its ``drift``, shape (rows, n), m: distance of anchored tip i from its
         grip point in MuJoCo, NaN while the boom has no grip).
     run : reachbot.simulation.runner.KernelRun
@@ -710,34 +597,33 @@ def drift_data(loop, run, sc, boom_mass: float, constraint_steps: float = CONSTR
         **summary,
         "max_constraint_drift": float(finite.max()) if finite.size else None,
         "mean_constraint_drift": float(finite.mean()) if finite.size else None,
-        "compiled_loop": loop.compiled,
     }
 
 
 def run_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MASS,
-               compiled: bool | None = None, chunk_steps: int = CHUNK_STEPS, **overrides):
-    """Simulate a scenario with MuJoCo as the plant (same controller, plan and log as ours);
-    :func:`reachbot.api.simulate_mujoco` makes the result of it.
+               chunk_steps: int = CHUNK_STEPS, stop_tip: bool = True, **overrides):
+    """Simulate a scenario of either dimension with MuJoCo as the plant (same loop, controller,
+    plan and log as ours); :func:`reachbot.api.simulate_mujoco` makes the result of it.
 
     Parameters
     ----------
-    scenario : Scenario, str, pathlib.Path or None
+    scenario : Scenario, Scenario3D, str, pathlib.Path or None
         As for :func:`reachbot.api.simulate` (``None``: the default hallway).
     progress : callable or None
         ``progress(sim_time, targets_done, n_targets)``, called every ``chunk_steps`` steps.
     boom_mass : float
         Mass of each boom in the MuJoCo model, kg (our booms are massless).
-    compiled : bool or None
-        Drive ``mj_step`` from compiled code; ``None`` when the library is available.
     chunk_steps : int
         Steps between progress calls; results do not depend on it.
+    stop_tip : bool
+        See :class:`MujocoLoop`.
     **overrides
         Dotted-key scenario overrides, e.g. ``**{"sim.end_effector_stage": "coupled"}``.
 
     Returns
     -------
     sc : Scenario or Scenario3D
-        The resolved scenario (a 3D one runs on :func:`reachbot.mujoco.plant3d.run_mujoco3`).
+        The resolved scenario.
     run : reachbot.simulation.runner.KernelRun
     drift : dict of numpy.ndarray
         Per logged row, ``mj_constraint_drift{i}`` (m: distance of anchored tip i from its grip
@@ -754,11 +640,6 @@ def run_mujoco(scenario=None, *, progress=None, boom_mass: float = BOOM_MASS,
     from reachbot.simulation.runner import drive
 
     sc = resolve(scenario, **overrides)
-    if sc.dimension == 3:
-        from reachbot.mujoco.plant3d import run_mujoco3
-
-        return run_mujoco3(sc, progress=progress, boom_mass=boom_mass, compiled=compiled,
-                           chunk_steps=chunk_steps)
-    loop = MujocoLoop(sc, boom_mass=boom_mass, compiled=compiled)
+    loop = MujocoLoop(sc, boom_mass=boom_mass, stop_tip=stop_tip)
     run = drive(loop, sc.sim.dt, progress, chunk_steps)
-    return (sc, run, *drift_data(loop, run, sc, boom_mass))
+    return (sc, run, *drift_data(loop, run, sc, boom_mass, stop_tip=bool(stop_tip)))

@@ -1,23 +1,24 @@
-"""MuJoCo as the plant of the 3D closed loop: same plan, controller, state machine and log.
+"""MuJoCo as the plant of the 3D closed loop: same loop, plan, controller, state machine and log.
 
-:func:`run_mujoco3` runs a 3D scenario exactly as :func:`reachbot.api.simulate` does,
-except that the plant integrated each step is MuJoCo's model of :mod:`reachbot.mujoco.mjcf3d`
-instead of our analytic equations: every force distribution, grasp failures and grips that let
-go. The decisions are the kernel's own code, fed with states read from MuJoCo: the shared state
-machine (:mod:`reachbot.simulation.state_machine`), :func:`reachbot.simulation.kernel3d._reached`,
-the command with its distribution, limits and noise
-(:func:`~reachbot.simulation.kernel3d.command_step`), the slip test
-(:func:`~reachbot.simulation.kernel3d.slipping_grip3`) and the log row
-(:func:`~reachbot.simulation.kernel3d._log_row3`, :func:`~reachbot.simulation.kernel3d.
-_log_grips3`). The run's arrays are the kernel's (:class:`reachbot.simulation.runner3d.
-KernelState3`). :func:`reachbot.api.simulate_mujoco` and ``reachbot run --plant
+:func:`reachbot.mujoco.plant.run_mujoco` runs a 3D scenario exactly as
+:func:`reachbot.api.simulate` does, except that the plant integrated each step is MuJoCo's model
+of :mod:`reachbot.mujoco.mjcf3d` instead of our analytic equations: every force distribution,
+grasp failures and grips that let go. It is the one closed loop
+(:func:`reachbot.simulation.loop.run_loop`) on the plant of :class:`ModelMj3` and
+:class:`DataMj3` (the 3D model and data with MuJoCo's arrays added): the decisions are the 3D
+plant's own hooks (:data:`reachbot.simulation.kernel3d.SPATIAL_HOOKS`: the reached test, the
+command with its distribution, the grip margin), fed with states read from MuJoCo, and the hooks
+registered here act on MuJoCo (measuring, grippers, target entry, the plant step, the checks and
+the log's joint values). :func:`reachbot.api.simulate_mujoco` and ``reachbot run --plant
 mujoco`` hand 3D scenarios here. 3D runs are in the coupled end-effector mode (the only 3D mode).
 
-How one step of :func:`reachbot.simulation.kernel3d.run_chunk3` maps
--------------------------------------------------------------------
-The MuJoCo operations are small compiled functions, the plant's side of the loop:
-:func:`mj_read_state3`, :func:`mj_grip_close3`, :func:`mj_grip_release3` and the plant step,
-MuJoCo's C ``mj_step`` (:func:`reachbot.mujoco.plant.compiled_loop`).
+How the 3D plant's step maps
+----------------------------
+The MuJoCo operations are small compiled functions, the plant's side of the one loop
+(:func:`reachbot.simulation.loop.run_loop` on :class:`ModelMj3` and :class:`DataMj3`, whose hooks
+replace those of the 3D plant where MuJoCo acts): :func:`mj_read_state3`,
+:func:`mj_grip_close3`, :func:`mj_grip_release3` and the plant step, MuJoCo's C ``mj_step``
+(:func:`reachbot.mujoco.plant.call_mj_step`).
 
 1. Measure (:func:`mj_read_state3`): the kernel's state ``z``
    (:data:`reachbot.simulation.layout3d.STATE`) from MuJoCo's ``qpos``/``qvel``. The free joint's
@@ -54,49 +55,30 @@ MuJoCo's C ``mj_step`` (:func:`reachbot.mujoco.plant.compiled_loop`).
    is off its grip point by the constraint drift, which is logged too as
    ``mj_constraint_drift{i}``).
 
-The loop runs compiled when MuJoCo's shared library can be loaded (numba calls its ``mj_step``
-directly, as the planar loop does); otherwise, or with ``REACHBOT_MUJOCO_PYLOOP=1``, the same
-compiled controller step is driven from Python.
+The loop calls MuJoCo's C ``mj_step`` from compiled code, as the planar MuJoCo plant does.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from reachbot._jit import jit
+from reachbot._jit import jit, jit_cold
 from reachbot.model.kinematics import wrap_angle
 from reachbot.model.spatial import (
     boom_triad, joint_rates, quat_to_matrix, shoulder_axes, shoulder_world,
 )
-from reachbot.mujoco.mjcf import BOOM_MASS, CONSTRAINT_STEPS
-from reachbot.mujoco.mjcf3d import load_model3
-from reachbot.mujoco.plant import MujocoDriver, drift_data
+from reachbot.mujoco.plant import call_mj_step, mj_state_finite, mj_step_address
 from reachbot.simulation import layout3d as L
 from reachbot.simulation.kernel3d import (
-    BODY, END_EFFECTOR, _enter_target3, _free_tip, _grip_at_tip3, _log_grips3, _log_row3,
-    _reached, command_step, slipping_grip3,
+    BODY, SPATIAL_HOOKS, _enter_target3, _free_tip, _grip_at_tip3, _log_grips3, _log_row3,
 )
-from reachbot.simulation.layout import (
-    LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
-)
-from reachbot.simulation.runner import CHUNK_STEPS, KernelRun, grip_events
-from reachbot.simulation.state_machine import (
-    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
-    let_go, target_reached,
-)
-
-# The kernel's setting without inlining (as reachbot.mujoco.plant._compiled).
-_compiled = njit(cache=True, error_model="numpy",
-                 fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
-
-# --- extra integer state of the MuJoCo loop ---------------------------------------------------
-M_STEPPED = 0     # a plant step was taken since the last control step (checks pending)
-M_NEXT_LOG = 1    # next step to log
-M_STOP_TIP = 2    # 1: a closing gripper stops its end-effector as our plant does
-N_MSTATE = 3
+from reachbot.simulation.layout import STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING
+from reachbot.simulation.loop import hooks_in, measure, register
+from reachbot.simulation.model import Data3, Model3
+from reachbot.simulation.state_machine import CLOSE_NEW
 
 
 @jit
@@ -210,7 +192,7 @@ def mj_grip_release3(i, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes
     _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd)
 
 
-@_compiled
+@jit_cold
 def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoulders, axes,
              grips, attached, efforts, normals, prm, qpos, qvel, jq, jd, R, W, tri, c):
     """A kernel log row (:func:`reachbot.simulation.kernel3d._log_row3` and its grip margins,
@@ -259,276 +241,111 @@ def _mj_booms_in_range(qpos, jq, ranges, attached, moving):
     return -1
 
 
-@_compiled
-def control_step3(prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, plan_anchor,
-                  plan_wp, plan_final, plan_target, qpos, qvel, ctrl, eq_active, site_pos, fa, jq,
-                  jd, act, grip_eq, grip_site, z, grips, attached, held, ref, tip_ref, efforts,
-                  istate, mstate, rng, clip_count, reached_step, log, drift, m33, vec3, vec6, m66,
-                  x, bs, settings, anchor_normals, normals, qlim, work, belief):
-    """One iteration of the 3D closed loop around MuJoCo, up to (not including) the plant step.
+# --- the 3D MuJoCo plant: the hooks of the one closed loop (reachbot.simulation.loop) ------------
+#: What a 3D run on MuJoCo reads and never changes: the fields of
+#: :class:`reachbot.simulation.model.Model3`, then MuJoCo's addresses (``fa``: ``qpos`` and dof
+#: address of the free joint; ``jq``, ``jd``, ``act`` (n, 3): ``qpos``, dof and actuator of each
+#: boom's ``(alpha, beta, b)``; ``grip_eq``, ``grip_site`` (n, n_anchors)), ``stop_tip`` (a
+#: closing gripper stops its end-effector as our plant does) and the addresses ``mj_step`` and
+#: ``mj_model``.
+ModelMj3 = NamedTuple("ModelMj3", [*Model3.__annotations__.items(), ("fa", np.ndarray),
+                                   ("jq", np.ndarray), ("jd", np.ndarray), ("act", np.ndarray),
+                                   ("grip_eq", np.ndarray), ("grip_site", np.ndarray),
+                                   ("stop_tip", bool), ("mj_step", int), ("mj_model", int)])
+#: What it changes: the fields of :class:`reachbot.simulation.model.Data3`, then MuJoCo's
+#: arrays (``qpos``, ``qvel``, ``ctrl``, ``eq_active``; ``site_pos``, which the grippers move),
+#: ``held`` (n,) (the anchor each boom's equality holds), ``drift`` (rows, n), m, and the
+#: ``mjData`` address ``mj_data``.
+DataMj3 = NamedTuple("DataMj3", [*Data3.__annotations__.items(), ("qpos", np.ndarray),
+                                 ("qvel", np.ndarray), ("ctrl", np.ndarray),
+                                 ("eq_active", np.ndarray), ("site_pos", np.ndarray),
+                                 ("held", np.ndarray), ("drift", np.ndarray), ("mj_data", int)])
 
-    The step of :func:`reachbot.simulation.kernel3d.run_chunk3` in its order, with MuJoCo as the
-    plant: first the checks of the step just taken (if any); then the shared state machine
-    (:mod:`reachbot.simulation.state_machine`: target switching and re-grasp, the step limit,
-    the forced failure, letting go, the controller's belief during the detection delay), the
-    kernel's
-    command with its distribution, limits and noise
-    (:func:`reachbot.simulation.kernel3d.command_step`), its slip test
-    (:func:`~reachbot.simulation.kernel3d.slipping_grip3`) and the log row (the state before
-    the step and the efforts applied over it). A gripper closes
-    (:func:`mj_grip_close3`) or lets go (:func:`mj_grip_release3`) by switching its ``connect``
-    equality; the applied efforts are written to ``ctrl``. Arrays as in
-    :func:`~reachbot.simulation.kernel3d.run_chunk3`; the MuJoCo ones as in
-    :class:`MujocoLoop3`.
 
-    Returns
-    -------
-    int
-        1 if the caller must now take one ``mj_step``; 0 if the run has ended (``istate`` holds
-        the status).
-    """
-    if istate[L.S_STATUS] != STATUS_RUNNING:
-        return 0
-    n = shoulders.shape[0]
-    R = m33[0]
-    W = m33[1]
-    tri = m33[2]
-    c = vec3[0]
-    cmd = efforts[0]
-    applied = efforts[1]
-    noise = efforts[2]
-    dt = prm[L.P3_DT]
-    step = istate[L.S_STEP]
-    stop_tip = mstate[M_STOP_TIP] > 0
-    regrasp_on = prm[L.P3_REGRASP] > 0.0
-    fail_boom = int(prm[L.P3_FAIL_BOOM])
-    fail_steps = int(math.ceil(prm[L.P3_FAIL_DELAY] / dt - 1e-9))
-    detect_steps = int(math.ceil(prm[L.P3_DETECT_DELAY] / dt - 1e-9))
-    mj_read_state3(qpos, qvel, fa, jq, jd, shoulders, axes, istate[L.S3_MOVING], z, R, W, c)
-    if mstate[M_STEPPED]:
-        mstate[M_STEPPED] = 0
-        ok = True
-        for j in range(qpos.shape[0]):
-            if not math.isfinite(qpos[j]):
-                ok = False
-        for j in range(qvel.shape[0]):
-            if not math.isfinite(qvel[j]):
-                ok = False
-        vmax = prm[L.P3_MAX_SPEED]
-        if not ok or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
-            istate[L.S_STATUS] = STATUS_DIVERGED
-            return 0
-        bad = _mj_booms_in_range(qpos, jq, ranges, attached, istate[L.S3_MOVING])
-        if bad >= 0:
-            istate[L.S_FAIL_BOOM] = bad
-            istate[L.S_STATUS] = STATUS_BOOM_RANGE
-            return 0
-    stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-    # 1. target switching (the shared state machine; here the grippers act on MuJoCo)
-    if _reached(stage, z, ref, tip_ref, prm):
-        k = istate[L.S_TARGET]
-        close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
-                                      plan_final, regrasp_on, step)
-        if close != CLOSE_NONE:
-            # a re-grasp closes on the lost anchor (held), a move's end on the plan's anchor
-            a = plan_anchor[k] if close == CLOSE_NEW else held[moving]
-            mj_grip_close3(moving, a, z, held, qvel, eq_active, site_pos, grip_eq, grip_site,
-                           shoulders, axes, jd, stop_tip, R, W, tri, c)
-            _grip_at_tip3(moving, z, grips, attached, istate)
-            if close == CLOSE_NEW:
-                for j in range(3):
-                    normals[moving, j] = anchor_normals[a, j]
-        if event == EV_DONE or event == EV_LOST:
-            return 0
-        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-        lets_go = stage != BODY and attached[moving]
-        _enter_target3(stage, moving, regrasp, istate[L.S_TARGET], plan_target, z, grips,
-                       attached, ref, tip_ref, istate)
-        if lets_go:
-            mj_grip_release3(moving, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes,
-                             jq, jd, R, W, c)
-    k = istate[L.S_TARGET]
-    # the step limit, as in the kernel: after target switching
-    if step >= istate[L.S_MAX_STEPS]:
-        istate[L.S_STATUS] = STATUS_TIMEOUT
-        return 0
-    # 2. the scenario's grasp failure
-    if failure_due(istate, fail_boom, int(prm[L.P3_FAIL_WP]), fail_steps, stage, plan_wp[k],
-                   step):
-        if attached[fail_boom]:
-            if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
-                return 0
-            _free_tip(fail_boom, z, grips, attached, istate)
-            quat_to_matrix(z[3:7], R)
-            mj_grip_release3(fail_boom, z, held, eq_active, grip_eq, qpos, qvel, shoulders,
-                             axes, jq, jd, R, W, c)
-    # 3. what the controller acts on (its belief about a free boom), the command, limits, noise
-    ctrl_stage = stage
-    ctrl_boom = moving
-    known, unknown = controller_belief(istate, stage, step, detect_steps)
-    if known >= 0:
-        ctrl_stage = END_EFFECTOR
-        ctrl_boom = known
+def h_measure(model, data):
+    m33 = data.m33
+    mj_read_state3(data.qpos, data.qvel, model.fa, model.jq, model.jd, model.shoulders,
+                   model.axes, data.istate[L.S3_MOVING], data.z, m33[0], m33[1], data.vec3[0])
+
+
+def h_close_grip(model, data, moving, k, close):
+    # a re-grasp closes on the lost anchor (held), a move's end on the plan's anchor; R(q) is
+    # the last measured state's
+    a = model.plan_anchor[k] if close == CLOSE_NEW else data.held[moving]
+    m33 = data.m33
+    mj_grip_close3(moving, a, data.z, data.held, data.qvel, data.eq_active, data.site_pos,
+                   model.grip_eq, model.grip_site, model.shoulders, model.axes, model.jd,
+                   model.stop_tip, m33[0], m33[1], m33[2], data.vec3[0])
+    _grip_at_tip3(moving, data.z, data.grips, data.attached, data.istate)
+    if close == CLOSE_NEW:
         for j in range(3):
-            tip_ref[j] = grips[known, j]
-    for i in range(n):
-        belief[i] = attached[i] or i == unknown
-    dstatus = command_step(ctrl_stage, ctrl_boom, z, ref, tip_ref, shoulders, axes, grips,
-                           belief, limits, prm, rng, noise, cmd, applied, clip_count, m33, c,
-                           vec6, m66, x, bs, settings, normals, qlim, work)
-    if dstatus != 0:
-        if istate[L.S_DIST_BAD] == 0:
-            istate[L.S_DIST_FIRST] = step
-        istate[L.S_DIST_BAD] += 1
-    # 4. a grip whose cone the applied efforts exceed lets go
-    if prm[L.P3_GRIP_RELEASE] > 0.0:
-        j = slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W,
-                           tri, c)
-        if j >= 0:
-            istate[L.S_SLIPS] += 1
-            if not let_go(istate, j, LOST_SLIP, step, stage):
-                return 0
-            _free_tip(j, z, grips, attached, istate)
-            quat_to_matrix(z[3:7], R)
-            mj_grip_release3(j, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes, jq,
-                             jd, R, W, c)
-    # the log row of this step, as in the kernel: the state before the step and the efforts
-    # applied over it
-    if step >= mstate[M_NEXT_LOG]:
-        _mj_log3(log, drift, istate, step * dt, stage, istate[L.S3_MOVING], plan_wp[k], k, z,
-                 ref, tip_ref, shoulders, axes, grips, attached, efforts, normals, prm, qpos,
-                 qvel, jq, jd, R, W, tri, c)
-        mstate[M_NEXT_LOG] += istate[L.S_LOG_EVERY]
-    # 5. the plant: the caller's mj_step under these efforts
-    for i in range(n):
+            data.normals[moving, j] = model.anchor_normals[a, j]
+
+
+def h_release_grip(model, data, i):
+    _free_tip(i, data.z, data.grips, data.attached, data.istate)
+    m33 = data.m33
+    quat_to_matrix(data.z[3:7], m33[0])
+    mj_grip_release3(i, data.z, data.held, data.eq_active, model.grip_eq, data.qpos, data.qvel,
+                     model.shoulders, model.axes, model.jq, model.jd, m33[0], m33[1],
+                     data.vec3[0])
+
+
+def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
+    lets_go = stage != BODY and data.attached[moving]
+    _enter_target3(stage, moving, regrasp, k, model.plan_target, data.z, data.grips,
+                   data.attached, data.ref, data.tip_ref, data.istate)
+    if lets_go:
+        m33 = data.m33
+        mj_grip_release3(moving, data.z, data.held, data.eq_active, model.grip_eq, data.qpos,
+                         data.qvel, model.shoulders, model.axes, model.jq, model.jd, m33[0],
+                         m33[1], data.vec3[0])
+
+
+def h_log_row(model, data, stage, moving, k, goal):
+    istate = data.istate
+    m33 = data.m33
+    _mj_log3(data.log, data.drift, istate, istate[L.S_STEP] * model.prm[L.P_DT], stage,
+             istate[L.S3_MOVING], model.plan_wp[k], k, data.z, data.ref, data.tip_ref,
+             model.shoulders, model.axes, data.grips, data.attached, data.efforts, data.normals,
+             model.prm, data.qpos, data.qvel, model.jq, model.jd, m33[0], m33[1], m33[2],
+             data.vec3[0])
+
+
+def h_plant_step(model, data, stage, moving, geo):
+    # the applied efforts to MuJoCo's actuators, one mj_step, the state read back
+    applied = data.efforts[1]
+    act = model.act
+    for i in range(act.shape[0]):
         for j in range(3):
-            ctrl[act[i, j]] = applied[i, j]
-    istate[L.S_STEP] = step + 1
-    mstate[M_STEPPED] = 1
-    return 1
+            data.ctrl[act[i, j]] = applied[i, j]
+    call_mj_step(model.mj_step, model.mj_model, data.mj_data)
+    measure(model, data)
 
 
-@_compiled
-def _final_row3(log, drift, istate, prm, plan_kind, plan_wp, shoulders, axes, qpos, qvel, fa, jq,
-                jd, z, grips, attached, ref, tip_ref, efforts, normals):
-    """The row of the final state once the run has ended (as
-    :func:`reachbot.simulation.kernel3d.final_row3`, with MuJoCo's joints)."""
-    R = np.empty((3, 3))
-    W = np.empty((3, 3))
-    tri = np.empty((3, 3))
-    c = np.empty(3)
-    moving = istate[L.S3_MOVING]
-    mj_read_state3(qpos, qvel, fa, jq, jd, shoulders, axes, moving, z, R, W, c)
-    k = min(istate[L.S_TARGET], plan_kind.shape[0] - 1)
-    _mj_log3(log, drift, istate, istate[L.S_STEP] * prm[L.P3_DT], plan_kind[k], moving,
-             plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts, normals,
-             prm, qpos, qvel, jq, jd, R, W, tri, c)
+def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
+    qpos = data.qpos
+    qvel = data.qvel
+    z = data.z
+    vmax = model.prm[L.P_MAX_SPEED]
+    if not mj_state_finite(qpos, qvel) or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
+        return STATUS_DIVERGED
+    bad = _mj_booms_in_range(qpos, model.jq, model.ranges, data.attached,
+                             data.istate[L.S3_MOVING])
+    if bad >= 0:
+        data.istate[L.S_FAIL_BOOM] = bad
+        return STATUS_BOOM_RANGE
+    return STATUS_RUNNING
 
 
-class MujocoLoop3(MujocoDriver):
-    """The arrays of one 3D run around a MuJoCo model, ready for :func:`control_step3`.
-
-    Parameters
-    ----------
-    scenario : reachbot.scenario.spatial.Scenario3D
-    boom_mass : float
-        Mass of each boom link in the MuJoCo model, kg.
-    compiled : bool or None
-        Drive ``mj_step`` from compiled code (``None``: when available).
-    stop_tip : bool
-        A closing gripper stops its end-effector as our plant does (see the module docstring).
-    **options
-        Further keywords of :func:`reachbot.mujoco.mjcf3d.build_mjcf3` (the plant leaves out the
-        visual booms and the terrain unless told otherwise).
-    """
-
-    def __init__(self, scenario, boom_mass: float = BOOM_MASS, compiled: bool | None = None,
-                 stop_tip: bool = True, **options):
-        import mujoco
-
-        from reachbot.simulation.runner3d import KernelState3
-
-        self.scenario = scenario
-        self.boom_mass = boom_mass
-        options.setdefault("visual_booms", False)
-        options.setdefault("terrain", False)
-        self.options = options
-        # the kernel's own arrays of the run (plan, parameters, state, distribution settings)
-        self.kernel = ks = KernelState3(scenario)
-        self.model, self.data, self.index = load_model3(scenario, boom_mass, **options)
-        m, d, ix = self.model, self.data, self.index
-        # The kernel clips (and adds noise after clipping); NaN must propagate to be detected.
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        self.plan = p = ks.plan
-        self.prm = ks.prm
-        self.robot = r = {"shoulders": ks.shoulders, "axes": ks.axes, "ranges": ks.ranges,
-                          "limits": ks.limits}
-        self.istate = ks.istate
-        n = len(r["shoulders"])
-        # the anchor whose equality each boom holds (kept when it lets go, for a re-grasp)
-        self.held = np.array(scenario.start.grasp, dtype=np.int64)
-        self.mstate = np.zeros(N_MSTATE, dtype=np.int64)
-        self.mstate[M_STOP_TIP] = 1 if stop_tip else 0
-        rows = len(ks.log)
-        self.drift = np.full((rows, n), np.nan)
-        if p.kind[0] != BODY:  # the first target lets a boom go (the kernel state has it free)
-            i = int(p.boom[0])
-            d.eq_active[ix.grip_eq[i, self.held[i]]] = 0
-        self._bind(control_step3, (
-            self.prm, r["shoulders"], r["axes"], r["ranges"], r["limits"], p.kind, p.boom,
-            p.anchor, p.waypoint, p.final, p.target, d.qpos, d.qvel, d.ctrl, d.eq_active,
-            m.site_pos, ix.free, ix.joint_qpos, ix.joint_dof, ix.actuator, ix.grip_eq,
-            ix.grip_site, ks.z, ks.grips, ks.attached, self.held, ks.ref, ks.tip_ref, ks.efforts,
-            ks.istate, self.mstate, ks.rng, ks.clip_count, ks.reached_step, ks.log, self.drift,
-            ks.m33, ks.vec3, ks.vec6, ks.m66, ks.x, ks.bs, ks.settings, ks.anchor_normals,
-            ks.normals, ks.qlim, ks.work, ks.belief), compiled)
-
-    def finish(self) -> KernelRun:
-        """Package the outputs: a final row, the log trimmed to the rows written."""
-        ks, r, p, d = self.kernel, self.robot, self.plan, self.data
-        _final_row3(ks.log, self.drift, ks.istate, self.prm, p.kind, p.waypoint,
-                    r["shoulders"], r["axes"], d.qpos, d.qvel, self.index.free,
-                    self.index.joint_qpos, self.index.joint_dof, ks.z, ks.grips, ks.attached,
-                    ks.ref, ks.tip_ref, ks.efforts, ks.normals)
-        n = int(ks.istate[L.S_NLOG])
-        return KernelRun(plan=p, log=ks.log[:n], status=int(ks.istate[L.S_STATUS]),
-                         steps=int(ks.istate[L.S_STEP]), target=int(ks.istate[L.S_TARGET]),
-                         fail_boom=int(ks.istate[L.S_FAIL_BOOM]),
-                         reached_step=ks.reached_step.copy(), clip_count=ks.clip_count.copy(),
-                         dt=float(self.prm[L.P3_DT]), grips=grip_events(ks.istate),
-                         distribution={"bad_steps": int(ks.istate[L.S_DIST_BAD]),
-                                       "first_bad_step": int(ks.istate[L.S_DIST_FIRST])},
-                         held=None)
+register(ModelMj3, **{**SPATIAL_HOOKS, **hooks_in(globals())})
 
 
-def run_mujoco3(sc, *, progress=None, boom_mass: float = BOOM_MASS,
-                compiled: bool | None = None, chunk_steps: int = CHUNK_STEPS,
-                stop_tip: bool = True, **options):
-    """Simulate a resolved 3D scenario with MuJoCo as the plant (same controller, plan and log as
-    ours); see :func:`reachbot.mujoco.plant.run_mujoco` and the public entry point
-    :func:`reachbot.api.simulate_mujoco`.
-
-    Parameters
-    ----------
-    sc : reachbot.scenario.spatial.Scenario3D
-    progress, boom_mass, compiled, chunk_steps
-        As for :func:`reachbot.api.simulate_mujoco`.
-    stop_tip : bool
-        See :class:`MujocoLoop3`.
-    **options
-        Keywords of :func:`reachbot.mujoco.mjcf3d.build_mjcf3`.
-
-    Returns
-    -------
-    sc, run, drift, summary
-        As for :func:`reachbot.mujoco.plant.run_mujoco` (``summary`` also has ``stop_tip``).
-    """
-    from reachbot.simulation.runner import drive
-
-    loop = MujocoLoop3(sc, boom_mass=boom_mass, compiled=compiled, stop_tip=stop_tip, **options)
-    run = drive(loop, sc.sim.dt, progress, chunk_steps)
-    data, summary = drift_data(loop, run, sc, boom_mass,
-                               options.get("constraint_steps", CONSTRAINT_STEPS),
-                               stop_tip=bool(stop_tip))
-    return sc, run, data, summary
+def loop_tuples(ks, m, d, ix, held, drift, stop_tip):
+    """:class:`ModelMj3` and :class:`DataMj3` of a 3D run's kernel arrays ``ks`` on MuJoCo's model
+    ``m``, data ``d`` and index ``ix`` (:class:`reachbot.mujoco.plant.MujocoLoop` builds them)."""
+    return (ModelMj3(*ks.model, fa=ix.free, jq=ix.joint_qpos, jd=ix.joint_dof, act=ix.actuator,
+                     grip_eq=ix.grip_eq, grip_site=ix.grip_site, stop_tip=stop_tip,
+                     mj_step=mj_step_address(), mj_model=m._address),
+            DataMj3(*ks.data, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl, eq_active=d.eq_active,
+                    site_pos=m.site_pos, held=held, drift=drift, mj_data=d._address))

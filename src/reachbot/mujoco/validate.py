@@ -337,7 +337,7 @@ class ValidationResult:
         """Report rows: per waypoint, then per stage kind and overall."""
         out = []
         for w in self.waypoints:
-            what = "body" if w["kind"] == "body" else f"EE boom {w['boom']} -> {w['anchor']}"
+            what = "body" if w["kind"] == "body" else f"EE boom {w['boom']} -> anchor {w['anchor']}"
             out.append((f"{w['number']}: {what}", w))
         out.append(("body stage", self.stages["body"]))
         out.append(("end-effector stage", self.stages["end_effector"]))

@@ -25,9 +25,11 @@ def register(app) -> None:
     """Add the ``plan`` command to a typer application.
 
     ``reachbot plan [SCENARIO] --goal X,Y[,PHI] [-o planned.toml] [--objective moves|risk|time]
-    [--search auto|optimal|greedy] [--figure plan.png] [--run] [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and
-    run); 1 no route (one line naming the farthest stance reached and what blocked it; nothing
-    written) or a planned run that failed; 2 bad input or a bad output place (checked before
+    [--search auto|optimal|greedy] [--max-states N] [--time-limit S] [--figure plan.png] [--run]
+    [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and run); 1 no route (one line: the
+    goal refused before any search, or the farthest stance reached and what blocked it; nothing
+    written), the budget reached (one line; the best partial route reached written, marked
+    partial) or a planned run that failed; 2 bad input or a bad output place (checked before
     planning).
     """
     import typer
@@ -62,6 +64,12 @@ def register(app) -> None:
                                  "plan.json."),
         run_dir: Optional[Path] = typer.Option(None, "--out", help="Run folder for --run "
                                                "(default: runs/<scenario>-planned)."),
+        max_states: Optional[str] = typer.Option(None, "--max-states", help="Budget: most "
+                                                 "stances the search expands (default "
+                                                 "200,000)."),
+        time_limit: Optional[str] = typer.Option(None, "--time-limit", help="Budget: most "
+                                                 "seconds of search (default 45; compiling "
+                                                 "the planner on its first run not counted)."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
     ):
         """Plan stances and moves from the scenario's start to a goal."""
@@ -75,11 +83,11 @@ def register(app) -> None:
             fail(f"--objective: give one of {', '.join(OBJECTIVES)} (got {objective!r})")
         if search not in SEARCHES:
             fail(f"--search: give one of {', '.join(SEARCHES)} (got {search!r})")
+        states, seconds = _budget_options(max_states, time_limit, fail)
         try:
             if goal is None and scenario is not None:
                 fail("--goal: give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
             base = load_plan_input(scenario)
-            spatial = base.dimension == 3
             g = parse_goal(goal, dim=base.dimension) if goal is not None else None
         except ScenarioError as exc:
             fail(f"scenario {exc}")
@@ -98,10 +106,36 @@ def register(app) -> None:
                 check_folder(folder, "run", field="--out")
         except OutputError as exc:
             fail(str(exc))
+        from reachbot.planning.planner import BudgetExceeded
+
+        title = f"planning {literal(base.name)}"
         try:
-            with err.status(f"planning {literal(base.name)}", spinner="dots") if not quiet \
-                    else _nothing():
-                result = plan(base, g if g is not None else (7.0, 2.0, 0.0), objective, search)
+            with err.status(title, spinner="dots") if not quiet else _nothing() as status:
+                def progress(phase, expanded, held, elapsed, nearest):
+                    near = f", nearest {nearest:.2f} m from the goal" if nearest < 1e300 else ""
+                    status.update(f"{title}: {phase} search, {expanded:,} stances{near}, "
+                                  f"{elapsed:.0f} of {seconds:g} s")
+
+                def compiling():
+                    if not quiet:
+                        err.print("compiling the planner, first run only (about a minute)",
+                                  markup=False, highlight=False)
+
+                result = plan(base, g if g is not None else (7.0, 2.0, 0.0), objective, search,
+                              max_states=states, time_limit=seconds,
+                              progress=None if quiet else progress, on_compile=compiling)
+        except BudgetExceeded as exc:
+            partial = getattr(exc, "result", None)
+            if partial is None:
+                fail(exc.message + "; no partial route to write", code=1, prefix="error:")
+            try:
+                partial.save(target, field="--output")
+            except OutputError as out_exc:
+                fail(str(out_exc))
+            fail(f"{exc.message}; wrote the best partial route reached "
+                 f"({len(partial.route.moves)} end-effector moves, ending "
+                 f"{partial.route.extra['remaining']:.2f} m from the goal) to {target}, marked "
+                 "partial", code=1, prefix="error:")
         except NoRoute as exc:
             fail(exc.message, code=1, prefix="error:")
         except FieldError as exc:
@@ -114,26 +148,8 @@ def register(app) -> None:
                 save_plan_figure(result, figure, field="--figure")
         except OutputError as exc:
             fail(str(exc))
-        s = result.summary()
         if not quiet:
-            out.print(f"planned {literal(base.name)}: {s['moves']} end-effector moves, "
-                      f"{s['waypoints']} waypoints, estimated {s['estimated_time']:.0f} s "
-                      f"({s['states_expanded']} stances searched in "
-                      f"{s['planning_seconds']:.2f} s, "
-                      f"{'optimal' if s['optimal'] else 'greedy: not proven optimal'})",
-                      markup=False)
-            if spatial and any(base.world.gravity):
-                out.print(f"least hold capability {s['least_hold_capability']:.2f} times the "
-                          "weight (the controller's distribution, while a boom moves)",
-                          markup=False)
-            elif spatial:
-                out.print(f"least hold capability {s['least_hold_capability']:.2f} N (the "
-                          "largest wrench ball the controller's distribution keeps within the "
-                          "limits, 1 m length scale, while a boom moves)", markup=False)
-            else:
-                out.print(f"least hold capability {s['least_hold_capability']:.2f} N, least "
-                          f"boom factor of safety {s['least_fos']:.2f}, probability that no "
-                          f"grip fails {s['grip_probability']:.6f}", markup=False)
+            out.print(result.summary(), markup=False, soft_wrap=True)
             out.print(f"wrote {literal(target)}", markup=False)
         if run:
             _run_plan(result, folder, quiet, fail, out)
@@ -157,7 +173,7 @@ def register(app) -> None:
             from reachbot.figures.plan import save_plan_figure
 
             save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
-            write_json(Path(folder) / "plan.json", result.summary())
+            write_json(Path(folder) / "plan.json", result.facts())
         except OutputError as exc:
             fail(str(exc))
         if not quiet:
@@ -166,13 +182,49 @@ def register(app) -> None:
                       f"{m['totals']['waypoints']}, sim time {m['sim_time']:.1f} s; wrote "
                       f"{literal(folder)} in {time.perf_counter() - started:.1f} s",
                       markup=False)
+            sf = m["safety"]
+            if not sf["safe"]:                 # never silent: as reachbot run says it
+                from reachbot.analysis.metrics import safety_warning
+
+                out.print(f"UNSAFE: {safety_warning(sf)}", markup=False, soft_wrap=True)
+                out.print(f"  remedy: {sf['remedy']}", markup=False, soft_wrap=True)
         if not run_result.ok:
             fail(run_result.message, code=1, prefix="run failed:")
+
+
+def _budget_options(max_states, time_limit, fail):
+    """``--max-states`` and ``--time-limit`` as numbers (None: the planner's defaults); a bad
+    value fails with one line naming the option (exit 2)."""
+    import math
+
+    from reachbot.planning.planner import MAX_STATES, TIME_LIMIT
+
+    states, seconds = MAX_STATES, TIME_LIMIT
+    if max_states is not None:
+        try:
+            states = int(str(max_states).replace("_", "").replace(",", ""))
+        except ValueError:
+            fail(f"--max-states: give a whole number of stances >= 1 (got {max_states!r})")
+        if not 1 <= states <= 10 ** 9:
+            fail(f"--max-states: give a whole number of stances from 1 to 1,000,000,000 "
+                 f"(got {max_states!r})")
+    if time_limit is not None:
+        try:
+            seconds = float(time_limit)
+        except ValueError:
+            fail(f"--time-limit: give a number of seconds > 0 (got {time_limit!r})")
+        if not (math.isfinite(seconds) and 0.0 < seconds <= 86400.0):
+            fail(f"--time-limit: give a number of seconds > 0 and at most 86400 "
+                 f"(got {time_limit!r})")
+    return states, seconds
 
 
 class _nothing:
     def __enter__(self):
         return self
+
+    def update(self, *args, **kwargs):
+        pass
 
     def __exit__(self, *exc):
         return False

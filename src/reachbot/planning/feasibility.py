@@ -9,6 +9,8 @@ quality of the plan (tension-only force closure along the way) is measured by
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from reachbot.errors import ScenarioError
@@ -115,6 +117,131 @@ def describe_stance_quality(q: dict) -> str:
             f"planned stance poses ({where}): booms there must push as well as pull")
 
 
+#: Distance below which a wall counts as touching the body, and two anchors as one point, m.
+TOUCH = 1e-9
+#: Targets checked against the walls at once (bounds the arrays of :func:`_body_hits`).
+_CHUNK = 2048
+
+
+def _outline(poses, size) -> np.ndarray:
+    """Corners of the body rectangle at ``poses`` (shape (K, 3), m and rad) in the world frame,
+    counter-clockwise from the front-left: shape (K, 4, 2), m."""
+    from reachbot.model.kinematics import body_corners
+
+    c = body_corners(*size)
+    cos, sin = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    return np.stack([poses[:, :1] + cos * c[:, 0] - sin * c[:, 1],
+                     poses[:, 1:2] + sin * c[:, 0] + cos * c[:, 1]], axis=-1)
+
+
+def _inside(points, poses, size) -> np.ndarray:
+    """Whether each point (shape (K, m, 2)) lies strictly inside the body rectangle at the
+    matching pose (shape (K, 3)): shape (K, m)."""
+    d = points - poses[:, None, :2]
+    cos, sin = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    bx, by = cos * d[..., 0] + sin * d[..., 1], -sin * d[..., 0] + cos * d[..., 1]
+    return (np.abs(bx) < 0.5 * size[0] - TOUCH) & (np.abs(by) < 0.5 * size[1] - TOUCH)
+
+
+def _body_hits(path, size, walls) -> tuple[int, int] | None:
+    """The first pose of ``path`` (shape (K, 3), consecutive poses a straight piece apart)
+    where the body meets a wall, and the wall: ``(k, w)``, or ``None``.
+
+    The body meets a wall at pose ``k`` when the wall crosses or touches its outline there, lies
+    inside it, or crosses the path of one of its corners from pose ``k - 1`` to pose ``k``
+    (with pieces shorter than the body, the outlines at consecutive poses overlap and the
+    corners' paths close the gaps between them).
+    """
+    from reachbot.model.clearance import segment_distance
+
+    out = _outline(path, size)                                  # (K, 4, 2)
+    edges0, edges1 = out, np.roll(out, -1, axis=1)
+    corner0 = np.concatenate([out[:1], out[:-1]])               # the corners at pose k - 1
+    seg0 = np.concatenate([edges0, corner0], axis=1)[:, :, None]      # (K, 8, 1, 2)
+    seg1 = np.concatenate([edges1, out], axis=1)[:, :, None]
+    w0, w1 = walls[None, None, :, 0], walls[None, None, :, 1]        # (1, 1, W, 2)
+    touch = (segment_distance(seg0, seg1, w0, w1) <= TOUCH).any(axis=1)   # (K, W)
+    touch |= _inside(np.broadcast_to(walls[:, 0], (len(path),) + walls[:, 0].shape), path,
+                     size)
+    if not touch.any():
+        return None
+    k = int(np.argmax(touch.any(axis=1)))
+    return k, int(np.argmax(touch[k]))
+
+
+def check_body_clear(scenario) -> None:
+    """The body never meets a wall: at the start pose and along the straight path of every body
+    waypoint (its intermediate targets and the pieces between them), the body rectangle
+    (``robot.body_size``) neither crosses, touches nor holds a wall segment
+    (:func:`_body_hits`); and at the start no held anchor lies inside the body.
+
+    Raises
+    ------
+    ScenarioError
+        ``start.body`` or ``waypoint[k].body``, naming the wall and where.
+    """
+    size = scenario.robot.body_size
+    walls = np.asarray(scenario.world.walls, float).reshape(-1, 2, 2)
+    anchors = np.asarray(scenario.world.anchors, float)
+    start = np.asarray(scenario.start.body, float)[None, :]
+    inside = _inside(anchors[list(scenario.start.grasp)][None], start, size)[0]
+    if inside.any():
+        i = int(np.argmax(inside))
+        a = scenario.start.grasp[i]
+        raise ScenarioError(f"start.grasp[{i}]", f"anchor {a} at ({anchors[a, 0]:.3f}, "
+                            f"{anchors[a, 1]:.3f}) m lies inside the body at the start pose "
+                            f"{_fmt_pose(start[0])}: a boom cannot grip there")
+    if not len(walls):
+        return
+    paths = [("start.body", "at the start pose", start)]
+    plan = plan_waypoints(scenario)
+    for wp in plan.waypoints:
+        if wp.kind == BODY:
+            targets = plan.target[wp.first_target:wp.first_target + wp.n_targets, :3]
+            paths.append((f"waypoint[{wp.number}].body", "on the way to this waypoint",
+                          np.vstack([np.asarray(wp.start, float)[None, :3], targets])))
+    for field, where, path in paths:
+        lo = path[:, :2].min(axis=0) - 0.5 * math.hypot(*size)
+        hi = path[:, :2].max(axis=0) + 0.5 * math.hypot(*size)
+        near = np.flatnonzero((walls.max(axis=1) >= lo).all(axis=1)
+                              & (walls.min(axis=1) <= hi).all(axis=1))
+        for first in range(0, len(path), _CHUNK):
+            piece = path[max(first - 1, 0):first + _CHUNK]   # with the pose before the chunk
+            hit = _body_hits(piece, size, walls[near]) if len(near) else None
+            if hit is not None:
+                k, w = hit
+                wall = int(near[w])
+                seg = walls[wall]
+                pose = piece[k]
+                text = where if field == "start.body" else f"at {_fmt_pose(pose)} {where}"
+                raise ScenarioError(field, f"the body ({size[0]:g} x {size[1]:g} m) would meet "
+                                    f"wall {wall} from ({seg[0, 0]:g}, {seg[0, 1]:g}) to "
+                                    f"({seg[1, 0]:g}, {seg[1, 1]:g}) {text}: a body path must "
+                                    "stay in the free space")
+
+
+def _check_same_points(scenario, anchors) -> None:
+    """No two booms on two anchors at one point (the start, and after every end-effector
+    move): two grippers cannot hold the same spot."""
+    held = list(scenario.start.grasp)
+
+    def check(field, what):
+        pts = anchors[held]
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        if (d <= TOUCH).any():
+            i, j = sorted(int(v) for v in np.unravel_index(np.argmin(d), d.shape))
+            raise ScenarioError(field, f"booms {i} and {j} would hold anchors {held[i]} and "
+                                f"{held[j]}, which are the same point ({pts[i, 0]:g}, "
+                                f"{pts[i, 1]:g}) m {what}: two grippers cannot hold one spot")
+
+    check("start.grasp", "at the start")
+    for number, wp in enumerate(scenario.waypoint, start=1):
+        if wp.body is None:
+            held[wp.boom] = wp.anchor
+            check(f"waypoint[{number}].anchor", f"once boom {wp.boom} grips")
+
+
 def _check_indices(scenario, n_anchors):
     n_booms = scenario.robot.n_booms
     grasp = scenario.start.grasp
@@ -205,7 +332,9 @@ def check_scenario(scenario) -> None:
         if seg[0] == seg[1]:
             raise ScenarioError(f"world.walls[{i}]", "a wall segment needs two distinct end points")
     _check_indices(scenario, len(anchors))
+    _check_same_points(scenario, anchors)
     _check_options(scenario)
+    check_body_clear(scenario)
 
     start = np.asarray(scenario.start.body, float)
     grasp = list(scenario.start.grasp)

@@ -135,6 +135,60 @@ def _segments_hit(terrain, P0, P1, skip_end):
                         *terrain.accel, skip_end)
 
 
+#: The body box's 12 edges, as pairs of its corners (corner ``k`` has the signs of the bits
+#: of ``k`` along body x, y, z).
+_BOX_EDGES = np.array([(a, a | (1 << axis)) for a in range(8) for axis in range(3)
+                       if not a & (1 << axis)])
+
+
+def _box_corners(p, R, size) -> np.ndarray:
+    """Corners of the body box at positions ``p`` (shape (K, 3), m) and attitudes ``R`` (shape
+    (K, 3, 3), body to world), world frame: shape (K, 8, 3), m."""
+    signs = np.array([[1 if k & (1 << axis) else -1 for axis in range(3)] for k in range(8)],
+                     float)
+    local = 0.5 * signs * np.asarray(size, float)                      # (8, 3)
+    return p[:, None, :] + np.einsum("kij,cj->kci", R, local)
+
+
+def check_body_clear3(scenario, terrain, plan) -> None:
+    """The body box (``robot.body_size``) never passes through the terrain: at the start and
+    along every body waypoint's path, no edge of the box at an intermediate target, no corner's
+    straight path from one target to the next and no piece of the centre's path crosses a
+    triangle of the mesh.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        ``start.body`` or ``waypoint[k].body``, naming the triangle and where.
+    """
+    size = scenario.robot.body_size
+    start = np.concatenate([scenario.start.body, scenario.start.attitude])[None, :]
+    paths = [("start.body", "at the start", start)]
+    for wp in plan.waypoints:
+        if wp.kind == BODY:
+            targets = plan.target[wp.first_target:wp.first_target + wp.n_targets, :7]
+            paths.append((f"waypoint[{wp.number}].body", f"on the way to waypoint {wp.number}",
+                          np.vstack([np.asarray(wp.start, float)[None, :7], targets])))
+    for field, where, path in paths:
+        R = np.array([quat_to_matrix(q) for q in path[:, 3:7]])
+        corners = _box_corners(path[:, :3], R, size)                       # (K, 8, 3)
+        a = [corners[:, _BOX_EDGES[:, 0]].reshape(-1, 3)]
+        b = [corners[:, _BOX_EDGES[:, 1]].reshape(-1, 3)]
+        rows = [np.repeat(np.arange(len(path)), len(_BOX_EDGES))]
+        if len(path) > 1:
+            a += [corners[:-1].reshape(-1, 3), path[:-1, :3]]
+            b += [corners[1:].reshape(-1, 3), path[1:, :3]]
+            rows += [np.repeat(np.arange(1, len(path)), 8), np.arange(1, len(path))]
+        hits = _segments_hit(terrain, np.vstack(a), np.vstack(b), 0.0)
+        if (hits >= 0).any():
+            j = int(np.argmax(hits >= 0))
+            k = int(np.concatenate(rows)[j])
+            text = where if field == "start.body" else f"at {_fmt(path[k, :3])} {where}"
+            raise ScenarioError(field, f"the body ({' x '.join(f'{v:g}' for v in size)} m) "
+                                f"would pass through the terrain (triangle {int(hits[j])}) "
+                                f"{text}: a body path must stay in the free space")
+
+
 def _check_indices(scenario) -> None:
     """One anchor per boom at the start; booms and anchors of the waypoints exist; the grasp
     failure names an existing boom and a body waypoint."""
@@ -190,6 +244,7 @@ def check_spatial(scenario) -> None:
                             f"{ANCHOR_TOLERANCE:g} m: an anchor is a point on the rock)")
     arrays = robot_arrays(scenario.robot)
     plan = plan_waypoints3(scenario)
+    check_body_clear3(scenario, terrain, plan)
     grasp = list(scenario.start.grasp)
     n = len(grasp)
     p = np.asarray(scenario.start.body, float)

@@ -36,8 +36,12 @@ Estimated time (s) is a model fitted to the hallway's measured waypoint duration
 ``BODY_TIME_FIXED`` per body move, and ``EE_TIME_FIXED + EE_TIME_PER_M * length`` per
 end-effector move. The simulated traversal (``reachbot run``) measures the real time.
 
-The search is complete over this graph: it stops only when the goal is reached or every state
-reachable from the start has been expanded (bounded by :data:`MAX_STATES`).
+The search is complete over this graph: it stops when the goal is reached, when every state
+reachable from the start has been expanded, or at its budget (:class:`Budget`: states
+expanded, wall time and items held in memory), which raises :class:`BudgetExceeded` with the
+best partial route reached (the expanded state whose body is nearest the goal). Before any
+search, :func:`goal_refusal` refuses a goal that no stance can hold (outside the free space or
+beyond every anchor's reach) at once.
 
 The graph and the searches know nothing of geometry: they ask a stance model the questions of
 :class:`reachbot.planning.contract.StanceModel`. A planar scenario is planned with
@@ -51,6 +55,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,15 +66,34 @@ from reachbot.planning import stance_model as sm
 from reachbot.planning.stance_model import PlanarStanceModel
 
 OBJECTIVES = ("moves", "risk", "time")
-MAX_STATES = 200_000           # stances expanded before the search gives up, bounded memory
+MAX_STATES = 200_000           # default budget: stances expanded (``--max-states``)
+TIME_LIMIT = 45.0              # default budget: s of search wall time (``--time-limit``)
+#: Most items a search may hold in memory: heap entries, states reached and the graph's and
+#: model's cached edges, paths and pose checks. Measured (the process's peak resident memory
+#: over a search stopped at this limit): about 300 bytes an item in a 40 m planar cave, 170
+#: in a six-boom 3D module, so at most about 0.9 GB.
+MAX_HELD = 3_000_000
 RISK_UNIT = 1e-6               # nats: risk is compared in whole micro-nats
-GREEDY_STRIDE = 1.0            # m of body progress the greedy search expects per move
+GREEDY_STRIDE = 1.0            # m of anchor progress beyond reach worth one more greedy move
+CENTROID_STRIDE = 1.0          # m of the anchors' centroid's progress worth one more move
 
 BODY_TIME_PER_M = 19.0         # s/m
 BODY_TIME_PER_RAD = 100.0      # s/rad
 BODY_TIME_FIXED = 7.0          # s per body move
 EE_TIME_FIXED = 35.0           # s per end-effector move
 EE_TIME_PER_M = 5.0            # s per metre of the end-effector's path
+
+#: The 3D estimate (:func:`body_time3`, :func:`ee_time3`), least squares over the waypoint
+#: durations of simulated planned runs (``reachbot plan ... --run``: ``lava-tube`` to
+#: (8, 0, -0.5) and (12, 0, -0.5), ``module`` to (5, 0, 0); 11 body moves, 7 end-effector
+#: moves): a 3D end-effector follows its lifted path's intermediate targets at about 24 s per
+#: metre (residuals within 8 s), a body move takes 4 s + 22 s/m + 3 s/rad (within 4 s but for
+#: ``module``'s 2 m move in zero gravity, 66 s for 48 s). The planar figures put these runs'
+#: estimates 1.4 to 1.7 times too low.
+BODY3_TIME_FIXED = 4.0         # s per body move
+BODY3_TIME_PER_M = 22.0        # s/m
+BODY3_TIME_PER_RAD = 3.0       # s/rad
+EE3_TIME_PER_M = 24.0          # s per metre of the end-effector's lifted path
 
 
 class NoRoute(Exception):
@@ -90,6 +114,91 @@ class NoRoute(Exception):
         self.message = message
         self.farthest = farthest
         self.expanded = expanded
+
+
+class BudgetExceeded(NoRoute):
+    """The search reached its budget (:class:`Budget`) before the goal.
+
+    Attributes
+    ----------
+    partial : Route or None
+        The best partial route reached: from the start to the expanded state whose body is
+        nearest the goal (``partial.extra["partial"]`` True, ``partial.goal_pose`` that state's
+        pose); None if the search stopped at the start.
+    limit : str
+        Which budget: ``"states"``, ``"time"`` or ``"memory"``.
+    """
+
+    def __init__(self, message: str, farthest: dict, expanded: int, partial, limit: str):
+        super().__init__(message, farthest, expanded)
+        self.partial = partial
+        self.limit = limit
+
+
+class Budget:
+    """What a search may spend: states expanded, wall time and items held in memory, shared
+    by the searches of one :func:`plan_route` call (the clock starts at construction).
+
+    Parameters
+    ----------
+    max_states : int
+        Stances expanded (each search counts its own).
+    time_limit : float
+        s of wall time from construction, for all the searches together.
+    max_held : int
+        Items held (:meth:`StanceGraph.held` and the search's heap and states).
+    progress : callable, optional
+        ``progress(phase, expanded, held, elapsed, nearest)`` called about every
+        ``every`` seconds during a search (phase ``"greedy"`` or ``"optimal"``, ``nearest``
+        the body's least distance to the goal so far, m).
+    """
+
+    def __init__(self, max_states: int = MAX_STATES, time_limit: float = TIME_LIMIT,
+                 max_held: int = MAX_HELD, progress=None, every: float = 0.2):
+        if not (isinstance(max_states, int) and max_states >= 1):
+            raise InputError("--max-states", f"must be a whole number >= 1 (got {max_states!r})")
+        if not (math.isfinite(time_limit) and time_limit > 0.0):
+            raise InputError("--time-limit", f"must be a positive number of seconds (got "
+                             f"{time_limit!r})")
+        self.max_states = int(max_states)
+        self.time_limit = float(time_limit)
+        self.max_held = int(max_held)
+        self.progress = progress
+        self.every = float(every)
+        self.started = time.perf_counter()
+        self._next = self.started
+
+    def elapsed(self) -> float:
+        """s since construction."""
+        return time.perf_counter() - self.started
+
+    def over(self, expanded: int, held: int, max_states: int | None = None) -> str | None:
+        """The budget reached (``"states"``, ``"time"``, ``"memory"``) or None."""
+        if expanded > (self.max_states if max_states is None else max_states):
+            return "states"
+        if held > self.max_held:
+            return "memory"
+        if time.perf_counter() - self.started > self.time_limit:
+            return "time"
+        return None
+
+    def tick(self, phase, expanded, held, nearest):
+        """Call :attr:`progress` if ``every`` seconds passed since the last call."""
+        if self.progress is None:
+            return
+        now = time.perf_counter()
+        if now >= self._next:
+            self._next = now + self.every
+            self.progress(phase, expanded, held, now - self.started, nearest)
+
+    def describe(self, limit: str, expanded: int, held: int) -> str:
+        """One phrase: the budget reached."""
+        if limit == "states":
+            return f"the search expanded {expanded:,} stances (--max-states)"
+        if limit == "memory":
+            return (f"the search held {held:,} items in memory (the limit is "
+                    f"{self.max_held:,})")
+        return f"the search ran for {self.time_limit:g} s (--time-limit)"
 
 
 @dataclass(frozen=True)
@@ -218,6 +327,22 @@ def ee_time(a0, a1) -> float:
                                                                 - np.asarray(a0, float)))
 
 
+def body_time3(a, b) -> float:
+    """Estimated time (s) of a straight 3D body move between poses ``a`` and ``b``, shape (7,)
+    (the calibration of :data:`BODY3_TIME_PER_M`)."""
+    d = distance(a, b)
+    turn = turn_angle(a, b)
+    if d == 0.0 and turn == 0.0:
+        return 0.0
+    return BODY3_TIME_FIXED + BODY3_TIME_PER_M * d + BODY3_TIME_PER_RAD * turn
+
+
+def ee_time3(path_length: float) -> float:
+    """Estimated time (s) of a 3D end-effector move along a lifted path of ``path_length`` m
+    (:meth:`reachbot.planning.spatial_model.SpatialStanceModel.tip_path`)."""
+    return EE3_TIME_PER_M * float(path_length)
+
+
 class StanceGraph:
     """The stance graph of a model, a start and a goal; edges are computed once, on demand.
 
@@ -247,10 +372,12 @@ class StanceGraph:
         self._goal_dist = np.linalg.norm(model.anchors - self.goal[:dim], axis=1)
         self._anchor_moves = np.maximum(0, np.ceil((self._goal_dist - radius) / (2 * radius)))
         self._moves_left = [int(v) for v in self._anchor_moves]
+        self._anchor_goal = [float(v) for v in np.maximum(0.0, self._goal_dist - radius)]
         self._anchor_xy = [tuple(float(v) for v in a) for a in model.anchors]
         self._ee: dict = {}         # (anchor, anchor) -> ee_time
-        self._centroid: dict = {}   # stance -> distance of its anchors' centroid to the goal
         self._near: dict = {}       # stance -> its neighbours()
+        self._near_items = 0        # (boom, anchor) pairs held in _near
+        self._centroid: dict = {}   # stance -> distance of its anchors' centroid to the goal
         self.evaluated = 0
         self.need_risk = True       # the search clears it for objectives without risk
 
@@ -364,7 +491,17 @@ class StanceGraph:
             d = np.max(np.linalg.norm(a[list(stance), None, :] - a[None, :, :], axis=2), axis=0)
             near = [int(k) for k in np.flatnonzero(d <= reach) if int(k) not in held]
             hit = self._near[stance] = [(boom, anchor) for boom in self.booms for anchor in near]
+            self._near_items += len(hit) + 1
         return hit
+
+    def held(self) -> int:
+        """Items the graph and its model hold in their caches (moves, body paths, goal poses,
+        neighbourhoods, refused-move counts, the model's cached pose checks): what
+        :class:`Budget` bounds with the searches' own heaps and states."""
+        cached = getattr(self.model, "cached_items", None)
+        return (len(self._moves) + len(self._paths) + len(self._goal) + self._near_items
+                + len(self.blocked) + len(self._ee) + len(self._centroid)
+                + (cached() if cached else 0))
 
     def moves_to_go(self, stance) -> int:
         """Lower bound of the end-effector moves still needed (see the module notes)."""
@@ -380,9 +517,19 @@ class StanceGraph:
             hit = self._ee[key] = ee_time(a[key[0]], a[key[1]])
         return hit
 
+    def anchor_distance(self, stance) -> float:
+        """Sum over the stance's booms of how much farther than :attr:`radius` (the reach) its
+        anchor lies from the goal, m: the greedy search's progress measure. A move that carries
+        one anchor ``d`` metres nearer the goal, outside that reach, lowers it by ``d`` whatever
+        the number of booms (the anchors' centroid moves by ``d / n_booms`` only); anchors
+        within reach of the goal count nothing, so near the goal the search runs breadth-first
+        on moves (it need not bring every anchor to the goal)."""
+        d = self._anchor_goal
+        return sum_seq([d[a] for a in stance])
+
     def centroid_distance(self, stance) -> float:
         """Distance (m) from the centroid of the stance's anchors to the goal (cached): the
-        greedy search's progress measure."""
+        greedy key's tie-break among stances whose anchors all lie within reach of the goal."""
         hit = self._centroid.get(stance)
         if hit is None:
             xy = self._anchor_xy
@@ -414,15 +561,20 @@ def _heuristic(graph, objective, state):
     return _cost(objective, k, BODY_TIME_PER_M * d + k * EE_TIME_FIXED, 0.0)
 
 
-def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_STATES,
-           heuristic: bool = True, weight: float = 1.0, bound=None) -> Route | None:
+def search(graph: StanceGraph, objective: str = "moves", max_states: int | None = None,
+           heuristic: bool = True, weight: float = 1.0, bound=None,
+           budget: Budget | None = None) -> Route | None:
     """A* over the stances of ``graph`` for ``objective``, edges evaluated lazily.
 
     Parameters
     ----------
+    max_states : int, optional
+        Stances this search may expand (default ``budget.max_states``).
     bound : tuple, optional
         The cost of a known route: states whose lower bound reaches it are not searched, and
         None is returned if no cheaper route exists (the known one is then optimal).
+    budget : Budget, optional
+        Time and memory limits and the progress callback (default :class:`Budget`'s).
 
     Returns
     -------
@@ -433,11 +585,14 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
     ------
     NoRoute
         If no stance that can end at the goal is reachable (naming the farthest stance and what
-        blocked it), or after ``max_states`` expansions.
+        blocked it).
+    BudgetExceeded
+        At the budget, with the best partial route reached.
     """
     if objective not in OBJECTIVES:
         raise InputError("--objective", f"unknown objective {objective!r}: give one of "
                          f"{', '.join(OBJECTIVES)}")
+    budget = Budget() if budget is None else budget
     graph.need_risk = objective == "risk"
     start = (graph.start_stance, tuple(float(v) for v in graph.start_pose))
     zero = _cost(objective, 0, 0.0, 0.0)
@@ -459,6 +614,8 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
     nearest = (math.inf, start)
     found = None
     while heap:
+        _spend(budget, "optimal", graph, len(heap), parent, best, nearest, expanded,
+               max_states, objective)
         key, _, g, kind, item = heapq.heappop(heap)
         if bound is not None and key >= bound:
             return None            # every route left costs at least the known one
@@ -483,9 +640,6 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
             continue
         closed.add(state)
         expanded += 1
-        if expanded > max_states:
-            raise NoRoute(f"no route: the search stopped after {max_states:,} stances "
-                          "(the limit) without reaching the goal", {}, expanded)
         stance, pose = state
         dist = distance(pose, graph.goal, graph.dim)
         if dist < nearest[0]:
@@ -518,8 +672,9 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int = MAX_S
     return _route(graph, parent, last, cost, objective, expanded)
 
 
-def _route(graph, parent, last, cost, objective, expanded) -> Route:
-    """The route that ends at state ``last`` (followed through ``parent``) and the goal."""
+def _route(graph, parent, last, cost, objective, expanded, partial: bool = False) -> Route:
+    """The route that ends at state ``last`` (followed through ``parent``) and the goal; with
+    ``partial``, the route that ends at ``last``'s pose (no move to the goal)."""
     model = graph.model
     moves = []
     state = last
@@ -528,7 +683,10 @@ def _route(graph, parent, last, cost, objective, expanded) -> Route:
         moves.append(mv)
         state = prev
     moves.reverse()
-    gp, gq, _ = graph.goal_reach(*last)
+    if partial:
+        gp, gq = np.asarray(last[1], float), 0.0
+    else:
+        gp, gq, _ = graph.goal_reach(*last)
     route = Route(graph.start_stance, graph.start_pose.copy(), np.asarray(gp, float), moves,
                   cost, objective, expanded, gq)
     route.extra["start_quality"] = float(model.hold_quality(graph.booms, graph.start_stance,
@@ -536,20 +694,65 @@ def _route(graph, parent, last, cost, objective, expanded) -> Route:
     route.extra["start_risk"] = float(model.hold_risk(graph.booms, graph.start_stance,
                                                       graph.start_pose[None])[0])
     route.extra["evaluated"] = graph.evaluated
+    if partial:
+        route.extra["partial"] = True
+        route.extra["optimal"] = False
+        route.extra["remaining"] = distance(last[1], graph.goal, graph.dim)
     return route
 
 
+def _spend(budget, phase, graph, queued, parent, best, nearest, expanded, max_states,
+           objective) -> None:
+    """One step of a search against its budget: raise :class:`BudgetExceeded` (by
+    :func:`_budget_error`) when it is reached, else report progress. ``queued``: the search's
+    heap entries; with its states reached and :meth:`StanceGraph.held`, the items held."""
+    held = queued + len(best) + graph.held()
+    limit = budget.over(expanded, held, max_states)
+    if limit is not None:
+        raise _budget_error(graph, parent, best, nearest, expanded, held, limit, budget,
+                            objective)
+    budget.tick(phase, expanded, held, nearest[0])
+
+
+def _budget_error(graph, parent, best, nearest, expanded, held, limit, budget, objective):
+    """:class:`BudgetExceeded` for a search stopped at its budget, with the partial route to
+    the expanded state nearest the goal."""
+    dist, state = nearest
+    partial = None
+    if math.isfinite(dist) and parent.get(state) is not None:
+        partial = _route(graph, parent, state, best[state], objective, expanded, partial=True)
+        partial.extra["graph"] = graph
+    where = ("" if not math.isfinite(dist) else
+             f"; the nearest stance reached leaves the body {dist:.2f} m from the goal")
+    goal = ", ".join(f"{v:g}" for v in graph.goal)
+    msg = (f"no route found to the goal ({goal}) within the budget: "
+           f"{budget.describe(limit, expanded, held)}{where}")
+    farthest = ({} if not math.isfinite(dist) else
+                {"stance": list(state[0]), "pose": [float(v) for v in state[1]],
+                 "distance": dist})
+    return BudgetExceeded(msg, farthest, expanded, partial, limit)
+
+
 def greedy_search(graph: StanceGraph, objective: str = "moves",
-                  max_states: int = MAX_STATES) -> Route:
+                  max_states: int | None = None, budget: Budget | None = None) -> Route:
     """Greedy best-first search over the same states, edges evaluated lazily.
 
-    A state's key is ``moves + d / GREEDY_STRIDE``, with ``d`` the distance from the centroid
-    of its stance's anchors to the goal: it needs no edge evaluated, so only the edges that come
-    up are evaluated. Fast where the optimal search's state space is large; the route is valid
-    (every check of :func:`search`) but not proven optimal (``Route.extra["optimal"]`` False),
-    and the search is complete over the graph like :func:`search` (it stops only at the goal or
-    when every reachable state is expanded).
+    A state's key is ``moves + D / GREEDY_STRIDE + c / CENTROID_STRIDE``, with ``D`` the sum
+    over its booms of how far beyond reach of the goal their anchors lie
+    (:meth:`StanceGraph.anchor_distance`) and ``c`` the distance of their centroid to the goal
+    (:meth:`StanceGraph.centroid_distance`). Far from the goal ``D`` leads: a move that carries
+    an anchor more than ``GREEDY_STRIDE`` nearer the goal lowers the key whatever the number of
+    booms, so the search runs ahead of its breadth (with the centroid alone, a six-boom robot's
+    move shifts it by a sixth of the anchor's step, and the search degenerates to breadth-first
+    over every neighbour); once every anchor is within reach of the goal, ``c`` orders the
+    stances that may end there. The key needs no edge evaluated, so only
+    the edges that come up are evaluated. Fast where the optimal search's state space is large;
+    the route is valid (every check of :func:`search`) but not proven optimal
+    (``Route.extra["optimal"]`` False). Complete over the graph like :func:`search` within its
+    budget (it stops at the goal, when every reachable state is expanded, or at the budget:
+    :class:`BudgetExceeded`).
     """
+    budget = Budget() if budget is None else budget
     graph.need_risk = objective == "risk"
     start = (graph.start_stance, tuple(float(v) for v in graph.start_pose))
     zero = _cost(objective, 0, 0.0, 0.0)
@@ -559,7 +762,8 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
     goal = graph.goal
 
     def key(stance, moves):
-        return moves + graph.centroid_distance(stance) / GREEDY_STRIDE
+        return (moves + graph.anchor_distance(stance) / GREEDY_STRIDE
+                + graph.centroid_distance(stance) / CENTROID_STRIDE)
 
     # entries: (key, tie, moves, kind, item): kind 0 a state, 1 an edge to evaluate
     heap = [(key(start[0], 0), 0, 0, 0, start)]
@@ -567,6 +771,8 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
     expanded = 0
     nearest = (math.inf, start)
     while heap:
+        _spend(budget, "greedy", graph, len(heap), parent, best, nearest, expanded,
+               max_states, objective)
         k, _, n_moves, kind, item = heapq.heappop(heap)
         if kind == 1:
             state, boom, anchor = item
@@ -584,9 +790,6 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
             continue
         closed.add(state)
         expanded += 1
-        if expanded > max_states:
-            raise NoRoute(f"no route: the search stopped after {max_states:,} stances "
-                          "(the limit) without reaching the goal", {}, expanded)
         stance, pose = state
         dist = distance(pose, goal, graph.dim)
         if dist < nearest[0]:
@@ -692,7 +895,8 @@ SEARCHES = ("auto", "optimal", "greedy")
 
 
 def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode: str = "auto",
-               weight: float = 1.0, **model_options) -> Route:
+               weight: float = 1.0, budget: Budget | None = None, on_compile=None,
+               **model_options) -> Route:
     """Plan a route for a scenario's robot from its start to ``goal``.
 
     Parameters
@@ -706,14 +910,32 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
         Default :class:`reachbot.planning.stance_model.PlanarStanceModel` of the scenario, or
         :class:`reachbot.planning.spatial_model.SpatialStanceModel` of a 3D one.
     search_mode : {"auto", "optimal", "greedy"}
-        ``optimal``: :func:`search` (A*, optimal, up to :data:`MAX_STATES` states); ``greedy``:
+        ``optimal``: :func:`search` (A*, optimal within the budget); ``greedy``:
         :func:`greedy_search`; ``auto``: greedy, then A* bounded by the greedy route's cost for
-        up to the model's ``auto_optimal_states`` states, which either finds a cheaper route, proves the
-        greedy one optimal, or runs out (``route.extra["optimal"]`` says which).
+        up to the model's ``auto_optimal_states`` states (and the budget's time left), which
+        either finds a cheaper route, proves the greedy one optimal, or runs out
+        (``route.extra["optimal"]`` says which).
+    budget : Budget, optional
+        States, seconds and memory for the searches (default :class:`Budget`'s); its clock
+        starts after the compiled checks are loaded.
+    on_compile : callable, optional
+        Called with no argument before the compiled checks are compiled, when numba's cache
+        does not hold them yet (the first run after an install or an edit).
+
+    Returns
+    -------
+    Route
+        ``route.extra["prepare_seconds"]``: s spent loading (or compiling) the compiled checks
+        and evaluating the start's first moves; ``route.extra["search_seconds"]``: s of search
+        after that.
 
     Raises
     ------
-    NoRoute, reachbot.errors.InputError
+    NoRoute
+        No route (also at once when :func:`goal_refusal` refuses the goal).
+    BudgetExceeded
+        At the budget, with the best partial route reached.
+    reachbot.errors.InputError
     """
     spatial = scenario.dimension == 3
     goal = check_goal(goal, dim=scenario.dimension)
@@ -728,29 +950,106 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
             model = PlanarStanceModel(scenario, **model_options)
     start = (np.concatenate([scenario.start.body, scenario.start.attitude]) if spatial
              else scenario.start.body)
+    why = goal_refusal(model, start, goal)
+    if why is not None:
+        g = ", ".join(f"{v:g}" for v in goal)
+        raise NoRoute(f"no route to the goal ({g}): {why}", {}, 0)
     graph = StanceGraph(model, start, scenario.start.grasp, goal)
-    budget = model.auto_optimal_states
+    prepared = time.perf_counter()
+    warm_up(graph, on_compile)
+    prepare_seconds = time.perf_counter() - prepared
+    budget = Budget() if budget is None else budget
+    budget.started = budget._next = time.perf_counter()
     if search_mode == "optimal":
-        route = search(graph, objective, weight=weight)
+        route = search(graph, objective, weight=weight, budget=budget)
         route.extra["optimal"] = weight == 1.0
     else:
         # greedy first: complete, so its "no route" is final, and its cost bounds the optimum
-        route = greedy_search(graph, objective)
+        route = greedy_search(graph, objective, budget=budget)
         if search_mode == "auto":
+            states = model.auto_optimal_states
             try:
                 # on the same graph: the moves, paths and goal poses the greedy search evaluated
                 # are not evaluated again (each is a function of its stances and poses alone)
-                better = search(graph, objective, max_states=budget, bound=route.cost)
-            except NoRoute:
-                route.extra["fallback"] = (f"the optimal search stopped after "
-                                           f"{budget:,} states; the greedy route "
-                                           "is not proven optimal")
+                better = search(graph, objective, max_states=states, bound=route.cost,
+                                budget=budget)
+            except BudgetExceeded as exc:
+                what = (f"after {states:,} states" if exc.limit == "states" else
+                        "at the time limit" if exc.limit == "time" else "at the memory limit")
+                route.extra["fallback"] = (f"the optimal search stopped {what}; the greedy "
+                                           "route is not proven optimal")
             else:
                 if better is not None:
                     route = better
                 route.extra["optimal"] = True
     route.extra["graph"] = graph
+    route.extra["prepare_seconds"] = prepare_seconds
+    route.extra["search_seconds"] = budget.elapsed()
     return route
+
+
+def warm_up(graph: StanceGraph, on_compile=None) -> None:
+    """Load the model's compiled checks before the search's clock starts: the start's goal
+    pose and its first moves (up to one that passes, at most 8) are evaluated, which runs every
+    compiled check once; the results stay in the graph's caches for the search. Calls
+    ``on_compile()`` first when numba's cache does not hold those checks yet
+    (:func:`compiled_cold`)."""
+    if on_compile is not None and compiled_cold(graph.model):
+        on_compile()
+    stance, pose = graph.start_stance, tuple(float(v) for v in graph.start_pose)
+    graph.goal_reach(stance, pose)
+    for boom, anchor in graph.neighbours(stance)[:8]:
+        if graph.edge(stance, pose, boom, anchor)[1] is not None:
+            break
+
+
+def compiled_cold(model) -> bool:
+    """Whether a compiled function the model's checks call is neither loaded nor in numba's
+    cache (so that the first check compiles it): the numba dispatchers of the modules the model
+    draws on (:mod:`reachbot.planning._geometry` in the plane, :mod:`reachbot.model.mesh` in
+    3D) that are called on their own (not only inlined), each asked whether its cache index
+    exists."""
+    import importlib
+    import os
+
+    names = (["reachbot.model.mesh", "reachbot.model.clearance"] if model.anchors.shape[1] == 3
+             else ["reachbot.planning._geometry"])
+    for name in names:
+        mod = importlib.import_module(name)
+        for obj in vars(mod).values():
+            cache = getattr(obj, "_cache", None)
+            if cache is None or not hasattr(obj, "signatures") or obj.signatures \
+                    or getattr(obj, "targetoptions", {}).get("inline") == "always":
+                continue            # loaded already, or only inlined into another one
+            path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+            if path is not None and not os.path.exists(path):
+                return True
+    return False
+
+
+def goal_refusal(model, start, goal) -> str | None:
+    """Why no stance can hold the body at ``goal``, checked before any search (None: the goal
+    passes; a reason, one phrase, otherwise). Only necessary conditions are tested, so a goal
+    that a route reaches is never refused:
+
+    - every pose along a route is held by all the booms, so at least ``n_booms`` anchors lie
+      within ``reach_radius`` of the goal position;
+    - the model's own free-space test of the goal (:meth:`PlanarStanceModel.goal_free_space`
+      in the plane: the body centre confined by the walls and the anchors' reach;
+      :meth:`SpatialStanceModel.goal_free_space` in 3D: the rock's free side and clearance).
+    """
+    anchors = model.anchors
+    dim = anchors.shape[1]
+    g = np.asarray(goal, float)[:dim]
+    d = np.linalg.norm(anchors - g, axis=1) if len(anchors) else np.zeros(0)
+    near = int(np.count_nonzero(d <= model.reach_radius))
+    if near < model.n_booms:
+        least = f"; the nearest anchor is {float(np.min(d)):.2f} m away" if len(d) else ""
+        return (f"it is beyond the anchors' reach: {near} anchor(s) lie within "
+                f"{model.reach_radius:.2f} m (the booms' reach plus the shoulders) of it and "
+                f"the {model.n_booms} booms need {model.n_booms}{least}")
+    free = getattr(model, "goal_free_space", None)
+    return free(start, goal) if free is not None else None
 
 
 def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
@@ -768,5 +1067,6 @@ def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
     return g
 
 
-__all__ = ["NoRoute", "Route", "Move", "StanceGraph", "search", "plan_route", "check_goal",
-           "OBJECTIVES", "ScenarioError"]
+__all__ = ["NoRoute", "BudgetExceeded", "Budget", "Route", "Move", "StanceGraph", "search",
+           "greedy_search", "plan_route", "goal_refusal", "check_goal", "OBJECTIVES",
+           "ScenarioError"]

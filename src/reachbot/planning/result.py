@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +29,8 @@ class PlanResult:
     goal : numpy.ndarray, shape (2,) or (3,)
     objective : str
     seconds : float
-        Planning wall time, s.
+        Search wall time, s (without loading or compiling the compiled checks:
+        ``route.extra["prepare_seconds"]``).
     """
 
     scenario: object
@@ -49,16 +49,20 @@ class PlanResult:
         the body while the next boom moves, N; the stance's own booms for the last one),
         ``wrench_capability`` (all the booms, N), ``least_task_wrench`` (least of the signed
         basis wrenches resisted with tensions up to the prismatic limit, N),
-        ``grip_probability`` (probability that every grip holds the design load; 1 without a
-        strength model) and ``least_fos`` (each boom pulling with the design load and bent by
-        the revolute limit at its tip, ``T / b``: :func:`reachbot.model.stance_quality.least_fos`).
+        ``grip_probability`` (probability that every grip holds the design load; None without
+        a strength model) and ``least_fos`` (the least boom factor of safety of the controller's
+        own distribution while the stance carries the body to the next transition pose, or the
+        goal, and holds it there while the next boom moves:
+        :meth:`reachbot.planning.stance_model.PlanarStanceModel.path_fos`; None where no boom
+        is loaded; None in 3D, where the run reports it).
         """
         if self._stances is None:
             self._stances = _stance_table(self.scenario, self.route)
         return self._stances
 
-    def summary(self) -> dict:
-        """Moves, estimated time, least qualities along the route (``plan.json``)."""
+    def facts(self) -> dict:
+        """Moves, estimated time, least qualities along the route, as plain data
+        (``plan.json``; :meth:`summary` says them in words)."""
         st = self.stances
         n_moves = len(self.route.moves)
         est = estimated_time(self.scenario, self.route)
@@ -72,18 +76,60 @@ class PlanResult:
                 "least_wrench_capability": min(s["wrench_capability"] for s in st),
                 "least_fos": min((s["least_fos"] for s in st if s["least_fos"] is not None),
                                  default=None),
-                "grip_probability": float(np.prod([s["grip_probability"] for s in st])),
+                "grip_probability": None if any(s["grip_probability"] is None for s in st)
+                else float(np.prod([s["grip_probability"] for s in st])),
+                "partial": bool(self.route.extra.get("partial", False)),
+                "remaining_distance": self.route.extra.get("remaining"),
+                "prepare_seconds": self.route.extra.get("prepare_seconds"),
                 "stances": st}
+
+    def summary(self) -> str:
+        """What ``reachbot plan`` prints: the plan in a few lines of text (the numbers of
+        :meth:`facts`)."""
+        from reachbot.console import counted
+
+        s = self.facts()
+        sc = self.scenario
+        search = "optimal" if s["optimal"] else "greedy: not proven optimal"
+        lines = [f"planned {sc.name}: {counted(s['moves'], 'end-effector move')}, "
+                 f"{counted(s['waypoints'], 'waypoint')}, estimated {s['estimated_time']:.0f} s "
+                 f"({s['states_expanded']} stances searched in {s['planning_seconds']:.2f} s, "
+                 f"{search})"]
+        if s["search_note"]:
+            lines.append(s["search_note"])
+        hold = s["least_hold_capability"]
+        grip = ("n/a (the world has no strength model)" if s["grip_probability"] is None
+                else f"{s['grip_probability']:.6f}")
+        if sc.dimension == 3 and any(sc.world.gravity):
+            lines.append(f"least hold capability {hold:.2f} times the weight (the controller's "
+                         "distribution, while a boom moves)")
+        elif sc.dimension == 3:
+            lines.append(f"least hold capability {hold:.2f} N (the largest wrench ball the "
+                         "controller's distribution keeps within the limits, 1 m length scale, "
+                         "while a boom moves)")
+        else:
+            fos = "n/a" if s["least_fos"] is None else f"{s['least_fos']:.2f}"
+            lines.append(f"least hold capability {hold:.2f} N, least boom factor of safety "
+                         f"{fos} (the controller's {sc.controller.distribution} distribution "
+                         f"along the planned body paths)")
+        lines.append(f"probability that no grip fails {grip}")
+        return "\n".join(lines)
 
     def toml(self) -> str:
         """The planned scenario as TOML text, headed by :data:`SIGNATURE`."""
         import tomli_w
 
         from reachbot.api import versions
+        from reachbot.console import counted
 
-        head = [f"# {SIGNATURE}", f"# objective {self.objective}, goal "
-                f"{', '.join(f'{v:g}' for v in self.goal)}: {len(self.route.moves)} "
-                f"end-effector moves, {len(self.scenario.waypoint)} waypoints"]
+        head = [f"# {SIGNATURE}"]
+        if self.route.extra.get("partial"):
+            head.append(f"# PARTIAL ROUTE: the search stopped at its budget; these waypoints end "
+                        f"{self.route.extra['remaining']:.2f} m short of the goal")
+        head += [f"# objective {self.objective}, goal "
+                 f"{', '.join(f'{v:g}' for v in self.goal)}: "
+                 f"{counted(len(self.route.moves), 'end-effector move')}, "
+                 f"{counted(len(self.scenario.waypoint), 'waypoint')}"]
         if "max_time" in self.route.extra:
             head.append(f"# sim.max_time {self.scenario.sim.max_time:g} s: twice the estimated "
                         "traversal, at least the default (the input did not set it)")
@@ -120,10 +166,27 @@ class PlanResult:
 
 
 def estimated_time(scenario, route) -> float:
-    """The planner's estimate of a route's duration, s (:func:`reachbot.planning.planner.
-    body_time` and :func:`~reachbot.planning.planner.ee_time` summed over its moves)."""
-    from reachbot.planning.planner import body_time, ee_time
+    """The planner's estimate of a route's duration, s: :func:`reachbot.planning.planner.
+    body_time` and :func:`~reachbot.planning.planner.ee_time` summed over its moves in the
+    plane, :func:`~reachbot.planning.planner.body_time3` and
+    :func:`~reachbot.planning.planner.ee_time3` (over each end-effector's lifted path) in 3D,
+    each calibrated against simulated runs."""
+    from reachbot.planning.planner import body_time, body_time3, ee_time, ee_time3
 
+    if scenario.dimension == 3:
+        from reachbot.planning.spatial_model import SpatialStanceModel
+
+        graph = route.extra.get("graph")
+        model = graph.model if graph is not None else SpatialStanceModel(scenario)
+        anchors = model.anchors
+        est, pose, stance = 0.0, route.start_pose, route.start_stance
+        for m in route.moves:
+            a0 = stance[m.boom]
+            path = np.vstack([anchors[a0][None], model.tip_path(a0, m.anchor)])
+            est += body_time3(pose, m.pose) + ee_time3(
+                float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+            pose, stance = m.pose, m.stance
+        return est + body_time3(pose, route.goal_pose)
     est = 0.0
     pose = route.start_pose
     anchors = np.asarray(scenario.world.anchors, float)
@@ -137,7 +200,7 @@ def estimated_time(scenario, route) -> float:
 def _stance_table(scenario, route) -> list[dict]:
     if scenario.dimension == 3:
         return _stance_table3(scenario, route)
-    from reachbot.model.stance_quality import least_fos, least_task_wrench, wrench_capability
+    from reachbot.model.stance_quality import least_task_wrench, wrench_capability
     from reachbot.planning.stance_model import PlanarStanceModel
 
     model = route.extra.get("graph").model if route.extra.get("graph") else \
@@ -146,7 +209,6 @@ def _stance_table(scenario, route) -> list[dict]:
     corners = model.corners
     n = model.n_booms
     anchors = np.asarray(scenario.world.anchors, float)
-    section = robot.boom.section()
     rows = []
     entries = [(route.start_stance, route.start_pose, None)]
     entries += [(m.stance, m.pose, m.boom) for m in route.moves]
@@ -158,9 +220,8 @@ def _stance_table(scenario, route) -> list[dict]:
         hold_cap = float(model.hold_quality(holding, [stance[i] for i in holding],
                                             np.asarray(hold_pose)[None])[0])
         risk = float(model.hold_risk(range(n), stance, np.asarray(pose)[None])[0])
-        lengths = np.hypot(*(grips - model.shoulders(np.asarray(pose))[0]).T)
-        fos, _, _ = least_fos(pose, corners, grips, np.full(n, model.design_load), section,
-                              laterals=robot.revolute_torque_limit / lengths)
+        end = nxt.pose if nxt is not None else route.goal_pose
+        fos = model.path_fos(stance, pose, end, None if nxt is None else nxt.boom)
         task, _ = least_task_wrench(pose, corners, grips, robot.prismatic_force_limit)
         row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
                "hold_capability": hold_cap,
@@ -168,7 +229,8 @@ def _stance_table(scenario, route) -> list[dict]:
                    pose, corners, grips, robot.prismatic_force_limit,
                    robot.revolute_torque_limit)),
                "least_task_wrench": float(task),
-               "grip_probability": math.exp(-risk), "least_fos": float(fos)}
+               "grip_probability": None if model.strength is None else math.exp(-risk),
+               "least_fos": float(fos) if math.isfinite(fos) else None}
         if boom is not None:
             row["boom"] = int(boom)
         rows.append(row)
@@ -182,7 +244,7 @@ def _stance_table3(scenario, route) -> list[dict]:
     one), ``wrench_capability`` (the same of all the booms), ``hold_use`` (the largest share of
     a joint's limit that holding the body takes with the controller's distribution, all
     booms), ``grip_probability`` (that every grip holds its boom's design load, as in the plane;
-    1 without a strength model) and ``least_fos`` None (reported by the run)."""
+    None without a strength model) and ``least_fos`` None (reported by the run)."""
     from reachbot.planning.spatial_model import SpatialStanceModel
 
     graph = route.extra.get("graph")
@@ -204,7 +266,8 @@ def _stance_table3(scenario, route) -> list[dict]:
                "hold_capability": hold_cap,
                "wrench_capability": float(model.hold_quality(range(n), stance, pose[None])[0]),
                "hold_use": use,
-               "grip_probability": math.exp(-float(model.hold_risk(range(n), stance, pose[None])[0])),
+               "grip_probability": None if model.strength is None else
+               math.exp(-float(model.hold_risk(range(n), stance, pose[None])[0])),
                "least_fos": None}
         if boom is not None:
             row["boom"] = int(boom)
@@ -236,7 +299,8 @@ def load_plan_input(scenario=None, **overrides):
 
 
 def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto",
-         **overrides) -> PlanResult:
+         max_states: int | None = None, time_limit: float | None = None, progress=None,
+         on_compile=None, **overrides) -> PlanResult:
     """Plan a traversal from a scenario's start to ``goal``.
 
     Parameters
@@ -251,24 +315,37 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
         Fewest end-effector moves; least grip risk; least estimated time
         (:mod:`reachbot.planning.planner`).
     search : {"auto", "optimal", "greedy"}
-        :func:`reachbot.planning.planner.plan_route`: optimal A*, greedy best-first, or optimal
-        up to a state budget and then greedy (the default).
+        :func:`reachbot.planning.planner.plan_route`: optimal A*, greedy best-first, or greedy
+        and then optimal up to a state budget (the default).
+    max_states, time_limit : optional
+        The search's budget (:class:`reachbot.planning.planner.Budget`): stances expanded and
+        seconds (defaults :data:`~reachbot.planning.planner.MAX_STATES` and
+        :data:`~reachbot.planning.planner.TIME_LIMIT`).
+    progress, on_compile : callable, optional
+        :class:`~reachbot.planning.planner.Budget`'s progress callback; called once before
+        the planner's compiled checks are compiled (first run only).
     **overrides
         Dotted-key overrides of the scenario.
 
     Returns
     -------
     PlanResult
+        Its scenario is named ``<name>-planned`` (its run does not replace the input's).
+        ``seconds`` is the search's time, without compiling and loading the checks.
 
     Raises
     ------
     reachbot.planning.planner.NoRoute
-        No route (its message names the farthest stance reached and what blocked it).
+        No route (its message names the farthest stance reached and what blocked it), or the
+        goal refused before any search.
+    reachbot.planning.planner.BudgetExceeded
+        The budget was reached; ``exc.result`` is a :class:`PlanResult` of the best partial
+        route (its scenario named ``<name>-partial``, ``route.extra["partial"]`` True), or None.
     reachbot.errors.ScenarioError, reachbot.errors.InputError
         Malformed input.
     """
     from reachbot.errors import InputError
-    from reachbot.scenario.loader import validate
+    from reachbot.planning.planner import MAX_STATES, TIME_LIMIT, Budget, BudgetExceeded
 
     if goal is None:
         if scenario is not None:
@@ -276,21 +353,63 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
         goal = (7.0, 2.0, 0.0)
     base = load_plan_input(scenario, **overrides)
     g = check_goal(goal, "goal", dim=base.dimension)
-    started = time.perf_counter()
-    route = plan_route(base, g, objective, search_mode=search)
+    budget = Budget(MAX_STATES if max_states is None else max_states,
+                    TIME_LIMIT if time_limit is None else time_limit, progress=progress)
+    sets_max_time = _sets_max_time(scenario, overrides)
+    try:
+        route = plan_route(base, g, objective, search_mode=search, budget=budget,
+                           on_compile=on_compile)
+    except BudgetExceeded as exc:
+        exc.result = None
+        if exc.partial is not None:
+            try:
+                exc.result = _result(base, exc.partial, g, objective, budget.elapsed(),
+                                     sets_max_time, "partial")
+            except NoRoute:
+                pass
+        raise
+    return _result(base, route, g, objective, route.extra["search_seconds"], sets_max_time,
+                   "planned")
+
+
+def _result(base, route, goal, objective, seconds, sets_max_time, suffix) -> PlanResult:
+    """The :class:`PlanResult` of a route: the planned scenario, named ``<name>-<suffix>``,
+    validated and checked; ``sim.max_time`` twice the estimated traversal (at least the
+    default) unless the input set it."""
+    from reachbot.scenario.loader import validate
+
     data = base.model_dump(mode="python", exclude_none=True)
     data["waypoint"] = route.waypoints()
-    if "max_time" not in base.sim.model_fields_set:
+    data["name"] = f"{base.name}-{suffix}"
+    if not sets_max_time:
         # room for the planned traversal: twice its estimated time, at least the default
         est = estimated_time(base, route)
-        data["sim"]["max_time"] = float(max(base.sim.max_time, 100.0 * math.ceil(est / 50.0)))
+        default = type(base.sim)().max_time
+        data["sim"]["max_time"] = float(max(default, 100.0 * math.ceil(est / 50.0)))
         route.extra["max_time"] = data["sim"]["max_time"]
     try:
         planned = validate(data)
     except ScenarioError as exc:       # the planner and the scenario checks disagree
         raise NoRoute(f"no route: the planned waypoints fail the scenario check ({exc})",
                       {}, route.expanded) from None
-    return PlanResult(planned, route, g, objective, time.perf_counter() - started)
+    return PlanResult(planned, route, goal, objective, seconds)
+
+
+def _sets_max_time(scenario, overrides) -> bool:
+    """Whether the planner's input sets ``sim.max_time`` itself: a dotted override, a
+    :class:`Scenario` whose ``sim`` was given it, or a scenario file with it under ``[sim]``
+    (read from the file's data, not from a validated copy, where every field counts as set)."""
+    from reachbot.scenario.loader import load_data
+    from reachbot.scenario.schema import Scenario
+    from reachbot.scenario.spatial import Scenario3D
+
+    if "sim.max_time" in overrides:
+        return True
+    if isinstance(scenario, (Scenario, Scenario3D)):
+        return "max_time" in scenario.sim.model_fields_set
+    data = load_data(scenario)
+    sim = data.get("sim") if isinstance(data, dict) else None
+    return isinstance(sim, dict) and "max_time" in sim
 
 
 __all__ = ["PlanResult", "plan", "load_plan_input", "NoRoute", "SIGNATURE"]

@@ -278,6 +278,8 @@ class SpatialStanceModel:
         self.attitudes = [q0] + [yaw_quat(q0, h) for h in yaws if h != 0.0]
         self._free: dict = {}
         self._codes: dict = {}
+        self._n_codes = 0          # entries held in _codes
+        self._n_reach = 0          # _reach's lattice keys, in items of 32 keys
         self._reach: dict = {}
         self._tips: dict = {}
         self._rot = [quat_to_matrix(qa) for qa in self.attitudes]
@@ -516,7 +518,23 @@ class SpatialStanceModel:
             c = self.check_poses(range(self.n_booms), ids, poses[todo])
             out[todo] = c
             cache.update(zip([keys[j] for j in todo], c.tolist()))
+            self._n_codes += len(todo) + 1
         return out
+
+    def cached_items(self) -> int:
+        """Entries of the model's caches (pose checks per stance, free-space answers, reach
+        sets in items of 32 lattice keys, tip paths): what the planner's memory budget counts
+        (:meth:`reachbot.planning.planner.StanceGraph.held`)."""
+        return self._n_codes + len(self._free) + self._n_reach + len(self._tips)
+
+    def goal_free_space(self, start, goal) -> str | None:
+        """Why the body cannot be at ``goal`` (None: it may be): its centre on the rock's free
+        side at least ``clearance`` from it (:meth:`free_space`), a condition of every pose the
+        planner accepts."""
+        if not self.free_space(np.asarray(goal, float)[:3])[0]:
+            return (f"it is outside the free space: the body centre there would be inside the "
+                    f"rock or nearer it than {self.clearance:g} m")
+        return None
 
     # --- candidates ------------------------------------------------------------------------
     def candidate_poses(self, booms, anchor_ids) -> np.ndarray:
@@ -574,6 +592,7 @@ class SpatialStanceModel:
                          self.anchors[[anchor]])
         ok = self._reach_codes(q, [boom]) == 0
         hit = self._reach[key] = np.unique(self._keys(poses[ok]))
+        self._n_reach += len(hit) // 32 + 1       # 8-byte keys, counted as 256-byte items
         return hit
 
     def goal_poses(self, goal) -> np.ndarray:

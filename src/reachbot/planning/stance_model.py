@@ -202,6 +202,108 @@ class PlanarStanceModel:
         #: an anchor at most twice this far)
         self.reach_radius = self.b_max + float(np.max(np.linalg.norm(self.corners, axis=1)))
 
+    # --- the goal ---------------------------------------------------------------------------
+    #: Most grid nodes of :meth:`goal_free_space` (its spacing grows to stay within it; past
+    #: half the body's half width the connectivity test is left out).
+    free_space_nodes = 120_000
+
+    def grippable(self, points, slack: float = 0.0) -> np.ndarray:
+        """Which anchors a body centred at each point could hold, shape (K, N) bool: within
+        :attr:`reach_radius` (plus ``slack``), on the side its wall faces (:attr:`normals`,
+        within the shoulder offset and ``slack``), and with the line from the point to the
+        anchor through no wall (the last ``clearance`` at the grip excepted)."""
+        pts = np.asarray(points, float).reshape(-1, 2)
+        a = self.anchors
+        d = a[None] - pts[:, None]                                     # (K, N, 2)
+        dist = np.hypot(d[..., 0], d[..., 1])
+        off = float(np.max(np.linalg.norm(self.corners, axis=1))) + slack
+        ok = (dist <= self.reach_radius + slack) & (
+            -np.einsum("kni,ni->kn", d, self.normals) > -off)
+        if len(self.walls) and ok.any():
+            k, n = np.nonzero(ok)
+            keep = 1.0 - self.clearance / np.maximum(dist[k, n], 1e-9)
+            hit = np.zeros(len(k), bool)
+            for w0, w1 in self.walls:
+                hit |= segments_cross(pts[k], a[n], w0[None], w1[None], keep)
+            ok[k[hit], n[hit]] = False
+        return ok
+
+    def goal_free_space(self, start, goal) -> str | None:
+        """Why the body cannot be at ``goal`` (None: it may be), from necessary conditions.
+
+        1. At the goal, at least ``n_booms`` anchors are grippable (:meth:`grippable`).
+        2. The body centre never crosses a wall (every body path is checked against them) and
+           is always held by every boom, so the goal lies in the start's connected region of a
+           grid (spacing at most half the body's half width, so that every passage the body fits
+           through keeps grid nodes within its clearance) whose nodes have ``n_booms``
+           grippable anchors (within the spacing) and whose links cross no wall.
+
+        Returns
+        -------
+        str or None
+            One phrase: why the goal is outside the free space.
+        """
+        g = np.asarray(goal, float)[:2]
+        n = self.n_booms
+        have = int(self.grippable(g[None]).sum())
+        if have < n:
+            return (f"it is outside the free space: {have} anchor(s) could be gripped from it "
+                    f"(within reach, from its wall's free side, no boom through a wall) and the "
+                    f"{n} booms need {n}")
+        r = float(np.min(self._half))
+        lo = self.anchors.min(axis=0) - self.reach_radius
+        hi = self.anchors.max(axis=0) + self.reach_radius
+        area = float(np.prod(hi - lo))
+        h = max(0.5 * r, math.sqrt(area / self.free_space_nodes))
+        if not h <= 0.5 * r:
+            return None
+        nx, ny = (int(math.ceil(v)) + 1 for v in (hi - lo) / h)
+        gx, gy = np.meshgrid(lo[0] + h * np.arange(nx), lo[1] + h * np.arange(ny), indexing="ij")
+        nodes = np.stack([gx.ravel(), gy.ravel()], 1)
+        near = np.zeros(len(nodes), bool)
+        for part in np.array_split(np.arange(len(nodes)), max(1, len(nodes) // 4000)):
+            d2 = ((nodes[part, None] - self.anchors[None]) ** 2).sum(-1)
+            near[part] = (d2 <= (self.reach_radius + h) ** 2).sum(1) >= n
+        idx = np.flatnonzero(near)
+        allowed = np.zeros(len(nodes), bool)
+        for part in np.array_split(idx, max(1, len(idx) // 4000)):
+            allowed[part] = self.grippable(nodes[part], slack=h).sum(1) >= n
+        # links to the right and up between allowed nodes, through no wall
+        ids = np.arange(len(nodes)).reshape(nx, ny)
+        links = np.concatenate([np.stack([ids[:-1].ravel(), ids[1:].ravel()], 1),
+                                np.stack([ids[:, :-1].ravel(), ids[:, 1:].ravel()], 1)])
+        links = links[allowed[links[:, 0]] & allowed[links[:, 1]]]
+        if len(self.walls):
+            cut = np.zeros(len(links), bool)
+            for w0, w1 in self.walls:
+                cut |= segments_cross(nodes[links[:, 0]], nodes[links[:, 1]], w0[None], w1[None])
+            links = links[~cut]
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        m = len(nodes)
+        graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(m, m))
+        _, label = connected_components(graph, directed=False)
+
+        def around(p):
+            """Allowed nodes of the grid cell around ``p`` seen from ``p`` through no wall."""
+            i0 = np.clip(np.floor((p - lo) / h).astype(int), 0, [nx - 2, ny - 2])
+            cell = [ids[i0[0] + a, i0[1] + b] for a in (0, 1) for b in (0, 1)]
+            cell = [c for c in cell if allowed[c]]
+            if len(self.walls):
+                cell = [c for c in cell if not np.any(segments_cross(
+                    p, nodes[c], self.walls[:, 0], self.walls[:, 1]))]
+            return {int(label[c]) for c in cell}
+
+        s = np.asarray(start, float)[:2]
+        from_start, at_goal = around(s), around(g)
+        if not from_start or not at_goal:
+            return None          # the grid cannot tell: no refusal
+        if from_start & at_goal:
+            return None
+        return ("it is outside the free space: no path from the start keeps the body inside "
+                "the walls and within reach of enough anchors to hold it")
+
     # --- geometry ---------------------------------------------------------------------------
     def shoulders(self, poses, points=None) -> np.ndarray:
         """Shoulder positions at body poses: shape (K, n_booms, 2), m (``C_w``); with
@@ -508,6 +610,85 @@ class PlanarStanceModel:
         :meth:`pinv_efforts`; shape (K,)."""
         e = self.pinv_efforts(anchor_ids, poses)
         return 1.0 / np.max(np.linalg.norm(e, axis=2), axis=1)
+
+    def distribution_fos(self, anchor_ids, poses, wrenches, mask=None) -> np.ndarray:
+        """Least boom factor of safety of the controller's own distribution, per pose.
+
+        At each pose, each wrench ``w`` (body frame-free: ``(f_x, f_y, m_z)`` in ``C_w``, N and
+        N m) is shared among the anchored booms by the scenario's distribution
+        (``controller.distribution``, :func:`reachbot.control.distribution.anchored_efforts`
+        with :func:`reachbot.simulation.model.scenario_distribution_settings`), the efforts
+        clipped to the actuator limits where the controller clips, and each boom's tension
+        ``-f_b`` and lateral load ``-tau / b`` (as the simulator logs them) judged by
+        :func:`reachbot.model.structure.boom_fos`.
+
+        Parameters
+        ----------
+        anchor_ids : sequence of int, length n_booms
+        poses : array_like, shape (K, 3)
+        wrenches : array_like, shape (W, 3)
+        mask : array_like of bool, shape (n_booms,), optional
+            The anchored booms (default all).
+
+        Returns
+        -------
+        numpy.ndarray, shape (K,)
+            The least factor over the booms and wrenches (``inf`` where nothing is loaded).
+        """
+        from reachbot.control.distribution import anchored_efforts
+        from reachbot.control.methods import METHODS
+        from reachbot.model.structure import boom_fos
+        from reachbot.simulation.model import scenario_distribution_settings
+
+        sc = self.scenario
+        ctl = sc.controller
+        method = METHODS[ctl.distribution]
+        settings = None if ctl.distribution == "pinv" else scenario_distribution_settings(sc)
+        args = sc.robot.boom.section().fos_args()
+        n = self.n_booms
+        grips = np.ascontiguousarray(self.anchors[list(anchor_ids)])
+        normals = np.ascontiguousarray(self.normals[list(anchor_ids)])
+        mask = np.ones(n, bool) if mask is None else np.asarray(mask, bool)
+        r, u, x, eff = (np.zeros((n, 2)) for _ in range(4))
+        b = np.zeros(n)
+        p = np.asarray(poses, float).reshape(-1, 3)
+        lim = np.array([self.force_limit, self.torque_limit]) if ctl.clip else None
+        out = np.full(len(p), math.inf)
+        for k, pose in enumerate(p):
+            c, sn = math.cos(pose[2]), math.sin(pose[2])
+            sh = self.shoulders(pose)[0]
+            length = np.hypot(*(grips - sh).T)
+            for w in np.asarray(wrenches, float).reshape(-1, 3):
+                eff[:] = 0.0
+                anchored_efforts(method, pose, c, sn, self.corners, grips, mask, normals,
+                                 settings, float(w[0]), float(w[1]), float(w[2]), r, u, b, x,
+                                 eff)
+                e = np.clip(eff, -lim, lim) if lim is not None else eff
+                for i in np.flatnonzero(mask):
+                    f, _ = boom_fos(float(length[i]), float(-e[i, 0]),
+                                    float(-e[i, 1] / length[i]), *args)
+                    out[k] = min(out[k], f)
+        return out
+
+    def path_fos(self, anchor_ids, start, end, moving: int | None = None) -> float:
+        """Least factor of safety (:meth:`distribution_fos`) of a stance carrying the body
+        straight from ``start`` to ``end`` and then holding it there while boom ``moving``
+        (if any) moves: along the path (:meth:`path_poses`), the wrench of one intermediate
+        target's step, ``diag(m, m, I) K_P step``, either way (the controller's command at a
+        target switch, as :meth:`body_path_reason` judges it); at ``end``, the zero wrench on
+        the booms that hold while ``moving`` moves."""
+        poses = self.path_poses(start, end)
+        least = math.inf
+        if len(poses) > 1:
+            step = poses[1] - poses[0]
+            step[2] = wrap_angle(step[2])
+            w = self._gain * step
+            least = float(np.min(self.distribution_fos(anchor_ids, poses, np.stack([w, -w]))))
+        mask = np.ones(self.n_booms, bool)
+        if moving is not None:
+            mask[moving] = False
+        hold = float(self.distribution_fos(anchor_ids, poses[-1:], np.zeros((1, 3)), mask)[0])
+        return min(least, hold)
 
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """:meth:`tip_path_reason_reference`, compiled (:func:`reachbot.planning._geometry.

@@ -179,7 +179,7 @@ def plan_and_run(source, goal, objective: str = "moves", search: str = "auto") -
     except NoRoute as exc:
         row["reason"] = exc.message
         return row
-    s = p.summary()
+    s = p.facts()
     row.update(planned=True, moves=s["moves"], waypoints=s["waypoints"],
                plan_seconds=s["planning_seconds"], optimal=s["optimal"])
     run = p.simulate()

@@ -29,8 +29,10 @@ to at most :data:`MAX_HTML_FACES` faces.
 from __future__ import annotations
 
 import base64
+import html
 import json
 import math
+import re
 import time
 
 import numpy as np
@@ -153,17 +155,31 @@ def _script_json(data) -> str:
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
+#: How each slot of the page is escaped for the place it fills: text of the HTML document
+#: (the title), JSON inside ``<script>`` (the data) and the package's own code (as it is).
+_ESCAPES = {"text": lambda v: html.escape(str(v), quote=True), "json": _script_json,
+            "code": str}
+_SLOT = re.compile(r"__([A-Z]+)__")
+
+
+def fill(template: str, **slots) -> str:
+    """``template`` with every ``__NAME__`` slot given in ``slots`` (``NAME=(kind, value)``,
+    ``kind`` a key of :data:`_ESCAPES`) replaced by its escaped value, in one pass: a value
+    (a scenario name holding ``__SCRIPT__`` or ``</script>``) is never read as a slot or as
+    markup. Slots not given are left as they are."""
+    filled = {name: _ESCAPES[kind](value) for name, (kind, value) in slots.items()}
+    return _SLOT.sub(lambda m: filled.get(m.group(1), m.group(0)), template)
+
+
 def render_html(scene: Scene, fps: float = DEFAULT_FPS) -> str:
     """The whole HTML file of a scene (decimated to ``fps`` frames per simulated second; a plan
     keeps all its stances)."""
     small = scene if scene.kind == "plan" else scene.decimate(fps)
     import reachbot
 
-    title = (scene.name.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;"))
-    return (_TEMPLATE.replace("__SIGNATURE__", f"{SIGNATURE} {reachbot.__version__}")
-            .replace("__TITLE__", title)
-            .replace("__DATA__", _script_json(payload(small)))
-            .replace("__SCRIPT__", _JS))
+    return fill(_TEMPLATE, SIGNATURE=("code", f"{SIGNATURE} {reachbot.__version__}"),
+                TITLE=("text", scene.name), DATA=("json", payload(small)),
+                SCRIPT=("code", _JS))
 
 
 def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output") -> dict:
@@ -576,7 +592,7 @@ window.replay = {
 """
 
 # the shared playback controls in place
-_JS = _JS.replace("__PLAYBACK__\n", _PLAYBACK)
+_JS = fill(_JS, PLAYBACK=("code", _PLAYBACK.rstrip("\n")))
 
 __all__ = ["DEFAULT_FPS", "MAX_HTML_FACES", "SIGNATURE", "export_html", "mesh_payload", "payload",
            "quantise", "render_html"]

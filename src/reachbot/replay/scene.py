@@ -31,15 +31,21 @@ a run are not repeated: a run folder passed them when it ran). The ``scenario.to
 folder is read tolerantly: a key that today's schema does not know (written by an older version)
 is left out, and a header comment is plain TOML.
 
+Every file of a run folder is read with the bounds of a scenario: opened without blocking and
+only if it is a regular file (never a FIFO or a device), at most 1 MiB of text, JSON without
+NaN or infinity, integers within 64 bits and nesting within the scenario limit
+(:func:`reachbot.scenario.loader.read_bytes`, :func:`~reachbot.scenario.loader.parse_json`).
+
 Every problem is a :class:`~reachbot.errors.InputError` with a one-line reason (the command line
-exits 2): a missing or truncated Parquet file, a missing pose column, a ``metrics.json`` that
-belongs to another run (other scenario name, seed, number of waypoints or simulated time), a
-malformed ``scenario.toml``.
+exits 2): a missing, special, huge or truncated file, a missing pose column, a column of text
+(only ``stage`` holds text, and only stage names) or a drawn column that is not finite, a key of
+``metrics.json`` of the wrong type (:data:`METRICS_TYPES`), a ``metrics.json`` that belongs to
+another run (other scenario name, seed, number of waypoints or simulated time), a malformed
+``scenario.toml``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -50,9 +56,11 @@ import numpy as np
 from reachbot.errors import InputError
 from reachbot.model.rotations import quat_to_matrix
 from reachbot.scenario.dimension import dimension_of
+from reachbot.scenario.limits import MAX_FILE_BYTES
 
-#: Largest scenario or metrics file read, bytes (as the scenario loader's limit).
-MAX_TEXT_BYTES = 1 << 20
+#: Largest scenario or metrics file read, bytes: the scenario loader's limit, the same bounded
+#: reader (:func:`reachbot.scenario.loader.read_bytes`).
+MAX_TEXT_BYTES = MAX_FILE_BYTES
 #: Largest trajectory read, rows (the simulator's own logging limit).
 MAX_ROWS = 2_000_000
 #: Stage numbers as logged (``stage`` column).
@@ -359,30 +367,47 @@ def decimated_rows(t: np.ndarray, fps: float, waypoint: np.ndarray | None = None
 
 # --- reading ----------------------------------------------------------------------------------
 
+def _refuse(what: str):
+    """The error factory of the package's bounded readers for one file of a run folder."""
+    return lambda _field, reason: InputError(what, reason)
+
+
 def _read_text(path: Path, what: str) -> str:
-    try:
-        size = path.stat().st_size
-        if not path.is_file():
-            raise InputError(what, f"{path} is not a regular file")
-        if size > MAX_TEXT_BYTES:
-            raise InputError(what, f"{path} is {size} bytes, more than the {MAX_TEXT_BYTES} "
-                             "a scenario or metrics file may have")
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(what, f"{path} is missing") from None
-    except (OSError, UnicodeError) as exc:
-        raise InputError(what, f"{path} cannot be read: {getattr(exc, 'strerror', None) or exc}") \
-            from None
+    """A text file of a run folder, read as scenarios are
+    (:func:`reachbot.scenario.loader.read_text`: regular files only, opened without blocking,
+    at most :data:`MAX_TEXT_BYTES`)."""
+    from reachbot.scenario.loader import read_text
+
+    if not os.path.lexists(path):
+        raise InputError(what, f"{path} is missing")
+    return read_text(path, what, _refuse(what))
+
+
+#: The keys of ``metrics.json`` a replay reads, and the JSON types each may have (``None``:
+#: ``null``, as reachbot writes a missing or non-finite value).
+METRICS_TYPES = {"scenario": (str,), "status": (str,), "message": (str, type(None)),
+                 "seed": (int, type(None)), "waypoints": (list, type(None)),
+                 "sim_time": (int, float, type(None))}
 
 
 def _metrics(path: Path) -> dict:
+    """``metrics.json``: bounded JSON (:func:`reachbot.scenario.loader.parse_json`) whose keys
+    that a replay reads have their types (:data:`METRICS_TYPES`)."""
+    from reachbot.scenario.limits import show
+    from reachbot.scenario.loader import parse_json
+
     text = _read_text(path, "metrics.json")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError("metrics.json", f"{path} is not valid JSON ({exc.msg})") from None
+    data = parse_json(text, f" in {path}", _refuse("metrics.json"), "metrics file")
     if not isinstance(data, dict):
         raise InputError("metrics.json", f"{path} is not a reachbot metrics file")
+    for key, types in METRICS_TYPES.items():
+        value = data.get(key)
+        if key in data and (not isinstance(value, types) or (isinstance(value, bool)
+                                                              and bool not in types)):
+            kinds = " or ".join({str: "text", int: "an integer", float: "a number",
+                                 list: "a list", type(None): "null"}[t] for t in types)
+            raise InputError("metrics.json", f"{path}: {key} must be {kinds} (got "
+                             f"{type(value).__name__} {show(value)})")
     return data
 
 
@@ -392,39 +417,61 @@ def _trajectory(path: Path, required, wanted) -> dict:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    if not path.exists():
+    from reachbot.scenario.limits import show
+    from reachbot.scenario.loader import open_regular
+
+    if not os.path.lexists(path):
         raise InputError("trajectory.parquet", f"{path} is missing")
-    try:
-        pf = pq.ParquetFile(path)
-        names = set(pf.schema_arrow.names)
-        rows = pf.metadata.num_rows
-    except (OSError, pa.ArrowException) as exc:
-        raise InputError("trajectory.parquet", f"{path} is not a readable Parquet file "
-                         f"(truncated or damaged: {str(exc).splitlines()[0][:120]})") from None
-    missing = [c for c in required if c not in names]
-    if missing:
-        raise InputError("trajectory.parquet", f"{path} has no column {missing[0]!r}: not a "
-                         "reachbot trajectory")
-    if rows == 0:
-        raise InputError("trajectory.parquet", f"{path} holds no rows")
-    if rows > MAX_ROWS:
-        raise InputError("trajectory.parquet", f"{path} has {rows} rows, more than {MAX_ROWS}")
-    wanted = [c for c in pf.schema_arrow.names if c in wanted]
-    try:
-        table = pf.read(columns=wanted)
-    except (OSError, pa.ArrowException) as exc:
-        raise InputError("trajectory.parquet", f"{path} cannot be read (truncated or damaged: "
-                         f"{str(exc).splitlines()[0][:120]})") from None
+    fd = open_regular(path, "trajectory", _refuse("trajectory.parquet"))
+    with os.fdopen(fd, "rb") as fh:   # a FIFO or a device was refused before reading
+        try:
+            pf = pq.ParquetFile(fh)
+            names = set(pf.schema_arrow.names)
+            rows = pf.metadata.num_rows
+        except (OSError, pa.ArrowException) as exc:
+            raise InputError("trajectory.parquet", f"{path} is not a readable Parquet file "
+                             f"(truncated or damaged: {str(exc).splitlines()[0][:120]})") \
+                from None
+        missing = [c for c in required if c not in names]
+        if missing:
+            raise InputError("trajectory.parquet", f"{path} has no column {missing[0]!r}: not "
+                             "a reachbot trajectory")
+        if rows == 0:
+            raise InputError("trajectory.parquet", f"{path} holds no rows")
+        if rows > MAX_ROWS:
+            raise InputError("trajectory.parquet", f"{path} has {rows} rows, more than "
+                             f"{MAX_ROWS}")
+        wanted = [c for c in pf.schema_arrow.names if c in wanted]
+        try:
+            table = pf.read(columns=wanted)
+        except (OSError, pa.ArrowException) as exc:
+            raise InputError("trajectory.parquet", f"{path} cannot be read (truncated or "
+                             f"damaged: {str(exc).splitlines()[0][:120]})") from None
     cols = {}
     for name in table.column_names:
         col = table.column(name)
         if pa.types.is_dictionary(col.type):
             col = col.cast(pa.string())
-        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+        if name == "stage" and (pa.types.is_string(col.type)
+                                or pa.types.is_large_string(col.type)):
             values = col.to_pylist()
-            cols[name] = np.array([STAGES.index(v) if v in STAGES else -1 for v in values])
-        else:
+            unknown = next((v for v in values if v not in STAGES), None)
+            if unknown is not None or None in values:
+                raise InputError("trajectory.parquet", f"{path}: column 'stage' holds "
+                                 f"{show(unknown)}, not a stage ({', '.join(STAGES)})")
+            cols[name] = np.array([STAGES.index(v) for v in values])
+        elif (pa.types.is_integer(col.type) or pa.types.is_floating(col.type)
+              or pa.types.is_boolean(col.type)):
             cols[name] = col.to_numpy(zero_copy_only=False).astype(float)
+        else:
+            raise InputError("trajectory.parquet", f"{path}: column {name!r} holds {col.type}, "
+                             "not numbers")
+    for name in required:          # time, poses and tips are drawn: every value a number
+        bad = ~np.isfinite(cols[name])
+        if bad.any():
+            raise InputError("trajectory.parquet", f"{path}: column {name!r} holds "
+                             f"{show(float(cols[name][np.argmax(bad)]))} at row "
+                             f"{int(np.argmax(bad))} (a value the replay cannot draw)")
     return cols
 
 

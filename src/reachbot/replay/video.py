@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -315,29 +314,13 @@ def write_video(scene: Scene, path, *, fps: float = DEFAULT_FPS, speed: float = 
         raise InputError("--size", "width and height must be multiples of 16")
     renderer = FrameRenderer(scene, (w, h), mode)
     rows = [scene.frame_at(t) for t in times]
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{full.name[:32]}.tmp-", suffix=f".{fmt}",
-                                    dir=full.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    from reachbot.outputs import atomic_file
+
+    with atomic_file(path, field, signature="", suffix=f".{fmt}") as tmp:   # mkdir -p
         if fmt == "mp4":
             _write_mp4(renderer, rows, tmp, fps, progress)
         else:
             _write_gif(renderer, rows, tmp, fps, progress)
-        os.chmod(tmp, 0o644)
-        from reachbot.console import check_interrupt
-
-        check_interrupt()
-        os.replace(tmp, full)
-        tmp = None
-    except OSError as exc:
-        raise OutputError(field, path, f"could not be written: {exc.strerror or exc}") from None
-    finally:
-        if tmp is not None:
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
     return {"path": full, "frames": len(rows), "fps": fps, "duration": len(rows) / fps,
             "bytes": full.stat().st_size}
 

@@ -20,8 +20,15 @@ least factor of safety and, per boom, the joint efforts against their own limits
 tension, the factor of safety and the grip margin (:func:`panel_markdown`). A log without
 factors of safety (an older run) says so, and offers colouring by load only.
 
-The server listens on 127.0.0.1 only. A busy port is refused before anything starts
-(:class:`PortBusy`): viser itself would silently move to the next free port.
+The server listens on 127.0.0.1 only, and answers only requests addressed to the loopback
+(:func:`loopback_problem`): a ``Host`` other than ``127.0.0.1``, ``localhost`` or ``[::1]`` (a
+DNS-rebinding page) and a websocket ``Origin`` other than this server's own page (any web page
+the user visits while ``view`` runs) get ``403 Forbidden``, so that no other page can read or
+drive the replay. viser 1.1 has no option to filter requests: the check is added to the
+``process_request`` hook that viser passes to ``websockets``' ``serve`` while the server starts
+(:func:`_loopback_only`); where that hook is not reached (another viser), the viewer says so
+on standard error and relies on the loopback binding alone. A busy port is refused before
+anything starts (:class:`PortBusy`): viser itself would silently move to the next free port.
 """
 
 from __future__ import annotations
@@ -54,6 +61,79 @@ TERRAIN_OPACITY = 0.45
 
 class PortBusy(OSError):
     """The port is taken by another program."""
+
+
+#: Host names a request to the viewer may be addressed to.
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
+
+
+def _split_host(value: str):
+    """``(name, port)`` of a ``Host`` header or an origin's authority (port ``None`` if none,
+    ``-1`` if not a number)."""
+    value = value.strip().lower()
+    if value.startswith("["):                        # [::1]:8080
+        name, _, rest = value[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else None
+    else:
+        name, sep, port = value.rpartition(":")
+        if not sep or ":" in name:                   # no port (or a bare IPv6 address)
+            name, port = value, None
+    if port is None or port == "":
+        return name, None
+    return name, int(port) if port.isdigit() else -1
+
+
+def loopback_problem(host: str | None, origin: str | None, port: int,
+                     websocket: bool) -> str | None:
+    """Why a request to the viewer on ``port`` must be refused, or ``None``.
+
+    The ``Host`` header must name the loopback (:data:`LOOPBACK_NAMES`) and this port; a
+    websocket handshake's ``Origin``, where the client sends one (a browser always does), must
+    be this server's own page, ``http://<loopback name>:<port>``.
+    """
+    if host is None:
+        return "no Host header"
+    name, given = _split_host(host)
+    if name not in LOOPBACK_NAMES or (80 if given is None else given) != port:
+        return f"Host {host!r} is not this viewer on the loopback"
+    if websocket and origin is not None:
+        scheme, sep, authority = origin.strip().lower().partition("://")
+        o_name, o_port = _split_host(authority) if sep else (None, None)
+        if scheme != "http" or o_name not in LOOPBACK_NAMES or (80 if o_port is None
+                                                                else o_port) != port:
+            return f"Origin {origin!r} is not this viewer's page"
+    return None
+
+
+@contextlib.contextmanager
+def _loopback_only(port: int, hooked: list):
+    """While viser starts its server: every request it will serve is first checked by
+    :func:`loopback_problem` (``403 Forbidden`` when refused). ``hooked`` gets ``True`` once
+    the check is in place."""
+    import http
+
+    from websockets.asyncio import server as ws_server
+
+    real = ws_server.serve
+
+    def serve(*args, process_request=None, **kwargs):
+        def checked(connection, request):
+            headers = request.headers
+            websocket = headers.get("Upgrade", "").lower() == "websocket"
+            problem = loopback_problem(headers.get("Host"), headers.get("Origin"), port,
+                                       websocket)
+            if problem:
+                return connection.respond(http.HTTPStatus.FORBIDDEN, f"{problem}\n")
+            return process_request(connection, request) if process_request else None
+
+        hooked.append(True)
+        return real(*args, process_request=checked, **kwargs)
+
+    ws_server.serve = serve
+    try:
+        yield
+    finally:
+        ws_server.serve = real
 
 
 def check_port(port: int, host: str = HOST) -> None:
@@ -130,9 +210,17 @@ class Replay:
         import viser
 
         check_port(self.port, self.host)
-        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: we print our own line
+        hooked: list = []
+        with contextlib.redirect_stdout(io.StringIO()), _loopback_only(self.port, hooked):
+            # (viser's banner silenced: we print our own line)
             self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False,
                                             label=f"reachbot: {self.scene.name}")
+        self.filtered = bool(hooked)
+        if not self.filtered:
+            from reachbot.console import line
+
+            line(f"warning: this viser ({viser.__version__}) cannot be made to check the Host "
+                 "and Origin of requests; the viewer relies on listening on 127.0.0.1 alone")
         if self.server.get_port() != self.port:  # taken between our check and viser's bind
             self.server.stop()
             raise PortBusy(errno.EADDRINUSE, f"port {self.port} on {self.host} is in use")

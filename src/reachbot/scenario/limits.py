@@ -14,10 +14,14 @@ Timings quoted below were measured on the 2-core development machine (December 2
 Input files
 -----------
 MAX_FILE_BYTES = 1 MiB
-    Scenario and sweep files. The paper's hallway is 2.2 kB; 1 MiB holds some 28,000
-    waypoint tables, well past :data:`MAX_WAYPOINTS`, and parses in about 1.5 s. Files are opened without blocking and
-    must be regular files (``/dev/zero``, a FIFO or a directory is refused before reading), and
-    at most ``MAX_FILE_BYTES + 1`` bytes are ever read.
+    Scenario and sweep files, and the text files of a run folder (``scenario.toml``,
+    ``metrics.json``). The paper's hallway is 2.2 kB; 1 MiB holds some 28,000
+    waypoint tables, well past :data:`MAX_WAYPOINTS`, and parses in about 1.5 s. Every input
+    file (these, mesh files up to their own limit, a run's ``trajectory.parquet``) is opened
+    without blocking and must be a regular file (``/dev/zero``, a FIFO, a socket or a directory
+    is refused before reading: :func:`reachbot.scenario.loader.open_regular`), and at most the
+    limit plus one byte is ever read. JSON is held to the bounds of TOML below (no NaN or
+    infinity, 64-bit integers, the same nesting).
 MAX_TOML_DEPTH = 20
     Nesting of arrays and tables. A scenario needs 4 (``world.walls``: table, list of
     segments, segment, point), a sweep over walls 7. Deeper input is refused before

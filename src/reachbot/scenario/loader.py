@@ -23,10 +23,17 @@ from reachbot.scenario.schema import Scenario
 DEFAULT_SCENARIO = "hallway"
 
 
+#: How pydantic names the member of a union in an error location (``list[constrained-int]``,
+#: ``literal['auto']``, ``function-after[...]``).
+_UNION_TAG = re.compile(r"^[a-z][a-z_-]*\[.*\]$")
+
+
 def _field_path(loc: tuple) -> str:
     """Turn a pydantic error location into the TOML path a user would write."""
     parts: list[str] = []
-    for item in loc:
+    for n, item in enumerate(loc):
+        if isinstance(item, str) and n < len(loc) - 1 and _UNION_TAG.match(item):
+            continue               # the member of a union pydantic tried: not a TOML key
         if isinstance(item, int):
             # [[waypoint]] tables are counted from 1, every other array from 0.
             index = item + 1 if parts and parts[-1] == "waypoint" else item
@@ -69,6 +76,50 @@ def _reason(err: dict) -> str:
     if kind.endswith("_type") or kind.startswith("literal") or "parsing" in kind:
         return f"{msg[0].lower()}{msg[1:]} (got {type(value).__name__} {show(value)})"
     return f"{msg[0].lower()}{msg[1:]}"
+
+
+def first_error(errors: list[dict]) -> dict:
+    """The validation error to report: an unknown key before anything else (a misspelt key
+    also makes the key it was meant to be missing, and the typo is the cause)."""
+    return next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+
+
+def _table_model(model, loc: tuple):
+    """The table (a pydantic model class) holding the key at ``loc``, or ``None``."""
+    import typing
+
+    def models_in(annotation):
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            yield annotation
+        for arg in typing.get_args(annotation):
+            yield from models_in(arg)
+
+    current = model
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue                         # an item of a list of tables: the same table
+        info = current.model_fields.get(part) if current is not None else None
+        found = next(models_in(info.annotation), None) if info is not None else None
+        if found is None:
+            return None
+        current = found
+    return current
+
+
+def did_you_mean(model, loc: tuple) -> str:
+    """``"; did you mean body_mass?"`` for an unknown key at ``loc`` close to a key of its table
+    (:func:`difflib.get_close_matches`), with the table's keys when none is close."""
+    import difflib
+
+    table = _table_model(model, loc)
+    if table is None or not isinstance(loc[-1], str):
+        return ""
+    keys = list(table.model_fields)
+    close = difflib.get_close_matches(loc[-1], keys, n=1, cutoff=0.6)
+    if close:
+        return f"; did you mean {close[0]}?"
+    shown = ", ".join(keys) if len(keys) <= 12 else ", ".join(keys[:12]) + ", ..."
+    return f" (the keys here: {shown})"
 
 
 def check_data(data: Any, what: str = "scenario", error=ScenarioError) -> None:
@@ -156,9 +207,27 @@ def validate(data: dict[str, Any]) -> Scenario:
     check_data(data)
     if dimension_of(data) == 3:
         return _validate_spatial(data)
+    world = data.get("world") if isinstance(data, dict) else None
+    if isinstance(world, dict) and "walls" not in world and _looks_spatial(data):
+        raise ScenarioError("world", "a 3D world needs world.terrain (a built-in terrain) or "
+                            "world.mesh (a mesh file); this one names neither")
     _refuse_keys(data, _spatial.PLANAR_ONLY_REFUSED, "a 3D key in a 2D world (world.walls); a "
                  "3D world names world.terrain or world.mesh")
     return _validated(Scenario, data, physical_checks(2))
+
+
+def _looks_spatial(data: dict) -> bool:
+    """Whether scenario data without a terrain or mesh holds 3D keys or 3D anchors (so that its
+    missing world is reported as a 3D one, not as missing walls)."""
+    present = []
+    for dotted in _spatial.PLANAR_ONLY_REFUSED:
+        node = data
+        for part in dotted.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        present.append(node is not None)
+    anchors = data["world"].get("anchors")
+    return any(present) or (isinstance(anchors, list) and bool(anchors)
+                            and all(isinstance(a, list) and len(a) == 3 for a in anchors))
 
 
 def _validated(model, data, checks):
@@ -167,8 +236,14 @@ def _validated(model, data, checks):
     try:
         scenario = model.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        raise ScenarioError(_field_path(err["loc"]), _reason(err)) from None
+        err = first_error(exc.errors())
+        cause = (err.get("ctx") or {}).get("error")
+        if isinstance(cause, ScenarioError):   # a validator that names a field of its own
+            raise ScenarioError(cause.field, cause.reason) from None
+        reason = _reason(err)
+        if err["type"] == "extra_forbidden":
+            reason += did_you_mean(model, err["loc"])
+        raise ScenarioError(_field_path(err["loc"]), reason) from None
     except (ArithmeticError, RecursionError, MemoryError) as exc:
         # the schema's ranges should make these impossible; never let one through
         field = _field_path(_locate(model, data, type(exc)))
@@ -271,27 +346,86 @@ def parse_toml(text: str, where: str = "", error=ScenarioError, what: str = "sce
     return data
 
 
-def read_text(path: str | Path, what: str = "scenario", error=ScenarioError) -> str:
-    """Read a UTF-8 text file of at most :data:`~reachbot.scenario.limits.MAX_FILE_BYTES`.
+def parse_json(text: str, where: str = "", error=ScenarioError, what: str = "run folder") -> Any:
+    """``json.loads`` with the input bounds of :func:`parse_toml`: at most
+    :data:`~reachbot.scenario.limits.MAX_FILE_BYTES` of text, no NaN or infinity (not JSON;
+    reachbot writes ``null``), integers within 64 bits (none of Python's 4,300 digits), nesting
+    at most :data:`~reachbot.scenario.limits.MAX_TOML_DEPTH` deep.
 
-    The file is opened without blocking and must be a regular file: a device (``/dev/zero``),
-    a FIFO or a directory is refused before anything is read; never more than the limit plus
-    one byte is read.
+    Raises
+    ------
+    ScenarioError
+        (or ``error(field, reason)``), one line; the field is the JSON path where known.
+    """
+    import json
+
+    if len(text) > LIM.MAX_FILE_BYTES:
+        raise error("", f"{what} text of {len(text):,} characters{where} is more than the limit "
+                    f"of {LIM.MAX_FILE_BYTES:,} bytes (1 MiB)")
+
+    def constant(name):
+        raise ValueError(f"{name} is not a JSON number (reachbot writes null for a value "
+                         "that is not finite)")
+
+    try:
+        data = json.loads(text, parse_constant=constant)
+    except json.JSONDecodeError as exc:
+        raise error("", f"not valid JSON{where} ({exc.msg} at line {exc.lineno} column "
+                    f"{exc.colno})") from None
+    except ValueError as exc:           # NaN, Infinity, or an integer past 4,300 digits
+        reason = str(exc)
+        if "digits" in reason:
+            reason = (f"an integer of more than 4,000 digits is outside the 64-bit range "
+                      f"({LIM.INT_MIN} to {LIM.INT_MAX})")
+        raise error("", f"{reason}{where}") from None
+    except RecursionError:
+        raise error("", f"arrays or objects nested more than {LIM.MAX_TOML_DEPTH} deep{where} "
+                    "(the limit)") from None
+    check_data(data, what, error)
+    return data
+
+
+def read_text(path: str | Path, what: str = "scenario", error=ScenarioError) -> str:
+    """Read a UTF-8 text file of at most :data:`~reachbot.scenario.limits.MAX_FILE_BYTES`
+    (:func:`read_bytes`).
 
     Raises
     ------
     ScenarioError
         (or ``error(field, reason)``) with the field ``""``: the file as a whole.
     """
+    name = _shown_path(path)
+    data = read_bytes(path, LIM.MAX_FILE_BYTES, what, error)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error("", f"file {name!r} is not UTF-8 text") from None
+
+
+def _shown_path(path) -> str:
     path = str(path)
-    name = path if len(path) <= 4 * LIM.MAX_SHOWN_CHARS else f"{path[:4 * LIM.MAX_SHOWN_CHARS]}..."
+    return path if len(path) <= 4 * LIM.MAX_SHOWN_CHARS else f"{path[:4 * LIM.MAX_SHOWN_CHARS]}..."
+
+
+def open_regular(path: str | Path, what: str = "scenario", error=ScenarioError) -> int:
+    """A file descriptor of ``path`` opened for reading without blocking, refused unless it is
+    a regular file (asked of the opened file: a FIFO, a device, a socket or a folder is never
+    read, and cannot be swapped in after the check). The caller closes it.
+
+    Raises
+    ------
+    ScenarioError
+        (or ``error(field, reason)``) with the field ``""``.
+    """
+    name = _shown_path(path)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
-        fd = os.open(path, flags)
+        fd = os.open(os.fspath(path), flags)
     except OSError as exc:
         raise error("", f"cannot read {what} file {name!r}: {exc.strerror}") from None
-    except ValueError as exc:              # an embedded NUL byte
-        raise error("", f"cannot read {what} file {name!r}: {exc}") from None
+    except (ValueError, TypeError):          # an embedded NUL byte
+        raise error("", f"cannot read {what} file {name!r}: the path holds a NUL "
+                    "character") from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
@@ -300,8 +434,33 @@ def read_text(path: str | Path, what: str = "scenario", error=ScenarioError) -> 
                     "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else
                     "a socket or other special file")
             raise error("", f"file {name!r} is {kind}, not a regular {what} file")
-        limit = LIM.MAX_FILE_BYTES
-        too_big = f"file {name!r} is larger than the limit of {limit:,} bytes (1 MiB)"
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def read_bytes(path: str | Path, limit: int, what: str = "scenario", error=ScenarioError) -> bytes:
+    """The bytes of a file of at most ``limit`` bytes: the one bounded reader of every input
+    file (scenarios, sweeps, meshes, the files of a run folder).
+
+    The file is opened without blocking and must be a regular file: a device (``/dev/zero``),
+    a FIFO, a socket or a directory is refused before anything is read (the type is asked of
+    the opened file, so that it cannot change between the check and the read); never more than
+    ``limit`` plus one byte is read.
+
+    Raises
+    ------
+    ScenarioError
+        (or ``error(field, reason)``) with the field ``""``: a missing, unreadable, special or
+        too large file, or a path holding a NUL character.
+    """
+    name = _shown_path(path)
+    shown_limit = f"{limit:,} bytes" + (f" ({limit >> 20} MiB)" if limit >= 1 << 20 else "")
+    fd = open_regular(path, what, error)
+    try:
+        st = os.fstat(fd)
+        too_big = f"file {name!r} is larger than the limit of {shown_limit}"
         if st.st_size > limit:
             raise error("", f"{too_big}: {st.st_size:,} bytes")
         chunks, size = [], 0
@@ -317,10 +476,7 @@ def read_text(path: str | Path, what: str = "scenario", error=ScenarioError) -> 
         raise error("", f"cannot read {what} file {name!r}: {exc.strerror or exc}") from None
     finally:
         os.close(fd)
-    try:
-        return b"".join(chunks).decode("utf-8")
-    except UnicodeDecodeError:
-        raise error("", f"file {name!r} is not UTF-8 text") from None
+    return b"".join(chunks)
 
 
 def _parse(text: str, where: str = "") -> dict:

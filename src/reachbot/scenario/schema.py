@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo,
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo,
                       field_validator, model_serializer, model_validator)
 
 from reachbot.scenario import limits as LIM
@@ -67,9 +67,34 @@ Ratio = _positive(LIM.RATIO_MIN, LIM.RATIO_MAX)
 Angle = _positive(LIM.ANGLE_MIN, LIM.ANGLE_MAX, " rad")
 Time = _positive(LIM.DT_MIN, LIM.TIME_MAX, " s")
 Delay = _non_negative(LIM.TIME_MAX, " s")
+def shaped(n: int, wording: str, items: str = "numbers"):
+    """Validator run before a list field's own: a value that is not a list of ``n`` items is
+    refused in the domain's words (``"must be a pose [x, y, phi] (m, m, rad): 3 numbers, not
+    2"``) rather than the validation library's."""
+    def check(v):
+        if not isinstance(v, list):
+            raise ValueError(f"must be {wording} (got {type(v).__name__} {LIM.show(v)})")
+        if len(v) != n:
+            raise ValueError(f"must be {wording}: {n} {items}, not {len(v)}")
+        return v
+    return BeforeValidator(check)
+
+
+def _heading(pose: list[float]) -> list[float]:
+    """A planar pose's heading ``phi`` within one turn either way: angles are in radians, and
+    a heading past 2 pi is a unit slip (degrees) far more often than a wanted extra turn."""
+    phi = pose[2]
+    if abs(phi) > 2.0 * math.pi:
+        raise ValueError(f"the heading phi = {phi:g} is beyond 2 pi in magnitude: angles are "
+                         f"in radians ({phi:g} degrees would be {math.radians(phi):.4g} rad)")
+    return pose
+
+
 Coord = Annotated[float, _within(-LIM.COORD_MAX, LIM.COORD_MAX)]
-Point = Annotated[list[Coord], Field(min_length=2, max_length=2)]
-Pose = Annotated[list[Coord], Field(min_length=3, max_length=3)]
+Point = Annotated[list[Coord], shaped(2, "a point [x, y] (m)"),
+                  Field(min_length=2, max_length=2)]
+Pose = Annotated[list[Coord], shaped(3, "a pose [x, y, phi] (m, m, rad)"),
+                 Field(min_length=3, max_length=3), AfterValidator(_heading)]
 
 
 class _Table(BaseModel):
@@ -466,7 +491,25 @@ class StartConfig(_Table):
     """
 
     body: Pose
-    grasp: Annotated[list[int], Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
+    grasp: Annotated[list[int], BeforeValidator(lambda v: grasp_shape(v, MIN_BOOMS, MAX_BOOMS)),
+                     Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
+
+
+def grasp_shape(v, least: int, most: int, auto: bool = False):
+    """``start.grasp`` of either dimension, in words: a list of ``least`` to ``most`` anchor
+    numbers (one per boom), or, where ``auto`` (3D), the word ``"auto"``."""
+    if auto and v == "auto":
+        return v
+    if not isinstance(v, list):
+        hint = ' or "auto"' if auto else (' ("auto" picks the anchors of a 3D world; a planar '
+                                          'one lists them)' if v == "auto" else "")
+        raise ValueError(f"must be a list of anchor numbers, one per boom in boom order"
+                         f"{hint if auto else ''} (got {type(v).__name__} {LIM.show(v)})"
+                         f"{'' if auto else hint}")
+    if not least <= len(v) <= most:
+        raise ValueError(f"must list one anchor per boom ({least} to {most} booms), "
+                         f"not {len(v)}")
+    return v
 
 
 class ControllerConfig(_Table):
@@ -594,6 +637,10 @@ class SimConfig(_Table):
         ``controller.grip_loss_detection`` and ``controller.regrasp``).
     slip_tolerance : float
         N.
+    strict : bool
+        A run whose least factor of safety falls below 1 or whose grips slip
+        (``metrics.json`` ``safety.safe`` false) exits 1 from ``reachbot run`` after writing its
+        run folder, as with ``--strict``; the simulation itself is the same.
     """
 
     dt: _positive(LIM.DT_MIN, LIM.DT_MAX, " s") = 0.001
@@ -607,6 +654,16 @@ class SimConfig(_Table):
     end_effector_stage: Literal["frozen", "coupled"] = "coupled"
     grip_release: bool = False
     slip_tolerance: Effort = 1e-6
+    strict: bool = False
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        # strict changes the exit status only: left out while off, so that a scenario dumps,
+        # and hashes into a study's run ids, exactly as before it existed
+        out = handler(self)
+        if out.get("strict") is False:
+            del out["strict"]
+        return out
 
     @field_validator("max_time")
     @classmethod

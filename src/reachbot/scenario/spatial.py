@@ -19,19 +19,36 @@ from functools import lru_cache
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_serializer, model_validator
+from pydantic import BeforeValidator, Field, field_validator, model_serializer, model_validator
 
 from reachbot.scenario import limits as LIM
 from reachbot.scenario.schema import (
     BoomConfig, Coord, Delay, Effort, Force, Gain, GripperConfig, Length, Mass, PlannerConfig,
     Scenario, SimConfig, StrengthConfig, StrengthRow, _positive, _Table, _within,
-    check_strength_rows, draw_strengths, drop_unset, uniform_strength_rows,
+    check_strength_rows, grasp_shape, shaped, draw_strengths, drop_unset, uniform_strength_rows,
 )
 
-Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
+def _quaternion_components(v):
+    """Before the components' own checks: a quaternion's components lie in [-1, 1]; one past
+    that is an angle (often in degrees) or an axis written where a quaternion belongs."""
+    if isinstance(v, list) and len(v) == 4:
+        big = [c for c in v if isinstance(c, (int, float)) and not isinstance(c, bool)
+               and abs(c) > 1.0 + 1e-9]
+        if big:
+            raise ValueError(f"must be a unit quaternion [w, x, y, z] (scalar first), whose "
+                             f"components lie in [-1, 1] (got {LIM.show(big[0])}); a turn by "
+                             "the angle a (radians) about the unit axis u is [cos(a/2), "
+                             "sin(a/2) u]")
+    return v
+
+
+Vec3 = Annotated[list[Coord], shaped(3, "a point [x, y, z] (m)"),
+                 Field(min_length=3, max_length=3)]
 Quat = Annotated[list[Annotated[float, _within(-1.0 - 1e-9, 1.0 + 1e-9)]],
-                 Field(min_length=4, max_length=4)]
-Range = Annotated[list[Coord], Field(min_length=2, max_length=2)]
+                 shaped(4, "a unit quaternion [w, x, y, z] (scalar first)"),
+                 BeforeValidator(_quaternion_components), Field(min_length=4, max_length=4)]
+Range = Annotated[list[Coord], shaped(2, "a range [low, high]"),
+                  Field(min_length=2, max_length=2)]
 #: Largest |elevation| of a boom: the two-axis shoulder is singular at the pole.
 ELEVATION_MAX = 1.5
 #: How far an anchor may lie from the terrain surface, m (given anchors sit on or just in it).
@@ -231,11 +248,34 @@ class TerrainConfig(_Table):
 
 class SampleConfig(_Table):
     """Anchors sampled on the terrain, ``[world.sample]``: ``count`` points drawn uniformly by
-    area with ``numpy.random.default_rng(seed)``, within the box ``region`` if given."""
+    area with ``numpy.random.default_rng(seed)``, within the box ``region`` if given.
+
+    Attributes
+    ----------
+    count : int
+        Anchors drawn, 4 to :data:`~reachbot.scenario.limits.MAX_ANCHORS`.
+    seed : int
+    region : list of two [x, y, z], optional
+        An axis-aligned box in the world frame, ``[[x_min, y_min, z_min], [x_max, y_max,
+        z_max]]`` (m, each minimum at most its maximum): only the part of the surface inside it
+        is sampled, e.g. ``region = [[0, -6, -6], [8, 6, 6]]`` for the first 8 m of a tube
+        along +x. Anchors are numbered from 0 in the order drawn; ``start.grasp = "auto"``
+        picks them without knowing the numbers (:class:`Start3DConfig`).
+    """
 
     count: Annotated[int, Field(ge=4, le=LIM.MAX_ANCHORS)]
     seed: Annotated[int, Field(ge=0)] = 0
-    region: Annotated[list[Vec3], Field(min_length=2, max_length=2)] | None = None
+    region: Annotated[list[Vec3], shaped(2, "a box [[x_min, y_min, z_min], [x_max, y_max, "
+                                            "z_max]] (m)", "corners"),
+                      Field(min_length=2, max_length=2)] | None = None
+
+    @field_validator("region")
+    @classmethod
+    def _box(cls, v):
+        if v is not None and any(lo > hi for lo, hi in zip(*v)):
+            raise ValueError(f"must be a box [[x_min, y_min, z_min], [x_max, y_max, z_max]] "
+                             f"(m) with each minimum at most its maximum (got {v})")
+        return v
 
 
 class World3DConfig(_Table):
@@ -274,6 +314,21 @@ class World3DConfig(_Table):
     strength: StrengthConfig | None = None
     anchor_strength: Annotated[list[StrengthRow],
                                Field(min_length=4, max_length=LIM.MAX_ANCHORS)] | None = None
+
+    @field_validator("mesh")
+    @classmethod
+    def _mesh_file(cls, v, info):
+        # read here, so that whatever is wrong with the file is reported as world.mesh
+        from reachbot.errors import InputError
+
+        if v is not None and info.data.get("terrain") is not None:
+            raise ValueError("give world.terrain or world.mesh (one of them)")
+        if v is not None:
+            try:
+                _loaded_mesh(v)
+            except InputError as exc:
+                raise ValueError(exc.reason) from None
+        return v
 
     @field_validator("anchor_strength")
     @classmethod
@@ -347,17 +402,100 @@ def _loaded_mesh(path):
 
 
 class Start3DConfig(_Table):
-    """Initial state at rest: body position, attitude and the anchor each boom holds."""
+    """Initial state at rest: body position, attitude and the anchor each boom holds.
+
+    Attributes
+    ----------
+    body : list of float, shape (3,)
+        Body position, world frame, m.
+    attitude : list of float, shape (4,)
+        Unit quaternion ``[w, x, y, z]``, body to world.
+    grasp : list of int or "auto"
+        The anchor each boom holds, in boom order; ``"auto"`` (for sampled anchors, whose
+        numbers are known only once drawn): each boom in turn takes the nearest free anchor it
+        can reach from the start pose (:func:`auto_grasp`), resolved into the indices that the
+        run's ``scenario.toml`` lists.
+    """
 
     body: Vec3
     attitude: Quat = [1.0, 0.0, 0.0, 0.0]
-    grasp: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=MIN_BOOMS,
-                                                              max_length=MAX_BOOMS)]
+    grasp: Annotated[Annotated[list[Annotated[int, Field(ge=0)]],
+                               Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
+                     | Literal["auto"],
+                     BeforeValidator(lambda v: grasp_shape(v, MIN_BOOMS, MAX_BOOMS, auto=True))]
 
     @field_validator("attitude")
     @classmethod
     def _unit(cls, v):
         return _unit_quat(v)
+
+
+def auto_grasp(robot: "Robot3DConfig", world: "World3DConfig", start: Start3DConfig) -> list:
+    """``start.grasp = "auto"``: for booms 0, 1, ... in turn, the nearest anchor (by distance
+    from the boom's shoulder at the start pose) that no earlier boom took and that the boom
+    reaches, i.e. its joints ``(azimuth, elevation, length)`` to it lie within their ranges
+    (:func:`reachbot.model.se3.joints_of`) and the boom's line to it (the last
+    :data:`ANCHOR_TOLERANCE` at the grip excepted) crosses no triangle of the terrain.
+
+    Returns
+    -------
+    list of int
+        One anchor per boom.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        ``start.grasp``: a boom that reaches no free anchor, with the nearest free anchor and
+        why it is out of reach.
+    """
+    from reachbot.errors import ScenarioError
+    from reachbot.model.mesh import segments_hit
+    from reachbot.model.rotations import quat_to_matrix
+    from reachbot.model.spatial import shoulder_frame
+
+    p = np.asarray(start.body, float)
+    R = quat_to_matrix(np.asarray(start.attitude, float))
+    anchors = np.asarray(world.anchors, float).reshape(-1, 3)
+    accel = world.surface().accel
+    taken: list[int] = []
+    names, units = ("azimuth", "elevation", "length"), ("rad", "rad", "m")
+    for i, b in enumerate(robot.booms):
+        A = shoulder_frame(b.direction, b.up if b.up is not None else (0.0, 0.0, 1.0))
+        shoulder = p + R @ np.asarray(b.shoulder, float)
+        d = (R.T @ (anchors - p).T).T - np.asarray(b.shoulder, float)      # body frame
+        local = d @ A                                                       # shoulder frame
+        length = np.linalg.norm(local, axis=1)
+        q = np.column_stack([np.arctan2(local[:, 1], local[:, 0]),
+                             np.arcsin(np.clip(local[:, 2] / np.maximum(length, 1e-300),
+                                               -1.0, 1.0)), length])
+        ranges = np.array([b.azimuth, b.elevation, b.length], float)        # (3, 2)
+        within = (q >= ranges[:, 0] - 1e-9) & (q <= ranges[:, 1] + 1e-9)   # (m, 3)
+        free = np.ones(len(anchors), bool)
+        free[taken] = False
+        order = np.argsort(length)
+        chosen = None
+        for k in order[(within.all(axis=1) & free)[order]]:
+            hit = segments_hit(shoulder[None].copy(), anchors[k][None].copy(), *accel,
+                               ANCHOR_TOLERANCE)
+            if hit[0] < 0:
+                chosen = int(k)
+                break
+        if chosen is None:
+            near = order[free[order]]
+            if not len(near):
+                why = "every anchor is taken by an earlier boom"
+            else:
+                k = int(near[0])
+                j = int(np.argmax(~within[k])) if not within[k].all() else None
+                why = (f"the nearest free anchor, {k}, {length[k]:.2f} m away, would need its "
+                       f"{names[j]} at {q[k, j]:.3f} {units[j]}, outside "
+                       f"[{ranges[j, 0]:g}, {ranges[j, 1]:g}]" if j is not None else
+                       "every free anchor within its joint ranges is behind the terrain")
+            raise ScenarioError("start.grasp", f'"auto": boom {i} reaches no free anchor from '
+                                f"the start pose ({', '.join(f'{v:.3f}' for v in p)}) m: {why}; "
+                                "move start.body, or list the anchors")
+        taken.append(chosen)
+    return taken
 
 
 class Controller3DConfig(_Table):
@@ -487,6 +625,14 @@ class Scenario3D(_Table):
     sim: Sim3DConfig = Sim3DConfig()
     waypoint: Annotated[list[Waypoint3D], Field(min_length=1, max_length=LIM.MAX_WAYPOINTS)]
     failure: Failure3DConfig | None = None
+
+    @field_validator("start")
+    @classmethod
+    def _auto_grasp(cls, v, info):
+        robot, world = info.data.get("robot"), info.data.get("world")
+        if v.grasp != "auto" or robot is None or world is None:
+            return v            # (a robot or world in error is reported on its own)
+        return v.model_copy(update={"grasp": auto_grasp(robot, world, v)})
 
     @property
     def n_booms(self) -> int:

@@ -1,33 +1,30 @@
-"""The compiled simulation loop: waypoint state machine, controllers, fixed-step integration, log.
+"""The planar plant: its model and control functions, compiled, and its hooks of the one loop.
 
-Everything here is numba-compiled on plain arrays and calls the model and control functions of
-:mod:`reachbot.model` and :mod:`reachbot.control`, so each equation has one home. The readable
-NumPy oracle that the tests hold this against is :mod:`reachbot.simulation.reference`.
+The closed loop itself is written once, for both dimensions and every plant
+(:func:`reachbot.simulation.loop.run_loop`, which holds the step order); this module is what is
+planar in it: the plant's equations (the body under its anchored booms, the polar end-effector,
+both together when a boom is free), the controller's planar law, the reached test, the grippers,
+the slip margin and the log row, registered as the hooks of :class:`reachbot.simulation.model.
+Model2` (:data:`PLANAR_HOOKS`). Everything here is numba-compiled on plain arrays and calls the
+model and control functions of :mod:`reachbot.model` and :mod:`reachbot.control`, so each
+equation has one home. The readable NumPy oracle that the tests hold this against is
+:mod:`reachbot.simulation.reference`.
 
-One step of length ``dt`` at time ``t``:
+The planar physics of one step of length ``dt``:
 
-1. If the active target is reached (tracked point within the position tolerance and slower than
-   the speed tolerance; the heading too for body targets), advance to the next target. Finishing an
-   end-effector move attaches the gripper where the tip is; starting one detaches the boom.
-2. The scenario's grasp failure, if due, lets a grip go (see :func:`run_chunk`).
-
-   The decisions of 1-2 and 4 (target advance, forced failure, letting go, what the controller
-   believes during the detection delay, re-grasp, lost stance) are taken by
-   :mod:`reachbot.simulation.state_machine`, which the 3D loop
-   (:func:`reachbot.simulation.kernel3d.run_chunk3`) shares; this loop keeps the planar physics
-   (reached test, gripper closing, release, slip margin).
-3. Compute the commands (zero-order hold over the step):
-   - body stage: computed-torque wrench, shared among the anchored booms by the force
-     distribution (``H^dagger`` by default, :mod:`reachbot.control.distribution`), mapped by
-     ``J^T``;
-   - end-effector stage: PD law on the moving boom's ``(b, theta)`` towards the target tip; the
-     anchored booms are commanded to cancel the moving boom's reaction on the body.
-4. Clip each command to its actuator limit (counted), add process noise; with grip release on,
-   a grip whose embedded cone the applied efforts exceed lets go.
-5. Integrate the plant over ``dt`` (RK4 or Euler). Body stage: the body under the wrench of the
-   anchored booms (true mass and inertia). End-effector stage: the moving end-effector's polar
-   dynamics with the body held still by the three anchored booms (the paper's assumption).
-   A boom without a grip in a body stage: body and end-effector together.
+- reached: the tracked point within the position tolerance and slower than the speed tolerance
+  (the heading too, for body targets). Finishing an end-effector move attaches the gripper where
+  the tip is; starting one detaches the boom;
+- command (zero-order hold over the step): in the body stage, the computed-torque wrench shared
+  among the anchored booms by the force distribution (``H^dagger`` by default,
+  :mod:`reachbot.control.distribution`), mapped by ``J^T``; in the end-effector stage, a PD law
+  on the moving boom's ``(b, theta)`` towards the target tip, and the anchored booms commanded to
+  cancel the moving boom's reaction on the body;
+- plant (RK4 or Euler): in the body stage, the body under the wrench of the anchored booms (true
+  mass and inertia); in the end-effector stage, the moving end-effector's polar dynamics with the
+  body held still (the paper's assumption, ``sim.end_effector_stage = "frozen"``) or body and
+  end-effector together (``"coupled"``); a boom without a grip in a body stage: body and
+  end-effector together.
 
 Rarely run code (log rows, target entry, grips letting go) is compiled with
 :data:`reachbot._jit.jit_cold`, as its own functions.
@@ -38,7 +35,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from reachbot._jit import jit, jit_cold, jit_loop
+from reachbot._jit import jit, jit_cold
 from reachbot.control.body import desired_wrench
 from reachbot.control.distribution import PINV, anchored_efforts, free_boom_efforts
 from reachbot.control.end_effector import pd_efforts
@@ -51,14 +48,13 @@ from reachbot.model.kinematics import (
     tip_position, tip_position_cs, wrap_angle,
 )
 from reachbot.model.structure import boom_fos
-from reachbot.simulation.state_machine import (
-    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
-    let_go, target_reached,
-)
+from reachbot.simulation.loop import hooks_in, register
+from reachbot.simulation.model import Model2
+from reachbot.simulation.state_machine import CLOSE_NEW
 from reachbot.simulation.layout import (
     BODY, END_EFFECTOR,
     LOST_FORCED, LOST_SLIP, F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX,
-    F_UNBAL_FORCE, F_UNBAL_MOMENT, S_LIMITED, S_LIMITED_FIRST, S_STOP_MAX_STEP, S_STOPS,
+    F_UNBAL_FORCE, F_UNBAL_MOMENT, F_JOINT_B, F_JOINT_TH, S_JOINT_K, S_STOP_MAX_STEP, S_STOPS,
     S_UNBAL_F_STEP, S_UNBAL_M_STEP, B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS,
     B_GRIP_MARGIN, B_LATERAL, B_TENSION, B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD,
     C_BODY_X, C_DIST_STATUS, C_EE_BOOM, C_EE_REF_X, C_EE_REF_Y, C_FOS, C_FOS_BOOM, C_FOS_MODE,
@@ -73,68 +69,6 @@ from reachbot.simulation.layout import (
     E_VX, E_VY, E_X, E_Y, N_BODY, N_EE, N_TIP, T_B, T_BDOT, T_THDOT, T_THETA, Y_OMEGA, Y_PHI,
     Y_VX, Y_VY, Y_X, Y_Y, Z_EE,
 )
-
-
-# --- noise --------------------------------------------------------------------------------------
-@jit
-def _next_uniform(rng):
-    """xorshift64* step on ``rng[0]``; a uniform double in (0, 1)."""
-    x = rng[0]
-    x ^= x >> np.uint64(12)
-    x ^= x << np.uint64(25)
-    x ^= x >> np.uint64(27)
-    rng[0] = x
-    y = x * np.uint64(2685821657736338717)
-    return ((y >> np.uint64(11)) + np.uint64(1)) * (1.0 / 9007199254740994.0)
-
-
-@jit
-def fill_normal(rng, sigma, out):
-    """Fill ``out`` (shape (n, 2)) with zero-mean Gaussian samples of deviation ``sigma``
-    (Box-Muller on :func:`_next_uniform`)."""
-    flat = out.reshape(-1)
-    for k in range(0, flat.shape[0], 2):
-        u1 = _next_uniform(rng)
-        u2 = _next_uniform(rng)
-        rad = sigma * math.sqrt(-2.0 * math.log(u1))
-        flat[k] = rad * math.cos(2.0 * math.pi * u2)
-        if k + 1 < flat.shape[0]:
-            flat[k + 1] = rad * math.sin(2.0 * math.pi * u2)
-
-
-def scratch_arrays(n_booms: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The scratch arrays of :func:`run_chunk` for ``n_booms`` booms: ``(pairs, vecs, belief)``."""
-    return (np.zeros((4, n_booms, 2)), np.zeros((7, max(10, n_booms))),
-            np.zeros(n_booms, dtype=np.bool_))
-
-
-def prepare_distribution(method, settings, body, corners, grips, normals, efforts, scratch):
-    """Compile (or load) the force distribution that :func:`run_chunk` calls, before the loop.
-
-    The loop is compiled without numba's reference-counting runtime
-    (:data:`reachbot._jit.jit_loop`); a function it calls that allocates (the QP of
-    :func:`reachbot.control.distribution.stance_distribution_call`) must therefore be compiled in
-    its own context first, for the argument types the loop passes. This calls it once on copies
-    of those arrays (a zero wrench); nothing of the run is changed. ``settings=None`` (``pinv``)
-    needs nothing.
-    """
-    if settings is None:
-        return
-    from reachbot.control.distribution import stance_distribution_call
-
-    pairs, vecs, belief = (a.copy() for a in scratch)
-    stance_distribution_call(method, body.copy(), 1.0, 0.0, corners, grips.copy(), belief,
-                             normals.copy(), settings, 0.0, 0.0, 0.0, pairs[1], pairs[2],
-                             vecs[6], pairs[3], efforts[0].copy())
-
-
-def seed_state(seed: int) -> np.ndarray:
-    """Generator state for ``seed`` (splitmix64 of the seed, never zero)."""
-    z = (int(seed) + 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
-    z ^= z >> 31
-    return np.array([z or 1], dtype=np.uint64)
 
 
 # --- plant derivatives ----------------------------------------------------------------------------
@@ -457,7 +391,7 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
     prm : numpy.ndarray
         Parameter vector.
     method : int
-        :data:`reachbot.control.distribution.METHODS` code.
+        :data:`reachbot.control.methods.METHODS` code.
     coupled : bool
     kp, kd, ee_kp, ee_kd, cmd
         As in :func:`command`.
@@ -504,34 +438,6 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
     status = anchored_efforts(method, body, c, s, corners, grips, mask, normals, settings, wx, wy,
                               wt, r, u, b, x, cmd)
     return status, limited
-
-
-@jit
-def apply_limits(cmd, prm, noise, applied, clip_count):
-    """Clip commands to the actuator limits (if enabled), count clipped actuators, add noise.
-
-    Parameters
-    ----------
-    cmd : numpy.ndarray, shape (n, 2)
-        Commanded efforts.
-    prm : numpy.ndarray
-        Parameter vector.
-    noise : numpy.ndarray, shape (n, 2)
-        Process noise to add after clipping, N and N m.
-    applied : numpy.ndarray, shape (n, 2)
-        Receives the applied efforts.
-    clip_count : numpy.ndarray of int64, shape (n, 2)
-        Incremented where a command was clipped.
-    """
-    for i in range(cmd.shape[0]):
-        for j in range(2):
-            v = cmd[i, j]
-            if prm[P_CLIP] > 0.0:
-                c = clip(v, prm[P_FORCE_LIMIT] if j == 0 else prm[P_TORQUE_LIMIT])
-                if c != v:
-                    clip_count[i, j] += 1
-                v = c
-            applied[i, j] = v + noise[i, j]
 
 
 @jit
@@ -589,28 +495,6 @@ def release_grip(i, body, tip, ee, corners, grips, attached):
     ee[E_VX] = 0.0
     ee[E_VY] = 0.0
     tip_joint_state(body, corners, i, ee[E_X], ee[E_Y], 0.0, 0.0, tip)
-
-
-@jit_cold
-def slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm):
-    """The anchored boom whose grip the applied efforts overload most, or -1.
-
-    The contact force of an anchored (massless) boom is ``x = J^-T tau``
-    (:func:`reachbot.model.grasp.boom_tip_force`); its embedded-cone margin
-    (:func:`reachbot.model.gripper.grip_margin`) below ``-prm[P_SLIP_TOL]`` means the grip lets go.
-    """
-    worst = -prm[P_SLIP_TOL]
-    who = -1
-    for i in range(corners.shape[0]):
-        if attached[i]:
-            b, ux, uy = boom_axis_cs(body[Y_X], body[Y_Y], c, s, corners[i, 0], corners[i, 1],
-                                     grips[i, 0], grips[i, 1])
-            fx, fy = boom_tip_force(ux, uy, b, applied[i, 0], applied[i, 1])
-            m = grip_margin(normals[i, 0], normals[i, 1], -fx, -fy, prm[P_MU], prm[P_ADHESION])
-            if m < worst:
-                worst = m
-                who = i
-    return who
 
 
 # --- state machine ------------------------------------------------------------------------------------
@@ -868,282 +752,179 @@ def _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners, gr
         istate[S_NLOG] += 1
 
 
-@jit_loop
-def run_chunk(n_steps, prm, kp, kd, ee_kp, ee_kd, settings, corners, plan_kind, plan_boom,
-              plan_anchor, plan_wp, plan_final, plan_target, anchor_normals, body, tip, ee, grips,
-              normals, attached, ref_body, efforts, istate, fstate, rng, clip_count, reached_step,
-              log, pairs, vecs, belief):
-    """Run up to ``n_steps`` steps of the closed loop, or until the plan ends or the run fails.
+# --- the planar plant: the hooks of the one closed loop (reachbot.simulation.loop) ----------------
+def h_target_goal(model, data, k, regrasp):
+    # the active target (a re-grasp aims at the lost anchor, kept in grips)
+    if regrasp:
+        free = data.istate[S_FREE]
+        return data.grips[free, 0], data.grips[free, 1], model.plan_target[k, 2]
+    return model.plan_target[k, 0], model.plan_target[k, 1], model.plan_target[k, 2]
 
-    All state lives in the arrays passed in and is updated in place, so a run can be split into
-    chunks (for a progress bar) without changing a bit of its result.
 
-    Grips that let go: the scenario's forced failure (``prm[P_FAIL_*]``, during a body waypoint)
-    or, with ``prm[P_GRIP_RELEASE]``, a grip whose embedded cone the applied efforts exceed. The
-    boom is then free: body and end-effector move together (:func:`coupled_derivative`). For
-    ``prm[P_DETECT_DELAY]`` seconds the controller still believes the boom anchored; then it
-    shares the body wrench among the other three and holds the free tip at its lost anchor with
-    the end-effector PD law. With ``prm[P_REGRASP]`` the boom grips that anchor again once the
-    body waypoint is reached (an end-effector stage that logs ``released`` = the boom), and the
-    plan goes on. A second grip lost, or another boom due to move while one has no grip, ends the
-    run with ``STATUS_GRIP_LOST``.
+def h_geometry(model, data, stage, moving):
+    return loop_trig(stage, model.prm[P_COUPLED] > 0.0, moving, data.body, data.tip, data.ee,
+                     model.corners)
 
-    Parameters
-    ----------
-    n_steps : int
-        Most steps to take in this call.
-    prm : numpy.ndarray, shape (N_PARAMS,)
-    kp, kd, ee_kp, ee_kd : numpy.ndarray, shapes (3,), (3,), (2,), (2,)
-        Controller gains.
-    settings : numpy.ndarray, shape (N_SETTINGS,), or None
-        Force-distribution settings (:func:`reachbot.control.distribution.distribution_settings`);
-        ``None`` for ``pinv``, which then compiles (and caches) a loop without the QP.
-    corners : numpy.ndarray, shape (n, 2)
-    plan_kind, plan_boom, plan_anchor, plan_wp : numpy.ndarray of int64, shape (K,)
-    plan_final : numpy.ndarray of bool, shape (K,)
-    plan_target : numpy.ndarray, shape (K, 3)
-        The plan (:class:`reachbot.planning.waypoints.Plan`).
-    anchor_normals : numpy.ndarray, shape (n_anchors, 2)
-        Wall normal at each anchor (:func:`reachbot.model.gripper.anchor_normals`).
-    body : numpy.ndarray, shape (6,)
-        Body state.
-    tip : numpy.ndarray, shape (4,)
-        Moving (or free) boom's ``(b, theta, b', theta')``.
-    ee : numpy.ndarray, shape (4,)
-        Moving (or free) end-effector's position and velocity in ``C_w`` (coupled motion only).
-    grips : numpy.ndarray, shape (n, 2)
-        Grip points of the anchored booms (a free boom keeps its lost anchor).
-    normals : numpy.ndarray, shape (n, 2)
-        Wall normal at each boom's grip.
-    attached : numpy.ndarray of bool, shape (n,)
-    ref_body : numpy.ndarray, shape (9,)
-        The active (or last) body target: pose, velocity and acceleration.
-    efforts : numpy.ndarray, shape (2, n, 2)
-        Last commanded (``[0]``) and applied (``[1]``) efforts.
-    istate : numpy.ndarray of int64, shape (N_ISTATE,)
-        Integer run state (:mod:`reachbot.simulation.layout`, ``S_*``).
-    fstate : numpy.ndarray, shape (N_FSTATE,)
-        Float run state (``F_*``): what the held body of the frozen end-effector stage violates
-        (momentum removed, unbalanced wrench ignored).
-    rng : numpy.ndarray of uint64, shape (1,)
-        Noise generator state.
-    clip_count : numpy.ndarray of int64, shape (n, 2)
-        Steps on which each actuator was clipped.
-    reached_step : numpy.ndarray of int64, shape (K,)
-        Step at which each target was reached (-1 while not).
-    log : numpy.ndarray, shape (rows, N_COLUMNS)
-        Logged rows (:data:`reachbot.simulation.layout.COLUMNS`); a final row is written when the
-        run ends.
-    pairs : numpy.ndarray, shape (4, n, 2)
-        Scratch (:func:`scratch_arrays`): process noise, grip points relative to the body, boom
-        axes and planned contact forces.
-    vecs : numpy.ndarray, shape (7, >= max(10, n))
-        Scratch: the integrators' stages (rows 0-5) and boom lengths (row 6, first ``n``).
-    belief : numpy.ndarray of bool, shape (n,)
-        Scratch: the booms the controller believes anchored.
 
-    The loop is compiled without numba's reference-counting runtime (:data:`reachbot._jit.jit_loop`),
-    so it allocates nothing: every array it uses is passed in.
+def h_reached(model, data, stage, moving, goal, geo):
+    c, s, ca, sa = geo
+    gx, gy, gphi = goal
+    return _target_reached(stage, moving, data.body, c, s, data.tip, ca, sa, gx, gy, gphi,
+                           model.corners, model.prm)
 
-    Returns
-    -------
-    int
-        The status code after this chunk.
-    """
-    n = corners.shape[0]
-    cmd = efforts[0]
-    applied = efforts[1]
-    noise = pairs[0]
-    r = pairs[1]
-    u = pairs[2]
-    x = pairs[3]
-    k1 = vecs[0]
-    k2 = vecs[1]
-    k3 = vecs[2]
-    k4 = vecs[3]
-    tmp = vecs[4]
-    zc = vecs[5]
-    bl = vecs[6]
-    for i in range(n):
-        noise[i, 0] = 0.0
-        noise[i, 1] = 0.0
-    coupled = prm[P_COUPLED] > 0.0
-    method = int(prm[P_DIST])
-    release_on_slip = prm[P_GRIP_RELEASE] > 0.0
-    fail_boom = int(prm[P_FAIL_BOOM])
-    fail_wp = int(prm[P_FAIL_WP])
-    fail_steps = int(math.ceil(prm[P_FAIL_DELAY] / prm[P_DT] - 1e-9))
-    detect_steps = int(math.ceil(prm[P_DETECT_DELAY] / prm[P_DT] - 1e-9))
-    regrasp_on = prm[P_REGRASP] > 0.0
-    joint_target_k = -1
-    b_d = 0.0
-    th_d = 0.0
-    dstatus = istate[S_DIST_LAST]
-    sigma = prm[P_NOISE]
-    log_every = istate[S_LOG_EVERY]
-    # first logged step at or after the current one (rows fall on multiples of log_every)
-    next_log = ((istate[S_STEP] + log_every - 1) // log_every) * log_every
-    for _ in range(n_steps):
-        if istate[S_STATUS] != STATUS_RUNNING:
-            break
-        k = istate[S_TARGET]
-        step = istate[S_STEP]
-        if step == 0 and k == 0:
-            istate[S_WP_START] = 0
-            _begin_target(plan_kind[0], plan_boom[0], plan_target[0, 0], plan_target[0, 1],
-                          plan_target[0, 2], body, tip, ee, corners, grips, attached, ref_body,
-                          coupled, prm, fstate, istate, step)
-        free = istate[S_FREE]
-        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-        # the active target (a re-grasp aims at the lost anchor, kept in grips)
-        gx = plan_target[k, 0]
-        gy = plan_target[k, 1]
-        gphi = plan_target[k, 2]
-        if regrasp:
-            gx = grips[free, 0]
-            gy = grips[free, 1]
-        c, s, ca, sa = loop_trig(stage, coupled, moving, body, tip, ee, corners)
-        if _target_reached(stage, moving, body, c, s, tip, ca, sa, gx, gy, gphi, corners, prm):
-            close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
-                                          plan_final, regrasp_on, step)
-            if close != CLOSE_NONE:
-                grip_at_tip(moving, body, tip, corners, grips, attached)
-                if close == CLOSE_NEW:
-                    normals[moving, 0] = anchor_normals[plan_anchor[k], 0]
-                    normals[moving, 1] = anchor_normals[plan_anchor[k], 1]
-            free = istate[S_FREE]
-            if event == EV_DONE:
-                _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                         grips, attached, efforts, normals, stage, moving, k, dstatus)
-                break
-            k = istate[S_TARGET]
-            stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-            gx = plan_target[k, 0]
-            gy = plan_target[k, 1]
-            gphi = plan_target[k, 2]
-            if event == EV_LOST:
-                _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                         grips, attached, efforts, normals, stage, moving, k, dstatus)
-                break
-            if regrasp:
-                # re-grasp: the free boom moves back to its lost anchor before the plan goes on
-                gx = grips[free, 0]
-                gy = grips[free, 1]
-            _begin_target(stage, moving, gx, gy, gphi, body, tip, ee, corners, grips, attached,
-                          ref_body, coupled, prm, fstate, istate, step)
-            c, s, ca, sa = loop_trig(stage, coupled, moving, body, tip, ee, corners)
-        if step >= istate[S_MAX_STEPS]:
-            istate[S_STATUS] = STATUS_TIMEOUT
-            _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                     grips, attached, efforts, normals, stage, moving, k, dstatus)
-            break
-        if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
-            # the scenario's grasp failure
-            if attached[fail_boom]:
-                if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
-                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                             grips, attached, efforts, normals, stage, moving, k, dstatus)
-                    break
-                release_grip(fail_boom, body, tip, ee, corners, grips, attached)
-                free = fail_boom
-        # What the controller does: with a free boom in the body stage, it first (until the
-        # loss is detected) believes the boom anchored, then treats it as a moving boom held at
-        # its lost anchor while the other three move the body.
-        ctrl_stage = stage
-        ctrl_boom = moving
-        ctrl_coupled = coupled
-        if stage == BODY and free >= 0:
-            ca = math.cos(body[Y_PHI] + tip[T_THETA])
-            sa = math.sin(body[Y_PHI] + tip[T_THETA])
-        known, unknown = controller_belief(istate, stage, step, detect_steps)
-        if known >= 0:
-            ctrl_stage = END_EFFECTOR
-            ctrl_boom = known
-            ctrl_coupled = True
-        for i in range(n):
-            belief[i] = attached[i] or i == unknown
-        if ctrl_stage == END_EFFECTOR and (ctrl_coupled or regrasp or joint_target_k != k):
-            # The joint target of a tip target moves only with the body.
-            hx = gx
-            hy = gy
-            if stage == BODY:
-                hx = grips[ctrl_boom, 0]
-                hy = grips[ctrl_boom, 1]
-            b_d, th_d = boom_joints_cs(body[Y_X], body[Y_Y], body[Y_PHI], c, s,
-                                       corners[ctrl_boom, 0], corners[ctrl_boom, 1], hx, hy)
-            joint_target_k = k if not (regrasp or stage == BODY) else -1
-        dstatus, limited = command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, ref_body,
-                                         b_d, th_d, corners, grips, belief, normals, settings,
-                                         prm, method, ctrl_coupled, kp, kd, ee_kp, ee_kd, cmd, r,
-                                         u, bl, x)
-        if limited:
-            istate[S_LIMITED] += 1
-            if istate[S_LIMITED_FIRST] < 0:
-                istate[S_LIMITED_FIRST] = step
-        istate[S_DIST_LAST] = dstatus
-        if dstatus != 0:
-            istate[S_DIST_BAD] += 1
-            if istate[S_DIST_FIRST] < 0:
-                istate[S_DIST_FIRST] = step
-        if sigma > 0.0:
-            fill_normal(rng, sigma, noise)
-        apply_limits(cmd, prm, noise, applied, clip_count)
-        if release_on_slip:
-            j = slipping_grip(body, c, s, corners, grips, attached, normals, applied, prm)
-            if j >= 0:
-                istate[S_SLIPS] += 1
-                if not let_go(istate, j, LOST_SLIP, step, stage):
-                    _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                             grips, attached, efforts, normals, stage, moving, k, dstatus)
-                    break
-                release_grip(j, body, tip, ee, corners, grips, attached)
-                free = j
-        if step == next_log:
-            next_log += log_every
-            _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                     grips, attached, efforts, normals, stage, moving, k, dstatus)
-        together = -1          # the free end-effector that moves with the body, if any
+
+def h_close_grip(model, data, moving, k, close):
+    grip_at_tip(moving, data.body, data.tip, model.corners, data.grips, data.attached)
+    if close == CLOSE_NEW:
+        a = model.plan_anchor[k]
+        data.normals[moving, 0] = model.anchor_normals[a, 0]
+        data.normals[moving, 1] = model.anchor_normals[a, 1]
+
+
+def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
+    gx, gy, gphi = goal
+    _begin_target(stage, moving, gx, gy, gphi, data.body, data.tip, data.ee, model.corners,
+                  data.grips, data.attached, data.ref_body, model.prm[P_COUPLED] > 0.0,
+                  model.prm, data.fstate, data.istate, step)
+
+
+def h_release_grip(model, data, i):
+    release_grip(i, data.body, data.tip, data.ee, model.corners, data.grips, data.attached)
+
+
+def h_command(model, data, stage, moving, ctrl_stage, ctrl_boom, regrasp, k, known, unknown, goal,
+             geo):
+    # What the controller does: with a free boom in the body stage, it first (until the loss
+    # is detected) believes the boom anchored, then treats it as a moving boom held at its lost
+    # anchor (coupled: the body moves) while the others move the body.
+    c, s, ca, sa = geo
+    body = data.body
+    tip = data.tip
+    grips = data.grips
+    istate = data.istate
+    fstate = data.fstate
+    prm = model.prm
+    corners = model.corners
+    ctrl_coupled = prm[P_COUPLED] > 0.0 or known >= 0
+    if stage == BODY and istate[S_FREE] >= 0:
+        ca = math.cos(body[Y_PHI] + tip[T_THETA])
+        sa = math.sin(body[Y_PHI] + tip[T_THETA])
+    if ctrl_stage == END_EFFECTOR and (ctrl_coupled or regrasp or istate[S_JOINT_K] != k):
+        # The joint target of a tip target moves only with the body.
+        gx, gy, _ = goal
+        hx = gx
+        hy = gy
         if stage == BODY:
-            together = free
-        elif coupled:
-            together = moving
-        if stage != BODY and not coupled:
-            held_body_imbalance(moving, body, c, s, ca, sa, tip, corners, grips, attached, applied,
-                                fstate, istate, step)
-        if together >= 0:
-            coupled_step(together, body, c, s, ee, tip, corners, grips, attached, applied, prm,
-                         zc, k1, k2, k3, k4, tmp)
-        else:
-            plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
-                       k1, k2, k3, k4, tmp)
-        istate[S_STEP] = step + 1
-        status = STATUS_RUNNING
-        for j in range(N_BODY):
-            if not math.isfinite(body[j]):
-                status = STATUS_DIVERGED
-        for j in range(N_TIP):
-            if not math.isfinite(tip[j]):
-                status = STATUS_DIVERGED
-        if body[Y_VX] * body[Y_VX] + body[Y_VY] * body[Y_VY] > prm[P_MAX_SPEED] ** 2:
+            hx = grips[ctrl_boom, 0]
+            hy = grips[ctrl_boom, 1]
+        fstate[F_JOINT_B], fstate[F_JOINT_TH] = boom_joints_cs(
+            body[Y_X], body[Y_Y], body[Y_PHI], c, s, corners[ctrl_boom, 0], corners[ctrl_boom, 1],
+            hx, hy)
+        istate[S_JOINT_K] = k if not (regrasp or stage == BODY) else -1
+    pairs = data.pairs
+    return command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, data.ref_body,
+                         fstate[F_JOINT_B], fstate[F_JOINT_TH], corners, grips, data.belief,
+                         data.normals, model.settings, prm, int(prm[P_DIST]), ctrl_coupled,
+                         model.kp, model.kd, model.ee_kp, model.ee_kd, data.efforts[0], pairs[0],
+                         pairs[1], data.vecs[6], pairs[2])
+
+
+def h_grip_frame(model, data, geo):
+    c, s, _, _ = geo
+    return c, s
+
+
+def h_grip_margin(model, data, frame, i):
+    # the contact force of an anchored (massless) boom is x = J^-T tau
+    # (reachbot.model.grasp.boom_tip_force); its embedded-cone margin (model.gripper.grip_margin)
+    c, s = frame
+    body = data.body
+    corners = model.corners
+    grips = data.grips
+    applied = data.efforts[1]
+    b, ux, uy = boom_axis_cs(body[Y_X], body[Y_Y], c, s, corners[i, 0], corners[i, 1],
+                             grips[i, 0], grips[i, 1])
+    fx, fy = boom_tip_force(ux, uy, b, applied[i, 0], applied[i, 1])
+    return grip_margin(data.normals[i, 0], data.normals[i, 1], -fx, -fy, model.prm[P_MU],
+                       model.prm[P_ADHESION])
+
+
+def h_log_row(model, data, stage, moving, k, goal):
+    gx, gy, _ = goal
+    istate = data.istate
+    _log_now(data.log, istate, model.prm, model.plan_wp, gx, gy, data.body, data.ref_body,
+             data.tip, model.corners, data.grips, data.attached, data.efforts, data.normals,
+             stage, moving, k, istate[S_DIST_LAST])
+
+
+def h_plant_step(model, data, stage, moving, geo):
+    c, s, ca, sa = geo
+    prm = model.prm
+    istate = data.istate
+    body = data.body
+    tip = data.tip
+    corners = model.corners
+    grips = data.grips
+    attached = data.attached
+    applied = data.efforts[1]
+    vecs = data.vecs
+    coupled = prm[P_COUPLED] > 0.0
+    together = -1          # the free end-effector that moves with the body, if any
+    if stage == BODY:
+        together = istate[S_FREE]
+    elif coupled:
+        together = moving
+    if stage != BODY and not coupled:
+        held_body_imbalance(moving, body, c, s, ca, sa, tip, corners, grips, attached, applied,
+                            data.fstate, istate, istate[S_STEP])
+    if together >= 0:
+        coupled_step(together, body, c, s, data.ee, tip, corners, grips, attached, applied, prm,
+                     vecs[5], vecs[0], vecs[1], vecs[2], vecs[3], vecs[4])
+    else:
+        plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
+                   vecs[0], vecs[1], vecs[2], vecs[3], vecs[4])
+
+
+def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
+    body = data.body
+    tip = data.tip
+    prm = model.prm
+    status = STATUS_RUNNING
+    for j in range(N_BODY):
+        if not math.isfinite(body[j]):
             status = STATUS_DIVERGED
-        at_row = step + 1 == next_log
-        if status == STATUS_RUNNING and (stage != BODY or free >= 0 or at_row):
-            # Boom lengths: a free boom every step, the anchored ones at every logged row (a
-            # held body does not move them).
-            for i in range(n):
-                if attached[i]:
-                    if not at_row or (stage != BODY and not coupled):
-                        continue
-                    b, _, _ = boom_axis(body[Y_X], body[Y_Y], body[Y_PHI], corners[i, 0],
-                                        corners[i, 1], grips[i, 0], grips[i, 1])
-                else:
-                    b = tip[T_B]
-                if b > prm[P_B_MAX] or b < prm[P_B_MIN]:
-                    status = STATUS_BOOM_RANGE
-                    istate[S_FAIL_BOOM] = i
-        if status != STATUS_RUNNING:
-            istate[S_STATUS] = status
-            _log_now(log, istate, prm, plan_wp, gx, gy, body, ref_body, tip, corners,
-                     grips, attached, efforts, normals, stage, moving, k, dstatus)
-            break
-    return istate[S_STATUS]
+    for j in range(N_TIP):
+        if not math.isfinite(tip[j]):
+            status = STATUS_DIVERGED
+    if body[Y_VX] * body[Y_VX] + body[Y_VY] * body[Y_VY] > prm[P_MAX_SPEED] ** 2:
+        status = STATUS_DIVERGED
+    coupled = prm[P_COUPLED] > 0.0
+    attached = data.attached
+    if status == STATUS_RUNNING and (stage != BODY or data.istate[S_FREE] >= 0 or at_row):
+        # Boom lengths: a free boom every step, the anchored ones at every logged row (a
+        # held body does not move them).
+        corners = model.corners
+        grips = data.grips
+        for i in range(corners.shape[0]):
+            if attached[i]:
+                if not at_row or (stage != BODY and not coupled):
+                    continue
+                b, _, _ = boom_axis(body[Y_X], body[Y_Y], body[Y_PHI], corners[i, 0],
+                                    corners[i, 1], grips[i, 0], grips[i, 1])
+            else:
+                b = tip[T_B]
+            if b > prm[P_B_MAX] or b < prm[P_B_MIN]:
+                status = STATUS_BOOM_RANGE
+                data.istate[S_FAIL_BOOM] = i
+    return status
+
+
+def h_measure(model, data):
+    # our plant's state is the data itself
+    return None
+
+
+#: The planar plant's hooks (see :mod:`reachbot.simulation.loop`), shared with the planar
+#: MuJoCo plant where the physics is the same.
+PLANAR_HOOKS = hooks_in(globals())
+register(Model2, **PLANAR_HOOKS)

@@ -1,7 +1,9 @@
-"""The compiled spatial simulation loop: waypoint state machine, SE(3) control, RK4, log.
+"""The 3D plant: SE(3) control, RK4, log, compiled, and its hooks of the one closed loop.
 
 The 3D counterpart of :mod:`reachbot.simulation.kernel`, for a robot with any number of booms on
-two-axis shoulders (:mod:`reachbot.model.spatial`). One step of length ``dt``:
+two-axis shoulders (:mod:`reachbot.model.spatial`): what is spatial in the loop of
+:func:`reachbot.simulation.loop.run_loop`, registered for :class:`reachbot.simulation.model.
+Model3`. One step of length ``dt``:
 
 1. If the active target is reached (body: position within ``P_POS_TOL`` and slower than
    ``P_SPEED_TOL``, attitude error angle within ``P_ANG_TOL`` and angular speed below
@@ -10,7 +12,9 @@ two-axis shoulders (:mod:`reachbot.model.spatial`). One step of length ``dt``:
    go (its tip starts at rest at the old grip); finishing one grips where the tip is. The
    decisions (and those of grasp failure, detection and re-grasp below) are the planar loop's,
    shared in :mod:`reachbot.simulation.state_machine`.
-   The scenario's grasp failure, if due, lets a grip go (see :func:`run_chunk3`).
+   The scenario's grasp failure, if due, lets a grip go (the shared step order is
+   :func:`reachbot.simulation.loop.run_loop`'s; this module is the 3D plant's hooks of it,
+   :data:`SPATIAL_HOOKS`).
 2. Compute the commands (zero-order hold over the step, :mod:`reachbot.control.spatial`): the
    computed-torque wrench shared among the anchored booms by ``H^dagger`` (the paper's) or the
    effort-weighted distribution; in an end-effector
@@ -34,10 +38,11 @@ import math
 
 import numpy as np
 
-from reachbot._jit import jit, jit_cold, jit_loop
+from reachbot._jit import jit, jit_cold
 from reachbot.control.limits import clip
 from reachbot.control.distribution3d import anchored_forces3
-from reachbot.control.spatial import WEIGHTED3, contact_compliance, desired_wrench3, ee_pd_efforts
+from reachbot.control.methods import WEIGHTED
+from reachbot.control.spatial import contact_compliance, desired_wrench3, ee_pd_efforts
 from reachbot.model.spatial import (
     body_angular_acceleration, boom_frame, boom_local, boom_triad, joint_efforts, joint_rates,
     normalize_quat, quat_rate, quat_to_matrix, shoulder_axes, shoulder_world, tip_force,
@@ -45,15 +50,14 @@ from reachbot.model.spatial import (
 )
 from reachbot.model.gripper import grip_margin3
 from reachbot.model.structure import boom_fos
-from reachbot.simulation.kernel import fill_normal
+from reachbot.simulation.loop import apply_limits, hooks_in, register
+from reachbot.simulation.model import Model3
+from reachbot.simulation.noise import fill_normal
 from reachbot.simulation.layout import (
     BODY, END_EFFECTOR,
     LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
 )
-from reachbot.simulation.state_machine import (
-    CLOSE_NEW, CLOSE_NONE, EV_DONE, EV_LOST, active_target, controller_belief, failure_due,
-    let_go, target_reached,
-)
+from reachbot.simulation.state_machine import CLOSE_NEW
 from reachbot.simulation.layout3d import (
     B3_ATTACHED, B3_AZ, B3_FOS, B3_GRIP_MARGIN, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ,
     B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_FOS, C3_FOS_BOOM, C3_FOS_MODE, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X,
@@ -318,7 +322,7 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
     w[4] += t1
     w[5] += t2
     method = int(prm[P_DIST])
-    weighted = method == WEIGHTED3
+    weighted = method == WEIGHTED
     C = bs[:, 3:6, :]
     for i in range(n):
         if not attached[i]:
@@ -347,26 +351,11 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
 
 
 @jit
-def apply_limits3(cmd, limits, clip_on, noise, applied, clip_count):
-    """Clip each command to its joint's limit (if ``clip_on``), count clipped actuators, add
-    noise. Shapes ``(n, 3)``; ``clip_count`` is int64."""
-    for i in range(cmd.shape[0]):
-        for j in range(3):
-            v = cmd[i, j]
-            if clip_on:
-                cl = clip(v, limits[i, j])
-                if cl != v:
-                    clip_count[i, j] += 1
-                v = cl
-            applied[i, j] = v + noise[i, j]
-
-
-@jit
 def command_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief, limits, prm,
                  rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs, settings,
                  normals, qlim, work):
     """The controller's part of one step: the commands (:func:`command3_with`, with ``belief``
-    the booms the controller believes anchored), then limits and noise (:func:`apply_limits3`).
+    the booms the controller believes anchored), then limits and noise (:func:`reachbot.simulation.loop.apply_limits`).
     Returns the distribution's status."""
     status = command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief,
                            limits, prm, m33[0], m33[1], m33[2], c, vec6[0], M, vec6[1], x, bs,
@@ -374,7 +363,7 @@ def command_step(stage, moving, z, ref, tip_ref, shoulders, axes, grips, belief,
     sigma = prm[P_NOISE]
     if sigma > 0.0:
         fill_normal(rng, sigma, noise)
-    apply_limits3(cmd, limits, prm[P_CLIP] > 0.0, noise, applied, clip_count)
+    apply_limits(cmd, limits, prm[P_CLIP] > 0.0, noise, applied, clip_count)
     return status
 
 
@@ -394,15 +383,15 @@ def control_step(stage, moving, free, z, ref, tip_ref, shoulders, axes, grips, a
                  limits, prm, rng, noise, cmd, applied, clip_count, m33, c, vec6, M, x, bs,
                  stages, settings, normals, qlim, work):
     """One closed-loop step without the state machine: :func:`command_step` then
-    :func:`plant_step3`. (The tests' comparison with the NumPy oracle uses it; the loop of
-    :func:`run_chunk3` calls the two halves, with the slip test between them.)
+    :func:`plant_step3`. (The tests' comparison with the NumPy oracle uses it; the one loop
+    calls the two halves through the 3D plant's hooks, with the slip test between them.)
 
     ``stage, moving`` are what the controller acts on and ``belief`` the booms it believes
     anchored; ``attached`` the booms that are, and ``free`` the boom without a grip whose
     end-effector the plant integrates (-1: none). In a plain step ``belief`` is ``attached``
     and ``free`` the moving boom of an end-effector stage; after a grip lets go in a body stage
     ``free`` is that boom, and ``belief`` still holds it until the loss is detected. Scratch as
-    in :func:`run_chunk3`, ``settings, normals, qlim, work`` as in :func:`command3_with`.
+    in :class:`reachbot.simulation.model.Data3`, ``settings, normals, qlim, work`` as in :func:`command3_with`.
     Returns the distribution's status.
 
     (Fewer than 30 arguments: CPython 3.11 passes a call with more as ``*args``, which numba
@@ -443,29 +432,6 @@ def _grip_margin(i, z, R, shoulders, axes, grips, normals, applied, prm, c, W, t
     fx, fy, fz = tip_force(tri, b, cb, applied[i, 0], applied[i, 1], applied[i, 2])
     return grip_margin3(normals[i, 0], normals[i, 1], normals[i, 2], -fx, -fy, -fz, prm[P_MU],
                         prm[P_ADHESION])
-
-
-@jit_cold
-def slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W, tri, c):
-    """The anchored boom whose grip the applied efforts overload most, or -1.
-
-    The rock's force on an anchored (massless) boom's end-effector is ``-J^{-T} tau``
-    (:func:`reachbot.model.spatial.tip_force`); its cone margin
-    (:func:`reachbot.model.gripper.grip_margin3`, the anchor's normal, ``prm[P_MU]``,
-    ``prm[P_ADHESION]``) below ``-prm[P_SLIP_TOL]`` means the grip lets go. ``R, W, tri``
-    (3, 3) and ``c`` (3,) are scratch.
-    """
-    quat_to_matrix(z[Y_Q:Y_Q + 4], R)
-    worst = -prm[P_SLIP_TOL]
-    who = -1
-    for i in range(shoulders.shape[0]):
-        if not attached[i]:
-            continue
-        m = _grip_margin(i, z, R, shoulders, axes, grips, normals, applied, prm, c, W, tri)
-        if m < worst:
-            worst = m
-            who = i
-    return who
 
 
 @jit
@@ -651,226 +617,116 @@ def _booms_in_range(shoulders, attached, moving, ranges, bs):
     return -1
 
 
-@jit_loop
-def run_chunk3(n_steps, prm, shoulders, axes, ranges, limits, plan_kind, plan_boom, plan_wp,
-               plan_final, plan_target, z, grips, attached, ref, tip_ref, efforts, istate, rng,
-               clip_count, reached_step, log, m33, vec3, vec6, m66, x, bs, stages, settings,
-               plan_anchor, anchor_normals, normals, qlim, work, belief):
-    """Run up to ``n_steps`` steps, or until the plan ends or the run fails.
-
-    All state lives in the arrays passed in and is updated in place, so a run split into chunks
-    (for a progress bar) gives the same bits.
-
-    Parameters
-    ----------
-    n_steps : int
-    prm : numpy.ndarray, shape (N_PARAMS,)
-        :data:`reachbot.simulation.layout3d.PARAMS`.
-    shoulders : numpy.ndarray, shape (n, 3)
-    axes : numpy.ndarray, shape (n, 3, 3)
-    ranges : numpy.ndarray, shape (n, 3, 2)
-        Joint ranges ``[lo, hi]`` of ``(alpha, beta, b)`` (the run checks the length and the
-        elevation's distance from the pole).
-    limits : numpy.ndarray, shape (n, 3)
-        Effort limits.
-    plan_kind, plan_boom, plan_wp : numpy.ndarray of int64, shape (K,)
-    plan_final : numpy.ndarray of bool, shape (K,)
-    plan_target : numpy.ndarray, shape (K, 7)
-        Body target ``(p, q)`` or tip target ``(x, y, z, 0, 0, 0, 0)``.
-    z : numpy.ndarray, shape (19,)
-        Plant state.
-    grips : numpy.ndarray, shape (n, 3)
-    attached : numpy.ndarray of bool, shape (n,)
-    ref : numpy.ndarray, shape (7,)
-        Active (or last) body target.
-    tip_ref : numpy.ndarray, shape (3,)
-        Active tip target.
-    efforts : numpy.ndarray, shape (3, n, 3)
-        Commanded, applied efforts and process noise.
-    istate : numpy.ndarray of int64, shape (N_ISTATE,)
-    rng : numpy.ndarray of uint64, shape (1,)
-    clip_count : numpy.ndarray of int64, shape (n, 3)
-    reached_step : numpy.ndarray of int64, shape (K,)
-    log : numpy.ndarray, shape (rows, n_columns(n))
-    m33 : numpy.ndarray, shape (3, 3, 3)
-        Scratch (R, W, triad).
-    vec3, vec6 : numpy.ndarray, shapes (1, 3), (2, 6)
-        Scratch.
-    m66 : numpy.ndarray, shape (6, 6)
-        Scratch.
-    x : numpy.ndarray, shape (n, 3)
-        Planned contact forces.
-    bs : numpy.ndarray, shape (n, 7, 3)
-        Per-boom scratch of :func:`command3`.
-    stages : numpy.ndarray, shape (5, 19)
-        Integrator scratch.
-    settings : numpy.ndarray or None
-        Distribution settings of ``pretension`` and ``qp``; ``None`` compiles (and caches) the
-        loop without them.
-    plan_anchor : numpy.ndarray of int64, shape (K,)
-        New anchor on the final target of each end-effector move (-1 otherwise).
-    anchor_normals : numpy.ndarray, shape (n_anchors, 3)
-        Surface normal at each anchor.
-    normals : numpy.ndarray, shape (n, 3)
-        Normal at each boom's grip (updated when a boom grips a new anchor).
-    qlim : numpy.ndarray, shape (n, 3)
-        Effort limits the QP respects.
-    work : tuple or None
-        :func:`reachbot.control.distribution3d.scratch3d` (``None`` with ``settings``).
-    belief : numpy.ndarray of bool, shape (n,)
-        Scratch: the booms the controller believes anchored.
-
-    The waypoint state machine is the planar loop's (:mod:`reachbot.simulation.state_machine`):
-    the scenario's forced failure (``prm[P3_FAIL_*]``) or, with ``prm[P_GRIP_RELEASE]``, a grip
-    whose cone the applied efforts exceed (:func:`slipping_grip3`) lets a grip go in a body
-    stage; the boom's end-effector then moves with the body in the plant state (as a moving
-    one does). For ``prm[P_DETECT_DELAY]`` s the controller still believes it anchored, then
-    shares the body wrench among the others and holds the free tip at its lost anchor; with
-    ``prm[P_REGRASP]`` the boom grips that anchor again once the body waypoint is reached. A
-    second grip lost, or the plan moving another boom meanwhile, ends the run with
-    ``STATUS_GRIP_LOST``.
-
-    Returns
-    -------
-    int
-        The status after this chunk.
-    """
-    n = shoulders.shape[0]
-    cmd = efforts[0]
-    applied = efforts[1]
-    noise = efforts[2]
-    R = m33[0]
-    W = m33[1]
-    tri = m33[2]
-    c = vec3[0]
-    dt = prm[P_DT]
-    log_every = istate[S_LOG_EVERY]
-    next_log = ((istate[S_STEP] + log_every - 1) // log_every) * log_every
-    vmax = prm[P_MAX_SPEED]
-    release_on_slip = prm[P_GRIP_RELEASE] > 0.0
-    regrasp_on = prm[P_REGRASP] > 0.0
-    fail_boom = int(prm[P_FAIL_BOOM])
-    fail_wp = int(prm[P_FAIL_WP])
-    fail_steps = int(math.ceil(prm[P_FAIL_DELAY] / dt - 1e-9))
-    detect_steps = int(math.ceil(prm[P_DETECT_DELAY] / dt - 1e-9))
-    for _ in range(n_steps):
-        if istate[S_STATUS] != STATUS_RUNNING:
-            break
-        step = istate[S_STEP]
-        stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-        # 1. target switching (sm: the shared state machine; here only the grippers and tips)
-        if _reached(stage, z, ref, tip_ref, prm):
-            k = istate[S_TARGET]
-            close, event = target_reached(istate, reached_step, plan_kind, plan_boom, plan_wp,
-                                          plan_final, regrasp_on, step)
-            if close != CLOSE_NONE:
-                _grip_at_tip3(moving, z, grips, attached, istate)
-                if close == CLOSE_NEW:
-                    for j in range(3):
-                        normals[moving, j] = anchor_normals[plan_anchor[k], j]
-            if event == EV_DONE or event == EV_LOST:
-                break
-            stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-            _enter_target3(stage, moving, regrasp, istate[S_TARGET], plan_target, z, grips,
-                           attached, ref, tip_ref, istate)
-        k = istate[S_TARGET]
-        # the step limit, as in the plane: after target switching, so that a target reached on
-        # the last state ends the run done
-        if step >= istate[S_MAX_STEPS]:
-            istate[S_STATUS] = STATUS_TIMEOUT
-            break
-        # 2. the scenario's grasp failure
-        if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
-            if attached[fail_boom]:
-                if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
-                    break
-                _free_tip(fail_boom, z, grips, attached, istate)
-        # 3. what the controller acts on: with a free boom in a body stage it believes the boom
-        # anchored until the loss is detected, then holds the free tip at its lost anchor (an
-        # end-effector law) while the other booms carry the body
-        ctrl_stage = stage
-        ctrl_boom = moving
-        known, unknown = controller_belief(istate, stage, step, detect_steps)
-        if known >= 0:
-            ctrl_stage = END_EFFECTOR
-            ctrl_boom = known
-            for j in range(3):
-                tip_ref[j] = grips[known, j]
-        for i in range(n):
-            belief[i] = attached[i] or i == unknown
-        dstatus = command_step(ctrl_stage, ctrl_boom, z, ref, tip_ref, shoulders, axes, grips,
-                               belief, limits, prm, rng, noise, cmd, applied, clip_count, m33, c,
-                               vec6, m66, x, bs, settings, normals, qlim, work)
-        if dstatus != 0:
-            if istate[S_DIST_BAD] == 0:
-                istate[S_DIST_FIRST] = step
-            istate[S_DIST_BAD] += 1
-        if unknown >= 0:   # the real boom ends at its free end-effector, not at the anchor
-            _free_boom_geometry(unknown, z, R, shoulders, axes, bs, c, W, tri)
-        # 4. a grip whose cone the applied efforts exceed lets go
-        if release_on_slip:
-            j = slipping_grip3(z, shoulders, axes, grips, attached, normals, applied, prm, R, W,
-                               tri, c)
-            if j >= 0:
-                istate[S_SLIPS] += 1
-                if not let_go(istate, j, LOST_SLIP, step, stage):
-                    break
-                _free_tip(j, z, grips, attached, istate)
-        # the log row of this step, as in the plane: the state before the step and the efforts
-        # applied over it (after command, limits, noise and the slip test)
-        if step >= next_log:
-            row = istate[S_NLOG]
-            if row < log.shape[0]:
-                _log_row3(log[row], step * dt, stage, istate[S3_MOVING], plan_wp[k], k, z, ref,
-                          tip_ref, shoulders, axes, grips, attached, cmd, applied, prm, R, W, tri,
-                          c)
-                _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, applied, prm,
-                            R, W, tri, c)
-                istate[S_NLOG] = row + 1
-            next_log += log_every
-        # 5. the plant
-        plant_step3(z, shoulders, axes, grips, attached, applied, istate[S3_MOVING], prm, R,
-                    stages)
-        istate[S_STEP] = step + 1
-        # failure checks, in the plane's order: a state no longer finite or too fast (diverged
-        # wins), then a boom the controller found out of range
-        ok = True
-        for j in range(z.shape[0]):
-            if not math.isfinite(z[j]):
-                ok = False
-        speed2 = z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2]
-        if not ok or speed2 > vmax * vmax:
-            istate[S_STATUS] = STATUS_DIVERGED
-            break
-        bad = _booms_in_range(shoulders, belief, ctrl_boom if ctrl_stage == END_EFFECTOR else -1,
-                              ranges, bs)
-        if bad >= 0:
-            istate[S_FAIL_BOOM] = bad
-            istate[S_STATUS] = STATUS_BOOM_RANGE
-            break
-    return istate[S_STATUS]
+# --- the 3D plant: the hooks of the one closed loop (reachbot.simulation.loop) --------------------
+def h_target_goal(model, data, k, regrasp):
+    # the body and tip targets live in the data (ref, tip_ref), set when a target is entered
+    return ()
 
 
-@jit_cold
-def final_row3(log, istate, prm, plan_kind, plan_wp, shoulders, axes, z, grips, attached, ref,
-               tip_ref, efforts, normals):
-    """Log the final state once the run has ended (a row past the last regular one)."""
+def h_geometry(model, data, stage, moving):
+    # the rotation and boom geometry are computed by the command, once per step
+    return ()
+
+
+def h_reached(model, data, stage, moving, goal, geo):
+    return _reached(stage, data.z, data.ref, data.tip_ref, model.prm)
+
+
+def h_close_grip(model, data, moving, k, close):
+    _grip_at_tip3(moving, data.z, data.grips, data.attached, data.istate)
+    if close == CLOSE_NEW:
+        a = model.plan_anchor[k]
+        for j in range(3):
+            data.normals[moving, j] = model.anchor_normals[a, j]
+
+
+def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
+    _enter_target3(stage, moving, regrasp, k, model.plan_target, data.z, data.grips,
+                   data.attached, data.ref, data.tip_ref, data.istate)
+
+
+def h_release_grip(model, data, i):
+    _free_tip(i, data.z, data.grips, data.attached, data.istate)
+
+
+def h_command(model, data, stage, moving, ctrl_stage, ctrl_boom, regrasp, k, known, unknown,
+              goal, geo):
+    # once the controller knows of a lost grip, it holds the free tip at its lost anchor
+    if known >= 0:
+        for j in range(3):
+            data.tip_ref[j] = data.grips[known, j]
+    m33 = data.m33
+    vec6 = data.vec6
+    c = data.vec3[0]
+    status = command3_with(ctrl_stage, ctrl_boom, data.z, data.ref, data.tip_ref,
+                           model.shoulders, model.axes, data.grips, data.belief, model.limits,
+                           model.prm, m33[0], m33[1], m33[2], c, vec6[0], data.m66, vec6[1],
+                           data.x, data.bs, data.efforts[0], model.settings, data.normals,
+                           model.qlim, data.work)
+    if unknown >= 0:   # the real boom ends at its free end-effector, not at the anchor
+        _free_boom_geometry(unknown, data.z, m33[0], model.shoulders, model.axes, data.bs, c,
+                            m33[1], m33[2])
+    return status, False
+
+
+def h_grip_frame(model, data, geo):
+    # R(q) of the body, shared by every grip's margin
+    quat_to_matrix(data.z[Y_Q:Y_Q + 4], data.m33[0])
+    return ()
+
+
+def h_grip_margin(model, data, frame, i):
+    m33 = data.m33
+    return _grip_margin(i, data.z, m33[0], model.shoulders, model.axes, data.grips,
+                        data.normals, data.efforts[1], model.prm, data.vec3[0], m33[1], m33[2])
+
+
+def h_log_row(model, data, stage, moving, k, goal):
+    istate = data.istate
     row = istate[S_NLOG]
-    if row >= log.shape[0]:
-        return
-    k = min(istate[S_TARGET], plan_kind.shape[0] - 1)
-    R, W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    _log_row3(log[row], istate[S_STEP] * prm[P_DT], plan_kind[k], istate[S3_MOVING],
-              plan_wp[k], k, z, ref, tip_ref, shoulders, axes, grips, attached, efforts[0],
-              efforts[1], prm, R, W, tri, c)
-    _log_grips3(log[row], z, shoulders, axes, grips, attached, normals, efforts[1], prm, R, W,
-                tri, c)
-    istate[S_NLOG] = row + 1
+    if row < data.log.shape[0]:
+        m33 = data.m33
+        c = data.vec3[0]
+        _log_row3(data.log[row], istate[S_STEP] * model.prm[P_DT], stage, istate[S3_MOVING],
+                  model.plan_wp[k], k, data.z, data.ref, data.tip_ref, model.shoulders,
+                  model.axes, data.grips, data.attached, data.efforts[0], data.efforts[1],
+                  model.prm, m33[0], m33[1], m33[2], c)
+        _log_grips3(data.log[row], data.z, model.shoulders, model.axes, data.grips,
+                    data.attached, data.normals, data.efforts[1], model.prm, m33[0], m33[1],
+                    m33[2], c)
+        istate[S_NLOG] = row + 1
 
 
-def scratch3(n_booms: int) -> dict:
-    """Scratch arrays of :func:`run_chunk3` for ``n_booms`` booms."""
-    return {"m33": np.zeros((3, 3, 3)), "vec3": np.zeros((1, 3)), "vec6": np.zeros((2, 6)),
-            "m66": np.zeros((6, 6)), "x": np.zeros((n_booms, 3)),
-            "bs": np.zeros((n_booms, 7, 3)),
-            "stages": np.zeros((5, N_STATE)), "belief": np.zeros(n_booms, dtype=np.bool_)}
+def h_plant_step(model, data, stage, moving, geo):
+    plant_step3(data.z, model.shoulders, model.axes, data.grips, data.attached,
+                data.efforts[1], data.istate[S3_MOVING], model.prm, data.m33[0], data.stages)
+
+
+def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
+    # a state no longer finite or too fast (diverged wins), then a boom the controller found
+    # out of range
+    z = data.z
+    vmax = model.prm[P_MAX_SPEED]
+    ok = True
+    for j in range(z.shape[0]):
+        if not math.isfinite(z[j]):
+            ok = False
+    speed2 = z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2]
+    if not ok or speed2 > vmax * vmax:
+        return STATUS_DIVERGED
+    bad = _booms_in_range(model.shoulders, data.belief,
+                          ctrl_boom if ctrl_stage == END_EFFECTOR else -1, model.ranges, data.bs)
+    if bad >= 0:
+        data.istate[S_FAIL_BOOM] = bad
+        return STATUS_BOOM_RANGE
+    return STATUS_RUNNING
+
+
+def h_measure(model, data):
+    return None
+
+
+#: The 3D plant's hooks (see :mod:`reachbot.simulation.loop`), shared with the 3D MuJoCo plant
+#: where the physics is the same.
+SPATIAL_HOOKS = hooks_in(globals())
+register(Model3, **SPATIAL_HOOKS)

@@ -301,8 +301,7 @@ COMMON_PARAMS = (
     Slot("P_DT", 1, "s", "time step", source="sim.dt"),
     Slot("P_INTEGRATOR", 1, "", "0 RK4, 1 explicit Euler"),
     Slot("P_CLIP", 1, "", "1.0 clips commands to the limits", source="controller.clip"),
-    Slot("P_DIST", 1, "", "force distribution code (reachbot.control.distribution.METHODS; "
-         "in 3D reachbot.control.spatial.METHODS3)"),
+    Slot("P_DIST", 1, "", "force distribution code (reachbot.control.methods.METHODS)"),
     Slot("P_MASS", 1, "kg", "modelled body mass", source="robot.body_mass"),
     Slot("P_MASS_TRUE", 1, "kg", "plant body mass"),
     Slot("P_EE_MASS", 1, "kg", "end-effector mass", source="robot.end_effector_mass"),
@@ -368,6 +367,9 @@ RUN_STATE = (
          "before it)"),
     Slot("S_LOST_CAUSE", 1, "", "why the run ended with a lost stance: see LOST_*"),
     Slot("S_RELEASE_CAUSE", 1, "", "why the first grip let go: LOST_SLIP or LOST_FORCED (0: none)"),
+    Slot("S_NEXT_LOG", 1, "", "the next step to log (rows fall on multiples of S_LOG_EVERY)"),
+    Slot("S_LIMITED", 1, "", "steps on which a free boom's command was limited to its strength"),
+    Slot("S_LIMITED_FIRST", 1, "", "first such step (-1: none)", -1),
 )
 
 # --- log columns both dimensions write, with one meaning -----------------------------------------
@@ -444,8 +446,8 @@ PARAMS = COMMON_PARAMS + (
 
 #: The planar run state: :data:`RUN_STATE`, then what only the planar loop keeps.
 ISTATE = RUN_STATE + (
-    Slot("S_LIMITED", 1, "", "steps on which a free boom's command was limited to its strength"),
-    Slot("S_LIMITED_FIRST", 1, "", "first such step (-1: none)", -1),
+    Slot("S_JOINT_K", 1, "", "the tip target whose joint target F_JOINT_B, F_JOINT_TH is held "
+         "(-1: none; recomputed each step while the body moves)", -1),
     Slot("S_STOPS", 1, "", "held body (frozen stage): times a moving body was stopped in one step"),
     Slot("S_STOP_MAX_STEP", 1, "", "step of the largest momentum so removed (-1: none)", -1),
     Slot("S_UNBAL_F_STEP", 1, "", "step of the largest unbalanced force ignored while held "
@@ -454,7 +456,7 @@ ISTATE = RUN_STATE + (
          "(-1: none)", -1),
 )
 
-# --- float run state: what the held body (sim.end_effector_stage = "frozen") violates ----------
+# --- float run state: what the held body (frozen stage) violates, and the joint target -------
 FSTATE = (
     Slot("F_MOMENTUM", 1, "N s", "sum of |m v| removed by stopping the body"),
     Slot("F_ANG_MOMENTUM", 1, "N m s", "sum of |I omega| removed"),
@@ -462,6 +464,9 @@ FSTATE = (
     Slot("F_ANG_MOMENTUM_MAX", 1, "N m s", "the largest single removal of |I omega|"),
     Slot("F_UNBAL_FORCE", 1, "N", "the largest |resultant force| on the held body, ignored"),
     Slot("F_UNBAL_MOMENT", 1, "N m", "the largest |resultant moment| on the held body, ignored"),
+    # the end-effector law's joint target, kept over a held-body move (S_JOINT_K)
+    Slot("F_JOINT_B", 1, "m", "the moving boom's joint target: length"),
+    Slot("F_JOINT_TH", 1, "rad", "the moving boom's joint target: angle in the body frame"),
 )
 
 # --- the plant state vectors (float64) ----------------------------------------------------------

@@ -19,7 +19,7 @@ from reachbot.simulation.layout import (
     register,
 )
 
-# --- parameter vector (float64, reachbot.simulation.runner3d.parameter_vector) ------------------
+# --- parameter vector (float64, reachbot.simulation.model.parameter_vector) ------------------
 PARAMS = COMMON_PARAMS + (
     Slot("P3_INERTIA", 9, "kg m^2", "modelled inertia tensor, body frame, row-major",
          source="robot.inertia"),

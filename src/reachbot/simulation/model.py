@@ -29,9 +29,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from reachbot.control.distribution import METHODS, distribution_settings
-from reachbot.control.distribution3d import METHODS3_QP, scratch3d
-from reachbot.control.spatial import METHODS3
+from reachbot.control.distribution import distribution_settings
+from reachbot.control.methods import METHODS
+from reachbot.control.distribution3d import scratch3d
 from reachbot.model.gripper import anchor_normals
 from reachbot.model.spatial import shoulder_frame
 from reachbot.planning.waypoints import Plan, plan_waypoints
@@ -39,8 +39,7 @@ from reachbot.planning.waypoints3d import anchor_normals3, plan_waypoints3
 from reachbot.scenario.limits import check_sim_size
 from reachbot.simulation import layout as L
 from reachbot.simulation import layout3d as L3
-from reachbot.simulation.kernel import prepare_distribution, scratch_arrays, seed_state
-from reachbot.simulation.kernel3d import scratch3
+from reachbot.simulation.noise import seed_state
 from reachbot.simulation.layout import BODY, count
 
 MAX_BODY_SPEED = 50.0  # m/s: far beyond anything 20 N can give a robot; beyond it, divergence
@@ -79,13 +78,13 @@ def declared_parameters(layout, scenario) -> np.ndarray:
     return prm
 
 
-def common_parameters(scenario, prm: np.ndarray, methods: dict) -> None:
+def common_parameters(scenario, prm: np.ndarray) -> None:
     """Set the computed slots of :data:`reachbot.simulation.layout.COMMON_PARAMS` (in place):
-    integrator and distribution codes (``methods``: the dimension's name-to-code table), plant
+    integrator and distribution codes (:data:`reachbot.control.methods.METHODS`), plant
     mass, divergence speed, the forced grip failure and the boom section."""
     r, c, sim, f = scenario.robot, scenario.controller, scenario.sim, scenario.failure
     prm[L.P_INTEGRATOR] = {"rk4": 0, "euler": 1}[sim.integrator]
-    prm[L.P_DIST] = methods[c.distribution]
+    prm[L.P_DIST] = METHODS[c.distribution]
     prm[L.P_MASS_TRUE] = r.body_mass * sim.mass_scale
     prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
     if f is None:
@@ -102,18 +101,26 @@ def inertia_scale(sim) -> float:
 
 
 def parameter_vector(scenario) -> np.ndarray:
+    """The parameter vector of a scenario's loop, in its dimension
+    (:data:`reachbot.simulation.layout.PARAMS`, :data:`reachbot.simulation.layout3d.PARAMS`)."""
+    if scenario.dimension == 3:
+        return _spatial_parameters(scenario)
+    return _planar_parameters(scenario)
+
+
+def _planar_parameters(scenario) -> np.ndarray:
     """The planar loop's parameter vector (:data:`reachbot.simulation.layout.PARAMS`)."""
     prm = declared_parameters(L.LAYOUT, scenario)
-    common_parameters(scenario, prm, METHODS)
+    common_parameters(scenario, prm)
     prm[L.P_INERTIA_TRUE] = scenario.robot.inertia * inertia_scale(scenario.sim)
     prm[L.P_COUPLED] = 1.0 if scenario.sim.end_effector_stage == "coupled" else 0.0
     return prm
 
 
-def parameter_vector3(scenario) -> np.ndarray:
+def _spatial_parameters(scenario) -> np.ndarray:
     """The 3D loop's parameter vector (:data:`reachbot.simulation.layout3d.PARAMS`)."""
     prm = declared_parameters(L3.LAYOUT, scenario)
-    common_parameters(scenario, prm, {**METHODS3, **METHODS3_QP})
+    common_parameters(scenario, prm)
     inertia = scenario.robot.inertia * inertia_scale(scenario.sim)
     prm[L3.P3_INERTIA_TRUE:L3.P3_INERTIA_TRUE + 9] = inertia.ravel()
     prm[L3.P3_INERTIA_TRUE_INV:L3.P3_INERTIA_TRUE_INV + 9] = np.linalg.inv(inertia).ravel()
@@ -154,10 +161,45 @@ def run_size(sim) -> tuple[int, int, int]:
     return log_every, max_steps, max_steps // log_every + 3
 
 
+# --- scratch -------------------------------------------------------------------------------
+def scratch_arrays(n_booms: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scratch arrays of :func:`reachbot.simulation.loop.run_loop` for ``n_booms`` booms: ``(pairs, vecs, belief)``."""
+    return (np.zeros((3, n_booms, 2)), np.zeros((7, max(10, n_booms))),
+            np.zeros(n_booms, dtype=np.bool_))
+
+
+def prepare_distribution(method, settings, body, corners, grips, normals, efforts, scratch):
+    """Compile (or load) the force distribution that :func:`reachbot.simulation.loop.run_loop` calls, before the loop.
+
+    The loop is compiled without numba's reference-counting runtime
+    (:data:`reachbot._jit.jit_loop`); a function it calls that allocates (the QP of
+    :func:`reachbot.control.distribution.stance_distribution_call`) must therefore be compiled in
+    its own context first, for the argument types the loop passes. This calls it once on copies
+    of those arrays (a zero wrench); nothing of the run is changed. ``settings=None`` (``pinv``)
+    needs nothing.
+    """
+    if settings is None:
+        return
+    from reachbot.control.distribution import stance_distribution_call
+
+    pairs, vecs, belief = (a.copy() for a in scratch)
+    stance_distribution_call(method, body.copy(), 1.0, 0.0, corners, grips.copy(), belief,
+                             normals.copy(), settings, 0.0, 0.0, 0.0, pairs[0], pairs[1],
+                             vecs[6], pairs[2], efforts[0].copy())
+
+
+def scratch3(n_booms: int) -> dict:
+    """Scratch arrays of the 3D loop for ``n_booms`` booms."""
+    return {"m33": np.zeros((3, 3, 3)), "vec3": np.zeros((1, 3)), "vec6": np.zeros((2, 6)),
+            "m66": np.zeros((6, 6)), "x": np.zeros((n_booms, 3)),
+            "bs": np.zeros((n_booms, 7, 3)),
+            "stages": np.zeros((5, L3.N_STATE)), "belief": np.zeros(n_booms, dtype=np.bool_)}
+
+
 # --- the planar model and data ------------------------------------------------------------------
 class Model2(NamedTuple):
     """What a planar run reads and never changes (the leading arguments of
-    :func:`reachbot.simulation.kernel.run_chunk`, in order).
+    :func:`reachbot.simulation.loop.run_loop`).
 
     Attributes
     ----------
@@ -175,6 +217,8 @@ class Model2(NamedTuple):
         The plan (:class:`reachbot.planning.waypoints.Plan`).
     anchor_normals : numpy.ndarray, shape (n_anchors, 2)
         Wall normal at each anchor.
+    limits : numpy.ndarray, shape (n, 2)
+        Effort limits ``(f_b, tau_theta)`` the controller clips to, N and N m.
     """
 
     prm: np.ndarray
@@ -191,11 +235,12 @@ class Model2(NamedTuple):
     plan_final: np.ndarray
     plan_target: np.ndarray
     anchor_normals: np.ndarray
+    limits: np.ndarray
 
 
 class Data2(NamedTuple):
     """What a planar run changes (the trailing arguments of
-    :func:`reachbot.simulation.kernel.run_chunk`, in order; shapes there)."""
+    :func:`reachbot.simulation.loop.run_loop`; shapes in :mod:`reachbot.simulation.kernel`)."""
 
     body: np.ndarray
     tip: np.ndarray
@@ -224,9 +269,12 @@ def model2(scenario, plan: Plan | None = None) -> tuple[Model2, Plan]:
     gains = (np.array(g, float) for g in (c.body_kp, c.body_kd, c.ee_kp, c.ee_kd))
     # None compiles (and caches) the loop without the QP: the default run's compile time
     settings = None if c.distribution == "pinv" else scenario_distribution_settings(scenario)
-    return Model2(parameter_vector(scenario), *gains, settings, scenario.robot.shoulders(),
+    corners = scenario.robot.shoulders()
+    limits = np.tile([scenario.robot.prismatic_force_limit, scenario.robot.revolute_torque_limit],
+                     (len(corners), 1)).astype(float)
+    return Model2(_planar_parameters(scenario), *gains, settings, corners,
                   plan.kind, plan.boom, plan.anchor, plan.waypoint, plan.final, plan.target,
-                  scenario_anchor_normals(scenario)), plan
+                  scenario_anchor_normals(scenario), limits), plan
 
 
 def data2(model: Model2, scenario) -> Data2:
@@ -242,7 +290,7 @@ def data2(model: Model2, scenario) -> Data2:
     d = Data2(body=body, tip=np.zeros(L.N_TIP), ee=np.zeros(L.N_EE),
               grips=np.asarray(scenario.world.anchors, float)[grasp].copy(),
               normals=model.anchor_normals[grasp].copy(), attached=np.ones(n, dtype=np.bool_),
-              ref_body=ref_body, efforts=np.zeros((2, n, 2)),
+              ref_body=ref_body, efforts=np.zeros((3, n, 2)),
               istate=L.LAYOUT.new_istate(log_every, max_steps), fstate=L.initial(L.FSTATE),
               rng=seed_state(scenario.sim.seed), clip_count=np.zeros((n, 2), dtype=np.int64),
               reached_step=np.full(len(model.plan_kind), -1, dtype=np.int64),
@@ -255,7 +303,7 @@ def data2(model: Model2, scenario) -> Data2:
 # --- the 3D model and data ----------------------------------------------------------------------
 class Model3(NamedTuple):
     """What a 3D run reads and never changes (arguments of
-    :func:`reachbot.simulation.kernel3d.run_chunk3`, by name).
+    :func:`reachbot.simulation.loop.run_loop`).
 
     Attributes
     ----------
@@ -293,8 +341,7 @@ class Model3(NamedTuple):
 
 
 class Data3(NamedTuple):
-    """What a 3D run changes (arguments of :func:`reachbot.simulation.kernel3d.run_chunk3`, by
-    name; shapes there)."""
+    """What a 3D run changes (:func:`reachbot.simulation.loop.run_loop`)."""
 
     z: np.ndarray
     grips: np.ndarray
@@ -331,7 +378,7 @@ def model3(scenario, plan: Plan | None = None) -> tuple[Model3, Plan]:
             c.pretension, t_max=c.max_tension, section=scenario.robot.boom.section(),
             fos=c.fos, force_limit=math.inf, torque_limit=math.inf,
             gripper=scenario.robot.gripper.gripper(), grip=c.grip_cones)
-    return Model3(parameter_vector3(scenario), **robot, plan_kind=plan.kind,
+    return Model3(_spatial_parameters(scenario), **robot, plan_kind=plan.kind,
                   plan_boom=plan.boom, plan_wp=plan.waypoint, plan_final=plan.final,
                   plan_target=plan.target, plan_anchor=plan.anchor,
                   anchor_normals=anchor_normals3(scenario), settings=settings,
@@ -339,8 +386,8 @@ def model3(scenario, plan: Plan | None = None) -> tuple[Model3, Plan]:
 
 
 def data3(model: Model3, scenario) -> Data3:
-    """A fresh 3D run of ``model``: the scenario's start (the first target entered: a body pose
-    to track, or a boom let go), nothing logged."""
+    """A fresh 3D run of ``model``: the scenario's start, nothing logged (the loop enters the
+    first target on its first step)."""
     n = len(model.shoulders)
     grasp = list(scenario.start.grasp)
     z = np.zeros(L3.N_STATE)
@@ -356,12 +403,4 @@ def data3(model: Model3, scenario) -> Data3:
               reached_step=np.full(len(model.plan_kind), -1, dtype=np.int64),
               log=L3.LAYOUT.empty_log(rows, n), normals=model.anchor_normals[grasp].copy(),
               work=scratch3d(n) if model.settings is not None else None, **scratch3(n))
-    if model.plan_kind[0] == BODY:
-        d.ref[:] = model.plan_target[0]
-    else:
-        i = int(model.plan_boom[0])
-        d.tip_ref[:] = model.plan_target[0, :3]
-        d.attached[i] = False
-        d.istate[L3.S3_MOVING] = i
-        d.z[L3.Y_TIP:L3.Y_TIP + 3] = d.grips[i]
     return d

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from reachbot.control.methods import WEIGHTED
 from reachbot.control.spatial import weighted_efforts_reference
 from reachbot.model import se3
 from reachbot.simulation import layout3d as L
@@ -105,7 +106,7 @@ def command(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, li
     idx = [i for i in range(n) if attached[i]]
     Js = [se3.boom_jacobian(R, axes[i], se3.joints_of(p, R, shoulders[i], axes[i], grips[i]))
           for i in idx]
-    if int(prm[L.P_DIST]) == 1:
+    if int(prm[L.P_DIST]) == WEIGHTED:
         cmd[idx] = weighted_efforts_reference(se3.world_grasp_map(p, grips[idx]), Js,
                                               limits[idx], wrench)
         return cmd

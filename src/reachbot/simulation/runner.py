@@ -1,10 +1,9 @@
 """Python side of a run: the model and data of a scenario, chunked execution, raw outputs.
 
 :class:`KernelState` is the run of either dimension: a model built once from the scenario and
-the data the run changes (:mod:`reachbot.simulation.model`), advanced chunk by chunk by
-:func:`drive` and packaged by :meth:`KernelState.finish`; the planar loop is this class, the 3D
-one :class:`reachbot.simulation.runner3d.KernelState3` (the same with the 3D model, data and
-loop).
+the data the run changes (:mod:`reachbot.simulation.model`, chosen by the scenario's dimension),
+advanced chunk by chunk by :func:`drive` through the one loop
+(:func:`reachbot.simulation.loop.run_loop`) and packaged by :meth:`KernelState.finish`.
 """
 
 from __future__ import annotations
@@ -15,13 +14,19 @@ import numpy as np
 
 from reachbot.planning.waypoints import Plan
 from reachbot.simulation import layout as L
-from reachbot.simulation.kernel import run_chunk
+import reachbot.simulation.kernel  # noqa: F401  (registers the planar plant)
+import reachbot.simulation.kernel3d  # noqa: F401  (registers the 3D plant)
+from reachbot.simulation.loop import run_loop
 # (MAX_BODY_SPEED, parameter_vector and the scenario helpers are imported from here by the
 # MuJoCo plant, the API and the analysis)
 from reachbot.simulation.model import (
-    MAX_BODY_SPEED, data2, model2, parameter_vector, scenario_anchor_normals,
+    MAX_BODY_SPEED, data2, data3, model2, model3, parameter_vector, scenario_anchor_normals,
     scenario_distribution_settings,
 )
+
+#: The model and data builders of each dimension: ``(scenario, plan or None) -> (model,
+#: plan)`` and ``(model, scenario) -> data``.
+BUILDERS = {2: (model2, data2), 3: (model3, data3)}
 
 CHUNK_STEPS = 50_000
 
@@ -81,29 +86,25 @@ class KernelRun:
 
 
 class KernelState:
-    """One run of a compiled closed loop: a model, its data and its plan.
+    """One run of the compiled closed loop, in either dimension: a model, its data and its plan.
 
-    The model (:class:`reachbot.simulation.model.Model2`) is built once from the scenario and
-    never changed; the data (:class:`reachbot.simulation.model.Data2`) is what the run changes,
-    in place, so that a run split into chunks gives the same bits. Each array of either is an
-    attribute of the run by its name (``state.istate``, ``state.log``, ``state.prm``). A
-    dimension is this class with its own :attr:`build_model`, :attr:`build_data`,
-    :meth:`advance` and :meth:`events` (:class:`reachbot.simulation.runner3d.KernelState3`).
+    The model (:class:`reachbot.simulation.model.Model2` or :class:`~reachbot.simulation.model.
+    Model3`, by the scenario's dimension, :data:`BUILDERS`) is built once from the scenario and
+    never changed; the data (:class:`reachbot.simulation.model.Data2`,
+    :class:`~reachbot.simulation.model.Data3`) is what the run changes, in place, so that a run
+    split into chunks gives the same bits. Each array of either is an attribute of the run by
+    its name (``state.istate``, ``state.log``, ``state.prm``).
     """
-
-    #: ``(scenario, plan or None) -> (model, plan)``.
-    build_model = staticmethod(model2)
-    #: ``(model, scenario) -> data``: a fresh run.
-    build_data = staticmethod(data2)
 
     def __init__(self, scenario, plan: Plan | None = None, model=None):
         """A fresh run of ``scenario`` (on ``plan``, else the scenario's own); ``model``: this
         scenario's model, built before for ``plan`` and shared with other runs (a study's runs
         that differ only in their data, such as the seed)."""
+        build_model, build_data = BUILDERS[scenario.dimension]
         if model is None:
-            model, plan = self.build_model(scenario, plan)
+            model, plan = build_model(scenario, plan)
         self.model, self.plan = model, plan
-        self.data = self.build_data(self.model, scenario)
+        self.data = build_data(self.model, scenario)
 
     def __getattr__(self, name):
         # called only for a name that is not an attribute: a field of the model or the data
@@ -114,16 +115,16 @@ class KernelState:
         raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
 
     def advance(self, n_steps: int) -> int:
-        """Run up to ``n_steps`` more steps (:func:`reachbot.simulation.kernel.run_chunk`);
-        returns the status code."""
-        return run_chunk(n_steps, *self.model, *self.data)
+        """Run up to ``n_steps`` more steps (:func:`reachbot.simulation.loop.run_loop`); returns
+        the status code."""
+        return run_loop(n_steps, self.model, self.data)
 
     def events(self) -> dict:
-        """The dimension's entries of :class:`KernelRun` besides the common ones, once the run
-        has ended: ``distribution`` and ``held``."""
+        """The entries of :class:`KernelRun` besides the common ones, once the run has ended:
+        ``distribution`` and ``held`` (``None`` in 3D, whose end-effector stage is coupled)."""
         d = self.data
-        return {"distribution": distribution_events(d.istate),
-                "held": held_events(d.istate, d.fstate)}
+        held = held_events(d.istate, d.fstate) if hasattr(d, "fstate") else None
+        return {"distribution": distribution_events(d.istate), "held": held}
 
     def finish(self) -> KernelRun:
         """Package the outputs (the log trimmed to the rows written)."""
@@ -187,7 +188,7 @@ def run_kernel(scenario, progress=None, chunk_steps: int = CHUNK_STEPS) -> Kerne
 
     Parameters
     ----------
-    scenario : reachbot.scenario.Scenario
+    scenario : reachbot.scenario.Scenario or reachbot.scenario.spatial.Scenario3D
         A validated scenario.
     progress : callable or None
         Called after every chunk as ``progress(sim_time, targets_done, n_targets)``.

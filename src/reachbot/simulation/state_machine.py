@@ -1,12 +1,9 @@
-"""The waypoint state machine of both simulation loops, planar and spatial.
+"""The waypoint state machine of the closed loop, in both dimensions and on every plant.
 
-:func:`reachbot.simulation.kernel.run_chunk` (plane) and :func:`reachbot.simulation.kernel3d.
-run_chunk3` (space) take the same decisions through these functions (and the MuJoCo plants'
-loops, :mod:`reachbot.mujoco.plant` and :mod:`reachbot.mujoco.plant3d`, their target switching
-through :func:`target_reached`: they keep every grip); each loop keeps only what depends on the
-physics: whether a target is reached, closing a gripper where the tip is, setting
-a free end-effector at rest at its lost anchor, the slip test of a grip's cone, and the control
-and the plant.
+The one closed loop (:func:`reachbot.simulation.loop.run_loop`) takes its decisions through
+these functions; each plant keeps only what depends on its physics (its hooks): whether a target
+is reached, closing a gripper where the tip is, setting a free end-effector at rest at its lost
+anchor, the slip margin of a grip's cone, and the control and the plant.
 
 The functions read and write only the integer run state, in the slots that both layouts share at
 the same offsets (:data:`reachbot.simulation.layout.RUN_STATE`: ``S_TARGET``, ``S_FREE``,
