@@ -55,12 +55,16 @@ def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
         return (f"diverged at t = {t:.3f} s during {what}: the state stopped being finite or the "
                 f"body exceeded {MAX_BODY_SPEED:g} m/s")
     if run.status == L.STATUS_BOOM_RANGE and scenario.dimension == 3:
-        lo, hi = scenario.robot.booms[run.fail_boom].length
-        return (f"boom {run.fail_boom} left its range (length [{lo:g}, {hi:g}] m, or its "
-                f"elevation reached the shoulder's pole) at t = {t:.3f} s during {what}")
+        boom = scenario.robot.booms[run.fail_boom]
+        joint = max(run.fail_joint, 0)
+        name, unit = (("azimuth", "rad"), ("elevation", "rad"), ("length", "m"))[joint]
+        lo, hi = (boom.azimuth, boom.elevation, boom.length)[joint]
+        pole = " (or reached the shoulder's pole)" if joint == 1 else ""
+        return (f"boom {run.fail_boom}'s {name} left its range [{lo:g}, {hi:g}] {unit}{pole} "
+                f"at t = {t:.3f} s during {what}")
     if run.status == L.STATUS_BOOM_RANGE:
         r = scenario.robot
-        return (f"boom {run.fail_boom} left its length range [{r.boom_min_length:g}, "
+        return (f"boom {run.fail_boom}'s length left its range [{r.boom_min_length:g}, "
                 f"{r.boom_max_length:g}] m at t = {t:.3f} s during {what}")
     if run.status == L.STATUS_GRIP_LOST:
         g = run.grips

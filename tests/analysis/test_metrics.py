@@ -171,8 +171,12 @@ def _check_safety_facts(res) -> None:
         assert sf["least_fos"] < 1.0
     else:
         assert sf["first_below_one_time"] is None and sf["first_below_one_boom"] is None
-    least = int(np.argmin(fos.min(axis=0)))
-    assert sf["least_fos_time"] == t[least]
+    # the least is attained at the reported row (several rows tie where qp holds controller.fos)
+    rows = np.flatnonzero(t == sf["least_fos_time"])
+    assert rows.size
+    least = rows[0]
+    assert fos[:, least].min() == fos.min()
+    assert fos[sf["least_fos_boom"], least] == fos.min()
     assert sf["least_fos_waypoint"] == int(d["waypoint"][least])
     margin = np.array([d[f"grip_margin{i}"] for i in range(n)])
     slipped = np.flatnonzero((np.nan_to_num(margin, nan=np.inf) < -sc.sim.slip_tolerance)

@@ -598,3 +598,38 @@ def test_end_effector_on_an_elastic_boom_conserves_energy_over_a_long_run():
     # the unforced energy (without the spring's) is not conserved: the check can fail
     unforced = [energy(y, m) for y in sol.y.T]
     assert np.ptp(unforced) > 1e-2 * abs(e0)
+
+
+def test_joint_range_test_agrees_with_the_joint_angles():
+    """:func:`reachbot.model.spatial.joint_out_of_range` (no trigonometry) against the joints by
+    ``atan2``/``arcsin`` (:func:`reachbot.model.se3.joints_of`'s formulas) on random boom
+    vectors and random ranges, narrow and wider than pi, asymmetric, and the full circle."""
+    rng = np.random.default_rng(11)
+    n = 4000
+    lo_a = rng.uniform(-np.pi, np.pi, n)
+    hi_a = np.minimum(lo_a + rng.uniform(0.05, 2 * np.pi, n), np.pi)
+    hi_a[:50], lo_a[:50] = np.pi, -np.pi
+    lo_b = rng.uniform(-1.5, 1.4, n)
+    hi_b = np.minimum(lo_b + rng.uniform(0.05, 3.0, n), 1.5)
+    lo_l = rng.uniform(0.05, 2.0, n)
+    hi_l = lo_l + rng.uniform(0.1, 3.0, n)
+    ranges = np.stack([np.column_stack([lo_a, hi_a]), np.column_stack([lo_b, hi_b]),
+                       np.column_stack([lo_l, hi_l])], axis=1)
+    sectors = S.joint_sectors(ranges)
+    v = rng.normal(size=(n, 3)) * rng.uniform(0.1, 5.0, (n, 1))
+    seen = set()
+    for i in range(n):
+        lx, ly, lz = v[i]
+        b = math.sqrt(lx * lx + ly * ly + lz * lz)
+        alpha, beta = math.atan2(ly, lx), math.asin(lz / b)
+        inside = [lo_a[i] <= alpha <= hi_a[i], lo_b[i] <= beta <= hi_b[i],
+                  lo_l[i] <= b <= hi_l[i]]
+        margin = min(abs(alpha - lo_a[i]), abs(alpha - hi_a[i]), abs(beta - lo_b[i]),
+                     abs(beta - hi_b[i]))
+        if margin < 1e-9:
+            continue                      # on a bound: either answer is right
+        expected = next((j for j in (2, 1, 0) if not inside[j]), -1)
+        got = S.joint_out_of_range(lx, ly, lz, b, ranges, sectors, i)
+        assert got == expected, (i, alpha, beta, b, ranges[i])
+        seen.add(got)
+    assert seen == {-1, 0, 1, 2}

@@ -41,7 +41,7 @@ def test_short_body_move_agrees(body_move):
     np.testing.assert_array_equal(v.analytic.run.reached_step, v.mujoco.run.reached_step)
     s = v.stages["all"]
     assert s["body_position"] < 1e-8           # measured 2.5e-9 m
-    assert s["body_heading"] < 1e-8            # measured 5e-10 rad
+    assert s["body_attitude"] < 1e-8           # measured 5e-10 rad
     assert s["tip_position"] < 2e-8            # the tips are held: this is MuJoCo's drift
     assert s["drift"] < 2e-8
     assert s["force_cmd"] < 1e-6 and s["torque_cmd"] < 1e-6

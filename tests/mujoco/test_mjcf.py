@@ -65,13 +65,13 @@ def test_joint_coordinates_are_ours(name):
         assert np.array_equal(corners, body_corners(*sc.robot.body_size))
     for _ in range(5):
         d.qpos[ix.body_qpos] = [rng.uniform(-2, 2), rng.uniform(0, 4), rng.uniform(-3, 3)]
-        d.qpos[ix.theta_qpos] = rng.uniform(-3, 3, n)
-        d.qpos[ix.b_qpos] = rng.uniform(0.5, 4, n)
+        d.qpos[ix.joint_qpos[:, 1]] = rng.uniform(-3, 3, n)
+        d.qpos[ix.joint_qpos[:, 0]] = rng.uniform(0.5, 4, n)
         mujoco.mj_kinematics(m, d)
         x, y, phi = d.qpos[ix.body_qpos]
         for i in range(n):
-            tip = tip_position(x, y, phi, corners[i, 0], corners[i, 1], d.qpos[ix.b_qpos[i]],
-                               d.qpos[ix.theta_qpos[i]])
+            tip = tip_position(x, y, phi, corners[i, 0], corners[i, 1], d.qpos[ix.joint_qpos[i, 0]],
+                               d.qpos[ix.joint_qpos[i, 1]])
             assert d.site_xpos[ix.tip_site[i], :2] == pytest.approx(tip, abs=1e-12)
             c, s = math.cos(phi), math.sin(phi)
             shoulder = (x + c * corners[i, 0] - s * corners[i, 1], y + s * corners[i, 0] + c * corners[i, 1])
@@ -114,12 +114,12 @@ def test_actuator_signs_follow_our_convention():
     sc = reachbot.load_scenario(DATA / "short.toml")
     m, d, ix = load_model(sc)
     d.eq_active[ix.grip_eq[3, sc.start.grasp[3]]] = False
-    b0, th0 = d.qpos[ix.b_qpos[3]], d.qpos[ix.theta_qpos[3]]
+    b0, th0 = d.qpos[ix.joint_qpos[3, 0]], d.qpos[ix.joint_qpos[3, 1]]
     d.ctrl[ix.actuator[3, 0]] = 1.0
     d.ctrl[ix.actuator[3, 1]] = 0.5
     mujoco.mj_step(m, d, nstep=50)
-    assert d.qpos[ix.b_qpos[3]] > b0 + 1e-4
-    assert d.qpos[ix.theta_qpos[3]] > th0 + 1e-4
+    assert d.qpos[ix.joint_qpos[3, 0]] > b0 + 1e-4
+    assert d.qpos[ix.joint_qpos[3, 1]] > th0 + 1e-4
 
 
 def test_hold_equalities_lock_the_body():
@@ -151,3 +151,30 @@ def test_export_command_writes_a_model_mujoco_loads(tmp_path):
     # to standard output when no file is given
     proc = reachbot_cli("export-mjcf", DATA / "short.toml")
     assert proc.returncode == 0 and proc.stdout.startswith("<mujoco")
+
+
+@pytest.mark.parametrize("name", ["hallway", "six-booms", "module"])
+def test_one_index_maps_efforts_to_their_joints_in_both_dimensions(name):
+    """One :class:`MjIndex` for both dimensions: ``ctrl[index.actuator] = efforts`` puts each
+    effort column on the joint whose addresses ``joint_qpos, joint_dof`` name (planar ``(b,
+    theta)``, 3D ``(alpha, beta, b)``), and ``start_qpos`` is read back at those addresses."""
+    from reachbot.mujoco.mjcf import MjIndex, start_joints
+
+    sc = reachbot.load_scenario(name) if name == "module" else SCENARIOS[name]()
+    m, d, ix = load_model(sc)
+    assert isinstance(ix, MjIndex) and ix.dimension == sc.dimension
+    k = 2 if sc.dimension == 2 else 3
+    assert ix.joint_qpos.shape == ix.joint_dof.shape == ix.actuator.shape == (sc.n_booms, k)
+    assert len(ix.body_qpos) == (3 if k == 2 else 7) and len(ix.body_dof) == (3 if k == 2 else 6)
+    assert len(ix.hold_eq) == (3 if k == 2 else 0)
+    for i in range(sc.n_booms):
+        for j in range(k):
+            joint = m.actuator_trnid[ix.actuator[i, j], 0]
+            assert m.jnt_qposadr[joint] == ix.joint_qpos[i, j]
+            assert m.jnt_dofadr[joint] == ix.joint_dof[i, j]
+    np.testing.assert_array_equal(d.qpos[ix.joint_qpos], start_joints(sc))
+    rng = np.random.default_rng(4)
+    efforts = rng.uniform(-1.0, 1.0, (sc.n_booms, k))
+    d.ctrl[ix.actuator] = efforts
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.qfrc_actuator[ix.joint_dof], efforts, atol=1e-15)

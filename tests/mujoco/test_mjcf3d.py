@@ -12,8 +12,8 @@ import reachbot
 from reachbot.model.spatial import (
     boom_triad, quat_to_matrix, shoulder_axes, shoulder_world, tip_from_joints,
 )
-from reachbot.mujoco.mjcf import build_mjcf, load_model
-from reachbot.mujoco.mjcf3d import EE_INERTIA3, MjIndex3, load_model3, start_qpos3, used_grips
+from reachbot.mujoco.mjcf import EE_INERTIA, MjIndex, build_mjcf, load_model, start_qpos
+from reachbot.mujoco.mjcf3d import used_grips
 from reachbot.mujoco.plant3d import _mj_tip, _read_state
 from reachbot.simulation.model import robot_arrays
 
@@ -30,7 +30,7 @@ def test_structure_joints_equalities_and_masses(module):
     sc = module.with_overrides(**{"robot.body_inertia": FULL_INERTIA, "sim.mass_scale": 1.5,
                                   "sim.inertia_scale": 2.0})
     m, d, ix = load_model(sc, boom_mass=2e-3)        # the planar entry point dispatches
-    assert isinstance(ix, MjIndex3)
+    assert isinstance(ix, MjIndex)
     n = sc.n_booms
     assert (m.nq, m.nv, m.nu) == (7 + 3 * n, 6 + 3 * n, 3 * n)
     J = mujoco.mjtJoint
@@ -47,7 +47,7 @@ def test_structure_joints_equalities_and_masses(module):
         assert m.body_parentid[ee] == elev
         assert m.body_mass[boom] == m.body_mass[elev] == 2e-3
         assert m.body_mass[ee] == sc.robot.end_effector_mass
-        assert np.allclose(m.body_inertia[ee], EE_INERTIA3)
+        assert np.allclose(m.body_inertia[ee], EE_INERTIA[3])
         # motors with gear 1 on (az, el, b), limits the boom's efforts
         for j, k in enumerate((az, el, b)):
             a = ix.actuator[i, j]
@@ -82,14 +82,14 @@ def test_structure_joints_equalities_and_masses(module):
 
 def test_gravity_is_the_worlds():
     sc = reachbot.load_scenario("lava-tube")
-    m, _, _ = load_model3(sc)
+    m, _, _ = load_model(sc)
     assert m.opt.gravity.tolist() == sc.world.gravity == [0.0, 0.0, -3.71]
 
 
 def test_start_keyframe_closes_every_loop(module):
     sc = module.with_overrides(**{"start.attitude": [0.9950042, 0.0, 0.0, 0.0998334]})
-    m, d, ix = load_model3(sc)
-    q0 = start_qpos3(sc)
+    m, d, ix = load_model(sc)
+    q0 = start_qpos(sc)
     assert np.array_equal(m.qpos0, q0) and np.array_equal(m.key_qpos[0], q0)
     anchors = np.asarray(sc.world.anchors)
     for i, a in enumerate(sc.start.grasp):
@@ -107,7 +107,7 @@ def test_joint_coordinates_and_velocities_are_ours(module):
     # qpos: (p, q) and (alpha, beta, b) per boom; qvel: (v, omega in the body frame) and the
     # joint rates. The tip sites sit, and move, where our kinematics puts them.
     sc = module
-    m, d, ix = load_model3(sc)
+    m, d, ix = load_model(sc)
     r = robot_arrays(sc.robot)
     rng = np.random.default_rng(3)
     R, W, c = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
@@ -121,7 +121,7 @@ def test_joint_coordinates_and_velocities_are_ours(module):
         d.qpos[ix.joint_qpos[:, 2]] = rng.uniform(0.3, 3.0, sc.n_booms)
         d.qvel[:] = rng.normal(size=m.nv)
         mujoco.mj_forward(m, d)
-        _read_state(d.qpos, d.qvel, ix.free, z, R)
+        _read_state(d.qpos, d.qvel, np.array([ix.body_qpos[0], ix.body_dof[0]]), z, R)
         # the body's world angular velocity is R omega_r
         vel = np.empty(6)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, 1, vel, 0)
@@ -147,7 +147,7 @@ def test_motors_act_through_our_jacobian(module):
     # MuJoCo's tip Jacobian over (alpha, beta, b) is our J = W [b cos(beta) e_alpha, b e_beta, u],
     # and each motor's generalised force is its control: ctrl is our efforts array
     sc = module
-    m, d, ix = load_model3(sc)
+    m, d, ix = load_model(sc)
     r = robot_arrays(sc.robot)
     R, W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     quat_to_matrix(d.qpos[3:7], R)
@@ -167,7 +167,7 @@ def test_motors_act_through_our_jacobian(module):
 
 
 def test_terrain_is_a_visual_only_mesh_in_place(module):
-    m, d, ix = load_model3(module)
+    m, d, ix = load_model(module)
     g = ix.terrain_geom
     assert g >= 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
     assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
@@ -182,7 +182,7 @@ def test_terrain_is_a_visual_only_mesh_in_place(module):
     world = v @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
     assert np.abs(world - surface.vertices).max() < 1e-6    # single precision
     # it changes nothing in the dynamics: the same steps with and without it, bit for bit
-    m2, d2, ix2 = load_model3(module, terrain=False)
+    m2, d2, ix2 = load_model(module, terrain=False)
     assert ix2.terrain_geom == -1 and m2.nv == m.nv
     assert np.array_equal(m2.body_mass, m.body_mass)
     for mm, dd, ii in ((m, d, ix), (m2, d2, ix2)):
@@ -200,7 +200,7 @@ def test_export_command_writes_a_3d_model(tmp_path, module):
     m = mujoco.MjModel.from_xml_path(str(out))       # one self-contained file
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    ix = MjIndex3.of(m)
+    ix = MjIndex.of(m)
     assert ix.terrain_geom >= 0
     anchors = np.asarray(module.world.anchors)
     for i, a in enumerate(module.start.grasp):

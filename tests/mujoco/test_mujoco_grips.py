@@ -100,7 +100,10 @@ WEAK3 = {"sim.grip_release": True, "robot.gripper.mu": 1.0, "robot.gripper.adhes
 
 @pytest.mark.parametrize("overrides, bound", [
     (FAIL, 5e-8),                                  # measured 2.6e-9 m (tips 5.3e-9 m)
-    ({"controller.distribution": "qp"}, 5e-8),     # measured 2.6e-9 m (tips 1.0e-8 m)
+    # (slow: the only default test of the 3D MuJoCo loop with a settings-carrying distribution,
+    # a compile of its own; the whole traversals with qp are in test_agreement3d, slow too)
+    pytest.param({"controller.distribution": "qp"}, 5e-8,     # measured 2.6e-9 m (tips 1.0e-8 m)
+                 marks=pytest.mark.slow),
     (WEAK3, 5e-8),                                 # measured 6.5e-11 m (tips 3.7e-9 m)
 ])
 def test_3d_runs_agree(overrides, bound):

@@ -230,7 +230,7 @@ def test_a_free_tip_past_its_booms_reach_before_detection_ends_the_run():
     sc = module(BODY_THEN_MOVE, failure={"boom": 0, "waypoint": 1, "delay": 5.0},
                 controller={"grip_loss_detection": 10.0})
     res = reachbot.simulate(sc)
-    assert res.metrics["status"] == "boom_out_of_range" and "boom 0 left its range" in res.message
+    assert res.metrics["status"] == "boom_out_of_range" and "boom 0's length left its range" in res.message
     d = res.data
     t_end = float(d["t"][-1])
     assert 5.0 < t_end < 15.0
@@ -244,3 +244,49 @@ def test_a_free_tip_past_its_booms_reach_before_detection_ends_the_run():
     assert np.all(length[:-1] <= hi + 1e-3) and length[-1] >= hi - 0.01
     anchor = np.asarray(sc.world.anchors[sc.start.grasp[0]], float)
     assert np.linalg.norm(tip[-1] - anchor) > 1.0            # far from the lost anchor
+
+
+# --- joint ranges -----------------------------------------------------------------------------------
+def _narrowed(sc, joint, half):
+    """Boom 0's ``joint`` range narrowed to +- ``half`` about its start value (rad or m), as the
+    3D model arrays ``(ranges, sectors)``."""
+    from reachbot.model.rotations import quat_to_matrix
+    from reachbot.model.spatial import joint_sectors
+
+    arr = robot_arrays(sc.robot)
+    q0 = se3.joints_of(sc.start.body, quat_to_matrix(sc.start.attitude), arr["shoulders"][0],
+                       arr["axes"][0], sc.world.anchors[sc.start.grasp[0]])
+    ranges = arr["ranges"].copy()
+    ranges[0, joint] = [q0[joint] - half, q0[joint] + half]
+    return ranges, joint_sectors(ranges)
+
+
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_a_joint_leaving_its_range_ends_the_run_naming_the_joint(joint):
+    """Boom 0's azimuth, elevation or length range narrowed to +-10 mrad (mm) about its start
+    value; the body's first move turns the boom out of it. The run ends ``boom_out_of_range``
+    naming boom 0 and that joint, at the first logged row where the logged joint (the plant's
+    own, independent of the check) is outside the range or one row later, and the message
+    names the joint and its range."""
+    from reachbot.api import failure_message
+    from reachbot.simulation import layout as L
+    from reachbot.simulation import layout3d as L3
+    from reachbot.simulation.runner import KernelState
+
+    sc = module(TWO_BODY, sim={"max_time": 60.0, "log_interval": 0.001})
+    ranges, sectors = _narrowed(sc, joint, 0.01)
+    ks = KernelState(sc)
+    ks.model = ks.model._replace(ranges=ranges, sectors=sectors)
+    while ks.advance(20000) == L.STATUS_RUNNING:
+        pass
+    run = ks.finish()
+    assert L.STATUS_NAMES[run.status] == "boom_out_of_range"
+    assert (run.fail_boom, run.fail_joint) == (0, joint)
+    col = L3.LAYOUT.columns(sc.n_booms).index(("az{i}", "el{i}", "b{i}")[joint].format(i=0))
+    q = run.log[:, col]
+    outside = np.flatnonzero((q < ranges[0, joint, 0]) | (q > ranges[0, joint, 1]))
+    assert outside.size and len(run.log) - 1 - outside[0] <= 1
+    msg = failure_message(run, sc)       # names the joint and the scenario's range for it
+    name = ("azimuth", "elevation", "length")[joint]
+    lo, hi = robot_arrays(sc.robot)["ranges"][0, joint]
+    assert msg.startswith(f"boom 0's {name} left its range [{lo:g}, {hi:g}]"), msg

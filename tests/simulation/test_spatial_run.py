@@ -15,7 +15,7 @@ from reachbot.cli import app
 from reachbot.errors import ScenarioError
 from reachbot.scenario.loader import load_data, load_scenario, validate
 from reachbot.simulation import layout3d as L3
-from reachbot.simulation.runner import KernelState, run_kernel
+from reachbot.simulation.runner import KernelState
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import reachbot
-from reachbot.simulation.runner import run_kernel
 
 DATA = Path(__file__).parents[1] / "data"
 

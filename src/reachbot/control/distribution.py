@@ -110,8 +110,11 @@ N_SETTINGS = 14
 
 #: Weight of the tensions in the lateral-load fallback of :func:`pretension_distribution`.
 PRETENSION_EPS = 1e-3
-#: Iteration cap of :func:`gi_qp` (each adds or drops one constraint).
-MAX_ITER = 200
+#: Iteration cap of the active-set solver :func:`gi_qp_work`, in both dimensions (each iteration
+#: adds or drops one constraint; a solve that reaches it returns ``NUMERICAL``). The largest
+#: problem it serves is the 3D one of :func:`reachbot.control.distribution3d.qp3`: 16 booms of
+#: :data:`~reachbot.control.distribution3d.ROWS_PER_BOOM` rows each.
+MAX_ITER = 500
 
 
 def distribution_settings(pretension: float = 0.0, *, t_max: float | None = None,
@@ -792,8 +795,6 @@ def _distribute(method, r, u, b, normals, mask, wx, wy, wt, level, t_hi, tau_hi,
                 ci0[q] = tau_hi / b[idx[k]]
                 q += 1
     else:
-        t_max = settings[S_T_MAX]
-        f_lim = settings[S_FORCE_LIMIT]
         tau_lim = settings[S_TORQUE_LIMIT]
         mu = settings[S_MU]
         f_adh = settings[S_ADHESION]

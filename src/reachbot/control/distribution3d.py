@@ -105,7 +105,7 @@ from reachbot._jit import jit, jit_loop
 from reachbot.control.distribution import (
     INFEASIBLE, NUMERICAL, OPTIMAL, PRETENSION_EPS, S_ADHESION, S_EI, S_FORCE_LIMIT, S_FOS, S_GRIP,
     S_K, S_KAPPA, S_KNOCKDOWN, S_M_YIELD, S_MU, S_PRETENSION, S_S_OVER_A, S_T_MAX, S_TORQUE_LIMIT,
-    STATUS_NAMES, gi_qp_work,
+    MAX_ITER, STATUS_NAMES, gi_qp_work,
 )
 from reachbot.control.methods import PRETENSION, QP
 from reachbot.control.spatial import distributed_forces
@@ -118,10 +118,7 @@ BEND_FACES = 8
 CONE_FACES = 8
 #: Inequality rows per anchored boom: tension 2, torques 4, bending 2 BEND_FACES, cone.
 ROWS_PER_BOOM = 6 + 2 * BEND_FACES + CONE_FACES
-#: Iteration cap of the active-set solver (each iteration adds or drops one constraint).
-MAX_ITER3 = 500
-
-__all__ = ["BEND_FACES", "CONE_FACES", "INFEASIBLE", "MAX_ITER3", "NUMERICAL",
+__all__ = ["BEND_FACES", "CONE_FACES", "INFEASIBLE", "NUMERICAL",
            "OPTIMAL", "ROWS_PER_BOOM", "STATUS_NAMES", "cone_tangents",
            "distribute3", "pretension3", "qp3", "scratch3d"]
 
@@ -423,7 +420,7 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
         if me < 0:
             status = INFEASIBLE
         else:
-            status, _ = gi_qp_work(nv, gd, g0, ce, ce0, me, ci, ci0, q, y, tol, MAX_ITER3, J, R,
+            status, _ = gi_qp_work(nv, gd, g0, ce, ce0, me, ci, ci0, q, y, tol, MAX_ITER, J, R,
                                    d, zv, rv, uv, act, s, inactive)
         if status == OPTIMAL:
             for k in range(m):

@@ -163,11 +163,3 @@ def newton_euler_body(M, inertia, v_r, w_r, f_r, tau_r) -> tuple[np.ndarray, np.
     v_dot = np.linalg.solve(Mm, np.asarray(f_r, float) - np.cross(w_r, Mm @ v_r))
     w_dot = np.linalg.solve(inertia, np.asarray(tau_r, float) - np.cross(w_r, inertia @ w_r))
     return v_dot, w_dot
-    if np.pi - th < 1e-6:
-        # near pi: the axis from the symmetric part
-        B = (Rm + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(B)))
-        axis = B[:, k] / np.sqrt(B[k, k])
-        return th * axis
-    return th / (2.0 * np.sin(th)) * np.array([Rm[2, 1] - Rm[1, 2], Rm[0, 2] - Rm[2, 0],
-                                                Rm[1, 0] - Rm[0, 1]])

@@ -219,6 +219,68 @@ def boom_triad(W, dx, dy, dz, tri):
     return math.atan2(ly, lx), math.atan2(lz, cb * b), b, cb
 
 
+def joint_sectors(ranges) -> np.ndarray:
+    """The azimuth and elevation ranges of each boom as the bounds :func:`joint_out_of_range`
+    tests without trigonometry.
+
+    Parameters
+    ----------
+    ranges : numpy.ndarray, shape (n, 3, 2)
+        ``(azimuth, elevation, length)`` ranges of each boom, rad, rad, m (azimuth within
+        ``[-pi, pi]``, elevation within ``(-pi/2, pi/2)``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 7)
+        ``cos lo, sin lo, cos hi, sin hi`` of the azimuth range, ``1`` if it is wider than pi
+        (else ``0``), and ``sin lo, sin hi`` of the elevation range.
+    """
+    r = np.asarray(ranges, float)
+    out = np.empty((len(r), 7))
+    out[:, 0], out[:, 1] = np.cos(r[:, 0, 0]), np.sin(r[:, 0, 0])
+    out[:, 2], out[:, 3] = np.cos(r[:, 0, 1]), np.sin(r[:, 0, 1])
+    out[:, 4] = (r[:, 0, 1] - r[:, 0, 0] > math.pi).astype(float)
+    out[:, 5], out[:, 6] = np.sin(r[:, 1, 0]), np.sin(r[:, 1, 1])
+    return out
+
+
+@jit
+def joint_out_of_range(lx, ly, lz, b, ranges, sectors, i):
+    """Which joint of boom ``i`` is outside its range, from the boom's shoulder-frame vector.
+
+    The joints are those of :func:`boom_triad`: ``alpha = atan2(ly, lx)``, ``beta = atan2(lz,
+    h)`` with ``h = sqrt(lx^2 + ly^2)``, ``b = |l|``. Elevation: ``sin beta = lz / b`` grows
+    with ``beta`` on ``(-pi/2, pi/2)``, so ``lo <= beta <= hi`` iff ``b sin lo <= lz <= b sin
+    hi``. Azimuth: ``(lx, ly)`` lies counter-clockwise of the lower bound's direction and
+    clockwise of the upper one's (both, for a range of at most pi; either, for a wider one).
+
+    Parameters
+    ----------
+    lx, ly, lz : float
+        Tip minus shoulder in the shoulder frame (:func:`boom_frame`), m.
+    b : float
+        Its length, m.
+    ranges : numpy.ndarray, shape (n, 3, 2)
+    sectors : numpy.ndarray, shape (n, 7)
+        :func:`joint_sectors` of ``ranges``.
+    i : int
+
+    Returns
+    -------
+    int
+        2 (length), 1 (elevation), 0 (azimuth) for the first joint found outside (in that
+        order), -1 if all are within.
+    """
+    if not (ranges[i, 2, 0] <= b <= ranges[i, 2, 1]):
+        return 2
+    if not (b * sectors[i, 5] <= lz <= b * sectors[i, 6]):
+        return 1
+    ccw_of_lo = sectors[i, 0] * ly - sectors[i, 1] * lx >= 0.0
+    cw_of_hi = lx * sectors[i, 3] - ly * sectors[i, 2] >= 0.0
+    inside = (ccw_of_lo or cw_of_hi) if sectors[i, 4] > 0.0 else (ccw_of_lo and cw_of_hi)
+    return -1 if inside else 0
+
+
 @jit
 def tip_force(tri, b, cb, ta, tb, fb):
     """Force a massless boom's actuators push its tip with, ``F = J^{-T} tau``, ``C_w`` (N).

@@ -180,8 +180,7 @@ def validate(
 
 
 #: Terminal column headers of the quantities of :data:`reachbot.mujoco.validate.QUANTITIES`.
-HEADERS = {"body_position": "body\n(mm)", "body_heading": "heading\n(mrad)",
-           "body_attitude": "attitude\n(mrad)",
+HEADERS = {"body_position": "body\n(mm)", "body_attitude": "attitude\n(mrad)",
            "tip_position": "tips\n(mm)", "drift": "drift\n(um)", "force_cmd": "force\n(N)",
            "torque_cmd": "torque\n(N m)"}
 

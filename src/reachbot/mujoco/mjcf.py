@@ -60,9 +60,13 @@ import numpy as np
 BOOM_MASS = 1e-6
 #: Radius of gyration of a boom about its shoulder, m (sets its explicit inertia).
 BOOM_GYRATION = 0.05
-#: Moment of inertia of an end-effector about its own centre, kg m^2 (a point mass would be 0;
-#: against ``m b^2`` of a 1 kg end-effector on a metre-long boom this is a 1e-6 effect).
-EE_INERTIA = 1e-6
+#: Moment of inertia of an end-effector about its own centre, kg m^2, per dimension (a point
+#: mass would be 0; MuJoCo needs more than 1e-15). In the plane, against ``m b^2`` of a 1 kg
+#: end-effector on a metre-long boom, 1e-6 is a 1e-6 effect. In 3D the end-effector turns with
+#: both shoulder joints, and at 1e-6 its rotational inertia moved one end-effector target switch
+#: of the ``module`` traversal by a step (after which the bodies differ by 0.18 mm at equal times;
+#: 6e-9 m at 1e-9, every switch at the same step), hence 1e-9 there.
+EE_INERTIA = {2: 1e-6, 3: 1e-9}
 #: Equality-constraint impedance (MuJoCo ``solimp``): constant and close to 1, i.e. stiff.
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 #: Constraint time constant in steps (MuJoCo ``solref[0] = CONSTRAINT_STEPS * dt``, damping ratio
@@ -83,30 +87,41 @@ BOOM_RGBA = ("0 0.447 0.698 1", "0.835 0.369 0 1", "0 0.62 0.451 1", "0.8 0.475 
 
 @dataclass(frozen=True)
 class MjIndex:
-    """Where the ReachBot quantities live in a compiled model.
+    """Where the ReachBot quantities live in a compiled model of :func:`build_mjcf`, in either
+    dimension.
+
+    The boom joints and their actuators are in the column order of the dimension's efforts
+    array: planar ``(b, theta)`` (the force on the slide, the torque on the hinge), 3D
+    ``(alpha, beta, b)`` (azimuth and elevation torques, the force on the slide), so that
+    ``data.ctrl[index.actuator]`` is the efforts array.
 
     Attributes
     ----------
-    body_qpos, body_dof : numpy.ndarray of int64, shape (3,)
-        ``qpos`` and ``qvel`` addresses of ``body_x, body_y, body_yaw``.
-    theta_qpos, theta_dof, b_qpos, b_dof : numpy.ndarray of int64, shape (n,)
-        Addresses of each boom's hinge and slide.
-    actuator : numpy.ndarray of int64, shape (n, 2)
-        Actuator ids of ``(force{i}, torque{i})``.
+    dimension : int
+        2 or 3.
+    body_qpos, body_dof : numpy.ndarray of int64
+        ``qpos`` and ``qvel`` addresses of the body's coordinates: planar (3,), (3,) of
+        ``body_x, body_y, body_yaw``; 3D (7,), (6,) of the free joint ``body`` (``(p, q)`` and
+        ``(v, omega_r)``, the angular velocity in the body frame).
+    joint_qpos, joint_dof, actuator : numpy.ndarray of int64, shape (n, k)
+        Addresses and actuator ids of each boom's k joints (k = 2 planar, 3 in 3D), in the
+        order above.
     grip_eq, grip_site : numpy.ndarray of int64, shape (n, n_anchors)
-        Connect equality and grip site of boom i on anchor j.
-    hold_eq : numpy.ndarray of int64, shape (3,)
-        The body-holding joint equalities (x, y, yaw).
+        Connect equality and grip site of boom i on anchor j (-1: an anchoring the model does
+        not have).
+    hold_eq : numpy.ndarray of int64, shape (3,) or (0,)
+        The planar body-holding joint equalities (x, y, yaw); none in 3D (no held body).
     tip_site, shoulder_site, anchor_site : numpy.ndarray of int64
         Site ids, shapes (n,), (n,), (n_anchors,).
+    terrain_geom : int
+        The 3D terrain geom (-1: none, always in the plane).
     """
 
+    dimension: int
     body_qpos: np.ndarray
     body_dof: np.ndarray
-    theta_qpos: np.ndarray
-    theta_dof: np.ndarray
-    b_qpos: np.ndarray
-    b_dof: np.ndarray
+    joint_qpos: np.ndarray
+    joint_dof: np.ndarray
     actuator: np.ndarray
     grip_eq: np.ndarray
     grip_site: np.ndarray
@@ -114,47 +129,67 @@ class MjIndex:
     tip_site: np.ndarray
     shoulder_site: np.ndarray
     anchor_site: np.ndarray
+    terrain_geom: int
 
     @classmethod
     def of(cls, model) -> MjIndex:
-        """Look the names of :func:`build_mjcf` up in a compiled ``mujoco.MjModel``."""
+        """Look the names of :func:`build_mjcf` up in a compiled ``mujoco.MjModel`` (a 3D model
+        has the free joint ``body``, a planar one the joints ``body_x, body_y, body_yaw``)."""
         import mujoco
 
+        J, S, E, A, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE,
+                         mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR,
+                         mujoco.mjtObj.mjOBJ_GEOM)
+
         def ids(kind, names):
-            out = np.array([mujoco.mj_name2id(model, kind, n) for n in names], dtype=np.int64)
-            missing = [n for n, k in zip(names, out) if k < 0]
+            out = np.array([mujoco.mj_name2id(model, kind, nm) for nm in names], dtype=np.int64)
+            missing = [nm for nm, k in zip(names, out) if k < 0]
             if missing:
-                raise ValueError(f"not a reachbot model: no {kind.name[6:].lower()} {missing[0]!r}")
+                raise ValueError(f"not a reachbot model: no {kind.name[6:].lower()} "
+                                 f"{missing[0]!r}")
             return out
 
-        J, S, E, A = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE,
-                      mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR)
-        body_j = ids(J, ["body_x", "body_y", "body_yaw"])
-        n = sum(1 for k in range(model.njnt)
-                if (mujoco.mj_id2name(model, J, k) or "").startswith("theta"))
-        theta_j = ids(J, [f"theta{i}" for i in range(n)])
-        b_j = ids(J, [f"b{i}" for i in range(n)])
-        anchor_site = np.array([k for k in range(model.nsite)
-                                if (mujoco.mj_id2name(model, S, k) or "").startswith("anchor")],
-                               dtype=np.int64)
-        n_anchors = len(anchor_site)
-        anchor_site = ids(S, [f"anchor{j}" for j in range(n_anchors)])
-        pairs = [[f"grip{i}_{j}" for j in range(n_anchors)] for i in range(n)]
+        def count(kind, prefix, total):
+            names = (mujoco.mj_id2name(model, kind, k) or "" for k in range(total))
+            return sum(1 for nm in names if nm.startswith(prefix) and nm[len(prefix):].isdigit())
+
+        free = mujoco.mj_name2id(model, J, "body")
+        if free >= 0:
+            if model.jnt_type[free] != mujoco.mjtJoint.mjJNT_FREE:
+                raise ValueError("not a reachbot model: joint 'body' is not free")
+            dimension, joints, motors = 3, ("az", "el", "b"), ("torque_az", "torque_el", "force")
+            qa, da = int(model.jnt_qposadr[free]), int(model.jnt_dofadr[free])
+            body_qpos, body_dof = np.arange(qa, qa + 7), np.arange(da, da + 6)
+            hold_eq = np.zeros(0, dtype=np.int64)
+        else:
+            dimension, joints, motors = 2, ("b", "theta"), ("force", "torque")
+            body_j = ids(J, ["body_x", "body_y", "body_yaw"])
+            body_qpos, body_dof = model.jnt_qposadr[body_j], model.jnt_dofadr[body_j]
+            hold_eq = ids(E, ["hold_x", "hold_y", "hold_yaw"])
+        n = count(J, "az" if dimension == 3 else "theta", model.njnt)
+        na = count(S, "anchor", model.nsite)
+        k = len(joints)
+        jid = ids(J, [f"{p}{i}" for i in range(n) for p in joints]).reshape(n, k)
+        grip_eq = np.full((n, na), -1, dtype=np.int64)
+        grip_site = np.full((n, na), -1, dtype=np.int64)
+        for i in range(n):
+            for j in range(na):
+                e = mujoco.mj_name2id(model, E, f"grip{i}_{j}")
+                if e >= 0:
+                    grip_eq[i, j] = e
+                    grip_site[i, j] = ids(S, [f"grip{i}_{j}"])[0]
         return cls(
-            body_qpos=model.jnt_qposadr[body_j].astype(np.int64),
-            body_dof=model.jnt_dofadr[body_j].astype(np.int64),
-            theta_qpos=model.jnt_qposadr[theta_j].astype(np.int64),
-            theta_dof=model.jnt_dofadr[theta_j].astype(np.int64),
-            b_qpos=model.jnt_qposadr[b_j].astype(np.int64),
-            b_dof=model.jnt_dofadr[b_j].astype(np.int64),
-            actuator=ids(A, [a for i in range(n) for a in (f"force{i}", f"torque{i}")]
-                         ).reshape(n, 2),
-            grip_eq=np.array([ids(E, row) for row in pairs], dtype=np.int64).reshape(n, n_anchors),
-            grip_site=np.array([ids(S, row) for row in pairs], dtype=np.int64).reshape(n, n_anchors),
-            hold_eq=ids(E, ["hold_x", "hold_y", "hold_yaw"]),
+            dimension=dimension,
+            body_qpos=np.asarray(body_qpos, dtype=np.int64),
+            body_dof=np.asarray(body_dof, dtype=np.int64),
+            joint_qpos=model.jnt_qposadr[jid].astype(np.int64),
+            joint_dof=model.jnt_dofadr[jid].astype(np.int64),
+            actuator=ids(A, [f"{p}{i}" for i in range(n) for p in motors]).reshape(n, k),
+            grip_eq=grip_eq, grip_site=grip_site, hold_eq=hold_eq,
             tip_site=ids(S, [f"tip{i}" for i in range(n)]),
             shoulder_site=ids(S, [f"shoulder{i}" for i in range(n)]),
-            anchor_site=anchor_site,
+            anchor_site=ids(S, [f"anchor{j}" for j in range(na)]),
+            terrain_geom=int(mujoco.mj_name2id(model, G, "terrain")),
         )
 
 
@@ -167,37 +202,56 @@ def _v(*values) -> str:
     return " ".join(_f(v) for v in values)
 
 
-def start_joints(scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Joint values of the start stance: ``(b, theta)`` of each boom, shapes (n,), (n,).
-
-    Computed by :func:`reachbot.model.kinematics.boom_joints` from the start pose and the anchor
-    each boom holds, so that every tip is exactly on its anchor.
+def start_joints(scenario) -> np.ndarray:
+    """Joint values of each boom at the start stance, shape (n, k), in the efforts' column order
+    (planar ``(b, theta)``, 3D ``(alpha, beta, b)``; m and rad): each tip exactly on the anchor
+    its boom holds, by the model's inverse kinematics (planar
+    :func:`reachbot.model.kinematics.boom_joints`, 3D :func:`reachbot.model.spatial.boom_triad`).
     """
-    from reachbot.model.kinematics import boom_joints
-
-    corners = scenario.robot.shoulders()
     anchors = np.asarray(scenario.world.anchors, float)
-    x, y, phi = scenario.start.body
-    b = np.empty(len(corners))
-    th = np.empty(len(corners))
+    if scenario.dimension == 2:
+        from reachbot.model.kinematics import boom_joints
+
+        corners = scenario.robot.shoulders()
+        x, y, phi = scenario.start.body
+        return np.array([boom_joints(x, y, phi, corners[i, 0], corners[i, 1], anchors[a, 0],
+                                     anchors[a, 1])
+                         for i, a in enumerate(scenario.start.grasp)], float).reshape(-1, 2)
+    from reachbot.model.spatial import boom_triad, quat_to_matrix, shoulder_axes, shoulder_world
+    from reachbot.simulation.model import robot_arrays
+
+    arr = robot_arrays(scenario.robot)
+    p = np.asarray(scenario.start.body, float)
+    q = np.asarray(scenario.start.attitude, float)
+    R = np.empty((3, 3))
+    quat_to_matrix(q / np.linalg.norm(q), R)
+    W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    out = np.empty((len(arr["shoulders"]), 3))
     for i, a in enumerate(scenario.start.grasp):
-        b[i], th[i] = boom_joints(x, y, phi, corners[i, 0], corners[i, 1], anchors[a, 0], anchors[a, 1])
-    return b, th
+        shoulder_world(p, R, arr["shoulders"], i, c)
+        shoulder_axes(R, arr["axes"], i, W)
+        d = anchors[a] - c
+        out[i] = boom_triad(W, d[0], d[1], d[2], tri)[:3]
+    return out
 
 
 def start_qpos(scenario) -> np.ndarray:
-    """The start state's ``qpos`` in the model's joint order (body x, y, yaw; then per boom theta,
-    b), the ``start`` keyframe."""
-    b, th = start_joints(scenario)
-    q = list(scenario.start.body)
-    for i in range(len(b)):
-        q += [th[i], b[i]]
-    return np.array(q, float)
+    """The start state's ``qpos`` (the ``start`` keyframe and ``qpos0``): the body's coordinates
+    (planar ``x, y, yaw``; 3D the free joint's ``(p, q)``, ``q`` normalised), then each boom's
+    joints in the model's joint order (planar ``theta, b``; 3D ``alpha, beta, b``)."""
+    joints = start_joints(scenario)
+    if scenario.dimension == 2:
+        return np.concatenate([np.asarray(scenario.start.body, float), joints[:, ::-1].ravel()])
+    q = np.asarray(scenario.start.attitude, float)
+    return np.concatenate([np.asarray(scenario.start.body, float), q / np.linalg.norm(q),
+                           joints.ravel()])
 
 
-def plant_masses(scenario) -> tuple[float, float]:
-    """True body mass (kg) and inertia (kg m^2) of the plant, as in
-    :func:`reachbot.simulation.runner.parameter_vector`."""
+def plant_masses(scenario):
+    """True body mass (kg) and inertia of the plant (planar kg m^2 about the centre of mass; 3D
+    the tensor (3, 3), kg m^2, body frame): ``robot.body_mass`` times ``sim.mass_scale`` and the
+    inertia times ``sim.inertia_scale`` (default the mass scale), as in
+    :func:`reachbot.simulation.model.parameter_vector`."""
     r, sim = scenario.robot, scenario.sim
     inertia_scale = sim.inertia_scale if sim.inertia_scale is not None else sim.mass_scale
     return r.body_mass * sim.mass_scale, r.inertia * inertia_scale
@@ -206,7 +260,7 @@ def plant_masses(scenario) -> tuple[float, float]:
 def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | None = None,
                constraint_steps: float = CONSTRAINT_STEPS, solimp=SOLIMP,
                tolerance: float = TOLERANCE, iterations: int = ITERATIONS,
-               visual_booms: bool = True) -> str:
+               visual_booms: bool = True, **options) -> str:
     """The MJCF text of a scenario's robot, walls and anchors (see the module docstring); a 3D
     scenario's is :func:`reachbot.mujoco.mjcf3d.build_mjcf3`'s.
 
@@ -217,7 +271,7 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
         Mass of each boom, kg (> 0); at the shoulder, radius of gyration :data:`BOOM_GYRATION`.
     ee_inertia : float or None
         Moment of inertia of each end-effector about its centre, kg m^2 (> 0; ``None``:
-        :data:`EE_INERTIA`, in 3D :data:`reachbot.mujoco.mjcf3d.EE_INERTIA3`).
+        :data:`EE_INERTIA` of the scenario's dimension).
     constraint_steps : float
         Time constant of the grip and hold constraints in steps of ``sim.dt`` (``solref``).
     solimp : sequence of 5 floats
@@ -228,21 +282,22 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
         Constraint solver iteration cap.
     visual_booms : bool
         Draw the booms as tendons (for the viewer; no effect on the dynamics).
+    **options
+        3D only: ``terrain`` (bool, the terrain mesh, visual only).
 
     Returns
     -------
     str
         The XML text; ``mujoco.MjModel.from_xml_string`` compiles it.
     """
-    if scenario.dimension == 3:
-        from reachbot.mujoco.mjcf3d import EE_INERTIA3, build_mjcf3
-
-        return build_mjcf3(scenario, boom_mass,
-                           ee_inertia=EE_INERTIA3 if ee_inertia is None else ee_inertia,
-                           constraint_steps=constraint_steps, solimp=solimp, tolerance=tolerance,
-                           iterations=iterations, visual_booms=visual_booms)
     if ee_inertia is None:
-        ee_inertia = EE_INERTIA
+        ee_inertia = EE_INERTIA[scenario.dimension]
+    if scenario.dimension == 3:
+        from reachbot.mujoco.mjcf3d import build_mjcf3
+
+        return build_mjcf3(scenario, boom_mass, ee_inertia=ee_inertia,
+                           constraint_steps=constraint_steps, solimp=solimp, tolerance=tolerance,
+                           iterations=iterations, visual_booms=visual_booms, **options)
     if not boom_mass > 0.0 or not ee_inertia > 0.0:
         raise ValueError("boom_mass and ee_inertia must be positive")
     r, sim, world = scenario.robot, scenario.sim, scenario.world
@@ -250,7 +305,7 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
     n = len(corners)
     anchors = np.asarray(world.anchors, float)
     x0, y0, phi0 = (float(v) for v in scenario.start.body)
-    b0, th0 = start_joints(scenario)
+    b0, th0 = start_joints(scenario).T
     mass, inertia = plant_masses(scenario)
     dt = sim.dt
     integrator = {"rk4": "RK4", "euler": "Euler"}[sim.integrator]
@@ -353,13 +408,11 @@ def build_mjcf(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float | No
 
 
 def load_model(scenario, boom_mass: float = BOOM_MASS, **options):
-    """Compile a scenario's model and a data object at its start state (a 3D scenario's:
-    :func:`reachbot.mujoco.mjcf3d.load_model3`, whose index is a
-    :class:`~reachbot.mujoco.mjcf3d.MjIndex3`).
+    """Compile a scenario's model (either dimension) and a data object at its start state.
 
     Parameters
     ----------
-    scenario : reachbot.scenario.Scenario
+    scenario : reachbot.scenario.Scenario or reachbot.scenario.spatial.Scenario3D
     boom_mass : float
         See :func:`build_mjcf`.
     **options
@@ -372,10 +425,6 @@ def load_model(scenario, boom_mass: float = BOOM_MASS, **options):
         Reset to the ``start`` keyframe, with ``mj_forward`` applied.
     index : MjIndex
     """
-    if scenario.dimension == 3:
-        from reachbot.mujoco.mjcf3d import load_model3
-
-        return load_model3(scenario, boom_mass, **options)
     import mujoco
 
     model = mujoco.MjModel.from_xml_string(build_mjcf(scenario, boom_mass, **options))

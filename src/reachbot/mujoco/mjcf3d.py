@@ -2,7 +2,8 @@
 
 The 3D counterpart of :mod:`reachbot.mujoco.mjcf`; :func:`reachbot.mujoco.mjcf.build_mjcf`
 and :func:`~reachbot.mujoco.mjcf.load_model` hand a 3D scenario (``scenario.dimension == 3``)
-to :func:`build_mjcf3` and :func:`load_model3`. Conventions are those of
+to :func:`build_mjcf3` (the index of the compiled model, :class:`~reachbot.mujoco.mjcf.MjIndex`,
+serves both dimensions). Conventions are those of
 :mod:`reachbot.model.spatial`.
 
 Model structure (all names are fixed, so scripts and the viewer can find things)
@@ -22,7 +23,7 @@ Model structure (all names are fixed, so scripts and the viewer can find things)
   of ``az{i}, el{i}, b{i}`` is ``q_i = (alpha_i, beta_i, b_i)`` of our model and their
   ``qvel`` its rates, so the motors' generalized forces are our efforts. ``ee{i}`` is the
   end-effector: a point-ish mass (``robot.end_effector_mass``, the tiny explicit inertia
-  ``ee_inertia``, default :data:`EE_INERTIA3`) with the tip site ``tip{i}`` at its origin;
+  ``ee_inertia``, default :data:`reachbot.mujoco.mjcf.EE_INERTIA` ``[3]``) with the tip site ``tip{i}`` at its origin;
   ``boom{i}`` carries the site ``shoulder{i}``.
 - Booms are massless in our model. MuJoCo rejects moving bodies without mass and inertia, so
   ``boom{i}`` and ``elev{i}`` each carry ``boom_mass`` (default 1e-6 kg, as in the planar model)
@@ -61,22 +62,14 @@ and the planar model's stiff equality constraints (``solref`` = 5 steps, damping
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from reachbot.mujoco.mjcf import (
-    ANCHOR_RADIUS, BOOM_GYRATION, BOOM_MASS, BOOM_RGBA, CONSTRAINT_STEPS, EE_RADIUS, ITERATIONS,
-    SOLIMP, TOLERANCE, _f, _v,
+    ANCHOR_RADIUS, BOOM_GYRATION, BOOM_MASS, BOOM_RGBA, CONSTRAINT_STEPS, EE_INERTIA, EE_RADIUS,
+    ITERATIONS, SOLIMP, TOLERANCE, _f, _v, plant_masses, start_joints, start_qpos,
 )
-
-#: Moment of inertia of a 3D end-effector about its own centre, kg m^2 (a point mass would be 0;
-#: MuJoCo needs more than 1e-15). Smaller than the planar model's 1e-6: in 3D the end-effector
-#: turns with both shoulder joints, and at 1e-6 its rotational inertia moved one end-effector
-#: target switch of the ``module`` traversal by a step (after which the bodies differ by 0.18 mm
-#: at equal times; 6e-9 m at 1e-9, every switch at the same step).
-EE_INERTIA3 = 1e-9
 
 TERRAIN_RGBA = "0.62 0.58 0.52 0.35"
 
@@ -89,46 +82,6 @@ def used_grips(scenario) -> list[tuple[int, int]]:
         if wp.boom is not None:
             pairs.add((int(wp.boom), int(wp.anchor)))
     return sorted(pairs)
-
-
-def plant_masses3(scenario) -> tuple[float, np.ndarray]:
-    """True body mass (kg) and inertia tensor (kg m^2, body frame) of the plant, as in
-    :func:`reachbot.simulation.model.parameter_vector`."""
-    r, sim = scenario.robot, scenario.sim
-    scale = sim.inertia_scale if sim.inertia_scale is not None else sim.mass_scale
-    return r.body_mass * sim.mass_scale, r.inertia * scale
-
-
-def start_joints3(scenario) -> np.ndarray:
-    """Joint values ``(alpha, beta, b)`` of each boom at the start stance, shape (n, 3): each
-    boom's tip on the anchor it holds (:func:`reachbot.model.spatial.boom_triad`)."""
-    from reachbot.model.spatial import boom_triad, quat_to_matrix, shoulder_axes, shoulder_world
-    from reachbot.simulation.model import robot_arrays
-
-    arr = robot_arrays(scenario.robot)
-    anchors = np.asarray(scenario.world.anchors, float)
-    p = np.asarray(scenario.start.body, float)
-    q = np.asarray(scenario.start.attitude, float)
-    q = q / np.linalg.norm(q)
-    R = np.empty((3, 3))
-    quat_to_matrix(q, R)
-    W, tri, c = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    out = np.empty((len(arr["shoulders"]), 3))
-    for i, a in enumerate(scenario.start.grasp):
-        shoulder_world(p, R, arr["shoulders"], i, c)
-        shoulder_axes(R, arr["axes"], i, W)
-        d = anchors[a] - c
-        al, be, b, _ = boom_triad(W, d[0], d[1], d[2], tri)
-        out[i] = al, be, b
-    return out
-
-
-def start_qpos3(scenario) -> np.ndarray:
-    """The start state's ``qpos``: the free joint's ``(p, q)``, then per boom ``(alpha, beta,
-    b)`` (the ``start`` keyframe and ``qpos0``)."""
-    q = np.asarray(scenario.start.attitude, float)
-    return np.concatenate([np.asarray(scenario.start.body, float), q / np.linalg.norm(q),
-                           start_joints3(scenario).ravel()])
 
 
 def _rz(a: float) -> np.ndarray:
@@ -152,7 +105,7 @@ def _mesh_numbers(values, fmt: str) -> str:
     return " ".join(fmt % v for v in np.asarray(values).ravel())
 
 
-def build_mjcf3(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float = EE_INERTIA3,
+def build_mjcf3(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float = EE_INERTIA[3],
                 constraint_steps: float = CONSTRAINT_STEPS, solimp=SOLIMP,
                 tolerance: float = TOLERANCE, iterations: int = ITERATIONS,
                 visual_booms: bool = True, terrain: bool = True) -> str:
@@ -194,8 +147,8 @@ def build_mjcf3(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float = E
     p0 = np.asarray(scenario.start.body, float)
     q0 = np.asarray(scenario.start.attitude, float)
     q0 = q0 / np.linalg.norm(q0)
-    joints = start_joints3(scenario)
-    mass, inertia = plant_masses3(scenario)
+    joints = start_joints(scenario)
+    mass, inertia = plant_masses(scenario)
     dt = sim.dt
     integrator = {"rk4": "RK4", "euler": "Euler"}[sim.integrator]
     solref = f"{_f(constraint_steps * dt)} 1"
@@ -297,109 +250,7 @@ def build_mjcf3(scenario, boom_mass: float = BOOM_MASS, *, ee_inertia: float = E
           f'ctrlrange="{_v(-fb, fb)}"/>')
     w("  </actuator>")
     w("  <keyframe>")
-    w(f'    <key name="start" qpos="{_v(*start_qpos3(scenario))}"/>')
+    w(f'    <key name="start" qpos="{_v(*start_qpos(scenario))}"/>')
     w("  </keyframe>")
     w("</mujoco>")
     return "\n".join(out) + "\n"
-
-
-@dataclass(frozen=True)
-class MjIndex3:
-    """Where the 3D ReachBot quantities live in a compiled model.
-
-    Attributes
-    ----------
-    free : numpy.ndarray of int64, shape (2,)
-        ``qpos`` and ``qvel`` address of the free joint ``body`` (7 and 6 entries from there).
-    joint_qpos, joint_dof : numpy.ndarray of int64, shape (n, 3)
-        ``qpos`` and ``qvel`` addresses of ``az{i}, el{i}, b{i}``.
-    actuator : numpy.ndarray of int64, shape (n, 3)
-        Actuator ids of ``torque_az{i}, torque_el{i}, force{i}``.
-    grip_eq, grip_site : numpy.ndarray of int64, shape (n, n_anchors)
-        Connect equality and grip site of boom i on anchor j (-1: an anchoring the model does
-        not have).
-    tip_site, shoulder_site, anchor_site : numpy.ndarray of int64
-        Site ids, shapes (n,), (n,), (n_anchors,).
-    terrain_geom : int
-        The terrain geom (-1: none).
-    """
-
-    free: np.ndarray
-    joint_qpos: np.ndarray
-    joint_dof: np.ndarray
-    actuator: np.ndarray
-    grip_eq: np.ndarray
-    grip_site: np.ndarray
-    tip_site: np.ndarray
-    shoulder_site: np.ndarray
-    anchor_site: np.ndarray
-    terrain_geom: int
-
-    @classmethod
-    def of(cls, model) -> MjIndex3:
-        """Look the names of :func:`build_mjcf3` up in a compiled ``mujoco.MjModel``."""
-        import mujoco
-
-        J, S, E, A, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE,
-                         mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR,
-                         mujoco.mjtObj.mjOBJ_GEOM)
-
-        def ids(kind, names):
-            out = np.array([mujoco.mj_name2id(model, kind, nm) for nm in names], dtype=np.int64)
-            missing = [nm for nm, k in zip(names, out) if k < 0]
-            if missing:
-                raise ValueError(f"not a reachbot 3D model: no {kind.name[6:].lower()} "
-                                 f"{missing[0]!r}")
-            return out
-
-        def count(kind, prefix, total):
-            return sum(1 for k in range(total)
-                       if (mujoco.mj_id2name(model, kind, k) or "").startswith(prefix)
-                       and (mujoco.mj_id2name(model, kind, k))[len(prefix):].isdigit())
-
-        free = ids(J, ["body"])[0]
-        if model.jnt_type[free] != mujoco.mjtJoint.mjJNT_FREE:
-            raise ValueError("not a reachbot 3D model: joint 'body' is not free")
-        n = count(J, "az", model.njnt)
-        na = count(S, "anchor", model.nsite)
-        names = [[f"{p}{i}" for p in ("az", "el", "b")] for i in range(n)]
-        jid = np.array([ids(J, row) for row in names], dtype=np.int64).reshape(n, 3)
-        grip_eq = np.full((n, na), -1, dtype=np.int64)
-        grip_site = np.full((n, na), -1, dtype=np.int64)
-        for i in range(n):
-            for j in range(na):
-                e = mujoco.mj_name2id(model, E, f"grip{i}_{j}")
-                if e >= 0:
-                    grip_eq[i, j] = e
-                    grip_site[i, j] = ids(S, [f"grip{i}_{j}"])[0]
-        return cls(
-            free=np.array([model.jnt_qposadr[free], model.jnt_dofadr[free]], dtype=np.int64),
-            joint_qpos=model.jnt_qposadr[jid].astype(np.int64),
-            joint_dof=model.jnt_dofadr[jid].astype(np.int64),
-            actuator=ids(A, [f"{p}{i}" for i in range(n)
-                             for p in ("torque_az", "torque_el", "force")]).reshape(n, 3),
-            grip_eq=grip_eq, grip_site=grip_site,
-            tip_site=ids(S, [f"tip{i}" for i in range(n)]),
-            shoulder_site=ids(S, [f"shoulder{i}" for i in range(n)]),
-            anchor_site=ids(S, [f"anchor{j}" for j in range(na)]),
-            terrain_geom=int(mujoco.mj_name2id(model, G, "terrain")),
-        )
-
-
-def load_model3(scenario, boom_mass: float = BOOM_MASS, **options):
-    """Compile a 3D scenario's model and a data object at its start state.
-
-    Returns
-    -------
-    model : mujoco.MjModel
-    data : mujoco.MjData
-        Reset to the ``start`` keyframe, with ``mj_forward`` applied.
-    index : MjIndex3
-    """
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_string(build_mjcf3(scenario, boom_mass, **options))
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, 0)
-    mujoco.mj_forward(model, data)
-    return model, data, MjIndex3.of(model)

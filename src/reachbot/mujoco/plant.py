@@ -107,8 +107,9 @@ def model_addresses(ix: MjIndex) -> tuple[np.ndarray, np.ndarray]:
         ``force{i}`` and ``torque{i}``.
     """
     body = np.array([ix.body_qpos, ix.body_dof, ix.hold_eq], dtype=np.int64)
-    booms = np.column_stack([ix.theta_qpos, ix.theta_dof, ix.b_qpos, ix.b_dof,
-                             ix.actuator[:, 0], ix.actuator[:, 1]]).astype(np.int64)
+    booms = np.column_stack([ix.joint_qpos[:, 1], ix.joint_dof[:, 1], ix.joint_qpos[:, 0],
+                             ix.joint_dof[:, 0], ix.actuator[:, 0],
+                             ix.actuator[:, 1]]).astype(np.int64)
     return body, booms
 
 
@@ -147,38 +148,41 @@ def mj_read_state(qpos, qvel, bix, jix, free, body, tip):
 
 
 @jit
-def mj_grip_close(i, a, tx, ty, body, corners, held, qvel, eq_active, site_pos, grip_eq,
-                  grip_site, jix, tip, stop_tip):
-    """Boom ``i``'s gripper closes on anchor ``a`` at ``(tx, ty)`` (m, ``C_w``: where the tip is,
-    :func:`reachbot.simulation.kernel.grip_at_tip`): the grip site of ``(i, a)`` moves there and
-    its ``connect`` equality is switched on; ``held[i] = a``. Our plant stops the end-effector
-    there (its momentum is not passed to the body); so does this (with ``stop_tip``), by setting
-    the boom's joint
-    rates to those that hold the tip still in the world at the body's velocity ``body`` (the
-    joint state of a tip at rest, :func:`reachbot.simulation.kernel.tip_joint_state`, written to
-    ``tip``; the body's rates are untouched) instead of letting the soft constraint stop it over
-    a few steps and push the body (as :func:`reachbot.mujoco.plant3d.mj_grip_close3` does in
-    3D)."""
+def mj_grip_close(i, a, tx, ty, tz, held, eq_active, site_pos, grip_eq, grip_site):
+    """Boom ``i``'s gripper closes on anchor ``a`` where its tip is, ``(tx, ty, tz)`` (m,
+    ``C_w``; ``tz = 0`` in the plane), in either dimension: the grip site of ``(i, a)`` moves
+    there and its ``connect`` equality is switched on; ``held[i] = a``. Our plant also stops the
+    end-effector there (its momentum is not passed to the body); the MuJoCo plants do the same
+    with ``stop_tip`` by their own kinematics (:func:`_stop_tip`,
+    :func:`reachbot.mujoco.plant3d._stop_tip`) instead of letting the soft constraint stop it
+    over a few steps and push the body."""
     site = grip_site[i, a]
     site_pos[site, 0] = tx
     site_pos[site, 1] = ty
-    site_pos[site, 2] = 0.0
-    eq_active[grip_eq[i, a]] = True
+    site_pos[site, 2] = tz
+    eq_active[grip_eq[i, a]] = 1
     held[i] = a
-    if stop_tip:
-        tip_joint_state(body, corners, i, tx, ty, 0.0, 0.0, tip)
-        qvel[jix[i, J_B_D]] = tip[2]
-        qvel[jix[i, J_TH_D]] = tip[3]
 
 
 @jit
-def mj_grip_release(i, held, eq_active, grip_eq, qpos, qvel, jix, tip):
-    """Boom ``i``'s gripper lets go: the ``connect`` equality of its anchor ``held[i]`` is
-    switched off (``held[i]`` keeps the anchor, for a re-grasp), so that the end-effector body
-    moves with the boom under the boom's efforts alone; its joint state is read into ``tip``.
-    The caller marks the boom free (``attached``) as the kernel does."""
-    eq_active[grip_eq[i, held[i]]] = False
-    _read_tip(qpos, qvel, jix, i, tip)
+def mj_grip_release(i, held, eq_active, grip_eq):
+    """Boom ``i``'s gripper lets go, in either dimension: the ``connect`` equality of its anchor
+    ``held[i]`` is switched off (``held[i]`` keeps the anchor, for a re-grasp), so that the
+    end-effector body moves with the boom under the boom's efforts alone. The plant then reads
+    the end-effector's state back by its own kinematics; the caller marks the boom free
+    (``attached``) as the kernel does."""
+    eq_active[grip_eq[i, held[i]]] = 0
+
+
+@jit
+def _stop_tip(i, tx, ty, body, corners, qvel, jix, tip):
+    """The planar stop of a closing gripper: boom ``i``'s joint rates set to those that hold its
+    tip still at ``(tx, ty)`` in the world at the body's velocity ``body`` (the joint state of a
+    tip at rest, :func:`reachbot.simulation.kernel.tip_joint_state`, written to ``tip``; the
+    body's rates are untouched)."""
+    tip_joint_state(body, corners, i, tx, ty, 0.0, 0.0, tip)
+    qvel[jix[i, J_B_D]] = tip[2]
+    qvel[jix[i, J_TH_D]] = tip[3]
 
 
 @jit
@@ -266,7 +270,8 @@ def _mj_begin_target(stage, moving, gx, gy, gphi, body, tip, attached, held, ref
         if not coupled:
             for j in range(qvel.shape[0]):
                 qvel[j] = 0.0
-        mj_grip_release(moving, held, eq_active, grip_eq, qpos, qvel, jix, tip)
+        mj_grip_release(moving, held, eq_active, grip_eq)
+        _read_tip(qpos, qvel, jix, moving, tip)
     elif not coupled:
         mj_stop_body(qvel, bix, jix, attached, body)
     if not coupled:
@@ -350,9 +355,10 @@ def h_close_grip(model, data, moving, k, close):
     # a re-grasp closes on the lost anchor (held), a move's end on the plan's anchor
     a = model.plan_anchor[k] if close == CLOSE_NEW else data.held[moving]
     tx, ty = grip_at_tip(moving, data.body, data.tip, model.corners, data.grips, data.attached)
-    mj_grip_close(moving, a, tx, ty, data.body, model.corners, data.held, data.qvel,
-                  data.eq_active, data.site_pos, model.grip_eq, model.grip_site, model.jix,
-                  data.tip, model.stop_tip)
+    mj_grip_close(moving, a, tx, ty, 0.0, data.held, data.eq_active, data.site_pos,
+                  model.grip_eq, model.grip_site)
+    if model.stop_tip:
+        _stop_tip(moving, tx, ty, data.body, model.corners, data.qvel, model.jix, data.tip)
     if close == CLOSE_NEW:
         data.normals[moving, 0] = model.anchor_normals[a, 0]
         data.normals[moving, 1] = model.anchor_normals[a, 1]
@@ -368,8 +374,8 @@ def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
 
 def h_release_grip(model, data, i):
     data.attached[i] = False
-    mj_grip_release(i, data.held, data.eq_active, model.grip_eq, data.qpos, data.qvel, model.jix,
-                    data.tip)
+    mj_grip_release(i, data.held, data.eq_active, model.grip_eq)
+    _read_tip(data.qpos, data.qvel, model.jix, i, data.tip)
 
 
 def h_log_row(model, data, stage, moving, k, goal):
@@ -412,6 +418,7 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
             if b > prm[L.P_B_MAX] or b < prm[L.P_B_MIN]:
                 status = L.STATUS_BOOM_RANGE
                 data.istate[L.S_FAIL_BOOM] = i
+                data.istate[L.S_FAIL_JOINT] = 0
     return status
 
 
@@ -492,13 +499,12 @@ class MujocoLoop:
         self.options = options
         self.kernel = ks = KernelState(scenario)
         if scenario.dimension == 3:
-            from reachbot.mujoco.mjcf3d import load_model3 as load
             from reachbot.mujoco.plant3d import loop_tuples
 
             options.setdefault("terrain", False)
         else:
-            load, loop_tuples = load_model, _planar_tuples
-        self.model, self.data, self.index = load(scenario, boom_mass, **options)
+            loop_tuples = _planar_tuples
+        self.model, self.data, self.index = load_model(scenario, boom_mass, **options)
         m = self.model
         # The kernel clips (and adds noise after clipping); NaN must propagate to be detected.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)

@@ -17,7 +17,9 @@ How the 3D plant's step maps
 The MuJoCo operations are small compiled functions, the plant's side of the one loop
 (:func:`reachbot.simulation.loop.run_loop` on :class:`ModelMj3` and :class:`DataMj3`, whose hooks
 replace those of the 3D plant where MuJoCo acts): :func:`mj_read_state3`,
-:func:`mj_grip_close3`, :func:`mj_grip_release3` and the plant step, MuJoCo's C ``mj_step``
+:func:`~reachbot.mujoco.plant.mj_grip_close` and :func:`~reachbot.mujoco.plant.mj_grip_release`
+(one for both dimensions; the end-effector's stop, :func:`_stop_tip`, is this plant's
+kinematics) and the plant step, MuJoCo's C ``mj_step``
 (:func:`reachbot.mujoco.plant.call_mj_step`).
 
 1. Measure (:func:`mj_read_state3`): the kernel's state ``z``
@@ -32,14 +34,14 @@ replace those of the 3D plant where MuJoCo acts): :func:`mj_read_state3`,
    their ``connect`` equalities hold them to.
 2. Target reached (same test, same tolerances, the state machine's transitions): closing a
    gripper where the tip is (the end of a move, or a re-grasp of the lost anchor,
-   :func:`mj_grip_close3`) moves the grip site of (boom, anchor) to the tip and switches that
+   :func:`~reachbot.mujoco.plant.mj_grip_close`) moves the grip site of (boom, anchor) to the tip and switches that
    equality on (``data.eq_active``). Our plant stops the end-effector there (``Y_TIPV = 0``: its
    momentum is not passed to the body); the MuJoCo plant does the same by setting the boom's
    joint rates to those that hold the tip still in the world, ``q' = J^{-1} (0 - v - omega x (t -
    p))`` (the body's velocities are untouched), instead of letting the soft constraint stop it
    over a few steps and push the body (``stop_tip=False`` keeps MuJoCo's own impulse; see
    :mod:`reachbot.mujoco.validate`). Starting a move switches the boom's equality off
-   (:func:`mj_grip_release3`).
+   (:func:`~reachbot.mujoco.plant.mj_grip_release`).
 3. A grip that lets go (the scenario's ``[failure]`` when due, or with ``sim.grip_release`` a
    grip whose cone the applied efforts exceed) switches its equality off: the end-effector body
    then moves with its boom in MuJoCo's own dynamics. Detection delay and re-grasp as in the
@@ -70,7 +72,9 @@ from reachbot.model.kinematics import wrap_angle
 from reachbot.model.spatial import (
     boom_triad, joint_rates, quat_to_matrix, shoulder_axes, shoulder_world,
 )
-from reachbot.mujoco.plant import call_mj_step, mj_state_finite, mj_step_address
+from reachbot.mujoco.plant import (
+    call_mj_step, mj_grip_close, mj_grip_release, mj_state_finite, mj_step_address,
+)
 from reachbot.simulation import layout3d as L
 from reachbot.simulation.kernel3d import (
     BODY, SPATIAL_HOOKS, _enter_target3, _free_tip, _grip_at_tip3, _log_grips3, _log_row3,
@@ -147,49 +151,23 @@ def mj_read_state3(qpos, qvel, fa, jq, jd, shoulders, axes, free, z, R, W, c):
 
 
 @jit
-def mj_grip_close3(i, a, z, held, qvel, eq_active, site_pos, grip_eq, grip_site, shoulders, axes,
-                   jd, stop_tip, R, W, tri, c):
-    """Boom ``i``'s gripper closes on anchor ``a`` where its end-effector is, in MuJoCo.
-
-    The grip site of ``(i, a)`` is moved to the tip (``z[Y_TIP]``, m in ``C_w``) and that
-    ``connect`` equality is switched on; ``held[i] = a``. With ``stop_tip`` the boom's joint rates
-    are set to those that hold the tip still in the world, ``q' = J^{-1} (0 - v - omega x (t -
-    p))`` (:func:`reachbot.model.spatial.joint_rates`; the body's rates are untouched), as our
-    plant stops its end-effector. The caller then updates the run state as the kernel does
-    (:func:`reachbot.simulation.kernel3d._grip_at_tip3`: grip point, ``attached``,
-    ``S3_MOVING``). ``R`` must be ``R(q)`` of ``z``; ``W, tri`` (3, 3) and ``c`` (3,) are
-    scratch.
-    """
-    site = grip_site[i, a]
-    for j in range(3):
-        site_pos[site, j] = z[L.Y_TIP + j]
-    eq_active[grip_eq[i, a]] = 1
-    held[i] = a
-    if stop_tip:
-        shoulder_world(z, R, shoulders, i, c)
-        shoulder_axes(R, axes, i, W)
-        tx, ty, tz = z[L.Y_TIP], z[L.Y_TIP + 1], z[L.Y_TIP + 2]
-        _, _, b, cb = boom_triad(W, tx - c[0], ty - c[1], tz - c[2], tri)
-        rx, ry, rz = tx - z[0], ty - z[1], tz - z[2]
-        qa, qb, ql = joint_rates(tri, b, cb, -(z[7] + z[11] * rz - z[12] * ry),
-                                 -(z[8] + z[12] * rx - z[10] * rz),
-                                 -(z[9] + z[10] * ry - z[11] * rx))
-        qvel[jd[i, 0]] = qa
-        qvel[jd[i, 1]] = qb
-        qvel[jd[i, 2]] = ql
-
-
-@jit
-def mj_grip_release3(i, z, held, eq_active, grip_eq, qpos, qvel, shoulders, axes, jq, jd, R, W,
-                     c):
-    """Boom ``i``'s gripper lets go in MuJoCo: the ``connect`` equality of its anchor
-    ``held[i]`` is switched off (``held[i]`` keeps the anchor, for a re-grasp), so that the
-    end-effector body moves with the boom under the boom's efforts alone, and its position and
-    velocity are read back into ``z`` (:func:`_read_tip`). The caller has marked the boom free
-    as the kernel does (:func:`reachbot.simulation.kernel3d._free_tip`, whose end-effector at
-    rest at the grip this reading replaces by MuJoCo's). ``R`` must be ``R(q)`` of ``z``."""
-    eq_active[grip_eq[i, held[i]]] = 0
-    _read_tip(z, R, W, c, shoulders, axes, i, qpos, qvel, jq, jd)
+def _stop_tip(i, z, qvel, shoulders, axes, jd, R, W, tri, c):
+    """The 3D stop of a closing gripper: boom ``i``'s joint rates set to those that hold its tip
+    (``z[Y_TIP]``) still in the world, ``q' = J^{-1} (0 - v - omega x (t - p))``
+    (:func:`reachbot.model.spatial.joint_rates`; the body's rates are untouched), as our plant
+    stops its end-effector. ``R`` must be ``R(q)`` of ``z``; ``W, tri`` (3, 3) and ``c`` (3,)
+    are scratch."""
+    shoulder_world(z, R, shoulders, i, c)
+    shoulder_axes(R, axes, i, W)
+    tx, ty, tz = z[L.Y_TIP], z[L.Y_TIP + 1], z[L.Y_TIP + 2]
+    _, _, b, cb = boom_triad(W, tx - c[0], ty - c[1], tz - c[2], tri)
+    rx, ry, rz = tx - z[0], ty - z[1], tz - z[2]
+    qa, qb, ql = joint_rates(tri, b, cb, -(z[7] + z[11] * rz - z[12] * ry),
+                             -(z[8] + z[12] * rx - z[10] * rz),
+                             -(z[9] + z[10] * ry - z[11] * rx))
+    qvel[jd[i, 0]] = qa
+    qvel[jd[i, 1]] = qb
+    qvel[jd[i, 2]] = ql
 
 
 @jit_cold
@@ -228,17 +206,20 @@ def _mj_log3(log, drift, istate, t, stage, moving, wp, k, z, ref, tip_ref, shoul
 
 @jit
 def _mj_booms_in_range(qpos, jq, ranges, attached, moving):
-    """The first boom (anchored or moving) whose MuJoCo length or elevation left its range
-    (-1: none), the test of :func:`reachbot.simulation.kernel3d._booms_in_range`."""
+    """The first boom (anchored or moving) with a MuJoCo joint out of its range, and that joint
+    (2 length, 1 elevation, 0 azimuth, in that order; ``(-1, -1)``: none): the test of
+    :func:`reachbot.simulation.kernel3d._booms_in_range` on MuJoCo's own joint values (its
+    hinge angles are not wrapped, so they are compared with the ranges directly)."""
     for i in range(jq.shape[0]):
         if not (attached[i] or i == moving):
             continue
-        b = qpos[jq[i, 2]]
-        if not (ranges[i, 2, 0] <= b <= ranges[i, 2, 1]):
-            return i
+        for j in (2, 1, 0):
+            q = qpos[jq[i, j]]
+            if not (ranges[i, j, 0] <= q <= ranges[i, j, 1]):
+                return i, j
         if not (abs(qpos[jq[i, 1]]) < 0.5 * math.pi - 1e-3):
-            return i
-    return -1
+            return i, 1
+    return -1, -1
 
 
 # --- the 3D MuJoCo plant: the hooks of the one closed loop (reachbot.simulation.loop) ------------
@@ -273,9 +254,12 @@ def h_close_grip(model, data, moving, k, close):
     # the last measured state's
     a = model.plan_anchor[k] if close == CLOSE_NEW else data.held[moving]
     m33 = data.m33
-    mj_grip_close3(moving, a, data.z, data.held, data.qvel, data.eq_active, data.site_pos,
-                   model.grip_eq, model.grip_site, model.shoulders, model.axes, model.jd,
-                   model.stop_tip, m33[0], m33[1], m33[2], data.vec3[0])
+    z = data.z
+    mj_grip_close(moving, a, z[L.Y_TIP], z[L.Y_TIP + 1], z[L.Y_TIP + 2], data.held,
+                  data.eq_active, data.site_pos, model.grip_eq, model.grip_site)
+    if model.stop_tip:
+        _stop_tip(moving, z, data.qvel, model.shoulders, model.axes, model.jd, m33[0], m33[1],
+                  m33[2], data.vec3[0])
     _grip_at_tip3(moving, data.z, data.grips, data.attached, data.istate)
     if close == CLOSE_NEW:
         for j in range(3):
@@ -286,9 +270,9 @@ def h_release_grip(model, data, i):
     _free_tip(i, data.z, data.grips, data.attached, data.istate)
     m33 = data.m33
     quat_to_matrix(data.z[3:7], m33[0])
-    mj_grip_release3(i, data.z, data.held, data.eq_active, model.grip_eq, data.qpos, data.qvel,
-                     model.shoulders, model.axes, model.jq, model.jd, m33[0], m33[1],
-                     data.vec3[0])
+    mj_grip_release(i, data.held, data.eq_active, model.grip_eq)
+    _read_tip(data.z, m33[0], m33[1], data.vec3[0], model.shoulders, model.axes, i, data.qpos,
+              data.qvel, model.jq, model.jd)
 
 
 def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
@@ -297,9 +281,9 @@ def h_begin_target(model, data, stage, moving, regrasp, k, goal, step):
                    data.attached, data.ref, data.tip_ref, data.istate)
     if lets_go:
         m33 = data.m33
-        mj_grip_release3(moving, data.z, data.held, data.eq_active, model.grip_eq, data.qpos,
-                         data.qvel, model.shoulders, model.axes, model.jq, model.jd, m33[0],
-                         m33[1], data.vec3[0])
+        mj_grip_release(moving, data.held, data.eq_active, model.grip_eq)
+        _read_tip(data.z, m33[0], m33[1], data.vec3[0], model.shoulders, model.axes, moving,
+                  data.qpos, data.qvel, model.jq, model.jd)
 
 
 def h_log_row(model, data, stage, moving, k, goal):
@@ -330,10 +314,11 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
     vmax = model.prm[L.P_MAX_SPEED]
     if not mj_state_finite(qpos, qvel) or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
         return STATUS_DIVERGED
-    bad = _mj_booms_in_range(qpos, model.jq, model.ranges, data.attached,
-                             data.istate[L.S3_MOVING])
+    bad, joint = _mj_booms_in_range(qpos, model.jq, model.ranges, data.attached,
+                                    data.istate[L.S3_MOVING])
     if bad >= 0:
         data.istate[L.S_FAIL_BOOM] = bad
+        data.istate[L.S_FAIL_JOINT] = joint
         return STATUS_BOOM_RANGE
     return STATUS_RUNNING
 
@@ -344,7 +329,7 @@ register(ModelMj3, **{**SPATIAL_HOOKS, **hooks_in(globals())})
 def loop_tuples(ks, m, d, ix, held, drift, stop_tip):
     """:class:`ModelMj3` and :class:`DataMj3` of a 3D run's kernel arrays ``ks`` on MuJoCo's model
     ``m``, data ``d`` and index ``ix`` (:class:`reachbot.mujoco.plant.MujocoLoop` builds them)."""
-    return (ModelMj3(*ks.model, fa=ix.free, jq=ix.joint_qpos, jd=ix.joint_dof, act=ix.actuator,
+    return (ModelMj3(*ks.model, fa=np.array([ix.body_qpos[0], ix.body_dof[0]]), jq=ix.joint_qpos, jd=ix.joint_dof, act=ix.actuator,
                      grip_eq=ix.grip_eq, grip_site=ix.grip_site, stop_tip=stop_tip,
                      mj_step=mj_step_address(), mj_model=m._address),
             DataMj3(*ks.data, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl, eq_active=d.eq_active,

@@ -45,7 +45,7 @@ boom mass; 1.6e-9 m at 1e-9 kg); its tips differ by 3.3e-7 m, the soft grip cons
 under the boom loads (0.29 um). The end-effectors' rotational inertia matters more than in the
 plane (the end-effector turns with both shoulder joints): at the planar 1e-6 kg m^2 one
 end-effector switch of ``module`` moved by a step and 138 of 261 followed (0.18 mm), hence
-:data:`reachbot.mujoco.mjcf3d.EE_INERTIA3` = 1e-9 kg m^2. The boom mass too: 1e-4 kg per link
+:data:`reachbot.mujoco.mjcf.EE_INERTIA` ``[3]`` = 1e-9 kg m^2. The boom mass too: 1e-4 kg per link
 shifts 188 of the 261 targets by up to 8 ms (0.70 mm). A closing gripper: the MuJoCo plant
 stops the end-effector as ours does (``stop_tip``); left to the soft constraint the tip settles
 3.7 um off its grip point (the bodies do not notice: 6.1e-9 m).
@@ -80,18 +80,10 @@ from reachbot.planning.waypoints import BODY, STAGE_NAMES
 #: Agreement of the body trajectories the issue asks for on the default traversal, m.
 TOLERANCE = 1e-3
 
-#: Quantities compared, with their report label and unit scale.
+#: Quantities compared (both dimensions), with their report label and unit scale. The attitude
+#: difference is the rotation angle between the two attitudes (in the plane, the heading
+#: difference wrapped to [0, pi]); the torque, the largest over every revolute joint.
 QUANTITIES = (
-    ("body_position", "body pos (mm)", 1e3),
-    ("body_heading", "heading (mrad)", 1e3),
-    ("tip_position", "tips (mm)", 1e3),
-    ("drift", "MuJoCo drift (um)", 1e6),
-    ("force_cmd", "force cmd (N)", 1.0),
-    ("torque_cmd", "torque cmd (N m)", 1.0),
-)
-#: The same in 3D: the attitude difference is the rotation angle between the attitudes, the
-#: torque the larger of the azimuth and elevation torques.
-QUANTITIES3 = (
     ("body_position", "body pos (mm)", 1e3),
     ("body_attitude", "attitude (mrad)", 1e3),
     ("tip_position", "tips (mm)", 1e3),
@@ -136,39 +128,33 @@ def aligned_rows(a: dict, b: dict, dt: float):
     return ia[ja], ib[jb]
 
 
-def differences(a: dict, b: dict, ia, ib, n_booms: int) -> dict:
-    """Per aligned row: the compared quantities (see :data:`QUANTITIES`) over ``n_booms`` booms,
-    except the drift."""
-    pos = np.hypot(a["body_x"][ia] - b["body_x"][ib], a["body_y"][ia] - b["body_y"][ib])
-    dphi = a["body_phi"][ia] - b["body_phi"][ib]
-    heading = np.abs(np.angle(np.exp(1j * dphi)))
-    tips = np.max([np.hypot(a[f"tip{i}_x"][ia] - b[f"tip{i}_x"][ib],
-                            a[f"tip{i}_y"][ia] - b[f"tip{i}_y"][ib]) for i in range(n_booms)],
-                  axis=0)
-    force = np.max([np.abs(a[f"force_cmd{i}"][ia] - b[f"force_cmd{i}"][ib])
-                    for i in range(n_booms)], axis=0)
-    torque = np.max([np.abs(a[f"torque_cmd{i}"][ia] - b[f"torque_cmd{i}"][ib])
-                     for i in range(n_booms)], axis=0)
-    return {"t": a["t"][ia], "waypoint": a["waypoint"][ia], "stage": a["stage"][ia],
-            "body_position": pos, "body_heading": heading, "tip_position": tips,
-            "force_cmd": force, "torque_cmd": torque}
+def _attitudes(d: dict, rows, dimension: int) -> np.ndarray:
+    """The body attitudes of a log's ``rows`` as unit quaternions ``(w, x, y, z)``, shape
+    (rows, 4) (a planar heading ``phi`` is the rotation by ``phi`` about z)."""
+    if dimension == 3:
+        return np.column_stack([d[f"body_q{c}"][rows] for c in "wxyz"])
+    half = 0.5 * np.asarray(d["body_phi"][rows], float)
+    zero = np.zeros_like(half)
+    return np.column_stack([np.cos(half), zero, zero, np.sin(half)])
 
 
-def differences3(a: dict, b: dict, ia, ib, n_booms: int) -> dict:
-    """:func:`differences` of two 3D logs (:data:`QUANTITIES3`, except the drift)."""
-    pos = np.sqrt(sum((a[f"body_{c}"][ia] - b[f"body_{c}"][ib]) ** 2 for c in "xyz"))
-    qa = np.column_stack([a[f"body_q{c}"][ia] for c in "wxyz"])
-    qb = np.column_stack([b[f"body_q{c}"][ib] for c in "wxyz"])
+def differences(a: dict, b: dict, ia, ib, n_booms: int, dimension: int) -> dict:
+    """Per aligned row of two logs of one scenario (either dimension): the compared quantities
+    of :data:`QUANTITIES` over ``n_booms`` booms, except the drift (m, rad, N, N m)."""
+    axes = "xyz"[:dimension]
+    pos = np.sqrt(sum((a[f"body_{c}"][ia] - b[f"body_{c}"][ib]) ** 2 for c in axes))
+    qa, qb = _attitudes(a, ia, dimension), _attitudes(b, ib, dimension)
     # rotation angle of conj(qa) (x) qb, by atan2 (acos of the dot product loses half the digits)
     w = np.sum(qa * qb, axis=1)
     v = (qa[:, :1] * qb[:, 1:] - qb[:, :1] * qa[:, 1:] - np.cross(qa[:, 1:], qb[:, 1:]))
     attitude = 2.0 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))
     tips = np.max([np.sqrt(sum((a[f"tip{i}_{c}"][ia] - b[f"tip{i}_{c}"][ib]) ** 2
-                               for c in "xyz")) for i in range(n_booms)], axis=0)
+                               for c in axes)) for i in range(n_booms)], axis=0)
     force = np.max([np.abs(a[f"force_cmd{i}"][ia] - b[f"force_cmd{i}"][ib])
                     for i in range(n_booms)], axis=0)
-    torque = np.max([np.abs(a[f"torque_{j}_cmd{i}"][ia] - b[f"torque_{j}_cmd{i}"][ib])
-                     for i in range(n_booms) for j in ("az", "el")], axis=0)
+    revolute = ("torque_cmd",) if dimension == 2 else ("torque_az_cmd", "torque_el_cmd")
+    torque = np.max([np.abs(a[f"{j}{i}"][ia] - b[f"{j}{i}"][ib])
+                     for i in range(n_booms) for j in revolute], axis=0)
     return {"t": a["t"][ia], "waypoint": a["waypoint"][ia], "stage": a["stage"][ia],
             "body_position": pos, "body_attitude": attitude, "tip_position": tips,
             "force_cmd": force, "torque_cmd": torque}
@@ -200,7 +186,7 @@ class ValidationResult:
     wall_time : dict
         Seconds each run took.
     quantities : tuple
-        What was compared: :data:`QUANTITIES`, or :data:`QUANTITIES3` for a 3D scenario.
+        What was compared: :data:`QUANTITIES`.
     """
 
     scenario: object
@@ -390,10 +376,6 @@ class ValidationResult:
     def figure(self):
         """Overlay figure: both traversals (in the plane, or two views of the 3D paths), and the
         differences over time."""
-        if self.scenario.dimension == 3:
-            from reachbot.mujoco.figure import plot_validation3
-
-            return plot_validation3(self)
         from reachbot.mujoco.figure import plot_validation
 
         return plot_validation(self)
@@ -441,12 +423,8 @@ def compare(analytic, mujoco, tolerance: float = TOLERANCE, boom_mass: float | N
         boom_mass = mujoco.metrics.get("mujoco", {}).get("boom_mass", BOOM_MASS)
     a, b = analytic.data, mujoco.data
     ia, ib = aligned_rows(a, b, sc.sim.dt)
-    if sc.dimension == 3:
-        quantities = QUANTITIES3
-        diff = differences3(a, b, ia, ib, sc.n_booms)
-    else:
-        quantities = QUANTITIES
-        diff = differences(a, b, ia, ib, sc.n_booms)
+    quantities = QUANTITIES
+    diff = differences(a, b, ia, ib, sc.n_booms, sc.dimension)
     drift_all = b.get("mj_constraint_drift", np.full(len(b["t"]), np.nan))
     dt = sc.sim.dt
     waypoints = []

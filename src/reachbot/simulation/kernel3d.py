@@ -44,9 +44,9 @@ from reachbot.control.distribution3d import anchored_forces3
 from reachbot.control.methods import WEIGHTED
 from reachbot.control.spatial import contact_compliance, desired_wrench3, ee_pd_efforts
 from reachbot.model.spatial import (
-    body_angular_acceleration, boom_frame, boom_local, boom_triad, joint_efforts, joint_rates,
-    normalize_quat, quat_rate, quat_to_matrix, shoulder_axes, shoulder_world, tip_force,
-    tip_force_body,
+    body_angular_acceleration, boom_frame, boom_local, boom_triad, joint_efforts,
+    joint_out_of_range, joint_rates, normalize_quat, quat_rate, quat_to_matrix, shoulder_axes,
+    shoulder_world, tip_force, tip_force_body,
 )
 from reachbot.model.gripper import grip_margin3
 from reachbot.model.structure import boom_fos
@@ -54,21 +54,18 @@ from reachbot.simulation.loop import apply_limits, hooks_in, register
 from reachbot.simulation.model import Model3
 from reachbot.simulation.noise import fill_normal
 from reachbot.simulation.layout import (
-    BODY, END_EFFECTOR,
-    LOST_FORCED, LOST_SLIP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, STATUS_TIMEOUT,
+    BODY, END_EFFECTOR, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING,
 )
 from reachbot.simulation.state_machine import CLOSE_NEW
 from reachbot.simulation.layout3d import (
     B3_ATTACHED, B3_AZ, B3_FOS, B3_GRIP_MARGIN, B3_LATERAL, B3_TENSION, B3_TIPX, B3_TORQUE_AZ,
-    B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_FOS, C3_FOS_BOOM, C3_FOS_MODE, C3_BODY_X, C3_EE_BOOM, C3_EE_REF_X, C3_POS_ERROR, C3_REF_X,
-    C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0, L3_BOOM_STRIDE, N_STATE, P_ANG_TOL,
-    P_ANGSPEED_TOL, P_CLIP, P_DIST, P_DT, P3_EE_KD, P3_EE_KP, P_EE_MASS, P3_GRAVITY,
-    P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P_INTEGRATOR, P3_KD, P3_KP, P_MASS,
-    P_MASS_TRUE, P_MAX_SPEED, P_NOISE, P_POS_TOL, P_SPEED_TOL, P_ADHESION, P_DETECT_DELAY,
-    P_FAIL_BOOM, P_FAIL_DELAY, P_FAIL_WP, P_GRIP_RELEASE, P_MU, P_REGRASP, P_SLIP_TOL,
-    S_DIST_BAD, S_DIST_FIRST, S_FAIL_BOOM, S_LOG_EVERY, S_MAX_STEPS, S3_MOVING, S_NLOG, S_SLIPS,
-    S_STATUS, S_STEP, S_TARGET, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W, P_AREA, P_EI, P_S_MIN,
-    P_SIGMA_Y, P_K_FACTOR, P_KNOCKDOWN,
+    B3_TORQUE_AZ_CMD, C3_ATT_ERROR, C3_FOS, C3_FOS_BOOM, C3_FOS_MODE, C3_BODY_X, C3_EE_BOOM,
+    C3_EE_REF_X, C3_POS_ERROR, C3_REF_X, C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0,
+    L3_BOOM_STRIDE, P_ANG_TOL, P_ANGSPEED_TOL, P_CLIP, P_DIST, P_DT, P3_EE_KD, P3_EE_KP, P_EE_MASS,
+    P3_GRAVITY, P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P_INTEGRATOR, P3_KD, P3_KP,
+    P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_NOISE, P_POS_TOL, P_SPEED_TOL, P_ADHESION, P_MU,
+    S_FAIL_BOOM, S_FAIL_JOINT, S3_MOVING, S_NLOG, S_STEP, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
+    P_AREA, P_EI, P_S_MIN, P_SIGMA_Y, P_K_FACTOR, P_KNOCKDOWN,
 )
 
 #: cos(pi/2 - 1 mrad): a boom whose cos(elevation) falls below it is at its shoulder's pole.
@@ -283,9 +280,13 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         ad, bd, ld, _ = boom_triad(W, tip_ref[0] - c[0], tip_ref[1] - c[1], tip_ref[2] - c[2],
                                    tri)
         tx, ty, tz = z[Y_TIP], z[Y_TIP + 1], z[Y_TIP + 2]
-        a, be, b, cb = boom_triad(W, tx - c[0], ty - c[1], tz - c[2], tri)
+        b, cb, lx, ly, lz = boom_frame(W, tx - c[0], ty - c[1], tz - c[2], tri)
+        a, be = math.atan2(ly, lx), math.atan2(lz, cb * b)     # as boom_triad
         bs[i, 6, 0] = b
         bs[i, 6, 1] = cb
+        bs[i, 7, 0] = lx
+        bs[i, 7, 1] = ly
+        bs[i, 7, 2] = lz
         rx, ry, rz = tx - z[Y_P], ty - z[Y_P + 1], tz - z[Y_P + 2]
         # tip velocity relative to the body point under it
         dvx = z[Y_TIPV] - (z[Y_V] + z[Y_W + 1] * rz - z[Y_W + 2] * ry)
@@ -330,10 +331,13 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         shoulder_world(z, R, shoulders, i, c)
         shoulder_axes(R, axes, i, W)
         tr = bs[i, 0:3, :]
-        b, cb, _, _, _ = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
-                                    grips[i, 2] - c[2], tr)
+        b, cb, lx, ly, lz = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
+                                       grips[i, 2] - c[2], tr)
         bs[i, 6, 0] = b
         bs[i, 6, 1] = cb
+        bs[i, 7, 0] = lx
+        bs[i, 7, 1] = ly
+        bs[i, 7, 2] = lz
         if weighted:
             contact_compliance(tr, b, cb, limits[i, 0], limits[i, 1], limits[i, 2], C[i])
         else:
@@ -412,7 +416,7 @@ def control_step_call(stage, moving, free, z, ref, tip_ref, shoulders, axes, gri
     vec6 = np.empty((2, 6))
     M = np.empty((6, 6))
     x = np.empty((shoulders.shape[0], 3))
-    bs = np.empty((shoulders.shape[0], 7, 3))
+    bs = np.empty((shoulders.shape[0], 8, 3))
     k = np.empty((5, z.shape[0]))
     return control_step(stage, moving, free, z, ref, tip_ref, shoulders, axes, grips, attached,
                         belief, limits, prm, rng, noise, cmd, applied, clip_count, m33, c, vec6,
@@ -592,29 +596,37 @@ def _log_grips3(row, z, shoulders, axes, grips, attached, normals, applied, prm,
 
 @jit
 def _free_boom_geometry(i, z, R, shoulders, axes, bs, c, W, tri):
-    """``(b, cos beta)`` of free boom ``i`` to its end-effector in the plant state, into
-    ``bs[i, 6]``: what the range check reads while the controller still believes the boom
-    anchored (the detection delay), instead of the geometry to the lost anchor."""
+    """``(b, cos beta)`` and the shoulder-frame vector of free boom ``i`` to its end-effector in
+    the plant state, into ``bs[i, 6]`` and ``bs[i, 7]``: what the range check reads while the
+    controller still believes the boom anchored (the detection delay), instead of the geometry
+    to the lost anchor."""
     shoulder_world(z, R, shoulders, i, c)
     shoulder_axes(R, axes, i, W)
-    _, _, b, cb = boom_triad(W, z[Y_TIP] - c[0], z[Y_TIP + 1] - c[1], z[Y_TIP + 2] - c[2], tri)
+    b, cb, lx, ly, lz = boom_frame(W, z[Y_TIP] - c[0], z[Y_TIP + 1] - c[1],
+                                   z[Y_TIP + 2] - c[2], tri)
     bs[i, 6, 0] = b
     bs[i, 6, 1] = cb
+    bs[i, 7, 0] = lx
+    bs[i, 7, 1] = ly
+    bs[i, 7, 2] = lz
 
 
 @jit
-def _booms_in_range(shoulders, attached, moving, ranges, bs):
-    """The first boom (with a grip, or moving) whose length or elevation the controller found
-    out of range (-1: none), from :func:`command3`'s geometry (``bs`` row 6)."""
+def _booms_in_range(shoulders, attached, moving, ranges, sectors, bs):
+    """The first boom (with a grip, or moving) with a joint the controller found out of its
+    range, and that joint (:func:`reachbot.model.spatial.joint_out_of_range`: 0 azimuth, 1
+    elevation, 2 length), from :func:`command3`'s geometry (``bs`` rows 6 and 7); ``(-1, -1)``:
+    none."""
     for i in range(shoulders.shape[0]):
         if not (attached[i] or i == moving):
             continue
-        b = bs[i, 6, 0]
-        if not (ranges[i, 2, 0] <= b <= ranges[i, 2, 1]):
-            return i
+        joint = joint_out_of_range(bs[i, 7, 0], bs[i, 7, 1], bs[i, 7, 2], bs[i, 6, 0], ranges,
+                                   sectors, i)
+        if joint >= 0:
+            return i, joint
         if not (bs[i, 6, 1] > POLE_COS):     # |beta| within 1 mrad of the shoulder's pole
-            return i
-    return -1
+            return i, 1
+    return -1, -1
 
 
 # --- the 3D plant: the hooks of the one closed loop (reachbot.simulation.loop) --------------------
@@ -714,10 +726,12 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
     speed2 = z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2]
     if not ok or speed2 > vmax * vmax:
         return STATUS_DIVERGED
-    bad = _booms_in_range(model.shoulders, data.belief,
-                          ctrl_boom if ctrl_stage == END_EFFECTOR else -1, model.ranges, data.bs)
+    bad, joint = _booms_in_range(model.shoulders, data.belief,
+                                 ctrl_boom if ctrl_stage == END_EFFECTOR else -1, model.ranges,
+                                 model.sectors, data.bs)
     if bad >= 0:
         data.istate[S_FAIL_BOOM] = bad
+        data.istate[S_FAIL_JOINT] = joint
         return STATUS_BOOM_RANGE
     return STATUS_RUNNING
 

@@ -349,7 +349,9 @@ RUN_STATE = (
     Slot("S_NLOG", 1, "", "rows logged"),
     Slot("S_LOG_EVERY", 1, "", "steps between logged rows (set by the runner)"),
     Slot("S_MAX_STEPS", 1, "", "steps allowed (set by the runner)"),
-    Slot("S_FAIL_BOOM", 1, "", "boom that left its length range", -1),
+    Slot("S_FAIL_BOOM", 1, "", "boom with a joint that left its range", -1),
+    Slot("S_FAIL_JOINT", 1, "", "that joint, in the efforts' column order (planar 0: length; "
+         "3D 0: azimuth, 1: elevation, 2: length; -1: none)", -1),
     Slot("S_FREE", 1, "", "boom that lost its grip outside an end-effector move (-1: none)", -1),
     Slot("S_FREE_STEP", 1, "", "step at which it let go"),
     Slot("S_FAILED", 1, "", "1 once the scenario's forced grip failure has happened"),

@@ -71,7 +71,7 @@ from numba.extending import overload
 from reachbot._jit import jit, jit_cold, jit_loop
 from reachbot.control.limits import clip
 from reachbot.simulation.layout import (
-    BODY, END_EFFECTOR, LOST_FORCED, LOST_SLIP, P_CLIP, P_DETECT_DELAY, P_DT, P_FAIL_BOOM, P_FAIL_DELAY,
+    END_EFFECTOR, LOST_FORCED, LOST_SLIP, P_CLIP, P_DETECT_DELAY, P_DT, P_FAIL_BOOM, P_FAIL_DELAY,
     P_FAIL_WP, P_GRIP_RELEASE, P_NOISE, P_REGRASP, P_SLIP_TOL, S_DIST_BAD, S_DIST_FIRST,
     S_DIST_LAST, S_LIMITED, S_LIMITED_FIRST, S_LOG_EVERY, S_MAX_STEPS, S_NEXT_LOG, S_SLIPS,
     S_STATUS, S_STEP, S_TARGET, S_WP_START, STATUS_RUNNING, STATUS_TIMEOUT,

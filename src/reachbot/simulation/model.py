@@ -33,7 +33,7 @@ from reachbot.control.distribution import distribution_settings
 from reachbot.control.methods import METHODS
 from reachbot.control.distribution3d import scratch3d
 from reachbot.model.gripper import anchor_normals
-from reachbot.model.spatial import shoulder_frame
+from reachbot.model.spatial import joint_sectors, shoulder_frame
 from reachbot.planning.waypoints import Plan, plan_waypoints
 from reachbot.planning.waypoints3d import anchor_normals3, plan_waypoints3
 from reachbot.scenario.limits import check_sim_size
@@ -53,14 +53,18 @@ def robot_arrays(robot) -> dict:
     -------
     dict
         ``shoulders`` (n, 3) body frame, m; ``axes`` (n, 3, 3) shoulder axes (columns);
-        ``ranges`` (n, 3, 2) of ``(azimuth, elevation, length)``; ``limits`` (n, 3) effort limits.
+        ``ranges`` (n, 3, 2) of ``(azimuth, elevation, length)``; ``sectors`` (n, 7) the same
+        ranges as the loop's range check reads them
+        (:func:`reachbot.model.spatial.joint_sectors`); ``limits`` (n, 3) effort limits.
     """
     booms = robot.booms
+    ranges = np.array([[b.azimuth, b.elevation, b.length] for b in booms], float)
     return {
         "shoulders": np.array([b.shoulder for b in booms], float),
         "axes": np.array([shoulder_frame(b.direction, b.up if b.up is not None else (0, 0, 1))
                           for b in booms]),
-        "ranges": np.array([[b.azimuth, b.elevation, b.length] for b in booms], float),
+        "ranges": ranges,
+        "sectors": joint_sectors(ranges),
         "limits": np.array([b.effort for b in booms], float),
     }
 
@@ -192,7 +196,7 @@ def scratch3(n_booms: int) -> dict:
     """Scratch arrays of the 3D loop for ``n_booms`` booms."""
     return {"m33": np.zeros((3, 3, 3)), "vec3": np.zeros((1, 3)), "vec6": np.zeros((2, 6)),
             "m66": np.zeros((6, 6)), "x": np.zeros((n_booms, 3)),
-            "bs": np.zeros((n_booms, 7, 3)),
+            "bs": np.zeros((n_booms, 8, 3)),
             "stages": np.zeros((5, L3.N_STATE)), "belief": np.zeros(n_booms, dtype=np.bool_)}
 
 
@@ -308,7 +312,7 @@ class Model3(NamedTuple):
     Attributes
     ----------
     prm : numpy.ndarray, shape (N_PARAMS,)
-    shoulders, axes, ranges, limits : numpy.ndarray
+    shoulders, axes, ranges, sectors, limits : numpy.ndarray
         The robot (:func:`robot_arrays`).
     plan_kind, plan_boom, plan_wp : numpy.ndarray of int64, shape (K,)
     plan_final : numpy.ndarray of bool, shape (K,)
@@ -328,6 +332,7 @@ class Model3(NamedTuple):
     shoulders: np.ndarray
     axes: np.ndarray
     ranges: np.ndarray
+    sectors: np.ndarray
     limits: np.ndarray
     plan_kind: np.ndarray
     plan_boom: np.ndarray

@@ -60,7 +60,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from reachbot.simulation.layout import BODY, END_EFFECTOR
+from reachbot.simulation.layout import BODY
 
 __all__ = [
     "ReferenceCommand", "Stance", "basis_matrix", "body_derivative", "boom_jacobian", "clip",

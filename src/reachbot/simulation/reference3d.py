@@ -16,7 +16,7 @@ from reachbot.control.methods import WEIGHTED
 from reachbot.control.spatial import weighted_efforts_reference
 from reachbot.model import se3
 from reachbot.simulation import layout3d as L
-from reachbot.simulation.layout import BODY, END_EFFECTOR
+from reachbot.simulation.layout import END_EFFECTOR
 
 
 

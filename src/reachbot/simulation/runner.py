@@ -49,8 +49,9 @@ class KernelRun:
         Steps taken.
     target : int
         Active target index at the end.
-    fail_boom : int
-        Boom that left its length range (``-1`` otherwise).
+    fail_boom, fail_joint : int
+        Boom with a joint that left its range, and that joint in the efforts' column order
+        (planar 0: length; 3D 0: azimuth, 1: elevation, 2: length); ``-1`` otherwise.
     reached_step : numpy.ndarray of int64, shape (K,)
     clip_count : numpy.ndarray of int64, shape (n_booms, 2)
     dt : float
@@ -83,6 +84,7 @@ class KernelRun:
     grips: dict
     distribution: dict
     held: dict | None = None
+    fail_joint: int = -1
 
 
 class KernelState:
@@ -133,6 +135,7 @@ class KernelState:
         return KernelRun(plan=self.plan, log=self.data.log[: istate[L.S_NLOG]],
                          status=int(istate[L.S_STATUS]), steps=int(istate[L.S_STEP]),
                          target=int(istate[L.S_TARGET]), fail_boom=int(istate[L.S_FAIL_BOOM]),
+                         fail_joint=int(istate[L.S_FAIL_JOINT]),
                          reached_step=self.data.reached_step.copy(),
                          clip_count=self.data.clip_count.copy(),
                          dt=float(self.model.prm[L.P_DT]), grips=grip_events(istate), **events)
