@@ -148,14 +148,10 @@ class PlanResult:
         return write_file(path, self.toml(), field=field, signature=SIGNATURE)
 
     def plot(self, ax=None, **kwargs):
-        """The plan over its world (:func:`reachbot.figures.plan.plot_plan`; a 3D plan:
-        :func:`reachbot.figures.plan.plot_plan3`, which draws its own axes)."""
-        from reachbot.figures.plan import plot_plan, plot_plan3
+        """The plan over its world (:func:`reachbot.figures.plan.plot_plan`, either dimension;
+        a 3D plan draws its own axes, ``ax`` is refused)."""
+        from reachbot.figures.plan import plot_plan
 
-        if self.scenario.dimension == 3:
-            if ax is not None:
-                raise ValueError("ax: a 3D plan draws its own 3D axes")
-            return plot_plan3(self, **kwargs)
         return plot_plan(self, ax=ax, **kwargs)
 
     def simulate(self, **kwargs):
