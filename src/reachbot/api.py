@@ -178,10 +178,14 @@ class SimulationResult:
         Parameters
         ----------
         kind : {"overview", "errors", "efforts", "safety"}
-            The traversal overview (paper Figure full_trajectory), body and end-effector errors
-            (Figure nominal), the joint efforts with their limits (in 3D the figures of
-            :mod:`reachbot.figures.spatial`) or each boom's factor of safety, tension and grip
-            margin (:func:`reachbot.figures.safety.plot_safety`, both dimensions).
+            The traversal overview (paper Figure full_trajectory; in 3D
+            :func:`reachbot.figures.spatial.plot_overview3`), the body's and the moving
+            end-effector's tracking over the whole run (deviation from the nominal path and
+            distance to the active intermediate target, Figure nominal:
+            :func:`reachbot.figures.errors.plot_errors`), the joint efforts with their limits
+            (:func:`reachbot.figures.efforts.plot_efforts`) or each boom's factor of safety,
+            tension and grip margin (:func:`reachbot.figures.safety.plot_safety`). All but the
+            overview are one function for both dimensions.
         **kwargs
             Passed to the figure function in :mod:`reachbot.figures`.
 
@@ -216,8 +220,10 @@ class SimulationResult:
             The run folder. An existing one is replaced only if it is a reachbot run folder (or
             empty); anything else is refused and left as it is.
         figures : bool
-            Also write the PNG figures (in 3D ``overview.png``, ``errors.png`` and
-            ``efforts.png`` of :mod:`reachbot.figures.spatial`; ``safety.png`` in both).
+            Also write the PNG figures (:func:`reachbot.figures.save_all`: in the plane
+            ``overview.png``, ``body_error.png``, ``ee_error.png``, ``efforts.png`` and
+            ``safety.png``; in 3D ``overview.png``, ``errors.png``, ``efforts.png`` and
+            ``safety.png``).
         animate : bool, str or sequence of str
             Also write ``animation.gif`` (``True`` or ``"gif"``) and/or ``animation.mp4``
             (``"mp4"``: H.264, drawn from the saved folder by :mod:`reachbot.replay.video`).

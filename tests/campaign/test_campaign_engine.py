@@ -92,7 +92,7 @@ def test_checks_that_read_the_controller_are_not_skipped_by_the_shared_check():
 # --- rows ---------------------------------------------------------------------------------------
 
 def test_result_row_agrees_with_the_run_metrics():
-    from reachbot.figures.errors import body_error
+    from reachbot.figures.errors import tracking
 
     res = reachbot.simulate(SHORT)
     row = result_row(res, traces=True, trace_dt=0.5)
@@ -102,9 +102,9 @@ def test_result_row_agrees_with_the_run_metrics():
     for w in m["waypoints"]:
         assert row[f"wp{w['number']}.reach_time"] == w["reach_time"]
         assert row[f"wp{w['number']}.peak_tracking_error"] == w["peak_tracking_error"]
-    e = body_error(res.data)
-    assert row["body.track_max"] == pytest.approx(np.nanmax(np.hypot(e["x"], e["y"])))
-    assert row["body.track_mean"] == pytest.approx(np.nanmean(np.hypot(e["x"], e["y"])))
+    e = tracking(res)["body_target"]            # the body's distance to its active target
+    assert row["body.track_max"] == pytest.approx(np.nanmax(e))
+    assert row["body.track_mean"] == pytest.approx(np.nanmean(e))
     body_dev = max(w["peak_path_deviation"] for w in m["waypoints"] if w["kind"] == "body")
     assert row["body.path_dev_max"] == pytest.approx(body_dev)
     assert row["first_body"] == 1 and row["wp1.overshoot"] >= 0.0

@@ -3,23 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from PIL import Image
 
-import reachbot
 from reachbot.figures.animation import MAX_FRAMES
 from reachbot.figures.animation3d import save_animation3, terrain_in_view, view_box
 from reachbot.figures._style import BODY_COLOR
-from reachbot.scenario.loader import load_scenario
-
-
-@pytest.fixture(scope="module")
-def result3():
-    """The built-in module crossing cut to its first 3 waypoints (about 96 s simulated)."""
-    sc = load_scenario("module")
-    res = reachbot.simulate(sc.model_copy(update={"waypoint": sc.waypoint[:3]}))
-    assert res.ok, res.message
-    return res
 
 
 def _frames(path):

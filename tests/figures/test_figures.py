@@ -14,7 +14,6 @@ from PIL import Image
 import reachbot
 from reachbot import figures
 from reachbot.figures._style import BOOM_COLORS, MAX_POINTS, envelope, stride
-from reachbot.simulation.layout import N_BOOMS
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +118,7 @@ def test_result_save_writes_figures(short, tmp_path):
 
 # --- figure structure ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kind, n_axes", [("overview", 1), ("errors", 2), ("efforts", 8),
+@pytest.mark.parametrize("kind, n_axes", [("overview", 1), ("errors", 5), ("efforts", 8),
                                           ("safety", 3)])
 def test_plot_returns_figure(result, kind, n_axes):
     fig = result.plot(kind)
@@ -227,28 +226,157 @@ def test_plot_into_given_axes(result):
     ax = fig.add_subplot()
     assert figures.plot_overview(result, ax=ax) is fig
     fig2 = Figure()
-    axes = fig2.subplots(2, 1)
+    axes = fig2.subplots(5, 1)
     assert figures.plot_errors(result, axes=axes) is fig2
-    assert len(fig2.axes) == 2
+    assert len(fig2.axes) == 5
+    with pytest.raises(ValueError, match="axes"):
+        figures.plot_errors(result, axes=axes[:2])
 
 
-# --- errors -------------------------------------------------------------------------------------
+# --- tracking -----------------------------------------------------------------------------------
 
-def test_errors_data_only_within_default_window(result):
-    fig = result.plot("errors")
-    ax_body, ax_ee = fig.axes
-    t, stage = result.data["t"], result.data["stage"]
-    for ax, kind in ((ax_body, 0), (ax_ee, 1)):
-        assert ax.get_xlim() == (0.0, 60.0)
+#: The tracking figure's panels in order: the series drawn and the stage it belongs to.
+PANELS = (("body_path", 0), ("body_attitude", 0), ("body_target", 0), ("tip_path", 1),
+          ("tip_target", 1))
+
+
+def _target_attitude_error(res) -> np.ndarray:
+    """Angle of the body's attitude to the active target's, rad, from the log alone."""
+    d = res.data
+    if res.dimension == 3:
+        return d["att_error"]
+    return np.abs(np.angle(np.exp(1j * (d["body_phi"] - d["ref_phi"]))))
+
+
+@pytest.mark.parametrize("fixture", ["result", "result3"])
+def test_path_deviation_is_bounded_by_the_distance_to_the_active_target(fixture, request):
+    """The active intermediate target lies on the nominal path, so on every row the deviation
+    from the path is at most the distance to the target (position and attitude, body and
+    moving tip); each series is finite exactly in its stage, and the figure draws them."""
+    res = request.getfixturevalue(fixture)
+    d = res.data
+    tr = figures.tracking(res)
+    body = d["stage"] == 0
+    moving = (d["stage"] == 1) & (d["ee_boom"] >= 0)   # (a finished 3D run's last row: none)
+    for key, stage in PANELS:
+        assert np.array_equal(np.isfinite(tr[key]), body if stage == 0 else moving), key
+    assert np.all(tr["body_path"][body] <= tr["body_target"][body] + 1e-9)
+    assert np.all(tr["body_attitude"][body] <= _target_attitude_error(res)[body] + 1e-9)
+    assert np.all(tr["tip_path"][moving] <= tr["tip_target"][moving] + 1e-9)
+    # the distance to the target, from the log's columns
+    dim = res.dimension
+    pos = np.column_stack([d[f"body_{c}"] for c in "xyz"[:dim]])
+    ref = np.column_stack([d[f"ref_{c}"] for c in "xyz"[:dim]])
+    assert np.allclose(tr["body_target"][body], np.linalg.norm(pos - ref, axis=1)[body])
+    # the path follows the waypoints: the deviation stays well under a planner step while the
+    # target jumps by one
+    step = res.scenario.planner.step
+    assert np.nanmax(tr["body_path"]) < 0.2 * step < 0.8 * step < np.nanmax(tr["body_target"])
+    assert np.nanmax(tr["tip_path"]) < 0.2 * step < 0.8 * step < np.nanmax(tr["tip_target"])
+    fig = res.plot("errors")
+    for ax, (key, _) in zip(fig.axes, PANELS):
+        drawn = [np.asarray(ln.get_ydata(), float) for ln in data_lines(ax)]
+        assert np.nanmax(np.concatenate(drawn)) == pytest.approx(np.nanmax(tr[key])), key
+
+
+def _on_the_path(res, offset: float):
+    """A copy of ``res`` whose body, in every body stage, sits on the nominal segment of its
+    waypoint at a fraction of the way that is not its target's, turned to the nominal attitude
+    at another fraction, and displaced ``offset`` (m) across the segment; whose moving tips sit
+    on their nominal segments."""
+    from dataclasses import replace
+
+    from reachbot.model.rotations import quat_slerp
+
+    rng = np.random.default_rng(7)
+    d = {k: np.array(v, copy=True) for k, v in res.data.items()}
+    dim = res.dimension
+    for wp in res.plan.waypoints:
+        rows = np.flatnonzero((d["waypoint"] == wp.number)
+                              & (d["stage"] == wp.kind))
+        if not len(rows):
+            continue
+        s = rng.uniform(0.0, 1.0, len(rows))[:, None]
+        a, b = np.asarray(wp.start[:dim], float), np.asarray(wp.end[:dim], float)
+        if wp.kind == 0:
+            p = a + s * (b - a)
+            seg = b - a
+            across = np.array([-seg[1], seg[0], 0.0][:dim]) if np.hypot(*seg[:2]) > 0 \
+                else np.eye(dim)[0]
+            p = p + offset * across / np.linalg.norm(across)
+            for k, c in enumerate("xyz"[:dim]):
+                d[f"body_{c}"][rows] = p[:, k]
+            u = rng.uniform(0.0, 1.0, len(rows))
+            if dim == 3:
+                q = quat_slerp(wp.start[3:7], wp.end[3:7], u)
+                for k, c in enumerate("wxyz"):
+                    d[f"body_q{c}"][rows] = q[:, k]
+            else:
+                turn = np.angle(np.exp(1j * (wp.end[2] - wp.start[2])))
+                d["body_phi"][rows] = wp.start[2] + u * turn
+        else:
+            corners = figures.errors.nominal_path(res.plan, wp, dim)
+            a, b = corners[0], corners[1]        # the first leg of the nominal path
+            p = a + s * (b - a)
+            for k, c in enumerate("xyz"[:dim]):
+                d[f"tip{wp.boom}_{c}"][rows] = p[:, k]
+    return replace(res, data=d)
+
+
+@pytest.mark.parametrize("fixture", ["result", "result3"])
+def test_path_deviation_is_zero_on_the_path_and_the_offset_off_it(fixture, request):
+    """Where the body (and the moving tip) sits on its nominal path, at its nominal attitude,
+    the deviation drawn is 0 whatever its distance to the active target; moved across the
+    segment by ``h`` it reads ``h``."""
+    res = request.getfixturevalue(fixture)
+    on = figures.tracking(_on_the_path(res, 0.0))
+    body = res.data["stage"] == 0
+    assert np.nanmax(on["body_path"]) < 1e-9
+    assert np.nanmax(on["body_attitude"]) < 1e-6
+    assert np.nanmax(on["tip_path"]) < 1e-9
+    assert np.nanmax(on["body_target"]) > 0.2 * res.scenario.planner.step
+    h = 0.037
+    off = figures.tracking(_on_the_path(res, h))
+    moving = np.ptp(res.data["ref_x"][body]) > 0          # a body waypoint that travels
+    assert moving
+    inside = body & np.isfinite(off["body_path"])
+    assert np.allclose(off["body_path"][inside], h, atol=1e-9)
+
+
+@pytest.mark.parametrize("fixture", ["result", "result3"])
+def test_tracking_figure_spans_the_whole_run(fixture, request):
+    """By default (``res.plot("errors")``, and the run folder's figures) the tracking covers the
+    whole run: every panel's time axis is the log's, its lines reach both ends of each stage,
+    and no panel is empty in a run with both stages."""
+    res = request.getfixturevalue(fixture)
+    t, stage = res.data["t"], res.data["stage"]
+    fig = res.plot("errors")
+    assert len(fig.axes) == len(PANELS)
+    for ax, (key, kind) in zip(fig.axes, PANELS):
+        assert ax.get_xlim() == (t[0], t[-1]), key
         x = finite_x(ax)
-        expected = bool(((stage == kind) & (t <= 60.0)).any())
-        assert (len(x) > 0) == expected
-        if len(x):
-            assert x.min() >= 0.0 and x.max() <= 60.0
-            assert x.max() > 59.0  # the data reaches the end of the window
-    # In the hallway the first body move starts after the first minute.
-    assert len(finite_x(ax_body)) == 0
-    assert "no body movement" in " ".join(t.get_text() for t in ax_body.texts)
+        inside = t[stage == kind]
+        assert x.min() == pytest.approx(inside.min(), abs=0.5)
+        assert x.max() == pytest.approx(inside.max(), abs=0.5)
+        assert not any("no " in tx.get_text() for tx in ax.texts), key
+        assert "(m)" in ax.get_ylabel() or "(rad)" in ax.get_ylabel()
+    words = " ".join(ax.get_title(loc="left") for ax in fig.axes)
+    assert words.count("distance to the active intermediate target") == 2
+    assert words.count("deviation from the nominal path") == 2
+    assert "whole run" in fig.get_suptitle()
+
+
+def test_planar_run_folder_splits_the_tracking_figure(result):
+    """``body_error.png`` and ``ee_error.png`` of a planar run are the body's and the moving
+    tip's panels of the tracking figure, over the whole run."""
+    t = result.data["t"]
+    body = figures.plot_body_error(result)
+    ee = figures.plot_ee_error(result)
+    assert len(body.axes) == 3 and len(ee.axes) == 2
+    both = figures.plot_errors(result)
+    for ax, whole in zip(body.axes + ee.axes, both.axes):
+        assert ax.get_xlim() == (t[0], t[-1])
+        assert ax.get_ylabel() == whole.get_ylabel()
 
 
 @pytest.mark.parametrize("window", [30.0, (100.0, 200.0), None])
@@ -259,7 +387,7 @@ def test_errors_window_bounds(result, window):
         ((0.0, window) if np.ndim(window) == 0 else window)
     assert all(ax.get_xlim() == pytest.approx((t0, t1)) for ax in fig.axes)
     n_finite = 0
-    for ax, kind in zip(fig.axes, (0, 1)):
+    for ax, (_, kind) in zip(fig.axes, PANELS):
         x = finite_x(ax)
         inside = t[(stage == kind) & (t >= t0) & (t <= t1)]
         assert (len(x) > 0) == (len(inside) > 0)
@@ -269,61 +397,23 @@ def test_errors_window_bounds(result, window):
             # Decimation buckets are at most 0.5 s long here.
             assert x.min() == pytest.approx(inside.min(), abs=0.5)
             assert x.max() == pytest.approx(inside.max(), abs=0.5)
-    assert n_finite >= 1
-
-
-def test_body_error_values(result):
-    d = result.data
-    fig = figures.plot_body_error(result, window=(80.0, 200.0))
-    (ax,) = fig.axes
-    for gid, expected in (("x", d["body_x"] - d["ref_x"]), ("y", d["body_y"] - d["ref_y"]),
-                          ("phi", np.angle(np.exp(1j * (d["body_phi"] - d["ref_phi"]))))):
-        ln = line(ax, gid)
-        x, y = np.asarray(ln.get_xdata()), np.asarray(ln.get_ydata())
-        rows = np.searchsorted(d["t"], x)
-        assert np.allclose(d["t"][rows], x)
-        body = d["stage"][rows] == 0
-        assert body.any() and (~body).any()
-        fin = np.isfinite(y)
-        assert np.all(body[fin])  # no values outside body movement
-        assert np.allclose(y[fin], expected[rows][fin])
-    # The error spikes to about one planner step when a target switches; decimation keeps it.
-    peak = np.nanmax(np.abs(line(ax, "x").get_ydata()))
-    assert peak == pytest.approx(np.nanmax(np.abs(figures.body_error(d)["x"][
-        (d["t"] >= 80.0) & (d["t"] <= 200.0)])))
-
-
-def test_ee_error_values(result):
-    d = result.data
-    err = figures.ee_error(d)
-    ee = d["stage"] == 1
-    assert np.isnan(err["x"][~ee]).all() and np.isfinite(err["x"][ee]).all()
-    for b in range(N_BOOMS):
-        rows = ee & (d["ee_boom"] == b)
-        assert rows.any()
-        assert np.allclose(err["x"][rows], d[f"tip{b}_x"][rows] - d["ee_ref_x"][rows])
-        assert np.allclose(err["y"][rows], d[f"tip{b}_y"][rows] - d["ee_ref_y"][rows])
-    (ax,) = figures.plot_ee_error(result, window=None).axes
-    ln = line(ax, "x")
-    x, y = np.asarray(ln.get_xdata()), np.asarray(ln.get_ydata())
-    rows = np.searchsorted(d["t"], x)
-    fin = np.isfinite(y)
-    assert np.allclose(y[fin], err["x"][rows][fin])
-    assert np.nanmin(y) == pytest.approx(np.nanmin(err["x"]))
+        else:
+            assert "no " in " ".join(tx.get_text() for tx in ax.texts)
+    assert n_finite >= 2
 
 
 def test_auto_window_covers_first_body_waypoint(result):
     first_body = next(w for w in result.metrics["waypoints"] if w["kind"] == "body")
     window = figures.resolve_window(result, "auto")
     assert first_body["reach_time"] <= window <= first_body["reach_time"] + 10.0
-    ax_body, _ = figures.plot_errors(result, window="auto").axes
+    ax_body = figures.plot_errors(result, window="auto").axes[0]
     assert len(finite_x(ax_body)) > 0
     with pytest.raises(ValueError):
         figures.resolve_window(result, "paper")
 
 
 def test_waypoint_switch_lines(result):
-    (ax,) = figures.plot_ee_error(result, window=None).axes
+    ax = figures.plot_ee_error(result, window=None).axes[0]
     switches = [ln for ln in ax.get_lines() if ln.get_gid() == "switch"]
     assert len(switches) == len(result.plan.waypoints) - 1
     starts = [w["start_time"] for w in result.metrics["waypoints"][1:]]
@@ -332,18 +422,29 @@ def test_waypoint_switch_lines(result):
 
 # --- efforts ------------------------------------------------------------------------------------
 
-def test_efforts_limits_and_clipping(result):
-    fig = result.plot("efforts")
-    axes = np.array(fig.axes).reshape(N_BOOMS, 2)
-    robot = result.scenario.robot
-    d = result.data
-    for i in range(N_BOOMS):
-        for j, (name, limit) in enumerate((("force", robot.prismatic_force_limit),
-                                           ("torque", robot.revolute_torque_limit))):
-            ax = axes[i, j]
-            limits = sorted(ln.get_ydata()[0] for ln in ax.get_lines()
-                            if ln.get_gid() == "limit")
-            assert limits == pytest.approx([-limit, limit])
+@pytest.mark.parametrize("fixture", ["result", "result3"])
+def test_efforts_limits_and_clipping(fixture, request):
+    """One row per boom and one column per joint (revolute first, the prismatic force last) in
+    both dimensions; each panel draws the joint's limit at ``±`` the scenario's, the applied
+    effort (never past it) and the command before clipping, over the whole run."""
+    res = request.getfixturevalue(fixture)
+    fig = res.plot("efforts")
+    sc, d = res.scenario, res.data
+    if res.dimension == 3:
+        names = ("torque_az", "torque_el", "force")
+        limits = [list(b.effort) for b in sc.robot.booms]
+    else:
+        names = ("torque", "force")
+        limits = [[sc.robot.revolute_torque_limit, sc.robot.prismatic_force_limit]] * sc.n_booms
+    axes = np.array(fig.axes).reshape(sc.n_booms, len(names))
+    assert [ax.get_title() for ax in axes[0]][-1] == "prismatic force"
+    for i in range(sc.n_booms):
+        for j, name in enumerate(names):
+            ax, limit = axes[i, j], limits[i][j]
+            assert ax.get_xlim() == (d["t"][0], d["t"][-1])
+            drawn = sorted(ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_gid() == "limit")
+            assert drawn == pytest.approx([-limit, limit])
+            assert ax.get_ylabel().endswith("(N)" if name == "force" else "(N m)")
             applied = np.asarray(line(ax, name).get_ydata())
             commanded = np.asarray(line(ax, f"{name}_cmd").get_ydata())
             assert np.nanmax(np.abs(applied)) == pytest.approx(np.nanmax(np.abs(d[f"{name}{i}"])))
@@ -352,7 +453,7 @@ def test_efforts_limits_and_clipping(result):
                 np.nanmax(np.abs(d[f"{name}_cmd{i}"])))
             lo, hi = ax.get_ylim()
             assert hi >= 1.2 * limit and lo <= -1.2 * limit
-            if result.metrics["clipped_fraction"][f"{name}{i}"] > 0:
+            if res.metrics["clipped_fraction"][f"{name}{i}"] > 0:
                 assert np.nanmax(np.abs(commanded)) > limit
 
 
@@ -362,6 +463,58 @@ def test_every_line_is_decimated(result):
         for ax in fig.axes:
             for ln in ax.get_lines():
                 assert len(ln.get_xdata()) <= 5000, (kind, ln.get_gid())
+
+
+def test_units_in_parentheses(result, result3):
+    """One unit style: every axis label of every figure writes its unit as ``(m)``, never
+    ``[m]``."""
+    for res in (result, result3):
+        for kind in ("overview", "errors", "efforts", "safety"):
+            fig = res.plot(kind)
+            for ax in fig.axes:
+                labels = [ax.get_xlabel(), ax.get_ylabel()]
+                if hasattr(ax, "get_zlabel"):
+                    labels.append(ax.get_zlabel())
+                assert not any("[" in lab for lab in labels), (kind, labels)
+
+
+# --- 3D overview --------------------------------------------------------------------------------
+
+def test_overview3_frames_the_path_names_the_booms_and_spaces_the_times(result3):
+    """The 3D overview is framed on the robot's path (the body's and the tips' positions within
+    the view, the view well inside the world), names every boom in its colour in the legend,
+    and its time labels do not overlap on the page."""
+    from reachbot.figures.spatial import LABEL_SPACING, _page_points
+
+    res, d = result3, result3.data
+    fig = res.plot("overview")
+    ax = fig.axes[0]
+    lims = np.array([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()])
+    pts = np.concatenate([np.column_stack([d[f"{c}_x"], d[f"{c}_y"], d[f"{c}_z"]])
+                          for c in ["body"] + [f"tip{i}" for i in range(res.scenario.n_booms)]])
+    assert np.all(pts >= lims[:, 0] - 1e-9) and np.all(pts <= lims[:, 1] + 1e-9)
+    lo, hi = res.scenario.world.surface().bounds
+    assert np.max(lims[:, 1] - lims[:, 0]) < 0.8 * np.max(np.asarray(hi) - np.asarray(lo))
+    assert np.max(lims[:, 1] - lims[:, 0]) <= np.max(np.ptp(pts, axis=0)) + 2 * 0.5 + 1e-9
+    (legend,) = fig.legends
+    entries = {t.get_text(): h for t, h in zip(legend.get_texts(), legend.legend_handles)}
+    for i in range(res.scenario.n_booms):
+        assert to_rgb(entries[f"boom {i}"].get_color()) == to_rgb(BOOM_COLORS[i])
+    times = [t for t in ax.texts if t.get_gid() == "time"]
+    assert times and times[0].get_text() == "0 s"
+    where = _page_points(ax, np.array([t.get_position_3d() for t in times]))
+    for a in range(len(where)):
+        for b in range(a):
+            gap = np.abs(where[a] - where[b])
+            assert gap[0] >= LABEL_SPACING[0] or gap[1] >= LABEL_SPACING[1]
+
+
+def test_thin_labels_keeps_labels_apart():
+    from reachbot.figures.spatial import thin_labels
+
+    pts = np.array([[0.0, 0.0], [5.0, 2.0], [40.0, 0.0], [41.0, 30.0], [10.0, 5.0]])
+    assert thin_labels(pts, (30.0, 10.0)) == [0, 2, 3]
+    assert thin_labels(pts, (0.0, 0.0)) == [0, 1, 2, 3, 4]
 
 
 # --- helpers ------------------------------------------------------------------------------------

@@ -1,11 +1,14 @@
-"""Paper-style figures of a simulated traversal.
+"""Paper-style figures of a simulated traversal, of either dimension.
 
-- :func:`plot_overview`: the whole traversal (paper Figure full_trajectory).
-- :func:`plot_errors`: body and end-effector tracking errors (paper Figure nominal), also as the
-  single panels :func:`plot_body_error` and :func:`plot_ee_error`.
-- :func:`plot_efforts`: joint forces and torques against the actuator limits.
-- :func:`plot_safety`: each boom's factor of safety, tension and grip margin over the whole run
-  (both dimensions).
+- :func:`plot_overview`: the whole traversal (paper Figure full_trajectory; a 3D run:
+  :func:`reachbot.figures.spatial.plot_overview3`, which draws the robot in space).
+- :func:`plot_errors`: the body's and the moving end-effector's tracking, their deviation from
+  the nominal path and their distance to the active intermediate target (paper Figure
+  nominal), also as the panels of :func:`plot_body_error` and :func:`plot_ee_error`;
+  :func:`tracking` computes them per log row.
+- :func:`plot_efforts`: joint forces and torques against the actuator limits, one row per boom
+  and one column per joint.
+- :func:`plot_safety`: each boom's factor of safety, tension and grip margin over the whole run.
 - :func:`save_animation`: an animated GIF of the run.
 
 Every function returns a :class:`matplotlib.figure.Figure` built without :mod:`matplotlib.pyplot`
@@ -17,7 +20,7 @@ Examples
 --------
 >>> import reachbot
 >>> result = reachbot.simulate()                      # doctest: +SKIP
->>> fig = result.plot("errors", window=None)          # doctest: +SKIP
+>>> fig = result.plot("errors", window=(0.0, 120.0))  # doctest: +SKIP
 >>> fig.savefig("errors.png")                         # doctest: +SKIP
 """
 
@@ -30,12 +33,11 @@ from reachbot.figures.animation import save_animation
 from reachbot.figures.efforts import plot_efforts
 from reachbot.figures.errors import (
     WINDOW,
-    body_error,
-    ee_error,
     plot_body_error,
     plot_ee_error,
     plot_errors,
     resolve_window,
+    tracking,
 )
 from reachbot.figures.overview import plot_overview
 from reachbot.figures.safety import plot_safety
@@ -45,14 +47,14 @@ ANIMATION_FILE = "animation.gif"
 
 def figures_of(dimension: int) -> dict:
     """The figures :meth:`reachbot.api.SimulationResult.plot` can draw for a run of
-    ``dimension`` (2 or 3), by name: ``overview``, ``errors``, ``efforts`` (the 3D ones in
-    :mod:`reachbot.figures.spatial`, which draw the robot in space) and ``safety`` (one for both)."""
+    ``dimension`` (2 or 3), by name: ``overview`` (in 3D the one of
+    :mod:`reachbot.figures.spatial`, which draws the robot in space), ``errors``, ``efforts``
+    and ``safety`` (one for both dimensions)."""
     if dimension == 3:
-        from reachbot.figures.spatial import plot_efforts3, plot_errors3, plot_overview3
-
-        return {"overview": plot_overview3, "errors": plot_errors3, "efforts": plot_efforts3,
-                "safety": plot_safety}
-    return {"overview": plot_overview, "errors": plot_errors, "efforts": plot_efforts,
+        from reachbot.figures.spatial import plot_overview3 as overview
+    else:
+        overview = plot_overview
+    return {"overview": overview, "errors": plot_errors, "efforts": plot_efforts,
             "safety": plot_safety}
 
 
@@ -66,7 +68,7 @@ def still_files(dimension: int) -> tuple[str, ...]:
 
 
 def save_all(result, folder: Path, animate: bool = False, still: bool = True,
-             window="auto", dpi: float = DPI) -> dict[str, Path]:
+             window=None, dpi: float = DPI) -> dict[str, Path]:
     """Write the figures of a run (either dimension) into ``folder``.
 
     Parameters
@@ -79,14 +81,14 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
         :func:`reachbot.figures.animation3d.save_animation3`).
     still : bool
         Write the PNG figures (:func:`still_files`): ``overview.png`` (Figure
-        full_trajectory), the tracking errors (in the plane ``body_error.png`` and
-        ``ee_error.png``, the two panels of Figure nominal, which :func:`plot_errors` draws in
-        one figure; in 3D ``errors.png``), ``efforts.png`` and ``safety.png``
-        (:func:`plot_safety`).
+        full_trajectory), the tracking (in the plane ``body_error.png`` and ``ee_error.png``,
+        :func:`plot_body_error` and :func:`plot_ee_error`, the two halves of Figure nominal;
+        in 3D ``errors.png``, :func:`plot_errors`, both in one), ``efforts.png``
+        (:func:`plot_efforts`) and ``safety.png`` (:func:`plot_safety`).
     window : float, tuple, None or "auto"
-        Time window of the planar error figures. ``"auto"`` (default) runs from the start until
-        the first body and the first end-effector waypoint are both reached (at least 60 s):
-        the paper's "first minute ... up to waypoint 3" segment, whatever the run's speed.
+        Time window of the tracking figures: ``None`` (default) the whole run, or as in
+        :func:`resolve_window` (``"auto"``: the paper's "first minute ... up to waypoint 3"
+        segment, until the first body and end-effector waypoints are both reached).
     dpi : float
         Resolution of the PNG files.
 
@@ -103,12 +105,11 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
         plots = figures_of(dimension)
         makers = {name.replace(".png", ""): plots.get(name.replace(".png", ""))
                   for name in still_files(dimension)}
-        if dimension == 2:
-            window = resolve_window(result, window)
-            makers["body_error"] = lambda result, dpi: plot_body_error(result, window=window,
-                                                                       dpi=dpi)
-            makers["ee_error"] = lambda result, dpi: plot_ee_error(result, window=window,
+        window = resolve_window(result, window)
+        makers["errors"] = lambda result, dpi: plot_errors(result, window=window, dpi=dpi)
+        makers["body_error"] = lambda result, dpi: plot_body_error(result, window=window,
                                                                    dpi=dpi)
+        makers["ee_error"] = lambda result, dpi: plot_ee_error(result, window=window, dpi=dpi)
         for name in still_files(dimension):
             fig = makers[name.replace(".png", "")](result, dpi=dpi)
             out[name] = save_figure(fig, folder / name, dpi=dpi)
@@ -121,7 +122,8 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
     return out
 
 
-__all__ = ["ANIMATION_FILE", "WINDOW", "body_error", "ee_error",
+__all__ = ["ANIMATION_FILE", "WINDOW",
            "plot_body_error", "plot_ee_error", "plot_efforts", "plot_errors", "plot_overview",
            "plot_safety",
-           "figures_of", "resolve_window", "save_all", "save_animation", "still_files"]
+           "figures_of", "resolve_window", "save_all", "save_animation", "still_files",
+           "tracking"]

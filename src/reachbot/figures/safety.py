@@ -114,10 +114,10 @@ def plot_safety(result, window=None, dpi: float = DPI):
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), handlelength=1.6,
                   borderaxespad=0.0)
         axes[1].axhline(0.0, color=DESIGN_COLOR, lw=0.6, gid="zero")
-        axes[1].set_ylabel("tension [N]\n(< 0: compression)")
+        axes[1].set_ylabel("tension (N)\n(< 0: compression)")
         axes[2].axhline(0.0, color=LIMIT_COLOR, lw=1.0, gid="limit")
-        axes[2].set_ylabel("grip margin [N]\n(< 0: slips)")
-        axes[2].set_xlabel("time [s] (shaded: end-effector stages)")
+        axes[2].set_ylabel("grip margin (N)\n(< 0: slips)")
+        axes[2].set_xlabel("time (s) (shaded: end-effector stages)")
         if len(t) > 1:
             axes[2].set_xlim(float(t[0]), float(t[-1]))
         if sf["least_fos"] is None:
