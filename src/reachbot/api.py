@@ -178,14 +178,14 @@ class SimulationResult:
         Parameters
         ----------
         kind : {"overview", "errors", "efforts", "safety"}
-            The traversal overview (paper Figure full_trajectory; in 3D
-            :func:`reachbot.figures.spatial.plot_overview3`), the body's and the moving
+            The traversal overview (paper Figure full_trajectory:
+            :func:`reachbot.figures.overview.plot_overview`), the body's and the moving
             end-effector's tracking over the whole run (deviation from the nominal path and
             distance to the active intermediate target, Figure nominal:
             :func:`reachbot.figures.errors.plot_errors`), the joint efforts with their limits
             (:func:`reachbot.figures.efforts.plot_efforts`) or each boom's factor of safety,
-            tension and grip margin (:func:`reachbot.figures.safety.plot_safety`). All but the
-            overview are one function for both dimensions.
+            tension and grip margin (:func:`reachbot.figures.safety.plot_safety`); each one
+            function for both dimensions.
         **kwargs
             Passed to the figure function in :mod:`reachbot.figures`.
 

@@ -547,3 +547,21 @@ def test_stride_bounds():
     assert np.array_equal(stride(10, 4000), np.arange(10))
     assert MAX_POINTS <= 5000
     assert math.isclose(figures.WINDOW, 60.0)
+
+
+def test_overview_of_either_dimension_draws_the_robot_at_the_instants_asked(result3):
+    """One ``plot_overview`` for both dimensions: in 3D one body box per instant (the start,
+    each reached body waypoint and the end by default; none for ``snapshots=[]``), and 3D axes
+    are needed to draw into."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    def boxes(fig):
+        return sum(isinstance(c, Line3DCollection) for c in fig.axes[0].collections)
+
+    assert figures.figures_of(3)["overview"] is figures.plot_overview
+    assert boxes(result3.plot("overview")) == len(figures.overview.snapshot_rows(result3)) >= 2
+    none = result3.plot("overview", snapshots=[])
+    assert boxes(none) == 0 and not [t for t in none.axes[0].texts if t.get_gid() == "time"]
+    assert boxes(result3.plot("overview", snapshots=[0.0, 50.0, 60.0])) == 3
+    with pytest.raises(ValueError, match="3D axes"):
+        figures.plot_overview(result3, ax=Figure().add_subplot())

@@ -1,7 +1,7 @@
 """Paper-style figures of a simulated traversal, of either dimension.
 
-- :func:`plot_overview`: the whole traversal (paper Figure full_trajectory; a 3D run:
-  :func:`reachbot.figures.spatial.plot_overview3`, which draws the robot in space).
+- :func:`plot_overview`: the whole traversal (paper Figure full_trajectory), in the plane or
+  in space.
 - :func:`plot_errors`: the body's and the moving end-effector's tracking, their deviation from
   the nominal path and their distance to the active intermediate target (paper Figure
   nominal), also as the panels of :func:`plot_body_error` and :func:`plot_ee_error`;
@@ -47,14 +47,9 @@ ANIMATION_FILE = "animation.gif"
 
 def figures_of(dimension: int) -> dict:
     """The figures :meth:`reachbot.api.SimulationResult.plot` can draw for a run of
-    ``dimension`` (2 or 3), by name: ``overview`` (in 3D the one of
-    :mod:`reachbot.figures.spatial`, which draws the robot in space), ``errors``, ``efforts``
-    and ``safety`` (one for both dimensions)."""
-    if dimension == 3:
-        from reachbot.figures.spatial import plot_overview3 as overview
-    else:
-        overview = plot_overview
-    return {"overview": overview, "errors": plot_errors, "efforts": plot_efforts,
+    ``dimension`` (2 or 3), by name: ``overview``, ``errors``, ``efforts`` and ``safety``, each
+    one function for both dimensions (``dimension`` is kept for the callers)."""
+    return {"overview": plot_overview, "errors": plot_errors, "efforts": plot_efforts,
             "safety": plot_safety}
 
 

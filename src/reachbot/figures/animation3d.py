@@ -1,7 +1,7 @@
 """A small GIF of a 3D traversal: the robot moving over the terrain, its path drawn behind it.
 
 :func:`save_animation3` draws, from a fixed view (``elev``, ``azim`` in degrees, matplotlib's
-convention, as :func:`reachbot.figures.spatial.plot_overview3`), the terrain faint (the faces
+convention, as the 3D :func:`reachbot.figures.overview.plot_overview`), the terrain faint (the faces
 about the robot, simplified to at most :data:`MAX_FACES`), the anchors and the nominal body path
 once, then per frame the actual body path so far, the body box at its attitude, the booms from
 their shoulders to their tips and the grippers (filled: closed, hollow: open). At most

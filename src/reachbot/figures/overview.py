@@ -1,7 +1,11 @@
-"""The traversal overview, in the style of the paper's Figure full_trajectory.
+"""The traversal overview of either dimension, in the style of the paper's Figure
+full_trajectory (:func:`plot_overview`).
 
-Walls, anchors, nominal (dashed) and actual (solid) paths of the body and of each end-effector,
-the numbered waypoints and the robot drawn at a few instants.
+The world (walls in the plane, the terrain about the robot's path in 3D), anchors, nominal
+(dashed) and actual (solid) paths of the body and of each end-effector, the body waypoints and
+the robot drawn at a few instants. The planar drawing is here (:func:`_draw_overview2`, with the
+planar robot :class:`RobotArtist` the plan figure and the animation share), the 3D one in
+:func:`reachbot.figures.spatial.draw_overview3`.
 """
 
 from __future__ import annotations
@@ -224,175 +228,251 @@ def _bounds(points: list[np.ndarray], margin: float):
     return lo - pad, hi + pad
 
 
-def _path_with_breaks(segments: list[np.ndarray]) -> np.ndarray:
-    """Join (m, 2) polylines with NaN rows so they draw as one broken line."""
+def _path_with_breaks(segments: list[np.ndarray], width: int = 2) -> np.ndarray:
+    """Join (m, width) polylines with NaN rows so they draw as one broken line."""
     parts = []
     for seg in segments:
         if len(seg):
-            parts += [seg, np.full((1, 2), np.nan)]
-    return np.concatenate(parts) if parts else np.empty((0, 2))
+            parts += [seg, np.full((1, width), np.nan)]
+    return np.concatenate(parts) if parts else np.empty((0, width))
+
+
+def overview_paths(result, max_points: int = MAX_POINTS) -> dict:
+    """What the overview draws of a run of either dimension, in world coordinates (m).
+
+    Returns
+    -------
+    dict
+        ``nominal_body`` (k, d): the start and each body waypoint's end (the straight nominal
+        path); ``body`` (m, d): the logged body centre, decimated; ``tips``: per boom its logged
+        tip while it moves (the rows of its end-effector waypoints), polylines joined by NaN rows
+        (:func:`_path_with_breaks`); ``nominal_tips``: per boom its moves' nominal paths
+        (:func:`reachbot.figures.errors.nominal_path`), likewise; ``body_waypoints`` and
+        ``ee_waypoints``, the plan's waypoints of each kind. ``d`` is the dimension.
+    """
+    from reachbot.figures.errors import nominal_path
+
+    sc, data, plan = result.scenario, result.data, result.plan
+    dim = result.dimension
+    n = len(data["t"])
+    axes = "xyz"[:dim]
+    body_wps = [w for w in plan.waypoints if w.kind == BODY]
+    ee_wps = [w for w in plan.waypoints if w.kind != BODY]
+    start = np.asarray(sc.start.body, float)
+    nominal_body = np.array([start[:dim]] + [w.end[:dim] for w in body_wps])
+    idx = stride(n, max_points)
+    body = np.column_stack([data[f"body_{c}"][idx] for c in axes])
+    tips, nominal_tips = [], []
+    for i in range(sc.n_booms):
+        segs, noms = [], []
+        for w in ee_wps:
+            if w.boom != i:
+                continue
+            noms.append(nominal_path(plan, w, dim))
+            rows = np.flatnonzero(data["waypoint"] == w.number)
+            if len(rows) == 0:
+                continue
+            rows = rows[stride(len(rows), max(max_points // 8, 50))]
+            segs.append(np.column_stack([data[f"tip{i}_{c}"][rows] for c in axes]))
+        tips.append(_path_with_breaks(segs, dim))
+        nominal_tips.append(_path_with_breaks(noms, dim))
+    return {"nominal_body": nominal_body, "body": body, "tips": tips,
+            "nominal_tips": nominal_tips, "body_waypoints": body_wps, "ee_waypoints": ee_wps}
+
+
+def _rows_of(result, snapshots) -> list[int]:
+    """Log rows of the instants at which the robot is drawn: ``snapshots`` (times, s) or the
+    default :func:`snapshot_rows`."""
+    if snapshots is None:
+        return snapshot_rows(result)
+    t = result.data["t"]
+    n = len(t)
+    times = np.asarray(list(snapshots), float)
+    return sorted({int(min(np.searchsorted(t, s), n - 1)) for s in times}) \
+        if n and len(times) else []
+
+
+def legend_handles(result) -> list:
+    """The overview's legend, either dimension: the body's nominal and actual path and its
+    waypoints, each boom by its colour, the end-effectors' nominal and actual paths, the
+    anchors and the world (walls in the plane, the terrain in 3D)."""
+    sc = result.scenario
+    three = result.dimension == 3
+    handles = [
+        Line2D([], [], color=BODY_COLOR, linewidth=2.2, linestyle=(0, (4, 2.5)),
+               label="body, nominal"),
+        Line2D([], [], color=BODY_DARK, linewidth=0.9, label="body, actual"),
+        Line2D([], [], color=BODY_COLOR, marker="D", markeredgecolor=BODY_DARK,
+               linestyle="none", markersize=4.5, label="body waypoint"),
+    ]
+    handles += [Line2D([], [], color=c, linewidth=1.4, label=boom_label(sc.robot, i, short=three))
+                for i, c in enumerate(boom_colors(sc.n_booms))]
+    handles += [
+        Line2D([], [], color="#555555", linewidth=2.4, alpha=0.6,
+               linestyle=(0, (3.5, 3.5)), label="nominal end-effector path"),
+        Line2D([], [], color="#555555", linewidth=0.9, label="actual end-effector path"),
+        Line2D([], [], color=ANCHOR_COLOR, marker="o", linestyle="none", markersize=3.6,
+               label="anchor" if three else "anchor (index)"),
+        Patch(facecolor="#d9d9d9", edgecolor="#b0b0b0", linewidth=0.8, label="terrain")
+        if three else
+        Patch(facecolor=WALL_FILL, edgecolor=WALL_COLOR, linewidth=0.8, label="wall"),
+    ]
+    return handles
 
 
 def plot_overview(result, ax=None, *, snapshots=None, legend: bool = True, title: bool = True,
-                  figsize=None, dpi: float = DPI, max_points: int = MAX_POINTS):
-    """Draw the whole traversal: world, nominal and actual paths, waypoints and the robot.
+                  figsize=None, dpi: float = DPI, max_points: int = MAX_POINTS,
+                  elev: float = 25.0, azim: float = -60.0):
+    """Draw the whole traversal of a run of either dimension: the world, the nominal (dashed)
+    and actual (solid) paths of the body and of each moving end-effector, the body waypoints
+    and the robot at a few instants.
+
+    What is common (the paths, :func:`overview_paths`; the instants; the title; the legend,
+    :func:`legend_handles`) is here; the drawing differs where the geometry does: in the plane
+    (:func:`_draw_overview2`) walls with their numbered anchors, the waypoint numbers and the
+    robot in its plane, on equal axes framing the world; in 3D
+    (:func:`reachbot.figures.spatial.draw_overview3`) the terrain about the robot's path, seen
+    from ``elev``, ``azim``, the body box and booms at each instant, their times labelled.
 
     Parameters
     ----------
     result : reachbot.api.SimulationResult
     ax : matplotlib.axes.Axes, optional
-        Draw into these axes; by default a new figure is made.
+        Draw into these axes (3D axes for a 3D run); by default a new figure is made.
     snapshots : sequence of float, optional
         Times (s) at which to draw the robot; by default the start, each reached body waypoint
         and the end (see :func:`snapshot_rows`). An empty sequence draws no robot.
     legend, title : bool
         Add the legend and the title (scenario name and whether all waypoints were reached).
     figsize : tuple of float, optional
-        Figure size in inches when a new figure is made; by default from the world's extent.
+        Figure size in inches when a new figure is made; by default from the world's extent
+        (plane).
     dpi : float
         Resolution of a new figure.
     max_points : int
         Largest number of points drawn per path.
+    elev, azim : float
+        The view of a 3D run, degrees (matplotlib's convention).
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        2D axes given for a 3D run.
     """
-    sc, data, plan = result.scenario, result.data, result.plan
-    n = len(data["t"])
-    anchors = np.asarray(sc.world.anchors, float)
-    walls = np.asarray(sc.world.walls, float).reshape(-1, 2, 2)
-    body_wps = [w for w in plan.waypoints if w.kind == BODY]
-    ee_wps = [w for w in plan.waypoints if w.kind != BODY]
-    start = np.asarray(sc.start.body, float)
-    nominal_body = np.array([start[:2]] + [w.end[:2] for w in body_wps])
-
-    # Actual paths, decimated; end-effector paths only while each boom moves.
-    idx = stride(n, max_points)
-    body_path = np.column_stack([data["body_x"][idx], data["body_y"][idx]])
-    tip_paths = []
-    n_booms = sc.n_booms
-    colors = boom_colors(n_booms)
-    for i in range(n_booms):
-        segs = []
-        for w in ee_wps:
-            if w.boom != i:
-                continue
-            rows = np.flatnonzero(data["waypoint"] == w.number)
-            if len(rows) == 0:
-                continue
-            rows = rows[stride(len(rows), max(max_points // 8, 50))]
-            segs.append(np.column_stack([data[f"tip{i}_x"][rows], data[f"tip{i}_y"][rows]]))
-        tip_paths.append(_path_with_breaks(segs))
-
-    lo, hi = _bounds([anchors, nominal_body, body_path, *tip_paths], margin=0.6)
-
+    three = result.dimension == 3
+    if three and ax is not None and getattr(ax, "name", "") != "3d":
+        raise ValueError("ax: a 3D run's overview needs 3D axes (projection='3d')")
+    paths = overview_paths(result, max_points)
+    rows = _rows_of(result, snapshots)
     with style():
-        if ax is None:
-            left, right, top, bottom = 0.62, 0.15, 0.36, 1.08 if legend else 0.5
-            if figsize is None:
-                w_in = 10.0
-                aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)
-                h_ax = (w_in - left - right) * aspect
-                figsize = (w_in, float(np.clip(h_ax + top + bottom, 3.0, 9.0)))
-            fig = new_figure(figsize, dpi)
-            ax = fig.add_subplot(fig.add_gridspec(**grid(fig, left=left, right=right, top=top,
-                                                         bottom=bottom))[0, 0])
-            own = True
+        if three:
+            from reachbot.figures.spatial import draw_overview3
+
+            fig, ax, own = draw_overview3(result, ax, paths, rows, figsize, dpi, elev, azim)
         else:
-            fig = root_figure(ax)
-            own = False
-        ax.grid(False)
-        ax.set_aspect("equal", adjustable="box")
-
-        centre = nominal_body.mean(axis=0)
-        draw_world(ax, sc, centre)
-        normals = _inward_normals(sc, anchors, centre)
-
-        # Nominal (light, dashed, wide) under actual (dark, solid, thin) paths.
-        ax.plot(nominal_body[:, 0], nominal_body[:, 1], color=BODY_COLOR, linewidth=2.2,
-                linestyle=(0, (4, 2.5)), zorder=3)
-        ax.plot(body_path[:, 0], body_path[:, 1], color=BODY_DARK, linewidth=0.9, zorder=4)
-        for i in range(n_booms):
-            segs = [np.array([w.start[:2], w.end[:2]]) for w in ee_wps if w.boom == i]
-            if segs:
-                nom = _path_with_breaks(segs)
-                # Dashes of neighbouring booms interleave where their paths coincide.
-                ax.plot(nom[:, 0], nom[:, 1], color=colors[i], linewidth=2.4, alpha=0.6,
-                        linestyle=(3.5 * (i % 2), (3.5, 3.5)), zorder=3)
-            if len(tip_paths[i]):
-                ax.plot(tip_paths[i][:, 0], tip_paths[i][:, 1], color=colors[i],
-                        linewidth=0.9, zorder=4)
-
-        # Robot snapshots: start and end opaque, the others faded.
-        if snapshots is None:
-            rows = snapshot_rows(result)
-        else:
-            times = np.asarray(list(snapshots), float)
-            rows = sorted({int(min(np.searchsorted(data["t"], s), n - 1)) for s in times}) \
-                if n and len(times) else []
-        length, width = sc.robot.body_size
-        for r in rows:
-            edge = r in (0, n - 1)
-            robot = RobotArtist(ax, length, width, alpha=1.0 if edge else 0.5,
-                                zorder=6 if edge else 5,
-                                shoulders=None if sc.robot.booms is None
-                                else sc.robot.shoulders())
-            robot.update(*robot_state(data, r))
-        if n:
-            for r, text in ((0, "start"), (n - 1, "end")):
-                if r == n - 1 and n == 1:
-                    continue
-                ax.annotate(text, (data["body_x"][r], data["body_y"][r]), xytext=(0, -13),
-                            textcoords="offset points", ha="center", va="top", fontsize=7.5,
-                            color="#333333", zorder=8, path_effects=_HALO)
-
-        # Waypoint numbers: body waypoints at their pose, end-effector ones beside the anchor,
-        # stacked off the wall when several waypoints share an anchor.
-        for w in body_wps:
-            ax.plot(w.end[0], w.end[1], marker="D", markersize=4.5, color=BODY_COLOR,
-                    markeredgecolor=BODY_DARK, markeredgewidth=0.6, linestyle="none", zorder=7)
-            ax.annotate(str(w.number), w.end[:2], xytext=(0, 11), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=8.5, fontweight="bold",
-                        color=BODY_DARK, zorder=8, path_effects=_HALO)
-        stack: dict[int, int] = {}
-        for w in ee_wps:
-            k = stack.get(w.anchor, 0)
-            stack[w.anchor] = k + 1
-            nrm = normals[w.anchor]
-            ax.annotate(str(w.number), anchors[w.anchor], xytext=nrm * (10.0 + 10.5 * k),
-                        textcoords="offset points", ha="center", va="center", fontsize=8.5,
-                        fontweight="bold", color=colors[w.boom], zorder=8,
-                        path_effects=_HALO)
-
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
+            fig, ax, own = _draw_overview2(result, ax, paths, rows, legend, figsize, dpi)
         if title:
-            ax.set_title(f"{sc.name}: {status_text(result)}")
-
+            ax.set_title(f"{result.scenario.name}: {status_text(result)}")
         if legend:
-            handles = [
-                Line2D([], [], color=BODY_COLOR, linewidth=2.2, linestyle=(0, (4, 2.5)),
-                       label="body, nominal"),
-                Line2D([], [], color=BODY_DARK, linewidth=0.9, label="body, actual"),
-                Line2D([], [], color=BODY_COLOR, marker="D", markeredgecolor=BODY_DARK,
-                       linestyle="none", markersize=4.5, label="body waypoint"),
-            ]
-            handles += [Line2D([], [], color=colors[i], linewidth=1.4,
-                               label=boom_label(sc.robot, i)) for i in range(n_booms)]
-            handles += [
-                Line2D([], [], color="#555555", linewidth=2.4, alpha=0.6,
-                       linestyle=(0, (3.5, 3.5)), label="nominal end-effector path"),
-                Line2D([], [], color="#555555", linewidth=0.9, label="actual end-effector path"),
-                Line2D([], [], color=ANCHOR_COLOR, marker="o", linestyle="none", markersize=3.6,
-                       label="anchor (index)"),
-                Patch(facecolor=WALL_FILL, edgecolor=WALL_COLOR, linewidth=0.8, label="wall"),
-            ]
-            if own:
+            handles = legend_handles(result)
+            if own and three:
+                fig.legend(handles=handles, loc="center left", bbox_to_anchor=(0.76, 0.5),
+                           fontsize=7, ncols=1 if result.scenario.n_booms <= 8 else 2)
+            elif own:
                 fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005),
                            ncols=4, handlelength=2.6, columnspacing=1.6)
             else:
                 ax.legend(handles=handles, loc="best", ncols=2)
     return fig
+
+
+def _draw_overview2(result, ax, paths, rows, legend, figsize, dpi):
+    """The planar drawing of :func:`plot_overview`. Returns the figure, the axes and whether
+    the figure is new."""
+    sc, data = result.scenario, result.data
+    n = len(data["t"])
+    anchors = np.asarray(sc.world.anchors, float)
+    nominal_body, body_path = paths["nominal_body"], paths["body"]
+    tip_paths, nominal_tips = paths["tips"], paths["nominal_tips"]
+    n_booms = sc.n_booms
+    colors = boom_colors(n_booms)
+    lo, hi = _bounds([anchors, nominal_body, body_path, *tip_paths], margin=0.6)
+    if ax is None:
+        left, right, top, bottom = 0.62, 0.15, 0.36, 1.08 if legend else 0.5
+        if figsize is None:
+            w_in = 10.0
+            aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)
+            h_ax = (w_in - left - right) * aspect
+            figsize = (w_in, float(np.clip(h_ax + top + bottom, 3.0, 9.0)))
+        fig = new_figure(figsize, dpi)
+        ax = fig.add_subplot(fig.add_gridspec(**grid(fig, left=left, right=right, top=top,
+                                                     bottom=bottom))[0, 0])
+        own = True
+    else:
+        fig = root_figure(ax)
+        own = False
+    ax.grid(False)
+    ax.set_aspect("equal", adjustable="box")
+
+    centre = nominal_body.mean(axis=0)
+    draw_world(ax, sc, centre)
+    normals = _inward_normals(sc, anchors, centre)
+
+    # Nominal (light, dashed, wide) under actual (dark, solid, thin) paths.
+    ax.plot(nominal_body[:, 0], nominal_body[:, 1], color=BODY_COLOR, linewidth=2.2,
+            linestyle=(0, (4, 2.5)), zorder=3)
+    ax.plot(body_path[:, 0], body_path[:, 1], color=BODY_DARK, linewidth=0.9, zorder=4)
+    for i in range(n_booms):
+        nom = nominal_tips[i]
+        if len(nom):
+            # Dashes of neighbouring booms interleave where their paths coincide.
+            ax.plot(nom[:, 0], nom[:, 1], color=colors[i], linewidth=2.4, alpha=0.6,
+                    linestyle=(3.5 * (i % 2), (3.5, 3.5)), zorder=3)
+        if len(tip_paths[i]):
+            ax.plot(tip_paths[i][:, 0], tip_paths[i][:, 1], color=colors[i],
+                    linewidth=0.9, zorder=4)
+
+    # Robot snapshots: start and end opaque, the others faded.
+    length, width = sc.robot.body_size
+    for r in rows:
+        edge = r in (0, n - 1)
+        robot = RobotArtist(ax, length, width, alpha=1.0 if edge else 0.5,
+                            zorder=6 if edge else 5,
+                            shoulders=None if sc.robot.booms is None
+                            else sc.robot.shoulders())
+        robot.update(*robot_state(data, r))
+    if n:
+        for r, text in ((0, "start"), (n - 1, "end")):
+            if r == n - 1 and n == 1:
+                continue
+            ax.annotate(text, (data["body_x"][r], data["body_y"][r]), xytext=(0, -13),
+                        textcoords="offset points", ha="center", va="top", fontsize=7.5,
+                        color="#333333", zorder=8, path_effects=_HALO)
+
+    # Waypoint numbers: body waypoints at their pose, end-effector ones beside the anchor,
+    # stacked off the wall when several waypoints share an anchor.
+    for w in paths["body_waypoints"]:
+        ax.plot(w.end[0], w.end[1], marker="D", markersize=4.5, color=BODY_COLOR,
+                markeredgecolor=BODY_DARK, markeredgewidth=0.6, linestyle="none", zorder=7)
+        ax.annotate(str(w.number), w.end[:2], xytext=(0, 11), textcoords="offset points",
+                    ha="center", va="bottom", fontsize=8.5, fontweight="bold",
+                    color=BODY_DARK, zorder=8, path_effects=_HALO)
+    stack: dict[int, int] = {}
+    for w in paths["ee_waypoints"]:
+        k = stack.get(w.anchor, 0)
+        stack[w.anchor] = k + 1
+        nrm = normals[w.anchor]
+        ax.annotate(str(w.number), anchors[w.anchor], xytext=nrm * (10.0 + 10.5 * k),
+                    textcoords="offset points", ha="center", va="center", fontsize=8.5,
+                    fontweight="bold", color=colors[w.boom], zorder=8,
+                    path_effects=_HALO)
+
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return fig, ax, own
