@@ -1,12 +1,13 @@
-"""The animated GIF of a 3D run (reachbot.figures.animation3d)."""
+"""The animated GIF of a 3D run (reachbot.figures.animation.save_animation, its 3D scene
+reachbot.figures.animation3d.scene3)."""
 
 from __future__ import annotations
 
 import numpy as np
 from PIL import Image
 
-from reachbot.figures.animation import MAX_FRAMES
-from reachbot.figures.animation3d import save_animation3, terrain_in_view, view_box
+from reachbot.figures.animation import MAX_FRAMES, save_animation
+from reachbot.figures.animation3d import terrain_in_view, view_box
 from reachbot.figures._style import BODY_COLOR
 
 
@@ -20,7 +21,7 @@ def _frames(path):
 
 
 def test_gif_of_a_3d_run(result3, tmp_path):
-    path = save_animation3(result3, tmp_path / "animation.gif")
+    path = save_animation(result3, tmp_path / "animation.gif")
     assert path == tmp_path / "animation.gif" and 20_000 < path.stat().st_size < 2_000_000
     with Image.open(path) as im:
         assert im.format == "GIF" and 1 < im.n_frames <= MAX_FRAMES
@@ -34,7 +35,7 @@ def test_gif_of_a_3d_run(result3, tmp_path):
 
 
 def test_gif_frames_are_bounded(result3, tmp_path):
-    path = save_animation3(result3, tmp_path / "few.gif", frames=12, fps=4)
+    path = save_animation(result3, tmp_path / "few.gif", frames=12, fps=4)
     with Image.open(path) as im:
         assert 1 < im.n_frames <= 12 and im.info["duration"] == 250
 
@@ -53,7 +54,7 @@ def test_view_about_the_robot(result3):
 
 
 def test_spatial_save_writes_the_gif(result3, tmp_path):
-    """A 3D result's ``save(animate="gif")`` writes the animation (:func:`save_animation3`)."""
+    """A 3D result's ``save(animate="gif")`` writes the animation (:func:`save_animation`)."""
     out = result3.save(tmp_path / "run", figures=False, animate="gif")
     with Image.open(out / "animation.gif") as im:
         assert im.n_frames > 1

@@ -72,8 +72,7 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
     folder : pathlib.Path
         Existing or new folder.
     animate : bool
-        Also write ``animation.gif`` (:func:`save_animation`, in 3D
-        :func:`reachbot.figures.animation3d.save_animation3`).
+        Also write ``animation.gif`` (:func:`save_animation`).
     still : bool
         Write the PNG figures (:func:`still_files`): ``overview.png`` (Figure
         full_trajectory), the tracking (in the plane ``body_error.png`` and ``ee_error.png``,
@@ -109,11 +108,7 @@ def save_all(result, folder: Path, animate: bool = False, still: bool = True,
             fig = makers[name.replace(".png", "")](result, dpi=dpi)
             out[name] = save_figure(fig, folder / name, dpi=dpi)
     if animate:
-        if dimension == 3:
-            from reachbot.figures.animation3d import save_animation3 as save
-        else:
-            save = save_animation
-        out[ANIMATION_FILE] = save(result, folder / ANIMATION_FILE)
+        out[ANIMATION_FILE] = save_animation(result, folder / ANIMATION_FILE)
     return out
 
 

@@ -1,4 +1,5 @@
-"""A small GIF of the traversal: the robot moving through the world, its path drawn behind it.
+"""A small GIF of the traversal, either dimension (:func:`save_animation`): the robot moving
+through the world, its path drawn behind it.
 
 The world is drawn once; each frame restores that background and draws only the moving artists
 (blitting), and every frame is mapped onto one shared 96-colour palette. The GIF is written by
@@ -57,8 +58,16 @@ def frame_rows(n: int, frames: int = MAX_FRAMES) -> np.ndarray:
 
 
 def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = FPS,
-                   dpi: float = ANIMATION_DPI, width: float = ANIMATION_WIDTH) -> Path:
-    """Write an animated GIF of the run.
+                   dpi: float = ANIMATION_DPI, width: float = ANIMATION_WIDTH, size=None,
+                   elev: float = 25.0, azim: float = -60.0) -> Path:
+    """Write an animated GIF of a run of either dimension.
+
+    The frames are log rows spread evenly over the run (:func:`frame_rows`), each titled with
+    its time, waypoint and stage; the scene is drawn per dimension (:func:`_scene2`: the walls,
+    anchors and nominal paths of the plane with the planar robot; in 3D
+    :func:`reachbot.figures.animation3d.scene3`: the terrain about the robot seen from
+    ``elev``, ``azim``, with the body box and its booms), and written by
+    :func:`write_blitted_gif`.
 
     Parameters
     ----------
@@ -72,7 +81,12 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
     dpi : float
         Resolution of the frames.
     width : float
-        Width of the frames, inches.
+        Width of the planar frames, inches (their height follows the world's extent).
+    size : (float, float), optional
+        Width and height of the 3D frames, inches (default
+        :data:`reachbot.figures.animation3d.ANIMATION_SIZE3`).
+    elev, azim : float
+        The view of a 3D run, degrees.
 
     Returns
     -------
@@ -84,15 +98,40 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
         If the result holds no logged rows.
     """
     path = Path(path)
-    sc, data, plan = result.scenario, result.data, result.plan
+    sc, data = result.scenario, result.data
     n = len(data["t"])
     rows = frame_rows(n, frames)
     if len(rows) == 0:
         raise ValueError("the result holds no logged rows to animate")
+    idx = stride(n, 2000)
+    with style():
+        if result.dimension == 3:
+            from reachbot.figures.animation3d import ANIMATION_SIZE3, scene3
+
+            fig, title, moving, draw, keys = scene3(result, idx, dpi, size or ANIMATION_SIZE3,
+                                                    elev, azim)
+        else:
+            fig, title, moving, draw, keys = _scene2(result, idx, dpi, width)
+
+        def update(r: int) -> None:
+            draw(r)
+            stage = STAGE_NAMES[int(data["stage"][r])].replace("_", "-")
+            title.set_text(f"{sc.name}    t = {data['t'][r]:.1f} s    "
+                           f"waypoint {int(data['waypoint'][r])} ({stage})")
+
+        write_blitted_gif(fig, [*moving, title], update, rows, path, fps, keys)
+    return path
+
+
+def _scene2(result, idx: np.ndarray, dpi: float, width: float):
+    """The planar scene of :func:`save_animation`: the background (walls, anchors, the nominal
+    body and end-effector paths) and the moving artists (the body path so far through the log
+    rows ``idx``, the planar robot). Returns the figure, the title, the moving artists, their
+    ``draw(r)`` for a log row and the palette's key colours (none)."""
+    sc, data, plan = result.scenario, result.data, result.plan
     anchors = np.asarray(sc.world.anchors, float)
     start = np.asarray(sc.start.body, float)
     nominal_body = np.array([start[:2]] + [w.end[:2] for w in plan.waypoints if w.kind == BODY])
-    idx = stride(n, 2000)
     body_path = np.column_stack([data["body_x"][idx], data["body_y"][idx]])
     tips = [np.column_stack([data[f"tip{i}_x"][idx], data[f"tip{i}_y"][idx]])
             for i in range(sc.n_booms)]
@@ -101,44 +140,38 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
     aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)
     figsize = (width, float(np.clip((width - left - right) * aspect + bottom + top, 1.5, 8.0)))
 
-    with style():
-        fig = new_figure(figsize, dpi)
-        ax = fig.add_subplot(fig.add_gridspec(**grid(fig, left=left, right=right, bottom=bottom,
-                                                     top=top))[0, 0])
-        ax.grid(False)
-        ax.set_aspect("equal", adjustable="box")
-        for (x0, y0), (x1, y1) in np.asarray(sc.world.walls, float).reshape(-1, 2, 2):
-            ax.plot([x0, x1], [y0, y1], color=WALL_COLOR, linewidth=3, zorder=1)
-        ax.plot(anchors[:, 0], anchors[:, 1], "o", markersize=3, color=ANCHOR_COLOR, zorder=2)
-        ax.plot(nominal_body[:, 0], nominal_body[:, 1], color=BODY_COLOR, linewidth=1.6,
-                linestyle=(0, (4, 2.5)), zorder=3)
-        for w in plan.waypoints:
-            if w.kind != BODY:
-                ax.plot([w.start[0], w.end[0]], [w.start[1], w.end[1]],
-                        color=boom_color(w.boom), linewidth=1.6, alpha=0.4,
-                        linestyle=(3.5 * (w.boom % 2), (3.5, 3.5)), zorder=3)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        # Moving artists are "animated": left out of the background, drawn per frame.
-        (trail,) = ax.plot([], [], color=BODY_DARK, linewidth=1.0, zorder=4, animated=True)
-        robot = RobotArtist(ax, *sc.robot.body_size, zorder=6,
-                            shoulders=None if sc.robot.booms is None else sc.robot.shoulders())
-        title = ax.set_title(" ", fontsize=8.5)
-        moving = [trail, *robot.artists(), title]
+    fig = new_figure(figsize, dpi)
+    ax = fig.add_subplot(fig.add_gridspec(**grid(fig, left=left, right=right, bottom=bottom,
+                                                 top=top))[0, 0])
+    ax.grid(False)
+    ax.set_aspect("equal", adjustable="box")
+    for (x0, y0), (x1, y1) in np.asarray(sc.world.walls, float).reshape(-1, 2, 2):
+        ax.plot([x0, x1], [y0, y1], color=WALL_COLOR, linewidth=3, zorder=1)
+    ax.plot(anchors[:, 0], anchors[:, 1], "o", markersize=3, color=ANCHOR_COLOR, zorder=2)
+    ax.plot(nominal_body[:, 0], nominal_body[:, 1], color=BODY_COLOR, linewidth=1.6,
+            linestyle=(0, (4, 2.5)), zorder=3)
+    for w in plan.waypoints:
+        if w.kind != BODY:
+            ax.plot([w.start[0], w.end[0]], [w.start[1], w.end[1]],
+                    color=boom_color(w.boom), linewidth=1.6, alpha=0.4,
+                    linestyle=(3.5 * (w.boom % 2), (3.5, 3.5)), zorder=3)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    # Moving artists are "animated": left out of the background, drawn per frame.
+    (trail,) = ax.plot([], [], color=BODY_DARK, linewidth=1.0, zorder=4, animated=True)
+    robot = RobotArtist(ax, *sc.robot.body_size, zorder=6,
+                        shoulders=None if sc.robot.booms is None else sc.robot.shoulders())
+    title = ax.set_title(" ", fontsize=8.5)
 
-        def update(r: int) -> None:
-            k = int(np.searchsorted(idx, r, side="right"))
-            trail.set_data(np.append(body_path[:k, 0], data["body_x"][r]),
-                           np.append(body_path[:k, 1], data["body_y"][r]))
-            robot.update(*robot_state(data, r))
-            stage = STAGE_NAMES[int(data["stage"][r])].replace("_", "-")
-            title.set_text(f"{sc.name}    t = {data['t'][r]:.1f} s    "
-                           f"waypoint {int(data['waypoint'][r])} ({stage})")
+    def draw(r: int) -> None:
+        k = int(np.searchsorted(idx, r, side="right"))
+        trail.set_data(np.append(body_path[:k, 0], data["body_x"][r]),
+                       np.append(body_path[:k, 1], data["body_y"][r]))
+        robot.update(*robot_state(data, r))
 
-        write_blitted_gif(fig, moving, update, rows, path, fps)
-    return path
+    return fig, title, [trail, *robot.artists()], draw, ()
 
 
 def write_blitted_gif(fig, moving, update, rows, path: Path, fps: int, keys=()) -> None:

@@ -1,25 +1,20 @@
-"""A small GIF of a 3D traversal: the robot moving over the terrain, its path drawn behind it.
+"""The 3D scene of the GIF of a traversal (:func:`reachbot.figures.animation.save_animation`):
+the robot moving over the terrain, its path drawn behind it.
 
-:func:`save_animation3` draws, from a fixed view (``elev``, ``azim`` in degrees, matplotlib's
-convention, as the 3D :func:`reachbot.figures.overview.plot_overview`), the terrain faint (the faces
-about the robot, simplified to at most :data:`MAX_FACES`), the anchors and the nominal body path
-once, then per frame the actual body path so far, the body box at its attitude, the booms from
-their shoulders to their tips and the grippers (filled: closed, hollow: open). At most
-:data:`reachbot.figures.animation.MAX_FRAMES` frames, spread evenly over the run.
-
-The frame loop and the GIF are those of the plane's animation
-(:func:`reachbot.figures.animation.write_blitted_gif`: the background drawn once, each frame
-restoring it and drawing only the moving artists, one shared palette, written by Pillow).
+:func:`scene3` draws, from a fixed view (``elev``, ``azim`` in degrees, matplotlib's
+convention, as the 3D :func:`reachbot.figures.overview.plot_overview`), the terrain faint (the
+faces about the robot, simplified to at most :data:`MAX_FACES`), the anchors and the nominal
+body path once, and returns the moving artists: the actual body path so far, the body box at
+its attitude, the booms from their shoulders to their tips and the grippers (filled: closed,
+hollow: open). The frames, the title and the GIF are :func:`save_animation`'s, the same in both
+dimensions.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from reachbot.figures._style import ANCHOR_COLOR, BODY_COLOR, BODY_DARK, new_figure, stride, style
-from reachbot.figures.animation import ANIMATION_DPI, FPS, MAX_FRAMES, frame_rows, write_blitted_gif
+from reachbot.figures._style import ANCHOR_COLOR, BODY_COLOR, BODY_DARK, new_figure
 
 #: Width and height of the frames, inches.
 ANIMATION_SIZE3 = (6.4, 5.6)
@@ -55,22 +50,20 @@ def terrain_in_view(terrain, centre, edge: float, max_faces: int = MAX_FACES):
     return simplify_mesh(terrain.vertices[used], local.reshape(-1, 3), max_faces)
 
 
-def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = FPS,
-                    dpi: float = ANIMATION_DPI, size=ANIMATION_SIZE3, elev: float = 25.0,
-                    azim: float = -60.0) -> Path:
-    """Write an animated GIF of a 3D run.
+def scene3(result, idx: np.ndarray, dpi: float, size=ANIMATION_SIZE3, elev: float = 25.0,
+           azim: float = -60.0):
+    """The 3D scene of :func:`reachbot.figures.animation.save_animation`: the background (the
+    terrain about the robot, simplified to :data:`MAX_FACES`, the anchors in view, the nominal
+    body path) and the moving artists (the body path so far, the body box at its attitude, the
+    booms and the grippers: filled closed, hollow open).
 
     Parameters
     ----------
     result : reachbot.api.SimulationResult
-    path : pathlib.Path
-        Output ``.gif`` file.
-    frames : int
-        Largest number of frames, spread evenly over the run (default 150).
-    fps : int
-        Frames per second (default 10).
+        A 3D run.
+    idx : numpy.ndarray of int
+        The log rows the trail is drawn through (decimated).
     dpi : float
-        Resolution of the frames.
     size : (float, float)
         Width and height of the frames, inches.
     elev, azim : float
@@ -78,12 +71,15 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
 
     Returns
     -------
-    pathlib.Path
-
-    Raises
-    ------
-    ValueError
-        If the result holds no logged rows.
+    fig : matplotlib.figure.Figure
+    title : matplotlib.text.Text
+        Where each frame's time and waypoint are written.
+    moving : list of matplotlib.artist.Artist
+        The robot's artists.
+    draw : callable
+        ``draw(r)`` moves them to log row ``r``.
+    keys : list of str
+        The robot's colours, small on the page: each gets a band in the GIF's palette.
     """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
@@ -91,19 +87,13 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
     from reachbot.model.rotations import quat_to_matrix
     from reachbot.replay.scene import BOX_CORNERS, BOX_FACES
 
-    path = Path(path)
     sc, data = result.scenario, result.data
-    n = len(data["t"])
-    rows = frame_rows(n, frames)
-    if len(rows) == 0:
-        raise ValueError("the result holds no logged rows to animate")
     nb = sc.n_booms
     terrain = sc.world.surface()
     anchors = np.asarray(sc.world.anchors, float).reshape(-1, 3)
     nominal = [np.asarray(sc.start.body, float)[:3]]
     nominal += [np.asarray(w.end[:3], float) for w in result.plan.waypoints if w.kind == 0]
     nominal = np.array(nominal)
-    idx = stride(n, 2000)
     body = np.column_stack([data[f"body_{a}"] for a in "xyz"])
     quat = np.column_stack([data[f"body_q{a}"] for a in "wxyz"])
     tips = np.stack([np.column_stack([data[f"tip{i}_{a}"] for a in "xyz"]) for i in range(nb)],
@@ -114,58 +104,50 @@ def save_animation3(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = 
     shoulders = np.array([b.shoulder for b in sc.robot.booms], float).reshape(-1, 3)
     half = 0.5 * np.asarray(sc.robot.body_size, float)
 
-    with style():
-        fig = new_figure(tuple(size), dpi)
-        ax = fig.add_axes((0.0, 0.0, 1.0, 0.93), projection="3d")
-        if len(faces):
-            ax.add_collection3d(Poly3DCollection(vertices[faces], facecolor="#d9d9d9",
-                                                 edgecolor="#b0b0b0", linewidths=0.15,
-                                                 alpha=0.12))
-        near = np.all(np.abs(anchors - centre) <= 0.5 * edge, axis=1)
-        if near.any():
-            ax.scatter(*anchors[near].T, s=8, color=ANCHOR_COLOR, depthshade=False)
-        ax.plot(*nominal.T, "--", color=BODY_COLOR, lw=1.2)
-        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-            setter(c - 0.5 * edge, c + 0.5 * edge)
-        ax.set_box_aspect((1, 1, 1))
-        ax.set_xlabel("x (m)", labelpad=-2)
-        ax.set_ylabel("y (m)", labelpad=-2)
-        ax.set_zlabel("z (m)", labelpad=-2)
-        ax.tick_params(labelsize=7, pad=0)
-        ax.view_init(elev=elev, azim=azim)
-        # Moving artists are "animated": left out of the background, drawn per frame.
-        (trail,) = ax.plot([], [], [], color=BODY_DARK, lw=1.0)
-        box = Poly3DCollection(np.zeros((6, 4, 3)), facecolor=BODY_COLOR, edgecolor=BODY_DARK,
-                               linewidths=0.8)
-        ax.add_collection3d(box)
-        booms = [ax.plot([], [], [], color=boom_color(i), lw=1.6)[0] for i in range(nb)]
-        grips = [ax.plot([], [], [], "o", ms=4, mec="#222222", mew=0.8)[0] for i in range(nb)]
-        title = fig.suptitle(" ", fontsize=8.5, y=0.975)
-        moving = [trail, box, *booms, *grips, title]
+    fig = new_figure(tuple(size), dpi)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 0.93), projection="3d")
+    if len(faces):
+        ax.add_collection3d(Poly3DCollection(vertices[faces], facecolor="#d9d9d9",
+                                             edgecolor="#b0b0b0", linewidths=0.15,
+                                             alpha=0.12))
+    near = np.all(np.abs(anchors - centre) <= 0.5 * edge, axis=1)
+    if near.any():
+        ax.scatter(*anchors[near].T, s=8, color=ANCHOR_COLOR, depthshade=False)
+    ax.plot(*nominal.T, "--", color=BODY_COLOR, lw=1.2)
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        setter(c - 0.5 * edge, c + 0.5 * edge)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (m)", labelpad=-2)
+    ax.set_ylabel("y (m)", labelpad=-2)
+    ax.set_zlabel("z (m)", labelpad=-2)
+    ax.tick_params(labelsize=7, pad=0)
+    ax.view_init(elev=elev, azim=azim)
+    # Moving artists are "animated": left out of the background, drawn per frame.
+    (trail,) = ax.plot([], [], [], color=BODY_DARK, lw=1.0)
+    box = Poly3DCollection(np.zeros((6, 4, 3)), facecolor=BODY_COLOR, edgecolor=BODY_DARK,
+                           linewidths=0.8)
+    ax.add_collection3d(box)
+    booms = [ax.plot([], [], [], color=boom_color(i), lw=1.6)[0] for i in range(nb)]
+    grips = [ax.plot([], [], [], "o", ms=4, mec="#222222", mew=0.8)[0] for i in range(nb)]
+    title = fig.suptitle(" ", fontsize=8.5, y=0.975)
 
-        def update(r: int) -> None:
-            k = int(np.searchsorted(idx, r, side="right"))
-            path_so_far = np.vstack([body[idx[:k]], body[r]])
-            trail.set_data_3d(*path_so_far.T)
-            R = quat_to_matrix(quat[r])
-            corners = body[r] + (BOX_CORNERS * half) @ R.T
-            box.set_verts([corners[list(f)] for f in BOX_FACES])
-            base = body[r] + shoulders @ R.T
-            for i in range(nb):
-                booms[i].set_data_3d(*np.stack([base[i], tips[r, i]]).T)
-                grips[i].set_data_3d([tips[r, i, 0]], [tips[r, i, 1]], [tips[r, i, 2]])
-                grips[i].set_markerfacecolor("#222222" if data[f"attached{i}"][r] > 0.5
-                                             else "white")
-            stage = "end-effector" if data["stage"][r] > 0.5 else "body"
-            title.set_text(f"{sc.name}    t = {data['t'][r]:.1f} s    "
-                           f"waypoint {int(data['waypoint'][r])} ({stage})")
-            box.do_3d_projection()
+    def draw(r: int) -> None:
+        k = int(np.searchsorted(idx, r, side="right"))
+        path_so_far = np.vstack([body[idx[:k]], body[r]])
+        trail.set_data_3d(*path_so_far.T)
+        R = quat_to_matrix(quat[r])
+        corners = body[r] + (BOX_CORNERS * half) @ R.T
+        box.set_verts([corners[list(f)] for f in BOX_FACES])
+        base = body[r] + shoulders @ R.T
+        for i in range(nb):
+            booms[i].set_data_3d(*np.stack([base[i], tips[r, i]]).T)
+            grips[i].set_data_3d([tips[r, i, 0]], [tips[r, i, 1]], [tips[r, i, 2]])
+            grips[i].set_markerfacecolor("#222222" if data[f"attached{i}"][r] > 0.5
+                                         else "white")
+        box.do_3d_projection()
 
-        # the robot's colours are small on the page: each gets a band in the palette's source
-        keys = [BODY_COLOR, BODY_DARK, ANCHOR_COLOR, "#222222"] + [boom_color(i)
-                                                                    for i in range(nb)]
-        write_blitted_gif(fig, moving, update, rows, path, fps, keys)
-    return path
+    keys = [BODY_COLOR, BODY_DARK, ANCHOR_COLOR, "#222222"] + [boom_color(i) for i in range(nb)]
+    return fig, title, [trail, box, *booms, *grips], draw, keys
 
 
-__all__ = ["MAX_FACES", "save_animation3", "terrain_in_view", "view_box"]
+__all__ = ["ANIMATION_SIZE3", "MAX_FACES", "scene3", "terrain_in_view", "view_box"]
