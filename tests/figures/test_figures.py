@@ -273,10 +273,23 @@ def test_path_deviation_is_bounded_by_the_distance_to_the_active_target(fixture,
     step = res.scenario.planner.step
     assert np.nanmax(tr["body_path"]) < 0.2 * step < 0.8 * step < np.nanmax(tr["body_target"])
     assert np.nanmax(tr["tip_path"]) < 0.2 * step < 0.8 * step < np.nanmax(tr["tip_target"])
+    # what the figure draws: samples of these series (the peaks kept), the deviation under the
+    # distance to the target at every point drawn
     fig = res.plot("errors")
+    bound = {"body_path": tr["body_target"], "body_attitude": _target_attitude_error(res),
+             "tip_path": tr["tip_target"]}
     for ax, (key, _) in zip(fig.axes, PANELS):
-        drawn = [np.asarray(ln.get_ydata(), float) for ln in data_lines(ax)]
-        assert np.nanmax(np.concatenate(drawn)) == pytest.approx(np.nanmax(tr[key])), key
+        drawn = [(np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float))
+                 for ln in data_lines(ax)]
+        x = np.concatenate([a for a, _ in drawn])
+        y = np.concatenate([b for _, b in drawn])
+        fin = np.isfinite(y)
+        rows = np.searchsorted(d["t"], x[fin])
+        assert np.array_equal(d["t"][rows], x[fin]), key
+        assert np.array_equal(y[fin], tr[key][rows]), key
+        assert np.max(y[fin]) == np.nanmax(tr[key]), key
+        if key in bound:
+            assert np.all(y[fin] <= bound[key][rows] + 1e-9), key
 
 
 def _on_the_path(res, offset: float):
