@@ -64,11 +64,12 @@ def test_optimal_against_exhaustive_enumeration(tmp_path, booms, kind, seed, obj
     # and the route's cost is what its moves add up to
     pose, stance, total = base.start.body, tuple(base.start.grasp), 0.0
     anchors = np.asarray(base.world.anchors, float)
+    times = P.TIME_MODELS[2]
     for m in route.moves:
-        total += P.body_time(pose, m.pose) + P.ee_time(anchors[stance[m.boom]],
-                                                       anchors[m.anchor])
+        length = float(np.linalg.norm(anchors[m.anchor] - anchors[stance[m.boom]]))
+        total += P.body_time(pose, m.pose, times) + P.ee_time(length, times)
         pose, stance = m.pose, m.stance
-    total += P.body_time(pose, route.goal_pose)
+    total += P.body_time(pose, route.goal_pose, times)
     assert total == pytest.approx(route.cost[{"moves": 1, "time": 0, "risk": 2}[objective]])
 
 

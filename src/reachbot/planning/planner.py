@@ -28,13 +28,16 @@ evaluated when it is popped) on a lexicographic cost:
 
 The heuristic is admissible and consistent: a boom whose anchor lies farther than ``d`` from
 the goal must move at least ``ceil((d - R) / 2R)`` times (``R``: boom reach plus shoulder
-radius; one move carries an anchor at most ``2R``), each move takes at least
-``EE_TIME_FIXED``, and the body must travel the distance to the goal.
+radius; one move carries an anchor at most ``2R``), each move takes at least the time model's
+``ee_fixed``, and the body must travel the distance to the goal.
 
-Estimated time (s) is a model fitted to the hallway's measured waypoint durations:
-``BODY_TIME_PER_M`` per metre and ``BODY_TIME_PER_RAD`` per radian of body motion plus
-``BODY_TIME_FIXED`` per body move, and ``EE_TIME_FIXED + EE_TIME_PER_M * length`` per
-end-effector move. The simulated traversal (``reachbot run``) measures the real time.
+Estimated time (s) is a model per dimension (:class:`TimeModel`, :data:`TIME_MODELS`) fitted to
+measured waypoint durations: ``body_per_m`` per metre and ``body_per_rad`` per radian of body
+motion plus ``body_fixed`` per body move, and ``ee_fixed + ee_per_m * length`` per end-effector
+move. The search prices time with the planar calibration in both dimensions (the straight
+distance between the anchors); :func:`reachbot.planning.result.estimated_time` reports a route
+with its own dimension's (the lifted path in 3D). The simulated traversal (``reachbot run``)
+measures the real time.
 
 The search is complete over this graph: it stops when the goal is reached, when every state
 reachable from the start has been expanded, or at its budget (:class:`Budget`: states
@@ -77,23 +80,48 @@ RISK_UNIT = 1e-6               # nats: risk is compared in whole micro-nats
 GREEDY_STRIDE = 1.0            # m of anchor progress beyond reach worth one more greedy move
 CENTROID_STRIDE = 1.0          # m of the anchors' centroid's progress worth one more move
 
-BODY_TIME_PER_M = 19.0         # s/m
-BODY_TIME_PER_RAD = 100.0      # s/rad
-BODY_TIME_FIXED = 7.0          # s per body move
-EE_TIME_FIXED = 35.0           # s per end-effector move
-EE_TIME_PER_M = 5.0            # s per metre of the end-effector's path
+@dataclass(frozen=True)
+class TimeModel:
+    """The calibration of the planner's time estimate (:func:`body_time`, :func:`ee_time`) in
+    one dimension: a body move takes ``body_fixed + body_per_m * d + body_per_rad * turn``
+    (``d`` m travelled, ``turn`` rad turned), an end-effector move ``ee_fixed + ee_per_m * L``
+    (``L`` m of the end-effector's nominal path).
 
-#: The 3D estimate (:func:`body_time3`, :func:`ee_time3`), least squares over the waypoint
-#: durations of simulated planned runs (``reachbot plan ... --run``: ``lava-tube`` to
-#: (8, 0, -0.5) and (12, 0, -0.5), ``module`` to (5, 0, 0); 11 body moves, 7 end-effector
-#: moves): a 3D end-effector follows its lifted path's intermediate targets at about 24 s per
-#: metre (residuals within 8 s), a body move takes 4 s + 22 s/m + 3 s/rad (within 4 s but for
-#: ``module``'s 2 m move in zero gravity, 66 s for 48 s). The planar figures put these runs'
-#: estimates 1.4 to 1.7 times too low.
-BODY3_TIME_FIXED = 4.0         # s per body move
-BODY3_TIME_PER_M = 22.0        # s/m
-BODY3_TIME_PER_RAD = 3.0       # s/rad
-EE3_TIME_PER_M = 24.0          # s per metre of the end-effector's lifted path
+    Attributes
+    ----------
+    body_fixed : float
+        s per body move.
+    body_per_m, body_per_rad : float
+        s/m and s/rad of body motion.
+    ee_fixed : float
+        s per end-effector move.
+    ee_per_m : float
+        s per metre of the end-effector's path.
+    """
+
+    body_fixed: float
+    body_per_m: float
+    body_per_rad: float
+    ee_fixed: float
+    ee_per_m: float
+
+
+#: The time model of each dimension (:class:`TimeModel`), by ``scenario.dimension``.
+#:
+#: - 2: fitted to the hallway's measured waypoint durations; the end-effector's path is the
+#:   straight segment between the anchors.
+#: - 3: least squares over the waypoint durations of simulated planned runs (``reachbot plan
+#:   ... --run``: ``lava-tube`` to (8, 0, -0.5) and (12, 0, -0.5), ``module`` to (5, 0, 0);
+#:   11 body moves, 7 end-effector moves): a 3D end-effector follows its lifted path's
+#:   intermediate targets at about 24 s per metre (residuals within 8 s), a body move takes
+#:   4 s + 22 s/m + 3 s/rad (within 4 s but for ``module``'s 2 m move in zero gravity, 66 s for
+#:   48 s). The planar figures put these runs' estimates 1.4 to 1.7 times too low.
+TIME_MODELS = {
+    2: TimeModel(body_fixed=7.0, body_per_m=19.0, body_per_rad=100.0, ee_fixed=35.0,
+                 ee_per_m=5.0),
+    3: TimeModel(body_fixed=4.0, body_per_m=22.0, body_per_rad=3.0, ee_fixed=0.0,
+                 ee_per_m=24.0),
+}
 
 
 class NoRoute(Exception):
@@ -312,35 +340,23 @@ def sum_seq(values) -> float:
     return total
 
 
-def body_time(a, b) -> float:
-    """Estimated time (s) of a straight body move between poses ``a`` and ``b``."""
+def body_time(a, b, times: TimeModel) -> float:
+    """Estimated time (s) of a straight body move between poses ``a`` and ``b`` (planar
+    ``(x, y, phi)``, shape (3,), or spatial ``(x, y, z, quaternion)``, shape (7,)) with the
+    calibration ``times`` (:data:`TIME_MODELS`); 0 for no motion."""
     d = distance(a, b)
     turn = turn_angle(a, b)
     if d == 0.0 and turn == 0.0:
         return 0.0
-    return BODY_TIME_FIXED + BODY_TIME_PER_M * d + BODY_TIME_PER_RAD * turn
+    return times.body_fixed + times.body_per_m * d + times.body_per_rad * turn
 
 
-def ee_time(a0, a1) -> float:
-    """Estimated time (s) of an end-effector move between anchors at ``a0`` and ``a1``."""
-    return EE_TIME_FIXED + EE_TIME_PER_M * float(np.linalg.norm(np.asarray(a1, float)
-                                                                - np.asarray(a0, float)))
-
-
-def body_time3(a, b) -> float:
-    """Estimated time (s) of a straight 3D body move between poses ``a`` and ``b``, shape (7,)
-    (the calibration of :data:`BODY3_TIME_PER_M`)."""
-    d = distance(a, b)
-    turn = turn_angle(a, b)
-    if d == 0.0 and turn == 0.0:
-        return 0.0
-    return BODY3_TIME_FIXED + BODY3_TIME_PER_M * d + BODY3_TIME_PER_RAD * turn
-
-
-def ee_time3(path_length: float) -> float:
-    """Estimated time (s) of a 3D end-effector move along a lifted path of ``path_length`` m
-    (:meth:`reachbot.planning.spatial_model.SpatialStanceModel.tip_path`)."""
-    return EE3_TIME_PER_M * float(path_length)
+def ee_time(path_length: float, times: TimeModel) -> float:
+    """Estimated time (s) of an end-effector move along a nominal path of ``path_length`` m
+    (the straight segment between the anchors in the plane, the lifted path of
+    :meth:`reachbot.planning.spatial_model.SpatialStanceModel.tip_path` in 3D) with the
+    calibration ``times`` (:data:`TIME_MODELS`)."""
+    return times.ee_fixed + times.ee_per_m * float(path_length)
 
 
 class StanceGraph:
@@ -375,6 +391,8 @@ class StanceGraph:
         self._anchor_goal = [float(v) for v in np.maximum(0.0, self._goal_dist - radius)]
         self._anchor_xy = [tuple(float(v) for v in a) for a in model.anchors]
         self._ee: dict = {}         # (anchor, anchor) -> ee_time
+        #: The time model of the search's costs: the planar calibration in both dimensions
+        self.times = TIME_MODELS[2]
         self._near: dict = {}       # stance -> its neighbours()
         self._near_items = 0        # (boom, anchor) pairs held in _near
         self._centroid: dict = {}   # stance -> distance of its anchors' centroid to the goal
@@ -441,7 +459,7 @@ class StanceGraph:
             return new, None, 0.0, 0.0, 0.0, r
         risk = float(self.model.hold_risk(self.booms, new, mp[None])[0]) if self.need_risk \
             else 0.0
-        t = body_time(pose, mp) + self.ee_time(stance[boom], anchor)
+        t = body_time(pose, mp, self.times) + self.ee_time(stance[boom], anchor)
         return new, mp, quality, risk, t, sm.OK
 
     def step(self, state, boom, anchor):
@@ -509,12 +527,14 @@ class StanceGraph:
         return sum([left[a] for a in stance])
 
     def ee_time(self, a0: int, a1: int) -> float:
-        """:func:`ee_time` between anchors ``a0`` and ``a1`` (by index, cached)."""
+        """:func:`ee_time` (:attr:`times`) of the straight move between anchors ``a0`` and
+        ``a1`` (by index, cached)."""
         key = (a0, a1) if a0 <= a1 else (a1, a0)
         hit = self._ee.get(key)
         if hit is None:
             a = self.model.anchors
-            hit = self._ee[key] = ee_time(a[key[0]], a[key[1]])
+            hit = self._ee[key] = ee_time(float(np.linalg.norm(a[key[1]] - a[key[0]])),
+                                          self.times)
         return hit
 
     def anchor_distance(self, stance) -> float:
@@ -558,7 +578,8 @@ def _heuristic(graph, objective, state):
     stance, pose = state
     k = graph.moves_to_go(stance)
     d = distance(pose, graph.goal, graph.dim)
-    return _cost(objective, k, BODY_TIME_PER_M * d + k * EE_TIME_FIXED, 0.0)
+    times = graph.times
+    return _cost(objective, k, times.body_per_m * d + k * times.ee_fixed, 0.0)
 
 
 def search(graph: StanceGraph, objective: str = "moves", max_states: int | None = None,
@@ -646,7 +667,7 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int | None 
             nearest = (dist, state)
         gp, _, _ = graph.goal_reach(stance, pose)
         if gp is not None:
-            cost = _plus(g, _cost(objective, 0, body_time(pose, gp), 0.0))
+            cost = _plus(g, _cost(objective, 0, body_time(pose, gp, graph.times), 0.0))
             tie += 1
             heapq.heappush(heap, (cost, tie, cost, 2, state))
         left = graph.moves_to_go(stance)
@@ -657,7 +678,7 @@ def search(graph: StanceGraph, objective: str = "moves", max_states: int | None 
             lb = _cost(objective, 1, graph.ee_time(stance[boom], anchor), 0.0)
             if heuristic:
                 k = left - per_anchor[stance[boom]] + per_anchor[anchor]   # moves_to_go(new)
-                hb = _cost(objective, k, k * EE_TIME_FIXED, 0.0)
+                hb = _cost(objective, k, k * graph.times.ee_fixed, 0.0)
                 if weight != 1.0:
                     hb = tuple(weight * v for v in hb)
             else:
@@ -796,7 +817,8 @@ def greedy_search(graph: StanceGraph, objective: str = "moves",
             nearest = (dist, state)
         gp, _, _ = graph.goal_reach(stance, pose)
         if gp is not None:
-            cost = _plus(best[state], _cost(objective, 0, body_time(pose, gp), 0.0))
+            cost = _plus(best[state], _cost(objective, 0, body_time(pose, gp, graph.times),
+                                            0.0))
             route = _route(graph, parent, state, cost, objective, expanded)
             route.extra["optimal"] = False
             return route
@@ -865,7 +887,7 @@ def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 2
         gp, _, _ = graph.goal_reach(*s)
         if gp is None:
             continue
-        c = _plus(dist[s], _cost(objective, 0, body_time(s[1], gp), 0.0))
+        c = _plus(dist[s], _cost(objective, 0, body_time(s[1], gp, graph.times), 0.0))
         if best is None or c < best:
             best = c
     return best, len(seen)

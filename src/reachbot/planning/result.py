@@ -167,108 +167,64 @@ class PlanResult:
 
 def estimated_time(scenario, route) -> float:
     """The planner's estimate of a route's duration, s: :func:`reachbot.planning.planner.
-    body_time` and :func:`~reachbot.planning.planner.ee_time` summed over its moves in the
-    plane, :func:`~reachbot.planning.planner.body_time3` and
-    :func:`~reachbot.planning.planner.ee_time3` (over each end-effector's lifted path) in 3D,
-    each calibrated against simulated runs."""
-    from reachbot.planning.planner import body_time, body_time3, ee_time, ee_time3
+    body_time` and :func:`~reachbot.planning.planner.ee_time` summed over its moves, with the
+    scenario's dimension's calibration (:data:`~reachbot.planning.planner.TIME_MODELS`, each
+    fitted to simulated runs) and the end-effector's nominal path: the straight segment between
+    the anchors in the plane, the lifted path
+    (:meth:`~reachbot.planning.spatial_model.SpatialStanceModel.tip_path`) in 3D."""
+    from reachbot.planning.planner import TIME_MODELS, body_time, ee_time
 
+    times = TIME_MODELS[scenario.dimension]
+    if scenario.dimension == 3:
+        model = _stance_model(scenario, route)
+        anchors = model.anchors
+
+        def path_length(a0, a1):
+            path = np.vstack([anchors[a0][None], model.tip_path(a0, a1)])
+            return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    else:
+        anchors = np.asarray(scenario.world.anchors, float)
+
+        def path_length(a0, a1):
+            return float(np.linalg.norm(anchors[a1] - anchors[a0]))
+    est, pose, stance = 0.0, route.start_pose, route.start_stance
+    for m in route.moves:
+        est += body_time(pose, m.pose, times) + ee_time(path_length(stance[m.boom], m.anchor),
+                                                         times)
+        pose, stance = m.pose, m.stance
+    return est + body_time(pose, route.goal_pose, times)
+
+
+def _stance_model(scenario, route):
+    """The stance model the route was planned with (its graph's), else the scenario's own
+    (:class:`~reachbot.planning.stance_model.PlanarStanceModel` or
+    :class:`~reachbot.planning.spatial_model.SpatialStanceModel`)."""
+    graph = route.extra.get("graph")
+    if graph is not None:
+        return graph.model
     if scenario.dimension == 3:
         from reachbot.planning.spatial_model import SpatialStanceModel
 
-        graph = route.extra.get("graph")
-        model = graph.model if graph is not None else SpatialStanceModel(scenario)
-        anchors = model.anchors
-        est, pose, stance = 0.0, route.start_pose, route.start_stance
-        for m in route.moves:
-            a0 = stance[m.boom]
-            path = np.vstack([anchors[a0][None], model.tip_path(a0, m.anchor)])
-            est += body_time3(pose, m.pose) + ee_time3(
-                float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
-            pose, stance = m.pose, m.stance
-        return est + body_time3(pose, route.goal_pose)
-    est = 0.0
-    pose = route.start_pose
-    anchors = np.asarray(scenario.world.anchors, float)
-    stance = route.start_stance
-    for m in route.moves:
-        est += body_time(pose, m.pose) + ee_time(anchors[stance[m.boom]], anchors[m.anchor])
-        pose, stance = m.pose, m.stance
-    return est + body_time(pose, route.goal_pose)
+        return SpatialStanceModel(scenario)
+    from reachbot.planning.stance_model import PlanarStanceModel
+
+    return PlanarStanceModel(scenario)
 
 
 def _stance_table(scenario, route) -> list[dict]:
-    if scenario.dimension == 3:
-        return _stance_table3(scenario, route)
-    from reachbot.model.stance_quality import least_task_wrench, wrench_capability
-    from reachbot.planning.stance_model import PlanarStanceModel
-
-    model = route.extra.get("graph").model if route.extra.get("graph") else \
-        PlanarStanceModel(scenario)
-    robot = scenario.robot
-    corners = model.corners
-    n = model.n_booms
-    anchors = np.asarray(scenario.world.anchors, float)
+    """:attr:`PlanResult.stances`: per stance, in order, its anchors, the pose where it is
+    taken, the boom that moved into it (absent at the start) and its stance model's
+    ``stance_facts`` (:meth:`reachbot.planning.stance_model.PlanarStanceModel.stance_facts`,
+    :meth:`reachbot.planning.spatial_model.SpatialStanceModel.stance_facts`)."""
+    model = _stance_model(scenario, route)
     rows = []
     entries = [(route.start_stance, route.start_pose, None)]
     entries += [(m.stance, m.pose, m.boom) for m in route.moves]
     for k, (stance, pose, boom) in enumerate(entries):
-        grips = anchors[list(stance)]
         nxt = route.moves[k] if k < len(route.moves) else None
-        hold_pose = nxt.pose if nxt is not None else pose
-        holding = [i for i in range(n) if nxt is None or i != nxt.boom]
-        hold_cap = float(model.hold_quality(holding, [stance[i] for i in holding],
-                                            np.asarray(hold_pose)[None])[0])
-        risk = float(model.hold_risk(range(n), stance, np.asarray(pose)[None])[0])
         end = nxt.pose if nxt is not None else route.goal_pose
-        fos = model.path_fos(stance, pose, end, None if nxt is None else nxt.boom)
-        task, _ = least_task_wrench(pose, corners, grips, robot.prismatic_force_limit)
-        row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
-               "hold_capability": hold_cap,
-               "wrench_capability": float(wrench_capability(
-                   pose, corners, grips, robot.prismatic_force_limit,
-                   robot.revolute_torque_limit)),
-               "least_task_wrench": float(task),
-               "grip_probability": None if model.strength is None else math.exp(-risk),
-               "least_fos": float(fos) if math.isfinite(fos) else None}
-        if boom is not None:
-            row["boom"] = int(boom)
-        rows.append(row)
-    return rows
-
-
-def _stance_table3(scenario, route) -> list[dict]:
-    """:attr:`PlanResult.stances` of a 3D plan: per stance ``hold_capability`` (how many times
-    the weight the booms that hold the body while the next boom moves carry, its end-effector's
-    weight included, with the controller's distribution; the stance's own booms for the last
-    one), ``wrench_capability`` (the same of all the booms), ``hold_use`` (the largest share of
-    a joint's limit that holding the body takes with the controller's distribution, all
-    booms), ``grip_probability`` (that every grip holds its boom's design load, as in the plane;
-    None without a strength model) and ``least_fos`` None (reported by the run)."""
-    from reachbot.planning.spatial_model import SpatialStanceModel
-
-    graph = route.extra.get("graph")
-    model = graph.model if graph is not None else SpatialStanceModel(scenario)
-    n = model.n_booms
-    rows = []
-    entries = [(route.start_stance, route.start_pose, None)]
-    entries += [(m.stance, m.pose, m.boom) for m in route.moves]
-    for k, (stance, pose, boom) in enumerate(entries):
-        nxt = route.moves[k] if k < len(route.moves) else None
-        pose = np.asarray(pose, float)
-        if nxt is not None:
-            hold_cap = float(model.move_quality(nxt.boom, stance, nxt.stance,
-                                                np.asarray(nxt.pose)[None])[0])
-        else:
-            hold_cap = float(model.hold_quality(range(n), stance, pose[None])[0])
-        use = float(model.hold_uses(list(range(n)), model.anchors[list(stance)], pose[None])[0])
-        row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose],
-               "hold_capability": hold_cap,
-               "wrench_capability": float(model.hold_quality(range(n), stance, pose[None])[0]),
-               "hold_use": use,
-               "grip_probability": None if model.strength is None else
-               math.exp(-float(model.hold_risk(range(n), stance, pose[None])[0])),
-               "least_fos": None}
+        row = {"stance": [int(a) for a in stance], "pose": [float(v) for v in pose]}
+        row.update(model.stance_facts(stance, pose, nxt, end))
         if boom is not None:
             row["boom"] = int(boom)
         rows.append(row)

@@ -650,6 +650,42 @@ class SpatialStanceModel:
         hit = self._tips[(a0, a1)] = np.array(pts)
         return hit
 
+    def stance_facts(self, stance, pose, next_move, end) -> dict:
+        """The 3D quantities of a planned stance (:attr:`reachbot.planning.result.PlanResult.
+        stances`): ``hold_capability`` (how many times the weight the booms that hold the body
+        while ``next_move``'s boom moves carry, its end-effector's weight included, with the
+        controller's distribution: :meth:`move_quality`; every boom at ``pose``,
+        :meth:`hold_quality`, for the last stance), ``wrench_capability`` (the same of every
+        boom at ``pose``), ``hold_use`` (the largest share of a joint's limit that holding the
+        body at ``pose`` takes, every boom: :meth:`hold_uses`), ``grip_probability`` (that every
+        grip holds its boom's design load; None without a strength model) and ``least_fos``
+        None (the run reports it).
+
+        Parameters
+        ----------
+        stance : tuple of int
+        pose : array_like, shape (7,)
+            Where the stance is taken, ``(x, y, z, w, qx, qy, qz)``, m.
+        next_move : reachbot.planning.planner.Move or None
+            The move out of the stance (None for the last).
+        end : array_like, shape (7,)
+            The pose the stance carries the body to (unused: no factor of safety here).
+        """
+        n = self.n_booms
+        pose = np.asarray(pose, float)
+        if next_move is not None:
+            hold_cap = float(self.move_quality(next_move.boom, stance, next_move.stance,
+                                               np.asarray(next_move.pose)[None])[0])
+        else:
+            hold_cap = float(self.hold_quality(range(n), stance, pose[None])[0])
+        use = float(self.hold_uses(list(range(n)), self.anchors[list(stance)], pose[None])[0])
+        return {"hold_capability": hold_cap,
+                "wrench_capability": float(self.hold_quality(range(n), stance, pose[None])[0]),
+                "hold_use": use,
+                "grip_probability": None if self.strength is None else
+                math.exp(-float(self.hold_risk(range(n), stance, pose[None])[0])),
+                "least_fos": None}
+
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
         ``new_anchor`` with the body at ``pose`` (0: it can): the body in the free space; the

@@ -690,6 +690,43 @@ class PlanarStanceModel:
         hold = float(self.distribution_fos(anchor_ids, poses[-1:], np.zeros((1, 3)), mask)[0])
         return min(least, hold)
 
+    def stance_facts(self, stance, pose, next_move, end) -> dict:
+        """The planar quantities of a planned stance (:attr:`reachbot.planning.result.
+        PlanResult.stances`): ``hold_capability`` (:meth:`hold_quality` of the booms that hold
+        while ``next_move``'s boom moves, at its transition pose; every boom at ``pose`` for
+        the last stance), ``wrench_capability`` and ``least_task_wrench`` (every boom at
+        ``pose``, N: :func:`reachbot.model.stance_quality.wrench_capability`,
+        :func:`~reachbot.model.stance_quality.least_task_wrench`), ``grip_probability`` (None
+        without a strength model) and ``least_fos`` (:meth:`path_fos` from ``pose`` to ``end``;
+        None where no boom is loaded).
+
+        Parameters
+        ----------
+        stance : tuple of int
+        pose : array_like, shape (3,)
+            Where the stance is taken, ``(x, y, phi)``, m and rad.
+        next_move : reachbot.planning.planner.Move or None
+            The move out of the stance (None for the last).
+        end : array_like, shape (3,)
+            The pose the stance carries the body to: ``next_move``'s, or the goal pose.
+        """
+        from reachbot.model.stance_quality import least_task_wrench, wrench_capability
+
+        grips = self.anchors[list(stance)]
+        hold_pose = next_move.pose if next_move is not None else pose
+        holding = [i for i in self._all if next_move is None or i != next_move.boom]
+        hold_cap = float(self.hold_quality(holding, [stance[i] for i in holding],
+                                           np.asarray(hold_pose)[None])[0])
+        risk = float(self.hold_risk(self._all, stance, np.asarray(pose)[None])[0])
+        fos = self.path_fos(stance, pose, end, None if next_move is None else next_move.boom)
+        task, _ = least_task_wrench(pose, self.corners, grips, self.force_limit)
+        return {"hold_capability": hold_cap,
+                "wrench_capability": float(wrench_capability(
+                    pose, self.corners, grips, self.force_limit, self.torque_limit)),
+                "least_task_wrench": float(task),
+                "grip_probability": None if self.strength is None else math.exp(-risk),
+                "least_fos": float(fos) if math.isfinite(fos) else None}
+
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """:meth:`tip_path_reason_reference`, compiled (:func:`reachbot.planning._geometry.
         tip_code`)."""
