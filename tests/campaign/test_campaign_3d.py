@@ -14,7 +14,7 @@ from cli_helpers import markdown_tables
 import reachbot
 from reachbot.campaign import mass_trade_study, model_error_study, noise_study
 from reachbot.campaign.layout import LayoutExpander, auto_grasp, grasp_costs, places
-from reachbot.campaign.studies import MOVEMENTS, _movement_runs3
+from reachbot.campaign.studies import MOVEMENTS, _movement_runs
 from reachbot.campaign.sweep import SweepConfigError, parse_sweep
 from reachbot.planning.waypoints import BODY
 from reachbot.scenario.loader import load_scenario
@@ -128,7 +128,7 @@ def test_mass_trade_3d_records_masses_it_cannot_hold(tmp_path, client):
     for entry in s["movements"].values():
         assert entry["response_time_s"][0] is not None and entry["response_time_s"][1] is None
         assert entry["fastest_kg"] == 12.0 and entry["slowed_from_kg"] == 40.0
-    (name, ov), = [(n, o) for n, o in _movement_runs3(lava, [12.0], MOVEMENTS[3], True, 60.0)
+    (name, ov), = [(n, o) for n, o in _movement_runs(lava, [12.0], MOVEMENTS[3], True, 60.0)
                    if n == "+z 0.3 m"]
     direct = reachbot.simulate(lava, **ov)
     assert s["movements"][name]["response_time_s"][0] == direct.metrics["waypoints"][0][

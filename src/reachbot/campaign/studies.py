@@ -1123,43 +1123,50 @@ class MassTradeStudy(StudyResult):
                           title=f"{self.scenario}: actuator clipping versus body mass")
 
 
-def _movement_runs(base: Scenario, masses, movements, step: bool, max_time: float) -> list[tuple]:
-    x0, y0, phi0 = base.start.body
-    out = []
-    for name, (dx, dy, dphi) in movements.items():
-        for m in masses:
-            ov: dict[str, Any] = {"robot.body_mass": float(m),
-                                  "waypoint": [{"body": [x0 + dx, y0 + dy, phi0 + dphi]}],
-                                  "sim.max_time": float(max_time)}
-            if base.robot.body_inertia is not None:
-                ov["robot.body_inertia"] = base.robot.body_inertia * float(m) / base.robot.body_mass
-            if step:
-                ov["planner.step"] = STEP_SPACING
-                ov["planner.angle_step"] = STEP_SPACING
-            out.append((name, ov))
-    return out
-
-
-def _movement_runs3(base: Scenario3D, masses, movements, step: bool,
-                    max_time: float) -> list[tuple]:
-    """The runs of a 3D mass trade: one body waypoint, the start pose moved and turned."""
+def _moved_waypoint(base: Scenario | Scenario3D, movement) -> dict:
+    """The body waypoint of a movement from the start pose: planar ``(dx, dy, dphi)`` added to
+    ``(x, y, phi)``; 3D ``(dx, dy, dz, rx, ry, rz)``, the position moved and, for a non-zero
+    rotation vector (world frame, rad), the attitude turned by it (``q = r(rx, ry, rz) q0``)."""
+    if base.dimension != 3:
+        x0, y0, phi0 = base.start.body
+        dx, dy, dphi = movement
+        return {"body": [x0 + dx, y0 + dy, phi0 + dphi]}
     from reachbot.model.rotations import quat_multiply, rotvec_to_quat
 
     p0 = np.asarray(base.start.body, float)
     q0 = np.asarray(base.start.attitude, float)
+    dp, rv = tuple(movement[:3]), tuple(movement[3:])
+    wp: dict[str, Any] = {"body": [float(v) for v in p0 + dp]}
+    if rv != (0.0, 0.0, 0.0):
+        q = quat_multiply(rotvec_to_quat(rv), q0)
+        wp["attitude"] = [float(v) for v in q / np.linalg.norm(q)]
+    return wp
+
+
+def _scaled_inertia(inertia, mass: float, base_mass: float):
+    """A body inertia scaled with the body mass (the same shape, the mass spread the same way):
+    the planar scalar about z, kg m^2, or the 3D tensor, 3 x 3 nested lists, kg m^2."""
+    if np.ndim(inertia) == 0:
+        return inertia * mass / base_mass
+    scale = mass / base_mass
+    return [[v * scale for v in row] for row in inertia]
+
+
+def _movement_runs(base: Scenario | Scenario3D, masses, movements, step: bool,
+                   max_time: float) -> list[tuple]:
+    """The runs of a mass trade, ``(movement name, overrides)`` per movement and mass: one body
+    waypoint, the start pose moved (:func:`_moved_waypoint`), the body mass set and its inertia
+    (if given) scaled with it; with ``step`` the planner spacing longer than any move."""
     out = []
-    for name, (dx, dy, dz, rx, ry, rz) in movements.items():
-        wp: dict[str, Any] = {"body": [float(v) for v in p0 + (dx, dy, dz)]}
-        if (rx, ry, rz) != (0.0, 0.0, 0.0):
-            q = quat_multiply(rotvec_to_quat((rx, ry, rz)), q0)
-            wp["attitude"] = [float(v) for v in q / np.linalg.norm(q)]
+    for name, movement in movements.items():
+        wp = _moved_waypoint(base, movement)
         for m in masses:
-            ov: dict[str, Any] = {"robot.body_mass": float(m), "waypoint": [wp],
+            ov: dict[str, Any] = {"robot.body_mass": float(m),
+                                  "waypoint": [{k: list(v) for k, v in wp.items()}],
                                   "sim.max_time": float(max_time)}
             if base.robot.body_inertia is not None:
-                scale = float(m) / base.robot.body_mass
-                ov["robot.body_inertia"] = [[v * scale for v in row]
-                                            for row in base.robot.body_inertia]
+                ov["robot.body_inertia"] = _scaled_inertia(base.robot.body_inertia, float(m),
+                                                           base.robot.body_mass)
             if step:
                 ov["planner.step"] = STEP_SPACING
                 ov["planner.angle_step"] = STEP_SPACING
@@ -1222,7 +1229,7 @@ def mass_trade_study(scenario: Scenario | str | Path | None = None, *, masses=MA
     check_count("masses", len(masses) * len(movements), MAX_CAMPAIGN_RUNS,
                 f"runs ({len(masses):,} masses x {len(movements)} movements)")
     if spatial:
-        pairs = _movement_runs3(base, masses, movements, step, max_time)
+        pairs = _movement_runs(base, masses, movements, step, max_time)
         # a mass the stance cannot hold against gravity is a result (invalid), not an error
         camp = Campaign(base, [ov for _, ov in pairs], invalid="record")
         if all(sp.scenario is None for sp in camp.specs):
