@@ -300,7 +300,7 @@ def _strong_small(rng=None):
 def test_3d_grip_risk_equals_monte_carlo_of_the_strength_model():
     # -log P(every grip holds its boom's 40 N pull), from quadrature, against sampled strengths;
     # the loads rebuilt here from se3 and the anchors' normals
-    from reachbot.planning.waypoints3d import anchor_normals3
+    from reachbot.planning.waypoints import anchor_normals3
 
     rng = np.random.default_rng(12)
     sc = _strong_small(rng)

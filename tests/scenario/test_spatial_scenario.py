@@ -203,7 +203,7 @@ def test_a_boom_swept_through_another_is_refused():
     (x = 3.5 m) sweeps past front-left boom 0 on anchor 8 (x = 2.5 m) on the same rail. Sampled
     independently, the two lines come closer than the sections allow; the check names both booms
     and the field; the same boom to anchor 4 (behind it) is valid."""
-    from reachbot.planning.waypoints3d import anchor_normals3, move_path
+    from reachbot.planning.waypoints import anchor_normals3, move_path
 
     data = short_module()
     data["waypoint"] = [{"boom": 1, "anchor": 12}]

@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 import reachbot
 from reachbot.model import se3
 from reachbot.model.gripper import grip_margin, grip_margin3
-from reachbot.planning.waypoints3d import anchor_normals3
+from reachbot.planning.waypoints import anchor_normals3
 from reachbot.scenario.loader import load_data, validate
 from reachbot.simulation.model import robot_arrays
 from reachbot.simulation.runner import run_kernel

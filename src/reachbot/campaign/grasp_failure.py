@@ -456,12 +456,7 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
                           batch_size, save and figures)
     ids = [sp.run_id for sp in camp.specs]
     dimension = base.dimension
-    if dimension == 3:
-        from reachbot.planning.waypoints3d import plan_waypoints3
-
-        seg = plan_waypoints3(base).waypoints[wp - 1]
-    else:
-        seg = plan_waypoints(base).waypoints[wp - 1]
+    seg = plan_waypoints(base).waypoints[wp - 1]
     res = GraspFailureStudy(folder=folder, table=report.table, report=report, scenario=base.name,
                             dimension=dimension,
                             cases=pairs, failure_ids=ids[1::2], baseline_ids=ids[0::2], boom=boom,

@@ -30,8 +30,7 @@ from reachbot.errors import ScenarioError
 from reachbot.model import clearance, se3
 from reachbot.model.rotations import quat_to_matrix
 from reachbot.planning.feasibility import check_failure
-from reachbot.planning.waypoints import BODY
-from reachbot.planning.waypoints3d import plan_waypoints3
+from reachbot.planning.waypoints import BODY, plan_waypoints
 
 #: Boom length at the grip not tested against the terrain, m (anchors sit on or just in it).
 GRIP_SKIP = 0.05
@@ -243,7 +242,7 @@ def check_spatial(scenario) -> None:
                             f"{dist[a]:.3f} m from the terrain's surface (at most "
                             f"{ANCHOR_TOLERANCE:g} m: an anchor is a point on the rock)")
     arrays = robot_arrays(scenario.robot)
-    plan = plan_waypoints3(scenario)
+    plan = plan_waypoints(scenario)
     check_body_clear3(scenario, terrain, plan)
     grasp = list(scenario.start.grasp)
     n = len(grasp)
@@ -363,7 +362,7 @@ def hold_report(scenario) -> list[dict]:
 
     arrays = robot_arrays(scenario.robot)
     anchors = np.asarray(scenario.world.anchors, float)
-    plan = plan_waypoints3(scenario)
+    plan = plan_waypoints(scenario)
     out = []
     p = np.asarray(scenario.start.body, float)
     q = np.asarray(scenario.start.attitude, float)

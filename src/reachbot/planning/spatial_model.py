@@ -26,7 +26,7 @@ scenario passes), with margins, and vectorised over candidate poses:
   figures of :func:`reachbot.planning.feasibility3d.hold_use`; its linear program's best
   distribution needs no more, so ``max_use <= 1`` passes the scenario check's holding test,
   which :func:`reachbot.planning.result.plan` runs on the planned scenario);
-- the moving end-effector's path (:func:`reachbot.planning.waypoints3d.move_path`: lifted off
+- the moving end-effector's path (:func:`reachbot.planning.waypoints.move_path`: lifted off
   the rock by ``planner.ee_lift``) within its boom's reach, through no triangle, its weight held
   by its boom's joints (``J^T m_e g``);
 - with a strength model (``world.strength`` or ``world.anchor_strength``), every grip holding
@@ -234,7 +234,7 @@ class SpatialStanceModel:
     def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
                  max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
                  clearance: float = 0.4, max_candidates: int = 400, boom_margin: float = 0.02):
-        from reachbot.planning.waypoints3d import anchor_normals3
+        from reachbot.planning.waypoints import anchor_normals3
         from reachbot.simulation.model import robot_arrays
 
         robot = scenario.robot
@@ -634,12 +634,12 @@ class SpatialStanceModel:
 
     def tip_path(self, a0: int, a1: int) -> np.ndarray:
         """Points of the end-effector's path from anchor ``a0`` to ``a1`` as the run follows
-        it (:func:`reachbot.planning.waypoints3d.move_path`, pieces no longer than
+        it (:func:`reachbot.planning.waypoints.move_path`, pieces no longer than
         ``planner.step``), the start left out (the targets of the run): shape (k, 3)."""
         hit = self._tips.get((a0, a1))
         if hit is not None:
             return hit
-        from reachbot.planning.waypoints3d import move_path
+        from reachbot.planning.waypoints import move_path
 
         corners = move_path(self.anchors[a0], self.anchors[a1], self.normals[a0],
                             self.normals[a1], self.ee_lift)

@@ -1,10 +1,19 @@
-"""From waypoints to intermediate targets: the nominal straight-line paths of the paper.
+"""From waypoints to intermediate targets: the nominal paths of the paper, in both dimensions.
 
-A body waypoint's nominal path runs straight in ``(x, y, phi)`` from the previous nominal body
-pose; an end-effector waypoint's runs straight from the anchor the boom holds to the new anchor.
-Each path is cut into equal pieces no longer than ``planner.step`` (and, for the heading,
-``planner.angle_step``); the ends of the pieces are the intermediate targets that the controllers
-track one after the other.
+A body waypoint's nominal path runs straight in position from the previous nominal body pose and
+turns evenly from its attitude: linearly in the heading ``phi`` in the plane (the wrapped
+difference), along the shortest arc (quaternion slerp) in 3D. An end-effector waypoint's path
+runs from the anchor the boom holds to the new anchor: straight in the plane; in 3D it leaves
+the held anchor along its surface normal by ``planner.ee_lift``, runs straight to the same
+height over the new anchor and comes in along its normal (on a rough wall a straight move would
+scrape the rock; :func:`move_path`). Each path is cut into equal pieces no longer than
+``planner.step`` in position and ``planner.angle_step`` in attitude angle, counted before any
+array is built (:func:`count_targets`); the ends of the pieces are the intermediate targets that
+the controllers track one after the other (:func:`plan_waypoints`).
+
+Frames and units: the world frame, m and rad. A planar body pose is ``(x, y, phi)``, shape (3,);
+a 3D one ``(x, y, z, w, qx, qy, qz)``, shape (7,); a tip target is the tip position padded with
+zeros to the pose's shape, ``(x, y, 0)`` or ``(x, y, z, 0, 0, 0, 0)``.
 """
 
 from __future__ import annotations
@@ -16,6 +25,7 @@ import numpy as np
 
 from reachbot.errors import ScenarioError
 from reachbot.model.kinematics import wrap_angle
+from reachbot.model.rotations import quat_angle, quat_slerp
 from reachbot.scenario.limits import MAX_TARGETS
 from reachbot.simulation.layout import BODY, END_EFFECTOR, STAGE_NAMES  # their one home
 
@@ -32,8 +42,9 @@ class WaypointPlan:
         :data:`BODY` or :data:`END_EFFECTOR`.
     boom, anchor : int
         The moving boom and its new anchor (-1 for body waypoints).
-    start, end : numpy.ndarray, shape (3,)
-        Nominal start and end: a body pose ``(x, y, phi)`` or a tip ``(x, y, 0)``.
+    start, end : numpy.ndarray, shape (3,) or (7,)
+        Nominal start and end: a body pose, ``(x, y, phi)`` or ``(x, y, z, w, qx, qy, qz)``, or
+        a tip, ``(x, y, 0)`` or ``(x, y, z, 0, 0, 0, 0)``.
     grasp : tuple of int
         Anchor held by each boom once the waypoint is reached.
     first_target, n_targets : int
@@ -62,8 +73,8 @@ class Plan:
         end-effector move (-1 otherwise) and 1-based waypoint number.
     final : numpy.ndarray of bool, shape (K,)
         Last target of its waypoint.
-    target : numpy.ndarray, shape (K, 3)
-        Body pose or tip position ``(x, y, 0)`` of each target.
+    target : numpy.ndarray, shape (K, 3) or (K, 7)
+        Body pose or padded tip position of each target (see the module notes).
     waypoints : list of WaypointPlan
     """
 
@@ -77,11 +88,13 @@ class Plan:
 
 
 def segment_points(start, end, n: int) -> np.ndarray:
-    """The ``n`` points ``start + (end - start) k / n`` for ``k = 1..n``; headings wrap.
+    """The ``n`` planar poses ``start + (end - start) k / n`` for ``k = 1..n``; headings wrap
+    (the turn is the wrapped heading difference), the last is ``end`` itself.
 
     Parameters
     ----------
     start, end : numpy.ndarray, shape (3,)
+        Planar poses ``(x, y, phi)``, m and rad.
     n : int
 
     Returns
@@ -96,33 +109,69 @@ def segment_points(start, end, n: int) -> np.ndarray:
     return pts
 
 
-def _piece_counts(start, end, step: float, angle_step: float) -> tuple[float, float]:
-    """Pieces needed along the position and along the heading, as floats (never overflowing:
-    a huge ratio stays a float, to be compared with the target limit before any ``int``)."""
-    dist = math.hypot(end[0] - start[0], end[1] - start[1])
-    turn = abs(wrap_angle(end[2] - start[2]))
-    counts = []
-    for length, spacing in ((dist, step), (turn, angle_step)):
-        ratio = length / spacing
-        counts.append(float(math.ceil(ratio - 1e-9)) if math.isfinite(ratio) and ratio < 1e18
-                      else math.inf)
-    return counts[0], counts[1]
+def slerp_points(start, end, n: int) -> np.ndarray:
+    """The ``n`` 3D poses at fractions ``s = k / n``, ``k = 1..n``, of the way from ``start``
+    to ``end``: the position linearly, the attitude along the shortest arc
+    (:func:`reachbot.model.rotations.quat_slerp`); the last is ``end`` with its quaternion
+    normalised.
 
+    Parameters
+    ----------
+    start, end : numpy.ndarray, shape (7,)
+        3D poses ``(x, y, z, w, qx, qy, qz)``, m.
+    n : int
 
-def pieces(start, end, step: float, angle_step: float) -> int:
-    """Number of pieces of a segment: each no longer than ``step`` in position and ``angle_step``
-    in heading, at least one.
-
-    Raises
-    ------
-    reachbot.errors.ScenarioError
-        If the segment alone needs more than :data:`reachbot.scenario.limits.MAX_TARGETS`.
+    Returns
+    -------
+    numpy.ndarray, shape (n, 7)
     """
-    n_pos, n_turn = _piece_counts(start, end, step, angle_step)
-    n = max(1.0, n_pos, n_turn)
-    if n > MAX_TARGETS:
-        _too_many_targets(n, n_pos >= n_turn, step, angle_step)
-    return int(n)
+    pts = np.empty((n, 7))
+    for k in range(1, n + 1):
+        s = k / n
+        t = pts[k - 1]
+        t[:3] = start[:3] + s * (end[:3] - start[:3])
+        t[3:] = quat_slerp(start[3:], end[3:], s)
+    pts[-1, :3] = end[:3]
+    pts[-1, 3:] = end[3:] / np.linalg.norm(end[3:])
+    return pts
+
+
+@dataclass(frozen=True)
+class _PoseSpace:
+    """How the body poses of one dimension are read, turned and interpolated.
+
+    Attributes
+    ----------
+    width : int
+        Pose size: 3 ``(x, y, phi)`` or 7 ``(x, y, z, w, qx, qy, qz)``.
+    position : int
+        Position coordinates leading the pose (2 or 3).
+    turn : callable
+        ``turn(start, end)``: the attitude angle between two poses, rad.
+    points : callable
+        ``points(start, end, n)``: the ``n`` intermediate poses, shape (n, width).
+    """
+
+    width: int
+    position: int
+    turn: object
+    points: object
+
+
+_PLANAR = _PoseSpace(3, 2, lambda a, b: abs(wrap_angle(b[2] - a[2])), segment_points)
+_SPATIAL = _PoseSpace(7, 3, lambda a, b: quat_angle(a[3:], b[3:]), slerp_points)
+
+
+def _count(length: float, spacing: float) -> float:
+    """Pieces of ``length`` no longer than ``spacing``, as a float (never overflowing: a huge
+    ratio stays a float, to be compared with the target limit before any ``int``)."""
+    ratio = length / spacing
+    return float(math.ceil(ratio - 1e-9)) if math.isfinite(ratio) and ratio < 1e18 else math.inf
+
+
+def _length(a, b) -> float:
+    """Distance between two points (any dimension), m."""
+    return math.hypot(*(float(v) for v in np.subtract(b, a)))
 
 
 def _too_many_targets(n: float, by_position: bool, step: float, angle_step: float):
@@ -134,9 +183,81 @@ def _too_many_targets(n: float, by_position: bool, step: float, angle_step: floa
                         "give fewer or shorter moves")
 
 
+def anchor_normals3(scenario) -> np.ndarray:
+    """Unit surface normal (into the free space) at each anchor of a 3D scenario, from the
+    terrain (:func:`reachbot.model.terrain.closest_points`), shape (n, 3). (The planar
+    normals come from the walls: :func:`reachbot.model.gripper.anchor_normals`.)"""
+    from reachbot.model.terrain import closest_points
+
+    _, _, normals = closest_points(scenario.world.surface(),
+                                   np.asarray(scenario.world.anchors, float))
+    return normals
+
+
+def move_path(a0, a1, n0, n1, lift: float) -> np.ndarray:
+    """Corners of an end-effector move's nominal path, shape (k, d): off the old anchor along its
+    normal by ``lift``, straight across to the same height over the new anchor, and in along its
+    normal (``lift = 0``, the plane's case: the straight segment, the normals unused)."""
+    if lift <= 0.0:
+        return np.array([a0, a1], float)
+    return np.array([a0, a0 + lift * n0, a1 + lift * n1, a1], float)
+
+
+def _segments(scenario):
+    """``(kind, boom, anchor, start, end, grasp, corners)`` of each waypoint, in order: start
+    and end are poses for body waypoints and padded tips for moves (see the module notes),
+    ``corners`` the move's path (:func:`move_path`; ``None`` for body waypoints)."""
+    spatial = scenario.dimension == 3
+    space = _SPATIAL if spatial else _PLANAR
+    anchors = np.asarray(scenario.world.anchors, float)
+    lift = float(scenario.planner.ee_lift) if spatial else 0.0
+    normals = anchor_normals3(scenario) if lift > 0.0 and any(
+        w.body is None for w in scenario.waypoint) else None
+    pad = np.zeros(space.width - space.position)
+    if spatial:
+        pose = np.concatenate([scenario.start.body, scenario.start.attitude]).astype(float)
+    else:
+        pose = np.asarray(scenario.start.body, float)
+    grasp = list(scenario.start.grasp)
+    out = []
+    for wp in scenario.waypoint:
+        if wp.body is not None:
+            if spatial:
+                q = pose[3:]
+                q1 = np.asarray(wp.attitude, float) if wp.attitude is not None else q
+                if float(q @ q1) < 0.0:
+                    q1 = -q1   # the same attitude on the near hemisphere: no needless turn
+                end = np.concatenate([np.asarray(wp.body, float), q1])
+            else:
+                end = np.asarray(wp.body, float)
+            out.append((BODY, -1, -1, pose.copy(), end, tuple(grasp), None))
+            pose = end
+        else:
+            k0, k1 = grasp[wp.boom], wp.anchor
+            a0, a1 = anchors[k0], anchors[k1]
+            grasp[wp.boom] = wp.anchor
+            corners = move_path(a0, a1, None if normals is None else normals[k0],
+                                None if normals is None else normals[k1], lift)
+            out.append((END_EFFECTOR, wp.boom, wp.anchor, np.concatenate([a0, pad]),
+                        np.concatenate([a1, pad]), tuple(grasp), corners))
+    return out, space
+
+
+def _pieces(kind, start, end, corners, space, step, angle_step) -> tuple[float, float]:
+    """Pieces of a segment along its position and along its attitude, floats: a body path's
+    ``(ceil(distance / step), ceil(turn / angle_step))``; an end-effector path's pieces of every
+    straight part of its corners (at least one each), and no turn."""
+    if kind != BODY:
+        return float(sum(max(1.0, _count(_length(a, b), step))
+                         for a, b in zip(corners[:-1], corners[1:]))), 0.0
+    d = space.position
+    return (_count(_length(start[:d], end[:d]), step),
+            _count(float(space.turn(start, end)), angle_step))
+
+
 def count_targets(scenario) -> int:
-    """Intermediate targets of a scenario's plan, counted from the path lengths without building
-    any array.
+    """Intermediate targets of a scenario's plan (planar or 3D), counted from the path lengths
+    and turns without building any target array.
 
     Raises
     ------
@@ -144,20 +265,11 @@ def count_targets(scenario) -> int:
         Naming ``planner.step`` (or ``planner.angle_step``, whichever cuts more pieces) if the
         plan would have more than :data:`reachbot.scenario.limits.MAX_TARGETS` targets.
     """
-    anchors = scenario.world.anchors
     pl = scenario.planner
-    pose = list(scenario.start.body)
-    grasp = list(scenario.start.grasp)
-    total, by_pos, by_turn = 0.0, 0.0, 0.0
-    for wp in scenario.waypoint:
-        if wp.body is not None:
-            start, end = pose, list(wp.body)
-            pose = end
-        else:
-            a0, a1 = anchors[grasp[wp.boom]], anchors[wp.anchor]
-            start, end = (a0[0], a0[1], 0.0), (a1[0], a1[1], 0.0)
-            grasp[wp.boom] = wp.anchor
-        n_pos, n_turn = _piece_counts(start, end, pl.step, pl.angle_step)
+    segments, space = _segments(scenario)
+    total = by_pos = by_turn = 0.0
+    for kind, _, _, start, end, _, corners in segments:
+        n_pos, n_turn = _pieces(kind, start, end, corners, space, pl.step, pl.angle_step)
         total += max(1.0, n_pos, n_turn)
         by_pos += n_pos
         by_turn += n_turn
@@ -166,56 +278,63 @@ def count_targets(scenario) -> int:
     return int(total)
 
 
-def plan_waypoints(scenario) -> Plan:
-    """Expand a scenario's waypoints into intermediate targets.
+def _move_points(corners, step: float, width: int) -> np.ndarray:
+    """The targets along an end-effector path's corners: each straight part cut into equal
+    pieces no longer than ``step`` (at least one), its end the corner itself; tips padded
+    with zeros to ``width``, shape (k, width)."""
+    parts = []
+    for a, b in zip(corners[:-1], corners[1:]):
+        m = int(max(1.0, _count(_length(a, b), step)))
+        t = np.zeros((m, width))
+        t[:, :len(a)] = a + (np.arange(1, m + 1, dtype=float)[:, None] / m) * (b - a)
+        t[-1, :len(a)] = b
+        parts.append(t)
+    return np.concatenate(parts)
 
-    Anchor and boom indices are taken as given; :mod:`reachbot.planning.feasibility` checks them.
-    The number of targets is counted first (:func:`count_targets`) and bounded by
-    :data:`reachbot.scenario.limits.MAX_TARGETS`.
+
+def plan_waypoints(scenario) -> Plan:
+    """Expand a scenario's waypoints (planar or 3D) into intermediate targets.
+
+    Anchor and boom indices are taken as given; :mod:`reachbot.planning.feasibility` and
+    :mod:`reachbot.planning.feasibility3d` check them. The number of targets is counted first
+    (:func:`count_targets`) and bounded by :data:`reachbot.scenario.limits.MAX_TARGETS`.
 
     Parameters
     ----------
-    scenario : reachbot.scenario.Scenario
+    scenario : reachbot.scenario.Scenario or reachbot.scenario.spatial.Scenario3D
 
     Returns
     -------
     Plan
+        ``target`` of shape (K, 3) in the plane, (K, 7) in 3D.
     """
     count_targets(scenario)   # bounded before any array is built
-    anchors = np.asarray(scenario.world.anchors, float)
     pl = scenario.planner
-    pose = np.asarray(scenario.start.body, float)
-    grasp = list(scenario.start.grasp)
-    rows_kind, rows_boom, rows_anchor, rows_wp, rows_final, rows_target = [], [], [], [], [], []
+    segments, space = _segments(scenario)
+    kinds, booms, anchors, wps, finals, targets = [], [], [], [], [], []
     waypoints = []
-    for number, wp in enumerate(scenario.waypoint, start=1):
-        if wp.body is not None:
-            start, end = pose.copy(), np.asarray(wp.body, float)
-            kind, boom, anchor = BODY, -1, -1
-            pose = end
+    for number, (kind, boom, anchor, start, end, grasp, corners) in enumerate(segments, 1):
+        if kind == BODY:
+            n_pos, n_turn = _pieces(kind, start, end, None, space, pl.step, pl.angle_step)
+            pts = space.points(start, end, int(max(1.0, n_pos, n_turn)))
         else:
-            boom, anchor = wp.boom, wp.anchor
-            start = np.array([*anchors[grasp[boom]], 0.0])
-            end = np.array([*anchors[anchor], 0.0])
-            kind = END_EFFECTOR
-            grasp[boom] = anchor
-        n = pieces(start, end, pl.step, pl.angle_step)
-        pts = segment_points(start, end, n)
-        waypoints.append(WaypointPlan(number, kind, boom, anchor, start, end, tuple(grasp),
-                                      len(rows_kind), n))
-        for k in range(n):
-            rows_kind.append(kind)
-            rows_boom.append(boom)
-            rows_anchor.append(anchor if k == n - 1 else -1)
-            rows_wp.append(number)
-            rows_final.append(k == n - 1)
-            rows_target.append(pts[k])
-    return Plan(
-        kind=np.array(rows_kind, np.int64),
-        boom=np.array(rows_boom, np.int64),
-        anchor=np.array(rows_anchor, np.int64),
-        waypoint=np.array(rows_wp, np.int64),
-        final=np.array(rows_final, np.bool_),
-        target=np.array(rows_target, np.float64).reshape(-1, 3),
-        waypoints=waypoints,
-    )
+            pts = _move_points(corners, pl.step, space.width)
+        n = len(pts)
+        waypoints.append(WaypointPlan(number, kind, boom, anchor, start, end, grasp, len(kinds),
+                                      n))
+        kinds += [kind] * n
+        booms += [boom] * n
+        anchors += [-1] * (n - 1) + [anchor]
+        wps += [number] * n
+        finals += [False] * (n - 1) + [True]
+        targets.append(pts)
+    return Plan(kind=np.array(kinds, np.int64), boom=np.array(booms, np.int64),
+                anchor=np.array(anchors, np.int64), waypoint=np.array(wps, np.int64),
+                final=np.array(finals, np.bool_),
+                target=(np.concatenate(targets) if targets
+                        else np.empty((0, space.width))).astype(np.float64),
+                waypoints=waypoints)
+
+
+__all__ = ["BODY", "END_EFFECTOR", "STAGE_NAMES", "Plan", "WaypointPlan", "anchor_normals3",
+           "count_targets", "move_path", "plan_waypoints", "segment_points", "slerp_points"]

@@ -34,8 +34,7 @@ from reachbot.control.methods import METHODS
 from reachbot.control.distribution3d import scratch3d
 from reachbot.model.gripper import anchor_normals
 from reachbot.model.spatial import shoulder_frame
-from reachbot.planning.waypoints import Plan, plan_waypoints
-from reachbot.planning.waypoints3d import anchor_normals3, plan_waypoints3
+from reachbot.planning.waypoints import Plan, anchor_normals3, plan_waypoints
 from reachbot.scenario.limits import check_sim_size
 from reachbot.simulation import layout as L
 from reachbot.simulation import layout3d as L3
@@ -314,7 +313,7 @@ class Model3(NamedTuple):
     plan_final : numpy.ndarray of bool, shape (K,)
     plan_target : numpy.ndarray, shape (K, 7)
     plan_anchor : numpy.ndarray of int64, shape (K,)
-        The plan (:func:`reachbot.planning.waypoints3d.plan_waypoints3`).
+        The plan (:func:`reachbot.planning.waypoints.plan_waypoints`).
     anchor_normals : numpy.ndarray, shape (n_anchors, 3)
         Wall normal at each anchor.
     settings : numpy.ndarray or None
@@ -368,8 +367,8 @@ class Data3(NamedTuple):
 
 def model3(scenario, plan: Plan | None = None) -> tuple[Model3, Plan]:
     """The 3D model of a scenario, and its plan (``plan``, else the scenario's
-    :func:`reachbot.planning.waypoints3d.plan_waypoints3`)."""
-    plan = plan if plan is not None else plan_waypoints3(scenario)
+    :func:`reachbot.planning.waypoints.plan_waypoints`)."""
+    plan = plan if plan is not None else plan_waypoints(scenario)
     c, robot = scenario.controller, robot_arrays(scenario.robot)
     n = len(robot["shoulders"])
     settings = None
