@@ -10,6 +10,7 @@ quality of the plan (tension-only force closure along the way) is measured by
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -169,19 +170,62 @@ def _body_hits(path, size, walls) -> tuple[int, int] | None:
     return k, int(np.argmax(touch[k]))
 
 
-def check_body_clear(scenario) -> None:
-    """The body never meets a wall: at the start pose and along the straight path of every body
-    waypoint (its intermediate targets and the pieces between them), the body rectangle
-    (``robot.body_size``) neither crosses, touches nor holds a wall segment
-    (:func:`_body_hits`); and at the start no held anchor lies inside the body.
+class _Obstacles(NamedTuple):
+    """What the body must stay clear of in one dimension, and how its refusals read.
 
-    Raises
-    ------
-    ScenarioError
-        ``start.body`` or ``waypoint[k].body``, naming the wall and where.
+    Attributes
+    ----------
+    meets : callable
+        ``meets(path)``: for body poses along a path (shape (K, pose size), consecutive poses a
+        straight piece apart), the first pose index where the body meets an obstacle and what
+        it would do there (``"meet wall 2 from ..."``), or None.
+    pose_text : callable
+        ``pose_text(pose)``: where a pose is, for the message.
+    at_start : str
+        Where the start pose is, for the message.
+    on_the_way : callable
+        ``on_the_way(number)``: where a body waypoint's path is, for the message.
     """
+
+    meets: object
+    pose_text: object
+    at_start: str
+    on_the_way: object
+
+
+def _walls(scenario) -> _Obstacles | None:
+    """The planar walls as obstacles of the body rectangle (:func:`_body_hits`; None without
+    walls), walls near each path's bounding box only, in chunks of :data:`_CHUNK` poses."""
     size = scenario.robot.body_size
     walls = np.asarray(scenario.world.walls, float).reshape(-1, 2, 2)
+    if not len(walls):
+        return None
+
+    def meets(path):
+        lo = path[:, :2].min(axis=0) - 0.5 * math.hypot(*size)
+        hi = path[:, :2].max(axis=0) + 0.5 * math.hypot(*size)
+        near = np.flatnonzero((walls.max(axis=1) >= lo).all(axis=1)
+                              & (walls.min(axis=1) <= hi).all(axis=1))
+        if not len(near):
+            return None
+        for first in range(0, len(path), _CHUNK):
+            lead = max(first - 1, 0)                     # with the pose before the chunk
+            hit = _body_hits(path[lead:first + _CHUNK], size, walls[near])
+            if hit is not None:
+                k, w = hit
+                wall = int(near[w])
+                seg = walls[wall]
+                return lead + k, (f"meet wall {wall} from ({seg[0, 0]:g}, {seg[0, 1]:g}) to "
+                                  f"({seg[1, 0]:g}, {seg[1, 1]:g})")
+        return None
+
+    return _Obstacles(meets, _fmt_pose, "at the start pose",
+                      lambda number: "on the way to this waypoint")
+
+
+def _check_grips_outside_body(scenario) -> None:
+    """At the planar start no held anchor lies inside the body rectangle."""
+    size = scenario.robot.body_size
     anchors = np.asarray(scenario.world.anchors, float)
     start = np.asarray(scenario.start.body, float)[None, :]
     inside = _inside(anchors[list(scenario.start.grasp)][None], start, size)[0]
@@ -191,33 +235,59 @@ def check_body_clear(scenario) -> None:
         raise ScenarioError(f"start.grasp[{i}]", f"anchor {a} at ({anchors[a, 0]:.3f}, "
                             f"{anchors[a, 1]:.3f}) m lies inside the body at the start pose "
                             f"{_fmt_pose(start[0])}: a boom cannot grip there")
-    if not len(walls):
+
+
+def check_body_clear(scenario, plan=None, terrain=None) -> None:
+    """The body never meets the world, in either dimension: at the start pose and along the
+    path of every body waypoint (its intermediate targets and the straight pieces between
+    them), the body (``robot.body_size``) neither crosses, touches nor holds a wall segment
+    (planar: the rectangle, :func:`_body_hits`) nor passes through a triangle of the terrain
+    (3D: the box, :func:`reachbot.planning.feasibility3d.terrain_obstacle`); and at the planar
+    start no held anchor lies inside the body.
+
+    Parameters
+    ----------
+    scenario : reachbot.scenario.Scenario or reachbot.scenario.spatial.Scenario3D
+    plan : reachbot.planning.waypoints.Plan, optional
+        The scenario's plan (:func:`reachbot.planning.waypoints.plan_waypoints`, computed when
+        needed if not given).
+    terrain : optional
+        The 3D scenario's surface (``scenario.world.surface()`` if not given).
+
+    Raises
+    ------
+    ScenarioError
+        ``start.grasp[i]``, ``start.body`` or ``waypoint[k].body``, naming the obstacle and
+        where.
+    """
+    size = scenario.robot.body_size
+    if scenario.dimension == 3:
+        from reachbot.planning.feasibility3d import terrain_obstacle
+
+        obstacles = terrain_obstacle(scenario, terrain if terrain is not None
+                                     else scenario.world.surface())
+        start = np.concatenate([scenario.start.body, scenario.start.attitude])[None, :]
+    else:
+        _check_grips_outside_body(scenario)
+        obstacles = _walls(scenario)
+        start = np.asarray(scenario.start.body, float)[None, :]
+    if obstacles is None:
         return
-    paths = [("start.body", "at the start pose", start)]
-    plan = plan_waypoints(scenario)
+    plan = plan if plan is not None else plan_waypoints(scenario)
+    width = start.shape[1]
+    paths = [("start.body", obstacles.at_start, start)]
     for wp in plan.waypoints:
         if wp.kind == BODY:
-            targets = plan.target[wp.first_target:wp.first_target + wp.n_targets, :3]
-            paths.append((f"waypoint[{wp.number}].body", "on the way to this waypoint",
-                          np.vstack([np.asarray(wp.start, float)[None, :3], targets])))
+            targets = plan.target[wp.first_target:wp.first_target + wp.n_targets, :width]
+            paths.append((f"waypoint[{wp.number}].body", obstacles.on_the_way(wp.number),
+                          np.vstack([np.asarray(wp.start, float)[None, :width], targets])))
     for field, where, path in paths:
-        lo = path[:, :2].min(axis=0) - 0.5 * math.hypot(*size)
-        hi = path[:, :2].max(axis=0) + 0.5 * math.hypot(*size)
-        near = np.flatnonzero((walls.max(axis=1) >= lo).all(axis=1)
-                              & (walls.min(axis=1) <= hi).all(axis=1))
-        for first in range(0, len(path), _CHUNK):
-            piece = path[max(first - 1, 0):first + _CHUNK]   # with the pose before the chunk
-            hit = _body_hits(piece, size, walls[near]) if len(near) else None
-            if hit is not None:
-                k, w = hit
-                wall = int(near[w])
-                seg = walls[wall]
-                pose = piece[k]
-                text = where if field == "start.body" else f"at {_fmt_pose(pose)} {where}"
-                raise ScenarioError(field, f"the body ({size[0]:g} x {size[1]:g} m) would meet "
-                                    f"wall {wall} from ({seg[0, 0]:g}, {seg[0, 1]:g}) to "
-                                    f"({seg[1, 0]:g}, {seg[1, 1]:g}) {text}: a body path must "
-                                    "stay in the free space")
+        hit = obstacles.meets(path)
+        if hit is not None:
+            k, what = hit
+            text = where if field == "start.body" else f"at {obstacles.pose_text(path[k])} {where}"
+            raise ScenarioError(field, f"the body ({' x '.join(f'{v:g}' for v in size)} m) "
+                                f"would {what} {text}: a body path must stay in the free space")
 
 
 def _check_same_points(scenario, anchors) -> None:

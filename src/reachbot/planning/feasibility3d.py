@@ -29,7 +29,7 @@ import numpy as np
 from reachbot.errors import ScenarioError
 from reachbot.model import clearance, se3
 from reachbot.model.rotations import quat_to_matrix
-from reachbot.planning.feasibility import check_failure
+from reachbot.planning.feasibility import check_body_clear, check_failure
 from reachbot.planning.waypoints import BODY, plan_waypoints
 
 #: Boom length at the grip not tested against the terrain, m (anchors sit on or just in it).
@@ -149,26 +149,21 @@ def _box_corners(p, R, size) -> np.ndarray:
     return p[:, None, :] + np.einsum("kij,cj->kci", R, local)
 
 
-def check_body_clear3(scenario, terrain, plan) -> None:
-    """The body box (``robot.body_size``) never passes through the terrain: at the start and
-    along every body waypoint's path, no edge of the box at an intermediate target, no corner's
-    straight path from one target to the next and no piece of the centre's path crosses a
-    triangle of the mesh.
+def terrain_obstacle(scenario, terrain):
+    """The terrain as the obstacle of the body box (``robot.body_size``), for
+    :func:`reachbot.planning.feasibility.check_body_clear`: along a path of poses (shape
+    (K, 7)), the body meets it where an edge of the box at a pose, a corner's straight path
+    from one pose to the next or a piece of the centre's path crosses a triangle of the mesh.
 
-    Raises
-    ------
-    reachbot.errors.ScenarioError
-        ``start.body`` or ``waypoint[k].body``, naming the triangle and where.
+    Returns
+    -------
+    reachbot.planning.feasibility._Obstacles
     """
+    from reachbot.planning.feasibility import _Obstacles
+
     size = scenario.robot.body_size
-    start = np.concatenate([scenario.start.body, scenario.start.attitude])[None, :]
-    paths = [("start.body", "at the start", start)]
-    for wp in plan.waypoints:
-        if wp.kind == BODY:
-            targets = plan.target[wp.first_target:wp.first_target + wp.n_targets, :7]
-            paths.append((f"waypoint[{wp.number}].body", f"on the way to waypoint {wp.number}",
-                          np.vstack([np.asarray(wp.start, float)[None, :7], targets])))
-    for field, where, path in paths:
+
+    def meets(path):
         R = np.array([quat_to_matrix(q) for q in path[:, 3:7]])
         corners = _box_corners(path[:, :3], R, size)                       # (K, 8, 3)
         a = [corners[:, _BOX_EDGES[:, 0]].reshape(-1, 3)]
@@ -179,13 +174,14 @@ def check_body_clear3(scenario, terrain, plan) -> None:
             b += [corners[1:].reshape(-1, 3), path[1:, :3]]
             rows += [np.repeat(np.arange(1, len(path)), 8), np.arange(1, len(path))]
         hits = _segments_hit(terrain, np.vstack(a), np.vstack(b), 0.0)
-        if (hits >= 0).any():
-            j = int(np.argmax(hits >= 0))
-            k = int(np.concatenate(rows)[j])
-            text = where if field == "start.body" else f"at {_fmt(path[k, :3])} {where}"
-            raise ScenarioError(field, f"the body ({' x '.join(f'{v:g}' for v in size)} m) "
-                                f"would pass through the terrain (triangle {int(hits[j])}) "
-                                f"{text}: a body path must stay in the free space")
+        if not (hits >= 0).any():
+            return None
+        j = int(np.argmax(hits >= 0))
+        return (int(np.concatenate(rows)[j]),
+                f"pass through the terrain (triangle {int(hits[j])})")
+
+    return _Obstacles(meets, lambda pose: _fmt(pose[:3]), "at the start",
+                      lambda number: f"on the way to waypoint {number}")
 
 
 def _check_indices(scenario) -> None:
@@ -243,7 +239,7 @@ def check_spatial(scenario) -> None:
                             f"{ANCHOR_TOLERANCE:g} m: an anchor is a point on the rock)")
     arrays = robot_arrays(scenario.robot)
     plan = plan_waypoints(scenario)
-    check_body_clear3(scenario, terrain, plan)
+    check_body_clear(scenario, plan, terrain)
     grasp = list(scenario.start.grasp)
     n = len(grasp)
     p = np.asarray(scenario.start.body, float)
