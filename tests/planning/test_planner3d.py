@@ -300,13 +300,13 @@ def _strong_small(rng=None):
 def test_3d_grip_risk_equals_monte_carlo_of_the_strength_model():
     # -log P(every grip holds its boom's 40 N pull), from quadrature, against sampled strengths;
     # the loads rebuilt here from se3 and the anchors' normals
-    from reachbot.planning.waypoints import anchor_normals3
+    from reachbot.planning.waypoints import scenario_anchor_normals
 
     rng = np.random.default_rng(12)
     sc = _strong_small(rng)
     model = S.SpatialStanceModel(sc)
     st = np.asarray(sc.world.anchor_strength, float)
-    normals = anchor_normals3(sc)
+    normals = scenario_anchor_normals(sc)
     anchors = np.asarray(sc.world.anchors, float)
     stance = list(sc.start.grasp)
     for dz, yaw in ((0.0, 0.0), (0.3, 0.2), (-0.2, -0.3)):

@@ -203,7 +203,7 @@ def test_a_boom_swept_through_another_is_refused():
     (x = 3.5 m) sweeps past front-left boom 0 on anchor 8 (x = 2.5 m) on the same rail. Sampled
     independently, the two lines come closer than the sections allow; the check names both booms
     and the field; the same boom to anchor 4 (behind it) is valid."""
-    from reachbot.planning.waypoints import anchor_normals3, move_path
+    from reachbot.planning.waypoints import move_path, scenario_anchor_normals
 
     data = short_module()
     data["waypoint"] = [{"boom": 1, "anchor": 12}]
@@ -217,7 +217,7 @@ def test_a_boom_swept_through_another_is_refused():
     need = 2.0 * sc.robot.boom.section().envelope_radius
     anchors = np.asarray(sc.world.anchors, float)
     sh = np.asarray(sc.start.body, float) + np.array([b.shoulder for b in sc.robot.booms], float)
-    normals = anchor_normals3(sc)
+    normals = scenario_anchor_normals(sc)
     corners = move_path(anchors[7], anchors[12], normals[7], normals[12], sc.planner.ee_lift)
     s = np.linspace(0.0, 1.0, 400)[:, None]
     path = np.vstack([a + s * (b - a) for a, b in zip(corners[:-1], corners[1:])])

@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 import reachbot
 from reachbot.model import se3
 from reachbot.model.gripper import grip_margin, grip_margin3
-from reachbot.planning.waypoints import anchor_normals3
+from reachbot.planning.waypoints import scenario_anchor_normals
 from reachbot.scenario.loader import load_data, validate
 from reachbot.simulation.model import robot_arrays
 from reachbot.simulation.runner import run_kernel
@@ -103,7 +103,7 @@ def test_a_grip_just_inside_its_cone_holds_and_just_outside_lets_go():
     res = reachbot.simulate(strong)
     d = res.data
     assert res.metrics["safety"]["grips"]["slips"] == 0
-    normals = anchor_normals3(strong)[list(strong.start.grasp)]
+    normals = scenario_anchor_normals(strong)[list(strong.start.grasp)]
     x = rock_forces(strong, d, 0, 0)          # row 0 holds the efforts applied in step 0
     assert np.abs(x).max() > 0.1
     # the logged margins (state and efforts of one row) are the cone's, from these forces

@@ -234,7 +234,7 @@ class SpatialStanceModel:
     def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
                  max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
                  clearance: float = 0.4, max_candidates: int = 400, boom_margin: float = 0.02):
-        from reachbot.planning.waypoints import anchor_normals3
+        from reachbot.planning.waypoints import scenario_anchor_normals
         from reachbot.simulation.model import robot_arrays
 
         robot = scenario.robot
@@ -254,7 +254,7 @@ class SpatialStanceModel:
         #: m: the longest boom's reach plus the farthest shoulder from the body centre
         self.reach_radius = self.b_max + float(np.max(np.linalg.norm(self.shoulders, axis=1)))
         self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 3)
-        self.normals = anchor_normals3(scenario)
+        self.normals = scenario_anchor_normals(scenario)
         st = scenario.world.anchor_strength
         self.strength = None if st is None else np.asarray(st, float).reshape(-1, 4)
         self.terrain = scenario.world.surface()

@@ -183,15 +183,28 @@ def _too_many_targets(n: float, by_position: bool, step: float, angle_step: floa
                         "give fewer or shorter moves")
 
 
-def anchor_normals3(scenario) -> np.ndarray:
-    """Unit surface normal (into the free space) at each anchor of a 3D scenario, from the
-    terrain (:func:`reachbot.model.terrain.closest_points`), shape (n, 3). (The planar
-    normals come from the walls: :func:`reachbot.model.gripper.anchor_normals`.)"""
-    from reachbot.model.terrain import closest_points
+def scenario_anchor_normals(scenario) -> np.ndarray:
+    """Unit normal at each anchor of a scenario, into the free space, world frame: shape (n, 2)
+    in the plane, (n, 3) in 3D.
 
-    _, _, normals = closest_points(scenario.world.surface(),
-                                   np.asarray(scenario.world.anchors, float))
-    return normals
+    In the plane, the normal of the anchor's wall on the side of the start body position
+    (:func:`reachbot.model.gripper.anchor_normals`); with no walls, the direction from the
+    anchor to the start position. In 3D, the terrain's surface normal at the anchor
+    (:func:`reachbot.model.terrain.closest_points`).
+    """
+    anchors = np.asarray(scenario.world.anchors, float)
+    if scenario.dimension == 3:
+        from reachbot.model.terrain import closest_points
+
+        _, _, normals = closest_points(scenario.world.surface(), anchors)
+        return normals
+    from reachbot.model.gripper import anchor_normals
+
+    start = np.asarray(scenario.start.body[:2], float)
+    if scenario.world.walls:
+        return anchor_normals(scenario.world.walls, anchors, start)
+    d = start - anchors
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 def move_path(a0, a1, n0, n1, lift: float) -> np.ndarray:
@@ -211,7 +224,7 @@ def _segments(scenario):
     space = _SPATIAL if spatial else _PLANAR
     anchors = np.asarray(scenario.world.anchors, float)
     lift = float(scenario.planner.ee_lift) if spatial else 0.0
-    normals = anchor_normals3(scenario) if lift > 0.0 and any(
+    normals = scenario_anchor_normals(scenario) if lift > 0.0 and any(
         w.body is None for w in scenario.waypoint) else None
     pad = np.zeros(space.width - space.position)
     if spatial:
@@ -336,5 +349,6 @@ def plan_waypoints(scenario) -> Plan:
                 waypoints=waypoints)
 
 
-__all__ = ["BODY", "END_EFFECTOR", "STAGE_NAMES", "Plan", "WaypointPlan", "anchor_normals3",
-           "count_targets", "move_path", "plan_waypoints", "segment_points", "slerp_points"]
+__all__ = ["BODY", "END_EFFECTOR", "STAGE_NAMES", "Plan", "WaypointPlan", "count_targets",
+           "move_path", "plan_waypoints", "scenario_anchor_normals", "segment_points",
+           "slerp_points"]

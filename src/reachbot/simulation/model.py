@@ -32,9 +32,8 @@ import numpy as np
 from reachbot.control.distribution import distribution_settings
 from reachbot.control.methods import METHODS
 from reachbot.control.distribution3d import scratch3d
-from reachbot.model.gripper import anchor_normals
 from reachbot.model.spatial import shoulder_frame
-from reachbot.planning.waypoints import Plan, anchor_normals3, plan_waypoints
+from reachbot.planning.waypoints import Plan, plan_waypoints, scenario_anchor_normals
 from reachbot.scenario.limits import check_sim_size
 from reachbot.simulation import layout as L
 from reachbot.simulation import layout3d as L3
@@ -137,17 +136,6 @@ def scenario_distribution_settings(scenario) -> np.ndarray:
         force_limit=r.prismatic_force_limit if c.clip else inf,
         torque_limit=r.revolute_torque_limit if c.clip else inf,
         gripper=r.gripper.gripper(), grip=c.grip_cones)
-
-
-def scenario_anchor_normals(scenario) -> np.ndarray:
-    """Wall normal at each anchor of a planar scenario, out of its wall towards the start body
-    position; with no walls, the direction from the anchor to the start position."""
-    anchors = np.asarray(scenario.world.anchors, float)
-    start = np.asarray(scenario.start.body[:2], float)
-    if scenario.world.walls:
-        return anchor_normals(scenario.world.walls, anchors, start)
-    d = start - anchors
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 def run_size(sim) -> tuple[int, int, int]:
@@ -380,7 +368,7 @@ def model3(scenario, plan: Plan | None = None) -> tuple[Model3, Plan]:
     return Model3(_spatial_parameters(scenario), **robot, plan_kind=plan.kind,
                   plan_boom=plan.boom, plan_wp=plan.waypoint, plan_final=plan.final,
                   plan_target=plan.target, plan_anchor=plan.anchor,
-                  anchor_normals=anchor_normals3(scenario), settings=settings,
+                  anchor_normals=scenario_anchor_normals(scenario), settings=settings,
                   qlim=robot["limits"] if c.clip else np.full((n, 3), np.inf)), plan
 
 
