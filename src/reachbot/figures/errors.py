@@ -130,7 +130,7 @@ def nominal_path(plan, wp, dimension: int) -> np.ndarray:
     """Corners of waypoint ``wp``'s nominal path: its start and its intermediate targets'
     positions, shape (k, dimension), m. Body waypoints and planar moves run straight (every
     target lies on the segment ``wp.start -> wp.end``); a 3D move with ``planner.ee_lift``
-    lifts off, crosses and approaches (:func:`reachbot.planning.waypoints3d.move_path`)."""
+    lifts off, crosses and approaches (:func:`reachbot.planning.waypoints.move_path`)."""
     targets = plan.target[wp.first_target:wp.first_target + wp.n_targets, :dimension]
     return np.vstack([np.asarray(wp.start, float)[:dimension], targets])
 

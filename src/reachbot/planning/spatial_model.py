@@ -26,7 +26,7 @@ scenario passes), with margins, and vectorised over candidate poses:
   figures of :func:`reachbot.planning.feasibility3d.hold_use`; its linear program's best
   distribution needs no more, so ``max_use <= 1`` passes the scenario check's holding test,
   which :func:`reachbot.planning.result.plan` runs on the planned scenario);
-- the moving end-effector's path (:func:`reachbot.planning.waypoints3d.move_path`: lifted off
+- the moving end-effector's path (:func:`reachbot.planning.waypoints.move_path`: lifted off
   the rock by ``planner.ee_lift``) within its boom's reach, through no triangle, its weight held
   by its boom's joints (``J^T m_e g``);
 - with a strength model (``world.strength`` or ``world.anchor_strength``), every grip holding
@@ -234,7 +234,7 @@ class SpatialStanceModel:
     def __init__(self, scenario, reach_margin: float = 0.1, angle_margin: float = 0.05,
                  max_use: float = 0.7, spacing: float = 0.5, yaws=(0.0, 0.3, -0.3),
                  clearance: float = 0.4, max_candidates: int = 400, boom_margin: float = 0.02):
-        from reachbot.planning.waypoints3d import anchor_normals3
+        from reachbot.planning.waypoints import scenario_anchor_normals
         from reachbot.simulation.model import robot_arrays
 
         robot = scenario.robot
@@ -254,7 +254,7 @@ class SpatialStanceModel:
         #: m: the longest boom's reach plus the farthest shoulder from the body centre
         self.reach_radius = self.b_max + float(np.max(np.linalg.norm(self.shoulders, axis=1)))
         self.anchors = np.asarray(scenario.world.anchors, float).reshape(-1, 3)
-        self.normals = anchor_normals3(scenario)
+        self.normals = scenario_anchor_normals(scenario)
         st = scenario.world.anchor_strength
         self.strength = None if st is None else np.asarray(st, float).reshape(-1, 4)
         self.terrain = scenario.world.surface()
@@ -634,12 +634,12 @@ class SpatialStanceModel:
 
     def tip_path(self, a0: int, a1: int) -> np.ndarray:
         """Points of the end-effector's path from anchor ``a0`` to ``a1`` as the run follows
-        it (:func:`reachbot.planning.waypoints3d.move_path`, pieces no longer than
+        it (:func:`reachbot.planning.waypoints.move_path`, pieces no longer than
         ``planner.step``), the start left out (the targets of the run): shape (k, 3)."""
         hit = self._tips.get((a0, a1))
         if hit is not None:
             return hit
-        from reachbot.planning.waypoints3d import move_path
+        from reachbot.planning.waypoints import move_path
 
         corners = move_path(self.anchors[a0], self.anchors[a1], self.normals[a0],
                             self.normals[a1], self.ee_lift)
@@ -649,6 +649,42 @@ class SpatialStanceModel:
             pts.extend(a + (k / m) * (b - a) for k in range(1, m + 1))
         hit = self._tips[(a0, a1)] = np.array(pts)
         return hit
+
+    def stance_facts(self, stance, pose, next_move, end) -> dict:
+        """The 3D quantities of a planned stance (:attr:`reachbot.planning.result.PlanResult.
+        stances`): ``hold_capability`` (how many times the weight the booms that hold the body
+        while ``next_move``'s boom moves carry, its end-effector's weight included, with the
+        controller's distribution: :meth:`move_quality`; every boom at ``pose``,
+        :meth:`hold_quality`, for the last stance), ``wrench_capability`` (the same of every
+        boom at ``pose``), ``hold_use`` (the largest share of a joint's limit that holding the
+        body at ``pose`` takes, every boom: :meth:`hold_uses`), ``grip_probability`` (that every
+        grip holds its boom's design load; None without a strength model) and ``least_fos``
+        None (the run reports it).
+
+        Parameters
+        ----------
+        stance : tuple of int
+        pose : array_like, shape (7,)
+            Where the stance is taken, ``(x, y, z, w, qx, qy, qz)``, m.
+        next_move : reachbot.planning.planner.Move or None
+            The move out of the stance (None for the last).
+        end : array_like, shape (7,)
+            The pose the stance carries the body to (unused: no factor of safety here).
+        """
+        n = self.n_booms
+        pose = np.asarray(pose, float)
+        if next_move is not None:
+            hold_cap = float(self.move_quality(next_move.boom, stance, next_move.stance,
+                                               np.asarray(next_move.pose)[None])[0])
+        else:
+            hold_cap = float(self.hold_quality(range(n), stance, pose[None])[0])
+        use = float(self.hold_uses(list(range(n)), self.anchors[list(stance)], pose[None])[0])
+        return {"hold_capability": hold_cap,
+                "wrench_capability": float(self.hold_quality(range(n), stance, pose[None])[0]),
+                "hold_use": use,
+                "grip_probability": None if self.strength is None else
+                math.exp(-float(self.hold_risk(range(n), stance, pose[None])[0])),
+                "least_fos": None}
 
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
