@@ -213,3 +213,27 @@ def test_safety_verdict_of_safe_and_unsafe_runs(overrides, safe):
     _check_safety_facts(res)
     if "robot.gripper.mu" in overrides:
         assert res.metrics["safety"]["first_slip_time"] is not None
+
+
+def test_point_segment_distance_is_one_for_both_dimensions():
+    """Points on the segment are at 0; a planar point and the same point lifted into 3D (z = 0
+    with the segment in z = 0) are at the same distance; past an end, the distance is to that
+    end; perpendicular offsets are recovered."""
+    from reachbot.analysis.metrics import point_segment_distance
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=3), rng.normal(size=3)
+    s = rng.uniform(0, 1, 50)
+    on = a + s[:, None] * (b - a)
+    assert point_segment_distance(on, a, b) == pytest.approx(np.zeros(50), abs=1e-12)
+    n = np.cross(b - a, rng.normal(size=3))
+    n /= np.linalg.norm(n)
+    h = rng.uniform(0, 2, 50)
+    assert point_segment_distance(on + h[:, None] * n, a, b) == pytest.approx(h, rel=1e-12)
+    past = b + 0.5 * (b - a)
+    assert point_segment_distance(past[None], a, b)[0] == pytest.approx(np.linalg.norm(past - b))
+    p2 = rng.normal(size=(40, 2))
+    a2, b2 = rng.normal(size=2), rng.normal(size=2)
+    lift = lambda v: np.concatenate([v, np.zeros(v.shape[:-1] + (1,))], axis=-1)   # noqa: E731
+    np.testing.assert_allclose(point_segment_distance(p2, a2, b2),
+                               point_segment_distance(lift(p2), lift(a2), lift(b2)), rtol=1e-14)

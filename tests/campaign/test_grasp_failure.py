@@ -10,7 +10,6 @@ from campaign_helpers import SHORT, invoke, one_line_error, unsafe_count
 from cli_helpers import markdown_tables
 
 import reachbot
-from reachbot.analysis.metrics import segment_distance
 from reachbot.campaign.grasp_failure import case_label, cases, grasp_failure_study
 
 FAIL = dict(boom=0, waypoint=1, delay=2.0)
@@ -68,7 +67,11 @@ def test_study_deviation_matches_a_direct_simulation(study):
     wp = res.run.plan.waypoints[0]
     end = res.metrics["waypoints"][0]["reach_time"]
     rows = (d["t"] >= c["release_time"] - 1e-9) & (d["t"] <= end + 1e-9)
-    dev = segment_distance(d["body_x"][rows], d["body_y"][rows], wp.start, wp.end)
+    # the body's distance to the straight segment of the waypoint, by the closest point
+    a, b = np.asarray(wp.start[:2], float), np.asarray(wp.end[:2], float)
+    p = np.column_stack([d["body_x"][rows], d["body_y"][rows]])
+    s = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+    dev = np.hypot(*(p - (a + s[:, None] * (b - a))).T)
     assert c["peak_deviation"] == pytest.approx(float(dev.max()), rel=1e-5, abs=1e-8)
     assert c["least_fos"] == pytest.approx(float(np.min(d["fos"][rows])), rel=1e-12)
 

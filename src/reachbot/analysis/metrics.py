@@ -15,21 +15,23 @@ from reachbot.planning.waypoints import BODY, END_EFFECTOR, STAGE_NAMES
 from reachbot.simulation import layout as L
 
 
-def segment_distance(px, py, start, end):
-    """Distance of points to the segment ``start -> end`` (x, y only), m; ``px, py`` arrays or
-    floats, ``start, end`` of shape (>= 2,)."""
-    ax, ay = start[0], start[1]
-    dx, dy = end[0] - ax, end[1] - ay
-    den = dx * dx + dy * dy
-    if den == 0.0:
-        return np.hypot(px - ax, py - ay)
-    s = np.clip(((px - ax) * dx + (py - ay) * dy) / den, 0.0, 1.0)
-    return np.hypot(px - (ax + s * dx), py - (ay + s * dy))
+def point_segment_distance(points, start, end) -> np.ndarray:
+    """Distance of points to the segment ``start -> end``, in either dimension, m.
 
+    Parameters
+    ----------
+    points : array_like, shape (n, d)
+        Points (d = 2 in the plane, 3 in space), m.
+    start, end : array_like, shape (d,)
+        The segment's ends, m (pass a planar pose's ``[:2]``).
 
-def segment_distance3(points, start, end) -> np.ndarray:
-    """Distance of points, shape (n, 3), to the segment ``start -> end`` (each shape (3,)), m;
-    shape (n,)."""
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The distance of each point to its closest point on the segment, m.
+    """
+    points = np.asarray(points, float)
+    start, end = np.asarray(start, float), np.asarray(end, float)
     d = end - start
     den = float(d @ d)
     if den == 0.0:
@@ -58,7 +60,8 @@ def _tracking2(data: dict, rows: np.ndarray, wp, plan) -> dict:
         ex, ey = px - data["ee_ref_x"][rows], py - data["ee_ref_y"][rows]
     fx, fy = px[-1] - wp.end[0], py[-1] - wp.end[1]
     out["peak_tracking_error"] = float(np.nanmax(np.hypot(ex, ey)))
-    out["peak_path_deviation"] = float(np.max(segment_distance(px, py, wp.start, wp.end)))
+    out["peak_path_deviation"] = float(np.max(point_segment_distance(
+        np.column_stack([px, py]), wp.start[:2], wp.end[:2])))
     out["final_error"] = float(math.hypot(fx, fy))
     return out
 
@@ -87,7 +90,7 @@ def _tracking3(data: dict, rows: np.ndarray, wp, plan) -> dict:
         out["peak_tracking_error"] = float(np.nanmax(err)) if np.isfinite(err).any() else None
     nominal = np.vstack([wp.start[:3], plan.target[wp.first_target:wp.first_target
                                                     + wp.n_targets, :3]])
-    dev = np.min([segment_distance3(pts, a, b) for a, b in zip(nominal[:-1], nominal[1:])],
+    dev = np.min([point_segment_distance(pts, a, b) for a, b in zip(nominal[:-1], nominal[1:])],
                  axis=0)
     out["peak_path_deviation"] = float(dev.max())
     out["final_error"] = float(np.linalg.norm(pts[-1] - wp.end[:3]))

@@ -49,7 +49,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from reachbot.analysis.metrics import segment_distance, segment_distance3
+from reachbot.analysis.metrics import point_segment_distance
 from reachbot.campaign.engine import Campaign
 from reachbot.campaign.studies import StudyResult, _fmt, _md_table, _Rows, _run, unsafe_runs
 from reachbot.errors import ScenarioError
@@ -173,11 +173,11 @@ class GraspFailureStudy(StudyResult):
         for rid in (fail, base):
             if self.dimension == 3:
                 pts = np.column_stack([tr[rid]["body_x"], tr[rid]["body_y"], tr[rid]["body_z"]])
-                tr[rid]["path_dev"] = segment_distance3(pts, start[:3], end[:3])
+                tr[rid]["path_dev"] = point_segment_distance(pts, start[:3], end[:3])
                 tr[rid]["angle_error"] = tr[rid]["body_eatt"]
             else:
-                tr[rid]["path_dev"] = segment_distance(tr[rid]["body_x"], tr[rid]["body_y"],
-                                                        start, end)
+                tr[rid]["path_dev"] = point_segment_distance(
+                    np.column_stack([tr[rid]["body_x"], tr[rid]["body_y"]]), start[:2], end[:2])
                 tr[rid]["angle_error"] = tr[rid]["body_ephi"]
         # sample k is at t = k dt: the window holds the samples with t_rel <= t <= end
         a = max(0, math.ceil((t_rel - LEAD) / dt - 1e-9))

@@ -129,7 +129,7 @@ import math
 
 import numpy as np
 
-from reachbot.analysis.metrics import segment_distance, segment_distance3
+from reachbot.analysis.metrics import point_segment_distance
 from reachbot.model.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
 from reachbot.planning.waypoints import BODY, END_EFFECTOR
 
@@ -284,7 +284,7 @@ def _body_waypoint2(d: dict, rows: np.ndarray, wp, err) -> tuple[np.ndarray, dic
     ex, ey, ephi = err
     entry = {"overshoot": None, "heading_overshoot": None}
     px, py = d["body_x"][rows], d["body_y"][rows]
-    dev = segment_distance(px, py, wp.start, wp.end)
+    dev = point_segment_distance(np.column_stack([px, py]), wp.start[:2], wp.end[:2])
     dx, dy = float(wp.end[0] - wp.start[0]), float(wp.end[1] - wp.start[1])
     length = math.hypot(dx, dy)
     if length > 0.0:
@@ -330,7 +330,7 @@ def _body_waypoint3(d: dict, rows: np.ndarray, wp, state) -> tuple[np.ndarray, d
     seg = b - a
     length = float(np.linalg.norm(seg))
     if length > 0.0:
-        dev = segment_distance3(pos[rows], a, b)
+        dev = point_segment_distance(pos[rows], a, b)
         along = err[rows] @ seg / length
         entry["overshoot"] = max(0.0, float(np.max(along)))
     else:

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from matplotlib import transforms
 
-from reachbot.analysis.metrics import segment_distance3
+from reachbot.analysis.metrics import point_segment_distance
 from reachbot.figures._style import (
     BODY_DARK,
     DPI,
@@ -122,7 +122,7 @@ def _polyline_distance(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """Distance of ``points`` (n, d) to the polyline through ``corners`` (k, d), m."""
     if len(corners) == 1:
         return np.linalg.norm(points - corners[0], axis=1)
-    return np.min([segment_distance3(points, a, b) for a, b in zip(corners[:-1], corners[1:])],
+    return np.min([point_segment_distance(points, a, b) for a, b in zip(corners[:-1], corners[1:])],
                   axis=0)
 
 
