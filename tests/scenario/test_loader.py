@@ -89,8 +89,8 @@ BAD = [
      "waypoint[2].body", r"must be a pose \[x, y, phi\] .*got float 1.0"),
     ("short point", lambda t: edit(t, "[4.0, 0.0]]", "[4.0]]"), "world.anchors[4]",
      r"must be a point \[x, y\] \(m\): 2 numbers, not 1"),
-    ("auto grasp in the plane", lambda t: edit(t, "grasp = [3, 2, 0, 1]", 'grasp = "auto"'),
-     "start.grasp", r'"auto" picks the anchors of a 3D world'),
+    ("grasp a word", lambda t: edit(t, "grasp = [3, 2, 0, 1]", 'grasp = "nearest"'),
+     "start.grasp", r'a list of anchor numbers, one per boom in boom order, or "auto" \(got str'),
     ("grasp of two", lambda t: edit(t, "grasp = [3, 2, 0, 1]", "grasp = [3, 2]"),
      "start.grasp", r"one anchor per boom \(3 to 16 booms\), not 2"),
     # a heading past one turn either way: degrees by mistake

@@ -485,27 +485,30 @@ class StartConfig(_Table):
     ----------
     body : list of float, shape (3,)
         ``[x, y, phi]`` of the body centre of mass in the world frame, m and rad.
-    grasp : list of int, shape (n_booms,)
+    grasp : list of int, shape (n_booms,), or "auto"
         Anchor index held by each boom, in boom order (its length is checked against the
-        number of booms by :mod:`reachbot.planning.feasibility`).
+        number of booms by :mod:`reachbot.planning.feasibility`); ``"auto"`` (for sampled
+        anchors, whose numbers are known only once drawn): each boom in turn takes the nearest
+        free anchor it reaches from the start pose
+        (:func:`reachbot.scenario.grasp.planar_auto_grasp`), resolved into the indices that
+        the run's ``scenario.toml`` lists.
     """
 
     body: Pose
-    grasp: Annotated[list[int], BeforeValidator(lambda v: grasp_shape(v, MIN_BOOMS, MAX_BOOMS)),
-                     Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
+    grasp: Annotated[Annotated[list[Annotated[int, Field(ge=0)]],
+                               Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
+                     | Literal["auto"],
+                     BeforeValidator(lambda v: grasp_shape(v, MIN_BOOMS, MAX_BOOMS))]
 
 
-def grasp_shape(v, least: int, most: int, auto: bool = False):
+def grasp_shape(v, least: int, most: int):
     """``start.grasp`` of either dimension, in words: a list of ``least`` to ``most`` anchor
-    numbers (one per boom), or, where ``auto`` (3D), the word ``"auto"``."""
-    if auto and v == "auto":
+    numbers (one per boom), or the word ``"auto"`` (:mod:`reachbot.scenario.grasp`)."""
+    if v == "auto":
         return v
     if not isinstance(v, list):
-        hint = ' or "auto"' if auto else (' ("auto" picks the anchors of a 3D world; a planar '
-                                          'one lists them)' if v == "auto" else "")
-        raise ValueError(f"must be a list of anchor numbers, one per boom in boom order"
-                         f"{hint if auto else ''} (got {type(v).__name__} {LIM.show(v)})"
-                         f"{'' if auto else hint}")
+        raise ValueError('must be a list of anchor numbers, one per boom in boom order, or '
+                         f'"auto" (got {type(v).__name__} {LIM.show(v)})')
     if not least <= len(v) <= most:
         raise ValueError(f"must list one anchor per boom ({least} to {most} booms), "
                          f"not {len(v)}")
@@ -759,6 +762,16 @@ class Scenario(_Table):
     sim: SimConfig = SimConfig()
     waypoint: Annotated[list[Waypoint], Field(min_length=1, max_length=LIM.MAX_WAYPOINTS)]
     failure: FailureConfig | None = None
+
+    @field_validator("start")
+    @classmethod
+    def _auto_grasp(cls, v, info):
+        robot, world = info.data.get("robot"), info.data.get("world")
+        if v.grasp != "auto" or robot is None or world is None:
+            return v            # (a robot or world in error is reported on its own)
+        from reachbot.scenario.grasp import planar_auto_grasp
+
+        return v.model_copy(update={"grasp": planar_auto_grasp(robot, world, v.body)})
 
     @property
     def dimension(self) -> Literal[2]:

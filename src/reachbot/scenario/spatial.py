@@ -422,7 +422,7 @@ class Start3DConfig(_Table):
     grasp: Annotated[Annotated[list[Annotated[int, Field(ge=0)]],
                                Field(min_length=MIN_BOOMS, max_length=MAX_BOOMS)]
                      | Literal["auto"],
-                     BeforeValidator(lambda v: grasp_shape(v, MIN_BOOMS, MAX_BOOMS, auto=True))]
+                     BeforeValidator(lambda v: grasp_shape(v, MIN_BOOMS, MAX_BOOMS))]
 
     @field_validator("attitude")
     @classmethod
@@ -431,9 +431,10 @@ class Start3DConfig(_Table):
 
 
 def auto_grasp(robot: "Robot3DConfig", world: "World3DConfig", start: Start3DConfig) -> list:
-    """``start.grasp = "auto"``: for booms 0, 1, ... in turn, the nearest anchor (by distance
-    from the boom's shoulder at the start pose) that no earlier boom took and that the boom
-    reaches, i.e. its joints ``(azimuth, elevation, length)`` to it lie within their ranges
+    """``start.grasp = "auto"`` of a 3D scenario (the rule of :mod:`reachbot.scenario.grasp`,
+    both dimensions): for booms 0, 1, ... in turn, the nearest anchor (by distance from the
+    boom's shoulder at the start pose) that no earlier boom took and that the boom reaches,
+    i.e. its joints ``(azimuth, elevation, length)`` to it lie within their ranges
     (:func:`reachbot.model.se3.joints_of`) and the boom's line to it (the last
     :data:`ANCHOR_TOLERANCE` at the grip excepted) crosses no triangle of the terrain.
 
@@ -448,54 +449,43 @@ def auto_grasp(robot: "Robot3DConfig", world: "World3DConfig", start: Start3DCon
         ``start.grasp``: a boom that reaches no free anchor, with the nearest free anchor and
         why it is out of reach.
     """
-    from reachbot.errors import ScenarioError
     from reachbot.model.mesh import segments_hit
     from reachbot.model.rotations import quat_to_matrix
     from reachbot.model.spatial import shoulder_frame
+    from reachbot.scenario.grasp import nearest_free_grasp
 
     p = np.asarray(start.body, float)
     R = quat_to_matrix(np.asarray(start.attitude, float))
     anchors = np.asarray(world.anchors, float).reshape(-1, 3)
     accel = world.surface().accel
-    taken: list[int] = []
     names, units = ("azimuth", "elevation", "length"), ("rad", "rad", "m")
-    for i, b in enumerate(robot.booms):
+    shoulders, joints, ranges = [], [], []
+    for b in robot.booms:
         A = shoulder_frame(b.direction, b.up if b.up is not None else (0.0, 0.0, 1.0))
-        shoulder = p + R @ np.asarray(b.shoulder, float)
-        d = (R.T @ (anchors - p).T).T - np.asarray(b.shoulder, float)      # body frame
-        local = d @ A                                                       # shoulder frame
+        shoulders.append(p + R @ np.asarray(b.shoulder, float))
+        local = ((R.T @ (anchors - p).T).T - np.asarray(b.shoulder, float)) @ A   # shoulder frame
         length = np.linalg.norm(local, axis=1)
-        q = np.column_stack([np.arctan2(local[:, 1], local[:, 0]),
-                             np.arcsin(np.clip(local[:, 2] / np.maximum(length, 1e-300),
-                                               -1.0, 1.0)), length])
-        ranges = np.array([b.azimuth, b.elevation, b.length], float)        # (3, 2)
-        within = (q >= ranges[:, 0] - 1e-9) & (q <= ranges[:, 1] + 1e-9)   # (m, 3)
-        free = np.ones(len(anchors), bool)
-        free[taken] = False
-        order = np.argsort(length)
-        chosen = None
-        for k in order[(within.all(axis=1) & free)[order]]:
-            hit = segments_hit(shoulder[None].copy(), anchors[k][None].copy(), *accel,
-                               ANCHOR_TOLERANCE)
-            if hit[0] < 0:
-                chosen = int(k)
-                break
-        if chosen is None:
-            near = order[free[order]]
-            if not len(near):
-                why = "every anchor is taken by an earlier boom"
-            else:
-                k = int(near[0])
-                j = int(np.argmax(~within[k])) if not within[k].all() else None
-                why = (f"the nearest free anchor, {k}, {length[k]:.2f} m away, would need its "
-                       f"{names[j]} at {q[k, j]:.3f} {units[j]}, outside "
-                       f"[{ranges[j, 0]:g}, {ranges[j, 1]:g}]" if j is not None else
-                       "every free anchor within its joint ranges is behind the terrain")
-            raise ScenarioError("start.grasp", f'"auto": boom {i} reaches no free anchor from '
-                                f"the start pose ({', '.join(f'{v:.3f}' for v in p)}) m: {why}; "
-                                "move start.body, or list the anchors")
-        taken.append(chosen)
-    return taken
+        joints.append(np.column_stack([
+            np.arctan2(local[:, 1], local[:, 0]),
+            np.arcsin(np.clip(local[:, 2] / np.maximum(length, 1e-300), -1.0, 1.0)), length]))
+        ranges.append(np.array([b.azimuth, b.elevation, b.length], float))     # (3, 2)
+
+    def inside(i):
+        return (joints[i] >= ranges[i][:, 0] - 1e-9) & (joints[i] <= ranges[i][:, 1] + 1e-9)
+
+    def clear(i, k):
+        hit = segments_hit(shoulders[i][None].copy(), anchors[k][None].copy(), *accel,
+                           ANCHOR_TOLERANCE)
+        return bool(hit[0] < 0)
+
+    def describe(i, k):
+        j = int(np.argmax(~inside(i)[k]))
+        r = ranges[i]
+        return (f"would need its {names[j]} at {joints[i][k, j]:.3f} {units[j]}, outside "
+                f"[{r[j, 0]:g}, {r[j, 1]:g}]")
+
+    return nearest_free_grasp(np.array(shoulders), anchors, lambda i: inside(i).all(axis=1),
+                              clear, describe, f"{', '.join(f'{v:.3f}' for v in p)} m")
 
 
 class Controller3DConfig(_Table):
