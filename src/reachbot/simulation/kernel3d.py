@@ -331,13 +331,10 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         shoulder_world(z, R, shoulders, i, c)
         shoulder_axes(R, axes, i, W)
         tr = bs[i, 0:3, :]
-        b, cb, lx, ly, lz = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
-                                       grips[i, 2] - c[2], tr)
+        b, cb, _, _, _ = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
+                                    grips[i, 2] - c[2], tr)
         bs[i, 6, 0] = b
         bs[i, 6, 1] = cb
-        bs[i, 7, 0] = lx
-        bs[i, 7, 1] = ly
-        bs[i, 7, 2] = lz
         if weighted:
             contact_compliance(tr, b, cb, limits[i, 0], limits[i, 1], limits[i, 2], C[i])
         else:
@@ -612,20 +609,54 @@ def _free_boom_geometry(i, z, R, shoulders, axes, bs, c, W, tri):
 
 
 @jit
-def _booms_in_range(shoulders, attached, moving, ranges, sectors, bs):
-    """The first boom (with a grip, or moving) with a joint the controller found out of its
-    range, and that joint (:func:`reachbot.model.spatial.joint_out_of_range`: 0 azimuth, 1
-    elevation, 2 length), from :func:`command3`'s geometry (``bs`` rows 6 and 7); ``(-1, -1)``:
-    none."""
+def _anchored_out_of_range(i, z, R, shoulders, axes, grips, ranges, sectors, c, W):
+    """The joint of anchored boom ``i`` outside its range at the state ``z`` (``R = R(q)``), from
+    the shoulder to its grip (:func:`reachbot.model.spatial.joint_out_of_range`; -1: none).
+    ``c`` (3,) and ``W`` (3, 3) are scratch."""
+    shoulder_world(z, R, shoulders, i, c)
+    shoulder_axes(R, axes, i, W)
+    dx, dy, dz = grips[i, 0] - c[0], grips[i, 1] - c[1], grips[i, 2] - c[2]
+    lx = W[0, 0] * dx + W[1, 0] * dy + W[2, 0] * dz
+    ly = W[0, 1] * dx + W[1, 1] * dy + W[2, 1] * dz
+    lz = W[0, 2] * dx + W[1, 2] * dy + W[2, 2] * dz
+    return joint_out_of_range(lx, ly, lz, math.sqrt(lx * lx + ly * ly + lz * lz), ranges,
+                              sectors, i)
+
+
+@jit
+def _booms_in_range(z, R, shoulders, axes, grips, attached, belief, moving, ranges, sectors, bs,
+                    at_row, c, W):
+    """The first boom (with a grip, or moving) with a joint out of its range, and that joint (0
+    azimuth, 1 elevation, 2 length); ``(-1, -1)``: none.
+
+    Every step, from :func:`command3`'s geometry (``bs`` row 6): the length and the shoulder's
+    pole of every boom the controller believes anchored and of the moving one; and the azimuth
+    and elevation (``bs`` row 7) of the moving boom and of a boom that let go unnoticed
+    (:func:`_free_boom_geometry`). The anchored booms, which turn only as fast as the body
+    moves, have their azimuth and elevation tested at each logged row
+    (:func:`_anchored_out_of_range`), as the planar loop tests their lengths.
+    """
     for i in range(shoulders.shape[0]):
-        if not (attached[i] or i == moving):
+        if not (belief[i] or i == moving):
             continue
-        joint = joint_out_of_range(bs[i, 7, 0], bs[i, 7, 1], bs[i, 7, 2], bs[i, 6, 0], ranges,
-                                   sectors, i)
-        if joint >= 0:
-            return i, joint
+        b = bs[i, 6, 0]
+        if not (ranges[i, 2, 0] <= b <= ranges[i, 2, 1]):
+            return i, 2
         if not (bs[i, 6, 1] > POLE_COS):     # |beta| within 1 mrad of the shoulder's pole
             return i, 1
+        if i == moving or not attached[i]:
+            joint = joint_out_of_range(bs[i, 7, 0], bs[i, 7, 1], bs[i, 7, 2], b, ranges,
+                                       sectors, i)
+            if joint >= 0:
+                return i, joint
+    if at_row:
+        quat_to_matrix(z[Y_Q:Y_Q + 4], R)
+        for i in range(shoulders.shape[0]):
+            if attached[i] and i != moving:
+                joint = _anchored_out_of_range(i, z, R, shoulders, axes, grips, ranges,
+                                               sectors, c, W)
+                if joint >= 0:
+                    return i, joint
     return -1, -1
 
 
@@ -726,9 +757,10 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
     speed2 = z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2]
     if not ok or speed2 > vmax * vmax:
         return STATUS_DIVERGED
-    bad, joint = _booms_in_range(model.shoulders, data.belief,
+    bad, joint = _booms_in_range(z, data.m33[0], model.shoulders, model.axes, data.grips,
+                                 data.attached, data.belief,
                                  ctrl_boom if ctrl_stage == END_EFFECTOR else -1, model.ranges,
-                                 model.sectors, data.bs)
+                                 model.sectors, data.bs, at_row, data.vec3[0], data.m33[1])
     if bad >= 0:
         data.istate[S_FAIL_BOOM] = bad
         data.istate[S_FAIL_JOINT] = joint
