@@ -36,6 +36,22 @@ def view_box(points, terrain_bounds, margin: float = VIEW_MARGIN):
     return 0.5 * (lo + hi), float(np.max(hi - lo))
 
 
+def frame_view3(ax, lo, hi, elev: float, azim: float, labelpad: float | None = None) -> None:
+    """A 3D axes framed on the box ``lo``..``hi`` (m, shapes (3,)), drawn to equal scale on the
+    three axes, labelled ``x (m)``, ``y (m)``, ``z (m)`` and seen from ``elev``, ``azim``
+    (degrees): the view of every 3D figure (overview, plan, animation)."""
+    for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo, hi):
+        setter(a, b)
+    ax.set_box_aspect((1, 1, 1))
+    pad = {} if labelpad is None else {"labelpad": labelpad}
+    ax.set_xlabel("x (m)", **pad)
+    ax.set_ylabel("y (m)", **pad)
+    ax.set_zlabel("z (m)", **pad)
+    if labelpad is not None:
+        ax.tick_params(labelsize=7, pad=0)
+    ax.view_init(elev=elev, azim=azim)
+
+
 def terrain_in_view(terrain, centre, edge: float, max_faces: int = MAX_FACES):
     """Vertices and faces of the terrain whose centroids lie in the cube, simplified to at most
     ``max_faces`` (:func:`reachbot.replay.scene.simplify_mesh`)."""
@@ -114,14 +130,7 @@ def scene3(result, idx: np.ndarray, dpi: float, size=ANIMATION_SIZE3, elev: floa
     if near.any():
         ax.scatter(*anchors[near].T, s=8, color=ANCHOR_COLOR, depthshade=False)
     ax.plot(*nominal.T, "--", color=BODY_COLOR, lw=1.2)
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-        setter(c - 0.5 * edge, c + 0.5 * edge)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (m)", labelpad=-2)
-    ax.set_ylabel("y (m)", labelpad=-2)
-    ax.set_zlabel("z (m)", labelpad=-2)
-    ax.tick_params(labelsize=7, pad=0)
-    ax.view_init(elev=elev, azim=azim)
+    frame_view3(ax, centre - 0.5 * edge, centre + 0.5 * edge, elev, azim, labelpad=-2)
     # Moving artists are "animated": left out of the background, drawn per frame.
     (trail,) = ax.plot([], [], [], color=BODY_DARK, lw=1.0)
     box = Poly3DCollection(np.zeros((6, 4, 3)), facecolor=BODY_COLOR, edgecolor=BODY_DARK,

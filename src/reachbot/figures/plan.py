@@ -191,6 +191,7 @@ def _draw_map3(result, poses, anchors, elev, azim, figsize, dpi):
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from reachbot.figures._style import ANCHOR_COLOR
+    from reachbot.figures.animation3d import frame_view3
     from reachbot.figures.spatial import MAX_DRAWN_FACES, _box_edges
     from reachbot.palette import boom_color
     from reachbot.model.rotations import quat_to_matrix
@@ -244,13 +245,7 @@ def _draw_map3(result, poses, anchors, elev, azim, figsize, dpi):
                     fontweight="bold", color=BODY_DARK)
     g = np.asarray(route.goal_pose[:3], float)
     ax.scatter(*g, marker="*", s=90, color="#d62728", depthshade=False, label="goal")
-    for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo, hi):
-        setter(a, b)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    ax.view_init(elev=elev, azim=azim)
+    frame_view3(ax, lo, hi, elev, azim)
     ax.legend(loc="upper left", fontsize=7)
     return fig, ax, ax_q
 

@@ -116,7 +116,7 @@ def draw_overview3(result, ax, paths, rows, figsize=None, dpi: float = DPI,
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from reachbot.figures._style import root_figure
-    from reachbot.figures.animation3d import terrain_in_view, view_box
+    from reachbot.figures.animation3d import frame_view3, terrain_in_view, view_box
 
     sc, d = result.scenario, result.data
     n = len(d["t"])
@@ -163,13 +163,7 @@ def draw_overview3(result, ax, paths, rows, figsize=None, dpi: float = DPI,
         for i in range(nb):
             ax.plot(*np.stack([p + R @ shoulders[i], tips[i][r]]).T, color=boom_color(i),
                     lw=0.9)
-    for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo, hi):
-        setter(a, b)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    ax.view_init(elev=elev, azim=azim)
+    frame_view3(ax, lo, hi, elev, azim)
     # time labels over the body, thinned on the page so that none overlaps another
     if len(rows):
         where = np.array([[d["body_x"][r], d["body_y"][r], d["body_z"][r]] for r in rows])

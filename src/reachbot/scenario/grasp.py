@@ -90,7 +90,17 @@ def nearest_free_grasp(shoulders, anchors, within: Callable, clear: Callable,
     return taken
 
 
-def planar_auto_grasp(robot, world, body) -> list[int]:
+def resolve_auto_grasp(start, info, rule: Callable):
+    """The ``start`` table of a scenario being validated (either dimension) with ``grasp =
+    "auto"`` resolved by the dimension's ``rule(robot, world, start)``; unchanged if the grasp is
+    listed, or if the robot or world is in error (each is reported on its own)."""
+    robot, world = info.data.get("robot"), info.data.get("world")
+    if start.grasp != "auto" or robot is None or world is None:
+        return start
+    return start.model_copy(update={"grasp": rule(robot, world, start)})
+
+
+def planar_auto_grasp(robot, world, start) -> list[int]:
     """``start.grasp = "auto"`` of a planar scenario (:func:`nearest_free_grasp`): a boom reaches
     an anchor whose distance from its shoulder lies in ``[robot.boom_min_length,
     robot.boom_max_length]``, that lies outside the body rectangle, towards which the boom
@@ -101,12 +111,12 @@ def planar_auto_grasp(robot, world, body) -> list[int]:
     ----------
     robot : reachbot.scenario.schema.RobotConfig
     world : reachbot.scenario.schema.WorldConfig
-    body : sequence of float
-        The start pose ``(x, y, phi)``, m and rad.
+    start : reachbot.scenario.schema.StartConfig
+        Its ``body`` is the start pose ``(x, y, phi)``, m and rad.
     """
     from reachbot.model.clearance import segment_distance
 
-    x, y, phi = (float(v) for v in body)
+    x, y, phi = (float(v) for v in start.body)
     c, s = np.cos(phi), np.sin(phi)
     local = robot.shoulders()
     R = np.array([[c, -s], [s, c]])

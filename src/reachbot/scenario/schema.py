@@ -766,12 +766,9 @@ class Scenario(_Table):
     @field_validator("start")
     @classmethod
     def _auto_grasp(cls, v, info):
-        robot, world = info.data.get("robot"), info.data.get("world")
-        if v.grasp != "auto" or robot is None or world is None:
-            return v            # (a robot or world in error is reported on its own)
-        from reachbot.scenario.grasp import planar_auto_grasp
+        from reachbot.scenario.grasp import planar_auto_grasp, resolve_auto_grasp
 
-        return v.model_copy(update={"grasp": planar_auto_grasp(robot, world, v.body)})
+        return resolve_auto_grasp(v, info, planar_auto_grasp)
 
     @property
     def dimension(self) -> Literal[2]:

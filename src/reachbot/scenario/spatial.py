@@ -619,10 +619,9 @@ class Scenario3D(_Table):
     @field_validator("start")
     @classmethod
     def _auto_grasp(cls, v, info):
-        robot, world = info.data.get("robot"), info.data.get("world")
-        if v.grasp != "auto" or robot is None or world is None:
-            return v            # (a robot or world in error is reported on its own)
-        return v.model_copy(update={"grasp": auto_grasp(robot, world, v)})
+        from reachbot.scenario.grasp import resolve_auto_grasp
+
+        return resolve_auto_grasp(v, info, auto_grasp)
 
     @property
     def n_booms(self) -> int:
