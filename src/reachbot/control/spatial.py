@@ -19,8 +19,9 @@ rotation about a fixed axis (to first order otherwise). Targets are held still b
 (``v_d = omega_d = a_d = alpha_d = 0``), as in the plane.
 
 End-effector movement: a PD law on the moving boom's joints ``(alpha, beta, b)`` towards the
-joints that put its tip on the target, plus the efforts that hold the end-effector's weight,
-``-J^T m_e g``; the anchored booms cancel the moving boom's reaction on the body and keep the
+joints that put its tip on the target (from the body's pose of this step), damped by the tip's
+world velocity (the rate of the error to the world-fixed target, :func:`ee_pd_efforts`), plus
+the efforts that hold the end-effector's weight, ``-J^T m_e g``; the anchored booms cancel the moving boom's reaction on the body and keep the
 body at its last target by the computed-torque law (the body is free).
 """
 
@@ -274,7 +275,13 @@ def ee_pd_efforts(kp, kd, qd, q, q_dot):
     kp, kd : numpy.ndarray, shape (3,)
         Gains (N m/rad, N m/rad, N/m) and damping (N m s/rad, N m s/rad, N s/m).
     qd, q, q_dot : tuple of 3 float
-        Target joints, joints (rad, rad, m) and joint rates.
+        Target joints, joints (rad, rad, m) and the tip's world velocity in joint rates,
+        ``J^{-1} t'`` (rad/s, rad/s, m/s). The target is fixed in the world while the body
+        under the shoulder moves, so ``(q_d - q)' = -J^{-1} t'`` at the target: the damping
+        acts on the error's rate. (Damping the joint rate relative to the body instead ties
+        the tip to the body's rotation: with the default gains its corner ``K_P / K_D`` is
+        1.7 rad/s, below the body's attitude loop, and a long boom's tip follows every
+        wobble of the body.)
 
     Returns
     -------

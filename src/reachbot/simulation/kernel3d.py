@@ -63,7 +63,7 @@ from reachbot.simulation.layout3d import (
     C3_EE_REF_X, C3_POS_ERROR, C3_REF_X, C3_STAGE, C3_T, C3_TARGET, C3_WAYPOINT, L3_BOOM0,
     L3_BOOM_STRIDE, P_ANG_TOL, P_ANGSPEED_TOL, P_CLIP, P_DIST, P_DT, P3_EE_KD, P3_EE_KP, P_EE_MASS,
     P3_GRAVITY, P3_INERTIA, P3_INERTIA_TRUE, P3_INERTIA_TRUE_INV, P_INTEGRATOR, P3_KD, P3_KP,
-    P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_NOISE, P_POS_TOL, P_SPEED_TOL, P_ADHESION, P_MU,
+    P_MASS, P_MASS_TRUE, P_MAX_RATE, P_MAX_SPEED, P_NOISE, P_POS_TOL, P_SPEED_TOL, P_ADHESION, P_MU,
     S_FAIL_BOOM, S_FAIL_JOINT, S3_MOVING, S_NLOG, S_STEP, Y_P, Y_Q, Y_TIP, Y_TIPV, Y_V, Y_W,
     P_AREA, P_EI, P_S_MIN, P_SIGMA_Y, P_K_FACTOR, P_KNOCKDOWN,
 )
@@ -288,11 +288,9 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         bs[i, 7, 1] = ly
         bs[i, 7, 2] = lz
         rx, ry, rz = tx - z[Y_P], ty - z[Y_P + 1], tz - z[Y_P + 2]
-        # tip velocity relative to the body point under it
-        dvx = z[Y_TIPV] - (z[Y_V] + z[Y_W + 1] * rz - z[Y_W + 2] * ry)
-        dvy = z[Y_TIPV + 1] - (z[Y_V + 1] + z[Y_W + 2] * rx - z[Y_W] * rz)
-        dvz = z[Y_TIPV + 2] - (z[Y_V + 2] + z[Y_W] * ry - z[Y_W + 1] * rx)
-        qa, qb, ql = joint_rates(tri, b, cb, dvx, dvy, dvz)
+        # the damping acts on the rate of the error to the world-fixed target: the tip's world
+        # velocity in joint rates (ee_pd_efforts), not its rate relative to the moving body
+        qa, qb, ql = joint_rates(tri, b, cb, z[Y_TIPV], z[Y_TIPV + 1], z[Y_TIPV + 2])
         kp = prm[P3_EE_KP:P3_EE_KP + 3]
         kd = prm[P3_EE_KD:P3_EE_KD + 3]
         pa, pb, pl = ee_pd_efforts(kp, kd, (ad, bd, ld), (a, be, b), (qa, qb, ql))
@@ -755,7 +753,9 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
         if not math.isfinite(z[j]):
             ok = False
     speed2 = z[Y_V] * z[Y_V] + z[Y_V + 1] * z[Y_V + 1] + z[Y_V + 2] * z[Y_V + 2]
-    if not ok or speed2 > vmax * vmax:
+    rate2 = z[Y_W] * z[Y_W] + z[Y_W + 1] * z[Y_W + 1] + z[Y_W + 2] * z[Y_W + 2]
+    wmax = model.prm[P_MAX_RATE]
+    if not ok or speed2 > vmax * vmax or rate2 > wmax * wmax:
         return STATUS_DIVERGED
     bad, joint = _booms_in_range(z, data.m33[0], model.shoulders, model.axes, data.grips,
                                  data.attached, data.belief,

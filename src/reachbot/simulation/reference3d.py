@@ -89,10 +89,12 @@ def command(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, li
         qd = se3.joints_of(p, R, shoulders[i], axes[i], tip_ref)
         qi = se3.joints_of(p, R, shoulders[i], axes[i], tip)
         J = se3.boom_jacobian(R, axes[i], qi)
-        q_dot = np.linalg.solve(J, tipv - v - np.cross(w, tip - p))
         err = qd - qi
         err[0] = (err[0] + np.pi) % (2 * np.pi) - np.pi
-        c = P["ee_kp"] * err - P["ee_kd"] * q_dot + J.T @ (-P["ee_mass"] * P["g"])
+        # d/dt (qd - q) = -J^{-1} t' at the target (qd' = -J^{-1} (body point's velocity), q' =
+        # J^{-1} (t' - body point's velocity)): the tip's world velocity is the error's rate
+        err_dot = -np.linalg.solve(J, tipv)
+        c = P["ee_kp"] * err + P["ee_kd"] * err_dot + J.T @ (-P["ee_mass"] * P["g"])
         cmd[i] = c
         if P["clip"]:
             c = np.clip(c, -limits[i], limits[i])
