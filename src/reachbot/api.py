@@ -3,18 +3,19 @@ both dimensions and both plants, built by :func:`build_result`)."""
 
 from __future__ import annotations
 
+import math
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from reachbot.analysis.metrics import run_metrics
+from reachbot.analysis.metrics import run_metrics, tracking_spread
 from reachbot.planning.waypoints import BODY, STAGE_NAMES
 from reachbot.scenario.loader import resolve
 from reachbot.scenario.schema import Scenario
 from reachbot.simulation import layout as L
-from reachbot.simulation.runner import MAX_BODY_SPEED, KernelRun, run_kernel
+from reachbot.simulation.runner import MAX_BODY_RATE, MAX_BODY_SPEED, KernelRun, run_kernel
 
 
 def versions() -> dict:
@@ -41,19 +42,32 @@ def _describe_waypoint(plan, number: int) -> str:
     return f"waypoint {number} (boom {wp.boom} to anchor {wp.anchor})"
 
 
-def failure_message(run: KernelRun, scenario: Scenario) -> str | None:
-    """One line saying why a run failed, with the time; ``None`` for a finished run."""
+def failure_message(run: KernelRun, scenario: Scenario, data: dict | None = None) -> str | None:
+    """One line saying why a run failed, with the time; ``None`` for a finished run. With the
+    run's log columns ``data``, a timeout also says how far the tracked point stayed from the
+    switching tolerances (:func:`reachbot.analysis.metrics.tracking_spread`)."""
     if run.status == L.STATUS_DONE:
         return None
     t = run.steps * run.dt
     k = min(run.target, len(run.plan.kind) - 1)
     what = _describe_waypoint(run.plan, int(run.plan.waypoint[k]))
     if run.status == L.STATUS_TIMEOUT:
+        why = None if data is None else tracking_spread(data, scenario, k)
         return (f"did not reach {what} by sim.max_time = {scenario.sim.max_time:g} s "
-                f"(stuck at intermediate target {k} of {len(run.plan.kind)} at t = {t:.3f} s)")
+                f"(at intermediate target {k} of {len(run.plan.kind)} at t = {t:.3f} s)"
+                + ("" if why is None else f"; {why}"))
     if run.status == L.STATUS_DIVERGED:
-        return (f"diverged at t = {t:.3f} s during {what}: the state stopped being finite or the "
-                f"body exceeded {MAX_BODY_SPEED:g} m/s")
+        last = ""
+        if data is not None and len(data["t"]):
+            three = "body_z" in data
+            v = math.sqrt(sum(float(data[f"body_v{a}"][-1]) ** 2
+                              for a in (("x", "y", "z") if three else ("x", "y"))))
+            w = (math.sqrt(sum(float(data[f"body_w{a}"][-1]) ** 2 for a in "xyz")) if three
+                 else abs(float(data["body_omega"][-1])))
+            last = f" (last logged: {v:.3g} m/s, {w:.3g} rad/s)"
+        return (f"diverged at t = {t:.3f} s during {what}: the state stopped being finite, or the "
+                f"body moved faster than {MAX_BODY_SPEED:g} m/s or turned faster than "
+                f"{MAX_BODY_RATE:g} rad/s{last}")
     if run.status == L.STATUS_BOOM_RANGE and scenario.dimension == 3:
         boom = scenario.robot.booms[run.fail_boom]
         joint = max(run.fail_joint, 0)
@@ -316,7 +330,7 @@ def build_result(sc, run: KernelRun, *, extra: dict | None = None, metrics: dict
     m = run_metrics(data, run, sc, stance=stance, rows=rows)
     m.update(metrics or {})
     return SimulationResult(scenario=sc, data=data, metrics=m, run=run,
-                            message=failure_message(run, sc),
+                            message=failure_message(run, sc, data),
                             _versions=versions() if recorded is None else recorded,
                             extra_columns=tuple(extra))
 

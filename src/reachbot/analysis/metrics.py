@@ -109,6 +109,90 @@ JOINT_WORDS = {"force": "prismatic force", "torque": "revolute torque",
                "torque_az": "azimuth torque", "torque_el": "elevation torque"}
 
 
+def tracking_spread(data: dict, scenario, target: int, *, window: float = 30.0,
+                    min_span: float = 10.0) -> str | None:
+    """Why a target was never reached: the tracked quantities over the last ``window`` s of the
+    rows logged at it, against the switching tolerances (``[planner]``).
+
+    A target counts as reached on a step where the tracked point (the body centre in a body
+    stage, the moving tip in an end-effector stage) is within ``position_tolerance`` of it and
+    slower than ``speed_tolerance``, and, for a body target, the attitude (heading) error and
+    the angular speed are within ``angle_tolerance`` and ``angular_speed_tolerance``. The tip's
+    speed is taken between logged rows (the log holds no tip velocity), so it under-reads
+    motion faster than the log interval.
+
+    Parameters
+    ----------
+    data : dict of numpy.ndarray
+        The run's log columns (:class:`reachbot.api.SimulationResult.data`), either dimension.
+    scenario : Scenario or Scenario3D
+    target : int
+        The active target index at the end of the run.
+    window : float
+        Seconds of the end of the rows logged at the target, s.
+    min_span : float
+        Below this many seconds at the target the run was still progressing when it ran out of
+        time, and the clause says so instead, s.
+
+    Returns
+    -------
+    str or None
+        One clause: each quantity's median and least value with its tolerance, and the criterion
+        met on the fewest rows; ``None`` with fewer than two logged rows at the target.
+    """
+    t = np.asarray(data["t"], float)
+    at = np.flatnonzero(np.asarray(data["target"]) == target)
+    if at.size < 2:
+        return None
+    at = at[t[at] >= t[at[-1]] - window]
+    if at.size < 2:
+        return None
+    three = "body_z" in data
+    axes = ("x", "y", "z") if three else ("x", "y")
+    p = scenario.planner
+    body = int(np.asarray(data["stage"])[at[-1]]) == BODY
+    checks = []           # (name, values, tolerance, unit, scale)
+    if body:
+        err = np.sqrt(sum((data[f"body_{a}"][at] - data[f"ref_{a}"][at]) ** 2 for a in axes))
+        speed = np.sqrt(sum(data[f"body_v{a}"][at] ** 2 for a in axes))
+        if three:
+            att = np.abs(data["att_error"][at])
+            rate = np.sqrt(sum(data[f"body_w{a}"][at] ** 2 for a in axes))
+        else:
+            d = data["body_phi"][at] - data["ref_phi"][at]
+            att = np.abs((d + math.pi) % (2.0 * math.pi) - math.pi)
+            rate = np.abs(data["body_omega"][at])
+        checks = [("distance", err, p.position_tolerance, "mm", 1e3),
+                  ("speed", speed, p.speed_tolerance, "mm/s", 1e3),
+                  ("attitude error" if three else "heading error", att,
+                   p.angle_tolerance, "mrad", 1e3),
+                  ("angular speed", rate, p.angular_speed_tolerance, "mrad/s", 1e3)]
+        who = "the body"
+    else:
+        i = int(np.asarray(data["ee_boom"])[at[-1]])
+        tip = np.stack([data[f"tip{i}_{a}"][at] for a in axes], axis=1)
+        ref = np.stack([data[f"ee_ref_{a}"][at] for a in axes], axis=1)
+        err = np.linalg.norm(tip - ref, axis=1)
+        speed = np.linalg.norm(np.diff(tip, axis=0), axis=1) / np.diff(t[at])
+        checks = [("distance", err, p.position_tolerance, "mm", 1e3),
+                  ("speed between logged rows", speed, p.speed_tolerance, "mm/s", 1e3)]
+        who = f"boom {i}'s tip"
+    parts = []
+    share = []
+    for name, v, tol, unit, scale in checks:
+        parts.append(f"{name} median {scale * np.median(v):.3g} {unit} (least "
+                     f"{scale * np.min(v):.3g}) against {scale * tol:.3g} {unit}")
+        share.append((float(np.mean(v <= tol)), name))
+    worst = min(share)
+    span = t[at[-1]] - t[at[0]]
+    if span < min_span:
+        return (f"{who} had tracked this target for only {span:.1f} s: the run was still "
+                "progressing, and a longer sim.max_time may finish it")
+    return (f"over the last {span:.0f} s at this target, {who}'s {'; '.join(parts)}; the "
+            f"tolerance met least often: {worst[1]}, on {100.0 * worst[0]:.0f} % of the logged "
+            "rows")
+
+
 def joint_words(column: str) -> str:
     """A joint's effort column (``"torque2"``, ``"torque_az10"``: :data:`JOINTS` and the boom)
     in words: ``"boom 2 revolute torque"``."""

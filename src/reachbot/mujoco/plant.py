@@ -407,6 +407,8 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
         status = L.STATUS_DIVERGED
     if body[3] * body[3] + body[4] * body[4] > prm[L.P_MAX_SPEED] ** 2:
         status = L.STATUS_DIVERGED
+    if abs(body[5]) > prm[L.P_MAX_RATE]:
+        status = L.STATUS_DIVERGED
     coupled = prm[L.P_COUPLED] > 0.0
     attached = data.attached
     jix = model.jix

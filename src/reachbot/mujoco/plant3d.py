@@ -312,7 +312,9 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
     qvel = data.qvel
     z = data.z
     vmax = model.prm[L.P_MAX_SPEED]
-    if not mj_state_finite(qpos, qvel) or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax:
+    wmax = model.prm[L.P_MAX_RATE]
+    if not mj_state_finite(qpos, qvel) or z[7] * z[7] + z[8] * z[8] + z[9] * z[9] > vmax * vmax \
+            or z[10] * z[10] + z[11] * z[11] + z[12] * z[12] > wmax * wmax:
         return STATUS_DIVERGED
     bad, joint = _mj_booms_in_range(qpos, model.jq, model.ranges, data.attached,
                                     data.istate[L.S3_MOVING])

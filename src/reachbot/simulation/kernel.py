@@ -60,7 +60,7 @@ from reachbot.simulation.layout import (
     C_REF_PHI, C_REF_X, C_REF_Y, C_RELEASED, C_STAGE, C_T, C_TARGET, C_WAYPOINT, L_BOOM0,
     L_BOOM_STRIDE, P_ADHESION, P_ANG_TOL, P_ANGSPEED_TOL, P_AREA, P_B_MAX, P_B_MIN, P_CLIP,
     P_COUPLED, P_DIST, P_DT, P_EE_MASS, P_EI, P_FORCE_LIMIT, P_INERTIA, P_INERTIA_TRUE,
-    P_INTEGRATOR, P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_SPEED, P_MU, P_POS_TOL,
+    P_INTEGRATOR, P_K_FACTOR, P_KNOCKDOWN, P_MASS, P_MASS_TRUE, P_MAX_RATE, P_MAX_SPEED, P_MU, P_POS_TOL,
     P_S_MIN, P_SIGMA_Y, P_SPEED_TOL, P_TORQUE_LIMIT, S_DIST_LAST, S_FAIL_BOOM, S_FAIL_JOINT,
     S_FREE, S_NLOG, S_STEP, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING, E_VX, E_VY, E_X,
     E_Y, N_BODY, N_EE, N_TIP, T_B, T_BDOT, T_THDOT, T_THETA, Y_OMEGA, Y_PHI, Y_VX, Y_VY, Y_X, Y_Y,
@@ -894,6 +894,8 @@ def h_checks(model, data, stage, ctrl_stage, ctrl_boom, at_row):
         if not math.isfinite(tip[j]):
             status = STATUS_DIVERGED
     if body[Y_VX] * body[Y_VX] + body[Y_VY] * body[Y_VY] > prm[P_MAX_SPEED] ** 2:
+        status = STATUS_DIVERGED
+    if abs(body[Y_OMEGA]) > prm[P_MAX_RATE]:
         status = STATUS_DIVERGED
     coupled = prm[P_COUPLED] > 0.0
     attached = data.attached

@@ -315,6 +315,7 @@ COMMON_PARAMS = (
          source="planner.angular_speed_tolerance"),
     Slot("P_NOISE", 1, "N or N m", "process noise standard deviation", source="sim.noise_std"),
     Slot("P_MAX_SPEED", 1, "m/s", "body speed beyond which the run counts as diverged"),
+    Slot("P_MAX_RATE", 1, "rad/s", "body angular speed beyond which the run counts as diverged"),
     Slot("P_GRIP_RELEASE", 1, "", "1.0: a grip whose embedded cone is exceeded lets go",
          source="sim.grip_release"),
     Slot("P_SLIP_TOL", 1, "N", "margin below -tolerance counts as exceeded",

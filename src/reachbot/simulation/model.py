@@ -41,6 +41,12 @@ from reachbot.simulation.noise import seed_state
 from reachbot.simulation.layout import BODY, count
 
 MAX_BODY_SPEED = 50.0  # m/s: far beyond anything 20 N can give a robot; beyond it, divergence
+#: rad/s: a body spinning at 10 rad/s (1.6 turns a second) is no controlled motion of a robot
+#: that hangs from booms (under noise the built-in bodies turn at most some 0.03 rad/s), and at a
+#: 1 ms step it turns 10 mrad a step, where a boom near its shoulder's pole sweeps its azimuth
+#: through radians: the run has diverged (the 3D ``pretension`` lava tube once spun up to
+#: 16.8 rad/s for 2.3 s before a boom left its length range, the first thing checked then)
+MAX_BODY_RATE = 10.0
 
 
 # --- the robot's arrays -------------------------------------------------------------------------
@@ -89,6 +95,7 @@ def common_parameters(scenario, prm: np.ndarray) -> None:
     prm[L.P_DIST] = METHODS[c.distribution]
     prm[L.P_MASS_TRUE] = r.body_mass * sim.mass_scale
     prm[L.P_MAX_SPEED] = MAX_BODY_SPEED
+    prm[L.P_MAX_RATE] = MAX_BODY_RATE
     if f is None:
         prm[L.P_FAIL_BOOM] = -1.0
     else:

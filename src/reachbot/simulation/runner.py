@@ -17,11 +17,11 @@ from reachbot.simulation import layout as L
 import reachbot.simulation.kernel  # noqa: F401  (registers the planar plant)
 import reachbot.simulation.kernel3d  # noqa: F401  (registers the 3D plant)
 from reachbot.simulation.loop import run_loop
-# (MAX_BODY_SPEED, parameter_vector and the scenario helpers are imported from here by the
+# (MAX_BODY_SPEED, MAX_BODY_RATE, parameter_vector and the scenario helpers are imported from here by the
 # MuJoCo plant, the API and the analysis)
 from reachbot.simulation.model import (
-    MAX_BODY_SPEED, data2, data3, model2, model3, parameter_vector, scenario_anchor_normals,
-    scenario_distribution_settings,
+    MAX_BODY_RATE, MAX_BODY_SPEED, data2, data3, model2, model3, parameter_vector,
+    scenario_anchor_normals, scenario_distribution_settings,
 )
 
 #: The model and data builders of each dimension: ``(scenario, plan or None) -> (model,
