@@ -60,6 +60,20 @@ def column_percentiles(matrix: np.ndarray, q: float) -> np.ndarray:
     return out
 
 
+#: Fewer finite values than this in a group: a strip plot (one mark per run) instead of a
+#: histogram, whose bins would say nothing about so few samples.
+STRIP_BELOW = 20
+
+
+def say_empty(ax, text: str) -> None:
+    """Write ``text`` (why there is nothing to draw) across an axes that has no data, so that a
+    figure never shows empty axes without a word."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", wrap=True,
+            fontsize=8, color="#555555", gid="empty")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def _quiet(fn, values: np.ndarray, axis: int = 0) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -76,7 +90,7 @@ def band_stats(matrix: np.ndarray, lo: float = 5.0, hi: float = 95.0) -> dict:
 
 def plot_error_bands(t: np.ndarray, series: list[dict], *, nominal: dict | None = None,
                      title: str = "", xlabel: str = "time (s)", band: tuple = (5.0, 95.0),
-                     dpi: float = DPI, components=COMPONENTS[2]):
+                     dpi: float = DPI, components=COMPONENTS[2], empty: str = ""):
     """Body error components versus time: median, percentile band and extremes over runs.
 
     Parameters
@@ -96,6 +110,9 @@ def plot_error_bands(t: np.ndarray, series: list[dict], *, nominal: dict | None 
     components : sequence of (str, str)
         Key and axis label of each panel (:data:`COMPONENTS` of the run's dimension; a 3D
         study passes ``COMPONENTS[3]``, whose keys the series then carry).
+    empty : str
+        Why there is no run to draw, written across the panels when ``series`` is empty and
+        there is no ``nominal`` (default: "no run to show").
 
     Returns
     -------
@@ -125,8 +142,11 @@ def plot_error_bands(t: np.ndarray, series: list[dict], *, nominal: dict | None 
                         gid="extreme")
             ax.axhline(0.0, color="#404040", linewidth=0.6, zorder=1, gid="zero")
             ax.set_ylabel(ylabel)
-        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-                       handlelength=1.6)
+            if not series and nominal is None:
+                say_empty(ax, empty or "no run to show")
+        if series or nominal is not None:
+            axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                           handlelength=1.6)
         axes[-1].set_xlabel(xlabel)
         if len(t):
             axes[-1].set_xlim(float(t[0]), float(t[-1]))
@@ -180,8 +200,11 @@ def plot_norm_bands(t: np.ndarray, series: list[dict], *, nominal: dict | None =
     return fig
 
 
-def plot_distributions(panels: list[dict], *, title: str = "", dpi: float = DPI):
-    """Histograms of per-run quantities with their median, 95th percentile and worst value.
+def plot_distributions(panels: list[dict], *, title: str = "", dpi: float = DPI,
+                       empty: str = ""):
+    """Per-run quantities with their median, 95th percentile and worst value: a histogram per
+    group of at least :data:`STRIP_BELOW` runs, a strip plot (one mark per run, a row per
+    group) below that.
 
     Parameters
     ----------
@@ -190,6 +213,8 @@ def plot_distributions(panels: list[dict], *, title: str = "", dpi: float = DPI)
         ``paper`` (``(value, text)``: the paper's figure, shown as the panel's title).
     title : str
     dpi : float
+    empty : str
+        Why a panel has no finite value to show, written across it (default: "no run to show").
 
     Returns
     -------
@@ -201,17 +226,26 @@ def plot_distributions(panels: list[dict], *, title: str = "", dpi: float = DPI)
         axes = np.atleast_1d(fig.subplots(1, n, gridspec_kw=grid(
             fig, 1, n, left=0.6, right=0.2, bottom=0.55, top=0.75 if title else 0.4, wgap=0.55)))
         for ax, panel in zip(axes, panels):
-            for k, (name, values) in enumerate(panel["groups"]):
-                values = np.asarray(values, float)
-                values = values[np.isfinite(values)]
+            groups = [(name, np.asarray(values, float)) for name, values in panel["groups"]]
+            groups = [(name, v[np.isfinite(v)]) for name, v in groups]
+            strip = any(0 < v.size < STRIP_BELOW for _, v in groups)
+            drawn = 0
+            for k, (name, values) in enumerate(groups):
                 if not values.size:
                     continue
+                drawn += 1
                 color = SERIES_COLORS[k % len(SERIES_COLORS)]
-                bins = min(30, max(5, int(np.sqrt(values.size)) + 1))
-                span = values.max() - values.min()
-                if span <= 0:
-                    bins = 1
-                ax.hist(values, bins=bins, color=color, alpha=0.55, label=name, gid="hist")
+                if strip:
+                    # one mark per run on the group's row, spread a little so equal values show
+                    spread = np.linspace(-0.15, 0.15, values.size) if values.size > 1 else [0.0]
+                    ax.scatter(values, k + np.asarray(spread), s=14, color=color, alpha=0.8,
+                               label=f"{name}: one mark per run", gid="strip", zorder=3)
+                else:
+                    bins = min(30, max(5, int(np.sqrt(values.size)) + 1))
+                    span = values.max() - values.min()
+                    if span <= 0:
+                        bins = 1
+                    ax.hist(values, bins=bins, color=color, alpha=0.55, label=name, gid="hist")
                 for q, ls in ((50.0, "-"), (95.0, "--")):
                     ax.axvline(np.percentile(values, q), color=color, linestyle=ls,
                                linewidth=0.9, gid=f"p{q:g}")
@@ -219,7 +253,13 @@ def plot_distributions(panels: list[dict], *, title: str = "", dpi: float = DPI)
             if panel.get("paper") is not None:
                 ax.set_title(panel["paper"][1], fontsize=8, color="#555555")
             ax.set_xlabel(panel["label"])
-            ax.set_ylabel("runs")
+            if not drawn:
+                say_empty(ax, empty or "no run to show")
+            elif strip:
+                ax.set_yticks(range(len(groups)), [name for name, _ in groups])
+                ax.set_ylim(-0.5, len(groups) - 0.5)
+            else:
+                ax.set_ylabel("runs")
             ax.ticklabel_format(axis="x", useOffset=False)
         axes[0].plot([], [], color="#555555", linestyle="-", label="median")
         axes[0].plot([], [], color="#555555", linestyle="--", label="95th pct")

@@ -809,11 +809,21 @@ class NoiseStudy(StudyResult):
                     s[key] = np.pad(m, ((0, 0), (0, n - m.shape[1])), constant_values=np.nan)
         nom = _stage_slice(rows, self.nominal_id, self.first_body, keys)
         nominal = None if nom is None else {"label": "noise-free", **nom}
+        if nom is not None and len(nom["t"]) > n:
+            # the noise-free run is drawn over its whole stage, noisy runs or not
+            n = len(nom["t"])
+            dt = nom["t"][1] if n > 1 else 1.0
+            t = np.arange(n) * dt
+            for s in series:
+                for key in keys:
+                    m = s[key]
+                    s[key] = np.pad(m, ((0, 0), (0, n - m.shape[1])), constant_values=np.nan)
         return plot_error_bands(
             t, series, nominal=nominal, xlabel="time since the stage started (s)",
             title=f"{self.scenario}: body error during the first body movement stage "
                   f"(waypoint {self.first_body}), {len(self.seeds)} seeds per σ",
-            components=self._components())
+            components=self._components(),
+            empty=f"no run reached the first body movement stage (waypoint {self.first_body})")
 
     def _plot_noise_traversal(self):
         from reachbot.campaign.plots import plot_norm_bands
@@ -856,7 +866,8 @@ class NoiseStudy(StudyResult):
              "groups": groups("body.path_dev_max", 1e3)},
         ]
         return plot_distributions(panels, title=f"{self.scenario}: per-run deviations over "
-                                                f"{len(self.seeds)} seeds")
+                                                f"{len(self.seeds)} seeds",
+                                  empty="no noisy run reached every waypoint (see summary.md)")
 
 
 def _check_noise_runs(n_sigmas: int, n_seeds: int) -> None:
