@@ -32,6 +32,16 @@ def _scene(run_dir: str):
         fail(str(exc))
 
 
+_SCALE_HELP = ("The load at full boom colour: run (this run's largest |tension|) or limit (the "
+               "prismatic force limit); the colour bar states it.")
+
+
+def _load_scale(value: str) -> str:
+    if value not in ("run", "limit"):
+        fail(f"--load-scale: must be run or limit (got {value!r})")
+    return value
+
+
 _RUN_HELP = "Of a study folder: the run to replay (its id, or the id's first digits), " \
     "simulated again from the study's base scenario and the run's overrides."
 
@@ -78,10 +88,12 @@ def view(
                                  help="Open the page in the default browser."),
     run: str = typer.Option(None, "--run", help=_RUN_HELP + " Default: the first; the page "
                             "lets you pick another."),
+    load_scale: str = typer.Option("run", "--load-scale", help=_SCALE_HELP),
 ):
     """Serve an interactive 3D replay of a run on 127.0.0.1 (viser); Ctrl-C stops it."""
     if not 1 <= port <= 65535:
         fail(f"--port: must be 1..65535 (got {port})")
+    _load_scale(load_scale)
     from reachbot.replay.scene import find_runs, is_run_folder, resolve_source
 
     runs, current, load = [], None, None
@@ -110,7 +122,8 @@ def view(
             scene = _scene(run_dir)
     from reachbot.replay.viewer import PortBusy, Replay
 
-    replay = Replay(scene, port=port, runs=runs, current=current, load=load)
+    replay = Replay(scene, port=port, runs=runs, current=current, load=load,
+                    load_scale=load_scale)
     try:
         try:
             replay.start()
@@ -139,6 +152,8 @@ def export_html(
     output: Path = typer.Option(..., "--output", "-o", help="The HTML file to write."),
     fps: float = typer.Option(20.0, "--fps", help="Frames kept per simulated second."),
     run: str = typer.Option(None, "--run", help=_RUN_HELP),
+    load_scale: str = typer.Option("run", "--load-scale", help=_SCALE_HELP + " The page "
+                                   "offers the other too."),
 ):
     """Write one self-contained HTML file that replays a run offline (open replay.html#t=120
     for a paused view at 120 s)."""
@@ -148,6 +163,7 @@ def export_html(
 
     if not (fps > 0 and fps <= 1000):
         fail(f"--fps: must be in (0, 1000] (got {fps})")
+    _load_scale(load_scale)
     try:
         check_file(output, "--output", signature=SIGNATURE)  # before reading anything
     except OutputError as exc:
@@ -156,7 +172,7 @@ def export_html(
     study = _study(run_dir, run, required=True)
     scene = study[0] if study is not None else _scene(run_dir)
     try:
-        info = write(scene, output, fps=fps)
+        info = write(scene, output, fps=fps, load_scale=load_scale)
     except (OutputError, InputError) as exc:
         fail(str(exc))
     err_console().print(f"wrote {literal(output)}: {info['bytes'] / 1e6:.2f} MB, "
@@ -172,6 +188,7 @@ def animate(
     color: str = typer.Option("load", "--color", help="Booms coloured by load or fos."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     run: str = typer.Option(None, "--run", help=_RUN_HELP),
+    load_scale: str = typer.Option("run", "--load-scale", help=_SCALE_HELP),
 ):
     """Render a video of a run: H.264 MP4 (ffmpeg from imageio-ffmpeg) or GIF."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -181,6 +198,7 @@ def animate(
 
     if color not in ("load", "fos"):
         fail(f"--color: must be load or fos (got {color!r})")
+    _load_scale(load_scale)
     if not (0 < fps <= 240):
         fail(f"--fps: must be in (0, 240] (got {fps})")
     try:
@@ -197,6 +215,7 @@ def animate(
                       disable=quiet, transient=True) as bar:
             task = bar.add_task("frames", total=total)
             info = write_video(scene, output, fps=fps, speed=speed, mode=color,
+                               load_scale=load_scale,
                                progress=lambda done, n: bar.update(task, completed=done))
     except (OutputError, InputError) as exc:
         fail(str(exc))

@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 from reachbot.replay import style
-from reachbot.replay.scene import Scene, decimated_rows
+from reachbot.replay.scene import LABEL_AT, Scene, decimated_rows
 
 #: Frames per simulated second kept in the HTML file.
 DEFAULT_FPS = 20.0
@@ -113,26 +113,44 @@ def mesh_payload(vertices, faces, max_faces: int = MAX_HTML_FACES) -> dict:
             "faces": base64.b64encode(np.asarray(f, "<u4").tobytes()).decode("ascii")}
 
 
-def _camera(scene: Scene, lo, hi) -> dict:
-    """The page's first camera: over the plane (a planar run), or orbiting the body of a 3D
-    run; ``pitch`` (rad above the horizon) within ``pitch_range``; ``dist`` m."""
-    if scene.dimension == 2:
-        dist = min(max(hi[0] - lo[0], hi[1] - lo[1]) * 0.55 + 2, 7.0)
-        return {"yaw": -math.pi / 2, "pitch": 0.95, "dist": float(dist),
-                "pitch_range": [0.1, 1.55]}
-    reach = max(hi[1] - lo[1], hi[2] - lo[2], 1.0)
-    return {"yaw": -math.pi / 2 + 0.35, "pitch": 0.42,
-            "dist": float(min(max(1.25 * reach + 1.5, 3.0), 80.0)), "pitch_range": [-1.5, 1.5]}
+#: Half the smaller side of the page's view over its focal length: the tangent of the view's
+#: half-angle along its smaller side (the page's ``focal()``).
+HALF_VIEW = 0.3
+#: The share of :data:`HALF_VIEW` the first view fills with the robot (room for the labels,
+#: the colour bar and the timeline bar).
+FILL = 0.72
 
 
-def payload(scene: Scene) -> dict:
-    """The data the page draws: static geometry, the mesh (if any) and quantised channels."""
+def _camera(scene: Scene) -> dict:
+    """The page's first camera: orbiting the body at frame 0 from
+    :data:`~reachbot.replay.scene.DEFAULT_VIEW` (``yaw``, ``pitch`` rad, ``pitch`` within
+    ``pitch_range``), at the distance ``dist`` (m) that shows the body, the shoulders and every
+    boom tip of frame 0 (:func:`~reachbot.replay.scene.fit_distance`); ``half_view`` is
+    :data:`HALF_VIEW`."""
+    from reachbot.replay.scene import DEFAULT_VIEW, fit_distance
+
+    yaw, pitch = DEFAULT_VIEW[scene.dimension]
+    dist = fit_distance(scene.robot_points(0), scene.body[0, :3], yaw, pitch,
+                        FILL * HALF_VIEW)
+    return {"yaw": yaw, "pitch": pitch, "dist": float(min(dist, 200.0)),
+            "half_view": HALF_VIEW,
+            "pitch_range": [0.1, 1.55] if scene.dimension == 2 else [-1.5, 1.5]}
+
+
+def payload(scene: Scene, full: Scene | None = None, load_scale: str = "run") -> dict:
+    """The data the page draws: static geometry, the mesh (if any), quantised channels and
+    the colour scales (of the whole run ``full``, default ``scene``; the load's first scale
+    ``load_scale``, ``run`` or ``limit``, :func:`reachbot.replay.style.color_scale`)."""
+    full = scene if full is None else full
     lo, hi = scene.bounds()
     effort = np.where(np.isfinite(scene.effort), scene.effort, 0.0)
+    scales = {basis: style.color_scale(full, "load", basis).as_dict()
+              for basis in style.LOAD_SCALES}
+    scales["fos"] = style.color_scale(full, "fos").as_dict()
     return {
         "dimension": scene.dimension, "name": scene.name, "kind": scene.kind,
         "status": scene.status, "message": scene.message, "body_size": list(scene.body_size),
-        "n_booms": scene.n_booms, "force_limit": scene.force_limit,
+        "n_booms": scene.n_booms, "force_limit": scene.force_limit, "label_at": LABEL_AT,
         "effort": effort.tolist(), "shoulders": scene.shoulders.tolist(),
         "fos_logged": bool(scene.fos_logged), "fos_cap": FOS_CAP,
         "walls": scene.walls.tolist(),
@@ -141,7 +159,8 @@ def payload(scene: Scene) -> dict:
         "nominal": scene.nominal.tolist(),
         "waypoints": [{k: w.get(k) for k in ("number", "kind", "boom", "anchor", "target",
                                              "start")} for w in scene.waypoints],
-        "bounds": [lo.tolist(), hi.tolist()], "camera": _camera(scene, lo, hi),
+        "bounds": [lo.tolist(), hi.tolist()], "camera": _camera(scene),
+        "scales": scales, "load_scale": load_scale, "anchor_numbers": scene.kind == "plan",
         "n": scene.n_frames, "mesh": mesh_payload(scene.vertices, scene.faces),
         "colors": {k: style.hex_color(getattr(style, k)) for k in _COLORS},
         "boom_colors": list(style.boom_identity_colors(scene.n_booms)),
@@ -171,20 +190,26 @@ def fill(template: str, **slots) -> str:
     return _SLOT.sub(lambda m: filled.get(m.group(1), m.group(0)), template)
 
 
-def render_html(scene: Scene, fps: float = DEFAULT_FPS) -> str:
+def render_html(scene: Scene, fps: float = DEFAULT_FPS, load_scale: str = "run") -> str:
     """The whole HTML file of a scene (decimated to ``fps`` frames per simulated second; a plan
-    keeps all its stances)."""
+    keeps all its stances); the load colours first scaled by ``load_scale`` (``run``: the
+    run's largest ``|tension|``, ``limit``: the force limit; the page offers both)."""
+    if load_scale not in style.LOAD_SCALES:
+        raise ValueError(f"load_scale must be one of {style.LOAD_SCALES} (got {load_scale!r})")
     small = scene if scene.kind == "plan" else scene.decimate(fps)
     import reachbot
 
     return fill(_TEMPLATE, SIGNATURE=("code", f"{SIGNATURE} {reachbot.__version__}"),
-                TITLE=("text", scene.name), DATA=("json", payload(small)),
+                TITLE=("text", scene.name),
+                DATA=("json", payload(small, full=scene, load_scale=load_scale)),
                 SCRIPT=("code", _JS))
 
 
-def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output") -> dict:
+def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--output",
+                load_scale: str = "run") -> dict:
     """Write the replay of ``scene`` to ``path`` atomically (see :mod:`reachbot.outputs`: an
-    existing file is replaced only if reachbot wrote it).
+    existing file is replaced only if reachbot wrote it); ``load_scale`` as
+    :func:`render_html`.
 
     Returns
     -------
@@ -194,7 +219,7 @@ def export_html(scene: Scene, path, fps: float = DEFAULT_FPS, field: str = "--ou
     from reachbot.outputs import write_file
 
     started = time.perf_counter()
-    text = render_html(scene, fps)
+    text = render_html(scene, fps, load_scale)
     full = write_file(path, text, field=field, signature=SIGNATURE)
     frames = (scene.n_frames if scene.kind == "plan"
               else len(decimated_rows(scene.t, fps, scene.waypoint)))
@@ -221,8 +246,15 @@ th:first-child,td:first-child{text-align:left}
 .meter{display:inline-block;width:48px;height:8px;background:#e5e5e5;position:relative}
 .meter i{position:absolute;left:0;top:0;bottom:0;background:#555}
 h1{font-size:15px;margin:0 0 6px}.k{color:#666}
+#colorbar{position:absolute;left:10px;top:10px;width:230px;padding:6px 8px;font-size:12px;
+background:rgba(255,255,255,.85);border:1px solid #ccc;pointer-events:none}
+#cb-grad{height:12px;margin:3px 0 1px;border:1px solid #999}
+#cb-ticks{position:relative;height:15px}#cb-ticks span{position:absolute;white-space:nowrap}
+#cb-title{font-weight:bold}#cb-note{color:#555}
 </style></head><body>
 <div id="wrap"><div id="view"><canvas id="cv"></canvas>
+<div id="colorbar"><div id="cb-title"></div><div id="cb-grad"></div><div id="cb-ticks"></div>
+<div id="cb-note"></div></div>
 <div id="bar"><button id="play">play</button>
 <input id="slider" type="range" min="0" max="0" value="0" step="1">
 <span id="clock">0.0 s</span>
@@ -234,9 +266,13 @@ h1{font-size:15px;margin:0 0 6px}.k{color:#666}
 <p><label>booms coloured by <select id="mode"><option value="load">load</option>
 <option value="fos">factor of safety</option></select></label>
 <label><input id="follow" type="checkbox" checked> follow</label></p>
+<p><label>load scale <select id="scale"><option value="run">this run's largest load</option>
+<option value="limit">force limit</option></select></label>
+<label><input id="anchor-numbers" type="checkbox"> anchor numbers</label></p>
 <div id="panel"></div>
 <p class="k">drag: orbit; shift-drag: pan; wheel: zoom. Tension blue, compression red.
-Grippers: filled closed, hollow open, ringed in the boom's colour. Dashed: nominal path; solid:
+Numbers: booms (from 0, in the order of [[robot.booms]], in their colours) and, with anchor
+numbers, anchors (the indices start.grasp takes). Grippers: filled closed, hollow open, ringed in the boom's colour. Dashed: nominal path; solid:
 actual path.</p>
 </div></div>
 <script id="scene-data" type="application/json">__DATA__</script>
@@ -255,6 +291,7 @@ playBtn.addEventListener("click", () => { if (!playing && frame >= N - 1) setFra
 wpSel.addEventListener("change", () => { const w = S.waypoints.find(q => q.number === parseInt(wpSel.value, 10));
   if (w) { const i = Array.prototype.findIndex.call(D.waypoint, v => Math.round(v) === w.number); if (i >= 0) setFrame(i); } });
 modeSel.addEventListener("change", draw); follow.addEventListener("change", draw);
+scaleSel.addEventListener("change", draw); anchorBox.addEventListener("change", draw);
 let last = null;
 function tick(now){
   if (playing) {
@@ -317,6 +354,8 @@ const slider = document.getElementById("slider"), clock = document.getElementByI
 const playBtn = document.getElementById("play"), speedSel = document.getElementById("speed");
 const wpSel = document.getElementById("wp"), modeSel = document.getElementById("mode");
 const follow = document.getElementById("follow"), panel = document.getElementById("panel");
+const scaleSel = document.getElementById("scale"), anchorBox = document.getElementById("anchor-numbers");
+scaleSel.value = S.load_scale; anchorBox.checked = S.anchor_numbers;
 if (!S.fos_logged) {  // an older run, or a plan: no factors of safety to colour by
   while (modeSel.options.length > 1) modeSel.remove(1);
   modeSel.title = "this log holds no factors of safety";
@@ -340,9 +379,11 @@ let frame = 0, playing = false, simTime = T[0], W = 1, H = 1, drawnFaces = 0;
 function hexRgb(h){ return [parseInt(h.slice(1,3),16), parseInt(h.slice(3,5),16), parseInt(h.slice(5,7),16)]; }
 function mix(a, b, s){ return [0,1,2].map(i => Math.round(a[i] + (b[i] - a[i]) * s)); }
 function rgb(c){ return "rgb(" + c[0] + "," + c[1] + "," + c[2] + ")"; }
-function loadColor(t){
+function scale(){ return modeSel.value === "fos" && S.fos_logged ? S.scales.fos : S.scales[scaleSel.value]; }
+function loadColor(t, full){
   if (!isFinite(t)) return hexRgb(C.UNLOADED);
-  const s = Math.sqrt(Math.min(Math.abs(t) / Math.max(S.force_limit, 1e-12), 1));
+  if (full === undefined) full = S.scales[scaleSel.value].scale;
+  const s = Math.sqrt(Math.min(Math.abs(t) / Math.max(full, 1e-12), 1));
   return mix(hexRgb(C.UNLOADED), hexRgb(t >= 0 ? C.TENSION : C.COMPRESSION), s);
 }
 function fosColor(f){
@@ -369,7 +410,7 @@ function basis(){
   return {eye, f, r, u};
 }
 let B = basis();
-function focal(){ return 0.9 * Math.min(W, H) / Math.tan(0.5); }
+function focal(){ return 0.5 * Math.min(W, H) / S.camera.half_view; }
 function project(x, y, z){
   const d = [x - B.eye[0], y - B.eye[1], z - B.eye[2]];
   const zc = d[0] * B.f[0] + d[1] * B.f[1] + d[2] * B.f[2];
@@ -480,6 +521,29 @@ function drawBody(k, R){
     ctx.strokeStyle = C.BODY_EDGE; ctx.lineWidth = 1.2; ctx.stroke();
   }
 }
+// the colour bar: what the boom colours measure, in which unit, over which range
+let shownBar = null;
+function colorBar(){
+  const sc = scale();
+  if (sc === shownBar) return; shownBar = sc;
+  const lo = sc.range[0], hi = sc.range[1];
+  document.getElementById("cb-title").textContent = "boom colour: " + sc.title;
+  document.getElementById("cb-grad").style.background = "linear-gradient(to right, " + sc.stops.map(s => s[1] + " " + (100 * (s[0] - lo) / (hi - lo)).toFixed(2) + "%").join(", ") + ")";
+  const ticks = document.getElementById("cb-ticks"); ticks.textContent = "";
+  for (const [v, text] of sc.ticks) {
+    const e = document.createElement("span"), f = (v - lo) / (hi - lo);
+    e.textContent = text; e.dataset.value = String(v);
+    e.style.left = (100 * f).toFixed(2) + "%"; e.style.transform = "translateX(" + (-100 * f).toFixed(0) + "%)";
+    ticks.appendChild(e);
+  }
+  document.getElementById("cb-note").textContent = sc.note;
+}
+let boomLabels = [], anchorLabels = [];
+function label(text, x, y, color, size){
+  ctx.font = "bold " + size + "px system-ui, sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "middle";
+  ctx.lineWidth = 3.5; ctx.strokeStyle = "rgba(255,255,255,0.9)"; ctx.strokeText(text, x, y);
+  ctx.fillStyle = color; ctx.fillText(text, x, y);
+}
 const trailIdx = []; { const step = Math.max(1, Math.floor(N / 3000)); for (let i = 0; i < N; i += step) trailIdx.push(i); }
 function draw(){
   const k = frame;
@@ -489,9 +553,10 @@ function draw(){
   ctx.fillStyle = C.BACKGROUND; ctx.fillRect(0, 0, W, H);
   if (PLANE) drawFloor();
   drawTerrain();
+  const facing = [];
   S.anchors.forEach((a, j) => {  // the anchors on the faces drawn
     const n = S.anchor_normals[j];
-    if ((B.eye[0] - a[0]) * n[0] + (B.eye[1] - a[1]) * n[1] + (B.eye[2] - a[2]) * n[2] > 0) dot(a[0], a[1], a[2], PLANE ? 0.04 : 0.03, C.ANCHOR);
+    if ((B.eye[0] - a[0]) * n[0] + (B.eye[1] - a[1]) * n[1] + (B.eye[2] - a[2]) * n[2] > 0) { dot(a[0], a[1], a[2], PLANE ? 0.04 : 0.03, C.ANCHOR); facing.push(j); }
   });
   path(S.nominal, C.NOMINAL, 2, [8, 5]);
   const trail = [];
@@ -514,6 +579,20 @@ function draw(){
     const closed = D["att" + i][k] > 0.5;
     dot(D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], D["tip" + i + "_z"][k], 0.06, closed ? C.GRIP_CLOSED : C.GRIP_OPEN, S.boom_colors[i], 3);
   }
+  anchorLabels = [];  // each anchor's index in world.anchors (what start.grasp names), beside it
+  if (anchorBox.checked) for (const j of facing) {
+    const a = S.anchors[j], p = project(a[0], a[1], a[2]);
+    if (!p) continue;
+    label(String(j), p[0] + 9, p[1] - 9, C.ANCHOR, 12); anchorLabels.push({text: String(j), index: j, x: p[0], y: p[1]});
+  }
+  boomLabels = [];  // each boom's number on the boom, LABEL_AT of the way out
+  for (let i = 0; i < NB; i++) {
+    const s = toWorld(k, R, S.shoulders[i]), t = [D["tip" + i + "_x"][k], D["tip" + i + "_y"][k], D["tip" + i + "_z"][k]];
+    const q = [0, 1, 2].map(j => s[j] + S.label_at * (t[j] - s[j])), p = q.every(isFinite) ? project(q[0], q[1], q[2]) : null;
+    if (!p) continue;
+    label(String(i), p[0], p[1], S.boom_colors[i], 14); boomLabels.push({text: String(i), boom: i, x: p[0], y: p[1]});
+  }
+  colorBar();
   panelUpdate(k);
 }
 function fmt(v, d){ return isFinite(v) ? v.toFixed(d) : "-"; }
@@ -586,6 +665,8 @@ window.replay = {
   boomColor(i){ return boomColor(i, frame); },
   fos(i){ return S.fos_logged ? D["fos" + i][frame] : null; },
   get drawnFaces(){ return drawnFaces; }, faces: NF, dimension: S.dimension, booms: NB,
+  get boomLabels(){ return boomLabels; }, get anchorLabels(){ return anchorLabels; },
+  get size(){ return [W, H]; }, get scale(){ return scale(); },
   loadColor, fosColor, ready: true
 };
 })();

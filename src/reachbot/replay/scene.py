@@ -67,6 +67,14 @@ MAX_ROWS = 2_000_000
 STAGES = ("body", "end_effector")
 #: Thickness a planar body is drawn with where it is drawn as a box (the live viewer), m.
 PLANAR_THICKNESS = 0.06
+#: Where along each boom its number is drawn: this fraction of the way from the shoulder to the
+#: tip.
+LABEL_AT = 0.6
+#: The first camera of the perspective replays (the viewer, the HTML page) per dimension: yaw
+#: (rad, about world z, of the direction from the body to the eye, 0 along +x) and pitch (rad
+#: above the horizon). The plane is seen from behind (-y) and above, a 3D run a little from the
+#: side.
+DEFAULT_VIEW = {2: (-math.pi / 2, 0.95), 3: (-math.pi / 2 + 0.35, 0.42)}
 #: Most times the tolerant reader leaves out an unknown key of a run folder's scenario.
 MAX_UNKNOWN_KEYS = 64
 
@@ -255,6 +263,18 @@ class Scene:
         :meth:`box_corners`, counter-clockwise from above), shape (4, 3)."""
         return self.box_corners(k)[list(BOX_FACES[5])]
 
+    def boom_label_points(self, k: int) -> np.ndarray:
+        """Where each boom's number is drawn at frame ``k``: the point :data:`LABEL_AT` of the
+        way from its shoulder to its tip, world frame, m, shape (n, 3)."""
+        base = self.base_points(k)
+        return base + LABEL_AT * (self.tips[k] - base)
+
+    def robot_points(self, k: int) -> np.ndarray:
+        """The points a view of the robot at frame ``k`` must show: the body box's corners,
+        the shoulders and the boom tips (finite ones), world frame, m, shape (P, 3)."""
+        p = np.concatenate([self.box_corners(k), self.base_points(k), self.tips[k]])
+        return p[np.all(np.isfinite(p), axis=1)]
+
     def least_fos(self) -> np.ndarray:
         """The least factor of safety over the booms, per frame (inf: unloaded; NaN: not
         logged)."""
@@ -303,6 +323,38 @@ class Scene:
         lo = np.maximum(far.min(axis=0) - margin, near.min(axis=0) - 1.5)
         hi = np.minimum(far.max(axis=0) + margin, near.max(axis=0) + 1.5)
         return lo, hi
+
+
+def orbit_basis(yaw: float, pitch: float):
+    """The unit vectors of a camera orbiting a centre, z up: ``forward`` (from the eye to the
+    centre), ``right`` and ``up`` (of the image), each shape (3,); the eye is at ``centre -
+    dist * forward`` (the HTML page's camera, and the viewer's first one)."""
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    forward = -np.array([cp * math.cos(yaw), cp * math.sin(yaw), sp])
+    right = np.array([forward[1], -forward[0], 0.0])
+    right /= max(float(np.linalg.norm(right)), 1e-300)
+    up = np.cross(right, forward)
+    return forward, right, up
+
+
+def fit_distance(points, centre, yaw: float, pitch: float, tan_half: float,
+                 least: float = 0.5) -> float:
+    """The distance of an orbiting perspective camera (:func:`orbit_basis`) from ``centre``
+    at which every point lies within ``tan_half`` of the view axis, horizontally and
+    vertically (a square view of half-angle ``atan(tan_half)``; at least ``least`` m).
+
+    A point ``d`` from the centre is at depth ``d . forward + dist`` and image offsets
+    ``d . right`` and ``d . up``: it is in view when both offsets are at most ``tan_half``
+    times its depth, so ``dist >= |d . right| / tan_half - d . forward`` (and the same with
+    ``up``).
+    """
+    forward, right, up = orbit_basis(yaw, pitch)
+    d = np.asarray(points, float).reshape(-1, 3) - np.asarray(centre, float)
+    d = d[np.all(np.isfinite(d), axis=1)]
+    if not len(d):
+        return float(least)
+    need = np.maximum(np.abs(d @ right), np.abs(d @ up)) / tan_half - d @ forward
+    return float(max(need.max(), least - (d @ forward).min(), least))
 
 
 #: The 8 corners of a unit box (half-sizes 1) and its 6 faces, each wound counter-clockwise
@@ -828,6 +880,6 @@ def load_scene(source) -> Scene:
     return _run_scene(path, _scenario_of(sc_path, tolerant=True))
 
 
-__all__ = ["BOX_CORNERS", "BOX_FACES", "POSE_COLUMNS", "Scene", "decimated_rows", "find_runs",
-           "is_run_folder", "load_scene", "planar_heading", "read_scenario",
+__all__ = ["BOX_CORNERS", "BOX_FACES", "DEFAULT_VIEW", "LABEL_AT", "POSE_COLUMNS", "Scene", "decimated_rows", "find_runs",
+           "fit_distance", "is_run_folder", "load_scene", "orbit_basis", "planar_heading", "read_scenario",
            "resolve_source", "simplify_mesh", "yaw_quaternions"]

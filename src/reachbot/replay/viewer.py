@@ -14,8 +14,14 @@ the body box at its attitude, each boom from its shoulder (marked in the boom's 
 to its tip coloured by its load
 (tension blue, compression red, intensity by load) or by its factor of safety, the grippers
 (dark: closed, white: open), the nominal path through the waypoints' body targets, the actual
-path, and the active body and tip targets. Controls: a timeline slider, play / pause, playback
-speed, jump to a waypoint, colouring, and a panel with time, waypoint, stage, body position, the
+path, and the active body and tip targets; each boom's number (from 0, the order of
+``[[robot.booms]]``) on the boom and, in a planned scenario (or when asked), each anchor's
+index in ``world.anchors`` beside it (the numbers ``start.grasp`` takes); a colour bar that says
+what the boom colours measure, in which unit and over which range (:func:`colorbar_html`; the
+load by default scaled to the run's largest ``|tension|``, or to the force limit). The first
+camera looks at the body of the first frame from :data:`~reachbot.replay.scene.DEFAULT_VIEW`,
+at the distance that shows the body and every boom tip (:func:`first_camera`). Controls: a timeline slider, play / pause, playback
+speed, jump to a waypoint, colouring, load scale, anchor numbers, and a panel with time, waypoint, stage, body position, the
 least factor of safety and, per boom, the joint efforts against their own limits, the grip, the
 tension, the factor of safety and the grip margin (:func:`panel_markdown`). A log without
 factors of safety (an older run) says so, and offers colouring by load only.
@@ -57,6 +63,44 @@ SPEEDS = ("1", "2", "5", "10", "20", "50", "100")
 MAX_VIEW_FACES = 100_000
 #: Terrain opacity (its colour is :data:`reachbot.replay.style.TERRAIN`).
 TERRAIN_OPACITY = 0.45
+#: The first camera's vertical field of view, rad, and the share of it the robot fills.
+VIEW_FOV = math.radians(50.0)
+VIEW_FILL = 0.7
+
+
+def first_camera(scene: Scene) -> dict:
+    """The viewer's first camera: ``look_at`` the body at frame 0, from
+    :data:`~reachbot.replay.scene.DEFAULT_VIEW`, at the distance where the body, the shoulders
+    and every boom tip of frame 0 fill :data:`VIEW_FILL` of the vertical field of view
+    ``fov`` (rad) or less (:func:`~reachbot.replay.scene.fit_distance`; a view at least as
+    wide as it is high shows them all); ``position`` and ``up`` (z), world frame, m."""
+    from reachbot.replay.scene import DEFAULT_VIEW, fit_distance, orbit_basis
+
+    yaw, pitch = DEFAULT_VIEW[scene.dimension]
+    centre = scene.body[0, :3].astype(float)
+    dist = fit_distance(scene.robot_points(0), centre, yaw, pitch,
+                        VIEW_FILL * math.tan(VIEW_FOV / 2))
+    forward, _, _ = orbit_basis(yaw, pitch)
+    return {"look_at": tuple(float(v) for v in centre),
+            "position": tuple(float(v) for v in centre - dist * forward),
+            "up": (0.0, 0.0, 1.0), "fov": VIEW_FOV}
+
+
+def colorbar_html(scale) -> str:
+    """The colour bar of a :class:`~reachbot.replay.style.ColorScale` as HTML (the viewer's
+    panel): the quantity and its unit, a gradient over its range, the ends and the scale."""
+    import html
+
+    lo, hi = scale.range
+    stops = ", ".join(f"{c} {100 * (v - lo) / (hi - lo):.1f}%" for v, c in scale.stops())
+    ticks = scale.ticks()
+    return ('<div class="reachbot-colorbar" style="font-size:12px;margin:2px 0">'
+            f'<b>boom colour: {html.escape(scale.title)}</b>'
+            f'<div style="height:12px;border:1px solid #999;margin:3px 0;'
+            f'background:linear-gradient(to right, {stops})"></div>'
+            '<div style="display:flex;justify-content:space-between">'
+            + "".join(f"<span>{html.escape(text)}</span>" for _, text in ticks)
+            + f'</div><div style="color:#555">{html.escape(scale.note)}</div></div>')
 
 
 class PortBusy(OSError):
@@ -155,11 +199,16 @@ class Replay:
     """A viser server showing one scene (start with :meth:`start`, stop with :meth:`stop`)."""
 
     def __init__(self, scene: Scene, port: int = DEFAULT_PORT, host: str = HOST,
-                 runs=None, current: str | None = None, load=None):
+                 runs=None, current: str | None = None, load=None, load_scale: str = "run"):
         """``runs``: ``(label, path)`` of the run folders to pick from (a folder of runs), with
         ``current`` the label of ``scene``; ``load(path)`` gives the scene of a picked run
         (default :func:`~reachbot.replay.scene.load_scene`; a study's runs are simulated again,
-        :func:`reachbot.replay.study.study_scene`)."""
+        :func:`reachbot.replay.study.study_scene`); ``load_scale`` the first scale of the load
+        colours (``run``: the run's largest ``|tension|``; ``limit``: the force limit)."""
+        if load_scale not in style.LOAD_SCALES:
+            raise ValueError(f"load_scale must be one of {style.LOAD_SCALES} "
+                             f"(got {load_scale!r})")
+        self.load_scale = load_scale
         self.port, self.host = port, host
         self.server = None
         self.runs = list(runs or [])
@@ -177,6 +226,15 @@ class Replay:
         self.frame = -1
         self._sim_time = float(self.scene.t[0])
         self._least = self.scene.least_fos()
+        # the scales of the whole run (its largest load, not the decimated frames' largest)
+        self.scales = {b: style.color_scale(scene, "load", b) for b in style.LOAD_SCALES}
+        self.scales["fos"] = style.color_scale(scene, "fos")
+
+    def color_scale(self):
+        """The :class:`~reachbot.replay.style.ColorScale` of the booms as now chosen."""
+        if self.g_mode.value == "fos":
+            return self.scales["fos"]
+        return self.scales[self.g_scale.value]
 
     def switch(self, label: str) -> bool:
         """Show the run ``label`` of :attr:`runs` instead; ``False`` (and a note in the panel)
@@ -243,14 +301,11 @@ class Replay:
         sc, s = self.scene, self.server.scene
         s.set_up_direction("+z")
         lo, hi = sc.bounds()
-        x0, y0, z0 = (float(v) for v in sc.body[0, :3])
-        self.server.initial_camera.look_at = (x0, y0, z0)
-        if sc.dimension == 2:  # over the plane, behind the robot
-            self.server.initial_camera.position = (x0, y0 - 1.5, 2.2)
-        else:
-            reach = float(max(hi[1] - lo[1], hi[2] - lo[2]))
-            self.server.initial_camera.position = (x0, y0 - 0.8 * reach, z0 + 0.4 * reach)
-        self.server.initial_camera.up_direction = (0.0, 0.0, 1.0)
+        cam = first_camera(sc)
+        self.server.initial_camera.fov = cam["fov"]
+        self.server.initial_camera.look_at = cam["look_at"]
+        self.server.initial_camera.position = cam["position"]
+        self.server.initial_camera.up_direction = cam["up"]
         if sc.dimension == 2:
             s.add_grid("/floor", width=float(hi[0] - lo[0]), height=float(hi[1] - lo[1]),
                        position=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2, -0.002),
@@ -296,6 +351,13 @@ class Replay:
         self.h_shoulders = [s.add_icosphere(f"/robot/shoulder{i}", radius=0.03,
                                             color=style.hex_rgb(c), subdivisions=1)
                             for i, c in enumerate(style.boom_identity_colors(n))]
+        # the numbers: each boom's on the boom, each anchor's (its index) beside it
+        self.h_boom_labels = [s.add_label(f"/robot/label{i}", str(i), anchor="center-center",
+                                          font_screen_scale=1.3) for i in range(n)]
+        self.h_anchor_labels = [s.add_label(f"/anchor_labels/{j}", str(j),
+                                            position=tuple(float(v) for v in a),
+                                            anchor="bottom-left", visible=False)
+                                for j, a in enumerate(sc.anchors)]
         self.h_ref = s.add_icosphere("/targets/body", radius=0.04, color=style.TARGET,
                                      subdivisions=1)
         self.h_ee_ref = s.add_icosphere("/targets/tip", radius=0.07, color=style.TARGET,
@@ -327,7 +389,12 @@ class Replay:
         # a log without factors of safety (a plan, an older run): by load only
         modes = ("load", "fos") if sc.fos_logged else ("load",)
         self.g_mode = g.add_dropdown("booms coloured by", modes, initial_value="load")
+        self.g_scale = g.add_dropdown("load scale", style.LOAD_SCALES,
+                                      initial_value=self.load_scale)
+        self.g_anchors = g.add_checkbox("anchor numbers", initial_value=sc.kind == "plan")
+        self.g_bar = g.add_html(colorbar_html(self.color_scale()))
         self.g_panel = g.add_markdown("")
+        self._anchor_numbers()
 
         @self.g_time.on_update
         def _(_event) -> None:
@@ -352,8 +419,18 @@ class Replay:
                     self.seek(w["start"])
 
         @self.g_mode.on_update
+        @self.g_scale.on_update
         def _(_event) -> None:
+            self.g_bar.content = colorbar_html(self.color_scale())
             self.show(self.frame, force=True)
+
+        @self.g_anchors.on_update
+        def _(_event) -> None:
+            self._anchor_numbers()
+
+    def _anchor_numbers(self) -> None:
+        for h in self.h_anchor_labels:
+            h.visible = bool(self.g_anchors.value)
 
     _setting = False
 
@@ -379,13 +456,17 @@ class Replay:
             self.h_body.wxyz = tuple(float(v) for v in pose[3:7] / np.linalg.norm(pose[3:7]))
             base = sc.base_points(k)
             mode = self.g_mode.value
+            full = self.scales[self.g_scale.value].scale
+            labels = sc.boom_label_points(k)
             n = sc.n_booms
             pts = np.zeros((n, 2, 3), np.float32)
             cols = np.zeros((n, 2, 3), np.uint8)
             for i in range(n):
                 pts[i, 0] = base[i]
                 pts[i, 1] = sc.tips[k, i]
-                cols[i] = style.boom_color(sc, k, i, mode)
+                cols[i] = style.boom_color(sc, k, i, mode, full)
+                if np.all(np.isfinite(labels[i])):
+                    self.h_boom_labels[i].position = tuple(float(v) for v in labels[i])
                 grip = self.h_grips[i]
                 grip.position = tuple(float(v) for v in sc.tips[k, i])
                 grip.color = style.GRIP_CLOSED if sc.attached[k, i] else style.GRIP_OPEN
@@ -527,5 +608,5 @@ def _pct(v: float, limit: float) -> str:
     return f"{100 * abs(v) / limit:.0f}%"
 
 
-__all__ = ["DEFAULT_PORT", "HOST", "PortBusy", "Replay", "check_port", "least_fos_text",
-           "panel_markdown"]
+__all__ = ["DEFAULT_PORT", "HOST", "PortBusy", "Replay", "check_port", "colorbar_html",
+           "first_camera", "least_fos_text", "panel_markdown"]
