@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import re
 import socket
 import subprocess
 import sys
 from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
 
 DATA = Path(__file__).parents[1] / "data"
 
@@ -27,3 +32,33 @@ def cli_run(folder: Path, scenario) -> Path:
     proc = reachbot("run", scenario, "--out", folder, "--no-figures", "--quiet")
     assert proc.returncode == 0, proc.stderr
     return folder
+
+
+def largest_load(run) -> float:
+    """The largest |tension| of any boom at any logged row, from trajectory.parquet."""
+    table = pq.read_table(run / "trajectory.parquet")
+    cols = [c for c in table.column_names if re.fullmatch(r"tension\d+", c)]
+    assert cols
+    return max(float(np.nanmax(np.abs(table.column(c).to_numpy()))) for c in cols)
+
+
+def force_limit(run) -> float:
+    from reachbot.scenario.loader import load_scenario
+
+    robot = load_scenario(run / "scenario.toml").robot
+    booms = getattr(robot, "booms", None) or []
+    if booms and hasattr(booms[0], "effort"):  # 3D: each boom's (azimuth, elevation, force)
+        return max(float(b.effort[2]) for b in booms)
+    return float(robot.prismatic_force_limit)
+
+
+def page_data(path) -> dict:
+    text = path.read_text()
+    m = re.search(r'<script id="scene-data" type="application/json">(.*?)</script>', text, re.S)
+    return json.loads(m.group(1))
+
+
+def point_segment(p, a, b) -> float:
+    ab = b - a
+    s = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-300), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + s * ab)))

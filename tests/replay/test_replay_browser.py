@@ -122,7 +122,7 @@ def test_html_replay_offline(browser, short_run, tmp_path):
     from reachbot.replay import style
 
     for tension in (-7.0, -2.0, -0.1, 0.0, 0.3, 2.5, 5.0, float("nan")):
-        js = pg.page.evaluate(f"window.replay.loadColor({tension if tension == tension else 'NaN'})")
+        js = pg.page.evaluate(f"window.replay.loadColor({tension if tension == tension else 'NaN'}, 5)")
         assert tuple(js) == style.load_color(tension, 5.0), tension
     for fos in (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 99.0):
         assert tuple(pg.page.evaluate(f"window.replay.fosColor({fos})")) == style.fos_color(fos)
@@ -314,4 +314,95 @@ def test_html_six_booms(browser, six_run, tmp_path):
         patch = img[int(y) - 12:int(y) + 13, int(x) - 12:int(x) + 13]
         near = np.abs(patch - np.array(style.hex_rgb(color))).max(axis=2) <= 40
         assert near.sum() >= 8, f"boom {i}'s colour not at its tip"
+    assert pg.errors == []
+
+
+# --- the colour bar, the numbers and the first view, in the page ------------------------------
+
+def _open(browser, path, fragment=""):
+    pg = Page(browser)
+    pg.page.goto(path.as_uri() + fragment)
+    pg.page.wait_for_function("window.replay && window.replay.ready")
+    return pg
+
+
+def _ticks(pg):
+    return pg.page.locator("#cb-ticks span").all_inner_texts()
+
+
+@pytest.mark.parametrize("which", ["short_run", "module3_run"])
+def test_html_colour_bar_numbers_and_first_view(browser, which, request, tmp_path):
+    """The page's colour bar gives the quantity, its unit and the run's largest load (read here
+    from trajectory.parquet), or the limit when asked; each boom's number is drawn on its boom
+    in its colour; the first view holds every shoulder and boom tip of frame 0."""
+    from replay_helpers import force_limit, largest_load, point_segment
+
+    from reachbot.replay import style
+
+    run = request.getfixturevalue(which)
+    out = tmp_path / "replay.html"
+    assert reachbot("export-html", run, "-o", out).returncode == 0
+    peak, limit = largest_load(run), force_limit(run)
+    pg = _open(browser, out)
+    assert pg.page.evaluate("window.replay.frame") == 0
+    w, h = pg.page.evaluate("window.replay.size")
+    pts = pg.page.evaluate("window.replay.tips().concat(window.replay.shoulders())"
+                           ".map(p => window.replay.project(...p))")
+    for x, y in pts:
+        assert 0 <= x <= w and 0 <= y <= h, (x, y, w, h)
+    assert "axial load (N)" in pg.page.locator("#cb-title").inner_text()
+    assert _ticks(pg) == [f"{-peak:.3g}", "0", f"+{peak:.3g}"]
+    assert f"{peak:.3g} N" in pg.page.locator("#cb-note").inner_text()
+    img = pg.shot(str(tmp_path / "labels.png"))
+    labels = pg.page.evaluate("window.replay.boomLabels")
+    shoulders = pg.page.evaluate("window.replay.shoulders().map(p => window.replay.project(...p))")
+    tips = pg.page.evaluate("window.replay.tips().map(p => window.replay.project(...p))")
+    colors = style.boom_identity_colors(len(tips))
+    assert [lb["text"] for lb in labels] == [str(i) for i in range(len(tips))]
+    for i, lb in enumerate(labels):
+        p = np.array([lb["x"], lb["y"]])
+        assert point_segment(p, np.array(shoulders[i]), np.array(tips[i])) < 1.0, i
+        patch = img[int(p[1]) - 8:int(p[1]) + 9, int(p[0]) - 8:int(p[0]) + 9]
+        ink = np.abs(patch - np.array(style.hex_rgb(colors[i]))).max(axis=2) <= 40
+        assert ink.sum() >= 6, f"boom {i}'s number not drawn in its colour"
+    # the limit, chosen in the page (as --load-scale limit chooses it first)
+    pg.page.select_option("#scale", "limit")
+    assert _ticks(pg) == [f"{-limit:.3g}", "0", f"+{limit:.3g}"]
+    assert "force limit" in pg.page.locator("#cb-note").inner_text()
+    pg.page.select_option("#mode", "fos")
+    assert "factor of safety" in pg.page.locator("#cb-title").inner_text()
+    assert _ticks(pg)[0].startswith("1") and _ticks(pg)[-1].startswith("4")
+    assert pg.errors == []
+    assert reachbot("export-html", run, "-o", out, "--load-scale", "limit").returncode == 0
+    pg = _open(browser, out)
+    assert _ticks(pg) == [f"{-limit:.3g}", "0", f"+{limit:.3g}"]
+    assert pg.page.locator("#scale").input_value() == "limit"
+
+
+@pytest.mark.parametrize("source", ["short.toml", "module"])
+def test_html_preview_numbers_the_anchors(browser, source, tmp_path):
+    """A planned scenario's page numbers each anchor it draws by its index in the scenario's
+    world.anchors (the numbers start.grasp takes), beside that anchor."""
+    from replay_helpers import DATA
+
+    from reachbot.scenario.loader import load_scenario
+
+    src = DATA / source if source.endswith(".toml") else source
+    anchors = np.array(load_scenario(src).world.anchors, float)
+    out = tmp_path / "plan.html"
+    assert reachbot("export-html", src, "-o", out).returncode == 0
+    pg = _open(browser, out)
+    labels = pg.page.evaluate("window.replay.anchorLabels")
+    assert len(labels) >= min(len(anchors), 4)
+    if anchors.shape[1] == 2:  # the plane: every anchor is seen
+        assert sorted(lb["index"] for lb in labels) == list(range(len(anchors)))
+    for lb in labels:
+        j = lb["index"]
+        assert lb["text"] == str(j)
+        a = list(anchors[j]) + [0.0] * (3 - anchors.shape[1])
+        x, y = pg.page.evaluate(f"window.replay.project({a[0]}, {a[1]}, {a[2]})")
+        assert abs(x - lb["x"]) < 1e-6 and abs(y - lb["y"]) < 1e-6
+    # the numbers can be hidden
+    pg.page.uncheck("#anchor-numbers")
+    assert pg.page.evaluate("window.replay.anchorLabels") == []
     assert pg.errors == []

@@ -6,48 +6,16 @@ frame. Each expected value is computed here from the run folder's own files."""
 
 from __future__ import annotations
 
-import json
 import math
-import re
 import tomllib
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
-from replay_helpers import DATA, free_port, reachbot
+from replay_helpers import DATA, force_limit, free_port, largest_load, page_data, point_segment
+from replay_helpers import reachbot
 
 from reachbot.replay import style
 from reachbot.replay.scene import load_scene
-
-
-def largest_load(run) -> float:
-    """The largest |tension| of any boom at any logged row, from trajectory.parquet."""
-    table = pq.read_table(run / "trajectory.parquet")
-    cols = [c for c in table.column_names if re.fullmatch(r"tension\d+", c)]
-    assert cols
-    return max(float(np.nanmax(np.abs(table.column(c).to_numpy()))) for c in cols)
-
-
-def force_limit(run) -> float:
-    from reachbot.scenario.loader import load_scenario
-
-    robot = load_scenario(run / "scenario.toml").robot
-    booms = getattr(robot, "booms", None) or []
-    if booms and hasattr(booms[0], "effort"):  # 3D: each boom's (azimuth, elevation, force)
-        return max(float(b.effort[2]) for b in booms)
-    return float(robot.prismatic_force_limit)
-
-
-def page_data(path) -> dict:
-    text = path.read_text()
-    m = re.search(r'<script id="scene-data" type="application/json">(.*?)</script>', text, re.S)
-    return json.loads(m.group(1))
-
-
-def point_segment(p, a, b) -> float:
-    ab = b - a
-    s = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-300), 0.0, 1.0)
-    return float(np.linalg.norm(p - (a + s * ab)))
 
 
 # --- the load scale: the run's by default, the limit by choice -----------------------------------

@@ -96,7 +96,7 @@ def view(
     _load_scale(load_scale)
     from reachbot.replay.scene import find_runs, is_run_folder, resolve_source
 
-    runs, current, load = [], None, None
+    runs, current = [], None
     study = _study(run_dir, run, required=False)
     if study is not None:  # a study: pick a run in the page, each simulated again when picked
         from reachbot.replay.study import study_scene
@@ -109,6 +109,7 @@ def view(
         def load(r):
             return study_scene(study_path, r, base)
     else:
+        load = None
         try:
             path = resolve_source(run_dir)
         except InputError as exc:

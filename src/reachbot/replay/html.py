@@ -13,9 +13,14 @@ is left out and the robot is seen inside), or, in the plane, a floor grid and th
 vertical strips; the anchors, the body (a box at its attitude, the planar body a plate), the
 booms from their shoulders to their tips coloured by load or by factor of safety, the grippers
 (filled closed, hollow open, ringed in the boom's own colour as the figures draw it), the paths
-and targets. The panel shows per boom the joint efforts against their limits, the grip, the
-tension, the factor of safety and the grip margin, and the least factor of safety; a run whose
-log holds no factors of safety says so (and offers no colouring by them).
+and targets; each boom's number on it (:data:`~reachbot.replay.scene.LABEL_AT` of the way out)
+and, in a planned scenario or when asked, each anchor's index in ``world.anchors``; a colour
+bar (:class:`reachbot.replay.style.ColorScale`: the quantity, its unit, its range and the load
+scale, the run's largest ``|tension|`` or the force limit, switched in the page). The first
+camera looks at the body of frame 0 at the distance that shows its shoulders and boom tips
+(:func:`_camera`). The panel shows per boom the joint efforts against their limits, the grip,
+the tension, the factor of safety and the grip margin, and the least factor of safety; a run
+whose log holds no factors of safety says so (and offers no colouring by them).
 
 Size: the scene is decimated in time to :data:`DEFAULT_FPS` frames per simulated second (the
 last logged row at or before each instant, every waypoint's first row kept), and every per-frame
@@ -31,7 +36,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import math
 import re
 import time
 

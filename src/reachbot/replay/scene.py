@@ -639,7 +639,6 @@ def read_scenario(path: Path, tolerant: bool = False):
     from reachbot.errors import FieldError
     from reachbot.scenario.loader import _field_path, _reason, check_data, load_data
     from reachbot.scenario.schema import Scenario
-    from reachbot.scenario.dimension import dimension_of
     from reachbot.scenario.spatial import Scenario3D
 
     def bad(where, reason):
@@ -880,6 +879,7 @@ def load_scene(source) -> Scene:
     return _run_scene(path, _scenario_of(sc_path, tolerant=True))
 
 
-__all__ = ["BOX_CORNERS", "BOX_FACES", "DEFAULT_VIEW", "LABEL_AT", "POSE_COLUMNS", "Scene", "decimated_rows", "find_runs",
-           "fit_distance", "is_run_folder", "load_scene", "orbit_basis", "planar_heading", "read_scenario",
-           "resolve_source", "simplify_mesh", "yaw_quaternions"]
+__all__ = ["BOX_CORNERS", "BOX_FACES", "DEFAULT_VIEW", "LABEL_AT", "POSE_COLUMNS", "Scene",
+           "decimated_rows", "find_runs", "fit_distance", "is_run_folder", "load_scene",
+           "orbit_basis", "planar_heading", "read_scenario", "resolve_source", "simplify_mesh",
+           "yaw_quaternions"]

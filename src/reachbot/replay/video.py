@@ -2,11 +2,13 @@
 
 Frames are drawn with Pillow straight from the :class:`~reachbot.replay.scene.Scene` (the same
 one the viewer and the HTML file draw) by one :class:`FrameRenderer` for both dimensions: a
-fixed orthographic view (a planar run from above, a 3D run from an elevation and azimuth), the
-walls or the terrain, anchors, nominal (dashed) and actual paths, the body, the booms coloured by
-load (tension blue, compression red) or factor of safety, the grippers (filled: closed, hollow:
-open, ringed in the boom's own colour), the active targets and a line of text (time, waypoint,
-stage, least factor of safety, or that the log holds none). Each frame is drawn at twice its
+orthographic view (a planar run from above, a 3D run from an elevation and azimuth) that
+follows the body at the scale that holds the robot of every frame, the walls or the terrain,
+anchors (numbered in a planned scenario), nominal (dashed) and actual paths, the body, the booms
+coloured by load (tension blue, compression red; full colour at the run's largest load or the
+force limit) or factor of safety, each boom's number, the grippers (filled: closed, hollow:
+open, ringed in the boom's own colour), the active targets, a line of text (time, waypoint,
+stage, least factor of safety, or that the log holds none) and the colour bar. Each frame is drawn at twice its
 size and halved (anti-aliasing).
 
 Timing: frame ``j`` shows the simulated instant ``t0 + j * speed / fps``; a video of a run of
