@@ -10,7 +10,7 @@ import re
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from replay_helpers import DATA, free_port, reachbot
+from replay_helpers import DATA, free_port, largest_load, reachbot
 
 from reachbot.errors import InputError
 from reachbot.replay import html as H
@@ -155,7 +155,7 @@ def test_simplify_mesh_keeps_shape_and_winding():
 
 # --- the viewer, the HTML file, the video -----------------------------------------------------
 
-def test_3d_viewer_state(scene3):
+def test_3d_viewer_state(scene3, module3_run):
     from reachbot.replay.viewer import Replay, panel_markdown
 
     from reachbot.replay import style
@@ -189,7 +189,8 @@ def test_3d_viewer_state(scene3):
         assert len(replay.h_grips) == 4 and replay.g_mode.options == ("load", "fos")
         assert np.asarray(replay.h_terrain.faces).shape == (5194, 3)
         by_load = np.asarray(replay.h_booms.colors)[:, 0].tolist()
-        assert by_load == [list(style.load_color(float(sc.tension[k, i]), sc.force_limit))
+        peak = largest_load(module3_run)  # full colour at the run's largest load
+        assert by_load == [list(style.load_color(float(sc.tension[k, i]), peak))
                            for i in range(4)]
         replay.g_mode.value = "fos"  # coloured by factor of safety
         by_fos = np.asarray(replay.h_booms.colors)[:, 0].tolist()
