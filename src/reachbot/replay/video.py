@@ -49,7 +49,7 @@ VIEW3 = (25.0, -60.0)
 #: Most terrain faces drawn in a 3D video (a finer mesh is simplified).
 MAX_VIDEO_FACES = 30_000
 #: Heights of the caption band at the top and of the colour bar band at the bottom, pixels.
-TOP, BAR = 40, 60
+TOP, BAR = 40, 80
 #: The share of the window (between the bands) the robot's largest extent fills.
 FILL = 0.9
 #: Most pixels of the background drawn once (at twice the frame size): a larger region is
@@ -242,7 +242,7 @@ class FrameRenderer:
             d.line([(x, y1), (x, y1 + 3 * _SS)], fill=(60, 60, 60), width=_SS)
             a = "la" if j == 0 else "ra" if j == len(ticks) - 1 else "ma"
             d.text((x, y1 + 4 * _SS), text, fill=(30, 30, 30), font=self.small, anchor=a)
-        d.text((x1, 4 * _SS), sc.note, fill=(90, 90, 90), font=self.small, anchor="ra")
+        d.text((x0, y1 + 20 * _SS), sc.note, fill=(90, 90, 90), font=self.small)
         return img
 
     def px(self, x, y, z=0.0):
