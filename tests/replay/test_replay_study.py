@@ -120,3 +120,33 @@ def test_run_option_on_the_command_line(study, tmp_path):
     assert (tmp_path / "x.html").stat().st_size > 10_000
     proc = cli("export-html", SHORT, "-o", tmp_path / "y.html", "--run", run.run_id)
     assert proc.returncode == 2 and "only for a study folder" in proc.stderr
+
+
+def _one_error_line(proc) -> str:
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    return lines[0]
+
+
+def test_campaign_manifest_is_read_within_the_bounds(study, tmp_path):
+    """campaign.json is read as every file of a run folder: the study's own manifest fits the
+    1 MiB bound with room to spare; one larger than it (valid JSON), one with NaN and one
+    nested past the limit are refused with one line (exit 2), not parsed."""
+    from reachbot.scenario.limits import MAX_FILE_BYTES
+
+    assert (study / "campaign.json").stat().st_size < MAX_FILE_BYTES / 50
+    rid = study_runs(study)[0].run_id[:12]
+    manifest = json.loads((study / "campaign.json").read_text())
+    cases = {"big": dict(manifest, padding="x" * (MAX_FILE_BYTES + 1)),
+             "nan": '{"base_scenario": NaN}', "deep": "[" * 5000 + "]" * 5000}
+    for name, content in cases.items():
+        folder = tmp_path / name
+        shutil.copytree(study, folder)
+        text = content if isinstance(content, str) else json.dumps(content)
+        (folder / "campaign.json").write_text(text)
+        line = _one_error_line(cli("export-html", folder, "--run", rid, "-o",
+                                   tmp_path / f"{name}.html"))
+        assert "campaign" in line, line
+        assert {"big": "limit", "nan": "NaN", "deep": "nested"}[name] in line, line
+        assert not (tmp_path / f"{name}.html").exists()

@@ -9,9 +9,17 @@ simulated again when it is picked: base scenario + the row's overrides
 for a short scenario) into a temporary run folder read back by
 :func:`~reachbot.replay.scene.load_scene`, so the scene is exactly that of a run folder.
 
+``campaign.json`` and each run's overrides are read as the files of a run folder are
+(:func:`reachbot.scenario.loader.read_text` and :func:`~reachbot.scenario.loader.parse_json`: a
+regular file of at most 1 MiB opened without blocking, JSON without NaN or infinity, integers
+within 64 bits, nesting within the scenario limit). The manifests reachbot writes are some 8 kB;
+a base scenario at every size limit of the schema (1,000 waypoints, anchors with strengths and
+walls, 16 booms) some 0.7 MB.
+
 Every problem is an :class:`~reachbot.errors.InputError` with a one-line reason: a study folder
-written by an older version (no base scenario), an unknown or ambiguous run id, a run whose
-overrides did not give a valid scenario.
+written by an older version (no base scenario), a ``campaign.json`` that is missing, special,
+too large or not bounded JSON, an unknown or ambiguous run id, a run whose overrides did not
+give a valid scenario.
 """
 
 from __future__ import annotations
@@ -84,6 +92,10 @@ def _sort_key(run: StudyRun):
     return (tuple(key), run.run_id)
 
 
+def _refuse(_field, reason):
+    return InputError("STUDY", reason)
+
+
 def study_runs(folder) -> list[StudyRun]:
     """The runs of a study folder, ordered by their parameters.
 
@@ -93,6 +105,7 @@ def study_runs(folder) -> list[StudyRun]:
         If the folder holds no readable run.
     """
     from reachbot.campaign.engine import RunStore
+    from reachbot.scenario.loader import parse_json
 
     folder = Path(folder)
     table = RunStore(folder).read()
@@ -104,8 +117,10 @@ def study_runs(folder) -> list[StudyRun]:
     for i, rid in enumerate(data["run_id"]):
         params = {c[len("param."):]: data[c][i] for c in names}
         try:
-            overrides = json.loads(data["overrides"][i]) if "overrides" in data else {}
-        except (TypeError, ValueError):
+            cell = data["overrides"][i] if "overrides" in data else "{}"
+            overrides = parse_json(cell, "", _refuse, "overrides") if isinstance(cell, str) \
+                else None
+        except InputError:
             overrides = None
         ok = bool(data["ok"][i]) if "ok" in data else False
         status = str(data["status"][i]) if "status" in data else "unknown"
@@ -136,11 +151,12 @@ def base_scenario(folder, runs: list[StudyRun] | None = None):
     from reachbot.scenario.dimension import dimension_of
     from reachbot.scenario.spatial import Scenario3D
 
+    from reachbot.scenario.loader import parse_json, read_text
+
     folder = Path(folder)
-    try:
-        manifest = json.loads((folder / MANIFEST).read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError("STUDY", f"{folder / MANIFEST} cannot be read ({exc})") from None
+    path = folder / MANIFEST
+    manifest = parse_json(read_text(path, "campaign manifest", _refuse), f" in {path}", _refuse,
+                          "campaign manifest")
     base = manifest.get(BASE_KEY) if isinstance(manifest, dict) else None
     if not isinstance(base, dict):
         runs = study_runs(folder) if runs is None else runs
