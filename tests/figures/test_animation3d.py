@@ -3,7 +3,10 @@ reachbot.figures.animation3d.scene3)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 from PIL import Image
 
 from reachbot.figures.animation import MAX_FRAMES, save_animation
@@ -58,3 +61,68 @@ def test_spatial_save_writes_the_gif(result3, tmp_path):
     out = result3.save(tmp_path / "run", figures=False, animate="gif")
     with Image.open(out / "animation.gif") as im:
         assert im.n_frames > 1
+
+
+def _numbers_on_booms(fig, numbers, booms, nb):
+    """Each number's text is its boom's index, in its boom's colour, and its place on the
+    picture (display pixels, projected as the axes draws) lies on its boom's drawn line, away
+    from both ends."""
+    from reachbot.palette import boom_color
+
+    fig.canvas.draw()
+    assert [t.get_text() for t in numbers] == [str(i) for i in range(nb)]
+    for i, (text, line) in enumerate(zip(numbers, booms)):
+        assert text.get_color() == boom_color(i)
+        if hasattr(line, "get_data_3d"):
+            c = _projected(line.axes, [text.get_position_3d()])[0]
+            a, b = _projected(line.axes, np.column_stack(line.get_data_3d()))[:2]
+        else:
+            c = line.axes.transData.transform([text.get_position()])[0]
+            a, b = line.axes.transData.transform(np.column_stack(line.get_data()))[:2]
+        s = np.clip(np.dot(c - a, b - a) / np.dot(b - a, b - a), 0, 1)
+        assert np.linalg.norm(c - (a + s * (b - a))) < 1.0, i  # pixels
+        assert 0.2 < s < 0.8, i
+
+
+def _projected(ax, points):
+    from mpl_toolkits.mplot3d import proj3d
+
+    p = np.asarray(points, float)
+    px, py, _ = proj3d.proj_transform(p[:, 0], p[:, 1], p[:, 2], ax.get_proj())
+    return ax.transData.transform(np.column_stack([px, py]))
+
+
+def test_gif_numbers_each_boom_on_it(result3):
+    """The 3D GIF's scene: each boom's number on its boom, in its colour."""
+    from reachbot.figures.animation import stride
+    from reachbot.figures.animation3d import scene3
+
+    n = len(result3.data["t"])
+    fig, title, moving, draw, keys = scene3(result3, stride(n, 2000), 80)
+    nb = result3.scenario.n_booms
+    fig.canvas.draw()  # the projection the frames are drawn with (write_blitted_gif's first draw)
+    draw(n // 2)
+    numbers = [a for a in moving if hasattr(a, "get_text")]
+    _numbers_on_booms(fig, numbers, moving[2:2 + nb], nb)  # after the trail and the box
+
+
+@pytest.fixture(scope="module")
+def short_result():
+    """The planar short traversal of the tests' data (tests/data/short.toml)."""
+    import reachbot
+
+    res = reachbot.simulate(reachbot.load_scenario(
+        str(Path(__file__).parents[1] / "data" / "short.toml")))
+    assert res.ok, res.message
+    return res
+
+
+def test_planar_gif_numbers_each_boom_on_it(short_result):
+    from reachbot.figures.animation import _scene2, stride
+
+    n = len(short_result.data["t"])
+    fig, title, moving, draw, keys = _scene2(short_result, stride(n, 2000), 80, 6.4)
+    draw(n // 2)
+    numbers = [a for a in moving if hasattr(a, "get_text")]
+    nb = short_result.scenario.n_booms
+    _numbers_on_booms(fig, numbers, moving[2:2 + nb], nb)  # after the trail and the body

@@ -163,15 +163,47 @@ def _scene2(result, idx: np.ndarray, dpi: float, width: float):
     (trail,) = ax.plot([], [], color=BODY_DARK, linewidth=1.0, zorder=4, animated=True)
     robot = RobotArtist(ax, *sc.robot.body_size, zorder=6,
                         shoulders=None if sc.robot.booms is None else sc.robot.shoulders())
+    numbers = boom_numbers(ax, sc.n_booms)
     title = ax.set_title(" ", fontsize=8.5)
 
     def draw(r: int) -> None:
         k = int(np.searchsorted(idx, r, side="right"))
         trail.set_data(np.append(body_path[:k, 0], data["body_x"][r]),
                        np.append(body_path[:k, 1], data["body_y"][r]))
-        robot.update(*robot_state(data, r))
+        pose, tips, attached = robot_state(data, r)
+        robot.update(pose, tips, attached)
+        place_numbers(numbers, robot.shoulders(pose), tips)
 
-    return fig, title, [trail, *robot.artists()], draw, ()
+    return fig, title, [trail, *robot.artists(), *numbers], draw, ()
+
+
+def boom_numbers(ax, n: int) -> list:
+    """Each boom's number (from 0, the order of ``[[robot.booms]]`` and of the summaries) as a
+    text artist in the boom's colour with a white halo, in a 2D or a 3D axes; placed by
+    :func:`place_numbers`."""
+    from reachbot.figures.overview import _HALO
+
+    three_d = hasattr(ax, "get_zlim")
+    out = []
+    for i in range(n):
+        at = (0.0, 0.0, 0.0) if three_d else (0.0, 0.0)
+        out.append(ax.text(*at, str(i), color=boom_color(i), fontsize=7.5, fontweight="bold",
+                           ha="center", va="center", path_effects=_HALO, zorder=8))
+    return out
+
+
+def place_numbers(numbers, base, tips) -> None:
+    """Put each boom's number :data:`reachbot.replay.scene.LABEL_AT` of the way from its
+    shoulder ``base`` to its tip ``tips`` (m, shapes (n, 2) or (n, 3)), as the replays do."""
+    from reachbot.replay.scene import LABEL_AT
+
+    base, tips = np.asarray(base, float), np.asarray(tips, float)
+    at = base + LABEL_AT * (tips - base)
+    for text, p in zip(numbers, at):
+        if p.shape[0] == 3:
+            text.set_position_3d(tuple(p))
+        else:
+            text.set_position(tuple(p))
 
 
 def write_blitted_gif(fig, moving, update, rows, path: Path, fps: int, keys=()) -> None:

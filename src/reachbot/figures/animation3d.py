@@ -5,8 +5,8 @@ the robot moving over the terrain, its path drawn behind it.
 convention, as the 3D :func:`reachbot.figures.overview.plot_overview`), the terrain faint (the
 faces about the robot, simplified to at most :data:`MAX_FACES`), the anchors and the nominal
 body path once, and returns the moving artists: the actual body path so far, the body box at
-its attitude, the booms from their shoulders to their tips and the grippers (filled: closed,
-hollow: open). The frames, the title and the GIF are :func:`save_animation`'s, the same in both
+its attitude, the booms from their shoulders to their tips, each boom's number on it and the
+grippers (filled: closed, hollow: open). The frames, the title and the GIF are :func:`save_animation`'s, the same in both
 dimensions.
 """
 
@@ -138,6 +138,9 @@ def scene3(result, idx: np.ndarray, dpi: float, size=ANIMATION_SIZE3, elev: floa
     ax.add_collection3d(box)
     booms = [ax.plot([], [], [], color=boom_color(i), lw=1.6)[0] for i in range(nb)]
     grips = [ax.plot([], [], [], "o", ms=4, mec="#222222", mew=0.8)[0] for i in range(nb)]
+    from reachbot.figures.animation import boom_numbers, place_numbers
+
+    numbers = boom_numbers(ax, nb)
     title = fig.suptitle(" ", fontsize=8.5, y=0.975)
 
     def draw(r: int) -> None:
@@ -153,10 +156,11 @@ def scene3(result, idx: np.ndarray, dpi: float, size=ANIMATION_SIZE3, elev: floa
             grips[i].set_data_3d([tips[r, i, 0]], [tips[r, i, 1]], [tips[r, i, 2]])
             grips[i].set_markerfacecolor("#222222" if data[f"attached{i}"][r] > 0.5
                                          else "white")
+        place_numbers(numbers, base, tips[r])
         box.do_3d_projection()
 
     keys = [BODY_COLOR, BODY_DARK, ANCHOR_COLOR, "#222222"] + [boom_color(i) for i in range(nb)]
-    return fig, title, [trail, box, *booms, *grips], draw, keys
+    return fig, title, [trail, box, *booms, *grips, *numbers], draw, keys
 
 
 __all__ = ["ANIMATION_SIZE3", "MAX_FACES", "scene3", "terrain_in_view", "view_box"]
