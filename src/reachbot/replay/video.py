@@ -54,7 +54,7 @@ TOP, BAR = 40, 80
 FILL = 0.9
 #: Most pixels of the background drawn once (at twice the frame size): a larger region is
 #: drawn at a smaller scale.
-MAX_BACKGROUND = 40_000_000
+MAX_BACKGROUND = 24_000_000
 
 
 def frame_times(scene: Scene, fps: float, speed: float) -> np.ndarray:
