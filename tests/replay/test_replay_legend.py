@@ -226,3 +226,41 @@ def test_html_first_camera_holds_every_tip(which, request):
     assert np.all(np.abs(d @ r) <= t * depth) and np.all(np.abs(d @ u) <= t * depth)
     # and it is framed on the robot: the tips fill a good part of the view
     assert np.max(np.maximum(np.abs(d @ r), np.abs(d @ u)) / depth) > 0.5 * t
+
+
+def test_preview_numbers_sampled_anchors_as_start_grasp_takes_them(tmp_path):
+    """Sampled anchors ([world.sample]) exist only once sampled: the preview numbers them, and
+    the anchor numbered start.grasp[i] is where the simulator puts boom i's tip at t = 0."""
+    import tomli_w
+
+    import reachbot
+    from reachbot.replay.video import FrameRenderer
+    from reachbot.replay.viewer import Replay
+    from reachbot.scenario.loader import load_data, load_scenario
+
+    data = load_data("module")
+    data["world"].pop("anchors")
+    data["world"].pop("strength", None)
+    data["world"]["sample"] = {"count": 40, "seed": 3}
+    data["start"]["grasp"] = "auto"
+    data["waypoint"] = [w for w in data["waypoint"] if "body" in w][:1]
+    data.setdefault("sim", {})["max_time"] = 0.05
+    path = tmp_path / "sampled.toml"
+    path.write_bytes(tomli_w.dumps(data).encode())
+    sc = load_scenario(path)
+    grasp = list(sc.start.grasp)
+    log = reachbot.simulate(sc).data
+    tips0 = np.array([[log[f"tip{i}_{a}"][0] for a in "xyz"] for i in range(len(grasp))])
+    replay = Replay(load_scene(path), port=free_port()).start()
+    try:
+        by_text = {h.text: np.array(h.position) for h in replay.h_anchor_labels}
+        assert len(by_text) == 40
+        for i, j in enumerate(grasp):
+            np.testing.assert_allclose(by_text[str(j)], tips0[i], atol=1e-6)
+    finally:
+        replay.stop()
+    r = FrameRenderer(load_scene(path), (320, 176))
+    drawn = {j: (x, y) for j, x, y in r.anchor_labels}
+    for i, j in enumerate(grasp):
+        if j in drawn:  # on a face the view sees
+            np.testing.assert_allclose(drawn[j], r.px(*tips0[i]), atol=1e-6)
