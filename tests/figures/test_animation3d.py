@@ -126,3 +126,28 @@ def test_planar_gif_numbers_each_boom_on_it(short_result):
     numbers = [a for a in moving if hasattr(a, "get_text")]
     nb = short_result.scenario.n_booms
     _numbers_on_booms(fig, numbers, moving[2:2 + nb], nb)  # after the trail and the body
+
+
+def test_planar_gif_is_framed_on_the_robot(tmp_path):
+    """The planar GIF holds every boom tip of every frame, and not an anchor 5 m beyond them
+    (the world is not framed, the robot is)."""
+    import tomllib
+
+    import tomli_w
+
+    import reachbot
+    from reachbot.figures.animation import _scene2, stride
+
+    data = tomllib.loads((Path(__file__).parents[1] / "data" / "short.toml").read_text())
+    data["world"]["anchors"].append([8.0, 4.0])
+    path = tmp_path / "far.toml"
+    path.write_bytes(tomli_w.dumps(data).encode())
+    res = reachbot.simulate(reachbot.load_scenario(str(path)))
+    d, n = res.data, len(res.data["t"])
+    fig, *_ = _scene2(res, stride(n, 2000), 80, 6.4)
+    ax = fig.axes[0]
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    for i in range(res.scenario.n_booms):
+        x, y = d[f"tip{i}_x"], d[f"tip{i}_y"]
+        assert np.all((x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)), i
+    assert x1 < 8.0 - 1.0

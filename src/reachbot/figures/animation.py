@@ -124,8 +124,9 @@ def save_animation(result, path: Path, *, frames: int = MAX_FRAMES, fps: int = F
 
 
 def _scene2(result, idx: np.ndarray, dpi: float, width: float):
-    """The planar scene of :func:`save_animation`: the background (walls, anchors, the nominal
-    body and end-effector paths) and the moving artists (the body path so far through the log
+    """The planar scene of :func:`save_animation`, framed on the robot (its body path, the
+    nominal path and its booms' tips over the run, 0.5 m around; anchors and walls beyond are
+    cut off): the background (walls, anchors, the nominal body and end-effector paths) and the moving artists (the body path so far through the log
     rows ``idx``, the planar robot). Returns the figure, the title, the moving artists, their
     ``draw(r)`` for a log row and the palette's key colours (none)."""
     sc, data, plan = result.scenario, result.data, result.plan
@@ -135,7 +136,8 @@ def _scene2(result, idx: np.ndarray, dpi: float, width: float):
     body_path = np.column_stack([data["body_x"][idx], data["body_y"][idx]])
     tips = [np.column_stack([data[f"tip{i}_x"][idx], data[f"tip{i}_y"][idx]])
             for i in range(sc.n_booms)]
-    lo, hi = _bounds([anchors, nominal_body, body_path, *tips], margin=0.5)
+    # framed on the robot: its path and its booms' tips over the run, not every anchor
+    lo, hi = _bounds([nominal_body, body_path, *tips], margin=0.5)
     left, right, bottom, top = 0.5, 0.1, 0.42, 0.28
     aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)
     figsize = (width, float(np.clip((width - left - right) * aspect + bottom + top, 1.5, 8.0)))
