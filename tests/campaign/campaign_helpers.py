@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from matplotlib.figure import Figure
+
 DATA = Path(__file__).parents[1] / "data"
 SHORT = DATA / "short.toml"
 #: A campaign of short runs that last long enough (about 0.2 s each) to be interrupted.
@@ -100,3 +102,16 @@ def unsafe_count(table, ids=None) -> int:
     rows = dict(zip(table.column("run_id").to_pylist(),
                     table.column("safety.unsafe").to_pylist()))
     return sum(bool(rows[rid]) for rid in (rows if ids is None else ids))
+
+
+def _says(ax):
+    return [t.get_text() for t in ax.texts if t.get_gid() == "empty"]
+
+
+def assert_no_empty_axes(fig: Figure):
+    """Every axes holds a drawn artist with data, or a text saying why not."""
+    for ax in fig.axes:
+        drawn = [ln for ln in ax.lines if len(ln.get_xdata())] + \
+            [c for c in ax.collections if len(c.get_offsets()) or c.get_paths()] + \
+            [p for p in ax.patches if p.get_height() > 0]
+        assert drawn or _says(ax), ax.get_xlabel() or ax.get_ylabel()

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from campaign_helpers import invoke, one_line_error
+from campaign_helpers import assert_no_empty_axes, invoke, one_line_error
 from cli_helpers import markdown_tables
 
 import reachbot
@@ -93,6 +93,8 @@ def test_noise_study_summary_and_figures_3d(noise3):
     assert [ax.get_ylabel() for ax in axes] == ["x error (m)", "y error (m)", "z error (m)",
                                                 "attitude error (rad)"]
     assert [c for c in axes[2].collections if c.get_gid() == "band"]
+    for f in noise3.figures().values():
+        assert_no_empty_axes(f)
 
 
 def test_model_error_study_3d(tmp_path, short3, client):

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from campaign_helpers import SHORT, unsafe_count
+from campaign_helpers import SHORT, assert_no_empty_axes, unsafe_count
 from cli_helpers import markdown_tables
 from matplotlib.figure import Figure
 from PIL import Image
@@ -75,6 +75,8 @@ def test_noise_figures(noise):
     figs = noise.figures()
     assert set(figs) == set(noise.FIGURES)
     assert all(isinstance(f, Figure) for f in figs.values())
+    for f in figs.values():
+        assert_no_empty_axes(f)
     ax = noise.plot().axes[0]
     assert [c for c in ax.collections if c.get_gid() == "band"]
     assert [ln for ln in ax.get_lines() if ln.get_gid() == "nominal"]
