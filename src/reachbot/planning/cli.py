@@ -25,10 +25,11 @@ def register(app) -> None:
     """Add the ``plan`` command to a typer application.
 
     ``reachbot plan [SCENARIO] --goal X,Y[,PHI] [-o planned.toml] [--objective moves|risk|time]
-    [--search auto|optimal|greedy] [--max-states N] [--time-limit S] [--figure plan.png] [--run]
-    [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and run); 1 no route (one line: the
-    goal refused before any search, or the farthest stance reached and what blocked it; nothing
-    written), the budget reached (one line; the best partial route reached written, marked
+    [--search auto|optimal|greedy] [--max-states N] [--time-limit S] [--min-fos F]
+    [--figure plan.png] [--run] [--out RUN_FOLDER] [--quiet]``. Exit status: 0 planned (and
+    run); 1 no route (one line: the goal refused before any search, the farthest stance reached
+    and what blocked it, or no route whose legs keep ``--min-fos`` when simulated closed-loop
+    with the scenario's distribution and the setting that gives one; nothing written), the budget reached (one line; the best partial route reached written, marked
     partial) or a planned run that failed; 2 bad input or a bad output place (checked before
     planning).
     """
@@ -70,6 +71,9 @@ def register(app) -> None:
         time_limit: Optional[str] = typer.Option(None, "--time-limit", help="Budget: most "
                                                  "seconds of search (default 45; compiling "
                                                  "the planner on its first run not counted)."),
+        min_fos: Optional[str] = typer.Option(None, "--min-fos", help="Least boom factor "
+                                              "of safety every leg must keep when simulated "
+                                              "closed-loop before it is used (default 1)."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
     ):
         """Plan stances and moves from the scenario's start to a goal."""
@@ -84,6 +88,7 @@ def register(app) -> None:
         if search not in SEARCHES:
             fail(f"--search: give one of {', '.join(SEARCHES)} (got {search!r})")
         states, seconds = _budget_options(max_states, time_limit, fail)
+        least_fos = _min_fos_option(min_fos, fail)
         try:
             if goal is None and scenario is not None:
                 fail("--goal: give the goal position X,Y or X,Y,PHI (X,Y,Z in 3D)")
@@ -123,7 +128,8 @@ def register(app) -> None:
 
                 result = plan(base, g if g is not None else (7.0, 2.0, 0.0), objective, search,
                               max_states=states, time_limit=seconds,
-                              progress=None if quiet else progress, on_compile=compiling)
+                              progress=None if quiet else progress, on_compile=compiling,
+                              min_fos=least_fos)
         except BudgetExceeded as exc:
             partial = getattr(exc, "result", None)
             if partial is None:
@@ -173,6 +179,7 @@ def register(app) -> None:
             from reachbot.figures.plan import save_plan_figure
 
             save_plan_figure(result, Path(folder) / "plan.png", field="--out", check=False)
+            result.compare_run(run_result)
             write_json(Path(folder) / "plan.json", result.facts())
         except OutputError as exc:
             fail(str(exc))
@@ -190,6 +197,24 @@ def register(app) -> None:
                 out.print(f"  remedy: {sf['remedy']}", markup=False, soft_wrap=True)
         if not run_result.ok:
             fail(run_result.message, code=1, prefix="run failed:")
+
+
+def _min_fos_option(text, fail) -> float:
+    """``--min-fos`` as a number (default :data:`reachbot.planning.result.MIN_FOS`); a bad
+    value fails with one line (exit 2)."""
+    import math
+
+    from reachbot.planning.result import MIN_FOS
+
+    if text is None:
+        return MIN_FOS
+    try:
+        value = float(text)
+    except ValueError:
+        fail(f"--min-fos: give a factor of safety >= 0 (got {text!r})")
+    if not (math.isfinite(value) and 0.0 <= value <= 1e6):
+        fail(f"--min-fos: give a factor of safety from 0 to 1e6 (got {text!r})")
+    return value
 
 
 def _budget_options(max_states, time_limit, fail):

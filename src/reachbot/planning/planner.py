@@ -79,6 +79,13 @@ MAX_HELD = 3_000_000
 RISK_UNIT = 1e-6               # nats: risk is compared in whole micro-nats
 GREEDY_STRIDE = 1.0            # m of anchor progress beyond reach worth one more greedy move
 CENTROID_STRIDE = 1.0          # m of the anchors' centroid's progress worth one more move
+#: Reason code of a leg refused by its closed-loop run (:mod:`reachbot.planning.closed_loop`)
+UNSAFE = 30
+UNSAFE_REASON = ("its closed-loop run fell below --min-fos or failed (timeout, joint or length "
+                 "range, divergence, lost grip)")
+#: Most searches of one :func:`plan_route` call with ``min_fos``: the first and the re-plans
+#: after the legs of a found route were simulated and some were dropped.
+MAX_SEARCHES = 20
 
 @dataclass(frozen=True)
 class TimeModel:
@@ -142,6 +149,29 @@ class NoRoute(Exception):
         self.message = message
         self.farthest = farthest
         self.expanded = expanded
+
+
+class UnsafeRoute(NoRoute):
+    """No route whose every leg keeps ``min_fos`` in its closed-loop run was found (the search
+    ran out of routes, or of :data:`MAX_SEARCHES`).
+
+    Attributes
+    ----------
+    checker : reachbot.planning.closed_loop.LegChecker
+        The legs simulated and rejected.
+    searches : int
+        Searches run.
+    exhausted : bool
+        True when the last search found no route at all (every route uses a rejected leg),
+        False when :data:`MAX_SEARCHES` was reached.
+    """
+
+    def __init__(self, message: str, farthest: dict, expanded: int, checker, searches: int,
+                 exhausted: bool):
+        super().__init__(message, farthest, expanded)
+        self.checker = checker
+        self.searches = searches
+        self.exhausted = exhausted
 
 
 class BudgetExceeded(NoRoute):
@@ -287,6 +317,20 @@ class Route:
         """Scenario waypoints (``[[waypoint]]`` tables): per move, a body move to its
         transition pose when that differs from the current pose, then the end-effector move;
         last, the body move to the goal."""
+        return [w for w, _ in self._waypoints(tolerance)]
+
+    def waypoint_legs(self, tolerance: float = 1e-9) -> list[tuple | None]:
+        """Per leg (:func:`route_legs`: each move with the body move before it, then the body
+        move to the goal), its first and last waypoint in :meth:`waypoints`, numbered from 1
+        (as the run's ``waypoint`` column); None for a leg with no waypoint (a goal already
+        reached)."""
+        legs = [[] for _ in range(len(self.moves) + 1)]
+        for k, (_, leg) in enumerate(self._waypoints(tolerance)):
+            legs[leg].append(k + 1)
+        return [(w[0], w[-1]) if w else None for w in legs]
+
+    def _waypoints(self, tolerance):
+        """:meth:`waypoints`, each with the index of its leg."""
         out = []
         pose = np.asarray(self.start_pose, float)
 
@@ -295,13 +339,13 @@ class Route:
                 return {"body": [float(v) for v in p[:3]], "attitude": [float(v) for v in p[3:]]}
             return {"body": [float(v) for v in p]}
 
-        for m in self.moves:
+        for k, m in enumerate(self.moves):
             if np.max(np.abs(m.pose - pose)) > tolerance:
-                out.append(body(m.pose))
+                out.append((body(m.pose), k))
                 pose = m.pose
-            out.append({"boom": int(m.boom), "anchor": int(m.anchor)})
+            out.append(({"boom": int(m.boom), "anchor": int(m.anchor)}, k))
         if np.max(np.abs(self.goal_pose - pose)) > tolerance or not out:
-            out.append(body(self.goal_pose))
+            out.append((body(self.goal_pose), len(self.moves)))
         return out
 
     def stances(self) -> list[dict]:
@@ -398,6 +442,9 @@ class StanceGraph:
         self._centroid: dict = {}   # stance -> distance of its anchors' centroid to the goal
         self.evaluated = 0
         self.need_risk = True       # the search clears it for objectives without risk
+        #: legs refused by their closed-loop run: ``(stance, pose, (boom, anchor))``, the goal
+        #: leg with ``None`` for the move (:func:`leg_key`)
+        self.rejected: set = set()
 
     def move(self, stance, boom, anchor):
         """The transition of boom ``boom`` of ``stance`` to ``anchor``: ``(pose, quality,
@@ -451,6 +498,8 @@ class StanceGraph:
         (``reason`` says why). ``time`` estimates the body leg and the end-effector move."""
         self.evaluated += 1
         new = stance[:boom] + (anchor,) + stance[boom + 1:]
+        if self.rejected and leg_key(stance, pose, boom, anchor) in self.rejected:
+            return new, None, 0.0, 0.0, 0.0, UNSAFE
         mp, quality, reason = self.move(stance, boom, anchor)
         if mp is None:
             return new, None, 0.0, 0.0, 0.0, reason
@@ -477,6 +526,8 @@ class StanceGraph:
         """The goal pose to end at from state ``(stance, pose)``: ``(goal_pose, quality,
         reason)`` (the best-quality clear one; ``goal_pose`` None and a reason when none is)."""
         key = (stance, tuple(pose))
+        if self.rejected and leg_key(stance, pose) in self.rejected:
+            return None, -1.0, UNSAFE
         hit = self._goal.get(key)
         if hit is not None:
             return hit
@@ -557,6 +608,13 @@ class StanceGraph:
             c = [sum_seq([xy[a][k] for a in stance]) / n for k in range(self.dim)]
             hit = self._centroid[stance] = distance(c, self.goal, self.dim)
         return hit
+
+
+def leg_key(stance, pose, boom=None, anchor=None) -> tuple:
+    """The key of a leg out of state ``(stance, pose)``: moving ``boom`` to ``anchor``, or the
+    body's move to the goal (``boom`` None)."""
+    return (tuple(int(a) for a in stance), tuple(float(v) for v in pose),
+            None if boom is None else (int(boom), int(anchor)))
 
 
 def _cost(objective, moves, time, risk):
@@ -895,7 +953,7 @@ def exhaustive(graph: StanceGraph, objective: str = "moves", max_states: int = 2
 
 def _no_route(graph, state, dist, expanded) -> NoRoute:
     stance, pose = state
-    reasons = graph.model.reasons
+    reasons = {**graph.model.reasons, UNSAFE: UNSAFE_REASON}
     _, _, goal_reason = graph.goal_reach(stance, pose)
     counts = graph.blocked.get(state, {})
     parts = [f"the goal from there: {reasons.get(goal_reason, 'blocked')}"]
@@ -918,6 +976,7 @@ SEARCHES = ("auto", "optimal", "greedy")
 
 def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode: str = "auto",
                weight: float = 1.0, budget: Budget | None = None, on_compile=None,
+               min_fos: float | None = None, max_searches: int = MAX_SEARCHES,
                **model_options) -> Route:
     """Plan a route for a scenario's robot from its start to ``goal``.
 
@@ -943,18 +1002,33 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     on_compile : callable, optional
         Called with no argument before the compiled checks are compiled, when numba's cache
         does not hold them yet (the first run after an install or an edit).
+    min_fos : float, optional
+        Check every leg of a found route closed-loop
+        (:class:`reachbot.planning.closed_loop.LegChecker`: the body leg and the end-effector
+        move simulated with the scenario's controller through :func:`reachbot.api.simulate`),
+        drop the legs whose run fails or whose least boom factor of safety falls below
+        ``min_fos`` and search again (lazy edge evaluation: the search prices legs with its
+        model, only the legs of found routes are simulated, each once), up to
+        ``max_searches`` searches. None: no closed-loop check.
+    max_searches : int
+        Most searches with ``min_fos`` (the first and the re-plans).
 
     Returns
     -------
     Route
         ``route.extra["prepare_seconds"]``: s spent loading (or compiling) the compiled checks
         and evaluating the start's first moves; ``route.extra["search_seconds"]``: s of search
-        after that.
+        (and closed-loop checks) after that. With ``min_fos``: ``route.extra["checks"]``, the
+        :class:`~reachbot.planning.closed_loop.LegCheck` of each leg (the moves', then the
+        goal's), ``route.extra["checker"]`` and ``route.extra["searches"]``.
 
     Raises
     ------
     NoRoute
         No route (also at once when :func:`goal_refusal` refuses the goal).
+    UnsafeRoute
+        With ``min_fos``: no route whose legs all keep it (every route left uses a rejected
+        leg, or ``max_searches`` were run).
     BudgetExceeded
         At the budget, with the best partial route reached.
     reachbot.errors.InputError
@@ -982,6 +1056,90 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
     prepare_seconds = time.perf_counter() - prepared
     budget = Budget() if budget is None else budget
     budget.started = budget._next = time.perf_counter()
+    if min_fos is None:
+        route = _search_mode(graph, objective, search_mode, weight, budget, model)
+    else:
+        route = _checked_search(scenario, graph, objective, search_mode, weight, budget, model,
+                                float(min_fos), int(max_searches))
+    route.extra["graph"] = graph
+    route.extra["prepare_seconds"] = prepare_seconds
+    route.extra["search_seconds"] = budget.elapsed()
+    return route
+
+
+def route_legs(route: Route) -> list[tuple]:
+    """The legs of a route, in order: ``(stance, pose, end, boom, anchor)``, the stance held
+    from ``pose`` (where it was taken) to ``end`` (the next move's transition pose), then the
+    move of ``boom`` to ``anchor``; the last leg ends at the goal pose with ``boom`` and
+    ``anchor`` None."""
+    legs = []
+    stance, pose = route.start_stance, route.start_pose
+    for m in route.moves:
+        legs.append((stance, pose, m.pose, m.boom, m.anchor))
+        stance, pose = m.stance, m.pose
+    legs.append((stance, pose, route.goal_pose, None, None))
+    return legs
+
+
+def _checked_search(scenario, graph, objective, search_mode, weight, budget, model, min_fos,
+                    max_searches) -> Route:
+    """:func:`_search_mode` with the legs of each found route checked closed-loop
+    (:class:`reachbot.planning.closed_loop.LegChecker`); failed legs are dropped from the
+    graph (:attr:`StanceGraph.rejected`) and the search runs again, up to ``max_searches``
+    times. The first leg simulation (which may compile the simulator's loop, first use only)
+    is not counted in the budget's time."""
+    from reachbot.planning.closed_loop import LegChecker
+
+    checker = LegChecker(scenario, min_fos)
+    searches = 0
+    while True:
+        searches += 1
+        try:
+            route = _search_mode(graph, objective, search_mode, weight, budget, model)
+        except BudgetExceeded:
+            raise
+        except NoRoute as exc:
+            if not graph.rejected:
+                raise
+            raise _unsafe(graph, checker, searches, True, exc) from None
+        first = checker.first_seconds is None
+        checks = []
+        for stance, pose, end, boom, anchor in route_legs(route):
+            check = checker.check(stance, pose, end, boom, anchor)
+            if first and checker.first_seconds is not None:
+                budget.started += checker.first_seconds      # compile time is not search time
+                first = False
+            checks.append(check)
+            if not check.passes(min_fos):
+                graph.rejected.add(leg_key(stance, pose, boom, anchor))
+        if all(c.passes(min_fos) for c in checks):
+            route.extra.update(checks=checks, checker=checker, searches=searches)
+            return route
+        if searches >= max_searches:
+            raise _unsafe(graph, checker, searches, False, None)
+
+
+def _unsafe(graph, checker, searches, exhausted, exc) -> "UnsafeRoute":
+    """:class:`UnsafeRoute`: one line that says no route keeps ``min_fos`` with the
+    scenario's distribution, what was simulated and the worst leg."""
+    worst = checker.worst
+    if worst is not None and worst.least_fos is not None and worst.reached:
+        why = f"the least factor of safety of a rejected leg {worst.least_fos:.2f}"
+    elif worst is not None:
+        why = f"a rejected leg {worst.message or worst.status}"
+    else:
+        why = "no leg passed"
+    how = ("every route left uses a rejected leg" if exhausted else
+           f"{searches} searches (the re-plan bound)")
+    msg = (f"no route keeps factor of safety >= {checker.min_fos:g} with distribution = "
+           f'"{checker.distribution}": {checker.summary()}, {how}; {why}')
+    farthest = exc.farthest if exc is not None else {}
+    expanded = exc.expanded if exc is not None else 0
+    return UnsafeRoute(msg, farthest, expanded, checker, searches, exhausted)
+
+
+def _search_mode(graph, objective, search_mode, weight, budget, model) -> Route:
+    """One search of ``graph`` in ``search_mode`` (:func:`plan_route`)."""
     if search_mode == "optimal":
         route = search(graph, objective, weight=weight, budget=budget)
         route.extra["optimal"] = weight == 1.0
@@ -1004,9 +1162,6 @@ def plan_route(scenario, goal, objective: str = "moves", model=None, search_mode
                 if better is not None:
                     route = better
                 route.extra["optimal"] = True
-    route.extra["graph"] = graph
-    route.extra["prepare_seconds"] = prepare_seconds
-    route.extra["search_seconds"] = budget.elapsed()
     return route
 
 
@@ -1089,6 +1244,6 @@ def check_goal(goal, field: str = "--goal", dim: int = 2) -> np.ndarray:
     return g
 
 
-__all__ = ["NoRoute", "BudgetExceeded", "Budget", "Route", "Move", "StanceGraph", "search",
+__all__ = ["NoRoute", "UnsafeRoute", "BudgetExceeded", "route_legs", "leg_key", "Budget", "Route", "Move", "StanceGraph", "search",
            "greedy_search", "plan_route", "goal_refusal", "check_goal", "OBJECTIVES",
            "ScenarioError"]

@@ -39,6 +39,7 @@ class PlanResult:
     objective: str
     seconds: float
     _stances: list | None = field(default=None, repr=False)
+    _run_legs: list | None = field(default=None, repr=False)
 
     @property
     def stances(self) -> list[dict]:
@@ -59,6 +60,81 @@ class PlanResult:
         if self._stances is None:
             self._stances = _stance_table(self.scenario, self.route)
         return self._stances
+
+    @property
+    def legs(self) -> list[dict]:
+        """The legs in order (:func:`reachbot.planning.planner.route_legs`: each end-effector
+        move with the body move before it, then the body move to the goal), the predicted and
+        the simulated figures side by side.
+
+        Per leg: ``leg`` (from 1), ``stance`` (held along it), ``boom`` and ``anchor`` (the
+        move; None for the last leg), ``waypoints`` (its first and last waypoint in the planned
+        scenario, from 1; None if it has none), ``predicted`` (``least_fos`` and
+        ``grip_probability`` of the stance, :attr:`stances`), ``checked`` (the planner's
+        closed-loop run of the leg alone, :meth:`reachbot.planning.closed_loop.LegCheck.facts`;
+        None without ``min_fos``) and, once :meth:`compare_run` was given the planned run,
+        ``run`` (``least_fos`` over the run's rows of the leg's waypoints, ``reached``: its
+        last waypoint was).
+        """
+        from reachbot.planning.planner import route_legs
+
+        checks = self.route.extra.get("checks")
+        ranges = self.route.waypoint_legs()
+        rows = []
+        for k, (leg, st) in enumerate(zip(route_legs(self.route), self.stances)):
+            stance, _, _, boom, anchor = leg
+            w = ranges[k]
+            row = {"leg": k + 1, "stance": [int(a) for a in stance],
+                   "boom": None if boom is None else int(boom),
+                   "anchor": None if anchor is None else int(anchor),
+                   "waypoints": None if w is None else [int(w[0]), int(w[1])],
+                   "predicted": {"least_fos": st["least_fos"],
+                                 "grip_probability": st["grip_probability"]},
+                   "checked": None if checks is None else checks[k].facts()}
+            if self._run_legs is not None:
+                row["run"] = self._run_legs[k]
+            rows.append(row)
+        return rows
+
+    def compare_run(self, run) -> list[dict]:
+        """Per leg, the planned run's figures (:attr:`legs`' ``run``): ``least_fos`` (the
+        least logged robot factor of safety over the rows tracking the leg's waypoints, None
+        where no boom was loaded or no row was logged) and ``reached`` (the run reached the
+        leg's last waypoint). Kept for :meth:`facts`.
+
+        Parameters
+        ----------
+        run : reachbot.api.SimulationResult
+            The run of :attr:`scenario`.
+        """
+        wp = np.asarray(run.data["waypoint"])
+        fos = np.asarray(run.data["fos"], float)
+        reached = int(run.metrics["totals"]["waypoints_reached"])
+        out = []
+        for w in self.route.waypoint_legs():
+            if w is None:
+                out.append({"least_fos": None, "reached": True})
+                continue
+            rows = (wp >= w[0]) & (wp <= w[1]) & np.isfinite(fos)
+            out.append({"least_fos": float(fos[rows].min()) if rows.any() else None,
+                        "reached": reached >= w[1]})
+        self._run_legs = out
+        return out
+
+    def closed_loop(self) -> dict | None:
+        """What the closed-loop check did (None without ``min_fos``): ``min_fos``,
+        ``distribution``, ``legs_simulated``, ``legs_rejected``, ``searches``, ``seconds``
+        (wall time of the simulations) and ``least_fos`` (least over the plan's checked
+        legs)."""
+        checker = self.route.extra.get("checker")
+        if checker is None:
+            return None
+        checks = self.route.extra["checks"]
+        return {"min_fos": checker.min_fos, "distribution": checker.distribution,
+                "legs_simulated": checker.simulated, "legs_rejected": checker.rejected,
+                "searches": int(self.route.extra["searches"]), "seconds": checker.seconds,
+                "least_fos": min((c.least_fos for c in checks if c.least_fos is not None),
+                                 default=None)}
 
     def facts(self) -> dict:
         """Moves, estimated time, least qualities along the route, as plain data
@@ -81,7 +157,8 @@ class PlanResult:
                 "partial": bool(self.route.extra.get("partial", False)),
                 "remaining_distance": self.route.extra.get("remaining"),
                 "prepare_seconds": self.route.extra.get("prepare_seconds"),
-                "stances": st}
+                "closed_loop": self.closed_loop(),
+                "stances": st, "legs": self.legs}
 
     def summary(self) -> str:
         """What ``reachbot plan`` prints: the plan in a few lines of text (the numbers of
@@ -113,6 +190,15 @@ class PlanResult:
                          f"{fos} (the controller's {sc.controller.distribution} distribution "
                          f"along the planned body paths)")
         lines.append(f"probability that no grip fails {grip}")
+        cl = s["closed_loop"]
+        if cl is not None:
+            least = "n/a" if cl["least_fos"] is None else f"{cl['least_fos']:.2f}"
+            pred = "n/a" if s["least_fos"] is None else f"{s['least_fos']:.2f}"
+            lines.append(f"closed-loop check (--min-fos {cl['min_fos']:g}, distribution "
+                         f"{cl['distribution']}): {counted(cl['legs_simulated'], 'leg')} "
+                         f"simulated in {cl['seconds']:.1f} s, {cl['legs_rejected']} rejected, "
+                         f"{cl['searches']} {'search' if cl['searches'] == 1 else 'searches'}; the plan's legs simulated at "
+                         f"least factor of safety {least} (predicted {pred})")
         return "\n".join(lines)
 
     def toml(self) -> str:
@@ -250,9 +336,17 @@ def load_plan_input(scenario=None, **overrides):
     return validate(without_waypoints(data))
 
 
+#: ``--min-fos``: the least boom factor of safety every planned leg must keep in its
+#: closed-loop run (:func:`plan`).
+MIN_FOS = 1.0
+#: The distribution that holds ``controller.fos`` by construction (where a distribution within
+#: the limits exists): tried when no route keeps ``min_fos`` with the scenario's own.
+SAFE_DISTRIBUTION = "qp"
+
+
 def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto",
          max_states: int | None = None, time_limit: float | None = None, progress=None,
-         on_compile=None, **overrides) -> PlanResult:
+         on_compile=None, min_fos: float | None = MIN_FOS, **overrides) -> PlanResult:
     """Plan a traversal from a scenario's start to ``goal``.
 
     Parameters
@@ -276,6 +370,13 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     progress, on_compile : callable, optional
         :class:`~reachbot.planning.planner.Budget`'s progress callback; called once before
         the planner's compiled checks are compiled (first run only).
+    min_fos : float or None
+        Every leg of the plan (a body move and the end-effector move after it; the last body
+        move) is simulated closed-loop with the scenario's controller before it is used
+        (:class:`reachbot.planning.closed_loop.LegChecker`); a leg whose run fails or whose
+        least boom factor of safety falls below ``min_fos`` is dropped and the search runs
+        again (:func:`reachbot.planning.planner.plan_route`). Default :data:`MIN_FOS`; None:
+        no closed-loop check (the planner's model alone).
     **overrides
         Dotted-key overrides of the scenario.
 
@@ -290,6 +391,10 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     reachbot.planning.planner.NoRoute
         No route (its message names the farthest stance reached and what blocked it), or the
         goal refused before any search.
+    reachbot.planning.planner.UnsafeRoute
+        No route keeps ``min_fos`` with the scenario's distribution. The message says so and
+        what was simulated, then whether :data:`SAFE_DISTRIBUTION` gives one (planned and
+        checked in the same way: ``exc.alternative`` is its :class:`PlanResult`, or None).
     reachbot.planning.planner.BudgetExceeded
         The budget was reached; ``exc.result`` is a :class:`PlanResult` of the best partial
         route (its scenario named ``<name>-partial``, ``route.extra["partial"]`` True), or None.
@@ -308,9 +413,14 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     budget = Budget(MAX_STATES if max_states is None else max_states,
                     TIME_LIMIT if time_limit is None else time_limit, progress=progress)
     sets_max_time = _sets_max_time(scenario, overrides)
+    from reachbot.planning.planner import UnsafeRoute
+
     try:
         route = plan_route(base, g, objective, search_mode=search, budget=budget,
-                           on_compile=on_compile)
+                           on_compile=on_compile, min_fos=min_fos)
+    except UnsafeRoute as exc:
+        _name_safe_setting(exc, base, g, objective, search, budget, min_fos, sets_max_time)
+        raise
     except BudgetExceeded as exc:
         exc.result = None
         if exc.partial is not None:
@@ -322,6 +432,43 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
         raise
     return _result(base, route, g, objective, route.extra["search_seconds"], sets_max_time,
                    "planned")
+
+
+def _name_safe_setting(exc, base, goal, objective, search, budget, min_fos,
+                       sets_max_time) -> None:
+    """Complete an :class:`~reachbot.planning.planner.UnsafeRoute`'s message with the setting
+    that gives a route keeping ``min_fos``: the same world planned and checked with
+    ``controller.distribution =`` :data:`SAFE_DISTRIBUTION` (with a budget of the same size),
+    or what to lower when that gives none either; ``exc.alternative`` is that plan or None."""
+    from reachbot.planning.planner import Budget, NoRoute
+
+    exc.alternative = None
+    ctl = base.controller
+    if ctl.distribution == SAFE_DISTRIBUTION:
+        exc.message += (f"; lower --min-fos (distribution = \"{SAFE_DISTRIBUTION}\" keeps "
+                        f"controller.fos = {ctl.fos:g} only where a distribution within the "
+                        "limits exists)")
+        exc.args = (exc.message,)
+        return
+    alt = load_plan_input(base, **{"controller.distribution": SAFE_DISTRIBUTION})
+    try:
+        route = plan_route(alt, goal, objective, search_mode=search, min_fos=min_fos,
+                           budget=Budget(budget.max_states, budget.time_limit,
+                                         budget.max_held))
+        exc.alternative = _result(alt, route, goal, objective,
+                                  route.extra["search_seconds"], sets_max_time, "planned")
+    except NoRoute as alt_exc:
+        exc.message += (f"; distribution = \"{SAFE_DISTRIBUTION}\" gives none either "
+                        f"({alt_exc.message.split(': ', 1)[-1]}): lower --min-fos")
+    else:
+        checks = route.extra["checks"]
+        least = min((c.least_fos for c in checks if c.least_fos is not None), default=None)
+        fos = "" if least is None else f", least factor of safety {least:.2f}"
+        exc.message += (f"; distribution = \"{SAFE_DISTRIBUTION}\" holds controller.fos = "
+                        f"{ctl.fos:g} by construction and gives one ({len(route.moves)} "
+                        f"end-effector moves, every leg simulated closed-loop{fos}): set "
+                        f"[controller] distribution = \"{SAFE_DISTRIBUTION}\"")
+    exc.args = (exc.message,)
 
 
 def _result(base, route, goal, objective, seconds, sets_max_time, suffix) -> PlanResult:
@@ -364,4 +511,4 @@ def _sets_max_time(scenario, overrides) -> bool:
     return isinstance(sim, dict) and "max_time" in sim
 
 
-__all__ = ["PlanResult", "plan", "load_plan_input", "NoRoute", "SIGNATURE"]
+__all__ = ["PlanResult", "plan", "load_plan_input", "NoRoute", "SIGNATURE", "MIN_FOS"]
