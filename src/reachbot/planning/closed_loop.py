@@ -52,6 +52,9 @@ class LegCheck:
         s of simulated time.
     waypoints : int
         Waypoints of the leg.
+    where : str or None
+        Where the least factor of safety occurred: the boom, its failure mode, and whether in
+        the body move or in the end-effector move (naming the moving boom itself).
     """
 
     least_fos: float | None
@@ -60,6 +63,7 @@ class LegCheck:
     message: str | None
     sim_time: float
     waypoints: int
+    where: str | None = None
 
     def passes(self, min_fos: float) -> bool:
         """Reached every waypoint with a least factor of safety of at least ``min_fos``."""
@@ -68,7 +72,7 @@ class LegCheck:
     def facts(self) -> dict:
         """Plain data (``plan.json``)."""
         return {"least_fos": self.least_fos, "reached": self.reached, "status": self.status,
-                "message": self.message, "sim_time": self.sim_time}
+                "message": self.message, "sim_time": self.sim_time, "where": self.where}
 
 
 def leg_waypoints(pose, end, boom=None, anchor=None, tolerance: float = 1e-9) -> list[dict]:
@@ -171,12 +175,21 @@ class LegChecker:
         else:
             res = simulate(sc, stance=False, rows=True)
             m = res.metrics
-            fos = m["safety"]["least_fos"]
+            sf = m["safety"]
+            fos = sf["least_fos"]
             fos = None if fos is None or not math.isfinite(fos) else float(fos)
+            where = None
+            if fos is not None and sf["least_fos_boom"] is not None:
+                i = int(sf["least_fos_boom"])
+                in_ee = boom is not None and sf["least_fos_end_effector"] is not None and \
+                    sf["least_fos_end_effector"] <= fos
+                what = ("the moving boom itself, in its end-effector move" if in_ee and i == boom
+                        else "in the end-effector move" if in_ee else "in the body move")
+                where = f"boom {i}, {sf['least_fos_mode']}, {what}"
             check = LegCheck(fos, bool(res.ok and m["totals"]["waypoints_reached"]
                                        == m["totals"]["waypoints"]),
                              L.STATUS_NAMES.get(res.run.status, str(res.run.status)),
-                             res.message, float(m["sim_time"]), len(sc.waypoint))
+                             res.message, float(m["sim_time"]), len(sc.waypoint), where)
         spent = time.perf_counter() - started
         if self.first_seconds is None:
             self.first_seconds = spent

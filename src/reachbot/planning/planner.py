@@ -1124,7 +1124,8 @@ def _unsafe(graph, checker, searches, exhausted, exc) -> "UnsafeRoute":
     scenario's distribution, what was simulated and the worst leg."""
     worst = checker.worst
     if worst is not None and worst.least_fos is not None and worst.reached:
-        why = f"the least factor of safety of a rejected leg {worst.least_fos:.2f}"
+        why = (f"the least factor of safety of a rejected leg {worst.least_fos:.2f}"
+               + (f" ({worst.where})" if worst.where else ""))
     elif worst is not None:
         why = f"a rejected leg {worst.message or worst.status}"
     else:

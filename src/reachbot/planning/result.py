@@ -54,8 +54,10 @@ class PlanResult:
         a strength model) and ``least_fos`` (the least boom factor of safety of the controller's
         own distribution while the stance carries the body to the next transition pose, or the
         goal, and holds it there while the next boom moves:
-        :meth:`reachbot.planning.stance_model.PlanarStanceModel.path_fos`; None where no boom
-        is loaded; None in 3D, where the run reports it).
+        :meth:`reachbot.planning.stance_model.PlanarStanceModel.path_fos`,
+        :meth:`reachbot.planning.spatial_model.SpatialStanceModel.path_fos`; None where no boom
+        is loaded, and in 3D with the ``pretension`` or ``qp`` distribution, whose figures the
+        closed-loop check of :attr:`legs` gives).
         """
         if self._stances is None:
             self._stances = _stance_table(self.scenario, self.route)
@@ -189,6 +191,11 @@ class PlanResult:
             lines.append(f"least hold capability {hold:.2f} N, least boom factor of safety "
                          f"{fos} (the controller's {sc.controller.distribution} distribution "
                          f"along the planned body paths)")
+        if sc.dimension == 3:
+            fos = "n/a" if s["least_fos"] is None else f"{s['least_fos']:.2f}"
+            lines.append(f"least boom factor of safety {fos} (predicted with the controller's "
+                         f"{sc.controller.distribution} distribution along the planned body "
+                         "paths, unclipped; n/a: not predicted for this distribution)")
         lines.append(f"probability that no grip fails {grip}")
         cl = s["closed_loop"]
         if cl is not None:
@@ -342,6 +349,8 @@ MIN_FOS = 1.0
 #: The distribution that holds ``controller.fos`` by construction (where a distribution within
 #: the limits exists): tried when no route keeps ``min_fos`` with the scenario's own.
 SAFE_DISTRIBUTION = "qp"
+#: Most searches of that second plan (its legs are slower to simulate: a QP every step).
+ALT_SEARCHES = 5
 
 
 def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto",
@@ -453,7 +462,7 @@ def _name_safe_setting(exc, base, goal, objective, search, budget, min_fos,
     alt = load_plan_input(base, **{"controller.distribution": SAFE_DISTRIBUTION})
     try:
         route = plan_route(alt, goal, objective, search_mode=search, min_fos=min_fos,
-                           budget=Budget(budget.max_states, budget.time_limit,
+                           max_searches=ALT_SEARCHES, budget=Budget(budget.max_states, budget.time_limit,
                                          budget.max_held))
         exc.alternative = _result(alt, route, goal, objective,
                                   route.extra["search_seconds"], sets_max_time, "planned")

@@ -650,6 +650,101 @@ class SpatialStanceModel:
         hit = self._tips[(a0, a1)] = np.array(pts)
         return hit
 
+    def distribution_fos(self, anchor_ids, poses, wrenches, mask=None) -> np.ndarray | None:
+        """Least boom factor of safety of the controller's own distribution, per pose (None
+        where it is not predicted: the ``pretension`` and ``qp`` distributions in 3D, whose
+        figures the closed-loop check measures).
+
+        At each pose (``(x, y, z, w, qx, qy, qz)``), each wrench (shape (6,), ``C_w``, N and
+        N m, about the body centre) is shared among the anchored booms by the paper's
+        ``H^dagger`` (``controller.distribution = "pinv"``: the contact forces of least norm,
+        :func:`reachbot.control.spatial.distributed_forces` with every weight the identity);
+        a massless boom carries its contact force ``x_i`` to its tip, so its tension is
+        ``u_i . x_i`` (``u_i`` the unit vector from its shoulder to its grip) and its lateral
+        load ``|x_i - (u_i . x_i) u_i|``, judged by :func:`reachbot.model.structure.boom_fos`
+        at its length, as the 3D loop logs them. The efforts are not clipped to the actuator
+        limits (the loop clips them, which lowers the loads it logs: the prediction errs on the
+        safe side where the commands exceed the limits).
+
+        Parameters
+        ----------
+        anchor_ids : sequence of int, length n_booms
+        poses : array_like, shape (K, 7)
+        wrenches : array_like, shape (K, W, 6) or (W, 6)
+        mask : array_like of bool, shape (n_booms,), optional
+            The anchored booms (default all).
+
+        Returns
+        -------
+        numpy.ndarray, shape (K,), or None
+            ``inf`` where nothing is loaded.
+        """
+        from reachbot.model.structure import boom_fos
+
+        if self.scenario.controller.distribution != "pinv":
+            return None
+        args = self.scenario.robot.boom.section().fos_args()
+        p = np.asarray(poses, float).reshape(-1, 7)
+        mask = np.ones(self.n_booms, bool) if mask is None else np.asarray(mask, bool)
+        idx = np.flatnonzero(mask)
+        grips = self.anchors[list(anchor_ids)][idx]
+        W = np.asarray(wrenches, float)
+        W = np.broadcast_to(W, (len(p),) + W.shape[-2:]) if W.ndim == 2 else W
+        H = grasp_maps(p[:, :3], grips)                                   # (K, 6, 3m)
+        x = np.einsum("kcw,kjw->kjc", np.linalg.pinv(H), W)               # (K, W, 3m)
+        R = quat_to_matrix(p[:, 3:])                                      # (K, 3, 3)
+        sh = p[:, None, :3] + np.einsum("kij,mj->kmi", R, self.shoulders[idx])
+        d = grips[None] - sh
+        b = np.linalg.norm(d, axis=2)                                     # (K, m)
+        u = d / b[..., None]
+        out = np.full(len(p), math.inf)
+        for k in range(len(p)):
+            for j in range(W.shape[1]):
+                for i in range(len(idx)):
+                    xi = x[k, j, 3 * i:3 * i + 3]
+                    ten = float(u[k, i] @ xi)
+                    lat = float(np.linalg.norm(xi - ten * u[k, i]))
+                    f, _ = boom_fos(float(b[k, i]), ten, lat, *args)
+                    out[k] = min(out[k], f)
+        return out
+
+    def path_fos(self, anchor_ids, start, end, moving: int | None = None) -> float | None:
+        """Least factor of safety (:meth:`distribution_fos`) of a stance carrying the body
+        straight from ``start`` to ``end`` and then holding it there while boom ``moving``
+        (if any) moves: along the path (:meth:`path_poses`), the weight held
+        (:meth:`_wrench`) plus and minus the wrench of one intermediate target's step,
+        ``diag(m, m, m, I_w) K_P step`` (``I_w`` the inertia in ``C_w``; the step's rotation
+        vector for its attitude part): the controller's command at a target switch; at
+        ``end``, the weight on the booms that hold while ``moving`` moves. None where not
+        predicted (:meth:`distribution_fos`)."""
+        if self.scenario.controller.distribution != "pinv":
+            return None
+        sc = self.scenario
+        kp = np.asarray(sc.controller.body_kp, float)
+        inertia = np.asarray(sc.robot.inertia, float)
+        poses = self.path_poses(start, end)
+        hold = self._wrench(poses[:, :3])                                 # (K, 6)
+        least = math.inf
+        if len(poses) > 1:
+            step = np.zeros(6)
+            step[:3] = self.mass * kp[:3] * (poses[1, :3] - poses[0, :3])
+            q0, q1 = poses[0, 3:], poses[1, 3:]
+            # rotation vector of q1 q0^-1 (small angle: twice its vector part)
+            w0, v0 = q0[0], -q0[1:]
+            dq_w = q1[0] * w0 - q1[1:] @ v0
+            dq_v = q1[0] * v0 + w0 * q1[1:] + np.cross(q1[1:], v0)
+            rot = 2.0 * dq_v * (1.0 if dq_w >= 0.0 else -1.0)
+            R0 = quat_to_matrix(q0)
+            step[3:] = (R0 @ inertia @ R0.T) @ (kp[3:] * rot)
+            W = np.stack([hold + step, hold - step], axis=1)              # (K, 2, 6)
+            least = float(np.min(self.distribution_fos(anchor_ids, poses, W)))
+        mask = np.ones(self.n_booms, bool)
+        if moving is not None:
+            mask[moving] = False
+        at_end = float(self.distribution_fos(anchor_ids, poses[-1:], hold[-1:, None, :],
+                                             mask)[0])
+        return min(least, at_end)
+
     def stance_facts(self, stance, pose, next_move, end) -> dict:
         """The 3D quantities of a planned stance (:attr:`reachbot.planning.result.PlanResult.
         stances`): ``hold_capability`` (how many times the weight the booms that hold the body
@@ -659,7 +754,8 @@ class SpatialStanceModel:
         boom at ``pose``), ``hold_use`` (the largest share of a joint's limit that holding the
         body at ``pose`` takes, every boom: :meth:`hold_uses`), ``grip_probability`` (that every
         grip holds its boom's design load; None without a strength model) and ``least_fos``
-        None (the run reports it).
+        (:meth:`path_fos` from ``pose`` to ``end``; None where nothing is loaded or where it is
+        not predicted).
 
         Parameters
         ----------
@@ -669,7 +765,7 @@ class SpatialStanceModel:
         next_move : reachbot.planning.planner.Move or None
             The move out of the stance (None for the last).
         end : array_like, shape (7,)
-            The pose the stance carries the body to (unused: no factor of safety here).
+            The pose the stance carries the body to: ``next_move``'s, or the goal pose.
         """
         n = self.n_booms
         pose = np.asarray(pose, float)
@@ -679,12 +775,13 @@ class SpatialStanceModel:
         else:
             hold_cap = float(self.hold_quality(range(n), stance, pose[None])[0])
         use = float(self.hold_uses(list(range(n)), self.anchors[list(stance)], pose[None])[0])
+        fos = self.path_fos(stance, pose, end, None if next_move is None else next_move.boom)
         return {"hold_capability": hold_cap,
                 "wrench_capability": float(self.hold_quality(range(n), stance, pose[None])[0]),
                 "hold_use": use,
                 "grip_probability": None if self.strength is None else
                 math.exp(-float(self.hold_risk(range(n), stance, pose[None])[0])),
-                "least_fos": None}
+                "least_fos": float(fos) if fos is not None and math.isfinite(fos) else None}
 
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
