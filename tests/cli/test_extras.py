@@ -83,7 +83,7 @@ def test_run_with_figures_and_simulate_work_without_the_extras(without_extras, t
 
 def test_plan_works_without_the_extras(without_extras, tmp_path):
     out = tmp_path / "planned.toml"
-    proc = without_extras("plan", "hallway", "--goal", "7,2", "-o", out)
+    proc = without_extras("plan", "hallway", "--goal", "7,2", "--min-fos", "0", "-o", out)
     assert proc.returncode == 0, proc.stderr
     assert "[[waypoint]]" in out.read_text()
 

@@ -40,7 +40,8 @@ def cave(tmp_path):
 
 def test_plan_writes_a_scenario_that_runs(tmp_path, cave):
     out = tmp_path / "planned.toml"
-    proc = reachbot("plan", cave, "--goal", "5,2", "-o", out, "--figure", tmp_path / "p.png")
+    proc = reachbot("plan", cave, "--goal", "5,2", "--min-fos", "0", "-o", out, "--figure",
+                    tmp_path / "p.png")
     assert proc.returncode == 0, proc.stderr
     assert "end-effector moves" in proc.stdout
     data = tomllib.loads(out.read_text())
@@ -53,17 +54,28 @@ def test_plan_writes_a_scenario_that_runs(tmp_path, cave):
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["totals"]["waypoints_reached"] == len(data["waypoint"])
     # planning again replaces its own file
-    again = reachbot("plan", cave, "--goal", "5,2", "-o", out, "-q")
+    again = reachbot("plan", cave, "--goal", "5,2", "--min-fos", "0", "-o", out, "-q")
     assert again.returncode == 0, again.stderr
 
 
 def test_plan_and_run_writes_the_plan_into_the_run_folder(tmp_path):
-    proc = reachbot("plan", "--run", "--out", tmp_path / "run", "-o", tmp_path / "h.toml")
+    proc = reachbot("plan", "--run", "--min-fos", "0", "--out", tmp_path / "run", "-o",
+                    tmp_path / "h.toml")
     assert proc.returncode == 0, proc.stderr
     names = {p.name for p in (tmp_path / "run").iterdir()}
     assert {"plan.png", "plan.json", "metrics.json", "trajectory.parquet", "safety.png"} <= names
     plan = json.loads((tmp_path / "run" / "plan.json").read_text())
     assert plan["moves"] <= 8 and plan["stances"][0]["stance"] == [6, 5, 0, 1]
+    # per leg, the predicted, the planner's closed-loop and the run's figures side by side; the
+    # legs cover every waypoint, so their least run FoS is the run's
+    legs = plan["legs"]
+    assert len(legs) == plan["moves"] + 1
+    assert all({"predicted", "checked", "run"} <= set(leg) for leg in legs)
+    assert all(leg["checked"]["reached"] and leg["run"]["reached"] for leg in legs)
+    least = json.loads((tmp_path / "run" / "metrics.json").read_text())["safety"]["least_fos"]
+    assert min(leg["run"]["least_fos"] for leg in legs
+               if leg["run"]["least_fos"] is not None) == pytest.approx(least, rel=1e-12)
+    assert plan["closed_loop"]["min_fos"] == 0.0
     # the planned run's safety is said as reachbot run says it, and only when it is unsafe
     sf = json.loads((tmp_path / "run" / "metrics.json").read_text())["safety"]
     unsafe = [line for line in proc.stdout.splitlines() if line.startswith("UNSAFE: ")]

@@ -169,13 +169,13 @@ def test_a_six_boom_greedy_search_makes_progress(tmp_path):
 def test_planned_max_time_is_twice_the_estimate_unless_the_input_sets_it(hallway):
     goal = (10.0, 2.0)
     for source in ("hallway", reachbot.load_scenario("hallway")):
-        p = plan(source, goal)
+        p = plan(source, goal, min_fos=None)
         est = estimated_time(p.scenario, p.route)
         assert 2.0 * est > 1200.0          # so that the rule shows
         assert p.scenario.sim.max_time == max(1200.0, 100.0 * math.ceil(est / 50.0))
         assert p.scenario.sim.max_time >= 2.0 * est
         assert p.scenario.name == "hallway-planned"
-    kept = plan("hallway", goal, **{"sim.max_time": 900.0})
+    kept = plan("hallway", goal, min_fos=None, **{"sim.max_time": 900.0})
     assert kept.scenario.sim.max_time == 900.0
 
 
@@ -206,7 +206,7 @@ def test_stance_fos_is_the_controllers_pinv_distribution(hallway):
 
 
 def test_planned_stances_report_their_own_fos_and_no_grip_probability_without_strength():
-    p = plan("hallway", (7.0, 2.0, 0.0))
+    p = plan("hallway", (7.0, 2.0, 0.0), min_fos=None)
     fos = [s["least_fos"] for s in p.stances]
     loaded = [f for f in fos if f is not None]
     assert len(set(np.round(loaded, 6))) > 1            # not one design figure for all
@@ -219,7 +219,7 @@ def test_grip_probability_with_a_strength_model(tmp_path):
     text = world_toml("cave", 0, 8.0, 8)
     path = tmp_path / "cave.toml"
     path.write_text(text)
-    p = plan(path, goal_of(text, 8.0))
+    p = plan(path, goal_of(text, 8.0), min_fos=None)
     probs = [s["grip_probability"] for s in p.stances]
     assert all(0.0 < v <= 1.0 for v in probs)
     assert p.facts()["grip_probability"] == pytest.approx(float(np.prod(probs)))

@@ -38,7 +38,7 @@ def test_plan_runs_to_the_goal(app, tmp_path, booms, kind, seed):
     src, goal, n = _world(tmp_path, booms, kind, seed)
     out, run, fig = tmp_path / "planned.toml", tmp_path / "run", tmp_path / "plan.png"
     res = invoke(app, "plan", src, "--goal", f"{goal[0]},{goal[1]}", "-o", out, "--figure", fig,
-                 "--run", "--out", run)
+                 "--run", "--out", run, "--min-fos", "0")
     assert res.exit_code == 0, res.stderr + res.stdout
     assert "end-effector moves" in res.stdout and "ran the plan" in res.stdout
     data = tomllib.loads(out.read_text())
@@ -60,7 +60,7 @@ def test_plan_runs_to_the_goal(app, tmp_path, booms, kind, seed):
 def test_plan_figure_draws_every_boom(tmp_path):
     """One line from each boom's shoulder to its anchor at every stance and at the goal."""
     src, goal, n = _world(tmp_path, "six", "hallway", 0)
-    result = reachbot.plan(src, goal)
+    result = reachbot.plan(src, goal, min_fos=None)
     fig = result.plot()
     ax = fig.axes[0]
     anchors = np.asarray(result.scenario.world.anchors, float)

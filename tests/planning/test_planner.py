@@ -433,7 +433,7 @@ def test_risk_objective_avoids_weak_grips(tmp_path):
 
 
 def test_hallway_plan_runs_and_beats_the_hand_made_waypoints():
-    plan = reachbot.plan()
+    plan = reachbot.plan(min_fos=None)
     assert len(plan.route.moves) <= 8            # the hand-made hallway has 8 moves
     assert plan.seconds < 5.0
     run = plan.simulate()
@@ -444,7 +444,7 @@ def test_hallway_plan_runs_and_beats_the_hand_made_waypoints():
 def test_plan_summary_is_text_and_facts_are_its_data():
     """``PlanResult.summary()`` is what ``reachbot plan`` prints, in words, with the numbers of
     ``facts()`` (the dict of ``plan.json``)."""
-    plan = reachbot.plan()
+    plan = reachbot.plan(min_fos=None)
     facts, text = plan.facts(), plan.summary()
     assert isinstance(text, str) and isinstance(facts, dict)
     assert text.startswith(f"planned {plan.scenario.name}: {facts['moves']} end-effector move")
@@ -456,7 +456,7 @@ def test_plan_summary_is_text_and_facts_are_its_data():
 
 
 def test_cave_plan_runs():
-    plan = reachbot.plan("tests/data/cave.toml", (3.6, 2.2, 0.1))
+    plan = reachbot.plan("tests/data/cave.toml", (3.6, 2.2, 0.1), min_fos=None)
     run = plan.simulate()
     assert run.ok, run.message
 

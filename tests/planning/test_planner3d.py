@@ -130,7 +130,7 @@ def _assert_booms_apart(sc, route, model):
 
 @pytest.fixture(scope="module")
 def small_plan(small):
-    return reachbot.plan(small, SMALL_GOAL)
+    return reachbot.plan(small, SMALL_GOAL, min_fos=None)
 
 
 def test_planned_3d_stances_and_moves_pass_the_scenario_check(small, small_plan):
@@ -339,7 +339,7 @@ def test_3d_risk_route_is_optimal_against_exhaustive_enumeration():
     assert len(route.moves) >= len(moves.moves)
     # the plan reports each stance's probability of no grip failure from the same model, and
     # its figure draws it (and the anchors coloured by strength, with a colour bar)
-    result = reachbot.plan(sc, SMALL_GOAL, objective="risk")
+    result = reachbot.plan(sc, SMALL_GOAL, objective="risk", min_fos=None)
     probs = [s["grip_probability"] for s in result.stances]
     assert all(0.0 < p < 1.0 for p in probs)
     fig = result.plot()

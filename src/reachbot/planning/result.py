@@ -449,6 +449,7 @@ def _name_safe_setting(exc, base, goal, objective, search, budget, min_fos,
     that gives a route keeping ``min_fos``: the same world planned and checked with
     ``controller.distribution =`` :data:`SAFE_DISTRIBUTION` (with a budget of the same size),
     or what to lower when that gives none either; ``exc.alternative`` is that plan or None."""
+    from reachbot.console import counted
     from reachbot.planning.planner import Budget, NoRoute
 
     exc.alternative = None
@@ -474,8 +475,8 @@ def _name_safe_setting(exc, base, goal, objective, search, budget, min_fos,
         least = min((c.least_fos for c in checks if c.least_fos is not None), default=None)
         fos = "" if least is None else f", least factor of safety {least:.2f}"
         exc.message += (f"; distribution = \"{SAFE_DISTRIBUTION}\" holds controller.fos = "
-                        f"{ctl.fos:g} by construction and gives one ({len(route.moves)} "
-                        f"end-effector moves, every leg simulated closed-loop{fos}): set "
+                        f"{ctl.fos:g} by construction and gives one ("
+                        f"{counted(len(route.moves), 'end-effector move')}, every leg simulated closed-loop{fos}): set "
                         f"[controller] distribution = \"{SAFE_DISTRIBUTION}\"")
     exc.args = (exc.message,)
 

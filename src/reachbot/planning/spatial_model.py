@@ -650,21 +650,25 @@ class SpatialStanceModel:
         hit = self._tips[(a0, a1)] = np.array(pts)
         return hit
 
+    #: The 3D distributions whose factor of safety the planner predicts (closed forms).
+    PREDICTED = ("pinv", "weighted")
+
     def distribution_fos(self, anchor_ids, poses, wrenches, mask=None) -> np.ndarray | None:
         """Least boom factor of safety of the controller's own distribution, per pose (None
         where it is not predicted: the ``pretension`` and ``qp`` distributions in 3D, whose
         figures the closed-loop check measures).
 
         At each pose (``(x, y, z, w, qx, qy, qz)``), each wrench (shape (6,), ``C_w``, N and
-        N m, about the body centre) is shared among the anchored booms by the paper's
-        ``H^dagger`` (``controller.distribution = "pinv"``: the contact forces of least norm,
-        :func:`reachbot.control.spatial.distributed_forces` with every weight the identity);
-        a massless boom carries its contact force ``x_i`` to its tip, so its tension is
-        ``u_i . x_i`` (``u_i`` the unit vector from its shoulder to its grip) and its lateral
-        load ``|x_i - (u_i . x_i) u_i|``, judged by :func:`reachbot.model.structure.boom_fos`
-        at its length, as the 3D loop logs them. The efforts are not clipped to the actuator
-        limits (the loop clips them, which lowers the loads it logs: the prediction errs on the
-        safe side where the commands exceed the limits).
+        N m, about the body centre) is shared among the anchored booms by the controller's
+        closed form (:func:`effort_maps`, as :meth:`hold_uses`: ``pinv``'s ``H^dagger`` or the
+        ``weighted`` efforts of least ``sum (tau / l)^2``, :func:`reachbot.control.spatial.
+        distributed_forces`); a massless boom carries its contact force ``x_i = -J_i^{-T}
+        tau_i`` to its tip, so its tension is ``u_i . x_i`` (``u_i`` the unit vector from its
+        shoulder to its grip) and its lateral load ``|x_i - (u_i . x_i) u_i|``, judged by
+        :func:`reachbot.model.structure.boom_fos` at its length, as the 3D loop logs them. The
+        efforts are not clipped to the actuator limits (the loop clips them, which lowers the
+        loads it logs: the prediction errs on the safe side where the commands exceed the
+        limits).
 
         Parameters
         ----------
@@ -681,7 +685,7 @@ class SpatialStanceModel:
         """
         from reachbot.model.structure import boom_fos
 
-        if self.scenario.controller.distribution != "pinv":
+        if self.scenario.controller.distribution not in self.PREDICTED:
             return None
         args = self.scenario.robot.boom.section().fos_args()
         p = np.asarray(poses, float).reshape(-1, 7)
@@ -690,21 +694,25 @@ class SpatialStanceModel:
         grips = self.anchors[list(anchor_ids)][idx]
         W = np.asarray(wrenches, float)
         W = np.broadcast_to(W, (len(p),) + W.shape[-2:]) if W.ndim == 2 else W
-        H = grasp_maps(p[:, :3], grips)                                   # (K, 6, 3m)
-        x = np.einsum("kcw,kjw->kjc", np.linalg.pinv(H), W)               # (K, W, 3m)
-        R = quat_to_matrix(p[:, 3:])                                      # (K, 3, 3)
+        q, R, _ = joints(p, self.shoulders[idx], self.axes[idx], grips)
+        J = boom_jacobians(R, self.axes[idx], q)                          # (K, m, 3, 3)
+        T = effort_maps(p[:, :3], grips, J, self.limits[idx], self.weighted)
+        tau = np.einsum("kcw,kjw->kjc", T, W) * self.limits[idx].reshape(-1)   # (K, W, 3m)
+        m = len(idx)
+        tau = tau.reshape(len(p), W.shape[1], m, 3)
+        x = -np.einsum("kmcd,kjmd->kjmc", _inv(np.swapaxes(J, -1, -2)), tau)  # -J^{-T} tau
         sh = p[:, None, :3] + np.einsum("kij,mj->kmi", R, self.shoulders[idx])
         d = grips[None] - sh
         b = np.linalg.norm(d, axis=2)                                     # (K, m)
         u = d / b[..., None]
+        ten = np.einsum("kmc,kjmc->kjm", u, x)
+        lat = np.linalg.norm(x - ten[..., None] * u[:, None], axis=3)
         out = np.full(len(p), math.inf)
         for k in range(len(p)):
             for j in range(W.shape[1]):
-                for i in range(len(idx)):
-                    xi = x[k, j, 3 * i:3 * i + 3]
-                    ten = float(u[k, i] @ xi)
-                    lat = float(np.linalg.norm(xi - ten * u[k, i]))
-                    f, _ = boom_fos(float(b[k, i]), ten, lat, *args)
+                for i in range(m):
+                    f, _ = boom_fos(float(b[k, i]), float(ten[k, j, i]), float(lat[k, j, i]),
+                                    *args)
                     out[k] = min(out[k], f)
         return out
 
@@ -717,7 +725,7 @@ class SpatialStanceModel:
         vector for its attitude part): the controller's command at a target switch; at
         ``end``, the weight on the booms that hold while ``moving`` moves. None where not
         predicted (:meth:`distribution_fos`)."""
-        if self.scenario.controller.distribution != "pinv":
+        if self.scenario.controller.distribution not in self.PREDICTED:
             return None
         sc = self.scenario
         kp = np.asarray(sc.controller.body_kp, float)
