@@ -195,7 +195,7 @@ class PlanResult:
             fos = "n/a" if s["least_fos"] is None else f"{s['least_fos']:.2f}"
             lines.append(f"least boom factor of safety {fos} (predicted with the controller's "
                          f"{sc.controller.distribution} distribution along the planned body "
-                         "paths, unclipped; n/a: not predicted for this distribution)")
+                         "paths; n/a: not predicted for this distribution)")
         lines.append(f"probability that no grip fails {grip}")
         cl = s["closed_loop"]
         if cl is not None:

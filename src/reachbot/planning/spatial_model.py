@@ -666,9 +666,8 @@ class SpatialStanceModel:
         tau_i`` to its tip, so its tension is ``u_i . x_i`` (``u_i`` the unit vector from its
         shoulder to its grip) and its lateral load ``|x_i - (u_i . x_i) u_i|``, judged by
         :func:`reachbot.model.structure.boom_fos` at its length, as the 3D loop logs them. The
-        efforts are not clipped to the actuator limits (the loop clips them, which lowers the
-        loads it logs: the prediction errs on the safe side where the commands exceed the
-        limits).
+        efforts are clipped to the actuator limits where the controller clips
+        (``controller.clip``), as in the plane.
 
         Parameters
         ----------
@@ -697,7 +696,10 @@ class SpatialStanceModel:
         q, R, _ = joints(p, self.shoulders[idx], self.axes[idx], grips)
         J = boom_jacobians(R, self.axes[idx], q)                          # (K, m, 3, 3)
         T = effort_maps(p[:, :3], grips, J, self.limits[idx], self.weighted)
-        tau = np.einsum("kcw,kjw->kjc", T, W) * self.limits[idx].reshape(-1)   # (K, W, 3m)
+        lim = self.limits[idx].reshape(-1)
+        tau = np.einsum("kcw,kjw->kjc", T, W) * lim                       # (K, W, 3m)
+        if self.scenario.controller.clip:
+            tau = np.clip(tau, -lim, lim)            # as the controller clips its commands
         m = len(idx)
         tau = tau.reshape(len(p), W.shape[1], m, 3)
         x = -np.einsum("kmcd,kjmd->kjmc", _inv(np.swapaxes(J, -1, -2)), tau)  # -J^{-T} tau
