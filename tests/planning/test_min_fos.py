@@ -155,11 +155,13 @@ def test_predicted_planar_stance_fos_is_the_distributions_own():
 
 def test_predicted_3d_stance_fos_is_h_dagger_s_own():
     """3D pinv: the start stance of the lava tube holding the body still under gravity, from
-    H^dagger of the weight over its booms recomputed here and boom_fos."""
+    H^dagger of the weight over its booms recomputed here and boom_fos (unclipped efforts:
+    ``controller.clip = false``)."""
     from reachbot.model.rotations import quat_to_matrix
     from reachbot.model.structure import boom_fos
 
-    base = load_plan_input("lava-tube", **{"controller.distribution": "pinv"})
+    base = load_plan_input("lava-tube", **{"controller.distribution": "pinv",
+                                           "controller.clip": False})
     assert np.any(base.world.gravity)
     from reachbot.planning.spatial_model import SpatialStanceModel
 
