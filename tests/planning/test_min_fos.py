@@ -104,7 +104,8 @@ def test_with_nothing_rejected_the_route_is_the_unchecked_one():
 
 def test_predicted_planar_stance_fos_is_the_distributions_own():
     """pinv: the stance FoS recomputed here from H^dagger's contact forces of the step wrench
-    (clipped efforts as the controller clips) and boom_fos of each boom's tension and lateral
+    along the body path (clipped efforts as the controller clips) and the moving boom's own PD
+    command at each target switch of its move, and boom_fos of each boom's tension and lateral
     load."""
     from reachbot.model.structure import boom_fos
     from reachbot.model.kinematics import wrap_angle
@@ -120,9 +121,10 @@ def test_predicted_planar_stance_fos_is_the_distributions_own():
     for k, (stance, pose, end, boom, anchor) in enumerate(route_legs(p.route)):
         poses = model.path_poses(pose, end)
         if np.allclose(poses[0], poses[-1]):
-            continue                 # no body move: the holding booms carry no wrench
-        step = poses[1] - poses[0]
-        step[2] = wrap_angle(step[2])
+            poses = poses[:0]        # no body move: the holding booms carry no wrench
+        else:
+            step = poses[1] - poses[0]
+            step[2] = wrap_angle(step[2])
         least = math.inf
         grips = np.asarray(sc.world.anchors, float)[list(stance)]
         for q in poses:
@@ -144,11 +146,24 @@ def test_predicted_planar_stance_fos_is_the_distributions_own():
                 tau = np.clip(-b * np.sum(up * x, 1), -T, T)
                 for i in range(4):
                     least = min(least, boom_fos(b[i], -f_b[i], -tau[i] / b[i], *args)[0])
+        if boom is not None:
+            # the moving boom itself: the PD law's command at each switch of its straight path
+            a0, a1 = grips[boom], np.asarray(sc.world.anchors, float)[anchor]
+            n = max(1, int(math.ceil(np.hypot(*(a1 - a0)) / sc.planner.step - 1e-9)))
+            tips = a0 + np.linspace(0.0, 1.0, n + 1)[:, None] * (a1 - a0)
+            d = tips - model.shoulders(np.asarray(end))[0][boom]
+            b = np.hypot(d[:, 0], d[:, 1])
+            th = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+            kp = sc.controller.ee_kp
+            f_b = np.clip(kp[0] * np.diff(b), -F, F)
+            tau = np.clip(kp[1] * np.diff(th), -T, T)
+            for j in range(n):
+                least = min(least, boom_fos(b[j], -f_b[j], -tau[j] / b[j], *args)[0])
         predicted = p.stances[k]["least_fos"]
         assert predicted is not None
         assert predicted == pytest.approx(least, rel=1e-9)
         checked += 1
-    assert checked >= 2
+    assert checked == len(p.stances)
     fos = [s["least_fos"] for s in p.stances if s["least_fos"] is not None]
     assert len(set(np.round(fos, 6))) > 1
 

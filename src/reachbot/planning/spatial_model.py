@@ -755,6 +755,42 @@ class SpatialStanceModel:
                                              mask)[0])
         return min(least, at_end)
 
+    def move_fos(self, stance, boom, new_anchor, pose) -> float:
+        """Least factor of safety of boom ``boom`` itself along its end-effector move from its
+        anchor in ``stance`` to ``new_anchor`` with the body at ``pose``: at each intermediate
+        target of its path (:meth:`tip_path`), the switch command of the joint PD law
+        (``controller.ee_kp`` times the joint step to the next target) plus the efforts that
+        hold its end-effector's weight (``J^T (-m_e g)``), clipped where the controller clips,
+        judged by :func:`reachbot.model.structure.boom_fos` at its length (tension ``-f_b``,
+        lateral load the tip force of its two torques, ``|J^{-T} (tau_a, tau_e, 0)|``, as the
+        3D loop logs them). The holding booms' share of its reaction is left out."""
+        from reachbot.model.structure import boom_fos
+
+        sc = self.scenario
+        ctl = sc.controller
+        args = sc.robot.boom.section().fos_args()
+        path = np.vstack([self.anchors[stance[boom]][None], self.tip_path(stance[boom],
+                                                                         new_anchor)])
+        pose = np.asarray(pose, float)
+        q, R, _ = joints(np.broadcast_to(pose, (len(path), 7)), self.shoulders[[boom]],
+                         self.axes[[boom]], path[:, None, :])
+        q = q[:, 0]                                                       # (k, 3)
+        J = boom_jacobians(R, self.axes[[boom]], q[:, None])[:, 0]        # (k, 3, 3)
+        kp = np.asarray(ctl.ee_kp, float)
+        dq = np.diff(q, axis=0)
+        dq[:, 0] = (dq[:, 0] + math.pi) % (2.0 * math.pi) - math.pi
+        hold = np.einsum("kji,j->ki", J[:-1], -self.ee_mass * self.gravity)   # J^T F
+        lim = self.limits[boom]
+        least = math.inf
+        cmd = kp * dq + hold
+        if ctl.clip:
+            cmd = np.clip(cmd, -lim, lim)
+        for k in range(len(cmd)):
+            lat = np.linalg.solve(J[k].T, np.array([cmd[k, 0], cmd[k, 1], 0.0]))
+            least = min(least, boom_fos(float(q[k, 2]), float(-cmd[k, 2]),
+                                        float(np.linalg.norm(lat)), *args)[0])
+        return least
+
     def stance_facts(self, stance, pose, next_move, end) -> dict:
         """The 3D quantities of a planned stance (:attr:`reachbot.planning.result.PlanResult.
         stances`): ``hold_capability`` (how many times the weight the booms that hold the body
@@ -764,8 +800,8 @@ class SpatialStanceModel:
         boom at ``pose``), ``hold_use`` (the largest share of a joint's limit that holding the
         body at ``pose`` takes, every boom: :meth:`hold_uses`), ``grip_probability`` (that every
         grip holds its boom's design load; None without a strength model) and ``least_fos``
-        (:meth:`path_fos` from ``pose`` to ``end``; None where nothing is loaded or where it is
-        not predicted).
+        (the least of :meth:`path_fos` from ``pose`` to ``end`` and :meth:`move_fos` of
+        ``next_move``; None where nothing is loaded or where it is not predicted).
 
         Parameters
         ----------
@@ -786,6 +822,9 @@ class SpatialStanceModel:
             hold_cap = float(self.hold_quality(range(n), stance, pose[None])[0])
         use = float(self.hold_uses(list(range(n)), self.anchors[list(stance)], pose[None])[0])
         fos = self.path_fos(stance, pose, end, None if next_move is None else next_move.boom)
+        if fos is not None and next_move is not None:
+            fos = min(fos, self.move_fos(stance, next_move.boom, next_move.anchor,
+                                         next_move.pose))
         return {"hold_capability": hold_cap,
                 "wrench_capability": float(self.hold_quality(range(n), stance, pose[None])[0]),
                 "hold_use": use,

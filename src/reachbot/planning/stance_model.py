@@ -690,6 +690,47 @@ class PlanarStanceModel:
         hold = float(self.distribution_fos(anchor_ids, poses[-1:], np.zeros((1, 3)), mask)[0])
         return min(least, hold)
 
+    def move_fos(self, stance, boom, new_anchor, pose) -> float:
+        """Least factor of safety of boom ``boom`` itself along its end-effector move from its
+        anchor in ``stance`` to ``new_anchor`` with the body at ``pose``: at each intermediate
+        target of the straight tip path (pieces no longer than ``planner.step``, as the run's
+        targets), the switch command of the paper's PD law on ``(b, theta)``
+        (:func:`reachbot.control.end_effector.pd_efforts` at rest: ``K_P`` times the step to
+        the next target), clipped where the controller clips and held to ``qp``'s strength
+        rows with that distribution (:func:`reachbot.control.distribution.free_boom_efforts`,
+        as the loop does), judged by :func:`reachbot.model.structure.boom_fos` at the boom's
+        length (tension ``-f_b``, lateral load ``-tau / b``, as the run logs them). The holding
+        booms' share of its reaction is left out."""
+        from reachbot.control.distribution import free_boom_efforts
+        from reachbot.control.methods import METHODS
+        from reachbot.model.structure import boom_fos
+        from reachbot.simulation.model import scenario_distribution_settings
+
+        sc = self.scenario
+        ctl = sc.controller
+        args = sc.robot.boom.section().fos_args()
+        a0, a1 = self.anchors[stance[boom]], self.anchors[new_anchor]
+        n = max(1, int(math.ceil(math.hypot(*(a1 - a0)) / self.step - 1e-9)))
+        tips = a0 + np.linspace(0.0, 1.0, n + 1)[:, None] * (a1 - a0)
+        d = tips - self.shoulders(np.asarray(pose, float))[0][boom]
+        b = np.hypot(d[:, 0], d[:, 1])
+        th = np.arctan2(d[:, 1], d[:, 0])
+        kp = np.asarray(ctl.ee_kp, float)
+        f = kp[0] * np.diff(b)
+        tau = kp[1] * ((np.diff(th) + math.pi) % (2.0 * math.pi) - math.pi)
+        if ctl.clip:
+            f = np.clip(f, -self.force_limit, self.force_limit)
+            tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        method = METHODS[ctl.distribution]
+        settings = None if ctl.distribution == "pinv" else scenario_distribution_settings(sc)
+        least = math.inf
+        for k in range(n):
+            # qp holds the free boom to its strength rows, as the loop does
+            fk, tk, _ = free_boom_efforts(method, settings, float(b[k]), float(f[k]),
+                                          float(tau[k]))
+            least = min(least, boom_fos(float(b[k]), -fk, -tk / float(b[k]), *args)[0])
+        return least
+
     def stance_facts(self, stance, pose, next_move, end) -> dict:
         """The planar quantities of a planned stance (:attr:`reachbot.planning.result.
         PlanResult.stances`): ``hold_capability`` (:meth:`hold_quality` of the booms that hold
@@ -697,8 +738,9 @@ class PlanarStanceModel:
         the last stance), ``wrench_capability`` and ``least_task_wrench`` (every boom at
         ``pose``, N: :func:`reachbot.model.stance_quality.wrench_capability`,
         :func:`~reachbot.model.stance_quality.least_task_wrench`), ``grip_probability`` (None
-        without a strength model) and ``least_fos`` (:meth:`path_fos` from ``pose`` to ``end``;
-        None where no boom is loaded).
+        without a strength model) and ``least_fos`` (the least of :meth:`path_fos` from
+        ``pose`` to ``end`` and :meth:`move_fos` of ``next_move``; None where no boom is
+        loaded).
 
         Parameters
         ----------
@@ -719,6 +761,9 @@ class PlanarStanceModel:
                                            np.asarray(hold_pose)[None])[0])
         risk = float(self.hold_risk(self._all, stance, np.asarray(pose)[None])[0])
         fos = self.path_fos(stance, pose, end, None if next_move is None else next_move.boom)
+        if next_move is not None:
+            fos = min(fos, self.move_fos(stance, next_move.boom, next_move.anchor,
+                                         next_move.pose))
         task, _ = least_task_wrench(pose, self.corners, grips, self.force_limit)
         return {"hold_capability": hold_cap,
                 "wrench_capability": float(wrench_capability(
