@@ -189,13 +189,14 @@ class PlanResult:
         else:
             fos = "n/a" if s["least_fos"] is None else f"{s['least_fos']:.2f}"
             lines.append(f"least hold capability {hold:.2f} N, least boom factor of safety "
-                         f"{fos} (the controller's {sc.controller.distribution} distribution "
-                         f"along the planned body paths)")
+                         f"{fos} (predicted with the controller's {sc.controller.distribution} "
+                         "distribution along the planned body paths and end-effector moves)")
         if sc.dimension == 3:
-            fos = "n/a" if s["least_fos"] is None else f"{s['least_fos']:.2f}"
+            fos = ("n/a (not predicted for this distribution)" if s["least_fos"] is None
+                   else f"{s['least_fos']:.2f}")
             lines.append(f"least boom factor of safety {fos} (predicted with the controller's "
                          f"{sc.controller.distribution} distribution along the planned body "
-                         "paths; n/a: not predicted for this distribution)")
+                         "paths and end-effector moves)")
         lines.append(f"probability that no grip fails {grip}")
         cl = s["closed_loop"]
         if cl is not None:
