@@ -650,6 +650,147 @@ class SpatialStanceModel:
         hit = self._tips[(a0, a1)] = np.array(pts)
         return hit
 
+    #: The 3D distributions whose factor of safety the planner predicts (closed forms).
+    PREDICTED = ("pinv", "weighted")
+
+    def distribution_fos(self, anchor_ids, poses, wrenches, mask=None) -> np.ndarray | None:
+        """Least boom factor of safety of the controller's own distribution, per pose (None
+        where it is not predicted: the ``pretension`` and ``qp`` distributions in 3D, whose
+        figures the closed-loop check measures).
+
+        At each pose (``(x, y, z, w, qx, qy, qz)``), each wrench (shape (6,), ``C_w``, N and
+        N m, about the body centre) is shared among the anchored booms by the controller's
+        closed form (:func:`effort_maps`, as :meth:`hold_uses`: ``pinv``'s ``H^dagger`` or the
+        ``weighted`` efforts of least ``sum (tau / l)^2``, :func:`reachbot.control.spatial.
+        distributed_forces`); a massless boom carries its contact force ``x_i = -J_i^{-T}
+        tau_i`` to its tip, so its tension is ``u_i . x_i`` (``u_i`` the unit vector from its
+        shoulder to its grip) and its lateral load ``|x_i - (u_i . x_i) u_i|``, judged by
+        :func:`reachbot.model.structure.boom_fos` at its length, as the 3D loop logs them. The
+        efforts are clipped to the actuator limits where the controller clips
+        (``controller.clip``), as in the plane.
+
+        Parameters
+        ----------
+        anchor_ids : sequence of int, length n_booms
+        poses : array_like, shape (K, 7)
+        wrenches : array_like, shape (K, W, 6) or (W, 6)
+        mask : array_like of bool, shape (n_booms,), optional
+            The anchored booms (default all).
+
+        Returns
+        -------
+        numpy.ndarray, shape (K,), or None
+            ``inf`` where nothing is loaded.
+        """
+        from reachbot.model.structure import boom_fos
+
+        if self.scenario.controller.distribution not in self.PREDICTED:
+            return None
+        args = self.scenario.robot.boom.section().fos_args()
+        p = np.asarray(poses, float).reshape(-1, 7)
+        mask = np.ones(self.n_booms, bool) if mask is None else np.asarray(mask, bool)
+        idx = np.flatnonzero(mask)
+        grips = self.anchors[list(anchor_ids)][idx]
+        W = np.asarray(wrenches, float)
+        W = np.broadcast_to(W, (len(p),) + W.shape[-2:]) if W.ndim == 2 else W
+        q, R, _ = joints(p, self.shoulders[idx], self.axes[idx], grips)
+        J = boom_jacobians(R, self.axes[idx], q)                          # (K, m, 3, 3)
+        T = effort_maps(p[:, :3], grips, J, self.limits[idx], self.weighted)
+        lim = self.limits[idx].reshape(-1)
+        tau = np.einsum("kcw,kjw->kjc", T, W) * lim                       # (K, W, 3m)
+        if self.scenario.controller.clip:
+            tau = np.clip(tau, -lim, lim)            # as the controller clips its commands
+        m = len(idx)
+        tau = tau.reshape(len(p), W.shape[1], m, 3)
+        x = -np.einsum("kmcd,kjmd->kjmc", _inv(np.swapaxes(J, -1, -2)), tau)  # -J^{-T} tau
+        sh = p[:, None, :3] + np.einsum("kij,mj->kmi", R, self.shoulders[idx])
+        d = grips[None] - sh
+        b = np.linalg.norm(d, axis=2)                                     # (K, m)
+        u = d / b[..., None]
+        ten = np.einsum("kmc,kjmc->kjm", u, x)
+        lat = np.linalg.norm(x - ten[..., None] * u[:, None], axis=3)
+        out = np.full(len(p), math.inf)
+        for k in range(len(p)):
+            for j in range(W.shape[1]):
+                for i in range(m):
+                    f, _ = boom_fos(float(b[k, i]), float(ten[k, j, i]), float(lat[k, j, i]),
+                                    *args)
+                    out[k] = min(out[k], f)
+        return out
+
+    def path_fos(self, anchor_ids, start, end, moving: int | None = None) -> float | None:
+        """Least factor of safety (:meth:`distribution_fos`) of a stance carrying the body
+        straight from ``start`` to ``end`` and then holding it there while boom ``moving``
+        (if any) moves: along the path (:meth:`path_poses`), the weight held
+        (:meth:`_wrench`) plus and minus the wrench of one intermediate target's step,
+        ``diag(m, m, m, I_w) K_P step`` (``I_w`` the inertia in ``C_w``; the step's rotation
+        vector for its attitude part): the controller's command at a target switch; at
+        ``end``, the weight on the booms that hold while ``moving`` moves. None where not
+        predicted (:meth:`distribution_fos`)."""
+        if self.scenario.controller.distribution not in self.PREDICTED:
+            return None
+        sc = self.scenario
+        kp = np.asarray(sc.controller.body_kp, float)
+        inertia = np.asarray(sc.robot.inertia, float)
+        poses = self.path_poses(start, end)
+        hold = self._wrench(poses[:, :3])                                 # (K, 6)
+        least = math.inf
+        if len(poses) > 1:
+            step = np.zeros(6)
+            step[:3] = self.mass * kp[:3] * (poses[1, :3] - poses[0, :3])
+            q0, q1 = poses[0, 3:], poses[1, 3:]
+            # rotation vector of q1 q0^-1 (small angle: twice its vector part)
+            w0, v0 = q0[0], -q0[1:]
+            dq_w = q1[0] * w0 - q1[1:] @ v0
+            dq_v = q1[0] * v0 + w0 * q1[1:] + np.cross(q1[1:], v0)
+            rot = 2.0 * dq_v * (1.0 if dq_w >= 0.0 else -1.0)
+            R0 = quat_to_matrix(q0)
+            step[3:] = (R0 @ inertia @ R0.T) @ (kp[3:] * rot)
+            W = np.stack([hold + step, hold - step], axis=1)              # (K, 2, 6)
+            least = float(np.min(self.distribution_fos(anchor_ids, poses, W)))
+        mask = np.ones(self.n_booms, bool)
+        if moving is not None:
+            mask[moving] = False
+        at_end = float(self.distribution_fos(anchor_ids, poses[-1:], hold[-1:, None, :],
+                                             mask)[0])
+        return min(least, at_end)
+
+    def move_fos(self, stance, boom, new_anchor, pose) -> float:
+        """Least factor of safety of boom ``boom`` itself along its end-effector move from its
+        anchor in ``stance`` to ``new_anchor`` with the body at ``pose``: at each intermediate
+        target of its path (:meth:`tip_path`), the switch command of the joint PD law
+        (``controller.ee_kp`` times the joint step to the next target) plus the efforts that
+        hold its end-effector's weight (``J^T (-m_e g)``), clipped where the controller clips,
+        judged by :func:`reachbot.model.structure.boom_fos` at its length (tension ``-f_b``,
+        lateral load the tip force of its two torques, ``|J^{-T} (tau_a, tau_e, 0)|``, as the
+        3D loop logs them). The holding booms' share of its reaction is left out."""
+        from reachbot.model.structure import boom_fos
+
+        sc = self.scenario
+        ctl = sc.controller
+        args = sc.robot.boom.section().fos_args()
+        path = np.vstack([self.anchors[stance[boom]][None], self.tip_path(stance[boom],
+                                                                         new_anchor)])
+        pose = np.asarray(pose, float)
+        q, R, _ = joints(np.broadcast_to(pose, (len(path), 7)), self.shoulders[[boom]],
+                         self.axes[[boom]], path[:, None, :])
+        q = q[:, 0]                                                       # (k, 3)
+        J = boom_jacobians(R, self.axes[[boom]], q[:, None])[:, 0]        # (k, 3, 3)
+        kp = np.asarray(ctl.ee_kp, float)
+        dq = np.diff(q, axis=0)
+        dq[:, 0] = (dq[:, 0] + math.pi) % (2.0 * math.pi) - math.pi
+        hold = np.einsum("kji,j->ki", J[:-1], -self.ee_mass * self.gravity)   # J^T F
+        lim = self.limits[boom]
+        least = math.inf
+        cmd = kp * dq + hold
+        if ctl.clip:
+            cmd = np.clip(cmd, -lim, lim)
+        for k in range(len(cmd)):
+            lat = np.linalg.solve(J[k].T, np.array([cmd[k, 0], cmd[k, 1], 0.0]))
+            least = min(least, boom_fos(float(q[k, 2]), float(-cmd[k, 2]),
+                                        float(np.linalg.norm(lat)), *args)[0])
+        return least
+
     def stance_facts(self, stance, pose, next_move, end) -> dict:
         """The 3D quantities of a planned stance (:attr:`reachbot.planning.result.PlanResult.
         stances`): ``hold_capability`` (how many times the weight the booms that hold the body
@@ -659,7 +800,8 @@ class SpatialStanceModel:
         boom at ``pose``), ``hold_use`` (the largest share of a joint's limit that holding the
         body at ``pose`` takes, every boom: :meth:`hold_uses`), ``grip_probability`` (that every
         grip holds its boom's design load; None without a strength model) and ``least_fos``
-        None (the run reports it).
+        (the least of :meth:`path_fos` from ``pose`` to ``end`` and :meth:`move_fos` of
+        ``next_move``; None where nothing is loaded or where it is not predicted).
 
         Parameters
         ----------
@@ -669,7 +811,7 @@ class SpatialStanceModel:
         next_move : reachbot.planning.planner.Move or None
             The move out of the stance (None for the last).
         end : array_like, shape (7,)
-            The pose the stance carries the body to (unused: no factor of safety here).
+            The pose the stance carries the body to: ``next_move``'s, or the goal pose.
         """
         n = self.n_booms
         pose = np.asarray(pose, float)
@@ -679,12 +821,16 @@ class SpatialStanceModel:
         else:
             hold_cap = float(self.hold_quality(range(n), stance, pose[None])[0])
         use = float(self.hold_uses(list(range(n)), self.anchors[list(stance)], pose[None])[0])
+        fos = self.path_fos(stance, pose, end, None if next_move is None else next_move.boom)
+        if fos is not None and next_move is not None:
+            fos = min(fos, self.move_fos(stance, next_move.boom, next_move.anchor,
+                                         next_move.pose))
         return {"hold_capability": hold_cap,
                 "wrench_capability": float(self.hold_quality(range(n), stance, pose[None])[0]),
                 "hold_use": use,
                 "grip_probability": None if self.strength is None else
                 math.exp(-float(self.hold_risk(range(n), stance, pose[None])[0])),
-                "least_fos": None}
+                "least_fos": float(fos) if fos is not None and math.isfinite(fos) else None}
 
     def tip_path_reason(self, stance, boom, new_anchor, pose) -> int:
         """Why boom ``boom`` cannot carry its end-effector from its anchor in ``stance`` to
