@@ -42,7 +42,8 @@ def results():
     planar = reachbot.simulate(DATA / "short.toml", **{"sim.grip_release": True,
                                                        "failure": fail})
     spatial = reachbot.simulate(module3(load_data("module")["waypoint"][:2],
-                                        failure={"boom": 0, "waypoint": 1, "delay": 5.0}))
+                                        failure={"boom": 0, "waypoint": 1, "delay": 5.0},
+                                        controller={"distribution": "weighted"}))
     return planar, spatial
 
 

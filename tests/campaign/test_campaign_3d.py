@@ -285,7 +285,9 @@ def test_grasp_failure_study_3d(app, tmp_path, short3, client):
     from reachbot.campaign import grasp_failure_study
 
     fail = {"boom": 0, "waypoint": 1, "delay": 5.0}
-    res = grasp_failure_study(short3, **fail, distributions=("pinv",), out=tmp_path / "gf",
+    # the effort-weighted distribution: with H^dagger three booms spin the module's body at the
+    # next body target and the held boom leaves its range (tests/simulation/test_grips3d.py)
+    res = grasp_failure_study(short3, **fail, distributions=("weighted",), out=tmp_path / "gf",
                               client=client)
     s = json.loads((tmp_path / "gf" / "summary.json").read_text())
     assert s["dimension"] == 3 and s["failure"]["boom"] == 0
@@ -297,7 +299,8 @@ def test_grasp_failure_study_3d(app, tmp_path, short3, client):
     # below the baseline's over the same window (the module's slender booms are under 1 even
     # without a failure)
     assert 0.0 < c["least_fos"] < c["baseline_least_fos"]
-    direct = reachbot.simulate(short3, **{"sim.grip_release": True, "failure": fail})
+    direct = reachbot.simulate(short3, **{"sim.grip_release": True, "failure": fail,
+                                          "controller.distribution": "weighted"})
     d = direct.data
     wp = direct.run.plan.waypoints[0]
     end = direct.metrics["waypoints"][0]["reach_time"]
@@ -306,7 +309,8 @@ def test_grasp_failure_study_3d(app, tmp_path, short3, client):
     a, b = np.asarray(wp.start[:3]), np.asarray(wp.end[:3])
     u = np.clip((pts - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
     dev = np.linalg.norm(pts - (a + u[:, None] * (b - a)), axis=1)
-    assert c["peak_deviation"] == pytest.approx(float(dev.max()), rel=1e-5, abs=1e-8)
+    # the study reads the float32 traces: metre-scale positions to about 2.4e-7 m
+    assert c["peak_deviation"] == pytest.approx(float(dev.max()), rel=0.0, abs=1e-6)
     assert c["peak_deviation"] != c["baseline_peak_deviation"]
     assert c["peak_heading_error"] == pytest.approx(
         float(d["att_error"][rows & (d["stage"] == BODY)].max()), rel=1e-5, abs=1e-8)

@@ -19,13 +19,30 @@ def test_generated_world_is_a_documented_scenario_and_reproducible(tmp_path):
     assert len(data["start"]["grasp"]) == 4
 
 
-@pytest.mark.parametrize("kind,seed", [("hallway", 4), ("cave", 8)])
-def test_generated_world_is_planned_and_traversed(tmp_path, kind, seed):
-    text = world_toml(kind, seed)
+def _planned_safely(tmp_path, text):
+    """Plan and run a world; where no route keeps the default least factor of safety (1) with
+    the world's distribution, the refusal names ``qp`` and the same world with ``qp`` is
+    planned, traversed, and keeps a factor of safety of at least 1 in its run."""
+    import tomli_w
+
     path = tmp_path / "w.toml"
     path.write_text(text)
     row = plan_and_run(path, goal_of(text))
+    if not row["planned"]:
+        assert 'distribution = "qp"' in row["reason"], row["reason"]
+        data = tomllib.loads(text)
+        data.setdefault("controller", {})["distribution"] = "qp"
+        path = tmp_path / "w-qp.toml"
+        path.write_text(tomli_w.dumps(data))
+        row = plan_and_run(path, goal_of(text))
     assert row["planned"] and row["traversed"], row["reason"]
+    assert row["least_fos"] >= 1.0
+    return row
+
+
+@pytest.mark.parametrize("kind,seed", [("hallway", 4), ("cave", 8)])
+def test_generated_world_is_planned_and_traversed(tmp_path, kind, seed):
+    row = _planned_safely(tmp_path, world_toml(kind, seed))
     assert 0.0 < row["p_no_grip_failure"] <= 1.0
     assert row["least_grip_margin"] > 0.0
 
@@ -33,11 +50,7 @@ def test_generated_world_is_planned_and_traversed(tmp_path, kind, seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("kind,seed", [(k, s) for k in ("hallway", "cave") for s in range(10)])
 def test_twenty_generated_worlds(tmp_path, kind, seed):
-    text = world_toml(kind, seed)
-    path = tmp_path / "w.toml"
-    path.write_text(text)
-    row = plan_and_run(path, goal_of(text))
-    assert row["planned"] and row["traversed"], row["reason"]
+    _planned_safely(tmp_path, world_toml(kind, seed))
 
 
 def test_grip_holds_probability_follows_the_strength(tmp_path):

@@ -149,3 +149,20 @@ def test_the_noise_study_completes_on_every_built_in(name, tmp_path):
     study = noise_study(name, seeds=4, out=tmp_path / name)
     assert study.failed == 0
     assert all(math.isfinite(v) for v in study.table.column("traversal_time").to_pylist())
+
+
+def test_the_3d_pretension_fallback_keeps_the_lava_tube_body_still():
+    """Where ``pretension`` finds no solution, the 3D controller falls back to the
+    effort-weighted distribution, which asks each joint in proportion to its limit: the lava
+    tube traverses with the body never turning faster than a hundredth of the divergence rate
+    (``H^dagger`` there asked its 12 N m revolute joints for 60 N m and spun it to 2.7 rad/s)."""
+    res = reachbot.simulate("lava-tube", **{"controller.distribution": "pretension"})
+    assert res.ok, res.message
+    assert res.run.distribution["bad_steps"] > 0                 # the fallback did run
+    d = res.data
+    w = np.sqrt(d["body_wx"] ** 2 + d["body_wy"] ** 2 + d["body_wz"] ** 2)
+    assert w.max() < 0.01 * MAX_BODY_RATE
+    # the commands stayed within a few times each limit (H^dagger's were five times)
+    for i, boom in enumerate(res.scenario.robot.booms):
+        for col, lim in zip(("torque_az_cmd", "torque_el_cmd", "force_cmd"), boom.effort):
+            assert np.max(np.abs(d[f"{col}{i}"])) < 2.0 * lim

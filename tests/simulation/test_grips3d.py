@@ -160,12 +160,21 @@ def test_forced_failure_fires_at_the_waypoint_start_plus_the_delay():
     assert np.isnan(margin[att == 0]).all() and np.isfinite(margin[att == 1]).all()
 
 
+#: Three booms carry the body after a loss. With the paper's ``H^dagger`` the module's revolute
+#: joints saturate at the next 0.1 m body target and the clipped wrench spins the body (1.6
+#: rad/s), until the boom held at its lost anchor leaves its elevation range; the
+#: effort-weighted distribution carries it. (The held boom once damped the body's spin: the
+#: end-effector law damped its joint rates relative to the body, dragging its tip along.)
+AFTER_A_LOSS = {"distribution": "weighted"}
+
+
 def test_regrasp_on_the_lost_anchor_then_the_plan_goes_on():
     """Boom 0 fails in the middle of the module's first body move. The controller notices after
     ``grip_loss_detection``, holds the free tip at its anchor while three booms carry the body,
     re-grasps the same anchor (within the position tolerance) once the body is there, and the
     next waypoint (boom 1 to anchor 11) is done: every waypoint reached."""
-    sc = module(BODY_THEN_MOVE, failure={"boom": 0, "waypoint": 1, "delay": 5.0})
+    sc = module(BODY_THEN_MOVE, failure={"boom": 0, "waypoint": 1, "delay": 5.0},
+                controller=AFTER_A_LOSS)
     res = reachbot.simulate(sc)
     assert res.ok, res.message
     assert all(w["reached"] for w in res.metrics["waypoints"])
@@ -176,19 +185,20 @@ def test_regrasp_on_the_lost_anchor_then_the_plan_goes_on():
     anchor = np.asarray(sc.world.anchors[sc.start.grasp[0]])
     tip = np.column_stack([d["tip0_x"], d["tip0_y"], d["tip0_z"]])
     assert np.linalg.norm(tip[-1] - anchor) <= sc.planner.position_tolerance
-    # the free tip, once the loss is known, stays by its anchor while the body moves on (the
-    # end-effector law on the joints, which asks for zero joint rates, drags it along with the
-    # body by up to about 0.3 m here) and comes back to it when the body stops
+    # the free tip, once the loss is known, stays at its anchor while the body moves on (the
+    # end-effector law is damped by the tip's world velocity: held in the world, not dragged
+    # along by the body) within a tenth of the body's travel
     held = (d["t"] > 5.0 + sc.controller.grip_loss_detection) & (d["t"] < g["regrasp_time"])
     assert held.sum() > 100
     dist = np.linalg.norm(tip[held] - anchor, axis=1)
-    assert dist.max() < 0.5
-    assert np.ptp(d["body_x"][held]) > 0.1                   # ... while the body does move
+    travel = np.ptp(d["body_x"][held])
+    assert travel > 0.1                                      # the body does move
+    assert dist.max() < 0.1 * travel
 
 
 def test_without_regrasp_moving_another_boom_loses_the_stance():
     sc = module(BODY_THEN_MOVE, failure={"boom": 0, "waypoint": 1, "delay": 5.0},
-                controller={"regrasp": False})
+                controller={"regrasp": False, **AFTER_A_LOSS})
     res = reachbot.simulate(sc)
     assert res.metrics["status"] == "grip_lost"
     g = res.metrics["safety"]["grips"]

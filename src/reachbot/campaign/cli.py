@@ -386,7 +386,8 @@ def grasp_failure(
                                            "controller knows (default: the scenario's "
                                            "controller.grip_loss_detection)."),
     distributions: str = typer.Option("pinv,pretension,qp", "--distributions",
-                                      help="Force distributions to compare (comma-separated)."),
+                                      help="Force distributions to compare (comma-separated): "
+                                      "pinv, pretension, qp; weighted in 3D."),
     pretension: str = typer.Option("0,2", "--pretension", help="Pretension levels of the "
                                    "pretension and qp cases, N (comma-separated)."),
     out_dir: Path | None = OUT_OPT, workers: int | None = WORKERS_OPT,
@@ -412,7 +413,7 @@ def grasp_failure(
         n_d, n_p = len(names), len(levels)
         _check_runs("--pretension", 2 * n_d * n_p, f"{n_d} distributions x {n_p:,} levels x 2, "
                     "with and without the failure")
-        cases(names, levels)   # a bad name fails here (exit 2)
+        cases(names, levels, 3)   # a name no dimension has fails here (exit 2)
         return {"boom": boom, "waypoint": waypoint, "delay": delay, "detection": detection,
                 "distributions": names, "pretensions": levels}
 
@@ -420,6 +421,10 @@ def grasp_failure(
         if boom >= sc.n_booms:
             raise _BadInput(f"--boom: must be 0 to {sc.n_booms - 1} (the robot has "
                             f"{sc.n_booms} booms), got {boom}")
+        try:
+            cases(kwargs["distributions"], kwargs["pretensions"], sc.dimension)
+        except ValueError as exc:
+            raise _BadInput(f"--{exc}") from None
 
     _study("grasp-failure", scenario, out_dir, workers, scheduler, figures, quiet, options,
            check)

@@ -81,9 +81,14 @@ def _peak(values: np.ndarray) -> float | None:
     return float(values.max()) if values.size else None
 
 
-def cases(distributions=DISTRIBUTIONS, pretensions=PRETENSIONS) -> list[tuple[str, float]]:
-    """``(distribution, pretension)`` pairs: ``pinv`` once (it has no pretension), the others at
-    every level.
+#: Distributions without a pretension level: each is one case.
+NO_PRETENSION = ("pinv", "weighted")
+
+
+def cases(distributions=DISTRIBUTIONS, pretensions=PRETENSIONS,
+          dimension: int = 2) -> list[tuple[str, float]]:
+    """``(distribution, pretension)`` pairs: ``pinv`` (and in 3D ``weighted``) once (they have
+    no pretension), the others at every level.
 
     Raises
     ------
@@ -97,11 +102,15 @@ def cases(distributions=DISTRIBUTIONS, pretensions=PRETENSIONS) -> list[tuple[st
     check_count("pretensions", 2 * len(distributions) * len(pretensions), MAX_CAMPAIGN_RUNS,
                 f"runs ({len(distributions)} distributions x {len(pretensions):,} pretensions x "
                 "2, with and without the failure)")
+    from reachbot.control.methods import METHODS_OF
+
+    known = METHODS_OF[dimension]
     out, seen = [], set()
     for d in distributions:
-        if d not in DISTRIBUTIONS:
-            raise ValueError(f"distributions: {d!r} is not one of {', '.join(DISTRIBUTIONS)}")
-        levels = [0.0] if d == "pinv" else pretensions
+        if d not in known:
+            raise ValueError(f"distributions: {d!r} is not one of {', '.join(known)}"
+                             + (" (weighted is 3D only)" if d == "weighted" else ""))
+        levels = [0.0] if d in NO_PRETENSION else pretensions
         for p in levels:
             if (d, float(p)) not in seen:
                 seen.add((d, float(p)))
@@ -113,7 +122,7 @@ def cases(distributions=DISTRIBUTIONS, pretensions=PRETENSIONS) -> list[tuple[st
 
 def case_label(dist: str, pretension: float) -> str:
     """``"pinv"``, ``"qp 2 N"``."""
-    return dist if dist == "pinv" else f"{dist} {pretension:g} N"
+    return dist if dist in NO_PRETENSION else f"{dist} {pretension:g} N"
 
 
 @dataclass
@@ -406,7 +415,7 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     detection : float, optional
         ``controller.grip_loss_detection`` (s); default the scenario's.
     distributions : sequence of str
-        Among ``"pinv"``, ``"pretension"``, ``"qp"``.
+        Among ``"pinv"``, ``"pretension"``, ``"qp"`` (and ``"weighted"`` in 3D).
     pretensions : sequence of float
         Pretension levels (N) of the ``pretension`` and ``qp`` cases.
     out, workers, scheduler, client, progress, batch_size, save, figures
@@ -438,7 +447,7 @@ def grasp_failure_study(scenario: Scenario | str | Path | None = None, *, boom: 
     if any(not (math.isfinite(p) and p >= 0) for p in pretensions):
         raise ValueError(f"pretensions: must be non-negative numbers of N, got {pretensions!r}")
     wp = first_body_waypoint(base) if waypoint is None else int(waypoint)
-    pairs = cases(distributions, pretensions)
+    pairs = cases(distributions, pretensions, base.dimension)
     common = {"sim.grip_release": True}
     if detection is not None:
         common["controller.grip_loss_detection"] = float(detection)

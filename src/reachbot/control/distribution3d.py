@@ -84,9 +84,11 @@ first replaced by an orthonormal basis of their span (:func:`_orthonormal_equali
 that depend on the others (fewer than six tension members, booms through the centre of mass or
 through one line) are dropped when consistent and prove the problem infeasible when not. Status
 codes as in the plane: :data:`OPTIMAL` (0), :data:`INFEASIBLE` (1), :data:`NUMERICAL` (2). On a
-status other than ``OPTIMAL`` the contact forces written are the least-norm ``H^dagger w``
-(:func:`reachbot.control.spatial.distributed_forces` with unit weights, the 3D ``pinv``), so a
-controller still has a command.
+status other than ``OPTIMAL`` the contact forces written are the effort-weighted least-norm
+forces (:func:`reachbot.control.spatial.distributed_forces` with the weights of
+:func:`reachbot.control.spatial.contact_compliance`, the 3D ``weighted``), so a controller still
+has a command that asks each joint in proportion to its limit. (The planar distributions fall
+back to ``H^dagger``: the plane has no weighted distribution.)
 
 Nothing here allocates: :func:`distribute3` is compiled without numba's runtime
 (:data:`reachbot._jit.jit_loop`), so it can be called from the simulation loop; every work array
@@ -130,7 +132,7 @@ def scratch3d(n_booms: int) -> tuple:
     the QP's Hessian diagonal, linear term and solution (``3 n``); its equality rows (6, ``3 n``)
     and constants; inequality rows (``ROWS_PER_BOOM n``, ``3 n``) and constants; the solver's
     work (:func:`reachbot.control.distribution.gi_qp_work`); the anchored booms' indices; the
-    unit weights (n, 3, 3), matrix (6, 6) and multiplier (6,) of the ``pinv`` fallback. Sizes
+    weights (n, 3, 3), matrix (6, 6) and multiplier (6,) of the ``weighted`` fallback. Sizes
     only: the contents need no initialisation.
     """
     n = int(n_booms)
@@ -326,8 +328,9 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
         Anchored booms.
     bs : numpy.ndarray, shape (n, 7, 3)
         Per boom (read for anchored booms only) as :func:`reachbot.simulation.kernel3d.command3`
-        fills it: rows 0-2 the world triad ``u, e_alpha, e_beta``, row 6 ``(b, cos beta, .)``.
-        Rows 3-5 are not read.
+        fills it: rows 0-2 the world triad ``u, e_alpha, e_beta``, rows 3-5 the effort weights
+        ``C_i`` of :func:`reachbot.control.spatial.contact_compliance` (read by the fallback
+        only), row 6 ``(b, cos beta, .)``.
     normals : numpy.ndarray, shape (n, 3)
         Surface normal at each grip, out of the surface (read by ``QP`` with the grip cone on).
     limits : numpy.ndarray, shape (n, 3)
@@ -337,8 +340,12 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
     w : numpy.ndarray, shape (6,)
         Desired wrench ``(f, tau)`` about the centre of mass, ``C_w``.
     x : numpy.ndarray, shape (n, 3)
-        Receives the contact forces (zero rows for free booms); ``H^dagger w`` unless the status
-        is ``OPTIMAL``.
+        Receives the contact forces (zero rows for free booms). Unless the status is
+        ``OPTIMAL``, the effort-weighted least-norm forces (:func:`reachbot.control.spatial.
+        distributed_forces` with the weights of ``bs``): the closed form that always exists
+        and asks each joint for effort in proportion to its limit. (``H^dagger w`` instead asked
+        the 12 N m revolute joints of the lava tube's 7 m booms for 60 N m on the 40 steps at
+        t = 402 s where ``pretension`` found none: clipped, they spun the body to 2.7 rad/s.)
     work : tuple
         :func:`scratch3d` for at least ``n`` booms.
 
@@ -433,11 +440,11 @@ def distribute3(method, p, contacts, mask, bs, normals, limits, settings, w, x, 
                                    + y[3 * k + 2] * bs[i, 2, c])
             return OPTIMAL
         stage += 1
-    # fallback: the least-norm H^dagger w (unit weights)
+    # fallback: the effort-weighted least-norm forces (the weights the controller put in bs)
     for i in range(n_b):
         for a in range(3):
             for c in range(3):
-                C[i, a, c] = 1.0 if a == c else 0.0
+                C[i, a, c] = bs[i, 3 + a, c]
     distributed_forces(p, contacts, mask, C, w, M, lam, x)
     return status
 

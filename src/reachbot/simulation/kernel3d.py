@@ -41,7 +41,7 @@ import numpy as np
 from reachbot._jit import jit, jit_cold
 from reachbot.control.limits import clip
 from reachbot.control.distribution3d import anchored_forces3
-from reachbot.control.methods import WEIGHTED
+from reachbot.control.methods import PINV
 from reachbot.control.spatial import contact_compliance, desired_wrench3, ee_pd_efforts
 from reachbot.model.spatial import (
     body_angular_acceleration, boom_frame, boom_local, boom_triad, joint_efforts,
@@ -321,7 +321,9 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
     w[4] += t1
     w[5] += t2
     method = int(prm[P_DIST])
-    weighted = method == WEIGHTED
+    # the effort-weighted weights C_i: the weighted distribution's, and the fallback of the
+    # pretension and qp distributions when they find no solution (distribute3)
+    weighted = method != PINV
     C = bs[:, 3:6, :]
     for i in range(n):
         if not attached[i]:

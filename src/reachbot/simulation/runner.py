@@ -64,7 +64,8 @@ class KernelRun:
         would have moved it; ``None``), ``free_boom`` (a boom without its grip at the end, -1),
         ``failure_fired`` (the scenario's forced failure happened).
     distribution : dict
-        ``bad_steps`` (steps whose distribution was not optimal and fell back to ``H^dagger``)
+        ``bad_steps`` (steps whose distribution was not optimal and fell back: to ``H^dagger``
+        in the plane, to the effort-weighted distribution in 3D)
         and ``first_bad_step`` (-1 if none); ``limited_steps`` and ``first_limited_step``
         (steps on which a boom without a grip had its command limited to its strength, ``qp``).
     held : dict
