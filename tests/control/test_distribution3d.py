@@ -55,6 +55,7 @@ def stance(p, R, corners, tips_local):
         tri = np.empty((3, 3))
         _, _, b, cb = boom_triad(W, *(contacts[i] - shoulder), tri)
         bs[i, :3] = tri
+        bs[i, 3:6] = np.eye(3)            # the weights of the fallback: unit (H^dagger)
         bs[i, 6, :2] = b, cb
         jac[i] = se3.boom_jacobian(R, A, se3.joints_of(p, R, s, A, contacts[i]))
     return contacts, bs, jac
@@ -447,7 +448,33 @@ def test_symmetric_stance_holds_the_pretension_floor_and_target():
     np.testing.assert_allclose(h @ x.ravel(), w, atol=1e-9)
 
 
-def test_infeasible_problems_fall_back_to_pinv():
+def test_the_fallback_is_the_effort_weighted_distribution():
+    """With the controller's weights in ``bs`` (:func:`contact_compliance` of each boom's limits),
+    an infeasible ``pretension`` or ``qp`` gives the efforts of least ``sum (tau / limit)^2``
+    that produce the wrench: the NumPy oracle's."""
+    from reachbot.control.spatial import contact_compliance, weighted_efforts_reference
+
+    rng = np.random.default_rng(9)
+    n = 5
+    p, contacts, bs, jac, normals = random_stance(rng, n)
+    mask = np.ones(n, np.bool_)
+    limits = np.column_stack([rng.uniform(1, 12, n), rng.uniform(1, 12, n), rng.uniform(5, 40, n)])
+    for i in range(n):
+        C = np.empty((3, 3))
+        contact_compliance(bs[i, :3], bs[i, 6, 0], bs[i, 6, 1], *limits[i], C)
+        bs[i, 3:6] = C
+    w = rng.normal(size=6)
+    x = np.zeros((n, 3))
+    st = D.distribution_settings(1e3)                 # a floor above every prismatic limit
+    assert D3.pretension3(p, contacts, mask, bs, normals, limits, st, w, x, D3.scratch3d(n)) \
+        == D.INFEASIBLE
+    tau = -np.einsum("kji,kj->ki", jac, x)           # tau_i = J_i^T (-x_i)
+    want = weighted_efforts_reference(se3.world_grasp_map(p, contacts), jac, limits, w)
+    np.testing.assert_allclose(tau, want, rtol=1e-7, atol=1e-9)
+    assert not np.allclose(x, pinv_forces(p, contacts, mask, w), atol=1e-3)
+
+
+def test_infeasible_problems_fall_back_to_pinv_with_unit_weights():
     rng = np.random.default_rng(5)
     n = 5
     p, contacts, bs, jac, normals = random_stance(rng, n)

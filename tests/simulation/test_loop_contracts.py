@@ -101,11 +101,12 @@ def test_a_second_grip_that_slips_loses_the_stance(scenario):
     g = res.run.grips
     assert g["release_cause"] == "slip" and g["lost_cause"] == "slip" and g["slips"] == 2
     assert g["lost_boom"] != g["release_boom"] and min(g["lost_boom"], g["release_boom"]) >= 0
-    # the run ends at the second loss: its last row, logged once, shows both grips gone
+    # the run ends at the second loss, its last row logged once: the state the grip let go from
+    # (the plant carries one free end-effector, so the step after a second loss is not
+    # integrated), the first lost grip shown gone
     t = res.data["t"]
     assert np.all(np.diff(t) > 0)
-    for j in (g["lost_boom"], g["release_boom"]):
-        assert res.data[f"attached{j}"][-1] == 0
+    assert res.data[f"attached{g['release_boom']}"][-1] == 0
 
 
 def assert_sourced(layout, prm, sc):

@@ -296,9 +296,6 @@ def run_loop(n_steps, model, data):
         if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
             if attached[fail_boom]:
                 if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
-                    # the run ends at the loss (the plant carries one free end-effector): its
-                    # last row, logged once, shows the grip gone
-                    attached[fail_boom] = False
                     log_row(model, data, stage, moving, k, goal)
                     break
                 release_grip(model, data, fail_boom)
@@ -335,7 +332,6 @@ def run_loop(n_steps, model, data):
             if j >= 0:
                 istate[S_SLIPS] += 1
                 if not let_go(istate, j, LOST_SLIP, step, stage):
-                    attached[j] = False           # as for a forced loss above
                     log_row(model, data, stage, moving, k, goal)
                     break
                 release_grip(model, data, j)
