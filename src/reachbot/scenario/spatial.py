@@ -496,6 +496,11 @@ class Controller3DConfig(_Table):
     body_kp, body_kd : list of float, shape (6,)
         Diagonal K_P (1/s^2) and K_D (1/s) on position (x, y, z) then attitude (the rotation
         vector of the error); the planar defaults (natural frequency 2 rad/s, damping 0.75).
+        They are per unit of mass and inertia, so a light body's attitude loop is soft: the
+        built-in lava tube's 12 kg body (0.08-0.13 kg m^2) resists a rotation with only
+        0.3-0.5 N m/rad at the default 4 / 3, and effort noise on booms near their elevation
+        pole (reaching the body amplified by 1 / cos(elevation)) makes it wobble past the
+        switching tolerances; it sets 100 / 40 on the attitude.
     ee_kp, ee_kd : list of float, shape (3,)
         End-effector PD on ``(azimuth, elevation, length)``: N m/rad, N m/rad, N/m and
         N m s/rad, N m s/rad, N s/m (the planar ``theta`` gains on both angles).
