@@ -40,6 +40,41 @@ def point_segment_distance(points, start, end) -> np.ndarray:
     return np.linalg.norm(points - (start + s[:, None] * d), axis=1)
 
 
+def tracked_errors(data: dict, rows, body: bool, boom: int = -1) -> tuple:
+    """The tracked point of a stage and its errors over the log's ``rows``, either dimension.
+
+    Parameters
+    ----------
+    data : dict of numpy.ndarray
+        The run's log columns.
+    rows : numpy.ndarray
+        Rows (bool mask or indices).
+    body : bool
+        A body stage (the body centre is tracked), else boom ``boom``'s moving tip.
+    boom : int
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray, numpy.ndarray or None)
+        The tracked point (K, 2 or 3), m, world frame; its distance from the active target
+        (``ref_*`` or ``ee_ref_*``; the logged ``pos_error`` for a 3D body), m; the body's
+        attitude error (the rotation angle: the heading error's magnitude in the plane, the
+        logged ``att_error`` in 3D), rad, ``None`` for a tip.
+    """
+    three = "body_z" in data
+    axes = "xyz" if three else "xy"
+    name = "body_{}" if body else f"tip{boom}_{{}}"
+    pts = np.column_stack([data[name.format(a)][rows] for a in axes])
+    if body and three:
+        return pts, data["pos_error"][rows], data["att_error"][rows]
+    ref = np.column_stack([data[("ref_" if body else "ee_ref_") + a][rows] for a in axes])
+    dist = np.hypot(*(pts - ref).T) if not three else np.linalg.norm(pts - ref, axis=1)
+    if not body:
+        return pts, dist, None
+    att = np.abs(np.angle(np.exp(1j * (data["body_phi"][rows] - data["ref_phi"][rows]))))
+    return pts, dist, att
+
+
 def _tracking2(data: dict, rows: np.ndarray, wp, plan) -> dict:
     """The planar hook of :func:`waypoint_metrics`: the errors of waypoint ``wp`` over the log's
     ``rows`` (bool), x-y distances in the world frame, m, and heading in rad.
@@ -49,19 +84,14 @@ def _tracking2(data: dict, rows: np.ndarray, wp, plan) -> dict:
     nominal path the straight segment ``wp.start -> wp.end``. The attitude error of a planar
     body is its heading error's magnitude (the rotation angle about the plane's normal)."""
     out = {}
-    if wp.kind == BODY:
-        px, py = data["body_x"][rows], data["body_y"][rows]
-        ex, ey = px - data["ref_x"][rows], py - data["ref_y"][rows]
-        eh = np.angle(np.exp(1j * (data["body_phi"][rows] - data["ref_phi"][rows])))
-        out["peak_heading_error"] = out["peak_attitude_error"] = float(np.max(np.abs(eh)))
-    else:
-        b = wp.boom
-        px, py = data[f"tip{b}_x"][rows], data[f"tip{b}_y"][rows]
-        ex, ey = px - data["ee_ref_x"][rows], py - data["ee_ref_y"][rows]
+    pts, dist, att = tracked_errors(data, rows, wp.kind == BODY, wp.boom)
+    if att is not None:
+        out["peak_heading_error"] = out["peak_attitude_error"] = float(np.max(att))
+    px, py = pts[:, 0], pts[:, 1]
     fx, fy = px[-1] - wp.end[0], py[-1] - wp.end[1]
-    out["peak_tracking_error"] = float(np.nanmax(np.hypot(ex, ey)))
+    out["peak_tracking_error"] = float(np.nanmax(dist))
     out["peak_path_deviation"] = float(np.max(point_segment_distance(
-        np.column_stack([px, py]), wp.start[:2], wp.end[:2])))
+        pts, wp.start[:2], wp.end[:2])))
     out["final_error"] = float(math.hypot(fx, fy))
     return out
 
@@ -75,18 +105,11 @@ def _tracking3(data: dict, rows: np.ndarray, wp, plan) -> dict:
     polyline from ``wp.start`` through the waypoint's intermediate targets (the body's straight
     segment, or a move's lift-off, crossing and approach)."""
     out = {}
-    if wp.kind == BODY:
-        pts = np.column_stack([data["body_x"][rows], data["body_y"][rows],
-                               data["body_z"][rows]])
-        out["peak_tracking_error"] = float(data["pos_error"][rows].max())
-        out["peak_attitude_error"] = float(data["att_error"][rows].max())
+    pts, err, att = tracked_errors(data, rows, wp.kind == BODY, wp.boom)
+    if att is not None:
+        out["peak_tracking_error"] = float(err.max())
+        out["peak_attitude_error"] = float(att.max())
     else:
-        b = wp.boom
-        pts = np.column_stack([data[f"tip{b}_x"][rows], data[f"tip{b}_y"][rows],
-                               data[f"tip{b}_z"][rows]])
-        ref = np.column_stack([data["ee_ref_x"][rows], data["ee_ref_y"][rows],
-                               data["ee_ref_z"][rows]])
-        err = np.linalg.norm(pts - ref, axis=1)
         out["peak_tracking_error"] = float(np.nanmax(err)) if np.isfinite(err).any() else None
     nominal = np.vstack([wp.start[:3], plan.target[wp.first_target:wp.first_target
                                                     + wp.n_targets, :3]])
@@ -151,16 +174,14 @@ def tracking_spread(data: dict, scenario, target: int, *, window: float = 30.0,
     axes = ("x", "y", "z") if three else ("x", "y")
     p = scenario.planner
     body = int(np.asarray(data["stage"])[at[-1]]) == BODY
+    i = -1 if body else int(np.asarray(data["ee_boom"])[at[-1]])
+    tip, err, att = tracked_errors(data, at, body, i)
     checks = []           # (name, values, tolerance, unit, scale)
     if body:
-        err = np.sqrt(sum((data[f"body_{a}"][at] - data[f"ref_{a}"][at]) ** 2 for a in axes))
         speed = np.sqrt(sum(data[f"body_v{a}"][at] ** 2 for a in axes))
         if three:
-            att = np.abs(data["att_error"][at])
             rate = np.sqrt(sum(data[f"body_w{a}"][at] ** 2 for a in axes))
         else:
-            d = data["body_phi"][at] - data["ref_phi"][at]
-            att = np.abs((d + math.pi) % (2.0 * math.pi) - math.pi)
             rate = np.abs(data["body_omega"][at])
         checks = [("distance", err, p.position_tolerance, "mm", 1e3),
                   ("speed", speed, p.speed_tolerance, "mm/s", 1e3),
@@ -169,10 +190,6 @@ def tracking_spread(data: dict, scenario, target: int, *, window: float = 30.0,
                   ("angular speed", rate, p.angular_speed_tolerance, "mrad/s", 1e3)]
         who = "the body"
     else:
-        i = int(np.asarray(data["ee_boom"])[at[-1]])
-        tip = np.stack([data[f"tip{i}_{a}"][at] for a in axes], axis=1)
-        ref = np.stack([data[f"ee_ref_{a}"][at] for a in axes], axis=1)
-        err = np.linalg.norm(tip - ref, axis=1)
         speed = np.linalg.norm(np.diff(tip, axis=0), axis=1) / np.diff(t[at])
         checks = [("distance", err, p.position_tolerance, "mm", 1e3),
                   ("speed between logged rows", speed, p.speed_tolerance, "mm/s", 1e3)]

@@ -801,22 +801,16 @@ class NoiseStudy(StudyResult):
             if mats["x"].shape[1] > len(t):
                 t = np.arange(mats["x"].shape[1]) * dt
             series.append({"label": f"σ = {sigma:g}", **mats})
+        nom = _stage_slice(rows, self.nominal_id, self.first_body, keys)
+        nominal = None if nom is None else {"label": "noise-free", **nom}
+        if nom is not None and len(nom["t"]) > len(t):
+            # the noise-free run is drawn over its whole stage, noisy runs or not
+            t = nom["t"]
         n = len(t)
         for s in series:
             for key in keys:
                 m = s[key]
                 if m.shape[1] < n:
-                    s[key] = np.pad(m, ((0, 0), (0, n - m.shape[1])), constant_values=np.nan)
-        nom = _stage_slice(rows, self.nominal_id, self.first_body, keys)
-        nominal = None if nom is None else {"label": "noise-free", **nom}
-        if nom is not None and len(nom["t"]) > n:
-            # the noise-free run is drawn over its whole stage, noisy runs or not
-            n = len(nom["t"])
-            dt = nom["t"][1] if n > 1 else 1.0
-            t = np.arange(n) * dt
-            for s in series:
-                for key in keys:
-                    m = s[key]
                     s[key] = np.pad(m, ((0, 0), (0, n - m.shape[1])), constant_values=np.nan)
         return plot_error_bands(
             t, series, nominal=nominal, xlabel="time since the stage started (s)",
