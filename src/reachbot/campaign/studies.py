@@ -214,10 +214,11 @@ class _Rows:
         self.table = table
         ids = table.column("run_id").to_pylist() if table.num_rows else []
         self.index = {rid: i for i, rid in enumerate(ids)}
+        self.names = set(table.column_names)
         self._cache: dict[str, list] = {}
 
     def get(self, rid: str, name: str):
-        if rid not in self.index or name not in self.table.column_names:
+        if rid not in self.index or name not in self.names:
             return None
         if name not in self._cache:
             self._cache[name] = self.table.column(name).to_pylist()
