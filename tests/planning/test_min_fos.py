@@ -227,3 +227,40 @@ def test_predicted_3d_fos_is_none_where_not_predicted_and_finite_with_weighted()
         pose = np.concatenate([base.start.body, base.start.attitude])
         got = model.path_fos(tuple(base.start.grasp), pose, pose)
         assert (got is not None and 0.0 < got < math.inf) if predicted else got is None
+
+
+def test_no_safe_route_still_writes_the_checked_partial_route(monkeypatch):
+    """When no route keeps --min-fos, the planner gives the checked start of a found route
+    that ends nearest the goal, as at the budget: every leg of it simulated and passed.
+
+    Legs that end past x = 2.5 m are made to fail (a factor of safety of 0.5, without
+    simulating them), so no route to (7, 2, 0) passes, while the legs before pass their real
+    closed-loop runs."""
+    from reachbot.planning import closed_loop as cl
+
+    real = cl.LegChecker._simulate
+    limit = 2.5
+
+    def simulate(self, stance, pose, end, boom, anchor):
+        if float(end[0]) <= limit and float(pose[0]) <= limit:
+            return real(self, stance, pose, end, boom, anchor)
+        check = cl.LegCheck(0.5, True, "done", None, 1.0, 1, "a leg past x = 2.5 m")
+        self.simulated += 1
+        self.rejected += 1
+        self.worst = self.worst or check
+        return check
+
+    monkeypatch.setattr(cl.LegChecker, "_simulate", simulate)
+    with pytest.raises(UnsafeRoute) as info:
+        plan("hallway", (7.0, 2.0, 0.0), min_fos=1.0, **HALL_QP)
+    exc = info.value
+    partial = exc.partial
+    assert partial is not None and partial.moves
+    legs = route_legs(partial)
+    assert all(float(end[0]) <= limit for _, _, end, _, _ in legs)
+    for c in partial.extra["checks"][:-1]:
+        assert c.passes(1.0) and c.where != "a leg past x = 2.5 m"
+    result = exc.result
+    assert result is not None and result.partial_checked() is True
+    assert result.scenario.name.endswith("-partial")
+    assert exc.farthest["distance"] == pytest.approx(partial.extra["remaining"])

@@ -111,7 +111,7 @@ def register(app) -> None:
                 check_folder(folder, "run", field="--out")
         except OutputError as exc:
             fail(str(exc))
-        from reachbot.planning.planner import BudgetExceeded
+        from reachbot.planning.planner import BudgetExceeded, UnsafeRoute
 
         title = f"planning {literal(base.name)}"
         try:
@@ -130,7 +130,9 @@ def register(app) -> None:
                               max_states=states, time_limit=seconds,
                               progress=None if quiet else progress, on_compile=compiling,
                               min_fos=least_fos)
-        except BudgetExceeded as exc:
+        except (BudgetExceeded, UnsafeRoute) as exc:
+            # the budget, or no route that keeps --min-fos: the best partial route reached is
+            # written (with the check, the checked start of a found route nearest the goal)
             partial = getattr(exc, "result", None)
             if partial is None:
                 fail(exc.message + "; no partial route to write", code=1, prefix="error:")

@@ -174,14 +174,19 @@ class UnsafeRoute(NoRoute):
     exhausted : bool
         True when the last search found no route at all (every route uses a rejected leg),
         False when :data:`MAX_SEARCHES` was reached.
+    partial : Route or None
+        The checked start of a found route that ends nearest the goal (every leg of it
+        simulated and passed, :func:`_checked_prefix`), as :class:`BudgetExceeded` gives one;
+        None if no found route's first leg passed.
     """
 
     def __init__(self, message: str, farthest: dict, expanded: int, checker, searches: int,
-                 exhausted: bool):
+                 exhausted: bool, partial=None):
         super().__init__(message, farthest, expanded)
         self.checker = checker
         self.searches = searches
         self.exhausted = exhausted
+        self.partial = partial
 
 
 class BudgetExceeded(NoRoute):
@@ -1129,7 +1134,7 @@ def _checked_search(scenario, graph, objective, search_mode, weight, budget, mod
         except NoRoute as exc:
             if not graph.rejected:
                 raise
-            raise _unsafe(graph, checker, searches, True, exc) from None
+            raise _unsafe(graph, checker, searches, True, exc, best_prefix) from None
         first = checker.first_seconds is None
         checks = []
         for stance, pose, end, boom, anchor in route_legs(route):
@@ -1148,7 +1153,7 @@ def _checked_search(scenario, graph, objective, search_mode, weight, budget, mod
                                    < best_prefix.extra["remaining"]):
             best_prefix = prefix
         if searches >= max_searches:
-            raise _unsafe(graph, checker, searches, False, None)
+            raise _unsafe(graph, checker, searches, False, None, best_prefix)
 
 
 def _checked_prefix(graph, route, checks, min_fos) -> Route | None:
@@ -1228,9 +1233,10 @@ def _checked_budget_error(exc, graph, checker, best_prefix, searches) -> "Budget
     return BudgetExceeded(msg, farthest, exc.expanded, candidate, exc.limit)
 
 
-def _unsafe(graph, checker, searches, exhausted, exc) -> "UnsafeRoute":
+def _unsafe(graph, checker, searches, exhausted, exc, best_prefix=None) -> "UnsafeRoute":
     """:class:`UnsafeRoute`: one line that says no route keeps ``min_fos`` with the
-    scenario's distribution, what was simulated and the worst leg."""
+    scenario's distribution, what was simulated and the worst leg; its ``partial`` the checked
+    start nearest the goal of the routes found (``best_prefix``), if any."""
     worst = checker.worst
     if worst is not None and worst.least_fos is not None and worst.reached:
         why = (f"the least factor of safety of a rejected leg {worst.least_fos:.2f}"
@@ -1245,7 +1251,12 @@ def _unsafe(graph, checker, searches, exhausted, exc) -> "UnsafeRoute":
            f'"{checker.distribution}": {checker.summary()}, {how}; {why}')
     farthest = exc.farthest if exc is not None else {}
     expanded = exc.expanded if exc is not None else 0
-    return UnsafeRoute(msg, farthest, expanded, checker, searches, exhausted)
+    if best_prefix is not None:
+        best_prefix.extra.update(checker=checker, searches=searches, graph=graph)
+        last = best_prefix.moves[-1]
+        farthest = {"stance": list(last.stance), "pose": [float(v) for v in last.pose],
+                    "distance": best_prefix.extra["remaining"]}
+    return UnsafeRoute(msg, farthest, expanded, checker, searches, exhausted, best_prefix)
 
 
 def _search_mode(graph, objective, search_mode, weight, budget, model,

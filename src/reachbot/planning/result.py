@@ -456,11 +456,10 @@ def plan(scenario=None, goal=None, objective: str = "moves", search: str = "auto
     try:
         route = plan_route(base, g, objective, search_mode=search, budget=budget,
                            on_compile=on_compile, min_fos=min_fos)
-    except UnsafeRoute as exc:
-        _name_safe_setting(exc, base, g, objective, search, budget, min_fos, sets_max_time)
-        raise
-    except BudgetExceeded as exc:
-        exc.result = None
+    except (UnsafeRoute, BudgetExceeded) as exc:
+        if isinstance(exc, UnsafeRoute):
+            _name_safe_setting(exc, base, g, objective, search, budget, min_fos, sets_max_time)
+        exc.result = None           # the partial route reached, as a plan, if there is one
         if exc.partial is not None:
             try:
                 exc.result = _result(base, exc.partial, g, objective, budget.elapsed(),
