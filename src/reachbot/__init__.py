@@ -2,7 +2,8 @@
 
 __version__ = "0.1.0"
 
-__all__ = ["Scenario", "__version__", "compare", "load_scenario", "plan", "simulate"]
+__all__ = ["Scenario", "__version__", "compare", "load_scenario", "optimise", "plan",
+           "simulate"]
 
 
 def _check_planar(scenario) -> None:
@@ -42,6 +43,17 @@ def __getattr__(name):
         raise AttributeError(f"module 'reachbot' has no attribute {name!r}")
     globals()[name] = value
     return value
+
+
+def optimise(scenario=None, **kwargs):
+    """Time a scenario's paths under every limit; see
+    :func:`reachbot.trajectory.optimise.optimise`."""
+    from reachbot.extras import require
+
+    require("toppra")
+    from reachbot.trajectory.optimise import optimise as _optimise
+
+    return _optimise(scenario, **kwargs)
 
 
 def simulate(scenario=None, **kwargs):

@@ -49,7 +49,7 @@ from reachbot.errors import OutputError
 #: Name of the marker file in every folder reachbot creates.
 MARKER = ".reachbot.json"
 #: Kinds of folder a marker can name.
-KINDS = ("run", "study", "fos", "validation", "compare")
+KINDS = ("run", "study", "fos", "validation", "compare", "trajectory")
 #: Longest slug, characters.
 SLUG_MAX = 64
 #: Longest file name most file systems take, bytes.
@@ -325,7 +325,7 @@ def check_folder(path, kind: str, field: str = "--out") -> Path:
     Parameters
     ----------
     path : str or pathlib.Path
-    kind : {"run", "study", "fos", "validation", "compare"}
+    kind : {"run", "study", "fos", "validation", "compare", "trajectory"}
         A ``study`` folder is written into (resumed); the others are replaced as a whole.
     field : str
         What named the place, for the message (``"--out"``, ``"out"``).

@@ -216,8 +216,9 @@ def move_path(a0, a1, n0, n1, lift: float) -> np.ndarray:
     return np.array([a0, a0 + lift * n0, a1 + lift * n1, a1], float)
 
 
-def _segments(scenario):
-    """``(kind, boom, anchor, start, end, grasp, corners)`` of each waypoint, in order: start
+def waypoint_segments(scenario):
+    """``(kind, boom, anchor, start, end, grasp, corners)`` of each waypoint, in order (and the
+    dimension's point space): start
     and end are poses for body waypoints and padded tips for moves (see the module notes),
     ``corners`` the move's path (:func:`move_path`; ``None`` for body waypoints)."""
     spatial = scenario.dimension == 3
@@ -279,7 +280,7 @@ def count_targets(scenario) -> int:
         plan would have more than :data:`reachbot.scenario.limits.MAX_TARGETS` targets.
     """
     pl = scenario.planner
-    segments, space = _segments(scenario)
+    segments, space = waypoint_segments(scenario)
     total = by_pos = by_turn = 0.0
     for kind, _, _, start, end, _, corners in segments:
         n_pos, n_turn = _pieces(kind, start, end, corners, space, pl.step, pl.angle_step)
@@ -323,7 +324,7 @@ def plan_waypoints(scenario) -> Plan:
     """
     count_targets(scenario)   # bounded before any array is built
     pl = scenario.planner
-    segments, space = _segments(scenario)
+    segments, space = waypoint_segments(scenario)
     kinds, booms, anchors, wps, finals, targets = [], [], [], [], [], []
     waypoints = []
     for number, (kind, boom, anchor, start, end, grasp, corners) in enumerate(segments, 1):
@@ -351,4 +352,4 @@ def plan_waypoints(scenario) -> Plan:
 
 __all__ = ["BODY", "END_EFFECTOR", "STAGE_NAMES", "Plan", "WaypointPlan", "count_targets",
            "move_path", "plan_waypoints", "scenario_anchor_normals", "segment_points",
-           "slerp_points"]
+           "slerp_points", "waypoint_segments"]

@@ -1,0 +1,138 @@
+"""An independent check of a timed plan: every limit, sampled finer than the optimiser's grid.
+
+:func:`check_plan` samples each piece's time parametrisation (``toppra``'s spline, the
+trajectory a controller would track) at ``factor`` times the grid's resolution and recomputes,
+at every sample, the demand from the sampled motion with the package's own dynamics, not from
+the optimiser's affine rows: the planar computed-torque law's feed-forward wrench
+(:func:`reachbot.control.body.desired_wrench` with zero error: ``M q''``); in 3D the weight and
+the inertial wrench ``m (p'' - g)``, ``I_w omega' + omega x I_w omega``
+(:func:`reachbot.model.spatial.inertia_times`, :func:`~reachbot.model.spatial.gyroscopic_moment`);
+for a move, the tip's ``m_e (p'' - g)``. Its cost is the use of
+:mod:`reachbot.trajectory.loads` (the controller's distribution, every joint effort, every
+boom's factor of safety and every grip cone). Speeds are compared with their bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class CheckReport:
+    """What :func:`check_plan` found.
+
+    Attributes
+    ----------
+    max_use : float
+        The largest use ``rho`` over every sample (``<= 1``: every limit met; the optimiser
+        aims at ``<= 1 - margin``).
+    worst : dict
+        ``{"waypoint", "kind", "t"}`` of the sample with ``max_use``.
+    max_speed_ratio : float
+        Largest speed over its bound (body speed, turn rate, tip speed).
+    samples : int
+    t, use, speed, piece : numpy.ndarray, shape (samples,)
+        Per sample: time from the traversal's start (s), use, speed over its bound, and the
+        index of its piece.
+    """
+
+    max_use: float
+    worst: dict
+    max_speed_ratio: float
+    samples: int
+    t: np.ndarray = None
+    use: np.ndarray = None
+    speed: np.ndarray = None
+    piece: np.ndarray = None
+
+    def facts(self) -> dict:
+        return {"max_use": self.max_use, "worst": self.worst,
+                "max_speed_ratio": self.max_speed_ratio, "samples": self.samples}
+
+
+def sample_demand(loads, piece, q, qd, qdd) -> tuple:
+    """The demand (wrench or tip force), the body pose and the tip at one sample of a piece
+    (path coordinates ``q``, ``q'``, ``q''`` in time), from the package's dynamics."""
+    three = loads.dof == 6
+    if piece.kind == "body":
+        if three:
+            from reachbot.model.rotations import quat_multiply, quat_to_matrix, rotvec_to_quat
+            from reachbot.model.spatial import gyroscopic_moment, inertia_times
+
+            q_start = piece.pose[3:]
+            qa = quat_multiply(q_start, rotvec_to_quat(q[3:] - piece.q0[3:]))
+            R = quat_to_matrix(qa)
+            R0 = quat_to_matrix(q_start)
+            w, wd = R0 @ qd[3:], R0 @ qdd[3:]      # a turn about one fixed axis
+            m = np.array(inertia_times(R, loads.inertia, *wd)) + \
+                np.array(gyroscopic_moment(R, loads.inertia, *w))
+            d = np.concatenate([loads.mass * (qdd[:3] - loads.gravity), m])
+            return d, np.concatenate([q[:3], qa]), None
+        from reachbot.control.body import desired_wrench
+
+        state = np.concatenate([q, qd])
+        ref = np.concatenate([q, qd, qdd])
+        zero = np.zeros(3)
+        d = np.array(desired_wrench(loads.mass, loads.inertia, zero, zero, state, ref))
+        return d, q, None
+    d = loads.ee_mass * (qdd - loads.gravity[:len(qdd)])
+    return d, piece.pose, q
+
+
+def piece_samples(loads, piece, bounds, factor: int = 10, scale: float = 1.0):
+    """One piece sampled at ``factor`` times its grid's resolution, run ``scale`` times faster:
+    ``(t, use, speed)`` arrays (local time, s; the use; speed over its bound)."""
+    n = max(2, factor * (len(piece.grid) - 1) + 1)
+    t = np.linspace(0.0, piece.duration, n)
+    q, qd, qdd = (piece.trajectory(t, order) for order in (0, 1, 2))
+    three = loads.dof == 6
+    use = np.empty(n)
+    speed = np.empty(n)
+    everyone = np.ones(loads.model.n_booms, bool)
+    for j in range(n):
+        d, pose, tip = sample_demand(loads, piece, q[j], qd[j] * scale, qdd[j] * scale ** 2)
+        if piece.kind == "body":
+            use[j] = loads.hold_use(pose, piece.stance, everyone, d)
+            pos = np.linalg.norm(qd[j][:3] if three else qd[j][:2])
+            rate = np.linalg.norm(qd[j][3:]) if three else abs(qd[j][2])
+            speed[j] = scale * max(pos / bounds.body, rate / bounds.rate)
+        else:
+            use[j] = loads.tip_use(pose, piece.stance, piece.boom, tip, d)
+            speed[j] = scale * float(np.linalg.norm(qd[j])) / bounds.tip
+    return t / scale, use, speed
+
+
+def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
+    """Check a :class:`~reachbot.trajectory.optimise.TrajectoryPlan` (module notes).
+
+    Parameters
+    ----------
+    plan : TrajectoryPlan
+    factor : int
+        Samples per grid interval of each piece.
+    scale : float
+        Run the plan ``scale`` times faster (speeds times ``scale``, accelerations times
+        ``scale ** 2``): a least-time plan run faster must break a limit somewhere.
+    """
+    from reachbot.trajectory.loads import loads_of
+
+    loads = loads_of(plan.scenario, plan.fos)
+    ts, uses, speeds, which = [], [], [], []
+    t0 = 0.0
+    for i, p in enumerate(plan.pieces):
+        t, use, speed = piece_samples(loads, p, plan.bounds, factor, scale)
+        ts.append(t0 + t)
+        uses.append(use)
+        speeds.append(speed)
+        which.append(np.full(len(t), i))
+        t0 += p.duration / scale
+    t, use, speed, which = (np.concatenate(v) for v in (ts, uses, speeds, which))
+    k = int(np.argmax(use))
+    worst = plan.pieces[int(which[k])]
+    where = {"waypoint": worst.waypoint, "kind": worst.kind, "t": float(t[k])}
+    return CheckReport(float(use[k]), where, float(speed.max()), len(t), t, use, speed, which)
+
+
+__all__ = ["CheckReport", "check_plan", "piece_samples", "sample_demand"]

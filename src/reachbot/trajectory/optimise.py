@@ -1,0 +1,614 @@
+"""Time-optimal timing of the paper's paths under every actuator, structural and grip limit.
+
+The paper tracks straight lines cut into 0.1 m targets and clips the commands at the actuator
+limits. Here the same geometric paths (:func:`reachbot.planning.waypoints.waypoint_segments`: a
+body waypoint's straight line, turning evenly; a move's lift-off, crossing and approach) are
+kept and **timed**: each path piece is travelled rest to rest along ``q(s) = q0 + s (q1 - q0)``,
+``s`` from 0 to 1, as fast as the robot's limits allow, by time-optimal path parametrisation
+(TOPP by reachability analysis, Pham and Pham, IEEE T-RO 2018, the ``toppra`` library: exact
+on the grid for constraints linear in ``u = s''`` and ``x = s'^2``).
+
+**Dynamics along a piece** (``C_w``; ``u`` in 1/s^2, ``x`` in 1/s^2):
+
+- planar body, ``q = (x, y, phi)``: ``w = M (q1 - q0) u`` with ``M = diag(m, m, I_z)``;
+- 3D body, position ``p`` and attitude ``R(s) = R0 Exp(s theta e)`` (the slerp):
+  ``f = m dp u - m g``, ``m_c = I_w omega_hat u + (omega_hat x I_w omega_hat) x`` with
+  ``omega_hat = R0 e theta`` (the angular velocity per unit ``s'``) and ``I_w = R I R^T``;
+- a move's end-effector (mass ``m_e``, tip ``p``): the force its boom pushes it with,
+  ``F = m_e dp u - m_e g``; the body is held at its pose (the holding booms also carry ``F``).
+
+**Limits.** At each grid point the demand is affine in ``(u, x)``; its cost is the use ``rho``
+of :mod:`reachbot.trajectory.loads` (every joint effort, every boom's factor of safety, every
+grip cone, through the controller's own force distribution). The optimiser keeps
+``rho <= 1 - margin``: ``margin`` (default :data:`MARGIN`) is the share of every limit kept for
+the feedback part of the computed-torque law and for noise. The feasible ``(u, x)`` set at a
+grid point is found by bisection of ``rho`` along rays from rest (``u = x = 0``, which must be
+feasible: the stance holds the body still): an interval of ``u`` where the demand does not
+depend on ``x`` (every planar piece, 3D translations and moves), else the polygon of the rays'
+ends (its edges are the rows). Speeds are bounded too (:data:`MAX_SPEED`, :data:`MAX_RATE`,
+:data:`MAX_TIP_SPEED`).
+
+**Objectives.** ``time``: least time (the TOPP optimum). ``margin``: the largest ``margin``
+whose least-time traversal takes at most a given time (bisection on ``margin``).
+
+The result is checked afterwards at ten times the grid's resolution by
+:func:`reachbot.trajectory.check.check_plan`, from the sampled trajectory and the package's own
+dynamics, not from the rows above.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: Share of every limit kept for feedback and noise (``rho <= 1 - margin``).
+MARGIN = 0.2
+#: m/s, rad/s and m/s: the body's speed and turn rate and the moving tip's speed.
+MAX_SPEED = 0.1
+MAX_RATE = 0.2
+MAX_TIP_SPEED = 0.2
+#: m of path per grid interval (a turn counts its radians times :data:`TURN_LENGTH`).
+GRID_STEP = 0.05
+TURN_LENGTH = 0.5
+#: Grid points per piece, least and most.
+MIN_GRID, MAX_GRID = 16, 120
+#: Bisection steps on ``rho`` along a ray, and rays of a polygon (over ``x >= 0``).
+BISECTION_STEPS = 18
+RAYS = 9
+#: Samples per grid interval when a timed piece is checked between its grid points, the rounds
+#: of tightening it may take, and the use above ``1 - margin`` it tolerates.
+REFINE_FACTOR = 4
+REFINE_ROUNDS = 4
+REFINE_TOLERANCE = 1e-3
+#: Most pieces one optimisation may time (each is a TOPP over its grid).
+MAX_PIECES = 2000
+
+
+class TrajectoryError(RuntimeError):
+    """The paths cannot be timed: a stance cannot hold the body at rest within the margin, or
+    no timing meets the limits (the message says where)."""
+
+
+@dataclass
+class Piece:
+    """One rest-to-rest piece of a waypoint's path and its timing.
+
+    Attributes
+    ----------
+    waypoint : int
+        1-based waypoint number.
+    kind : str
+        ``"body"`` or ``"end_effector"``.
+    boom : int
+        The moving boom (-1 for body pieces).
+    stance : tuple of int
+        Anchor of every boom (the moving boom's entry is its old anchor; it is not loaded).
+    pose : numpy.ndarray
+        Body pose at the piece's start (planar ``(x, y, phi)``, 3D ``(x, y, z, w, qx, qy,
+        qz)``); the body's pose throughout a move.
+    q0, q1 : numpy.ndarray
+        Path coordinates at ``s = 0`` and ``1``: planar body ``(x, y, phi)``; 3D body ``(p,
+        r)``, ``r`` the rotation vector from the start attitude (body frame); a tip's position.
+    grid : numpy.ndarray, shape (N + 1,)
+        Path parameter ``s`` of the grid.
+    duration : float
+        s.
+    trajectory : object
+        ``toppra``'s time parametrisation: ``trajectory(t, order)`` gives ``q``, ``q'``,
+        ``q''`` at times ``t`` in ``[0, duration]``.
+    """
+
+    waypoint: int
+    kind: str
+    boom: int
+    stance: tuple
+    pose: np.ndarray
+    q0: np.ndarray
+    q1: np.ndarray
+    grid: np.ndarray = field(default_factory=lambda: np.empty(0))
+    duration: float = 0.0
+    trajectory: object = None
+
+    @property
+    def delta(self) -> np.ndarray:
+        return self.q1 - self.q0
+
+
+# --- the pieces of a scenario ---------------------------------------------------------------
+def pieces_of(scenario) -> list[Piece]:
+    """The rest-to-rest pieces of a scenario's waypoints, in order (not yet timed)."""
+    from reachbot.model.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
+    from reachbot.planning.waypoints import BODY, waypoint_segments
+
+    segments, _ = waypoint_segments(scenario)
+    three = scenario.dimension == 3
+    d = 3 if three else 2
+    if three:
+        pose = np.concatenate([scenario.start.body, scenario.start.attitude]).astype(float)
+    else:
+        pose = np.asarray(scenario.start.body, float)
+    stance = tuple(scenario.start.grasp)
+    out = []
+    for number, (kind, boom, anchor, start, end, grasp, corners) in enumerate(segments, 1):
+        if kind == BODY:
+            if three:
+                rel = quat_multiply(quat_conjugate(start[3:]), end[3:])
+                q0 = np.concatenate([start[:3], np.zeros(3)])
+                q1 = np.concatenate([end[:3], quat_to_rotvec(rel)])
+            else:
+                from reachbot.model.kinematics import wrap_angle
+
+                q0 = np.asarray(start, float).copy()
+                q1 = q0 + np.array([end[0] - start[0], end[1] - start[1],
+                                    wrap_angle(end[2] - start[2])])
+            if np.any(q1 != q0):
+                out.append(Piece(number, "body", -1, stance, np.asarray(start, float), q0, q1))
+            pose = np.asarray(end, float)
+        else:
+            pts = np.asarray(corners, float)[:, :d]
+            for a, b in zip(pts[:-1], pts[1:]):
+                if np.any(a != b):
+                    out.append(Piece(number, "end_effector", boom, stance, pose.copy(),
+                                     a.copy(), b.copy()))
+            stance = tuple(grasp)
+        if len(out) > MAX_PIECES:
+            raise TrajectoryError(f"waypoint: more than {MAX_PIECES} path pieces to time")
+    return out
+
+
+# --- the demand along a piece ---------------------------------------------------------------
+class _Demand:
+    """``demand(k, u, x)`` (the wrench or tip force at grid point ``k``), ``use(k, u, x)`` and
+    the pose at each grid point, for one piece."""
+
+    def __init__(self, loads, piece: Piece, grid: np.ndarray):
+        from reachbot.model.rotations import quat_multiply, quat_to_matrix, rotvec_to_quat
+
+        self.loads, self.piece = loads, piece
+        three = loads.dof == 6
+        dq = piece.delta
+        K = len(grid)
+        if piece.kind == "body":
+            if three:
+                m = loads.mass
+                q_start = piece.pose[3:]
+                R0 = quat_to_matrix(q_start)
+                omega = R0 @ dq[3:]                                          # per unit s'
+                self.poses = np.empty((K, 7))
+                self.A = np.empty((K, 6))
+                self.B = np.zeros((K, 6))
+                self.C = np.zeros((K, 6))
+                for k, s in enumerate(grid):
+                    qa = quat_multiply(q_start, rotvec_to_quat(s * dq[3:]))
+                    self.poses[k] = np.concatenate([piece.q0[:3] + s * dq[:3], qa])
+                    R = quat_to_matrix(qa)
+                    Iw = R @ loads.inertia @ R.T
+                    self.A[k] = np.concatenate([m * dq[:3], Iw @ omega])
+                    self.B[k, 3:] = np.cross(omega, Iw @ omega)
+                    self.C[k, :3] = -m * loads.gravity
+            else:
+                M = np.array([loads.mass, loads.mass, loads.inertia])
+                self.poses = piece.q0[None] + grid[:, None] * dq[None]
+                self.A = np.broadcast_to(M * dq, (K, 3))
+                self.B = np.zeros((K, 3))
+                self.C = np.zeros((K, 3))
+            self.tips = None
+        else:
+            me = loads.ee_mass
+            self.poses = np.broadcast_to(piece.pose, (K, len(piece.pose)))
+            self.tips = piece.q0[None] + grid[:, None] * dq[None]
+            self.A = np.broadcast_to(me * dq, (K, len(dq)))
+            self.B = np.zeros((K, len(dq)))
+            self.C = np.broadcast_to(-me * loads.gravity, (K, len(dq)))
+        self.x_free = not np.any(self.B)
+
+    def use(self, k: int, u: float, x: float) -> float:
+        d = self.A[k] * u + self.B[k] * x + self.C[k]
+        p = self.piece
+        if p.kind == "body":
+            mask = np.ones(self.loads.model.n_booms, bool)
+            return self.loads.hold_use(self.poses[k], p.stance, mask, d)
+        return self.loads.tip_use(self.poses[k], p.stance, p.boom, self.tips[k], d)
+
+
+def _ray(demand: _Demand, k: int, du: float, dx: float, span: float, limit: float,
+         guess: float) -> float:
+    """Largest ``lam`` in ``[0, span]`` with ``use(k, lam du, lam dx) <= limit`` (``use`` at
+    rest is within ``limit``): the bracket grown from ``guess`` by doubling or halving, then
+    :data:`BISECTION_STEPS` bisections (relative precision ``2^-steps`` of the answer, whatever
+    ``span``)."""
+    lo, hi = 0.0, min(max(guess, 1e-12 * span), span)
+    if demand.use(k, hi * du, hi * dx) <= limit:
+        while True:
+            lo, hi = hi, min(2.0 * hi, span)
+            if lo >= span:
+                return span
+            if not demand.use(k, hi * du, hi * dx) <= limit:
+                break
+    else:
+        while hi > 1e-12 * span:
+            hi, lo = 0.5 * hi, 0.0
+            if demand.use(k, hi * du, hi * dx) <= limit:
+                lo, hi = hi, 2.0 * hi
+                break
+        else:
+            return 0.0
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if demand.use(k, mid * du, mid * dx) <= limit:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _rows(demand: _Demand, grid, x_max: float, limit: float):
+    """The rows ``a u + b x + c <= 0`` of the feasible ``(u, x)`` set at each grid point:
+    arrays (K, R) (module notes)."""
+    K = len(grid)
+    # no step between grid points (ds = 1 / (K - 1)) can use more than |u| = x_max / (2 ds)
+    # with 0 <= x <= x_max: a ray stops at twice that (a demand no limit bounds, such as a
+    # speed-up where nothing loads)
+    span = (K - 1) * x_max
+    p = demand.piece
+    for k in range(K):
+        rest = demand.use(k, 0.0, 0.0)
+        if not rest <= limit:
+            where = "holding the body" if p.kind == "body" else f"holding boom {p.boom}'s tip"
+            raise TrajectoryError(
+                f"waypoint {p.waypoint}: the stance uses {rest:.2f} of its limits {where} at "
+                f"rest (s = {grid[k]:.2f}), more than 1 - margin = {limit:.2f}: no motion "
+                f"keeps the margin there")
+    if demand.x_free:
+        a = np.zeros((K, 2))
+        c = np.zeros((K, 2))
+        hi = lo = x_max
+        for k in range(K):
+            hi = _ray(demand, k, 1.0, 0.0, span, limit, hi)
+            lo = _ray(demand, k, -1.0, 0.0, span, limit, lo)
+            a[k] = (1.0, -1.0)
+            c[k] = (-hi, -lo)
+        return a, np.zeros((K, 2)), c
+    th = np.linspace(0.0, math.pi, RAYS)
+    dirs = np.stack([np.cos(th), np.sin(th)], 1)          # (u / x_max, x / x_max)
+    a = np.zeros((K, RAYS - 1))
+    b = np.zeros((K, RAYS - 1))
+    c = np.zeros((K, RAYS - 1))
+    lam = np.full(RAYS, x_max)
+    for k in range(K):
+        lam = np.array([_ray(demand, k, d[0], d[1], span, limit, g) for d, g in zip(dirs, lam)])
+        ends = lam[:, None] * dirs
+        for j in range(RAYS - 1):
+            e = ends[j + 1] - ends[j]
+            n = np.array([e[1], -e[0]])                    # outward for counter-clockwise ends
+            h = float(n @ ends[j])
+            if h < 0.0:                                    # (degenerate edge through rest)
+                n, h = -n, -h
+            a[k, j], b[k, j], c[k, j] = n[0], n[1], -h
+    return a, b, c
+
+
+@dataclass(frozen=True)
+class SpeedBounds:
+    """The speeds a timed path keeps: the body's speed (m/s) and turn rate (rad/s, the
+    rotation angle's rate in 3D) and the moving tip's speed (m/s)."""
+
+    body: float = MAX_SPEED
+    rate: float = MAX_RATE
+    tip: float = MAX_TIP_SPEED
+
+    def __post_init__(self):
+        from reachbot.errors import InputError
+
+        for name, v in (("max_speed", self.body), ("max_rate", self.rate),
+                        ("max_tip_speed", self.tip)):
+            if not (v > 0.0 and math.isfinite(v)):
+                raise InputError(name, f"must be a positive finite speed, got {v!r}")
+
+    def facts(self) -> dict:
+        return {"max_speed_m_s": self.body, "max_rate_rad_s": self.rate,
+                "max_tip_speed_m_s": self.tip}
+
+
+def _speed_bound(loads, piece: Piece, bounds: SpeedBounds) -> float:
+    """``x_max`` (1/s^2): the square of the largest ``s'`` the speed bounds allow."""
+    d = piece.delta
+    if piece.kind == "body":
+        pos = float(np.linalg.norm(d[:3] if loads.dof == 6 else d[:2]))
+        turn = float(np.linalg.norm(d[3:])) if loads.dof == 6 else abs(float(d[2]))
+        rate = min(bounds.body / pos if pos > 0 else math.inf,
+                   bounds.rate / turn if turn > 0 else math.inf)
+    else:
+        rate = bounds.tip / float(np.linalg.norm(d))
+    return rate * rate
+
+
+def _grid(loads, piece: Piece) -> np.ndarray:
+    d = piece.delta
+    if piece.kind == "body":
+        pos = float(np.linalg.norm(d[:3] if loads.dof == 6 else d[:2]))
+        turn = float(np.linalg.norm(d[3:])) if loads.dof == 6 else abs(float(d[2]))
+        length = max(pos, TURN_LENGTH * turn)
+    else:
+        length = float(np.linalg.norm(d))
+    n = int(min(MAX_GRID, max(MIN_GRID, math.ceil(length / GRID_STEP))))
+    return np.linspace(0.0, 1.0, n + 1)
+
+
+def time_piece(loads, piece: Piece, margin: float = MARGIN,
+               bounds: SpeedBounds = SpeedBounds()) -> Piece:
+    """Time one piece (in place and returned): the least-time rest-to-rest parametrisation
+    on the grid, then refined: where the timing sampled at :data:`REFINE_FACTOR` times the
+    grid's resolution (:func:`reachbot.trajectory.check.piece_samples`) uses more than
+    ``1 - margin`` between grid points (the pose moves while the acceleration is constant),
+    the piece is timed again with its grid rows tightened by the excess, up to
+    :data:`REFINE_ROUNDS` times."""
+    from reachbot.trajectory.check import piece_samples
+
+    limit = 1.0 - margin
+    target = limit
+    for _ in range(REFINE_ROUNDS + 1):
+        _time_on_grid(loads, piece, target, bounds)
+        _, use, _ = piece_samples(loads, piece, bounds, REFINE_FACTOR)
+        excess = float(np.max(use)) - limit
+        if excess <= REFINE_TOLERANCE:
+            return piece
+        target -= 1.5 * excess
+        if target <= 0.0:
+            break
+    raise TrajectoryError(f"waypoint {piece.waypoint}: no timing of its "
+                          f"{piece.kind.replace('_', '-')} path keeps 1 - margin = {limit:.2f} "
+                          f"between its grid points (the largest use found "
+                          f"{float(np.max(use)):.3f})")
+
+
+def _time_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds) -> Piece:
+    """The least-time parametrisation with ``use <= limit`` at the grid points."""
+    import toppra
+    import toppra.algorithm as algo
+    import toppra.constraint as tc
+
+    grid = _grid(loads, piece)
+    x_max = _speed_bound(loads, piece, bounds)
+    demand = _Demand(loads, piece, grid)
+    a, b, c = _rows(demand, grid, x_max, limit)
+
+    class Rows(tc.LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.identical = True
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            R = a.shape[1]
+            xb = np.tile([0.0, x_max], (len(gridpoints), 1))
+            return a, b, c, np.eye(R), np.zeros(R), None, xb
+
+    path = toppra.SplineInterpolator([0.0, 1.0], np.stack([piece.q0, piece.q1]))
+    inst = algo.TOPPRA([Rows()], path, gridpoints=grid, solver_wrapper="seidel",
+                       parametrizer="ParametrizeConstAccel")
+    traj = inst.compute_trajectory(0.0, 0.0)
+    if traj is None:
+        raise TrajectoryError(f"waypoint {piece.waypoint}: no timing of its "
+                              f"{piece.kind.replace('_', '-')} path meets the limits")
+    piece.grid, piece.duration, piece.trajectory = grid, float(traj.duration), traj
+    return piece
+
+
+@dataclass
+class TrajectoryPlan:
+    """Timed paths of a scenario (:func:`optimise`).
+
+    Attributes
+    ----------
+    scenario : reachbot.scenario.Scenario or reachbot.scenario.spatial.Scenario3D
+    pieces : list of Piece
+    objective : str
+    margin : float
+        Share of every limit kept.
+    fos : float
+        Least boom factor of safety kept.
+    bounds : SpeedBounds
+    seconds : float
+        Wall time of the optimisation, s.
+    """
+
+    scenario: object
+    pieces: list
+    objective: str
+    margin: float
+    fos: float
+    bounds: SpeedBounds = SpeedBounds()
+    seconds: float = 0.0
+
+    @property
+    def duration(self) -> float:
+        """s: the whole traversal, every piece rest to rest."""
+        return float(sum(p.duration for p in self.pieces))
+
+    def waypoint_times(self) -> dict:
+        """s per waypoint number."""
+        out: dict = {}
+        for p in self.pieces:
+            out[p.waypoint] = out.get(p.waypoint, 0.0) + p.duration
+        return out
+
+    def samples(self, per_grid: int = 1):
+        """Every piece sampled at ``per_grid`` times its grid's resolution in time:
+        ``(piece index, t global, t local, q, q', q'')`` arrays."""
+        rows = []
+        t0 = 0.0
+        for i, p in enumerate(self.pieces):
+            n = max(2, per_grid * (len(p.grid) - 1) + 1)
+            t = np.linspace(0.0, p.duration, n)
+            rows.append((np.full(n, i), t0 + t, t, p.trajectory(t), p.trajectory(t, 1),
+                         p.trajectory(t, 2)))
+            t0 += p.duration
+        return rows
+
+    def table(self):
+        """The timed paths as a ``pyarrow.Table`` (``trajectory_plan.parquet``): per sample the
+        piece, waypoint, kind, boom, time (s, from the first piece's start) and the path
+        coordinates with their first and second time derivatives."""
+        import pyarrow as pa
+
+        names = (["x", "y", "z", "rx", "ry", "rz"] if self.scenario.dimension == 3
+                 else ["x", "y", "phi"])
+        cols: dict = {k: [] for k in ("piece", "waypoint", "kind", "boom", "t")}
+        for i, t, _, q, qd, qdd in self.samples():
+            p = self.pieces[int(i[0])]
+            n = len(t)
+            cols["piece"].append(i.astype(np.int64))
+            cols["waypoint"].append(np.full(n, p.waypoint, np.int64))
+            cols["kind"] += [p.kind] * n
+            cols["boom"].append(np.full(n, p.boom, np.int64))
+            cols["t"].append(t)
+            width = q.shape[1]
+            for j in range(len(names)):
+                for suffix, arr in (("", q), ("_dot", qd), ("_ddot", qdd)):
+                    cols.setdefault(names[j] + suffix, []).append(
+                        arr[:, j] if j < width else np.full(n, np.nan))
+        data = {k: (v if k == "kind" else np.concatenate(v)) for k, v in cols.items()}
+        return pa.table(data)
+
+    def facts(self) -> dict:
+        """Plain data (``trajectory.json``)."""
+        return {"objective": self.objective, "margin": self.margin, "fos": self.fos,
+                "distribution": self.scenario.controller.distribution,
+                "duration_s": self.duration, "seconds": self.seconds,
+                "pieces": len(self.pieces),
+                "waypoint_s": {str(k): v for k, v in self.waypoint_times().items()},
+                "limits": self.bounds.facts()}
+
+    def summary(self) -> str:
+        """A few lines for a reader."""
+        n_wp = len(self.waypoint_times())
+        return (f"optimised timing of {self.scenario.name} ({self.objective}): "
+                f"{self.duration:.1f} s for {n_wp} waypoints in {len(self.pieces)} rest-to-rest "
+                f"pieces, keeping {self.margin:.0%} of every actuator, boom and grip limit and a "
+                f"boom factor of safety of at least {self.fos:g} "
+                f"({self.scenario.controller.distribution} distribution), "
+                f"optimised in {self.seconds:.1f} s")
+
+    def check(self, factor: int = 10):
+        """The independent check of this plan
+        (:func:`reachbot.trajectory.check.check_plan`), cached."""
+        if getattr(self, "_check", None) is None or self._check[0] != factor:
+            from reachbot.trajectory.check import check_plan
+
+            self._check = (factor, check_plan(self, factor))
+        return self._check[1]
+
+    def plot(self, check: bool = True):
+        """Speed along the path over time and, with ``check``, the use of the limits at every
+        checked sample (:func:`reachbot.figures.trajectory.plot_trajectory_plan`); the
+        figure."""
+        from reachbot.figures.trajectory import plot_trajectory_plan
+
+        return plot_trajectory_plan(self, self.check() if check else None)
+
+    def save(self, folder, factor: int = 10) -> Path:
+        """Write ``trajectory_plan.parquet`` (:meth:`table`), ``trajectory.json``
+        (:meth:`facts` and the check) and ``trajectory.png`` into a new folder (replaced if it
+        is a reachbot trajectory folder; :func:`reachbot.outputs.replace_folder`)."""
+        import pyarrow.parquet as pq
+
+        from reachbot.figures._style import save_figure
+        from reachbot.outputs import replace_folder, write_json
+
+        report = self.check(factor)
+        with replace_folder(folder, "trajectory", field="--out") as tmp:
+            pq.write_table(self.table(), tmp / "trajectory_plan.parquet", compression="zstd")
+            write_json(tmp / "trajectory.json", {**self.facts(), "check": report.facts()})
+            save_figure(self.plot(), tmp / "trajectory.png")
+        return Path(folder)
+
+
+def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
+             duration: float | None = None, fos: float | None = None,
+             bounds: SpeedBounds | None = None, progress=None) -> TrajectoryPlan:
+    """Time a scenario's paths (module notes).
+
+    Parameters
+    ----------
+    scenario : Scenario, Scenario3D, str, pathlib.Path or None
+        A scenario, a TOML file or a built-in name (default the hallway).
+    objective : {"time", "margin"}
+        Least time at ``margin``, or the largest margin whose least time is at most
+        ``duration``.
+    margin : float
+        Share of every limit kept, in ``[0, 0.95]`` (objective ``time``).
+    duration : float, optional
+        s, the traversal time allowed (objective ``margin``).
+    fos : float, optional
+        Least boom factor of safety (default :func:`reachbot.trajectory.loads.required_fos`).
+    bounds : SpeedBounds, optional
+        Body speed, turn rate and tip speed kept (default :data:`MAX_SPEED`,
+        :data:`MAX_RATE`, :data:`MAX_TIP_SPEED`).
+    progress : callable, optional
+        ``progress(done, total)`` after each piece.
+
+    Returns
+    -------
+    TrajectoryPlan
+
+    Raises
+    ------
+    TrajectoryError
+        A stance cannot hold the body at rest within the margin, or no timing meets the limits.
+    ScenarioError, InputError
+        Malformed input.
+    """
+    import time
+
+    from reachbot.errors import InputError
+    from reachbot.scenario.loader import load_scenario
+    from reachbot.trajectory.loads import loads_of
+
+    sc = scenario if hasattr(scenario, "robot") else load_scenario(scenario)
+    if objective not in ("time", "margin"):
+        raise InputError("objective", f"must be time or margin, got {objective!r}")
+    if not (0.0 <= margin <= 0.95) or not math.isfinite(margin):
+        raise InputError("margin", f"must be within [0, 0.95], got {margin!r}")
+    if objective == "margin" and (duration is None or not duration > 0.0
+                                  or not math.isfinite(duration)):
+        raise InputError("duration", "give the traversal time allowed, s (> 0)")
+    started = time.perf_counter()
+    bounds = SpeedBounds() if bounds is None else bounds
+    loads = loads_of(sc, fos)
+    pieces = pieces_of(sc)
+
+    def run(m):
+        for i, p in enumerate(pieces):
+            time_piece(loads, p, m, bounds)
+            if progress is not None:
+                progress(i + 1, len(pieces))
+        return TrajectoryPlan(sc, pieces, objective, m, loads.fos_req, bounds)
+
+    if objective == "time":
+        plan = run(margin)
+    else:
+        lo, hi = 0.0, 0.95
+        plan = run(lo)
+        if plan.duration > duration:
+            raise TrajectoryError(f"duration: even with no margin the traversal takes "
+                                  f"{plan.duration:.1f} s, more than {duration:g} s")
+        for _ in range(8):
+            mid = 0.5 * (lo + hi)
+            try:
+                t = run(mid).duration
+            except TrajectoryError:
+                t = math.inf
+            if t <= duration:
+                lo = mid
+            else:
+                hi = mid
+        plan = run(lo)
+    plan.seconds = time.perf_counter() - started
+    return plan
+
+
+__all__ = ["MARGIN", "Piece", "SpeedBounds", "TrajectoryError", "TrajectoryPlan", "optimise", "pieces_of",
+           "time_piece"]

@@ -1,0 +1,167 @@
+"""The time-optimal timing of the paths (:mod:`reachbot.trajectory`): the analytic
+rest-to-rest optimum of a double integrator, every limit kept when the timed plan is sampled ten
+times finer than the optimiser's grid and judged by the package's own dynamics and statics
+(:func:`reachbot.trajectory.check.check_plan`), least time (any piece run 3 % faster breaks a
+limit), the margin objective, and the refusals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from reachbot.errors import InputError, ScenarioError
+from reachbot.scenario.loader import load_scenario
+from reachbot.trajectory.check import check_plan
+from reachbot.trajectory.optimise import (
+    MARGIN, Piece, SpeedBounds, TrajectoryError, optimise, time_piece,
+)
+
+pytest.importorskip("toppra")
+
+
+class _Integrator:
+    """A planar "robot" whose only limit is ``|a| <= a_max`` on the body's acceleration along
+    x (unit mass and inertia): the double integrator of a textbook."""
+
+    dof = 3
+    mass = inertia = 1.0
+    gravity = np.zeros(2)
+
+    def __init__(self, a_max):
+        self.a_max = a_max
+        self.model = type("M", (), {"n_booms": 4})()
+
+    def hold_use(self, pose, stance, mask, w):
+        return abs(float(w[0])) / self.a_max
+
+
+@pytest.mark.parametrize("length, v_max, a_max", [(1.0, 0.1, 0.05), (0.2, 0.5, 0.02),
+                                                   (2.0, 0.3, 1.0)])
+def test_rest_to_rest_time_is_the_double_integrators_optimum(length, v_max, a_max):
+    """Bang-coast-bang: ``T = L / v + v / a`` when the speed bound is reached
+    (``v^2 / a < L``), else bang-bang ``T = 2 sqrt(L / a)``; ``a`` is the usable acceleration
+    ``(1 - margin) a_max``. The grid's timing is feasible (constant acceleration between grid
+    points), so it cannot beat the optimum; its switches fall on grid points, which costs at
+    most about one grid interval in ``N``."""
+    loads = _Integrator(a_max)
+    piece = Piece(1, "body", -1, (0, 1, 2, 3), np.zeros(3), np.zeros(3),
+                  np.array([length, 0.0, 0.0]))
+    time_piece(loads, piece, MARGIN, SpeedBounds(body=v_max, rate=1.0, tip=1.0))
+    a = (1.0 - MARGIN) * a_max
+    exact = length / v_max + v_max / a if v_max ** 2 / a < length else 2.0 * math.sqrt(length / a)
+    n = len(piece.grid) - 1
+    assert exact * (1.0 - 1e-6) <= piece.duration <= exact * (1.0 + 1.0 / n)
+    t = np.linspace(0.0, piece.duration, 401)
+    assert np.max(np.abs(piece.trajectory(t, 2)[:, 0])) <= a * (1 + 1e-6)
+    assert np.max(piece.trajectory(t, 1)[:, 0]) <= v_max * (1 + 1e-6)
+    assert piece.trajectory([piece.duration])[0, 0] == pytest.approx(length, abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def hallway_plan():
+    return optimise(None)
+
+
+def _assert_keeps_limits(plan, factor):
+    report = check_plan(plan, factor)
+    assert report.samples > factor * len(plan.pieces)
+    assert report.max_use <= 1.0 - plan.margin + 1e-3, report.worst
+    assert report.max_speed_ratio <= 1.0 + 1e-6
+    return report
+
+
+def _assert_least_time(plan, factor=3, faster=1.03):
+    """Every piece run ``faster`` times faster breaks a limit (a use above ``1 - margin`` or a
+    speed above its bound) at some sample: no piece could be shorter."""
+    fast = check_plan(plan, factor, scale=faster)
+    for i in range(len(plan.pieces)):
+        on = fast.piece == i
+        broke = max(np.max(fast.use[on]) - (1.0 - plan.margin), np.max(fast.speed[on]) - 1.0)
+        assert broke > 0.0, (i, plan.pieces[i].waypoint)
+
+
+def test_hallway_plan_keeps_every_limit_between_its_grid_points(hallway_plan):
+    _assert_keeps_limits(hallway_plan, 10)
+
+
+def test_hallway_plan_is_least_time(hallway_plan):
+    _assert_least_time(hallway_plan)
+
+
+def test_hallway_plan_is_a_third_of_the_papers_time(hallway_plan):
+    """The paper's lines with the clipped computed-torque law, simulated here, against the
+    optimised timing of the same paths (the issue's target: at most a third)."""
+    from reachbot.api import simulate
+
+    run = simulate(None, stance=False, rows=True)
+    assert run.ok
+    assert hallway_plan.duration <= run.metrics["sim_time"] / 3.0
+
+
+def test_pieces_end_where_their_waypoints_end(hallway_plan):
+    sc = hallway_plan.scenario
+    last = {}
+    for p in hallway_plan.pieces:
+        q_end = p.trajectory([p.duration])[0]
+        np.testing.assert_allclose(q_end, p.q1, atol=1e-9)
+        if p.kind == "body":
+            last[p.waypoint] = q_end
+    for number, q in last.items():
+        np.testing.assert_allclose(q[:2], sc.waypoint[number - 1].body[:2], atol=1e-9)
+
+
+def test_table_is_the_timed_paths(hallway_plan):
+    table = hallway_plan.table()
+    t = np.asarray(table.column("t"))
+    assert np.all(np.diff(t) >= 0.0)
+    assert t[-1] == pytest.approx(hallway_plan.duration)
+    assert {"x", "y", "phi", "x_dot", "y_ddot", "waypoint", "kind"} <= set(table.column_names)
+
+
+def test_lava_tube_plan_keeps_limits_and_is_least_time():
+    """3D, under Mars gravity, the weighted distribution, body turns (the polygon rows) and
+    moves with lift-off, crossing and approach."""
+    plan = optimise("lava-tube")
+    assert {p.kind for p in plan.pieces} == {"body", "end_effector"}
+    _assert_keeps_limits(plan, 4)
+    _assert_least_time(plan, factor=2)
+
+
+def test_margin_objective_gives_the_largest_margin_within_the_time():
+    base = optimise(None)
+    allowed = 1.05 * base.duration
+    best = optimise(None, objective="margin", duration=allowed)
+    assert best.duration <= allowed
+    assert best.margin > MARGIN / 2
+    more = optimise(None, margin=min(0.95, best.margin + 0.02))
+    assert more.duration > allowed
+
+
+@pytest.mark.parametrize("kwargs, field", [({"margin": 2.0}, "margin"),
+                                          ({"margin": float("nan")}, "margin"),
+                                          ({"objective": "fastest"}, "objective"),
+                                          ({"objective": "margin"}, "duration")])
+def test_bad_options_name_their_field(kwargs, field):
+    with pytest.raises(InputError) as info:
+        optimise(None, **kwargs)
+    assert info.value.field == field
+
+
+def test_bad_speed_bound_names_its_field():
+    with pytest.raises(InputError) as info:
+        SpeedBounds(body=-1.0)
+    assert info.value.field == "max_speed"
+
+
+def test_a_stance_that_cannot_keep_the_margin_at_rest_is_refused():
+    with pytest.raises(TrajectoryError, match=r"waypoint 1: the stance uses .* at rest"):
+        optimise("lava-tube", margin=0.95)
+
+
+def test_3d_qp_is_refused_with_the_reason():
+    sc = load_scenario("lava-tube", **{"controller.distribution": "qp"})
+    with pytest.raises(ScenarioError) as info:
+        optimise(sc)
+    assert info.value.field == "controller.distribution"
