@@ -2,7 +2,7 @@
 
 __version__ = "0.1.0"
 
-__all__ = ["Scenario", "__version__", "compare", "load_scenario", "plan", "simulate"]
+__all__ = ["Scenario", "__version__", "compare", "load_scenario", "plan", "simulate", "task"]
 
 
 def _check_planar(scenario) -> None:
@@ -38,6 +38,8 @@ def __getattr__(name):
         from reachbot.scenario.schema import Scenario as value
     elif name == "compare":   # a callable package: reachbot.compare(...) mirrors the command
         import reachbot.compare as value
+    elif name == "task":      # a callable package: reachbot.task(...) mirrors the command
+        import reachbot.task as value
     else:
         raise AttributeError(f"module 'reachbot' has no attribute {name!r}")
     globals()[name] = value

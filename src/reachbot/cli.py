@@ -338,6 +338,7 @@ def _register_extensions() -> None:
     from reachbot.mujoco.cli import register as register_mujoco
     from reachbot.planning.cli import register as register_plan
     from reachbot.replay.cli import register as register_replay
+    from reachbot.task.cli import register as register_task
 
     register_studies(app)
     register_mujoco(app)
@@ -345,6 +346,7 @@ def _register_extensions() -> None:
     register_replay(app)
     register_plan(app)
     register_compare(app)
+    register_task(app)
 
 
 _register_extensions()

@@ -11,6 +11,7 @@ replay     ``viser``,               ``view`` (the browser viewer), ``animate`` t
            ``imageio_ffmpeg``
 campaign   ``dask``, ``distributed`` the studies and sweeps (``study``, ``sweep``, ``fos``...)
 mesh       ``trimesh``              a 3D world read from a mesh file (``world.mesh``)
+task       ``clarabel``             ``task`` (the tension planner's cone programs)
 all        every one of them        (``make run`` and ``make test`` install it)
 ========== ======================== ==========================================================
 
@@ -27,7 +28,8 @@ from reachbot.errors import MissingExtra
 
 #: Top-level module -> the extra of ``pyproject.toml`` that installs it.
 EXTRA_OF = {"mujoco": "mujoco", "viser": "replay", "imageio_ffmpeg": "replay",
-            "dask": "campaign", "distributed": "campaign", "trimesh": "mesh"}
+            "dask": "campaign", "distributed": "campaign", "trimesh": "mesh",
+            "clarabel": "task"}
 
 
 def missing_extra(exc: BaseException) -> MissingExtra | None:

@@ -8,7 +8,7 @@ keep the same rules:
   :data:`SLUG_MAX` characters, never empty, never starting with ``.`` or ``-``; the folder
   always lands inside ``runs/``.
 - **Every folder we create carries a marker**, :data:`MARKER` (``.reachbot.json``, which says
-  what kind of folder it is: ``run``, ``study``, ``fos``, ``validation`` or ``compare``).
+  what kind of folder it is: ``run``, ``study``, ``fos``, ``validation``, ``compare`` or ``task``).
 - **A folder is replaced only if it is ours**: missing, empty, marked with the same kind, or
   holding nothing but marked folders (``runs/<name>`` that ``reachbot fos`` created to hold its
   ``fos/``). Anything else (a folder with other files, a file, a symbolic link, the working
@@ -49,7 +49,7 @@ from reachbot.errors import OutputError
 #: Name of the marker file in every folder reachbot creates.
 MARKER = ".reachbot.json"
 #: Kinds of folder a marker can name.
-KINDS = ("run", "study", "fos", "validation", "compare")
+KINDS = ("run", "study", "fos", "validation", "compare", "task")
 #: Longest slug, characters.
 SLUG_MAX = 64
 #: Longest file name most file systems take, bytes.
@@ -325,7 +325,7 @@ def check_folder(path, kind: str, field: str = "--out") -> Path:
     Parameters
     ----------
     path : str or pathlib.Path
-    kind : {"run", "study", "fos", "validation", "compare"}
+    kind : {"run", "study", "fos", "validation", "compare", "task"}
         A ``study`` folder is written into (resumed); the others are replaced as a whole.
     field : str
         What named the place, for the message (``"--out"``, ``"out"``).

@@ -6,7 +6,8 @@ Candidates: every one-to-one assignment in which each boom reaches its anchor wi
 ranges from the pose (:func:`reachbot.compare.reach.in_reach`: the reach test of the scenario
 check). A candidate *holds the body* when the scenario, its start stance replaced by it at the
 pose and no waypoints, passes the scenario check (:func:`stance_problem`: the loader's own
-validation with the planner's physical checks, :mod:`reachbot.scenario.checks`).
+validation with the planner's physical checks, :mod:`reachbot.scenario.checks`; in the plane
+also the planner's pose check, which sees booms crossing).
 
 The search is complete, so the answer is exact (a gap of 0, up to the LP tolerance
 :data:`TOL`): every candidate (at most :data:`MAX_ASSIGNMENTS`; more are refused) is either
@@ -114,15 +115,45 @@ def stance_scenario_data(scenario, grasp, pose) -> dict:
     return data
 
 
+_PLANAR_MODELS: dict = {}
+
+
+def _planar_model(scenario):
+    """The planner's planar stance model of ``scenario`` with no reach margin (cached)."""
+    from reachbot.planning.stance_model import PlanarStanceModel
+
+    key = id(scenario)
+    if key not in _PLANAR_MODELS or _PLANAR_MODELS[key][0] is not scenario:
+        _PLANAR_MODELS.clear()
+        _PLANAR_MODELS[key] = (scenario, PlanarStanceModel(scenario, reach_margin=0.0))
+    return _PLANAR_MODELS[key][1]
+
+
 def stance_problem(scenario, grasp, pose) -> str | None:
-    """Why booms on ``grasp`` cannot hold the body at ``pose`` (the scenario check's one line),
-    or None: they can."""
+    """Why booms on ``grasp`` cannot hold the body at ``pose``, or None: they can.
+
+    The scenario check (the loader's validation of :func:`stance_scenario_data`); in the
+    plane also the planner's pose check with no reach margin
+    (:meth:`reachbot.planning.stance_model.PlanarStanceModel.check_poses`: no two booms
+    crossing, none through the body or a wall, the body clear of the walls), which the planar
+    scenario check does not make; its grip test at the design load is left out (the tension
+    planner weighs the grips). The 3D scenario check already tests the booms' clearance, the
+    terrain and the hold.
+    """
     from reachbot.scenario.loader import validate
 
     try:
         validate(stance_scenario_data(scenario, grasp, pose))
     except ScenarioError as exc:
         return str(exc)
+    if scenario.dimension == 2:
+        from reachbot.planning.stance_model import GRIP, OK
+
+        model = _planar_model(scenario)
+        code = int(model.check_poses(range(model.n_booms), list(grasp),
+                                     np.asarray(pose, float)[None])[0])
+        if code not in (OK, GRIP):
+            return f"start: {model.reasons[code]}"
     return None
 
 
