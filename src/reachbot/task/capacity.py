@@ -95,17 +95,17 @@ def unit_wrenches(rows, dim: int, field: str = "--wrenches") -> np.ndarray:
     """Task wrenches given as rows of forces (``dim`` values) or wrenches (3 or 6 values),
     each scaled to unit Euclidean norm: shape (K, 3 or 6)."""
     size = wrench_size(dim)
+    need = (f"needs 1 to {MAX_DIRECTIONS} rows, each of {dim} (force) or {size} (force and "
+            "moment) numbers")
     try:
-        w = np.asarray(rows, float)
+        rows = [np.asarray(r, float).reshape(-1) for r in rows]
     except (TypeError, ValueError):
-        raise InputError(field, "needs rows of numbers") from None
-    if w.ndim != 2 or w.shape[1] not in (dim, size) or not 1 <= len(w) <= MAX_DIRECTIONS:
-        raise InputError(field, f"needs 1 to {MAX_DIRECTIONS} rows of {dim} (force) or {size} "
-                         f"(force and moment) numbers, got shape {tuple(w.shape)}")
+        raise InputError(field, need) from None
+    if not 1 <= len(rows) <= MAX_DIRECTIONS or any(len(r) not in (dim, size) for r in rows):
+        raise InputError(field, need)
+    w = np.array([np.concatenate([r, np.zeros(size - len(r))]) for r in rows])
     if not np.all(np.isfinite(w)):
         raise InputError(field, "has a value that is not a finite number")
-    if w.shape[1] == dim:
-        w = np.hstack([w, np.zeros((len(w), size - dim))])
     norm = np.linalg.norm(w, axis=1)
     if np.any(norm == 0.0):
         raise InputError(field, f"row {int(np.argmin(norm)) + 1} is zero (a wrench needs a "
@@ -141,9 +141,6 @@ def read_wrenches(path, dim: int) -> np.ndarray:
             continue                                   # a header
         if len(rows) > MAX_DIRECTIONS:
             break
-    lengths = {len(r) for r in rows}
-    if len(lengths) > 1:
-        raise InputError(field, "rows of different lengths")
     return unit_wrenches(rows, dim, field)
 
 
