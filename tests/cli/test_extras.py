@@ -1,8 +1,8 @@
 """The core without its optional dependencies: in a subprocess where MuJoCo, viser, Dask,
-trimesh and imageio(-ffmpeg) cannot be imported (a ``sys.meta_path`` finder refuses them), the
-core commands (``check``, ``run`` with its figures, ``plan``) work, and a command that needs an
-extra (``validate``, ``export-mjcf``, ``run --plant mujoco``, the studies, ``view``, ``animate``
-to MP4, a mesh world) says which in one line and exits 2, writing nothing."""
+trimesh, Clarabel and imageio(-ffmpeg) cannot be imported (a ``sys.meta_path`` finder refuses
+them), the core commands (``check``, ``run`` with its figures, ``plan``) work, and a command that needs an
+extra (``validate``, ``export-mjcf``, ``run --plant mujoco``, the studies, ``task``, ``view``,
+``animate`` to MP4, a mesh world) says which in one line and exits 2, writing nothing."""
 
 from __future__ import annotations
 
@@ -93,6 +93,7 @@ def test_plan_works_without_the_extras(without_extras, tmp_path):
     (("export-mjcf", "hallway"), "mujoco"),
     (("run", DATA / "short.toml", "--plant", "mujoco"), "mujoco"),
     (("study", "noise", "--seeds", "2"), "campaign"),
+    (("task", "hallway", "--point", "3,1"), "task"),
 ])
 def test_a_command_whose_extra_is_missing_names_it_in_one_line(without_extras, tmp_path, args,
                                                                extra):

@@ -265,7 +265,7 @@ def _figure(res: TaskResult):
         from matplotlib.patches import Circle
 
         ax.add_patch(Circle((0, 0), max(c.value, 0.0), fill=False, ls="-.", color="#888888",
-                            lw=0.8))
+                            lw=0.8, label="chosen: least over the task directions"))
         ax.plot(0, 0, "+", color="k")
         lim = 1.1 * max(top, 1e-6)
         ax.set_xlim(-lim, lim)
