@@ -356,3 +356,65 @@ def test_no_holding_stance_is_refused():
     # a body far from the anchors: no boom reaches any
     with pytest.raises(InputError, match="holds the body"):
         reachbot.task("hallway", point="3,1", body="11,2", samples=5)
+
+
+def test_the_search_bound_is_never_below_a_stance_capacity(lava):
+    """Weak duality: the bound of any multipliers is at least every stance's capacity."""
+    from reachbot.task.capacity import capacity, stance_lp, task_column
+    from reachbot.task.search import PairTable, candidate_table
+
+    sc, res = lava
+    from reachbot.compare.arm import reachbot_robot
+    from reachbot.planning.waypoints import scenario_anchor_normals
+
+    rb = reachbot_robot(sc)
+    anchors = np.asarray(sc.world.anchors, float)
+    normals = scenario_anchor_normals(sc)
+    pose, point = res.pose, res.point
+    ok = candidate_table(rb, pose, anchors)
+    gr, se = sc.robot.gripper.gripper(), sc.robot.boom.section()
+    table = PairTable(rb, pose, anchors, normals, ok, gr, se)
+    rng = np.random.default_rng(2)
+    chosen = res.stances["chosen"].lp
+    cols = [np.flatnonzero(ok[:, i]) for i in range(4)]
+    for d in res.directions[:4]:
+        _, y = capacity(chosen, d, point, duals=True)
+        col = task_column(pose, d, point, 3)
+        for sign in (1.0, -1.0):
+            yy = sign * y
+            den = float(yy @ col)
+            if den <= 1e-12:
+                continue
+            S = table.scores(yy, len(anchors))
+            for _ in range(15):
+                g = [int(rng.choice(c)) for c in cols]
+                lp = stance_lp(rb, pose, anchors[g], normals[g], g, gr, se)
+                v = capacity(lp, d, point)
+                bound = (float(yy @ table.b0) + sum(S[i, a] for i, a in enumerate(g))) / den
+                assert bound >= v - 1e-6 * max(1.0, abs(v)), (g, bound, v)
+
+
+@pytest.mark.slow
+def test_the_lava_tube_search_equals_the_exhaustive_one():
+    from reachbot.compare.arm import reachbot_robot
+    from reachbot.planning.waypoints import scenario_anchor_normals
+    from reachbot.task.capacity import least_wrench, stance_lp, task_directions
+    from reachbot.task.search import assignments, best_stance, candidate_table, stance_problem
+
+    sc = load_scenario("lava-tube")
+    rb = reachbot_robot(sc)
+    st = Statics(sc)
+    anchors = np.asarray(sc.world.anchors, float)
+    normals = scenario_anchor_normals(sc)
+    dirs = task_directions(3, 6)
+    gr, se = sc.robot.gripper.gripper(), sc.robot.boom.section()
+    cands = assignments(candidate_table(rb, st.pose, anchors))
+    for point in ([4.0, 0.0, 0.0], [3.0, -2.0, -1.0]):
+        found = best_stance(rb, sc, st.pose, dirs, point, start=tuple(sc.start.grasp))
+        best = -math.inf
+        for g in cands:
+            lp = stance_lp(rb, st.pose, anchors[list(g)], normals[list(g)], g, gr, se)
+            v, _, full = least_wrench(lp, dirs, point, stop_below=best)
+            if full and v > best and stance_problem(sc, g, st.pose) is None:
+                best = v
+        assert found.best.value == pytest.approx(best, rel=1e-7)
