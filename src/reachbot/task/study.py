@@ -27,8 +27,8 @@ import numpy as np
 
 from reachbot.errors import InputError
 from reachbot.task.capacity import capacity, read_wrenches, task_directions, unit_wrenches
-from reachbot.task.search import (Candidate, SearchResult, best_stance, evaluate,
-                                  nearest_stance)
+from reachbot.task.search import (MAX_ASSIGNMENTS, Candidate, SearchResult, best_stance,
+                                  evaluate, nearest_stance)
 
 #: Monte Carlo samples by default.
 DEFAULT_SAMPLES = 200
@@ -161,6 +161,7 @@ class TaskResult:
             "least_task_wrench_units": "N per unit direction (N m for a moment direction)",
             "search": {"method": "best-first search over every assignment within reach, "
                                  "weak-duality bounds (exact)",
+                       "candidate_limit": MAX_ASSIGNMENTS,
                        "candidates": s.candidates, "evaluated": s.nodes,
                        "checked": s.checked, "direction_lps": s.lps, "gap_N": s.gap},
             "stances": {n: self._stance(n) for n in NAMES},
