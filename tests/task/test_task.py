@@ -349,6 +349,24 @@ def test_bad_input_is_refused_in_one_line(tmp_path, args, field):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("name, text", [("w.toml", "wrenches = [1\n"),
+                                        ("w.toml", "wrenches = [[1, 2, 3, 4]]\n"),
+                                        ("w.csv", "1,nan\n"), ("missing.csv", None)])
+def test_a_bad_wrench_file_is_refused_in_one_line(tmp_path, name, text):
+    from cli_helpers import invoke, one_line_error
+
+    from reachbot.cli import app
+
+    path = tmp_path / name
+    if text is not None:
+        path.write_text(text)
+    out = tmp_path / "t"
+    result = invoke(app, "task", "hallway", "--point", "3,1", "--wrenches", path, "-o", out)
+    assert result.exit_code == 2
+    assert one_line_error(result).startswith("error: --wrenches:")
+    assert not out.exists()
+
+
 def test_no_holding_stance_is_refused():
     from reachbot.errors import InputError
     import reachbot

@@ -121,9 +121,14 @@ def read_wrenches(path, dim: int) -> np.ndarray:
     from reachbot.scenario.loader import parse_toml, read_text
 
     field = "--wrenches"
-    text = read_text(path, what="wrench file", error=InputError)
-    if Path(path).suffix.lower() == ".toml":
-        data = parse_toml(text, f" in {Path(path).name}", error=InputError, what="wrench file")
+    toml = Path(path).suffix.lower() == ".toml"
+    try:
+        text = read_text(path, what="wrench", error=InputError)
+        data = (parse_toml(text, f" in {Path(path).name}", error=InputError,
+                           what="wrench file") if toml else None)
+    except InputError as exc:
+        raise InputError(field, exc.reason) from None
+    if toml:
         if not isinstance(data, dict) or "wrenches" not in data:
             raise InputError(field, "a TOML wrench file needs wrenches = [[...], ...]")
         return unit_wrenches(data["wrenches"], dim, field)
