@@ -339,6 +339,7 @@ def _register_extensions() -> None:
     from reachbot.planning.cli import register as register_plan
     from reachbot.replay.cli import register as register_replay
     from reachbot.trajectory.cli import register as register_optimise
+    from reachbot.task.cli import register as register_task
 
     register_studies(app)
     register_mujoco(app)
@@ -347,6 +348,7 @@ def _register_extensions() -> None:
     register_plan(app)
     register_compare(app)
     register_optimise(app)
+    register_task(app)
 
 
 _register_extensions()
