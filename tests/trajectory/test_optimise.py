@@ -165,3 +165,56 @@ def test_3d_qp_is_refused_with_the_reason():
     with pytest.raises(ScenarioError) as info:
         optimise(sc)
     assert info.value.field == "controller.distribution"
+
+
+@pytest.mark.parametrize("name", [None, "lava-tube"])
+def test_joint_power_is_the_body_wrench_times_its_twist(name):
+    """Virtual work: along a body piece the anchored booms' ``sum tau . q_dot`` (their efforts
+    from the controller's distribution, their joint rates from the joints' finite differences
+    in time) equals ``w . V``, the wrench they give the body times its twist, at every
+    sample."""
+    from reachbot.model.rotations import quat_multiply, quat_to_matrix, rotvec_to_quat
+    from reachbot.trajectory.check import sample_demand
+    from reachbot.trajectory.loads import loads_of
+
+    plan = optimise(name)
+    loads = loads_of(plan.scenario, plan.fos)
+    three = loads.dof == 6
+    piece = next(p for p in plan.pieces if p.kind == "body" and np.any(p.delta[:2]))
+    h = 1e-5
+    everyone = np.ones(loads.model.n_booms, bool)
+    checked = 0
+    ts = np.linspace(0.0, piece.duration, 801)[1:-1]
+    accelerating = np.linalg.norm(piece.trajectory(ts, 2), axis=1) > 0.0
+    ts = np.concatenate([ts[accelerating][::max(1, accelerating.sum() // 6)], ts[::200]])
+    for t in ts:
+        q, qd, qdd = (piece.trajectory([t], k)[0] for k in (0, 1, 2))
+        w, pose, _ = sample_demand(loads, piece, q, qd, qdd)
+        loads.hold_use(pose, piece.stance, everyone, w)
+        tau = loads.efforts.copy()
+
+        def pose_at(tt):
+            qq = piece.trajectory([tt])[0]
+            if not three:
+                return qq
+            qa = quat_multiply(piece.pose[3:], rotvec_to_quat(qq[3:] - piece.q0[3:]))
+            return np.concatenate([qq[:3], qa])
+
+        jp = loads.joint_values(pose_at(t + h), piece.stance)
+        jm = loads.joint_values(pose_at(t - h), piece.stance)
+        rates = (jp - jm) / (2 * h)
+        if three:
+            twist = np.concatenate([qd[:3], quat_to_matrix(piece.pose[3:]) @ qd[3:]])
+        else:
+            twist = qd
+        wv = float(w @ twist)
+        assert float(np.sum(tau * rates)) == pytest.approx(wv, rel=1e-5, abs=1e-9)
+        checked += abs(wv) > 1e-6
+    assert checked >= 2
+
+
+def test_the_timed_hallway_spends_less_joint_energy_than_the_papers_run(hallway_plan):
+    from reachbot.api import simulate
+
+    run = simulate(None, stance=False, rows=True)
+    assert hallway_plan.check(10).energy_J < run.metrics["energy"]["total_J"]

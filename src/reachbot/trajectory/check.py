@@ -14,6 +14,7 @@ boom's factor of safety and every grip cone). Speeds are compared with their bou
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,9 +34,13 @@ class CheckReport:
     max_speed_ratio : float
         Largest speed over its bound (body speed, turn rate, tip speed).
     samples : int
-    t, use, speed, piece : numpy.ndarray, shape (samples,)
-        Per sample: time from the traversal's start (s), use, speed over its bound, and the
-        index of its piece.
+    t, use, speed, piece, power : numpy.ndarray, shape (samples,)
+        Per sample: time from the traversal's start (s), use, speed over its bound, the
+        index of its piece, and the joints' ``sum |tau q_dot|`` (W).
+    energy_J : float
+        ``integral sum |tau q_dot| dt`` over the traversal (trapezoids per piece), J: the
+        energy the joints spend, as :func:`reachbot.analysis.energy.joint_energy` counts it
+        for a run.
     """
 
     max_use: float
@@ -46,10 +51,13 @@ class CheckReport:
     use: np.ndarray = None
     speed: np.ndarray = None
     piece: np.ndarray = None
+    power: np.ndarray = None
+    energy_J: float = math.nan
 
     def facts(self) -> dict:
         return {"max_use": self.max_use, "worst": self.worst,
-                "max_speed_ratio": self.max_speed_ratio, "samples": self.samples}
+                "max_speed_ratio": self.max_speed_ratio, "samples": self.samples,
+                "energy_J": self.energy_J}
 
 
 def sample_demand(loads, piece, q, qd, qdd) -> tuple:
@@ -81,9 +89,13 @@ def sample_demand(loads, piece, q, qd, qdd) -> tuple:
     return d, piece.pose, q
 
 
-def piece_samples(loads, piece, bounds, factor: int = 10, scale: float = 1.0):
+def piece_samples(loads, piece, bounds, factor: int = 10, scale: float = 1.0,
+                  power: bool = False):
     """One piece sampled at ``factor`` times its grid's resolution, run ``scale`` times faster:
-    ``(t, use, speed)`` arrays (local time, s; the use; speed over its bound)."""
+    ``(t, use, speed)`` arrays (local time, s; the use; speed over its bound), and with
+    ``power`` a fourth, the joints' ``sum |tau q_dot|`` (W): each sample's efforts times the
+    joint rates (the joints of every boom at every sample, differentiated in time, second
+    order)."""
     n = max(2, factor * (len(piece.grid) - 1) + 1)
     t = np.linspace(0.0, piece.duration, n)
     q, qd, qdd = (piece.trajectory(t, order) for order in (0, 1, 2))
@@ -91,6 +103,8 @@ def piece_samples(loads, piece, bounds, factor: int = 10, scale: float = 1.0):
     use = np.empty(n)
     speed = np.empty(n)
     everyone = np.ones(loads.model.n_booms, bool)
+    efforts = np.empty((n,) + loads.efforts.shape)
+    joints = np.empty_like(efforts)
     for j in range(n):
         d, pose, tip = sample_demand(loads, piece, q[j], qd[j] * scale, qdd[j] * scale ** 2)
         if piece.kind == "body":
@@ -101,7 +115,15 @@ def piece_samples(loads, piece, bounds, factor: int = 10, scale: float = 1.0):
         else:
             use[j] = loads.tip_use(pose, piece.stance, piece.boom, tip, d)
             speed[j] = scale * float(np.linalg.norm(qd[j])) / bounds.tip
-    return t / scale, use, speed
+        if power:
+            efforts[j] = loads.efforts
+            joints[j] = loads.joint_values(pose, piece.stance, piece.boom, tip)
+    if not power:
+        return t / scale, use, speed
+    angles = [0, 1] if loads.dof == 6 else [1]          # unwrapped before differentiating
+    joints[..., angles] = np.unwrap(joints[..., angles], axis=0)
+    rates = np.gradient(joints, t / scale, axis=0) if n > 1 else np.zeros_like(joints)
+    return t / scale, use, speed, np.sum(np.abs(efforts * rates), axis=(1, 2))
 
 
 def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
@@ -119,20 +141,23 @@ def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
     from reachbot.trajectory.loads import loads_of
 
     loads = loads_of(plan.scenario, plan.fos)
-    ts, uses, speeds, which = [], [], [], []
-    t0 = 0.0
+    ts, uses, speeds, which, powers = [], [], [], [], []
+    t0 = energy = 0.0
     for i, p in enumerate(plan.pieces):
-        t, use, speed = piece_samples(loads, p, plan.bounds, factor, scale)
+        t, use, speed, pw = piece_samples(loads, p, plan.bounds, factor, scale, power=True)
         ts.append(t0 + t)
         uses.append(use)
         speeds.append(speed)
+        powers.append(pw)
         which.append(np.full(len(t), i))
+        energy += float(np.sum(0.5 * (pw[1:] + pw[:-1]) * np.diff(t)))
         t0 += p.duration / scale
-    t, use, speed, which = (np.concatenate(v) for v in (ts, uses, speeds, which))
+    t, use, speed, which, power = (np.concatenate(v) for v in (ts, uses, speeds, which, powers))
     k = int(np.argmax(use))
     worst = plan.pieces[int(which[k])]
     where = {"waypoint": worst.waypoint, "kind": worst.kind, "t": float(t[k])}
-    return CheckReport(float(use[k]), where, float(speed.max()), len(t), t, use, speed, which)
+    return CheckReport(float(use[k]), where, float(speed.max()), len(t), t, use, speed, which,
+                       power, energy)
 
 
 __all__ = ["CheckReport", "check_plan", "piece_samples", "sample_demand"]

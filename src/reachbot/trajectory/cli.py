@@ -80,5 +80,6 @@ def register(app) -> None:
         out.print(f"checked at 10 times the optimiser's grid ({report.samples} samples): "
                   f"largest use of any limit {report.max_use:.3f} (kept at most "
                   f"{1 - plan.margin:.2f}), largest speed over its bound "
-                  f"{report.max_speed_ratio:.3f}", markup=False, soft_wrap=True)
+                  f"{report.max_speed_ratio:.3f}, joint energy {report.energy_J:.3g} J",
+                  markup=False, soft_wrap=True)
         out.print(f"wrote {literal(folder)}", markup=False)

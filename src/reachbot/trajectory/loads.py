@@ -81,6 +81,9 @@ class PlanarLoads:
         n = self.model.n_booms
         self._r, self._u, self._x, self._eff = (np.zeros((n, 2)) for _ in range(4))
         self._b = np.zeros(n)
+        #: Efforts of the last :meth:`hold_use` or :meth:`tip_use`, shape (n_booms, 2):
+        #: prismatic force (N) and revolute torque (N m) per boom, 0 for a boom not loaded.
+        self.efforts = np.zeros((n, 2))
 
     # --- the pieces of the use --------------------------------------------------------------
     def _boom_use(self, length, f_b, tau) -> float:
@@ -118,8 +121,10 @@ class PlanarLoads:
         status = anchored_efforts(self.method, pose, c, s, m.corners, grips, mask, normals,
                                   self.settings, float(w[0]), float(w[1]), float(w[2]), self._r,
                                   self._u, self._b, self._x, eff)
+        self.efforts[:] = 0.0
         if status != OPTIMAL:
             return math.inf
+        self.efforts[mask] = eff[mask]
         sh = m.shoulders(pose)[0]
         use = 0.0
         for i in np.flatnonzero(mask):
@@ -144,7 +149,25 @@ class PlanarLoads:
         w = np.array([F[0], F[1], r[0] * F[1] - r[1] * F[0]])
         mask = np.ones(m.n_booms, bool)
         mask[boom] = False
-        return max(use, self.hold_use(pose, stance, mask, w))
+        hold = self.hold_use(pose, stance, mask, w)
+        self.efforts[boom] = (f_b, tau)
+        return max(use, hold)
+
+    def joint_values(self, pose, stance, boom: int = -1, tip=None) -> np.ndarray:
+        """Joints ``(b, theta)`` of every boom (m, rad from the body x axis), shape
+        (n_booms, 2): each on its anchor of ``stance``, boom ``boom`` (if any) on ``tip``
+        (:func:`reachbot.model.kinematics.boom_joints`)."""
+        from reachbot.model.kinematics import boom_joints
+
+        m = self.model
+        pose = np.asarray(pose, float)
+        out = np.empty((m.n_booms, 2))
+        for i in range(m.n_booms):
+            point = tip if i == boom else m.anchors[stance[i]]
+            out[i] = boom_joints(float(pose[0]), float(pose[1]), float(pose[2]),
+                                 float(m.corners[i, 0]), float(m.corners[i, 1]),
+                                 float(point[0]), float(point[1]))
+        return out
 
 
 class SpatialLoads:
@@ -185,6 +208,9 @@ class SpatialLoads:
         self.inertia = np.asarray(sc.robot.inertia, float)
         self.ee_mass = self.model.ee_mass
         self.gravity = self.model.gravity
+        #: Efforts of the last :meth:`hold_use` or :meth:`tip_use`, shape (n_booms, 3):
+        #: azimuth and elevation torques (N m) and prismatic force (N), 0 for a boom not loaded.
+        self.efforts = np.zeros((self.model.n_booms, 3))
 
     def _loads(self, pose, booms, points, tau):
         """Tension, lateral load and length of booms ``booms`` reaching ``points`` whose
@@ -236,6 +262,8 @@ class SpatialLoads:
         T = effort_maps(p[:, :3], grips, J, lim, m.weighted)[0]          # (3m, 6)
         tau = ((T @ np.asarray(w, float)) * lim.reshape(-1)).reshape(-1, 3)
         ten, lat, b, x, _ = self._loads(pose, idx, grips, tau)
+        self.efforts[:] = 0.0
+        self.efforts[idx] = tau
         return self._use(tau, lim, ten, lat, b, x, m.normals[list(stance)][idx])
 
     def tip_use(self, pose, stance, boom, tip, F) -> float:
@@ -254,7 +282,22 @@ class SpatialLoads:
         w[:3] -= self.mass * self.gravity
         mask = np.ones(m.n_booms, bool)
         mask[boom] = False
-        return max(use, self.hold_use(pose, stance, mask, w))
+        hold = self.hold_use(pose, stance, mask, w)
+        self.efforts[boom] = tau[0]
+        return max(use, hold)
+
+    def joint_values(self, pose, stance, boom: int = -1, tip=None) -> np.ndarray:
+        """Joints ``(azimuth, elevation, length)`` of every boom (rad, rad, m), shape
+        (n_booms, 3): each on its anchor of ``stance``, boom ``boom`` (if any) on ``tip``
+        (:func:`reachbot.planning.spatial_model.joints`)."""
+        from reachbot.planning.spatial_model import joints
+
+        m = self.model
+        pts = m.anchors[list(stance)].copy()
+        if boom >= 0:
+            pts[boom] = np.asarray(tip, float)[:3]
+        q, _, _ = joints(np.asarray(pose, float)[None], m.shoulders, m.axes, pts)
+        return q[0]
 
 
 def loads_of(scenario, fos: float | None = None):
