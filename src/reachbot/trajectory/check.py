@@ -103,8 +103,9 @@ def piece_samples(loads, piece, bounds, factor: int = 10, scale: float = 1.0,
     use = np.empty(n)
     speed = np.empty(n)
     everyone = np.ones(loads.model.n_booms, bool)
-    efforts = np.empty((n,) + loads.efforts.shape)
-    joints = np.empty_like(efforts)
+    if power:
+        efforts = np.empty((n,) + loads.efforts.shape)
+        joints = np.empty_like(efforts)
     for j in range(n):
         d, pose, tip = sample_demand(loads, piece, q[j], qd[j] * scale, qdd[j] * scale ** 2)
         if piece.kind == "body":
