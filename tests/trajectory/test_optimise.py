@@ -218,3 +218,17 @@ def test_the_timed_hallway_spends_less_joint_energy_than_the_papers_run(hallway_
 
     run = simulate(None, stance=False, rows=True)
     assert hallway_plan.check(10).energy_J < run.metrics["energy"]["total_J"]
+
+
+def test_a_grip_strength_model_bounds_the_stance_risk():
+    """With the lava tube's anchors given the strength model's default distributions, the start
+    stance holds the weight with P(no grip fails) = exp(-risk) between 0.5 and 0.99: a plan
+    keeping 0.5 exists and keeps every checked sample's risk within its share, 0.99 is refused at
+    the first waypoint's rest pose."""
+    sc = load_scenario("lava-tube", **{"world.strength": {}})
+    plan = optimise(sc, grip_probability=0.5)
+    assert plan.grip_probability == 0.5
+    assert check_plan(plan, 2).max_use <= 1.0 - plan.margin + 1e-3
+    with pytest.raises(TrajectoryError, match="waypoint 1"):
+        optimise(sc, grip_probability=0.99)
+    assert optimise(None).grip_probability is None   # no strength model: not asked

@@ -141,7 +141,9 @@ def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
     """
     from reachbot.trajectory.loads import loads_of
 
-    loads = loads_of(plan.scenario, plan.fos)
+    from reachbot.trajectory.loads import GRIP_PROBABILITY
+
+    loads = loads_of(plan.scenario, plan.fos, plan.grip_probability or GRIP_PROBABILITY)
     ts, uses, speeds, which, powers = [], [], [], [], []
     t0 = energy = 0.0
     for i, p in enumerate(plan.pieces):

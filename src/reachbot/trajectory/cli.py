@@ -42,6 +42,9 @@ def register(app) -> None:
         max_rate: float = typer.Option(0.2, "--max-rate", help="Body turn-rate bound, rad/s."),
         max_tip_speed: float = typer.Option(0.2, "--max-tip-speed", help="Moving tip's speed "
                                             "bound, m/s."),
+        grip_probability: float = typer.Option(0.99, "--grip-probability", help="Least "
+                                               "probability that no grip of a stance fails, "
+                                               "where the world has a strength model."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
     ):
         """Time the scenario's paths as fast as every actuator, boom and grip limit allows."""
@@ -64,7 +67,8 @@ def register(app) -> None:
 
         try:
             plan = optimise(sc, objective=objective, margin=margin, duration=duration, fos=fos,
-                            bounds=SpeedBounds(max_speed, max_rate, max_tip_speed))
+                            bounds=SpeedBounds(max_speed, max_rate, max_tip_speed),
+                            grip_probability=grip_probability)
         except TrajectoryError as exc:
             fail(str(exc), code=1, prefix="error:")
         except (FieldError, ScenarioError) as exc:

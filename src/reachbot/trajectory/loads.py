@@ -11,7 +11,12 @@ limits of:
 - the required factor of safety over each loaded boom's factor of safety,
   ``fos_req / FoS`` (:func:`reachbot.model.structure.boom_fos`: buckling, yield, combined);
 - each grip's use of its cone, ``1 - margin / (mu F_adh)`` (:func:`reachbot.model.gripper.
-  grip_margin`; 0 unloaded, 1 on the cone's edge).
+  grip_margin`; 0 unloaded, 1 on the cone's edge);
+- where the world has a grip strength model (``world.strength`` or ``world.anchor_strength``),
+  the stance's risk ``-log P(no grip fails)`` over ``-log p_min``
+  (:func:`reachbot.model.stance_quality.grip_risk`, the planner's ``risk``; ``p_min`` is
+  :data:`GRIP_PROBABILITY` unless given): every grip's pull-out and transverse load against
+  its anchor's strength distribution.
 
 ``rho <= 1`` meets every limit; the optimiser keeps ``rho <= 1 - margin``. The efforts are the
 controller's own: the body wrench is shared by the scenario's force distribution
@@ -36,6 +41,22 @@ import numpy as np
 
 from reachbot.errors import ScenarioError
 
+#: Least probability that no grip of a stance fails, where the world has a strength model.
+GRIP_PROBABILITY = 0.99
+
+
+def _risk_use(normals, x, strength, risk_max) -> float:
+    """``-log P(no grip fails) / risk_max`` of wall forces ``x`` (shape (m, d)) on grips of
+    unit normals ``normals`` and strengths ``strength`` (shape (m, 4)); 0 without a model."""
+    if strength is None or not len(x):
+        return 0.0
+    from reachbot.model.stance_quality import grip_risk
+
+    xn = np.einsum("md,md->m", normals, x)
+    lt = np.linalg.norm(x - xn[:, None] * normals, axis=1)
+    risk = float(grip_risk(np.maximum(0.0, -xn)[None], lt[None], strength)[0])
+    return risk / risk_max
+
 
 def required_fos(scenario, fos: float | None = None) -> float:
     """The least boom factor of safety a trajectory keeps: ``fos`` if given, else the
@@ -59,7 +80,8 @@ class PlanarLoads:
 
     dof = 3
 
-    def __init__(self, scenario, fos: float | None = None):
+    def __init__(self, scenario, fos: float | None = None,
+                 grip_probability: float = GRIP_PROBABILITY):
         from reachbot.control.methods import METHODS
         from reachbot.planning.stance_model import PlanarStanceModel
         from reachbot.simulation.model import scenario_distribution_settings
@@ -73,6 +95,8 @@ class PlanarLoads:
         self.fos_req = required_fos(sc, fos)
         g = sc.robot.gripper
         self.mu, self.f_adh = float(g.mu), float(g.adhesion)
+        self.strength = self.model.strength
+        self.risk_max = -math.log(grip_probability)
         self.limits = np.array([sc.robot.prismatic_force_limit, sc.robot.revolute_torque_limit])
         self.mass = float(sc.robot.body_mass)
         self.inertia = float(sc.robot.inertia)
@@ -127,10 +151,15 @@ class PlanarLoads:
         self.efforts[mask] = eff[mask]
         sh = m.shoulders(pose)[0]
         use = 0.0
-        for i in np.flatnonzero(mask):
+        held = np.flatnonzero(mask)
+        for i in held:
             length = float(np.hypot(*(grips[i] - sh[i])))
             use = max(use, self._boom_use(length, eff[i, 0], eff[i, 1]),
                       self._grip_use(normals[i], self._x[i]))
+        if self.strength is not None:
+            ids = [stance[i] for i in held]
+            use = max(use, _risk_use(normals[held], self._x[held], self.strength[ids],
+                                     self.risk_max))
         return use
 
     def tip_use(self, pose, stance, boom, tip, F) -> float:
@@ -188,7 +217,8 @@ class SpatialLoads:
 
     dof = 6
 
-    def __init__(self, scenario, fos: float | None = None):
+    def __init__(self, scenario, fos: float | None = None,
+                 grip_probability: float = GRIP_PROBABILITY):
         from reachbot.planning.spatial_model import SpatialStanceModel
 
         sc = scenario
@@ -204,6 +234,8 @@ class SpatialLoads:
         self.fos_req = required_fos(sc, fos)
         g = sc.robot.gripper
         self.mu, self.f_adh = float(g.mu), float(g.adhesion)
+        self.strength = self.model.strength
+        self.risk_max = -math.log(grip_probability)
         self.mass = self.model.mass
         self.inertia = np.asarray(sc.robot.inertia, float)
         self.ee_mass = self.model.ee_mass
@@ -264,7 +296,12 @@ class SpatialLoads:
         ten, lat, b, x, _ = self._loads(pose, idx, grips, tau)
         self.efforts[:] = 0.0
         self.efforts[idx] = tau
-        return self._use(tau, lim, ten, lat, b, x, m.normals[list(stance)][idx])
+        normals = m.normals[list(stance)][idx]
+        use = self._use(tau, lim, ten, lat, b, x, normals)
+        if self.strength is not None:
+            ids = [stance[i] for i in idx]
+            use = max(use, _risk_use(normals, x, self.strength[ids], self.risk_max))
+        return use
 
     def tip_use(self, pose, stance, boom, tip, F) -> float:
         """Use of a move (as :meth:`PlanarLoads.tip_use`): ``tau = J^T F`` on the moving
@@ -300,6 +337,11 @@ class SpatialLoads:
         return q[0]
 
 
-def loads_of(scenario, fos: float | None = None):
+def loads_of(scenario, fos: float | None = None, grip_probability: float = GRIP_PROBABILITY):
     """The :class:`PlanarLoads` or :class:`SpatialLoads` of a scenario."""
-    return (SpatialLoads if scenario.dimension == 3 else PlanarLoads)(scenario, fos)
+    from reachbot.errors import InputError
+
+    if not (0.0 < grip_probability < 1.0):
+        raise InputError("grip_probability", f"must be within (0, 1), got {grip_probability!r}")
+    return (SpatialLoads if scenario.dimension == 3 else PlanarLoads)(scenario, fos,
+                                                                       grip_probability)

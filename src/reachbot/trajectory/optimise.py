@@ -411,6 +411,9 @@ class TrajectoryPlan:
     fos : float
         Least boom factor of safety kept.
     bounds : SpeedBounds
+    grip_probability : float or None
+        Least probability that no grip of a stance fails (None: the world has no strength
+        model).
     seconds : float
         Wall time of the optimisation, s.
     """
@@ -421,6 +424,7 @@ class TrajectoryPlan:
     margin: float
     fos: float
     bounds: SpeedBounds = SpeedBounds()
+    grip_probability: float | None = None
     seconds: float = 0.0
 
     @property
@@ -480,6 +484,7 @@ class TrajectoryPlan:
                 "duration_s": self.duration, "seconds": self.seconds,
                 "pieces": len(self.pieces),
                 "waypoint_s": {str(k): v for k, v in self.waypoint_times().items()},
+                "grip_probability": self.grip_probability,
                 "limits": self.bounds.facts()}
 
     def summary(self) -> str:
@@ -528,7 +533,8 @@ class TrajectoryPlan:
 
 def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
              duration: float | None = None, fos: float | None = None,
-             bounds: SpeedBounds | None = None, progress=None) -> TrajectoryPlan:
+             bounds: SpeedBounds | None = None, grip_probability: float | None = None,
+             progress=None) -> TrajectoryPlan:
     """Time a scenario's paths (module notes).
 
     Parameters
@@ -544,6 +550,9 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
         s, the traversal time allowed (objective ``margin``).
     fos : float, optional
         Least boom factor of safety (default :func:`reachbot.trajectory.loads.required_fos`).
+    grip_probability : float, optional
+        Least probability that no grip of a stance fails, where the world has a strength model
+        (default :data:`reachbot.trajectory.loads.GRIP_PROBABILITY`).
     bounds : SpeedBounds, optional
         Body speed, turn rate and tip speed kept (default :data:`MAX_SPEED`,
         :data:`MAX_RATE`, :data:`MAX_TIP_SPEED`).
@@ -577,7 +586,10 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
         raise InputError("duration", "give the traversal time allowed, s (> 0)")
     started = time.perf_counter()
     bounds = SpeedBounds() if bounds is None else bounds
-    loads = loads_of(sc, fos)
+    from reachbot.trajectory.loads import GRIP_PROBABILITY
+
+    p_grip = GRIP_PROBABILITY if grip_probability is None else float(grip_probability)
+    loads = loads_of(sc, fos, p_grip)
     pieces = pieces_of(sc)
 
     def run(m):
@@ -585,7 +597,8 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
             time_piece(loads, p, m, bounds)
             if progress is not None:
                 progress(i + 1, len(pieces))
-        return TrajectoryPlan(sc, pieces, objective, m, loads.fos_req, bounds)
+        return TrajectoryPlan(sc, pieces, objective, m, loads.fos_req, bounds,
+                              p_grip if loads.strength is not None else None)
 
     if objective == "time":
         plan = run(margin)
