@@ -20,6 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 
+#: Most samples one check evaluates: past it, fewer per grid interval (at least 2), and the
+#: report says how many (``factor``).
+MAX_SAMPLES = 100_000
+
+
 @dataclass
 class CheckReport:
     """What :func:`check_plan` found.
@@ -53,11 +58,12 @@ class CheckReport:
     piece: np.ndarray = None
     power: np.ndarray = None
     energy_J: float = math.nan
+    factor: int = 0
 
     def facts(self) -> dict:
         return {"max_use": self.max_use, "worst": self.worst,
                 "max_speed_ratio": self.max_speed_ratio, "samples": self.samples,
-                "energy_J": self.energy_J}
+                "samples_per_grid_interval": self.factor, "energy_J": self.energy_J}
 
 
 def sample_demand(loads, piece, q, qd, qdd) -> tuple:
@@ -134,7 +140,8 @@ def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
     ----------
     plan : TrajectoryPlan
     factor : int
-        Samples per grid interval of each piece.
+        Samples per grid interval of each piece, at most (fewer where the plan has more than
+        :data:`MAX_SAMPLES` of them in all; the report's ``factor`` is the one used).
     scale : float
         Run the plan ``scale`` times faster (speeds times ``scale``, accelerations times
         ``scale ** 2``): a least-time plan run faster must break a limit somewhere.
@@ -144,6 +151,8 @@ def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
     from reachbot.trajectory.loads import GRIP_PROBABILITY
 
     loads = loads_of(plan.scenario, plan.fos, plan.grip_probability or GRIP_PROBABILITY)
+    intervals = sum(len(p.grid) - 1 for p in plan.pieces)
+    factor = int(max(2, min(factor, MAX_SAMPLES // max(intervals, 1))))
     ts, uses, speeds, which, powers = [], [], [], [], []
     t0 = energy = 0.0
     for i, p in enumerate(plan.pieces):
@@ -160,7 +169,7 @@ def check_plan(plan, factor: int = 10, scale: float = 1.0) -> CheckReport:
     worst = plan.pieces[int(which[k])]
     where = {"waypoint": worst.waypoint, "kind": worst.kind, "t": float(t[k])}
     return CheckReport(float(use[k]), where, float(speed.max()), len(t), t, use, speed, which,
-                       power, energy)
+                       power, energy, factor)
 
 
-__all__ = ["CheckReport", "check_plan", "piece_samples", "sample_demand"]
+__all__ = ["MAX_SAMPLES", "CheckReport", "check_plan", "piece_samples", "sample_demand"]

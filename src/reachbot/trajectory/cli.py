@@ -81,7 +81,8 @@ def register(app) -> None:
             return
         report = plan.check()
         out.print(plan.summary(), markup=False, soft_wrap=True)
-        out.print(f"checked at 10 times the optimiser's grid ({report.samples} samples): "
+        out.print(f"checked at {report.factor} times the optimiser's grid ({report.samples} "
+                  f"samples): "
                   f"largest use of any limit {report.max_use:.3f} (kept at most "
                   f"{1 - plan.margin:.2f}), largest speed over its bound "
                   f"{report.max_speed_ratio:.3f}, joint energy {report.energy_J:.3g} J",

@@ -499,7 +499,8 @@ class TrajectoryPlan:
 
     def check(self, factor: int = 10):
         """The independent check of this plan
-        (:func:`reachbot.trajectory.check.check_plan`), cached."""
+        (:func:`reachbot.trajectory.check.check_plan`, at most ``factor`` samples per grid
+        interval and :data:`reachbot.trajectory.check.MAX_SAMPLES` in all), cached."""
         if getattr(self, "_check", None) is None or self._check[0] != factor:
             from reachbot.trajectory.check import check_plan
 
@@ -591,6 +592,8 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
     p_grip = GRIP_PROBABILITY if grip_probability is None else float(grip_probability)
     loads = loads_of(sc, fos, p_grip)
     pieces = pieces_of(sc)
+    if not pieces:
+        raise InputError("waypoint", "no waypoint moves the body or a boom: nothing to time")
 
     def run(m):
         for i, p in enumerate(pieces):
