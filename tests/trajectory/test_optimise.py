@@ -232,3 +232,19 @@ def test_a_grip_strength_model_bounds_the_stance_risk():
     with pytest.raises(TrajectoryError, match="waypoint 1"):
         optimise(sc, grip_probability=0.99)
     assert optimise(None).grip_probability is None   # no strength model: not asked
+
+
+def test_energy_objective_spends_less_within_the_time_allowed(hallway_plan):
+    """Least energy within 1.5 times the least time: no longer than allowed, every limit kept
+    between grid points, and less joint energy than the least-time plan (both measured by the
+    independent check's ``sum |tau q_dot|``)."""
+    allowed = 1.5 * hallway_plan.duration
+    plan = optimise(None, objective="energy", duration=allowed)
+    assert plan.duration <= allowed * (1 + 1e-6)
+    report = _assert_keeps_limits(plan, 4)
+    assert report.energy_J < 0.8 * hallway_plan.check(4).energy_J
+
+
+def test_energy_objective_refuses_a_time_shorter_than_the_least(hallway_plan):
+    with pytest.raises(TrajectoryError, match="least time"):
+        optimise(None, objective="energy", duration=0.5 * hallway_plan.duration)

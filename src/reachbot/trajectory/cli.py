@@ -31,11 +31,12 @@ def register(app) -> None:
         out_dir: Optional[Path] = typer.Option(None, "--out", "-o", help="Trajectory folder "
                                                "(default: runs/<scenario>-trajectory)."),
         objective: str = typer.Option("time", "--objective", help="time: least time keeping "
-                                      "--margin; margin: the largest margin within --duration."),
+                                      "--margin; margin: the largest margin within --duration; "
+                                      "energy: the least joint energy within --duration."),
         margin: float = typer.Option(0.2, "--margin", help="Share of every actuator, boom and "
                                      "grip limit kept for feedback and noise, 0 to 0.95."),
         duration: Optional[float] = typer.Option(None, "--duration", help="Traversal time "
-                                                 "allowed, s (objective margin)."),
+                                                 "allowed, s (objectives margin and energy)."),
         fos: Optional[float] = typer.Option(None, "--fos", help="Least boom factor of safety "
                                             "(default: controller.fos with qp, else 1)."),
         max_speed: float = typer.Option(0.1, "--max-speed", help="Body speed bound, m/s."),

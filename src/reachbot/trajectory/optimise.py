@@ -29,7 +29,10 @@ ends (its edges are the rows). Speeds are bounded too (:data:`MAX_SPEED`, :data:
 :data:`MAX_TIP_SPEED`).
 
 **Objectives.** ``time``: least time (the TOPP optimum). ``margin``: the largest ``margin``
-whose least-time traversal takes at most a given time (bisection on ``margin``).
+whose least-time traversal takes at most a given time (bisection on ``margin``). ``energy``:
+the least joint energy ``integral sum |tau q_dot| dt`` within a given time, each piece given
+the same factor of its least time (a second-order cone program on the same grid and rows,
+solved by Clarabel: :func:`_energy_on_grid`).
 
 The result is checked afterwards at ten times the grid's resolution by
 :func:`reachbot.trajectory.check.check_plan`, from the sampled trajectory and the package's own
@@ -339,19 +342,23 @@ def _grid(loads, piece: Piece) -> np.ndarray:
 
 
 def time_piece(loads, piece: Piece, margin: float = MARGIN,
-               bounds: SpeedBounds = SpeedBounds()) -> Piece:
+               bounds: SpeedBounds = SpeedBounds(), duration: float | None = None) -> Piece:
     """Time one piece (in place and returned): the least-time rest-to-rest parametrisation
-    on the grid, then refined: where the timing sampled at :data:`REFINE_FACTOR` times the
-    grid's resolution (:func:`reachbot.trajectory.check.piece_samples`) uses more than
-    ``1 - margin`` between grid points (the pose moves while the acceleration is constant),
-    the piece is timed again with its grid rows tightened by the excess, up to
+    on the grid (or, with ``duration``, the least-energy one taking at most ``duration`` s,
+    :func:`_energy_on_grid`), then refined: where the timing sampled at :data:`REFINE_FACTOR`
+    times the grid's resolution (:func:`reachbot.trajectory.check.piece_samples`) uses more
+    than ``1 - margin`` between grid points (the pose moves while the acceleration is
+    constant), the piece is timed again with its grid rows tightened by the excess, up to
     :data:`REFINE_ROUNDS` times."""
     from reachbot.trajectory.check import piece_samples
 
     limit = 1.0 - margin
     target = limit
     for _ in range(REFINE_ROUNDS + 1):
-        _time_on_grid(loads, piece, target, bounds)
+        if duration is None:
+            _time_on_grid(loads, piece, target, bounds)
+        else:
+            _energy_on_grid(loads, piece, target, bounds, duration)
         _, use, _ = piece_samples(loads, piece, bounds, REFINE_FACTOR)
         excess = float(np.max(use)) - limit
         if excess <= REFINE_TOLERANCE:
@@ -393,6 +400,127 @@ def _time_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds) -> Pie
     if traj is None:
         raise TrajectoryError(f"waypoint {piece.waypoint}: no timing of its "
                               f"{piece.kind.replace('_', '-')} path meets the limits")
+    piece.grid, piece.duration, piece.trajectory = grid, float(traj.duration), traj
+    return piece
+
+
+def _energy_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds,
+                    duration: float) -> Piece:
+    """The least-energy parametrisation taking at most ``duration`` s, with ``use <= limit``
+    at the grid points: a second-order cone program (Clarabel) in ``u_k`` (``s''`` on
+    interval ``k``) and ``x_k`` (``s'^2`` at grid point ``k``)::
+
+        minimise    sum_k w_k sum_j |tau_jk(u_k, x_k) q'_jk|         (= integral |tau q_dot| dt)
+        subject to  x_{k+1} = x_k + 2 ds_k u_k,  x_0 = x_N = 0,  0 <= x_k <= x_max
+                    a_k u_k + b_k x_k + c_k <= 0                      (the rows of _rows)
+                    sum_k 2 ds_k / (sqrt x_k + sqrt x_{k+1}) <= duration
+
+    ``tau_jk`` is each joint's effort, affine in ``(u, x)`` (read from the loads model at
+    three points: exact for the linear distributions ``pinv`` and ``weighted``, a linearisation
+    about rest for ``pretension`` and ``qp``), ``q'_jk`` its rate along the path (the joints'
+    values differentiated over the grid) and ``w_k`` the trapezoid weights in ``s``: the
+    energy is ``integral sum_j |tau_j q_j'| ds``, whatever the timing. The time is the sum of
+    ``2 ds_k d_k`` with ``d_k (c_k + c_{k+1}) >= 1`` and ``c_k^2 <= x_k`` (rotated cones)."""
+    import clarabel
+    import scipy.sparse as sp
+    import toppra
+    from toppra.parametrizer import ParametrizeConstAccel
+
+    grid = _grid(loads, piece)
+    x_max = _speed_bound(loads, piece, bounds)
+    demand = _Demand(loads, piece, grid)
+    a, b, c = _rows(demand, grid, x_max, limit)
+    K = len(grid)
+    N = K - 1
+    ds = np.diff(grid)
+    # efforts, affine in (u, x), and the joints' rates along s
+    E0, Eu, Ex, J = [], [], [], []
+    for k in range(K):
+        demand.use(k, 0.0, 0.0)
+        e0 = loads.efforts.copy()
+        demand.use(k, x_max, 0.0)
+        eu = (loads.efforts - e0) / x_max
+        demand.use(k, 0.0, x_max)
+        ex = (loads.efforts - e0) / x_max
+        E0.append(e0.ravel())
+        Eu.append(eu.ravel())
+        Ex.append(ex.ravel())
+        p = demand.piece
+        tip = None if demand.tips is None else demand.tips[k]
+        J.append(loads.joint_values(demand.poses[k], p.stance, p.boom, tip).ravel())
+    E0, Eu, Ex, J = (np.array(v) for v in (E0, Eu, Ex, J))
+    nj = J.shape[1]
+    step = loads.efforts.shape[1]
+    angles = [j for j in range(nj) if (j % step) in ((0, 1) if loads.dof == 6 else (1,))]
+    J[:, angles] = np.unwrap(J[:, angles], axis=0)
+    dq = np.gradient(J, grid, axis=0)                                     # (K, nj)
+    w = np.zeros(K)
+    w[:-1] += 0.5 * ds
+    w[1:] += 0.5 * ds
+    # variables: u (N), x (K), c (K), d (N), e (N, nj): the power's absolute values at k < N
+    iu, ix, ic, idd = 0, N, N + K, N + 2 * K
+    ie = N + 2 * K + N
+    nv = ie + N * nj
+    rows, cols, vals, rhs = [], [], [], []
+    cones = []
+    r = 0
+
+    def add(entries, value):
+        nonlocal r
+        for col, v in entries:
+            rows.append(r)
+            cols.append(col)
+            vals.append(v)
+        rhs.append(value)
+        r += 1
+
+    for k in range(N):                                   # x_{k+1} - x_k - 2 ds u_k = 0
+        add([(ix + k + 1, 1.0), (ix + k, -1.0), (iu + k, -2.0 * ds[k])], 0.0)
+    add([(ix, 1.0)], 0.0)
+    add([(ix + N, 1.0)], 0.0)
+    cones.append(clarabel.ZeroConeT(N + 2))
+    n0 = r
+    for k in range(N):
+        for j in range(a.shape[1]):                      # the limit rows
+            add([(iu + k, a[k, j]), (ix + k, b[k, j])], -c[k, j])
+        for j in range(nj):                              # e >= +-(tau q')
+            g = dq[k, j]
+            for sgn in (1.0, -1.0):
+                add([(iu + k, sgn * g * Eu[k, j]), (ix + k, sgn * g * Ex[k, j]),
+                     (ie + k * nj + j, -1.0)], -sgn * g * E0[k, j])
+    for k in range(K):
+        add([(ix + k, 1.0)], x_max)
+        add([(ix + k, -1.0)], 0.0)
+        add([(ic + k, -1.0)], 0.0)
+    # (a thousandth kept from the budget for the interior-point solver's tolerance)
+    add([(idd + k, 2.0 * ds[k]) for k in range(N)], float(duration) * (1.0 - 1e-3))
+    cones.append(clarabel.NonnegativeConeT(r - n0))
+    for k in range(K):                                   # c_k^2 <= x_k
+        add([(ix + k, -1.0)], 1.0)
+        add([(ix + k, -1.0)], -1.0)
+        add([(ic + k, -2.0)], 0.0)
+        cones.append(clarabel.SecondOrderConeT(3))
+    for k in range(N):                                   # d_k (c_k + c_{k+1}) >= 1
+        add([(idd + k, -1.0), (ic + k, -1.0), (ic + k + 1, -1.0)], 0.0)
+        add([(idd + k, -1.0), (ic + k, 1.0), (ic + k + 1, 1.0)], 0.0)
+        add([], 2.0)
+        cones.append(clarabel.SecondOrderConeT(3))
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(r, nv))
+    q = np.zeros(nv)
+    q[ie:] = np.repeat(w[:N], nj)
+    P = sp.csc_matrix((nv, nv))
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    sol = clarabel.DefaultSolver(P, q, A, np.array(rhs), cones, settings).solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
+        raise TrajectoryError(f"waypoint {piece.waypoint}: no timing of its "
+                              f"{piece.kind.replace('_', '-')} path within {duration:.3g} s meets "
+                              f"the limits ({sol.status})")
+    z = np.asarray(sol.x)
+    x = np.clip(z[ix:ix + K], 0.0, x_max)
+    x[0] = x[-1] = 0.0
+    path = toppra.SplineInterpolator([0.0, 1.0], np.stack([piece.q0, piece.q1]))
+    traj = ParametrizeConstAccel(path, grid, np.sqrt(x))
     piece.grid, piece.duration, piece.trajectory = grid, float(traj.duration), traj
     return piece
 
@@ -542,13 +670,15 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
     ----------
     scenario : Scenario, Scenario3D, str, pathlib.Path or None
         A scenario, a TOML file or a built-in name (default the hallway).
-    objective : {"time", "margin"}
-        Least time at ``margin``, or the largest margin whose least time is at most
-        ``duration``.
+    objective : {"time", "margin", "energy"}
+        Least time at ``margin``; the largest margin whose least time is at most
+        ``duration``; or the least joint energy (``integral sum |tau q_dot| dt``) at ``margin``
+        taking at most ``duration``, each piece given the same share of it beyond its least
+        time (:func:`_energy_on_grid`).
     margin : float
         Share of every limit kept, in ``[0, 0.95]`` (objective ``time``).
     duration : float, optional
-        s, the traversal time allowed (objective ``margin``).
+        s, the traversal time allowed (objectives ``margin`` and ``energy``).
     fos : float, optional
         Least boom factor of safety (default :func:`reachbot.trajectory.loads.required_fos`).
     grip_probability : float, optional
@@ -578,12 +708,12 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
     from reachbot.trajectory.loads import loads_of
 
     sc = scenario if hasattr(scenario, "robot") else load_scenario(scenario)
-    if objective not in ("time", "margin"):
-        raise InputError("objective", f"must be time or margin, got {objective!r}")
+    if objective not in ("time", "margin", "energy"):
+        raise InputError("objective", f"must be time, margin or energy, got {objective!r}")
     if not (0.0 <= margin <= 0.95) or not math.isfinite(margin):
         raise InputError("margin", f"must be within [0, 0.95], got {margin!r}")
-    if objective == "margin" and (duration is None or not duration > 0.0
-                                  or not math.isfinite(duration)):
+    if objective != "time" and (duration is None or not duration > 0.0
+                                or not math.isfinite(duration)):
         raise InputError("duration", "give the traversal time allowed, s (> 0)")
     started = time.perf_counter()
     bounds = SpeedBounds() if bounds is None else bounds
@@ -605,6 +735,19 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
 
     if objective == "time":
         plan = run(margin)
+    elif objective == "energy":
+        plan = run(margin)
+        least = plan.duration
+        if least > duration:
+            raise TrajectoryError(f"duration: the least time keeping the margin is "
+                                  f"{least:.1f} s, more than {duration:g} s")
+        factor = duration / least
+        for i, p in enumerate(pieces):
+            time_piece(loads, p, margin, bounds, duration=factor * p.duration)
+            if progress is not None:
+                progress(i + 1, len(pieces))
+        plan = TrajectoryPlan(sc, pieces, objective, margin, loads.fos_req, bounds,
+                              p_grip if loads.strength is not None else None)
     else:
         lo, hi = 0.0, 0.95
         plan = run(lo)
