@@ -142,7 +142,8 @@ def test_margin_objective_gives_the_largest_margin_within_the_time():
 @pytest.mark.parametrize("kwargs, field", [({"margin": 2.0}, "margin"),
                                           ({"margin": float("nan")}, "margin"),
                                           ({"objective": "fastest"}, "objective"),
-                                          ({"objective": "margin"}, "duration")])
+                                          ({"objective": "margin"}, "duration"),
+                                          ({"objective": "mix"}, "time_weight")])
 def test_bad_options_name_their_field(kwargs, field):
     with pytest.raises(InputError) as info:
         optimise(None, **kwargs)
@@ -248,3 +249,15 @@ def test_energy_objective_spends_less_within_the_time_allowed(hallway_plan):
 def test_energy_objective_refuses_a_time_shorter_than_the_least(hallway_plan):
     with pytest.raises(TrajectoryError, match="least time"):
         optimise(None, objective="energy", duration=0.5 * hallway_plan.duration)
+
+
+def test_mix_objective_trades_time_for_energy_monotonically():
+    """The least ``energy + w time``: a dearer second gives a plan no longer and no less
+    energetic (the Pareto front's order), each keeping every limit."""
+    cheap = optimise(None, objective="mix", time_weight=0.002)
+    dear = optimise(None, objective="mix", time_weight=0.02)
+    e_cheap, e_dear = cheap.check(4).energy_J, dear.check(4).energy_J
+    assert dear.duration < cheap.duration
+    assert e_dear > e_cheap
+    for plan in (cheap, dear):
+        _assert_keeps_limits(plan, 2)

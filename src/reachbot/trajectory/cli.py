@@ -32,7 +32,8 @@ def register(app) -> None:
                                                "(default: runs/<scenario>-trajectory)."),
         objective: str = typer.Option("time", "--objective", help="time: least time keeping "
                                       "--margin; margin: the largest margin within --duration; "
-                                      "energy: the least joint energy within --duration."),
+                                      "energy: the least joint energy within --duration; mix: the least "
+                                      "energy + --time-weight x time."),
         margin: float = typer.Option(0.2, "--margin", help="Share of every actuator, boom and "
                                      "grip limit kept for feedback and noise, 0 to 0.95."),
         duration: Optional[float] = typer.Option(None, "--duration", help="Traversal time "
@@ -46,6 +47,8 @@ def register(app) -> None:
         grip_probability: float = typer.Option(0.99, "--grip-probability", help="Least "
                                                "probability that no grip of a stance fails, "
                                                "where the world has a strength model."),
+        time_weight: Optional[float] = typer.Option(None, "--time-weight", help="J per s: "
+                                                    "the price of time (objective mix)."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
     ):
         """Time the scenario's paths as fast as every actuator, boom and grip limit allows."""
@@ -69,7 +72,7 @@ def register(app) -> None:
         try:
             plan = optimise(sc, objective=objective, margin=margin, duration=duration, fos=fos,
                             bounds=SpeedBounds(max_speed, max_rate, max_tip_speed),
-                            grip_probability=grip_probability)
+                            grip_probability=grip_probability, time_weight=time_weight)
         except TrajectoryError as exc:
             fail(str(exc), code=1, prefix="error:")
         except (FieldError, ScenarioError) as exc:

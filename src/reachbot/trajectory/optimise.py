@@ -32,7 +32,8 @@ ends (its edges are the rows). Speeds are bounded too (:data:`MAX_SPEED`, :data:
 whose least-time traversal takes at most a given time (bisection on ``margin``). ``energy``:
 the least joint energy ``integral sum |tau q_dot| dt`` within a given time, each piece given
 the same factor of its least time (a second-order cone program on the same grid and rows,
-solved by Clarabel: :func:`_energy_on_grid`).
+solved by Clarabel: :func:`_energy_on_grid`). ``mix``: the least ``energy + w time`` (``w`` in
+J/s) by the same program, the time priced instead of bounded.
 
 The result is checked afterwards at ten times the grid's resolution by
 :func:`reachbot.trajectory.check.check_plan`, from the sampled trajectory and the package's own
@@ -342,10 +343,12 @@ def _grid(loads, piece: Piece) -> np.ndarray:
 
 
 def time_piece(loads, piece: Piece, margin: float = MARGIN,
-               bounds: SpeedBounds = SpeedBounds(), duration: float | None = None) -> Piece:
+               bounds: SpeedBounds = SpeedBounds(), duration: float | None = None,
+               time_weight: float | None = None) -> Piece:
     """Time one piece (in place and returned): the least-time rest-to-rest parametrisation
-    on the grid (or, with ``duration``, the least-energy one taking at most ``duration`` s,
-    :func:`_energy_on_grid`), then refined: where the timing sampled at :data:`REFINE_FACTOR`
+    on the grid (or, with ``duration``, the least-energy one taking at most ``duration`` s, or
+    with ``time_weight`` the least ``energy + time_weight * time``: :func:`_energy_on_grid`),
+    then refined: where the timing sampled at :data:`REFINE_FACTOR`
     times the grid's resolution (:func:`reachbot.trajectory.check.piece_samples`) uses more
     than ``1 - margin`` between grid points (the pose moves while the acceleration is
     constant), the piece is timed again with its grid rows tightened by the excess, up to
@@ -355,10 +358,10 @@ def time_piece(loads, piece: Piece, margin: float = MARGIN,
     limit = 1.0 - margin
     target = limit
     for _ in range(REFINE_ROUNDS + 1):
-        if duration is None:
+        if duration is None and time_weight is None:
             _time_on_grid(loads, piece, target, bounds)
         else:
-            _energy_on_grid(loads, piece, target, bounds, duration)
+            _energy_on_grid(loads, piece, target, bounds, duration, time_weight or 0.0)
         _, use, _ = piece_samples(loads, piece, bounds, REFINE_FACTOR)
         excess = float(np.max(use)) - limit
         if excess <= REFINE_TOLERANCE:
@@ -405,7 +408,7 @@ def _time_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds) -> Pie
 
 
 def _energy_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds,
-                    duration: float) -> Piece:
+                    duration: float | None, time_weight: float = 0.0) -> Piece:
     """The least-energy parametrisation taking at most ``duration`` s, with ``use <= limit``
     at the grid points: a second-order cone program (Clarabel) in ``u_k`` (``s''`` on
     interval ``k``) and ``x_k`` (``s'^2`` at grid point ``k``)::
@@ -420,7 +423,9 @@ def _energy_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds,
     about rest for ``pretension`` and ``qp``), ``q'_jk`` its rate along the path (the joints'
     values differentiated over the grid) and ``w_k`` the trapezoid weights in ``s``: the
     energy is ``integral sum_j |tau_j q_j'| ds``, whatever the timing. The time is the sum of
-    ``2 ds_k d_k`` with ``d_k (c_k + c_{k+1}) >= 1`` and ``c_k^2 <= x_k`` (rotated cones)."""
+    ``2 ds_k d_k`` with ``d_k (c_k + c_{k+1}) >= 1`` and ``c_k^2 <= x_k`` (rotated cones).
+    With ``duration`` None the time is not bounded but priced: ``time_weight`` J per s added
+    to the objective (the weighted mix of energy and time)."""
     import clarabel
     import scipy.sparse as sp
     import toppra
@@ -492,8 +497,9 @@ def _energy_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds,
         add([(ix + k, 1.0)], x_max)
         add([(ix + k, -1.0)], 0.0)
         add([(ic + k, -1.0)], 0.0)
-    # (a thousandth kept from the budget for the interior-point solver's tolerance)
-    add([(idd + k, 2.0 * ds[k]) for k in range(N)], float(duration) * (1.0 - 1e-3))
+    if duration is not None:
+        # (a thousandth kept from the budget for the interior-point solver's tolerance)
+        add([(idd + k, 2.0 * ds[k]) for k in range(N)], float(duration) * (1.0 - 1e-3))
     cones.append(clarabel.NonnegativeConeT(r - n0))
     for k in range(K):                                   # c_k^2 <= x_k
         add([(ix + k, -1.0)], 1.0)
@@ -508,14 +514,16 @@ def _energy_on_grid(loads, piece: Piece, limit: float, bounds: SpeedBounds,
     A = sp.csc_matrix((vals, (rows, cols)), shape=(r, nv))
     q = np.zeros(nv)
     q[ie:] = np.repeat(w[:N], nj)
+    q[idd:idd + N] = 2.0 * ds * time_weight
     P = sp.csc_matrix((nv, nv))
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     sol = clarabel.DefaultSolver(P, q, A, np.array(rhs), cones, settings).solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
+        within = "" if duration is None else f" within {duration:.3g} s"
         raise TrajectoryError(f"waypoint {piece.waypoint}: no timing of its "
-                              f"{piece.kind.replace('_', '-')} path within {duration:.3g} s meets "
-                              f"the limits ({sol.status})")
+                              f"{piece.kind.replace('_', '-')} path{within} meets the limits "
+                              f"({sol.status})")
     z = np.asarray(sol.x)
     x = np.clip(z[ix:ix + K], 0.0, x_max)
     x[0] = x[-1] = 0.0
@@ -663,7 +671,7 @@ class TrajectoryPlan:
 def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
              duration: float | None = None, fos: float | None = None,
              bounds: SpeedBounds | None = None, grip_probability: float | None = None,
-             progress=None) -> TrajectoryPlan:
+             time_weight: float | None = None, progress=None) -> TrajectoryPlan:
     """Time a scenario's paths (module notes).
 
     Parameters
@@ -674,13 +682,15 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
         Least time at ``margin``; the largest margin whose least time is at most
         ``duration``; or the least joint energy (``integral sum |tau q_dot| dt``) at ``margin``
         taking at most ``duration``, each piece given the same share of it beyond its least
-        time (:func:`_energy_on_grid`).
+        time (:func:`_energy_on_grid`); or ``mix``: the least ``energy + time_weight * time``.
     margin : float
         Share of every limit kept, in ``[0, 0.95]`` (objective ``time``).
     duration : float, optional
         s, the traversal time allowed (objectives ``margin`` and ``energy``).
     fos : float, optional
         Least boom factor of safety (default :func:`reachbot.trajectory.loads.required_fos`).
+    time_weight : float, optional
+        J per s: the price of time against energy (objective ``mix``).
     grip_probability : float, optional
         Least probability that no grip of a stance fails, where the world has a strength model
         (default :data:`reachbot.trajectory.loads.GRIP_PROBABILITY`).
@@ -708,12 +718,16 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
     from reachbot.trajectory.loads import loads_of
 
     sc = scenario if hasattr(scenario, "robot") else load_scenario(scenario)
-    if objective not in ("time", "margin", "energy"):
-        raise InputError("objective", f"must be time, margin or energy, got {objective!r}")
+    if objective not in ("time", "margin", "energy", "mix"):
+        raise InputError("objective", f"must be time, margin, energy or mix, got {objective!r}")
+    if objective == "mix" and not (time_weight is not None and time_weight >= 0.0
+                                   and math.isfinite(time_weight)):
+        raise InputError("time_weight", "give the price of a second in joules (>= 0) for the "
+                         "mix of energy and time")
     if not (0.0 <= margin <= 0.95) or not math.isfinite(margin):
         raise InputError("margin", f"must be within [0, 0.95], got {margin!r}")
-    if objective != "time" and (duration is None or not duration > 0.0
-                                or not math.isfinite(duration)):
+    if objective in ("margin", "energy") and (duration is None or not duration > 0.0
+                                              or not math.isfinite(duration)):
         raise InputError("duration", "give the traversal time allowed, s (> 0)")
     started = time.perf_counter()
     bounds = SpeedBounds() if bounds is None else bounds
@@ -744,6 +758,13 @@ def optimise(scenario=None, *, objective: str = "time", margin: float = MARGIN,
         factor = duration / least
         for i, p in enumerate(pieces):
             time_piece(loads, p, margin, bounds, duration=factor * p.duration)
+            if progress is not None:
+                progress(i + 1, len(pieces))
+        plan = TrajectoryPlan(sc, pieces, objective, margin, loads.fos_req, bounds,
+                              p_grip if loads.strength is not None else None)
+    elif objective == "mix":
+        for i, p in enumerate(pieces):
+            time_piece(loads, p, margin, bounds, time_weight=time_weight)
             if progress is not None:
                 progress(i + 1, len(pieces))
         plan = TrajectoryPlan(sc, pieces, objective, margin, loads.fos_req, bounds,
