@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.analysis.metrics import run_metrics, tracking_spread
-from reachbot.planning.waypoints import BODY, STAGE_NAMES
+from reachbot.planning.waypoints import BODY, PULL, STAGE_NAMES
 from reachbot.scenario.loader import resolve
 from reachbot.scenario.schema import Scenario
 from reachbot.simulation import layout as L
@@ -39,6 +39,8 @@ def _describe_waypoint(plan, number: int) -> str:
     if wp.kind == BODY:
         x, y, phi = wp.end
         return f"waypoint {number} (body to ({x:.3f} m, {y:.3f} m, {phi:.3f} rad))"
+    if wp.kind == PULL:
+        return f"waypoint {number} (boom {wp.boom} pulls anchor {wp.anchor} with {wp.force:g} N)"
     return f"waypoint {number} (boom {wp.boom} to anchor {wp.anchor})"
 
 

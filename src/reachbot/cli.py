@@ -203,8 +203,10 @@ def _summary(result, folder: Path, wall: float) -> None:
                          no_wrap=True)
     for w in m["waypoints"]:
         move = (f"({w['target'][0]:.2f}, {w['target'][1]:.2f}, {w['target'][2]:.2f})"
-                if w["kind"] == "body" else f"boom {w['boom']} -> anchor {w['anchor']}")
-        table.add_row(str(w["number"]), "body" if w["kind"] == "body" else "EE", move,
+                if w["kind"] == "body" else f"boom {w['boom']} -> anchor {w['anchor']}"
+                if w["kind"] == "end_effector" else f"boom {w['boom']} pulls anchor {w['anchor']}")
+        kind = {"body": "body", "end_effector": "EE"}.get(w["kind"], w["kind"])
+        table.add_row(str(w["number"]), kind, move,
                       "yes" if w["reached"] else "[red]no[/]",
                       "-" if w["reach_time"] is None else f"{w['reach_time']:.1f}",
                       "-" if w["duration"] is None else f"{w['duration']:.1f}",
@@ -218,6 +220,7 @@ def _summary(result, folder: Path, wall: float) -> None:
              f"peak force {tot['peak_force']:.2f} N, peak torque {tot['peak_torque']:.2f} N m",
              _energy(m["energy"]),
              _clipped(m["clipped_fraction"])]
+    lines += [_pull(p) for p in m.get("pulls") or ()]
     sf = m["safety"]
     dist = sf["distribution"]
     if sf["least_fos"] is None:
@@ -254,6 +257,16 @@ def _summary(result, folder: Path, wall: float) -> None:
         out.print(line, markup=False)
     _grip_summary(sf["grips"])
     out.print(f"wrote {literal(folder)} in {wall:.1f} s")
+
+
+def _pull(p: dict) -> str:
+    """The summary's line on a pull waypoint (``metrics["pulls"]``): the force achieved against
+    the force asked, and whether every boom stayed in tension (the paper's claim)."""
+    if p["force_achieved_mean"] is None:
+        return f"pull (waypoint {p['number']}): {p['force_asked']:g} N asked, not reached"
+    held = "all booms in tension" if p["all_in_tension"] else "NOT all booms in tension"
+    return (f"pull (waypoint {p['number']}, boom {p['boom']}): {p['force_achieved_mean']:.3g} N "
+            f"of {p['force_asked']:g} N asked (least {p['force_achieved_least']:.3g}), {held}")
 
 
 def _energy(e: dict) -> str:

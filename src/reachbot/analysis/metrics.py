@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from reachbot.planning.waypoints import BODY, END_EFFECTOR, STAGE_NAMES
+from reachbot.planning.waypoints import BODY, END_EFFECTOR, PULL, STAGE_NAMES
 from reachbot.simulation import layout as L
 
 
@@ -84,7 +84,7 @@ def _tracking2(data: dict, rows: np.ndarray, wp, plan) -> dict:
     nominal path the straight segment ``wp.start -> wp.end``. The attitude error of a planar
     body is its heading error's magnitude (the rotation angle about the plane's normal)."""
     out = {}
-    pts, dist, att = tracked_errors(data, rows, wp.kind == BODY, wp.boom)
+    pts, dist, att = tracked_errors(data, rows, wp.kind != END_EFFECTOR, wp.boom)
     if att is not None:
         out["peak_heading_error"] = out["peak_attitude_error"] = float(np.max(att))
     px, py = pts[:, 0], pts[:, 1]
@@ -105,7 +105,7 @@ def _tracking3(data: dict, rows: np.ndarray, wp, plan) -> dict:
     polyline from ``wp.start`` through the waypoint's intermediate targets (the body's straight
     segment, or a move's lift-off, crossing and approach)."""
     out = {}
-    pts, err, att = tracked_errors(data, rows, wp.kind == BODY, wp.boom)
+    pts, err, att = tracked_errors(data, rows, wp.kind != END_EFFECTOR, wp.boom)
     if att is not None:
         out["peak_tracking_error"] = float(err.max())
         out["peak_attitude_error"] = float(att.max())
@@ -256,7 +256,8 @@ def waypoint_metrics(data: dict, run, dim: int = 2) -> list[dict]:
             "kind": STAGE_NAMES[wp.kind],
             "boom": None if wp.kind == BODY else int(wp.boom),
             "anchor": None if wp.kind == BODY else int(wp.anchor),
-            "target": [float(v) for v in (wp.end if wp.kind == BODY else wp.end[:dim])],
+            "target": [float(v) for v in (wp.end if wp.kind != END_EFFECTOR
+                                          else wp.end[:dim])],
             "reached": reached,
             "start_time": None,
             "reach_time": reach_time,
@@ -277,6 +278,116 @@ def waypoint_metrics(data: dict, run, dim: int = 2) -> list[dict]:
             prev_reach = reach_time
         out.append(entry)
     return out
+
+
+def _pull_force2(data: dict, rows: np.ndarray, boom: int, scenario) -> np.ndarray:
+    """The planar hook of :func:`pull_metrics`: boom ``boom``'s force on its anchor over the
+    log's ``rows``, ``J^-T tau`` of its logged (applied) efforts, N, world frame, shape (k, 2)
+    (:func:`reachbot.model.grasp.boom_tip_force`: a massless boom carries its efforts to the
+    tip)."""
+    a = data["body_phi"][rows] + data[f"theta{boom}"][rows]
+    ux, uy = np.cos(a), np.sin(a)
+    f = data[f"force{boom}"][rows]
+    lat = data[f"torque{boom}"][rows] / data[f"b{boom}"][rows]
+    return np.column_stack([f * ux - lat * uy, f * uy + lat * ux])
+
+
+def _pull_force3(data: dict, rows: np.ndarray, boom: int, scenario) -> np.ndarray:
+    """The 3D hook of :func:`pull_metrics`: as :func:`_pull_force2`, ``J^-T tau``
+    (:func:`reachbot.model.spatial.tip_force`) at the logged body pose and grip, N, world
+    frame, shape (k, 3)."""
+    from reachbot.model.rotations import quat_to_matrix
+    from reachbot.model.spatial import boom_triad, tip_force
+    from reachbot.simulation.model import robot_arrays
+
+    arrays = robot_arrays(scenario.robot)
+    shoulder, axes = arrays["shoulders"][boom], arrays["axes"][boom]
+    idx = np.flatnonzero(rows)
+    out = np.empty((len(idx), 3))
+    tri = np.empty((3, 3))
+    for j, r in enumerate(idx):
+        p = np.array([data[f"body_{a}"][r] for a in "xyz"])
+        R = quat_to_matrix(np.array([data[f"body_q{a}"][r] for a in "wxyz"]))
+        c = p + R @ shoulder
+        W = R @ axes
+        d = np.array([data[f"tip{boom}_{a}"][r] for a in "xyz"]) - c
+        _, _, b, cb = boom_triad(W, d[0], d[1], d[2], tri)
+        out[j] = tip_force(tri, b, cb, data[f"torque_az{boom}"][r], data[f"torque_el{boom}"][r],
+                           data[f"force{boom}"][r])
+    return out
+
+
+#: The per-dimension hook of :func:`pull_metrics`: a boom's force on its anchor, by dimension.
+PULL_FORCE = {2: _pull_force2, 3: _pull_force3}
+
+
+def pull_metrics(data: dict, run, scenario) -> list[dict]:
+    """The pull task (:mod:`reachbot.control.pull`), per pull waypoint, either dimension.
+
+    The force achieved is the logged grip reaction of the pulling boom along its anchor's
+    normal: ``n . (J^-T tau)`` of its applied efforts (the boom's force on its anchor, the
+    opposite of the grip's reaction on it), over the pull after the ramp
+    (:data:`reachbot.control.pull.RAMP_FRACTION` of its duration). The paper's claim is that
+    every boom is in tension while one pulls (Section 3A, Figure ``manipulation``).
+
+    Returns
+    -------
+    list of dict
+        One entry per pull waypoint: ``number``, ``boom``, ``anchor``, ``force_asked`` (N),
+        ``force_achieved_mean`` and ``force_achieved_least`` (N, after the ramp; ``None`` if no
+        row was logged then), ``force_error`` (largest ``|achieved - asked| / asked`` after the
+        ramp), ``least_tension`` (N per boom over the pull; for the pulling boom after the
+        ramp), ``all_in_tension`` (every least tension above zero), ``peak_efforts`` (largest
+        ``|effort|`` over the pull per joint, by the log's effort column name) and
+        ``peak_effort_use`` (the largest share of its effort limit any joint used).
+    """
+    from reachbot.control.pull import RAMP_FRACTION
+    from reachbot.planning.waypoints import scenario_anchor_normals
+
+    dim = scenario.dimension
+    normals = scenario_anchor_normals(scenario)
+    limits = _effort_limits(scenario)
+    out = []
+    for wp in run.plan.waypoints:
+        if wp.kind != PULL:
+            continue
+        rows = data["waypoint"] == wp.number
+        entry = {"number": wp.number, "boom": int(wp.boom), "anchor": int(wp.anchor),
+                 "force_asked": float(wp.force), "force_achieved_mean": None,
+                 "force_achieved_least": None, "force_error": None,
+                 "least_tension": None, "all_in_tension": None, "peak_efforts": None,
+                 "peak_effort_use": None}
+        out.append(entry)
+        if not rows.any():
+            continue
+        t = data["t"]
+        after = rows & (t >= t[rows][0] + RAMP_FRACTION * wp.duration - 1e-9)
+        if after.any():
+            F = PULL_FORCE[dim](data, after, wp.boom, scenario) @ normals[wp.anchor]
+            entry["force_achieved_mean"] = float(F.mean())
+            entry["force_achieved_least"] = float(F.min())
+            entry["force_error"] = float(np.max(np.abs(F - wp.force)) / wp.force)
+        least = []
+        for i in range(scenario.n_booms):
+            sel = after if i == wp.boom else rows
+            least.append(float(data[f"tension{i}"][sel].min()) if sel.any() else None)
+        entry["least_tension"] = least
+        entry["all_in_tension"] = all(v is not None and v > 0.0 for v in least)
+        peaks = {f"{name}{i}": float(np.abs(data[f"{name}{i}"][rows]).max())
+                 for i in range(scenario.n_booms) for name in JOINTS[dim]}
+        entry["peak_efforts"] = peaks
+        entry["peak_effort_use"] = float(max(peaks[f"{name}{i}"] / limits[i][j]
+                                             for i in range(scenario.n_booms)
+                                             for j, name in enumerate(JOINTS[dim])))
+    return out
+
+
+def _effort_limits(scenario) -> list:
+    """Each boom's effort limits in the order of :data:`JOINTS`, by dimension."""
+    r = scenario.robot
+    if scenario.dimension == 3:
+        return [list(b.effort) for b in r.booms]
+    return [[r.prismatic_force_limit, r.revolute_torque_limit]] * scenario.n_booms
 
 
 def _least(values: np.ndarray, rows: np.ndarray) -> tuple:
@@ -652,7 +763,8 @@ def run_metrics(data: dict, run, scenario, *, stance: bool = True, rows: bool = 
         no gravity), ``gravity`` (m/s^2, ``None`` in the plane), ``end_effector_stage`` and
         ``held_body`` (:func:`held_body_metrics`; ``None`` unless the body was held),
         ``energy`` (J: what each joint spent, the integral of ``|effort x rate|`` over the
-        logged rows, :func:`reachbot.analysis.energy.joint_energy`).
+        logged rows, :func:`reachbot.analysis.energy.joint_energy`), ``pulls`` (the pull
+        waypoints, :func:`pull_metrics`; empty without one).
     """
     from reachbot.analysis.energy import joint_energy
 
@@ -711,4 +823,5 @@ def run_metrics(data: dict, run, scenario, *, stance: bool = True, rows: bool = 
         "end_effector_stage": scenario.sim.end_effector_stage,
         "held_body": held_body_metrics(run, scenario),
         "energy": joint_energy(data, scenario),
+        "pulls": pull_metrics(data, run, scenario),
     }

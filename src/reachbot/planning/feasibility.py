@@ -17,7 +17,7 @@ import numpy as np
 from reachbot.errors import ScenarioError
 from reachbot.model.kinematics import boom_axis
 from reachbot.model.statics import tension_closure_margins, wrench_rank
-from reachbot.planning.waypoints import BODY, plan_waypoints
+from reachbot.planning.waypoints import BODY, PULL, plan_waypoints
 
 CLOSURE_EPS = 1e-6
 
@@ -307,7 +307,7 @@ def _check_same_points(scenario, anchors) -> None:
 
     check("start.grasp", "at the start")
     for number, wp in enumerate(scenario.waypoint, start=1):
-        if wp.body is None:
+        if wp.kind == "end_effector":
             held[wp.boom] = wp.anchor
             check(f"waypoint[{number}].anchor", f"once boom {wp.boom} grips")
 
@@ -328,7 +328,7 @@ def _check_indices(scenario, n_anchors):
             if held[i] == held[j]:
                 raise ScenarioError("start.grasp", f"booms {j} and {i} both hold anchor {held[i]}")
     for number, wp in enumerate(scenario.waypoint, start=1):
-        if wp.body is not None:
+        if wp.kind != "end_effector":
             continue
         field = f"waypoint[{number}]"
         if not 0 <= wp.boom < n_booms:
@@ -363,14 +363,42 @@ def check_failure(scenario, n_booms: int) -> None:
     if f.waypoint > n_wp:
         raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} does not exist "
                             f"(the scenario has {n_wp}, numbered from 1)")
-    if scenario.waypoint[f.waypoint - 1].body is None:
-        raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is an end-effector move; "
+    kind = scenario.waypoint[f.waypoint - 1].kind
+    if kind != "body":
+        what = "an end-effector move" if kind == "end_effector" else "a pull"
+        raise ScenarioError("failure.waypoint", f"waypoint {f.waypoint} is {what}; "
                             "a grip can only be made to fail during a body movement")
+
+
+def check_pulls(scenario, n_booms: int) -> None:
+    """Every pull waypoint (``pull = {boom = B, ...}``, both dimensions) names a boom of the
+    robot that holds an anchor at that point of the plan (every boom holds one between
+    waypoints: a move ends on its new anchor), so that the target, the anchor it holds, is
+    defined.
+
+    Raises
+    ------
+    reachbot.errors.ScenarioError
+        Naming ``waypoint[k].pull.boom``.
+    """
+    held = list(scenario.start.grasp)
+    for number, wp in enumerate(scenario.waypoint, start=1):
+        if wp.kind == "end_effector" and wp.boom is not None and 0 <= wp.boom < len(held):
+            held[wp.boom] = wp.anchor
+        if wp.pull is None:
+            continue
+        b = wp.pull.boom
+        if not 0 <= b < n_booms or b >= len(held) or held[b] is None or held[b] < 0:
+            raise ScenarioError(f"waypoint[{number}].pull.boom",
+                                f"boom {b} holds no anchor to pull at this waypoint (the robot "
+                                f"has {n_booms} booms, 0 to {n_booms - 1}, each holding the "
+                                "anchor of start.grasp or of its last move)")
 
 
 def _check_options(scenario) -> None:
     """The grasp failure names a body waypoint; a pretension floor leaves the actuators room."""
     check_failure(scenario, scenario.robot.n_booms)
+    check_pulls(scenario, scenario.robot.n_booms)
     c, r = scenario.controller, scenario.robot
     if c.distribution == "pretension" and c.clip and c.pretension >= r.prismatic_force_limit:
         raise ScenarioError("controller.pretension", f"{c.pretension} N is not below "
@@ -421,6 +449,11 @@ def check_scenario(scenario) -> None:
                 where = f"at {_fmt_pose(p)} on the way to this waypoint"
                 _check_reach(f"{field}.body", p, corners, enumerate(grasp), anchors, robot, where)
             pose = wp.end
+        elif wp.kind == PULL:
+            # the booms that hold the body while this one pulls
+            _check_rank(f"{field}.pull.boom", pose,
+                        [a for i, a in enumerate(grasp) if i != wp.boom], anchors,
+                        f"while boom {wp.boom} pulls, at {_fmt_pose(pose)}")
         else:
             _check_reach(f"{field}.anchor", pose, corners, [(wp.boom, wp.anchor)], anchors, robot,
                          f"from the body pose {_fmt_pose(pose)}")

@@ -29,8 +29,8 @@ import numpy as np
 from reachbot.errors import ScenarioError
 from reachbot.model import clearance, se3
 from reachbot.model.rotations import quat_to_matrix
-from reachbot.planning.feasibility import check_body_clear, check_failure
-from reachbot.planning.waypoints import BODY, plan_waypoints
+from reachbot.planning.feasibility import check_body_clear, check_failure, check_pulls
+from reachbot.planning.waypoints import BODY, PULL, plan_waypoints
 
 #: Boom length at the grip not tested against the terrain, m (anchors sit on or just in it).
 GRIP_SKIP = 0.05
@@ -213,6 +213,7 @@ def _check_indices(scenario) -> None:
                                     f"boom {held.index(wp.anchor)} (one boom per anchor)")
             held[wp.boom] = wp.anchor
     check_failure(scenario, n)
+    check_pulls(scenario, n)
 
 
 def check_spatial(scenario) -> None:
@@ -296,6 +297,11 @@ def check_spatial(scenario) -> None:
             p, q = plan.target[wp.first_target + wp.n_targets - 1, :3], \
                 plan.target[wp.first_target + wp.n_targets - 1, 3:]
             continue
+        if wp.kind == PULL:
+            # the booms that hold the body while one pulls its anchor
+            stance_checks(f"{field}.pull.boom", p, q, [j for j in range(n) if j != wp.boom],
+                          f"while boom {wp.boom} pulls (body at {_fmt(p)})")
+            continue
         i = wp.boom
         holding = [j for j in range(n) if j != i]
         R = quat_to_matrix(q)
@@ -369,6 +375,9 @@ def hold_report(scenario) -> list[dict]:
         if wp.kind == BODY:
             p, q = wp.end[:3], wp.end[3:]
             phases.append((f"waypoint {wp.number}", p, q, wp.grasp, list(range(n)), None))
+        elif wp.kind == PULL:
+            phases.append((f"waypoint {wp.number} (boom {wp.boom} pulling)", p, q, grasp,
+                           [j for j in range(n) if j != wp.boom], None))
         else:
             path = plan.target[wp.first_target:wp.first_target + wp.n_targets, :3]
             phases.append((f"waypoint {wp.number} (boom {wp.boom} moving)", p, q, grasp,

@@ -1,5 +1,7 @@
 """From waypoints to intermediate targets: the nominal paths of the paper, in both dimensions.
 
+A pull waypoint (:mod:`reachbot.control.pull`) is one target: the pose the body holds (the
+nominal pose it is at), with the pulling boom, the anchor it holds and ``(force, duration)``.
 A body waypoint's nominal path runs straight in position from the previous nominal body pose and
 turns evenly from its attitude: linearly in the heading ``phi`` in the plane (the wrapped
 difference), along the shortest arc (quaternion slerp) in 3D. An end-effector waypoint's path
@@ -27,7 +29,7 @@ from reachbot.errors import ScenarioError
 from reachbot.model.kinematics import wrap_angle
 from reachbot.model.rotations import quat_angle, quat_slerp
 from reachbot.scenario.limits import MAX_TARGETS
-from reachbot.simulation.layout import BODY, END_EFFECTOR, STAGE_NAMES  # their one home
+from reachbot.simulation.layout import BODY, END_EFFECTOR, PULL, STAGE_NAMES  # their one home
 
 
 @dataclass(frozen=True)
@@ -39,9 +41,10 @@ class WaypointPlan:
     number : int
         1-based waypoint number.
     kind : int
-        :data:`BODY` or :data:`END_EFFECTOR`.
+        :data:`BODY`, :data:`END_EFFECTOR` or :data:`PULL`.
     boom, anchor : int
-        The moving boom and its new anchor (-1 for body waypoints).
+        The moving boom and its new anchor (-1 for body waypoints); of a pull, the pulling boom
+        and the anchor it holds (the target).
     start, end : numpy.ndarray, shape (3,) or (7,)
         Nominal start and end: a body pose, ``(x, y, phi)`` or ``(x, y, z, w, qx, qy, qz)``, or
         a tip, ``(x, y, 0)`` or ``(x, y, z, 0, 0, 0, 0)``.
@@ -49,6 +52,8 @@ class WaypointPlan:
         Anchor held by each boom once the waypoint is reached.
     first_target, n_targets : int
         Slice of the plan's target arrays that belongs to this waypoint.
+    force, duration : float
+        Of a pull: the force asked (N) and how long it lasts (s); 0 otherwise.
     """
 
     number: int
@@ -60,6 +65,8 @@ class WaypointPlan:
     grasp: tuple
     first_target: int
     n_targets: int
+    force: float = 0.0
+    duration: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -69,13 +76,17 @@ class Plan:
     Attributes
     ----------
     kind, boom, anchor, waypoint : numpy.ndarray of int64, shape (K,)
-        Per target: stage, moving boom (-1 for body), new anchor on the final target of an
-        end-effector move (-1 otherwise) and 1-based waypoint number.
+        Per target: stage, moving boom (-1 for body; the pulling boom of a pull), new anchor on
+        the final target of an end-effector move (the anchor held, of a pull; -1 otherwise) and
+        1-based waypoint number.
     final : numpy.ndarray of bool, shape (K,)
         Last target of its waypoint.
     target : numpy.ndarray, shape (K, 3) or (K, 7)
         Body pose or padded tip position of each target (see the module notes).
     waypoints : list of WaypointPlan
+    pull : numpy.ndarray, shape (K, 2)
+        Per target: the pull's force (N) and duration (s); zero for every target but a pull's
+        (:mod:`reachbot.control.pull`).
     """
 
     kind: np.ndarray
@@ -85,6 +96,11 @@ class Plan:
     final: np.ndarray
     target: np.ndarray
     waypoints: list = field(default_factory=list)
+    pull: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.pull is None:
+            object.__setattr__(self, "pull", np.zeros((len(self.kind), 2)))
 
 
 def segment_points(start, end, n: int) -> np.ndarray:
@@ -218,14 +234,15 @@ def move_path(a0, a1, n0, n1, lift: float) -> np.ndarray:
 
 def _segments(scenario):
     """``(kind, boom, anchor, start, end, grasp, corners)`` of each waypoint, in order: start
-    and end are poses for body waypoints and padded tips for moves (see the module notes),
-    ``corners`` the move's path (:func:`move_path`; ``None`` for body waypoints)."""
+    and end are poses for body waypoints and pulls (the pose held) and padded tips for moves
+    (see the module notes), ``corners`` the move's path (:func:`move_path`; ``None`` for body
+    waypoints and pulls)."""
     spatial = scenario.dimension == 3
     space = _SPATIAL if spatial else _PLANAR
     anchors = np.asarray(scenario.world.anchors, float)
     lift = float(scenario.planner.ee_lift) if spatial else 0.0
     normals = scenario_anchor_normals(scenario) if lift > 0.0 and any(
-        w.body is None for w in scenario.waypoint) else None
+        w.kind == "end_effector" for w in scenario.waypoint) else None
     pad = np.zeros(space.width - space.position)
     if spatial:
         pose = np.concatenate([scenario.start.body, scenario.start.attitude]).astype(float)
@@ -234,7 +251,11 @@ def _segments(scenario):
     grasp = list(scenario.start.grasp)
     out = []
     for wp in scenario.waypoint:
-        if wp.body is not None:
+        if wp.pull is not None:
+            b = wp.pull.boom     # (a boom out of range is refused by the scenario checks)
+            held = grasp[b] if 0 <= b < len(grasp) else -1
+            out.append((PULL, b, held, pose.copy(), pose.copy(), tuple(grasp), None))
+        elif wp.body is not None:
             if spatial:
                 q = pose[3:]
                 q1 = np.asarray(wp.attitude, float) if wp.attitude is not None else q
@@ -260,6 +281,8 @@ def _pieces(kind, start, end, corners, space, step, angle_step) -> tuple[float, 
     """Pieces of a segment along its position and along its attitude, floats: a body path's
     ``(ceil(distance / step), ceil(turn / angle_step))``; an end-effector path's pieces of every
     straight part of its corners (at least one each), and no turn."""
+    if kind == PULL:
+        return 1.0, 0.0
     if kind != BODY:
         return float(sum(max(1.0, _count(_length(a, b), step))
                          for a, b in zip(corners[:-1], corners[1:]))), 0.0
@@ -324,17 +347,23 @@ def plan_waypoints(scenario) -> Plan:
     count_targets(scenario)   # bounded before any array is built
     pl = scenario.planner
     segments, space = _segments(scenario)
-    kinds, booms, anchors, wps, finals, targets = [], [], [], [], [], []
+    kinds, booms, anchors, wps, finals, targets, pulls = [], [], [], [], [], [], []
     waypoints = []
     for number, (kind, boom, anchor, start, end, grasp, corners) in enumerate(segments, 1):
-        if kind == BODY:
+        force = duration = 0.0
+        if kind == PULL:
+            pts = np.asarray(end, float)[None, :]
+            spec = scenario.waypoint[number - 1].pull
+            force, duration = float(spec.force), float(spec.duration)
+        elif kind == BODY:
             n_pos, n_turn = _pieces(kind, start, end, None, space, pl.step, pl.angle_step)
             pts = space.points(start, end, int(max(1.0, n_pos, n_turn)))
         else:
             pts = _move_points(corners, pl.step, space.width)
         n = len(pts)
         waypoints.append(WaypointPlan(number, kind, boom, anchor, start, end, grasp, len(kinds),
-                                      n))
+                                      n, force, duration))
+        pulls += [(force, duration)] * n
         kinds += [kind] * n
         booms += [boom] * n
         anchors += [-1] * (n - 1) + [anchor]
@@ -346,9 +375,9 @@ def plan_waypoints(scenario) -> Plan:
                 final=np.array(finals, np.bool_),
                 target=(np.concatenate(targets) if targets
                         else np.empty((0, space.width))).astype(np.float64),
-                waypoints=waypoints)
+                waypoints=waypoints, pull=np.array(pulls, np.float64).reshape(-1, 2))
 
 
-__all__ = ["BODY", "END_EFFECTOR", "STAGE_NAMES", "Plan", "WaypointPlan", "count_targets",
+__all__ = ["BODY", "END_EFFECTOR", "PULL", "STAGE_NAMES", "Plan", "WaypointPlan", "count_targets",
            "move_path", "plan_waypoints", "scenario_anchor_normals", "segment_points",
            "slerp_points"]

@@ -699,8 +699,50 @@ class SimConfig(_Table):
         return self
 
 
+class PullSpec(_Table):
+    """A pull waypoint's table, ``pull = {boom = B, force = F, duration = T}`` (both dimensions):
+    boom ``B`` pulls the anchor it holds (the target) away from the wall along the anchor's
+    surface normal with ``F`` while the body holds its pose, for ``T``
+    (:mod:`reachbot.control.pull`). That ``B`` is a boom of the robot holding an anchor is
+    checked with the plan (:mod:`reachbot.planning.feasibility`,
+    :mod:`reachbot.planning.feasibility3d`).
+
+    Attributes
+    ----------
+    boom : int
+        The pulling boom.
+    force : float
+        The force asked, N (> 0).
+    duration : float
+        How long the pull lasts, s (> 0); its force is ramped in over the first fifth.
+    """
+
+    boom: Annotated[int, Field(ge=0, le=MAX_BOOMS - 1)]
+    force: Force
+    duration: Time
+
+
+def _one_waypoint_kind(wp, body_words: str):
+    """A waypoint gives exactly one of: ``body``, both ``boom`` and ``anchor``, or ``pull``."""
+    is_body = wp.body is not None
+    is_move = wp.boom is not None or wp.anchor is not None
+    is_pull = wp.pull is not None
+    if (is_body + is_move + is_pull != 1
+            or (is_move and (wp.boom is None or wp.anchor is None))):
+        raise ValueError(f"give either body = {body_words}, both boom and anchor, or "
+                         "pull = {boom = B, force = F, duration = T}")
+
+
+def waypoint_kind(wp) -> str:
+    """``"body"``, ``"end_effector"`` or ``"pull"`` (the names of
+    :data:`reachbot.simulation.layout.STAGE_NAMES`), of a waypoint of either dimension."""
+    if wp.pull is not None:
+        return "pull"
+    return "body" if wp.body is not None else "end_effector"
+
+
 class Waypoint(_Table):
-    """One waypoint: a body pose, or one boom moving its gripper to an anchor.
+    """One waypoint: a body pose, one boom moving its gripper to an anchor, or a pull.
 
     Attributes
     ----------
@@ -708,24 +750,24 @@ class Waypoint(_Table):
         Body target ``[x, y, phi]``, m and rad.
     boom, anchor : int, optional
         End-effector move: boom ``boom`` lets go, moves its tip and grips anchor ``anchor``.
+    pull : PullSpec, optional
+        A pull of the anchor a boom holds (:class:`PullSpec`).
     """
 
     body: Pose | None = None
     boom: int | None = None
     anchor: int | None = None
+    pull: PullSpec | None = None
 
     @model_validator(mode="after")
     def _one_kind(self):
-        is_body = self.body is not None
-        is_move = self.boom is not None or self.anchor is not None
-        if is_body == is_move or (is_move and (self.boom is None or self.anchor is None)):
-            raise ValueError("give either body = [x, y, phi] or both boom and anchor")
+        _one_waypoint_kind(self, "[x, y, phi]")
         return self
 
     @property
     def kind(self) -> str:
-        """``"body"`` or ``"end_effector"``."""
-        return "body" if self.body is not None else "end_effector"
+        """``"body"``, ``"end_effector"`` or ``"pull"``."""
+        return waypoint_kind(self)
 
 
 class FailureConfig(_Table):

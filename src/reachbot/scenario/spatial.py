@@ -24,8 +24,9 @@ from pydantic import BeforeValidator, Field, field_validator, model_serializer, 
 from reachbot.scenario import limits as LIM
 from reachbot.scenario.schema import (
     BoomConfig, Coord, Delay, Effort, Force, Gain, GripperConfig, Length, Mass, PlannerConfig,
-    Scenario, SimConfig, StrengthConfig, StrengthRow, _positive, _Table, _within,
-    check_strength_rows, grasp_shape, shaped, draw_strengths, drop_unset, uniform_strength_rows,
+    PullSpec, Scenario, SimConfig, StrengthConfig, StrengthRow, _one_waypoint_kind, _positive,
+    _Table, _within, check_strength_rows, grasp_shape, shaped, draw_strengths, drop_unset,
+    uniform_strength_rows, waypoint_kind,
 )
 
 def _quaternion_components(v):
@@ -538,12 +539,14 @@ class Controller3DConfig(_Table):
 
 class Waypoint3D(_Table):
     """A body pose (``body`` and optionally ``attitude``; the attitude stays as it was when
-    omitted) or an end-effector move (``boom`` to ``anchor``)."""
+    omitted), an end-effector move (``boom`` to ``anchor``) or a pull (``pull``, the planar
+    :class:`reachbot.scenario.schema.PullSpec`)."""
 
     body: Vec3 | None = None
     attitude: Quat | None = None
     boom: Annotated[int, Field(ge=0)] | None = None
     anchor: Annotated[int, Field(ge=0)] | None = None
+    pull: PullSpec | None = None
 
     @field_validator("attitude")
     @classmethod
@@ -552,18 +555,15 @@ class Waypoint3D(_Table):
 
     @model_validator(mode="after")
     def _one_kind(self):
-        is_body = self.body is not None
-        is_move = self.boom is not None or self.anchor is not None
-        if is_body == is_move or (is_move and (self.boom is None or self.anchor is None)):
-            raise ValueError("give either body = [x, y, z] (and optionally attitude) or both "
-                             "boom and anchor")
-        if self.attitude is not None and not is_body:
+        _one_waypoint_kind(self, "[x, y, z] (and optionally attitude)")
+        if self.attitude is not None and self.body is None:
             raise ValueError("attitude belongs to a body waypoint")
         return self
 
     @property
     def kind(self) -> str:
-        return "body" if self.body is not None else "end_effector"
+        """``"body"``, ``"end_effector"`` or ``"pull"``."""
+        return waypoint_kind(self)
 
 
 class Planner3DConfig(PlannerConfig):

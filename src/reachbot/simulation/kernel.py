@@ -40,8 +40,9 @@ from reachbot.control.body import desired_wrench
 from reachbot.control.distribution import PINV, anchored_efforts, free_boom_efforts
 from reachbot.control.end_effector import pd_efforts
 from reachbot.control.limits import clip
+from reachbot.control.pull import pull_force
 from reachbot.model.dynamics import body_acceleration, polar_tip_acceleration
-from reachbot.model.grasp import boom_tip_force, contact_wrench
+from reachbot.model.grasp import boom_tip_force, contact_wrench, joint_efforts
 from reachbot.model.gripper import grip_margin
 from reachbot.model.kinematics import (
     boom_axis, boom_axis_cs, boom_joints, boom_joints_cs, cos_sin_near, shoulder_position_cs,
@@ -52,7 +53,8 @@ from reachbot.simulation.loop import body_too_fast, hooks_in, register
 from reachbot.simulation.model import Model2
 from reachbot.simulation.state_machine import CLOSE_NEW
 from reachbot.simulation.layout import (
-    BODY, END_EFFECTOR, F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM, F_MOMENTUM_MAX,
+    BODY, END_EFFECTOR, PULL, S_WP_START, F_ANG_MOMENTUM, F_ANG_MOMENTUM_MAX, F_MOMENTUM,
+    F_MOMENTUM_MAX,
     F_UNBAL_FORCE, F_UNBAL_MOMENT, F_JOINT_B, F_JOINT_TH, S_JOINT_K, S_STOP_MAX_STEP, S_STOPS,
     S_UNBAL_F_STEP, S_UNBAL_M_STEP, B_ATTACHED, B_B, B_BDOT, B_FORCE, B_FORCE_CMD, B_FOS,
     B_GRIP_MARGIN, B_LATERAL, B_TENSION, B_THDOT, B_THETA, B_TIPX, B_TIPY, B_TORQUE, B_TORQUE_CMD,
@@ -438,6 +440,43 @@ def command_joint(stage, moving, body, c, s, tip, ca, sa, ref_body, b_d, th_d, c
 
 
 @jit
+def pull_efforts(boom, force, body, c, s, ref_body, corners, grips, mask, normals, settings,
+                 prm, method, kp, kd, cmd, r, u, b, x):
+    """The controller of a pull (:mod:`reachbot.control.pull`): boom ``boom`` pulls its anchor
+    with ``force`` (N) along the anchor's normal while the body holds ``ref_body``.
+
+    Boom ``boom``'s contact force is the known ``x_B = -force n_B`` (``normals[boom]``, out of
+    the wall); the computed-torque wrench ``w_d`` less its wrench ``G_B x_B`` is shared among
+    the other booms of ``mask`` by the distribution ``method``
+    (:func:`reachbot.control.distribution.anchored_efforts`), and ``boom`` is commanded
+    ``J_B^T x_B``. Arguments as in :func:`command_joint` (``mask`` is changed and restored).
+
+    Returns
+    -------
+    (int, bool)
+        The distribution's status, and False (no free boom is limited).
+    """
+    for i in range(cmd.shape[0]):
+        cmd[i, 0] = 0.0
+        cmd[i, 1] = 0.0
+    dx, dy, dt_ = desired_wrench(prm[P_MASS], prm[P_INERTIA], kp, kd, body, ref_body)
+    xbx = -force * normals[boom, 0]
+    xby = -force * normals[boom, 1]
+    gx, gy, gt = contact_wrench(grips[boom, 0] - body[Y_X], grips[boom, 1] - body[Y_Y], xbx, xby)
+    held = mask[boom]
+    mask[boom] = False
+    status = anchored_efforts(method, body, c, s, corners, grips, mask, normals, settings,
+                              dx - gx, dy - gy, dt_ - gt, r, u, b, x, cmd)
+    mask[boom] = held
+    bb, ux, uy = boom_axis_cs(body[Y_X], body[Y_Y], c, s, corners[boom, 0], corners[boom, 1],
+                              grips[boom, 0], grips[boom, 1])
+    cmd[boom, 0], cmd[boom, 1] = joint_efforts(ux, uy, bb, xbx, xby)
+    x[boom, 0] = xbx
+    x[boom, 1] = xby
+    return status, False
+
+
+@jit
 def plant_step(stage, moving, body, tip, corners, grips, attached, applied, prm,
                k1, k2, k3, k4, tmp):
     """Advance the plant by one step ``dt`` under the applied efforts (in place).
@@ -802,6 +841,14 @@ def h_command(model, data, stage, moving, ctrl_stage, ctrl_boom, regrasp, k, kno
     fstate = data.fstate
     prm = model.prm
     corners = model.corners
+    pairs = data.pairs
+    if ctrl_stage == PULL:
+        force = pull_force(model.plan_pull[k, 0], model.plan_pull[k, 1],
+                           (istate[S_STEP] - istate[S_WP_START]) * prm[P_DT])
+        return pull_efforts(ctrl_boom, force, body, c, s, data.ref_body, corners, grips,
+                            data.belief, data.normals, model.settings, prm, int(prm[P_DIST]),
+                            model.kp, model.kd, data.efforts[0], pairs[0], pairs[1],
+                            data.vecs[6], pairs[2])
     ctrl_coupled = prm[P_COUPLED] > 0.0 or known >= 0
     if stage == BODY and istate[S_FREE] >= 0:
         ca = math.cos(body[Y_PHI] + tip[T_THETA])
@@ -818,7 +865,6 @@ def h_command(model, data, stage, moving, ctrl_stage, ctrl_boom, regrasp, k, kno
             body[Y_X], body[Y_Y], body[Y_PHI], c, s, corners[ctrl_boom, 0], corners[ctrl_boom, 1],
             hx, hy)
         istate[S_JOINT_K] = k if not (regrasp or stage == BODY) else -1
-    pairs = data.pairs
     return command_joint(ctrl_stage, ctrl_boom, body, c, s, tip, ca, sa, data.ref_body,
                          fstate[F_JOINT_B], fstate[F_JOINT_TH], corners, grips, data.belief,
                          data.normals, model.settings, prm, int(prm[P_DIST]), ctrl_coupled,

@@ -42,6 +42,7 @@ from reachbot._jit import jit, jit_cold
 from reachbot.control.limits import clip
 from reachbot.control.distribution3d import anchored_forces3
 from reachbot.control.methods import PINV
+from reachbot.control.pull import pull_force
 from reachbot.control.spatial import contact_compliance, desired_wrench3, ee_pd_efforts
 from reachbot.model.spatial import (
     body_angular_acceleration, boom_frame, boom_local, boom_triad, joint_efforts,
@@ -54,7 +55,7 @@ from reachbot.simulation.loop import apply_limits, body_too_fast, hooks_in, regi
 from reachbot.simulation.model import Model3
 from reachbot.simulation.noise import fill_normal
 from reachbot.simulation.layout import (
-    BODY, END_EFFECTOR, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING,
+    BODY, END_EFFECTOR, PULL, S_WP_START, STATUS_BOOM_RANGE, STATUS_DIVERGED, STATUS_RUNNING,
 )
 from reachbot.simulation.state_machine import CLOSE_NEW
 from reachbot.simulation.layout3d import (
@@ -213,15 +214,19 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
     Parameters
     ----------
     stage : int
-        ``BODY`` or ``END_EFFECTOR``.
+        ``BODY``, ``END_EFFECTOR`` or ``PULL`` (:mod:`reachbot.control.pull`: the body holds
+        ``ref`` while boom ``moving`` pulls its anchor with the force ``tip_ref``; that boom's
+        contact force ``-tip_ref`` is a known term of the distribution, which shares
+        ``w_d - G_B x_B`` among the others).
     moving : int
-        The moving boom (end-effector stage).
+        The moving boom (end-effector stage), or the pulling one (pull stage).
     z : numpy.ndarray, shape (19,)
         Plant state (the controller measures it exactly).
     ref : numpy.ndarray, shape (7,)
         Body target ``(p, q)`` (the last one during an end-effector stage).
     tip_ref : numpy.ndarray, shape (3,)
-        Tip target, ``C_w`` (end-effector stage).
+        Tip target, ``C_w`` (end-effector stage); in the pull stage the pulling boom's force on
+        its anchor, N, ``C_w``.
     shoulders, axes, grips, attached
         As in :func:`plant_derivative`.
     limits : numpy.ndarray, shape (n, 3)
@@ -312,6 +317,27 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
         w[3] = ry * Fz - rz * Fy
         w[4] = rz * Fx - rx * Fz
         w[5] = rx * Fy - ry * Fx
+    elif stage == PULL:
+        # the pulling boom's tip force on its anchor is F = tip_ref (its contact force -F): it
+        # is commanded J^T F, and the body's reaction -F at the grip is asked of the others
+        i = moving
+        shoulder_world(z, R, shoulders, i, c)
+        shoulder_axes(R, axes, i, W)
+        tr = bs[i, 0:3, :]
+        b, cb, _, _, _ = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
+                                    grips[i, 2] - c[2], tr)
+        bs[i, 6, 0] = b
+        bs[i, 6, 1] = cb
+        Fx, Fy, Fz = tip_ref[0], tip_ref[1], tip_ref[2]
+        cmd[i, 0], cmd[i, 1], cmd[i, 2] = joint_efforts(tr, b, cb, Fx, Fy, Fz)
+        rx, ry, rz = grips[i, 0] - z[Y_P], grips[i, 1] - z[Y_P + 1], grips[i, 2] - z[Y_P + 2]
+        w[0] = Fx
+        w[1] = Fy
+        w[2] = Fz
+        w[3] = ry * Fz - rz * Fy
+        w[4] = rz * Fx - rx * Fz
+        w[5] = rx * Fy - ry * Fx
+        attached[i] = False     # restored below: the distribution shares the rest
     f0, f1, f2, t0, t1, t2 = desired_wrench3(prm[P_MASS], inertia, prm[P3_KP:P3_KP + 6],
                                              prm[P3_KD:P3_KD + 6], g, z, ref, R)
     w[0] += f0
@@ -348,6 +374,10 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
             cmd[i, 0], cmd[i, 1], cmd[i, 2] = joint_efforts(bs[i, 0:3, :], bs[i, 6, 0],
                                                             bs[i, 6, 1], -x[i, 0], -x[i, 1],
                                                             -x[i, 2])
+    if stage == PULL:
+        attached[moving] = True
+        for j in range(3):
+            x[moving, j] = -tip_ref[j]
     return status
 
 
@@ -694,6 +724,13 @@ def h_release_grip(model, data, i):
 
 def h_command(model, data, stage, moving, ctrl_stage, ctrl_boom, regrasp, k, known, unknown,
               goal, geo):
+    # a pull: the pulling boom's force on its anchor, ramped in, along the anchor's normal
+    if ctrl_stage == PULL:
+        istate = data.istate
+        f = pull_force(model.plan_pull[k, 0], model.plan_pull[k, 1],
+                       (istate[S_STEP] - istate[S_WP_START]) * model.prm[P_DT])
+        for j in range(3):
+            data.tip_ref[j] = f * data.normals[ctrl_boom, j]
     # once the controller knows of a lost grip, it holds the free tip at its lost anchor
     if known >= 0:
         for j in range(3):

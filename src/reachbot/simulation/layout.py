@@ -291,7 +291,14 @@ class Layout:
 # --- the stages of a plan (the log's ``stage`` column; reachbot.planning.waypoints.Plan.kind) --
 BODY = 0              # the body moves to a pose, every boom anchored
 END_EFFECTOR = 1      # one boom moves its end-effector to a new anchor
-STAGE_NAMES = ("body", "end_effector")
+#: The body holds its pose while one anchored boom pulls its anchor (the target) away from the
+#: wall along the anchor's normal (``[[waypoint]] pull``): the plant's physics is that of a body
+#: stage (every boom anchored); the controller's distribution holds that boom's tip force fixed
+#: (:mod:`reachbot.control.pull`). Plan encoding: ``plan_boom`` the pulling boom,
+#: ``plan_anchor`` the anchor it holds, ``plan_target`` the pose to hold, ``plan_pull`` the force
+#: (N) and the duration (s).
+PULL = 2
+STAGE_NAMES = ("body", "end_effector", "pull")
 
 # --- parameters: the first slots of both parameter vectors (same names, same offsets) ----------
 #: The parameters both dimensions have, with one meaning: the first slots of the planar
@@ -382,7 +389,7 @@ RUN_STATE = (
 #: offsets differ.
 SHARED_SCALARS = {c.name: c for c in (
     Column("t", "C_T", "s", "time"),
-    Column("stage", "C_STAGE", "", "0 body, 1 end-effector (text in the file)", "int8"),
+    Column("stage", "C_STAGE", "", "0 body, 1 end-effector, 2 pull (text in the file)", "int8"),
     Column("waypoint", "C_WAYPOINT", "", "1-based waypoint of the active target", "int32"),
     Column("target", "C_TARGET", "", "active target index", "int32"),
     Column("body_x", "C_BODY_X", "m", "body position"),

@@ -70,8 +70,9 @@ from numba.extending import overload
 
 from reachbot._jit import jit, jit_cold, jit_loop
 from reachbot.control.limits import clip
+from reachbot.control.pull import pull_over
 from reachbot.simulation.layout import (
-    END_EFFECTOR, LOST_FORCED, LOST_SLIP, P_CLIP, P_DETECT_DELAY, P_DT, P_FAIL_BOOM, P_FAIL_DELAY,
+    BODY, END_EFFECTOR, PULL, LOST_FORCED, LOST_SLIP, P_CLIP, P_DETECT_DELAY, P_DT, P_FAIL_BOOM, P_FAIL_DELAY,
     P_FAIL_WP, P_GRIP_RELEASE, P_MAX_RATE, P_MAX_SPEED, P_NOISE, P_REGRASP, P_SLIP_TOL, S_DIST_BAD, S_DIST_FIRST,
     S_DIST_LAST, S_LIMITED, S_LIMITED_FIRST, S_LOG_EVERY, S_MAX_STEPS, S_NEXT_LOG, S_SLIPS,
     S_STATUS, S_STEP, S_TARGET, S_WP_START, STATUS_RUNNING, STATUS_TIMEOUT,
@@ -213,6 +214,17 @@ def slipping_grip(model, data, geo):
 
 
 @jit
+def plant_stage(stage, moving):
+    """What the plant's hooks see of the active target ``(stage, moving)``: a pull
+    (:data:`reachbot.simulation.layout.PULL`) is a body stage to the plant, every boom anchored
+    and none moving (``(BODY, -1)``); the controller alone sees the pull (``ctrl_stage``,
+    ``ctrl_boom``) and the log its stage. Any other target is what it is."""
+    if stage == PULL:
+        return BODY, -1
+    return stage, moving
+
+
+@jit
 def _steps_of(seconds, dt):
     """Whole steps of ``dt`` that cover ``seconds`` (a delay)."""
     return int(math.ceil(seconds / dt - 1e-9))
@@ -277,38 +289,45 @@ def run_loop(n_steps, model, data):
             measure(model, data)
             istate[S_WP_START] = 0
             stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
-            begin_target(model, data, stage, moving, regrasp, 0,
+            pstage, pmoving = plant_stage(stage, moving)
+            begin_target(model, data, pstage, pmoving, regrasp, 0,
                          target_goal(model, data, 0, regrasp), 0)
         stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+        pstage, pmoving = plant_stage(stage, moving)
         goal = target_goal(model, data, k, regrasp)
-        geo = geometry(model, data, stage, moving)
-        # 1. switch
-        if reached(model, data, stage, moving, goal, geo):
+        geo = geometry(model, data, pstage, pmoving)
+        # 1. switch (a pull ends on time, every other target on its tolerances)
+        if stage == PULL:
+            done = pull_over(model.plan_pull, k, step - istate[S_WP_START], prm[P_DT])
+        else:
+            done = reached(model, data, pstage, pmoving, goal, geo)
+        if done:
             close, event = target_reached(istate, data.reached_step, plan_kind, plan_boom,
                                           plan_wp, model.plan_final, regrasp_on, step)
             if close != CLOSE_NONE:
                 close_grip(model, data, moving, k, close)
             if event == EV_DONE:
-                log_row(model, data, stage, moving, k, goal)
+                log_row(model, data, stage, pmoving, k, goal)
                 break
             k = istate[S_TARGET]
             stage, moving, regrasp = active_target(istate, plan_kind, plan_boom)
+            pstage, pmoving = plant_stage(stage, moving)
             goal = target_goal(model, data, k, regrasp)
             if event == EV_LOST:
-                log_row(model, data, stage, moving, k, goal)
+                log_row(model, data, stage, pmoving, k, goal)
                 break
-            begin_target(model, data, stage, moving, regrasp, k, goal, step)
-            geo = geometry(model, data, stage, moving)
+            begin_target(model, data, pstage, pmoving, regrasp, k, goal, step)
+            geo = geometry(model, data, pstage, pmoving)
         # 2. timeout
         if step >= istate[S_MAX_STEPS]:
             istate[S_STATUS] = STATUS_TIMEOUT
-            log_row(model, data, stage, moving, k, goal)
+            log_row(model, data, stage, pmoving, k, goal)
             break
         # 3. the scenario's grasp failure
         if failure_due(istate, fail_boom, fail_wp, fail_steps, stage, plan_wp[k], step):
             if attached[fail_boom]:
                 if not let_go(istate, fail_boom, LOST_FORCED, step, stage):
-                    log_row(model, data, stage, moving, k, goal)
+                    log_row(model, data, stage, pmoving, k, goal)
                     break
                 release_grip(model, data, fail_boom)
         # 4. belief: with a free boom in a body stage the controller believes it anchored until
@@ -323,8 +342,8 @@ def run_loop(n_steps, model, data):
         for i in range(n):
             belief[i] = attached[i] or i == unknown
         # 5. command
-        dstatus, limited = command(model, data, stage, moving, ctrl_stage, ctrl_boom, regrasp, k,
-                                   known, unknown, goal, geo)
+        dstatus, limited = command(model, data, pstage, pmoving, ctrl_stage, ctrl_boom, regrasp,
+                                   k, known, unknown, goal, geo)
         if limited:
             istate[S_LIMITED] += 1
             if istate[S_LIMITED_FIRST] < 0:
@@ -344,21 +363,21 @@ def run_loop(n_steps, model, data):
             if j >= 0:
                 istate[S_SLIPS] += 1
                 if not let_go(istate, j, LOST_SLIP, step, stage):
-                    log_row(model, data, stage, moving, k, goal)
+                    log_row(model, data, stage, pmoving, k, goal)
                     break
                 release_grip(model, data, j)
         # 8. log: the state before the step, the efforts applied over it
         if step >= istate[S_NEXT_LOG]:
             istate[S_NEXT_LOG] += log_every
-            log_row(model, data, stage, moving, k, goal)
+            log_row(model, data, stage, pmoving, k, goal)
         # 9. plant step
-        plant_step(model, data, stage, moving, geo)
+        plant_step(model, data, pstage, pmoving, geo)
         istate[S_STEP] = step + 1
         # 10. checks of the new state
-        status = checks(model, data, stage, ctrl_stage, ctrl_boom,
+        status = checks(model, data, pstage, ctrl_stage, ctrl_boom,
                         step + 1 == istate[S_NEXT_LOG])
         if status != STATUS_RUNNING:
             istate[S_STATUS] = status
-            log_row(model, data, stage, moving, k, goal)
+            log_row(model, data, stage, pmoving, k, goal)
             break
     return istate[S_STATUS]

@@ -217,6 +217,9 @@ class Model2(NamedTuple):
         Wall normal at each anchor.
     limits : numpy.ndarray, shape (n, 2)
         Effort limits ``(f_b, tau_theta)`` the controller clips to, N and N m.
+    plan_pull : numpy.ndarray, shape (K, 2)
+        Each target's pull force (N) and duration (s); zero but for a pull
+        (:mod:`reachbot.control.pull`).
     """
 
     prm: np.ndarray
@@ -234,6 +237,7 @@ class Model2(NamedTuple):
     plan_target: np.ndarray
     anchor_normals: np.ndarray
     limits: np.ndarray
+    plan_pull: np.ndarray
 
 
 class Data2(NamedTuple):
@@ -272,7 +276,7 @@ def model2(scenario, plan: Plan | None = None) -> tuple[Model2, Plan]:
                      (len(corners), 1)).astype(float)
     return Model2(_planar_parameters(scenario), *gains, settings, corners,
                   plan.kind, plan.boom, plan.anchor, plan.waypoint, plan.final, plan.target,
-                  scenario_anchor_normals(scenario), limits), plan
+                  scenario_anchor_normals(scenario), limits, plan.pull), plan
 
 
 def data2(model: Model2, scenario) -> Data2:
@@ -320,6 +324,9 @@ class Model3(NamedTuple):
         without them).
     qlim : numpy.ndarray, shape (n, 3)
         Effort limits the controller clips to (``inf`` when it does not clip).
+    plan_pull : numpy.ndarray, shape (K, 2)
+        Each target's pull force (N) and duration (s); zero but for a pull
+        (:mod:`reachbot.control.pull`).
     """
 
     prm: np.ndarray
@@ -337,6 +344,7 @@ class Model3(NamedTuple):
     anchor_normals: np.ndarray
     settings: np.ndarray | None
     qlim: np.ndarray
+    plan_pull: np.ndarray
 
 
 class Data3(NamedTuple):
@@ -381,7 +389,8 @@ def model3(scenario, plan: Plan | None = None) -> tuple[Model3, Plan]:
                   plan_boom=plan.boom, plan_wp=plan.waypoint, plan_final=plan.final,
                   plan_target=plan.target, plan_anchor=plan.anchor,
                   anchor_normals=scenario_anchor_normals(scenario), settings=settings,
-                  qlim=robot["limits"] if c.clip else np.full((n, 3), np.inf)), plan
+                  qlim=robot["limits"] if c.clip else np.full((n, 3), np.inf),
+                  plan_pull=plan.pull), plan
 
 
 def data3(model: Model3, scenario) -> Data3:
