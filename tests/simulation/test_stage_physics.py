@@ -139,3 +139,38 @@ def test_qp_keeps_its_factor_of_safety_in_end_effector_stages():
     pinv = reachbot.simulate()
     assert pinv.metrics["safety"]["least_fos_end_effector"] < 1.0
     assert pinv.metrics["safety"]["distribution"]["free_boom_limited_steps"] == 0
+
+
+# --- the pull task (reachbot.control.pull): the pulling boom's force enters the balance ---------
+@pytest.fixture(scope="module")
+def pull_run():
+    """The hallway robot's pull (tests/data/pull.toml), every step logged."""
+    return reachbot.simulate(DATA / "pull.toml", **{"sim.log_interval": 0.001})
+
+
+def test_newton_euler_holds_through_a_pull(pull_run):
+    """The body held while boom 0 pulls its anchor obeys Newton-Euler with every boom's logged
+    efforts, the pulling boom's included, and without them it would not: the pull is a real
+    load that the other booms balance, not a force the audit could leave out."""
+    res = pull_run
+    assert res.ok, res.message
+    d = res.data
+    pull = d["stage"][:-1] == 2
+    assert pull.sum() >= 5000                       # 6 s at 1 ms
+    lin, ang, k = _audit(res)
+    assert np.max(np.abs(lin[pull])) < 1e-7 and np.max(np.abs(ang[pull])) < 1e-6
+    assert np.max(np.abs(lin)) < 1e-7 and np.max(np.abs(ang)) < 1e-6   # the switches too
+    # without boom 0's efforts the resultant on the body is the pull's reaction, F / m
+    dropped = dict(d)
+    dropped["force0"] = np.zeros_like(d["force0"])
+    dropped["torque0"] = np.zeros_like(d["torque0"])
+    lin0, _, _ = _audit(type("R", (), {"data": dropped, "scenario": res.scenario}))
+    late = pull & (d["t"][:-1] > d["t"][:-1][pull][0] + 2.0)
+    mass = res.scenario.robot.body_mass
+    assert np.median(np.hypot(*lin0[late].T)) == pytest.approx(4.0 / mass, rel=0.02)
+    # ... and the other three booms' resultant is then the opposite of boom 0's force on the body
+    rows = np.flatnonzero(late)
+    total, _ = _wrench(d, rows, rows)
+    others, _ = _wrench(dropped, rows, rows)
+    assert np.max(np.hypot(*total.T)) < 1e-3        # the body is held: no resultant to speak of
+    assert np.median(np.hypot(*(total - others).T)) == pytest.approx(4.0, rel=0.01)

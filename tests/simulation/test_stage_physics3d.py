@@ -114,3 +114,32 @@ def test_the_audit_sees_a_missing_boom(every_step):
     broken = type("R", (), {"data": d, "scenario": every_step.scenario})
     lin, _, _ = _audit(broken)
     assert np.max(np.abs(lin)) > 1e-2
+
+
+# --- the pull task (reachbot.control.pull) on the lava tube ---------------------------------------
+@pytest.fixture(scope="module")
+def pull_run():
+    """The lava-tube robot's pull (tests/data/pull3d.toml), every step logged."""
+    from pathlib import Path
+
+    return reachbot.simulate(Path(__file__).parents[1] / "data" / "pull3d.toml",
+                             **{"sim.log_interval": 0.001})
+
+
+def test_newton_euler_holds_through_a_pull(pull_run):
+    """Gravity, the three holding booms and the pulling one balance the logged accelerations at
+    every step of the pull; leaving the pulling boom out breaks the balance by its 30 N."""
+    res = pull_run
+    assert res.ok, res.message
+    d = res.data
+    pull = d["stage"][:-1] == 2
+    assert pull.sum() >= 5000
+    lin, ang, _ = _audit(res)
+    assert np.max(np.abs(lin)) < 1e-5 and np.max(np.abs(ang)) < 1e-3
+    dropped = dict(d)
+    for k in ("torque_az0", "torque_el0", "force0"):
+        dropped[k] = np.zeros_like(d[k])
+    lin0, _, _ = _audit(type("R", (), {"data": dropped, "scenario": res.scenario}))
+    late = pull & (d["t"][:-1] > d["t"][:-1][pull][0] + 2.0)
+    mass = res.scenario.robot.body_mass
+    assert np.median(np.linalg.norm(lin0[late], axis=1)) == pytest.approx(30.0 / mass, rel=0.02)

@@ -75,7 +75,7 @@ from pathlib import Path
 import numpy as np
 
 from reachbot.mujoco.mjcf import BOOM_MASS
-from reachbot.planning.waypoints import BODY, STAGE_NAMES
+from reachbot.planning.waypoints import BODY, PULL, STAGE_NAMES
 
 #: Agreement of the body trajectories the issue asks for on the default traversal, m.
 TOLERANCE = 1e-3
@@ -323,10 +323,14 @@ class ValidationResult:
         """Report rows: per waypoint, then per stage kind and overall."""
         out = []
         for w in self.waypoints:
-            what = "body" if w["kind"] == "body" else f"EE boom {w['boom']} -> anchor {w['anchor']}"
+            what = ("body" if w["kind"] == "body"
+                    else f"EE boom {w['boom']} -> anchor {w['anchor']}" if w["kind"] == "end_effector"
+                    else f"pull boom {w['boom']} on anchor {w['anchor']}")
             out.append((f"{w['number']}: {what}", w))
         out.append(("body stage", self.stages["body"]))
         out.append(("end-effector stage", self.stages["end_effector"]))
+        if "pull" in self.stages:
+            out.append(("pull stage", self.stages["pull"]))
         out.append(("whole traversal", self.stages["all"]))
         return out
 
@@ -440,13 +444,17 @@ def compare(analytic, mujoco, tolerance: float = TOLERANCE, boom_mass: float | N
                                  if ra[last] >= 0 and rb[last] >= 0 else None)
         waypoints.append(entry)
     stages = {}
-    for kind, name in enumerate(STAGE_NAMES):
+    # the body and end-effector stages always, a pull stage where the plan has one
+    kinds = [k for k, _ in enumerate(STAGE_NAMES)
+             if k != PULL or any(w.kind == PULL for w in analytic.plan.waypoints)]
+    for kind in kinds:
+        name = STAGE_NAMES[kind]
         stages[name] = _maxima(diff, diff["stage"] == kind, drift_all[b["stage"] == kind],
                                quantities)
     stages["all"] = _maxima(diff, np.ones(len(diff["t"]), bool), drift_all, quantities)
     offsets = [w["reach_offset"] for w in waypoints if w["reach_offset"] is not None]
     stages["all"]["reach_offset"] = max(offsets, key=abs) if offsets else None
-    for name in STAGE_NAMES:
+    for name in (STAGE_NAMES[k] for k in kinds):
         sel = [w["reach_offset"] for w in waypoints if w["kind"] == name and w["reach_offset"] is not None]
         stages[name]["reach_offset"] = max(sel, key=abs) if sel else None
     return ValidationResult(scenario=sc, analytic=analytic, mujoco=mujoco, diff=diff,

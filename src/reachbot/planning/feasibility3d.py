@@ -231,7 +231,7 @@ def check_spatial(scenario) -> None:
     _check_indices(scenario)
     terrain = scenario.world.surface()
     anchors = np.asarray(scenario.world.anchors, float)
-    _, dist, _ = closest_points(terrain, anchors)
+    _, dist, normals = closest_points(terrain, anchors)
     far = np.flatnonzero(dist > ANCHOR_TOLERANCE)
     if len(far):
         a = int(far[0])
@@ -246,7 +246,7 @@ def check_spatial(scenario) -> None:
     p = np.asarray(scenario.start.body, float)
     q = np.asarray(scenario.start.attitude, float)
 
-    def stance_checks(field, p, q, booms, where, tip=None):
+    def stance_checks(field, p, q, booms, where, tip=None, extra=None):
         R = quat_to_matrix(q)
         shoulders = p + (R @ arrays["shoulders"].T).T
         pts = anchors[[grasp[i] for i in booms]]
@@ -263,7 +263,10 @@ def check_spatial(scenario) -> None:
                                 f"through the terrain {where} (triangle {int(hits[k])})")
         if not np.any(scenario.world.gravity):
             return
-        _, _, best = hold_use(p, R, arrays, booms, pts, _gravity_wrench(scenario, p, tip))
+        wrench = _gravity_wrench(scenario, p, tip)
+        if extra is not None:    # a pull's reaction on the body, carried by these booms too
+            wrench = wrench + extra
+        _, _, best = hold_use(p, R, arrays, booms, pts, wrench)
         if best > HOLD_LIMIT:
             what = "no contact forces" if not np.isfinite(best) else (
                 f"the best distribution needs {best:.0%} of a joint's limit")
@@ -298,9 +301,16 @@ def check_spatial(scenario) -> None:
                 plan.target[wp.first_target + wp.n_targets - 1, 3:]
             continue
         if wp.kind == PULL:
-            # the booms that hold the body while one pulls its anchor
-            stance_checks(f"{field}.pull.boom", p, q, [j for j in range(n) if j != wp.boom],
+            # the booms that hold the body while one pulls its anchor: at the start of the ramp
+            # (the pulling boom carries nothing) and at the full force, whose reaction on the
+            # body through the pulling boom, F n at its grip, the others balance too
+            holding = [j for j in range(n) if j != wp.boom]
+            stance_checks(f"{field}.pull.boom", p, q, holding,
                           f"while boom {wp.boom} pulls (body at {_fmt(p)})")
+            Fn = wp.force * normals[wp.anchor]
+            stance_checks(f"{field}.pull.force", p, q, holding,
+                          f"while boom {wp.boom} pulls with {wp.force:g} N (body at {_fmt(p)})",
+                          extra=np.concatenate([Fn, np.cross(anchors[wp.anchor] - p, Fn)]))
             continue
         i = wp.boom
         holding = [j for j in range(n) if j != i]
