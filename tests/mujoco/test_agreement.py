@@ -80,3 +80,20 @@ def test_validate_reports_and_writes(tmp_path):
     assert "| whole traversal |" in md and "same step" in md
     markdown_tables(md)
     assert (tmp_path / "val" / "overlay.png").stat().st_size > 10_000
+
+
+def test_pull_agrees_with_mujoco(tmp_path):
+    """The pull waypoint (tests/data/pull.toml, ``reachbot validate``): on MuJoCo too the body
+    holds while boom 0 pulls its anchor with 4 N; the plants agree as on the other runs (measured
+    2.7e-9 m over the traversal, 1.6e-9 m in the pull, the same reach steps)."""
+    v = validate(DATA / "pull.toml", tmp_path / "val")
+    assert v.analytic.ok and v.mujoco.ok
+    np.testing.assert_array_equal(v.analytic.run.reached_step, v.mujoco.run.reached_step)
+    assert v.stages["pull"]["body_position"] < 1e-7
+    assert v.stages["all"]["body_position"] < 1e-7 and v.agree
+    # the same pull on both plants: the force achieved, from each log
+    (a,), (b,) = v.analytic.metrics["pulls"], v.mujoco.metrics["pulls"]
+    assert b["force_achieved_least"] == pytest.approx(a["force_achieved_least"], rel=1e-6)
+    assert b["all_in_tension"] and a["all_in_tension"]
+    report = json.loads((tmp_path / "val" / "validation.json").read_text())
+    assert [w["kind"] for w in report["waypoints"]] == ["body", "pull", "body"]

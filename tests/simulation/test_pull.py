@@ -69,7 +69,11 @@ def test_pull_ends_on_time_and_the_plan_goes_on(planar):
     w = planar.metrics["waypoints"]
     assert [x["kind"] for x in w] == ["body", "pull", "body"]
     assert all(x["reached"] for x in w)
-    assert w[1]["duration"] == pytest.approx(6.0, abs=2 * planar.scenario.sim.dt)
+    # the pull's one target is reached 6 s (6,000 steps) after the body's last one
+    plan, reached = planar.plan, planar.run.reached_step
+    k = plan.waypoints[1].first_target
+    assert plan.kind[k] == 2 and plan.waypoints[1].n_targets == 1
+    assert reached[k] - reached[k - 1] == round(6.0 / planar.scenario.sim.dt)
 
 
 def test_pull_metrics_are_the_logged_force(planar):
