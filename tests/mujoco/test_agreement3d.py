@@ -129,3 +129,18 @@ def test_whole_traversal_agrees(name, overrides, bound):
     assert v.max_body_difference < bound
     assert v.stages["all"]["tip_position"] < 1e-6
     assert v.agree
+
+
+def test_pull_agrees_with_mujoco():
+    """The lava-tube pull (tests/data/pull3d.toml, ``reachbot validate``): boom 0 pulls its
+    ceiling anchor with 30 N on MuJoCo too; measured 6.4e-7 m over the traversal (the boom links'
+    weight, as on the lava tube), 6.2e-7 m in the pull, the same reach steps."""
+    from mj_helpers import DATA
+
+    v = validate(DATA / "pull3d.toml")
+    assert v.analytic.ok and v.mujoco.ok
+    np.testing.assert_array_equal(v.analytic.run.reached_step, v.mujoco.run.reached_step)
+    assert v.stages["pull"]["body_position"] < 2e-6 and v.max_body_difference < 2e-6 and v.agree
+    (a,), (b,) = v.analytic.metrics["pulls"], v.mujoco.metrics["pulls"]
+    assert b["force_achieved_least"] == pytest.approx(a["force_achieved_least"], rel=1e-6)
+    assert a["all_in_tension"] and b["all_in_tension"]
