@@ -2,7 +2,8 @@
 
 __version__ = "0.1.0"
 
-__all__ = ["Scenario", "__version__", "compare", "load_scenario", "plan", "simulate"]
+__all__ = ["Scenario", "__version__", "compare", "load_scenario", "optimise", "plan",
+           "simulate", "task"]
 
 
 def _check_planar(scenario) -> None:
@@ -38,10 +39,23 @@ def __getattr__(name):
         from reachbot.scenario.schema import Scenario as value
     elif name == "compare":   # a callable package: reachbot.compare(...) mirrors the command
         import reachbot.compare as value
+    elif name == "task":      # a callable package: reachbot.task(...) mirrors the command
+        import reachbot.task as value
     else:
         raise AttributeError(f"module 'reachbot' has no attribute {name!r}")
     globals()[name] = value
     return value
+
+
+def optimise(scenario=None, **kwargs):
+    """Time a scenario's paths under every limit; see
+    :func:`reachbot.trajectory.optimise.optimise`."""
+    from reachbot.extras import require
+
+    require("toppra")
+    from reachbot.trajectory.optimise import optimise as _optimise
+
+    return _optimise(scenario, **kwargs)
 
 
 def simulate(scenario=None, **kwargs):
