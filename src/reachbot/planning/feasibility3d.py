@@ -29,8 +29,8 @@ import numpy as np
 from reachbot.errors import ScenarioError
 from reachbot.model import clearance, se3
 from reachbot.model.rotations import quat_to_matrix
-from reachbot.planning.feasibility import check_body_clear, check_failure
-from reachbot.planning.waypoints import BODY, plan_waypoints
+from reachbot.planning.feasibility import check_body_clear, check_failure, check_pulls
+from reachbot.planning.waypoints import BODY, PULL, plan_waypoints
 
 #: Boom length at the grip not tested against the terrain, m (anchors sit on or just in it).
 GRIP_SKIP = 0.05
@@ -213,6 +213,7 @@ def _check_indices(scenario) -> None:
                                     f"boom {held.index(wp.anchor)} (one boom per anchor)")
             held[wp.boom] = wp.anchor
     check_failure(scenario, n)
+    check_pulls(scenario, n)
 
 
 def check_spatial(scenario) -> None:
@@ -230,7 +231,7 @@ def check_spatial(scenario) -> None:
     _check_indices(scenario)
     terrain = scenario.world.surface()
     anchors = np.asarray(scenario.world.anchors, float)
-    _, dist, _ = closest_points(terrain, anchors)
+    _, dist, normals = closest_points(terrain, anchors)
     far = np.flatnonzero(dist > ANCHOR_TOLERANCE)
     if len(far):
         a = int(far[0])
@@ -245,7 +246,7 @@ def check_spatial(scenario) -> None:
     p = np.asarray(scenario.start.body, float)
     q = np.asarray(scenario.start.attitude, float)
 
-    def stance_checks(field, p, q, booms, where, tip=None):
+    def stance_checks(field, p, q, booms, where, tip=None, extra=None):
         R = quat_to_matrix(q)
         shoulders = p + (R @ arrays["shoulders"].T).T
         pts = anchors[[grasp[i] for i in booms]]
@@ -262,7 +263,10 @@ def check_spatial(scenario) -> None:
                                 f"through the terrain {where} (triangle {int(hits[k])})")
         if not np.any(scenario.world.gravity):
             return
-        _, _, best = hold_use(p, R, arrays, booms, pts, _gravity_wrench(scenario, p, tip))
+        wrench = _gravity_wrench(scenario, p, tip)
+        if extra is not None:    # a pull's reaction on the body, carried by these booms too
+            wrench = wrench + extra
+        _, _, best = hold_use(p, R, arrays, booms, pts, wrench)
         if best > HOLD_LIMIT:
             what = "no contact forces" if not np.isfinite(best) else (
                 f"the best distribution needs {best:.0%} of a joint's limit")
@@ -295,6 +299,18 @@ def check_spatial(scenario) -> None:
                               f"at {_fmt(t[:3])} on the way to waypoint {wp.number}")
             p, q = plan.target[wp.first_target + wp.n_targets - 1, :3], \
                 plan.target[wp.first_target + wp.n_targets - 1, 3:]
+            continue
+        if wp.kind == PULL:
+            # the booms that hold the body while one pulls its anchor: at the start of the ramp
+            # (the pulling boom carries nothing) and at the full force, whose reaction on the
+            # body through the pulling boom, F n at its grip, the others balance too
+            holding = [j for j in range(n) if j != wp.boom]
+            stance_checks(f"{field}.pull.boom", p, q, holding,
+                          f"while boom {wp.boom} pulls (body at {_fmt(p)})")
+            Fn = wp.force * normals[wp.anchor]
+            stance_checks(f"{field}.pull.force", p, q, holding,
+                          f"while boom {wp.boom} pulls with {wp.force:g} N (body at {_fmt(p)})",
+                          extra=np.concatenate([Fn, np.cross(anchors[wp.anchor] - p, Fn)]))
             continue
         i = wp.boom
         holding = [j for j in range(n) if j != i]
@@ -369,6 +385,9 @@ def hold_report(scenario) -> list[dict]:
         if wp.kind == BODY:
             p, q = wp.end[:3], wp.end[3:]
             phases.append((f"waypoint {wp.number}", p, q, wp.grasp, list(range(n)), None))
+        elif wp.kind == PULL:
+            phases.append((f"waypoint {wp.number} (boom {wp.boom} pulling)", p, q, grasp,
+                           [j for j in range(n) if j != wp.boom], None))
         else:
             path = plan.target[wp.first_target:wp.first_target + wp.n_targets, :3]
             phases.append((f"waypoint {wp.number} (boom {wp.boom} moving)", p, q, grasp,

@@ -125,7 +125,7 @@ class Piece:
 def pieces_of(scenario) -> list[Piece]:
     """The rest-to-rest pieces of a scenario's waypoints, in order (not yet timed)."""
     from reachbot.model.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
-    from reachbot.planning.waypoints import BODY, waypoint_segments
+    from reachbot.planning.waypoints import BODY, PULL, waypoint_segments
 
     segments, _ = waypoint_segments(scenario)
     three = scenario.dimension == 3
@@ -151,6 +151,8 @@ def pieces_of(scenario) -> list[Piece]:
             if np.any(q1 != q0):
                 out.append(Piece(number, "body", -1, stance, np.asarray(start, float), q0, q1))
             pose = np.asarray(end, float)
+        elif kind == PULL:
+            continue      # a pull moves nothing: no path to time (it lasts its own duration)
         else:
             pts = np.asarray(corners, float)[:, :d]
             for a, b in zip(pts[:-1], pts[1:]):
