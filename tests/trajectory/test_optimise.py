@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from reachbot.errors import InputError, ScenarioError
+from reachbot.errors import InputError
 from reachbot.scenario.loader import load_scenario
 from reachbot.trajectory.check import check_plan
 from reachbot.trajectory.optimise import (
@@ -161,11 +161,20 @@ def test_a_stance_that_cannot_keep_the_margin_at_rest_is_refused():
         optimise("lava-tube", margin=0.95)
 
 
-def test_3d_qp_is_refused_with_the_reason():
+@pytest.mark.parametrize("dist", ["qp", "pretension"])
+def test_3d_qp_and_pretension_plans_keep_their_limits(dist):
+    """Every 3D distribution, through the loop's own anchored part (``share_wrench3``):
+    ``module`` in zero gravity."""
+    plan = optimise(load_scenario("module", **{"controller.distribution": dist}))
+    _assert_keeps_limits(plan, 2)
+
+
+def test_3d_qp_at_a_joint_limit_at_rest_is_said():
+    """The lava tube's qp holds the first move's stance with a joint at its limit (use 1.00,
+    the weighted distribution 0.69): no margin can be kept, and the message says where."""
     sc = load_scenario("lava-tube", **{"controller.distribution": "qp"})
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(TrajectoryError, match=r"waypoint 1: the stance uses 1.00 of its limits"):
         optimise(sc)
-    assert info.value.field == "controller.distribution"
 
 
 @pytest.mark.parametrize("name", [None, "lava-tube"])

@@ -207,6 +207,50 @@ def command3(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, l
 
 
 @jit
+def share_wrench3(method, z, R, shoulders, axes, grips, attached, limits, W, c, w, M, lam, x, bs,
+                  cmd, settings, normals, qlim, work):
+    """The wrench ``w`` (shape (6,), ``C_w``, about the body centre) shared among the booms
+    ``attached`` by the distribution ``method``, and their efforts: the one home of the 3D
+    controller's anchored part (:func:`command3_with`; the trajectory optimiser's
+    :class:`reachbot.trajectory.loads.SpatialLoads` calls it too).
+
+    Each attached boom's world triad and ``(b, cos beta)`` are written to ``bs`` (rows 0-2 and
+    6) at the body pose of ``z`` (``R`` its rotation matrix, already computed), and its weight
+    ``C_i`` (rows 3-5): the effort-weighted one of the ``weighted`` distribution, also the
+    fallback of ``pretension`` and ``qp`` when they find no solution (``distribute3``), the
+    identity for ``pinv``. The contact forces go to ``x`` and the efforts ``-J_i^T x_i`` to
+    ``cmd`` (rows of the attached booms only). ``W``, ``c``, ``M``, ``lam`` are scratch; the
+    other arguments as in :func:`command3_with`. Returns the distribution's status."""
+    n = shoulders.shape[0]
+    weighted = method != PINV
+    C = bs[:, 3:6, :]
+    for i in range(n):
+        if not attached[i]:
+            continue
+        shoulder_world(z, R, shoulders, i, c)
+        shoulder_axes(R, axes, i, W)
+        tr = bs[i, 0:3, :]
+        b, cb, _, _, _ = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
+                                    grips[i, 2] - c[2], tr)
+        bs[i, 6, 0] = b
+        bs[i, 6, 1] = cb
+        if weighted:
+            contact_compliance(tr, b, cb, limits[i, 0], limits[i, 1], limits[i, 2], C[i])
+        else:
+            for r in range(3):
+                for k in range(3):
+                    C[i, r, k] = 1.0 if r == k else 0.0
+    status = anchored_forces3(method, z, grips, attached, bs, normals, qlim, settings, w, M, lam,
+                              x, work)
+    for i in range(n):
+        if attached[i]:
+            cmd[i, 0], cmd[i, 1], cmd[i, 2] = joint_efforts(bs[i, 0:3, :], bs[i, 6, 0],
+                                                            bs[i, 6, 1], -x[i, 0], -x[i, 1],
+                                                            -x[i, 2])
+    return status
+
+
+@jit
 def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attached, limits, prm,
                   R, W, tri, c, w, M, lam, x, bs, cmd, settings, normals, qlim, work):
     """Controller output of one step, before clipping.
@@ -346,34 +390,8 @@ def command3_with(stage, moving, z, ref, tip_ref, shoulders, axes, grips, attach
     w[3] += t0
     w[4] += t1
     w[5] += t2
-    method = int(prm[P_DIST])
-    # the effort-weighted weights C_i: the weighted distribution's, and the fallback of the
-    # pretension and qp distributions when they find no solution (distribute3)
-    weighted = method != PINV
-    C = bs[:, 3:6, :]
-    for i in range(n):
-        if not attached[i]:
-            continue
-        shoulder_world(z, R, shoulders, i, c)
-        shoulder_axes(R, axes, i, W)
-        tr = bs[i, 0:3, :]
-        b, cb, _, _, _ = boom_frame(W, grips[i, 0] - c[0], grips[i, 1] - c[1],
-                                    grips[i, 2] - c[2], tr)
-        bs[i, 6, 0] = b
-        bs[i, 6, 1] = cb
-        if weighted:
-            contact_compliance(tr, b, cb, limits[i, 0], limits[i, 1], limits[i, 2], C[i])
-        else:
-            for r in range(3):
-                for k in range(3):
-                    C[i, r, k] = 1.0 if r == k else 0.0
-    status = anchored_forces3(method, z, grips, attached, bs, normals, qlim, settings, w, M, lam,
-                              x, work)
-    for i in range(n):
-        if attached[i]:
-            cmd[i, 0], cmd[i, 1], cmd[i, 2] = joint_efforts(bs[i, 0:3, :], bs[i, 6, 0],
-                                                            bs[i, 6, 1], -x[i, 0], -x[i, 1],
-                                                            -x[i, 2])
+    status = share_wrench3(int(prm[P_DIST]), z, R, shoulders, axes, grips, attached, limits, W,
+                           c, w, M, lam, x, bs, cmd, settings, normals, qlim, work)
     if stage == PULL:
         attached[moving] = True
         for j in range(3):

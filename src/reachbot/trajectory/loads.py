@@ -19,11 +19,11 @@ limits of:
   its anchor's strength distribution.
 
 ``rho <= 1`` meets every limit; the optimiser keeps ``rho <= 1 - margin``. The efforts are the
-controller's own: the body wrench is shared by the scenario's force distribution
-(:func:`reachbot.control.distribution.anchored_efforts` in the plane: ``pinv``, ``pretension``
-and ``qp``; in 3D the closed forms of the planner's
-:func:`reachbot.planning.spatial_model.effort_maps`: ``pinv`` and ``weighted``), and a moving
-boom's efforts are ``tau = J^T F`` (massless boom). Nothing here is written again: the
+controller's own: the body wrench is shared by the scenario's force distribution, every one of
+them (:func:`reachbot.control.distribution.anchored_efforts` in the plane: ``pinv``,
+``pretension`` and ``qp``; in 3D the loop's anchored part,
+:func:`reachbot.simulation.kernel3d.share_wrench3`: ``pinv``, ``weighted``, ``pretension`` and
+``qp``), and a moving boom's efforts are ``tau = J^T F`` (massless boom). Nothing here is written again: the
 geometry, the distributions, the boom strength and the grip cone are the package's, read through
 the planner's stance models (:class:`reachbot.planning.stance_model.PlanarStanceModel`,
 :class:`reachbot.planning.spatial_model.SpatialStanceModel`: the robot built once from its
@@ -38,8 +38,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from reachbot.errors import ScenarioError
 
 #: Least probability that no grip of a stance fails, where the world has a strength model.
 GRIP_PROBABILITY = 0.99
@@ -200,34 +198,29 @@ class PlanarLoads:
 
 
 class SpatialLoads:
-    """The 3D robot's use of its limits (module notes): ``pinv`` and ``weighted``.
+    """The 3D robot's use of its limits (module notes), with every distribution: the body
+    wrench is shared by the 3D controller's own anchored part
+    (:func:`reachbot.simulation.kernel3d.share_wrench3`, on the arrays of the scenario's
+    :func:`reachbot.simulation.model.model3`).
 
     Parameters
     ----------
     scenario : reachbot.scenario.spatial.Scenario3D
     fos : float, optional
         Required factor of safety (:func:`required_fos`).
-
-    Raises
-    ------
-    ScenarioError
-        For the ``pretension`` and ``qp`` distributions, whose 3D efforts the loop computes
-        with its own compliance and work arrays (not yet callable from here).
+    grip_probability : float
+        Least probability that no grip of a stance fails (a world with a strength model).
     """
 
     dof = 6
 
     def __init__(self, scenario, fos: float | None = None,
                  grip_probability: float = GRIP_PROBABILITY):
+        from reachbot.control.methods import METHODS
         from reachbot.planning.spatial_model import SpatialStanceModel
+        from reachbot.simulation.model import data3, model3
 
         sc = scenario
-        if sc.controller.distribution not in SpatialStanceModel.PREDICTED:
-            raise ScenarioError(
-                "controller.distribution",
-                f"the trajectory optimiser takes pinv or weighted in 3D, not "
-                f"{sc.controller.distribution!r} (its 3D efforts are computed only inside the "
-                f"simulation loop so far)")
         self.scenario = sc
         self.model = SpatialStanceModel(sc, reach_margin=0.0, angle_margin=0.0)
         self.fos_args = sc.robot.boom.section().fos_args()
@@ -240,9 +233,17 @@ class SpatialLoads:
         self.inertia = np.asarray(sc.robot.inertia, float)
         self.ee_mass = self.model.ee_mass
         self.gravity = self.model.gravity
+        self.method = np.int64(METHODS[sc.controller.distribution])
+        self._m3, _ = model3(sc)
+        self._d3 = data3(self._m3, sc)
+        n = self.model.n_booms
+        self._R, self._W = np.zeros((3, 3)), np.zeros((3, 3))
+        self._c, self._w, self._lam = np.zeros(3), np.zeros(6), np.zeros(6)
+        self._M = np.zeros((6, 6))
+        self._cmd = np.zeros((n, 3))
         #: Efforts of the last :meth:`hold_use` or :meth:`tip_use`, shape (n_booms, 3):
         #: azimuth and elevation torques (N m) and prismatic force (N), 0 for a boom not loaded.
-        self.efforts = np.zeros((self.model.n_booms, 3))
+        self.efforts = np.zeros((n, 3))
 
     def _loads(self, pose, booms, points, tau):
         """Tension, lateral load and length of booms ``booms`` reaching ``points`` whose
@@ -281,26 +282,45 @@ class SpatialLoads:
     def hold_use(self, pose, stance, mask, w) -> float:
         """Use of the booms ``mask`` of ``stance`` giving the body wrench ``w`` (shape (6,),
         ``C_w``, about the body centre) at pose ``(x, y, z, w, qx, qy, qz)``: the controller's
-        closed-form distribution (:func:`reachbot.planning.spatial_model.effort_maps`)."""
-        from reachbot.planning.spatial_model import boom_jacobians, effort_maps, joints
+        own distribution (:func:`reachbot.simulation.kernel3d.share_wrench3`); an infeasible
+        ``pretension`` or ``qp`` is ``inf``."""
+        from reachbot.control.distribution3d import OPTIMAL
+        from reachbot.model.rotations import quat_to_matrix
+        from reachbot.simulation import layout3d as L3
+        from reachbot.simulation.kernel3d import share_wrench3
 
-        m = self.model
+        m, m3, d3 = self.model, self._m3, self._d3
         idx = np.flatnonzero(mask)
-        grips = m.anchors[list(stance)][idx]
-        p = np.asarray(pose, float)[None]
-        q, R, _ = joints(p, m.shoulders[idx], m.axes[idx], grips)
-        J = boom_jacobians(R, m.axes[idx], q)
-        lim = m.limits[idx]
-        T = effort_maps(p[:, :3], grips, J, lim, m.weighted)[0]          # (3m, 6)
-        tau = ((T @ np.asarray(w, float)) * lim.reshape(-1)).reshape(-1, 3)
-        ten, lat, b, x, _ = self._loads(pose, idx, grips, tau)
+        pose = np.asarray(pose, float)
+        z = d3.z
+        z[:] = 0.0
+        z[L3.Y_P:L3.Y_P + 3] = pose[:3]
+        z[L3.Y_Q:L3.Y_Q + 4] = pose[3:] / np.linalg.norm(pose[3:])
+        self._R[:] = quat_to_matrix(z[L3.Y_Q:L3.Y_Q + 4])
+        ids = list(stance)
+        d3.grips[:] = m.anchors[ids]
+        d3.normals[:] = m.normals[ids]
+        attached = np.ascontiguousarray(mask, dtype=np.bool_)
+        self._w[:] = np.asarray(w, float)
+        self._cmd[:] = 0.0
+        status = share_wrench3(self.method, z, self._R, m3.shoulders, m3.axes, d3.grips,
+                               attached, m3.limits, self._W, self._c, self._w, self._M,
+                               self._lam, d3.x, d3.bs, self._cmd, m3.settings, d3.normals,
+                               m3.qlim, d3.work)
         self.efforts[:] = 0.0
-        self.efforts[idx] = tau
-        normals = m.normals[list(stance)][idx]
-        use = self._use(tau, lim, ten, lat, b, x, normals)
+        if status != OPTIMAL:
+            return math.inf
+        self.efforts[idx] = self._cmd[idx]
+        x = d3.x[idx]
+        tri = d3.bs[idx, 0:3, :]                        # rows: the axis u, e_alpha, e_beta
+        ten = np.einsum("mc,mc->m", tri[:, 0], x)
+        lat = np.linalg.norm(x - ten[:, None] * tri[:, 0], axis=1)
+        b = d3.bs[idx, 6, 0]
+        normals = m.normals[ids][idx]
+        use = self._use(self._cmd[idx], m.limits[idx], ten, lat, b, x, normals)
         if self.strength is not None:
-            ids = [stance[i] for i in idx]
-            use = max(use, _risk_use(normals, x, self.strength[ids], self.risk_max))
+            use = max(use, _risk_use(normals, x, self.strength[[ids[i] for i in idx]],
+                                     self.risk_max))
         return use
 
     def tip_use(self, pose, stance, boom, tip, F) -> float:
