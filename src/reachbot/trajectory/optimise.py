@@ -567,8 +567,15 @@ class TrajectoryPlan:
 
     @property
     def duration(self) -> float:
-        """s: the whole traversal, every piece rest to rest."""
+        """s: the whole traversal, every piece rest to rest (a pull waypoint's hold, which
+        moves nothing and lasts its own ``duration``, is :attr:`pull_time`)."""
         return float(sum(p.duration for p in self.pieces))
+
+    @property
+    def pull_time(self) -> float:
+        """s: the scenario's pull waypoints, held for their own durations (not timed here)."""
+        return float(sum(w.pull.duration for w in self.scenario.waypoint
+                         if getattr(w, "pull", None) is not None))
 
     def waypoint_times(self) -> dict:
         """s per waypoint number."""
@@ -619,7 +626,8 @@ class TrajectoryPlan:
         """Plain data (``trajectory.json``)."""
         return {"objective": self.objective, "margin": self.margin, "fos": self.fos,
                 "distribution": self.scenario.controller.distribution,
-                "duration_s": self.duration, "seconds": self.seconds,
+                "duration_s": self.duration, "pull_s": self.pull_time,
+                "seconds": self.seconds,
                 "pieces": len(self.pieces),
                 "waypoint_s": {str(k): v for k, v in self.waypoint_times().items()},
                 "grip_probability": self.grip_probability,
@@ -628,9 +636,10 @@ class TrajectoryPlan:
     def summary(self) -> str:
         """A few lines for a reader."""
         n_wp = len(self.waypoint_times())
+        pulls = f" (and {self.pull_time:.1f} s of pulls)" if self.pull_time else ""
         return (f"optimised timing of {self.scenario.name} ({self.objective}): "
-                f"{self.duration:.1f} s for {n_wp} waypoints in {len(self.pieces)} rest-to-rest "
-                f"pieces, keeping {self.margin:.0%} of every actuator, boom and grip limit and a "
+                f"{self.duration:.1f} s{pulls} for {n_wp} waypoints in {len(self.pieces)} "
+                f"rest-to-rest pieces, keeping {self.margin:.0%} of every actuator, boom and grip limit and a "
                 f"boom factor of safety of at least {self.fos:g} "
                 f"({self.scenario.controller.distribution} distribution), "
                 f"optimised in {self.seconds:.1f} s")
