@@ -35,7 +35,7 @@ from reachbot.figures._style import (
     style,
 )
 from reachbot.model.kinematics import body_corners
-from reachbot.planning.waypoints import BODY
+from reachbot.planning.waypoints import BODY, END_EFFECTOR, PULL
 
 #: Drawn thickness of the walls behind their surface, m.
 WALL_DEPTH = 0.1
@@ -153,6 +153,10 @@ def snapshot_rows(result) -> list[int]:
     return sorted(rows)
 
 
+#: m: length of a pull's arrow in the overview.
+PULL_ARROW = 0.5
+
+
 def _inward_normals(scenario, anchors: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """Unit vector per anchor pointing off its wall into the free space (towards ``centre``)."""
     out = np.zeros_like(anchors)
@@ -249,7 +253,8 @@ def overview_paths(result, max_points: int = MAX_POINTS) -> dict:
         tip while it moves (the rows of its end-effector waypoints), polylines joined by NaN rows
         (:func:`_path_with_breaks`); ``nominal_tips``: per boom its moves' nominal paths
         (:func:`reachbot.figures.errors.nominal_path`), likewise; ``body_waypoints`` and
-        ``ee_waypoints``, the plan's waypoints of each kind. ``d`` is the dimension.
+        ``ee_waypoints``, the plan's waypoints of each kind; ``pulls``, ``(waypoint, force N)``
+        of each pull (its ``anchor`` the target). ``d`` is the dimension.
     """
     from reachbot.figures.errors import nominal_path
 
@@ -258,7 +263,8 @@ def overview_paths(result, max_points: int = MAX_POINTS) -> dict:
     n = len(data["t"])
     axes = "xyz"[:dim]
     body_wps = [w for w in plan.waypoints if w.kind == BODY]
-    ee_wps = [w for w in plan.waypoints if w.kind != BODY]
+    ee_wps = [w for w in plan.waypoints if w.kind == END_EFFECTOR]
+    pull_wps = [w for w in plan.waypoints if w.kind == PULL]
     start = np.asarray(sc.start.body, float)
     nominal_body = np.array([start[:dim]] + [w.end[:dim] for w in body_wps])
     idx = stride(n, max_points)
@@ -278,7 +284,8 @@ def overview_paths(result, max_points: int = MAX_POINTS) -> dict:
         tips.append(_path_with_breaks(segs, dim))
         nominal_tips.append(_path_with_breaks(noms, dim))
     return {"nominal_body": nominal_body, "body": body, "tips": tips,
-            "nominal_tips": nominal_tips, "body_waypoints": body_wps, "ee_waypoints": ee_wps}
+            "nominal_tips": nominal_tips, "body_waypoints": body_wps, "ee_waypoints": ee_wps,
+            "pulls": [(w, sc.waypoint[w.number - 1].pull.force) for w in pull_wps]}
 
 
 def _rows_of(result, snapshots) -> list[int]:
@@ -471,6 +478,16 @@ def _draw_overview2(result, ax, paths, rows, legend, figsize, dpi):
                     textcoords="offset points", ha="center", va="center", fontsize=8.5,
                     fontweight="bold", color=colors[w.boom], zorder=8,
                     path_effects=_HALO)
+
+    # pulls: an arrow from the target along its normal, away from the wall, and the force
+    for w, force in paths["pulls"]:
+        a = anchors[w.anchor]
+        nrm = normals[w.anchor]
+        ax.annotate("", xy=a + PULL_ARROW * nrm, xytext=a, zorder=8,
+                    arrowprops={"arrowstyle": "-|>", "color": colors[w.boom], "lw": 1.6})
+        ax.annotate(f"{w.number}: pull {force:g} N", a + PULL_ARROW * nrm, xytext=nrm * 8.0,
+                    textcoords="offset points", ha="center", va="center", fontsize=8,
+                    fontweight="bold", color=colors[w.boom], zorder=8, path_effects=_HALO)
 
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])

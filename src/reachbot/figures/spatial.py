@@ -145,6 +145,16 @@ def draw_overview3(result, ax, paths, rows, figsize=None, dpi: float = DPI,
     ax.plot(*nominal[1:].T, marker="D", markersize=4.5, color=BODY_COLOR,
             markeredgecolor=BODY_DARK, markeredgewidth=0.6, ls="none")
     ax.plot(*body.T, color=BODY_DARK, lw=1.0, gid="body")
+    if paths["pulls"]:          # a pull: an arrow from its target along the surface normal
+        from reachbot.figures.overview import PULL_ARROW
+        from reachbot.planning.waypoints import scenario_anchor_normals
+
+        normals = scenario_anchor_normals(sc)
+        for w, force in paths["pulls"]:
+            a, nrm = anchors[w.anchor], normals[w.anchor]
+            ax.quiver(*a, *(PULL_ARROW * nrm), color=boom_color(w.boom), lw=1.6, gid="pull")
+            ax.text(*(a + 1.2 * PULL_ARROW * nrm), f"{w.number}: pull {force:g} N",
+                    fontsize=7.5, color=boom_color(w.boom))
     for i in range(nb):
         if len(paths["nominal_tips"][i]):
             ax.plot(*paths["nominal_tips"][i].T, color=boom_color(i), lw=2.0, alpha=0.6,

@@ -5,7 +5,8 @@ changes) and its **data** (what the run changes), the named tuples of
 :mod:`reachbot.simulation.model` (and of :mod:`reachbot.mujoco.plant`), and runs the step in
 one order for every plant:
 
-1. **switch**: the active target reached (same tolerances), the shared state machine's
+1. **switch**: the active target reached (same tolerances; a pull target when its duration
+   has passed, :func:`reachbot.control.pull.pull_over`), the shared state machine's
    transition (:func:`reachbot.simulation.state_machine.target_reached`): a gripper closes where
    its tip is (:func:`close_grip`), the next target is entered (:func:`begin_target`), or the
    plan ends;
@@ -17,7 +18,10 @@ one order for every plant:
 4. **belief**: what the controller acts on during the detection delay
    (:func:`~reachbot.simulation.state_machine.controller_belief`): the booms it believes
    anchored, and the free boom it holds at its lost anchor once it knows;
-5. **command**: the controller and its force distribution (:func:`command`);
+5. **command**: the controller and its force distribution (:func:`command`; in a pull, the
+   stage :data:`reachbot.simulation.layout.PULL` of :mod:`reachbot.control.pull`, the pulling
+   boom's contact force is a known term of the distribution; the plant's hooks see a pull as a
+   body stage, :func:`plant_stage`);
 6. **limits**: clipping and process noise (:func:`apply_limits`);
 7. **slip**: with ``sim.grip_release``, the grip whose cone the applied efforts exceed most lets
    go (:func:`slipping_grip`);
