@@ -29,6 +29,10 @@ def test_optimise_writes_the_timed_paths(tmp_path):
 
 @pytest.mark.parametrize("args, field", [(["--margin", "2"], "margin"),
                                          (["--max-speed", "nan"], "max_speed"),
+                                         (["--fos", "nan"], "fos"),
+                                         (["--fos", "-1"], "fos"),
+                                         (["--grip-probability", "1"], "grip_probability"),
+                                         (["--objective", "mix"], "time_weight"),
                                          (["--objective", "margin"], "duration"),
                                          (["no-such-scenario"], "scenario")])
 def test_bad_input_is_one_line_exit_2(tmp_path, args, field):

@@ -61,6 +61,10 @@ def required_fos(scenario, fos: float | None = None) -> float:
     controller's ``fos`` with the ``qp`` distribution (which holds it by construction) and 1
     (no boom fails) with the others."""
     if fos is not None:
+        from reachbot.errors import InputError
+
+        if not (math.isfinite(fos) and fos > 0.0):
+            raise InputError("fos", f"must be a positive finite factor of safety, got {fos!r}")
         return float(fos)
     ctl = scenario.controller
     return float(ctl.fos) if ctl.distribution == "qp" else 1.0
