@@ -83,6 +83,29 @@ def fail(message: str, code: int = 2, prefix: str = "error:"):
     raise typer.Exit(code)
 
 
+def scenario_and_folder(scenario, out_dir, kind: str):
+    """The scenario a command names (a file, a built-in name, or None for the hallway) and the
+    folder of ``kind`` it writes (``--out``, default ``runs/<scenario>-<kind>``), the place
+    checked before anything is computed (:func:`reachbot.outputs.check_folder`); a bad
+    scenario or a bad place is one line and exit 2 (:func:`fail`)."""
+    from pathlib import Path
+
+    from reachbot.errors import OutputError, ScenarioError
+    from reachbot.outputs import check_folder, slug
+    from reachbot.scenario.loader import load_scenario
+
+    try:
+        sc = load_scenario(scenario)
+    except ScenarioError as exc:
+        fail(f"scenario {exc}")
+    folder = out_dir if out_dir is not None else Path("runs") / f"{slug(sc.name)}-{kind}"
+    try:
+        check_folder(folder, kind, field="--out")
+    except OutputError as exc:
+        fail(str(exc))
+    return sc, folder
+
+
 def reported() -> bool:
     """Whether a command has printed its one line about how it ended."""
     return bool(_state["reported"])

@@ -18,8 +18,8 @@ def register(app) -> None:
     import typer
     from rich.console import Console
 
-    from reachbot.console import fail, literal
-    from reachbot.errors import FieldError, OutputError, ScenarioError
+    from reachbot.console import fail, literal, scenario_and_folder
+    from reachbot.errors import FieldError, OutputError
 
     out = Console(highlight=False)
 
@@ -35,18 +35,7 @@ def register(app) -> None:
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
     ):
         """Compare ReachBot with an articulated-arm robot: reach, anchors, pull, mass."""
-        from reachbot.outputs import check_folder, slug
-        from reachbot.scenario.loader import load_scenario
-
-        try:
-            sc = load_scenario(scenario)
-        except ScenarioError as exc:
-            fail(f"scenario {exc}")
-        folder = out_dir if out_dir is not None else Path("runs") / f"{slug(sc.name)}-compare"
-        try:  # before computing: a bad place fails at once
-            check_folder(folder, "compare", field="--out")
-        except OutputError as exc:
-            fail(str(exc))
+        sc, folder = scenario_and_folder(scenario, out_dir, "compare")   # checked before computing
         from reachbot.compare.study import compare
 
         try:

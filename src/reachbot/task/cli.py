@@ -19,8 +19,8 @@ def register(app) -> None:
     import typer
     from rich.console import Console
 
-    from reachbot.console import fail, literal
-    from reachbot.errors import FieldError, OutputError, ScenarioError
+    from reachbot.console import fail, literal, scenario_and_folder
+    from reachbot.errors import FieldError, OutputError
 
     out = Console(highlight=False)
 
@@ -49,18 +49,8 @@ def register(app) -> None:
     ):
         """Choose the stance that applies the largest least task wrench at a point."""
         from reachbot.extras import require
-        from reachbot.outputs import check_folder, slug
-        from reachbot.scenario.loader import load_scenario
 
-        try:
-            sc = load_scenario(scenario)
-        except ScenarioError as exc:
-            fail(f"scenario {exc}")
-        folder = out_dir if out_dir is not None else Path("runs") / f"{slug(sc.name)}-task"
-        try:  # before computing: a bad place fails at once
-            check_folder(folder, "task", field="--out")
-        except OutputError as exc:
-            fail(str(exc))
+        sc, folder = scenario_and_folder(scenario, out_dir, "task")   # checked before computing
         require("clarabel")
         from reachbot.task.study import task
 

@@ -19,7 +19,7 @@ def register(app) -> None:
     import typer
     from rich.console import Console
 
-    from reachbot.console import fail, literal
+    from reachbot.console import fail, literal, scenario_and_folder
     from reachbot.errors import FieldError, OutputError, ScenarioError
 
     out = Console(highlight=False)
@@ -52,18 +52,7 @@ def register(app) -> None:
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No summary."),
     ):
         """Time the scenario's paths as fast as every actuator, boom and grip limit allows."""
-        from reachbot.outputs import check_folder, slug
-        from reachbot.scenario.loader import load_scenario
-
-        try:
-            sc = load_scenario(scenario)
-        except ScenarioError as exc:
-            fail(f"scenario {exc}")
-        folder = out_dir if out_dir is not None else Path("runs") / f"{slug(sc.name)}-trajectory"
-        try:  # before computing: a bad place fails at once
-            check_folder(folder, "trajectory", field="--out")
-        except OutputError as exc:
-            fail(str(exc))
+        sc, folder = scenario_and_folder(scenario, out_dir, "trajectory")   # checked before computing
         from reachbot.extras import require
 
         require("toppra")
